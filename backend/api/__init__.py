@@ -1,0 +1,1 @@
+"""FastAPI routers, one per resource; ``backend.main`` assembles them."""

@@ -1,0 +1,89 @@
+"""``shiftcal`` command line: simulate, serve, sweep, autocal."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from backend.sim import simulate
+
+    try:
+        result = simulate(args.scenario, strategy=args.strategy, mass_kg=args.mass_kg, seed=args.seed,
+                          noise=not args.no_noise)
+    except (KeyError, ValueError, NotImplementedError) as exc:
+        msg = exc.args[0] if exc.args else str(exc)
+        print(f"shiftcal simulate: {msg}", file=sys.stderr)
+        return 2
+    if args.trace:
+        result.to_csv(args.trace)
+    if args.json:
+        print(json.dumps(result.summary))
+    else:
+        s = result.summary
+        m = s["metrics"]
+        print(f"{s['scenario']}  strategy={s['strategy']}  mass={s['mass_kg']:.0f} kg  "
+              f"{s['duration_s']:g} s @ {s['dt_s'] * 1000:g} ms")
+        for sh in s["shifts"]:
+            print(f"  {sh['t_s']:7.2f} s  {sh['from_gear']}→{sh['to_gear']}  at {sh['speed_kmh']:6.2f} km/h")
+        for key in ("shift_count", "hunting_count", "min_speed_kmh", "final_speed_kmh", "distance_m",
+                    "energy_traction_kwh", "energy_regen_kwh"):
+            print(f"  {key:<20} {m.get(key)}")
+        if args.trace:
+            print(f"  trace written to {args.trace}")
+    return 0
+
+
+def _cmd_serve(args: argparse.Namespace) -> int:
+    from backend.main import serve
+
+    serve(host=args.host, port=args.port)
+    return 0
+
+
+def _delegate(module: str, argv: list[str]) -> int:
+    import importlib
+
+    return int(importlib.import_module(module).cli_main(argv))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``shiftcal``."""
+    p = argparse.ArgumentParser(prog="shiftcal", description="Shift-strategy calibration for 3-speed AMT e-trucks")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("simulate", help="run a scenario with the TCU in the loop")
+    s.add_argument("--scenario", required=True, help="scenario id: hill-10deg, throttle-ramp, estimator-hill, ...")
+    s.add_argument("--mass-kg", type=float, default=None, help="vehicle mass, kg (default: the scenario's)")
+    s.add_argument("--strategy", choices=("baseline", "adaptive"), default="baseline")
+    s.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
+    s.add_argument("--no-noise", action="store_true", help="ideal sensors")
+    s.add_argument("--trace", metavar="FILE.csv", help="write the trace as CSV")
+    s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    s.set_defaults(func=_cmd_simulate)
+
+    v = sub.add_parser("serve", help="start the dashboard and REST API")
+    v.add_argument("--host", default="127.0.0.1")
+    v.add_argument("--port", type=int, default=8000)
+    v.set_defaults(func=_cmd_serve)
+
+    sub.add_parser("sweep", help="mass × peak-gradient robustness sweep (see 'shiftcal sweep -h')", add_help=False)
+    sub.add_parser("autocal", help="auto-calibrate the gradient tables (see 'shiftcal autocal -h')", add_help=False)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``shiftcal`` console script."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "sweep":
+        return _delegate("backend.sim.sweep", argv[1:])
+    if argv and argv[0] == "autocal":
+        return _delegate("backend.tcu.autocal", argv[1:])
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,330 @@
+"""The ShiftCal web application: REST API under ``/api``, the dashboard at ``/``.
+
+``uvicorn backend.main:app`` serves it; ``shiftcal serve`` calls :func:`serve`.  Settings come from the
+environment (``SHIFTCAL_*``, see :mod:`backend.settings`).  On start the lifespan opens the database
+(``SHIFTCAL_DATABASE_URL``), creates or upgrades the schema, seeds ``paper-default`` into an empty
+store, starts the simulation and sweep services and warms the simulator kernel in a background thread
+(start-up is not blocked by the numba compilation).
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI, HTTPException, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import FileResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from sqlalchemy.engine import Engine
+from sqlalchemy.exc import IntegrityError, OperationalError
+from sqlmodel import Session, SQLModel
+
+from backend.settings import Settings, get_settings
+
+log = logging.getLogger("shiftcal")
+
+API_DESCRIPTION = """
+Calibration of the shift strategy of an electric truck with a 3-speed AMT (Yue et al. 2024):
+versioned calibrations, scenarios, simulation runs with exact calibration version and seed,
+comparisons, sweeps.  Errors are JSON `{"detail": ...}` with a readable message.
+"""
+
+TAGS = [
+    {"name": "health", "description": "liveness and readiness"},
+    {"name": "calibrations", "description": "versioned calibration datasets, diffs, exports and imports"},
+    {"name": "scenarios", "description": "built-in driving scenarios"},
+    {"name": "simulations", "description": "simulation runs and their traces"},
+    {"name": "comparisons", "description": "several runs side by side"},
+    {"name": "sweeps", "description": "grids of runs in worker processes"},
+]
+
+
+def frontend_dir(settings: Settings) -> Path:
+    """The dashboard folder: ``SHIFTCAL_FRONTEND_DIR``, else ``frontend/`` beside the package, else ./frontend."""
+    if settings.frontend_dir:
+        return Path(settings.frontend_dir)
+    beside = Path(__file__).resolve().parents[1] / "frontend"
+    return beside if beside.is_dir() else Path.cwd() / "frontend"
+
+
+def plotly_js() -> Path | None:
+    """``plotly.min.js`` shipped inside the plotly Python package (no CDN at run time)."""
+    try:
+        import plotly
+    except ImportError:  # pragma: no cover - plotly is a dependency
+        return None
+    path = Path(plotly.__file__).resolve().parent / "package_data" / "plotly.min.js"
+    return path if path.is_file() else None
+
+
+def _open_database(settings: Settings, engine: Engine | None) -> Engine:
+    from calib_store.db import init_db, make_engine
+
+    import calib_store.runs  # noqa: F401  (registers the API's tables)
+
+    engine = engine if engine is not None else make_engine(settings.database_url)
+    init_db(engine)
+    SQLModel.metadata.create_all(engine)  # API tables, in case the store did not create them
+    _seed(engine)
+    return engine
+
+
+def _seed(engine: Engine) -> None:
+    import backend.sim  # noqa: F401  (import order: backend.tcu.defaults → estimators → backend.sim cycles)
+    from backend.tcu.defaults import paper_default_dataset
+    from calib_store import repository
+    from calib_store.errors import AlreadyExists
+
+    with Session(engine) as session:
+        try:
+            created = repository.seed_if_empty(session, paper_default_dataset())
+        except (AlreadyExists, IntegrityError):  # another worker process seeded it at the same moment
+            session.rollback()
+            created = None
+        except OperationalError as exc:  # locked by a concurrent seeder: it will have seeded
+            session.rollback()
+            log.warning("seeding skipped: %s", exc)
+            created = None
+    if created is not None:
+        log.info("seeded calibration %r (v%s)", created.name, created.head_version)
+
+
+def create_app(settings: Settings | None = None, *, engine: Engine | None = None) -> FastAPI:
+    """Build the application.
+
+    Parameters
+    ----------
+    settings : Settings, optional
+        Defaults to the environment (:func:`backend.settings.get_settings`), read at start-up.
+    engine : Engine, optional
+        Use this database engine instead of one made from ``settings.database_url`` (tests pass an
+        in-memory engine with ``StaticPool``).
+    """
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        from backend.services.runner import SimulationService
+        from backend.services.sweeps import SweepManager
+
+        s = settings or get_settings()
+        app.state.settings = s
+        app.state.engine = _open_database(s, engine)
+        app.state.runner = SimulationService(app.state.engine, max_queued=s.max_queued_simulations,
+                                             threads=s.sim_threads)
+        app.state.sweeps = SweepManager(app.state.engine, workers=s.sweep_workers,
+                                        max_active=s.max_active_sweeps, resolver=app.state.runner.resolver)
+        app.state.sweeps.fail_orphans()
+        if s.warm_up:
+            threading.Thread(target=app.state.runner.warm_up, name="shiftcal-warm-up", daemon=True).start()
+        else:
+            app.state.runner.simulator_state = "cold"
+        try:
+            yield
+        finally:
+            app.state.sweeps.shutdown()
+            app.state.runner.shutdown()
+            if engine is None:
+                app.state.engine.dispose()
+
+    s0 = settings or get_settings()
+    app = FastAPI(
+        title="ShiftCal",
+        version=_version(),
+        description=API_DESCRIPTION,
+        openapi_tags=TAGS,
+        lifespan=lifespan,
+    )
+    app.add_middleware(BodyLimit, max_body_size=s0.max_upload_bytes)
+    _install_error_handlers(app)
+    _include_routers(app)
+    _mount_frontend(app, s0)
+    return app
+
+
+class BodyLimit:
+    """413 as JSON for a request body larger than ``max_body_size`` bytes (uploads included).
+
+    A declared ``Content-Length`` is checked before anything is read; a chunked body is counted as it
+    is received and refused as soon as it passes the limit.
+    """
+
+    def __init__(self, app, max_body_size: int) -> None:
+        self.app = app
+        self.max_body_size = max_body_size
+
+    def _too_large(self, size: int | None) -> JSONResponse:
+        told = f"request body of {size} bytes" if size is not None else "request body"
+        return JSONResponse({"detail": f"{told} exceeds the limit of {self.max_body_size} bytes"},
+                            status_code=413)
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        for key, value in scope.get("headers", ()):
+            if key == b"content-length":
+                try:
+                    size = int(value)
+                except ValueError:
+                    size = -1
+                if size < 0:
+                    bad = JSONResponse({"detail": "invalid Content-Length header"}, status_code=400)
+                    return await bad(scope, receive, send)
+                if size > self.max_body_size:
+                    return await self._too_large(size)(scope, receive, send)
+                break
+        total = 0
+        started = False
+        refused = False
+
+        async def limited_receive():
+            nonlocal total, refused
+            if refused:
+                return {"type": "http.disconnect"}
+            message = await receive()
+            if message["type"] == "http.request":
+                total += len(message.get("body", b""))
+                if total > self.max_body_size and not started:
+                    refused = True
+                    await self._too_large(None)(scope, receive, send)
+                    return {"type": "http.disconnect"}
+            return message
+
+        async def tracking_send(message):
+            nonlocal started
+            if refused:
+                return  # the 413 has been sent; drop whatever the app answers
+            if message["type"] == "http.response.start":
+                started = True
+            await send(message)
+
+        try:
+            await self.app(scope, limited_receive, tracking_send)
+        except Exception:
+            if not refused:
+                raise
+
+
+def _version() -> str:
+    from backend.services.runner import package_version
+
+    return package_version()
+
+
+def _include_routers(app: FastAPI) -> None:
+    from backend.api import comparisons, health, scenarios, simulations, sweeps
+
+    app.include_router(health.router, prefix="/api")
+    try:
+        from backend.api import calibrations
+    except ImportError as exc:  # pragma: no cover - only while the calibration routes are being written
+        log.warning("calibration routes not available: %s", exc)
+    else:
+        app.include_router(calibrations.router, prefix="/api")
+    app.include_router(scenarios.router, prefix="/api")
+    app.include_router(simulations.router, prefix="/api")
+    app.include_router(comparisons.router, prefix="/api")
+    app.include_router(sweeps.router, prefix="/api")
+
+
+def _mount_frontend(app: FastAPI, settings: Settings) -> None:
+    folder = frontend_dir(settings)
+
+    @app.get("/", include_in_schema=False)
+    def index():
+        page = folder / "index.html"
+        if not page.is_file():
+            raise HTTPException(404, f"dashboard not installed: {page} is missing (set SHIFTCAL_FRONTEND_DIR)")
+        return FileResponse(page, media_type="text/html")
+
+    @app.get("/vendor/plotly.min.js", include_in_schema=False)
+    def plotly():
+        path = plotly_js()
+        if path is None:
+            raise HTTPException(404, "plotly.min.js not found in the installed plotly package")
+        return FileResponse(path, media_type="text/javascript",
+                            headers={"Cache-Control": "public, max-age=86400"})
+
+    app.mount("/static", StaticFiles(directory=folder, check_dir=False), name="static")
+
+
+def _install_error_handlers(app: FastAPI) -> None:
+    """JSON errors everywhere: store errors to their statuses, unexpected errors to a readable 500."""
+    from calib_store import errors as E
+
+    status_of = [
+        (E.NotFound, 404), (E.AlreadyExists, 409), (E.Conflict, 409), (E.Frozen, 409),
+        (E.ValidationFailed, 422), (E.ImportFailed, 422),
+    ]
+
+    async def store_error(_request: Request, exc: E.StoreError):
+        for cls, status in status_of:
+            if isinstance(exc, cls):
+                return JSONResponse({"detail": exc.detail()}, status_code=status)
+        return JSONResponse({"detail": exc.detail()}, status_code=400)
+
+    app.add_exception_handler(E.StoreError, store_error)
+
+    async def validation_error(_request: Request, exc: RequestValidationError):
+        problems = []
+        for err in exc.errors():
+            loc = [str(p) for p in err.get("loc", ()) if p not in _LOC_NOISE]
+            problems.append({"field": ".".join(loc), "message": err.get("msg", ""), "type": err.get("type")})
+        if problems:
+            first = problems[0]
+            message = f"{first['field'] or 'request'}: {first['message']}"
+            if len(problems) > 1:
+                message += f" (and {len(problems) - 1} more problem(s))"
+        else:
+            message = "invalid request"
+        # keep FastAPI's list under "errors" for clients that read it
+        return JSONResponse({"detail": {"message": message, "problems": problems,
+                                        "errors": _jsonable_errors(exc.errors())}}, status_code=422)
+
+    app.add_exception_handler(RequestValidationError, validation_error)
+
+    async def unexpected(_request: Request, exc: Exception):
+        log.exception("unhandled error", exc_info=exc)
+        return JSONResponse({"detail": f"internal error: {type(exc).__name__}: {exc}"}, status_code=500)
+
+    app.add_exception_handler(Exception, unexpected)
+
+
+_LOC_NOISE = {"body", "id", "custom", "constrained-str", "function-after[_monotonic(), list[float]]"}
+"""Parts of pydantic error locations that are not field names (union tags)."""
+
+
+def _jsonable_errors(errors) -> list:
+    from fastapi.encoders import jsonable_encoder
+
+    out = []
+    for e in errors:
+        e = dict(e)
+        e.pop("ctx", None)
+        e.pop("input", None)
+        out.append(e)
+    return jsonable_encoder(out)
+
+
+def serve(host: str = "127.0.0.1", port: int = 8000, *, workers: int | None = None,
+          log_level: str | None = None) -> None:
+    """Run the server with uvicorn (``shiftcal serve``).
+
+    Parameters
+    ----------
+    host, port : str, int
+        Address to listen on.
+    workers : int, optional
+        uvicorn worker processes (default ``SHIFTCAL_WORKERS``, 1).
+    """
+    import uvicorn
+
+    s = get_settings()
+    n = workers if workers is not None else s.workers
+    uvicorn.run("backend.main:app", host=host, port=port, workers=n if n > 1 else None,
+                log_level=log_level or s.log_level, access_log=False)
+
+
+app = create_app()

@@ -1,0 +1,94 @@
+"""Scenario lookup and construction for the API (built-in ids, inline custom scenarios, hill scaling)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from fastapi import HTTPException
+
+from backend.services.schemas import CustomScenario
+
+
+def sim_scenarios():
+    """``backend.sim.scenarios``; 503 while the simulator is not installed."""
+    try:
+        from backend.sim import scenarios
+    except ImportError as exc:  # pragma: no cover - only while the simulator is being written
+        raise HTTPException(503, f"simulator not available: {exc}") from exc
+    return scenarios
+
+
+def get_builtin(scenario_id: str, *, field: str = "scenario"):
+    """The built-in scenario ``scenario_id``; 404 naming the known ids when unknown."""
+    scenarios = sim_scenarios()
+    try:
+        return scenarios.get_scenario(scenario_id)
+    except (KeyError, ValueError) as exc:
+        known = ", ".join(s.id for s in scenarios.list_scenarios())
+        raise HTTPException(404, f"{field}: unknown scenario {scenario_id!r} (known: {known})") from exc
+
+
+def build_custom(cs: CustomScenario):
+    """A simulator ``Scenario`` from a validated inline scenario (422 if the simulator rejects it)."""
+    scenarios = sim_scenarios()
+    kwargs = {}
+    if cs.brake is not None:
+        kwargs = {"brake_t_s": cs.brake.t_s, "brake_pct": cs.brake.brake_pct}
+    try:
+        return scenarios.Scenario.custom(
+            id="custom", title=cs.title, description=cs.description, duration_s=cs.duration_s,
+            dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin,
+            pedal_t_s=cs.pedal.t_s, pedal_pct=cs.pedal.pedal_pct, **kwargs)
+    except (ValueError, TypeError) as exc:
+        raise HTTPException(422, f"scenario: {exc}") from exc
+
+
+def resolve(scenario: str | CustomScenario):
+    """A simulator scenario from a request's ``scenario`` field."""
+    if isinstance(scenario, CustomScenario):
+        return build_custom(scenario)
+    return get_builtin(scenario)
+
+
+def with_peak_grade(scenario, peak_grade_deg: float):
+    """The scenario with its gradient profile scaled so that its largest ``|sin α|`` is ``sin(peak)``.
+
+    Raises
+    ------
+    ValueError
+        If the scenario is flat (nothing to scale) and a non-zero peak is asked for.
+    """
+    grade = np.asarray(scenario.grade.values, dtype=float)
+    peak = float(np.max(np.abs(grade))) if grade.size else 0.0
+    target = math.sin(math.radians(peak_grade_deg))
+    if peak == 0.0:
+        if target == 0.0:
+            return scenario
+        raise ValueError(f"scenario {scenario.id!r} is flat: its hill cannot be scaled to {peak_grade_deg}°")
+    return scenario.with_peak_grade(target)
+
+
+def info(sc) -> dict:
+    """``ScenarioInfo`` of a simulator scenario."""
+    return {
+        "id": sc.id,
+        "title": sc.title,
+        "description": sc.description,
+        "default_mass_kg": float(sc.mass_kg),
+        "duration_s": float(sc.duration_s),
+        "dt_s": float(sc.dt_s),
+    }
+
+
+def detail(sc) -> dict:
+    """``ScenarioDetail``: info plus its gradient, pedal and brake profiles."""
+
+    def floats(a) -> list[float]:
+        return [float(v) for v in np.asarray(a, dtype=float)]
+
+    return info(sc) | {
+        "grade": {"t_s": floats(sc.grade.t_s), "grade_sin": floats(sc.grade.values)},
+        "pedal": {"t_s": floats(sc.pedal.t_s), "pedal_pct": floats(sc.pedal.values)},
+        "brake": {"t_s": floats(sc.brake.t_s), "brake_pct": floats(sc.brake.values)},
+    }

@@ -1,0 +1,307 @@
+"""Pydantic request and response models of the scenario, simulation, comparison and sweep routes.
+
+Every bound on work lives here, so that FastAPI answers 422 naming the field (and the cell index for
+list elements) before anything is computed.
+"""
+
+from __future__ import annotations
+
+import math
+from datetime import datetime
+from typing import Annotated, Any, ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
+
+MAX_DURATION_S = 3600.0
+MIN_DT_S = 0.001
+MAX_DT_S = 0.1
+MAX_STEPS = 360_000
+"""At most this many simulation steps per run (3,600 s at 10 ms): bounds memory and time per request."""
+MIN_MASS_KG = 1000.0
+MAX_MASS_KG = 60000.0
+MAX_GRADE_SIN = 0.35
+MAX_PROFILE_POINTS = 100_000
+MAX_SWEEP_RUNS = 2000
+MAX_COMPARE_RUNS = 8
+
+Strategy = Literal["baseline", "adaptive"]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+TimeS = Annotated[float, Field(ge=0.0, le=MAX_DURATION_S, allow_inf_nan=False)]
+GradeSin = Annotated[float, Field(ge=-MAX_GRADE_SIN, le=MAX_GRADE_SIN, allow_inf_nan=False)]
+Percent = Annotated[float, Field(ge=0.0, le=100.0, allow_inf_nan=False)]
+MassKg = Annotated[float, Field(ge=MIN_MASS_KG, le=MAX_MASS_KG, allow_inf_nan=False)]
+ScenarioId = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
+CalibrationName = Annotated[str, Field(min_length=1, max_length=128)]
+
+
+def _check_axis(t_s: list[float]) -> list[float]:
+    for i in range(1, len(t_s)):
+        if not t_s[i] > t_s[i - 1]:
+            raise ValueError(
+                f"time axis must be strictly increasing: t_s[{i}] = {t_s[i]} is not greater than "
+                f"t_s[{i - 1}] = {t_s[i - 1]}"
+            )
+    return t_s
+
+
+class _Profile(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    t_s: list[TimeS] = Field(min_length=1, max_length=MAX_PROFILE_POINTS, description="breakpoints, s")
+
+    _values_field: ClassVar[str] = ""
+
+    @field_validator("t_s")
+    @classmethod
+    def _monotonic(cls, v: list[float]) -> list[float]:
+        return _check_axis(v)
+
+    @model_validator(mode="after")
+    def _same_length(self):
+        values = getattr(self, self._values_field)
+        if len(values) != len(self.t_s):
+            raise ValueError(
+                f"{self._values_field} has {len(values)} values but t_s has {len(self.t_s)} breakpoints"
+            )
+        return self
+
+
+class GradeProfile(_Profile):
+    """Road gradient as sin α over time (linear between breakpoints, held outside)."""
+
+    grade_sin: list[GradeSin] = Field(min_length=1, max_length=MAX_PROFILE_POINTS)
+    _values_field: ClassVar[str] = "grade_sin"
+
+
+class PedalProfile(_Profile):
+    """Accelerator pedal opening in % over time."""
+
+    pedal_pct: list[Percent] = Field(min_length=1, max_length=MAX_PROFILE_POINTS)
+    _values_field: ClassVar[str] = "pedal_pct"
+
+
+class BrakeProfile(_Profile):
+    """Brake pedal in % over time."""
+
+    brake_pct: list[Percent] = Field(min_length=1, max_length=MAX_PROFILE_POINTS)
+    _values_field: ClassVar[str] = "brake_pct"
+
+
+class CustomScenario(BaseModel):
+    """An inline scenario: gradient, pedal and (optionally) brake profiles.
+
+    Bounds: ``duration_s`` at most 3,600 s, ``dt_s`` 1–100 ms, at most 360,000 steps, ``mass_kg``
+    1,000–60,000 kg, ``|grade_sin|`` at most 0.35, pedal and brake 0–100 %.
+    """
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "title": "5 % ramp",
+                    "duration_s": 60.0,
+                    "dt_s": 0.01,
+                    "mass_kg": 22000.0,
+                    "grade": {"t_s": [0, 10, 20], "grade_sin": [0, 0.05, 0.05]},
+                    "pedal": {"t_s": [0, 2], "pedal_pct": [0, 80]},
+                }
+            ]
+        },
+    )
+
+    title: str = Field("custom", max_length=200)
+    description: str = Field("", max_length=2000)
+    duration_s: float = Field(gt=0.0, le=MAX_DURATION_S, allow_inf_nan=False, description="s")
+    dt_s: float = Field(0.01, ge=MIN_DT_S, le=MAX_DT_S, allow_inf_nan=False, description="step, s")
+    mass_kg: MassKg
+    grade: GradeProfile
+    pedal: PedalProfile
+    brake: BrakeProfile | None = None
+
+    @model_validator(mode="after")
+    def _bounded_steps(self):
+        steps = math.ceil(self.duration_s / self.dt_s)
+        if steps > MAX_STEPS:
+            raise ValueError(
+                f"duration_s / dt_s = {steps} steps exceeds the limit of {MAX_STEPS}; "
+                "use a larger dt_s or a shorter duration_s"
+            )
+        return self
+
+
+def _scenario_kind(v: Any) -> str:
+    return "id" if isinstance(v, str) else "custom"
+
+
+ScenarioRef = Annotated[
+    Annotated[ScenarioId, Tag("id")] | Annotated[CustomScenario, Tag("custom")],
+    Discriminator(_scenario_kind),
+]
+"""A built-in scenario id, or an inline custom scenario (validation errors then name its fields)."""
+
+
+class SimulationRequest(BaseModel):
+    """Body of ``POST /api/simulations``."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {"scenario": "hill-10deg", "calibration": "paper-default", "strategy": "baseline",
+                 "mass_kg": 22000, "seed": 0, "noise": True},
+            ]
+        },
+    )
+
+    scenario: ScenarioRef = Field(description="scenario id, or an inline custom scenario")
+    calibration: CalibrationName = "paper-default"
+    version: int | None = Field(None, ge=1, le=2**31 - 1, description="calibration version; default head")
+    strategy: Strategy = "baseline"
+    mass_kg: MassKg | None = Field(None, description="vehicle mass, kg; default the scenario's")
+    seed: int = Field(0, ge=0, le=2**32 - 1, description="seed of the sensor noise")
+    noise: bool = True
+
+
+class RunInfo(BaseModel):
+    """A stored simulation run."""
+
+    id: int
+    created_at: datetime
+    scenario: str | dict[str, Any]
+    calibration: str
+    version: int
+    calibration_hash: str
+    strategy: str
+    mass_kg: float | None
+    seed: int
+    noise: bool
+    trace_bytes: int
+    summary: dict[str, Any]
+
+
+class ScenarioInfo(BaseModel):
+    id: str
+    title: str
+    description: str
+    default_mass_kg: float
+    duration_s: float
+    dt_s: float
+
+
+class GradeOut(BaseModel):
+    t_s: list[float]
+    grade_sin: list[float]
+
+
+class PedalOut(BaseModel):
+    t_s: list[float]
+    pedal_pct: list[float]
+
+
+class BrakeOut(BaseModel):
+    t_s: list[float]
+    brake_pct: list[float]
+
+
+class ScenarioDetail(ScenarioInfo):
+    grade: GradeOut
+    pedal: PedalOut
+    brake: BrakeOut
+
+
+class MetricRow(BaseModel):
+    metric: str
+    values: dict[str, Any]
+    diff: dict[str, float | None]
+
+
+class Comparison(BaseModel):
+    runs: list[RunInfo]
+    t_s: list[float]
+    traces: dict[str, dict[str, list[float | None]]]
+    metrics: list[MetricRow]
+    shifts: dict[str, list[dict[str, Any]]]
+
+
+class SweepRequest(BaseModel):
+    """Body of ``POST /api/sweeps``: the grid is masses × peak grades × strategies (at most 2,000 runs)."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {"scenario": "hill-10deg", "calibration": "paper-default",
+                 "masses_kg": [6800, 14400, 22000], "peak_grades_deg": [4, 7, 10],
+                 "strategies": ["baseline", "adaptive"], "seed": 0, "noise": True},
+            ]
+        },
+    )
+
+    scenario: ScenarioId = "hill-10deg"
+    calibration: CalibrationName = "paper-default"
+    version: int | None = Field(None, ge=1, le=2**31 - 1)
+    masses_kg: list[MassKg] = Field(min_length=1, max_length=MAX_SWEEP_RUNS)
+    peak_grades_deg: list[Annotated[float, Field(ge=0.0, le=20.0, allow_inf_nan=False)]] = Field(
+        min_length=1, max_length=MAX_SWEEP_RUNS, description="peak of the hill, degrees (0–20)"
+    )
+    strategies: list[Strategy] = Field(default=["baseline", "adaptive"], min_length=1, max_length=2)
+    seed: int = Field(0, ge=0, le=2**32 - 1)
+    noise: bool = True
+
+    @field_validator("strategies")
+    @classmethod
+    def _unique(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError(f"strategies must not repeat: {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _bounded(self):
+        total = len(self.masses_kg) * len(self.peak_grades_deg) * len(self.strategies)
+        if total > MAX_SWEEP_RUNS:
+            raise ValueError(
+                f"masses_kg × peak_grades_deg × strategies = {len(self.masses_kg)} × "
+                f"{len(self.peak_grades_deg)} × {len(self.strategies)} = {total} runs exceeds the limit "
+                f"of {MAX_SWEEP_RUNS}"
+            )
+        return self
+
+    @property
+    def total(self) -> int:
+        return len(self.masses_kg) * len(self.peak_grades_deg) * len(self.strategies)
+
+
+class SweepCreated(BaseModel):
+    id: int
+    total: int
+
+
+class SweepCell(BaseModel):
+    strategy: str
+    mass_kg: float
+    peak_grade_deg: float
+    metrics: dict[str, Any]
+
+
+class SweepStatus(BaseModel):
+    id: int
+    status: Literal["queued", "running", "done", "failed"]
+    done: int
+    total: int
+    scenario: str
+    calibration: str
+    version: int | None
+    masses_kg: list[float]
+    peak_grades_deg: list[float]
+    strategies: list[str]
+    error: str | None = None
+    cells: list[SweepCell] | None = None
+
+
+class Health(BaseModel):
+    status: Literal["ok", "degraded"]
+    version: str
+    database: str
+    simulator: str
+    queued_simulations: int

@@ -1,0 +1,297 @@
+"""Parameter sweeps (masses × peak grades × strategies) in worker processes, with progress in the database.
+
+``SweepManager.submit`` validates the references (scenario, calibration version) at once — so a bad
+request fails with 404/422 before anything is queued — stores a ``SweepJob`` row and hands the job to a
+dispatcher thread.  The dispatcher runs one sweep at a time on a ``ProcessPoolExecutor`` (``spawn``
+context, ``sweep_workers`` processes), in chunks of cells; progress (``done``/``total``) is written to
+the job row, so any server process can answer ``GET /api/sweeps/{id}`` and stream its events.
+At most ``max_active_sweeps`` jobs are queued or running per process (503 beyond).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import multiprocessing
+import os
+import queue
+import threading
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from datetime import UTC, datetime
+
+from fastapi import HTTPException
+from sqlalchemy.engine import Engine
+from sqlmodel import Session, select
+
+from backend.services import scenarios as scen
+from backend.services.calibrations import CalibrationResolver
+from backend.services.schemas import SweepRequest
+from calib_store.runs import SweepJob
+
+log = logging.getLogger("shiftcal.sweeps")
+
+_PROGRESS_WRITE_S = 0.2
+
+
+class SweepQueueFull(Exception):
+    """Too many sweeps queued or running in this process."""
+
+    def __init__(self, limit: int) -> None:
+        super().__init__(f"sweep queue full ({limit} sweeps queued or running); retry later")
+        self.limit = limit
+
+
+# ---------------------------------------------------------------- worker-process side
+_WORKER_DATASETS: dict[str, object] = {}
+
+
+def _run_cells(scenario, dataset_json: str, dataset_hash: str, cells: list[tuple[str, float, float]],
+               seed: int, noise: bool) -> list[dict]:
+    """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) in a worker process; their metrics."""
+    from backend.sim import simulate
+    from backend.tcu.calibration import from_dataset
+    from calib_store.model import Dataset
+
+    tcu = _WORKER_DATASETS.get(dataset_hash)
+    if tcu is None:
+        tcu = from_dataset(Dataset.model_validate_json(dataset_json))
+        _WORKER_DATASETS.clear()
+        _WORKER_DATASETS[dataset_hash] = tcu
+    out = []
+    for strategy, mass_kg, peak_deg in cells:
+        sc = scen.with_peak_grade(scenario, peak_deg)
+        res = simulate(sc, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=tcu)
+        metrics = dict(res.summary.get("metrics", {}))
+        out.append({"strategy": strategy, "mass_kg": mass_kg, "peak_grade_deg": peak_deg,
+                    "metrics": _jsonable(metrics)})
+    return out
+
+
+def _jsonable(obj):
+    import numpy as np
+
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and obj != obj:  # NaN
+        return None
+    return obj
+
+
+# ---------------------------------------------------------------- server side
+@dataclass
+class _Pending:
+    job_id: int
+    scenario: object
+    dataset_json: str
+    dataset_hash: str
+    cells: list[tuple[str, float, float]]
+    seed: int
+    noise: bool
+
+
+def _now() -> datetime:
+    return datetime.now(UTC)
+
+
+def sweep_view(job: SweepJob) -> dict:
+    """``SweepStatus`` dict of a job row."""
+    req = json.loads(job.request_json)
+    out = {
+        "id": job.id, "status": job.status, "done": job.done, "total": job.total,
+        "scenario": req["scenario"], "calibration": req["calibration"], "version": req.get("version"),
+        "masses_kg": req["masses_kg"], "peak_grades_deg": req["peak_grades_deg"],
+        "strategies": req["strategies"], "error": job.error, "cells": None,
+    }
+    if job.status == "done" and job.result_json:
+        out["cells"] = json.loads(job.result_json)
+    return out
+
+
+class SweepManager:
+    """Queues sweeps and runs them in a process pool.
+
+    Parameters
+    ----------
+    engine : Engine
+        Database holding ``SweepJob`` rows.
+    workers : int
+        Worker processes; ``0`` runs the cells in the dispatcher thread (debugging only).
+    max_active : int
+        Sweeps queued or running in this process at most.
+    """
+
+    def __init__(self, engine: Engine, *, workers: int, max_active: int,
+                 resolver: CalibrationResolver | None = None) -> None:
+        self.engine = engine
+        self.workers = workers
+        self.max_active = max_active
+        self.resolver = resolver or CalibrationResolver()
+        self._queue: queue.Queue[_Pending] = queue.Queue()
+        self._active = 0
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._pool: ProcessPoolExecutor | None = None
+        self._thread = threading.Thread(target=self._loop, name="shiftcal-sweeps", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------ API side
+    def submit(self, req: SweepRequest) -> SweepJob:
+        """Validate references, store the job as ``queued`` and enqueue it (raises ``SweepQueueFull``)."""
+        base = scen.get_builtin(req.scenario)
+        for deg in req.peak_grades_deg:
+            try:
+                scen.with_peak_grade(base, deg)
+            except ValueError as exc:
+                raise HTTPException(422, f"peak_grades_deg: {exc}") from exc
+        with Session(self.engine) as session:
+            cal = self.resolver.resolve(session, req.calibration, req.version)
+        cal.tcu()  # 422 now if this version cannot drive the TCU
+        with self._lock:
+            if self._active >= self.max_active:
+                raise SweepQueueFull(self.max_active)
+            self._active += 1
+        try:
+            stored = req.model_dump(mode="json") | {"version": cal.version}
+            job = SweepJob(total=req.total, request_json=json.dumps(stored), owner_pid=os.getpid())
+            with Session(self.engine) as session:
+                session.add(job)
+                session.commit()
+                session.refresh(job)
+            cells = [(s, float(m), float(g)) for s in req.strategies for m in req.masses_kg
+                     for g in req.peak_grades_deg]
+            self._queue.put(_Pending(job.id, base, cal.dataset.model_dump_json(), cal.content_hash, cells,
+                                     req.seed, req.noise))
+            return job
+        except BaseException:
+            with self._lock:
+                self._active -= 1
+            raise
+
+    def get(self, job_id: int) -> SweepJob | None:
+        with Session(self.engine) as session:
+            return session.get(SweepJob, job_id)
+
+    # ------------------------------------------------------------ dispatcher
+    def _update(self, job_id: int, **fields) -> None:
+        with Session(self.engine) as session:
+            job = session.get(SweepJob, job_id)
+            if job is None:
+                return
+            for k, v in fields.items():
+                setattr(job, k, v)
+            job.updated_at = _now()
+            session.add(job)
+            session.commit()
+
+    def _get_pool(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(max_workers=self.workers,
+                                             mp_context=multiprocessing.get_context("spawn"))
+        return self._pool
+
+    def _loop(self) -> None:
+        while not self._stop.is_set():
+            try:
+                pending = self._queue.get(timeout=0.2)
+            except queue.Empty:
+                continue
+            try:
+                self._run(pending)
+            except Exception as exc:  # noqa: BLE001 - a failed sweep must not stop the dispatcher
+                log.exception("sweep %s failed", pending.job_id)
+                try:
+                    self._update(pending.job_id, status="failed", error=f"{type(exc).__name__}: {exc}")
+                except Exception:  # noqa: BLE001
+                    log.exception("could not record the failure of sweep %s", pending.job_id)
+            finally:
+                with self._lock:
+                    self._active -= 1
+
+    def _run(self, p: _Pending) -> None:
+        self._update(p.job_id, status="running", done=0)
+        total = len(p.cells)
+        n_workers = max(1, self.workers)
+        chunk = max(1, min(25, total // (n_workers * 8) or 1))
+        chunks = [p.cells[i : i + chunk] for i in range(0, total, chunk)]
+        results: dict[int, list[dict]] = {}
+        done = 0
+        last_write = 0.0
+        if self.workers <= 0:
+            for i, c in enumerate(chunks):
+                if self._stop.is_set():
+                    raise RuntimeError("server stopped")
+                results[i] = _run_cells(p.scenario, p.dataset_json, p.dataset_hash, c, p.seed, p.noise)
+                done += len(c)
+                if time.monotonic() - last_write > _PROGRESS_WRITE_S:
+                    self._update(p.job_id, done=done)
+                    last_write = time.monotonic()
+        else:
+            pool = self._get_pool()
+            futures: dict[Future, int] = {
+                pool.submit(_run_cells, p.scenario, p.dataset_json, p.dataset_hash, c, p.seed, p.noise): i
+                for i, c in enumerate(chunks)
+            }
+            pending = set(futures)
+            try:
+                while pending:
+                    finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                    if self._stop.is_set():
+                        raise RuntimeError("server stopped")
+                    for f in finished:
+                        results[futures[f]] = f.result()
+                        done += len(chunks[futures[f]])
+                    if finished and time.monotonic() - last_write > _PROGRESS_WRITE_S:
+                        self._update(p.job_id, done=done)
+                        last_write = time.monotonic()
+            finally:
+                for f in pending:
+                    f.cancel()
+        cells = [cell for i in range(len(chunks)) for cell in results[i]]
+        self._update(p.job_id, status="done", done=total, result_json=json.dumps(cells, allow_nan=False))
+
+    # ------------------------------------------------------------ lifecycle
+    def fail_orphans(self) -> None:
+        """Mark sweeps left queued/running by a process that no longer exists as failed."""
+        with Session(self.engine) as session:
+            jobs = session.exec(select(SweepJob).where(SweepJob.status.in_(["queued", "running"]))).all()
+            for job in jobs:
+                if job.owner_pid != os.getpid() and not _pid_alive(job.owner_pid):
+                    job.status = "failed"
+                    job.error = "the server process running this sweep stopped"
+                    job.updated_at = _now()
+                    session.add(job)
+            session.commit()
+
+    def shutdown(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=5)
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+        # anything still queued in this process will never run
+        while True:
+            try:
+                p = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            try:
+                self._update(p.job_id, status="failed", error="server stopped before the sweep ran")
+            except Exception:  # noqa: BLE001
+                log.exception("could not mark sweep %s failed", p.job_id)
+
+
+def _pid_alive(pid: int) -> bool:
+    if pid <= 0:
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True

@@ -1,0 +1,200 @@
+"""The simulation loop: plant + sensors + TCU (schedule, estimators, adaptive offset) + AMT.
+
+One numba-compiled loop calls the same small compiled functions that each concept module exposes
+(``vehicle.step_speed``, ``motor.max_torque_nm``, ``amt.amt_step``, ``schedule.decide_gear``,
+``estimators.estimator_step``, ``adaptive.offset_kmh``): there is one implementation of the model,
+readable per concept, compiled once (cached on disk) and run without Python overhead per step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from backend.sim.amt import (
+    A_FROM,
+    A_PHASE,
+    A_PUSH,
+    A_SEL,
+    A_TO,
+    AMT_STATE_SIZE,
+    IN_GEAR,
+    SYNC,
+    amt_init,
+    amt_start_shift,
+    amt_step,
+    phase_in_neutral,
+)
+from backend.sim.motor import RPM_PER_RADPS, max_torque_nm
+from backend.sim.vehicle import G_MPS2, aero_force_n, step_speed, wheel_force_n
+from backend.tcu.adaptive import level, offset_kmh
+from backend.tcu.estimators import (
+    E_GRADE,
+    E_GRADE_MODEL,
+    E_GRADE_TABLE,
+    E_MASS,
+    EST_STATE_SIZE,
+    estimator_init,
+    estimator_step,
+)
+from backend.tcu.schedule import decide_gear, shift_points_kmh
+
+COLUMNS = (
+    "t_s", "speed_kmh", "accel_mps2", "pedal_pct", "brake_pct", "gear", "target_gear", "shift_phase",
+    "motor_speed_rpm", "motor_torque_nm", "grade_sin", "mass_kg", "lever_push_mm", "lever_select_mm",
+    "valve_push_ma", "valve_select_ma", "distance_m", "wheel_force_n", "speed_meas_kmh", "torque_meas_nm",
+    "mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_level",
+    "grade_level", "shift_offset_kmh", "upshift_point_kmh", "downshift_point_kmh",
+)
+COL = {name: i for i, name in enumerate(COLUMNS)}
+(C_T, C_V, C_A, C_PED, C_BRK, C_GEAR, C_TGT, C_PHASE, C_WM, C_TM, C_GRADE, C_MASS, C_PUSH, C_SEL,
+ C_VPUSH, C_VSEL, C_X, C_FT, C_VMEAS, C_TMEAS, C_MEST, C_GEST, C_GEST_T, C_GEST_M, C_MLVL, C_GLVL,
+ C_OFF, C_UP, C_DN) = range(len(COLUMNS))
+
+ENERGY_TERMS = ("motor_traction_j", "motor_regen_j", "driveline_loss_j", "rolling_j", "aero_j",
+                "brake_j", "potential_j", "kinetic_j", "rotor_j")
+(W_TRAC, W_REGEN, W_DRIVELINE, W_ROLL, W_AERO, W_BRAKE, W_POT, W_KIN, W_ROTOR) = range(len(ENERGY_TERMS))
+
+
+@njit(cache=True)
+def _quantize(x, step):
+    return x if step <= 0.0 else np.round(x / step) * step
+
+
+@njit(cache=True)
+def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct, noise, out, energy):
+    """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``."""
+    n = grade_sin.size
+    amt = np.zeros(AMT_STATE_SIZE)
+    amt_init(amt, cal.amt, 1)
+    est = np.zeros(EST_STATE_SIZE)
+    estimator_init(est, cal.estimator, cal.vehicle)
+    # the torque read at step k was sent at step k - delay (at least one step: the TCU reads the
+    # network before the motor answers in the same step)
+    delay = max(int(np.round(sens.torque_delay_s / dt_s)), 1)
+    torque_hist = np.zeros(delay)
+    rw = veh.wheel_radius_m
+    v = 0.0
+    x = 0.0
+    motor_w = 0.0
+    motor_torque = 0.0
+    speed_f = 0.0
+    t_in_gear = cal.schedule.min_time_in_gear_s
+    k_speed = dt_s / (cal.schedule.speed_filter_s + dt_s)
+    sync_rate = cal.amt.sync_rate_rpmps / RPM_PER_RADPS
+    nominal_top_kmh = np.empty(3)
+    for g in range(3):
+        nominal_top_kmh[g] = (cal.vehicle.motor_max_speed_rpm / RPM_PER_RADPS * cal.vehicle.wheel_radius_m
+                              / (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive) * 3.6)
+    energy[:] = 0.0
+    for k in range(n):
+        sin_a = grade_sin[k]
+        ped = pedal_pct[k]
+        brk = brake_pct[k]
+        # ---- sensors (what the TCU sees) ----
+        v_meas = _quantize(v * 3.6 + sens.speed_noise_kmh * noise[0, k], sens.speed_resolution_kmh)
+        torque_meas = _quantize(torque_hist[k % delay] + sens.torque_noise_nm * noise[1, k],
+                                sens.torque_resolution_nm)
+        # ---- TCU: estimators ----
+        phase = int(amt[A_PHASE])
+        gear = int(amt[A_FROM])
+        estimator_step(est, cal.estimator, cal.vehicle, v_meas, torque_meas, gear, phase == IN_GEAR, brk, dt_s)
+        mass_est = est[E_MASS]
+        grade_est = est[E_GRADE]
+        # ---- TCU: shift points and decision ----
+        up12, up23, dn21, dn32 = shift_points_kmh(cal.schedule, ped)
+        offset = 0.0
+        if adaptive_on:
+            offset = offset_kmh(cal.adaptive, mass_est, grade_est)
+            w = cal.adaptive.line_weights
+            up12 += w[0] * offset
+            up23 += w[1] * offset
+            dn21 += w[2] * offset
+            dn32 += w[3] * offset
+            margin = cal.adaptive.gear_speed_margin
+            up12 = min(up12, margin * nominal_top_kmh[0])
+            up23 = min(up23, margin * nominal_top_kmh[1])
+            dn21 = min(dn21, up12 - 1.0)
+            dn32 = min(dn32, up23 - 1.0)
+        speed_f += k_speed * (v_meas - speed_f)
+        if phase == IN_GEAR:
+            t_in_gear += dt_s
+            if t_in_gear >= cal.schedule.min_time_in_gear_s:
+                target = decide_gear(gear, speed_f, up12, up23, dn21, dn32)
+                if target != gear:
+                    amt_start_shift(amt, target)
+                    t_in_gear = 0.0
+        # ---- AMT execution ----
+        to_gear = int(amt[A_TO])
+        target_w = v * veh.gear_ratios[to_gear - 1] * veh.final_drive / rw
+        sync_err_rpm = abs(motor_w - target_w) * RPM_PER_RADPS
+        phase_exec = amt[A_PHASE]  # the phase this step executes (recorded with its valve currents)
+        factor, valve_push, valve_sel = amt_step(amt, cal.amt, dt_s, sync_err_rpm)
+        gear_now = int(amt[A_FROM])
+        ratio = veh.gear_ratios[gear_now - 1] * veh.final_drive
+        # ---- motor and plant ----
+        brake_n = brk / 100.0 * veh.max_brake_torque_nm / rw
+        if phase_in_neutral(phase_exec):
+            traction = 0.0
+            if int(phase_exec) == SYNC:
+                dw = min(max(target_w - motor_w, -sync_rate * dt_s), sync_rate * dt_s)
+                motor_torque = mot.inertia_kgm2 * dw / dt_s
+                energy[W_ROTOR] += 0.5 * mot.inertia_kgm2 * ((motor_w + dw) ** 2 - motor_w ** 2)
+                p_motor = motor_torque * (motor_w + 0.5 * dw)
+                motor_w += dw
+            else:
+                motor_torque = 0.0
+                p_motor = 0.0
+            v_new, acc = step_speed(veh, v, 0.0, brake_n, sin_a, dt_s)
+        else:
+            motor_w = v * ratio / rw
+            motor_torque = ped / 100.0 * max_torque_nm(mot, motor_w) * factor
+            traction = wheel_force_n(veh, motor_torque, ratio)
+            v_new, acc = step_speed(veh, v, traction, brake_n, sin_a, dt_s)
+            p_motor = motor_torque * 0.5 * (v + v_new) * ratio / rw
+            energy[W_DRIVELINE] += (p_motor - traction * 0.5 * (v + v_new)) * dt_s
+        v_mid = 0.5 * (v + v_new)
+        if p_motor >= 0.0:
+            energy[W_TRAC] += p_motor * dt_s
+        else:
+            energy[W_REGEN] += p_motor * dt_s
+        cos_a = np.sqrt(1.0 - sin_a * sin_a)
+        energy[W_AERO] += aero_force_n(veh, v) * v_mid * dt_s
+        energy[W_POT] += veh.mass_kg * G_MPS2 * sin_a * v_mid * dt_s
+        energy[W_KIN] += 0.5 * veh.mass_kg * (v_new * v_new - v * v)
+        # rolling resistance and brakes (Coulomb forces) absorb their force times the distance
+        energy[W_ROLL] += veh.mass_kg * G_MPS2 * veh.roll_coeff * cos_a * abs(v_mid) * dt_s
+        energy[W_BRAKE] += brake_n * abs(v_mid) * dt_s
+        torque_hist[k % delay] = motor_torque
+        # ---- record ----
+        out[C_T, k] = k * dt_s
+        out[C_V, k] = v * 3.6
+        out[C_A, k] = acc
+        out[C_PED, k] = ped
+        out[C_BRK, k] = brk
+        out[C_GEAR, k] = gear_now
+        out[C_TGT, k] = amt[A_TO]
+        out[C_PHASE, k] = phase_exec
+        out[C_WM, k] = motor_w * RPM_PER_RADPS
+        out[C_TM, k] = motor_torque
+        out[C_GRADE, k] = sin_a
+        out[C_MASS, k] = veh.mass_kg
+        out[C_PUSH, k] = amt[A_PUSH]
+        out[C_SEL, k] = amt[A_SEL]
+        out[C_VPUSH, k] = valve_push
+        out[C_VSEL, k] = valve_sel
+        out[C_X, k] = x
+        out[C_FT, k] = traction
+        out[C_VMEAS, k] = v_meas
+        out[C_TMEAS, k] = torque_meas
+        out[C_MEST, k] = mass_est
+        out[C_GEST, k] = grade_est
+        out[C_GEST_T, k] = est[E_GRADE_TABLE]
+        out[C_GEST_M, k] = est[E_GRADE_MODEL]
+        out[C_MLVL, k] = level(cal.adaptive.mass_bounds_kg, mass_est)
+        out[C_GLVL, k] = level(cal.adaptive.grade_bounds_sin, grade_est)
+        out[C_OFF, k] = offset
+        out[C_UP, k] = up12 if gear_now == 1 else (up23 if gear_now == 2 else np.nan)
+        out[C_DN, k] = np.nan if gear_now == 1 else (dn21 if gear_now == 2 else dn32)
+        x += v_mid * dt_s
+        v = v_new

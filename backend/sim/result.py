@@ -1,0 +1,111 @@
+"""Simulation results: the trace, the shift list and the summary metrics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from backend.sim.estimation_metrics import estimation_metrics
+
+HUNTING_WINDOW_S = 20.0
+HILL_GRADE_SIN = 0.067
+
+
+@dataclass(frozen=True)
+class Shift:
+    """A shift as the TCU commanded it: start time, gears and vehicle speed at the command."""
+
+    t_s: float
+    from_gear: int
+    to_gear: int
+    speed_kmh: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"t_s": round(self.t_s, 4), "from_gear": self.from_gear, "to_gear": self.to_gear,
+                "speed_kmh": round(self.speed_kmh, 3)}
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    """What ``backend.sim.simulate`` returns.
+
+    Attributes
+    ----------
+    trace : dict[str, numpy.ndarray]
+        One array per column (``t_s``, ``speed_kmh``, ``gear``...), all of the same length.
+    summary : dict
+        JSON-ready: ``scenario``, ``strategy``, ``mass_kg``, ``duration_s``, ``dt_s``, ``shifts``,
+        ``metrics``.
+    shifts : list[Shift]
+    energy_j : dict[str, float]
+        Energy terms of the run (motor traction and regeneration, losses, potential, kinetic), J.
+    """
+
+    trace: dict[str, np.ndarray]
+    summary: dict[str, Any]
+    shifts: list[Shift] = field(default_factory=list)
+    energy_j: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def metrics(self) -> dict[str, Any]:
+        """``summary["metrics"]``."""
+        return self.summary["metrics"]
+
+    def to_csv(self, path, columns: list[str] | None = None) -> None:
+        """Write the trace as CSV (one row per step)."""
+        cols = columns or list(self.trace)
+        data = np.column_stack([self.trace[c] for c in cols])
+        np.savetxt(path, data, delimiter=",", header=",".join(cols), comments="", fmt="%.6g")
+
+
+def detect_shifts(trace: dict[str, np.ndarray]) -> list[Shift]:
+    """Shifts from the trace: each start of a shift phase (0 → non-zero)."""
+    phase = trace["shift_phase"]
+    starts = np.nonzero((phase[1:] != 0) & (phase[:-1] == 0))[0] + 1
+    if phase.size and phase[0] != 0:
+        starts = np.concatenate([[0], starts])
+    return [Shift(float(trace["t_s"][i]), int(trace["gear"][i]), int(trace["target_gear"][i]),
+                  float(trace["speed_kmh"][i])) for i in starts]
+
+
+def hunting_count(shifts: list[Shift], window_s: float = HUNTING_WINDOW_S) -> int:
+    """Number of shifts that undo the previous shift within ``window_s`` (e.g. 1→2 then 2→1)."""
+    n = 0
+    for prev, cur in zip(shifts, shifts[1:], strict=False):
+        if cur.from_gear == prev.to_gear and cur.to_gear == prev.from_gear and cur.t_s - prev.t_s <= window_s:
+            n += 1
+    return n
+
+
+def _r(x: float, nd: int = 4) -> float | None:
+    return None if x is None or not np.isfinite(x) else round(float(x), nd)
+
+
+def compute_metrics(trace: dict[str, np.ndarray], shifts: list[Shift], energy_j: dict[str, float],
+                    dt_s: float) -> dict[str, Any]:
+    """Summary metrics of a run (see the keys); values are plain floats/ints or ``None``."""
+    speed = trace["speed_kmh"]
+    hill = trace["grade_sin"] > HILL_GRADE_SIN
+    gear = trace["gear"]
+    j_per_kwh = 3.6e6
+    metrics: dict[str, Any] = {
+        "shift_count": len(shifts),
+        "upshift_count": sum(s.to_gear > s.from_gear for s in shifts),
+        "downshift_count": sum(s.to_gear < s.from_gear for s in shifts),
+        "hunting_count": hunting_count(shifts),
+        "min_speed_kmh": _r(speed[hill].min()) if hill.any() else None,
+        "hill_time_s": _r(hill.sum() * dt_s, 3),
+        "climb_distance_m": _r(float(np.sum(trace["speed_kmh"][hill] / 3.6) * dt_s), 2) if hill.any() else None,
+        "final_speed_kmh": _r(speed[-1]),
+        "max_speed_kmh": _r(speed.max()),
+        "distance_m": _r(trace["distance_m"][-1] + speed[-1] / 3.6 * dt_s, 2),
+        "energy_kwh": _r((energy_j["motor_traction_j"] + energy_j["motor_regen_j"]) / j_per_kwh, 5),
+        "energy_traction_kwh": _r(energy_j["motor_traction_j"] / j_per_kwh, 5),
+        "energy_regen_kwh": _r(energy_j["motor_regen_j"] / j_per_kwh, 5),
+        "time_in_gear_s": {str(g): _r(float(np.sum(gear == g)) * dt_s, 3) for g in (1, 2, 3)},
+        "first_upshift_12_s": next((_r(s.t_s, 3) for s in shifts if (s.from_gear, s.to_gear) == (1, 2)), None),
+    }
+    metrics.update(estimation_metrics(trace, dt_s))
+    return metrics

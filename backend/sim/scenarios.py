@@ -1,0 +1,152 @@
+"""Driving scenarios: road gradient, pedal and brake profiles, mass, duration and step.
+
+Built-in scenarios (by id):
+
+``throttle-ramp`` (Fig. 2)
+    Flat road, 22,000 kg. The truck stands until 18 s, the pedal then rises steadily 0 → 100 % until
+    65 s, is released, and the driver brakes at 13 % from 67 s. The paper gives only the shift times
+    (1→2 ≈ 30 s, 2→3 ≈ 52 s, downshifts ≈ 92 s and 100 s); this profile was chosen to reproduce
+    them with the default schedule (it gives 30.1 s, 51.2 s, 93.4 s, 100.7 s).
+``estimator-hill`` (Fig. 5)
+    sin α 0 until 5 s, rising to 0.1744 (10°) at 20 s, held 10 s, falling to 0.0872 (5°) at 40 s,
+    then held; 14,400 kg (the paper also runs it at 6,800 kg).
+``estimator-flat`` (Fig. 8)
+    The estimator hill's pedal profile on a flat road, 22,000 kg.
+``hill-10deg`` (Fig. 14)
+    sin α 0 until 5 s, rising to 0.1744 at 20 s, held 5 s, falling to 0 at 40 s; 22,000 kg.
+
+The paper does not give the pedal of its hill runs. Chosen: a gentle launch, 0 → 20 % in 5 s, then
+up to 80 % at 12 s, held (the driver of the paper "changes the pedal" but never floors it — the truck
+still slows on the hill in 1st gear). It reproduces experiment 1's timing: 1→2 at about 11 s. With
+80 % a 22 t truck climbs 10° in 1st gear at about 12 km/h, while 2nd gear gives only 27.3 kN at the
+wheel against 38.5 kN of grade and rolling resistance: the baseline's early upshift makes it slow
+down to the 2→1 line, as in experiment 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from backend.sim.driver import Profile, constant
+
+MAX_DURATION_S = 3600.0
+MIN_DT_S, MAX_DT_S = 0.001, 0.1
+MAX_GRADE_SIN = 0.35
+MASS_RANGE_KG = (1000.0, 60000.0)
+SIN_10DEG = 0.1744
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A driving scenario.
+
+    Attributes
+    ----------
+    id, title, description : str
+        Identification (custom scenarios may use any id).
+    duration_s, dt_s : float
+        Simulated time and step (at most 3,600 s; step 1–100 ms).
+    mass_kg : float
+        Default vehicle mass (``simulate(mass_kg=...)`` overrides it).
+    grade : Profile
+        Road gradient as sin α over time (positive uphill).
+    pedal, brake : Profile
+        Accelerator and brake pedal, % over time.
+    """
+
+    id: str
+    title: str
+    duration_s: float
+    mass_kg: float
+    grade: Profile
+    pedal: Profile
+    brake: Profile = field(default_factory=lambda: constant(0.0))
+    dt_s: float = 0.01
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.duration_s <= MAX_DURATION_S):
+            raise ValueError(f"duration_s must be in (0, {MAX_DURATION_S:g}] s, got {self.duration_s:g}")
+        if not (MIN_DT_S - 1e-12 <= self.dt_s <= MAX_DT_S + 1e-12):
+            raise ValueError(f"dt_s must be between {MIN_DT_S:g} and {MAX_DT_S:g} s, got {self.dt_s:g}")
+        if not (MASS_RANGE_KG[0] <= self.mass_kg <= MASS_RANGE_KG[1]):
+            raise ValueError(f"mass_kg must be in [{MASS_RANGE_KG[0]:g}, {MASS_RANGE_KG[1]:g}], got {self.mass_kg:g}")
+        if np.any(np.abs(self.grade.values) > MAX_GRADE_SIN):
+            raise ValueError(f"grade: |sin α| must be at most {MAX_GRADE_SIN}")
+        for name, prof in (("pedal", self.pedal), ("brake", self.brake)):
+            v = np.asarray(prof.values)
+            if np.any(v < 0) or np.any(v > 100):
+                raise ValueError(f"{name}: values must be within 0..100 %")
+
+    @property
+    def n_steps(self) -> int:
+        """Number of simulation steps."""
+        return int(round(self.duration_s / self.dt_s))
+
+    @classmethod
+    def custom(cls, *, duration_s: float, mass_kg: float, grade_t_s, grade_sin, pedal_t_s, pedal_pct,
+               brake_t_s=(0.0,), brake_pct=(0.0,), dt_s: float = 0.01, id: str = "custom",
+               title: str = "Custom scenario", description: str = "") -> Scenario:
+        """A custom scenario from breakpoint lists; ``ValueError`` naming the bad field."""
+        return cls(id=id, title=title, description=description, duration_s=float(duration_s),
+                   dt_s=float(dt_s), mass_kg=float(mass_kg),
+                   grade=Profile.of(grade_t_s, grade_sin, name="grade", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN),
+                   pedal=Profile.of(pedal_t_s, pedal_pct, name="pedal", lo=0.0, hi=100.0),
+                   brake=Profile.of(brake_t_s, brake_pct, name="brake", lo=0.0, hi=100.0))
+
+    def with_peak_grade(self, peak_sin: float) -> Scenario:
+        """The same scenario with its gradient profile scaled to a peak of ``peak_sin``."""
+        g = np.asarray(self.grade.values)
+        peak = float(np.max(np.abs(g)))
+        scale = 0.0 if peak == 0 else peak_sin / peak
+        grade = Profile(self.grade.t_s, tuple((g * scale).tolist()))
+        return Scenario(id=self.id, title=self.title, duration_s=self.duration_s, dt_s=self.dt_s,
+                        mass_kg=self.mass_kg, grade=grade, pedal=self.pedal, brake=self.brake,
+                        description=self.description)
+
+
+_HILL_PEDAL = Profile((0.0, 5.0, 12.0), (0.0, 20.0, 80.0))
+
+SCENARIOS: dict[str, Scenario] = {
+    s.id: s
+    for s in (
+        Scenario(
+            id="hill-10deg", title="10° hill (Fig. 14), 22 t",
+            description="sin α 0 until 5 s, 0.1744 (10°) at 20 s, held 5 s, back to 0 at 40 s; pedal 80 %",
+            duration_s=60.0, mass_kg=22_000.0,
+            grade=Profile((0.0, 5.0, 20.0, 25.0, 40.0), (0.0, 0.0, SIN_10DEG, SIN_10DEG, 0.0)),
+            pedal=_HILL_PEDAL),
+        Scenario(
+            id="throttle-ramp", title="Throttle ramp on a flat road (Fig. 2)",
+            description="pedal 0→100 % from 18 s to 65 s, released, braking 13 % from 67 s; 22 t",
+            duration_s=110.0, mass_kg=22_000.0,
+            grade=constant(0.0),
+            pedal=Profile((0.0, 18.0, 65.0, 66.0), (0.0, 0.0, 100.0, 0.0)),
+            brake=Profile((0.0, 66.0, 67.0), (0.0, 0.0, 13.0))),
+        Scenario(
+            id="estimator-hill", title="Estimator hill (Fig. 5)",
+            description="sin α 0 until 5 s, 10° at 20 s held 10 s, 5° from 40 s; pedal 80 %",
+            duration_s=60.0, mass_kg=14_400.0,
+            grade=Profile((0.0, 5.0, 20.0, 30.0, 40.0), (0.0, 0.0, SIN_10DEG, SIN_10DEG, 0.0872)),
+            pedal=_HILL_PEDAL),
+        Scenario(
+            id="estimator-flat", title="Estimator pedal on a flat road (Fig. 8), 22 t",
+            description="the estimator hill's pedal profile on a flat road",
+            duration_s=60.0, mass_kg=22_000.0, grade=constant(0.0), pedal=_HILL_PEDAL),
+    )
+}
+
+
+def list_scenarios() -> list[Scenario]:
+    """The built-in scenarios, the 10° hill first."""
+    return list(SCENARIOS.values())
+
+
+def get_scenario(scenario_id: str) -> Scenario:
+    """The built-in scenario ``scenario_id``; ``KeyError`` listing the known ids otherwise."""
+    try:
+        return SCENARIOS[scenario_id]
+    except KeyError:
+        raise KeyError(f"unknown scenario {scenario_id!r}; known: {', '.join(SCENARIOS)}") from None

@@ -1,0 +1,107 @@
+"""``simulate()``: run a scenario with the TCU in the loop and return a ``SimulationResult``."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from backend.sim import kernel
+from backend.sim.motor import PAPER_MOTOR, MotorParams
+from backend.sim.result import SimulationResult, compute_metrics, detect_shifts
+from backend.sim.scenarios import Scenario, get_scenario
+from backend.sim.sensors import DEFAULT_SENSORS, SensorParams, noise_samples
+from backend.sim.vehicle import PAPER_VEHICLE, VehicleParams
+from backend.tcu.calibration import TcuCalibration, default_calibration, from_dataset
+from calib_store.model import Dataset
+
+STRATEGIES = ("baseline", "adaptive")
+Strategy = Literal["baseline", "adaptive"]
+
+
+def resolve_calibration(calibration: TcuCalibration | Dataset | None) -> TcuCalibration:
+    """The typed calibration for ``calibration`` (``None``: ``paper-default``)."""
+    if calibration is None:
+        return default_calibration()
+    if isinstance(calibration, TcuCalibration):
+        return calibration
+    if isinstance(calibration, Dataset):
+        return from_dataset(calibration)
+    raise TypeError(f"calibration must be a Dataset, a TcuCalibration or None, not {type(calibration).__name__}")
+
+
+def simulate(
+    scenario: str | Scenario,
+    *,
+    strategy: Strategy = "baseline",
+    mass_kg: float | None = None,
+    seed: int = 0,
+    noise: bool = True,
+    calibration: TcuCalibration | Dataset | None = None,
+    vehicle: VehicleParams | None = None,
+    motor: MotorParams | None = None,
+    sensors: SensorParams | None = None,
+) -> SimulationResult:
+    """Simulate ``scenario`` with the TCU in the loop.
+
+    Parameters
+    ----------
+    scenario : str or Scenario
+        A built-in scenario id (``"hill-10deg"``...) or a custom ``Scenario``.
+    strategy : {"baseline", "adaptive"}
+        ``baseline``: the economic schedule; ``adaptive``: plus the fuzzy offset from the estimated
+        mass and gradient. The estimators run in both.
+    mass_kg : float, optional
+        Vehicle mass, kg (default: the scenario's).
+    seed : int
+        Seed of the sensor noise; the same seed gives the identical trace.
+    noise : bool
+        ``False``: ideal sensors (no noise, no quantisation; the network delay remains).
+    calibration : Dataset or TcuCalibration, optional
+        The TCU calibration (default: ``paper-default``).
+    vehicle, motor, sensors : optional
+        Plant and sensor parameters (defaults: Table 1, ``PAPER_MOTOR``, ``DEFAULT_SENSORS``);
+        ``vehicle.mass_kg`` is replaced by ``mass_kg``.
+
+    Returns
+    -------
+    SimulationResult
+    """
+    scn = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    if not isinstance(scn, Scenario):
+        raise TypeError("scenario must be a scenario id or a Scenario")
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
+    cal = resolve_calibration(calibration)
+    mass = float(scn.mass_kg if mass_kg is None else mass_kg)
+    if not (1000.0 <= mass <= 60000.0) or not np.isfinite(mass):
+        raise ValueError(f"mass_kg must be within 1000..60000 kg, got {mass_kg}")
+    veh = (vehicle or PAPER_VEHICLE)._replace(mass_kg=mass)
+    veh = veh._replace(gear_ratios=np.asarray(veh.gear_ratios, dtype=np.float64))
+    sens = sensors or DEFAULT_SENSORS
+    if not noise:
+        sens = sens._replace(speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0,
+                             torque_resolution_nm=0.0)
+    n = scn.n_steps
+    dt = scn.dt_s
+    t = np.arange(n) * dt
+    out = np.empty((len(kernel.COLUMNS), n))
+    energy = np.zeros(len(kernel.ENERGY_TERMS))
+    kernel.run(veh, motor or PAPER_MOTOR, sens, cal, strategy == "adaptive", dt,
+               scn.grade.sample(t), scn.pedal.sample(t), scn.brake.sample(t),
+               noise_samples(seed, n), out, energy)
+    trace = dict(zip(kernel.COLUMNS, out, strict=True))
+    energy_j = dict(zip(kernel.ENERGY_TERMS, energy.tolist(), strict=True))
+    shifts = detect_shifts(trace)
+    summary = {
+        "scenario": scn.id,
+        "strategy": strategy,
+        "mass_kg": mass,
+        "duration_s": scn.duration_s,
+        "dt_s": dt,
+        "seed": seed,
+        "noise": noise,
+        "shifts": [s.as_dict() for s in shifts],
+        "metrics": compute_metrics(trace, shifts, energy_j, dt),
+    }
+    return SimulationResult(trace=trace, summary=summary, shifts=shifts, energy_j=energy_j)

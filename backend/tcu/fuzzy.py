@@ -1,0 +1,314 @@
+"""Fuzzy shift-point offset (section 4): estimated mass and gradient → offset of the economic shift points.
+
+A Mamdani system defined with scikit-fuzzy: triangular sets ``S/M/B`` on mass and on gradient,
+``VS/S/M/B/VB`` on the offset, the 3×3 rule table of Table 2, ``min`` for AND and implication,
+``max`` for aggregation, centroid defuzzification.  Everything about it is calibration data
+(``Dataset.fuzzy``, a :class:`calib_store.model.FuzzySystem`); the defaults are
+:func:`default_fuzzy_system`.
+
+Two evaluations that agree:
+
+* :func:`control_system` builds the reference ``skfuzzy.control.ControlSystem`` from a
+  ``FuzzySystem`` (its universes are sampled at the system's ``output_resolution`` and contain every
+  set breakpoint, so the sampled triangles are the exact ones);
+* :func:`evaluate` is the vectorised evaluation used to compile the map: memberships with
+  ``skfuzzy.trimf`` and the centroid of the aggregated (piecewise-linear) output set integrated
+  exactly — between all its kinks, which are known in closed form.  ``compute()`` of the control
+  system approximates the same integral on its sampled universe; both agree to about 1e-4 km/h.
+
+:func:`compile_offset_map` evaluates the system on a grid into the map ``FZY_OffsetMap`` (mass axis ×
+gradient axis, km/h, ``derived``), which the TCU interpolates bilinearly every step
+(``backend.tcu.adaptive.offset_kmh``): a TCU does not run a fuzzy engine every 10 ms.  The grid
+holds every set breakpoint (where the surface has kinks) plus a uniform refinement; with the default
+system the bilinear interpolation stays within 0.05 km/h of ``compute()`` everywhere (largest error
+on 20,000 random points ≈ 0.02 km/h).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from backend.tcu.params import table_map
+from calib_store.model import Dataset, FuzzySet, FuzzySystem, FuzzyVariable, Parameter
+
+GROUP = "AdaptiveShift"
+OFFSET_MAP = "FZY_OffsetMap"
+MAP_MASS_POINTS = 25
+"""Uniform points of the map's mass axis (the set breakpoints are added to them)."""
+MAP_GRADE_POINTS = 33
+"""Uniform points of the map's gradient axis (the set breakpoints are added to them)."""
+INPUT_RESOLUTION = {"mass": 10.0, "grade": 1e-4}
+"""Sampling step of the input universes of the reference ``skfuzzy.control`` system (kg, sin α)."""
+
+
+def default_fuzzy_system() -> FuzzySystem:
+    """The paper's fuzzy system (Figs. 9–11, Table 2) with ShiftCal's documented choices.
+
+    Mass on [6,800, 22,000] kg: ``S`` (6,800, 6,800, 14,400), ``M`` (9,000, 14,400, 19,800),
+    ``B`` (14,400, 22,000, 22,000).  Gradient on [0, 0.2] sin α: ``S`` (0, 0, 0.1),
+    ``M`` (0.03, 0.1, 0.17), ``B`` (0.1, 0.2, 0.2).  The sets peak at the centres of the paper's
+    universes; the feet of the ``M`` sets are pulled in (9,000 kg, 0.03 sin α) so that the corner
+    below 9,000 kg and 0.03 sin α fires the ``S``/``S`` rule alone: there the offset is exactly the
+    centroid of ``VS``, 0 km/h, whatever the noise of the estimates (an unloaded truck on a flat road
+    keeps the economic schedule; the estimators' errors at 6.8 t are within ±200 kg and
+    ±0.015 sin α).  ``B`` keeps its foot at 14,400 kg and 0.1 sin α.
+
+    Offset on [-4, 20] km/h (not given in the paper): ``VS`` (-4, 0, 4) centred on 0, then one set
+    every 4 km/h up to ``VB`` (12, 16, 20).  With the rule table this gives 8 km/h for a loaded truck
+    on a flat road (its 1→2 point at 80 % pedal moves from 18 to 26 km/h, reached on the 10° hill
+    only once the hill has eased, at about 38 s as in the paper) and 16 km/h at 22 t on a 0.2 slope.
+    ``output_resolution`` 0.05 km/h is the sampling step of the reference control system's output
+    universe.
+    """
+    mass = FuzzyVariable(name="mass", unit="kg", universe=(6800.0, 22000.0), sets=[
+        FuzzySet(name="S", a=6800.0, b=6800.0, c=14400.0),
+        FuzzySet(name="M", a=9000.0, b=14400.0, c=19800.0),
+        FuzzySet(name="B", a=14400.0, b=22000.0, c=22000.0),
+    ])
+    grade = FuzzyVariable(name="grade", unit="sin", universe=(0.0, 0.2), sets=[
+        FuzzySet(name="S", a=0.0, b=0.0, c=0.1),
+        FuzzySet(name="M", a=0.03, b=0.1, c=0.17),
+        FuzzySet(name="B", a=0.1, b=0.2, c=0.2),
+    ])
+    offset = FuzzyVariable(name="offset", unit="km/h", universe=(-4.0, 20.0), sets=[
+        FuzzySet(name="VS", a=-4.0, b=0.0, c=4.0),
+        FuzzySet(name="S", a=0.0, b=4.0, c=8.0),
+        FuzzySet(name="M", a=4.0, b=8.0, c=12.0),
+        FuzzySet(name="B", a=8.0, b=12.0, c=16.0),
+        FuzzySet(name="VB", a=12.0, b=16.0, c=20.0),
+    ])
+    rules = [["VS", "S", "M"], ["S", "M", "B"], ["M", "B", "VB"]]
+    return FuzzySystem(mass=mass, grade=grade, offset=offset, rules=rules, output_resolution=0.05)
+
+
+# ---------------------------------------------------------------- validation
+def validate(fs: FuzzySystem) -> None:
+    """Check that ``fs`` is a usable Mamdani system.
+
+    Raises
+    ------
+    ValueError
+        Naming the variable, set or rule cell: a universe with ``lo >= hi``, a set with
+        ``a <= b <= c`` violated or outside its universe's reach, duplicate set names, input
+        universes not covered by the sets (some input would fire no rule), a rule table that is
+        not ``len(grade.sets)`` rows × ``len(mass.sets)`` columns or names an unknown output set,
+        a non-positive output resolution.
+    """
+    for key, var in (("mass", fs.mass), ("grade", fs.grade), ("offset", fs.offset)):
+        lo, hi = (float(v) for v in var.universe)
+        if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+            raise ValueError(f"fuzzy.{key}.universe: need lo < hi, got {var.universe}")
+        if not var.sets:
+            raise ValueError(f"fuzzy.{key}.sets: no sets")
+        names = [s.name for s in var.sets]
+        if len(set(names)) != len(names):
+            raise ValueError(f"fuzzy.{key}.sets: duplicate set names {names}")
+        for s in var.sets:
+            if not (s.a <= s.b <= s.c) or not np.all(np.isfinite([s.a, s.b, s.c])):
+                raise ValueError(f"fuzzy.{key}.sets[{s.name}]: need a <= b <= c, got ({s.a}, {s.b}, {s.c})")
+            if s.c < lo or s.a > hi:
+                raise ValueError(f"fuzzy.{key}.sets[{s.name}]: ({s.a}, {s.b}, {s.c}) lies outside the "
+                                 f"universe [{lo}, {hi}]")
+        if key != "offset":
+            x = _axis_points(var, 2001)
+            if np.any(_memberships(var, x).max(axis=0) <= 0.0):
+                bad = x[np.argmax(_memberships(var, x).max(axis=0) <= 0.0)]
+                raise ValueError(f"fuzzy.{key}.sets: the sets do not cover the universe (no set at {bad:g})")
+    if len(fs.rules) != len(fs.grade.sets) or any(len(r) != len(fs.mass.sets) for r in fs.rules):
+        raise ValueError(f"fuzzy.rules: need {len(fs.grade.sets)} rows (gradient sets) × "
+                         f"{len(fs.mass.sets)} columns (mass sets)")
+    out_names = {s.name for s in fs.offset.sets}
+    for i, row in enumerate(fs.rules):
+        for j, name in enumerate(row):
+            if name not in out_names:
+                raise ValueError(f"fuzzy.rules[{i}][{j}]: {name!r} is not an offset set "
+                                 f"({', '.join(sorted(out_names))})")
+    if not (fs.output_resolution > 0) or fs.output_resolution > (fs.offset.universe[1] - fs.offset.universe[0]):
+        raise ValueError(f"fuzzy.output_resolution: must be > 0 and below the offset universe width, "
+                         f"got {fs.output_resolution}")
+
+
+# ---------------------------------------------------------------- evaluation
+def _memberships(var: FuzzyVariable, x: np.ndarray) -> np.ndarray:
+    """Membership of each point of ``x`` (clipped to the universe) in each set: ``(n_sets, x.size)``."""
+    import skfuzzy as fuzz
+
+    lo, hi = var.universe
+    xc = np.clip(np.asarray(x, float), lo, hi)
+    return np.array([fuzz.trimf(xc, [s.a, s.b, s.c]) for s in var.sets])
+
+
+def rule_strengths(fs: FuzzySystem, mass_kg, grade_sin) -> dict[str, np.ndarray]:
+    """Activation (cut) of each output set at the points: ``max`` over its rules of ``min(μ_grade, μ_mass)``.
+
+    Inputs outside a universe are clipped to it (as ``skfuzzy.control`` does).
+    """
+    m = np.atleast_1d(np.asarray(mass_kg, float)).ravel()
+    g = np.atleast_1d(np.asarray(grade_sin, float)).ravel()
+    mu_m = _memberships(fs.mass, m)
+    mu_g = _memberships(fs.grade, g)
+    cuts = {s.name: np.zeros(m.size) for s in fs.offset.sets}
+    for i, row in enumerate(fs.rules):
+        for j, name in enumerate(row):
+            np.maximum(cuts[name], np.minimum(mu_g[i], mu_m[j]), out=cuts[name])
+    return cuts
+
+
+def _edges(fs: FuzzySystem) -> list[tuple[float, float, float, float]]:
+    """Straight edges of the output triangles as ``(x0, x1, slope, intercept)`` (μ = slope·x + intercept)."""
+    out = []
+    for s in fs.offset.sets:
+        if s.b > s.a:
+            k = 1.0 / (s.b - s.a)
+            out.append((s.a, s.b, k, -k * s.a))
+        if s.c > s.b:
+            k = -1.0 / (s.c - s.b)
+            out.append((s.b, s.c, k, -k * s.c))
+    return out
+
+
+def evaluate(fs: FuzzySystem, mass_kg, grade_sin) -> np.ndarray:
+    """Offset (km/h) of the fuzzy system at the points ``(mass_kg, grade_sin)`` (broadcast arrays).
+
+    Mamdani with ``min``/``max``; the centroid of the aggregated output set
+    ``μ(u) = max_k min(cut_k, trimf_k(u))`` on the offset universe is integrated exactly: ``μ`` is
+    linear between its kinks, which are the set breakpoints, the points where an edge reaches a cut,
+    and the crossings of two edges — all collected per point, sorted, and integrated segment by
+    segment.
+    """
+    import skfuzzy as fuzz
+
+    m, g = np.broadcast_arrays(np.asarray(mass_kg, float), np.asarray(grade_sin, float))
+    shape = m.shape
+    cuts_by_name = rule_strengths(fs, m.ravel(), g.ravel())
+    names = [s.name for s in fs.offset.sets]
+    cuts = np.stack([cuts_by_name[n] for n in names], axis=1)  # (n, n_sets)
+    lo, hi = (float(v) for v in fs.offset.universe)
+    n = cuts.shape[0]
+    # fixed candidate kinks: universe ends, set breakpoints, crossings of two edges
+    fixed = [lo, hi] + [float(v) for s in fs.offset.sets for v in (s.a, s.b, s.c)]
+    edges = _edges(fs)
+    for i, (a0, a1, ka, ca) in enumerate(edges):
+        for b0, b1, kb, cb in edges[i + 1:]:
+            if ka != kb:
+                x = (cb - ca) / (ka - kb)
+                if max(a0, b0) <= x <= min(a1, b1):
+                    fixed.append(x)
+    cand = [np.broadcast_to(np.asarray(fixed), (n, len(fixed)))]
+    # where each edge reaches each cut (the plateau of a clipped set meets an edge)
+    for x0, x1, k, c in edges:
+        x = (cuts - c) / k
+        cand.append(np.clip(x, x0, x1))
+    xs = np.sort(np.clip(np.concatenate(cand, axis=1), lo, hi), axis=1)
+    # aggregated membership at every candidate
+    mu = np.zeros_like(xs)
+    for idx, s in enumerate(fs.offset.sets):
+        mf = fuzz.trimf(xs.ravel(), [s.a, s.b, s.c]).reshape(xs.shape)
+        np.maximum(mu, np.minimum(mf, cuts[:, idx:idx + 1]), out=mu)
+    dx = np.diff(xs, axis=1)
+    y0, y1 = mu[:, :-1], mu[:, 1:]
+    x0, x1 = xs[:, :-1], xs[:, 1:]
+    area = (dx * (y0 + y1) / 2.0).sum(axis=1)
+    moment = (dx * (y0 * (2.0 * x0 + x1) + y1 * (x0 + 2.0 * x1)) / 6.0).sum(axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        centroid = np.where(area > 0.0, moment / area, np.nan)
+    if np.any(~np.isfinite(centroid)):
+        raise ValueError("fuzzy system: no rule fires at some input (the sets must cover the universes)")
+    return centroid.reshape(shape)
+
+
+def control_system(fs: FuzzySystem):
+    """The reference ``skfuzzy.control.ControlSystem`` of ``fs`` (antecedents ``mass``, ``grade``;
+    consequent ``offset``).
+
+    Universes: the input universes sampled every ``INPUT_RESOLUTION`` (10 kg, 1e-4 sin α), the output
+    universe every ``fs.output_resolution``; each also holds the set breakpoints (and the output the
+    crossings of two set edges), so the sampled triangles and the aggregated set are the exact ones.
+    skfuzzy's own defaults are kept where they match section 4: ``fmin`` AND, ``fmax`` OR and
+    aggregation, ``centroid`` defuzzification.
+    """
+    from skfuzzy import control as ctrl
+
+    validate(fs)
+    import skfuzzy as fuzz
+
+    def universe(var: FuzzyVariable, step: float, extra=()) -> np.ndarray:
+        lo, hi = (float(v) for v in var.universe)
+        n = int(round((hi - lo) / step)) + 1
+        pts = [v for s in var.sets for v in (s.a, s.b, s.c) if lo <= v <= hi] + [x for x in extra if lo <= x <= hi]
+        return np.union1d(np.linspace(lo, hi, n), pts)
+
+    crossings = []
+    edges = _edges(fs)
+    for i, (a0, a1, ka, ca) in enumerate(edges):
+        for b0, b1, kb, cb in edges[i + 1:]:
+            if ka != kb:
+                x = (cb - ca) / (ka - kb)
+                if max(a0, b0) <= x <= min(a1, b1):
+                    crossings.append(x)
+    mass = ctrl.Antecedent(universe(fs.mass, INPUT_RESOLUTION["mass"]), "mass")
+    grade = ctrl.Antecedent(universe(fs.grade, INPUT_RESOLUTION["grade"]), "grade")
+    offset = ctrl.Consequent(universe(fs.offset, float(fs.output_resolution), crossings), "offset",
+                             defuzzify_method="centroid")
+    for var, fv in ((mass, fs.mass), (grade, fs.grade), (offset, fs.offset)):
+        for s in fv.sets:
+            var[s.name] = fuzz.trimf(var.universe, [s.a, s.b, s.c])
+    rules = [ctrl.Rule(grade[gs.name] & mass[ms.name], offset[fs.rules[i][j]])
+             for i, gs in enumerate(fs.grade.sets) for j, ms in enumerate(fs.mass.sets)]
+    return ctrl.ControlSystem(rules)
+
+
+def compute_reference(sim, mass_kg: float, grade_sin: float) -> float:
+    """One ``ControlSystemSimulation.compute()`` of ``sim`` (from :func:`control_system`), km/h."""
+    sim.input["mass"] = float(mass_kg)
+    sim.input["grade"] = float(grade_sin)
+    sim.compute()
+    return float(sim.output["offset"])
+
+
+# ---------------------------------------------------------------- compiled map
+def map_axes(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS):
+    """Axes of the compiled map: ``n`` uniform points on each universe plus every set breakpoint."""
+    return _axis_points(fs.mass, n_mass), _axis_points(fs.grade, n_grade)
+
+
+def _axis_points(var: FuzzyVariable, n: int) -> np.ndarray:
+    lo, hi = (float(v) for v in var.universe)
+    pts = [v for s in var.sets for v in (s.a, s.b, s.c) if lo <= v <= hi]
+    ax = np.union1d(np.linspace(lo, hi, n), pts)
+    # drop points closer than 1e-6 of the span to a neighbour (duplicates from rounding)
+    keep = np.concatenate([[True], np.diff(ax) > 1e-6 * (hi - lo)])
+    return ax[keep]
+
+
+def compile_offset_map(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS):
+    """Evaluate ``fs`` on the map grid: ``(mass_axis_kg, grade_axis_sin, offset_kmh[grade, mass])``."""
+    validate(fs)
+    mass_axis, grade_axis = map_axes(fs, n_mass, n_grade)
+    mm, gg = np.meshgrid(mass_axis, grade_axis)
+    return mass_axis, grade_axis, evaluate(fs, mm, gg)
+
+
+def offset_map_parameter(fs: FuzzySystem) -> Parameter:
+    """The compiled offset map as a (derived) calibration table ``FZY_OffsetMap``."""
+    mass_axis, grade_axis, table = compile_offset_map(fs)
+    return table_map(OFFSET_MAP, mass_axis, grade_axis, np.round(table, 5), unit="km/h", unit_x="kg",
+                     unit_y="sin", x_label="mass", y_label="gradient", group=GROUP, derived=True,
+                     description="shift-point offset compiled from the fuzzy system (mass × gradient); "
+                                 "recomputed whenever the fuzzy system changes",
+                     min=-50.0, max=100.0)
+
+
+def with_compiled_offset_map(ds: Dataset) -> Dataset:
+    """``ds`` with ``FZY_OffsetMap`` recompiled from its fuzzy system (the store's derive hook).
+
+    Raises
+    ------
+    ValueError
+        The fuzzy system is unusable (see :func:`validate`).
+    """
+    if ds.fuzzy is None:
+        return ds
+    params = dict(ds.parameters)
+    params[OFFSET_MAP] = offset_map_parameter(ds.fuzzy)
+    return ds.model_copy(update={"parameters": params})

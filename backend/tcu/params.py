@@ -1,0 +1,71 @@
+"""Builders for calibration parameters: each concept module declares its own, with units and limits."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from calib_store.model import Dataset, Parameter
+
+
+def _floats(values: Sequence[float]) -> list[float]:
+    return [float(v) for v in values]
+
+
+def scalar(name: str, value: float, *, unit: str, group: str, description: str,
+           min: float | None = None, max: float | None = None) -> Parameter:
+    """A scalar parameter (DCM ``FESTWERT``)."""
+    return Parameter(name=name, kind="scalar", values=float(value), unit=unit, group=group,
+                     description=description, min=min, max=max)
+
+
+def array(name: str, values: Sequence[float], *, unit: str, group: str, description: str,
+          x_label: str = "index", min: float | None = None, max: float | None = None) -> Parameter:
+    """A one-dimensional array (DCM ``FESTWERTEBLOCK``)."""
+    return Parameter(name=name, kind="array", values=_floats(values), unit=unit, group=group,
+                     description=description, x_label=x_label, min=min, max=max)
+
+
+def curve(name: str, x: Sequence[float], values: Sequence[float], *, unit: str, unit_x: str,
+          x_label: str, group: str, description: str, min: float | None = None,
+          max: float | None = None) -> Parameter:
+    """A curve over one axis (DCM ``KENNLINIE``)."""
+    return Parameter(name=name, kind="curve", x=_floats(x), values=_floats(values), unit=unit,
+                     unit_x=unit_x, x_label=x_label, group=group, description=description,
+                     min=min, max=max)
+
+
+def table_map(name: str, x: Sequence[float], y: Sequence[float], values, *, unit: str, unit_x: str,
+              unit_y: str, x_label: str, y_label: str, group: str, description: str,
+              min: float | None = None, max: float | None = None, derived: bool = False) -> Parameter:
+    """A map over two axes, ``values[iy][ix]`` (DCM ``KENNFELD``)."""
+    rows = [_floats(row) for row in np.asarray(values, dtype=float)]
+    return Parameter(name=name, kind="map", x=_floats(x), y=_floats(y), values=rows, unit=unit,
+                     unit_x=unit_x, unit_y=unit_y, x_label=x_label, y_label=y_label, group=group,
+                     description=description, min=min, max=max, derived=derived)
+
+
+def value(ds: Dataset, name: str) -> float:
+    """A scalar parameter's value as float."""
+    p = ds.get(name)
+    if p.kind != "scalar":
+        raise ValueError(f"parameter {name!r} must be a scalar, is a {p.kind}")
+    return float(p.values)
+
+
+def values(ds: Dataset, name: str) -> np.ndarray:
+    """An array, curve or map parameter's values as a float64 array (maps: shape (ny, nx))."""
+    p = ds.get(name)
+    if p.kind == "scalar":
+        raise ValueError(f"parameter {name!r} must be an array, curve or map, is a scalar")
+    return np.asarray(p.values, dtype=np.float64)
+
+
+def axis(ds: Dataset, name: str, which: str = "x") -> np.ndarray:
+    """The ``x`` or ``y`` axis of a curve or map as a float64 array."""
+    p = ds.get(name)
+    ax = p.x if which == "x" else p.y
+    if ax is None:
+        raise ValueError(f"parameter {name!r} has no {which} axis")
+    return np.asarray(ax, dtype=np.float64)

@@ -1,0 +1,156 @@
+"""Load test of ``POST /api/simulations`` against a real uvicorn server.
+
+Starts ``shiftcal serve`` (``backend.main.serve``) on 127.0.0.1 with a temporary SQLite database,
+waits until the simulator kernel is warm in every worker, then runs ``--clients`` concurrent clients
+(default 20) that post ``hill-10deg`` simulations for ``--seconds`` (default 30) and prints p50/p95/p99
+latency, throughput and the error count.  Goal (issue 6): p95 ≤ 150 ms with no errors.
+
+Every request uses a new seed by default, so every request really simulates (no two requests are the
+same work); ``--same-seed`` posts the identical request each time.
+
+Usage::
+
+    python bench/api_load.py [--clients 20] [--seconds 30] [--workers 2] [--strategy baseline]
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import itertools
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(port: int, db_url: str, workers: int) -> subprocess.Popen:
+    env = os.environ | {
+        "SHIFTCAL_DATABASE_URL": db_url,
+        "SHIFTCAL_WORKERS": str(workers),
+        "SHIFTCAL_LOG_LEVEL": "warning",
+        "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
+    }
+    code = f"from backend.main import serve; serve('127.0.0.1', {port})"
+    return subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
+
+
+def wait_ready(base: str, proc: subprocess.Popen, workers: int, timeout_s: float = 180.0) -> None:
+    """Until /api/health reports the simulator ready, several times in a row (every worker)."""
+    deadline = time.monotonic() + timeout_s
+    ready_in_a_row = 0
+    with httpx.Client(base_url=base, timeout=5.0) as c:
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                raise RuntimeError(f"server exited with code {proc.returncode}")
+            try:
+                h = c.get("/api/health").json()
+                ready_in_a_row = ready_in_a_row + 1 if h.get("simulator") == "ready" else 0
+            except (httpx.HTTPError, ValueError):
+                ready_in_a_row = 0
+            if ready_in_a_row >= 4 * workers:
+                return
+            time.sleep(0.25)
+    raise RuntimeError("server did not become ready in time")
+
+
+async def client(base: str, body_for, stop_at: float, latencies: list[float], errors: list[str]) -> None:
+    async with httpx.AsyncClient(base_url=base, timeout=30.0) as c:
+        while time.perf_counter() < stop_at:
+            body = body_for()
+            t0 = time.perf_counter()
+            try:
+                r = await c.post("/api/simulations", json=body)
+                ok = r.status_code == 201
+                if not ok:
+                    errors.append(f"{r.status_code}: {r.text[:200]}")
+            except httpx.HTTPError as exc:
+                ok = False
+                errors.append(f"{type(exc).__name__}: {exc}")
+            if ok:
+                latencies.append(time.perf_counter() - t0)
+
+
+async def run_load(base: str, clients: int, seconds: float, strategy: str, same_seed: bool):
+    seeds = itertools.count(1)
+
+    def body_for():
+        return {"scenario": "hill-10deg", "calibration": "paper-default", "strategy": strategy,
+                "seed": 0 if same_seed else next(seeds), "noise": True}
+
+    latencies: list[float] = []
+    errors: list[str] = []
+    t0 = time.perf_counter()
+    stop_at = t0 + seconds
+    await asyncio.gather(*(client(base, body_for, stop_at, latencies, errors) for _ in range(clients)))
+    return latencies, errors, time.perf_counter() - t0
+
+
+def pct(values: list[float], q: float) -> float:
+    return statistics.quantiles(values, n=100, method="inclusive")[q - 1] if len(values) > 1 else values[0]
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--clients", type=int, default=20)
+    ap.add_argument("--seconds", type=float, default=30.0)
+    ap.add_argument("--workers", type=int, default=2, help="uvicorn worker processes")
+    ap.add_argument("--strategy", default="baseline", choices=["baseline", "adaptive"])
+    ap.add_argument("--same-seed", action="store_true", help="post the identical request every time")
+    args = ap.parse_args()
+
+    with tempfile.TemporaryDirectory(prefix="shiftcal-bench-") as tmp:
+        db = Path(tmp) / "bench.sqlite3"
+        port = free_port()
+        base = f"http://127.0.0.1:{port}"
+        proc = start_server(port, f"sqlite:///{db}", args.workers)
+        try:
+            wait_ready(base, proc, args.workers)
+            # short warm-up of the request path (connections, caches), not measured
+            asyncio.run(run_load(base, args.clients, 2.0, args.strategy, args.same_seed))
+            latencies, errors, wall = asyncio.run(
+                run_load(base, args.clients, args.seconds, args.strategy, args.same_seed))
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+        db_mb = sum(p.stat().st_size for p in Path(tmp).glob("bench.sqlite3*")) / 1e6
+
+    n = len(latencies)
+    print(f"POST /api/simulations hill-10deg {args.strategy}: {args.clients} clients, {args.seconds:g} s, "
+          f"{args.workers} uvicorn worker(s), {'same seed' if args.same_seed else 'a new seed per request'}")
+    if n:
+        ms = [v * 1e3 for v in latencies]
+        print(f"  requests ok   {n}")
+        print(f"  throughput    {n / wall:.1f} req/s")
+        print(f"  latency p50   {pct(ms, 50):.1f} ms")
+        print(f"  latency p95   {pct(ms, 95):.1f} ms")
+        print(f"  latency p99   {pct(ms, 99):.1f} ms")
+        print(f"  latency max   {max(ms):.1f} ms")
+    print(f"  errors        {len(errors)}")
+    for e in errors[:5]:
+        print(f"    {e}")
+    print(f"  database      {db_mb:.1f} MB after the run (incl. the 2 s warm-up)")
+    goal = bool(n) and pct([v * 1e3 for v in latencies], 95) <= 150.0 and not errors
+    print(f"  goal p95 <= 150 ms and no errors: {'met' if goal else 'NOT met'}")
+    return 0 if goal else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,173 @@
+"""CSV (long form, one row per cell) and C header writers."""
+
+from __future__ import annotations
+
+import csv
+import io
+import re
+
+from calib_store.formats.common import ExportContext, fmt_float
+from calib_store.formats.fuzzy_params import fuzzy_to_parameters
+from calib_store.model import Dataset, Parameter
+
+CSV_COLUMNS = [
+    "parameter",
+    "kind",
+    "group",
+    "unit",
+    "x_unit",
+    "y_unit",
+    "x",
+    "y",
+    "ix",
+    "iy",
+    "value",
+    "min",
+    "max",
+    "description",
+]
+
+
+def _opt(v: float | None) -> str:
+    return "" if v is None else fmt_float(v)
+
+
+def _cells(p: Parameter):
+    """(ix, iy, x, y, value) of every cell; unused positions are None."""
+    v = p.values
+    if p.kind == "scalar":
+        yield None, None, None, None, v
+    elif p.kind == "array":
+        if v and isinstance(v[0], list):  # type: ignore[index]
+            for iy, row in enumerate(v):  # type: ignore[arg-type]
+                for ix, c in enumerate(row):  # type: ignore[arg-type]
+                    yield ix, iy, None, None, c
+        else:
+            for ix, c in enumerate(v):  # type: ignore[arg-type]
+                yield ix, None, None, None, c
+    elif p.kind == "curve":
+        for ix, (x, c) in enumerate(zip(p.x, v, strict=True)):  # type: ignore[arg-type]
+            yield ix, None, x, None, c
+    else:
+        for iy, (y, row) in enumerate(zip(p.y, v, strict=True)):  # type: ignore[arg-type]
+            for ix, (x, c) in enumerate(zip(p.x, row, strict=True)):  # type: ignore[arg-type]
+                yield ix, iy, x, y, c
+
+
+def write_csv(ds: Dataset, ctx: ExportContext) -> bytes:
+    """Long-form CSV: header row, then one row per value cell (UTF-8 with BOM for spreadsheets).
+
+    ``ix``/``iy`` are 0-based cell indices, ``x``/``y`` the breakpoints of the cell (curves and maps).
+    Numbers are written exactly (shortest round-trip text) with ``.`` as decimal separator.
+    """
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\r\n")
+    w.writerow(CSV_COLUMNS)
+    params = list(ds.parameters.values())
+    if ds.fuzzy is not None:
+        params += fuzzy_to_parameters(ds.fuzzy)
+    for p in params:
+        for ix, iy, x, y, v in _cells(p):
+            w.writerow(
+                [
+                    p.name,
+                    p.kind,
+                    p.group,
+                    p.unit,
+                    p.unit_x if x is not None else "",
+                    p.unit_y if y is not None else "",
+                    _opt(x),
+                    _opt(y),
+                    "" if ix is None else ix,
+                    "" if iy is None else iy,
+                    fmt_float(v),
+                    _opt(p.min),
+                    _opt(p.max),
+                    p.description,
+                ]
+            )
+    return ("\ufeff" + buf.getvalue()).encode("utf-8")
+
+
+def c_identifier(name: str) -> str:
+    """``name`` made a C identifier (``.`` and other characters become ``_``)."""
+    s = re.sub(r"[^A-Za-z0-9_]", "_", name)
+    return s if re.match(r"[A-Za-z_]", s) else "_" + s
+
+
+def _cnum(v: float) -> str:
+    return fmt_float(v) + "f"
+
+
+def _carr(values) -> str:
+    return "{" + ", ".join(_cnum(v) for v in values) + "}"
+
+
+def _comment(s: str) -> str:
+    return s.replace("*/", "* /").replace("\n", " ")
+
+
+def write_c_header(ds: Dataset, ctx: ExportContext) -> bytes:
+    """A C header with ``static const float`` arrays and ``#define`` sizes, for the TCU software build.
+
+    For a parameter ``P``: scalar ``P``; array ``P[P_N]`` (2-D ``P[P_NY][P_NX]``); curve ``P_X[P_NX]`` and
+    ``P[P_NX]``; map ``P_X[P_NX]``, ``P_Y[P_NY]`` and ``P[P_NY][P_NX]`` (row per y breakpoint).  Values are
+    single precision; names are made C identifiers (``.`` → ``_``).
+    """
+    guard = f"SHIFTCAL_{c_identifier(ctx.calibration).upper()}_V{ctx.version}_H"
+    out = [
+        "/* ShiftCal calibration data for the TCU build. Generated, do not edit.",
+        f" * calibration: {_comment(ctx.calibration)}  version: {ctx.version}"
+        f"{' (released)' if ctx.released else ''}",
+        f" * content hash (sha256): {ctx.content_hash}",
+        " */",
+        f"#ifndef {guard}",
+        f"#define {guard}",
+        "",
+        f'#define SHIFTCAL_CALIBRATION "{ctx.calibration}"',
+        f"#define SHIFTCAL_VERSION {ctx.version}",
+        "",
+    ]
+    params = list(ds.parameters.values())
+    if ds.fuzzy is not None:
+        params += fuzzy_to_parameters(ds.fuzzy)
+    used: set[str] = set()
+    for p in params:
+        c = c_identifier(p.name)
+        while c in used:
+            c += "_"
+        used.add(c)
+        desc = _comment(p.description)
+        unit = f" [{_comment(p.unit)}]" if p.unit else ""
+        out.append(f"/* {p.name}: {desc}{unit} */")
+        v = p.values
+        if p.kind == "scalar":
+            out.append(f"static const float {c} = {_cnum(v)};")  # type: ignore[arg-type]
+        elif p.kind == "array" and v and isinstance(v[0], list):  # type: ignore[index]
+            out += [
+                f"#define {c}_NX {len(v[0])}",
+                f"#define {c}_NY {len(v)}",  # type: ignore[index,arg-type]
+                f"static const float {c}[{c}_NY][{c}_NX] = {{" + ", ".join(_carr(r) for r in v) + "};",
+            ]  # type: ignore[union-attr]
+        elif p.kind == "array":
+            out += [f"#define {c}_N {len(v)}", f"static const float {c}[{c}_N] = {_carr(v)};"]  # type: ignore
+        elif p.kind == "curve":
+            ux = f" [{_comment(p.unit_x)}]" if p.unit_x else ""
+            out += [
+                f"#define {c}_NX {len(p.x)}",  # type: ignore[arg-type]
+                f"static const float {c}_X[{c}_NX] = {_carr(p.x)}; /* x axis{ux} */",
+                f"static const float {c}[{c}_NX] = {_carr(v)};",
+            ]
+        else:
+            ux = f" [{_comment(p.unit_x)}]" if p.unit_x else ""
+            uy = f" [{_comment(p.unit_y)}]" if p.unit_y else ""
+            out += [
+                f"#define {c}_NX {len(p.x)}",
+                f"#define {c}_NY {len(p.y)}",  # type: ignore[arg-type]
+                f"static const float {c}_X[{c}_NX] = {_carr(p.x)}; /* x axis{ux} */",
+                f"static const float {c}_Y[{c}_NY] = {_carr(p.y)}; /* y axis{uy} */",
+                f"static const float {c}[{c}_NY][{c}_NX] = {{" + ", ".join(_carr(r) for r in v) + "};",
+            ]  # type: ignore[union-attr]
+        out.append("")
+    out += [f"#endif /* {guard} */", ""]
+    return "\n".join(out).encode("utf-8")

@@ -1,0 +1,220 @@
+"""Stored simulation runs and sweep jobs (tables of the REST API), and the compact trace encoding.
+
+A run records everything needed to reproduce it exactly: the scenario (id, or the custom scenario as
+JSON), the calibration name, version number and content hash, the strategy, the mass, the seed and the
+noise flag.  Its trace is kept in a separate table (``simulation_trace``) so that listing runs never
+loads trace blobs.
+
+Trace encoding (``encode_trace`` / ``decode_trace``)
+----------------------------------------------------
+``b"SCT1"`` + 4-byte little-endian header length + JSON header + column payloads.  Each column is
+compressed on its own (so a column selection only inflates what it needs) with LZ4 (``lz4.block``,
+already a dependency of asammdf; zlib is read too), after byte-shuffling (all first bytes of the
+samples, then all second bytes ...), which makes slowly varying signals compress several times better.
+A 60 s hill run (6,000 samples × 29 columns, 1.39 MB as float64) stores in about 165 kB; encoding
+takes well under 1 ms (zlib level 1: 155 kB but 3 ms).  Storage dtypes:
+
+- ``t_s``: float64 (exact time stamps);
+- integer-valued columns (gears, shift phase, flags): the smallest integer type holding them;
+- every other float column: float32 (7 significant digits: far below sensor resolution).
+
+So a stored trace is the simulator's output rounded to float32; two runs of the same request store
+byte-identical traces.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import zlib
+from datetime import UTC, datetime
+
+import lz4.block
+import numpy as np
+from sqlalchemy import Column, LargeBinary
+from sqlmodel import Field, SQLModel
+
+__all__ = [
+    "SimulationRun",
+    "SimulationTrace",
+    "SweepJob",
+    "encode_trace",
+    "decode_trace",
+    "trace_columns",
+]
+
+_MAGIC = b"SCT1"
+_EXACT_COLUMNS = frozenset({"t_s"})
+
+
+def _utcnow() -> datetime:
+    return datetime.now(UTC)
+
+
+class SimulationRun(SQLModel, table=True):
+    """One simulation run, as requested through ``POST /api/simulations``."""
+
+    __tablename__ = "simulation_run"
+
+    id: int | None = Field(default=None, primary_key=True)
+    created_at: datetime = Field(default_factory=_utcnow, index=True)
+    scenario_id: str | None = Field(default=None, index=True, description="built-in scenario id")
+    custom_scenario_json: str | None = Field(default=None, description="custom scenario (JSON)")
+    calibration: str = Field(index=True)
+    version: int = Field(index=True)
+    calibration_hash: str = Field(description="content hash of the calibration version used")
+    strategy: str
+    mass_kg: float | None = Field(default=None, description="requested mass, None = scenario default")
+    seed: int
+    noise: bool
+    summary_json: str
+    trace_bytes: int = Field(default=0, description="size of the stored trace blob in bytes")
+    sim_version: str = Field(default="", description="shiftcal version that computed the run")
+
+
+class SimulationTrace(SQLModel, table=True):
+    """The encoded trace of a run (see ``encode_trace``)."""
+
+    __tablename__ = "simulation_trace"
+
+    run_id: int = Field(primary_key=True, foreign_key="simulation_run.id")
+    blob: bytes = Field(sa_column=Column(LargeBinary, nullable=False))
+
+
+class SweepJob(SQLModel, table=True):
+    """A parameter sweep: its request, progress and, when done, its result grid."""
+
+    __tablename__ = "sweep_job"
+
+    id: int | None = Field(default=None, primary_key=True)
+    created_at: datetime = Field(default_factory=_utcnow)
+    updated_at: datetime = Field(default_factory=_utcnow)
+    status: str = Field(default="queued", description="queued | running | done | failed")
+    done: int = 0
+    total: int
+    request_json: str
+    result_json: str | None = None
+    error: str | None = None
+    owner_pid: int = Field(default=0, description="process running the sweep")
+
+
+def _integer_valued(values: np.ndarray) -> bool:
+    probe = values[:: max(1, values.size // 64)]  # cheap rejection of ordinary float signals first
+    if not np.array_equal(probe, np.round(probe)):
+        return False
+    return bool(np.all(np.isfinite(values)) and np.array_equal(values, np.round(values)))
+
+
+def _storage_dtype(name: str, values: np.ndarray) -> np.dtype:
+    if values.dtype == np.bool_:
+        return np.dtype(np.uint8)
+    if name in _EXACT_COLUMNS:
+        return np.dtype(np.float64)
+    if np.issubdtype(values.dtype, np.integer) or (values.size and _integer_valued(values)):
+        lo = float(values.min()) if values.size else 0.0
+        hi = float(values.max()) if values.size else 0.0
+        for dt in (np.int8, np.int16, np.int32):
+            info = np.iinfo(dt)
+            if info.min <= lo and hi <= info.max:
+                return np.dtype(dt)
+    return np.dtype(np.float32)
+
+
+def encode_trace(trace: dict[str, np.ndarray]) -> bytes:
+    """Encode a trace (column name → 1-D array, all of one length) into a compact blob.
+
+    Parameters
+    ----------
+    trace : dict of str to numpy.ndarray
+        Simulator trace; all columns must have the same length.
+
+    Returns
+    -------
+    bytes
+        The blob (see the module docstring for the layout).
+    """
+    lengths = {name: np.asarray(v).shape for name, v in trace.items()}
+    n_set = {s for s in lengths.values()}
+    if len(n_set) > 1:
+        raise ValueError(f"trace columns differ in shape: {lengths}")
+    header: list[dict] = []
+    payloads: list[bytes] = []
+    offset = 0
+    for name, raw in trace.items():
+        values = np.asarray(raw)
+        if values.ndim != 1:
+            raise ValueError(f"trace column {name!r} is not one-dimensional (shape {values.shape})")
+        dtype = _storage_dtype(name, values)
+        arr = np.ascontiguousarray(values.astype(dtype.newbyteorder("<"), copy=False))
+        shuffled = arr.view(np.uint8).reshape(-1, dtype.itemsize).T.tobytes() if arr.size else b""
+        comp = lz4.block.compress(shuffled, store_size=True)
+        header.append(
+            {
+                "name": name,
+                "dtype": dtype.str.lstrip("<|="),
+                "n": int(arr.size),
+                "codec": "lz4",
+                "offset": offset,
+                "size": len(comp),
+            }
+        )
+        payloads.append(comp)
+        offset += len(comp)
+    head = json.dumps(header, separators=(",", ":")).encode()
+    return _MAGIC + struct.pack("<I", len(head)) + head + b"".join(payloads)
+
+
+def _read_header(blob: bytes) -> tuple[list[dict], int]:
+    if blob[:4] != _MAGIC:
+        raise ValueError("not a ShiftCal trace blob (bad magic)")
+    (hlen,) = struct.unpack("<I", blob[4:8])
+    header = json.loads(blob[8 : 8 + hlen])
+    return header, 8 + hlen
+
+
+def trace_columns(blob: bytes) -> list[str]:
+    """Names of the columns stored in ``blob``, in stored order."""
+    header, _ = _read_header(blob)
+    return [h["name"] for h in header]
+
+
+def decode_trace(blob: bytes, columns: list[str] | None = None) -> dict[str, np.ndarray]:
+    """Decode a blob written by ``encode_trace``.
+
+    Parameters
+    ----------
+    blob : bytes
+        Encoded trace.
+    columns : list of str, optional
+        Columns to decode (in that order); all when omitted.  Unknown names raise ``KeyError``.
+
+    Returns
+    -------
+    dict of str to numpy.ndarray
+        Columns in their storage dtype (float64 for ``t_s``, float32 or small ints otherwise).
+    """
+    header, base = _read_header(blob)
+    by_name = {h["name"]: h for h in header}
+    names = [h["name"] for h in header] if columns is None else list(columns)
+    out: dict[str, np.ndarray] = {}
+    for name in names:
+        try:
+            h = by_name[name]
+        except KeyError:
+            raise KeyError(f"trace has no column {name!r}") from None
+        dtype = np.dtype(h["dtype"]).newbyteorder("<")
+        start = base + h["offset"]
+        chunk = blob[start : start + h["size"]]
+        codec = h.get("codec", "zlib")
+        if codec == "lz4":
+            raw = lz4.block.decompress(chunk)
+        elif codec == "zlib":
+            raw = zlib.decompress(chunk)
+        else:
+            raise ValueError(f"trace column {name!r}: unknown codec {codec!r}")
+        if h["n"] == 0:
+            out[name] = np.zeros(0, dtype=dtype)
+            continue
+        planes = np.frombuffer(raw, dtype=np.uint8).reshape(dtype.itemsize, h["n"])
+        out[name] = np.ascontiguousarray(planes.T).view(dtype).reshape(h["n"]).astype(dtype.newbyteorder("="))
+    return out

@@ -1,0 +1,402 @@
+"""Plausibility checks of a calibration dataset.
+
+:func:`validate_dataset` runs every check and returns *all* problems at once; each problem names the
+parameter (or fuzzy element), the cell (``[i]`` for arrays/curves/axes, ``[iy, ix]`` for maps and
+2-D arrays, ``None`` for the whole parameter) and the axis (``"x"``, ``"y"`` or ``None`` for values).
+
+Checks
+------
+- identifiers valid in C, DCM and CDF (``[A-Za-z_][A-Za-z0-9_.]*``; dots as in ASAM names);
+- shapes: scalar is a number; array a list (or a list of equal rows); curve ``len(values) == len(x)``;
+  map ``values[len(y)][len(x)]``;
+- finite numbers (no NaN or infinity) in values and axes;
+- axes strictly increasing;
+- values within the hard limits ``min``/``max`` (and ``min <= max``);
+- shift schedule sanity: for every pedal point 2→1 below 1→2, 3→2 below 2→3 and 1→2 below 2→3
+  (compared at the breakpoints of both curves, linear interpolation with end values held);
+- fuzzy sets ordered ``a <= b <= c`` inside their universe, unique names, universe ``lo < hi``;
+- rule table complete (one row per gradient set, one column per mass set) naming only offset sets.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Iterable
+
+import numpy as np
+from pydantic import BaseModel
+
+from calib_store.model import Dataset, FuzzySystem, FuzzyVariable, Parameter
+
+NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
+
+#: Shift schedule curves (over pedal opening %, values in km/h).
+SHIFT_UP12 = "SHFT_Up12_kmh"
+SHIFT_UP23 = "SHFT_Up23_kmh"
+SHIFT_DN21 = "SHFT_Dn21_kmh"
+SHIFT_DN32 = "SHFT_Dn32_kmh"
+#: (lower line, upper line, explanation): the lower must be strictly below the upper at every pedal point.
+SHIFT_ORDER = [
+    (SHIFT_DN21, SHIFT_UP12, "the 2→1 downshift line must lie below the 1→2 upshift line"),
+    (SHIFT_DN32, SHIFT_UP23, "the 3→2 downshift line must lie below the 2→3 upshift line"),
+    (SHIFT_UP12, SHIFT_UP23, "the 1→2 upshift line must lie below the 2→3 upshift line"),
+]
+
+
+class Problem(BaseModel):
+    """One plausibility problem.
+
+    Attributes
+    ----------
+    parameter : str
+        Parameter name, or ``fuzzy.mass`` / ``fuzzy.grade`` / ``fuzzy.offset`` / ``fuzzy.rules``.
+    cell : list of int or None
+        ``[i]`` (array, curve, axis, fuzzy set index), ``[iy, ix]`` (map, 2-D array, rule table), or None.
+    axis : {"x", "y"} or None
+        Set when the problem is in an axis rather than in the values.
+    message : str
+        Readable explanation with the offending value.
+    """
+
+    parameter: str
+    cell: list[int] | None = None
+    axis: str | None = None
+    message: str
+
+
+def _is_num(v: object) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
+
+
+def _fmt(v: float) -> str:
+    return repr(float(v))
+
+
+def _value_cells(p: Parameter) -> Iterable[tuple[list[int] | None, float]]:
+    """(cell, value) of every value of a structurally valid parameter."""
+    if p.kind == "scalar":
+        yield None, p.values  # type: ignore[misc]
+    elif isinstance(p.values, list) and p.values and isinstance(p.values[0], list):
+        for iy, row in enumerate(p.values):
+            for ix, v in enumerate(row):  # type: ignore[arg-type]
+                yield [iy, ix], v
+    else:
+        for i, v in enumerate(p.values):  # type: ignore[arg-type]
+            yield [i], v
+
+
+def check_shape(p: Parameter) -> list[Problem]:
+    """Structure of ``values`` and axes for the parameter's kind (no value checks)."""
+    out: list[Problem] = []
+    name = p.name
+
+    def bad(msg: str, cell: list[int] | None = None, axis: str | None = None) -> None:
+        out.append(Problem(parameter=name, cell=cell, axis=axis, message=msg))
+
+    v = p.values
+    if p.kind == "scalar":
+        if not _is_num(v):
+            bad("a scalar's value must be a single number")
+        if p.x is not None or p.y is not None:
+            bad("a scalar has no axes", axis="x" if p.x is not None else "y")
+        return out
+    if p.kind == "array":
+        if p.x is not None or p.y is not None:
+            bad("an array has no axes (use a curve or a map)", axis="x" if p.x is not None else "y")
+        if not isinstance(v, list) or not v:
+            bad("an array's values must be a non-empty list")
+            return out
+        if all(_is_num(e) for e in v):
+            return out
+        if all(isinstance(e, list) for e in v):
+            n = len(v[0])
+            if n == 0:
+                bad("a 2-D array's rows must not be empty", cell=[0, 0])
+            for iy, row in enumerate(v):
+                if len(row) != n:
+                    bad(f"row {iy} has {len(row)} values, row 0 has {n}", cell=[iy, 0])
+            return out
+        bad("an array's values must be a list of numbers or a list of equal rows")
+        return out
+    if p.kind == "curve":
+        if p.y is not None:
+            bad("a curve has no y axis", axis="y")
+        if p.x is None or len(p.x) == 0:
+            bad("a curve needs an x axis with at least one breakpoint", axis="x")
+            return out
+        if not isinstance(v, list) or not all(_is_num(e) for e in v):
+            bad("a curve's values must be a list of numbers")
+            return out
+        if len(v) != len(p.x):
+            cell = [min(len(v), len(p.x))] if len(v) != 0 else None
+            bad(
+                f"a curve needs one value per x breakpoint: {len(v)} values for {len(p.x)} breakpoints",
+                cell=cell,
+            )
+        return out
+    # map
+    if p.x is None or len(p.x) == 0:
+        bad("a map needs an x axis with at least one breakpoint", axis="x")
+    if p.y is None or len(p.y) == 0:
+        bad("a map needs a y axis with at least one breakpoint", axis="y")
+    if out:
+        return out
+    if not isinstance(v, list) or not all(isinstance(r, list) for r in v):
+        bad("a map's values must be a list of rows (one per y breakpoint)")
+        return out
+    if len(v) != len(p.y):  # type: ignore[arg-type]
+        bad(
+            f"a map needs one row per y breakpoint: {len(v)} rows for {len(p.y)} breakpoints",  # type: ignore[arg-type]
+            cell=[min(len(v), len(p.y)), 0],
+        )  # type: ignore[arg-type]
+    for iy, row in enumerate(v):
+        if not all(_is_num(e) for e in row):
+            bad(f"row {iy} must hold numbers only", cell=[iy, 0])
+        elif len(row) != len(p.x):  # type: ignore[arg-type]
+            bad(
+                f"row {iy} has {len(row)} values for {len(p.x)} x breakpoints",  # type: ignore[arg-type]
+                cell=[iy, min(len(row), len(p.x))],
+            )  # type: ignore[arg-type]
+    return out
+
+
+def check_parameter(p: Parameter) -> list[Problem]:
+    """All single-parameter checks: name, shape, finiteness, axes, limits."""
+    out: list[Problem] = []
+    if not NAME_RE.match(p.name):
+        out.append(
+            Problem(
+                parameter=p.name,
+                message=f"invalid name {p.name!r}: use letters, digits, '_' "
+                "and '.', starting with a letter or '_'",
+            )
+        )
+    shape = check_shape(p)
+    out += shape
+    for axis_name in ("x", "y"):
+        axis = getattr(p, axis_name)
+        if not axis:
+            continue
+        for i, a in enumerate(axis):
+            if not math.isfinite(a):
+                out.append(
+                    Problem(
+                        parameter=p.name,
+                        cell=[i],
+                        axis=axis_name,
+                        message=f"axis {axis_name} breakpoint {i} is not finite ({_fmt(a)})",
+                    )
+                )
+        for i in range(1, len(axis)):
+            if math.isfinite(axis[i]) and math.isfinite(axis[i - 1]) and not axis[i] > axis[i - 1]:
+                out.append(
+                    Problem(
+                        parameter=p.name,
+                        cell=[i],
+                        axis=axis_name,
+                        message=f"axis {axis_name} must be strictly increasing: breakpoint {i} "
+                        f"({_fmt(axis[i])}) is not above breakpoint {i - 1} "
+                        f"({_fmt(axis[i - 1])})",
+                    )
+                )
+    lo, hi = p.min, p.max
+    if lo is not None and not math.isfinite(lo):
+        out.append(Problem(parameter=p.name, message=f"hard limit min is not finite ({_fmt(lo)})"))
+        lo = None
+    if hi is not None and not math.isfinite(hi):
+        out.append(Problem(parameter=p.name, message=f"hard limit max is not finite ({_fmt(hi)})"))
+        hi = None
+    if lo is not None and hi is not None and lo > hi:
+        out.append(
+            Problem(parameter=p.name, message=f"hard limits inverted: min {_fmt(lo)} > max {_fmt(hi)}")
+        )
+    if shape:
+        return out
+    for cell, v in _value_cells(p):
+        where = "value" if cell is None else f"cell {cell}"
+        if not math.isfinite(v):
+            out.append(Problem(parameter=p.name, cell=cell, message=f"{where} is not finite ({_fmt(v)})"))
+            continue
+        if lo is not None and v < lo:
+            out.append(
+                Problem(
+                    parameter=p.name,
+                    cell=cell,
+                    message=f"{where} = {_fmt(v)} is below the hard limit min {_fmt(lo)}",
+                )
+            )
+        if hi is not None and v > hi:
+            out.append(
+                Problem(
+                    parameter=p.name,
+                    cell=cell,
+                    message=f"{where} = {_fmt(v)} is above the hard limit max {_fmt(hi)}",
+                )
+            )
+    return out
+
+
+def _clean_curve(p: Parameter | None) -> bool:
+    return p is not None and p.kind == "curve" and not check_parameter(p)
+
+
+def check_shift_schedule(ds: Dataset) -> list[Problem]:
+    """Ordering of the shift lines at every pedal breakpoint of each pair (see module doc)."""
+    out: list[Problem] = []
+    for lower_name, upper_name, rule in SHIFT_ORDER:
+        lower, upper = ds.parameters.get(lower_name), ds.parameters.get(upper_name)
+        if not (_clean_curve(lower) and _clean_curve(upper)):
+            continue
+        assert lower is not None and upper is not None
+        lx, lv = np.asarray(lower.x, float), np.asarray(lower.values, float)
+        ux, uv = np.asarray(upper.x, float), np.asarray(upper.values, float)
+        # Breakpoints of the lower line: report the lower line's cell.
+        for i, (px, low) in enumerate(zip(lx, lv, strict=True)):
+            up = float(np.interp(px, ux, uv))
+            if not low < up:
+                out.append(
+                    Problem(
+                        parameter=lower_name,
+                        cell=[i],
+                        message=(
+                            f"{rule}: at pedal {_fmt(px)} {lower.unit_x or ''} {lower_name} = {_fmt(low)} is not below "
+                            f"{upper_name} = {_fmt(up)}"
+                        ).replace("  ", " "),
+                    )
+                )
+        # Breakpoints of the upper line that are not breakpoints of the lower one.
+        lower_points = set(lx.tolist())
+        for j, (px, up) in enumerate(zip(ux, uv, strict=True)):
+            if float(px) in lower_points:
+                continue
+            low = float(np.interp(px, lx, lv))
+            if not low < up:
+                out.append(
+                    Problem(
+                        parameter=upper_name,
+                        cell=[j],
+                        message=(
+                            f"{rule}: at pedal {_fmt(px)} {upper.unit_x or ''} {upper_name} = {_fmt(up)} is not above "
+                            f"{lower_name} = {_fmt(low)}"
+                        ).replace("  ", " "),
+                    )
+                )
+    return out
+
+
+def _check_variable(label: str, var: FuzzyVariable) -> list[Problem]:
+    out: list[Problem] = []
+    param = f"fuzzy.{label}"
+    lo, hi = var.universe
+    if not (math.isfinite(lo) and math.isfinite(hi)) or not lo < hi:
+        out.append(
+            Problem(
+                parameter=param,
+                message=f"universe [{_fmt(lo)}, {_fmt(hi)}] of {var.name!r} must be finite with lo < hi",
+            )
+        )
+    if not var.sets:
+        out.append(Problem(parameter=param, message=f"variable {var.name!r} needs at least one fuzzy set"))
+    seen: set[str] = set()
+    for i, s in enumerate(var.sets):
+        if not s.name or not NAME_RE.match(s.name):
+            out.append(Problem(parameter=param, cell=[i], message=f"set {i}: invalid set name {s.name!r}"))
+        if s.name in seen:
+            out.append(Problem(parameter=param, cell=[i], message=f"set {i}: duplicate set name {s.name!r}"))
+        seen.add(s.name)
+        abc = (s.a, s.b, s.c)
+        if not all(math.isfinite(v) for v in abc):
+            out.append(Problem(parameter=param, cell=[i], message=f"set {s.name!r}: a, b, c must be finite"))
+            continue
+        if not s.a <= s.b <= s.c:
+            out.append(
+                Problem(
+                    parameter=param,
+                    cell=[i],
+                    message=(
+                        f"set {s.name!r}: triangle not ordered, need a <= b <= c but a={_fmt(s.a)}, b={_fmt(s.b)}, "
+                        f"c={_fmt(s.c)}"
+                    ),
+                )
+            )
+        if s.a < lo or s.c > hi:
+            out.append(
+                Problem(
+                    parameter=param,
+                    cell=[i],
+                    message=(
+                        f"set {s.name!r}: [{_fmt(s.a)}, {_fmt(s.c)}] leaves the universe [{_fmt(lo)}, {_fmt(hi)}]"
+                    ),
+                )
+            )
+    return out
+
+
+def check_fuzzy(fz: FuzzySystem) -> list[Problem]:
+    """Fuzzy sets ordered inside their universe; rule table complete and naming existing sets."""
+    out: list[Problem] = []
+    for label in ("mass", "grade", "offset"):
+        out += _check_variable(label, getattr(fz, label))
+    n_rows, n_cols = len(fz.grade.sets), len(fz.mass.sets)
+    names = {s.name for s in fz.offset.sets}
+    if len(fz.rules) != n_rows:
+        out.append(
+            Problem(
+                parameter="fuzzy.rules",
+                cell=[min(len(fz.rules), n_rows), 0],
+                message=(f"the rule table needs one row per gradient set ({n_rows}), it has {len(fz.rules)}"),
+            )
+        )
+    for i, row in enumerate(fz.rules):
+        if len(row) != n_cols:
+            out.append(
+                Problem(
+                    parameter="fuzzy.rules",
+                    cell=[i, min(len(row), n_cols)],
+                    message=(f"rule row {i} needs one entry per mass set ({n_cols}), it has {len(row)}"),
+                )
+            )
+        for j, name in enumerate(row):
+            if name not in names:
+                out.append(
+                    Problem(
+                        parameter="fuzzy.rules",
+                        cell=[i, j],
+                        message=(
+                            f"rule [{i}][{j}] names {name!r}, which is not an offset set ({', '.join(sorted(names))})"
+                        ),
+                    )
+                )
+    width = fz.offset.universe[1] - fz.offset.universe[0]
+    if not (math.isfinite(fz.output_resolution) and 0 < fz.output_resolution <= width):
+        out.append(
+            Problem(
+                parameter="fuzzy.output_resolution",
+                message=(
+                    f"output resolution {_fmt(fz.output_resolution)} must be > 0 and at most the offset universe width"
+                ),
+            )
+        )
+    return out
+
+
+def validate_dataset(ds: Dataset) -> list[Problem]:
+    """Every plausibility problem of ``ds`` (empty list when the dataset is plausible)."""
+    from calib_store.formats.fuzzy_params import RESERVED_NAMES
+
+    out: list[Problem] = []
+    for key, p in ds.parameters.items():
+        if key != p.name:
+            out.append(Problem(parameter=key, message=f"stored under {key!r} but named {p.name!r}"))
+        if p.name in RESERVED_NAMES:
+            out.append(
+                Problem(
+                    parameter=p.name, message=f"{p.name!r} is reserved for the fuzzy system in exported files"
+                )
+            )
+        out += check_parameter(p)
+    out += check_shift_schedule(ds)
+    if ds.fuzzy is not None:
+        out += check_fuzzy(ds.fuzzy)
+    return out

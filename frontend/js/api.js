@@ -1,0 +1,83 @@
+// REST client for the ShiftCal API (docs/API.md). Every network access of the UI goes through here.
+
+/** Error raised for a non-2xx response; `status` and the FastAPI `detail` are kept. */
+export class ApiError extends Error {
+  constructor(status, detail, url) {
+    super(ApiError.describe(status, detail));
+    this.status = status;
+    this.detail = detail;
+    this.url = url;
+  }
+  static describe(status, detail) {
+    if (detail == null) return `HTTP ${status}`;
+    if (typeof detail === 'string') return detail;
+    if (typeof detail.message === 'string') return detail.message;
+    if (Array.isArray(detail)) {
+      // FastAPI request-validation errors: [{loc, msg}]
+      return detail.map((d) => `${(d.loc || []).join('.')}: ${d.msg}`).join('; ');
+    }
+    return JSON.stringify(detail);
+  }
+}
+
+async function request(method, url, body) {
+  const opts = { method, headers: { Accept: 'application/json' } };
+  if (body !== undefined) {
+    opts.headers['Content-Type'] = 'application/json';
+    opts.body = JSON.stringify(body);
+  }
+  let res;
+  try {
+    res = await fetch(url, opts);
+  } catch (e) {
+    throw new ApiError(0, `server unreachable (${e.message})`, url);
+  }
+  const text = await res.text();
+  let data = null;
+  if (text) {
+    try { data = JSON.parse(text); } catch { data = text; }
+  }
+  if (!res.ok) {
+    const detail = data && typeof data === 'object' && 'detail' in data ? data.detail : data;
+    throw new ApiError(res.status, detail, url);
+  }
+  return data;
+}
+
+const enc = encodeURIComponent;
+const qs = (params) => {
+  const u = new URLSearchParams();
+  for (const [k, v] of Object.entries(params)) if (v !== undefined && v !== null && v !== '') u.set(k, v);
+  const s = u.toString();
+  return s ? `?${s}` : '';
+};
+
+export const api = {
+  health: () => request('GET', '/api/health'),
+
+  // calibrations
+  listCalibrations: () => request('GET', '/api/calibrations'),
+  getCalibration: (name) => request('GET', `/api/calibrations/${enc(name)}`),
+  createCalibration: (body) => request('POST', '/api/calibrations', body),
+  listVersions: (name) => request('GET', `/api/calibrations/${enc(name)}/versions`),
+  getVersion: (name, n) => request('GET', `/api/calibrations/${enc(name)}/versions/${n}`),
+  createVersion: (name, body) => request('POST', `/api/calibrations/${enc(name)}/versions`, body),
+  releaseVersion: (name, n) => request('POST', `/api/calibrations/${enc(name)}/versions/${n}/release`),
+  diff: (name, from, to) => request('GET', `/api/calibrations/${enc(name)}/diff${qs({ from, to })}`),
+  parameterHistory: (name, p) => request('GET', `/api/calibrations/${enc(name)}/parameters/${enc(p)}/history`),
+  exportUrl: (name, n, format) => `/api/calibrations/${enc(name)}/versions/${n}/export?format=${enc(format)}`,
+
+  // scenarios & simulations
+  listScenarios: () => request('GET', '/api/scenarios'),
+  getScenario: (id) => request('GET', `/api/scenarios/${enc(id)}`),
+  createSimulation: (body) => request('POST', '/api/simulations', body),
+  listSimulations: (params = {}) => request('GET', `/api/simulations${qs(params)}`),
+  getSimulation: (id) => request('GET', `/api/simulations/${enc(id)}`),
+  traceUrl: (id, format) => `/api/simulations/${enc(id)}/trace?format=${enc(format)}`,
+  compare: (ids) => request('GET', `/api/comparisons?runs=${ids.map(enc).join(',')}`),
+
+  // sweeps
+  createSweep: (body) => request('POST', '/api/sweeps', body),
+  getSweep: (id) => request('GET', `/api/sweeps/${enc(id)}`),
+  sweepEventsUrl: (id) => `/api/sweeps/${enc(id)}/events`,
+};

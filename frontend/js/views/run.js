@@ -1,0 +1,300 @@
+// Scenario launcher: scenario (10° hill first) or a drawn gradient profile, mass, strategy, calibration
+// version(s); launch → POST /api/simulations; runs list with compare and trace downloads.
+import { api } from '../api.js';
+import { href, navigate } from '../router.js';
+import { el, clear, field, fmtNum, fmtDate, toast, errorBox, spinner, uid } from '../util.js';
+import { react, purge, baseLayout, axisStyle, COLORS } from '../components/plots.js';
+
+const DEG = Math.PI / 180;
+
+export async function render(root) {
+  const left = el('div', { style: { flex: '0 0 520px' } });
+  const right = el('div.col');
+  root.append(el('div.row', left, right));
+  let scenarios; let cals;
+  try {
+    [scenarios, cals] = await Promise.all([api.listScenarios(),
+      // runs need only a calibration name: fall back to the seeded one when the list is unavailable
+      api.listCalibrations().catch((e) => { console.warn('calibrations unavailable', e.message); return [{ name: 'paper-default', head_version: null }]; })]);
+  } catch (e) {
+    left.append(errorBox(e, 'Could not load scenarios')); return null;
+  }
+  scenarios.sort((a, b) => (a.id === 'hill-10deg' ? -1 : b.id === 'hill-10deg' ? 1 : 0));
+  const launcher = new Launcher(left, scenarios, cals, () => runs.reload());
+  const runs = new RunsList(right);
+  await runs.reload();
+  return () => launcher.destroy();
+}
+
+class Launcher {
+  constructor(host, scenarios, cals, onLaunched) {
+    this.scenarios = scenarios;
+    this.cals = cals;
+    this.onLaunched = onLaunched;
+    const panel = el('section.panel', { 'aria-label': 'Scenario launcher' });
+    host.append(panel);
+    panel.append(el('div.panel-head', el('h1', 'Launch a simulation')));
+
+    // scenario choice
+    const list = el('ul.scenario-list', { role: 'radiogroup', 'aria-label': 'Scenario' });
+    const name = uid('scn');
+    const opts = [...scenarios.map((s) => ({ id: s.id, title: s.title, description: s.description, s })),
+      { id: '__custom', title: 'Custom gradient profile', description: 'draw the road gradient below' }];
+    for (const [i, o] of opts.entries()) {
+      const r = el('input', { type: 'radio', name, value: o.id, checked: i === 0, 'data-testid': `scenario-${o.id}` });
+      r.addEventListener('change', () => this.onScenario());
+      list.append(el('li', el('label', r, el('div', el('div.title', o.title), el('div.muted.small', o.description || ''),
+        o.s ? el('div.muted.small', `${o.id} · ${fmtNum(o.s.duration_s)} s · default ${fmtNum(o.s.default_mass_kg)} kg`) : null))));
+    }
+    this.list = list;
+    panel.append(el('h3', 'Scenario'), list);
+
+    // custom profile drawing pad
+    this.custom = el('div', { style: { display: 'none' } });
+    this.pad = new DrawPad(this.custom);
+    panel.append(this.custom);
+    this.preview = el('div.plot', { style: { height: '170px', minHeight: '170px' }, 'data-testid': 'scenario-preview' });
+    panel.append(this.preview);
+
+    // parameters
+    this.mass = el('input', { type: 'number', min: 1000, max: 40000, step: 100, 'data-testid': 'mass-input' });
+    const stratName = uid('strat');
+    this.strategy = el('div.segmented', { role: 'radiogroup', 'aria-label': 'Strategy' }, ['baseline', 'adaptive', 'both'].map((s, i) =>
+      el('label', el('input', { type: 'radio', name: stratName, value: s, checked: i === 2, 'data-testid': `strategy-${s}` }), el('span', s))));
+    this.cal = el('select', { 'data-testid': 'calibration-select' }, this.cals.map((c) => el('option', { value: c.name }, c.name)));
+    this.versions = el('select', { multiple: true, size: 4, 'data-testid': 'version-select', style: { minWidth: '140px' } });
+    this.cal.addEventListener('change', () => this.loadVersions());
+    this.seed = el('input', { type: 'number', value: 0, min: 0, step: 1, style: { width: '70px' } });
+    this.noise = el('input', { type: 'checkbox', checked: true, id: uid('noise') });
+    panel.append(el('h3', 'Run'), el('div.inline-fields',
+      field('Mass [kg]', this.mass), field('Seed', this.seed),
+      el('div.field', el('span.muted.small', 'Strategy'), this.strategy),
+      el('div.field', el('label.check', { for: this.noise.id }, this.noise, 'sensor noise'))),
+    el('div.inline-fields', { style: { marginTop: '8px' } }, field('Calibration', this.cal),
+      field('Version(s)', this.versions, 'Ctrl+click for several')));
+    this.launchBtn = el('button.btn.primary', { type: 'button', 'data-testid': 'launch', onclick: () => this.launch() }, '▶ Launch');
+    this.status = el('span.muted.small', { 'aria-live': 'polite', 'data-testid': 'launch-status' });
+    panel.append(el('div.toolbar', { style: { marginTop: '10px' } }, this.launchBtn, this.status));
+    this.loadVersions();
+    this.onScenario();
+  }
+
+  destroy() { purge(this.preview); }
+
+  selectedScenario() { return this.list.querySelector('input:checked').value; }
+
+  selectedStrategies() {
+    const s = this.strategy.querySelector('input:checked').value;
+    return s === 'both' ? ['baseline', 'adaptive'] : [s];
+  }
+
+  async loadVersions() {
+    clear(this.versions);
+    try {
+      const vs = await api.listVersions(this.cal.value);
+      vs.sort((a, b) => b.number - a.number);
+      for (const [i, v] of vs.entries()) {
+        this.versions.append(el('option', { value: v.number, selected: i === 0 },
+          `v${v.number}${i === 0 ? ' (head)' : ''}${v.released ? ' ✓ released' : ''} — ${v.message || ''}`.slice(0, 60)));
+      }
+    } catch (e) {
+      console.warn('versions unavailable', e.message);
+      this.versions.append(el('option', { value: '', selected: true }, 'head'));
+    }
+  }
+
+  async onScenario() {
+    const id = this.selectedScenario();
+    const s = this.scenarios.find((x) => x.id === id);
+    this.custom.style.display = id === '__custom' ? '' : 'none';
+    if (s) this.mass.value = s.default_mass_kg;
+    else if (!this.mass.value) this.mass.value = 22000;
+    if (id === '__custom') { purge(this.preview); this.preview.style.display = 'none'; return; }
+    this.preview.style.display = '';
+    try {
+      const d = await api.getScenario(id);
+      if (this.selectedScenario() !== id) return;
+      const ax = axisStyle();
+      const data = [{ x: d.grade.t_s, y: d.grade.grade_sin.map((g) => Math.asin(Math.max(-1, Math.min(1, g))) / DEG), name: 'gradient [°]', line: { color: COLORS[3], shape: 'linear' } }];
+      if (d.pedal) data.push({ x: d.pedal.t_s, y: d.pedal.pedal_pct, name: 'pedal [%]', yaxis: 'y2', line: { color: COLORS[0], dash: 'dot' } });
+      if (d.brake && d.brake.brake_pct && d.brake.brake_pct.some((v) => v > 0)) data.push({ x: d.brake.t_s, y: d.brake.brake_pct, name: 'brake [%]', yaxis: 'y2', line: { color: COLORS[1], dash: 'dot' } });
+      // extend the step profiles to the end of the scenario
+      for (const tr of data) if (tr.x.length && tr.x[tr.x.length - 1] < d.duration_s) { tr.x = [...tr.x, d.duration_s]; tr.y = [...tr.y, tr.y[tr.y.length - 1]]; }
+      await react(this.preview, data, baseLayout({ margin: { l: 45, r: 45, t: 10, b: 30 },
+        xaxis: { ...ax, title: { text: 't [s]' } }, yaxis: { ...ax, title: { text: 'gradient [°]' } },
+        yaxis2: { ...ax, overlaying: 'y', side: 'right', range: [0, 105], showgrid: false, title: { text: '%' } },
+        legend: { orientation: 'h', y: 1.15, x: 0, font: { size: 10 } } }));
+    } catch (e) {
+      console.warn('scenario preview failed', e);
+    }
+  }
+
+  scenarioBody() {
+    const id = this.selectedScenario();
+    if (id !== '__custom') return id;
+    return this.pad.scenario(Number(this.mass.value));
+  }
+
+  async launch() {
+    const versions = [...this.versions.selectedOptions].map((o) => (o.value === '' ? null : Number(o.value)));
+    if (!versions.length) { toast('pick at least one calibration version', 'warn'); return; }
+    const mass = Number(this.mass.value);
+    if (!(mass > 0)) { toast('mass must be a positive number of kg', 'warn'); return; }
+    const jobs = [];
+    for (const v of versions) for (const s of this.selectedStrategies()) jobs.push({ v, s });
+    this.launchBtn.disabled = true;
+    const made = [];
+    try {
+      for (const [i, j] of jobs.entries()) {
+        this.status.textContent = `running ${i + 1}/${jobs.length}: ${j.s} on ${j.v === null ? 'head' : `v${j.v}`}…`;
+        const run = await api.createSimulation({ scenario: this.scenarioBody(), calibration: this.cal.value, version: j.v ?? undefined,
+          strategy: j.s, mass_kg: mass, seed: Number(this.seed.value) || 0, noise: this.noise.checked });
+        made.push(run);
+      }
+      this.status.textContent = `done: ${made.map((r) => `#${r.id}`).join(', ')}`;
+      this.status.append(' ', el('a', { href: href('compare', [], { runs: made.map((r) => r.id).join(',') }), 'data-testid': 'compare-new' }, 'compare these'));
+      toast(`${made.length} run(s) finished`, 'ok');
+    } catch (e) {
+      this.status.textContent = `failed: ${e.message}`;
+      toast(`simulation failed: ${e.message}`, 'error', 8000);
+    } finally {
+      this.launchBtn.disabled = false;
+      this.onLaunched();
+    }
+  }
+}
+
+/** Draw a gradient profile with the mouse (degrees over time); also the pedal level and the duration. */
+class DrawPad {
+  constructor(host) {
+    this.duration = el('input', { type: 'number', value: 60, min: 5, max: 600, step: 5, style: { width: '70px' } });
+    this.pedal = el('input', { type: 'number', value: 80, min: 0, max: 100, step: 5, style: { width: '70px' } });
+    this.maxDeg = 15;
+    this.n = 61;
+    this.deg = new Array(this.n).fill(0);
+    this.canvas = el('canvas.drawpad', { width: 500, height: 180, 'aria-label': 'Draw the gradient profile: drag to set the gradient in degrees over time', role: 'img', 'data-testid': 'drawpad' });
+    const reset = el('button.btn.small', { type: 'button', onclick: () => { this.deg.fill(0); this.draw(); } }, 'Flat');
+    const hill = el('button.btn.small', { type: 'button', onclick: () => this.preset() }, '10° hill');
+    host.append(el('h3', 'Custom gradient profile'), el('div.inline-fields', field('Duration [s]', this.duration), field('Pedal [%]', this.pedal), reset, hill),
+      el('div', { style: { marginTop: '6px' } }, this.canvas), el('div.muted.small', 'Drag on the pad: time runs left to right, gradient 0–15° bottom to top (1 s resolution).'));
+    this.duration.addEventListener('change', () => this.resize());
+    let down = false;
+    const at = (e) => {
+      const r = this.canvas.getBoundingClientRect();
+      const fx = Math.min(1, Math.max(0, (e.clientX - r.left) / r.width));
+      const fy = Math.min(1, Math.max(0, (e.clientY - r.top) / r.height));
+      return [Math.round(fx * (this.n - 1)), (1 - fy) * this.maxDeg];
+    };
+    let last = null;
+    const paint = (e) => {
+      const [i, d] = at(e);
+      if (last) {
+        const [i0, d0] = last;
+        const lo = Math.min(i0, i); const hi = Math.max(i0, i);
+        for (let k = lo; k <= hi; k += 1) this.deg[k] = hi === lo ? d : d0 + ((d - d0) * (k - i0)) / (i - i0);
+      } else this.deg[i] = d;
+      last = [i, d];
+      this.draw();
+    };
+    this.canvas.addEventListener('pointerdown', (e) => { down = true; last = null; this.canvas.setPointerCapture(e.pointerId); paint(e); });
+    this.canvas.addEventListener('pointermove', (e) => { if (down) paint(e); });
+    this.canvas.addEventListener('pointerup', () => { down = false; last = null; });
+    requestAnimationFrame(() => this.draw());
+  }
+
+  resize() {
+    const n = Math.max(6, Math.round(Number(this.duration.value) || 60) + 1);
+    const old = this.deg;
+    this.deg = Array.from({ length: n }, (_, i) => old[Math.min(old.length - 1, Math.round((i * (old.length - 1)) / (n - 1)))] || 0);
+    this.n = n;
+    this.draw();
+  }
+
+  preset() {
+    const T = this.n - 1;
+    this.deg = this.deg.map((_, i) => {
+      const t = (i / T) * 60;
+      if (t < 5) return 0;
+      if (t < 20) return (10 * (t - 5)) / 15;
+      if (t < 25) return 10;
+      if (t < 40) return 10 - (10 * (t - 25)) / 15;
+      return 0;
+    });
+    this.draw();
+  }
+
+  draw() {
+    const c = this.canvas;
+    const w = c.clientWidth || 500; const h = c.clientHeight || 180;
+    if (c.width !== w) c.width = w;
+    if (c.height !== h) c.height = h;
+    const g = c.getContext('2d');
+    g.fillStyle = '#11161c'; g.fillRect(0, 0, w, h);
+    g.strokeStyle = '#2a323d'; g.lineWidth = 1; g.fillStyle = '#8b96a3'; g.font = '10px sans-serif';
+    for (let d = 0; d <= this.maxDeg; d += 5) {
+      const y = h - (d / this.maxDeg) * h;
+      g.beginPath(); g.moveTo(0, y); g.lineTo(w, y); g.stroke(); g.fillText(`${d}°`, 3, Math.max(10, y - 2));
+    }
+    const T = this.n - 1;
+    for (let t = 0; t <= T; t += 10) {
+      const x = (t / T) * w;
+      g.beginPath(); g.moveTo(x, 0); g.lineTo(x, h); g.stroke(); g.fillText(`${t}s`, x + 2, h - 3);
+    }
+    g.strokeStyle = '#e85d75'; g.lineWidth = 2; g.beginPath();
+    this.deg.forEach((d, i) => { const x = (i / T) * w; const y = h - (d / this.maxDeg) * h; if (i) g.lineTo(x, y); else g.moveTo(x, y); });
+    g.stroke();
+  }
+
+  scenario(massKg) {
+    const dur = this.n - 1;
+    const t = this.deg.map((_, i) => i);
+    return {
+      title: 'custom gradient profile', duration_s: dur, dt_s: 0.01, mass_kg: massKg,
+      grade: { t_s: t, grade_sin: this.deg.map((d) => Number(Math.sin(d * DEG).toFixed(5))) },
+      pedal: { t_s: [0, 2, dur], pedal_pct: [0, Number(this.pedal.value) || 0, Number(this.pedal.value) || 0] },
+    };
+  }
+}
+
+class RunsList {
+  constructor(host) {
+    this.panel = el('section.panel', { 'aria-label': 'Runs' });
+    host.append(this.panel);
+  }
+
+  async reload() {
+    clear(this.panel);
+    this.panel.append(spinner('Loading runs…'));
+    let runs;
+    try { runs = await api.listSimulations(); } catch (e) { clear(this.panel); this.panel.append(errorBox(e, 'Could not list runs')); return; }
+    clear(this.panel);
+    const tbody = el('tbody');
+    for (const r of runs.slice(0, 300)) {
+      const m = (r.summary && r.summary.metrics) || {};
+      tbody.append(el('tr', { 'data-run': r.id },
+        el('td', el('input', { type: 'checkbox', value: r.id, 'aria-label': `Select run ${r.id}` })),
+        el('td.num', `#${r.id}`),
+        el('td', typeof r.scenario === 'object' && r.scenario ? r.scenario.title || 'custom' : r.scenario),
+        el('td', el('span', { class: r.strategy === 'adaptive' ? 'badge info' : 'badge' }, r.strategy)),
+        el('td.nowrap', `${r.calibration} v${r.version ?? '?'}`),
+        el('td.num', fmtNum(r.mass_kg, 6)),
+        el('td.num', { 'data-metric': 'shift_count' }, m.shift_count ?? '–'),
+        el('td.num', m.hunting_count ?? '–'),
+        el('td.num', fmtNum(m.min_speed_kmh, 4)),
+        el('td.num', fmtNum(m.energy_kwh, 4)),
+        el('td.small.nowrap', fmtDate(r.created_at)),
+        el('td.nowrap', el('a.btn.small', { href: api.traceUrl(r.id, 'csv'), download: '', 'aria-label': `Trace CSV of run ${r.id}` }, 'CSV'), ' ',
+          el('a.btn.small', { href: api.traceUrl(r.id, 'mf4'), download: '', 'aria-label': `Trace MDF4 of run ${r.id}` }, 'MF4'))));
+    }
+    const cmp = el('button.btn.primary', { type: 'button', 'data-testid': 'compare-selected', onclick: () => {
+      const ids = [...tbody.querySelectorAll('input:checked')].map((c) => c.value);
+      if (ids.length < 1) { toast('select runs to compare', 'warn'); return; }
+      navigate('compare', [], { runs: ids.join(',') });
+    } }, 'Compare selected');
+    this.panel.append(el('div.panel-head', el('h1', 'Runs'), el('span.muted.small', `${runs.length}`), el('span.spacer'), cmp),
+      runs.length ? el('div.scroll', { style: { maxHeight: 'calc(100vh - 150px)' } }, el('table.data', { 'data-testid': 'runs-table' },
+        el('thead', el('tr', el('th', ''), el('th.num', 'Run'), el('th', 'Scenario'), el('th', 'Strategy'), el('th', 'Calibration'),
+          el('th.num', 'Mass kg'), el('th.num', 'Shifts'), el('th.num', 'Hunting'), el('th.num', 'Min hill km/h'), el('th.num', 'Energy kWh'),
+          el('th', 'Created'), el('th', 'Trace'))), tbody)) : el('div.muted', 'No runs yet: launch one on the left.'));
+  }
+}

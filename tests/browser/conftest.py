@@ -1,0 +1,169 @@
+"""Fixtures of the browser tests: a real uvicorn server on a temporary database, Debian's Chromium
+driven by Playwright, console-error recording, screenshots and performance figures.
+
+Artifacts (screenshots, ``perf.json``) go to ``tests/browser/artifacts/`` (git-ignored).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
+CHROMIUM = os.environ.get("SHIFTCAL_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+]
+VIEWPORT = {"width": 1366, "height": 768}
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def pytest_collection_modifyitems(config, items):
+    here = Path(__file__).resolve().parent
+    for item in items:
+        if Path(str(item.fspath)).resolve().parent == here:
+            item.add_marker(pytest.mark.browser)
+
+
+@pytest.fixture(scope="session")
+def artifacts() -> Path:
+    ARTIFACTS.mkdir(parents=True, exist_ok=True)
+    return ARTIFACTS
+
+
+@pytest.fixture(scope="session")
+def perf(artifacts):
+    """Collects performance figures; written to artifacts/perf.json at the end of the session."""
+    figures: dict = {}
+    yield figures
+    path = artifacts / "perf.json"
+    old = {}
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except ValueError:
+            old = {}
+    old.update(figures)
+    path.write_text(json.dumps(old, indent=2, sort_keys=True))
+    print(f"\nperformance figures written to {path}:\n{json.dumps(figures, indent=2, sort_keys=True)}")
+
+
+@pytest.fixture(scope="session")
+def server(tmp_path_factory):
+    """Base URL of a uvicorn server (``backend.main:app``) on a fresh SQLite database."""
+    if not Path(CHROMIUM).exists():
+        pytest.skip(f"Chromium not found at {CHROMIUM}")
+    tmp = tmp_path_factory.mktemp("server")
+    port = _free_port()
+    env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 't.sqlite3'}", PYTHONUNBUFFERED="1")
+    log = (tmp / "server.log").open("w")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1", "--port", str(port),
+         "--log-level", "warning"],
+        cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT,
+    )
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 90
+    try:
+        while True:
+            if proc.poll() is not None:
+                raise RuntimeError(f"server exited with {proc.returncode}:\n{(tmp / 'server.log').read_text()[-3000:]}")
+            try:
+                if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"server did not become healthy:\n{(tmp / 'server.log').read_text()[-3000:]}")
+            time.sleep(0.25)
+        yield base
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        log.close()
+        shutil.copy(tmp / "server.log", ARTIFACTS / "server.log") if ARTIFACTS.exists() else None
+
+
+@pytest.fixture(scope="session")
+def api(server):
+    with httpx.Client(base_url=server, timeout=120) as client:
+        yield client
+
+
+@pytest.fixture(scope="session")
+def browser():
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS, headless=True)
+        yield b
+        b.close()
+
+
+class ConsoleLog:
+    """Console errors, uncaught exceptions and failed requests of one page."""
+
+    def __init__(self):
+        self.errors: list[str] = []
+        self.allowed: list[re.Pattern] = []
+
+    def allow(self, pattern: str) -> None:
+        """Accept console errors matching ``pattern`` (e.g. the 422 a test provokes on purpose)."""
+        self.allowed.append(re.compile(pattern))
+
+    def unexpected(self) -> list[str]:
+        return [e for e in self.errors if not any(p.search(e) for p in self.allowed)]
+
+
+@pytest.fixture
+def console():
+    return ConsoleLog()
+
+
+@pytest.fixture
+def page(browser, server, console):
+    """A 1366×768 page on the server; fails the test on any console error it did not allow."""
+    ctx = browser.new_context(viewport=VIEWPORT, base_url=server, accept_downloads=True)
+    pg = ctx.new_page()
+    pg.set_default_timeout(20_000)
+    pg.on("console", lambda m: console.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
+    pg.on("pageerror", lambda e: console.errors.append(f"pageerror: {e}"))
+    pg.on("requestfailed", lambda r: console.errors.append(f"requestfailed: {r.url} {r.failure}")
+          if "/events" not in r.url and not r.url.endswith((".dcm", ".cdfx")) and "export" not in r.url and "trace" not in r.url else None)
+    pg.on("response", lambda r: console.errors.append(f"HTTP {r.status} {r.url}") if r.status >= 500 else None)
+    yield pg
+    ctx.close()
+    bad = console.unexpected()
+    assert not bad, "console errors:\n" + "\n".join(bad)
+
+
+def wait_ready(page, view: str | None = None, timeout_ms: int = 20_000) -> None:
+    """Waits until the router has finished rendering the current view."""
+    sel = f'#app[data-ready="1"][data-view="{view}"]' if view else '#app[data-ready="1"]'
+    page.wait_for_selector(sel, timeout=timeout_ms)
+
+
+def shot(page, artifacts: Path, name: str, full_page: bool = False) -> Path:
+    path = artifacts / f"{name}.png"
+    page.screenshot(path=str(path), full_page=full_page)
+    return path

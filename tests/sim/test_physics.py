@@ -1,0 +1,168 @@
+"""The plant against physics computed here from Table 1, independently of the simulator's code."""
+
+import math
+
+import numpy as np
+import pytest
+
+from backend.sim import Scenario, simulate
+from backend.sim.motor import PAPER_MOTOR
+from backend.sim.vehicle import PAPER_VEHICLE
+from backend.tcu.defaults import paper_default_dataset
+
+G = 9.81
+M_TRUCK = 22_000.0
+RW = 0.512
+RATIOS = (55.75, 32.7, 13.68)
+ETA = PAPER_VEHICLE.driveline_eff
+F_ROLL = 0.0041
+CDA_RHO = 0.56 * 7.92 * 1.225
+
+
+def resistance_n(v_mps, mass_kg, sin_a):
+    return mass_kg * G * (F_ROLL * math.sqrt(1 - sin_a**2) + sin_a) + 0.5 * CDA_RHO * v_mps**2
+
+
+def motor_limit_nm(w_radps):
+    w_max = PAPER_MOTOR.max_speed_rpm * math.pi / 30
+    t = min(580.0, PAPER_MOTOR.peak_power_w / w_radps) if w_radps > 0 else 580.0
+    w_taper = w_max * (1 - PAPER_MOTOR.taper_fraction)
+    if w_radps > w_taper:
+        t *= max(w_max - w_radps, 0.0) / (w_max - w_taper)
+    return t
+
+
+def traction_n(v_mps, gear, pedal):
+    w = v_mps * RATIOS[gear - 1] / RW
+    return pedal * motor_limit_nm(w) * RATIOS[gear - 1] * ETA / RW
+
+
+def equilibrium_speed_mps(gear, pedal, mass_kg, sin_a):
+    lo, hi = 0.1, 60.0
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        if traction_n(mid, gear, pedal) > resistance_n(mid, mass_kg, sin_a):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+def flat(duration_s, pedal_pct, *, grade_sin=0.0, mass_kg=M_TRUCK, brake=((0.0,), (0.0,))):
+    return Scenario.custom(duration_s=duration_s, mass_kg=mass_kg, grade_t_s=[0.0], grade_sin=[grade_sin],
+                           pedal_t_s=[0.0, 2.0], pedal_pct=[0.0, pedal_pct], brake_t_s=brake[0],
+                           brake_pct=brake[1])
+
+
+def held_in_gear(gear):
+    """A calibration whose schedule keeps the truck in ``gear`` once there."""
+    ds = paper_default_dataset()
+    p = ds.parameters
+    n = len(p["SHFT_Up12_kmh"].x)
+    up12, up23, dn21, dn32 = {1: (500, 600, 0, 1), 2: (0.5, 600, 0, 1), 3: (0.5, 1.0, 0, 0.2)}[gear]
+    for name, v in (("SHFT_Up12_kmh", up12), ("SHFT_Up23_kmh", up23), ("SHFT_Dn21_kmh", dn21),
+                    ("SHFT_Dn32_kmh", dn32)):
+        p[name].values = [float(v)] * n
+    return ds
+
+
+@pytest.mark.parametrize("sin_a,pedal", [(0.03, 60.0), (0.06, 100.0), (0.015, 35.0)])
+def test_steady_speed_on_constant_grade_matches_force_balance(sin_a, pedal):
+    r = simulate(flat(400.0, pedal, grade_sin=sin_a), noise=False)
+    tr = r.trace
+    gear = int(tr["gear"][-1])
+    assert np.all(tr["gear"][-2000:] == gear) and np.all(tr["shift_phase"][-2000:] == 0)
+    v_expected = equilibrium_speed_mps(gear, pedal / 100, M_TRUCK, sin_a) * 3.6
+    assert tr["speed_kmh"][-1] == pytest.approx(v_expected, rel=2e-3)
+    assert abs(tr["accel_mps2"][-1]) < 2e-3
+
+
+def test_coast_down_deceleration_is_resistances_over_mass():
+    scn = Scenario.custom(duration_s=90.0, mass_kg=M_TRUCK, grade_t_s=[0.0], grade_sin=[0.0],
+                          pedal_t_s=[0.0, 60.0, 60.5], pedal_pct=[100.0, 100.0, 0.0])
+    tr = simulate(scn, noise=False, calibration=held_in_gear(3)).trace
+    coast = (tr["t_s"] > 61.0) & (tr["speed_kmh"] > 5.0)
+    assert coast.sum() > 1000
+    v = tr["speed_kmh"][coast] / 3.6
+    expected = -(M_TRUCK * G * F_ROLL + 0.5 * CDA_RHO * v**2) / M_TRUCK
+    np.testing.assert_allclose(tr["accel_mps2"][coast], expected, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("gear", [1, 2])
+def test_top_speed_of_a_gear_is_the_motor_limit_through_the_ratio(gear):
+    mass = 6_800.0
+    tr = simulate(flat(200.0, 100.0, mass_kg=mass), noise=False, calibration=held_in_gear(gear)).trace
+    assert int(tr["gear"][-1]) == gear
+    v_limit_kmh = PAPER_MOTOR.max_speed_rpm * math.pi / 30 * RW / RATIOS[gear - 1] * 3.6
+    v_eq = equilibrium_speed_mps(gear, 1.0, mass, 0.0) * 3.6
+    assert tr["speed_kmh"][-1] == pytest.approx(v_eq, rel=1e-3)
+    assert 0.97 * v_limit_kmh < tr["speed_kmh"][-1] < v_limit_kmh
+    assert tr["motor_speed_rpm"].max() < PAPER_MOTOR.max_speed_rpm
+
+
+def test_third_gear_top_speed_is_power_limited():
+    tr = simulate(flat(900.0, 100.0, mass_kg=22_000.0), noise=False, calibration=held_in_gear(3)).trace
+    v = tr["speed_kmh"][-1] / 3.6
+    p_wheel = PAPER_MOTOR.peak_power_w * ETA
+    assert p_wheel / v == pytest.approx(resistance_n(v, 22_000.0, 0.0), rel=2e-3)
+
+
+@pytest.mark.parametrize("scenario,strategy", [("hill-10deg", "baseline"), ("throttle-ramp", "baseline"),
+                                               ("estimator-hill", "baseline")])
+def test_energy_balance_motor_work_equals_kinetic_potential_and_losses(scenario, strategy):
+    """Motor work at the shaft = ΔKE + potential + rolling + aero + brakes + driveline (+ rotor), ≤ 1 %."""
+    r = simulate(scenario, strategy=strategy, noise=False)
+    tr = r.trace
+    dt = r.summary["dt_s"]
+    m = r.summary["mass_kg"]
+    v = tr["speed_kmh"] / 3.6
+    w = tr["motor_speed_rpm"] * math.pi / 30
+    torque = tr["motor_torque_nm"]
+    sin_a = tr["grade_sin"]
+    p_motor = torque * w
+    engaged = ~np.isin(tr["shift_phase"], (2, 3, 4))
+    w_motor = np.sum(p_motor[engaged]) * dt
+    driveline = np.sum(np.where(p_motor > 0, (1 - ETA) * p_motor, (1 / ETA - 1) * -p_motor)[engaged]) * dt
+    brake_n = tr["brake_pct"] / 100 * 36_000 / RW
+    resist = m * G * (F_ROLL * np.sqrt(1 - sin_a**2) + sin_a) + 0.5 * CDA_RHO * v**2 + brake_n * (v > 0)
+    losses = np.sum(resist * v) * dt
+    v_end = v[-1] + tr["accel_mps2"][-1] * dt
+    kinetic = 0.5 * m * v_end**2
+    budget = kinetic + losses + driveline
+    assert w_motor > 0
+    assert w_motor == pytest.approx(budget, rel=0.01)
+
+
+def test_truck_held_by_brakes_on_a_hill_does_not_creep():
+    scn = flat(30.0, 0.0, grade_sin=0.15, brake=((0.0,), (60.0,)))  # 42 kN of brakes against 32.4 kN of gravity
+    tr = simulate(scn, noise=False).trace
+    assert np.all(tr["speed_kmh"] == 0.0)
+    assert np.all(tr["distance_m"] == 0.0)
+
+
+def test_truck_that_cannot_climb_rolls_back_with_the_force_balance_and_never_diverges():
+    """On sin α 0.30 full torque in 1st (58 kN) loses to gravity (64.7 kN): the truck rolls back."""
+    scn = flat(20.0, 100.0, grade_sin=0.30)
+    tr = simulate(scn, noise=False).trace
+    v = tr["speed_kmh"] / 3.6
+    assert np.all(np.isfinite(v))
+    assert v[-1] < 0
+    assert np.all(np.diff(v[300:]) <= 1e-12)  # monotone roll-back once the pedal is in
+    k = -1
+    w = abs(v[k]) * RATIOS[0] / RW
+    expected = (motor_limit_nm(w) * RATIOS[0] * ETA / RW - M_TRUCK * G * 0.30
+                + M_TRUCK * G * F_ROLL * math.sqrt(1 - 0.09) - 0.5 * CDA_RHO * v[k] * abs(v[k])) / M_TRUCK
+    assert tr["accel_mps2"][k] == pytest.approx(expected, rel=1e-6)
+
+
+def test_braking_to_a_stop_on_flat_road_stops_exactly_and_stays():
+    scn = Scenario.custom(duration_s=60.0, mass_kg=M_TRUCK, grade_t_s=[0.0], grade_sin=[0.0],
+                          pedal_t_s=[0.0, 20.0, 20.5], pedal_pct=[60.0, 60.0, 0.0],
+                          brake_t_s=[0.0, 21.0, 21.5], brake_pct=[0.0, 0.0, 30.0])
+    tr = simulate(scn, noise=False).trace
+    after = tr["t_s"] > 21.5
+    v = tr["speed_kmh"][after]
+    assert v.min() == 0.0
+    stop = np.argmax(v == 0.0)
+    assert np.all(v[stop:] == 0.0)
+    assert np.all(v >= 0.0)
