@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from contextlib import asynccontextmanager
+from contextlib import asynccontextmanager, contextmanager
 from pathlib import Path
 
 from fastapi import FastAPI, HTTPException, Request
@@ -61,15 +61,37 @@ def plotly_js() -> Path | None:
 
 
 def _open_database(settings: Settings, engine: Engine | None) -> Engine:
+    """Engine, schema (store migrations + API tables) and the seed, serialised across worker processes."""
     from calib_store.db import init_db, make_engine
-
-    import calib_store.runs  # noqa: F401  (registers the API's tables)
+    from calib_store.runs import SimulationRun, SimulationTrace, SweepJob
 
     engine = engine if engine is not None else make_engine(settings.database_url)
-    init_db(engine)
-    SQLModel.metadata.create_all(engine)  # API tables, in case the store did not create them
-    _seed(engine)
+    with _init_lock(engine):
+        init_db(engine)
+        # the API's own tables, in case the store did not create them (never the store's tables)
+        SQLModel.metadata.create_all(
+            engine, tables=[SimulationRun.__table__, SimulationTrace.__table__, SweepJob.__table__])
+        _seed(engine)
     return engine
+
+
+@contextmanager
+def _init_lock(engine: Engine):
+    """An exclusive file lock beside an SQLite file database (uvicorn workers start at the same time)."""
+    db = engine.url.database if engine.url.get_backend_name() == "sqlite" else None
+    if not db or db == ":memory:":
+        yield
+        return
+    import fcntl
+
+    lock_path = Path(db).expanduser().with_name(Path(db).name + ".init-lock")
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_path, "a+") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
 
 
 def _seed(engine: Engine) -> None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import itertools
+import json
 import os
 import socket
 import statistics
@@ -68,24 +69,73 @@ def wait_ready(base: str, proc: subprocess.Popen, workers: int, timeout_s: float
     raise RuntimeError("server did not become ready in time")
 
 
-async def client(base: str, body_for, stop_at: float, latencies: list[float], errors: list[str]) -> None:
-    async with httpx.AsyncClient(base_url=base, timeout=30.0) as c:
+class HttpConnection:
+    """A minimal keep-alive HTTP/1.1 client on asyncio streams.
+
+    The load generator shares the 2 cores with the server, so it must cost little CPU per request:
+    httpx spends several times more per request than this.
+    """
+
+    def __init__(self, host: str, port: int) -> None:
+        self.host, self.port = host, port
+        self.reader: asyncio.StreamReader | None = None
+        self.writer: asyncio.StreamWriter | None = None
+
+    async def post_json(self, path: str, payload: bytes) -> tuple[int, bytes]:
+        if self.writer is None:
+            self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
+        head = (f"POST {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n"
+                f"Content-Type: application/json\r\nContent-Length: {len(payload)}\r\n\r\n").encode()
+        self.writer.write(head + payload)
+        await self.writer.drain()
+        status_line = await self.reader.readline()
+        if not status_line:
+            raise ConnectionError("server closed the connection")
+        status = int(status_line.split()[1])
+        length, close = 0, False
+        while True:
+            line = await self.reader.readline()
+            if line in (b"\r\n", b"\n", b""):
+                break
+            key, _, value = line.decode("latin-1").partition(":")
+            key = key.strip().lower()
+            if key == "content-length":
+                length = int(value)
+            elif key == "connection" and value.strip().lower() == "close":
+                close = True
+        body = await self.reader.readexactly(length) if length else b""
+        if close:
+            await self.close()
+        return status, body
+
+    async def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+
+async def client(port: int, body_for, stop_at: float, latencies: list[float], errors: list[str]) -> None:
+    conn = HttpConnection("127.0.0.1", port)
+    try:
         while time.perf_counter() < stop_at:
-            body = body_for()
+            payload = json.dumps(body_for()).encode()
             t0 = time.perf_counter()
             try:
-                r = await c.post("/api/simulations", json=body)
-                ok = r.status_code == 201
+                status, body = await conn.post_json("/api/simulations", payload)
+                ok = status == 201
                 if not ok:
-                    errors.append(f"{r.status_code}: {r.text[:200]}")
-            except httpx.HTTPError as exc:
+                    errors.append(f"{status}: {body[:200]!r}")
+            except (OSError, ConnectionError, asyncio.IncompleteReadError, ValueError) as exc:
                 ok = False
                 errors.append(f"{type(exc).__name__}: {exc}")
+                await conn.close()
             if ok:
                 latencies.append(time.perf_counter() - t0)
+    finally:
+        await conn.close()
 
 
-async def run_load(base: str, clients: int, seconds: float, strategy: str, same_seed: bool):
+async def run_load(port: int, clients: int, seconds: float, strategy: str, same_seed: bool):
     seeds = itertools.count(1)
 
     def body_for():
@@ -96,7 +146,7 @@ async def run_load(base: str, clients: int, seconds: float, strategy: str, same_
     errors: list[str] = []
     t0 = time.perf_counter()
     stop_at = t0 + seconds
-    await asyncio.gather(*(client(base, body_for, stop_at, latencies, errors) for _ in range(clients)))
+    await asyncio.gather(*(client(port, body_for, stop_at, latencies, errors) for _ in range(clients)))
     return latencies, errors, time.perf_counter() - t0
 
 
@@ -121,9 +171,9 @@ def main() -> int:
         try:
             wait_ready(base, proc, args.workers)
             # short warm-up of the request path (connections, caches), not measured
-            asyncio.run(run_load(base, args.clients, 2.0, args.strategy, args.same_seed))
+            asyncio.run(run_load(port, args.clients, 2.0, args.strategy, args.same_seed))
             latencies, errors, wall = asyncio.run(
-                run_load(base, args.clients, args.seconds, args.strategy, args.same_seed))
+                run_load(port, args.clients, args.seconds, args.strategy, args.same_seed))
         finally:
             proc.terminate()
             try:

@@ -7,7 +7,7 @@ agree column by column.
 
 from __future__ import annotations
 
-from sqlalchemy import Column, LargeBinary, UniqueConstraint
+from sqlalchemy import Column, ForeignKeyConstraint, LargeBinary, UniqueConstraint
 from sqlmodel import Field, SQLModel
 
 
@@ -29,7 +29,7 @@ class CalibrationRow(SQLModel, table=True):
 
 
 class VersionRow(SQLModel, table=True):
-    """One immutable version; ``data`` is the zlib-compressed JSON of the dataset."""
+    """One immutable version (its dataset is in :class:`VersionDataRow`)."""
 
     __tablename__ = "calib_version"
     __table_args__ = (UniqueConstraint("calibration_id", "number"),)
@@ -42,9 +42,22 @@ class VersionRow(SQLModel, table=True):
     message: str = ""
     created_at: str
     content_hash: str
-    data: bytes = Field(sa_column=Column(LargeBinary, nullable=False))
     released_at: str | None = None
     released_by: str | None = None
+
+
+class VersionDataRow(SQLModel, table=True):
+    """The dataset of a version as zlib-compressed JSON (apart, so that version rows stay small)."""
+
+    __tablename__ = "calib_version_data"
+    __table_args__ = (
+        ForeignKeyConstraint(["calibration_id", "number"], ["calib_version.calibration_id", "calib_version.number"],
+                             ondelete="CASCADE"),
+    )
+
+    calibration_id: int = Field(primary_key=True)
+    number: int = Field(primary_key=True)
+    data: bytes = Field(sa_column=Column(LargeBinary, nullable=False))
 
 
 class ChangeRow(SQLModel, table=True):
@@ -58,4 +71,4 @@ class ChangeRow(SQLModel, table=True):
     change: str
 
 
-STORE_TABLES = ("calib_calibration", "calib_version", "calib_change")
+STORE_TABLES = ("calib_calibration", "calib_version", "calib_version_data", "calib_change")

@@ -21,10 +21,18 @@ CREATE TABLE calib_version (
     message TEXT NOT NULL DEFAULT '',
     created_at TEXT NOT NULL,
     content_hash TEXT NOT NULL,
-    data BLOB NOT NULL,
     released_at TEXT,
     released_by TEXT,
     UNIQUE (calibration_id, number)
+);
+
+-- The dataset of a version (zlib-compressed JSON) lives apart so that listing versions scans small rows.
+CREATE TABLE calib_version_data (
+    calibration_id INTEGER NOT NULL,
+    number INTEGER NOT NULL,
+    data BLOB NOT NULL,
+    PRIMARY KEY (calibration_id, number),
+    FOREIGN KEY (calibration_id, number) REFERENCES calib_version(calibration_id, number) ON DELETE CASCADE
 );
 
 CREATE TABLE calib_change (
@@ -39,7 +47,27 @@ CREATE INDEX ix_calib_change_version ON calib_change (calibration_id, number);
 
 -- Versions are immutable: only the release stamp may be set, once.
 CREATE TRIGGER calib_version_immutable
-BEFORE UPDATE OF calibration_id, number, parent, author, message, created_at, content_hash, data ON calib_version
+BEFORE UPDATE OF calibration_id, number, parent, author, message, created_at, content_hash ON calib_version
+BEGIN
+    SELECT RAISE(ABORT, 'calibration versions are immutable');
+END;
+
+CREATE TRIGGER calib_version_data_immutable
+BEFORE UPDATE ON calib_version_data
+BEGIN
+    SELECT RAISE(ABORT, 'calibration versions are immutable');
+END;
+
+CREATE TRIGGER calib_version_data_frozen_delete
+BEFORE DELETE ON calib_version_data
+WHEN (SELECT released_at FROM calib_version v
+      WHERE v.calibration_id = OLD.calibration_id AND v.number = OLD.number) IS NOT NULL
+BEGIN
+    SELECT RAISE(ABORT, 'a released calibration version is frozen');
+END;
+
+CREATE TRIGGER calib_change_immutable
+BEFORE UPDATE ON calib_change
 BEGIN
     SELECT RAISE(ABORT, 'calibration versions are immutable');
 END;
