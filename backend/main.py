@@ -135,7 +135,7 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
         app.state.settings = s
         app.state.engine = _open_database(s, engine)
         app.state.runner = SimulationService(app.state.engine, max_queued=s.max_queued_simulations,
-                                             threads=s.sim_threads)
+                                             processes=s.sim_processes, threads=s.sim_threads)
         app.state.sweeps = SweepManager(app.state.engine, workers=s.sweep_workers,
                                         max_active=s.max_active_sweeps, resolver=app.state.runner.resolver)
         app.state.sweeps.fail_orphans()

@@ -23,8 +23,10 @@ class Settings(BaseSettings):
         Largest request body accepted (uploads included); larger ones get 413.
     max_queued_simulations : int
         Simulation requests in flight per server process; more get 503 with ``Retry-After``.
+    sim_processes : int
+        Worker processes simulating for ``POST /api/simulations`` (0: threads of the server process).
     sim_threads : int
-        Threads executing simulations per server process.
+        Threads for database work per server process (and simulating when ``sim_processes`` is 0).
     sweep_workers : int
         Worker processes for sweeps (0: run sweeps in a thread, debugging only).
     max_active_sweeps : int
@@ -43,6 +45,7 @@ class Settings(BaseSettings):
     database_url: str = f"sqlite:///{Path('data') / 'shiftcal.sqlite3'}"
     max_upload_bytes: int = Field(5_000_000, ge=1024)
     max_queued_simulations: int = Field(32, ge=1)
+    sim_processes: int = Field(2, ge=0, le=64)
     sim_threads: int = Field(2, ge=1, le=64)
     sweep_workers: int = Field(2, ge=0, le=64)
     max_active_sweeps: int = Field(4, ge=1)

@@ -81,7 +81,7 @@ class HttpConnection:
         self.reader: asyncio.StreamReader | None = None
         self.writer: asyncio.StreamWriter | None = None
 
-    async def post_json(self, path: str, payload: bytes) -> tuple[int, bytes]:
+    async def post_json(self, path: str, payload: bytes) -> tuple[int, bytes, str]:
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
         head = (f"POST {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n"
@@ -92,7 +92,7 @@ class HttpConnection:
         if not status_line:
             raise ConnectionError("server closed the connection")
         status = int(status_line.split()[1])
-        length, close = 0, False
+        length, close, timing = 0, False, ""
         while True:
             line = await self.reader.readline()
             if line in (b"\r\n", b"\n", b""):
@@ -101,12 +101,14 @@ class HttpConnection:
             key = key.strip().lower()
             if key == "content-length":
                 length = int(value)
+            elif key == "server-timing":
+                timing = value.strip()
             elif key == "connection" and value.strip().lower() == "close":
                 close = True
         body = await self.reader.readexactly(length) if length else b""
         if close:
             await self.close()
-        return status, body
+        return status, body, timing
 
     async def close(self) -> None:
         if self.writer is not None:
@@ -114,15 +116,25 @@ class HttpConnection:
             self.writer = None
 
 
-async def client(port: int, body_for, stop_at: float, latencies: list[float], errors: list[str]) -> None:
+def parse_timing(header: str, into: dict[str, list[float]]) -> None:
+    """Accumulate ``Server-Timing: name;dur=ms, ...`` values."""
+    for part in header.split(","):
+        name, _, dur = part.strip().partition(";dur=")
+        if name and dur:
+            into.setdefault(name, []).append(float(dur))
+
+
+async def client(port: int, body_for, stop_at: float, latencies: list[float], errors: list[str],
+                 timings: dict[str, list[float]]) -> None:
     conn = HttpConnection("127.0.0.1", port)
     try:
         while time.perf_counter() < stop_at:
             payload = json.dumps(body_for()).encode()
             t0 = time.perf_counter()
             try:
-                status, body = await conn.post_json("/api/simulations", payload)
+                status, body, timing = await conn.post_json("/api/simulations", payload)
                 ok = status == 201
+                parse_timing(timing, timings)
                 if not ok:
                     errors.append(f"{status}: {body[:200]!r}")
             except (OSError, ConnectionError, asyncio.IncompleteReadError, ValueError) as exc:
@@ -144,10 +156,12 @@ async def run_load(port: int, clients: int, seconds: float, strategy: str, same_
 
     latencies: list[float] = []
     errors: list[str] = []
+    timings: dict[str, list[float]] = {}
     t0 = time.perf_counter()
     stop_at = t0 + seconds
-    await asyncio.gather(*(client(port, body_for, stop_at, latencies, errors) for _ in range(clients)))
-    return latencies, errors, time.perf_counter() - t0
+    await asyncio.gather(*(client(port, body_for, stop_at, latencies, errors, timings)
+                           for _ in range(clients)))
+    return latencies, errors, time.perf_counter() - t0, timings
 
 
 def pct(values: list[float], q: float) -> float:
@@ -172,7 +186,7 @@ def main() -> int:
             wait_ready(base, proc, args.workers)
             # short warm-up of the request path (connections, caches), not measured
             asyncio.run(run_load(port, args.clients, 2.0, args.strategy, args.same_seed))
-            latencies, errors, wall = asyncio.run(
+            latencies, errors, wall, timings = asyncio.run(
                 run_load(port, args.clients, args.seconds, args.strategy, args.same_seed))
         finally:
             proc.terminate()
@@ -193,6 +207,9 @@ def main() -> int:
         print(f"  latency p95   {pct(ms, 95):.1f} ms")
         print(f"  latency p99   {pct(ms, 99):.1f} ms")
         print(f"  latency max   {max(ms):.1f} ms")
+    if timings:
+        parts = ", ".join(f"{k} {statistics.fmean(v):.1f}" for k, v in timings.items())
+        print(f"  server-side mean ms: {parts}")
     print(f"  errors        {len(errors)}")
     for e in errors[:5]:
         print(f"    {e}")

@@ -117,17 +117,21 @@ def main(argv: list[str] | None = None) -> int:
         current = ds
         while head < args.versions:
             changes = nudge(current, cells, rng)
-            create_version(s, "bench", base_version=head, author=f"user{head % 7}", message=f"step {head}",
-                           changes=changes)
+            create_version(
+                s, "bench", base_version=head, author=f"user{head % 7}", message=f"step {head}", changes=changes
+            )
             for k, v in changes.items():
                 current.parameters[k] = current.parameters[k].model_copy(update=v)
             head += 1
         fill_s = time.perf_counter() - t0
         n = get_calibration(s, "bench").head_version
-        size_mb = db.stat().st_size / 1e6 + (db.with_name(db.name + "-wal").stat().st_size / 1e6
-                                             if db.with_name(db.name + "-wal").exists() else 0.0)
-        print(f"filled {n} versions in {fill_s:.1f} s ({fill_s / max(n - 1, 1) * 1000:.2f} ms per version), "
-              f"database {size_mb:.1f} MB")
+        size_mb = db.stat().st_size / 1e6 + (
+            db.with_name(db.name + "-wal").stat().st_size / 1e6 if db.with_name(db.name + "-wal").exists() else 0.0
+        )
+        print(
+            f"filled {n} versions in {fill_s:.1f} s ({fill_s / max(n - 1, 1) * 1000:.2f} ms per version), "
+            f"database {size_mb:.1f} MB"
+        )
 
         def make_one():
             nonlocal head, current
@@ -139,8 +143,9 @@ def main(argv: list[str] | None = None) -> int:
 
         results = {
             "create_version": timed(make_one, args.repeat),
-            "diff_versions": timed(lambda: diff_versions(s, "bench", rng.randint(1, n // 10),
-                                                         rng.randint(n - n // 10, n)), args.repeat),
+            "diff_versions": timed(
+                lambda: diff_versions(s, "bench", rng.randint(1, n // 10), rng.randint(n - n // 10, n)), args.repeat
+            ),
             "list_versions": timed(lambda: list_versions(s, "bench"), max(args.repeat // 4, 5)),
         }
         neighbours = timed(lambda: diff_versions(s, "bench", n - 1, n), args.repeat)
@@ -153,8 +158,10 @@ def main(argv: list[str] | None = None) -> int:
         ok &= passed
         label = name if name != "list_versions" else f"list_versions ({count})"
         print(f"{label:<28}{med:>10.2f}{p95:>10.2f}{TARGETS_MS[name]:>11.0f}  {'ok' if passed else 'TOO SLOW'}")
-    print(f"{'diff_versions (neighbours)':<28}{statistics.median(neighbours):>10.2f}"
-          f"{statistics.quantiles(neighbours, n=20)[18]:>10.2f}")
+    print(
+        f"{'diff_versions (neighbours)':<28}{statistics.median(neighbours):>10.2f}"
+        f"{statistics.quantiles(neighbours, n=20)[18]:>10.2f}"
+    )
     engine.dispose()
     tmp.cleanup()
     return 0 if ok else 1

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import importlib
 import re
+import sqlite3
 from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
@@ -103,31 +104,50 @@ def schema_version(engine: Engine) -> int:
         return int(row[0] or 0)
 
 
+def split_statements(sql: str) -> list[str]:
+    """The complete SQL statements of a script (triggers with ``BEGIN ... END`` stay whole)."""
+    out, buf = [], ""
+    for ch in sql:
+        buf += ch
+        if ch == ";" and sqlite3.complete_statement(buf):
+            if buf.strip(" \t\r\n;"):
+                out.append(buf.strip())
+            buf = ""
+    if buf.strip() and not all(ln.strip().startswith("--") or not ln.strip() for ln in buf.splitlines()):
+        raise ValueError(f"incomplete SQL statement at the end of a migration: {buf.strip()[:80]!r}")
+    return out
+
+
 def migrate(engine: Engine, migrations: Iterable[tuple[int, str, str]] | None = None) -> list[int]:
-    """Apply the missing migrations, each atomically; returns the numbers applied."""
+    """Apply the missing migrations in order, each in its own ``BEGIN IMMEDIATE`` transaction.
+
+    The applied set is re-read under the write lock, so two processes starting together apply each
+    migration once; a failing migration is rolled back completely.  Returns the numbers applied.
+    """
     migrations = list(available_migrations() if migrations is None else migrations)
     applied: list[int] = []
     with engine.connect() as conn:
         raw = conn.connection.driver_connection
+        if raw.in_transaction:
+            raw.execute("COMMIT")
         raw.execute(
             "CREATE TABLE IF NOT EXISTS calib_schema_migrations (version INTEGER PRIMARY KEY, "
             "name TEXT NOT NULL, applied_at TEXT NOT NULL)"
         )
-        done = {r[0] for r in raw.execute("SELECT version FROM calib_schema_migrations")}
         for number, name, sql in migrations:
-            if number in done:
-                continue
-            script = (
-                f"BEGIN IMMEDIATE;\n{sql}\n;INSERT INTO calib_schema_migrations VALUES "
-                f"({number}, '{name}', '{_utcnow()}');\nCOMMIT;"
-            )
+            statements = split_statements(sql)
+            raw.execute("BEGIN IMMEDIATE")
             try:
-                raw.executescript(script)
-            except Exception:
-                if raw.in_transaction:
-                    raw.execute("ROLLBACK")
+                done = raw.execute("SELECT 1 FROM calib_schema_migrations WHERE version = ?", (number,)).fetchone()
+                if done is None:
+                    for stmt in statements:
+                        raw.execute(stmt)
+                    raw.execute("INSERT INTO calib_schema_migrations VALUES (?, ?, ?)", (number, name, _utcnow()))
+                    applied.append(number)
+                raw.execute("COMMIT")
+            except BaseException:
+                raw.execute("ROLLBACK")
                 raise
-            applied.append(number)
     return applied
 
 

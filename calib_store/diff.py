@@ -137,9 +137,7 @@ def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
     )
 
 
-def diff_datasets(
-    a: Dataset, b: Dataset, *, from_version: int | None = None, to_version: int | None = None
-) -> Diff:
+def diff_datasets(a: Dataset, b: Dataset, *, from_version: int | None = None, to_version: int | None = None) -> Diff:
     """Per-parameter, per-cell difference from ``a`` to ``b``.
 
     Parameters

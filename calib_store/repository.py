@@ -117,9 +117,11 @@ _VCOLS = "number, parent, author, message, created_at, content_hash, released_at
 
 def _version_row(session: Session, cal_id: int, name: str, n: int, *, data: bool = False):
     if data:
-        sql = (f"SELECT {', '.join('v.' + c for c in _VCOLS.split(', '))}, d.data FROM calib_version v "
-               "JOIN calib_version_data d ON d.calibration_id = v.calibration_id AND d.number = v.number "
-               "WHERE v.calibration_id = :c AND v.number = :n")
+        sql = (
+            f"SELECT {', '.join('v.' + c for c in _VCOLS.split(', '))}, d.data FROM calib_version v "
+            "JOIN calib_version_data d ON d.calibration_id = v.calibration_id AND d.number = v.number "
+            "WHERE v.calibration_id = :c AND v.number = :n"
+        )
     else:
         sql = f"SELECT {_VCOLS} FROM calib_version WHERE calibration_id = :c AND number = :n"
     row = _exec(session, sql, {"c": cal_id, "n": n}).first()
@@ -146,9 +148,7 @@ def _lock_calibration(session: Session, name: str):
 
 def _check_author(author: str) -> None:
     if not author or not author.strip():
-        raise ValidationFailed(
-            "author is required", [Problem(parameter="author", message="author must not be empty")]
-        )
+        raise ValidationFailed("author is required", [Problem(parameter="author", message="author must not be empty")])
 
 
 def _problems_from_pydantic(name: str, exc: ValidationError) -> list[Problem]:
@@ -210,8 +210,7 @@ def apply_changes(
                 problems.append(
                     Problem(
                         parameter=key,
-                        message=f"{key!r} is derived (computed from the fuzzy "
-                        "system) and cannot be removed directly",
+                        message=f"{key!r} is derived (computed from the fuzzy system) and cannot be removed directly",
                     )
                 )
             else:
@@ -226,8 +225,7 @@ def apply_changes(
             problems.append(
                 Problem(
                     parameter=key,
-                    message=f"renaming is not supported ({key!r} → "
-                    f"{fields['name']!r}): remove and add instead",
+                    message=f"renaming is not supported ({key!r} → {fields['name']!r}): remove and add instead",
                 )
             )
             continue
@@ -309,9 +307,7 @@ def get_calibration(session: Session, name: str) -> CalibrationInfo:
     row = _cal_row(session, name)
     count = None
     if row.head_version:
-        count = len(
-            decode_dataset(_version_row(session, row.id, name, row.head_version, data=True).data).parameters
-        )
+        count = len(decode_dataset(_version_row(session, row.id, name, row.head_version, data=True).data).parameters)
     return _cal_info(row, count)
 
 
@@ -331,7 +327,7 @@ def list_versions(
     sql = (
         "SELECT json_group_array(json_object('calibration', :name, 'number', number, 'parent', parent, "
         "'author', author, 'message', message, 'created_at', created_at, 'content_hash', content_hash, "
-        "'released', json(CASE WHEN released_at IS NULL THEN 'false' ELSE 'true' END), "
+        "'released', released_at IS NOT NULL, "
         f"'released_at', released_at)) FROM ({inner})"
     )
     params = {"c": row.id, "name": name, "lim": -1 if limit is None else int(limit), "off": int(offset)}
@@ -419,9 +415,7 @@ def _insert_version(
     )
     if changes:
         session.connection().execute(
-            text(
-                "INSERT INTO calib_change (calibration_id, number, parameter, change) VALUES (:c, :n, :p, :k)"
-            ),
+            text("INSERT INTO calib_change (calibration_id, number, parameter, change) VALUES (:c, :n, :p, :k)"),
             [{"c": cal_id, "n": number, "p": p, "k": k} for p, k in changes.items()],
         )
     _exec(
@@ -482,13 +476,10 @@ def create_calibration(
     try:
         res = _exec(
             session,
-            "INSERT INTO calib_calibration (name, description, created_at, updated_at) "
-            "VALUES (:n, :d, :t, :t)",
+            "INSERT INTO calib_calibration (name, description, created_at, updated_at) VALUES (:n, :d, :t, :t)",
             {"n": name, "d": description, "t": now},
         )
-        _insert_version(
-            session, res.lastrowid, 1, None, author, message, ds, changed_parameter_names(None, ds), now
-        )
+        _insert_version(session, res.lastrowid, 1, None, author, message, ds, changed_parameter_names(None, ds), now)
         session.commit()
     except IntegrityError:
         session.rollback()
@@ -635,8 +626,7 @@ def release_version(session: Session, name: str, n: int, *, author: str | None =
             now = _now()
             _exec(
                 session,
-                "UPDATE calib_version SET released_at = :t, released_by = :a "
-                "WHERE calibration_id = :c AND number = :n",
+                "UPDATE calib_version SET released_at = :t, released_by = :a WHERE calibration_id = :c AND number = :n",
                 {"t": now, "a": author, "c": cal.id, "n": n},
             )
             if cal.reference_version is None or n > cal.reference_version:
@@ -828,9 +818,7 @@ def import_file(
                 report.imported.append(pname)
             elif recompute:
                 report.notes.append(
-                    SkippedItem(
-                        name=pname, reason="derived parameter: recomputed from the imported fuzzy system"
-                    )
+                    SkippedItem(name=pname, reason="derived parameter: recomputed from the imported fuzzy system")
                 )
             else:
                 report.skipped.append(

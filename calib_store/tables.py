@@ -51,8 +51,9 @@ class VersionDataRow(SQLModel, table=True):
 
     __tablename__ = "calib_version_data"
     __table_args__ = (
-        ForeignKeyConstraint(["calibration_id", "number"], ["calib_version.calibration_id", "calib_version.number"],
-                             ondelete="CASCADE"),
+        ForeignKeyConstraint(
+            ["calibration_id", "number"], ["calib_version.calibration_id", "calib_version.number"], ondelete="CASCADE"
+        ),
     )
 
     calibration_id: int = Field(primary_key=True)

@@ -168,8 +168,7 @@ def check_parameter(p: Parameter) -> list[Problem]:
         out.append(
             Problem(
                 parameter=p.name,
-                message=f"invalid name {p.name!r}: use letters, digits, '_' "
-                "and '.', starting with a letter or '_'",
+                message=f"invalid name {p.name!r}: use letters, digits, '_' and '.', starting with a letter or '_'",
             )
         )
     shape = check_shape(p)
@@ -208,9 +207,7 @@ def check_parameter(p: Parameter) -> list[Problem]:
         out.append(Problem(parameter=p.name, message=f"hard limit max is not finite ({_fmt(hi)})"))
         hi = None
     if lo is not None and hi is not None and lo > hi:
-        out.append(
-            Problem(parameter=p.name, message=f"hard limits inverted: min {_fmt(lo)} > max {_fmt(hi)}")
-        )
+        out.append(Problem(parameter=p.name, message=f"hard limits inverted: min {_fmt(lo)} > max {_fmt(hi)}"))
     if shape:
         return out
     for cell, v in _value_cells(p):
@@ -391,9 +388,7 @@ def validate_dataset(ds: Dataset) -> list[Problem]:
             out.append(Problem(parameter=key, message=f"stored under {key!r} but named {p.name!r}"))
         if p.name in RESERVED_NAMES:
             out.append(
-                Problem(
-                    parameter=p.name, message=f"{p.name!r} is reserved for the fuzzy system in exported files"
-                )
+                Problem(parameter=p.name, message=f"{p.name!r} is reserved for the fuzzy system in exported files")
             )
         out += check_parameter(p)
     out += check_shift_schedule(ds)

@@ -6,6 +6,7 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
+from fastapi.responses import JSONResponse
 from sqlmodel import col, select
 
 from backend.api.deps import SessionDep
@@ -64,9 +65,11 @@ async def create_simulation(
     The run records the calibration version, its content hash and the seed: posting the same request
     again gives the identical trace."""
     try:
-        return await request.app.state.runner.submit(body)
+        info, timings = await request.app.state.runner.submit(body)
     except QueueFull as exc:
         raise _queue_full(exc) from exc
+    timing = ", ".join(f"{k};dur={v:.1f}" for k, v in timings.items())
+    return JSONResponse(info.model_dump(mode="json"), status_code=201, headers={"Server-Timing": timing})
 
 
 @router.get("", operation_id="list_simulations", response_model=list[RunInfo], summary="List runs")

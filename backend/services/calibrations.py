@@ -15,9 +15,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from fastapi import HTTPException
-from sqlmodel import Session, select
+from sqlalchemy import text
+from sqlmodel import Session
 
 from calib_store.model import Dataset
+
+
+_LOOKUP = text(
+    "SELECT c.head_version, v.number, v.content_hash FROM calib_calibration c "
+    "LEFT JOIN calib_version v ON v.calibration_id = c.id AND v.number = COALESCE(:n, c.head_version) "
+    "WHERE c.name = :name"
+)
 
 
 @dataclass
@@ -29,6 +37,7 @@ class ResolvedCalibration:
     content_hash: str
     dataset: Dataset
     _tcu: Any = field(default=None, repr=False)
+    _tcu_pickle: bytes | None = field(default=None, repr=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def tcu(self):
@@ -46,6 +55,14 @@ class ResolvedCalibration:
                         ) from exc
         return self._tcu
 
+    def tcu_pickle(self) -> bytes:
+        """The pickled typed calibration (sent to worker processes, which cache it by content hash)."""
+        if self._tcu_pickle is None:
+            import pickle
+
+            self._tcu_pickle = pickle.dumps(self.tcu(), protocol=pickle.HIGHEST_PROTOCOL)
+        return self._tcu_pickle
+
 
 class CalibrationResolver:
     """Thread-safe LRU cache of resolved calibration versions."""
@@ -56,23 +73,17 @@ class CalibrationResolver:
         self._max = max_entries
 
     def _lookup(self, session: Session, name: str, version: int | None, field: str) -> tuple[int, str]:
-        """(version number, content hash) without decoding the dataset; 404 if unknown."""
-        from calib_store.tables import CalibrationRow, VersionRow
-
+        """(version number, content hash) in one small query, without decoding the dataset; 404 if unknown."""
         try:
-            row = session.exec(select(CalibrationRow.id, CalibrationRow.head_version)
-                               .where(CalibrationRow.name == name)).first()
-            if row is None:
-                raise HTTPException(404, f"{field}: unknown calibration {name!r}")
-            cal_id, head = row
-            number = int(head if version is None else version)
-            content_hash = session.exec(select(VersionRow.content_hash).where(
-                VersionRow.calibration_id == cal_id, VersionRow.number == number)).first()
+            row = session.execute(_LOOKUP, {"name": name, "n": version}).first()
         finally:
             session.rollback()
+        if row is None:
+            raise HTTPException(404, f"{field}: unknown calibration {name!r}")
+        head, number, content_hash = row
         if content_hash is None:
-            raise HTTPException(404, f"version: calibration {name!r} has no version {number} (head is {head})")
-        return number, str(content_hash)
+            raise HTTPException(404, f"version: calibration {name!r} has no version {version} (head is {head})")
+        return int(number), str(content_hash)
 
     def resolve(self, session: Session, name: str, version: int | None, *, field: str = "calibration"
                 ) -> ResolvedCalibration:

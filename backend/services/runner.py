@@ -1,9 +1,14 @@
 """Executing simulation runs off the event loop, with a bounded queue, and storing them.
 
 A request is admitted only while fewer than ``max_queued_simulations`` runs are in flight in this
-process; beyond that the API answers 503 with ``Retry-After`` (``QueueFull``).  Admitted runs execute
-in a small thread pool (``sim_threads``): resolve the calibration version (cached), simulate, encode the
-trace, insert the run — the event loop only awaits the future.
+process; beyond that the API answers 503 with ``Retry-After`` (``QueueFull``).
+
+The numba kernel holds the GIL, so simulations run in a pool of worker *processes*
+(``sim_processes``, ``spawn`` context, kernel warmed by the pool initializer): a worker simulates and
+encodes the trace and sends back the summary JSON and the trace blob.  The server process only
+validates, resolves the calibration version (cached per version, converted once), and inserts the run
+— one writer per database, serialised by a lock, so SQLite never makes writers sleep on each other.
+With ``sim_processes = 0`` runs execute in threads of the server process (tests, debugging).
 """
 
 from __future__ import annotations
@@ -11,12 +16,15 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import multiprocessing
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from datetime import UTC, datetime
 from importlib import metadata
 
 from fastapi import HTTPException
+from sqlalchemy import insert
 from sqlalchemy.engine import Engine
 from sqlmodel import Session
 
@@ -65,6 +73,56 @@ def call_simulate(scenario, *, strategy: str, mass_kg: float | None, seed: int, 
         raise HTTPException(422, f"simulation rejected the request: {exc}") from exc
 
 
+# ---------------------------------------------------------------- worker side (process or thread)
+def warm_worker() -> None:
+    """Pool initializer: load the simulator and run one short simulation (numba compile/cache load)."""
+    try:
+        from backend.sim import scenarios, simulate
+
+        simulate(scenarios.list_scenarios()[0], strategy="baseline", seed=0, noise=True)
+    except Exception:  # noqa: BLE001 - a broken simulator is reported by the first real call
+        log.exception("simulator warm-up in worker failed")
+
+
+_WORKER_TCU: dict[str, object] = {}
+
+
+class PickledTcu:
+    """A ``TcuCalibration`` pickled once per version, with the version's content hash as cache key."""
+
+    __slots__ = ("key", "data")
+
+    def __init__(self, key: str, data: bytes) -> None:
+        self.key, self.data = key, data
+
+    def __reduce__(self):
+        return (PickledTcu, (self.key, self.data))
+
+
+def simulate_and_encode(scenario, tcu, strategy: str, mass_kg: float | None, seed: int,
+                        noise: bool) -> tuple[str, bytes, float]:
+    """Simulate and encode (runs in a worker); ``(summary JSON, trace blob, seconds)``.
+
+    ``tcu`` is a ``TcuCalibration`` or a ``PickledTcu``, unpickled once per worker and version.
+    """
+    t0 = time.perf_counter()
+    if isinstance(tcu, PickledTcu):
+        key = tcu.key
+        cached = _WORKER_TCU.get(key)
+        if cached is None:
+            import pickle
+
+            cached = pickle.loads(tcu.data)
+            if len(_WORKER_TCU) > 32:
+                _WORKER_TCU.clear()
+            _WORKER_TCU[key] = cached
+        tcu = cached
+    result = call_simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise,
+                           calibration=tcu)
+    summary = json.dumps(result.summary, allow_nan=False, default=_json_default)
+    return summary, encode_trace(result.trace), time.perf_counter() - t0
+
+
 def run_info(run: SimulationRun) -> RunInfo:
     """The API view of a stored run."""
     scenario = run.scenario_id if run.scenario_id is not None else json.loads(run.custom_scenario_json or "{}")
@@ -84,18 +142,28 @@ class SimulationService:
     engine : sqlalchemy.engine.Engine
         Database of runs and calibrations.
     max_queued : int
-        Runs admitted at once in this process (in execution or waiting for a thread).
+        Runs admitted at once in this process (executing or waiting for a worker).
+    processes : int
+        Worker processes simulating; ``0``: threads of this process instead.
     threads : int
-        Threads executing runs.
+        Threads for the database work (and for simulating when ``processes == 0``).
     """
 
-    def __init__(self, engine: Engine, *, max_queued: int, threads: int,
+    def __init__(self, engine: Engine, *, max_queued: int, processes: int = 0, threads: int = 2,
                  resolver: CalibrationResolver | None = None) -> None:
         self.engine = engine
         self.max_queued = max_queued
         self.resolver = resolver or CalibrationResolver()
-        self._executor = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-sim")
+        self._io = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-db")
+        self._sim: Executor
+        if processes > 0:
+            self._sim = ProcessPoolExecutor(max_workers=processes, initializer=warm_worker,
+                                            mp_context=multiprocessing.get_context("spawn"))
+        else:
+            self._sim = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-sim")
+        self.processes = processes
         self._lock = threading.Lock()
+        self._write_lock = threading.Lock()
         self._in_flight = 0
         self.version = package_version()
         self.simulator_state = "not started"
@@ -114,49 +182,78 @@ class SimulationService:
         with self._lock:
             self._in_flight -= 1
 
-    async def submit(self, request: SimulationRequest) -> RunInfo:
-        """Run ``request`` in the pool and return the stored run (raises ``QueueFull``)."""
+    async def submit(self, request: SimulationRequest) -> tuple[RunInfo, dict[str, float]]:
+        """Run ``request`` and store it; the run and timings in ms (raises ``QueueFull``)."""
         self._admit()
         try:
-            return await asyncio.wrap_future(self._executor.submit(self.run_sync, request))
+            t0 = time.perf_counter()
+            loop = asyncio.get_running_loop()
+            scenario, cal = await loop.run_in_executor(self._io, self.prepare, request)
+            t1 = time.perf_counter()
+            tcu = PickledTcu(cal.content_hash, cal.tcu_pickle()) if self.processes > 0 else cal.tcu()
+            summary, blob, sim_s = await asyncio.wrap_future(self._sim.submit(
+                simulate_and_encode, scenario, tcu, request.strategy, request.mass_kg,
+                request.seed, request.noise))
+            t2 = time.perf_counter()
+            info = await loop.run_in_executor(self._io, self.store, request, cal, summary, blob)
+            t3 = time.perf_counter()
         finally:
             self._release()
+        return info, {"prepare": (t1 - t0) * 1e3, "sim": sim_s * 1e3, "queue": (t2 - t1 - sim_s) * 1e3,
+                      "store": (t3 - t2) * 1e3}
 
-    def run_sync(self, request: SimulationRequest) -> RunInfo:
-        """Resolve, simulate, encode and store one run (blocking; called in the pool)."""
+    def prepare(self, request: SimulationRequest):
+        """The simulator scenario and the exact calibration version of ``request`` (404/422 errors)."""
         scenario = scen.resolve(request.scenario)
         with Session(self.engine) as session:
             cal = self.resolver.resolve(session, request.calibration, request.version)
-        result = call_simulate(scenario, strategy=request.strategy, mass_kg=request.mass_kg,
-                               seed=request.seed, noise=request.noise, calibration=cal.tcu())
-        blob = encode_trace(result.trace)
+        cal.tcu()
+        return scenario, cal
+
+    def store(self, request: SimulationRequest, cal, summary_json: str, blob: bytes) -> RunInfo:
+        """Insert the run and its trace in one transaction (one writer at a time in this process)."""
         custom = request.scenario if isinstance(request.scenario, CustomScenario) else None
-        run = SimulationRun(
-            scenario_id=None if custom is not None else request.scenario,
-            custom_scenario_json=custom.model_dump_json() if custom is not None else None,
-            calibration=cal.name, version=cal.version, calibration_hash=cal.content_hash,
-            strategy=request.strategy, mass_kg=float(result.summary.get("mass_kg", request.mass_kg or 0.0)),
-            seed=request.seed, noise=request.noise,
-            summary_json=json.dumps(result.summary, allow_nan=False, default=_json_default),
-            trace_bytes=len(blob), sim_version=self.version,
-        )
-        with Session(self.engine) as session:
-            session.add(run)
-            session.flush()
-            session.add(SimulationTrace(run_id=run.id, blob=blob))
-            session.commit()
-            session.refresh(run)
-            return run_info(run)
+        summary = json.loads(summary_json)
+        values = {
+            "created_at": datetime.now(UTC),
+            "scenario_id": None if custom is not None else request.scenario,
+            "custom_scenario_json": custom.model_dump_json() if custom is not None else None,
+            "calibration": cal.name, "version": cal.version, "calibration_hash": cal.content_hash,
+            "strategy": request.strategy,
+            "mass_kg": float(summary.get("mass_kg", request.mass_kg or 0.0)),
+            "seed": request.seed, "noise": request.noise, "summary_json": summary_json,
+            "trace_bytes": len(blob), "sim_version": self.version,
+        }
+        with self._write_lock, self.engine.begin() as conn:
+            run_id = conn.execute(insert(SimulationRun.__table__).values(**values)).inserted_primary_key[0]
+            conn.execute(insert(SimulationTrace.__table__).values(run_id=run_id, blob=blob))
+        return RunInfo(id=run_id, created_at=values["created_at"],
+                       scenario=values["scenario_id"] if custom is None else json.loads(
+                           values["custom_scenario_json"]),
+                       calibration=cal.name, version=cal.version, calibration_hash=cal.content_hash,
+                       strategy=request.strategy, mass_kg=values["mass_kg"], seed=request.seed,
+                       noise=request.noise, trace_bytes=len(blob), summary=summary)
+
+    def run_sync(self, request: SimulationRequest) -> RunInfo:
+        """Prepare, simulate, encode and store one run in the calling thread (tests, CLI)."""
+        scenario, cal = self.prepare(request)
+        summary, blob, _ = simulate_and_encode(scenario, cal.tcu(), request.strategy, request.mass_kg,
+                                               request.seed, request.noise)
+        return self.store(request, cal, summary, blob)
 
     def warm_up(self) -> None:
-        """Run one short simulation so that the numba kernel is compiled/loaded (background thread)."""
+        """Warm the simulator where it runs: every worker process, or this process (background thread)."""
         self.simulator_state = "warming"
         t0 = time.perf_counter()
         try:
-            from backend.sim import scenarios, simulate
+            if self.processes > 0:
+                # initializer of each worker warms it; these calls make the pool start all workers
+                for f in [self._sim.submit(time.sleep, 0.05) for _ in range(self.processes * 2)]:
+                    f.result()
+            else:
+                from backend.sim import scenarios, simulate
 
-            sc = scenarios.list_scenarios()[0]
-            simulate(sc, strategy="baseline", seed=0, noise=True)
+                simulate(scenarios.list_scenarios()[0], strategy="baseline", seed=0, noise=True)
         except Exception as exc:  # noqa: BLE001 - report, never crash the server
             self.simulator_state = f"unavailable: {type(exc).__name__}: {exc}"
             log.warning("simulator warm-up failed: %s", exc)
@@ -165,7 +262,8 @@ class SimulationService:
         log.info("simulator warm in %.1f s", time.perf_counter() - t0)
 
     def shutdown(self) -> None:
-        self._executor.shutdown(wait=True, cancel_futures=True)
+        self._sim.shutdown(wait=True, cancel_futures=True)
+        self._io.shutdown(wait=True, cancel_futures=True)
 
 
 def _json_default(obj):

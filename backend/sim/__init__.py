@@ -3,10 +3,36 @@
 >>> from backend.sim import simulate
 >>> result = simulate("hill-10deg", strategy="baseline")
 >>> result.summary["metrics"]["shift_count"]  # doctest: +SKIP
+
+The names below are loaded on first use, so that ``backend.tcu`` modules may import the plant's
+constants (``backend.sim.vehicle``) without a cycle through the simulation loop.
 """
 
-from backend.sim.result import Shift, SimulationResult
-from backend.sim.scenarios import Scenario, get_scenario, list_scenarios
-from backend.sim.simulate import STRATEGIES, simulate
+from __future__ import annotations
 
-__all__ = ["simulate", "SimulationResult", "Shift", "Scenario", "get_scenario", "list_scenarios", "STRATEGIES"]
+import importlib
+from typing import TYPE_CHECKING, Any
+
+_EXPORTS = {
+    "simulate": "backend.sim.simulation",
+    "STRATEGIES": "backend.sim.simulation",
+    "SimulationResult": "backend.sim.result",
+    "Shift": "backend.sim.result",
+    "Scenario": "backend.sim.scenarios",
+    "get_scenario": "backend.sim.scenarios",
+    "list_scenarios": "backend.sim.scenarios",
+}
+__all__ = list(_EXPORTS)
+
+if TYPE_CHECKING:
+    from backend.sim.result import Shift, SimulationResult
+    from backend.sim.scenarios import Scenario, get_scenario, list_scenarios
+    from backend.sim.simulation import STRATEGIES, simulate
+
+
+def __getattr__(name: str) -> Any:
+    try:
+        module = _EXPORTS[name]
+    except KeyError:
+        raise AttributeError(f"module 'backend.sim' has no attribute {name!r}") from None
+    return getattr(importlib.import_module(module), name)

@@ -27,7 +27,7 @@ from backend.sim.amt import (
 )
 from backend.sim.motor import RPM_PER_RADPS, max_torque_nm
 from backend.sim.vehicle import G_MPS2, aero_force_n, step_speed, wheel_force_n
-from backend.tcu.adaptive import level, offset_kmh
+from backend.tcu.adaptive import ADP_STATE_SIZE, adaptive_init, apply_offset, level, offset_step
 from backend.tcu.estimators import (
     E_GRADE,
     E_GRADE_MODEL,
@@ -37,6 +37,7 @@ from backend.tcu.estimators import (
     estimator_init,
     estimator_step,
 )
+from backend.tcu.measurement import TcuMeasurement
 from backend.tcu.schedule import decide_gear, shift_points_kmh
 
 COLUMNS = (
@@ -86,6 +87,8 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
     for g in range(3):
         nominal_top_kmh[g] = (cal.vehicle.motor_max_speed_rpm / RPM_PER_RADPS * cal.vehicle.wheel_radius_m
                               / (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive) * 3.6)
+    adp = np.zeros(ADP_STATE_SIZE)
+    adaptive_init(adp, cal.adaptive)
     energy[:] = 0.0
     for k in range(n):
         sin_a = grade_sin[k]
@@ -98,24 +101,16 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
         # ---- TCU: estimators ----
         phase = int(amt[A_PHASE])
         gear = int(amt[A_FROM])
-        estimator_step(est, cal.estimator, cal.vehicle, v_meas, torque_meas, gear, phase == IN_GEAR, brk, dt_s)
+        estimator_step(est, cal.estimator, cal.vehicle, TcuMeasurement(v_meas, torque_meas, gear, phase, ped, brk),
+                       dt_s)
         mass_est = est[E_MASS]
         grade_est = est[E_GRADE]
         # ---- TCU: shift points and decision ----
         up12, up23, dn21, dn32 = shift_points_kmh(cal.schedule, ped)
         offset = 0.0
         if adaptive_on:
-            offset = offset_kmh(cal.adaptive, mass_est, grade_est)
-            w = cal.adaptive.line_weights
-            up12 += w[0] * offset
-            up23 += w[1] * offset
-            dn21 += w[2] * offset
-            dn32 += w[3] * offset
-            margin = cal.adaptive.gear_speed_margin
-            up12 = min(up12, margin * nominal_top_kmh[0])
-            up23 = min(up23, margin * nominal_top_kmh[1])
-            dn21 = min(dn21, up12 - 1.0)
-            dn32 = min(dn32, up23 - 1.0)
+            offset = offset_step(adp, cal.adaptive, mass_est, grade_est, phase == IN_GEAR, dt_s)
+            up12, up23, dn21, dn32 = apply_offset(cal.adaptive, offset, up12, up23, dn21, dn32, nominal_top_kmh)
         speed_f += k_speed * (v_meas - speed_f)
         if phase == IN_GEAR:
             t_in_gear += dt_s

@@ -3,6 +3,22 @@
 The fuzzy system (``backend.tcu.fuzzy``) is compiled off-line into the offset map
 ``FZY_OffsetMap`` (mass axis × gradient axis, km/h); every TCU step interpolates that map
 bilinearly — a TCU does not run a fuzzy engine every 10 ms.
+
+What the TCU does with the map each step (:func:`offset_step`, :func:`apply_offset`):
+
+1. look up the target offset at the estimated mass and gradient (inputs clamped to the axes);
+2. move the applied offset towards it no faster than ``ADP_OffsetRise_kmhps`` upwards and
+   ``ADP_OffsetFall_kmhps`` downwards, and hold it during a shift and for ``ADP_HoldAfterShift_s``
+   after one.  The offset changes while a gear is engaged, and a moving line can itself trigger a
+   shift — an upshift line falling under the speed when the gradient estimate drops for a moment,
+   a downshift line rising over it when the estimate jumps.  The rate limits make a short glitch of
+   the estimates move the lines by a fraction of a km/h; the hold keeps the torque interruption of
+   a shift (when the estimators see a deceleration that is not the road) out of the next decision;
+3. add ``ADP_LineWeight[k] × offset`` to each economic line (1→2, 2→3, 2→1, 3→2), keep the upshift
+   points below ``ADP_GearSpeedMargin`` of the gear's top speed and each downshift line at least
+   ``ADP_MinHysteresis_kmh`` below its upshift line.  The downshift lines move less than the upshift
+   lines by default (weights 1, 1, 0.5, 0.5): the hysteresis band widens with the offset instead of
+   travelling with it, so the estimate cannot pull the truck down a gear it holds.
 """
 
 from __future__ import annotations
@@ -16,6 +32,11 @@ from backend.tcu.params import array, axis, scalar, value, values
 from calib_store.model import Dataset, Parameter
 
 GROUP = "AdaptiveShift"
+OFFSET_MAP = "FZY_OffsetMap"
+
+# state of the offset filter (see ``offset_step``)
+S_OFFSET, S_SINCE_SHIFT, S_TARGET = 0, 1, 2
+ADP_STATE_SIZE = 4
 
 
 class AdaptiveCalibration(NamedTuple):
@@ -28,12 +49,17 @@ class AdaptiveCalibration(NamedTuple):
     offset_map_kmh : numpy.ndarray
         Offset, shape ``(len(grade_axis_sin), len(mass_axis_kg))``, km/h.
     line_weights : numpy.ndarray
-        Factor applied to the offset for the lines 1→2, 2→3, 2→1, 3→2 (shifting the downshift
-        lines with their upshift lines keeps the hysteresis band).
+        Factor applied to the offset for the lines 1→2, 2→3, 2→1, 3→2.
     mass_bounds_kg, grade_bounds_sin : numpy.ndarray
         Level boundaries: light/medium/heavy and small/medium/large.
     gear_speed_margin : float
         Upshift points stay below this fraction of a gear's top speed.
+    min_hysteresis_kmh : float
+        A downshift line stays at least this far below its upshift line, km/h.
+    rise_kmhps, fall_kmhps : float
+        Largest rate of rise and of fall of the applied offset, km/h per s.
+    hold_after_shift_s : float
+        The offset is held during a shift and this long after it, s.
     """
 
     mass_axis_kg: np.ndarray
@@ -43,32 +69,76 @@ class AdaptiveCalibration(NamedTuple):
     mass_bounds_kg: np.ndarray
     grade_bounds_sin: np.ndarray
     gear_speed_margin: float
+    min_hysteresis_kmh: float
+    rise_kmhps: float
+    fall_kmhps: float
+    hold_after_shift_s: float
 
 
 def parameters() -> list[Parameter]:
     """Adaptive-strategy parameters other than the compiled map (that one comes from the fuzzy system)."""
     return [
-        array("ADP_LineWeight", [1.0, 1.0, 1.0, 1.0], unit="-", group=GROUP, x_label="line", min=0.0,
-              max=2.0, description="offset factor for the lines 1→2, 2→3, 2→1, 3→2"),
+        array("ADP_LineWeight", [1.0, 1.0, 0.5, 0.5], unit="-", group=GROUP, x_label="line", min=0.0,
+              max=2.0, description="offset factor for the lines 1→2, 2→3, 2→1, 3→2 (downshift lines "
+                                   "below 1: the hysteresis band widens with the offset)"),
         array("LVL_MassBounds_kg", [11_866.0, 16_933.0], unit="kg", group=GROUP, x_label="bound",
               min=0.0, max=60_000.0, description="mass level bounds light|medium|heavy"),
         array("LVL_GradeBounds_sin", [0.067, 0.134], unit="sin", group=GROUP, x_label="bound", min=0.0,
               max=0.5, description="gradient level bounds small|medium|large"),
         scalar("ADP_GearSpeedMargin", 0.95, unit="-", group=GROUP, min=0.5, max=1.0,
                description="upshift points stay below this fraction of the gear's top speed"),
+        scalar("ADP_MinHysteresis_kmh", 4.0, unit="km/h", group=GROUP, min=0.5, max=30.0,
+               description="a downshift line stays at least this far below its upshift line"),
+        scalar("ADP_OffsetRise_kmhps", 4.0, unit="km/h/s", group=GROUP, min=0.01, max=1000.0,
+               description="largest rate of rise of the applied shift-point offset"),
+        scalar("ADP_OffsetFall_kmhps", 2.0, unit="km/h/s", group=GROUP, min=0.01, max=1000.0,
+               description="largest rate of fall of the applied shift-point offset"),
+        scalar("ADP_HoldAfterShift_s", 1.0, unit="s", group=GROUP, min=0.0, max=30.0,
+               description="the offset is held during a shift and this long after it"),
     ]
 
 
 def from_dataset(ds: Dataset) -> AdaptiveCalibration:
-    """Typed adaptive calibration from a dataset (reads the compiled ``FZY_OffsetMap``)."""
+    """Typed adaptive calibration from a dataset (reads the compiled ``FZY_OffsetMap``).
+
+    Raises
+    ------
+    KeyError
+        A parameter is missing (named in the message).
+    ValueError
+        The map's axes are not strictly increasing or its shape does not match them, or the level
+        bounds are not two ascending values, or a line-weight array is not four values.
+    """
+    mass_axis = axis(ds, OFFSET_MAP, "x")
+    grade_axis = axis(ds, OFFSET_MAP, "y")
+    table = values(ds, OFFSET_MAP)
+    if table.shape != (grade_axis.size, mass_axis.size):
+        raise ValueError(f"{OFFSET_MAP}: values have shape {table.shape}, axes need "
+                         f"({grade_axis.size}, {mass_axis.size})")
+    for name, ax in (("x", mass_axis), ("y", grade_axis)):
+        if ax.size < 1 or np.any(np.diff(ax) <= 0):
+            raise ValueError(f"{OFFSET_MAP}: the {name} axis must be strictly increasing")
+    weights = values(ds, "ADP_LineWeight")
+    if weights.shape != (4,):
+        raise ValueError(f"ADP_LineWeight: need 4 values (1→2, 2→3, 2→1, 3→2), got {weights.size}")
+    bounds = {}
+    for name in ("LVL_MassBounds_kg", "LVL_GradeBounds_sin"):
+        b = values(ds, name)
+        if b.shape != (2,) or b[0] > b[1]:
+            raise ValueError(f"{name}: need two ascending bounds, got {b.tolist()}")
+        bounds[name] = b
     return AdaptiveCalibration(
-        mass_axis_kg=axis(ds, "FZY_OffsetMap", "x"),
-        grade_axis_sin=axis(ds, "FZY_OffsetMap", "y"),
-        offset_map_kmh=values(ds, "FZY_OffsetMap"),
-        line_weights=values(ds, "ADP_LineWeight"),
-        mass_bounds_kg=values(ds, "LVL_MassBounds_kg"),
-        grade_bounds_sin=values(ds, "LVL_GradeBounds_sin"),
+        mass_axis_kg=mass_axis,
+        grade_axis_sin=grade_axis,
+        offset_map_kmh=np.ascontiguousarray(table),
+        line_weights=weights,
+        mass_bounds_kg=bounds["LVL_MassBounds_kg"],
+        grade_bounds_sin=bounds["LVL_GradeBounds_sin"],
         gear_speed_margin=value(ds, "ADP_GearSpeedMargin"),
+        min_hysteresis_kmh=value(ds, "ADP_MinHysteresis_kmh"),
+        rise_kmhps=value(ds, "ADP_OffsetRise_kmhps"),
+        fall_kmhps=value(ds, "ADP_OffsetFall_kmhps"),
+        hold_after_shift_s=value(ds, "ADP_HoldAfterShift_s"),
     )
 
 
@@ -94,8 +164,65 @@ def interp2(x_axis, y_axis, table, x, y):
 
 @njit(cache=True)
 def offset_kmh(a, mass_kg, grade_sin):
-    """Shift-point offset for the estimated mass and gradient, km/h."""
-    return interp2(a.mass_axis_kg, a.grade_axis_sin, a.offset_map_kmh, mass_kg, grade_sin)
+    """Target shift-point offset of the map at the estimated mass and gradient, km/h.
+
+    A non-finite estimate counts as the map's lower corner of that input (no offset from it).
+    """
+    m = mass_kg if np.isfinite(mass_kg) else a.mass_axis_kg[0]
+    g = grade_sin if np.isfinite(grade_sin) else a.grade_axis_sin[0]
+    return interp2(a.mass_axis_kg, a.grade_axis_sin, a.offset_map_kmh, m, g)
+
+
+@njit(cache=True)
+def adaptive_init(state, a):
+    """Reset the offset filter: offset 0, not held."""
+    state[:] = 0.0
+    state[S_SINCE_SHIFT] = a.hold_after_shift_s
+
+
+@njit(cache=True)
+def offset_step(state, a, mass_kg, grade_sin, in_gear, dt_s):
+    """Applied shift-point offset this step, km/h (rate-limited, held around shifts).
+
+    Parameters
+    ----------
+    state : numpy.ndarray
+        Filter state (``ADP_STATE_SIZE``; ``adaptive_init`` first).
+    a : AdaptiveCalibration
+    mass_kg, grade_sin : float
+        Estimated mass (kg) and gradient (sin α).
+    in_gear : bool
+        ``False`` while the AMT is shifting.
+    dt_s : float
+        Step, s.
+    """
+    target = offset_kmh(a, mass_kg, grade_sin)
+    state[S_TARGET] = target
+    if not in_gear:
+        state[S_SINCE_SHIFT] = 0.0
+        return state[S_OFFSET]
+    state[S_SINCE_SHIFT] += dt_s
+    if state[S_SINCE_SHIFT] < a.hold_after_shift_s:
+        return state[S_OFFSET]
+    d = target - state[S_OFFSET]
+    d = min(max(d, -a.fall_kmhps * dt_s), a.rise_kmhps * dt_s)
+    state[S_OFFSET] += d
+    return state[S_OFFSET]
+
+
+@njit(cache=True)
+def apply_offset(a, offset, up12, up23, dn21, dn32, top_kmh):
+    """Final shift points ``(up12, up23, dn21, dn32)`` from the economic ones and the offset (km/h).
+
+    ``top_kmh[g]`` is gear ``g + 1``'s top speed: upshift points stay below
+    ``gear_speed_margin × top``; downshift lines stay ``min_hysteresis_kmh`` below their upshift line.
+    """
+    w = a.line_weights
+    up12 = min(up12 + w[0] * offset, a.gear_speed_margin * top_kmh[0])
+    up23 = min(up23 + w[1] * offset, a.gear_speed_margin * top_kmh[1])
+    dn21 = min(dn21 + w[2] * offset, up12 - a.min_hysteresis_kmh)
+    dn32 = min(dn32 + w[3] * offset, up23 - a.min_hysteresis_kmh)
+    return up12, up23, dn21, dn32
 
 
 @njit(cache=True)

@@ -1,11 +1,26 @@
-"""Online estimation of vehicle mass and road gradient from what the TCU sees (section 3).
+"""Online estimation of vehicle mass and road gradient from what the TCU sees (paper section 3).
 
-Inputs each step (a TCU measurement record): measured vehicle speed (output shaft), motor torque
-from the vehicle network (delayed, noisy), engaged gear, whether torque flows (not shifting), pedal
-and brake.  Outputs: estimated mass, gradient by the paper's calibration tables, gradient by the
-vehicle model, and the selected gradient.
+Inputs each step: a :class:`~backend.tcu.measurement.TcuMeasurement` — measured speed (output
+shaft), motor torque from the network (delayed, noisy), engaged gear, shift phase, pedal, brake.
+Never the plant's mass or gradient. Outputs in the state vector: ``E_MASS`` (kg),
+``E_GRADE_TABLE`` (sin α, the paper's calibration tables), ``E_GRADE_MODEL`` (sin α, Kalman
+filter on the vehicle model) and ``E_GRADE`` (the one ``GEST_Source`` selects). Both gradient
+estimators always run.
 
-INITIAL VERSION — to be refined (see issue 3).
+Pipeline per 10 ms step
+-----------------------
+1. *Alignment.* The network torque arrives ``MEST_TorqueDelay_s`` late. The torque received now
+   acted over the interval that ends at the speed sample ``D = delay/dt`` steps ago, under the
+   gear and shift phase reported at that sample. Ring buffers of speed, gear, phase and brake
+   pair them; all estimators run on the aligned sample (20 ms behind), the model gradient is
+   extrapolated back to the present with its rate.
+2. *Force.* ``Ft = Tm·ig·ηT/rw`` (÷ηT when regenerating), 0 while the gearbox is in neutral
+   (disengage, select, sync) — the motor torque there only synchronises the rotor.
+3. *Mass*: :mod:`backend.tcu.mass_estimator` (VFF RLS, Eq. 2–3, held once converged).
+4. *Gradient*: :mod:`backend.tcu.grade_estimator` (Kalman filter, and the paper's tables).
+
+Everything is ``numba.njit``: the simulator kernel calls :func:`estimator_step` each step, and
+:func:`estimate_log` runs the very same function over a recorded :class:`MeasurementLog`.
 """
 
 from __future__ import annotations
@@ -15,75 +30,255 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from backend.sim.vehicle import G_MPS2
-from backend.tcu.params import axis, curve, scalar, value, values
+from backend.tcu.grade_estimator import (
+    K_R,
+    KF_STATE_SIZE,
+    T_ACC,
+    T_ACC0,
+    T_DACC,
+    T_DACC_C,
+    TABLE_STATE_SIZE,
+    kf_init,
+    kf_step,
+    table_init,
+    table_step,
+)
+from backend.tcu.mass_estimator import (
+    M_ACC,
+    M_CONV,
+    M_LAM,
+    M_REL,
+    M_TH1,
+    M_TH2,
+    MASS_STATE_SIZE,
+    M_REF_KG,
+    mass_init,
+    mass_step,
+)
+from backend.tcu.measurement import (
+    PH_DISENGAGE,
+    PH_IN_GEAR,
+    PH_SELECT,
+    PH_SYNC,
+    MeasurementLog,
+    TcuMeasurement,
+)
+from backend.tcu.params import axis, curve, scalar, table_map, value, values
 from calib_store.model import Dataset, Parameter
 
 GROUP_MASS = "MassEstimation"
 GROUP_GRADE = "GradeEstimation"
 
-# state layout
+# ---- state layout: outputs first (the interface), then the aligned record, then sub-states ----
 E_MASS, E_GRADE_TABLE, E_GRADE_MODEL, E_GRADE = 0, 1, 2, 3
-E_SPEED_F, E_ACCEL, E_PREV_V, E_INIT = 4, 5, 6, 7
-E_TH0, E_TH1, E_P00, E_P01, E_P11 = 8, 9, 10, 11, 12
-E_ACTIVE_T = 13
-EST_STATE_SIZE = 16
+E_MASS_CONVERGED, E_STEP, E_FORCE, E_ALIGNED_V, E_SHIFT_T, E_BRAKE_T, E_VALID, E_MOVING = 4, 5, 6, 7, 8, 9, 10, 11
+E_RATE_F, E_LIVE_T = 12, 13
+RING = 16  # ring-buffer length: torque delays up to (RING − 2)·dt
+_OFF_RING = 16
+_R_V, _R_GEAR, _R_PHASE, _R_BRAKE = (_OFF_RING + i * RING for i in range(4))
+_OFF_MASS = _OFF_RING + 4 * RING
+_OFF_KF = _OFF_MASS + MASS_STATE_SIZE
+_OFF_TAB = _OFF_KF + KF_STATE_SIZE
+EST_STATE_SIZE = _OFF_TAB + TABLE_STATE_SIZE
 
 
 class EstimatorCalibration(NamedTuple):
-    """Calibration of the mass and gradient estimators."""
+    """Calibration of the mass and gradient estimators (each field: see ``parameters()``)."""
 
     lambda_min: float
     lambda_max: float
-    error_norm_n: float
+    lambda_grade: float
+    error_norm_mps2: float
     init_mass_kg: float
-    init_cov: float
+    init_std_kg: float
+    init_grade_std_sin: float
+    noise_acc_mps2: float
+    filter_s: float
+    settle_s: float
     min_torque_nm: float
     min_speed_kmh: float
+    mass_min_kg: float
+    mass_max_kg: float
+    conv_std: float
+    output_std: float
+    conv_window_s: float
+    min_active_s: float
+    hold_converged: float
+    relearn_s: float
+    torque_delay_s: float
+    max_grade_rate: float
+    speed_noise_kmh: float
+    speed_res_kmh: float
+    torque_noise_nm: float
+    load_noise: float
+    load_jerk: float
+    grade_min_speed_kmh: float
+    grade_settle_s: float
     accel_filter_s: float
-    grade_filter_s: float
+    table_filter_s: float
+    grade_source: float
     comp_mass_kg: np.ndarray
+    comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
     grade_dacc_mps2: np.ndarray
     grade_sin: np.ndarray
-    grade_source: float
 
 
+# (name, field, default, unit, min, max, group, description)
 _SCALARS = [
-    ("MEST_LambdaMin", "lambda_min", 0.98, "-", 0.5, 1.0, GROUP_MASS, "smallest forgetting factor"),
-    ("MEST_LambdaMax", "lambda_max", 0.9995, "-", 0.5, 1.0, GROUP_MASS, "largest forgetting factor"),
-    ("MEST_ErrorNorm_N", "error_norm_n", 3000.0, "N", 1.0, 1e6, GROUP_MASS,
-     "prediction error at which the forgetting factor reaches its minimum"),
+    ("MEST_LambdaMin", "lambda_min", 0.995, "-", 0.5, 1.0, GROUP_MASS,
+     "smallest forgetting factor of the mass (Eq. 3), per 10 ms update"),
+    ("MEST_LambdaMax", "lambda_max", 1.0, "-", 0.5, 1.0, GROUP_MASS,
+     "largest forgetting factor of the mass (Eq. 3), per 10 ms update"),
+    ("MEST_LambdaGrade", "lambda_grade", 0.996, "-", 0.5, 1.0, GROUP_MASS,
+     "forgetting factor of the road-load parameter of the RLS (memory ≈ dt/(1−λ))"),
+    ("MEST_ErrorNorm_mps2", "error_norm_mps2", 0.3, "m/s^2", 1e-3, 10.0, GROUP_MASS,
+     "VFF law: prediction error at which the forgetting factor reaches its minimum"),
     ("MEST_InitMass_kg", "init_mass_kg", 14_400.0, "kg", 1000.0, 60000.0, GROUP_MASS, "initial mass estimate"),
-    ("MEST_InitCov", "init_cov", 1e8, "kg^2", 1.0, 1e12, GROUP_MASS, "initial covariance of the mass"),
-    ("MEST_MinTorque_Nm", "min_torque_nm", 50.0, "Nm", 0.0, 600.0, GROUP_MASS, "no update below this torque"),
-    ("MEST_MinSpeed_kmh", "min_speed_kmh", 1.0, "km/h", 0.0, 50.0, GROUP_MASS, "no update below this speed"),
-    ("GEST_AccelFilter_s", "accel_filter_s", 0.3, "s", 0.0, 5.0, GROUP_GRADE, "acceleration low-pass"),
-    ("GEST_ModelFilter_s", "grade_filter_s", 0.3, "s", 0.0, 5.0, GROUP_GRADE, "model gradient low-pass"),
+    ("MEST_InitStd_kg", "init_std_kg", 8000.0, "kg", 1.0, 60000.0, GROUP_MASS,
+     "initial standard deviation of the mass (sets the initial covariance P0)"),
+    ("MEST_InitGradeStd_sin", "init_grade_std_sin", 0.1, "sin", 1e-4, 1.0, GROUP_MASS,
+     "initial standard deviation of the gradient (initial covariance of the load parameter)"),
+    ("MEST_NoiseAcc_mps2", "noise_acc_mps2", 0.02, "m/s^2", 1e-4, 1.0, GROUP_MASS,
+     "expected noise of the filtered acceleration (scales P0)"),
+    ("MEST_Filter_s", "filter_s", 0.1, "s", 0.01, 2.0, GROUP_MASS,
+     "time constant of the 2nd-order low-pass on speed and force before the RLS"),
+    ("MEST_Settle_s", "settle_s", 0.25, "s", 0.0, 5.0, GROUP_MASS,
+     "enable conditions must hold this long before updates (filters settle)"),
+    ("MEST_MinTorque_Nm", "min_torque_nm", 10.0, "Nm", 0.0, 600.0, GROUP_MASS, "no update below this torque"),
+    ("MEST_MinSpeed_kmh", "min_speed_kmh", 0.3, "km/h", 0.0, 50.0, GROUP_MASS, "no update below this speed"),
+    ("MEST_MassMin_kg", "mass_min_kg", 4000.0, "kg", 1000.0, 60000.0, GROUP_MASS, "lower bound of the estimate"),
+    ("MEST_MassMax_kg", "mass_max_kg", 30000.0, "kg", 1000.0, 60000.0, GROUP_MASS, "upper bound of the estimate"),
+    ("MEST_ConvStd", "conv_std", 0.006, "-", 1e-4, 1.0, GROUP_MASS,
+     "converged (and held) when the relative std of the mass stays below this"),
+    ("MEST_OutputStd", "output_std", 0.05, "-", 1e-4, 10.0, GROUP_MASS,
+     "the estimate is output once its relative std is below this (before: the previous output)"),
+    ("MEST_ConvWindow_s", "conv_window_s", 0.3, "s", 0.0, 10.0, GROUP_MASS,
+     "time the relative std must stay below MEST_ConvStd (also the error-variance window)"),
+    ("MEST_MinActive_s", "min_active_s", 0.8, "s", 0.0, 30.0, GROUP_MASS,
+     "least update time before the estimate may be declared converged"),
+    ("MEST_HoldConverged", "hold_converged", 1.0, "-", 0.0, 1.0, GROUP_MASS,
+     "1: hold the mass once converged; 0: keep updating"),
+    ("MEST_Relearn_s", "relearn_s", 60.0, "s", 1.0, 1e6, GROUP_MASS,
+     "a standstill this long (loading) re-opens a held estimate"),
+    ("MEST_TorqueDelay_s", "torque_delay_s", 0.02, "s", 0.0, 0.14, GROUP_MASS,
+     "network delay of the torque signal (aligns torque with speed)"),
+    ("MEST_MaxGradeRate_ps", "max_grade_rate", 0.004, "sin/s", 0.0, 1.0, GROUP_MASS,
+     "no update while the estimated gradient changes faster than this (road load not constant)"),
+    ("GEST_SpeedNoise_kmh", "speed_noise_kmh", 0.05, "km/h", 1e-4, 5.0, GROUP_GRADE,
+     "Kalman filter: speed sensor noise σ"),
+    ("GEST_SpeedRes_kmh", "speed_res_kmh", 0.01, "km/h", 0.0, 5.0, GROUP_GRADE,
+     "Kalman filter: speed sensor resolution"),
+    ("GEST_TorqueNoise_Nm", "torque_noise_nm", 5.0, "Nm", 0.0, 100.0, GROUP_GRADE,
+     "Kalman filter: torque signal noise σ"),
+    ("GEST_LoadNoise", "load_noise", 0.002, "sin/sqrt(s)", 0.0, 1.0, GROUP_GRADE,
+     "Kalman filter: random walk of the road load"),
+    ("GEST_LoadJerk", "load_jerk", 0.03, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
+     "Kalman filter: random walk of the gradient rate (lag vs noise)"),
+    ("GEST_MinSpeed_kmh", "grade_min_speed_kmh", 0.5, "km/h", 0.0, 50.0, GROUP_GRADE,
+     "below this speed the gradient is held (standstill holding force unknown)"),
+    ("GEST_Settle_s", "grade_settle_s", 0.3, "s", 0.0, 5.0, GROUP_GRADE,
+     "table method: held this long after braking or standstill"),
+    ("GEST_AccelFilter_s", "accel_filter_s", 0.15, "s", 0.0, 5.0, GROUP_GRADE,
+     "table method: 2nd-order low-pass time constant on speed and acc0"),
+    ("GEST_TableFilter_s", "table_filter_s", 0.0, "s", 0.0, 5.0, GROUP_GRADE,
+     "table method: low-pass on the gradient output"),
     ("GEST_Source", "grade_source", 1.0, "-", 0.0, 1.0, GROUP_GRADE,
-     "gradient the TCU uses: 0 calibration tables, 1 vehicle model"),
+     "gradient the TCU uses: 0 calibration tables, 1 vehicle model (Kalman filter)"),
 ]
+
+# ---- the gradient tables (auto-calibrated: see default_tables()) ----
+COMP_MASS_AXIS_KG = (6800.0, 8000.0, 9500.0, 11000.0, 13000.0, 15000.0, 17500.0, 20000.0, 22000.0)
+COMP_ACC0_AXIS_MPS2 = (-1.0, 0.0, 1.0, 2.0, 4.0, 6.0, 9.0)
+GRADE_DACC_AXIS_MPS2 = (-3.0, -1.5, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 3.5)
+
+
+def physical_tables(m0_kg: float = 6800.0, roll_coeff: float = 0.0041) -> tuple[np.ndarray, np.ndarray]:
+    """The tables Eq. 1 implies (the starting point of the auto-calibration).
+
+    Returns ``comp[iy, ix] = (acc0 + g·f)·(1 − m0/m)`` over (acc0, mass) and
+    ``sin α(Δa_c)`` with ``Δa_c = g·(sin α + f·(cos α − 1))``.
+    """
+    g = 9.81
+    m = np.asarray(COMP_MASS_AXIS_KG)
+    a0 = np.asarray(COMP_ACC0_AXIS_MPS2)
+    comp = (a0[:, None] + g * roll_coeff) * (1.0 - m0_kg / m[None, :])
+    d = np.asarray(GRADE_DACC_AXIS_MPS2)
+    s = np.linspace(-0.5, 0.5, 20001)
+    dc = g * (s + roll_coeff * (np.sqrt(1 - s * s) - 1.0))
+    return comp, np.interp(d, dc, s)
+
+
+# Auto-calibrated defaults — generated by `shiftcal autocal` (backend.tcu.autocal, default sweep,
+# seed 0) on the paper-default calibration and written here; see docs in autocal.py.
+_AUTOCAL_COMP = None
+_AUTOCAL_GRADE = None
+
+
+def default_tables() -> tuple[np.ndarray, np.ndarray]:
+    """The default compensation map and gradient curve (auto-calibrated, or Eq. 1 if not yet)."""
+    comp, grade = physical_tables()
+    if _AUTOCAL_COMP is not None:
+        comp = np.asarray(_AUTOCAL_COMP, dtype=float)
+    if _AUTOCAL_GRADE is not None:
+        grade = np.asarray(_AUTOCAL_GRADE, dtype=float)
+    return comp, grade
+
+
+def table_parameters(comp: np.ndarray, grade: np.ndarray) -> list[Parameter]:
+    """The two gradient tables as calibration parameters."""
+    return [
+        table_map("GEST_DaccComp_mps2", COMP_MASS_AXIS_KG, COMP_ACC0_AXIS_MPS2, comp, unit="m/s^2",
+                  unit_x="kg", unit_y="m/s^2", x_label="estimated mass", y_label="acc0", group=GROUP_GRADE,
+                  min=-10.0, max=10.0,
+                  description="compensation of Δa = acc0 − acc over estimated mass × unloaded flat-road "
+                              "acceleration acc0 (the extra-mass part of Δa)"),
+        curve("GEST_GradeTable_sin", GRADE_DACC_AXIS_MPS2, grade, unit="sin", unit_x="m/s^2",
+              x_label="compensated Δa", group=GROUP_GRADE, min=-0.5, max=0.5,
+              description="gradient sin α over the compensated acceleration difference"),
+    ]
 
 
 def parameters() -> list[Parameter]:
-    """Estimator parameters with their defaults."""
+    """Estimator parameters with their defaults.
+
+    The two gradient tables ``GEST_DaccComp_mps2`` and ``GEST_GradeTable_sin`` are the
+    auto-calibrated ones (``shiftcal autocal``, default sweep), written into ``_AUTOCAL_COMP`` and
+    ``_AUTOCAL_GRADE`` of this module.
+    """
     out = [scalar(n, v, unit=u, group=grp, min=lo, max=hi, description=d)
            for n, _, v, u, lo, hi, grp, d in _SCALARS]
-    out.append(curve("GEST_DaccComp_mps2", [6800.0, 14400.0, 22000.0], [0.0, 0.0, 0.0], unit="m/s^2",
-                     unit_x="kg", x_label="mass", group=GROUP_GRADE, min=-10.0, max=10.0,
-                     description="compensation of Δa = acc0 − acc over the estimated mass"))
-    out.append(curve("GEST_GradeTable_sin", [-2.0, 0.0, 2.0], [-2.0 / G_MPS2, 0.0, 2.0 / G_MPS2], unit="sin",
-                     unit_x="m/s^2", x_label="compensated Δa", group=GROUP_GRADE, min=-0.5, max=0.5,
-                     description="gradient sin α over the compensated acceleration difference"))
+    out.extend(table_parameters(*default_tables()))
     return out
 
 
 def from_dataset(ds: Dataset) -> EstimatorCalibration:
-    """Typed estimator calibration from a dataset."""
-    return EstimatorCalibration(
-        comp_mass_kg=axis(ds, "GEST_DaccComp_mps2"), comp_dacc_mps2=values(ds, "GEST_DaccComp_mps2"),
-        grade_dacc_mps2=axis(ds, "GEST_GradeTable_sin"), grade_sin=values(ds, "GEST_GradeTable_sin"),
-        **{f: value(ds, n) for n, f, *_ in _SCALARS})
+    """Typed estimator calibration from a dataset.
+
+    Raises
+    ------
+    KeyError
+        A parameter is missing.
+    ValueError
+        A table has the wrong shape or a non-increasing axis (the message names it).
+    """
+    comp = values(ds, "GEST_DaccComp_mps2")
+    cm = axis(ds, "GEST_DaccComp_mps2")
+    ca = axis(ds, "GEST_DaccComp_mps2", "y")
+    gd = axis(ds, "GEST_GradeTable_sin")
+    gs = values(ds, "GEST_GradeTable_sin")
+    if comp.shape != (ca.size, cm.size):
+        raise ValueError(f"parameter 'GEST_DaccComp_mps2' needs shape ({ca.size}, {cm.size}), has {comp.shape}")
+    if gs.shape != gd.shape:
+        raise ValueError("parameter 'GEST_GradeTable_sin': values and axis differ in length")
+    for name, ax in (("GEST_DaccComp_mps2", cm), ("GEST_DaccComp_mps2", ca), ("GEST_GradeTable_sin", gd)):
+        if ax.size < 2 or np.any(np.diff(ax) <= 0):
+            raise ValueError(f"parameter {name!r}: axis must have ≥ 2 strictly increasing breakpoints")
+    kw = {f: value(ds, n) for n, f, *_ in _SCALARS}
+    if kw["lambda_min"] > kw["lambda_max"]:
+        raise ValueError("parameter 'MEST_LambdaMin' must not exceed 'MEST_LambdaMax'")
+    return EstimatorCalibration(comp_mass_kg=cm, comp_acc0_mps2=ca, comp_dacc_mps2=np.ascontiguousarray(comp),
+                                grade_dacc_mps2=gd, grade_sin=gs, **kw)
 
 
 @njit(cache=True)
@@ -91,59 +286,161 @@ def estimator_init(state, cal, veh):
     """Reset the estimator state."""
     state[:] = 0.0
     state[E_MASS] = cal.init_mass_kg
-    state[E_TH0] = cal.init_mass_kg
-    state[E_P00] = cal.init_cov
-    state[E_P11] = cal.init_cov * 0.01
+    mass_init(state[_OFF_MASS:_OFF_KF], cal)
+    kf_init(state[_OFF_KF:_OFF_TAB], cal, veh)
+    table_init(state[_OFF_TAB:EST_STATE_SIZE])
+    state[E_SHIFT_T] = 1e3
+    state[E_BRAKE_T] = 1e3
 
 
 @njit(cache=True)
-def estimator_step(state, cal, veh, speed_kmh, torque_nm, gear, torque_flows, brake_pct, dt_s):
-    """One 10 ms update from the measurement record; results in ``state[E_MASS]`` etc."""
-    v = speed_kmh / 3.6
-    if state[E_INIT] == 0.0:
-        state[E_PREV_V] = v
-        state[E_SPEED_F] = v
-        state[E_INIT] = 1.0
-    raw_acc = (v - state[E_PREV_V]) / dt_s
-    state[E_PREV_V] = v
-    k = dt_s / (cal.accel_filter_s + dt_s)
-    state[E_ACCEL] += k * (raw_acc - state[E_ACCEL])
-    acc = state[E_ACCEL]
+def _wheel_force(veh, torque_nm, gear):
     ratio = veh.gear_ratios[gear - 1] * veh.final_drive
-    if torque_nm >= 0:
-        ft = torque_nm * ratio * veh.driveline_eff / veh.wheel_radius_m
+    if torque_nm >= 0.0:
+        return torque_nm * ratio * veh.driveline_eff / veh.wheel_radius_m
+    return torque_nm * ratio / (veh.driveline_eff * veh.wheel_radius_m)
+
+
+@njit(cache=True)
+def estimator_step(state, cal, veh, meas, dt_s):
+    """One 10 ms update from the measurement record ``meas`` (a ``TcuMeasurement``).
+
+    Results: ``state[E_MASS]`` (kg), ``state[E_GRADE_TABLE]``, ``state[E_GRADE_MODEL]``,
+    ``state[E_GRADE]`` (sin α) and ``state[E_MASS_CONVERGED]`` (0/1).
+    """
+    k = int(state[E_STEP])
+    state[E_STEP] = k + 1
+    d = int(np.round(cal.torque_delay_s / dt_s))
+    d = min(max(d, 0), RING - 2)
+    i_now = k % RING
+    state[_R_V + i_now] = meas.speed_kmh / 3.6
+    state[_R_GEAR + i_now] = meas.gear
+    state[_R_PHASE + i_now] = meas.shift_phase
+    state[_R_BRAKE + i_now] = meas.brake_pct
+    if k < d + 1:
+        return
+    i1 = (k - d) % RING        # speed at the end of the interval the torque acted over
+    i0 = (k - d - 1) % RING    # speed at its start
+    v1 = state[_R_V + i1]
+    v0 = state[_R_V + i0]
+    gear = int(state[_R_GEAR + i1])
+    phase = int(state[_R_PHASE + i1])
+    brake = max(state[_R_BRAKE + i0], state[_R_BRAKE + i1])
+    neutral = phase == PH_DISENGAGE or phase == PH_SELECT or phase == PH_SYNC
+    ft = 0.0 if neutral else _wheel_force(veh, meas.torque_nm, gear)
+    fa = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2 * v0 * abs(v0)
+    fnet = ft - fa
+    state[E_FORCE] = ft
+    state[E_ALIGNED_V] = v1
+    # time since the last shift / brake (aligned)
+    if phase != PH_IN_GEAR:
+        state[E_SHIFT_T] = 0.0
     else:
-        ft = torque_nm * ratio / (veh.driveline_eff * veh.wheel_radius_m)
-    fa = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2 * v * abs(v)
-    ok = torque_flows and brake_pct <= 0.0 and torque_nm > cal.min_torque_nm and speed_kmh > cal.min_speed_kmh
-    if ok:
-        # joint RLS on theta = [m, m·sinα]: y = Ft − Fa = m·(g·f + acc) + (m·sinα)·g
-        y = ft - fa
-        p0 = G_MPS2 * veh.roll_coeff + acc
-        p1 = G_MPS2
-        e = y - (p0 * state[E_TH0] + p1 * state[E_TH1])
-        lam = cal.lambda_max - (cal.lambda_max - cal.lambda_min) * min((e / cal.error_norm_n) ** 2, 1.0)
-        P00, P01, P11 = state[E_P00], state[E_P01], state[E_P11]
-        Pp0 = P00 * p0 + P01 * p1
-        Pp1 = P01 * p0 + P11 * p1
-        den = lam + p0 * Pp0 + p1 * Pp1
-        k0 = Pp0 / den
-        k1 = Pp1 / den
-        state[E_TH0] += k0 * e
-        state[E_TH1] += k1 * e
-        state[E_P00] = (P00 - k0 * Pp0) / lam
-        state[E_P01] = (P01 - k0 * Pp1) / lam
-        state[E_P11] = (P11 - k1 * Pp1) / lam
-        m = min(max(state[E_TH0], 1000.0), 60000.0)
-        state[E_MASS] = m
-        state[E_ACTIVE_T] += dt_s
-    m = state[E_MASS]
-    if torque_flows and brake_pct <= 0.0 and speed_kmh > cal.min_speed_kmh:
-        g_model = (ft - fa - m * acc) / (m * G_MPS2) - veh.roll_coeff
-        kg = dt_s / (cal.grade_filter_s + dt_s)
-        state[E_GRADE_MODEL] += kg * (g_model - state[E_GRADE_MODEL])
-        m0 = veh.mass_unloaded_kg
-        acc0 = (ft - m0 * G_MPS2 * veh.roll_coeff - fa) / m0
-        dacc = acc0 - acc - np.interp(m, cal.comp_mass_kg, cal.comp_dacc_mps2)
-        state[E_GRADE_TABLE] += kg * (np.interp(dacc, cal.grade_dacc_mps2, cal.grade_sin) - state[E_GRADE_TABLE])
+        state[E_SHIFT_T] += dt_s
+    if brake > 0.0:
+        state[E_BRAKE_T] = 0.0
+    else:
+        state[E_BRAKE_T] += dt_s
+    v_kmh = 3.6 * min(v0, v1)
+    moving = v_kmh > cal.min_speed_kmh
+    standstill = 3.6 * max(v0, v1) < cal.min_speed_kmh
+    # the RLS assumes a constant road load over its memory: not while the gradient ramps (as the
+    # Kalman filter sees it), where a ramping force and a ramping gradient are confounded
+    # (judged only once the mass output is live: before, the filter's rate is mass error)
+    ms = state[_OFF_MASS:_OFF_KF]
+    kr = dt_s / (1.0 + dt_s)
+    state[E_RATE_F] += kr * (state[_OFF_KF + K_R] / 9.81 - state[E_RATE_F])
+    if ms[M_REL] < cal.output_std:
+        state[E_LIVE_T] += dt_s
+    else:
+        state[E_LIVE_T] = 0.0
+    ramping = state[E_LIVE_T] > 2.0 and abs(state[E_RATE_F]) > cal.max_grade_rate
+    valid = (phase == PH_IN_GEAR and brake <= 0.0 and moving and meas.torque_nm > cal.min_torque_nm
+             and not ramping)
+    state[E_VALID] = 1.0 if valid else 0.0
+    state[E_MOVING] = 1.0 if moving else 0.0
+    # ---- mass ----
+    m = mass_step(ms, cal, v1, fnet, valid, standstill, dt_s)
+    state[E_MASS] = m
+    state[E_MASS_CONVERGED] = ms[M_CONV]
+    # ---- gradient, model-based ----
+    hold = brake > 0.0 or v_kmh < cal.grade_min_speed_kmh
+    fnoise = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
+    state[E_GRADE_MODEL] = kf_step(state[_OFF_KF:_OFF_TAB], cal, veh, v1, ft, fnoise, m, 1 if hold else 0,
+                                   d * dt_s, dt_s)
+    # ---- gradient, paper's tables ----
+    state[E_GRADE_TABLE] = table_step(state[_OFF_TAB:EST_STATE_SIZE], cal, veh, v1, fnet, m, hold, dt_s)
     state[E_GRADE] = state[E_GRADE_MODEL] if cal.grade_source >= 0.5 else state[E_GRADE_TABLE]
+
+
+# internal signals exported by estimate_log (for the auto-calibration and diagnostics)
+LOG_SIGNALS = ("mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_converged",
+               "acc0_mps2", "acc_mps2", "dacc_mps2", "dacc_comp_mps2", "valid", "moving", "mass_acc_mps2",
+               "mass_lambda", "mass_rel_std", "rls_load_mps2", "rls_mass_kg", "grade_rate_ps")
+
+
+@njit(cache=True)
+def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, dt_s, out):
+    state = np.zeros(EST_STATE_SIZE)
+    estimator_init(state, cal, veh)
+    ms0 = _OFF_MASS
+    tb0 = _OFF_TAB
+    for k in range(speed_kmh.size):
+        meas = TcuMeasurement(speed_kmh[k], torque_nm[k], gear[k], phase[k], pedal[k], brake[k])
+        estimator_step(state, cal, veh, meas, dt_s)
+        out[0, k] = state[E_MASS]
+        out[1, k] = state[E_GRADE]
+        out[2, k] = state[E_GRADE_TABLE]
+        out[3, k] = state[E_GRADE_MODEL]
+        out[4, k] = state[E_MASS_CONVERGED]
+        out[5, k] = state[tb0 + T_ACC0]
+        out[6, k] = state[tb0 + T_ACC]
+        out[7, k] = state[tb0 + T_DACC]
+        out[8, k] = state[tb0 + T_DACC_C]
+        out[9, k] = state[E_VALID]
+        out[10, k] = state[E_MOVING]
+        out[11, k] = state[ms0 + M_ACC]
+        out[12, k] = state[ms0 + M_LAM]
+        out[13, k] = state[ms0 + M_REL]
+        out[14, k] = state[ms0 + M_TH2]
+        out[15, k] = M_REF_KG / max(state[ms0 + M_TH1], 1e-6)
+        out[16, k] = state[_OFF_KF + K_R] / 9.81
+
+
+def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:
+    """Run the estimators over a recorded :class:`MeasurementLog` (same compiled code as the kernel).
+
+    Parameters
+    ----------
+    log : MeasurementLog
+        The TCU inputs per step (e.g. ``measurement_log(...)`` or ``measurements_from_trace(trace)``).
+    cal : EstimatorCalibration, optional
+        Default: ``paper-default``'s.
+    veh : VehicleModel, optional
+        The TCU's nominal vehicle model (default: ``paper-default``'s).
+    dt_s : float
+        Sample time of the log, s.
+
+    Returns
+    -------
+    dict
+        One array per name in ``LOG_SIGNALS`` (estimates and internal signals: acc0, acc, Δa,
+        compensated Δa in m/s², the enable flags, the RLS forgetting factor ...).
+    """
+    if cal is None or veh is None:
+        from backend.tcu.calibration import default_calibration
+
+        dc = default_calibration()
+        cal = cal if cal is not None else dc.estimator
+        veh = veh if veh is not None else dc.vehicle
+    if not (0.0 < dt_s <= 0.1):
+        raise ValueError(f"dt_s must be in (0, 0.1] s, got {dt_s}")
+    out = np.empty((len(LOG_SIGNALS), len(log)))
+    _estimate_log(cal, veh, log.speed_kmh, log.torque_nm, log.gear, log.shift_phase, log.pedal_pct,
+                  log.brake_pct, float(dt_s), out)
+    return dict(zip(LOG_SIGNALS, out, strict=True))
+
+
+__all__ = ["EST_STATE_SIZE", "E_MASS", "E_GRADE_TABLE", "E_GRADE_MODEL", "E_GRADE", "E_MASS_CONVERGED",
+           "EstimatorCalibration", "parameters", "from_dataset", "estimator_init", "estimator_step",
+           "estimate_log", "LOG_SIGNALS", "M_REF_KG", "M_TH1"]

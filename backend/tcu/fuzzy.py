@@ -19,9 +19,10 @@ Two evaluations that agree:
 :func:`compile_offset_map` evaluates the system on a grid into the map ``FZY_OffsetMap`` (mass axis ×
 gradient axis, km/h, ``derived``), which the TCU interpolates bilinearly every step
 (``backend.tcu.adaptive.offset_kmh``): a TCU does not run a fuzzy engine every 10 ms.  The grid
-holds every set breakpoint (where the surface has kinks) plus a uniform refinement; with the default
-system the bilinear interpolation stays within 0.05 km/h of ``compute()`` everywhere (largest error
-on 20,000 random points ≈ 0.02 km/h).
+holds every set breakpoint plus 97 uniform points per axis (99 × 99 with the defaults), refined
+further if an edited system needs it: the surface has kinks inside the cells (where ``min`` and
+``max`` switch), so a coarse map misses by more than 0.05 km/h (61 × 81: 0.055 km/h); with the default
+system the largest miss against ``compute()`` on 200,000 random points is 0.036 km/h.
 """
 
 from __future__ import annotations
@@ -33,10 +34,14 @@ from calib_store.model import Dataset, FuzzySet, FuzzySystem, FuzzyVariable, Par
 
 GROUP = "AdaptiveShift"
 OFFSET_MAP = "FZY_OffsetMap"
-MAP_MASS_POINTS = 25
-"""Uniform points of the map's mass axis (the set breakpoints are added to them)."""
-MAP_GRADE_POINTS = 33
-"""Uniform points of the map's gradient axis (the set breakpoints are added to them)."""
+MAP_MASS_POINTS = 97
+"""Uniform points of the map's mass axis (every 158 kg; the set breakpoints are added)."""
+MAP_GRADE_POINTS = 97
+"""Uniform points of the map's gradient axis (every 0.0021 sin α; the set breakpoints are added)."""
+MAP_TOLERANCE_KMH = 0.035
+"""Largest interpolation error accepted on the check grid (thirds of every cell), km/h."""
+MAP_MAX_POINTS = 400
+"""Upper bound of the points of either map axis."""
 INPUT_RESOLUTION = {"mass": 10.0, "grade": 1e-4}
 """Sampling step of the input universes of the reference ``skfuzzy.control`` system (kg, sin α)."""
 
@@ -176,11 +181,22 @@ def evaluate(fs: FuzzySystem, mass_kg, grade_sin) -> np.ndarray:
     and the crossings of two edges — all collected per point, sorted, and integrated segment by
     segment.
     """
-    import skfuzzy as fuzz
-
     m, g = np.broadcast_arrays(np.asarray(mass_kg, float), np.asarray(grade_sin, float))
     shape = m.shape
-    cuts_by_name = rule_strengths(fs, m.ravel(), g.ravel())
+    m, g = m.ravel(), g.ravel()
+    out = np.empty(m.size)
+    for i in range(0, m.size, _CHUNK):
+        out[i:i + _CHUNK] = _evaluate_flat(fs, m[i:i + _CHUNK], g[i:i + _CHUNK])
+    return out.reshape(shape)
+
+
+_CHUNK = 2048
+
+
+def _evaluate_flat(fs: FuzzySystem, m: np.ndarray, g: np.ndarray) -> np.ndarray:
+    import skfuzzy as fuzz
+
+    cuts_by_name = rule_strengths(fs, m, g)
     names = [s.name for s in fs.offset.sets]
     cuts = np.stack([cuts_by_name[n] for n in names], axis=1)  # (n, n_sets)
     lo, hi = (float(v) for v in fs.offset.universe)
@@ -195,9 +211,11 @@ def evaluate(fs: FuzzySystem, mass_kg, grade_sin) -> np.ndarray:
                 if max(a0, b0) <= x <= min(a1, b1):
                     fixed.append(x)
     cand = [np.broadcast_to(np.asarray(fixed), (n, len(fixed)))]
-    # where each edge reaches each cut (the plateau of a clipped set meets an edge)
+    # where each edge reaches the cut of a set overlapping it (the plateau of a clipped set meets an
+    # edge); sets that do not overlap the edge cannot make a kink on it
     for x0, x1, k, c in edges:
-        x = (cuts - c) / k
+        near = [idx for idx, s in enumerate(fs.offset.sets) if s.a < x1 and s.c > x0]
+        x = (cuts[:, near] - c) / k
         cand.append(np.clip(x, x0, x1))
     xs = np.sort(np.clip(np.concatenate(cand, axis=1), lo, hi), axis=1)
     # aggregated membership at every candidate
@@ -214,7 +232,7 @@ def evaluate(fs: FuzzySystem, mass_kg, grade_sin) -> np.ndarray:
         centroid = np.where(area > 0.0, moment / area, np.nan)
     if np.any(~np.isfinite(centroid)):
         raise ValueError("fuzzy system: no rule fires at some input (the sets must cover the universes)")
-    return centroid.reshape(shape)
+    return centroid
 
 
 def control_system(fs: FuzzySystem):
@@ -267,9 +285,50 @@ def compute_reference(sim, mass_kg: float, grade_sin: float) -> float:
 
 
 # ---------------------------------------------------------------- compiled map
-def map_axes(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS):
-    """Axes of the compiled map: ``n`` uniform points on each universe plus every set breakpoint."""
-    return _axis_points(fs.mass, n_mass), _axis_points(fs.grade, n_grade)
+def _bilinear(x_axis: np.ndarray, y_axis: np.ndarray, table: np.ndarray, x: np.ndarray, y: np.ndarray):
+    """Bilinear interpolation of ``table[iy, ix]`` on the grid ``x × y`` (numpy twin of ``adaptive.interp2``)."""
+    ix = np.clip(np.searchsorted(x_axis, x, side="right") - 1, 0, x_axis.size - 2)
+    iy = np.clip(np.searchsorted(y_axis, y, side="right") - 1, 0, y_axis.size - 2)
+    tx = ((x - x_axis[ix]) / (x_axis[ix + 1] - x_axis[ix]))[None, :]
+    ty = ((y - y_axis[iy]) / (y_axis[iy + 1] - y_axis[iy]))[:, None]
+    t00 = table[np.ix_(iy, ix)]
+    t01 = table[np.ix_(iy, ix + 1)]
+    t10 = table[np.ix_(iy + 1, ix)]
+    t11 = table[np.ix_(iy + 1, ix + 1)]
+    return (t00 * (1 - tx) + t01 * tx) * (1 - ty) + (t10 * (1 - tx) + t11 * tx) * ty
+
+
+def map_axes(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS,
+             tol_kmh: float = MAP_TOLERANCE_KMH, max_points: int = MAP_MAX_POINTS):
+    """Axes of the compiled map, refined until bilinear interpolation meets ``tol_kmh``.
+
+    Each axis holds ``n`` uniform points on its universe plus every set breakpoint (the surface has
+    kinks there).  The surface also has kinks inside the cells (where ``min`` switches from one
+    input's membership to the other's, and ``max`` from one rule to another), so the grid has to be
+    fine: the map is checked against the exact surface at the thirds of every cell, and both
+    densities are doubled (``n → 2n − 1``) until the largest miss is within ``tol_kmh`` or an axis
+    would exceed ``max_points``.  ``tol_kmh`` (0.035) sits below the 0.05 km/h guarantee because the
+    check grid only samples each cell (the true maximum is about 1.2 times the sampled one).
+    """
+    n_m, n_g = int(n_mass), int(n_grade)
+    while True:
+        mx, gx = _axis_points(fs.mass, n_m), _axis_points(fs.grade, n_g)
+        if map_check_error(fs, mx, gx) <= tol_kmh or max(2 * n_m - 1, 2 * n_g - 1) > max_points:
+            return mx, gx
+        n_m, n_g = 2 * n_m - 1, 2 * n_g - 1
+
+
+def map_check_error(fs: FuzzySystem, mass_axis: np.ndarray, grade_axis: np.ndarray) -> float:
+    """Largest |bilinear map − exact surface| at the thirds of every cell of the grid, km/h."""
+    table = evaluate(fs, *np.meshgrid(mass_axis, grade_axis))
+    mc, gc = _thirds(mass_axis), _thirds(grade_axis)
+    return float(np.abs(_bilinear(mass_axis, grade_axis, table, mc, gc) - evaluate(fs, *np.meshgrid(mc, gc))).max())
+
+
+def _thirds(ax: np.ndarray) -> np.ndarray:
+    d = np.diff(ax)
+    return np.concatenate([np.column_stack([ax[:-1], ax[:-1] + d / 3.0, ax[:-1] + 2.0 * d / 3.0]).ravel(),
+                           ax[-1:]])
 
 
 def _axis_points(var: FuzzyVariable, n: int) -> np.ndarray:
@@ -281,10 +340,11 @@ def _axis_points(var: FuzzyVariable, n: int) -> np.ndarray:
     return ax[keep]
 
 
-def compile_offset_map(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS):
+def compile_offset_map(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS,
+                       tol_kmh: float = MAP_TOLERANCE_KMH):
     """Evaluate ``fs`` on the map grid: ``(mass_axis_kg, grade_axis_sin, offset_kmh[grade, mass])``."""
     validate(fs)
-    mass_axis, grade_axis = map_axes(fs, n_mass, n_grade)
+    mass_axis, grade_axis = map_axes(fs, n_mass, n_grade, tol_kmh)
     mm, gg = np.meshgrid(mass_axis, grade_axis)
     return mass_axis, grade_axis, evaluate(fs, mm, gg)
 

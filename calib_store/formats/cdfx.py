@@ -26,6 +26,7 @@ categories are skipped with the reason.  External entities and DTDs are never lo
 
 from __future__ import annotations
 
+import contextlib
 import json
 
 from lxml import etree
@@ -237,10 +238,8 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
         for sd in sdg.iterfind("SD"):
             gid = sd.get("GID", "")
             if gid.startswith("param:"):
-                try:
+                with contextlib.suppress(json.JSONDecodeError):
                     meta[gid[6:]] = json.loads(sd.text or "{}")
-                except json.JSONDecodeError:
-                    pass
     skipped: list[SkippedItem] = []
     notes: list[SkippedItem] = []
     raw: list[tuple[str, object]] = []  # name → element
@@ -249,9 +248,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
             name = _txt(inst, "SHORT-NAME")
             if not name:
                 skipped.append(
-                    SkippedItem(
-                        name=_txt(inst, "SW-ARRAY-INDEX") or "?", reason="instance without SHORT-NAME"
-                    )
+                    SkippedItem(name=_txt(inst, "SW-ARRAY-INDEX") or "?", reason="instance without SHORT-NAME")
                 )
                 continue
             raw.append((name, inst))
@@ -259,9 +256,13 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
     if not ours:
         for tree in root.iterfind("SW-SYSTEMS/SW-SYSTEM/SW-INSTANCE-SPEC/SW-INSTANCE-TREE"):
             if tree.find("SW-CS-COLLECTIONS//SW-CS-HISTORY") is not None:
-                notes.append(SkippedItem(name=_txt(tree, "SHORT-NAME") or "SW-INSTANCE-TREE",
-                                         reason="change history of the file (SW-CS-COLLECTIONS) not imported; "
-                                         "the store records the import as a new version"))
+                notes.append(
+                    SkippedItem(
+                        name=_txt(tree, "SHORT-NAME") or "SW-INSTANCE-TREE",
+                        reason="change history of the file (SW-CS-COLLECTIONS) not imported; "
+                        "the store records the import as a new version",
+                    )
+                )
 
     def containers(inst):
         variants = inst.findall("SW-INSTANCE-PROPS-VARIANTS/SW-INSTANCE-PROPS-VARIANT")
@@ -336,9 +337,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
                     raise _Skip("shared axis without plain breakpoints")
                 p = Parameter(kind="array", values=values, **common)
                 notes.append(
-                    SkippedItem(
-                        name=name, reason="shared axis (COM_AXIS) imported as an array of its breakpoints"
-                    )
+                    SkippedItem(name=name, reason="shared axis (COM_AXIS) imported as an array of its breakpoints")
                 )
             elif cat in ("CURVE", "CURVE_AXIS"):
                 if len(axes) != 1:
@@ -349,9 +348,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
                 p = Parameter(kind="curve", x=x, values=values, unit_x=ux, **common)
                 if cat == "CURVE_AXIS":
                     notes.append(
-                        SkippedItem(
-                            name=name, reason="CURVE_AXIS (a curve used as an axis) imported as a plain curve"
-                        )
+                        SkippedItem(name=name, reason="CURVE_AXIS (a curve used as an axis) imported as a plain curve")
                     )
             elif cat == "MAP":
                 if len(axes) != 2:
@@ -364,9 +361,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
             elif cat == "RES_AXIS":
                 raise _Skip("RES_AXIS (rescale axis) cannot be represented")
             elif cat in ("DEPENDENT_VALUE", "DEPEDNDENT_VALUE"):
-                raise _Skip(
-                    f"{cat} (computed from other parameters by the ECU description) cannot be represented"
-                )
+                raise _Skip(f"{cat} (computed from other parameters by the ECU description) cannot be represented")
             else:
                 raise _Skip(f"unknown category {cat!r}")
         except _Skip as exc:

@@ -341,21 +341,15 @@ def read_dcm(content: bytes, base: Dataset | None = None) -> ParsedFile:
             skipped.append(SkippedItem(name=b.name, reason=f"{b.keyword} (line {b.line}): {res}"))
             continue
         if b.name in params:
-            skipped.append(
-                SkippedItem(name=b.name, reason=f"duplicate block (line {b.line}); first one kept")
-            )
+            skipped.append(SkippedItem(name=b.name, reason=f"duplicate block (line {b.line}); first one kept"))
             continue
         params[b.name] = res
         for v in b.variants:
-            notes.append(
-                SkippedItem(name=b.name, reason=f"variant VAR {v} not supported; base value imported")
-            )
+            notes.append(SkippedItem(name=b.name, reason=f"variant VAR {v} not supported; base value imported"))
         if b.text is not None and b.wert:
             notes.append(SkippedItem(name=b.name, reason="TEXT value ignored, numeric value imported"))
         if "DISPLAYNAME" in b.attrs:
-            notes.append(
-                SkippedItem(name=b.name, reason=f"DISPLAYNAME {b.attrs['DISPLAYNAME']!r} not stored")
-            )
+            notes.append(SkippedItem(name=b.name, reason=f"DISPLAYNAME {b.attrs['DISPLAYNAME']!r} not stored"))
         if b.keyword in ("FESTKENNLINIE", "GRUPPENKENNLINIE", "FESTKENNFELD", "GRUPPENKENNFELD"):
             notes.append(
                 SkippedItem(
@@ -379,6 +373,4 @@ def read_dcm(content: bytes, base: Dataset | None = None) -> ParsedFile:
     for msg in problems:
         for n in sorted(fuzzy_params):
             skipped.append(SkippedItem(name=n, reason=msg))
-    return ParsedFile(
-        parameters=params, fuzzy=fuzzy, skipped=skipped, notes=notes, carried=CARRIED, format="dcm"
-    )
+    return ParsedFile(parameters=params, fuzzy=fuzzy, skipped=skipped, notes=notes, carried=CARRIED, format="dcm")

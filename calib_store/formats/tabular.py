@@ -117,8 +117,7 @@ def write_c_header(ds: Dataset, ctx: ExportContext) -> bytes:
     guard = f"SHIFTCAL_{c_identifier(ctx.calibration).upper()}_V{ctx.version}_H"
     out = [
         "/* ShiftCal calibration data for the TCU build. Generated, do not edit.",
-        f" * calibration: {_comment(ctx.calibration)}  version: {ctx.version}"
-        f"{' (released)' if ctx.released else ''}",
+        f" * calibration: {_comment(ctx.calibration)}  version: {ctx.version}{' (released)' if ctx.released else ''}",
         f" * content hash (sha256): {ctx.content_hash}",
         " */",
         f"#ifndef {guard}",

@@ -108,5 +108,11 @@ export function modal(title, body, buttons) {
 }
 
 export const sum = (a) => a.reduce((s, v) => s + v, 0);
+/** [min, max] of the finite numbers of an array (no spread: safe on large tables). */
+export function extent(a) {
+  let lo = Infinity; let hi = -Infinity;
+  for (const v of a) if (Number.isFinite(v)) { if (v < lo) lo = v; if (v > hi) hi = v; }
+  return [lo, hi];
+}
 export const range = (n) => Array.from({ length: n }, (_, i) => i);
 export const linspace = (a, b, n) => (n === 1 ? [a] : range(n).map((i) => a + ((b - a) * i) / (n - 1)));

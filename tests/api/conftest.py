@@ -1,29 +1,36 @@
-"""Fixtures of the API tests: the real app on a fresh in-memory SQLite database (StaticPool)."""
+"""Fixtures of the API tests: the real app on a fresh temporary SQLite database.
+
+A temporary *file* rather than ``sqlite://`` with ``StaticPool``: the app works from several threads at
+once (request threads, the database thread pool, the sweep dispatcher), and a StaticPool engine hands
+them all the same single connection, which SQLite does not allow to be used concurrently.  The file
+database behaves as in production (WAL, one connection per thread) and is deleted after the test.
+"""
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import pytest
 from fastapi.testclient import TestClient
 
 from backend.main import create_app
 from backend.settings import Settings
-from calib_store.db import make_engine
 
 HILL = "hill-10deg"
 
 
 @contextmanager
 def app_client(**settings) -> Iterator[TestClient]:
-    """A TestClient (lifespan run) of a new app on its own in-memory database."""
-    opts = {"database_url": "sqlite://", "warm_up": False, "sweep_workers": 0} | settings
-    engine = make_engine("sqlite://")
-    app = create_app(Settings(**opts), engine=engine)
-    with TestClient(app) as client:
-        yield client
-    engine.dispose()
+    """A TestClient (lifespan run) of a new app on its own temporary database."""
+    with tempfile.TemporaryDirectory(prefix="shiftcal-api-test-") as tmp:
+        url = f"sqlite:///{Path(tmp) / 'test.sqlite3'}"
+        opts = {"database_url": url, "warm_up": False, "sweep_workers": 0, "sim_processes": 0} | settings
+        app = create_app(Settings(**opts))
+        with TestClient(app) as client:
+            yield client
 
 
 @pytest.fixture(scope="module")

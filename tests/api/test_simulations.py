@@ -168,15 +168,13 @@ def test_oversized_body_is_413():
         assert r.json()["detail"]
 
 
-def test_queue_full_is_503_with_retry_after():
+def test_queue_full_is_503_with_retry_after(tmp_path):
     """More concurrent requests than the queue admits: the excess is refused with 503, the rest run."""
     from backend.main import create_app
     from backend.settings import Settings
-    from calib_store.db import make_engine
 
-    engine = make_engine("sqlite://")
-    app = create_app(Settings(database_url="sqlite://", warm_up=False, sweep_workers=0,
-                              max_queued_simulations=2, sim_threads=1), engine=engine)
+    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'q.sqlite3'}", warm_up=False,
+                              sweep_workers=0, sim_processes=0, max_queued_simulations=2, sim_threads=1))
 
     async def scenario():
         async with app.router.lifespan_context(app):
@@ -191,6 +189,16 @@ def test_queue_full_is_503_with_retry_after():
     refused = next(r for r in answers if r.status_code == 503)
     assert refused.headers["retry-after"] == "1"
     assert "queue full" in refused.json()["detail"]
+
+
+def test_simulations_in_worker_processes_match_in_process_runs():
+    with app_client(sim_processes=1) as c:
+        a = post_run(c, seed=21)
+        tr = trace_of(c, a["id"], "speed_kmh,gear")
+    direct = simulate(get_scenario(HILL), seed=21)
+    assert a["summary"]["metrics"] == direct.summary["metrics"]
+    np.testing.assert_allclose(tr["speed_kmh"] if "speed_kmh" in tr else tr["data"]["speed_kmh"],
+                               direct.trace["speed_kmh"], rtol=2e-7, atol=1e-6)
 
 
 # ------------------------------------------------------------------ listing

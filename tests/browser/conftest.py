@@ -148,8 +148,9 @@ def page(browser, server, console):
     pg.set_default_timeout(20_000)
     pg.on("console", lambda m: console.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
     pg.on("pageerror", lambda e: console.errors.append(f"pageerror: {e}"))
+    # requests cancelled by a navigation (ERR_ABORTED: reloads, downloads, closed event streams) are not failures
     pg.on("requestfailed", lambda r: console.errors.append(f"requestfailed: {r.url} {r.failure}")
-          if "/events" not in r.url and not r.url.endswith((".dcm", ".cdfx")) and "export" not in r.url and "trace" not in r.url else None)
+          if "ERR_ABORTED" not in str(r.failure) else None)
     pg.on("response", lambda r: console.errors.append(f"HTTP {r.status} {r.url}") if r.status >= 500 else None)
     yield pg
     ctx.close()

@@ -143,9 +143,13 @@ def test_table_editor_keyboard_paste_ops_undo(page, api, artifacts):
     page.keyboard.press("Control+y")
     assert float(cell(page, "v:3").inner_text()) == pytest.approx(a + (b - a) * 0.6, rel=1e-4)
     # arrow keys move the cursor; the live plot follows the edits
+    # the cursor ended on v:5 (Shift+Right extends and moves it)
     page.keyboard.press("ArrowDown")  # stays in the values row (last row)
+    assert "cursor" in cell(page, "v:5").get_attribute("class")
     page.keyboard.press("ArrowUp")    # up to the x axis
-    assert "cursor" in page.locator('td[data-cell="x:0"]').get_attribute("class")
+    assert "cursor" in page.locator('td[data-cell="x:5"]').get_attribute("class")
+    page.keyboard.press("ArrowLeft")
+    assert "cursor" in page.locator('td[data-cell="x:4"]').get_attribute("class")
     ys = page.evaluate("""() => { const gd = document.querySelector('[data-testid="param-plot"]');
                           return gd.data.find((t) => t.name === 'SHFT_Up23_kmh').y; }""")
     assert ys[3] == pytest.approx(a + (b - a) * 0.6, rel=1e-4)
@@ -272,8 +276,10 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts):
     page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]').dataset.maxdiff !== undefined")
     assert float(info.get_attribute("data-maxdiff")) < 1e-3
     for key in ("mass", "grade", "offset"):
-        n_sets = page.evaluate(f"document.querySelector('[data-testid=\"mf-plot-{key}\"]').data.length")
-        assert n_sets >= 3
+        sel = f'[data-testid="mf-plot-{key}"]'
+        page.wait_for_function(f"document.querySelector('{sel}').data !== undefined")
+        n_sets = page.evaluate(f"document.querySelector('{sel}').data.length")
+        assert n_sets == len(dataset(api, CAL, n)["dataset"]["fuzzy"][key]["sets"])
     shot(page, artifacts, "06-fuzzy")
     # light truck on a steep hill: offset M → VB (rule row B, column S)
     before = page.evaluate("document.querySelector('[data-testid=\"fuzzy-preview\"]').data[0].z")

@@ -11,8 +11,8 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import REFERENCE, SAMPLES, peak_offset_map
 from lxml import etree
+from store_fixtures import REFERENCE, SAMPLES, peak_offset_map
 
 from calib_store.formats.fuzzy_params import fuzzy_to_parameters
 from calib_store.store import (
@@ -33,13 +33,29 @@ LONG_X = [float(k) for k in range(13)]
 @pytest.fixture
 def rich(store):
     """``cal`` v2: adds a 13-point curve (wrapped lines), odd floats and a unit with a quote-free degree sign."""
-    create_version(store, "cal", base_version=1, author="bob", message="long curve\nsecond line", changes={
-        "TST_LongCurve_degC": {"kind": "curve", "x": LONG_X, "values": [0.1 * k + 1e-7 for k in range(13)],
-                               "unit": "°C", "unit_x": "s", "group": "Test", "description": "wraps over lines",
-                               "min": -1.0, "max": 10.0, "x_label": "time"},
-        "VEH_Mass0_kg": {"values": 6800.123456789012},
-        "TST_Tiny": {"kind": "scalar", "values": 1.2345678901234567e-12, "group": "Test"},
-    })
+    create_version(
+        store,
+        "cal",
+        base_version=1,
+        author="bob",
+        message="long curve\nsecond line",
+        changes={
+            "TST_LongCurve_degC": {
+                "kind": "curve",
+                "x": LONG_X,
+                "values": [0.1 * k + 1e-7 for k in range(13)],
+                "unit": "°C",
+                "unit_x": "s",
+                "group": "Test",
+                "description": "wraps over lines",
+                "min": -1.0,
+                "max": 10.0,
+                "x_label": "time",
+            },
+            "VEH_Mass0_kg": {"values": 6800.123456789012},
+            "TST_Tiny": {"kind": "scalar", "values": 1.2345678901234567e-12, "group": "Test"},
+        },
+    )
     release_version(store, "cal", 2, author="carol")
     return store
 
@@ -68,13 +84,27 @@ def test_dcm_values_exact_with_independent_parser(rich, tmp_path):
         vals = p.values[0] if p.y_dimension == 1 and not isinstance(expected[p.name].values[0], list) else p.values
         got[p.name] = ("array", vals, None, None, p.unit, p.function, p.description)
     for p in r.get_characteristic_lines():
-        got[p.name] = ("curve", list(p.values.values()), list(p.values.keys()), None, p.unit_values, p.function,
-                       p.description)
+        got[p.name] = (
+            "curve",
+            list(p.values.values()),
+            list(p.values.keys()),
+            None,
+            p.unit_values,
+            p.function,
+            p.description,
+        )
     for p in r.get_characteristic_maps():
         ys = list(p.values.keys())
         xs = list(p.values[ys[0]].keys())
-        got[p.name] = ("map", [list(row.values()) for row in p.values.values()], xs, ys, p.unit_values,
-                       p.function, p.description)
+        got[p.name] = (
+            "map",
+            [list(row.values()) for row in p.values.values()],
+            xs,
+            ys,
+            p.unit_values,
+            p.function,
+            p.description,
+        )
     assert set(got) == set(expected)
     for name, p in expected.items():
         kind, values, x, y, unit, function, desc = got[name]
@@ -83,8 +113,9 @@ def test_dcm_values_exact_with_independent_parser(rich, tmp_path):
         assert x == p.x and y == p.y, name
         assert (unit or "") == p.unit and (function or "") == p.group and (desc or "") == p.description, name
         if p.kind in ("curve", "map"):
-            unit_x = next(q for q in [*r.get_characteristic_lines(), *r.get_characteristic_maps()]
-                          if q.name == name).unit_x
+            unit_x = next(
+                q for q in [*r.get_characteristic_lines(), *r.get_characteristic_maps()] if q.name == name
+            ).unit_x
             assert (unit_x or "") == p.unit_x
     assert {f.name for f in r.get_functions()} == {p.group for p in expected.values() if p.group}
     text = content.decode()
@@ -95,8 +126,7 @@ def test_dcm_values_exact_with_independent_parser(rich, tmp_path):
 def test_dcm_round_trip_is_identical(rich):
     before_info, before = get_version(rich, "cal", 2)
     content, _, _ = export_version(rich, "cal", 2, "dcm")
-    info, report = import_file(rich, "cal", "cal_v2.dcm", content, author="eve", message="round trip",
-                               base_version=2)
+    info, report = import_file(rich, "cal", "cal_v2.dcm", content, author="eve", message="round trip", base_version=2)
     after_info, after = get_version(rich, "cal", info.number)
     assert after == before and after_info.content_hash == before_info.content_hash
     assert report.format == "dcm" and report.skipped == [] and report.added == []
@@ -120,8 +150,9 @@ def _dtd():
 
 
 def test_cdfx_valid_against_dtd_with_history(rich):
-    create_version(rich, "cal", base_version=2, author="dave", message="tweak",
-                   changes={"VEH_Mass0_kg": {"values": 7000.0}})
+    create_version(
+        rich, "cal", base_version=2, author="dave", message="tweak", changes={"VEH_Mass0_kg": {"values": 7000.0}}
+    )
     content, media, filename = export_version(rich, "cal", 3, "cdfx")
     assert filename == "cal_v3.cdfx" and media == "application/xml"
     doc = etree.fromstring(content, etree.XMLParser(load_dtd=False, no_network=True))
@@ -130,7 +161,10 @@ def test_cdfx_valid_against_dtd_with_history(rich):
     # version chain history on the tree, per-parameter history on the instance
     entries = doc.findall(".//SW-CS-COLLECTION/SW-CS-HISTORY/CS-ENTRY")
     assert [(e.findtext("CSDI"), e.findtext("CSUS"), e.findtext("STATE")) for e in entries] == [
-        ("v1", "alice", "changed"), ("v2", "bob", "completed"), ("v3", "dave", "changed")]
+        ("v1", "alice", "changed"),
+        ("v2", "bob", "completed"),
+        ("v3", "dave", "changed"),
+    ]
     assert entries[1].findtext("REMARK/P") == "long curve\nsecond line"
     inst = next(i for i in doc.iter("SW-INSTANCE") if i.findtext("SHORT-NAME") == "VEH_Mass0_kg")
     assert [e.findtext("CSDI") for e in inst.iter("CS-ENTRY")] == ["v1", "v2", "v3"]
@@ -158,8 +192,9 @@ def test_cdfx_round_trip_identical_even_without_base(rich):
     assert get_version(rich, "cal", info.number)[1] == before
     assert report.skipped == [] and report.fuzzy_imported
     # into a calibration that has none of these parameters: everything (limits, labels, derived) comes back
-    seed = before.model_copy(update={"parameters": {"X_Only": before.parameters["VEH_Mass0_kg"].model_copy(
-        update={"name": "X_Only"})}})
+    seed = before.model_copy(
+        update={"parameters": {"X_Only": before.parameters["VEH_Mass0_kg"].model_copy(update={"name": "X_Only"})}}
+    )
     create_calibration(rich, "other", author="eve", dataset=seed)
     info, report = import_file(rich, "other", "x.cdfx", content, author="eve")
     got = get_version(rich, "other", info.number)[1]
@@ -226,8 +261,11 @@ int main(void) {{
 }}
 """
     (tmp_path / "main.c").write_text(src)
-    subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-o", str(tmp_path / "main"), str(tmp_path / "main.c")],
-                   check=True, cwd=tmp_path)
+    subprocess.run(
+        ["gcc", "-std=c99", "-Wall", "-Werror", "-o", str(tmp_path / "main"), str(tmp_path / "main.c")],
+        check=True,
+        cwd=tmp_path,
+    )
     out = subprocess.run([str(tmp_path / "main")], check=True, capture_output=True, text=True).stdout.split()
     f32 = lambda v: float(np.float32(v))  # noqa: E731
     nums = [f32(float(t)) for t in out]  # %.9g identifies a float32 uniquely
@@ -242,14 +280,26 @@ def test_sample_dcm_imports_every_fitting_block(store):
     content = (SAMPLES / "Sample.dcm").read_bytes()
     info, report = import_file(store, "cal", "Sample.dcm", content, author="eve", message="sample")
     ds = get_version(store, "cal", info.number)[1]
-    assert set(report.added) == {"valueParameter", "blockParameter1D", "blockParameter2D", "characteristicLine",
-                                 "fixedCharacteristicLine", "groupCharacteristicLine", "characteristicMap",
-                                 "fixedCharacteristicMap", "groupCharacteristicMap", "distrib"}
+    assert set(report.added) == {
+        "valueParameter",
+        "blockParameter1D",
+        "blockParameter2D",
+        "characteristicLine",
+        "fixedCharacteristicLine",
+        "groupCharacteristicLine",
+        "characteristicMap",
+        "fixedCharacteristicMap",
+        "groupCharacteristicMap",
+        "distrib",
+    }
     assert [(s.name, "text" in s.reason) for s in report.skipped] == [("textParameter", True)]
     assert any(n.name == "valueParameter" and "VariantA" in n.reason for n in report.notes)
     p = ds.parameters
     assert (p["valueParameter"].values, p["valueParameter"].unit, p["valueParameter"].group) == (
-        25.0, "°C", "ParameterFunction")
+        25.0,
+        "°C",
+        "ParameterFunction",
+    )
     assert p["blockParameter2D"].values == [[0.75, -0.25, 0.5, 1.5], [10.75, -10.25, 10.5, 11.5]]
     assert p["characteristicLine"].x == [float(k) for k in range(8)]
     assert p["characteristicLine"].values == [0.0, 80.0, 120.0, 180.0, 220.0, 260.0, 300.0, 340.0]
@@ -257,7 +307,10 @@ def test_sample_dcm_imports_every_fitting_block(store):
     assert p["groupCharacteristicMap"].y == [1.0, 2.0, 3.0]
     assert p["groupCharacteristicMap"].values[2] == [3.0, 6.0, 9.0, 7.0, 8.0, 9.0]
     assert (p["characteristicMap"].unit_x, p["characteristicMap"].unit_y, p["characteristicMap"].unit) == (
-        "°C", "m/s", "bar")
+        "°C",
+        "m/s",
+        "bar",
+    )
     assert p["distrib"].kind == "array" and p["distrib"].values == [1.0, 2.0, 3.0] and p["distrib"].unit == "mm"
     # the base parameters are still there
     assert get_version(store, "cal", 1)[1].parameters.items() <= ds.parameters.items()
@@ -276,9 +329,14 @@ def test_sample_cdfx_imports_every_fitting_instance(store):
     assert p["CDF20.curve.GKL_xCOM_wU16"].x == [2.0, 5.0, 6.0, 14.0, 16.0]
     assert p["CDF20.axis.X_AXIS_xU16"].values == [2.0, 5.0, 6.0, 14.0, 16.0]
     skipped = {s.name: s.reason for s in report.skipped}
-    assert set(skipped) == {"CDF20.BOOLEAN.FW_wU8", "CDF20.ASCII.N42_wU8", "CDF20.Dependent.Ref_1.FW_wU16",
-                            "CDF20.map.KF_xCURu16u8_yCURu16u8_wU8", "CDF20.curve.KL_xRESs8_wS16",
-                            "CDF20.axis.X_RE_AXIS_xS8"}
+    assert set(skipped) == {
+        "CDF20.BOOLEAN.FW_wU8",
+        "CDF20.ASCII.N42_wU8",
+        "CDF20.Dependent.Ref_1.FW_wU16",
+        "CDF20.map.KF_xCURu16u8_yCURu16u8_wU8",
+        "CDF20.curve.KL_xRESs8_wS16",
+        "CDF20.axis.X_RE_AXIS_xS8",
+    }
     assert "CURVE_AXIS" in skipped["CDF20.map.KF_xCURu16u8_yCURu16u8_wU8"]
     # every instance of the file is either imported or reported
     doc = etree.parse(str(SAMPLES / "CDF20demo.cdfx"))
@@ -325,8 +383,9 @@ def test_import_errors_leave_store_unchanged(store):
     with pytest.raises(ImportFailed, match="JSON"):
         import_file(store, "cal", "x.json", b"{not json", author="e")
     # parsable but implausible: 422-style problems naming the cell
-    bad = b"KONSERVIERUNG_FORMAT 2.0\nKENNLINIE SHFT_Dn21_kmh 6\n  ST/X 0 20 40 60 80 100\n" \
-          b"  WERT 6 8 30 15 18 21\nEND\n"
+    bad = (
+        b"KONSERVIERUNG_FORMAT 2.0\nKENNLINIE SHFT_Dn21_kmh 6\n  ST/X 0 20 40 60 80 100\n  WERT 6 8 30 15 18 21\nEND\n"
+    )
     with pytest.raises(ValidationFailed) as exc:
         import_file(store, "cal", "bad.dcm", bad, author="e")
     assert [(p.parameter, p.cell) for p in exc.value.problems] == [("SHFT_Dn21_kmh", [2])]
@@ -334,9 +393,11 @@ def test_import_errors_leave_store_unchanged(store):
 
 
 def test_malformed_block_is_skipped_with_reason(store):
-    content = (b"KONSERVIERUNG_FORMAT 2.0\nKENNLINIE K 3\n  ST/X 1 2 3\n  WERT 1 2\nEND\n"
-               b"FESTWERT ok\n  WERT 1.5\nEND\nKENNFELD M 2 1\n  ST/X 1 2\n  ST/Y 0\n  WERT abc def\nEND\n"
-               b"MYSTERY thing\n  WERT 1\nEND\n")
+    content = (
+        b"KONSERVIERUNG_FORMAT 2.0\nKENNLINIE K 3\n  ST/X 1 2 3\n  WERT 1 2\nEND\n"
+        b"FESTWERT ok\n  WERT 1.5\nEND\nKENNFELD M 2 1\n  ST/X 1 2\n  ST/Y 0\n  WERT abc def\nEND\n"
+        b"MYSTERY thing\n  WERT 1\nEND\n"
+    )
     _, report = import_file(store, "cal", "m.dcm", content, author="e")
     assert report.imported == ["ok"]
     reasons = {s.name: s.reason for s in report.skipped}

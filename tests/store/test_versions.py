@@ -6,9 +6,9 @@ import sqlite3
 import threading
 
 import pytest
-from conftest import peak_offset_map, small_dataset
 from sqlalchemy import text
 from sqlmodel import Session, SQLModel
+from store_fixtures import peak_offset_map, small_dataset
 
 from calib_store import db as store_db
 from calib_store import tables
@@ -39,8 +39,14 @@ from calib_store.store import (
 
 
 def test_create_version_records_parent_author_hash(store, dataset):
-    v2 = create_version(store, "cal", base_version=1, author="bob", message="heavier base mass",
-                        changes={"VEH_Mass0_kg": {"values": 7200.0}})
+    v2 = create_version(
+        store,
+        "cal",
+        base_version=1,
+        author="bob",
+        message="heavier base mass",
+        changes={"VEH_Mass0_kg": {"values": 7200.0}},
+    )
     assert (v2.number, v2.parent, v2.author, v2.message) == (2, 1, "bob", "heavier base mass")
     info, ds = get_version(store, "cal", 2)
     assert ds.parameters["VEH_Mass0_kg"].values == 7200.0
@@ -53,11 +59,18 @@ def test_create_version_records_parent_author_hash(store, dataset):
 
 def test_two_writers_on_same_base_one_conflicts_nothing_lost(store):
     # both loaded head 1; alice writes first
-    create_version(store, "cal", base_version=1, author="alice", message="a",
-                   changes={"VEH_Mass0_kg": {"values": 7000.0}})
+    create_version(
+        store, "cal", base_version=1, author="alice", message="a", changes={"VEH_Mass0_kg": {"values": 7000.0}}
+    )
     with pytest.raises(Conflict) as exc:
-        create_version(store, "cal", base_version=1, author="bob", message="b",
-                       changes={"AMT_ShiftTime_s": {"values": [0.3, 0.3, 0.3]}})
+        create_version(
+            store,
+            "cal",
+            base_version=1,
+            author="bob",
+            message="b",
+            changes={"AMT_ShiftTime_s": {"values": [0.3, 0.3, 0.3]}},
+        )
     assert exc.value.head_version == 2
     diff = exc.value.diff
     assert (diff.from_version, diff.to_version) == (1, 2)
@@ -66,8 +79,14 @@ def test_two_writers_on_same_base_one_conflicts_nothing_lost(store):
     assert [v.number for v in list_versions(store, "cal")] == [1, 2]
     assert get_version(store, "cal", 2)[1].parameters["AMT_ShiftTime_s"].values == [0.4, 0.35, 0.5]
     # bob merges onto the head
-    v3 = create_version(store, "cal", base_version=2, author="bob", message="b",
-                        changes={"AMT_ShiftTime_s": {"values": [0.3, 0.3, 0.3]}})
+    v3 = create_version(
+        store,
+        "cal",
+        base_version=2,
+        author="bob",
+        message="b",
+        changes={"AMT_ShiftTime_s": {"values": [0.3, 0.3, 0.3]}},
+    )
     ds = get_version(store, "cal", 3)[1]
     assert v3.number == 3 and ds.parameters["VEH_Mass0_kg"].values == 7000.0
     assert ds.parameters["AMT_ShiftTime_s"].values == [0.3, 0.3, 0.3]
@@ -86,8 +105,14 @@ def test_concurrent_writers_on_a_file_database(tmp_path, dataset):
         with Session(engine) as s:
             barrier.wait()
             try:
-                results[k] = create_version(s, "cal", base_version=1, author=f"w{k}", message=str(k),
-                                            changes={"VEH_Mass0_kg": {"values": 7000.0 + k}})
+                results[k] = create_version(
+                    s,
+                    "cal",
+                    base_version=1,
+                    author=f"w{k}",
+                    message=str(k),
+                    changes={"VEH_Mass0_kg": {"values": 7000.0 + k}},
+                )
             except Exception as exc:  # noqa: BLE001 - recorded and asserted below
                 results[k] = exc
 
@@ -110,8 +135,9 @@ def test_concurrent_writers_on_a_file_database(tmp_path, dataset):
 
 
 def test_release_freezes_a_version(store, engine):
-    create_version(store, "cal", base_version=1, author="bob", message="m",
-                   changes={"VEH_Mass0_kg": {"values": 7000.0}})
+    create_version(
+        store, "cal", base_version=1, author="bob", message="m", changes={"VEH_Mass0_kg": {"values": 7000.0}}
+    )
     r = release_version(store, "cal", 2, author="carol")
     assert r.released and r.released_at is not None
     assert release_version(store, "cal", 2).released_at == r.released_at  # idempotent
@@ -124,11 +150,15 @@ def test_release_freezes_a_version(store, engine):
     # the database itself refuses to change or delete it, whatever the caller
     raw = engine.raw_connection()
     try:
-        for sql in ("UPDATE calib_version SET message = 'x' WHERE number = 2",
-                    "UPDATE calib_version SET data = x'00' WHERE number = 2",
-                    "UPDATE calib_version SET released_at = NULL WHERE number = 2",
-                    "DELETE FROM calib_version WHERE number = 2",
-                    "DELETE FROM calib_calibration"):
+        for sql in (
+            "UPDATE calib_version SET message = 'x' WHERE number = 2",
+            "UPDATE calib_version_data SET data = x'00' WHERE number = 2",
+            "DELETE FROM calib_version_data WHERE number = 2",
+            "UPDATE calib_change SET change = 'removed' WHERE number = 2",
+            "UPDATE calib_version SET released_at = NULL WHERE number = 2",
+            "DELETE FROM calib_version WHERE number = 2",
+            "DELETE FROM calib_calibration",
+        ):
             with pytest.raises(sqlite3.DatabaseError, match="immutable|frozen"):
                 raw.driver_connection.execute(sql)
     finally:
@@ -136,8 +166,14 @@ def test_release_freezes_a_version(store, engine):
     assert get_version(store, "cal", 2)[0].released
     assert get_version(store, "cal", 2)[1].parameters["VEH_Mass0_kg"].values == 7000.0
     # work continues on a new version
-    v3 = create_version(store, "cal", base_version=2, author="bob", message="after release",
-                        changes={"VEH_Mass0_kg": {"values": 7100.0}})
+    v3 = create_version(
+        store,
+        "cal",
+        base_version=2,
+        author="bob",
+        message="after release",
+        changes={"VEH_Mass0_kg": {"values": 7100.0}},
+    )
     assert v3.number == 3 and not v3.released
     d = compare_with_reference(store, "cal")
     assert (d.from_version, d.to_version) == (2, 3)
@@ -154,10 +190,8 @@ def test_unreleased_versions_are_immutable_too(store, engine):
 
 
 def test_delete_head_version_only(store):
-    create_version(store, "cal", base_version=1, author="b", message="2",
-                   changes={"VEH_Mass0_kg": {"values": 7000.0}})
-    create_version(store, "cal", base_version=2, author="b", message="3",
-                   changes={"VEH_Mass0_kg": {"values": 7100.0}})
+    create_version(store, "cal", base_version=1, author="b", message="2", changes={"VEH_Mass0_kg": {"values": 7000.0}})
+    create_version(store, "cal", base_version=2, author="b", message="3", changes={"VEH_Mass0_kg": {"values": 7100.0}})
     with pytest.raises(Conflict):
         delete_version(store, "cal", 2)
     delete_version(store, "cal", 3)
@@ -170,12 +204,19 @@ def test_diff_per_cell_axis_added_removed(store, dataset):
     grade = dataset.parameters["EST_GradeComp_sin"]
     rows = [list(r) for r in grade.values]
     rows[2][1] = 0.09
-    create_version(store, "cal", base_version=1, author="b", message="m", changes={
-        "EST_GradeComp_sin": {"values": rows, "y": [-1.0, 0.0, 1.5, 2.0]},
-        "SHFT_Up12_kmh": {"unit": "mph", "max": 100.0},
-        "NEW_Param": {"kind": "array", "values": [1.0, 2.0], "group": "X"},
-        "EST_Block2D": None,
-    })
+    create_version(
+        store,
+        "cal",
+        base_version=1,
+        author="b",
+        message="m",
+        changes={
+            "EST_GradeComp_sin": {"values": rows, "y": [-1.0, 0.0, 1.5, 2.0]},
+            "SHFT_Up12_kmh": {"unit": "mph", "max": 100.0},
+            "NEW_Param": {"kind": "array", "values": [1.0, 2.0], "group": "X"},
+            "EST_Block2D": None,
+        },
+    )
     d = diff_versions(store, "cal", 1, 2)
     assert d.added == ["NEW_Param"] and d.removed == ["EST_Block2D"] and not d.fuzzy_changed
     by = {c.parameter: c for c in d.changed}
@@ -203,8 +244,15 @@ def test_diff_shape_change_carries_old_and_new(dataset):
 def test_fuzzy_change_recompiles_derived_map_and_history(store, dataset):
     fz = dataset.fuzzy.model_copy(deep=True)
     fz.rules[0][0] = "M"  # small mass on a flat road now fires M (peak 5 km/h)
-    v2 = create_version(store, "cal", base_version=1, author="dana", message="later upshift when empty",
-                        fuzzy=fz, derive=peak_offset_map)
+    v2 = create_version(
+        store,
+        "cal",
+        base_version=1,
+        author="dana",
+        message="later upshift when empty",
+        fuzzy=fz,
+        derive=peak_offset_map,
+    )
     ds = get_version(store, "cal", v2.number)[1]
     assert ds.fuzzy.rules[0][0] == "M"
     assert ds.parameters["FZY_OffsetMap"].values[0][0] == 5.0  # was 0.0 (VS)
@@ -216,22 +264,31 @@ def test_fuzzy_change_recompiles_derived_map_and_history(store, dataset):
 
 
 def test_parameter_history_who_when_why(store):
-    create_version(store, "cal", base_version=1, author="bob", message="other", changes={
-        "AMT_ShiftTime_s": {"values": [0.3, 0.3, 0.3]}})
-    create_version(store, "cal", base_version=2, author="carol", message="raise mass", changes={
-        "VEH_Mass0_kg": {"values": 7000.0}})
+    create_version(
+        store,
+        "cal",
+        base_version=1,
+        author="bob",
+        message="other",
+        changes={"AMT_ShiftTime_s": {"values": [0.3, 0.3, 0.3]}},
+    )
+    create_version(
+        store, "cal", base_version=2, author="carol", message="raise mass", changes={"VEH_Mass0_kg": {"values": 7000.0}}
+    )
     create_version(store, "cal", base_version=3, author="dave", message="drop it", changes={"VEH_Mass0_kg": None})
     hist = parameter_history(store, "cal", "VEH_Mass0_kg")
     assert [(h.version, h.author, h.message, h.change) for h in hist] == [
-        (1, "alice", "initial", "added"), (3, "carol", "raise mass", "changed"), (4, "dave", "drop it", "removed")]
+        (1, "alice", "initial", "added"),
+        (3, "carol", "raise mass", "changed"),
+        (4, "dave", "drop it", "removed"),
+    ]
     assert hist[0].created_at <= hist[1].created_at <= hist[2].created_at
     with pytest.raises(NotFound):
         parameter_history(store, "cal", "NEVER_THERE")
 
 
 def test_rollback_is_a_new_version(store, dataset):
-    create_version(store, "cal", base_version=1, author="b", message="m",
-                   changes={"VEH_Mass0_kg": {"values": 7000.0}})
+    create_version(store, "cal", base_version=1, author="b", message="m", changes={"VEH_Mass0_kg": {"values": 7000.0}})
     v3 = rollback_version(store, "cal", to_version=1, base_version=2, author="b")
     assert v3.number == 3 and v3.parent == 2 and v3.message == "roll back to v1"
     assert get_version(store, "cal", 3)[1] == dataset
@@ -240,10 +297,10 @@ def test_rollback_is_a_new_version(store, dataset):
 
 
 def test_create_calibration_copy_and_errors(store):
-    create_version(store, "cal", base_version=1, author="b", message="m",
-                   changes={"VEH_Mass0_kg": {"values": 7000.0}})
-    info = create_calibration(store, "cal.heavy", author="eve", from_calibration="cal", from_version=2,
-                              description="heavy truck")
+    create_version(store, "cal", base_version=1, author="b", message="m", changes={"VEH_Mass0_kg": {"values": 7000.0}})
+    info = create_calibration(
+        store, "cal.heavy", author="eve", from_calibration="cal", from_version=2, description="heavy truck"
+    )
     assert (info.head_version, info.description, info.last_message) == (1, "heavy truck", "copied from cal v2")
     assert get_version(store, "cal.heavy", 1)[1] == get_version(store, "cal", 2)[1]
     with pytest.raises(AlreadyExists):
@@ -283,13 +340,17 @@ def test_upgrade_in_place_keeps_data(tmp_path, dataset):
     store_db.migrate(eng, first)
     with Session(eng) as s:
         create_calibration(s, "cal", author="a", dataset=dataset)
-        create_version(s, "cal", base_version=1, author="b", message="m",
-                       changes={"VEH_Mass0_kg": {"values": 7000.0}})
+        create_version(s, "cal", base_version=1, author="b", message="m", changes={"VEH_Mass0_kg": {"values": 7000.0}})
     eng.dispose()
-    later = [*store_db.available_migrations(),
-             (len(store_db.available_migrations()) + 1, "add_tags",
-              "ALTER TABLE calib_calibration ADD COLUMN tags TEXT NOT NULL DEFAULT '';"
-              "UPDATE calib_calibration SET tags = 'migrated';")]
+    later = [
+        *store_db.available_migrations(),
+        (
+            len(store_db.available_migrations()) + 1,
+            "add_tags",
+            "ALTER TABLE calib_calibration ADD COLUMN tags TEXT NOT NULL DEFAULT '';"
+            "UPDATE calib_calibration SET tags = 'migrated';",
+        ),
+    ]
     eng = make_engine(url)
     applied = init_db(eng, later)
     assert applied == [n for n, _, _ in later[1:]]
@@ -307,8 +368,10 @@ def test_failed_migration_leaves_database_unchanged(tmp_path, dataset):
     with Session(eng) as s:
         create_calibration(s, "cal", author="a", dataset=dataset)
     n = len(store_db.available_migrations()) + 1
-    bad = [*store_db.available_migrations(),
-           (n, "broken", "ALTER TABLE calib_calibration ADD COLUMN z TEXT; SELECT * FROM no_such_table;")]
+    bad = [
+        *store_db.available_migrations(),
+        (n, "broken", "ALTER TABLE calib_calibration ADD COLUMN z TEXT; SELECT * FROM no_such_table;"),
+    ]
     with pytest.raises(sqlite3.OperationalError):
         init_db(eng, bad)
     assert schema_version(eng) == n - 1
@@ -316,3 +379,28 @@ def test_failed_migration_leaves_database_unchanged(tmp_path, dataset):
         cols = {r[1] for r in conn.exec_driver_sql("PRAGMA table_info(calib_calibration)")}
     assert "z" not in cols
     eng.dispose()
+
+
+def test_concurrent_init_db_applies_each_migration_once(tmp_path):
+    url = f"sqlite:///{tmp_path / 'fresh.sqlite3'}"
+    engines = [make_engine(url) for _ in range(3)]
+    barrier = threading.Barrier(len(engines))
+    results: list[object] = []
+
+    def start(engine):
+        barrier.wait()
+        try:
+            results.append(init_db(engine))
+        except Exception as exc:  # noqa: BLE001 - asserted below
+            results.append(exc)
+
+    threads = [threading.Thread(target=start, args=(e,)) for e in engines]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    n = len(store_db.available_migrations())
+    assert sorted(map(str, results)) == [str(list(range(1, n + 1))), "[]", "[]"], results
+    assert schema_version(engines[0]) == n
+    for e in engines:
+        e.dispose()

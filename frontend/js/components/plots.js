@@ -68,3 +68,35 @@ export const HEAT_SCALE = [
   [0, '#313695'], [0.2, '#4575b4'], [0.4, '#74add1'], [0.5, '#abd9e9'],
   [0.6, '#fee090'], [0.75, '#fdae61'], [0.9, '#f46d43'], [1, '#d73027'],
 ];
+
+let glInfo = null;
+/** The WebGL renderer string ("" when WebGL is unavailable); software renderers are flagged. */
+export function webglInfo() {
+  if (glInfo) return glInfo;
+  let renderer = '';
+  try {
+    const c = document.createElement('canvas');
+    const g = c.getContext('webgl');
+    if (g) {
+      const ext = g.getExtension('WEBGL_debug_renderer_info');
+      renderer = ext ? String(g.getParameter(ext.UNMASKED_RENDERER_WEBGL)) : 'webgl';
+      const lose = g.getExtension('WEBGL_lose_context');
+      if (lose) lose.loseContext();
+    }
+  } catch { renderer = ''; }
+  glInfo = { renderer, software: !renderer || /swiftshader|llvmpipe|software|basic render/i.test(renderer) };
+  return glInfo;
+}
+
+/**
+ * Trace type for long time series: 'scattergl' when the GPU renders WebGL and the traces are long,
+ * else SVG 'scatter' (plotly simplifies SVG paths only below one pixel, so no sample that shows —
+ * a shift dip, a gear step — is dropped). `pref` = 'auto' | 'svg' | 'webgl'.
+ */
+export function lineTraceType(samplesPerTrace, totalPoints, pref = 'auto') {
+  if (pref === 'svg') return 'scatter';
+  if (pref === 'webgl') return 'scattergl';
+  const { software } = webglInfo();
+  if (software) return 'scatter';
+  return samplesPerTrace > 20000 || totalPoints > 400000 ? 'scattergl' : 'scatter';
+}

@@ -7,7 +7,7 @@
 //   scalar r=0: row label + value
 // A cell address used by the server (422 problems) is [iy, ix] for maps, [i] for curves/arrays, null for scalars.
 
-import { el, clear, deepCopy, fmtNum, toast } from '../util.js';
+import { el, clear, deepCopy, fmtNum, toast, extent } from '../util.js';
 
 // light sequential palette: dark text stays readable on every stop
 const HEAT = ['#6f9fd8', '#86c2dc', '#a9dcc0', '#d6e99a', '#f2df86', '#f6b872', '#f08f6c', '#e7706e'];
@@ -257,7 +257,8 @@ export class TableEditor {
           td.className = 'corner';
           const xl = `${p.x_label || 'x'}${p.unit_x ? ` [${p.unit_x}]` : ''} →`;
           const yl = p.kind === 'map' ? `${p.y_label || 'y'}${p.unit_y ? ` [${p.unit_y}]` : ''} ↓` : '';
-          td.append(el('div', xl), yl ? el('div', yl) : null);
+          td.append(el('div', xl));
+          if (yl) td.append(el('div', yl));
           if (p.kind === 'array') td.textContent = 'index →';
         } else if (info.type === 'label') {
           td.className = 'rowlabel';
@@ -300,12 +301,11 @@ export class TableEditor {
         const cls = [info.type === 'v' ? 'val' : 'axis'];
         if (info.type === 'y') cls.push('yaxis');
         if (this.readonly) cls.push('readonly');
-        if (r >= r0 && r <= r1 && c >= c0 && c <= c1) cls.push('sel');
-        if (r === this.cursor.r && c === this.cursor.c) cls.push('cursor');
         if (changed.has(key)) cls.push('changed');
         if (server.has(key)) cls.push('invalid');
         if (local.has(key)) cls.push('outoflimits');
-        td.className = cls.join(' ');
+        td._cls = cls.join(' ');
+        td.className = td._cls + this.selFlags(r, c, r0, r1, c0, c1);
         td.textContent = fmtNum(v, 5);
         td.dataset.cell = key;
         if (info.type === 'v') td.style.background = heatColor(hi > lo ? (v - lo) / (hi - lo) : 0.5);
@@ -319,9 +319,43 @@ export class TableEditor {
         }
         td.title = tips.join('\n');
         td.setAttribute('aria-label', `${this.describe(info)} = ${v}${tips.length ? `; ${tips.join('; ')}` : ''}`);
-        td.setAttribute('aria-selected', cls.includes('sel') ? 'true' : 'false');
       }
     }
+    this.shownSel = { r0, r1, c0, c1, cr: this.cursor.r, cc: this.cursor.c };
+    if (this.opts.onSelection) this.opts.onSelection(this.selectionSummary());
+  }
+
+  selFlags(r, c, r0, r1, c0, c1) {
+    let f = '';
+    if (r >= r0 && r <= r1 && c >= c0 && c <= c1) f += ' sel';
+    if (r === this.cursor.r && c === this.cursor.c) f += ' cursor';
+    return f;
+  }
+
+  /** Repaints only the cells whose selection/cursor state changed (fast on large maps). */
+  refreshSelection() {
+    const old = this.shownSel;
+    if (!old || this.editing) { this.refresh(); return; }
+    const { r0, r1, c0, c1 } = this.normSel();
+    const rows = new Set();
+    const paint = (ra, rb, ca, cb) => {
+      for (let r = ra; r <= rb; r += 1) {
+        for (let c = ca; c <= cb; c += 1) {
+          const td = this.tds[r] && this.tds[r][c];
+          if (td && td._cls !== undefined) {
+            const want = td._cls + this.selFlags(r, c, r0, r1, c0, c1);
+            if (td.className !== want) td.className = want;
+            td.setAttribute('aria-selected', want.includes(' sel') ? 'true' : 'false');
+          }
+        }
+      }
+      rows.add(ra);
+    };
+    paint(old.r0, old.r1, old.c0, old.c1);
+    paint(r0, r1, c0, c1);
+    paint(old.cr, old.cr, old.cc, old.cc);
+    paint(this.cursor.r, this.cursor.r, this.cursor.c, this.cursor.c);
+    this.shownSel = { r0, r1, c0, c1, cr: this.cursor.r, cc: this.cursor.c };
     if (this.opts.onSelection) this.opts.onSelection(this.selectionSummary());
   }
 
@@ -354,7 +388,8 @@ export class TableEditor {
     const cells = this.selectedCells();
     const vals = cells.map((x) => getCell(this.p, x.info)).filter(Number.isFinite);
     if (!vals.length) return { count: 0 };
-    return { count: vals.length, min: Math.min(...vals), max: Math.max(...vals), mean: vals.reduce((a, b) => a + b, 0) / vals.length };
+    const [min, max] = extent(vals);
+    return { count: vals.length, min, max, mean: vals.reduce((a, b) => a + b, 0) / vals.length };
   }
 
   // ---- mutation with undo ----
@@ -484,7 +519,7 @@ export class TableEditor {
           if (editable(info)) setCell(this.p, info, m[i][j]);
         }
       }
-      this.sel = { r0, c0, r1: Math.min(rows - 1, r0 + m.length - 1), c1: Math.min(cols - 1, c0 + Math.max(...m.map((x) => x.length)) - 1) };
+      this.sel = { r0, c0, r1: Math.min(rows - 1, r0 + m.length - 1), c1: Math.min(cols - 1, c0 + m.reduce((a, x) => Math.max(a, x.length), 0) - 1) };
     });
     if (clipped) toast('pasted block was larger than the table: the overflow was ignored', 'warn');
     return ok;
@@ -555,7 +590,7 @@ export class TableEditor {
     if (!editable(cellInfo(this.p, r, c))) return;
     this.cursor = { r, c };
     if (extend) { this.sel.r1 = r; this.sel.c1 = c; } else this.sel = { r0: r, c0: c, r1: r, c1: c };
-    this.refresh();
+    this.refreshSelection();
     const td = this.tds[r][c];
     if (td && td.scrollIntoView) td.scrollIntoView({ block: 'nearest', inline: 'nearest' });
   }
@@ -564,7 +599,7 @@ export class TableEditor {
     const { rows, cols } = gridShape(this.p);
     const r0 = this.p.kind === 'scalar' ? 0 : 1;
     this.sel = { r0, c0: 1, r1: rows - 1, c1: cols - 1 };
-    this.refresh();
+    this.refreshSelection();
   }
 
   onKey(e) {
@@ -594,7 +629,7 @@ export class TableEditor {
     this.cursor = { r, c };
     if (e.shiftKey) { this.sel.r1 = r; this.sel.c1 = c; } else this.sel = { r0: r, c0: c, r1: r, c1: c };
     this.dragging = true;
-    this.refresh();
+    this.refreshSelection();
     const onMove = (ev) => {
       if (!this.dragging) { this.wrap.removeEventListener('mouseover', onMove); return; }
       const t = ev.target.closest('td');
@@ -602,7 +637,7 @@ export class TableEditor {
       const rr = Number(t.dataset.r); const cc = Number(t.dataset.c);
       if (rr === this.sel.r1 && cc === this.sel.c1) return;
       this.sel.r1 = rr; this.sel.c1 = cc;
-      this.refresh();
+      this.refreshSelection();
     };
     this.wrap.addEventListener('mouseover', onMove);
   }

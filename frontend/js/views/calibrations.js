@@ -5,20 +5,20 @@ import { el, clear, field, fmtDate, fmtNum, toast, errorBox, spinner, getAuthor,
 import { diffGrid } from '../components/table-editor.js';
 
 export const EXPORT_FORMATS = [
-  ['dcm', 'DCM'], ['cdfx', 'CDFX'], ['csv', 'CSV'], ['json', 'JSON'], ['h', 'C header'],
+  ['dcm', 'DCM'], ['cdfx', 'CDFX'], ['csv', 'CSV'], ['json', 'JSON'], ['h', '.h'],
 ];
 
 export function exportLinks(name, n) {
-  return el('span.nowrap', EXPORT_FORMATS.map(([f, label]) => [el('a.btn.small', {
+  return el('span.exports', EXPORT_FORMATS.map(([f, label]) => [el('a.btn.small', {
     href: api.exportUrl(name, n, f), download: '', 'data-testid': `export-${f}-v${n}`,
-    'aria-label': `Export ${name} version ${n} as ${label}`,
+    'aria-label': `Export ${name} version ${n} as ${label === '.h' ? 'C header' : label}`, title: label === '.h' ? 'C header' : label,
   }, label), ' ']));
 }
 
 export async function render(root, route) {
   const selected = route.args[0] || null;
   const page = el('div.row');
-  const left = el('div.col', { style: { flex: '0 0 560px' } });
+  const left = el('div.col', { style: { flex: '0 0 470px' } });
   const right = el('div.col');
   page.append(left, right);
   root.append(page);

@@ -3,7 +3,7 @@
 import { api } from '../api.js';
 import { href, navigate } from '../router.js';
 import { el, clear, fmtNum, fmtDate, errorBox, spinner } from '../util.js';
-import { react, purge, ensurePlotly, COLORS, THEME } from '../components/plots.js';
+import { react, purge, ensurePlotly, COLORS, THEME, lineTraceType, webglInfo } from '../components/plots.js';
 
 // Each panel: title, unit, and the signals (regexes tried in order against the trace columns).
 // `dash` tells the variant of a signal (true vs estimated...) apart while the colour tells the run.
@@ -19,7 +19,7 @@ export const PANELS = [
   { id: 'lever', title: 'Lever positions', unit: 'mm', signals: [{ col: /^lever_push_mm$/, label: 'push (shift)', shape: 'linear' }, { col: /^lever_select_mm$/, label: 'select', dash: 'dot' }] },
 ];
 
-const KEY_METRICS = ['shift_count', 'hunting_count', 'min_speed_kmh', 'energy_kwh', 'mass_error', 'grade_error',
+const KEY_METRICS = ['shift_count', 'hunting_count', 'min_speed_kmh', 'energy_kwh', 'mass_est_err', 'grade_est_err',
   'upshift_count', 'downshift_count', 'first_upshift_12_s'];
 
 export function runLabel(r) {
@@ -46,6 +46,7 @@ export async function render(root, route) {
   let cmp;
   try {
     [cmp] = await Promise.all([api.compare(ids), plotlyReady]);
+    await addMissingColumns(cmp);
   } catch (e) {
     clear(out); out.append(errorBox(e, 'Comparison failed')); return null;
   }
@@ -53,7 +54,12 @@ export async function render(root, route) {
   clear(out);
   const runs = cmp.runs || [];
   const colorOf = new Map(runs.map((r, i) => [String(r.id), COLORS[i % COLORS.length]]));
-  out.append(el('section.panel', { 'aria-label': 'Runs compared' }, el('div.toolbar', runs.map((r) => el('span.run-chip',
+  const pref = localStorage.getItem('shiftcal.renderer') || 'auto';
+  const rendererSel = el('select', { id: 'renderer-select', 'aria-label': 'Plot renderer', onchange: (e) => {
+    localStorage.setItem('shiftcal.renderer', e.target.value);
+    navigate('compare', [], { runs: ids.join(',') }, { replace: true });
+  } }, [['auto', 'auto'], ['svg', 'SVG'], ['webgl', 'WebGL']].map(([v, l]) => el('option', { value: v, selected: v === pref }, l)));
+  out.append(el('section.panel', { 'aria-label': 'Runs compared' }, el('div.toolbar', el('label.muted.small', { for: 'renderer-select' }, 'Renderer'), rendererSel, el('span.sep'), runs.map((r) => el('span.run-chip',
     el('span.legend-swatch', { style: { background: colorOf.get(String(r.id)) } }), runLabel(r), ' ',
     el('span.muted', r.scenario && typeof r.scenario === 'object' ? r.scenario.title || 'custom' : r.scenario), ' ',
     el('a', { href: api.traceUrl(r.id, 'csv'), download: '', 'aria-label': `Trace CSV of run ${r.id}` }, 'CSV'), ' ',
@@ -67,7 +73,7 @@ export async function render(root, route) {
   renderMetrics(metricsPanel, cmp, runs, colorOf);
 
   const t1 = performance.now();
-  const fig = buildFigure(cmp, runs, colorOf);
+  const fig = buildFigure(cmp, runs, colorOf, pref);
   await react(plotDiv, fig.data, fig.layout, { responsive: true });
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
   const t2 = performance.now();
@@ -75,6 +81,8 @@ export async function render(root, route) {
   perf.total_ms = t2 - t0;
   perf.samples = fig.samples;
   perf.traces = fig.data.length;
+  perf.trace_type = fig.traceType;
+  perf.webgl_renderer = webglInfo().renderer;
   window.__shiftcal.compare = perf;
   plotDiv.dataset.rendered = '1';
   return () => purge(plotDiv);
@@ -105,9 +113,13 @@ async function renderPicker(panel, ids) {
 }
 
 /** Builds the stacked figure: every panel is a y axis on a shared x (time) axis. */
-export function buildFigure(cmp, runs, colorOf) {
+export function buildFigure(cmp, runs, colorOf, pref = 'auto') {
   const traces = cmp.traces || {};
   const tBase = cmp.t_s || [];
+  const nSamples = Math.max(tBase.length, ...Object.values(traces).map((t) => (t.speed_kmh || t.t_s || []).length));
+  let nCols = 0;
+  for (const tr of Object.values(traces)) nCols += Object.keys(tr).length;
+  const traceType = lineTraceType(nSamples, nSamples * nCols, pref);
   const cols = new Set();
   for (const tr of Object.values(traces)) for (const c of Object.keys(tr)) cols.add(c);
   const panels = PANELS.map((p) => ({ ...p, signals: p.signals.map((s) => ({ ...s, name: [...cols].find((c) => s.col.test(c)) })).filter((s) => s.name) }))
@@ -143,7 +155,7 @@ export function buildFigure(cmp, runs, colorOf) {
         if (!y) continue;
         samples = Math.max(samples, y.length);
         data.push({
-          type: 'scattergl', mode: 'lines', x, y, xaxis: 'x', yaxis: yname,
+          type: traceType, mode: 'lines', x, y, xaxis: 'x', yaxis: yname,
           name: `#${id} ${s.label}`, legendgroup: id,
           line: { color: colorOf.get(id), width: 1.4, dash: s.dash || 'solid', shape: s.shape === 'hv' ? 'hv' : 'linear' },
           hovertemplate: `#${id} ${s.label}: %{y:.4g}<extra></extra>`,
@@ -163,7 +175,7 @@ export function buildFigure(cmp, runs, colorOf) {
         line: { color, width: 1, dash: 'dot' }, opacity: 0.55, layer: 'below' });
     }
     if (list.length && panels.length && panels[0].id === 'speed') {
-      data.push({ type: 'scattergl', mode: 'markers+text', x: list.map((s) => s.t_s), y: list.map((s) => s.speed_kmh),
+      data.push({ type: 'scatter', mode: 'markers+text', cliponaxis: false, x: list.map((s) => s.t_s), y: list.map((s) => s.speed_kmh),
         xaxis: 'x', yaxis: 'y', marker: { color, size: 8, symbol: list.map((s) => (s.to_gear > s.from_gear ? 'triangle-up' : 'triangle-down')),
           line: { color: '#0d1117', width: 1 } },
         text: list.map((s) => `${s.from_gear}→${s.to_gear}`), textposition: 'top center', textfont: { color, size: 10 },
@@ -171,7 +183,70 @@ export function buildFigure(cmp, runs, colorOf) {
         meta: { panel: 'speed', run: id, column: 'shifts' } });
     }
   }
-  return { data, layout, samples, panels: panels.map((p) => p.id) };
+  return { data, layout, samples, traceType, panels: panels.map((p) => p.id) };
+}
+
+/** Columns a panel needs that the comparison did not send (e.g. lever positions): fetched per run. */
+async function addMissingColumns(cmp) {
+  const have = new Set();
+  for (const tr of Object.values(cmp.traces || {})) Object.keys(tr).forEach((c) => have.add(c));
+  const wanted = { lever_push_mm: 1, lever_select_mm: 1 };
+  const missing = Object.keys(wanted).filter((c) => !have.has(c));
+  if (!missing.length) return;
+  await Promise.all(Object.keys(cmp.traces || {}).map(async (id) => {
+    try {
+      const t = await fetch(`/api/simulations/${encodeURIComponent(id)}/trace?format=json&columns=t_s,${missing.join(',')}`).then((r) => (r.ok ? r.json() : null));
+      if (!t || !t.data) return;
+      const base = cmp.t_s || [];
+      const tt = t.data.t_s;
+      for (const c of missing) {
+        const col = t.data[c];
+        if (!col) continue;
+        // the comparison's time base is shared; resample by index when both are on the same grid
+        cmp.traces[id][c] = tt && base.length && tt.length !== base.length ? resample(tt, col, base) : col;
+      }
+    } catch (e) { console.warn(`columns ${missing} unavailable for run ${id}`, e); }
+  }));
+}
+
+function resample(t, y, base) {
+  const out = new Array(base.length);
+  let j = 0;
+  for (let i = 0; i < base.length; i += 1) {
+    while (j < t.length - 2 && t[j + 1] < base[i]) j += 1;
+    const f = t[j + 1] === t[j] ? 0 : (base[i] - t[j]) / (t[j + 1] - t[j]);
+    // lever positions are piecewise motions; linear between samples, held at the ends
+    out[i] = base[i] <= t[0] ? y[0] : base[i] >= t[t.length - 1] ? y[y.length - 1] : y[j] + (y[j + 1] - y[j]) * f;
+  }
+  return out;
+}
+
+/** Estimation errors from the traces (not in the server summary): after `settle_s`, max and RMS of est − true. */
+export function estimationErrors(cmp, runs, settleS = 2.0) {
+  const rows = [];
+  const t = cmp.t_s || [];
+  const i0 = Math.max(0, t.findIndex((v) => v >= settleS));
+  const pairs = [['mass_est_err', 'mass_est_kg', 'mass_kg', 'kg'], ['grade_est_err', 'grade_sin_est', 'grade_sin', 'sin']];
+  for (const [name, est, tru, unit] of pairs) {
+    const mx = {}; const rms = {};
+    for (const r of runs) {
+      const tr = (cmp.traces || {})[String(r.id)] || {};
+      const e = tr[est]; const g = tr[tru];
+      if (!e || !g) continue;
+      let m = 0; let s2 = 0; let n = 0;
+      for (let i = i0; i < Math.min(e.length, g.length); i += 1) {
+        const d = e[i] - g[i];
+        if (!Number.isFinite(d)) continue;
+        m = Math.max(m, Math.abs(d)); s2 += d * d; n += 1;
+      }
+      if (n) { mx[String(r.id)] = m; rms[String(r.id)] = Math.sqrt(s2 / n); }
+    }
+    if (Object.keys(mx).length) {
+      rows.push({ metric: `${name}_max_${unit}`, values: mx, computed: true });
+      rows.push({ metric: `${name}_rms_${unit}`, values: rms, computed: true });
+    }
+  }
+  return rows;
 }
 
 function flattenMetrics(cmp, runs) {
@@ -191,6 +266,7 @@ function flattenMetrics(cmp, runs) {
       rows.push({ metric: m.metric, values: vals, diff: m.diff });
     }
   }
+  rows.push(...estimationErrors(cmp, runs));
   const rank = (name) => { const i = KEY_METRICS.findIndex((k) => name.startsWith(k)); return i < 0 ? 99 : i; };
   return rows.sort((a, b) => rank(a.metric) - rank(b.metric));
 }
@@ -205,7 +281,7 @@ function renderMetrics(panel, cmp, runs, colorOf) {
     const vals = m.values || {};
     const get = (id) => vals[id] ?? vals[Number(id)];
     body.append(el('tr', { 'data-metric': m.metric },
-      el('td.mono.small', m.metric),
+      el('td.mono.small', { title: m.computed ? 'computed in the browser from the traces (t ≥ 2 s)' : '' }, m.metric, m.computed ? ' *' : ''),
       runs.map((r) => el('td.num', { 'data-run': r.id }, fmtNum(get(String(r.id)), 5))),
       runs.slice(1).map((r) => {
         const id = String(r.id);
@@ -216,6 +292,6 @@ function renderMetrics(panel, cmp, runs, colorOf) {
         return el(cls, typeof d === 'number' ? `${d > 0 ? '+' : ''}${fmtNum(d, 4)}` : '–');
       })));
   }
-  panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${first}`),
+  panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${first} · * from the traces after 2 s`),
     el('div.scroll', { style: { maxHeight: 'calc(100vh - 170px)' } }, el('table.data', { 'data-testid': 'metrics-table' }, el('thead', head), body)));
 }

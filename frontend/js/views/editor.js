@@ -79,7 +79,7 @@ class EditorView {
       opBtn('set', '= Set', 'Set the selected cells to the value'),
       opBtn('add', '+ Add', 'Add the value to the selected cells'),
       opBtn('mul', '× Multiply', 'Multiply the selected cells by the value'),
-      opBtn('interp', '⟋ Interpolate', 'Linear (1-D) or bilinear (2-D) interpolation between the corners of the selection'),
+      opBtn('interp', 'Interpolate', 'Linear (1-D) or bilinear (2-D) interpolation between the corners of the selection'),
       el('span.sep'), this.revertBtn);
     this.gridHost = el('div');
     this.plotA = el('div.plot', { 'data-testid': 'param-plot', style: { height: '300px' } });
@@ -111,7 +111,7 @@ class EditorView {
   renderHeader() {
     clear(this.header);
     const mods = this.modifiedNames().length;
-    this.header.append(el('h1', { style: { margin: 0 } }, el('span.mono', this.name), ` · base v${this.baseVersion}`),
+    this.header.append(el('h1.nowrap', { style: { margin: 0 } }, el('span.mono', this.name), ` · base v${this.baseVersion}`),
       this.baseVersion < this.headVersion ? el('span.badge.warn', { title: 'saving will need a rebase' }, `head is v${this.headVersion}`) : el('span.badge.info', 'head'),
       el('span.spacer'),
       el('a.btn', { href: href('fuzzy', [this.name, this.baseVersion]) }, 'Fuzzy editor'),
@@ -143,7 +143,7 @@ class EditorView {
           class: cls.join(' '), href: href('edit', [this.name, this.baseVersion], { param: n }),
           'data-param': n, title: p.description || n,
           onclick: (e) => { e.preventDefault(); this.select(n); },
-        }, el('span.kind', KIND_LABEL[p.kind] || p.kind), n, p.derived ? el('span.small', { title: 'derived, read-only' }, ' 🔒') : null,
+        }, el('span.kind', KIND_LABEL[p.kind] || p.kind), n, p.derived ? el('span.badge', { title: 'derived, read-only', style: { marginLeft: '4px' } }, 'RO') : null,
         el('span.flag')));
       }
     }
@@ -224,10 +224,10 @@ class EditorView {
         }
         data.push({ x, y: p.values, name: this.current, mode: 'lines+markers', line: { color: COLORS[0], width: 2 }, marker: { size: 6 } });
         await react(this.plotA, data, baseLayout({
-          title: { text: this.current, font: { size: 12 } },
+          margin: { l: 50, r: 10, t: 50, b: 40 },
           xaxis: { ...ax, title: { text: `${p.x_label || 'index'} ${p.unit_x ? `[${p.unit_x}]` : ''}` } },
           yaxis: { ...ax, title: { text: p.unit || '' } },
-          legend: { orientation: 'h', y: -0.25, font: { size: 10 } },
+          legend: { orientation: 'h', y: 1.02, yanchor: 'bottom', x: 0, font: { size: 10 } },
         }));
         this.plotB.style.display = 'none';
         purge(this.plotB);

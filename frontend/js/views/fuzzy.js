@@ -2,7 +2,7 @@
 // a live preview computed in the browser, and the server-compiled FZY_OffsetMap of the saved version.
 import { api } from '../api.js';
 import { href, navigate } from '../router.js';
-import { el, clear, fmtNum, toast, errorBox, spinner, deepCopy, getAuthor, modal, field, linspace } from '../util.js';
+import { el, clear, fmtNum, toast, errorBox, spinner, deepCopy, getAuthor, modal, field, linspace, extent } from '../util.js';
 import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE } from '../components/plots.js';
 import { trimf, surface, checkVariable } from '../fuzzy.js';
 
@@ -165,8 +165,8 @@ class FuzzyView {
     let z;
     try { z = surface(this.fz, mass, grade); } catch (e) { this.previewInfo.textContent = `preview failed: ${e.message}`; return; }
     const ms = performance.now() - t0;
-    const flat = z.flat();
-    let info = `${grade.length} × ${mass.length} points in ${ms.toFixed(1)} ms · offset ${fmtNum(Math.min(...flat))} … ${fmtNum(Math.max(...flat))} km/h`;
+    const [zlo, zhi] = extent(z.flat());
+    let info = `${grade.length} × ${mass.length} points in ${ms.toFixed(1)} ms · offset ${fmtNum(zlo)} … ${fmtNum(zhi)} km/h`;
     if (this.stored && !this.dirty()) {
       const s = this.storedGradeByMass();
       let dmax = 0;

@@ -2,7 +2,7 @@
 // of a chosen metric per strategy.
 import { api } from '../api.js';
 import { navigate } from '../router.js';
-import { el, clear, field, fmtNum, toast, errorBox } from '../util.js';
+import { el, clear, field, fmtNum, toast, errorBox, extent } from '../util.js';
 import { react, purge, baseLayout, axisStyle, HEAT_SCALE } from '../components/plots.js';
 
 const parseList = (s) => String(s).split(/[\s,;]+/).filter(Boolean).map(Number);
@@ -118,7 +118,7 @@ async function drawMaps(host, s) {
     clear(panels);
     const m = pick.value;
     const all = cells.map((c) => c.metrics[m]).filter(Number.isFinite);
-    const zmin = Math.min(...all); const zmax = Math.max(...all);
+    const [zmin, zmax] = extent(all);
     for (const strat of s.strategies) {
       const z = s.peak_grades_deg.map((g) => s.masses_kg.map((kg) => {
         const c = cells.find((x) => x.strategy === strat && x.mass_kg === kg && x.peak_grade_deg === g);

@@ -1,0 +1,227 @@
+"""Road gradient: a Kalman filter on the speed driven by the known force (model-based), and the
+paper's method by calibration tables.
+
+Model-based (``GEST_Source`` = 1)
+    State ``x = [v, w, ẇ]`` with the road load per unit mass ``w = g·(f·cos α + sin α)`` and its
+    rate (an integrated random walk, so ramps are followed without lag). Prediction is Eq. 1 with
+    the estimated mass and the delay-aligned tractive force (zero in neutral)::
+
+        v⁺ = v + dt·((Ft − Fa(v))/m̂ − w),   w⁺ = w + dt·ẇ,   ẇ⁺ = ẇ
+
+    process noise: the torque signal noise through the driveline (on ``v``), ``GEST_LoadNoise``
+    (on ``w``), ``GEST_LoadJerk`` (on ``ẇ``); measurement: the output-shaft speed with
+    ``GEST_SpeedNoise_kmh``. ``sin α`` follows from ``w`` and the nominal ``f``. While braking,
+    standing or creeping the brake/holding force is unknown: ``w`` is held and only the speed state
+    follows the measurement. The filter runs on the delay-aligned samples; its output is
+    extrapolated by the delay with ``ẇ``.
+
+By calibration (``GEST_Source`` = 0, paper section 3.2, Eq. 4–9)
+    ``acc0 = (Ft − m0·g·f − Fa)/m0`` is the acceleration the unloaded truck would have on a flat
+    road, ``acc`` the measured acceleration (derivative of the output-shaft speed through a
+    second-order low-pass of ``GEST_AccelFilter_s``; ``acc0`` passes the same filter so both carry
+    the same lag), ``Δa = acc0 − acc``. From Eq. 1, ``Δa = (Ft − Fa)·(1/m0 − 1/m) + g·sin α
+    + g·f·(cos α − 1)``: the part due to the extra mass is proportional to the net force, i.e. to
+    ``acc0 + g·f`` — so the paper's compensation "over estimated mass" is a map over estimated mass
+    × ``acc0`` here (``GEST_DaccComp_mps2``; on the paper's constant-force assumption its rows
+    would be equal). The compensated ``Δa − comp`` maps to ``sin α`` through the curve
+    ``GEST_GradeTable_sin``. Both tables are filled by ``backend.tcu.autocal``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+G = 9.81
+
+# local state layout (Kalman filter)
+(K_V, K_W, K_R, K_P00, K_P01, K_P02, K_P11, K_P12, K_P22, K_PRIMED, K_SIN) = range(11)
+KF_STATE_SIZE = 12
+
+# local state layout (table method)
+(T_HV1, T_HV2, T_HA1, T_HA2, T_OUT, T_PRIMED, T_DACC, T_ACC0, T_ACC, T_VALID_T, T_DACC_C) = range(11)
+TABLE_STATE_SIZE = 12
+
+
+@njit(cache=True)
+def sin_from_load(w_mps2, f):
+    """``sin α`` with ``g·(f·cos α + sin α) = w`` (the root with |α| < 90°)."""
+    u = w_mps2 / G
+    d = 1.0 + f * f - u * u
+    if d < 0.0:
+        d = 0.0
+    return (u - f * np.sqrt(d)) / (1.0 + f * f)
+
+
+@njit(cache=True)
+def load_from_sin(sin_a, f):
+    """Road load per unit mass ``g·(f·cos α + sin α)``, m/s²."""
+    c = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
+    return G * (f * c + sin_a)
+
+
+@njit(cache=True)
+def kf_init(s, cal, veh):
+    """Reset the Kalman filter state."""
+    s[:] = 0.0
+    s[K_W] = load_from_sin(0.0, veh.roll_coeff)
+    s[K_P00] = 1.0
+    s[K_P11] = (G * cal.init_grade_std_sin) ** 2
+    s[K_P22] = (G * 0.02) ** 2
+
+
+@njit(cache=True)
+def kf_step(s, cal, veh, v_meas_mps, force_n, fnoise_n, mass_kg, mode, lead_s, dt_s):
+    """One Kalman step on an aligned sample; returns the estimated sin α (extrapolated by ``lead_s``).
+
+    ``force_n`` is the tractive force over the last interval (N), ``fnoise_n`` its noise σ from
+    the torque signal (N), ``mode`` 0 normal, 1 hold (braking / standstill: ``w`` held).
+    """
+    r_var = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
+    if s[K_PRIMED] == 0.0:
+        s[K_V] = v_meas_mps
+        s[K_P00] = r_var
+        s[K_PRIMED] = 1.0
+    if mode != 0:
+        # unknown extra force: follow the speed, hold the load, let its uncertainty grow
+        s[K_V] = v_meas_mps
+        s[K_R] = 0.0
+        s[K_P00] = r_var
+        s[K_P01] = 0.0
+        s[K_P02] = 0.0
+        s[K_P12] = 0.0
+        s[K_P11] = min(s[K_P11] + (G * cal.load_noise) ** 2 * dt_s, (G * cal.init_grade_std_sin) ** 2)
+        s[K_P22] = (G * cal.load_jerk) ** 2 * 0.5
+        s[K_SIN] = sin_from_load(s[K_W], veh.roll_coeff)
+        return s[K_SIN]
+    v = s[K_V]
+    fa = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2 * v * abs(v)
+    # predict
+    v_p = v + dt_s * ((force_n - fa) / mass_kg - s[K_W])
+    w_p = s[K_W] + dt_s * s[K_R]
+    P00, P01, P02, P11, P12, P22 = s[K_P00], s[K_P01], s[K_P02], s[K_P11], s[K_P12], s[K_P22]
+    # F = [[1, -dt, 0], [0, 1, dt], [0, 0, 1]]
+    a00 = P00 - dt_s * P01
+    a01 = P01 - dt_s * P11
+    a02 = P02 - dt_s * P12
+    a11 = P11 + dt_s * P12
+    a12 = P12 + dt_s * P22
+    n00 = a00 - dt_s * a01
+    n01 = a01 + dt_s * a02
+    n02 = a02
+    n11 = a11 + dt_s * a12
+    n12 = a12
+    n22 = P22
+    qv = (dt_s * fnoise_n / mass_kg) ** 2
+    n00 += qv
+    n11 += (G * cal.load_noise) ** 2 * dt_s
+    n22 += (G * cal.load_jerk) ** 2 * dt_s
+    # update with the speed
+    sden = n00 + r_var
+    k0 = n00 / sden
+    k1 = n01 / sden
+    k2 = n02 / sden
+    innov = v_meas_mps - v_p
+    s[K_V] = v_p + k0 * innov
+    s[K_W] = w_p + k1 * innov
+    s[K_R] = s[K_R] + k2 * innov
+    s[K_P00] = n00 - k0 * n00
+    s[K_P01] = n01 - k0 * n01
+    s[K_P02] = n02 - k0 * n02
+    s[K_P11] = n11 - k1 * n01
+    s[K_P12] = n12 - k1 * n02
+    s[K_P22] = n22 - k2 * n02
+    s[K_SIN] = sin_from_load(s[K_W] + lead_s * s[K_R], veh.roll_coeff)
+    return s[K_SIN]
+
+
+@njit(cache=True)
+def _interp1(x, xs, ys):
+    n = xs.size
+    if x <= xs[0]:
+        if n == 1:
+            return ys[0]
+        return ys[0] + (ys[1] - ys[0]) * (x - xs[0]) / (xs[1] - xs[0])
+    if x >= xs[n - 1]:
+        return ys[n - 1] + (ys[n - 1] - ys[n - 2]) * (x - xs[n - 1]) / (xs[n - 1] - xs[n - 2])
+    i = np.searchsorted(xs, x) - 1
+    t = (x - xs[i]) / (xs[i + 1] - xs[i])
+    return ys[i] + t * (ys[i + 1] - ys[i])
+
+
+@njit(cache=True)
+def _clamp_index(x, xs):
+    """Cell index and weight for bilinear interpolation, clamped to the axis."""
+    n = xs.size
+    if x <= xs[0]:
+        return 0, 0.0
+    if x >= xs[n - 1]:
+        return n - 2, 1.0
+    i = np.searchsorted(xs, x) - 1
+    return i, (x - xs[i]) / (xs[i + 1] - xs[i])
+
+
+@njit(cache=True)
+def interp_map(x, y, xs, ys, z):
+    """Bilinear interpolation of ``z[iy, ix]`` at (x, y); clamped in x (mass), linear
+    extrapolation in y (the compensation is linear in ``acc0``)."""
+    i, tx = _clamp_index(x, xs)
+    ny = ys.size
+    if y <= ys[0]:
+        j = 0
+    elif y >= ys[ny - 1]:
+        j = ny - 2
+    else:
+        j = np.searchsorted(ys, y) - 1
+    ty = (y - ys[j]) / (ys[j + 1] - ys[j])
+    z0 = z[j, i] + tx * (z[j, i + 1] - z[j, i])
+    z1 = z[j + 1, i] + tx * (z[j + 1, i + 1] - z[j + 1, i])
+    return z0 + ty * (z1 - z0)
+
+
+@njit(cache=True)
+def table_init(s):
+    """Reset the table-method state."""
+    s[:] = 0.0
+
+
+@njit(cache=True)
+def table_step(s, cal, veh, v_mps, fnet_n, mass_kg, hold, dt_s):
+    """One step of the paper's table method on an aligned sample; returns sin α.
+
+    ``fnet_n`` = tractive force − aerodynamic drag (N) over the interval ending at speed sample
+    ``v_mps``; ``hold`` freezes the output (braking, standstill) for ``GEST_Settle_s`` beyond.
+    """
+    m0 = veh.mass_unloaded_kg
+    acc0 = (fnet_n - m0 * G * veh.roll_coeff) / m0
+    a = dt_s / (cal.accel_filter_s + dt_s)
+    if s[T_PRIMED] == 0.0:
+        s[T_HV1] = v_mps
+        s[T_HV2] = v_mps
+        s[T_HA1] = acc0
+        s[T_HA2] = acc0
+        s[T_PRIMED] = 1.0
+    hv2_old = s[T_HV2]
+    s[T_HV1] += a * (v_mps - s[T_HV1])
+    s[T_HV2] += a * (s[T_HV1] - s[T_HV2])
+    s[T_HA1] += a * (acc0 - s[T_HA1])
+    s[T_HA2] += a * (s[T_HA1] - s[T_HA2])
+    acc = (s[T_HV2] - hv2_old) / dt_s
+    acc0_f = s[T_HA2]
+    dacc = acc0_f - acc
+    comp = interp_map(mass_kg, acc0_f, cal.comp_mass_kg, cal.comp_acc0_mps2, cal.comp_dacc_mps2)
+    dacc_c = dacc - comp
+    s[T_ACC0] = acc0_f
+    s[T_ACC] = acc
+    s[T_DACC] = dacc
+    s[T_DACC_C] = dacc_c
+    if hold:
+        s[T_VALID_T] = 0.0
+        return s[T_OUT]
+    s[T_VALID_T] += dt_s
+    if s[T_VALID_T] < cal.grade_settle_s:
+        return s[T_OUT]
+    sin_a = _interp1(dacc_c, cal.grade_dacc_mps2, cal.grade_sin)
+    ko = dt_s / (cal.table_filter_s + dt_s)
+    s[T_OUT] += ko * (sin_a - s[T_OUT])
+    return s[T_OUT]
