@@ -135,9 +135,11 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
         app.state.settings = s
         app.state.engine = _open_database(s, engine)
         app.state.runner = SimulationService(app.state.engine, max_queued=s.max_queued_simulations,
-                                             processes=s.sim_processes, threads=s.sim_threads)
+                                             processes=s.sim_processes, threads=s.sim_threads,
+                                             max_steps=s.max_sim_steps)
         app.state.sweeps = SweepManager(app.state.engine, workers=s.sweep_workers,
-                                        max_active=s.max_active_sweeps, resolver=app.state.runner.resolver)
+                                        max_active=s.max_active_sweeps, resolver=app.state.runner.resolver,
+                                        max_runs=s.max_sweep_runs)
         app.state.sweeps.fail_orphans()
         if s.warm_up:
             threading.Thread(target=app.state.runner.warm_up, name="shiftcal-warm-up", daemon=True).start()

@@ -31,6 +31,10 @@ class Settings(BaseSettings):
         Worker processes for sweeps (0: run sweeps in a thread, debugging only).
     max_active_sweeps : int
         Sweeps queued or running per server process; more get 503.
+    max_sim_steps : int
+        Most simulation steps (``duration_s / dt_s``) one run may take (at most the schema's 360,000).
+    max_sweep_runs : int
+        Most runs one sweep may ask for (at most the schema's 2,000).
     workers : int
         uvicorn worker processes started by ``shiftcal serve``.
     frontend_dir : str or None
@@ -49,6 +53,8 @@ class Settings(BaseSettings):
     sim_threads: int = Field(2, ge=1, le=64)
     sweep_workers: int = Field(2, ge=0, le=64)
     max_active_sweeps: int = Field(4, ge=1)
+    max_sim_steps: int = Field(360_000, ge=1, le=360_000)
+    max_sweep_runs: int = Field(2000, ge=1, le=2000)
     workers: int = Field(1, ge=1, le=64)
     frontend_dir: str | None = None
     warm_up: bool = True

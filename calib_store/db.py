@@ -70,7 +70,9 @@ def make_engine(url: str = "sqlite://", *, echo: bool = False, busy_timeout_ms: 
 
         @event.listens_for(engine, "begin")
         def _on_begin(conn):  # pragma: no cover - trivial
-            conn.exec_driver_sql("BEGIN")
+            # execution option ``shiftcal_immediate=True``: take the write lock at BEGIN
+            immediate = conn.get_execution_options().get("shiftcal_immediate", False)
+            conn.exec_driver_sql("BEGIN IMMEDIATE" if immediate else "BEGIN")
 
     return engine
 
@@ -168,5 +170,9 @@ def init_db(engine: Engine, migrations: Iterable[tuple[int, str, str]] | None = 
                 raise
     others = [t for name, t in SQLModel.metadata.tables.items() if name not in tables.STORE_TABLES]
     if others:
-        SQLModel.metadata.create_all(engine, tables=others)
+        # under the write lock, so that processes starting together do not race on CREATE TABLE
+        with engine.connect() as conn:
+            conn = conn.execution_options(shiftcal_immediate=True)
+            with conn.begin():
+                SQLModel.metadata.create_all(conn, tables=others)
     return applied

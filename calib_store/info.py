@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, ConfigDict
 
 
 class CalibrationInfo(BaseModel):
@@ -23,7 +23,9 @@ class CalibrationInfo(BaseModel):
 
 
 class VersionInfo(BaseModel):
-    """One immutable version of a calibration."""
+    """One immutable version of a calibration (frozen: the store shares these objects between callers)."""
+
+    model_config = ConfigDict(frozen=True)
 
     calibration: str
     number: int

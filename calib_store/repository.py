@@ -24,6 +24,8 @@ as well as the API.
 from __future__ import annotations
 
 import re
+import threading
+import weakref
 import zlib
 from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
@@ -37,6 +39,7 @@ from sqlmodel import Session
 from calib_store.diff import Diff, changed_parameter_names, diff_datasets
 from calib_store.errors import AlreadyExists, Conflict, Frozen, NotFound, ValidationFailed
 from calib_store.formats.common import ExportContext, HistoryItem, ImportReport, SkippedItem
+from calib_store.hashing import CACHE, Fragments, content_hash
 from calib_store.info import CalibrationInfo, HistoryEntry, VersionInfo
 from calib_store.model import Dataset, FuzzySystem, Parameter
 from calib_store.validation import Problem, validate_dataset
@@ -116,6 +119,8 @@ _VCOLS = "number, parent, author, message, created_at, content_hash, released_at
 
 
 def _version_row(session: Session, cal_id: int, name: str, n: int, *, data: bool = False):
+    if not isinstance(n, int) or not 1 <= n < 2**63:
+        raise NotFound(f"calibration {name!r} has no version {n}")
     if data:
         sql = (
             f"SELECT {', '.join('v.' + c for c in _VCOLS.split(', '))}, d.data FROM calib_version v "
@@ -128,6 +133,17 @@ def _version_row(session: Session, cal_id: int, name: str, n: int, *, data: bool
     if row is None:
         raise NotFound(f"calibration {name!r} has no version {n}")
     return row
+
+
+def _load_shared(session: Session, cal_id: int, name: str, n: int) -> tuple[Dataset, Fragments | None]:
+    """Dataset of version ``n`` from the decoded-version cache (read-only use!), else from the database."""
+    row = _version_row(session, cal_id, name, n)
+    hit = CACHE.get(row.content_hash)
+    if hit is not None:
+        return hit
+    ds = decode_dataset(_version_row(session, cal_id, name, n, data=True).data)
+    CACHE.put(row.content_hash, ds)
+    return ds, None
 
 
 def _begin_write(session: Session) -> None:
@@ -311,28 +327,92 @@ def get_calibration(session: Session, name: str) -> CalibrationInfo:
     return _cal_info(row, count)
 
 
+class _VersionListCache:
+    """Per engine and calibration: the VersionInfo of versions 1..k, extended with the versions written since.
+
+    Versions are immutable and numbered 1..head without gaps; only the release stamp changes (once, from
+    unreleased to released) and only the head can be deleted.  A listing therefore reads the calibration
+    row, the released versions (partial index) and the rows after the cached ones; the last cached version
+    is re-read too, so a head deleted and written again is noticed (then the list is rebuilt).
+    """
+
+    def __init__(self) -> None:
+
+        self._by_engine: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+        self._lock = threading.Lock()
+
+    def _fetch(self, session: Session, cal_id: int, name: str, first: int) -> list[VersionInfo]:
+        sql = (
+            "SELECT json_group_array(json_object('calibration', :name, 'number', number, 'parent', parent, "
+            "'author', author, 'message', message, 'created_at', created_at, 'content_hash', content_hash, "
+            "'released', released_at IS NOT NULL, 'released_at', released_at)) FROM (SELECT number, parent, "
+            "author, message, created_at, content_hash, released_at FROM calib_version "
+            "WHERE calibration_id = :c AND number >= :first ORDER BY number)"
+        )
+        blob = _exec(session, sql, {"c": cal_id, "name": name, "first": first}).scalar()
+        return _VERSION_LIST.validate_json(blob or "[]")
+
+    def versions(self, session: Session, cal) -> list[VersionInfo]:
+        engine = session.get_bind()
+        key = (cal.id, cal.created_at, cal.name)
+        with self._lock:
+            cached = list(self._by_engine.get(engine, {}).get(key, []))
+        head = cal.head_version
+        cached = cached[:head]
+        if cached:
+            tail = self._fetch(session, cal.id, cal.name, len(cached))
+            last = cached[-1]
+            if not tail or (tail[0].created_at, tail[0].content_hash) != (last.created_at, last.content_hash):
+                cached, tail = [], self._fetch(session, cal.id, cal.name, 1)
+            else:
+                tail = tail[1:]
+        else:
+            tail = self._fetch(session, cal.id, cal.name, 1)
+        out = cached + tail
+        if len(out) != head or (out and out[-1].number != head):  # not contiguous: never cache it
+            return self._fetch(session, cal.id, cal.name, 1)
+        if cached:
+            released = _exec(
+                session,
+                "SELECT number, released_at FROM calib_version WHERE calibration_id = :c AND released_at IS NOT NULL",
+                {"c": cal.id},
+            ).all()
+            for number, stamp in released:
+                k = number - 1
+                if 0 <= k < len(cached) and not out[k].released:
+                    out[k] = out[k].model_copy(update={"released": True, "released_at": _dt(stamp)})
+        with self._lock:
+            self._by_engine.setdefault(engine, {})[key] = out
+        return list(out)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._by_engine.clear()
+
+
+_VERSION_CACHE = _VersionListCache()
+
+
+def clear_caches() -> None:
+    """Forget cached datasets and version lists (benchmarks measure the cold path with this)."""
+    _VERSION_CACHE.clear()
+    CACHE.clear()
+
+
 def list_versions(
     session: Session, name: str, *, limit: int | None = None, offset: int = 0, newest_first: bool = False
 ) -> list[VersionInfo]:
     """Versions of a calibration (oldest first unless ``newest_first``), optionally a page of them.
 
-    SQLite builds the JSON of the list and pydantic-core parses it in one call: 10,000 versions in a few
-    tens of milliseconds.
+    SQLite builds the JSON of the rows and pydantic-core parses it in one call; the versions already
+    listed once are kept (they are immutable) and only newer ones and release stamps are read again.
     """
     row = _cal_row(session, name)
-    inner = (
-        "SELECT number, parent, author, message, created_at, content_hash, released_at FROM calib_version "
-        f"WHERE calibration_id = :c ORDER BY number {'DESC' if newest_first else 'ASC'} LIMIT :lim OFFSET :off"
-    )
-    sql = (
-        "SELECT json_group_array(json_object('calibration', :name, 'number', number, 'parent', parent, "
-        "'author', author, 'message', message, 'created_at', created_at, 'content_hash', content_hash, "
-        "'released', released_at IS NOT NULL, "
-        f"'released_at', released_at)) FROM ({inner})"
-    )
-    params = {"c": row.id, "name": name, "lim": -1 if limit is None else int(limit), "off": int(offset)}
-    blob = _exec(session, sql, params).scalar()
-    return _VERSION_LIST.validate_json(blob or "[]")
+    out = _VERSION_CACHE.versions(session, row)
+    if newest_first:
+        out.reverse()
+    end = None if limit is None else offset + int(limit)
+    return out[offset:end] if (offset or end is not None) else out
 
 
 def get_version(session: Session, name: str, n: int | None = None) -> tuple[VersionInfo, Dataset]:
@@ -351,8 +431,8 @@ def get_dataset(session: Session, name: str, n: int | None = None) -> Dataset:
 def diff_versions(session: Session, name: str, a: int, b: int) -> Diff:
     """Per-parameter, per-cell difference from version ``a`` to version ``b``."""
     cal = _cal_row(session, name)
-    da = decode_dataset(_version_row(session, cal.id, name, a, data=True).data)
-    db = da if a == b else decode_dataset(_version_row(session, cal.id, name, b, data=True).data)
+    da = _load_shared(session, cal.id, name, a)[0]
+    db = da if a == b else _load_shared(session, cal.id, name, b)[0]
     return diff_datasets(da, db, from_version=a, to_version=b)
 
 
@@ -401,12 +481,14 @@ def _insert_version(
     ds: Dataset,
     changes: Mapping[str, str],
     now: str,
+    *,
+    digest: str | None = None,
 ) -> None:
     _exec(
         session,
         "INSERT INTO calib_version (calibration_id, number, parent, author, message, created_at, "
         "content_hash) VALUES (:c, :n, :p, :a, :m, :t, :h)",
-        {"c": cal_id, "n": number, "p": parent, "a": author, "m": message, "t": now, "h": ds.content_hash()},
+        {"c": cal_id, "n": number, "p": parent, "a": author, "m": message, "t": now, "h": digest or ds.content_hash()},
     )
     _exec(
         session,
@@ -544,10 +626,9 @@ def create_version(
     _check_author(author)
     cal = _lock_calibration(session, name)
     try:
-        base_row = _version_row(session, cal.id, name, base_version, data=True)
-        base = decode_dataset(base_row.data)
+        base, base_fragments = _load_shared(session, cal.id, name, base_version)
         if base_version != cal.head_version:
-            head = decode_dataset(_version_row(session, cal.id, name, cal.head_version, data=True).data)
+            head = _load_shared(session, cal.id, name, cal.head_version)[0]
             diff = diff_datasets(base, head, from_version=base_version, to_version=cal.head_version)
             raise Conflict(
                 f"version {base_version} is not the head of {name!r} (head is {cal.head_version}): "
@@ -565,6 +646,7 @@ def create_version(
                 problems + validate_dataset(new),
             )
         new = prepare_dataset(base, new, derive)
+        digest, fragments = content_hash(new, base_fragments)
         number = cal.head_version + 1
         now = _now()
         _insert_version(
@@ -577,8 +659,10 @@ def create_version(
             new,
             changed_parameter_names(base, new),
             now,
+            digest=digest,
         )
         session.commit()
+        CACHE.put(digest, new, fragments)
     except IntegrityError:
         session.rollback()
         head = get_calibration(session, name).head_version

@@ -11,8 +11,10 @@ Trace encoding (``encode_trace`` / ``decode_trace``)
 compressed on its own (so a column selection only inflates what it needs) with LZ4 (``lz4.block``,
 already a dependency of asammdf; zlib is read too), after byte-shuffling (all first bytes of the
 samples, then all second bytes ...), which makes slowly varying signals compress several times better.
-A 60 s hill run (6,000 samples × 29 columns, 1.39 MB as float64) stores in about 165 kB; encoding
-takes well under 1 ms (zlib level 1: 155 kB but 3 ms).  Storage dtypes:
+Where it is smaller, a column is stored as the wrapping difference of successive bit patterns
+(``filter: "delta"``, lossless), and identical columns are stored once.  A 60 s hill run (6,000 samples ×
+29 columns, 1.39 MB as float64) stores in about 110 kB and encodes in about 2 ms (zlib level 1 without
+the delta filter: 155 kB, 3 ms).  Storage dtypes:
 
 - ``t_s``: float64 (exact time stamps);
 - integer-valued columns (gears, shift phase, flags): the smallest integer type holding them;
@@ -98,6 +100,14 @@ class SweepJob(SQLModel, table=True):
     owner_pid: int = Field(default=0, description="process running the sweep")
 
 
+_UINT = {1: np.dtype("<u1"), 2: np.dtype("<u2"), 4: np.dtype("<u4"), 8: np.dtype("<u8")}
+
+
+def _shuffle(bits: np.ndarray) -> bytes:
+    """Byte planes: all first bytes of the samples, then all second bytes..."""
+    return bits.view(np.uint8).reshape(-1, bits.dtype.itemsize).T.tobytes() if bits.size else b""
+
+
 def _integer_valued(values: np.ndarray) -> bool:
     probe = values[:: max(1, values.size // 64)]  # cheap rejection of ordinary float signals first
     if not np.array_equal(probe, np.round(probe)):
@@ -139,6 +149,7 @@ def encode_trace(trace: dict[str, np.ndarray]) -> bytes:
         raise ValueError(f"trace columns differ in shape: {lengths}")
     header: list[dict] = []
     payloads: list[bytes] = []
+    seen: dict[bytes, dict] = {}
     offset = 0
     for name, raw in trace.items():
         values = np.asarray(raw)
@@ -146,20 +157,23 @@ def encode_trace(trace: dict[str, np.ndarray]) -> bytes:
             raise ValueError(f"trace column {name!r} is not one-dimensional (shape {values.shape})")
         dtype = _storage_dtype(name, values)
         arr = np.ascontiguousarray(values.astype(dtype.newbyteorder("<"), copy=False))
-        shuffled = arr.view(np.uint8).reshape(-1, dtype.itemsize).T.tobytes() if arr.size else b""
-        comp = lz4.block.compress(shuffled, store_size=True)
-        header.append(
-            {
-                "name": name,
-                "dtype": dtype.str.lstrip("<|="),
-                "n": int(arr.size),
-                "codec": "lz4",
-                "offset": offset,
-                "size": len(comp),
-            }
-        )
-        payloads.append(comp)
-        offset += len(comp)
+        bits = arr.view(_UINT[dtype.itemsize])
+        plain = lz4.block.compress(_shuffle(bits), store_size=True)
+        delta = bits.copy()
+        delta[1:] -= bits[:-1]  # wrapping difference of the bit patterns: lossless
+        diffed = lz4.block.compress(_shuffle(delta), store_size=True)
+        filt, comp = ("delta", diffed) if len(diffed) < len(plain) else ("none", plain)
+        entry = {"name": name, "dtype": dtype.str.lstrip("<|="), "n": int(arr.size), "codec": "lz4",
+                 "filter": filt}
+        twin = seen.get(comp)
+        if twin is not None and twin["dtype"] == entry["dtype"] and twin["filter"] == filt:
+            entry |= {"offset": twin["offset"], "size": twin["size"]}  # identical column: stored once
+        else:
+            entry |= {"offset": offset, "size": len(comp)}
+            seen[comp] = entry
+            payloads.append(comp)
+            offset += len(comp)
+        header.append(entry)
     head = json.dumps(header, separators=(",", ":")).encode()
     return _MAGIC + struct.pack("<I", len(head)) + head + b"".join(payloads)
 
@@ -213,8 +227,14 @@ def decode_trace(blob: bytes, columns: list[str] | None = None) -> dict[str, np.
         else:
             raise ValueError(f"trace column {name!r}: unknown codec {codec!r}")
         if h["n"] == 0:
-            out[name] = np.zeros(0, dtype=dtype)
+            out[name] = np.zeros(0, dtype=dtype.newbyteorder("="))
             continue
         planes = np.frombuffer(raw, dtype=np.uint8).reshape(dtype.itemsize, h["n"])
-        out[name] = np.ascontiguousarray(planes.T).view(dtype).reshape(h["n"]).astype(dtype.newbyteorder("="))
+        bits = np.ascontiguousarray(planes.T).view(_UINT[dtype.itemsize].newbyteorder("<")).reshape(h["n"])
+        filt = h.get("filter", "none")
+        if filt == "delta":
+            bits = np.cumsum(bits, dtype=bits.dtype)  # wraps like the encoder's difference
+        elif filt != "none":
+            raise ValueError(f"trace column {name!r}: unknown filter {filt!r}")
+        out[name] = bits.view(dtype).astype(dtype.newbyteorder("="))
     return out

@@ -19,6 +19,7 @@ from calib_store.formats.registry import EXPORT_FORMATS, IMPORT_FORMATS
 from calib_store.info import CalibrationInfo, HistoryEntry, VersionInfo
 from calib_store.repository import (
     apply_changes,
+    clear_caches,
     compare_with_reference,
     create_calibration,
     create_version,
@@ -57,6 +58,7 @@ __all__ = [
     "ValidationFailed",
     "VersionInfo",
     "apply_changes",
+    "clear_caches",
     "compare_with_reference",
     "create_calibration",
     "create_version",

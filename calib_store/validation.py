@@ -107,7 +107,7 @@ def check_shape(p: Parameter) -> list[Problem]:
         if not isinstance(v, list) or not v:
             bad("an array's values must be a non-empty list")
             return out
-        if all(_is_num(e) for e in v):
+        if not isinstance(v[0], list):  # pydantic: a list of numbers or a list of rows, never mixed
             return out
         if all(isinstance(e, list) for e in v):
             n = len(v[0])
@@ -125,7 +125,7 @@ def check_shape(p: Parameter) -> list[Problem]:
         if p.x is None or len(p.x) == 0:
             bad("a curve needs an x axis with at least one breakpoint", axis="x")
             return out
-        if not isinstance(v, list) or not all(_is_num(e) for e in v):
+        if not isinstance(v, list) or (v and isinstance(v[0], list)):
             bad("a curve's values must be a list of numbers")
             return out
         if len(v) != len(p.x):
@@ -151,9 +151,8 @@ def check_shape(p: Parameter) -> list[Problem]:
             cell=[min(len(v), len(p.y)), 0],
         )  # type: ignore[arg-type]
     for iy, row in enumerate(v):
-        if not all(_is_num(e) for e in row):
-            bad(f"row {iy} must hold numbers only", cell=[iy, 0])
-        elif len(row) != len(p.x):  # type: ignore[arg-type]
+        # (pydantic guarantees that a row holds numbers only)
+        if len(row) != len(p.x):  # type: ignore[arg-type]
             bad(
                 f"row {iy} has {len(row)} values for {len(p.x)} x breakpoints",  # type: ignore[arg-type]
                 cell=[iy, min(len(row), len(p.x))],
@@ -177,6 +176,9 @@ def check_parameter(p: Parameter) -> list[Problem]:
         axis = getattr(p, axis_name)
         if not axis:
             continue
+        arr = np.asarray(axis, dtype=float)
+        if arr.ndim == 1 and np.all(np.isfinite(arr)) and np.all(np.diff(arr) > 0):
+            continue  # fast path: the common, valid case
         for i, a in enumerate(axis):
             if not math.isfinite(a):
                 out.append(
@@ -210,6 +212,10 @@ def check_parameter(p: Parameter) -> list[Problem]:
         out.append(Problem(parameter=p.name, message=f"hard limits inverted: min {_fmt(lo)} > max {_fmt(hi)}"))
     if shape:
         return out
+    if p.kind != "scalar":
+        arr = np.asarray(p.values, dtype=float)
+        if np.all(np.isfinite(arr)) and (lo is None or arr.min() >= lo) and (hi is None or arr.max() <= hi):
+            return out  # fast path: every cell finite and within limits
     for cell, v in _value_cells(p):
         where = "value" if cell is None else f"cell {cell}"
         if not math.isfinite(v):

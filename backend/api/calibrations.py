@@ -117,7 +117,7 @@ class CreateCalibration(BaseModel):
     name: str = Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
     description: str = ""
     from_calibration: str = "paper-default"
-    from_version: int | None = Field(None, ge=1, description="source version (default: its head)")
+    from_version: int | None = Field(None, ge=1, le=2**31 - 1, description="source version (default: its head)")
     author: str = Field(min_length=1, max_length=200)
     message: str = ""
 
@@ -145,7 +145,7 @@ class CreateVersion(BaseModel):
         },
     )
 
-    base_version: int = Field(ge=1, description="the version the edit started from; must be the head")
+    base_version: int = Field(ge=1, le=2**31 - 1, description="the version the edit started from; must be the head")
     author: str = Field(min_length=1, max_length=200)
     message: str = ""
     changes: dict[str, dict[str, Any] | None] = Field(default_factory=dict)
@@ -174,7 +174,8 @@ class ExportFormat(StrEnum):
 
 
 Name = Annotated[str, PathParam(max_length=128, examples=["paper-default"], description="calibration name")]
-Number = Annotated[int, PathParam(ge=1, examples=[1], description="version number")]
+MAX_VERSION = 2**31 - 1
+Number = Annotated[int, PathParam(ge=1, le=MAX_VERSION, examples=[1], description="version number")]
 
 
 def _err(description: str, example: Any) -> dict[str, Any]:
@@ -277,7 +278,7 @@ def list_versions(
     name: Name,
     session: SessionDep,
     limit: Annotated[int | None, Query(ge=1, le=100_000)] = None,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_VERSION)] = 0,
     newest_first: bool = False,
 ):
     """Versions 1..N (oldest first unless ``newest_first``); ``limit``/``offset`` page through them."""
@@ -347,8 +348,8 @@ def release_version(
 def diff_versions(
     name: Name,
     session: SessionDep,
-    from_: Annotated[int, Query(alias="from", ge=1, examples=[1])],
-    to: Annotated[int, Query(ge=1, examples=[2])],
+    from_: Annotated[int, Query(alias="from", ge=1, le=MAX_VERSION, examples=[1])],
+    to: Annotated[int, Query(ge=1, le=MAX_VERSION, examples=[2])],
 ):
     """Per parameter and per cell (old, new), axis changes, added and removed parameters, and whether the
     fuzzy system changed, from version ``from`` to version ``to``."""
@@ -437,7 +438,7 @@ def import_calibration(
     file: Annotated[UploadFile, File(description="DCM (.dcm), CDFX (.cdfx) or JSON (.json) file")],
     author: Annotated[str, Form(min_length=1, max_length=200)],
     message: Annotated[str, Form()] = "",
-    base_version: Annotated[int | None, Form(ge=1)] = None,
+    base_version: Annotated[int | None, Form(ge=1, le=MAX_VERSION)] = None,
 ):
     """The file's parameters become changes onto ``base_version`` (default head): parameters the base has
     are replaced, new ones are added (``report.added``), nothing is removed; blocks the model cannot hold

@@ -20,7 +20,6 @@ from sqlmodel import Session
 
 from calib_store.model import Dataset
 
-
 _LOOKUP = text(
     "SELECT c.head_version, v.number, v.content_hash FROM calib_calibration c "
     "LEFT JOIN calib_version v ON v.calibration_id = c.id AND v.number = COALESCE(:n, c.head_version) "

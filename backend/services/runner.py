@@ -150,8 +150,9 @@ class SimulationService:
     """
 
     def __init__(self, engine: Engine, *, max_queued: int, processes: int = 0, threads: int = 2,
-                 resolver: CalibrationResolver | None = None) -> None:
+                 resolver: CalibrationResolver | None = None, max_steps: int | None = None) -> None:
         self.engine = engine
+        self.max_steps = max_steps
         self.max_queued = max_queued
         self.resolver = resolver or CalibrationResolver()
         self._io = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-db")
@@ -205,6 +206,10 @@ class SimulationService:
     def prepare(self, request: SimulationRequest):
         """The simulator scenario and the exact calibration version of ``request`` (404/422 errors)."""
         scenario = scen.resolve(request.scenario)
+        steps = scenario.n_steps
+        if self.max_steps is not None and steps > self.max_steps:
+            raise HTTPException(422, f"scenario: duration_s / dt_s = {steps} steps exceeds this server's limit "
+                                     f"of {self.max_steps} steps")
         with Session(self.engine) as session:
             cal = self.resolver.resolve(session, request.calibration, request.version)
         cal.tcu()

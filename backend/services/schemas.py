@@ -17,6 +17,7 @@ MIN_DT_S = 0.001
 MAX_DT_S = 0.1
 MAX_STEPS = 360_000
 """At most this many simulation steps per run (3,600 s at 10 ms): bounds memory and time per request."""
+MIN_STEPS = 10
 MIN_MASS_KG = 1000.0
 MAX_MASS_KG = 60000.0
 MAX_GRADE_SIN = 0.35
@@ -122,6 +123,11 @@ class CustomScenario(BaseModel):
     @model_validator(mode="after")
     def _bounded_steps(self):
         steps = math.ceil(self.duration_s / self.dt_s)
+        if round(self.duration_s / self.dt_s) < MIN_STEPS:
+            raise ValueError(
+                f"duration_s / dt_s = {self.duration_s / self.dt_s:g} steps: a scenario needs at least "
+                f"{MIN_STEPS} steps"
+            )
         if steps > MAX_STEPS:
             raise ValueError(
                 f"duration_s / dt_s = {steps} steps exceeds the limit of {MAX_STEPS}; "

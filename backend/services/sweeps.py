@@ -127,8 +127,9 @@ class SweepManager:
     """
 
     def __init__(self, engine: Engine, *, workers: int, max_active: int,
-                 resolver: CalibrationResolver | None = None) -> None:
+                 resolver: CalibrationResolver | None = None, max_runs: int | None = None) -> None:
         self.engine = engine
+        self.max_runs = max_runs
         self.workers = workers
         self.max_active = max_active
         self.resolver = resolver or CalibrationResolver()
@@ -143,6 +144,9 @@ class SweepManager:
     # ------------------------------------------------------------ API side
     def submit(self, req: SweepRequest) -> SweepJob:
         """Validate references, store the job as ``queued`` and enqueue it (raises ``SweepQueueFull``)."""
+        if self.max_runs is not None and req.total > self.max_runs:
+            raise HTTPException(422, f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
+                                     f"server's limit of {self.max_runs} runs per sweep")
         base = scen.get_builtin(req.scenario)
         for deg in req.peak_grades_deg:
             try:

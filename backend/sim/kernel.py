@@ -33,6 +33,7 @@ from backend.tcu.estimators import (
     E_GRADE_MODEL,
     E_GRADE_TABLE,
     E_MASS,
+    E_MASS_CONVERGED,
     EST_STATE_SIZE,
     estimator_init,
     estimator_step,
@@ -45,12 +46,12 @@ COLUMNS = (
     "motor_speed_rpm", "motor_torque_nm", "grade_sin", "mass_kg", "lever_push_mm", "lever_select_mm",
     "valve_push_ma", "valve_select_ma", "distance_m", "wheel_force_n", "speed_meas_kmh", "torque_meas_nm",
     "mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_level",
-    "grade_level", "shift_offset_kmh", "upshift_point_kmh", "downshift_point_kmh",
+    "grade_level", "shift_offset_kmh", "upshift_point_kmh", "downshift_point_kmh", "mass_converged",
 )
 COL = {name: i for i, name in enumerate(COLUMNS)}
 (C_T, C_V, C_A, C_PED, C_BRK, C_GEAR, C_TGT, C_PHASE, C_WM, C_TM, C_GRADE, C_MASS, C_PUSH, C_SEL,
  C_VPUSH, C_VSEL, C_X, C_FT, C_VMEAS, C_TMEAS, C_MEST, C_GEST, C_GEST_T, C_GEST_M, C_MLVL, C_GLVL,
- C_OFF, C_UP, C_DN) = range(len(COLUMNS))
+ C_OFF, C_UP, C_DN, C_MCONV) = range(len(COLUMNS))
 
 ENERGY_TERMS = ("motor_traction_j", "motor_regen_j", "driveline_loss_j", "rolling_j", "aero_j",
                 "brake_j", "potential_j", "kinetic_j", "rotor_j")
@@ -109,7 +110,7 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
         up12, up23, dn21, dn32 = shift_points_kmh(cal.schedule, ped)
         offset = 0.0
         if adaptive_on:
-            offset = offset_step(adp, cal.adaptive, mass_est, grade_est, phase == IN_GEAR, dt_s)
+            offset = offset_step(adp, cal.adaptive, mass_est, grade_est, v_meas, phase == IN_GEAR, dt_s)
             up12, up23, dn21, dn32 = apply_offset(cal.adaptive, offset, up12, up23, dn21, dn32, nominal_top_kmh)
         speed_f += k_speed * (v_meas - speed_f)
         if phase == IN_GEAR:
@@ -186,6 +187,7 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
         out[C_GEST, k] = grade_est
         out[C_GEST_T, k] = est[E_GRADE_TABLE]
         out[C_GEST_M, k] = est[E_GRADE_MODEL]
+        out[C_MCONV, k] = est[E_MASS_CONVERGED]
         out[C_MLVL, k] = level(cal.adaptive.mass_bounds_kg, mass_est)
         out[C_GLVL, k] = level(cal.adaptive.grade_bounds_sin, grade_est)
         out[C_OFF, k] = offset

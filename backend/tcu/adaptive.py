@@ -7,7 +7,8 @@ bilinearly — a TCU does not run a fuzzy engine every 10 ms.
 What the TCU does with the map each step (:func:`offset_step`, :func:`apply_offset`):
 
 1. look up the target offset at the estimated mass and gradient (inputs clamped to the axes);
-2. move the applied offset towards it no faster than ``ADP_OffsetRise_kmhps`` upwards and
+2. (target 0 until the truck has driven ``ADP_EnableDelay_s`` above ``ADP_EnableSpeed_kmh``: at
+   the launch the estimates still hold their initial values) move the applied offset towards it no faster than ``ADP_OffsetRise_kmhps`` upwards and
    ``ADP_OffsetFall_kmhps`` downwards, and hold it during a shift and for ``ADP_HoldAfterShift_s``
    after one.  The offset changes while a gear is engaged, and a moving line can itself trigger a
    shift — an upshift line falling under the speed when the gradient estimate drops for a moment,
@@ -35,7 +36,7 @@ GROUP = "AdaptiveShift"
 OFFSET_MAP = "FZY_OffsetMap"
 
 # state of the offset filter (see ``offset_step``)
-S_OFFSET, S_SINCE_SHIFT, S_TARGET = 0, 1, 2
+S_OFFSET, S_SINCE_SHIFT, S_TARGET, S_DRIVEN = 0, 1, 2, 3
 ADP_STATE_SIZE = 4
 
 
@@ -60,6 +61,9 @@ class AdaptiveCalibration(NamedTuple):
         Largest rate of rise and of fall of the applied offset, km/h per s.
     hold_after_shift_s : float
         The offset is held during a shift and this long after it, s.
+    enable_speed_kmh, enable_delay_s : float
+        The target offset is 0 until the truck has driven faster than ``enable_speed_kmh`` for
+        ``enable_delay_s`` in all: before that the estimates still hold their initial values.
     """
 
     mass_axis_kg: np.ndarray
@@ -73,6 +77,8 @@ class AdaptiveCalibration(NamedTuple):
     rise_kmhps: float
     fall_kmhps: float
     hold_after_shift_s: float
+    enable_speed_kmh: float
+    enable_delay_s: float
 
 
 def parameters() -> list[Parameter]:
@@ -95,6 +101,11 @@ def parameters() -> list[Parameter]:
                description="largest rate of fall of the applied shift-point offset"),
         scalar("ADP_HoldAfterShift_s", 1.0, unit="s", group=GROUP, min=0.0, max=30.0,
                description="the offset is held during a shift and this long after it"),
+        scalar("ADP_EnableSpeed_kmh", 2.0, unit="km/h", group=GROUP, min=0.0, max=50.0,
+               description="driving above this speed counts towards ADP_EnableDelay_s"),
+        scalar("ADP_EnableDelay_s", 1.0, unit="s", group=GROUP, min=0.0, max=60.0,
+               description="target offset 0 until the truck has driven this long above ADP_EnableSpeed_kmh "
+                           "(the estimates converge about 1 s after the launch)"),
     ]
 
 
@@ -139,6 +150,8 @@ def from_dataset(ds: Dataset) -> AdaptiveCalibration:
         rise_kmhps=value(ds, "ADP_OffsetRise_kmhps"),
         fall_kmhps=value(ds, "ADP_OffsetFall_kmhps"),
         hold_after_shift_s=value(ds, "ADP_HoldAfterShift_s"),
+        enable_speed_kmh=value(ds, "ADP_EnableSpeed_kmh"),
+        enable_delay_s=value(ds, "ADP_EnableDelay_s"),
     )
 
 
@@ -181,7 +194,7 @@ def adaptive_init(state, a):
 
 
 @njit(cache=True)
-def offset_step(state, a, mass_kg, grade_sin, in_gear, dt_s):
+def offset_step(state, a, mass_kg, grade_sin, speed_kmh, in_gear, dt_s):
     """Applied shift-point offset this step, km/h (rate-limited, held around shifts).
 
     Parameters
@@ -191,12 +204,16 @@ def offset_step(state, a, mass_kg, grade_sin, in_gear, dt_s):
     a : AdaptiveCalibration
     mass_kg, grade_sin : float
         Estimated mass (kg) and gradient (sin α).
+    speed_kmh : float
+        Measured vehicle speed, km/h.
     in_gear : bool
         ``False`` while the AMT is shifting.
     dt_s : float
         Step, s.
     """
-    target = offset_kmh(a, mass_kg, grade_sin)
+    if speed_kmh > a.enable_speed_kmh:
+        state[S_DRIVEN] += dt_s
+    target = offset_kmh(a, mass_kg, grade_sin) if state[S_DRIVEN] >= a.enable_delay_s else 0.0
     state[S_TARGET] = target
     if not in_gear:
         state[S_SINCE_SHIFT] = 0.0

@@ -31,7 +31,10 @@ filtered noise), has stayed below ``MEST_ConvStd`` and the update has been activ
 ``MEST_MinActive_s``. Updates are frozen (the filters keep running) during shifts and torque
 interruption, braking, standstill and low speed, low torque, and for ``MEST_Settle_s`` after
 any of them. Until the relative standard deviation falls below ``MEST_OutputStd`` the output
-keeps its previous value (the initial estimate at first). A standstill longer than ``MEST_Relearn_s`` (loading) re-opens the estimate.
+keeps its previous value (the initial estimate at first), and so it does while the relative
+std is more than 1.5 times the best reached so far (an estimate that drifted, confounded by a
+gradient ramp, stays away from the TCU); updates also pause while the gradient estimate ramps
+faster than ``MEST_MaxGradeRate_ps``. A standstill longer than ``MEST_Relearn_s`` (loading) re-opens the estimate.
 """
 
 from __future__ import annotations
@@ -43,8 +46,9 @@ M_REF_KG = 10_000.0
 
 # local state layout
 (M_HV1, M_HV2, M_HF1, M_HF2, M_TH1, M_TH2, M_P11, M_P12, M_P22, M_S2, M_VALID_T, M_ACTIVE_T, M_CONV,
- M_CONV_T, M_LAM, M_MASS, M_PRIMED, M_ACC, M_E, M_REL, M_STILL_T, M_CLOCK, M_BELOW_T) = range(23)
-MASS_STATE_SIZE = 24
+ M_CONV_T, M_LAM, M_MASS, M_PRIMED, M_ACC, M_E, M_REL, M_STILL_T, M_CLOCK, M_BELOW_T, M_MINREL,
+ M_HU1, M_HU2, M_VS) = range(27)
+MASS_STATE_SIZE = 28
 
 
 @njit(cache=True)
@@ -58,6 +62,7 @@ def mass_init(s, cal):
     s[M_LAM] = cal.lambda_max
     s[M_S2] = cal.noise_acc_mps2 ** 2
     s[M_REL] = 1e3
+    s[M_MINREL] = 1e3
 
 
 @njit(cache=True)
@@ -71,7 +76,7 @@ def _reset_cov(s, cal):
 
 
 @njit(cache=True)
-def mass_step(s, cal, v_mps, fnet_n, valid, standstill, dt_s):
+def mass_step(s, cal, v_mps, fnet_n, valid, standstill, reset, dt_s):
     """One update from the aligned speed sample and net force; returns the mass estimate, kg.
 
     Parameters
@@ -88,24 +93,12 @@ def mass_step(s, cal, v_mps, fnet_n, valid, standstill, dt_s):
         The enable conditions hold for this sample (in gear, no brake, moving, torque).
     standstill : bool
         The vehicle stands (for the re-learn timer).
+    reset : bool
+        Standstill, creeping or braking: the regression filters restart when it ends.
     dt_s : float
         Step, s.
     """
     s[M_CLOCK] += dt_s
-    a = dt_s / (cal.filter_s + dt_s)
-    if s[M_PRIMED] == 0.0:
-        s[M_HV1] = v_mps
-        s[M_HV2] = v_mps
-        s[M_HF1] = fnet_n
-        s[M_HF2] = fnet_n
-        s[M_PRIMED] = 1.0
-    hv2_old = s[M_HV2]
-    s[M_HV1] += a * (v_mps - s[M_HV1])
-    s[M_HV2] += a * (s[M_HV1] - s[M_HV2])
-    s[M_HF1] += a * (fnet_n - s[M_HF1])
-    s[M_HF2] += a * (s[M_HF1] - s[M_HF2])
-    acc = (s[M_HV2] - hv2_old) / dt_s
-    s[M_ACC] = acc
     # re-learn after a long standstill (the load may have changed)
     if standstill:
         s[M_STILL_T] += dt_s
@@ -114,9 +107,37 @@ def mass_step(s, cal, v_mps, fnet_n, valid, standstill, dt_s):
             s[M_ACTIVE_T] = 0.0
             s[M_BELOW_T] = 0.0
             s[M_REL] = 1e3
+            s[M_MINREL] = 1e3
             _reset_cov(s, cal)
     else:
         s[M_STILL_T] = 0.0
+    if reset:
+        # standstill or braking (unknown holding / brake force): the filters restart from zero on
+        # the increments once it ends, so none of it leaks into the regression; the road load's
+        # filtered regressor is then the filter's own step response (exact from the first sample).
+        # Shifts need no restart: the force is known through them (zero in neutral).
+        s[M_HV1] = 0.0
+        s[M_HV2] = 0.0
+        s[M_HF1] = 0.0
+        s[M_HF2] = 0.0
+        s[M_HU1] = 0.0
+        s[M_HU2] = 0.0
+        s[M_VS] = v_mps
+        s[M_VALID_T] = 0.0
+        var = cal.noise_acc_mps2 ** 2
+        s[M_P22] = (9.81 * cal.init_grade_std_sin) ** 2 / var  # the road load may change meanwhile
+        s[M_P12] = 0.0
+        return s[M_MASS]
+    a = dt_s / (cal.filter_s + dt_s)
+    hv2_old = s[M_HV2]
+    s[M_HV1] += a * ((v_mps - s[M_VS]) - s[M_HV1])
+    s[M_HV2] += a * (s[M_HV1] - s[M_HV2])
+    s[M_HF1] += a * (fnet_n - s[M_HF1])
+    s[M_HF2] += a * (s[M_HF1] - s[M_HF2])
+    s[M_HU1] += a * (1.0 - s[M_HU1])
+    s[M_HU2] += a * (s[M_HU1] - s[M_HU2])
+    acc = (s[M_HV2] - hv2_old) / dt_s
+    s[M_ACC] = acc
     if valid:
         s[M_VALID_T] += dt_s
     else:
@@ -125,7 +146,9 @@ def mass_step(s, cal, v_mps, fnet_n, valid, standstill, dt_s):
         return s[M_MASS]
     # ---- RLS with separate forgetting factors ----
     p1 = s[M_HF2] / M_REF_KG
-    p2 = -1.0
+    p2 = -s[M_HU2]
+    var = cal.noise_acc_mps2 ** 2
+    p22_max = (9.81 * cal.init_grade_std_sin) ** 2 / var
     e = acc - (p1 * s[M_TH1] + p2 * s[M_TH2])
     r = e / cal.error_norm_mps2
     lam_m = cal.lambda_max - (cal.lambda_max - cal.lambda_min) * min(r * r, 1.0)
@@ -139,15 +162,16 @@ def mass_step(s, cal, v_mps, fnet_n, valid, standstill, dt_s):
     den = 1.0 + p1 * Pp1 + p2 * Pp2
     k1 = Pp1 / den
     k2 = Pp2 / den
-    s[M_TH1] += k1 * e
+    th1_new = s[M_TH1] + k1 * e
+    if th1_new < 0.5 * M_REF_KG / cal.mass_max_kg or th1_new > 2.0 * M_REF_KG / cal.mass_min_kg:
+        return s[M_MASS]  # an outlier that would leave the physical range: skip the sample
+    s[M_TH1] = th1_new
     s[M_TH2] += k2 * e
     P11 -= k1 * Pp1
     P12 -= k1 * Pp2
     P22 -= k2 * Pp2
     # no wind-up beyond the initial uncertainty
-    var = cal.noise_acc_mps2 ** 2
     p11_max = (M_REF_KG * cal.init_std_kg / (cal.init_mass_kg * cal.init_mass_kg)) ** 2 / var
-    p22_max = (9.81 * cal.init_grade_std_sin) ** 2 / var
     c1 = np.sqrt(p11_max / P11) if P11 > p11_max else 1.0
     c2 = np.sqrt(p22_max / P22) if P22 > p22_max else 1.0
     s[M_P11] = P11 * c1 * c1
@@ -162,9 +186,12 @@ def mass_step(s, cal, v_mps, fnet_n, valid, standstill, dt_s):
     kappa = max(1.0, 2.0 * cal.filter_s / dt_s)
     rel = np.sqrt(max(kappa * s[M_S2] * s[M_P11], 0.0)) / th1
     s[M_REL] = rel
-    if rel < cal.output_std:
+    s[M_MINREL] = min(s[M_MINREL], rel)
+    if rel < cal.output_std and rel <= 1.5 * s[M_MINREL]:
+        # output only what is about as certain as the best so far: an estimate that drifted
+        # (confounded by a gradient ramp) and grew uncertain does not reach the TCU
         s[M_MASS] = min(max(M_REF_KG / th1, cal.mass_min_kg), cal.mass_max_kg)
-    if rel < cal.conv_std:
+    if rel < cal.conv_std and rel <= 1.5 * s[M_MINREL]:
         s[M_BELOW_T] += dt_s
     else:
         s[M_BELOW_T] = 0.0

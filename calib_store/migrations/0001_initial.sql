@@ -44,6 +44,8 @@ CREATE TABLE calib_change (
     FOREIGN KEY (calibration_id, number) REFERENCES calib_version(calibration_id, number) ON DELETE CASCADE
 );
 CREATE INDEX ix_calib_change_version ON calib_change (calibration_id, number);
+-- released versions of a calibration (few rows), for the listing cache
+CREATE INDEX ix_calib_version_released ON calib_version (calibration_id, number) WHERE released_at IS NOT NULL;
 
 -- Versions are immutable: only the release stamp may be set, once.
 CREATE TRIGGER calib_version_immutable

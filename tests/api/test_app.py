@@ -61,7 +61,7 @@ def test_openapi_has_stable_operation_ids_and_examples(client):
     spec = client.get("/openapi.json").json()
     ops = {op["operationId"]: (path, method, op) for path, item in spec["paths"].items()
            for method, op in item.items()}
-    assert OPERATION_IDS <= set(ops)
+    assert set(ops) >= OPERATION_IDS
     _, _, create = ops["create_simulation"]
     examples = create["requestBody"]["content"]["application/json"]["examples"]
     assert {"hill_baseline", "hill_adaptive", "custom"} <= set(examples)

@@ -90,3 +90,35 @@ def test_healthcheck_calls_api_health_without_curl():
     assert cmd[:2] == ["python", "-c"]
     assert "http://127.0.0.1:8000/api/health" in cmd[2] and "curl" not in hc
     compile(cmd[2], "<healthcheck>", "exec")  # the one-liner is valid Python
+
+
+def test_serve_starts_uvicorn_and_the_healthcheck_passes(tmp_path):
+    """``backend.main.serve`` (what ``shiftcal serve`` calls) on a real port; the HEALTHCHECK line succeeds."""
+    import os
+    import socket
+    import subprocess
+    import sys
+    import time
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = os.environ | {"SHIFTCAL_DATABASE_URL": f"sqlite:///{tmp_path / 'db' / 'shiftcal.sqlite3'}",
+                        "SHIFTCAL_SIM_PROCESSES": "0", "SHIFTCAL_WARM_UP": "false", "SHIFTCAL_LOG_LEVEL": "warning"}
+    server = subprocess.Popen([sys.executable, "-c", f"from backend.main import serve; serve('127.0.0.1', {port})"],
+                              cwd=REPO, env=env)
+    (hc,) = [args for word, args in instructions() if word == "HEALTHCHECK"]
+    check = exec_form(hc[hc.index("CMD") + 3:].strip())[2].replace("127.0.0.1:8000", f"127.0.0.1:{port}")
+    try:
+        deadline = time.monotonic() + 60
+        while True:
+            done = subprocess.run([sys.executable, "-c", check], capture_output=True, timeout=30)
+            if done.returncode == 0:
+                break
+            assert server.poll() is None, "server exited"
+            assert time.monotonic() < deadline, done.stderr.decode()[-500:]
+            time.sleep(0.3)
+        assert (tmp_path / "db" / "shiftcal.sqlite3").is_file()  # created on first start
+    finally:
+        server.terminate()
+        server.wait(timeout=20)

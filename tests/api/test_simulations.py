@@ -112,6 +112,7 @@ BAD_CUSTOM = [
     ({"pedal": {"t_s": [0], "pedal_pct": [120]}}, "scenario.pedal.pedal_pct.0"),
     ({"pedal": {"t_s": [0, 1], "pedal_pct": [10]}}, "scenario.pedal"),
     ({"duration_s": 3600, "dt_s": 0.001}, "scenario"),  # 3.6 million steps
+    ({"duration_s": 0.001, "dt_s": 0.01}, "scenario"),  # not a single step
 ]
 
 

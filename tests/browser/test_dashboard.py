@@ -21,24 +21,7 @@ CAL = "paper-default"
 FIRST_RENDER_GOAL_MS = 1000.0
 COMPARE_GOAL_MS = 1000.0
 
-# A map to import into a test calibration: paper-default's only map is the derived FZY_OffsetMap.
-MAP_DCM = """KONSERVIERUNG_FORMAT 2.0
-
-KENNFELD TST_TorqueLimit_Nm 4 3
-   LANGNAME "test map: motor torque limit over speed and gear"
-   FUNKTION Test
-   EINHEIT_X "rpm"
-   EINHEIT_Y "-"
-   EINHEIT_W "Nm"
-   ST/X   0.0   1000.0   2000.0   3000.0
-   ST/Y   1.0
-   WERT   580.0   560.0   520.0   450.0
-   ST/Y   2.0
-   WERT   570.0   550.0   510.0   440.0
-   ST/Y   3.0
-   WERT   560.0   540.0   500.0   430.0
-END
-"""
+MAP = "GEST_DaccComp_mps2"  # the gradient estimator's Δa compensation map (estimated mass × acc0)
 
 
 def head(api, name=CAL) -> int:
@@ -55,17 +38,30 @@ def dataset(api, name, n) -> dict:
 
 @pytest.fixture(scope="module")
 def map_cal(api):
-    """A calibration copied from paper-default with an editable map imported from a DCM file."""
+    """A copy of paper-default, so that the map edits of these tests leave paper-default alone."""
     name = "browser-map"
     r = api.post("/api/calibrations", json={"name": name, "from_calibration": CAL, "author": "pytest",
                                             "message": "copy for the browser test"})
     assert r.status_code in (201, 409), r.text
-    r = api.post(f"/api/calibrations/{name}/import", files={"file": ("map.dcm", MAP_DCM.encode(), "text/plain")},
-                 data={"author": "pytest", "message": "import a test map"})
-    assert r.status_code == 201, r.text
-    ds = dataset(api, name, head(api, name))["dataset"]
-    assert ds["parameters"]["TST_TorqueLimit_Nm"]["kind"] == "map"
+    p = dataset(api, name, head(api, name))["dataset"]["parameters"][MAP]
+    assert p["kind"] == "map" and not p["derived"]
     return name
+
+
+def num(text: str) -> float:
+    return float(text.replace("−", "-"))
+
+
+def draw_surface(page):
+    """The map's 3-D surface: drawn at once with a GPU, on request with software WebGL (as here)."""
+    btn = page.locator('[data-testid="draw-surface"]')
+    page.wait_for_function("""() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
+        return d.data !== undefined || !!d.querySelector('[data-testid="draw-surface"]'); }""")
+    if btn.count():
+        btn.click()
+    page.wait_for_function("""() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
+        return d.data !== undefined && d.data[0].type === 'surface'; }""", timeout=30_000)
+    page.wait_for_timeout(200)
 
 
 def cell(page, key):
@@ -165,39 +161,43 @@ def test_table_editor_keyboard_paste_ops_undo(page, api, artifacts):
 def test_edit_map_cell_and_save(page, api, map_cal, artifacts):
     """Edit one cell of a map, save a version with a message; the server stores exactly that change."""
     n = head(api, map_cal)
-    page.goto(f"/#/edit/{map_cal}/{n}?param=TST_TorqueLimit_Nm")
+    old = dataset(api, map_cal, n)["dataset"]["parameters"][MAP]["values"]
+    new_value = round(old[1][2] + 0.05, 4)
+    page.goto(f"/#/edit/{map_cal}/{n}?param={MAP}")
     wait_ready(page, "edit")
     page.wait_for_function("document.querySelector('[data-testid=\"param-plot\"]').data !== undefined")
     c = cell(page, "v:1,2")
-    assert c.inner_text() == "510"
+    assert num(c.inner_text()) == pytest.approx(old[1][2], rel=1e-4, abs=1e-6)
     c.click()
-    page.keyboard.type("505")
+    page.keyboard.type(str(new_value))
     page.keyboard.press("Enter")
     assert "changed" in c.get_attribute("class")
+    assert "changed" not in cell(page, "v:1,1").get_attribute("class")
     assert "cursor" in cell(page, "v:2,2").get_attribute("class")  # Enter moved down
     z = page.evaluate("document.querySelector('[data-testid=\"param-plot\"]').data[0].z")
-    assert z[1][2] == 505
+    assert z[1][2] == new_value
+    draw_surface(page)
     shot(page, artifacts, "03-editor-map")
     page.locator('[data-testid="save-version"]').click()
-    page.fill("#save-message", "lower the torque limit in 2nd at 2000 rpm")
+    page.fill("#save-message", "more Δa compensation at this mass")
     page.locator('[data-testid="confirm-save"]').click()
     page.wait_for_function(f"location.hash.startsWith('#/edit/{map_cal}/{n + 1}')")
     wait_ready(page, "edit")
     assert head(api, map_cal) == n + 1
     v = dataset(api, map_cal, n + 1)
-    assert v["message"] == "lower the torque limit in 2nd at 2000 rpm"
+    assert v["message"] == "more Δa compensation at this mass"
     assert v["parent"] == n
-    new = v["dataset"]["parameters"]["TST_TorqueLimit_Nm"]["values"]
-    old = dataset(api, map_cal, n)["dataset"]["parameters"]["TST_TorqueLimit_Nm"]["values"]
-    diffs = [(i, j) for i in range(3) for j in range(4) if new[i][j] != old[i][j]]
-    assert diffs == [(1, 2)] and new[1][2] == 505
+    new = v["dataset"]["parameters"][MAP]["values"]
+    diffs = [(i, j) for i in range(len(old)) for j in range(len(old[0])) if new[i][j] != old[i][j]]
+    assert diffs == [(1, 2)] and new[1][2] == new_value
     # the diff view shows the changed cell old → new
     page.goto(f"/#/calibrations/{map_cal}?from={n}&to={n + 1}")
     wait_ready(page, "calibrations")
-    d = page.locator('[data-testid="diff-param-TST_TorqueLimit_Nm"] td.diffcell')
+    d = page.locator(f'[data-testid="diff-param-{MAP}"] td.diffcell')
     d.first.wait_for()
     assert d.count() == 1
-    assert re.sub(r"\s+", " ", d.inner_text()) == "510 → 505"
+    o, nw = re.sub(r"\s+", " ", d.inner_text()).split(" → ")
+    assert num(o) == pytest.approx(old[1][2], rel=1e-4) and num(nw) == pytest.approx(new_value, rel=1e-4)
     shot(page, artifacts, "04-calibrations-diff")
     # release the new version: it becomes the reference
     page.locator(f'[data-testid="release-v{n + 1}"]').click()
@@ -237,34 +237,37 @@ def test_stale_base_offers_rebase(page, api, console, map_cal):
     """Saving on an old base gets 409; the dialog lists what changed and rebases the edit onto the head."""
     console.allow(r"status of 409")
     n = head(api, map_cal)
-    # someone else saves a new version meanwhile (through the API)
-    cur = dataset(api, map_cal, n)["dataset"]["parameters"]["TST_TorqueLimit_Nm"]
-    vals = [row[:] for row in cur["values"]]
-    vals[0][0] = vals[0][0] - 1
-    page.goto(f"/#/edit/{map_cal}/{n}?param=TST_TorqueLimit_Nm")
+    cur = dataset(api, map_cal, n)["dataset"]["parameters"][MAP]["values"]
+    theirs = [row[:] for row in cur]
+    theirs[0][0] = round(cur[0][0] - 0.02, 4)
+    mine = round(cur[2][3] + 0.03, 4)
+    page.goto(f"/#/edit/{map_cal}/{n}?param={MAP}")
     wait_ready(page, "edit")
+    # a colleague saves a new version meanwhile (through the API)
     r = api.post(f"/api/calibrations/{map_cal}/versions", json={"base_version": n, "author": "colleague",
-                                                                  "message": "concurrent edit", "changes": {"TST_TorqueLimit_Nm": {"values": vals}}})
+                                                                  "message": "concurrent edit", "changes": {MAP: {"values": theirs}}})
     assert r.status_code == 201, r.text
     cell(page, "v:2,3").click()
-    page.keyboard.type("425")
+    page.keyboard.type(str(mine))
     page.keyboard.press("Enter")
     page.locator('[data-testid="save-version"]').click()
     page.fill("#save-message", "my edit")
     page.locator('[data-testid="confirm-save"]').click()
     dlg = page.locator("dialog.modal")
     dlg.wait_for()
-    assert "TST_TorqueLimit_Nm" in dlg.inner_text()
+    assert MAP in dlg.inner_text() and "you edited it too" in dlg.inner_text()
     page.locator('[data-testid="confirm-rebase"]').click()
-    page.wait_for_selector("h1:has-text('base v%d')" % (n + 1))
-    assert cell(page, "v:0,0").inner_text() == str(int(vals[0][0])) or float(cell(page, "v:0,0").inner_text()) == vals[0][0]
-    assert cell(page, "v:2,3").inner_text() == "425"
+    page.wait_for_selector(f"h1:has-text('base v{n + 1}')")
+    assert num(cell(page, "v:0,0").inner_text()) == pytest.approx(theirs[0][0], rel=1e-4)
+    assert num(cell(page, "v:2,3").inner_text()) == pytest.approx(mine, rel=1e-4)
+    assert "changed" in cell(page, "v:2,3").get_attribute("class")
+    assert "changed" not in cell(page, "v:0,0").get_attribute("class")
     page.locator('[data-testid="save-version"]').click()
     page.fill("#save-message", "my edit, rebased")
     page.locator('[data-testid="confirm-save"]').click()
     page.wait_for_function(f"location.hash.startsWith('#/edit/{map_cal}/{n + 2}')")
-    new = dataset(api, map_cal, n + 2)["dataset"]["parameters"]["TST_TorqueLimit_Nm"]["values"]
-    assert new[0][0] == vals[0][0] and new[2][3] == 425
+    new = dataset(api, map_cal, n + 2)["dataset"]["parameters"][MAP]["values"]
+    assert new[0][0] == theirs[0][0] and new[2][3] == mine
 
 
 def test_fuzzy_editor_preview_and_save(page, api, artifacts):
@@ -391,7 +394,9 @@ def test_sweep_progress_and_heatmaps(page, api, artifacts):
     page.fill('[data-testid="sweep-grades"]', "5, 10")
     page.locator('[data-testid="sweep-launch"]').click()
     page.wait_for_selector('[data-testid="sweep-progress"]')
-    page.wait_for_selector('[data-testid="sweep-map-adaptive"]', timeout=150_000)
+    page.wait_for_selector('[data-testid="sweep-map-adaptive"], [data-testid="sweep-failed"]', timeout=150_000)
+    failed = page.locator('[data-testid="sweep-failed"]')
+    assert failed.count() == 0, f"the server reported the sweep as failed: {failed.inner_text()}"
     page.wait_for_selector('[data-testid="sweep-map-baseline"]')
     assert page.locator('[data-testid="sweep-progress"]').get_attribute("aria-valuenow") == "100"
     assert page.locator('[data-testid="sweep-progress-label"]').inner_text() == "8 / 8"
@@ -443,5 +448,5 @@ def test_no_console_errors_on_any_page(page, api, artifacts, page_module_runs):
     shot(page, artifacts, "12-sweeps-empty")
     page.goto(f"/#/edit/{CAL}/{n}?param=FZY_OffsetMap")
     wait_ready(page, "edit")
-    page.wait_for_function("document.querySelector('[data-testid=\"param-plot-3d\"]').data !== undefined")
+    draw_surface(page)
     shot(page, artifacts, "13-editor-derived-map")

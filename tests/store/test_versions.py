@@ -404,3 +404,40 @@ def test_concurrent_init_db_applies_each_migration_once(tmp_path):
     assert schema_version(engines[0]) == n
     for e in engines:
         e.dispose()
+
+
+def test_listing_follows_writes_releases_and_deletes(store, dataset):
+    """Listing keeps the versions it has seen; it must still show every later change exactly."""
+    assert [v.number for v in list_versions(store, "cal")] == [1]
+    create_version(store, "cal", base_version=1, author="b", message="2", changes={"VEH_Mass0_kg": {"values": 7e3}})
+    create_version(store, "cal", base_version=2, author="b", message="3", changes={"VEH_Mass0_kg": {"values": 8e3}})
+    listed = list_versions(store, "cal")
+    assert [(v.number, v.parent, v.message, v.released) for v in listed] == [
+        (1, None, "initial", False), (2, 1, "2", False), (3, 2, "3", False)]
+    release_version(store, "cal", 2)
+    assert [v.released for v in list_versions(store, "cal")] == [False, True, False]
+    old3 = list_versions(store, "cal")[2]
+    delete_version(store, "cal", 3)
+    assert [v.number for v in list_versions(store, "cal")] == [1, 2]
+    create_version(store, "cal", base_version=2, author="c", message="new 3",
+                   changes={"VEH_Mass0_kg": {"values": 9e3}})
+    new3 = list_versions(store, "cal")[2]
+    assert (new3.message, new3.author) == ("new 3", "c") and new3.content_hash != old3.content_hash
+    assert new3.content_hash == get_version(store, "cal", 3)[0].content_hash
+    assert [v.number for v in list_versions(store, "cal", newest_first=True, limit=2)] == [3, 2]
+    assert [v.number for v in list_versions(store, "cal", offset=1, limit=1)] == [2]
+    with pytest.raises(Exception):  # noqa: B017 - shared objects are frozen
+        new3.message = "x"
+
+
+def test_listing_does_not_leak_between_databases(dataset):
+    engines = [make_engine("sqlite://") for _ in range(2)]
+    for k, e in enumerate(engines):
+        init_db(e)
+        with Session(e) as s:
+            create_calibration(s, "cal", author=f"db{k}", dataset=dataset)
+            assert [v.author for v in list_versions(s, "cal")] == [f"db{k}"]
+    with Session(engines[0]) as s:
+        assert [v.author for v in list_versions(s, "cal")] == ["db0"]
+    for e in engines:
+        e.dispose()

@@ -274,6 +274,7 @@ export class TableEditor {
       this.tds.push(rowTds);
     }
     table.append(tbody);
+    this.wrap.classList.toggle('big', rows * cols > 400);
     this.wrap.append(table);
     this.refresh();
   }
@@ -591,8 +592,22 @@ export class TableEditor {
     this.cursor = { r, c };
     if (extend) { this.sel.r1 = r; this.sel.c1 = c; } else this.sel = { r0: r, c0: c, r1: r, c1: c };
     this.refreshSelection();
-    const td = this.tds[r][c];
-    if (td && td.scrollIntoView) td.scrollIntoView({ block: 'nearest', inline: 'nearest' });
+    this.ensureVisible(this.tds[r][c]);
+  }
+
+  /** Scrolls the grid (not the page) so that `td` is visible beside the sticky axis row and column. */
+  ensureVisible(td) {
+    if (!td) return;
+    const w = this.wrap;
+    const wr = w.getBoundingClientRect();
+    const r = td.getBoundingClientRect();
+    const first = this.tds[0] && this.tds[0][0];
+    const stickTop = this.p.kind === 'scalar' || !first ? 0 : first.getBoundingClientRect().height;
+    const stickLeft = !first ? 0 : first.getBoundingClientRect().width;
+    if (r.top < wr.top + stickTop) w.scrollTop -= wr.top + stickTop - r.top;
+    else if (r.bottom > wr.bottom - 12) w.scrollTop += r.bottom - wr.bottom + 12;
+    if (r.left < wr.left + stickLeft) w.scrollLeft -= wr.left + stickLeft - r.left;
+    else if (r.right > wr.right - 12) w.scrollLeft += r.right - wr.right + 12;
   }
 
   selectAllValues() {

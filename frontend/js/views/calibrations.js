@@ -18,7 +18,7 @@ export function exportLinks(name, n) {
 export async function render(root, route) {
   const selected = route.args[0] || null;
   const page = el('div.row');
-  const left = el('div.col', { style: { flex: '0 0 470px' } });
+  const left = el('div.col', { style: { flex: '0 0 520px' } });
   const right = el('div.col');
   page.append(left, right);
   root.append(page);
@@ -57,12 +57,12 @@ function renderList(panel, cals, selected) {
       'data-testid': `cal-row-${c.name}`,
       onclick: () => navigate('calibrations', [c.name]),
     },
-    el('td', el('a', { href: href('calibrations', [c.name]) }, el('b.mono', c.name)),
-      c.description ? el('div.muted.small', c.description) : null),
+    el('td', el('a.nowrap', { href: href('calibrations', [c.name]) }, el('b.mono', c.name)),
+      c.description ? el('div.muted.small.ellipsis', { title: c.description }, c.description) : null),
     el('td.num', `v${c.head_version}`),
     el('td.num', c.reference_version !== null && c.reference_version !== undefined
       ? el('span.badge.ok', `v${c.reference_version}`) : el('span.muted', '–')),
-    el('td', c.last_author || '–', el('div.muted.small', c.last_message || '')),
+    el('td', c.last_author || '–', el('div.muted.small.ellipsis', { title: c.last_message || '' }, c.last_message || '')),
     el('td.nowrap.small', fmtDate(c.updated_at)),
     el('td.nowrap', el('a.btn.small', { href: href('edit', [c.name, c.head_version]), onclick: (e) => e.stopPropagation(),
       'aria-label': `Edit ${c.name} head version` }, 'Edit')));

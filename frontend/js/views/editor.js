@@ -3,7 +3,7 @@ import { api } from '../api.js';
 import { href, navigate } from '../router.js';
 import { el, clear, field, fmtNum, fmtDate, toast, errorBox, spinner, deepCopy, getAuthor, modal } from '../util.js';
 import { TableEditor, changedKeys, cellInfo, getCell, gridShape, HEAT_CSS } from '../components/table-editor.js';
-import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE } from '../components/plots.js';
+import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE, webglInfo } from '../components/plots.js';
 
 const KIND_LABEL = { scalar: 'scal', array: 'arr', curve: 'curve', map: 'map' };
 const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
@@ -52,6 +52,7 @@ class EditorView {
   }
 
   destroy() {
+    clearTimeout(this.surfaceTimer);
     this.editor.destroy();
     purge(this.plotA); purge(this.plotB);
     window.removeEventListener('beforeunload', this.onUnload);
@@ -82,8 +83,8 @@ class EditorView {
       opBtn('interp', 'Interpolate', 'Linear (1-D) or bilinear (2-D) interpolation between the corners of the selection'),
       el('span.sep'), this.revertBtn);
     this.gridHost = el('div');
-    this.plotA = el('div.plot', { 'data-testid': 'param-plot', style: { height: '300px' } });
-    this.plotB = el('div.plot', { 'data-testid': 'param-plot-3d', style: { height: '300px' } });
+    this.plotA = el('div.plot', { 'data-testid': 'param-plot', style: { height: '280px' } });
+    this.plotB = el('div.plot', { 'data-testid': 'param-plot-3d', style: { height: '270px', minHeight: '120px' } });
     this.history = el('div.small');
     const center = el('section.panel', { 'aria-label': 'Table editor' }, this.header, this.meta, toolbar, this.problemBox, this.gridHost,
       el('div.row', { style: { marginTop: '6px', alignItems: 'center' } },
@@ -111,11 +112,11 @@ class EditorView {
   renderHeader() {
     clear(this.header);
     const mods = this.modifiedNames().length;
-    this.header.append(el('h1.nowrap', { style: { margin: 0 } }, el('span.mono', this.name), ` · base v${this.baseVersion}`),
+    this.header.append(el('h1.nowrap', { style: { margin: 0, fontSize: '15px' } }, el('span.mono', this.name), ` · base v${this.baseVersion}`),
       this.baseVersion < this.headVersion ? el('span.badge.warn', { title: 'saving will need a rebase' }, `head is v${this.headVersion}`) : el('span.badge.info', 'head'),
       el('span.spacer'),
-      el('a.btn', { href: href('fuzzy', [this.name, this.baseVersion]) }, 'Fuzzy editor'),
-      el('a.btn', { href: href('calibrations', [this.name]) }, 'History'),
+      el('a.btn.small', { href: href('fuzzy', [this.name, this.baseVersion]) }, 'Fuzzy'),
+      el('a.btn.small', { href: href('calibrations', [this.name]) }, 'History'),
       el('span.badge', { class: mods ? 'badge warn' : 'badge', 'data-testid': 'modified-count' }, `${mods} modified`),
       this.saveBtn);
     this.saveBtn.disabled = mods === 0;
@@ -231,18 +232,16 @@ class EditorView {
         }));
         this.plotB.style.display = 'none';
         purge(this.plotB);
+        this.surfaceKey = undefined;
       } else if (p.kind === 'map') {
         const titleX = `${p.x_label || 'x'} [${p.unit_x || ''}]`;
         const titleY = `${p.y_label || 'y'} [${p.unit_y || ''}]`;
-        await react(this.plotA, [{ type: 'heatmap', x: p.x, y: p.y, z: p.values, colorscale: HEAT_SCALE,
+        await react(this.plotA, [{ type: 'heatmap', x: p.x, y: p.y, z: p.values, colorscale: HEAT_SCALE, zsmooth: false,
           colorbar: { thickness: 10, title: { text: p.unit || '' } }, hovertemplate: 'x %{x}<br>y %{y}<br>%{z}<extra></extra>' }],
-        baseLayout({ title: { text: `${this.current} — heat map`, font: { size: 12 } },
+        baseLayout({ title: { text: `${this.current} — heat map`, font: { size: 12 } }, margin: { l: 55, r: 10, t: 28, b: 44 },
           xaxis: { ...ax, title: { text: titleX } }, yaxis: { ...ax, title: { text: titleY } } }));
         this.plotB.style.display = '';
-        await react(this.plotB, [{ type: 'surface', x: p.x, y: p.y, z: p.values, colorscale: HEAT_SCALE, showscale: false }],
-          baseLayout({ title: { text: '3-D surface', font: { size: 12 } }, margin: { l: 0, r: 0, t: 26, b: 0 },
-            scene: { xaxis: { title: { text: p.x_label || 'x' }, color: '#9aa4ae' }, yaxis: { title: { text: p.y_label || 'y' }, color: '#9aa4ae' },
-              zaxis: { title: { text: p.unit || '' }, color: '#9aa4ae' }, camera: { eye: { x: 1.6, y: -1.6, z: 0.9 } } } }));
+        this.scheduleSurface(p);
       } else {
         purge(this.plotA); purge(this.plotB);
         clear(this.plotA);
@@ -252,6 +251,33 @@ class EditorView {
     } catch (e) {
       console.warn('plot failed', e);
     }
+  }
+
+  /** The 3-D surface is costly (WebGL): drawn after the heat map, at most every 300 ms while editing. */
+  scheduleSurface(p) {
+    clearTimeout(this.surfaceTimer);
+    if (webglInfo().software && !this.surfaceOn) {
+      // software WebGL (no GPU): a 3-D scene costs about a second per draw, so it is drawn on request
+      purge(this.plotB);
+      this.surfaceKey = undefined;
+      clear(this.plotB);
+      this.plotB.append(el('div.infobox.small', { style: { margin: '20px' } }, 'No GPU: the 3-D surface is drawn on request. ',
+        el('button.btn.small', { type: 'button', 'data-testid': 'draw-surface', onclick: () => { this.surfaceOn = true; this.scheduleSurface(this.work[this.current]); } }, 'Draw 3-D surface')));
+      return;
+    }
+    const key = `${this.current}|${JSON.stringify([p.x, p.y, p.values])}`;
+    if (key === this.surfaceKey) return;
+    this.surfaceTimer = setTimeout(async () => {
+      if (this.work[this.current] !== p) return;
+      if (this.plotB.querySelector('.infobox')) { purge(this.plotB); clear(this.plotB); }
+      this.surfaceKey = key;
+      try {
+        await react(this.plotB, [{ type: 'surface', x: p.x, y: p.y, z: p.values, colorscale: HEAT_SCALE, showscale: false }],
+          baseLayout({ title: { text: '3-D surface', font: { size: 12 } }, margin: { l: 0, r: 0, t: 26, b: 0 },
+            scene: { xaxis: { title: { text: p.x_label || 'x' }, color: '#9aa4ae' }, yaxis: { title: { text: p.y_label || 'y' }, color: '#9aa4ae' },
+              zaxis: { title: { text: p.unit || '' }, color: '#9aa4ae' }, camera: { eye: { x: 1.6, y: -1.6, z: 0.9 } } } }));
+      } catch (e) { console.warn('surface plot failed', e); }
+    }, this.surfaceKey === undefined ? 60 : (webglInfo().software ? 700 : 250));
   }
 
   async loadHistory(n) {

@@ -3,7 +3,7 @@
 import { api } from '../api.js';
 import { href, navigate } from '../router.js';
 import { el, clear, fmtNum, toast, errorBox, spinner, deepCopy, getAuthor, modal, field, linspace, extent } from '../util.js';
-import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE } from '../components/plots.js';
+import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE, webglInfo } from '../components/plots.js';
 import { trimf, surface, checkVariable } from '../fuzzy.js';
 
 const OFFSET_MAP = 'FZY_OffsetMap';
@@ -61,9 +61,14 @@ class FuzzyView {
     this.previewPlot = el('div.plot', { style: { height: '330px' }, 'data-testid': 'fuzzy-preview' });
     this.storedPlot = el('div.plot', { style: { height: '250px' }, 'data-testid': 'fuzzy-stored' });
     this.previewInfo = el('div.small.muted', { 'data-testid': 'fuzzy-preview-info' });
+    // a 3-D scene costs about a second per draw on software WebGL: contour map by default there
+    this.previewMode = el('select', { id: 'fuzzy-preview-mode', 'aria-label': 'Preview plot type',
+      onchange: () => { purge(this.previewPlot); this.plotPreview(); } },
+    [['contour', 'contour map'], ['surface', '3-D surface']].map(([v, l]) => el('option', { value: v, selected: v === (webglInfo().software ? 'contour' : 'surface') }, l)));
     right.append(this.rulesHost,
       el('section.panel', { 'aria-label': 'Offset surface preview' }, el('div.panel-head', el('h2', 'Offset surface'),
-        el('span.badge.warn', { title: 'computed in the browser from the sets and rules; the server recompiles FZY_OffsetMap on save' }, 'PREVIEW · not saved')),
+        el('span.badge.warn', { title: 'computed in the browser from the sets and rules; the server recompiles FZY_OffsetMap on save' }, 'PREVIEW · not saved'),
+        el('span.spacer'), this.previewMode),
       this.previewPlot, this.previewInfo),
       el('section.panel', { 'aria-label': 'Stored compiled map' }, el('div.panel-head', el('h2', `Stored ${OFFSET_MAP} (server, v${this.version})`)), this.storedPlot));
     this.renderAll();
@@ -179,6 +184,14 @@ class FuzzyView {
     this.previewInfo.textContent = info;
     this.previewZ = z;
     try {
+      const ax = axisStyle();
+      if (this.previewMode.value === 'contour') {
+        await react(this.previewPlot, [{ type: 'contour', x: mass, y: grade, z, colorscale: HEAT_SCALE, colorbar: { thickness: 10, title: { text: 'km/h' } },
+          contours: { coloring: 'heatmap', showlabels: true, labelfont: { size: 9, color: '#0d1117' } }, line: { width: 0.5, color: 'rgba(0,0,0,.35)' },
+          hovertemplate: 'mass %{x:.0f} kg<br>sin α %{y:.3f}<br>offset %{z:.2f} km/h<extra></extra>' }],
+        baseLayout({ margin: { l: 55, r: 10, t: 6, b: 40 }, xaxis: { ...ax, title: { text: 'mass [kg]' } }, yaxis: { ...ax, title: { text: 'gradient [sin α]' } } }));
+        return;
+      }
       await react(this.previewPlot, [{ type: 'surface', x: mass, y: grade, z, colorscale: HEAT_SCALE, colorbar: { thickness: 10, title: { text: 'km/h' } },
         contours: { z: { show: true, usecolormap: true, project: { z: true } } } }],
       baseLayout({ margin: { l: 0, r: 0, t: 6, b: 0 },

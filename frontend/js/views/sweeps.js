@@ -83,7 +83,7 @@ function follow(id, status, maps) {
     try {
       const s = await api.getSweep(id);
       setProgress(s.done, s.total);
-      if (s.status === 'failed') { status.append(el('div.errorbox', `sweep failed${s.error ? `: ${s.error}` : ''}`)); return; }
+      if (s.status === 'failed') { status.append(el('div.errorbox', { role: 'alert', 'data-testid': 'sweep-failed' }, `sweep failed${s.error ? `: ${s.error}` : ''}`)); return; }
       await drawMaps(maps, s);
     } catch (e) { status.append(errorBox(e, 'Could not load the sweep')); }
   };

@@ -1,0 +1,34 @@
+"""Property test of the whole API from its own OpenAPI schema (schemathesis 4): no 500 on any request.
+
+Bounded to about a minute: few examples per operation, and a server configured with small work limits
+(2,000 simulation steps per run, 4 runs per sweep, one sweep at a time) so that generated requests which
+are valid still finish quickly.  The sweep event stream is covered by ``test_sweeps.py`` instead (an SSE
+stream of a running sweep lasts as long as the sweep).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import schemathesis
+from hypothesis import HealthCheck, settings
+from schemathesis.checks import not_a_server_error
+
+from backend.main import create_app
+from backend.settings import Settings
+
+_TMP = tempfile.TemporaryDirectory(prefix="shiftcal-schemathesis-")
+app = create_app(Settings(
+    database_url=f"sqlite:///{Path(_TMP.name) / 'prop.sqlite3'}", warm_up=False, sim_processes=0,
+    sweep_workers=0, max_sim_steps=2000, max_sweep_runs=4, max_active_sweeps=1,
+    max_upload_bytes=200_000,
+))
+
+schema = schemathesis.openapi.from_asgi("/openapi.json", app).exclude(operation_id="sweep_events")
+
+
+@schema.parametrize()
+@settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
+def test_no_server_error(case):
+    case.call_and_validate(checks=[not_a_server_error])
