@@ -164,6 +164,27 @@ async def run_load(port: int, clients: int, seconds: float, strategy: str, same_
     return latencies, errors, time.perf_counter() - t0, timings
 
 
+def _proc_tree_cpu_s(root: int) -> dict[int, float]:
+    """CPU seconds (user + system) of ``root`` and its descendants, from /proc (Linux)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    stats: dict[int, tuple[int, float]] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        stats[int(entry.name)] = (int(fields[1]), (int(fields[11]) + int(fields[12])) / tick)
+    tree, todo = {}, [root]
+    while todo:
+        pid = todo.pop()
+        if pid in stats:
+            tree[pid] = stats[pid][1]
+            todo.extend(c for c, (ppid, _) in stats.items() if ppid == pid)
+    return tree
+
+
 def pct(values: list[float], q: float) -> float:
     return statistics.quantiles(values, n=100, method="inclusive")[q - 1] if len(values) > 1 else values[0]
 
@@ -172,7 +193,8 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--clients", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=30.0)
-    ap.add_argument("--workers", type=int, default=2, help="uvicorn worker processes")
+    ap.add_argument("--workers", type=int, default=1,
+                    help="uvicorn worker processes (each has SHIFTCAL_SIM_PROCESSES simulation workers)")
     ap.add_argument("--strategy", default="baseline", choices=["baseline", "adaptive"])
     ap.add_argument("--same-seed", action="store_true", help="post the identical request every time")
     args = ap.parse_args()
@@ -186,8 +208,15 @@ def main() -> int:
             wait_ready(base, proc, args.workers)
             # short warm-up of the request path (connections, caches), not measured
             asyncio.run(run_load(port, args.clients, 2.0, args.strategy, args.same_seed))
+            cpu0 = _proc_tree_cpu_s(proc.pid)
+            own0 = os.times()
             latencies, errors, wall, timings = asyncio.run(
                 run_load(port, args.clients, args.seconds, args.strategy, args.same_seed))
+            cpu1 = _proc_tree_cpu_s(proc.pid)
+            own1 = os.times()
+            server_cpu = sum(cpu1.get(p, 0.0) - cpu0.get(p, 0.0) for p in cpu1)
+            client_cpu = (own1.user - own0.user) + (own1.system - own0.system)
+            load1 = os.getloadavg()[0]
         finally:
             proc.terminate()
             try:
@@ -207,6 +236,12 @@ def main() -> int:
         print(f"  latency p95   {pct(ms, 95):.1f} ms")
         print(f"  latency p99   {pct(ms, 99):.1f} ms")
         print(f"  latency max   {max(ms):.1f} ms")
+    if n:
+        print(f"  CPU per request: server {server_cpu / n * 1e3:.1f} ms (all its processes), "
+              f"load generator {client_cpu / n * 1e3:.1f} ms; {os.cpu_count()} cores, "
+              f"load average {load1:.1f} at the end")
+        busy = (server_cpu + client_cpu) / (wall * (os.cpu_count() or 1))
+        print(f"  this benchmark used {100 * busy:.0f} % of the machine's CPU during the run")
     if timings:
         parts = ", ".join(f"{k} {statistics.fmean(v):.1f}" for k, v in timings.items())
         print(f"  server-side mean ms: {parts}")

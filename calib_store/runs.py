@@ -163,8 +163,7 @@ def encode_trace(trace: dict[str, np.ndarray]) -> bytes:
         delta[1:] -= bits[:-1]  # wrapping difference of the bit patterns: lossless
         diffed = lz4.block.compress(_shuffle(delta), store_size=True)
         filt, comp = ("delta", diffed) if len(diffed) < len(plain) else ("none", plain)
-        entry = {"name": name, "dtype": dtype.str.lstrip("<|="), "n": int(arr.size), "codec": "lz4",
-                 "filter": filt}
+        entry = {"name": name, "dtype": dtype.str.lstrip("<|="), "n": int(arr.size), "codec": "lz4", "filter": filt}
         twin = seen.get(comp)
         if twin is not None and twin["dtype"] == entry["dtype"] and twin["filter"] == filt:
             entry |= {"offset": twin["offset"], "size": twin["size"]}  # identical column: stored once

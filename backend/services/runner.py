@@ -19,7 +19,7 @@ import logging
 import multiprocessing
 import threading
 import time
-from concurrent.futures import Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import BrokenExecutor, Executor, ProcessPoolExecutor, ThreadPoolExecutor
 from datetime import UTC, datetime
 from importlib import metadata
 
@@ -156,18 +156,27 @@ class SimulationService:
         self.max_queued = max_queued
         self.resolver = resolver or CalibrationResolver()
         self._io = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-db")
-        self._sim: Executor
-        if processes > 0:
-            self._sim = ProcessPoolExecutor(max_workers=processes, initializer=warm_worker,
-                                            mp_context=multiprocessing.get_context("spawn"))
-        else:
-            self._sim = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-sim")
         self.processes = processes
+        self.threads = threads
+        self._sim: Executor = self._new_sim_pool()
         self._lock = threading.Lock()
         self._write_lock = threading.Lock()
         self._in_flight = 0
         self.version = package_version()
         self.simulator_state = "not started"
+
+    def _new_sim_pool(self) -> Executor:
+        if self.processes > 0:
+            return ProcessPoolExecutor(max_workers=self.processes, initializer=warm_worker,
+                                       mp_context=multiprocessing.get_context("spawn"))
+        return ThreadPoolExecutor(max_workers=max(1, self.threads), thread_name_prefix="shiftcal-sim")
+
+    def _replace_broken_pool(self, broken: Executor) -> None:
+        with self._lock:
+            if self._sim is broken:
+                log.error("a simulation worker process died; starting a new pool")
+                broken.shutdown(wait=False, cancel_futures=True)
+                self._sim = self._new_sim_pool()
 
     @property
     def in_flight(self) -> int:
@@ -192,9 +201,15 @@ class SimulationService:
             scenario, cal = await loop.run_in_executor(self._io, self.prepare, request)
             t1 = time.perf_counter()
             tcu = PickledTcu(cal.content_hash, cal.tcu_pickle()) if self.processes > 0 else cal.tcu()
-            summary, blob, sim_s = await asyncio.wrap_future(self._sim.submit(
-                simulate_and_encode, scenario, tcu, request.strategy, request.mass_kg,
-                request.seed, request.noise))
+            pool = self._sim
+            try:
+                summary, blob, sim_s = await asyncio.wrap_future(pool.submit(
+                    simulate_and_encode, scenario, tcu, request.strategy, request.mass_kg,
+                    request.seed, request.noise))
+            except BrokenExecutor as exc:
+                self._replace_broken_pool(pool)
+                raise HTTPException(503, "a simulation worker process died; retry the request",
+                                    headers={"Retry-After": "1"}) from exc
             t2 = time.perf_counter()
             info = await loop.run_in_executor(self._io, self.store, request, cal, summary, blob)
             t3 = time.perf_counter()

@@ -17,7 +17,7 @@ import os
 import queue
 import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
@@ -243,21 +243,32 @@ class SweepManager:
             }
             pending = set(futures)
             try:
-                while pending:
-                    finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                    if self._stop.is_set():
-                        raise RuntimeError("server stopped")
-                    for f in finished:
-                        results[futures[f]] = f.result()
-                        done += len(chunks[futures[f]])
-                    if finished and time.monotonic() - last_write > _PROGRESS_WRITE_S:
-                        self._update(p.job_id, done=done)
-                        last_write = time.monotonic()
+                self._drain(futures, pending, chunks, results, p)
+            except BrokenExecutor:
+                self._pool = None  # a worker died: the next sweep gets a new pool
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise RuntimeError("a sweep worker process died") from None
             finally:
                 for f in pending:
                     f.cancel()
         cells = [cell for i in range(len(chunks)) for cell in results[i]]
         self._update(p.job_id, status="done", done=total, result_json=json.dumps(cells, allow_nan=False))
+
+    def _drain(self, futures, pending, chunks, results, p: _Pending) -> None:
+        done = 0
+        last_write = 0.0
+        while pending:
+            finished, still = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+            pending.clear()
+            pending.update(still)
+            if self._stop.is_set():
+                raise RuntimeError("server stopped")
+            for f in finished:
+                results[futures[f]] = f.result()
+                done += len(chunks[futures[f]])
+            if finished and time.monotonic() - last_write > _PROGRESS_WRITE_S:
+                self._update(p.job_id, done=done)
+                last_write = time.monotonic()
 
     # ------------------------------------------------------------ lifecycle
     def fail_orphans(self) -> None:

@@ -196,7 +196,7 @@ def _cell_report(B, resid):
 
 
 def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200.0, stage1_hills: bool = True,
-            validate: bool = True, progress=None) -> AutocalResult:
+            mass_tol: float = 0.03, validate: bool = True, progress=None) -> AutocalResult:
     """Simulate the sweep and fit both gradient tables by least squares.
 
     Parameters
@@ -207,6 +207,9 @@ def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200
         The TCU calibration the runs use (default ``paper-default``); its table axes are kept.
     reg : float
         Ridge weight towards the Eq. 1 tables (in units of "samples").
+    mass_tol : float
+        Runs whose final mass estimate misses the true mass by more than this fraction are left
+        out (listed in the report's ``skipped_runs``).
     stage1_hills : bool
         Fit the compensation on the hill runs too (their known gradient's Eq. 1 share removed);
         ``False``: flat runs only, as the paper's first stage.
@@ -230,7 +233,7 @@ def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200
     if prior_comp.shape != (ay.size, mx.size) or prior_grade.shape != gx.shape:
         prior_comp = np.zeros((ay.size, mx.size))
         prior_grade = gx / G
-    flat, hill = [], []
+    flat, hill, skipped = [], [], []
     seed = spec.seed
     grades = (0.0,) + tuple(g for g in spec.grades_sin if g != 0.0)
     for g in grades:
@@ -239,6 +242,12 @@ def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200
                 tr, sig = _run(m, g, p, spec.duration_s, seed, cal)
                 seed += 1
                 k = fit_mask(tr, sig)
+                # the tables are meant for a working mass estimate: runs where the TCU's estimate
+                # missed the (simulated, known) mass by more than mass_tol are not fitted on
+                if abs(sig["mass_est_kg"][-1] - m) > mass_tol * m:
+                    skipped.append({"mass_kg": m, "grade_sin": g, "pedal_pct": p,
+                                    "mass_est_kg": round(float(sig["mass_est_kg"][-1]), 1)})
+                    continue
                 rec = (sig["mass_est_kg"][k], sig["acc0_mps2"][k], sig["dacc_mps2"][k], tr["grade_sin"][k])
                 (flat if g == 0.0 else hill).append(rec)
                 if progress:
@@ -265,6 +274,7 @@ def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200
     params = est_mod.table_parameters(comp, grade)
     report: dict[str, Any] = {
         "runs": len(flat) + len(hill),
+        "skipped_runs": skipped,
         "samples_compensation": int(da_f.size),
         "samples_grade": int(s_a.size),
         "rms_compensation_mps2": float(np.sqrt(np.mean(res1 ** 2))),

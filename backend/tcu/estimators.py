@@ -11,7 +11,7 @@ Pipeline per 10 ms step
 -----------------------
 1. *Alignment.* The network torque arrives ``MEST_TorqueDelay_s`` late. The torque received now
    acted over the interval that ends at the speed sample ``D = delay/dt`` steps ago, under the
-   gear and shift phase reported at that sample. Ring buffers of speed, gear, phase and brake
+   gear and shift phase reported at the sample that began it. Ring buffers of speed, gear, phase and brake
    pair them; all estimators run on the aligned sample (20 ms behind), the model gradient is
    extrapolated back to the present with its rate.
 2. *Force.* ``Ft = Tm·ig·ηT/rw`` (÷ηT when regenerating), 0 while the gearbox is in neutral
@@ -48,11 +48,11 @@ from backend.tcu.mass_estimator import (
     M_CONV,
     M_LAM,
     M_MINREL,
+    M_REF_KG,
     M_REL,
     M_TH1,
     M_TH2,
     MASS_STATE_SIZE,
-    M_REF_KG,
     mass_init,
     mass_step,
 )
@@ -217,18 +217,20 @@ def physical_tables(m0_kg: float = 6800.0, roll_coeff: float = 0.0041) -> tuple[
 
 
 # Auto-calibrated defaults — generated with `shiftcal autocal --print-defaults` (backend.tcu.autocal,
-# default sweep: 7 masses × 7 gradients × 3 pedal levels, seed 0, ridge 200 towards Eq. 1) on the
+# default sweep: 7 masses × 7 gradients × 3 pedal levels, seed 0, ridge 200 towards Eq. 1,
+# runs whose mass estimate missed by > 3 % left out) on the
 # paper-default calibration and pasted here. Regenerate after changing the estimator.
 _AUTOCAL_COMP = (
     (0.00000, -0.14397, -0.27278, -0.36646, -0.45774, -0.52468, -0.58684, -0.63345, -0.66312),
-    (-0.00307, 0.00261, 0.01118, 0.01636, 0.01882, 0.02119, 0.02330, 0.02839, 0.02765),
-    (-0.00310, 0.26425, 0.25250, 0.40422, 0.49150, 0.57347, 0.63483, 0.68362, 0.71994),
-    (-0.02401, 0.94647, 0.30692, 0.78755, 0.97476, 1.12226, 1.23476, 1.34969, 1.40919),
-    (0.24645, 1.44375, 0.93189, 1.58432, 1.95258, 2.20964, 2.43887, 2.66468, 2.78520),
-    (0.00000, 0.90411, 1.71258, 2.33302, 2.89359, 3.45151, 3.70357, 3.97508, 4.10731),
-    (0.00000, 1.35603, 2.56933, 3.45202, 4.31171, 4.91331, 5.51284, 5.97374, 6.26612),
+    (-0.00075, 0.00510, 0.01080, 0.01610, 0.01862, 0.02186, 0.02355, 0.02793, 0.02787),
+    (-0.00431, 0.16259, 0.29643, 0.40168, 0.49562, 0.57073, 0.63471, 0.68431, 0.71962),
+    (-0.00387, 0.33138, 0.58975, 0.78650, 0.98124, 1.11564, 1.24922, 1.34463, 1.41101),
+    (0.00009, 0.62911, 1.16892, 1.55384, 1.93580, 2.19653, 2.47447, 2.65957, 2.79338),
+    (0.00000, 0.90599, 1.71553, 2.30984, 2.88163, 3.29739, 3.67162, 3.96713, 4.17331),
+    (0.00000, 1.35603, 2.56933, 3.45222, 4.31187, 4.94150, 5.51160, 5.94676, 6.25609),
 )
-_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05107, 0.00023, 0.05100, 0.10169, 0.15510, 0.19526, 0.31596)
+_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05095, 0.00024, 0.05082, 0.10155, 0.15309, 0.20409, 0.35699)
+
 
 
 
@@ -340,8 +342,8 @@ def estimator_step(state, cal, veh, meas, dt_s):
     i0 = (k - d - 1) % RING    # speed at its start
     v1 = state[_R_V + i1]
     v0 = state[_R_V + i0]
-    gear = int(state[_R_GEAR + i1])
-    phase = int(state[_R_PHASE + i1])
+    gear = int(state[_R_GEAR + i0])    # the gear and phase reported when that interval began
+    phase = int(state[_R_PHASE + i0])
     brake = max(state[_R_BRAKE + i0], state[_R_BRAKE + i1])
     neutral = phase == PH_DISENGAGE or phase == PH_SELECT or phase == PH_SYNC
     ft = 0.0 if neutral else _wheel_force(veh, meas.torque_nm, gear)

@@ -172,8 +172,8 @@ def mass_step(s, cal, v_mps, fnet_n, valid, standstill, reset, dt_s):
     P22 -= k2 * Pp2
     # no wind-up beyond the initial uncertainty
     p11_max = (M_REF_KG * cal.init_std_kg / (cal.init_mass_kg * cal.init_mass_kg)) ** 2 / var
-    c1 = np.sqrt(p11_max / P11) if P11 > p11_max else 1.0
-    c2 = np.sqrt(p22_max / P22) if P22 > p22_max else 1.0
+    c1 = np.sqrt(p11_max / P11) if p11_max < P11 else 1.0
+    c2 = np.sqrt(p22_max / P22) if p22_max < P22 else 1.0
     s[M_P11] = P11 * c1 * c1
     s[M_P22] = P22 * c2 * c2
     s[M_P12] = P12 * c1 * c2

@@ -91,13 +91,15 @@ def measurement_log(speed_kmh, torque_nm, gear, shift_phase, pedal_pct, brake_pc
 def measurements_from_trace(trace: dict[str, np.ndarray]) -> MeasurementLog:
     """The measurement records the TCU saw during a simulated run, from its trace.
 
-    The trace records each step's state *after* the AMT moved, while the TCU decides on the state
-    before: the gear and shift phase the TCU saw at step ``k`` are the trace's at ``k - 1`` (the
-    first step: 1st gear, in gear). Speed and torque are the trace's measured columns.
+    The trace records the shift phase each step executes and the gear engaged after it; the TCU
+    reads both before the step: the gear it saw at step ``k`` is the trace's at ``k - 1`` (first
+    step: 1st gear), the phase is the trace's at ``k`` except on the step a shift starts (the TCU
+    still read "in gear"). Speed and torque are the trace's measured columns.
     """
     gear = np.asarray(trace["gear"], dtype=np.float64)
     phase = np.asarray(trace["shift_phase"], dtype=np.float64)
     gear_seen = np.concatenate(([1.0], gear[:-1]))
-    phase_seen = np.concatenate(([0.0], phase[:-1]))
+    prev = np.concatenate(([PH_IN_GEAR], phase[:-1]))
+    phase_seen = np.where((phase == PH_TORQUE_DOWN) & (prev == PH_IN_GEAR), PH_IN_GEAR, phase)
     return measurement_log(trace["speed_meas_kmh"], trace["torque_meas_nm"], gear_seen, phase_seen,
                            trace["pedal_pct"], trace["brake_pct"])

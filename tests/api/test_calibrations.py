@@ -274,3 +274,10 @@ def test_openapi_operation_ids(client):
         "export_version",
         "import_calibration",
     }
+
+
+def test_huge_version_numbers_are_rejected_not_500(client):
+    assert client.get(f"/api/calibrations/paper-default/versions/{2**70}").status_code == 422
+    r = client.get("/api/calibrations/paper-default/diff", params={"from": 2**40, "to": 1})
+    assert r.status_code == 422
+    assert client.get("/api/calibrations/paper-default/versions/2147483647").status_code == 404

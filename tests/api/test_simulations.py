@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import csv
 import io
+import time
 
 import httpx
 import numpy as np
@@ -192,14 +193,27 @@ def test_queue_full_is_503_with_retry_after(tmp_path):
     assert "queue full" in refused.json()["detail"]
 
 
-def test_simulations_in_worker_processes_match_in_process_runs():
+def test_simulations_in_worker_processes_match_and_survive_a_dead_worker():
+    import os
+    import signal
+
     with app_client(sim_processes=1) as c:
         a = post_run(c, seed=21)
         tr = trace_of(c, a["id"], "speed_kmh,gear")
-    direct = simulate(get_scenario(HILL), seed=21)
-    assert a["summary"]["metrics"] == direct.summary["metrics"]
-    np.testing.assert_allclose(tr["speed_kmh"] if "speed_kmh" in tr else tr["data"]["speed_kmh"],
-                               direct.trace["speed_kmh"], rtol=2e-7, atol=1e-6)
+        direct = simulate(get_scenario(HILL), seed=21)
+        assert a["summary"]["metrics"] == direct.summary["metrics"]
+        np.testing.assert_allclose(tr["data"]["speed_kmh"], direct.trace["speed_kmh"], rtol=2e-7, atol=1e-6)
+
+        (worker_pid,) = list(c.app.state.runner._sim._processes)
+        assert worker_pid != os.getpid()
+        pool = c.app.state.runner._sim
+        os.kill(worker_pid, signal.SIGKILL)
+        deadline = time.monotonic() + 10
+        while not pool._broken and time.monotonic() < deadline:  # the executor notices the death
+            time.sleep(0.05)
+        answers = [c.post("/api/simulations", json={"scenario": HILL, "seed": 22}) for _ in range(2)]
+        assert [r.status_code for r in answers] == [503, 201]  # the pool is replaced, the server goes on
+        assert "worker" in answers[0].json()["detail"] and answers[0].headers["retry-after"] == "1"
 
 
 # ------------------------------------------------------------------ listing

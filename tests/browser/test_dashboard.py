@@ -7,6 +7,7 @@ Screenshots of every main view land in ``tests/browser/artifacts/``.
 from __future__ import annotations
 
 import json
+import os
 import re
 import time
 
@@ -88,8 +89,11 @@ def test_dashboard_first_render(page, server, artifacts, perf, api):
     page.wait_for_function("window.__shiftcal && window.__shiftcal.firstRender !== null")
     warm = page.evaluate("window.__shiftcal.firstRender")
     nav = page.evaluate("JSON.stringify(performance.getEntriesByType('navigation')[0].toJSON())")
+    api_ms = page.evaluate("""() => performance.getEntriesByType('resource').filter((e) => e.name.includes('/api/calibrations'))
+        .map((e) => [e.name.replace(location.origin, ''), Math.round(e.duration)])""")
     perf["dashboard_first_render_ms"] = {"cold": round(cold, 1), "warm": round(warm, 1), "goal": FIRST_RENDER_GOAL_MS,
-                                         "dom_content_loaded_ms": round(json.loads(nav)["domContentLoadedEventEnd"], 1)}
+                                         "dom_content_loaded_ms": round(json.loads(nav)["domContentLoadedEventEnd"], 1),
+                                         "api_calls_warm_ms": api_ms, "load_average_1min": os.getloadavg()[0]}
     print(f"\ndashboard first render: cold {cold:.0f} ms, warm {warm:.0f} ms (goal ≤ {FIRST_RENDER_GOAL_MS:.0f} ms)")
     assert cold < 3 * FIRST_RENDER_GOAL_MS, f"first render took {cold:.0f} ms"
 
@@ -318,6 +322,7 @@ def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, pag
     assert first.get_attribute("value") == "hill-10deg" and first.is_checked()
     assert page.locator('[data-testid="mass-input"]').input_value() in ("22000", "22000.0")
     page.locator('[data-testid="strategy-both"]').check(force=True)
+    page.select_option('[data-testid="calibration-select"]', CAL)
     page.wait_for_function("document.querySelector('[data-testid=\"version-select\"]').options.length > 0")
     shot(page, artifacts, "07-run-launcher")
     page.locator('[data-testid="launch"]').click()
@@ -327,6 +332,7 @@ def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, pag
     assert len(ids) == 2
     runs = {r["id"]: r for r in (api.get(f"/api/simulations/{i}").json() for i in ids)}
     assert sorted(r["strategy"] for r in runs.values()) == ["adaptive", "baseline"]
+    assert all(r["scenario"] == "hill-10deg" and r["calibration"] == CAL and r["mass_kg"] == 22000 for r in runs.values())
     page.wait_for_selector(f'[data-testid="runs-table"] tr[data-run="{ids[0]}"]')
     shot(page, artifacts, "08-runs")
     page_module_runs["ids"] = ids
@@ -377,7 +383,9 @@ def test_compare_three_runs_render_time(page, api, perf, page_module_runs, artif
     assert f["samples"] >= 6000 and f["runs"] == 3
     perf["compare_three_runs_ms"] = {"total": round(f["total_ms"], 1), "fetch": round(f["fetch_ms"], 1),
                                      "draw": round(f["draw_ms"], 1), "first_visit_total": round(figures[0]["total_ms"], 1),
-                                     "samples_per_run": f["samples"], "traces": f["traces"], "goal": COMPARE_GOAL_MS}
+                                     "samples_per_run": f["samples"], "traces": f["traces"], "trace_type": f.get("trace_type"),
+                                     "webgl_renderer": f.get("webgl_renderer"), "goal": COMPARE_GOAL_MS,
+                                     "load_average_1min": os.getloadavg()[0]}
     print(f"\ncompare view, 3 runs × {f['samples']} samples, {f['traces']} traces: total {f['total_ms']:.0f} ms "
           f"(fetch {f['fetch_ms']:.0f} ms, draw {f['draw_ms']:.0f} ms; first visit {figures[0]['total_ms']:.0f} ms; goal ≤ {COMPARE_GOAL_MS:.0f} ms)")
     page.evaluate(f"location.hash = '#/compare?runs={','.join(map(str, ids))}'")

@@ -53,8 +53,9 @@ def test_round_trip_of_the_default(paper, fmt):
     content, _, filename = export_version(paper, "paper-default", 1, fmt)
     if fmt == "cdfx":
         assert etree.DTD(str(REFERENCE / "cdf_v2.0.0.sl.dtd")).validate(etree.fromstring(content))
-    info, report = import_file(paper, "paper-default", filename, content, author="t", base_version=1,
-                               derive=with_compiled_offset_map)
+    info, report = import_file(
+        paper, "paper-default", filename, content, author="t", base_version=1, derive=with_compiled_offset_map
+    )
     assert report.skipped == []
     assert get_version(paper, "paper-default", info.number)[0].content_hash == info1.content_hash
 
@@ -66,8 +67,9 @@ def test_fuzzy_edit_recompiled_by_the_tcu_compiler(paper):
     fz = ds.fuzzy.model_copy(deep=True)
     fz.rules[0][0] = "VB"
     vb = next(s for s in fz.offset.sets if s.name == "VB")
-    v = create_version(paper, "paper-default", base_version=1, author="t", message="fz", fuzzy=fz,
-                       derive=with_compiled_offset_map)
+    v = create_version(
+        paper, "paper-default", base_version=1, author="t", message="fz", fuzzy=fz, derive=with_compiled_offset_map
+    )
     old = ds.parameters["FZY_OffsetMap"]
     new = get_version(paper, "paper-default", v.number)[1].parameters["FZY_OffsetMap"]
     assert (new.x[0], new.y[0]) == (fz.mass.universe[0], fz.grade.universe[0])
@@ -85,8 +87,7 @@ def test_compiler_refusal_becomes_a_problem(paper):
         s.a, s.b, s.c = lo, lo, lo + (hi - lo) * 0.1
     before = list_versions(paper, "paper-default")
     with pytest.raises(ValidationFailed) as exc:
-        create_version(paper, "paper-default", base_version=1, author="t", fuzzy=fz,
-                       derive=with_compiled_offset_map)
+        create_version(paper, "paper-default", base_version=1, author="t", fuzzy=fz, derive=with_compiled_offset_map)
     assert [p.parameter for p in exc.value.problems] == ["fuzzy"]
     assert "cover" in exc.value.problems[0].message
     assert list_versions(paper, "paper-default") == before

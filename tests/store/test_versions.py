@@ -413,14 +413,16 @@ def test_listing_follows_writes_releases_and_deletes(store, dataset):
     create_version(store, "cal", base_version=2, author="b", message="3", changes={"VEH_Mass0_kg": {"values": 8e3}})
     listed = list_versions(store, "cal")
     assert [(v.number, v.parent, v.message, v.released) for v in listed] == [
-        (1, None, "initial", False), (2, 1, "2", False), (3, 2, "3", False)]
+        (1, None, "initial", False),
+        (2, 1, "2", False),
+        (3, 2, "3", False),
+    ]
     release_version(store, "cal", 2)
     assert [v.released for v in list_versions(store, "cal")] == [False, True, False]
     old3 = list_versions(store, "cal")[2]
     delete_version(store, "cal", 3)
     assert [v.number for v in list_versions(store, "cal")] == [1, 2]
-    create_version(store, "cal", base_version=2, author="c", message="new 3",
-                   changes={"VEH_Mass0_kg": {"values": 9e3}})
+    create_version(store, "cal", base_version=2, author="c", message="new 3", changes={"VEH_Mass0_kg": {"values": 9e3}})
     new3 = list_versions(store, "cal")[2]
     assert (new3.message, new3.author) == ("new 3", "c") and new3.content_hash != old3.content_hash
     assert new3.content_hash == get_version(store, "cal", 3)[0].content_hash
@@ -441,3 +443,9 @@ def test_listing_does_not_leak_between_databases(dataset):
         assert [v.author for v in list_versions(s, "cal")] == ["db0"]
     for e in engines:
         e.dispose()
+
+
+def test_out_of_range_version_is_not_found(store):
+    for n in (0, -1, 2**70):
+        with pytest.raises(NotFound):
+            get_version(store, "cal", n)

@@ -277,6 +277,18 @@ export class TableEditor {
     this.wrap.classList.toggle('big', rows * cols > 400);
     this.wrap.append(table);
     this.refresh();
+    this.fit();
+  }
+
+  /** Fits the grid into the space left in the window (leaving `reserve` px below it). */
+  fit(reserve = 78) {
+    requestAnimationFrame(() => {
+      const top = this.wrap.getBoundingClientRect().top + window.scrollY;
+      const h = Math.max(200, window.innerHeight - top - reserve);
+      this.wrap.style.maxHeight = `${h}px`;
+      if (this.wrap.classList.contains('big')) this.wrap.style.height = `${h}px`;
+      else this.wrap.style.height = '';
+    });
   }
 
   refresh() {

@@ -222,7 +222,7 @@ function resample(t, y, base) {
 }
 
 /** Estimation errors from the traces (not in the server summary): after `settle_s`, max and RMS of est − true. */
-export function estimationErrors(cmp, runs, settleS = 2.0) {
+export function estimationErrors(cmp, runs, settleS = 5.0) {
   const rows = [];
   const t = cmp.t_s || [];
   const i0 = Math.max(0, t.findIndex((v) => v >= settleS));
@@ -281,7 +281,7 @@ function renderMetrics(panel, cmp, runs, colorOf) {
     const vals = m.values || {};
     const get = (id) => vals[id] ?? vals[Number(id)];
     body.append(el('tr', { 'data-metric': m.metric },
-      el('td.mono.small', { title: m.computed ? 'computed in the browser from the traces (t ≥ 2 s)' : '' }, m.metric, m.computed ? ' *' : ''),
+      el('td.mono.small', { title: m.computed ? 'computed in the browser from the traces (t ≥ 5 s, after the estimator settles)' : '' }, m.metric, m.computed ? ' *' : ''),
       runs.map((r) => el('td.num', { 'data-run': r.id }, fmtNum(get(String(r.id)), 5))),
       runs.slice(1).map((r) => {
         const id = String(r.id);
@@ -292,6 +292,6 @@ function renderMetrics(panel, cmp, runs, colorOf) {
         return el(cls, typeof d === 'number' ? `${d > 0 ? '+' : ''}${fmtNum(d, 4)}` : '–');
       })));
   }
-  panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${first} · * from the traces after 2 s`),
+  panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${first} · * from the traces, t ≥ 5 s`),
     el('div.scroll', { style: { maxHeight: 'calc(100vh - 170px)' } }, el('table.data', { 'data-testid': 'metrics-table' }, el('thead', head), body)));
 }

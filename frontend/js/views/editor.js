@@ -75,7 +75,7 @@ class EditorView {
     this.redoBtn = el('button.btn', { type: 'button', title: 'Redo (Ctrl+Y)', 'aria-label': 'Redo', onclick: () => this.editor.redo() }, '↷ Redo');
     this.saveBtn = el('button.btn.primary', { type: 'button', 'data-testid': 'save-version', onclick: () => this.save() }, 'Save version…');
     this.revertBtn = el('button.btn', { type: 'button', title: 'Discard the edits of this parameter', onclick: () => this.revert() }, 'Revert');
-    const toolbar = el('div.toolbar', this.undoBtn, this.redoBtn, el('span.sep'),
+    const toolbar = this.toolbar = el('div.toolbar', this.undoBtn, this.redoBtn, el('span.sep'),
       el('label.muted.small', { for: 'op-operand' }, 'Selection'), this.operand,
       opBtn('set', '= Set', 'Set the selected cells to the value'),
       opBtn('add', '+ Add', 'Add the value to the selected cells'),
@@ -167,6 +167,7 @@ class EditorView {
       this.meta.append(el('div.infobox.small', 'Computed by the server from the fuzzy sets and rules. ',
         el('a', { href: href('fuzzy', [this.name, this.baseVersion]) }, 'Edit the fuzzy system'), ' to change it.'));
     }
+    this.toolbar.style.display = p.derived ? 'none' : '';
     this.editor.setParam(p, this.base[n], this.problems.filter((x) => x.parameter === n));
     this.renderList();
     this.renderProblems();

@@ -8,7 +8,7 @@ import { react, purge, baseLayout, axisStyle, COLORS } from '../components/plots
 const DEG = Math.PI / 180;
 
 export async function render(root) {
-  const left = el('div', { style: { flex: '0 0 520px' } });
+  const left = el('div', { style: { flex: '0 0 470px' } });
   const right = el('div.col');
   root.append(el('div.row', left, right));
   let scenarios; let cals;
@@ -43,8 +43,8 @@ class Launcher {
     for (const [i, o] of opts.entries()) {
       const r = el('input', { type: 'radio', name, value: o.id, checked: i === 0, 'data-testid': `scenario-${o.id}` });
       r.addEventListener('change', () => this.onScenario());
-      list.append(el('li', el('label', r, el('div', el('div.title', o.title), el('div.muted.small', o.description || ''),
-        o.s ? el('div.muted.small', `${o.id} · ${fmtNum(o.s.duration_s)} s · default ${fmtNum(o.s.default_mass_kg)} kg`) : null))));
+      list.append(el('li', el('label', { title: o.description || '' }, r, el('div', { style: { minWidth: 0 } }, el('div.title', o.title),
+        el('div.muted.small.ellipsis', { style: { maxWidth: '400px' } }, o.s ? `${o.id} · ${fmtNum(o.s.duration_s)} s · ${fmtNum(o.s.default_mass_kg)} kg · ${o.description || ''}` : o.description)))));
     }
     this.list = list;
     panel.append(el('h3', 'Scenario'), list);
@@ -53,7 +53,7 @@ class Launcher {
     this.custom = el('div', { style: { display: 'none' } });
     this.pad = new DrawPad(this.custom);
     panel.append(this.custom);
-    this.preview = el('div.plot', { style: { height: '170px', minHeight: '170px' }, 'data-testid': 'scenario-preview' });
+    this.preview = el('div.plot', { style: { height: '130px', minHeight: '130px' }, 'data-testid': 'scenario-preview' });
     panel.append(this.preview);
 
     // parameters
@@ -61,17 +61,19 @@ class Launcher {
     const stratName = uid('strat');
     this.strategy = el('div.segmented', { role: 'radiogroup', 'aria-label': 'Strategy' }, ['baseline', 'adaptive', 'both'].map((s, i) =>
       el('label', el('input', { type: 'radio', name: stratName, value: s, checked: i === 2, 'data-testid': `strategy-${s}` }), el('span', s))));
-    this.cal = el('select', { 'data-testid': 'calibration-select' }, this.cals.map((c) => el('option', { value: c.name }, c.name)));
-    this.versions = el('select', { multiple: true, size: 4, 'data-testid': 'version-select', style: { minWidth: '140px' } });
+    this.cal = el('select', { 'data-testid': 'calibration-select' }, this.cals.map((c) => el('option', { value: c.name, selected: c.name === 'paper-default' }, c.name)));
+    this.versions = el('select', { multiple: true, size: 3, 'data-testid': 'version-select', style: { width: '250px' } });
     this.cal.addEventListener('change', () => this.loadVersions());
     this.seed = el('input', { type: 'number', value: 0, min: 0, step: 1, style: { width: '70px' } });
     this.noise = el('input', { type: 'checkbox', checked: true, id: uid('noise') });
-    panel.append(el('h3', 'Run'), el('div.inline-fields',
+    this.seed.style.width = '60px';
+    this.mass.style.width = '85px';
+    panel.append(el('div.inline-fields', { style: { marginTop: '6px' } },
       field('Mass [kg]', this.mass), field('Seed', this.seed),
       el('div.field', el('span.muted.small', 'Strategy'), this.strategy),
-      el('div.field', el('label.check', { for: this.noise.id }, this.noise, 'sensor noise'))),
-    el('div.inline-fields', { style: { marginTop: '8px' } }, field('Calibration', this.cal),
-      field('Version(s)', this.versions, 'Ctrl+click for several')));
+      el('div.field', el('label.check', { for: this.noise.id }, this.noise, 'noise'))),
+    el('div.inline-fields', { style: { marginTop: '8px', alignItems: 'flex-start' } }, field('Calibration', this.cal),
+      field('Version(s) — Ctrl+click for several', this.versions)));
     this.launchBtn = el('button.btn.primary', { type: 'button', 'data-testid': 'launch', onclick: () => this.launch() }, '▶ Launch');
     this.status = el('span.muted.small', { 'aria-live': 'polite', 'data-testid': 'launch-status' });
     panel.append(el('div.toolbar', { style: { marginTop: '10px' } }, this.launchBtn, this.status));
@@ -115,15 +117,17 @@ class Launcher {
       const d = await api.getScenario(id);
       if (this.selectedScenario() !== id) return;
       const ax = axisStyle();
-      const data = [{ x: d.grade.t_s, y: d.grade.grade_sin.map((g) => Math.asin(Math.max(-1, Math.min(1, g))) / DEG), name: 'gradient [°]', line: { color: COLORS[3], shape: 'linear' } }];
-      if (d.pedal) data.push({ x: d.pedal.t_s, y: d.pedal.pedal_pct, name: 'pedal [%]', yaxis: 'y2', line: { color: COLORS[0], dash: 'dot' } });
-      if (d.brake && d.brake.brake_pct && d.brake.brake_pct.some((v) => v > 0)) data.push({ x: d.brake.t_s, y: d.brake.brake_pct, name: 'brake [%]', yaxis: 'y2', line: { color: COLORS[1], dash: 'dot' } });
+      const deg = d.grade.grade_sin.map((g) => Math.asin(Math.max(-1, Math.min(1, g))) / DEG);
+      const data = [{ x: d.grade.t_s, y: deg, name: 'gradient [°]', mode: 'lines', line: { color: COLORS[3], shape: 'linear' } }];
+      if (d.pedal) data.push({ x: d.pedal.t_s, y: d.pedal.pedal_pct, name: 'pedal [%]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[0], dash: 'dot' } });
+      if (d.brake && d.brake.brake_pct && d.brake.brake_pct.some((v) => v > 0)) data.push({ x: d.brake.t_s, y: d.brake.brake_pct, name: 'brake [%]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[1], dash: 'dot' } });
+      const lo = Math.min(0, ...deg); const hi = Math.max(1, ...deg);
       // extend the step profiles to the end of the scenario
       for (const tr of data) if (tr.x.length && tr.x[tr.x.length - 1] < d.duration_s) { tr.x = [...tr.x, d.duration_s]; tr.y = [...tr.y, tr.y[tr.y.length - 1]]; }
-      await react(this.preview, data, baseLayout({ margin: { l: 45, r: 45, t: 10, b: 30 },
-        xaxis: { ...ax, title: { text: 't [s]' } }, yaxis: { ...ax, title: { text: 'gradient [°]' } },
-        yaxis2: { ...ax, overlaying: 'y', side: 'right', range: [0, 105], showgrid: false, title: { text: '%' } },
-        legend: { orientation: 'h', y: 1.15, x: 0, font: { size: 10 } } }));
+      await react(this.preview, data, baseLayout({ margin: { l: 40, r: 40, t: 6, b: 28 },
+        xaxis: { ...ax, title: { text: 't [s]', standoff: 2 } }, yaxis: { ...ax, title: { text: '°' }, range: [lo - 0.05 * (hi - lo), hi * 1.12] },
+        yaxis2: { ...ax, overlaying: 'y', side: 'right', range: [0, 110], tickmode: 'linear', dtick: 25, showgrid: false, title: { text: '%' } },
+        legend: { orientation: 'h', y: 1, yanchor: 'top', x: 0.01, font: { size: 10 }, bgcolor: 'rgba(22,27,34,.7)' } }));
     } catch (e) {
       console.warn('scenario preview failed', e);
     }
@@ -277,12 +281,12 @@ class RunsList {
         el('td', typeof r.scenario === 'object' && r.scenario ? r.scenario.title || 'custom' : r.scenario),
         el('td', el('span', { class: r.strategy === 'adaptive' ? 'badge info' : 'badge' }, r.strategy)),
         el('td.nowrap', `${r.calibration} v${r.version ?? '?'}`),
-        el('td.num', fmtNum(r.mass_kg, 6)),
+        el('td.num', fmtNum(r.mass_kg / 1000, 4)),
         el('td.num', { 'data-metric': 'shift_count' }, m.shift_count ?? '–'),
         el('td.num', m.hunting_count ?? '–'),
         el('td.num', fmtNum(m.min_speed_kmh, 4)),
         el('td.num', fmtNum(m.energy_kwh, 4)),
-        el('td.small.nowrap', fmtDate(r.created_at)),
+        el('td.small.nowrap', fmtDate(r.created_at).slice(11)),
         el('td.nowrap', el('a.btn.small', { href: api.traceUrl(r.id, 'csv'), download: '', 'aria-label': `Trace CSV of run ${r.id}` }, 'CSV'), ' ',
           el('a.btn.small', { href: api.traceUrl(r.id, 'mf4'), download: '', 'aria-label': `Trace MDF4 of run ${r.id}` }, 'MF4'))));
     }
@@ -294,7 +298,7 @@ class RunsList {
     this.panel.append(el('div.panel-head', el('h1', 'Runs'), el('span.muted.small', `${runs.length}`), el('span.spacer'), cmp),
       runs.length ? el('div.scroll', { style: { maxHeight: 'calc(100vh - 150px)' } }, el('table.data', { 'data-testid': 'runs-table' },
         el('thead', el('tr', el('th', ''), el('th.num', 'Run'), el('th', 'Scenario'), el('th', 'Strategy'), el('th', 'Calibration'),
-          el('th.num', 'Mass kg'), el('th.num', 'Shifts'), el('th.num', 'Hunting'), el('th.num', 'Min hill km/h'), el('th.num', 'Energy kWh'),
-          el('th', 'Created'), el('th', 'Trace'))), tbody)) : el('div.muted', 'No runs yet: launch one on the left.'));
+          el('th.num', 'Mass t'), el('th.num', 'Shifts'), el('th.num', 'Hunt'), el('th.num', 'Min hill km/h'), el('th.num', 'kWh'),
+          el('th', 'Time'), el('th', 'Trace'))), tbody)) : el('div.muted', 'No runs yet: launch one on the left.'));
   }
 }

@@ -11,7 +11,7 @@ export async function render(root, route) {
   const id = route.query.get('id');
   const form = el('section.panel', { 'aria-label': 'Launch a sweep' });
   const status = el('section.panel', { 'aria-label': 'Sweep status' });
-  const maps = el('div.heatmaps', { 'data-testid': 'sweep-heatmaps' });
+  const maps = el('div', { 'data-testid': 'sweep-heatmaps' });
   root.append(el('div.row', el('div', { style: { flex: '0 0 380px' } }, form), el('div.col', status, maps)));
   let cals = [];
   try { cals = await api.listCalibrations(); } catch (e) { form.append(errorBox(e, 'Could not list calibrations')); }
@@ -23,7 +23,7 @@ export async function render(root, route) {
 }
 
 function buildForm(panel, cals) {
-  const cal = el('select', { 'data-testid': 'sweep-calibration' }, cals.map((c) => el('option', { value: c.name }, c.name)));
+  const cal = el('select', { 'data-testid': 'sweep-calibration' }, cals.map((c) => el('option', { value: c.name, selected: c.name === 'paper-default' }, c.name)));
   const version = el('input', { type: 'number', min: 1, step: 1, placeholder: 'head', 'data-testid': 'sweep-version' });
   const masses = el('input', { type: 'text', value: '6800, 14400, 22000', 'data-testid': 'sweep-masses' });
   const grades = el('input', { type: 'text', value: '4, 7, 10', 'data-testid': 'sweep-grades' });
@@ -111,7 +111,7 @@ async function drawMaps(host, s) {
   const metricNames = Object.keys(cells[0].metrics || {}).filter((k) => typeof cells[0].metrics[k] === 'number' || cells[0].metrics[k] === null);
   const pick = el('select', { id: 'sweep-metric', 'data-testid': 'sweep-metric' }, metricNames.map((m) => el('option', { value: m, selected: m === 'shift_count' }, m)));
   const panels = el('div.heatmaps');
-  host.append(el('section.panel', { style: { gridColumn: '1 / -1' } }, el('div.inline-fields', field('Metric', pick),
+  host.append(el('section.panel', { style: { marginBottom: '12px' } }, el('div.inline-fields', field('Metric', pick),
     el('span.muted.small', `${s.masses_kg.length} masses × ${s.peak_grades_deg.length} peak gradients`))), panels);
   const draw = async () => {
     for (const d of panels.querySelectorAll('.plot')) purge(d);
@@ -125,7 +125,7 @@ async function drawMaps(host, s) {
         const v = c ? c.metrics[m] : null;
         return Number.isFinite(v) ? v : null;
       }));
-      const div = el('div.plot', { style: { height: '300px' }, 'data-testid': `sweep-map-${strat}` });
+      const div = el('div.plot', { style: { height: '290px' }, 'data-testid': `sweep-map-${strat}` });
       panels.append(el('section.panel', el('h2', `${strat} — ${m}`), div));
       const ax = axisStyle();
       await react(div, [{ type: 'heatmap', x: s.masses_kg.map(String), y: s.peak_grades_deg.map(String), z, zmin, zmax, colorscale: HEAT_SCALE,
