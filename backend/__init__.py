@@ -1,1 +1,31 @@
-"""ShiftCal backend: the numeric core (``backend.sim``, ``backend.tcu``) and the web server (``backend.api``)."""
+"""ShiftCal backend: the numeric core (``backend.sim``, ``backend.tcu``) and the web server (``backend.api``).
+
+Compiled-code cache: numba's ``cache=True`` keys a cached function on its own source file only, so a
+change in a function it calls from another module would load stale machine code. The cache
+directory is therefore keyed on a hash of all numeric-core sources (set before numba is imported;
+an explicit ``NUMBA_CACHE_DIR`` wins).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+
+def _numba_cache_dir() -> str:
+    root = Path(__file__).resolve().parent
+    h = hashlib.sha256()
+    for sub in ("sim", "tcu"):
+        for path in sorted((root / sub).glob("*.py")):
+            h.update(path.name.encode())
+            h.update(path.read_bytes())
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    if not os.access(os.path.dirname(base) if not os.path.isdir(base) else base, os.W_OK):
+        base = tempfile.gettempdir()
+    return os.path.join(base, "shiftcal", "numba-" + h.hexdigest()[:16])
+
+
+if "NUMBA_CACHE_DIR" not in os.environ:
+    os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()

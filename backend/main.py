@@ -10,7 +10,6 @@ store, starts the simulation and sweep services and warms the simulator kernel i
 from __future__ import annotations
 
 import logging
-import threading
 from contextlib import asynccontextmanager, contextmanager
 from pathlib import Path
 
@@ -141,26 +140,27 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
                                         max_active=s.max_active_sweeps, resolver=app.state.runner.resolver,
                                         max_runs=s.max_sweep_runs)
         app.state.sweeps.fail_orphans()
-        if s.warm_up:
-            threading.Thread(target=app.state.runner.warm_up, name="shiftcal-warm-up", daemon=True).start()
-        else:
-            app.state.runner.simulator_state = "cold"
+        await app.state.runner.start(warm_up=s.warm_up)
         try:
             yield
         finally:
             app.state.sweeps.shutdown()
-            app.state.runner.shutdown()
+            await app.state.runner.aclose()
             if engine is None:
                 app.state.engine.dispose()
 
     s0 = settings or get_settings()
+    offline_docs = _offline_docs_dir()
     app = FastAPI(
         title="ShiftCal",
         version=_version(),
         description=API_DESCRIPTION,
         openapi_tags=TAGS,
         lifespan=lifespan,
+        **({"docs_url": None, "redoc_url": None} if offline_docs else {}),
     )
+    if offline_docs:
+        _mount_offline_docs(app, offline_docs)
     app.add_middleware(BodyLimit, max_body_size=s0.max_upload_bytes)
     _install_error_handlers(app)
     _include_routers(app)
@@ -229,6 +229,41 @@ class BodyLimit:
         except Exception:
             if not refused:
                 raise
+
+
+def _offline_docs_dir() -> Path | None:
+    """Swagger UI / ReDoc assets shipped by the ``fastapi-offline`` package (no CDN at run time)."""
+    try:
+        import fastapi_offline
+    except ImportError:
+        log.warning("fastapi-offline is not installed: /docs loads Swagger UI from a CDN")
+        return None
+    folder = Path(fastapi_offline.__file__).resolve().parent / "static"
+    return folder if (folder / "swagger-ui-bundle.js").is_file() else None
+
+
+def _mount_offline_docs(app: FastAPI, folder: Path) -> None:
+    from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html, get_swagger_ui_oauth2_redirect_html
+
+    app.mount("/vendor/docs", StaticFiles(directory=folder), name="vendor-docs")
+
+    @app.get("/docs", include_in_schema=False)
+    def swagger_ui():
+        return get_swagger_ui_html(
+            openapi_url=app.openapi_url, title="ShiftCal API",
+            oauth2_redirect_url=app.swagger_ui_oauth2_redirect_url,
+            swagger_js_url="/vendor/docs/swagger-ui-bundle.js", swagger_css_url="/vendor/docs/swagger-ui.css",
+            swagger_favicon_url="/vendor/docs/favicon.png")
+
+    @app.get(app.swagger_ui_oauth2_redirect_url, include_in_schema=False)
+    def swagger_ui_redirect():
+        return get_swagger_ui_oauth2_redirect_html()
+
+    @app.get("/redoc", include_in_schema=False)
+    def redoc():
+        return get_redoc_html(openapi_url=app.openapi_url, title="ShiftCal API",
+                              redoc_js_url="/vendor/docs/redoc.standalone.js",
+                              redoc_favicon_url="/vendor/docs/favicon.png", with_google_fonts=False)
 
 
 def _version() -> str:

@@ -108,6 +108,38 @@ def _shuffle(bits: np.ndarray) -> bytes:
     return bits.view(np.uint8).reshape(-1, bits.dtype.itemsize).T.tobytes() if bits.size else b""
 
 
+_FILTER_MEMORY: dict[tuple[str, str], list] = {}
+"""Per (column, dtype): [filter that won, encodes since both were last tried] (speeds up encoding)."""
+_RETRY_EVERY = 32
+
+
+def _compress(name: str, dtype: np.dtype, bits: np.ndarray) -> tuple[str, bytes]:
+    """LZ4 of the byte planes, raw or delta-filtered, whichever is smaller.
+
+    Both are tried for the first encodes of a column and then every ``_RETRY_EVERY`` encodes; in
+    between the last winner is used (the choice only affects the blob size, never the decoded values).
+    """
+    def delta_of(b: np.ndarray) -> np.ndarray:
+        d = b.copy()
+        d[1:] -= b[:-1]  # wrapping difference of the bit patterns: lossless
+        return d
+
+    key = (name, dtype.str)
+    memory = _FILTER_MEMORY.get(key)
+    if memory is not None and memory[1] < _RETRY_EVERY:
+        memory[1] += 1
+        if memory[0] == "delta":
+            return "delta", lz4.block.compress(_shuffle(delta_of(bits)), store_size=True)
+        return "none", lz4.block.compress(_shuffle(bits), store_size=True)
+    plain = lz4.block.compress(_shuffle(bits), store_size=True)
+    diffed = lz4.block.compress(_shuffle(delta_of(bits)), store_size=True)
+    choice = ("delta", diffed) if len(diffed) < len(plain) else ("none", plain)
+    if len(_FILTER_MEMORY) > 4096:
+        _FILTER_MEMORY.clear()
+    _FILTER_MEMORY[key] = [choice[0], 0]
+    return choice
+
+
 def _integer_valued(values: np.ndarray) -> bool:
     probe = values[:: max(1, values.size // 64)]  # cheap rejection of ordinary float signals first
     if not np.array_equal(probe, np.round(probe)):
@@ -158,11 +190,7 @@ def encode_trace(trace: dict[str, np.ndarray]) -> bytes:
         dtype = _storage_dtype(name, values)
         arr = np.ascontiguousarray(values.astype(dtype.newbyteorder("<"), copy=False))
         bits = arr.view(_UINT[dtype.itemsize])
-        plain = lz4.block.compress(_shuffle(bits), store_size=True)
-        delta = bits.copy()
-        delta[1:] -= bits[:-1]  # wrapping difference of the bit patterns: lossless
-        diffed = lz4.block.compress(_shuffle(delta), store_size=True)
-        filt, comp = ("delta", diffed) if len(diffed) < len(plain) else ("none", plain)
+        filt, comp = _compress(name, dtype, bits)
         entry = {"name": name, "dtype": dtype.str.lstrip("<|="), "n": int(arr.size), "codec": "lz4", "filter": filt}
         twin = seen.get(comp)
         if twin is not None and twin["dtype"] == entry["dtype"] and twin["filter"] == filt:

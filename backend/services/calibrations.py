@@ -15,15 +15,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from fastapi import HTTPException
-from sqlalchemy import text
 from sqlmodel import Session
 
 from calib_store.model import Dataset
 
-_LOOKUP = text(
+_LOOKUP_SQL = (
     "SELECT c.head_version, v.number, v.content_hash FROM calib_calibration c "
-    "LEFT JOIN calib_version v ON v.calibration_id = c.id AND v.number = COALESCE(:n, c.head_version) "
-    "WHERE c.name = :name"
+    "LEFT JOIN calib_version v ON v.calibration_id = c.id AND v.number = COALESCE(?, c.head_version) "
+    "WHERE c.name = ?"
 )
 
 
@@ -73,10 +72,9 @@ class CalibrationResolver:
 
     def _lookup(self, session: Session, name: str, version: int | None, field: str) -> tuple[int, str]:
         """(version number, content hash) in one small query, without decoding the dataset; 404 if unknown."""
-        try:
-            row = session.execute(_LOOKUP, {"name": name, "n": version}).first()
-        finally:
-            session.rollback()
+        with session.get_bind().connect() as conn:
+            row = conn.exec_driver_sql(_LOOKUP_SQL, (version, name)).first()
+            conn.rollback()
         if row is None:
             raise HTTPException(404, f"{field}: unknown calibration {name!r}")
         head, number, content_hash = row

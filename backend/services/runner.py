@@ -3,8 +3,8 @@
 A request is admitted only while fewer than ``max_queued_simulations`` runs are in flight in this
 process; beyond that the API answers 503 with ``Retry-After`` (``QueueFull``).
 
-The numba kernel holds the GIL, so simulations run in a pool of worker *processes*
-(``sim_processes``, ``spawn`` context, kernel warmed by the pool initializer): a worker simulates and
+The numba kernel holds the GIL, so simulations run in worker *processes* (``sim_processes``, ``spawn``
+context, kernel warmed when each starts; see ``backend.services.workers``): a worker simulates and
 encodes the trace and sends back the summary JSON and the trace blob.  The server process only
 validates, resolves the calibration version (cached per version, converted once), and inserts the run
 — one writer per database, serialised by a lock, so SQLite never makes writers sleep on each other.
@@ -16,10 +16,9 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-import multiprocessing
 import threading
 import time
-from concurrent.futures import BrokenExecutor, Executor, ProcessPoolExecutor, ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
 from importlib import metadata
 
@@ -31,6 +30,7 @@ from sqlmodel import Session
 from backend.services import scenarios as scen
 from backend.services.calibrations import CalibrationResolver
 from backend.services.schemas import CustomScenario, RunInfo, SimulationRequest
+from backend.services.workers import ProcessWorkerPool, WorkerDied
 from calib_store.runs import SimulationRun, SimulationTrace, encode_trace
 
 log = logging.getLogger("shiftcal.runner")
@@ -158,25 +158,35 @@ class SimulationService:
         self._io = ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-db")
         self.processes = processes
         self.threads = threads
-        self._sim: Executor = self._new_sim_pool()
+        self._pool = ProcessWorkerPool(processes, initializer=warm_worker) if processes > 0 else None
+        self._threads = (ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-sim")
+                         if processes == 0 else None)
+        self._ready_task: asyncio.Task | None = None
         self._lock = threading.Lock()
         self._write_lock = threading.Lock()
         self._in_flight = 0
         self.version = package_version()
         self.simulator_state = "not started"
 
-    def _new_sim_pool(self) -> Executor:
-        if self.processes > 0:
-            return ProcessPoolExecutor(max_workers=self.processes, initializer=warm_worker,
-                                       mp_context=multiprocessing.get_context("spawn"))
-        return ThreadPoolExecutor(max_workers=max(1, self.threads), thread_name_prefix="shiftcal-sim")
+    async def start(self, *, warm_up: bool = True) -> None:
+        """Start the worker processes (they warm the kernel as they start) or, in thread mode, warm here."""
+        if self._pool is not None:
+            self.simulator_state = "warming"
+            self._pool.start()
 
-    def _replace_broken_pool(self, broken: Executor) -> None:
-        with self._lock:
-            if self._sim is broken:
-                log.error("a simulation worker process died; starting a new pool")
-                broken.shutdown(wait=False, cancel_futures=True)
-                self._sim = self._new_sim_pool()
+            async def track():
+                await self._pool.wait_ready()
+                self.simulator_state = "ready"
+
+            self._ready_task = asyncio.create_task(track())
+        elif warm_up:
+            threading.Thread(target=self.warm_up, name="shiftcal-warm-up", daemon=True).start()
+        else:
+            self.simulator_state = "cold"
+
+    @property
+    def worker_pids(self) -> list[int]:
+        return self._pool.pids if self._pool is not None else []
 
     @property
     def in_flight(self) -> int:
@@ -200,16 +210,16 @@ class SimulationService:
             loop = asyncio.get_running_loop()
             scenario, cal = await loop.run_in_executor(self._io, self.prepare, request)
             t1 = time.perf_counter()
-            tcu = PickledTcu(cal.content_hash, cal.tcu_pickle()) if self.processes > 0 else cal.tcu()
-            pool = self._sim
-            try:
-                summary, blob, sim_s = await asyncio.wrap_future(pool.submit(
-                    simulate_and_encode, scenario, tcu, request.strategy, request.mass_kg,
-                    request.seed, request.noise))
-            except BrokenExecutor as exc:
-                self._replace_broken_pool(pool)
-                raise HTTPException(503, "a simulation worker process died; retry the request",
-                                    headers={"Retry-After": "1"}) from exc
+            args = (scenario, request.strategy, request.mass_kg, request.seed, request.noise)
+            if self._pool is not None:
+                try:
+                    summary, blob, sim_s = await self._pool.run(
+                        simulate_and_encode, args[0], PickledTcu(cal.content_hash, cal.tcu_pickle()), *args[1:])
+                except WorkerDied as exc:
+                    raise HTTPException(503, f"{exc}; retry the request", headers={"Retry-After": "1"}) from exc
+            else:
+                summary, blob, sim_s = await loop.run_in_executor(
+                    self._threads, simulate_and_encode, args[0], cal.tcu(), *args[1:])
             t2 = time.perf_counter()
             info = await loop.run_in_executor(self._io, self.store, request, cal, summary, blob)
             t3 = time.perf_counter()
@@ -262,18 +272,13 @@ class SimulationService:
         return self.store(request, cal, summary, blob)
 
     def warm_up(self) -> None:
-        """Warm the simulator where it runs: every worker process, or this process (background thread)."""
+        """Thread mode: run one short simulation in this process so that the kernel is compiled/loaded."""
         self.simulator_state = "warming"
         t0 = time.perf_counter()
         try:
-            if self.processes > 0:
-                # initializer of each worker warms it; these calls make the pool start all workers
-                for f in [self._sim.submit(time.sleep, 0.05) for _ in range(self.processes * 2)]:
-                    f.result()
-            else:
-                from backend.sim import scenarios, simulate
+            from backend.sim import scenarios, simulate
 
-                simulate(scenarios.list_scenarios()[0], strategy="baseline", seed=0, noise=True)
+            simulate(scenarios.list_scenarios()[0], strategy="baseline", seed=0, noise=True)
         except Exception as exc:  # noqa: BLE001 - report, never crash the server
             self.simulator_state = f"unavailable: {type(exc).__name__}: {exc}"
             log.warning("simulator warm-up failed: %s", exc)
@@ -281,8 +286,13 @@ class SimulationService:
         self.simulator_state = "ready"
         log.info("simulator warm in %.1f s", time.perf_counter() - t0)
 
-    def shutdown(self) -> None:
-        self._sim.shutdown(wait=True, cancel_futures=True)
+    async def aclose(self) -> None:
+        if self._ready_task is not None:
+            self._ready_task.cancel()
+        if self._pool is not None:
+            await self._pool.close()
+        if self._threads is not None:
+            self._threads.shutdown(wait=True, cancel_futures=True)
         self._io.shutdown(wait=True, cancel_futures=True)
 
 

@@ -9,7 +9,10 @@ Built-in scenarios (by id):
     them with the default schedule (it gives 30.1 s, 51.2 s, 93.4 s, 100.7 s).
 ``estimator-hill`` (Fig. 5)
     sin α 0 until 5 s, rising to 0.1744 (10°) at 20 s, held 10 s, falling to 0.0872 (5°) at 40 s,
-    then held; 14,400 kg (the paper also runs it at 6,800 kg).
+    then held; 14,400 kg (the paper also runs it at 6,800 kg). Pedal: a full-throttle launch,
+    0 → 100 % in 1 s, held. The paper's mass estimate converges "at about 1 s", which only a brisk
+    launch makes possible: mass is observable only from changes of force while moving, and a gentle
+    pedal ramp (the hill runs') gives too little of them before the hill confounds them.
 ``estimator-flat`` (Fig. 8)
     The estimator hill's pedal profile on a flat road, 22,000 kg.
 ``hill-10deg`` (Fig. 14)
@@ -108,6 +111,7 @@ class Scenario:
 
 
 _HILL_PEDAL = Profile((0.0, 5.0, 12.0), (0.0, 20.0, 80.0))
+_ESTIMATOR_PEDAL = Profile((0.0, 1.0), (0.0, 100.0))
 
 SCENARIOS: dict[str, Scenario] = {
     s.id: s
@@ -127,14 +131,14 @@ SCENARIOS: dict[str, Scenario] = {
             brake=Profile((0.0, 66.0, 67.0), (0.0, 0.0, 13.0))),
         Scenario(
             id="estimator-hill", title="Estimator hill (Fig. 5)",
-            description="sin α 0 until 5 s, 10° at 20 s held 10 s, 5° from 40 s; pedal 80 %",
+            description="sin α 0 until 5 s, 10° at 20 s held 10 s, 5° from 40 s; full-pedal launch",
             duration_s=60.0, mass_kg=14_400.0,
             grade=Profile((0.0, 5.0, 20.0, 30.0, 40.0), (0.0, 0.0, SIN_10DEG, SIN_10DEG, 0.0872)),
-            pedal=_HILL_PEDAL),
+            pedal=_ESTIMATOR_PEDAL),
         Scenario(
             id="estimator-flat", title="Estimator pedal on a flat road (Fig. 8), 22 t",
             description="the estimator hill's pedal profile on a flat road",
-            duration_s=60.0, mass_kg=22_000.0, grade=constant(0.0), pedal=_HILL_PEDAL),
+            duration_s=60.0, mass_kg=22_000.0, grade=constant(0.0), pedal=_ESTIMATOR_PEDAL),
     )
 }
 

@@ -7,10 +7,13 @@ bilinearly — a TCU does not run a fuzzy engine every 10 ms.
 What the TCU does with the map each step (:func:`offset_step`, :func:`apply_offset`):
 
 1. look up the target offset at the estimated mass and gradient (inputs clamped to the axes);
-2. (target 0 until the truck has driven ``ADP_EnableDelay_s`` above ``ADP_EnableSpeed_kmh``: at
-   the launch the estimates still hold their initial values) move the applied offset towards it no faster than ``ADP_OffsetRise_kmhps`` upwards and
+2. move the applied offset towards it no faster than ``ADP_OffsetRise_kmhps`` upwards and
    ``ADP_OffsetFall_kmhps`` downwards, and hold it during a shift and for ``ADP_HoldAfterShift_s``
-   after one.  The offset changes while a gear is engaged, and a moving line can itself trigger a
+   after one; the target is 0 until the truck has driven ``ADP_EnableDelay_s`` above
+   ``ADP_EnableSpeed_kmh`` and the mass estimate has left its initial value (or, in any case, after
+   ``ADP_EnableTimeout_s`` of driving): at the launch the estimates still hold their initial
+   values, and 14,400 kg would give an unloaded truck a 4 km/h offset that is still falling at
+   its first upshift.  The offset changes while a gear is engaged, and a moving line can itself trigger a
    shift — an upshift line falling under the speed when the gradient estimate drops for a moment,
    a downshift line rising over it when the estimate jumps.  The rate limits make a short glitch of
    the estimates move the lines by a fraction of a km/h; the hold keeps the torque interruption of
@@ -18,8 +21,12 @@ What the TCU does with the map each step (:func:`offset_step`, :func:`apply_offs
 3. add ``ADP_LineWeight[k] × offset`` to each economic line (1→2, 2→3, 2→1, 3→2), keep the upshift
    points below ``ADP_GearSpeedMargin`` of the gear's top speed and each downshift line at least
    ``ADP_MinHysteresis_kmh`` below its upshift line.  The downshift lines move less than the upshift
-   lines by default (weights 1, 1, 0.5, 0.5): the hysteresis band widens with the offset instead of
-   travelling with it, so the estimate cannot pull the truck down a gear it holds.
+   lines by default (weights 1, 1, 0.25, 0.25): the hysteresis band widens with the offset instead of
+   travelling with it.  A heavy truck on a hill still downshifts a little earlier than the economic
+   line (up to 4 km/h at the largest offset) rather than crawling down to 5 km/h in 2nd, but a rising
+   estimate can hardly pull the truck down a gear it holds: with weight 1 a driver who lifts the
+   pedal on a hill gets a downshift and, once the pedal is back, an upshift within 20 s (hunting in
+   14 of 72 runs of a pedal-dip family of hills, against 5 with 0.25 and 16 for the baseline).
 """
 
 from __future__ import annotations
@@ -36,8 +43,8 @@ GROUP = "AdaptiveShift"
 OFFSET_MAP = "FZY_OffsetMap"
 
 # state of the offset filter (see ``offset_step``)
-S_OFFSET, S_SINCE_SHIFT, S_TARGET, S_DRIVEN = 0, 1, 2, 3
-ADP_STATE_SIZE = 4
+S_OFFSET, S_SINCE_SHIFT, S_TARGET, S_DRIVEN, S_MASS0, S_MASS_MOVED, S_STARTED = 0, 1, 2, 3, 4, 5, 6
+ADP_STATE_SIZE = 8
 
 
 class AdaptiveCalibration(NamedTuple):
@@ -61,9 +68,11 @@ class AdaptiveCalibration(NamedTuple):
         Largest rate of rise and of fall of the applied offset, km/h per s.
     hold_after_shift_s : float
         The offset is held during a shift and this long after it, s.
-    enable_speed_kmh, enable_delay_s : float
+    enable_speed_kmh, enable_delay_s, enable_timeout_s : float
         The target offset is 0 until the truck has driven faster than ``enable_speed_kmh`` for
-        ``enable_delay_s`` in all: before that the estimates still hold their initial values.
+        ``enable_delay_s`` in all *and* the mass estimate has left its initial value (the estimator
+        reports its initial value until it has data it trusts), or, whatever the estimate does,
+        until it has driven ``enable_timeout_s``.
     """
 
     mass_axis_kg: np.ndarray
@@ -79,12 +88,13 @@ class AdaptiveCalibration(NamedTuple):
     hold_after_shift_s: float
     enable_speed_kmh: float
     enable_delay_s: float
+    enable_timeout_s: float
 
 
 def parameters() -> list[Parameter]:
     """Adaptive-strategy parameters other than the compiled map (that one comes from the fuzzy system)."""
     return [
-        array("ADP_LineWeight", [1.0, 1.0, 0.5, 0.5], unit="-", group=GROUP, x_label="line", min=0.0,
+        array("ADP_LineWeight", [1.0, 1.0, 0.25, 0.25], unit="-", group=GROUP, x_label="line", min=0.0,
               max=2.0, description="offset factor for the lines 1→2, 2→3, 2→1, 3→2 (downshift lines "
                                    "below 1: the hysteresis band widens with the offset)"),
         array("LVL_MassBounds_kg", [11_866.0, 16_933.0], unit="kg", group=GROUP, x_label="bound",
@@ -106,6 +116,9 @@ def parameters() -> list[Parameter]:
         scalar("ADP_EnableDelay_s", 1.0, unit="s", group=GROUP, min=0.0, max=60.0,
                description="target offset 0 until the truck has driven this long above ADP_EnableSpeed_kmh "
                            "(the estimates converge about 1 s after the launch)"),
+        scalar("ADP_EnableTimeout_s", 6.0, unit="s", group=GROUP, min=0.0, max=600.0,
+               description="the offset is enabled after this much driving above ADP_EnableSpeed_kmh even "
+                           "if the mass estimate still holds its initial value"),
     ]
 
 
@@ -152,6 +165,7 @@ def from_dataset(ds: Dataset) -> AdaptiveCalibration:
         hold_after_shift_s=value(ds, "ADP_HoldAfterShift_s"),
         enable_speed_kmh=value(ds, "ADP_EnableSpeed_kmh"),
         enable_delay_s=value(ds, "ADP_EnableDelay_s"),
+        enable_timeout_s=value(ds, "ADP_EnableTimeout_s"),
     )
 
 
@@ -211,9 +225,16 @@ def offset_step(state, a, mass_kg, grade_sin, speed_kmh, in_gear, dt_s):
     dt_s : float
         Step, s.
     """
+    if state[S_STARTED] == 0.0:
+        state[S_STARTED] = 1.0
+        state[S_MASS0] = mass_kg
+    if mass_kg != state[S_MASS0]:
+        state[S_MASS_MOVED] = 1.0
     if speed_kmh > a.enable_speed_kmh:
         state[S_DRIVEN] += dt_s
-    target = offset_kmh(a, mass_kg, grade_sin) if state[S_DRIVEN] >= a.enable_delay_s else 0.0
+    enabled = (state[S_DRIVEN] >= a.enable_delay_s and state[S_MASS_MOVED] > 0.0) or (
+        state[S_DRIVEN] >= a.enable_timeout_s)
+    target = offset_kmh(a, mass_kg, grade_sin) if enabled else 0.0
     state[S_TARGET] = target
     if not in_gear:
         state[S_SINCE_SHIFT] = 0.0

@@ -16,8 +16,10 @@ Pipeline per 10 ms step
    extrapolated back to the present with its rate.
 2. *Force.* ``Ft = Tm·ig·ηT/rw`` (÷ηT when regenerating), 0 while the gearbox is in neutral
    (disengage, select, sync) — the motor torque there only synchronises the rotor.
-3. *Mass*: :mod:`backend.tcu.mass_estimator` (VFF RLS, Eq. 2–3, held once converged).
-4. *Gradient*: :mod:`backend.tcu.grade_estimator` (Kalman filter, and the paper's tables).
+3. *Mass and road load*, jointly: :mod:`backend.tcu.mass_estimator` (least squares with the
+   paper's variable forgetting factor, Eq. 2–3, the road load a state beside the mass; held once
+   converged). Its road load is the model-based gradient.
+4. *Gradient by the paper's tables*: :mod:`backend.tcu.grade_estimator`.
 
 Everything is ``numba.njit``: the simulator kernel calls :func:`estimator_step` each step, and
 :func:`estimate_log` runs the very same function over a recorded :class:`MeasurementLog`.
@@ -31,34 +33,28 @@ import numpy as np
 from numba import njit
 
 from backend.tcu.grade_estimator import (
-    K_R,
-    KF_STATE_SIZE,
     T_ACC,
     T_ACC0,
     T_DACC,
     T_DACC_C,
     TABLE_STATE_SIZE,
-    kf_init,
-    kf_step,
+    sin_from_load,
     table_init,
     table_step,
 )
 from backend.tcu.mass_estimator import (
-    M_ACC,
-    M_CONV,
+    M_HELD,
     M_LAM,
-    M_MINREL,
-    M_REF_KG,
     M_REL,
-    M_TH1,
-    M_TH2,
     MASS_STATE_SIZE,
+    X_TH,
+    X_W,
+    X_WD,
     mass_init,
     mass_step,
 )
 from backend.tcu.measurement import (
     PH_DISENGAGE,
-    PH_IN_GEAR,
     PH_SELECT,
     PH_SYNC,
     MeasurementLog,
@@ -72,14 +68,12 @@ GROUP_GRADE = "GradeEstimation"
 
 # ---- state layout: outputs first (the interface), then the aligned record, then sub-states ----
 E_MASS, E_GRADE_TABLE, E_GRADE_MODEL, E_GRADE = 0, 1, 2, 3
-E_MASS_CONVERGED, E_STEP, E_FORCE, E_ALIGNED_V, E_SHIFT_T, E_BRAKE_T, E_VALID, E_MOVING = 4, 5, 6, 7, 8, 9, 10, 11
-E_RATE_F, E_LIVE_T = 12, 13
+E_MASS_CONVERGED, E_STEP, E_FORCE, E_ALIGNED_V, E_VALID, E_MOVING = 4, 5, 6, 7, 8, 9
 RING = 16  # ring-buffer length: torque delays up to (RING − 2)·dt
 _OFF_RING = 16
 _R_V, _R_GEAR, _R_PHASE, _R_BRAKE = (_OFF_RING + i * RING for i in range(4))
 _OFF_MASS = _OFF_RING + 4 * RING
-_OFF_KF = _OFF_MASS + MASS_STATE_SIZE
-_OFF_TAB = _OFF_KF + KF_STATE_SIZE
+_OFF_TAB = _OFF_MASS + MASS_STATE_SIZE
 EST_STATE_SIZE = _OFF_TAB + TABLE_STATE_SIZE
 
 
@@ -88,32 +82,23 @@ class EstimatorCalibration(NamedTuple):
 
     lambda_min: float
     lambda_max: float
-    lambda_grade: float
-    error_norm_mps2: float
+    error_norm: float
     init_mass_kg: float
     init_std_kg: float
     init_grade_std_sin: float
-    noise_acc_mps2: float
-    filter_s: float
-    settle_s: float
-    min_torque_nm: float
+    init_grade_rate_sin: float
     min_speed_kmh: float
     mass_min_kg: float
     mass_max_kg: float
     conv_std: float
     output_std: float
     conv_window_s: float
-    min_active_s: float
     hold_converged: float
     relearn_s: float
     torque_delay_s: float
-    max_grade_rate: float
-    ramp_filter_s: float
-    ramp_live_s: float
     speed_noise_kmh: float
     speed_res_kmh: float
     torque_noise_nm: float
-    load_noise: float
     load_jerk: float
     grade_min_speed_kmh: float
     grade_settle_s: float
@@ -129,59 +114,43 @@ class EstimatorCalibration(NamedTuple):
 
 # (name, field, default, unit, min, max, group, description)
 _SCALARS = [
-    ("MEST_LambdaMin", "lambda_min", 0.999, "-", 0.5, 1.0, GROUP_MASS,
+    ("MEST_LambdaMin", "lambda_min", 0.9995, "-", 0.5, 1.0, GROUP_MASS,
      "smallest forgetting factor of the mass (Eq. 3), per 10 ms update"),
     ("MEST_LambdaMax", "lambda_max", 1.0, "-", 0.5, 1.0, GROUP_MASS,
      "largest forgetting factor of the mass (Eq. 3), per 10 ms update"),
-    ("MEST_LambdaGrade", "lambda_grade", 0.999, "-", 0.5, 1.0, GROUP_MASS,
-     "forgetting factor of the road-load parameter of the RLS (memory ≈ dt/(1−λ))"),
-    ("MEST_ErrorNorm_mps2", "error_norm_mps2", 0.3, "m/s^2", 1e-3, 10.0, GROUP_MASS,
-     "VFF law: prediction error at which the forgetting factor reaches its minimum"),
-    ("MEST_InitMass_kg", "init_mass_kg", 14_400.0, "kg", 1000.0, 60000.0, GROUP_MASS, "initial mass estimate"),
+    ("MEST_ErrorNorm", "error_norm", 16.0, "-", 1.0, 1e4, GROUP_MASS,
+     "VFF law: normalised innovation ν²/S at which the forgetting factor reaches its minimum"),
+    ("MEST_InitMass_kg", "init_mass_kg", 6_800.0, "kg", 1000.0, 60000.0, GROUP_MASS,
+     "initial mass estimate (unloaded: until the mass is learnt, extra load shows as road load)"),
     ("MEST_InitStd_kg", "init_std_kg", 8000.0, "kg", 1.0, 60000.0, GROUP_MASS,
      "initial standard deviation of the mass (sets the initial covariance P0)"),
     ("MEST_InitGradeStd_sin", "init_grade_std_sin", 0.1, "sin", 1e-4, 1.0, GROUP_MASS,
-     "initial standard deviation of the gradient (initial covariance of the load parameter)"),
-    ("MEST_NoiseAcc_mps2", "noise_acc_mps2", 0.02, "m/s^2", 1e-4, 1.0, GROUP_MASS,
-     "expected noise of the filtered acceleration (scales P0)"),
-    ("MEST_Filter_s", "filter_s", 0.5, "s", 0.01, 2.0, GROUP_MASS,
-     "time constant of the 2nd-order low-pass on speed and force before the RLS"),
-    ("MEST_Settle_s", "settle_s", 0.2, "s", 0.0, 5.0, GROUP_MASS,
-     "enable conditions must hold this long before updates (filters settle)"),
-    ("MEST_MinTorque_Nm", "min_torque_nm", 10.0, "Nm", 0.0, 600.0, GROUP_MASS, "no update below this torque"),
+     "standard deviation of the gradient when the estimator (re)starts moving"),
+    ("MEST_InitGradeRate_sin", "init_grade_rate_sin", 0.01, "sin/s", 0.0, 1.0, GROUP_MASS,
+     "standard deviation of the gradient rate when the estimator (re)starts moving"),
     ("MEST_MinSpeed_kmh", "min_speed_kmh", 0.3, "km/h", 0.0, 50.0, GROUP_MASS, "no update below this speed"),
     ("MEST_MassMin_kg", "mass_min_kg", 4000.0, "kg", 1000.0, 60000.0, GROUP_MASS, "lower bound of the estimate"),
     ("MEST_MassMax_kg", "mass_max_kg", 30000.0, "kg", 1000.0, 60000.0, GROUP_MASS, "upper bound of the estimate"),
-    ("MEST_ConvStd", "conv_std", 0.012, "-", 1e-4, 1.0, GROUP_MASS,
+    ("MEST_ConvStd", "conv_std", 0.006, "-", 1e-4, 1.0, GROUP_MASS,
      "converged (and held) when the relative std of the mass stays below this"),
-    ("MEST_OutputStd", "output_std", 0.05, "-", 1e-4, 10.0, GROUP_MASS,
-     "the estimate is output once its relative std is below this (before: the previous output)"),
-    ("MEST_ConvWindow_s", "conv_window_s", 0.3, "s", 0.0, 10.0, GROUP_MASS,
-     "time the relative std must stay below MEST_ConvStd (also the error-variance window)"),
-    ("MEST_MinActive_s", "min_active_s", 1.5, "s", 0.0, 30.0, GROUP_MASS,
-     "least update time before the estimate may be declared converged"),
+    ("MEST_OutputStd", "output_std", 0.04, "-", 1e-4, 10.0, GROUP_MASS,
+     "the estimate is output once its relative std is below this (before: the initial estimate)"),
+    ("MEST_ConvWindow_s", "conv_window_s", 0.5, "s", 0.0, 10.0, GROUP_MASS,
+     "time the relative std must stay below MEST_ConvStd"),
     ("MEST_HoldConverged", "hold_converged", 1.0, "-", 0.0, 1.0, GROUP_MASS,
      "1: hold the mass once converged; 0: keep updating"),
     ("MEST_Relearn_s", "relearn_s", 60.0, "s", 1.0, 1e6, GROUP_MASS,
      "a standstill this long (loading) re-opens a held estimate"),
     ("MEST_TorqueDelay_s", "torque_delay_s", 0.02, "s", 0.0, 0.14, GROUP_MASS,
      "network delay of the torque signal (aligns torque with speed)"),
-    ("MEST_MaxGradeRate_ps", "max_grade_rate", 0.006, "sin/s", 0.0, 1.0, GROUP_MASS,
-     "no update while the estimated gradient changes faster than this (road load not constant)"),
-    ("MEST_RampFilter_s", "ramp_filter_s", 0.5, "s", 0.0, 10.0, GROUP_MASS,
-     "low-pass of the gradient rate used by MEST_MaxGradeRate_ps"),
-    ("MEST_RampLive_s", "ramp_live_s", 1.0, "s", 0.0, 30.0, GROUP_MASS,
-     "the gradient-rate check starts this long after the mass output is live"),
     ("GEST_SpeedNoise_kmh", "speed_noise_kmh", 0.05, "km/h", 1e-4, 5.0, GROUP_GRADE,
-     "Kalman filter: speed sensor noise σ"),
+     "estimator: speed sensor noise σ"),
     ("GEST_SpeedRes_kmh", "speed_res_kmh", 0.01, "km/h", 0.0, 5.0, GROUP_GRADE,
-     "Kalman filter: speed sensor resolution"),
+     "estimator: speed sensor resolution"),
     ("GEST_TorqueNoise_Nm", "torque_noise_nm", 5.0, "Nm", 0.0, 100.0, GROUP_GRADE,
-     "Kalman filter: torque signal noise σ"),
-    ("GEST_LoadNoise", "load_noise", 0.002, "sin/sqrt(s)", 0.0, 1.0, GROUP_GRADE,
-     "Kalman filter: random walk of the road load"),
-    ("GEST_LoadJerk", "load_jerk", 0.03, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
-     "Kalman filter: random walk of the gradient rate (lag vs noise)"),
+     "estimator: torque signal noise σ"),
+    ("GEST_LoadJerk", "load_jerk", 0.003, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
+     "estimator: random walk of the gradient rate (lag vs noise of the model gradient)"),
     ("GEST_MinSpeed_kmh", "grade_min_speed_kmh", 0.5, "km/h", 0.0, 50.0, GROUP_GRADE,
      "below this speed the gradient is held (standstill holding force unknown)"),
     ("GEST_Settle_s", "grade_settle_s", 0.3, "s", 0.0, 5.0, GROUP_GRADE,
@@ -191,7 +160,7 @@ _SCALARS = [
     ("GEST_TableFilter_s", "table_filter_s", 0.0, "s", 0.0, 5.0, GROUP_GRADE,
      "table method: low-pass on the gradient output"),
     ("GEST_Source", "grade_source", 1.0, "-", 0.0, 1.0, GROUP_GRADE,
-     "gradient the TCU uses: 0 calibration tables, 1 vehicle model (Kalman filter)"),
+     "gradient the TCU uses: 0 calibration tables, 1 vehicle model (joint estimator)"),
 ]
 
 # ---- the gradient tables (auto-calibrated: see default_tables()) ----
@@ -305,11 +274,8 @@ def estimator_init(state, cal, veh):
     """Reset the estimator state."""
     state[:] = 0.0
     state[E_MASS] = cal.init_mass_kg
-    mass_init(state[_OFF_MASS:_OFF_KF], cal)
-    kf_init(state[_OFF_KF:_OFF_TAB], cal, veh)
+    mass_init(state[_OFF_MASS:_OFF_TAB], cal)
     table_init(state[_OFF_TAB:EST_STATE_SIZE])
-    state[E_SHIFT_T] = 1e3
-    state[E_BRAKE_T] = 1e3
 
 
 @njit(cache=True)
@@ -329,17 +295,19 @@ def estimator_step(state, cal, veh, meas, dt_s):
     """
     k = int(state[E_STEP])
     state[E_STEP] = k + 1
+    # the torque received now was applied ``d`` steps ago (at least one: the TCU reads the network
+    # before the motor answers within a step); it drove the speed from sample k−d to k−d+1
     d = int(np.round(cal.torque_delay_s / dt_s))
-    d = min(max(d, 0), RING - 2)
+    d = min(max(d, 1), RING - 2)
     i_now = k % RING
     state[_R_V + i_now] = meas.speed_kmh / 3.6
     state[_R_GEAR + i_now] = meas.gear
     state[_R_PHASE + i_now] = meas.shift_phase
     state[_R_BRAKE + i_now] = meas.brake_pct
-    if k < d + 1:
+    if k < d:
         return
-    i1 = (k - d) % RING        # speed at the end of the interval the torque acted over
-    i0 = (k - d - 1) % RING    # speed at its start
+    i0 = (k - d) % RING        # speed at the start of the interval the torque acted over
+    i1 = (k - d + 1) % RING    # speed at its end
     v1 = state[_R_V + i1]
     v0 = state[_R_V + i0]
     gear = int(state[_R_GEAR + i0])    # the gear and phase reported when that interval began
@@ -351,42 +319,25 @@ def estimator_step(state, cal, veh, meas, dt_s):
     fnet = ft - fa
     state[E_FORCE] = ft
     state[E_ALIGNED_V] = v1
-    # time since the last shift / brake (aligned)
-    if phase != PH_IN_GEAR:
-        state[E_SHIFT_T] = 0.0
-    else:
-        state[E_SHIFT_T] += dt_s
-    if brake > 0.0:
-        state[E_BRAKE_T] = 0.0
-    else:
-        state[E_BRAKE_T] += dt_s
     v_kmh = 3.6 * min(v0, v1)
     moving = v_kmh > cal.min_speed_kmh
     standstill = 3.6 * max(v0, v1) < cal.min_speed_kmh
-    # the RLS assumes a constant road load over its memory: not while the gradient ramps (as the
-    # Kalman filter sees it), where a ramping force and a ramping gradient are confounded
-    # (judged only once the mass output is live: before, the filter's rate is mass error)
-    ms = state[_OFF_MASS:_OFF_KF]
-    kr = dt_s / (cal.ramp_filter_s + dt_s)
-    state[E_RATE_F] += kr * (state[_OFF_KF + K_R] / 9.81 - state[E_RATE_F])
-    if ms[M_MINREL] < cal.output_std:  # the output has been live (latched)
-        state[E_LIVE_T] += dt_s
-    else:
-        state[E_LIVE_T] = 0.0
-    ramping = state[E_LIVE_T] > cal.ramp_live_s and abs(state[E_RATE_F]) > cal.max_grade_rate
-    valid = (phase == PH_IN_GEAR and brake <= 0.0 and moving and meas.torque_nm > cal.min_torque_nm
-             and not ramping)
-    state[E_VALID] = 1.0 if valid else 0.0
+    state[E_VALID] = 1.0 if (moving and brake <= 0.0) else 0.0
     state[E_MOVING] = 1.0 if moving else 0.0
-    # ---- mass ----
-    m = mass_step(ms, cal, v1, fnet, valid, standstill, brake > 0.0 or standstill, dt_s)
-    state[E_MASS] = m
-    state[E_MASS_CONVERGED] = ms[M_CONV]
-    # ---- gradient, model-based ----
-    hold = brake > 0.0 or v_kmh < cal.grade_min_speed_kmh
+    # ---- mass and road load, jointly (VFF least squares with the road load as a state) ----
+    ms = state[_OFF_MASS:_OFF_TAB]
     fnoise = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
-    state[E_GRADE_MODEL] = kf_step(state[_OFF_KF:_OFF_TAB], cal, veh, v1, ft, fnoise, m, 1 if hold else 0,
-                                   d * dt_s, dt_s)
+    m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, brake > 0.0, standstill, dt_s)
+    state[E_MASS] = m
+    state[E_MASS_CONVERGED] = ms[M_HELD]
+    # ---- gradient, model-based: the road load of the joint estimator, brought forward by the delay ----
+    hold = brake > 0.0 or v_kmh < cal.grade_min_speed_kmh
+    if not hold:
+        # the road load consistent with the *published* mass: Ft − Fa = m·(acc + w) is what the
+        # speed and force tell, so until the mass is published a wrong mass shows as extra (or less)
+        # road load — the product the shift decision depends on stays right
+        w_pub = w + (1.0 / m - ms[X_TH]) * fnet
+        state[E_GRADE_MODEL] = sin_from_load(w_pub + ms[X_WD] * d * dt_s, veh.roll_coeff)
     # ---- gradient, paper's tables ----
     state[E_GRADE_TABLE] = table_step(state[_OFF_TAB:EST_STATE_SIZE], cal, veh, v1, fnet, m, hold, dt_s)
     state[E_GRADE] = state[E_GRADE_MODEL] if cal.grade_source >= 0.5 else state[E_GRADE_TABLE]
@@ -394,8 +345,8 @@ def estimator_step(state, cal, veh, meas, dt_s):
 
 # internal signals exported by estimate_log (for the auto-calibration and diagnostics)
 LOG_SIGNALS = ("mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_converged",
-               "acc0_mps2", "acc_mps2", "dacc_mps2", "dacc_comp_mps2", "valid", "moving", "mass_acc_mps2",
-               "mass_lambda", "mass_rel_std", "rls_load_mps2", "rls_mass_kg", "grade_rate_ps")
+               "acc0_mps2", "acc_mps2", "dacc_mps2", "dacc_comp_mps2", "valid", "moving",
+               "mass_lambda", "mass_rel_std", "load_mps2", "mass_raw_kg", "grade_rate_ps")
 
 
 @njit(cache=True)
@@ -418,12 +369,11 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, dt_
         out[8, k] = state[tb0 + T_DACC_C]
         out[9, k] = state[E_VALID]
         out[10, k] = state[E_MOVING]
-        out[11, k] = state[ms0 + M_ACC]
-        out[12, k] = state[ms0 + M_LAM]
-        out[13, k] = state[ms0 + M_REL]
-        out[14, k] = state[ms0 + M_TH2]
-        out[15, k] = M_REF_KG / max(state[ms0 + M_TH1], 1e-6)
-        out[16, k] = state[_OFF_KF + K_R] / 9.81
+        out[11, k] = state[ms0 + M_LAM]
+        out[12, k] = state[ms0 + M_REL]
+        out[13, k] = state[ms0 + X_W]
+        out[14, k] = 1.0 / max(state[ms0 + X_TH], 1e-9)
+        out[15, k] = state[ms0 + X_WD] / 9.81
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:
@@ -462,4 +412,4 @@ def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) ->
 
 __all__ = ["EST_STATE_SIZE", "E_MASS", "E_GRADE_TABLE", "E_GRADE_MODEL", "E_GRADE", "E_MASS_CONVERGED",
            "EstimatorCalibration", "parameters", "from_dataset", "estimator_init", "estimator_step",
-           "estimate_log", "LOG_SIGNALS", "M_REF_KG", "M_TH1"]
+           "estimate_log", "LOG_SIGNALS"]

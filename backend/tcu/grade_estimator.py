@@ -1,19 +1,7 @@
-"""Road gradient: a Kalman filter on the speed driven by the known force (model-based), and the
-paper's method by calibration tables.
+"""Road gradient by the paper's method of calibration tables, and the load/gradient conversions.
 
-Model-based (``GEST_Source`` = 1)
-    State ``x = [v, w, ẇ]`` with the road load per unit mass ``w = g·(f·cos α + sin α)`` and its
-    rate (an integrated random walk, so ramps are followed without lag). Prediction is Eq. 1 with
-    the estimated mass and the delay-aligned tractive force (zero in neutral)::
-
-        v⁺ = v + dt·((Ft − Fa(v))/m̂ − w),   w⁺ = w + dt·ẇ,   ẇ⁺ = ẇ
-
-    process noise: the torque signal noise through the driveline (on ``v``), ``GEST_LoadNoise``
-    (on ``w``), ``GEST_LoadJerk`` (on ``ẇ``); measurement: the output-shaft speed with
-    ``GEST_SpeedNoise_kmh``. ``sin α`` follows from ``w`` and the nominal ``f``. While braking,
-    standing or creeping the brake/holding force is unknown: ``w`` is held and only the speed state
-    follows the measurement. The filter runs on the delay-aligned samples; its output is
-    extrapolated by the delay with ``ẇ``.
+The model-based gradient (``GEST_Source`` = 1) is the road load of the joint mass/road-load
+estimator in :mod:`backend.tcu.mass_estimator`.
 
 By calibration (``GEST_Source`` = 0, paper section 3.2, Eq. 4–9)
     ``acc0 = (Ft − m0·g·f − Fa)/m0`` is the acceleration the unloaded truck would have on a flat
@@ -33,10 +21,6 @@ import numpy as np
 from numba import njit
 
 G = 9.81
-
-# local state layout (Kalman filter)
-(K_V, K_W, K_R, K_P00, K_P01, K_P02, K_P11, K_P12, K_P22, K_PRIMED, K_SIN) = range(11)
-KF_STATE_SIZE = 12
 
 # local state layout (table method)
 (T_HV1, T_HV2, T_HA1, T_HA2, T_OUT, T_PRIMED, T_DACC, T_ACC0, T_ACC, T_VALID_T, T_DACC_C) = range(11)
@@ -58,81 +42,6 @@ def load_from_sin(sin_a, f):
     """Road load per unit mass ``g·(f·cos α + sin α)``, m/s²."""
     c = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
     return G * (f * c + sin_a)
-
-
-@njit(cache=True)
-def kf_init(s, cal, veh):
-    """Reset the Kalman filter state."""
-    s[:] = 0.0
-    s[K_W] = load_from_sin(0.0, veh.roll_coeff)
-    s[K_P00] = 1.0
-    s[K_P11] = (G * cal.init_grade_std_sin) ** 2
-    s[K_P22] = (G * 0.02) ** 2
-
-
-@njit(cache=True)
-def kf_step(s, cal, veh, v_meas_mps, force_n, fnoise_n, mass_kg, mode, lead_s, dt_s):
-    """One Kalman step on an aligned sample; returns the estimated sin α (extrapolated by ``lead_s``).
-
-    ``force_n`` is the tractive force over the last interval (N), ``fnoise_n`` its noise σ from
-    the torque signal (N), ``mode`` 0 normal, 1 hold (braking / standstill: ``w`` held).
-    """
-    r_var = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
-    if s[K_PRIMED] == 0.0:
-        s[K_V] = v_meas_mps
-        s[K_P00] = r_var
-        s[K_PRIMED] = 1.0
-    if mode != 0:
-        # unknown extra force: follow the speed, hold the load, let its uncertainty grow
-        s[K_V] = v_meas_mps
-        s[K_R] = 0.0
-        s[K_P00] = r_var
-        s[K_P01] = 0.0
-        s[K_P02] = 0.0
-        s[K_P12] = 0.0
-        s[K_P11] = min(s[K_P11] + (G * cal.load_noise) ** 2 * dt_s, (G * cal.init_grade_std_sin) ** 2)
-        s[K_P22] = (G * cal.load_jerk) ** 2 * 0.5
-        s[K_SIN] = sin_from_load(s[K_W], veh.roll_coeff)
-        return s[K_SIN]
-    v = s[K_V]
-    fa = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2 * v * abs(v)
-    # predict
-    v_p = v + dt_s * ((force_n - fa) / mass_kg - s[K_W])
-    w_p = s[K_W] + dt_s * s[K_R]
-    P00, P01, P02, P11, P12, P22 = s[K_P00], s[K_P01], s[K_P02], s[K_P11], s[K_P12], s[K_P22]
-    # F = [[1, -dt, 0], [0, 1, dt], [0, 0, 1]]
-    a00 = P00 - dt_s * P01
-    a01 = P01 - dt_s * P11
-    a02 = P02 - dt_s * P12
-    a11 = P11 + dt_s * P12
-    a12 = P12 + dt_s * P22
-    n00 = a00 - dt_s * a01
-    n01 = a01 + dt_s * a02
-    n02 = a02
-    n11 = a11 + dt_s * a12
-    n12 = a12
-    n22 = P22
-    qv = (dt_s * fnoise_n / mass_kg) ** 2
-    n00 += qv
-    n11 += (G * cal.load_noise) ** 2 * dt_s
-    n22 += (G * cal.load_jerk) ** 2 * dt_s
-    # update with the speed
-    sden = n00 + r_var
-    k0 = n00 / sden
-    k1 = n01 / sden
-    k2 = n02 / sden
-    innov = v_meas_mps - v_p
-    s[K_V] = v_p + k0 * innov
-    s[K_W] = w_p + k1 * innov
-    s[K_R] = s[K_R] + k2 * innov
-    s[K_P00] = n00 - k0 * n00
-    s[K_P01] = n01 - k0 * n01
-    s[K_P02] = n02 - k0 * n02
-    s[K_P11] = n11 - k1 * n01
-    s[K_P12] = n12 - k1 * n02
-    s[K_P22] = n22 - k2 * n02
-    s[K_SIN] = sin_from_load(s[K_W] + lead_s * s[K_R], veh.roll_coeff)
-    return s[K_SIN]
 
 
 @njit(cache=True)

@@ -1,40 +1,36 @@
-"""Vehicle mass by recursive least squares with a variable forgetting factor (paper Eq. 2–3).
+"""Vehicle mass by least squares with a variable forgetting factor (paper Eq. 2–3), estimated jointly
+with the road load so that mass and gradient are not confused.
 
-Model (Eq. 1, moving, in gear, no brake): ``acc = (Ft − Fa)/m − w`` with the road load per unit
-mass ``w = g·(f·cos α + sin α)``. Both sides pass the same second-order low-pass ``H`` (time
-constant ``MEST_Filter_s``), so the acceleration is the exact derivative of the filtered speed and
-no raw speed difference is used::
+Eq. 1 per unit mass, on the delay-aligned samples::
 
-    y_k = d/dt H[v]         (m/s²)          output
-    φ_k = [H[Ft − Fa]/M_REF, −1]             regressor
-    θ   = [M_REF/m, H[w]]                    parameters
+    v⁺ = v + dt·(θ·(Ft − Fa) − w),    θ = 1/m,    w = g·(f·cos α + sin α)
 
-Compared with the paper's ``y = E·m`` the output and regressor are swapped (Vahidi et al. 2005):
-the noisy measured acceleration sits in the output, where least squares averages it, instead of in
-the regressor, where it would bias the mass low (errors in variables). The road load is the second
-parameter with its own, fixed forgetting factor ``MEST_LambdaGrade`` — the mass is not confused
-with the gradient, because only *changes* of force and acceleration inform it.
+The filter state is ``x = [v, θ, w, ẇ]``. Given the known force (``Ft`` from the network torque
+through the engaged gear, zero while the gearbox is in neutral) this model is *linear* in ``x``, so
+the optimal recursive least-squares estimator is a linear Kalman filter — which is the paper's RLS
+(Eq. 2: gain ``K = P·φ/(λ + φᵀ·P·φ)``, covariance ``P = (I − K·φᵀ)·P/λ``) written for a parameter
+vector that also carries the speed and the road load:
 
-RLS with separate forgetting (Eq. 2, vector form)::
+- ``θ`` is the mass parameter. Its covariance is divided by the **variable forgetting factor**
+  ``λ_k`` (Eq. 3) each step: ``λ_k = λ_max − (λ_max − λ_min)·min(ε_k/ε_norm, 1)`` with the
+  normalised innovation ``ε_k = ν²/S``: a prediction error far beyond the noise (the load or the
+  road changed) forgets faster, a consistent one keeps all the information.
+- ``w`` (road load per unit mass) follows an integrated random walk (``ẇ`` driven by
+  ``GEST_LoadJerk``), so a hill ramp is tracked without lag and is not mistaken for a mass change:
+  the mass is learnt only from *changes* of force — launch, pedal changes, and above all the torque
+  interruption of every shift (force to zero in neutral while the road load stays).
+- The speed noise of the output shaft is the measurement noise; the torque-signal noise, through
+  the driveline, is process noise on ``v``.
 
-    P⁻ = Λ^-½ P Λ^-½,  Λ = diag(λ_m, λ_w)
-    K  = P⁻φ / (1 + φᵀP⁻φ)
-    θ  = θ + K·(y − φᵀθ)
-    P  = P⁻ − K φᵀ P⁻
+Updates of ``θ`` are frozen while braking (the brake force is unknown to the TCU: the road load
+absorbs it and is re-learnt afterwards) and at standstill or very low speed (holding forces). Once
+the relative standard deviation ``√P_θθ/θ`` stays below ``MEST_ConvStd`` for
+``MEST_ConvWindow_s`` the mass is **held** (converged); a standstill longer than
+``MEST_Relearn_s`` (loading, unloading) re-opens it. The output mass is published once the relative
+standard deviation is below ``MEST_OutputStd`` (before: the initial estimate).
 
-Variable forgetting factor of the mass (Eq. 3, law chosen here): with the a-priori error ``e``,
-``λ_m = λ_max − (λ_max − λ_min)·min((e/e_norm)², 1)`` — a large error (a change) forgets faster.
-
-The estimate is *held* once converged: when the relative standard deviation of the mass,
-``√(κ·s²·P11)/θ1`` (``s²`` the running error variance, ``κ = 2·τ/dt`` for the correlation of the
-filtered noise), has stayed below ``MEST_ConvStd`` and the update has been active at least
-``MEST_MinActive_s``. Updates are frozen (the filters keep running) during shifts and torque
-interruption, braking, standstill and low speed, low torque, and for ``MEST_Settle_s`` after
-any of them. Until the relative standard deviation falls below ``MEST_OutputStd`` the output
-keeps its previous value (the initial estimate at first), and so it does while the relative
-std is more than 1.5 times the best reached so far (an estimate that drifted, confounded by a
-gradient ramp, stays away from the TCU); updates also pause while the gradient estimate ramps
-faster than ``MEST_MaxGradeRate_ps``. A standstill longer than ``MEST_Relearn_s`` (loading) re-opens the estimate.
+The model-based gradient is ``sin α`` from ``w`` (``backend.tcu.grade_estimator.sin_from_load``),
+extrapolated over the torque delay with ``ẇ``.
 """
 
 from __future__ import annotations
@@ -42,160 +38,174 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-M_REF_KG = 10_000.0
-
 # local state layout
-(M_HV1, M_HV2, M_HF1, M_HF2, M_TH1, M_TH2, M_P11, M_P12, M_P22, M_S2, M_VALID_T, M_ACTIVE_T, M_CONV,
- M_CONV_T, M_LAM, M_MASS, M_PRIMED, M_ACC, M_E, M_REL, M_STILL_T, M_CLOCK, M_BELOW_T, M_MINREL,
- M_HU1, M_HU2, M_VS) = range(27)
-MASS_STATE_SIZE = 28
+X_V, X_TH, X_W, X_WD = 0, 1, 2, 3
+P0 = 4  # 4×4 covariance, row-major, slots 4..19
+(M_ACTIVE, M_HELD, M_BELOW_T, M_STILL_T, M_MASS, M_REL, M_LAM, M_NU, M_PUBLISHED, M_CONV_T, M_CLOCK,
+ M_PAUSE_T, M_WAS_STILL) = range(20, 33)
+MASS_STATE_SIZE = 34
+
+
+@njit(cache=True, inline="always")
+def _p(s, i, j):
+    return s[P0 + 4 * i + j]
+
+
+@njit(cache=True)
+def _init_cov_theta(s, cal):
+    th = 1.0 / cal.init_mass_kg
+    sd = th * cal.init_std_kg / cal.init_mass_kg  # d(1/m) = dm/m²
+    for j in range(4):
+        s[P0 + 4 * X_TH + j] = 0.0
+        s[P0 + 4 * j + X_TH] = 0.0
+    s[P0 + 4 * X_TH + X_TH] = sd * sd
+
+
+@njit(cache=True)
+def _reset_motion_states(s, cal, v_mps, pause_s=1e9):
+    """(Re)start the speed and road-load states after standstill or braking; θ keeps what it knows.
+
+    After a pause in motion of ``pause_s`` (braking while rolling) the road load keeps its value,
+    with an uncertainty grown at the initial gradient rate over the pause; after a standstill it
+    starts from the initial gradient uncertainty.
+    """
+    s[X_V] = v_mps
+    s[X_WD] = 0.0
+    r = (cal.speed_noise_kmh / 3.6) ** 2
+    w_sd = 9.81 * min(cal.init_grade_std_sin, cal.init_grade_rate_sin * (pause_s + 0.5))
+    for i in range(4):
+        for j in range(4):
+            if i == X_TH and j == X_TH:
+                continue
+            s[P0 + 4 * i + j] = 0.0
+    s[P0 + 4 * X_V + X_V] = r
+    s[P0 + 4 * X_W + X_W] = w_sd * w_sd
+    s[P0 + 4 * X_WD + X_WD] = (9.81 * cal.init_grade_rate_sin) ** 2
 
 
 @njit(cache=True)
 def mass_init(s, cal):
-    """Reset the mass estimator state ``s`` (a slice of the estimator state)."""
+    """Reset the estimator state ``s``."""
     s[:] = 0.0
-    m0 = cal.init_mass_kg
-    s[M_TH1] = M_REF_KG / m0
-    s[M_MASS] = m0
-    _reset_cov(s, cal)
+    s[X_TH] = 1.0 / cal.init_mass_kg
+    s[X_W] = 9.81 * 0.0041
+    _init_cov_theta(s, cal)
+    _reset_motion_states(s, cal, 0.0)
+    s[M_WAS_STILL] = 1.0
+    s[M_MASS] = cal.init_mass_kg
+    s[M_REL] = cal.init_std_kg / cal.init_mass_kg
     s[M_LAM] = cal.lambda_max
-    s[M_S2] = cal.noise_acc_mps2 ** 2
-    s[M_REL] = 1e3
-    s[M_MINREL] = 1e3
 
 
 @njit(cache=True)
-def _reset_cov(s, cal):
-    m = M_REF_KG / s[M_TH1]
-    sd_th1 = M_REF_KG * cal.init_std_kg / (m * m)
-    var = cal.noise_acc_mps2 ** 2
-    s[M_P11] = sd_th1 * sd_th1 / var
-    s[M_P12] = 0.0
-    s[M_P22] = (9.81 * cal.init_grade_std_sin) ** 2 / var
-
-
-@njit(cache=True)
-def mass_step(s, cal, v_mps, fnet_n, valid, standstill, reset, dt_s):
-    """One update from the aligned speed sample and net force; returns the mass estimate, kg.
+def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standstill, dt_s):
+    """One update over the aligned interval ``[v0, v1]`` driven by the net force ``fnet_n``.
 
     Parameters
     ----------
     s : numpy.ndarray
-        Mass estimator state.
+        Estimator state (see the layout constants).
     cal : EstimatorCalibration
-    v_mps : float
-        Speed sample, m/s, aligned with ``fnet_n`` (the speed at the end of the interval over
-        which ``fnet_n`` acted).
+    v0_mps, v1_mps : float
+        Measured speed at the start and the end of the interval, m/s.
     fnet_n : float
-        Tractive force minus aerodynamic drag over that interval, N (0 traction in neutral).
-    valid : bool
-        The enable conditions hold for this sample (in gear, no brake, moving, torque).
-    standstill : bool
-        The vehicle stands (for the re-learn timer).
-    reset : bool
-        Standstill, creeping or braking: the regression filters restart when it ends.
+        Tractive force minus aerodynamic drag over the interval, N (no traction in neutral).
+    fnoise_n : float
+        Standard deviation of the tractive force from the torque-signal noise, N.
+    moving, braking, standstill : bool
+        Enable conditions of the interval.
     dt_s : float
         Step, s.
+
+    Returns
+    -------
+    mass_kg, load_mps2 : float
+        Published mass estimate and the estimated road load per unit mass ``w``.
     """
     s[M_CLOCK] += dt_s
-    # re-learn after a long standstill (the load may have changed)
     if standstill:
         s[M_STILL_T] += dt_s
-        if s[M_STILL_T] >= cal.relearn_s and s[M_CONV] > 0.0:
-            s[M_CONV] = 0.0
-            s[M_ACTIVE_T] = 0.0
+        if s[M_STILL_T] >= cal.relearn_s and s[M_HELD] > 0.0:
+            s[M_HELD] = 0.0
             s[M_BELOW_T] = 0.0
-            s[M_REL] = 1e3
-            s[M_MINREL] = 1e3
-            _reset_cov(s, cal)
+            _init_cov_theta(s, cal)
     else:
         s[M_STILL_T] = 0.0
-    if reset:
-        # standstill or braking (unknown holding / brake force): the filters restart from zero on
-        # the increments once it ends, so none of it leaks into the regression; the road load's
-        # filtered regressor is then the filter's own step response (exact from the first sample).
-        # Shifts need no restart: the force is known through them (zero in neutral).
-        s[M_HV1] = 0.0
-        s[M_HV2] = 0.0
-        s[M_HF1] = 0.0
-        s[M_HF2] = 0.0
-        s[M_HU1] = 0.0
-        s[M_HU2] = 0.0
-        s[M_VS] = v_mps
-        s[M_VALID_T] = 0.0
-        var = cal.noise_acc_mps2 ** 2
-        s[M_P22] = (9.81 * cal.init_grade_std_sin) ** 2 / var  # the road load may change meanwhile
-        s[M_P12] = 0.0
-        return s[M_MASS]
-    a = dt_s / (cal.filter_s + dt_s)
-    hv2_old = s[M_HV2]
-    s[M_HV1] += a * ((v_mps - s[M_VS]) - s[M_HV1])
-    s[M_HV2] += a * (s[M_HV1] - s[M_HV2])
-    s[M_HF1] += a * (fnet_n - s[M_HF1])
-    s[M_HF2] += a * (s[M_HF1] - s[M_HF2])
-    s[M_HU1] += a * (1.0 - s[M_HU1])
-    s[M_HU2] += a * (s[M_HU1] - s[M_HU2])
-    acc = (s[M_HV2] - hv2_old) / dt_s
-    s[M_ACC] = acc
-    if valid:
-        s[M_VALID_T] += dt_s
-    else:
-        s[M_VALID_T] = 0.0
-    if s[M_VALID_T] < cal.settle_s or s[M_CONV] > 0.0:
-        return s[M_MASS]
-    # ---- RLS with separate forgetting factors ----
-    p1 = s[M_HF2] / M_REF_KG
-    p2 = -s[M_HU2]
-    var = cal.noise_acc_mps2 ** 2
-    p22_max = (9.81 * cal.init_grade_std_sin) ** 2 / var
-    e = acc - (p1 * s[M_TH1] + p2 * s[M_TH2])
-    r = e / cal.error_norm_mps2
-    lam_m = cal.lambda_max - (cal.lambda_max - cal.lambda_min) * min(r * r, 1.0)
-    lam_w = cal.lambda_grade
-    s[M_LAM] = lam_m
-    P11 = s[M_P11] / lam_m
-    P12 = s[M_P12] / np.sqrt(lam_m * lam_w)
-    P22 = s[M_P22] / lam_w
-    Pp1 = P11 * p1 + P12 * p2
-    Pp2 = P12 * p1 + P22 * p2
-    den = 1.0 + p1 * Pp1 + p2 * Pp2
-    k1 = Pp1 / den
-    k2 = Pp2 / den
-    th1_new = s[M_TH1] + k1 * e
-    if th1_new < 0.5 * M_REF_KG / cal.mass_max_kg or th1_new > 2.0 * M_REF_KG / cal.mass_min_kg:
-        return s[M_MASS]  # an outlier that would leave the physical range: skip the sample
-    s[M_TH1] = th1_new
-    s[M_TH2] += k2 * e
-    P11 -= k1 * Pp1
-    P12 -= k1 * Pp2
-    P22 -= k2 * Pp2
-    # no wind-up beyond the initial uncertainty
-    p11_max = (M_REF_KG * cal.init_std_kg / (cal.init_mass_kg * cal.init_mass_kg)) ** 2 / var
-    c1 = np.sqrt(p11_max / P11) if p11_max < P11 else 1.0
-    c2 = np.sqrt(p22_max / P22) if p22_max < P22 else 1.0
-    s[M_P11] = P11 * c1 * c1
-    s[M_P22] = P22 * c2 * c2
-    s[M_P12] = P12 * c1 * c2
-    s[M_E] = e
-    ks2 = dt_s / (cal.conv_window_s + dt_s)
-    s[M_S2] += ks2 * (e * e / den - s[M_S2])
-    s[M_ACTIVE_T] += dt_s
-    # the RLS itself is not clipped (that would break its consistency); its output is
-    th1 = max(s[M_TH1], 1e-6)
-    kappa = max(1.0, 2.0 * cal.filter_s / dt_s)
-    rel = np.sqrt(max(kappa * s[M_S2] * s[M_P11], 0.0)) / th1
+    if braking or not moving:
+        if s[M_ACTIVE] > 0.0:
+            s[M_PAUSE_T] = 0.0
+            s[M_WAS_STILL] = 0.0
+        s[M_PAUSE_T] += dt_s
+        if not moving:
+            s[M_WAS_STILL] = 1.0
+        s[M_ACTIVE] = 0.0
+        return s[M_MASS], s[X_W]
+    if s[M_ACTIVE] == 0.0:
+        _reset_motion_states(s, cal, v0_mps, 1e9 if s[M_WAS_STILL] > 0.0 else s[M_PAUSE_T])
+        s[M_ACTIVE] = 1.0
+    held = s[M_HELD] > 0.0
+    # ---- variable forgetting of θ (Eq. 3), from the last normalised innovation ----
+    lam = cal.lambda_max
+    if not held:
+        lam = cal.lambda_max - (cal.lambda_max - cal.lambda_min) * min(s[M_NU] / cal.error_norm, 1.0)
+        if lam < 1.0:
+            f = 1.0 / np.sqrt(lam)
+            for j in range(4):
+                s[P0 + 4 * X_TH + j] *= f
+                s[P0 + 4 * j + X_TH] *= f
+    s[M_LAM] = lam
+    # ---- predict: x⁺ = A·x, A = I + dt·(u·e0e1ᵀ − e0e2ᵀ + e2e3ᵀ) ----
+    u = fnet_n
+    a01 = dt_s * u
+    s[X_V] += dt_s * (s[X_TH] * u - s[X_W])
+    s[X_W] += dt_s * s[X_WD]
+    m = np.empty((4, 4))
+    for j in range(4):  # M = A·P
+        m[0, j] = _p(s, 0, j) + a01 * _p(s, 1, j) - dt_s * _p(s, 2, j)
+        m[1, j] = _p(s, 1, j)
+        m[2, j] = _p(s, 2, j) + dt_s * _p(s, 3, j)
+        m[3, j] = _p(s, 3, j)
+    for i in range(4):  # P = M·Aᵀ + Q
+        s[P0 + 4 * i + 0] = m[i, 0] + a01 * m[i, 1] - dt_s * m[i, 2]
+        s[P0 + 4 * i + 1] = m[i, 1]
+        s[P0 + 4 * i + 2] = m[i, 2] + dt_s * m[i, 3]
+        s[P0 + 4 * i + 3] = m[i, 3]
+    q_v = dt_s * s[X_TH] * fnoise_n
+    s[P0 + 0] += q_v * q_v + 1e-10
+    s[P0 + 15] += (9.81 * cal.load_jerk) ** 2 * dt_s
+    # ---- update with the speed at the end of the interval ----
+    r = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
+    p0 = np.empty(4)
+    for i in range(4):
+        p0[i] = _p(s, i, 0)
+    sv = p0[0] + r
+    nu = v1_mps - s[X_V]
+    s[M_NU] = nu * nu / sv
+    k = p0 / sv
+    if held:
+        k[X_TH] = 0.0
+    th_new = s[X_TH] + k[X_TH] * nu
+    if th_new < 1.0 / cal.mass_max_kg * 0.5 or th_new > 2.0 / cal.mass_min_kg:
+        k[X_TH] = 0.0  # an outlier that would leave the physical range: θ keeps its value
+    for i in range(4):
+        s[i] += k[i] * nu
+    for i in range(4):  # Joseph form (valid for the clipped gain too)
+        for j in range(4):
+            s[P0 + 4 * i + j] += -k[i] * p0[j] - p0[i] * k[j] + k[i] * k[j] * sv
+    # ---- convergence, hold and output ----
+    th = s[X_TH]
+    rel = np.sqrt(max(_p(s, 1, 1), 0.0)) / th
     s[M_REL] = rel
-    s[M_MINREL] = min(s[M_MINREL], rel)
-    if rel < cal.output_std and rel <= 1.5 * s[M_MINREL]:
-        # output only what is about as certain as the best so far: an estimate that drifted
-        # (confounded by a gradient ramp) and grew uncertain does not reach the TCU
-        s[M_MASS] = min(max(M_REF_KG / th1, cal.mass_min_kg), cal.mass_max_kg)
-    if rel < cal.conv_std and rel <= 1.5 * s[M_MINREL]:
-        s[M_BELOW_T] += dt_s
-    else:
-        s[M_BELOW_T] = 0.0
-    if s[M_ACTIVE_T] >= cal.min_active_s and s[M_BELOW_T] >= cal.conv_window_s and cal.hold_converged > 0.5:
-        s[M_CONV] = 1.0
-        s[M_CONV_T] = s[M_CLOCK]
-    return s[M_MASS]
+    if not held:
+        if rel < cal.conv_std:
+            s[M_BELOW_T] += dt_s
+            if s[M_BELOW_T] >= cal.conv_window_s and cal.hold_converged > 0.5:
+                s[M_HELD] = 1.0
+                s[M_CONV_T] = s[M_CLOCK]
+        else:
+            s[M_BELOW_T] = 0.0
+        if rel < cal.output_std:
+            s[M_PUBLISHED] = 1.0
+        if s[M_PUBLISHED] > 0.0:
+            s[M_MASS] = min(max(1.0 / th, cal.mass_min_kg), cal.mass_max_kg)
+    return s[M_MASS], s[X_W]

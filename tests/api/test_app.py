@@ -69,7 +69,19 @@ def test_openapi_has_stable_operation_ids_and_examples(client):
     _, _, sweep = ops["create_sweep"]
     assert "hill_grid" in sweep["requestBody"]["content"]["application/json"]["examples"]
     assert "text/event-stream" in ops["sweep_events"][2]["responses"]["200"]["content"]
-    assert client.get("/docs").status_code == 200
+
+
+def test_docs_load_nothing_from_the_internet(client):
+    import re
+
+    for page in ("/docs", "/redoc"):
+        html = client.get(page).text
+        urls = re.findall(r"""(?:src|href)=['"]([^'"]+)['"]""", html) + re.findall(r"url: '([^']+)'", html)
+        assert urls, html
+        assert not [u for u in urls if u.startswith(("http:", "https:", "//"))], (page, urls)
+        for u in urls:
+            if u.startswith("/vendor/"):
+                assert client.get(u).status_code == 200, u
 
 
 def test_validation_errors_name_the_field(client):

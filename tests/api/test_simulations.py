@@ -6,6 +6,7 @@ import asyncio
 import csv
 import io
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import httpx
 import numpy as np
@@ -204,16 +205,31 @@ def test_simulations_in_worker_processes_match_and_survive_a_dead_worker():
         assert a["summary"]["metrics"] == direct.summary["metrics"]
         np.testing.assert_allclose(tr["data"]["speed_kmh"], direct.trace["speed_kmh"], rtol=2e-7, atol=1e-6)
 
-        (worker_pid,) = list(c.app.state.runner._sim._processes)
+        runner = c.app.state.runner
+        (worker_pid,) = runner.worker_pids
         assert worker_pid != os.getpid()
-        pool = c.app.state.runner._sim
+
+        # a worker killed while idle is replaced before the next request needs it
         os.kill(worker_pid, signal.SIGKILL)
-        deadline = time.monotonic() + 10
-        while not pool._broken and time.monotonic() < deadline:  # the executor notices the death
+        deadline = time.monotonic() + 30
+        while (runner.worker_pids in ([], [worker_pid])) and time.monotonic() < deadline:
             time.sleep(0.05)
-        answers = [c.post("/api/simulations", json={"scenario": HILL, "seed": 22}) for _ in range(2)]
-        assert [r.status_code for r in answers] == [503, 201]  # the pool is replaced, the server goes on
-        assert "worker" in answers[0].json()["detail"] and answers[0].headers["retry-after"] == "1"
+        assert runner.worker_pids and runner.worker_pids != [worker_pid]
+        assert post_run(c, seed=22)["summary"]["metrics"]
+
+        # a worker killed in the middle of a run: that request gets 503, the next one is served
+        (worker_pid,) = runner.worker_pids
+        long_run = {"scenario": {"duration_s": 3600, "dt_s": 0.01, "mass_kg": 10000,
+                                 "grade": {"t_s": [0], "grade_sin": [0]}, "pedal": {"t_s": [0], "pedal_pct": [30]}}}
+        with ThreadPoolExecutor(1) as ex:
+            pending = ex.submit(c.post, "/api/simulations", json=long_run)
+            while runner._pool.busy == 0 and time.monotonic() < deadline + 30:
+                time.sleep(0.01)
+            os.kill(worker_pid, signal.SIGKILL)
+            refused = pending.result(timeout=60)
+        assert refused.status_code == 503, refused.text
+        assert "died" in refused.json()["detail"] and refused.headers["retry-after"] == "1"
+        assert post_run(c, seed=23)["id"]
 
 
 # ------------------------------------------------------------------ listing

@@ -324,6 +324,7 @@ def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, pag
     page.locator('[data-testid="strategy-both"]').check(force=True)
     page.select_option('[data-testid="calibration-select"]', CAL)
     page.wait_for_function("document.querySelector('[data-testid=\"version-select\"]').options.length > 0")
+    page.wait_for_function("document.querySelector('[data-testid=\"scenario-preview\"]').data !== undefined")
     shot(page, artifacts, "07-run-launcher")
     page.locator('[data-testid="launch"]').click()
     page.wait_for_selector('[data-testid="compare-new"]', timeout=150_000)

@@ -119,14 +119,19 @@ async function drawMaps(host, s) {
     const m = pick.value;
     const all = cells.map((c) => c.metrics[m]).filter(Number.isFinite);
     const [zmin, zmax] = extent(all);
-    for (const strat of s.strategies) {
+    // lay out every panel first so that each plot gets its final width
+    const divs = s.strategies.map((strat) => {
+      const div = el('div.plot', { style: { height: '290px' }, 'data-testid': `sweep-map-${strat}` });
+      panels.append(el('section.panel', el('h2', `${strat} — ${m}`), div));
+      return div;
+    });
+    for (const [k, strat] of s.strategies.entries()) {
       const z = s.peak_grades_deg.map((g) => s.masses_kg.map((kg) => {
         const c = cells.find((x) => x.strategy === strat && x.mass_kg === kg && x.peak_grade_deg === g);
         const v = c ? c.metrics[m] : null;
         return Number.isFinite(v) ? v : null;
       }));
-      const div = el('div.plot', { style: { height: '290px' }, 'data-testid': `sweep-map-${strat}` });
-      panels.append(el('section.panel', el('h2', `${strat} — ${m}`), div));
+      const div = divs[k];
       const ax = axisStyle();
       await react(div, [{ type: 'heatmap', x: s.masses_kg.map(String), y: s.peak_grades_deg.map(String), z, zmin, zmax, colorscale: HEAT_SCALE,
         text: z.map((r) => r.map((v) => fmtNum(v, 4))), texttemplate: '%{text}', hovertemplate: 'mass %{x} kg<br>peak %{y}°<br>%{z}<extra></extra>',
