@@ -74,6 +74,8 @@ class Scenario:
             raise ValueError(f"duration_s must be in (0, {MAX_DURATION_S:g}] s, got {self.duration_s:g}")
         if not (MIN_DT_S - 1e-12 <= self.dt_s <= MAX_DT_S + 1e-12):
             raise ValueError(f"dt_s must be between {MIN_DT_S:g} and {MAX_DT_S:g} s, got {self.dt_s:g}")
+        if self.duration_s < 10 * self.dt_s:
+            raise ValueError(f"duration_s must cover at least 10 steps of dt_s, got {self.duration_s:g} s")
         if not (MASS_RANGE_KG[0] <= self.mass_kg <= MASS_RANGE_KG[1]):
             raise ValueError(f"mass_kg must be in [{MASS_RANGE_KG[0]:g}, {MASS_RANGE_KG[1]:g}], got {self.mass_kg:g}")
         if np.any(np.abs(self.grade.values) > MAX_GRADE_SIN):
