@@ -6,7 +6,14 @@ waits until the simulator kernel is warm in every worker, then runs ``--clients`
 latency, throughput and the error count.  Goal (issue 6): p95 ≤ 150 ms with no errors.
 
 Every request uses a new seed by default, so every request really simulates (no two requests are the
-same work); ``--same-seed`` posts the identical request each time.
+same work; the server has no result cache either way); ``--same-seed`` posts the identical request.
+
+Besides latency it prints the CPU time the server's processes (uvicorn + simulation workers) and the
+load generator spent per request, the share of the machine's CPU the benchmark got, and the server's
+own breakdown from the ``Server-Timing`` header (prepare, sim, queue, store; mean ms).  With 20 clients
+in a closed loop the latency is about ``20 / throughput``, and the throughput is at most
+``cores / CPU per request``: on 2 cores at ~11 ms per request that is ~180 req/s, ~110 ms mean latency,
+so the 150 ms p95 goal needs a machine that is otherwise idle.
 
 Usage::
 

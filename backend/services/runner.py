@@ -175,7 +175,11 @@ class SimulationService:
             self._pool.start()
 
             async def track():
-                await self._pool.wait_ready()
+                while not self._pool.ready_event_set():
+                    if self._pool.failure:
+                        self.simulator_state = f"unavailable: {self._pool.failure}"
+                        return
+                    await asyncio.sleep(0.1)
                 self.simulator_state = "ready"
 
             self._ready_task = asyncio.create_task(track())

@@ -4,7 +4,9 @@ Why not ``concurrent.futures.ProcessPoolExecutor``: it moves every task and ever
 helper threads of the server process (queue feeder, result manager), each of which needs the GIL, and
 under load those hand-offs made a tenth of the requests wait a second round.  Here each worker has its
 own pipe; the event loop writes a task to an idle worker and is woken by ``loop.add_reader`` when the
-result is there — no helper threads, FIFO hand-out of workers.
+result is there — no helper threads, FIFO hand-out of workers.  The pipes are used in blocking mode
+(a worker is only written to when it waits for a task, and read from when its answer is arriving);
+uvloop switches watched descriptors to non-blocking, so they are switched back before each use.
 
 A worker that dies (killed, segfault) is noticed at once (end of file on its pipe): the request it was
 running fails with ``WorkerDied`` and a fresh worker takes its place.
@@ -23,6 +25,10 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 log = logging.getLogger("shiftcal.workers")
+
+
+MAX_EARLY_DEATHS = 3
+"""Workers dying before they are ready this many times in a row: the pool stops respawning them."""
 
 
 class WorkerDied(RuntimeError):
@@ -78,6 +84,9 @@ class ProcessWorkerPool:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._closed = False
         self._ready_event: asyncio.Event | None = None
+        self._early_deaths = 0
+        self.failure: str | None = None
+        """Why the pool gave up starting workers (they died before becoming ready), else None."""
 
     # ------------------------------------------------------------------ lifecycle
     def start(self) -> None:
@@ -107,6 +116,9 @@ class ProcessWorkerPool:
     def busy(self) -> int:
         return sum(1 for w in self._workers if w.future is not None)
 
+    def ready_event_set(self) -> bool:
+        return self._ready_event is not None and self._ready_event.is_set()
+
     async def wait_ready(self) -> None:
         """Until every worker has run its initializer."""
         assert self._ready_event is not None
@@ -133,6 +145,8 @@ class ProcessWorkerPool:
         """Run ``fn(*args)`` in a worker (FIFO among waiting callers); its result or its exception."""
         if self._closed:
             raise WorkerDied("the worker pool is shut down")
+        if self.failure is not None and not self._workers:
+            raise WorkerDied(self.failure)
         assert self._loop is not None
         if self._idle:
             worker = self._idle.popleft()
@@ -148,6 +162,7 @@ class ProcessWorkerPool:
         fut = self._loop.create_future()
         worker.future = fut
         try:
+            os.set_blocking(worker.conn.fileno(), True)
             worker.conn.send((fn, args))
         except (OSError, ValueError) as exc:
             worker.future = None
@@ -179,6 +194,7 @@ class ProcessWorkerPool:
 
     def _on_readable(self, worker: _Worker) -> None:
         try:
+            os.set_blocking(worker.conn.fileno(), True)  # uvloop makes watched fds non-blocking
             message = worker.conn.recv()
         except (EOFError, OSError):
             self._on_death(worker)
@@ -199,13 +215,34 @@ class ProcessWorkerPool:
             fut.set_exception(message[1])
 
     def _on_death(self, worker: _Worker) -> None:
-        code = worker.process.exitcode
-        log.error("simulation worker %s died (exit code %s); starting another", worker.process.pid, code)
         self._forget(worker)
-        worker.process.join(0.1)
+        worker.process.join(0.5)
+        code = worker.process.exitcode
         worker.conn.close()
         fut, worker.future = worker.future, None
         if fut is not None and not fut.done():
             fut.set_exception(WorkerDied(f"the simulation worker process died (exit code {code})"))
-        if not self._closed:
+        if self._closed:
+            return
+        self._early_deaths = 0 if worker.ready else self._early_deaths + 1
+        if self._early_deaths >= MAX_EARLY_DEATHS:
+            self.failure = (f"simulation workers exit before they are ready (last exit code {code}); "
+                            "see the server log")
+            log.error("%s: giving up", self.failure)
+            self._fail_waiters_if_no_workers()
+            return
+        log.error("simulation worker %s died (exit code %s); starting another", worker.process.pid, code)
+        assert self._loop is not None
+        self._loop.call_later(0.2 * self._early_deaths, self._respawn)
+
+    def _respawn(self) -> None:
+        if not self._closed and len(self._workers) < self.n:
             self._spawn()
+
+    def _fail_waiters_if_no_workers(self) -> None:
+        if self._workers:
+            return
+        while self._waiters:
+            waiter = self._waiters.popleft()
+            if not waiter.done():
+                waiter.set_exception(WorkerDied(self.failure or "no simulation worker is running"))

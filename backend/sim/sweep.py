@@ -3,7 +3,9 @@
 The map an engineer looks at before trusting a calibration: for every cell the shift count, the
 hunting count (a shift undoing the previous one within 20 s), the minimum speed on the hill, the
 time to climb and the energy.  The cells run in parallel in a process pool (``spawn`` workers; the
-numba cache on disk makes a worker's start cheap once the kernel has been compiled once).
+numba cache on disk makes a worker's start cheap once the kernel has been compiled once: about
+2–3 s for a pool of 2, against about 7 ms per run, so grids below ``POOL_MIN_CELLS`` runs stay in
+this process unless ``workers`` is given).
 
 >>> from backend.sim.sweep import sweep
 >>> res = sweep([6800, 22000], [0, 5, 10])          # doctest: +SKIP
@@ -46,6 +48,9 @@ from backend.sim.simulation import STRATEGIES, resolve_calibration, simulate
 DEFAULT_MASSES_KG = (6800.0, 9333.0, 11866.0, 14400.0, 16933.0, 19466.0, 22000.0)
 DEFAULT_PEAK_GRADES_DEG = tuple(float(d) for d in range(0, 11))
 MAX_CELLS = 20_000
+POOL_MIN_CELLS = 400
+"""With ``workers=None`` smaller grids run in this process: a run takes about 7 ms once warm, while
+starting a pool of spawn workers (interpreter, imports, numba cache) costs about 2–3 s."""
 
 
 @dataclass(frozen=True)
@@ -267,7 +272,9 @@ def sweep(masses_kg, peak_grades_deg, strategies=("baseline", "adaptive"), scena
     noise : bool
         ``False``: ideal sensors.
     workers : int, optional
-        Worker processes (default: the cores this process may use); 0 or 1 runs in this process.
+        Worker processes; 0 or 1 runs in this process.  Default: the cores this process may use, for
+        grids of at least ``POOL_MIN_CELLS`` runs (smaller ones run in this process, faster than
+        starting a pool).
 
     Returns
     -------
@@ -303,7 +310,10 @@ def sweep(masses_kg, peak_grades_deg, strategies=("baseline", "adaptive"), scena
     if len(cells) > MAX_CELLS:
         raise ValueError(f"the grid has {len(cells)} runs, at most {MAX_CELLS}")
     cal = resolve_calibration(calibration)
-    n_workers = _default_workers() if workers is None else int(workers)
+    if workers is None:
+        n_workers = _default_workers() if len(cells) >= POOL_MIN_CELLS else 0
+    else:
+        n_workers = int(workers)
     if n_workers < 0:
         raise ValueError(f"workers must be >= 0, got {workers}")
     n_workers = min(n_workers, len(cells))
@@ -363,7 +373,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--calibration", metavar="DATASET.json", help="calibration dataset as JSON (default paper-default)")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores; 0: none)")
+    p.add_argument("--workers", type=int, default=None,
+                   help=f"worker processes (default: all cores from {POOL_MIN_CELLS} runs on; 0: none)")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     return p
 

@@ -105,7 +105,7 @@ def parameters() -> list[Parameter]:
                description="upshift points stay below this fraction of the gear's top speed"),
         scalar("ADP_MinHysteresis_kmh", 4.0, unit="km/h", group=GROUP, min=0.5, max=30.0,
                description="a downshift line stays at least this far below its upshift line"),
-        scalar("ADP_OffsetRise_kmhps", 4.0, unit="km/h/s", group=GROUP, min=0.01, max=1000.0,
+        scalar("ADP_OffsetRise_kmhps", 8.0, unit="km/h/s", group=GROUP, min=0.01, max=1000.0,
                description="largest rate of rise of the applied shift-point offset"),
         scalar("ADP_OffsetFall_kmhps", 2.0, unit="km/h/s", group=GROUP, min=0.01, max=1000.0,
                description="largest rate of fall of the applied shift-point offset"),
@@ -116,7 +116,7 @@ def parameters() -> list[Parameter]:
         scalar("ADP_EnableDelay_s", 1.0, unit="s", group=GROUP, min=0.0, max=60.0,
                description="target offset 0 until the truck has driven this long above ADP_EnableSpeed_kmh "
                            "(the estimates converge about 1 s after the launch)"),
-        scalar("ADP_EnableTimeout_s", 6.0, unit="s", group=GROUP, min=0.0, max=600.0,
+        scalar("ADP_EnableTimeout_s", 4.0, unit="s", group=GROUP, min=0.0, max=600.0,
                description="the offset is enabled after this much driving above ADP_EnableSpeed_kmh even "
                            "if the mass estimate still holds its initial value"),
     ]

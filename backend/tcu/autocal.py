@@ -138,11 +138,11 @@ def fit_mask(trace: dict[str, np.ndarray], sig: dict[str, np.ndarray], settle_s:
     for k in range(n):
         acc = 0.0 if phase[k] != 0 else acc + dt_s
         since[k] = acc
-    conv = sig["mass_converged"] > 0
-    if not conv.any():
-        conv = trace["t_s"] >= 8.0
-    else:
-        conv = np.arange(n) >= int(np.argmax(conv))
+    # the tables serve a working mass estimate: fit only samples where the TCU's estimate is within
+    # 3 % of the simulated (known) mass — before the estimator has learnt the mass, its initial value
+    # would teach the compensation map the wrong column
+    true_m = trace["mass_kg"]
+    conv = np.abs(sig["mass_est_kg"] - true_m) <= 0.03 * true_m
     m = (sig["moving"] > 0) & (trace["brake_pct"] <= 0) & (since >= settle_s) & conv & (trace["speed_kmh"] > 2.0)
     keep = np.zeros(n, dtype=bool)
     keep[::step] = True

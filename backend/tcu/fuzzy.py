@@ -22,7 +22,9 @@ gradient axis, km/h, ``derived``), which the TCU interpolates bilinearly every s
 holds every set breakpoint plus 97 uniform points per axis (99 × 99 with the defaults), refined
 further if an edited system needs it: the surface has kinks inside the cells (where ``min`` and
 ``max`` switch), so a coarse map misses by more than 0.05 km/h (61 × 81: 0.055 km/h); with the default
-system the largest miss against ``compute()`` on 200,000 random points is 0.036 km/h.
+system the largest miss against ``compute()`` on 200,000 random points is 0.036 km/h.  (A
+min–max–centroid surface is monotone in mass and gradient only up to a ripple of at most 0.003 km/h
+where a set's foot lies on another set's slope.)
 """
 
 from __future__ import annotations
