@@ -273,15 +273,10 @@ def _version() -> str:
 
 
 def _include_routers(app: FastAPI) -> None:
-    from backend.api import comparisons, health, scenarios, simulations, sweeps
+    from backend.api import calibrations, comparisons, health, scenarios, simulations, sweeps
 
     app.include_router(health.router, prefix="/api")
-    try:
-        from backend.api import calibrations
-    except ImportError as exc:  # pragma: no cover - only while the calibration routes are being written
-        log.warning("calibration routes not available: %s", exc)
-    else:
-        app.include_router(calibrations.router, prefix="/api")
+    app.include_router(calibrations.router, prefix="/api")
     app.include_router(scenarios.router, prefix="/api")
     app.include_router(simulations.router, prefix="/api")
     app.include_router(comparisons.router, prefix="/api")

@@ -14,11 +14,11 @@ from backend.services.runner import run_info
 from backend.services.schemas import MAX_COMPARE_RUNS, Comparison
 from calib_store.runs import SimulationTrace, decode_trace, trace_columns
 
-router = APIRouter(tags=["comparisons"])
+router = APIRouter(prefix="/comparisons", tags=["comparisons"])
 
 DEFAULT_COLUMNS = [
     "speed_kmh", "gear", "target_gear", "pedal_pct", "brake_pct", "motor_torque_nm", "motor_speed_rpm",
-    "grade_sin", "mass_kg", "mass_est_kg", "grade_sin_est", "shift_offset_kmh", "upshift_point_kmh",
+    "grade_sin", "mass_kg", "mass_est_kg", "grade_sin_est", "shift_offset_kmh", "upshift_point_kmh", "lever_push_mm", "lever_select_mm",
 ]
 MAX_POINTS = 200_000
 
@@ -64,7 +64,7 @@ def _is_number(v) -> bool:
 
 
 @router.get(
-    "/comparisons",
+    "",
     operation_id="compare_runs",
     response_model=Comparison,
     summary="Compare runs on a common time base",

@@ -9,7 +9,7 @@ from sqlalchemy import text
 
 from backend.services.schemas import Health
 
-router = APIRouter(tags=["health"])
+router = APIRouter(prefix="/health", tags=["health"])
 
 
 def _db_ok(engine) -> str:
@@ -22,7 +22,7 @@ def _db_ok(engine) -> str:
 
 
 @router.get(
-    "/health",
+    "",
     operation_id="health",
     response_model=Health,
     summary="Server health",

@@ -22,7 +22,7 @@ _EXPORTS = {
     "get_scenario": "backend.sim.scenarios",
     "list_scenarios": "backend.sim.scenarios",
 }
-__all__ = list(_EXPORTS)
+__all__ = ["simulate", "STRATEGIES", "SimulationResult", "Shift", "Scenario", "get_scenario", "list_scenarios"]
 
 if TYPE_CHECKING:
     from backend.sim.result import Shift, SimulationResult
