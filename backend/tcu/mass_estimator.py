@@ -43,7 +43,10 @@ X_V, X_TH, X_W, X_WD = 0, 1, 2, 3
 P0 = 4  # 4×4 covariance, row-major, slots 4..19
 (M_ACTIVE, M_HELD, M_BELOW_T, M_STILL_T, M_MASS, M_REL, M_LAM, M_NU, M_PUBLISHED, M_CONV_T, M_CLOCK,
  M_PAUSE_T, M_WAS_STILL) = range(20, 33)
-MASS_STATE_SIZE = 34
+S_M = 34  # scratch: 4×4 product A·P (slots 34..49), then P[:, 0] and the gain (50..57)
+S_P0 = 50
+S_K = 54
+MASS_STATE_SIZE = 58
 
 
 @njit(cache=True, inline="always")
@@ -159,39 +162,41 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
     a01 = dt_s * u
     s[X_V] += dt_s * (s[X_TH] * u - s[X_W])
     s[X_W] += dt_s * s[X_WD]
-    m = np.empty((4, 4))
-    for j in range(4):  # M = A·P
-        m[0, j] = _p(s, 0, j) + a01 * _p(s, 1, j) - dt_s * _p(s, 2, j)
-        m[1, j] = _p(s, 1, j)
-        m[2, j] = _p(s, 2, j) + dt_s * _p(s, 3, j)
-        m[3, j] = _p(s, 3, j)
+    for j in range(4):  # M = A·P (scratch, no allocation in the 10 ms loop)
+        s[S_M + j] = _p(s, 0, j) + a01 * _p(s, 1, j) - dt_s * _p(s, 2, j)
+        s[S_M + 4 + j] = _p(s, 1, j)
+        s[S_M + 8 + j] = _p(s, 2, j) + dt_s * _p(s, 3, j)
+        s[S_M + 12 + j] = _p(s, 3, j)
     for i in range(4):  # P = M·Aᵀ + Q
-        s[P0 + 4 * i + 0] = m[i, 0] + a01 * m[i, 1] - dt_s * m[i, 2]
-        s[P0 + 4 * i + 1] = m[i, 1]
-        s[P0 + 4 * i + 2] = m[i, 2] + dt_s * m[i, 3]
-        s[P0 + 4 * i + 3] = m[i, 3]
+        r0 = S_M + 4 * i
+        s[P0 + 4 * i + 0] = s[r0] + a01 * s[r0 + 1] - dt_s * s[r0 + 2]
+        s[P0 + 4 * i + 1] = s[r0 + 1]
+        s[P0 + 4 * i + 2] = s[r0 + 2] + dt_s * s[r0 + 3]
+        s[P0 + 4 * i + 3] = s[r0 + 3]
     q_v = dt_s * s[X_TH] * fnoise_n
     s[P0 + 0] += q_v * q_v + 1e-10
     s[P0 + 15] += (9.81 * cal.load_jerk) ** 2 * dt_s
     # ---- update with the speed at the end of the interval ----
     r = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
-    p0 = np.empty(4)
     for i in range(4):
-        p0[i] = _p(s, i, 0)
-    sv = p0[0] + r
+        s[S_P0 + i] = _p(s, i, 0)
+    sv = s[S_P0] + r
     nu = v1_mps - s[X_V]
     s[M_NU] = nu * nu / sv
-    k = p0 / sv
-    if held:
-        k[X_TH] = 0.0
-    th_new = s[X_TH] + k[X_TH] * nu
-    if th_new < 1.0 / cal.mass_max_kg * 0.5 or th_new > 2.0 / cal.mass_min_kg:
-        k[X_TH] = 0.0  # an outlier that would leave the physical range: θ keeps its value
     for i in range(4):
-        s[i] += k[i] * nu
+        s[S_K + i] = s[S_P0 + i] / sv
+    if held:
+        s[S_K + X_TH] = 0.0
+    th_new = s[X_TH] + s[S_K + X_TH] * nu
+    if th_new < 1.0 / cal.mass_max_kg * 0.5 or th_new > 2.0 / cal.mass_min_kg:
+        s[S_K + X_TH] = 0.0  # an outlier that would leave the physical range: θ keeps its value
+    for i in range(4):
+        s[i] += s[S_K + i] * nu
     for i in range(4):  # Joseph form (valid for the clipped gain too)
+        ki = s[S_K + i]
+        pi = s[S_P0 + i]
         for j in range(4):
-            s[P0 + 4 * i + j] += -k[i] * p0[j] - p0[i] * k[j] + k[i] * k[j] * sv
+            s[P0 + 4 * i + j] += -ki * s[S_P0 + j] - pi * s[S_K + j] + ki * s[S_K + j] * sv
     # ---- convergence, hold and output ----
     th = s[X_TH]
     rel = np.sqrt(max(_p(s, 1, 1), 0.0)) / th
