@@ -30,7 +30,7 @@ A_PHASE, A_T, A_FROM, A_TO, A_PUSH, A_SEL, A_PUSH0, A_SEL0 = 0, 1, 2, 3, 4, 5, 6
 AMT_STATE_SIZE = 8
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def amt_init(state, cal, gear):
     """Reset ``state`` to ``gear`` engaged."""
     state[:] = 0.0
@@ -41,7 +41,7 @@ def amt_init(state, cal, gear):
     state[A_SEL] = cal.select_pos_mm[gear - 1]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def amt_start_shift(state, to_gear):
     """Begin a shift from the engaged gear to ``to_gear``."""
     state[A_TO] = to_gear
@@ -49,14 +49,14 @@ def amt_start_shift(state, to_gear):
     state[A_T] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _move(start, end, t, duration):
     if duration <= 0.0 or t >= duration:
         return end
     return start + (end - start) * t / duration
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def amt_step(state, cal, dt_s, sync_error_rpm):
     """Advance the shift state machine by ``dt_s``.
 
@@ -135,7 +135,7 @@ def amt_step(state, cal, dt_s, sync_error_rpm):
     return factor, 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def phase_in_neutral(phase):
     """True for the phases in which no gear transmits torque (DISENGAGE through SYNC)."""
     p = int(phase)

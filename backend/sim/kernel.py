@@ -58,12 +58,12 @@ ENERGY_TERMS = ("motor_traction_j", "motor_regen_j", "driveline_loss_j", "rollin
 (W_TRAC, W_REGEN, W_DRIVELINE, W_ROLL, W_AERO, W_BRAKE, W_POT, W_KIN, W_ROTOR) = range(len(ENERGY_TERMS))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _quantize(x, step):
     return x if step <= 0.0 else np.round(x / step) * step
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct, noise, out, energy):
     """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``."""
     n = grade_sin.size

@@ -39,7 +39,7 @@ class MotorParams(NamedTuple):
 PAPER_MOTOR = MotorParams()
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def max_torque_nm(p, speed_radps):
     """Largest motor torque available at ``speed_radps`` (rad/s, either sign), in Nm (≥ 0)."""
     w = abs(speed_radps)

@@ -60,13 +60,13 @@ UNLOADED_MASS_KG = 6_800.0
 LOADED_MASS_KG = 22_000.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def aero_force_n(p, speed_mps):
     """Aerodynamic drag ½·ρ·CD·A·V·|V| in N (signed, opposing motion)."""
     return 0.5 * p.air_density_kgpm3 * p.drag_coeff * p.frontal_area_m2 * speed_mps * abs(speed_mps)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def wheel_force_n(p, motor_torque_nm, ratio):
     """Tractive force at the wheels of a motor torque through ``ratio`` (N).
 
@@ -78,7 +78,7 @@ def wheel_force_n(p, motor_torque_nm, ratio):
     return motor_torque_nm * ratio * p.final_drive / (p.driveline_eff * p.wheel_radius_m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def step_speed(p, speed_mps, traction_n, brake_n, grade_sin, dt_s):
     """Advance the speed by one explicit step of Eq. 1 and return ``(new_speed_mps, accel_mps2)``.
 

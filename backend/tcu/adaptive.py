@@ -36,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from backend.tcu.lookup import bracket
 from backend.tcu.params import array, axis, scalar, value, values
 from calib_store.model import Dataset, Parameter
 
@@ -169,15 +170,15 @@ def from_dataset(ds: Dataset) -> AdaptiveCalibration:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def interp2(x_axis, y_axis, table, x, y):
     """Bilinear interpolation of ``table[iy, ix]`` at ``(x, y)``, clamped to the axes."""
     nx = x_axis.size
     ny = y_axis.size
     x = min(max(x, x_axis[0]), x_axis[nx - 1])
     y = min(max(y, y_axis[0]), y_axis[ny - 1])
-    ix = min(max(np.searchsorted(x_axis, x, side="right") - 1, 0), nx - 2) if nx > 1 else 0
-    iy = min(max(np.searchsorted(y_axis, y, side="right") - 1, 0), ny - 2) if ny > 1 else 0
+    ix = bracket(x_axis, x) if nx > 1 else 0
+    iy = bracket(y_axis, y) if ny > 1 else 0
     if nx == 1 and ny == 1:
         return table[0, 0]
     tx = 0.0 if nx == 1 else (x - x_axis[ix]) / (x_axis[ix + 1] - x_axis[ix])
@@ -189,7 +190,7 @@ def interp2(x_axis, y_axis, table, x, y):
     return top * (1.0 - ty) + bot * ty
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def offset_kmh(a, mass_kg, grade_sin):
     """Target shift-point offset of the map at the estimated mass and gradient, km/h.
 
@@ -200,14 +201,14 @@ def offset_kmh(a, mass_kg, grade_sin):
     return interp2(a.mass_axis_kg, a.grade_axis_sin, a.offset_map_kmh, m, g)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def adaptive_init(state, a):
     """Reset the offset filter: offset 0, not held."""
     state[:] = 0.0
     state[S_SINCE_SHIFT] = a.hold_after_shift_s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def offset_step(state, a, mass_kg, grade_sin, speed_kmh, in_gear, dt_s):
     """Applied shift-point offset this step, km/h (rate-limited, held around shifts).
 
@@ -248,7 +249,7 @@ def offset_step(state, a, mass_kg, grade_sin, speed_kmh, in_gear, dt_s):
     return state[S_OFFSET]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def apply_offset(a, offset, up12, up23, dn21, dn32, top_kmh):
     """Final shift points ``(up12, up23, dn21, dn32)`` from the economic ones and the offset (km/h).
 
@@ -263,7 +264,7 @@ def apply_offset(a, offset, up12, up23, dn21, dn32, top_kmh):
     return up12, up23, dn21, dn32
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def level(bounds, x):
     """Level index 0/1/2 of ``x`` against two ascending bounds."""
     if x < bounds[0]:

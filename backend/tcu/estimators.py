@@ -269,7 +269,7 @@ def from_dataset(ds: Dataset) -> EstimatorCalibration:
                                 grade_dacc_mps2=gd, grade_sin=gs, **kw)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def estimator_init(state, cal, veh):
     """Reset the estimator state."""
     state[:] = 0.0
@@ -278,7 +278,7 @@ def estimator_init(state, cal, veh):
     table_init(state[_OFF_TAB:EST_STATE_SIZE])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _wheel_force(veh, torque_nm, gear):
     ratio = veh.gear_ratios[gear - 1] * veh.final_drive
     if torque_nm >= 0.0:
@@ -286,7 +286,7 @@ def _wheel_force(veh, torque_nm, gear):
     return torque_nm * ratio / (veh.driveline_eff * veh.wheel_radius_m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def estimator_step(state, cal, veh, meas, dt_s):
     """One 10 ms update from the measurement record ``meas`` (a ``TcuMeasurement``).
 
@@ -349,7 +349,7 @@ LOG_SIGNALS = ("mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin
                "mass_lambda", "mass_rel_std", "load_mps2", "mass_raw_kg", "grade_rate_ps")
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, dt_s, out):
     state = np.zeros(EST_STATE_SIZE)
     estimator_init(state, cal, veh)

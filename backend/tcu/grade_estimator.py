@@ -20,6 +20,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from backend.tcu.lookup import bracket
+
 G = 9.81
 
 # local state layout (table method)
@@ -27,7 +29,7 @@ G = 9.81
 TABLE_STATE_SIZE = 12
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sin_from_load(w_mps2, f):
     """``sin α`` with ``g·(f·cos α + sin α) = w`` (the root with |α| < 90°)."""
     u = w_mps2 / G
@@ -37,14 +39,14 @@ def sin_from_load(w_mps2, f):
     return (u - f * np.sqrt(d)) / (1.0 + f * f)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def load_from_sin(sin_a, f):
     """Road load per unit mass ``g·(f·cos α + sin α)``, m/s²."""
     c = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
     return G * (f * c + sin_a)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _interp1(x, xs, ys):
     n = xs.size
     if x <= xs[0]:
@@ -53,12 +55,12 @@ def _interp1(x, xs, ys):
         return ys[0] + (ys[1] - ys[0]) * (x - xs[0]) / (xs[1] - xs[0])
     if x >= xs[n - 1]:
         return ys[n - 1] + (ys[n - 1] - ys[n - 2]) * (x - xs[n - 1]) / (xs[n - 1] - xs[n - 2])
-    i = np.searchsorted(xs, x) - 1
+    i = bracket(xs, x)
     t = (x - xs[i]) / (xs[i + 1] - xs[i])
     return ys[i] + t * (ys[i + 1] - ys[i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _clamp_index(x, xs):
     """Cell index and weight for bilinear interpolation, clamped to the axis."""
     n = xs.size
@@ -66,11 +68,11 @@ def _clamp_index(x, xs):
         return 0, 0.0
     if x >= xs[n - 1]:
         return n - 2, 1.0
-    i = np.searchsorted(xs, x) - 1
+    i = bracket(xs, x)
     return i, (x - xs[i]) / (xs[i + 1] - xs[i])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def interp_map(x, y, xs, ys, z):
     """Bilinear interpolation of ``z[iy, ix]`` at (x, y); clamped in x (mass), linear
     extrapolation in y (the compensation is linear in ``acc0``)."""
@@ -81,20 +83,20 @@ def interp_map(x, y, xs, ys, z):
     elif y >= ys[ny - 1]:
         j = ny - 2
     else:
-        j = np.searchsorted(ys, y) - 1
+        j = bracket(ys, y)
     ty = (y - ys[j]) / (ys[j + 1] - ys[j])
     z0 = z[j, i] + tx * (z[j, i + 1] - z[j, i])
     z1 = z[j + 1, i] + tx * (z[j + 1, i + 1] - z[j + 1, i])
     return z0 + ty * (z1 - z0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def table_init(s):
     """Reset the table-method state."""
     s[:] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def table_step(s, cal, veh, v_mps, fnet_n, mass_kg, hold, dt_s):
     """One step of the paper's table method on an aligned sample; returns sin α.
 

@@ -49,12 +49,12 @@ S_K = 54
 MASS_STATE_SIZE = 58
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _p(s, i, j):
     return s[P0 + 4 * i + j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _init_cov_theta(s, cal):
     th = 1.0 / cal.init_mass_kg
     sd = th * cal.init_std_kg / cal.init_mass_kg  # d(1/m) = dm/m²
@@ -64,7 +64,7 @@ def _init_cov_theta(s, cal):
     s[P0 + 4 * X_TH + X_TH] = sd * sd
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _reset_motion_states(s, cal, v_mps, pause_s=1e9):
     """(Re)start the speed and road-load states after standstill or braking; θ keeps what it knows.
 
@@ -86,7 +86,7 @@ def _reset_motion_states(s, cal, v_mps, pause_s=1e9):
     s[P0 + 4 * X_WD + X_WD] = (9.81 * cal.init_grade_rate_sin) ** 2
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mass_init(s, cal):
     """Reset the estimator state ``s``."""
     s[:] = 0.0
@@ -100,7 +100,7 @@ def mass_init(s, cal):
     s[M_LAM] = cal.lambda_max
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standstill, dt_s):
     """One update over the aligned interval ``[v0, v1]`` driven by the net force ``fnet_n``.
 

@@ -85,14 +85,14 @@ def from_dataset(ds: Dataset) -> ShiftSchedule:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def shift_points_kmh(s, pedal_pct):
     """Economic shift points at ``pedal_pct``: ``(up12, up23, dn21, dn32)`` in km/h."""
     return (interp1(pedal_pct, s.pedal_pct, s.up12_kmh), interp1(pedal_pct, s.pedal_pct, s.up23_kmh),
             interp1(pedal_pct, s.pedal_pct, s.dn21_kmh), interp1(pedal_pct, s.pedal_pct, s.dn32_kmh))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def decide_gear(gear, speed_kmh, up12, up23, dn21, dn32):
     """Target gear of the schedule for the engaged ``gear`` at ``speed_kmh`` (one step at a time)."""
     if gear == 1:
