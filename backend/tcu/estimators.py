@@ -47,6 +47,7 @@ from backend.tcu.mass_estimator import (
     M_LAM,
     M_REL,
     MASS_STATE_SIZE,
+    P0,
     X_TH,
     X_W,
     X_WD,
@@ -101,6 +102,7 @@ class EstimatorCalibration(NamedTuple):
     torque_noise_nm: float
     load_jerk: float
     grade_min_speed_kmh: float
+    grade_output_std: float
     grade_settle_s: float
     accel_filter_s: float
     table_filter_s: float
@@ -153,6 +155,8 @@ _SCALARS = [
      "estimator: random walk of the gradient rate (lag vs noise of the model gradient)"),
     ("GEST_MinSpeed_kmh", "grade_min_speed_kmh", 0.5, "km/h", 0.0, 50.0, GROUP_GRADE,
      "below this speed the gradient is held (standstill holding force unknown)"),
+    ("GEST_OutputStd_sin", "grade_output_std", 0.004, "sin", 1e-4, 1.0, GROUP_GRADE,
+     "model gradient: published only while its standard deviation is below this (else held)"),
     ("GEST_Settle_s", "grade_settle_s", 0.3, "s", 0.0, 5.0, GROUP_GRADE,
      "table method: held this long after braking or standstill"),
     ("GEST_AccelFilter_s", "accel_filter_s", 0.15, "s", 0.0, 5.0, GROUP_GRADE,
@@ -337,7 +341,16 @@ def estimator_step(state, cal, veh, meas, dt_s):
         # speed and force tell, so until the mass is published a wrong mass shows as extra (or less)
         # road load — the product the shift decision depends on stays right
         w_pub = w + (1.0 / m - ms[X_TH]) * fnet
-        state[E_GRADE_MODEL] = sin_from_load(w_pub + ms[X_WD] * d * dt_s, veh.roll_coeff)
+        # given the published mass its uncertainty is that of the acceleration θ·F − w the filter
+        # infers (large only while the filter settles after starting to move)
+        p_tt = ms[P0 + 4 * X_TH + X_TH]
+        p_tw = ms[P0 + 4 * X_TH + X_W]
+        p_ww = ms[P0 + 4 * X_W + X_W]
+        var_a = fnet * fnet * p_tt + p_ww - 2.0 * fnet * p_tw
+        sd_sin = np.sqrt(max(var_a, 0.0)) / 9.81
+        if sd_sin <= cal.grade_output_std:
+            # published only when certain enough; until then the last published value holds
+            state[E_GRADE_MODEL] = sin_from_load(w_pub + ms[X_WD] * d * dt_s, veh.roll_coeff)
     # ---- gradient, paper's tables ----
     state[E_GRADE_TABLE] = table_step(state[_OFF_TAB:EST_STATE_SIZE], cal, veh, v1, fnet, m, hold, dt_s)
     state[E_GRADE] = state[E_GRADE_MODEL] if cal.grade_source >= 0.5 else state[E_GRADE_TABLE]
