@@ -27,5 +27,27 @@ def _numba_cache_dir() -> str:
     return os.path.join(base, "shiftcal", "numba-" + h.hexdigest()[:16])
 
 
+def _prune_old_caches(current: str, max_age_s: float = 7 * 86400.0) -> None:
+    """Remove compiled caches of other source versions that nobody used for a week."""
+    import shutil
+    import time
+
+    parent = os.path.dirname(current)
+    try:
+        names = os.listdir(parent)
+    except OSError:
+        return
+    now = time.time()
+    for name in names:
+        path = os.path.join(parent, name)
+        if name.startswith("numba-") and path != current:
+            try:
+                if now - os.path.getmtime(path) > max_age_s:
+                    shutil.rmtree(path, ignore_errors=True)
+            except OSError:
+                pass
+
+
 if "NUMBA_CACHE_DIR" not in os.environ:
     os.environ["NUMBA_CACHE_DIR"] = _numba_cache_dir()
+    _prune_old_caches(os.environ["NUMBA_CACHE_DIR"])

@@ -174,6 +174,19 @@ def _edges(fs: FuzzySystem) -> list[tuple[float, float, float, float]]:
     return out
 
 
+def _edge_crossings(fs: FuzzySystem) -> list[float]:
+    """Abscissae where two output-set edges cross (kinks of the aggregated output set)."""
+    out = []
+    edges = _edges(fs)
+    for i, (a0, a1, ka, ca) in enumerate(edges):
+        for b0, b1, kb, cb in edges[i + 1:]:
+            if ka != kb:
+                x = (cb - ca) / (ka - kb)
+                if max(a0, b0) <= x <= min(a1, b1):
+                    out.append(x)
+    return out
+
+
 def evaluate(fs: FuzzySystem, mass_kg, grade_sin) -> np.ndarray:
     """Offset (km/h) of the fuzzy system at the points ``(mass_kg, grade_sin)`` (broadcast arrays).
 
@@ -204,14 +217,8 @@ def _evaluate_flat(fs: FuzzySystem, m: np.ndarray, g: np.ndarray) -> np.ndarray:
     lo, hi = (float(v) for v in fs.offset.universe)
     n = cuts.shape[0]
     # fixed candidate kinks: universe ends, set breakpoints, crossings of two edges
-    fixed = [lo, hi] + [float(v) for s in fs.offset.sets for v in (s.a, s.b, s.c)]
+    fixed = [lo, hi] + [float(v) for s in fs.offset.sets for v in (s.a, s.b, s.c)] + _edge_crossings(fs)
     edges = _edges(fs)
-    for i, (a0, a1, ka, ca) in enumerate(edges):
-        for b0, b1, kb, cb in edges[i + 1:]:
-            if ka != kb:
-                x = (cb - ca) / (ka - kb)
-                if max(a0, b0) <= x <= min(a1, b1):
-                    fixed.append(x)
     cand = [np.broadcast_to(np.asarray(fixed), (n, len(fixed)))]
     # where each edge reaches the cut of a set overlapping it (the plateau of a clipped set meets an
     # edge); sets that do not overlap the edge cannot make a kink on it
@@ -258,14 +265,7 @@ def control_system(fs: FuzzySystem):
         pts = [v for s in var.sets for v in (s.a, s.b, s.c) if lo <= v <= hi] + [x for x in extra if lo <= x <= hi]
         return np.union1d(np.linspace(lo, hi, n), pts)
 
-    crossings = []
-    edges = _edges(fs)
-    for i, (a0, a1, ka, ca) in enumerate(edges):
-        for b0, b1, kb, cb in edges[i + 1:]:
-            if ka != kb:
-                x = (cb - ca) / (ka - kb)
-                if max(a0, b0) <= x <= min(a1, b1):
-                    crossings.append(x)
+    crossings = _edge_crossings(fs)
     mass = ctrl.Antecedent(universe(fs.mass, INPUT_RESOLUTION["mass"]), "mass")
     grade = ctrl.Antecedent(universe(fs.grade, INPUT_RESOLUTION["grade"]), "grade")
     offset = ctrl.Consequent(universe(fs.offset, float(fs.output_resolution), crossings), "offset",
