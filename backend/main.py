@@ -71,6 +71,7 @@ def _open_database(settings: Settings, engine: Engine | None) -> Engine:
         SQLModel.metadata.create_all(
             engine, tables=[SimulationRun.__table__, SimulationTrace.__table__, SweepJob.__table__])
         _seed(engine)
+        _upgrade_calibrations(engine)
     return engine
 
 
@@ -111,6 +112,68 @@ def _seed(engine: Engine) -> None:
             created = None
     if created is not None:
         log.info("seeded calibration %r (v%s)", created.name, created.head_version)
+
+
+def upgrade_changes(head, defaults) -> dict[str, dict]:
+    """Parameters to add to a stored dataset so that this release's TCU can run it.
+
+    A parameter this release introduced (absent from ``head``) comes in with its default; one whose
+    kind or axes layout changed is replaced by the default. Derived parameters are recomputed by the
+    store, and nothing else is touched: the engineer's values stay.
+    """
+    changes: dict[str, dict] = {}
+    for name, p in defaults.parameters.items():
+        if p.derived:
+            continue
+        old = head.parameters.get(name)
+        if old is None:
+            changes[name] = p.model_dump()
+        elif old.kind != p.kind or (old.y is None) != (p.y is None):
+            changes[name] = {k: v for k, v in p.model_dump().items() if k != "name"}
+    return changes
+
+
+def _upgrade_calibrations(engine: Engine) -> None:
+    """Bring every stored calibration up to this release's parameter set, as a new version.
+
+    Calibrations are never changed in place: each that lacks parameters gets a new version by
+    ``ShiftCal`` naming what was added, so an upgrade is visible in the history and can be diffed.
+    """
+    import backend.sim  # noqa: F401  (import order, as in _seed)
+    from backend.tcu.defaults import paper_default_dataset
+    from backend.tcu.fuzzy import with_compiled_offset_map
+    from calib_store import repository
+    from calib_store.errors import StoreError
+
+    defaults = paper_default_dataset()
+    with Session(engine) as session:
+        for cal in repository.list_calibrations(session):
+            if not cal.head_version:
+                continue
+            info, head = repository.get_version(session, cal.name, cal.head_version)
+            changes = upgrade_changes(head, defaults)
+            if not changes:
+                continue
+            names = ", ".join(sorted(changes))
+            try:
+                v = repository.create_version(
+                    session, cal.name, base_version=info.number, author="ShiftCal",
+                    message=f"upgrade to ShiftCal {_version()}: parameters added or reshaped with defaults: {names}",
+                    changes=changes, derive=with_compiled_offset_map)
+            except StoreError as exc:  # a concurrent edit or an implausible combination: leave it as it is
+                session.rollback()
+                log.warning("calibration %r not upgraded: %s", cal.name, exc)
+            else:
+                log.info("calibration %r upgraded to v%s (%s)", cal.name, v.number, names)
+
+
+def _version() -> str:
+    try:
+        from importlib.metadata import version
+
+        return version("shiftcal")
+    except Exception:  # noqa: BLE001 - running from a source tree without metadata
+        return "dev"
 
 
 def create_app(settings: Settings | None = None, *, engine: Engine | None = None) -> FastAPI:
