@@ -19,8 +19,9 @@ export const PANELS = [
   { id: 'lever', title: 'Lever positions', unit: 'mm', signals: [{ col: /^lever_push_mm$/, label: 'push (shift)', shape: 'linear' }, { col: /^lever_select_mm$/, label: 'select', dash: 'dot' }] },
 ];
 
-const KEY_METRICS = ['shift_count', 'hunting_count', 'min_speed_kmh', 'energy_kwh', 'mass_est_err', 'grade_est_err',
-  'upshift_count', 'downshift_count', 'first_upshift_12_s'];
+const KEY_METRICS = ['shift_count', 'hunting_count', 'min_speed_kmh', 'energy_kwh', 'mass_convergence_time_s',
+  'mass_error_max_pct', 'mass_error_final_pct', 'grade_error_model_max_sin', 'grade_error_model_rms_sin',
+  'grade_error_table_max_sin', 'mass_est_err', 'grade_est_err', 'upshift_count', 'downshift_count', 'first_upshift_12_s'];
 
 export function runLabel(r) {
   return `#${r.id} ${r.strategy} · ${r.calibration} v${r.version ?? '?'} · ${fmtNum(r.mass_kg / 1000, 3)} t`;
@@ -266,7 +267,9 @@ function flattenMetrics(cmp, runs) {
       rows.push({ metric: m.metric, values: vals, diff: m.diff });
     }
   }
-  rows.push(...estimationErrors(cmp, runs));
+  // the server's summary has the estimation errors (after the mass has converged); older runs may not
+  const serverHasErrors = runs.every((r) => r.summary && r.summary.metrics && 'mass_error_max_kg' in r.summary.metrics);
+  if (!serverHasErrors) rows.push(...estimationErrors(cmp, runs));
   const rank = (name) => { const i = KEY_METRICS.findIndex((k) => name.startsWith(k)); return i < 0 ? 99 : i; };
   return rows.sort((a, b) => rank(a.metric) - rank(b.metric));
 }
