@@ -32,6 +32,9 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+# the TCU's assumed sensor characteristics are the sensors' specification (one source)
+from backend.sim.sensors import DEFAULT_SENSORS
+from backend.sim.vehicle import PAPER_VEHICLE, UNLOADED_MASS_KG
 from backend.tcu.grade_estimator import (
     T_ACC,
     T_ACC0,
@@ -122,7 +125,7 @@ _SCALARS = [
      "largest forgetting factor of the mass (Eq. 3), per 10 ms update"),
     ("MEST_ErrorNorm", "error_norm", 16.0, "-", 1.0, 1e4, GROUP_MASS,
      "VFF law: normalised innovation ν²/S at which the forgetting factor reaches its minimum"),
-    ("MEST_InitMass_kg", "init_mass_kg", 6_800.0, "kg", 1000.0, 60000.0, GROUP_MASS,
+    ("MEST_InitMass_kg", "init_mass_kg", UNLOADED_MASS_KG, "kg", 1000.0, 60000.0, GROUP_MASS,
      "initial mass estimate (unloaded: until the mass is learnt, extra load shows as road load)"),
     ("MEST_InitStd_kg", "init_std_kg", 8000.0, "kg", 1.0, 60000.0, GROUP_MASS,
      "initial standard deviation of the mass (sets the initial covariance P0)"),
@@ -143,13 +146,13 @@ _SCALARS = [
      "1: hold the mass once converged; 0: keep updating"),
     ("MEST_Relearn_s", "relearn_s", 60.0, "s", 1.0, 1e6, GROUP_MASS,
      "a standstill this long (loading) re-opens a held estimate"),
-    ("MEST_TorqueDelay_s", "torque_delay_s", 0.02, "s", 0.0, 0.14, GROUP_MASS,
+    ("MEST_TorqueDelay_s", "torque_delay_s", DEFAULT_SENSORS.torque_delay_s, "s", 0.0, 0.14, GROUP_MASS,
      "network delay of the torque signal (aligns torque with speed)"),
-    ("GEST_SpeedNoise_kmh", "speed_noise_kmh", 0.05, "km/h", 1e-4, 5.0, GROUP_GRADE,
+    ("GEST_SpeedNoise_kmh", "speed_noise_kmh", DEFAULT_SENSORS.speed_noise_kmh, "km/h", 1e-4, 5.0, GROUP_GRADE,
      "estimator: speed sensor noise σ"),
-    ("GEST_SpeedRes_kmh", "speed_res_kmh", 0.01, "km/h", 0.0, 5.0, GROUP_GRADE,
+    ("GEST_SpeedRes_kmh", "speed_res_kmh", DEFAULT_SENSORS.speed_resolution_kmh, "km/h", 0.0, 5.0, GROUP_GRADE,
      "estimator: speed sensor resolution"),
-    ("GEST_TorqueNoise_Nm", "torque_noise_nm", 5.0, "Nm", 0.0, 100.0, GROUP_GRADE,
+    ("GEST_TorqueNoise_Nm", "torque_noise_nm", DEFAULT_SENSORS.torque_noise_nm, "Nm", 0.0, 100.0, GROUP_GRADE,
      "estimator: torque signal noise σ"),
     ("GEST_LoadJerk", "load_jerk", 0.003, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
      "estimator: random walk of the gradient rate (lag vs noise of the model gradient)"),
@@ -173,7 +176,8 @@ COMP_ACC0_AXIS_MPS2 = (-1.0, 0.0, 1.0, 2.0, 4.0, 6.0, 9.0)
 GRADE_DACC_AXIS_MPS2 = (-3.0, -1.5, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 3.5)
 
 
-def physical_tables(m0_kg: float = 6800.0, roll_coeff: float = 0.0041) -> tuple[np.ndarray, np.ndarray]:
+def physical_tables(m0_kg: float = UNLOADED_MASS_KG,
+                    roll_coeff: float = PAPER_VEHICLE.roll_coeff) -> tuple[np.ndarray, np.ndarray]:
     """The tables Eq. 1 implies (the starting point of the auto-calibration).
 
     Returns ``comp[iy, ix] = (acc0 + g·f)·(1 − m0/m)`` over (acc0, mass) and
@@ -278,7 +282,7 @@ def estimator_init(state, cal, veh):
     """Reset the estimator state."""
     state[:] = 0.0
     state[E_MASS] = cal.init_mass_kg
-    mass_init(state[_OFF_MASS:_OFF_TAB], cal)
+    mass_init(state[_OFF_MASS:_OFF_TAB], cal, veh.roll_coeff)
     table_init(state[_OFF_TAB:EST_STATE_SIZE])
 
 

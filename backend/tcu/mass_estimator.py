@@ -87,11 +87,11 @@ def _reset_motion_states(s, cal, v_mps, pause_s=1e9):
 
 
 @njit(cache=True, error_model="numpy")
-def mass_init(s, cal):
-    """Reset the estimator state ``s``."""
+def mass_init(s, cal, roll_coeff):
+    """Reset the estimator state ``s`` (road load: a flat road with rolling coefficient ``roll_coeff``)."""
     s[:] = 0.0
     s[X_TH] = 1.0 / cal.init_mass_kg
-    s[X_W] = 9.81 * 0.0041
+    s[X_W] = 9.81 * roll_coeff
     _init_cov_theta(s, cal)
     _reset_motion_states(s, cal, 0.0)
     s[M_WAS_STILL] = 1.0
