@@ -1,5 +1,8 @@
 """Accuracy of the mass and gradient estimators (issue 3, Figs. 6–8) against the plant truth.
 
+Gradient errors count from the first time the mass estimate stays within ±2 % (``mod_max``,
+``tab_max``) and, for the model gradient, also from the estimator's own convergence flag (``modflag``).
+
 Prints one row per case × seed × condition (sensor noise ×1, ×2, and model mismatch: plant rolling
 resistance ×1.2 and driveline efficiency −0.02 against the TCU's nominal calibration), then a
 summary per condition, and the simulator's warm run time.
@@ -47,7 +50,7 @@ def main() -> int:
     args = ap.parse_args()
     simulate("estimator-hill")  # compile / load the kernel
     hdr = (f"{'condition':9s} {'case':26s} {'seed':>4s} {'conv_s':>6s} {'flag_s':>6s} {'m_max%':>6s} "
-           f"{'m_fin%':>6s} {'mod_max':>7s} {'mod_rms':>7s} {'tab_max':>7s} {'tab_rms':>7s}")
+           f"{'m_fin%':>6s} {'mod_max':>7s} {'mod_rms':>7s} {'modflag':>7s} {'tab_max':>7s} {'tab_rms':>7s}")
     print(hdr)
     print("-" * len(hdr))
     summary: dict[str, list[dict]] = {c: [] for c in CONDITIONS}
@@ -64,7 +67,8 @@ def main() -> int:
                 print(f"{cond:9s} {label:26s} {seed:4d} {_f(m['mass_convergence_time_s'], '6.2f')} "
                       f"{_f(m['mass_converged_flag_s'], '6.2f')} {_f(m['mass_error_max_pct'], '6.2f')} "
                       f"{_f(m['mass_error_final_pct'], '6.2f')} {_f(m['grade_error_model_max_sin'], '7.4f')} "
-                      f"{_f(m['grade_error_model_rms_sin'], '7.4f')} {_f(m['grade_error_table_max_sin'], '7.4f')} "
+                      f"{_f(m['grade_error_model_rms_sin'], '7.4f')} "
+                      f"{_f(m['grade_error_model_max_after_flag_sin'], '7.4f')} {_f(m['grade_error_table_max_sin'], '7.4f')} "
                       f"{_f(m['grade_error_table_rms_sin'], '7.4f')}")
     print()
     print("summary per condition (over all cases and seeds)")
@@ -80,7 +84,8 @@ def main() -> int:
         print(f"  {cond:9s} converged (±2 %) {len(ok)}/{len(conv)} runs, within 3 s {sum(c <= 3.0 for c in ok)}, "
               f"median conv {np.median(ok) if ok else float('nan'):.2f} s; |final mass err| median {np.median(fin):.2f} % "
               f"max {fin.max():.2f} %; model grad max {worst('grade_error_model_max_sin'):.4f} "
-              f"rms {worst('grade_error_model_rms_sin'):.4f}; table grad max {worst('grade_error_table_max_sin'):.4f} "
+              f"rms {worst('grade_error_model_rms_sin'):.4f} (max after the estimator's convergence flag "
+              f"{worst('grade_error_model_max_after_flag_sin'):.4f}); table grad max {worst('grade_error_table_max_sin'):.4f} "
               f"rms {worst('grade_error_table_rms_sin'):.4f}")
     t0 = time.perf_counter()
     for _ in range(20):

@@ -36,7 +36,9 @@ def estimation_metrics(trace: dict[str, np.ndarray], dt_s: float) -> dict[str, A
         ``mass_error_max_pct``: largest |error| after convergence; ``mass_error_final_kg`` /
         ``mass_error_final_pct``: signed error at the end; and for ``table``, ``model`` and the
         selected estimate: ``grade_error_<which>_max_sin`` and ``grade_error_<which>_rms_sin``,
-        the largest and RMS |sin α error| after the mass has converged.
+        the largest and RMS |sin α error| after the mass has converged;
+        ``grade_error_model_max_after_flag_sin``: the largest model-gradient error after the
+        estimator's own convergence flag.
     """
     if "mass_est_kg" not in trace or "mass_kg" not in trace:
         return {}
@@ -71,4 +73,11 @@ def estimation_metrics(trace: dict[str, np.ndarray], dt_s: float) -> dict[str, A
         e = np.asarray(trace[col], dtype=float)[sel] - truth[sel]
         out[f"grade_error_{which}_max_sin"] = _r(np.max(np.abs(e)), 5)
         out[f"grade_error_{which}_rms_sin"] = _r(np.sqrt(np.mean(e * e)), 5)
+    # the model gradient after the estimator's own convergence flag (the mass is held from there)
+    if "grade_sin_est_model" in trace and out["mass_converged_flag_s"] is not None:
+        j0 = int(np.argmax(conv > 0))
+        e = np.asarray(trace["grade_sin_est_model"], dtype=float)[j0:] - truth[j0:]
+        out["grade_error_model_max_after_flag_sin"] = _r(np.max(np.abs(e)), 5)
+    else:
+        out["grade_error_model_max_after_flag_sin"] = None
     return out

@@ -142,3 +142,12 @@ def test_measurement_log_validation_names_the_field():
         measurement_log([1.0, 2.0], [0.0, 0.0], [1, 4], [0, 0], [0.0, 0.0], [0.0, 0.0])
     with pytest.raises(ValueError, match="torque_nm"):
         measurement_log([1.0, 2.0], [0.0], [1, 1], [0, 0], [0.0, 0.0], [0.0, 0.0])
+
+
+def test_model_gradient_after_the_estimator_declares_convergence_is_within_0_010():
+    """Once the estimator holds its mass, the model gradient stays within 0.010 sin α of the truth."""
+    for mass in (6800.0, 10000.0, 14400.0):
+        m = simulate("estimator-hill", mass_kg=mass, seed=7).metrics
+        assert m["mass_converged_flag_s"] is not None and m["mass_converged_flag_s"] < 6.0
+        assert m["grade_error_model_max_after_flag_sin"] <= 0.010, (mass, m)
+        assert abs(m["mass_error_final_pct"]) < 1.5
