@@ -19,7 +19,6 @@ The router is mounted under ``/api`` by ``backend.main`` (``prefix="/calibration
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Callable
 from enum import StrEnum
 from typing import Annotated, Any
@@ -44,8 +43,6 @@ from calib_store.errors import (
 from calib_store.formats.common import ImportReport
 from calib_store.info import CalibrationInfo, HistoryEntry, VersionInfo
 from calib_store.model import Dataset, FuzzySystem
-
-log = logging.getLogger("shiftcal.api.calibrations")
 
 router = APIRouter(prefix="/calibrations", tags=["calibrations"])
 
@@ -74,13 +71,10 @@ def _call(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
         raise _http(exc) from exc
 
 
-def _derive_hook() -> Callable[[Dataset], Dataset] | None:
+def _derive_hook() -> Callable[[Dataset], Dataset]:
     """The fuzzy compiler (``backend.tcu.fuzzy.with_compiled_offset_map``), imported when first needed."""
-    try:
-        from backend.tcu.fuzzy import with_compiled_offset_map
-    except ImportError as exc:  # pragma: no cover - only while the TCU package is incomplete
-        log.warning("fuzzy compiler unavailable, FZY_OffsetMap is not recomputed: %s", exc)
-        return None
+    from backend.tcu.fuzzy import with_compiled_offset_map
+
     return with_compiled_offset_map
 
 

@@ -6,6 +6,7 @@ from fastapi import APIRouter, Path
 
 from backend.services import scenarios as scen
 from backend.services.schemas import ScenarioDetail, ScenarioInfo
+from backend.sim import scenarios as sim_scenarios
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 
@@ -17,7 +18,7 @@ _NOT_FOUND = {404: {"description": "unknown scenario id", "content": {"applicati
             summary="List the built-in scenarios")
 def list_scenarios():
     """Every built-in scenario (id, title, description, default mass, duration and step)."""
-    return [scen.info(s) for s in scen.sim_scenarios().list_scenarios()]
+    return [scen.info(s) for s in sim_scenarios.list_scenarios()]
 
 
 @router.get("/{scenario_id}", operation_id="get_scenario", response_model=ScenarioDetail,

@@ -52,23 +52,13 @@ class QueueFull(Exception):
         self.limit = limit
 
 
-def simulate_fn():
-    """``backend.sim.simulate``; 503 while the simulator is not installed."""
-    try:
-        from backend.sim import simulate
-    except ImportError as exc:  # pragma: no cover - only while the simulator is being written
-        raise HTTPException(503, f"simulator not available: {exc}") from exc
-    return simulate
-
-
 def call_simulate(scenario, *, strategy: str, mass_kg: float | None, seed: int, noise: bool, calibration):
     """Call the simulator, turning its input errors into HTTP errors (never a 500 for bad input)."""
-    simulate = simulate_fn()
+    from backend.sim import simulate
+
     try:
         return simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise,
                         calibration=calibration)
-    except NotImplementedError as exc:
-        raise HTTPException(501, f"strategy {strategy!r}: {exc or 'not implemented yet'}") from exc
     except (ValueError, KeyError) as exc:
         raise HTTPException(422, f"simulation rejected the request: {exc}") from exc
 

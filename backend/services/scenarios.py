@@ -8,20 +8,11 @@ import numpy as np
 from fastapi import HTTPException
 
 from backend.services.schemas import CustomScenario
-
-
-def sim_scenarios():
-    """``backend.sim.scenarios``; 503 while the simulator is not installed."""
-    try:
-        from backend.sim import scenarios
-    except ImportError as exc:  # pragma: no cover - only while the simulator is being written
-        raise HTTPException(503, f"simulator not available: {exc}") from exc
-    return scenarios
+from backend.sim import scenarios
 
 
 def get_builtin(scenario_id: str, *, field: str = "scenario"):
     """The built-in scenario ``scenario_id``; 404 naming the known ids when unknown."""
-    scenarios = sim_scenarios()
     try:
         return scenarios.get_scenario(scenario_id)
     except (KeyError, ValueError) as exc:
@@ -31,7 +22,6 @@ def get_builtin(scenario_id: str, *, field: str = "scenario"):
 
 def build_custom(cs: CustomScenario):
     """A simulator ``Scenario`` from a validated inline scenario (422 if the simulator rejects it)."""
-    scenarios = sim_scenarios()
     kwargs = {}
     if cs.brake is not None:
         kwargs = {"brake_t_s": cs.brake.t_s, "brake_pct": cs.brake.brake_pct}

@@ -19,7 +19,6 @@ TORQUE_UP.
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 IN_GEAR, TORQUE_DOWN, DISENGAGE, SELECT, SYNC, ENGAGE, TORQUE_UP = 0, 1, 2, 3, 4, 5, 6
@@ -142,9 +141,5 @@ def phase_in_neutral(phase):
     return p == DISENGAGE or p == SELECT or p == SYNC
 
 
-def phase_name(code: int) -> str:
-    """Name of a ``shift_phase`` code."""
-    return PHASE_NAMES[int(code)]
 
-
-__all__ = ["amt_init", "amt_step", "amt_start_shift", "phase_in_neutral", "AMT_STATE_SIZE", "np"]
+__all__ = ["amt_init", "amt_step", "amt_start_shift", "phase_in_neutral", "AMT_STATE_SIZE", "PHASE_NAMES"]

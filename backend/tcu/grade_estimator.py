@@ -40,13 +40,6 @@ def sin_from_load(w_mps2, f):
 
 
 @njit(cache=True, error_model="numpy")
-def load_from_sin(sin_a, f):
-    """Road load per unit mass ``g·(f·cos α + sin α)``, m/s²."""
-    c = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
-    return G * (f * c + sin_a)
-
-
-@njit(cache=True, error_model="numpy")
 def _interp1(x, xs, ys):
     n = xs.size
     if x <= xs[0]:

@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import pytest
-
 from tests.api.conftest import HILL
 
 
 def _run(client, strategy):
     r = client.post("/api/simulations", json={"scenario": HILL, "strategy": strategy, "mass_kg": 22000,
                                               "seed": 0, "noise": True})
-    if strategy == "adaptive" and r.status_code in (422, 501):
-        pytest.xfail(f"adaptive strategy not available yet: {r.json()['detail']}")
     assert r.status_code == 201, r.text
     return r.json()
 
