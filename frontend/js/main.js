@@ -40,6 +40,7 @@ async function mount(mod, route, isCurrent) {
   if (!isCurrent()) return cleanup;
   const t1 = performance.now();
   window.__shiftcal.renders.push({ view: route.view, ms: t1 - t0 });
+  app.dataset.route = location.hash;
   app.dataset.ready = '1';
   if (window.__shiftcal.firstRender === null) {
     // time from navigation start to the first view painted with its data

@@ -23,6 +23,8 @@ export function href(view, args = [], query = null) {
 
 export function navigate(view, args = [], query = null, { replace = false } = {}) {
   const h = href(view, args, query);
+  // the view on screen is stale from here on, even before the (asynchronous) hashchange event
+  document.getElementById('app')?.removeAttribute('data-ready');
   if (replace) {
     history.replaceState(null, '', h);
     window.dispatchEvent(new HashChangeEvent('hashchange'));
@@ -38,6 +40,7 @@ export function startRouter(routes, mount) {
   async function go() {
     const route = parseHash();
     const my = ++seq;
+    document.getElementById('app')?.removeAttribute('data-ready');
     if (typeof cleanup === 'function') {
       try { cleanup(); } catch (e) { console.warn('view cleanup failed', e); }
     }

@@ -159,9 +159,16 @@ def page(browser, server, console):
 
 
 def wait_ready(page, view: str | None = None, timeout_ms: int = 20_000) -> None:
-    """Waits until the router has finished rendering the current view."""
-    sel = f'#app[data-ready="1"][data-view="{view}"]' if view else '#app[data-ready="1"]'
-    page.wait_for_selector(sel, timeout=timeout_ms)
+    """Waits until the router has finished rendering the view of the current ``location.hash``.
+
+    A view rendered for an earlier hash does not count: after a navigation the hash changes at once,
+    the re-render follows on a later task.
+    """
+    page.wait_for_function(
+        """(view) => { const a = document.getElementById('app');
+            return !!a && a.dataset.ready === '1' && a.dataset.route === location.hash
+                   && (view === null || a.dataset.view === view); }""",
+        arg=view, timeout=timeout_ms)
 
 
 def shot(page, artifacts: Path, name: str, full_page: bool = False) -> Path:

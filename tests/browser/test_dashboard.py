@@ -169,7 +169,7 @@ def test_edit_map_cell_and_save(page, api, map_cal, artifacts):
     new_value = round(old[1][2] + 0.05, 4)
     page.goto(f"/#/edit/{map_cal}/{n}?param={MAP}")
     wait_ready(page, "edit")
-    page.wait_for_function("document.querySelector('[data-testid=\"param-plot\"]').data !== undefined")
+    page.wait_for_function("document.querySelector('[data-testid=\"param-plot\"]')?.data !== undefined")
     c = cell(page, "v:1,2")
     assert num(c.inner_text()) == pytest.approx(old[1][2], rel=1e-4, abs=1e-6)
     c.click()
@@ -280,11 +280,11 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts):
     page.goto(f"/#/fuzzy/{CAL}/{n}")
     wait_ready(page, "fuzzy")
     info = page.locator('[data-testid="fuzzy-preview-info"]')
-    page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]').dataset.maxdiff !== undefined")
+    page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined")
     assert float(info.get_attribute("data-maxdiff")) < 1e-3
     for key in ("mass", "grade", "offset"):
         sel = f'[data-testid="mf-plot-{key}"]'
-        page.wait_for_function(f"document.querySelector('{sel}').data !== undefined")
+        page.wait_for_function(f"document.querySelector('{sel}')?.data !== undefined")
         n_sets = page.evaluate(f"document.querySelector('{sel}').data.length")
         assert n_sets == len(dataset(api, CAL, n)["dataset"]["fuzzy"][key]["sets"])
     shot(page, artifacts, "06-fuzzy")
@@ -300,7 +300,7 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts):
     page.locator('[data-testid="confirm-save"]').click()
     page.wait_for_function(f"location.hash === '#/fuzzy/{CAL}/{n + 1}'")
     wait_ready(page, "fuzzy")
-    page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]').dataset.maxdiff !== undefined")
+    page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined")
     assert float(page.locator('[data-testid="fuzzy-preview-info"]').get_attribute("data-maxdiff")) < 1e-3
     stored = dataset(api, CAL, n + 1)["dataset"]
     assert stored["fuzzy"]["rules"][2][0] == "VB"
@@ -324,7 +324,7 @@ def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, pag
     page.locator('[data-testid="strategy-both"]').check(force=True)
     page.select_option('[data-testid="calibration-select"]', CAL)
     page.wait_for_function("document.querySelector('[data-testid=\"version-select\"]').options.length > 0")
-    page.wait_for_function("document.querySelector('[data-testid=\"scenario-preview\"]').data !== undefined")
+    page.wait_for_function("document.querySelector('[data-testid=\"scenario-preview\"]')?.data !== undefined")
     shot(page, artifacts, "07-run-launcher")
     page.locator('[data-testid="launch"]').click()
     page.wait_for_selector('[data-testid="compare-new"]', timeout=150_000)
