@@ -44,9 +44,53 @@ def _f(x, fmt):
     return "   -  " if x is None else format(x, fmt)
 
 
+WIDE_MASSES_KG = (6800.0, 7500.0, 8500.0, 10000.0, 12000.0, 14400.0, 16000.0, 18000.0, 20000.0, 22000.0)
+#: hill shapes beyond the paper's (grade breakpoints, s → sin α), full-pedal launch as in Fig. 5
+WIDE_SHAPES = {
+    "10deg in 10 s": ((0, 6, 16, 30, 40, 60), (0, 0, np.sin(np.radians(10)), np.sin(np.radians(10)), 0, 0)),
+    "10deg in 7.5 s": ((0, 6, 13.5, 30, 37.5, 60), (0, 0, np.sin(np.radians(10)), np.sin(np.radians(10)), 0, 0)),
+    "10deg in 5 s": ((0, 5, 10, 30, 35, 60), (0, 0, np.sin(np.radians(10)), np.sin(np.radians(10)), 0, 0)),
+    "start on 5deg, 10deg": ((0, 10, 20, 40, 60), (np.sin(np.radians(5)), np.sin(np.radians(5)),
+                                                   np.sin(np.radians(10)), np.sin(np.radians(10)), 0)),
+    "rolling +6/-4/+8deg": ((0, 4, 10, 16, 22, 28, 34, 60),
+                            tuple(np.sin(np.radians(d)) for d in (0, 0, 6, 6, -4, -4, 8, 8))),
+}
+
+
+def _row(ms: list[dict]) -> str:
+    conv = np.array([m["mass_convergence_time_s"] if m["mass_convergence_time_s"] is not None else np.inf
+                     for m in ms])
+    gm = np.array([m["grade_error_model_max_sin"] for m in ms if m["grade_error_model_max_sin"] is not None])
+    gt = np.array([m["grade_error_table_max_sin"] for m in ms if m["grade_error_table_max_sin"] is not None])
+    rms = max((m["grade_error_model_rms_sin"] or 0.0) for m in ms)
+    return (f"runs {len(ms):3d}  mass ±2 % within 3 s {int(np.sum(conv <= 3.0)):3d}  median {np.median(conv):5.2f} s "
+            f"worst {np.max(conv):6.2f} s | model grad max {gm.max():.4f} (>0.010: {int(np.sum(gm > 0.010))}) "
+            f"rms ≤ {rms:.4f} | table max {gt.max():.4f}")
+
+
+def _wide(seeds: int) -> None:
+    """Cases the paper does not have: ten masses on both estimator scenarios, and other hill shapes."""
+    from backend.sim.scenarios import Scenario
+
+    print()
+    print("cases the paper does not have (noise x1; gradient errors from the mass convergence time)")
+    for scn_id in ("estimator-hill", "estimator-flat"):
+        ms = [simulate(scn_id, mass_kg=m, seed=s).summary["metrics"] for m in WIDE_MASSES_KG for s in range(seeds)]
+        print(f"  {scn_id:22s} 6.8–22 t ×{len(WIDE_MASSES_KG)}: {_row(ms)}")
+    for name, (t_s, g) in WIDE_SHAPES.items():
+        ms = []
+        for m in (8000.0, 14400.0, 22000.0):
+            scn = Scenario.custom(duration_s=60.0, mass_kg=m, grade_t_s=t_s, grade_sin=[float(x) for x in g],
+                                  pedal_t_s=(0.0, 1.0), pedal_pct=(0.0, 100.0), id="wide")
+            ms.extend(simulate(scn, seed=s).summary["metrics"] for s in range(seeds))
+        print(f"  {name:22s} 8/14.4/22 t : {_row(ms)}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--no-wide", dest="wide", action="store_false",
+                    help="skip the cases the paper does not have (other masses, hill shapes)")
     args = ap.parse_args()
     simulate("estimator-hill")  # compile / load the kernel
     hdr = (f"{'condition':9s} {'case':26s} {'seed':>4s} {'conv_s':>6s} {'flag_s':>6s} {'m_max%':>6s} "
@@ -87,6 +131,8 @@ def main() -> int:
               f"rms {worst('grade_error_model_rms_sin'):.4f} (max after the estimator's convergence flag "
               f"{worst('grade_error_model_max_after_flag_sin'):.4f}); table grad max {worst('grade_error_table_max_sin'):.4f} "
               f"rms {worst('grade_error_table_rms_sin'):.4f}")
+    if args.wide:
+        _wide(args.seeds)
     t0 = time.perf_counter()
     for _ in range(20):
         simulate("estimator-hill", mass_kg=14400.0)

@@ -72,7 +72,7 @@ GROUP_GRADE = "GradeEstimation"
 
 # ---- state layout: outputs first (the interface), then the aligned record, then sub-states ----
 E_MASS, E_GRADE_TABLE, E_GRADE_MODEL, E_GRADE = 0, 1, 2, 3
-E_MASS_CONVERGED, E_STEP, E_FORCE, E_ALIGNED_V, E_VALID, E_MOVING = 4, 5, 6, 7, 8, 9
+E_MASS_CONVERGED, E_STEP, E_FORCE, E_ALIGNED_V, E_VALID, E_MOVING, E_GRADE_STD = 4, 5, 6, 7, 8, 9, 10
 RING = 16  # ring-buffer length: torque delays up to (RING − 2)·dt
 _OFF_RING = 16
 _R_V, _R_GEAR, _R_PHASE, _R_BRAKE = (_OFF_RING + i * RING for i in range(4))
@@ -96,6 +96,7 @@ class EstimatorCalibration(NamedTuple):
     mass_max_kg: float
     conv_std: float
     output_std: float
+    output_grade_std: float
     conv_window_s: float
     hold_converged: float
     relearn_s: float
@@ -104,6 +105,7 @@ class EstimatorCalibration(NamedTuple):
     speed_res_kmh: float
     torque_noise_nm: float
     load_jerk: float
+    load_jerk_published: float
     grade_min_speed_kmh: float
     grade_output_std: float
     grade_settle_s: float
@@ -140,6 +142,9 @@ _SCALARS = [
      "converged (and held) when the relative std of the mass stays below this"),
     ("MEST_OutputStd", "output_std", 0.04, "-", 1e-4, 10.0, GROUP_MASS,
      "the estimate is output once its relative std is below this (before: the initial estimate)"),
+    ("MEST_OutputGradeStd_sin", "output_grade_std", 0.005, "sin", 0.0, 1.0, GROUP_MASS,
+     "the estimate is output once its relative std times the largest traction acceleration seen, "
+     "over g, is below this (its share in the model gradient); 0: off"),
     ("MEST_ConvWindow_s", "conv_window_s", 0.5, "s", 0.0, 10.0, GROUP_MASS,
      "time the relative std must stay below MEST_ConvStd"),
     ("MEST_HoldConverged", "hold_converged", 1.0, "-", 0.0, 1.0, GROUP_MASS,
@@ -154,8 +159,10 @@ _SCALARS = [
      "estimator: speed sensor resolution"),
     ("GEST_TorqueNoise_Nm", "torque_noise_nm", DEFAULT_SENSORS.torque_noise_nm, "Nm", 0.0, 100.0, GROUP_GRADE,
      "estimator: torque signal noise σ"),
-    ("GEST_LoadJerk", "load_jerk", 0.003, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
+    ("GEST_LoadJerk", "load_jerk", 0.0015, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
      "estimator: random walk of the gradient rate (lag vs noise of the model gradient)"),
+    ("GEST_LoadJerkPublished", "load_jerk_published", 0.006, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
+     "GEST_LoadJerk once the mass is published: the road load may then follow hills faster"),
     ("GEST_MinSpeed_kmh", "grade_min_speed_kmh", 0.5, "km/h", 0.0, 50.0, GROUP_GRADE,
      "below this speed the gradient is held (standstill holding force unknown)"),
     ("GEST_OutputStd_sin", "grade_output_std", 0.004, "sin", 1e-4, 1.0, GROUP_GRADE,
@@ -199,14 +206,14 @@ def physical_tables(m0_kg: float = UNLOADED_MASS_KG,
 # paper-default calibration and pasted here. Regenerate after changing the estimator.
 _AUTOCAL_COMP = (
     (0.00000, -0.14397, -0.27278, -0.36646, -0.45774, -0.52468, -0.58684, -0.63345, -0.66312),
-    (-0.00051, 0.00684, 0.01238, 0.01543, 0.01928, 0.02165, 0.02510, 0.02607, 0.02883),
-    (-0.00105, 0.15942, 0.29962, 0.40082, 0.49915, 0.56922, 0.63570, 0.68605, 0.72016),
-    (-0.00235, 0.31487, 0.59123, 0.78374, 0.98058, 1.11615, 1.24530, 1.34854, 1.41066),
-    (-0.00613, 0.61942, 1.16222, 1.55195, 1.93996, 2.20854, 2.46906, 2.66469, 2.79175),
-    (-0.00534, 0.91409, 1.72584, 2.31592, 2.89240, 3.29746, 3.69312, 3.98081, 4.17545),
-    (0.00000, 1.35624, 2.56939, 3.45379, 4.31443, 4.94431, 5.52846, 5.97099, 6.24583),
+    (-0.00068, 0.00717, 0.01272, 0.01559, 0.01939, 0.02248, 0.02475, 0.02684, 0.02791),
+    (-0.00098, 0.15922, 0.29824, 0.40060, 0.49906, 0.57003, 0.63455, 0.68683, 0.71930),
+    (-0.00250, 0.31406, 0.59120, 0.78291, 0.98015, 1.11671, 1.24341, 1.34764, 1.41026),
+    (-0.00215, 0.61595, 1.16622, 1.55105, 1.94016, 2.20853, 2.46547, 2.66622, 2.79167),
+    (-0.00135, 0.90732, 1.71921, 2.31165, 2.88833, 3.29572, 3.69056, 3.98584, 4.17382),
+    (0.00000, 1.35603, 2.56933, 3.45344, 4.31304, 4.94275, 5.52743, 5.97082, 6.24626),
 )
-_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05095, -0.00002, 0.05084, 0.10201, 0.15296, 0.20375, 0.35696)
+_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05095, -0.00004, 0.05085, 0.10214, 0.15290, 0.20366, 0.35703)
 
 
 
@@ -352,6 +359,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
         p_ww = ms[P0 + 4 * X_W + X_W]
         var_a = fnet * fnet * p_tt + p_ww - 2.0 * fnet * p_tw
         sd_sin = np.sqrt(max(var_a, 0.0)) / 9.81
+        state[E_GRADE_STD] = sd_sin
         if sd_sin <= cal.grade_output_std:
             # published only when certain enough; until then the last published value holds
             state[E_GRADE_MODEL] = sin_from_load(w_pub + ms[X_WD] * d * dt_s, veh.roll_coeff)
@@ -363,7 +371,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
 # internal signals exported by estimate_log (for the auto-calibration and diagnostics)
 LOG_SIGNALS = ("mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_converged",
                "acc0_mps2", "acc_mps2", "dacc_mps2", "dacc_comp_mps2", "valid", "moving",
-               "mass_lambda", "mass_rel_std", "load_mps2", "mass_raw_kg", "grade_rate_ps")
+               "mass_lambda", "mass_rel_std", "load_mps2", "mass_raw_kg", "grade_rate_ps", "grade_model_std_sin")
 
 
 @njit(cache=True, error_model="numpy")
@@ -391,6 +399,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, dt_
         out[13, k] = state[ms0 + X_W]
         out[14, k] = 1.0 / max(state[ms0 + X_TH], 1e-9)
         out[15, k] = state[ms0 + X_WD] / 9.81
+        out[16, k] = state[E_GRADE_STD]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

@@ -26,8 +26,22 @@ Updates of ``θ`` are frozen while braking (the brake force is unknown to the TC
 absorbs it and is re-learnt afterwards) and at standstill or very low speed (holding forces). Once
 the relative standard deviation ``√P_θθ/θ`` stays below ``MEST_ConvStd`` for
 ``MEST_ConvWindow_s`` the mass is **held** (converged); a standstill longer than
-``MEST_Relearn_s`` (loading, unloading) re-opens it. The output mass is published once the relative
-standard deviation is below ``MEST_OutputStd`` (before: the initial estimate).
+``MEST_Relearn_s`` (loading, unloading) re-opens it.
+
+Publication. Until it is published the output mass is the initial estimate. It is published, once,
+when three things hold:
+
+- the relative standard deviation is below ``MEST_OutputStd``;
+- the mass error's share in the model gradient is below ``MEST_OutputGradeStd_sin``. That share
+  is the relative std times the largest traction acceleration seen (θ·F_max), divided by g. The
+  reason: a mass error δ tilts the gradient by δ·a_trac/g, so a light truck launching at 5–9 m/s²
+  needs about 1 % on its mass, while a 22 t truck at 2.8 m/s² is fine at about 2 %;
+- the model gradient given that mass is as certain as ``GEST_OutputStd_sin`` asks. Mass and
+  gradient are published together.
+
+Once the mass is published, the road load follows hills with ``GEST_LoadJerkPublished``. Before
+that it uses the stiffer ``GEST_LoadJerk``: while the mass is unknown, a stiff road load leaves the
+changes of force to the mass.
 
 The model-based gradient is ``sin α`` from ``w`` (``backend.tcu.grade_estimator.sin_from_load``),
 extrapolated over the torque delay with ``ẇ``.
@@ -42,7 +56,7 @@ from numba import njit
 X_V, X_TH, X_W, X_WD = 0, 1, 2, 3
 P0 = 4  # 4×4 covariance, row-major, slots 4..19
 (M_ACTIVE, M_HELD, M_BELOW_T, M_STILL_T, M_MASS, M_REL, M_LAM, M_NU, M_PUBLISHED, M_CONV_T, M_CLOCK,
- M_PAUSE_T, M_WAS_STILL) = range(20, 33)
+ M_PAUSE_T, M_WAS_STILL, M_FMAX) = range(20, 34)
 S_M = 34  # scratch: 4×4 product A·P (slots 34..49), then P[:, 0] and the gain (50..57)
 S_P0 = 50
 S_K = 54
@@ -131,6 +145,7 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
         if s[M_STILL_T] >= cal.relearn_s and s[M_HELD] > 0.0:
             s[M_HELD] = 0.0
             s[M_BELOW_T] = 0.0
+            s[M_FMAX] = 0.0
             _init_cov_theta(s, cal)
     else:
         s[M_STILL_T] = 0.0
@@ -175,7 +190,8 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
         s[P0 + 4 * i + 3] = s[r0 + 3]
     q_v = dt_s * s[X_TH] * fnoise_n
     s[P0 + 0] += q_v * q_v + 1e-10
-    s[P0 + 15] += (9.81 * cal.load_jerk) ** 2 * dt_s
+    jerk = cal.load_jerk_published if s[M_PUBLISHED] > 0.0 else cal.load_jerk
+    s[P0 + 15] += (9.81 * jerk) ** 2 * dt_s
     # ---- update with the speed at the end of the interval ----
     r = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
     for i in range(4):
@@ -209,7 +225,16 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
                 s[M_CONV_T] = s[M_CLOCK]
         else:
             s[M_BELOW_T] = 0.0
-        if rel < cal.output_std:
+        # publish once the mass error moves the model gradient by less than MEST_OutputGradeStd_sin
+        # at the largest traction force seen (δθ/θ · θ·F_max / g), and below MEST_OutputStd
+        s[M_FMAX] = max(abs(u), s[M_FMAX])
+        thr = cal.output_std
+        if cal.output_grade_std > 0.0:
+            thr = min(thr, cal.output_grade_std * 9.81 / max(th * s[M_FMAX], 0.1))
+        # ... and together with the first model gradient: the road load given the mass is as certain
+        # as GEST_OutputStd_sin asks (std of the inferred acceleration θ·F − w)
+        var_a = u * u * _p(s, 1, 1) + _p(s, 2, 2) - 2.0 * u * _p(s, 1, 2)
+        if rel < thr and np.sqrt(max(var_a, 0.0)) <= 9.81 * cal.grade_output_std:
             s[M_PUBLISHED] = 1.0
         if s[M_PUBLISHED] > 0.0:
             s[M_MASS] = min(max(1.0 / th, cal.mass_min_kg), cal.mass_max_kg)

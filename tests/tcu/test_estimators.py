@@ -151,3 +151,48 @@ def test_model_gradient_after_the_estimator_declares_convergence_is_within_0_010
         assert m["mass_converged_flag_s"] is not None and m["mass_converged_flag_s"] < 6.0
         assert m["grade_error_model_max_after_flag_sin"] <= 0.010, (mass, m)
         assert abs(m["mass_error_final_pct"]) < 1.5
+
+
+@pytest.mark.parametrize("mass", [8000.0, 12000.0, 20000.0])
+def test_model_gradient_within_0_010_from_mass_convergence_on_masses_the_paper_does_not_have(mass):
+    """Issue 3's goal counted from the mass convergence time (±2 %), on masses and seeds not tuned for."""
+    for seed in (21, 22):
+        m = simulate("estimator-hill", mass_kg=mass, seed=seed).metrics
+        assert m["mass_convergence_time_s"] is not None and m["mass_convergence_time_s"] <= 3.0, (seed, m)
+        assert m["grade_error_model_max_sin"] <= 0.010, (seed, m)
+        assert m["grade_error_model_rms_sin"] <= 0.005, (seed, m)
+
+
+def test_hill_start_mass_and_gradient_are_published_together():
+    """Launching on a 5° hill: once the mass is published (and within 2 %), the model gradient is the
+    hill's, not the flat road the estimator starts from."""
+    s5, s10 = float(np.sin(np.radians(5))), float(np.sin(np.radians(10)))
+    scn = Scenario.custom(duration_s=30.0, mass_kg=8000.0, grade_t_s=(0, 10, 20, 30), grade_sin=(s5, s5, s10, s10),
+                          pedal_t_s=(0.0, 1.0), pedal_pct=(0.0, 100.0))
+    for seed in (0, 1):
+        r = simulate(scn, seed=seed)
+        tr = r.trace
+        published = np.nonzero(tr["mass_est_kg"] != tr["mass_est_kg"][0])[0][0]
+        assert abs(tr["grade_sin_est_model"][published] - s5) < 0.010
+        assert r.metrics["mass_convergence_time_s"] <= 3.0
+        assert r.metrics["grade_error_model_max_sin"] <= 0.010
+
+
+def test_light_truck_mass_is_published_precise_enough_for_the_gradient():
+    """A mass error δ tilts the model gradient by δ·a/g: at a light truck's 5–9 m/s² launch the mass is
+    published only once it is within about 1 %, where the old 4 % output threshold let 2 % through."""
+    errs = []
+    for seed in range(4):
+        tr = simulate("estimator-hill", mass_kg=10000.0, seed=seed).trace
+        published = np.nonzero(tr["mass_est_kg"] != tr["mass_est_kg"][0])[0][0]
+        errs.append(abs(_mass_err(tr)[published]))
+    assert max(errs) < 0.015, errs
+    ds = paper_default_dataset()
+    ds.parameters["MEST_OutputGradeStd_sin"].values = 0.0  # off: publication at 4 % relative std
+    early = []
+    for seed in range(4):
+        tr = simulate("estimator-hill", mass_kg=10000.0, seed=seed, calibration=ds).trace
+        early.append(np.nonzero(tr["mass_est_kg"] != tr["mass_est_kg"][0])[0][0])
+    later = [np.nonzero(simulate("estimator-hill", mass_kg=10000.0, seed=s).trace["mass_est_kg"] != 6800.0)[0][0]
+             for s in range(4)]
+    assert all(a < b for a, b in zip(early, later, strict=True))
