@@ -175,3 +175,14 @@ def shot(page, artifacts: Path, name: str, full_page: bool = False) -> Path:
     path = artifacts / f"{name}.png"
     page.screenshot(path=str(path), full_page=full_page)
     return path
+
+
+def wait_hash(page, hash_: str, timeout_ms: int = 60_000) -> None:
+    """Waits until ``location.hash`` is ``hash_`` (a save navigates to the new version when the server
+    answers). On timeout the failure names the hash shown and the toasts on screen."""
+    try:
+        page.wait_for_function("(h) => location.hash === h", arg=hash_, timeout=timeout_ms)
+    except Exception as e:  # playwright TimeoutError: report what the page shows instead
+        toasts = page.evaluate("[...document.querySelectorAll('.toast')].map((t) => t.textContent)")
+        raise AssertionError(f"location.hash is {page.evaluate('location.hash')!r}, not {hash_!r}; "
+                             f"toasts: {toasts}") from e

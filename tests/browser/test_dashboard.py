@@ -14,7 +14,7 @@ import time
 import pytest
 from dcmReader.dcm_reader import DcmReader
 
-from .conftest import shot, wait_ready
+from .conftest import shot, wait_hash, wait_ready
 
 pytestmark = pytest.mark.browser
 
@@ -298,7 +298,7 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts):
     page.locator('[data-testid="fuzzy-save"]').click()
     page.fill("#fuzzy-save-message", "light truck, steep hill: very big offset")
     page.locator('[data-testid="confirm-save"]').click()
-    page.wait_for_function(f"location.hash === '#/fuzzy/{CAL}/{n + 1}'")
+    wait_hash(page, f"#/fuzzy/{CAL}/{n + 1}")
     wait_ready(page, "fuzzy")
     page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined")
     assert float(page.locator('[data-testid="fuzzy-preview-info"]').get_attribute("data-maxdiff")) < 1e-3
@@ -306,6 +306,47 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts):
     assert stored["fuzzy"]["rules"][2][0] == "VB"
     old_map = dataset(api, CAL, n)["dataset"]["parameters"]["FZY_OffsetMap"]["values"]
     assert stored["parameters"]["FZY_OffsetMap"]["values"][-1][0] > old_map[-1][0] + 1
+
+
+def test_fuzzy_stale_base_offers_rebase(page, api, console):
+    """Saving the fuzzy system on an old base gets 409; rebasing keeps my rule and the colleague's."""
+    console.allow(r"status of 409")
+    name = "browser-fuzzy"
+    r = api.post("/api/calibrations", json={"name": name, "from_calibration": CAL, "author": "pytest",
+                                            "message": "copy for the fuzzy rebase test"})
+    assert r.status_code in (201, 409), r.text
+    n = head(api, name)
+    fz = dataset(api, name, n)["dataset"]["fuzzy"]
+    names = [s["name"] for s in fz["offset"]["sets"]]
+    theirs_rule = next(o for o in names if o != fz["rules"][0][2])
+    mine_rule = next(o for o in reversed(names) if o != fz["rules"][2][0])
+    page.goto(f"/#/fuzzy/{name}/{n}")
+    wait_ready(page, "fuzzy")
+    theirs = json.loads(json.dumps(fz))
+    theirs["rules"][0][2] = theirs_rule
+    r = api.post(f"/api/calibrations/{name}/versions", json={"base_version": n, "author": "colleague",
+                                                              "message": "concurrent rule edit", "changes": {},
+                                                              "fuzzy": theirs})
+    assert r.status_code == 201, r.text
+    page.select_option('[data-testid="rule-2-0"]', mine_rule)
+    page.locator('[data-testid="fuzzy-save"]').click()
+    page.fill("#fuzzy-save-message", "my rule edit")
+    page.locator('[data-testid="confirm-save"]').click()
+    dlg = page.locator("dialog.modal")
+    dlg.wait_for()
+    assert "fuzzy system changed too" in dlg.inner_text()
+    assert head(api, name) == n + 1, "the refused save must not create a version"
+    page.locator('[data-testid="confirm-rebase"]').click()
+    page.wait_for_selector(f"h1:has-text('v{n + 1}')")
+    assert page.input_value('[data-testid="rule-2-0"]') == mine_rule
+    assert page.input_value('[data-testid="rule-0-2"]') == theirs_rule
+    page.locator('[data-testid="fuzzy-save"]').click()
+    page.fill("#fuzzy-save-message", "my rule edit, rebased")
+    page.locator('[data-testid="confirm-save"]').click()
+    wait_hash(page, f"#/fuzzy/{name}/{n + 2}")
+    wait_ready(page, "fuzzy")
+    rules = dataset(api, name, n + 2)["dataset"]["fuzzy"]["rules"]
+    assert rules[2][0] == mine_rule and rules[0][2] == theirs_rule
 
 
 @pytest.fixture(scope="module")

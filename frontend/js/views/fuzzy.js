@@ -26,16 +26,57 @@ export async function render(root, route) {
   try { ver = await api.getVersion(name, Number(version)); } catch (e) { clear(root); root.append(errorBox(e, 'Could not load version')); return null; }
   clear(root);
   if (!ver.dataset.fuzzy) { root.append(el('div.warnbox', `${name} v${version} has no fuzzy system.`)); return null; }
-  const v = new FuzzyView(root, name, ver);
-  return () => v.destroy();
+  const holder = { view: null };
+  const mountView = (vv, edits = null) => {
+    if (holder.view) holder.view.destroy();
+    clear(root);
+    holder.view = new FuzzyView(root, name, vv, mountView, edits);
+  };
+  mountView(ver);
+  return () => holder.view.destroy();
+}
+
+/** Leaves of a JSON value by path ("mass.sets.0.a", "rules.2.0" …). */
+function leaves(obj, prefix = '', out = new Map()) {
+  if (obj !== null && typeof obj === 'object') {
+    for (const [k, v] of Object.entries(obj)) leaves(v, prefix ? `${prefix}.${k}` : k, out);
+  } else out.set(prefix, obj);
+  return out;
+}
+
+function setPath(obj, path, value) {
+  const keys = path.split('.');
+  let o = obj;
+  for (const k of keys.slice(0, -1)) o = o[k];
+  o[keys[keys.length - 1]] = value;
+}
+
+/**
+ * Three-way merge of fuzzy systems: what I changed from my base goes onto the head; everything else
+ * is the head's. Returns {merged, conflicts (paths both changed differently), structural}.
+ */
+export function rebaseFuzzy(base, mine, head) {
+  const lb = leaves(base); const lm = leaves(mine); const lh = leaves(head);
+  const sameKeys = (a, b) => a.size === b.size && [...a.keys()].every((k) => b.has(k));
+  if (!sameKeys(lb, lm) || !sameKeys(lb, lh)) return { merged: deepCopy(mine), conflicts: [], structural: true };
+  const merged = deepCopy(head);
+  const conflicts = [];
+  for (const [path, mv] of lm) {
+    const bv = lb.get(path); const hv = lh.get(path);
+    if (mv === bv) continue;
+    if (hv !== bv && hv !== mv) conflicts.push(path);
+    setPath(merged, path, mv);
+  }
+  return { merged, conflicts, structural: false };
 }
 
 class FuzzyView {
-  constructor(root, name, ver) {
+  constructor(root, name, ver, remount = null, edits = null) {
     this.name = name;
     this.version = ver.number;
     this.base = ver.dataset.fuzzy;
-    this.fz = deepCopy(this.base);
+    this.fz = deepCopy(edits || this.base);
+    this.remount = remount;
     this.stored = ver.dataset.parameters[OFFSET_MAP] || null;
     this.plots = [];
     this.timer = null;
@@ -217,6 +258,36 @@ class FuzzyView {
     } catch (e) { console.warn(e); }
   }
 
+  async showConflict(e) {
+    const d = e.detail || {};
+    const head = d.head_version;
+    const diff = d.diff || {};
+    const changed = (diff.changed || []).map((c) => c.parameter).filter((p) => p !== OFFSET_MAP);
+    const body = [el('p', `Version v${head} was saved after your base v${this.version}.`),
+      el('ul.small', diff.fuzzy_changed ? el('li', el('b', 'the fuzzy system changed too'), ' — rebasing keeps your sets and rules where you edited them') : el('li', 'the fuzzy system is unchanged there'),
+        changed.length ? el('li', 'parameters changed: ', el('span.mono', changed.slice(0, 8).join(', ')), changed.length > 8 ? ` … ${changed.length - 8} more` : '') : null),
+      el('p.small.muted', 'Rebase puts what you changed onto the head and takes everything else from it; values both of you changed get yours and are listed.')];
+    const choice = await modal('Someone saved a newer version', body, [
+      { label: 'Cancel', value: 'cancel' },
+      { label: `Load v${head} (drop my edits)`, value: 'drop' },
+      { label: `Rebase my edit onto v${head}`, value: 'rebase', primary: true, testid: 'confirm-rebase' }]);
+    if (choice === 'drop') navigate('fuzzy', [this.name, head]);
+    else if (choice === 'rebase') await this.rebase(head);
+  }
+
+  async rebase(head) {
+    let hv;
+    try { hv = await api.getVersion(this.name, head); } catch (e) { toast(e.message, 'error'); return; }
+    if (!hv.dataset.fuzzy) { toast(`v${head} has no fuzzy system`, 'error'); return; }
+    const { merged, conflicts, structural } = rebaseFuzzy(this.base, this.fz, hv.dataset.fuzzy);
+    history.replaceState(null, '', href('fuzzy', [this.name, head]));
+    document.getElementById('app')?.setAttribute('data-route', location.hash);
+    this.remount(hv, merged);
+    if (structural) toast(`rebased onto v${head}: the sets differ in number, so your whole fuzzy system is kept`, 'warn', 9000);
+    else if (conflicts.length) toast(`rebased onto v${head}; ${conflicts.length} value(s) changed by both — yours kept: ${conflicts.slice(0, 5).join(', ')}`, 'warn', 9000);
+    else toast(`rebased onto v${head}; review and save again`, 'ok');
+  }
+
   async save() {
     const msg = el('textarea', { id: 'fuzzy-save-message', 'aria-label': 'Version message', placeholder: 'What changed and why' });
     const choice = await modal(`Save fuzzy system of ${this.name}`, [el('p.small.muted', `Base v${this.version} · author ${getAuthor()} · the server recompiles ${OFFSET_MAP}`), field('Message', msg)],
@@ -232,10 +303,7 @@ class FuzzyView {
         this.errors.append(el('div.errorbox', { role: 'alert' }, el('b', e.detail.message || 'rejected'),
           el('ul.problems', e.detail.problems.map((p) => el('li', el('span.mono', p.parameter), p.cell ? ` [${p.cell.join(',')}]` : '', `: ${p.message}`)))));
       } else if (e.status === 409) {
-        toast(`v${e.detail && e.detail.head_version} was saved meanwhile: reload the head and redo the fuzzy edit`, 'warn', 8000);
-        clear(this.errors);
-        this.errors.append(el('div.warnbox', `A newer version v${e.detail && e.detail.head_version} exists. `,
-          el('a', { href: href('fuzzy', [this.name, e.detail && e.detail.head_version]) }, 'Open the head'), ' (your edits here stay until you leave).'));
+        await this.showConflict(e);
       } else toast(`save failed: ${e.message}`, 'error', 8000);
     }
   }
