@@ -11,6 +11,7 @@ import os
 import re
 import time
 
+import numpy as np
 import pytest
 from dcmReader.dcm_reader import DcmReader
 
@@ -399,6 +400,49 @@ def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, pag
         shown = row.locator(f'td[data-run="{i}"]').inner_text()
         assert int(shown) == runs[i]["summary"]["metrics"]["shift_count"]
     shot(page, artifacts, "09-compare")
+
+
+def test_launch_a_drawn_gradient_profile(page, api):
+    """Draw a hill on the pad with the mouse, launch it, and find the drawn hill in the stored run and trace."""
+    page.goto("/#/run")
+    wait_ready(page, "run")
+    page.locator('[data-testid="scenario-__custom"]').check(force=True)
+    pad = page.locator('[data-testid="drawpad"]')
+    pad.wait_for(state="visible")
+    page.locator('[data-testid="drawpad-duration"]').fill("40")
+    page.locator('[data-testid="drawpad-duration"]').dispatch_event("change")
+    page.locator('[data-testid="mass-input"]').fill("14400")
+    page.locator('[data-testid="strategy-baseline"]').check(force=True)
+    box = pad.bounding_box()
+
+    def at(t_s, deg):  # pad coordinates: 0–40 s left to right, 0–15° bottom to top
+        x = box["x"] + min(max(box["width"] * t_s / 40.0, 1.0), box["width"] - 1.0)
+        return x, box["y"] + min(max(box["height"] * (1.0 - deg / 15.0), 1.0), box["height"] - 1.0)
+
+    page.mouse.move(*at(0.0, 0.0))
+    page.mouse.down()
+    for t_s, deg in ((8.0, 0.0), (18.0, 8.0), (28.0, 8.0), (34.0, 0.0), (40.0, 0.0)):
+        page.mouse.move(*at(t_s, deg), steps=12)
+    page.mouse.up()
+    page.locator('[data-testid="launch"]').click()
+    page.wait_for_selector('[data-testid="compare-new"]', timeout=120_000)
+    run_id = int(re.findall(r"#(\d+)", page.locator('[data-testid="launch-status"]').inner_text())[0])
+    run = api.get(f"/api/simulations/{run_id}").json()
+    scn = run["scenario"]
+    assert isinstance(scn, dict) and scn["duration_s"] == 40 and run["mass_kg"] == 14400
+    t = scn["grade"]["t_s"]
+    deg = [float(np.degrees(np.arcsin(g))) for g in scn["grade"]["grade_sin"]]
+    assert max(deg) == pytest.approx(8.0, abs=0.5)
+    assert all(abs(d) < 0.5 for tt, d in zip(t, deg, strict=True) if tt <= 7 or tt >= 35)
+    assert all(abs(d - 8.0) < 0.5 for tt, d in zip(t, deg, strict=True) if 19 <= tt <= 27)
+    tr = api.get(f"/api/simulations/{run_id}/trace", params={"columns": "t_s,grade_sin,speed_kmh"}).json()
+    g = np.asarray(tr["data"]["grade_sin"])
+    ts = np.asarray(tr["data"]["t_s"])
+    assert tr["n"] == 4000
+    assert float(np.max(g)) == pytest.approx(max(scn["grade"]["grade_sin"]), abs=1e-9)
+    # the truck climbs the drawn hill without stalling
+    v = np.asarray(tr["data"]["speed_kmh"])
+    assert v[(ts > 20) & (ts < 28)].min() > 1.0
 
 
 def test_compare_three_runs_render_time(page, api, perf, page_module_runs, artifacts):

@@ -171,8 +171,8 @@ class Launcher {
 /** Draw a gradient profile with the mouse (degrees over time); also the pedal level and the duration. */
 class DrawPad {
   constructor(host) {
-    this.duration = el('input', { type: 'number', value: 60, min: 5, max: 600, step: 5, style: { width: '70px' } });
-    this.pedal = el('input', { type: 'number', value: 80, min: 0, max: 100, step: 5, style: { width: '70px' } });
+    this.duration = el('input', { type: 'number', value: 60, min: 5, max: 600, step: 5, style: { width: '70px' }, 'data-testid': 'drawpad-duration' });
+    this.pedal = el('input', { type: 'number', value: 80, min: 0, max: 100, step: 5, style: { width: '70px' }, 'data-testid': 'drawpad-pedal' });
     this.maxDeg = 15;
     this.n = 61;
     this.deg = new Array(this.n).fill(0);
