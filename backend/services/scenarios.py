@@ -24,12 +24,15 @@ def build_custom(cs: CustomScenario):
     """A simulator ``Scenario`` from a validated inline scenario (422 if the simulator rejects it)."""
     kwargs = {}
     if cs.brake is not None:
-        kwargs = {"brake_t_s": cs.brake.t_s, "brake_pct": cs.brake.brake_pct}
+        kwargs |= {"brake_t_s": cs.brake.t_s, "brake_pct": cs.brake.brake_pct}
+    if cs.pedal is not None:
+        kwargs |= {"pedal_t_s": cs.pedal.t_s, "pedal_pct": cs.pedal.pedal_pct}
+    if cs.target_speed is not None:
+        kwargs |= {"target_t_s": cs.target_speed.t_s, "target_speed_kmh": cs.target_speed.speed_kmh}
     try:
         return scenarios.Scenario.custom(
             id="custom", title=cs.title, description=cs.description, duration_s=cs.duration_s,
-            dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin,
-            pedal_t_s=cs.pedal.t_s, pedal_pct=cs.pedal.pedal_pct, **kwargs)
+            dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin, **kwargs)
     except (ValueError, TypeError) as exc:
         raise HTTPException(422, f"scenario: {exc}") from exc
 
@@ -81,4 +84,6 @@ def detail(sc) -> dict:
         "grade": {"t_s": floats(sc.grade.t_s), "grade_sin": floats(sc.grade.values)},
         "pedal": {"t_s": floats(sc.pedal.t_s), "pedal_pct": floats(sc.pedal.values)},
         "brake": {"t_s": floats(sc.brake.t_s), "brake_pct": floats(sc.brake.values)},
+        "target_speed": None if sc.target_speed is None else {"t_s": floats(sc.target_speed.t_s),
+                                                               "speed_kmh": floats(sc.target_speed.values)},
     }

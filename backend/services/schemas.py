@@ -21,6 +21,7 @@ MIN_STEPS = 10
 MIN_MASS_KG = 1000.0
 MAX_MASS_KG = 60000.0
 MAX_GRADE_SIN = 0.35
+MAX_TARGET_SPEED_KMH = 150.0
 MAX_PROFILE_POINTS = 100_000
 MAX_SWEEP_RUNS = 2000
 MAX_COMPARE_RUNS = 8
@@ -30,6 +31,7 @@ FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 TimeS = Annotated[float, Field(ge=0.0, le=MAX_DURATION_S, allow_inf_nan=False)]
 GradeSin = Annotated[float, Field(ge=-MAX_GRADE_SIN, le=MAX_GRADE_SIN, allow_inf_nan=False)]
 Percent = Annotated[float, Field(ge=0.0, le=100.0, allow_inf_nan=False)]
+SpeedKmh = Annotated[float, Field(ge=0.0, le=MAX_TARGET_SPEED_KMH, allow_inf_nan=False)]
 MassKg = Annotated[float, Field(ge=MIN_MASS_KG, le=MAX_MASS_KG, allow_inf_nan=False)]
 ScenarioId = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
 CalibrationName = Annotated[str, Field(min_length=1, max_length=128)]
@@ -88,11 +90,20 @@ class BrakeProfile(_Profile):
     _values_field: ClassVar[str] = "brake_pct"
 
 
-class CustomScenario(BaseModel):
-    """An inline scenario: gradient, pedal and (optionally) brake profiles.
+class SpeedProfile(_Profile):
+    """Target speed in km/h over time, for the speed-following driver."""
 
-    Bounds: ``duration_s`` at most 3,600 s, ``dt_s`` 1–100 ms, at most 360,000 steps, ``mass_kg``
-    1,000–60,000 kg, ``|grade_sin|`` at most 0.35, pedal and brake 0–100 %.
+    speed_kmh: list[SpeedKmh] = Field(min_length=1, max_length=MAX_PROFILE_POINTS)
+    _values_field: ClassVar[str] = "speed_kmh"
+
+
+class CustomScenario(BaseModel):
+    """An inline scenario: gradient, and either pedal (and optionally brake) profiles or a target speed.
+
+    With ``target_speed`` a speed-following driver works pedal and brake; ``pedal`` and ``brake``
+    must then be left out. Bounds: ``duration_s`` at most 3,600 s, ``dt_s`` 1–100 ms, at most
+    360,000 steps, ``mass_kg`` 1,000–60,000 kg, ``|grade_sin|`` at most 0.35, pedal and brake
+    0–100 %, target speed 0–150 km/h.
     """
 
     model_config = ConfigDict(
@@ -106,7 +117,14 @@ class CustomScenario(BaseModel):
                     "mass_kg": 22000.0,
                     "grade": {"t_s": [0, 10, 20], "grade_sin": [0, 0.05, 0.05]},
                     "pedal": {"t_s": [0, 2], "pedal_pct": [0, 80]},
-                }
+                },
+                {
+                    "title": "hold 40 km/h up a 5 % ramp",
+                    "duration_s": 90.0,
+                    "mass_kg": 14400.0,
+                    "grade": {"t_s": [0, 30, 40], "grade_sin": [0, 0, 0.05]},
+                    "target_speed": {"t_s": [0, 2, 20], "speed_kmh": [0, 0, 40]},
+                },
             ]
         },
     )
@@ -117,8 +135,17 @@ class CustomScenario(BaseModel):
     dt_s: float = Field(0.01, ge=MIN_DT_S, le=MAX_DT_S, allow_inf_nan=False, description="step, s")
     mass_kg: MassKg
     grade: GradeProfile
-    pedal: PedalProfile
+    pedal: PedalProfile | None = Field(None, description="required unless target_speed is given")
     brake: BrakeProfile | None = None
+    target_speed: SpeedProfile | None = Field(None, description="km/h over time: a speed-following driver")
+
+    @model_validator(mode="after")
+    def _one_driver(self):
+        if self.target_speed is None and self.pedal is None:
+            raise ValueError("pedal: required unless target_speed is given")
+        if self.target_speed is not None and (self.pedal is not None or self.brake is not None):
+            raise ValueError("target_speed: the speed-following driver works pedal and brake; leave pedal and brake out")
+        return self
 
     @model_validator(mode="after")
     def _bounded_steps(self):
@@ -210,9 +237,15 @@ class BrakeOut(BaseModel):
     brake_pct: list[float]
 
 
+class SpeedOut(BaseModel):
+    t_s: list[float]
+    speed_kmh: list[float]
+
+
 class ScenarioDetail(ScenarioInfo):
     grade: GradeOut
     pedal: PedalOut
+    target_speed: SpeedOut | None = None
     brake: BrakeOut
 
 

@@ -25,6 +25,7 @@ from backend.sim.amt import (
     amt_step,
     phase_in_neutral,
 )
+from backend.sim.driver import DRIVER_STATE_SIZE, driver_step
 from backend.sim.motor import RPM_PER_RADPS, max_torque_nm
 from backend.sim.vehicle import G_MPS2, aero_force_n, step_speed, wheel_force_n
 from backend.tcu.adaptive import ADP_STATE_SIZE, adaptive_init, apply_offset, level, offset_step
@@ -64,8 +65,14 @@ def _quantize(x, step):
 
 
 @njit(cache=True, error_model="numpy")
-def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct, noise, out, energy):
-    """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``."""
+def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct, noise, out, energy,
+        follow_on, drv, target_kmh):
+    """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
+
+    With ``follow_on`` the driver ``drv`` works pedal and brake towards ``target_kmh`` (the target
+    speed ``drv.preview_s`` ahead, per step) from the measured speed; else ``pedal_pct`` and
+    ``brake_pct`` are the driver's inputs.
+    """
     n = grade_sin.size
     amt = np.zeros(AMT_STATE_SIZE)
     amt_init(amt, cal.amt, 1)
@@ -88,6 +95,7 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
     for g in range(3):
         nominal_top_kmh[g] = (cal.vehicle.motor_max_speed_rpm / RPM_PER_RADPS * cal.vehicle.wheel_radius_m
                               / (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive) * 3.6)
+    drv_state = np.zeros(DRIVER_STATE_SIZE)
     adp = np.zeros(ADP_STATE_SIZE)
     adaptive_init(adp, cal.adaptive)
     energy[:] = 0.0
@@ -99,6 +107,8 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
         v_meas = _quantize(v * 3.6 + sens.speed_noise_kmh * noise[0, k], sens.speed_resolution_kmh)
         torque_meas = _quantize(torque_hist[k % delay] + sens.torque_noise_nm * noise[1, k],
                                 sens.torque_resolution_nm)
+        if follow_on:
+            ped, brk = driver_step(drv_state, drv, target_kmh[k], v_meas, dt_s)
         # ---- TCU: estimators ----
         phase = int(amt[A_PHASE])
         gear = int(amt[A_FROM])

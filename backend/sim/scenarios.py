@@ -28,6 +28,7 @@ down to the 2→1 line, as in experiment 1.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -38,6 +39,7 @@ MAX_DURATION_S = 3600.0
 MIN_DT_S, MAX_DT_S = 0.001, 0.1
 MAX_GRADE_SIN = 0.35
 MASS_RANGE_KG = (1000.0, 60000.0)
+MAX_TARGET_SPEED_KMH = 150.0
 SIN_10DEG = 0.1744
 
 
@@ -57,6 +59,10 @@ class Scenario:
         Road gradient as sin α over time (positive uphill).
     pedal, brake : Profile
         Accelerator and brake pedal, % over time.
+    target_speed : Profile, optional
+        Target speed in km/h over time. When set, a speed-following driver
+        (``backend.sim.driver.DriverParams``) works the pedal and the brake, and ``pedal`` and
+        ``brake`` are not used.
     """
 
     id: str
@@ -68,6 +74,7 @@ class Scenario:
     brake: Profile = field(default_factory=lambda: constant(0.0))
     dt_s: float = 0.01
     description: str = ""
+    target_speed: Profile | None = None
 
     def __post_init__(self) -> None:
         if not (0.0 < self.duration_s <= MAX_DURATION_S):
@@ -80,6 +87,10 @@ class Scenario:
             raise ValueError(f"mass_kg must be in [{MASS_RANGE_KG[0]:g}, {MASS_RANGE_KG[1]:g}], got {self.mass_kg:g}")
         if np.any(np.abs(self.grade.values) > MAX_GRADE_SIN):
             raise ValueError(f"grade: |sin α| must be at most {MAX_GRADE_SIN}")
+        if self.target_speed is not None:
+            v = np.asarray(self.target_speed.values)
+            if np.any(v < 0) or np.any(v > MAX_TARGET_SPEED_KMH):
+                raise ValueError(f"target_speed: values must be within 0..{MAX_TARGET_SPEED_KMH:g} km/h")
         for name, prof in (("pedal", self.pedal), ("brake", self.brake)):
             v = np.asarray(prof.values)
             if np.any(v < 0) or np.any(v > 100):
@@ -91,15 +102,25 @@ class Scenario:
         return int(round(self.duration_s / self.dt_s))
 
     @classmethod
-    def custom(cls, *, duration_s: float, mass_kg: float, grade_t_s, grade_sin, pedal_t_s, pedal_pct,
-               brake_t_s=(0.0,), brake_pct=(0.0,), dt_s: float = 0.01, id: str = "custom",
-               title: str = "Custom scenario", description: str = "") -> Scenario:
-        """A custom scenario from breakpoint lists; ``ValueError`` naming the bad field."""
+    def custom(cls, *, duration_s: float, mass_kg: float, grade_t_s, grade_sin, pedal_t_s=(0.0,),
+               pedal_pct=(0.0,), brake_t_s=(0.0,), brake_pct=(0.0,), target_t_s=None, target_speed_kmh=None,
+               dt_s: float = 0.01, id: str = "custom", title: str = "Custom scenario",
+               description: str = "") -> Scenario:
+        """A custom scenario from breakpoint lists; ``ValueError`` naming the bad field.
+
+        Give ``target_t_s`` and ``target_speed_kmh`` for a speed-following driver instead of the
+        pedal and brake profiles.
+        """
+        target = None
+        if target_t_s is not None or target_speed_kmh is not None:
+            if target_t_s is None or target_speed_kmh is None:
+                raise ValueError("target_speed: needs both target_t_s and target_speed_kmh")
+            target = Profile.of(target_t_s, target_speed_kmh, name="target_speed", lo=0.0, hi=MAX_TARGET_SPEED_KMH)
         return cls(id=id, title=title, description=description, duration_s=float(duration_s),
                    dt_s=float(dt_s), mass_kg=float(mass_kg),
                    grade=Profile.of(grade_t_s, grade_sin, name="grade", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN),
                    pedal=Profile.of(pedal_t_s, pedal_pct, name="pedal", lo=0.0, hi=100.0),
-                   brake=Profile.of(brake_t_s, brake_pct, name="brake", lo=0.0, hi=100.0))
+                   brake=Profile.of(brake_t_s, brake_pct, name="brake", lo=0.0, hi=100.0), target_speed=target)
 
     def with_peak_grade(self, peak_sin: float) -> Scenario:
         """The same scenario with its gradient profile scaled to a peak of ``peak_sin``."""
@@ -107,9 +128,7 @@ class Scenario:
         peak = float(np.max(np.abs(g)))
         scale = 0.0 if peak == 0 else peak_sin / peak
         grade = Profile(self.grade.t_s, tuple((g * scale).tolist()))
-        return Scenario(id=self.id, title=self.title, duration_s=self.duration_s, dt_s=self.dt_s,
-                        mass_kg=self.mass_kg, grade=grade, pedal=self.pedal, brake=self.brake,
-                        description=self.description)
+        return dataclasses.replace(self, grade=grade)
 
 
 _HILL_PEDAL = Profile((0.0, 5.0, 12.0), (0.0, 20.0, 80.0))
@@ -141,6 +160,18 @@ SCENARIOS: dict[str, Scenario] = {
             id="estimator-flat", title="Estimator pedal on a flat road (Fig. 8), 22 t",
             description="the estimator hill's pedal profile on a flat road",
             duration_s=60.0, mass_kg=22_000.0, grade=constant(0.0), pedal=_ESTIMATOR_PEDAL),
+        Scenario(
+            id="stop-and-go", title="Stop and go (speed-following driver), 14.4 t",
+            description="flat road; the driver follows 0→30 km/h, stop, 0→50 km/h, 25 km/h, stop",
+            duration_s=130.0, mass_kg=14_400.0, grade=constant(0.0), pedal=constant(0.0),
+            target_speed=Profile((0.0, 2.0, 14.0, 30.0, 40.0, 46.0, 62.0, 85.0, 95.0, 110.0, 120.0),
+                                 (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 50.0, 50.0, 25.0, 25.0, 0.0))),
+        Scenario(
+            id="hill-40kmh", title="6° hill at 40 km/h (speed-following driver), 14.4 t",
+            description="the driver holds 40 km/h; sin α 0 until 30 s, 6° at 45 s held to 75 s, 0 at 90 s",
+            duration_s=120.0, mass_kg=14_400.0, pedal=constant(0.0),
+            grade=Profile((0.0, 30.0, 45.0, 75.0, 90.0), (0.0, 0.0, 0.1045, 0.1045, 0.0)),
+            target_speed=Profile((0.0, 2.0, 22.0), (0.0, 0.0, 40.0))),
     )
 }
 

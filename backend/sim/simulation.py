@@ -7,6 +7,7 @@ from typing import Literal
 import numpy as np
 
 from backend.sim import kernel
+from backend.sim.driver import DEFAULT_DRIVER, DriverParams
 from backend.sim.motor import PAPER_MOTOR, MotorParams
 from backend.sim.result import SimulationResult, compute_metrics, detect_shifts
 from backend.sim.scenarios import Scenario, get_scenario
@@ -41,6 +42,7 @@ def simulate(
     vehicle: VehicleParams | None = None,
     motor: MotorParams | None = None,
     sensors: SensorParams | None = None,
+    driver: DriverParams | None = None,
 ) -> SimulationResult:
     """Simulate ``scenario`` with the TCU in the loop.
 
@@ -62,6 +64,9 @@ def simulate(
     vehicle, motor, sensors : optional
         Plant and sensor parameters (defaults: Table 1, ``PAPER_MOTOR``, ``DEFAULT_SENSORS``);
         ``vehicle.mass_kg`` is replaced by ``mass_kg``.
+    driver : DriverParams, optional
+        The speed-following driver of scenarios with a ``target_speed`` (default
+        ``DEFAULT_DRIVER``); ignored by pedal-profile scenarios.
 
     Returns
     -------
@@ -87,10 +92,15 @@ def simulate(
     t = np.arange(n) * dt
     out = np.empty((len(kernel.COLUMNS), n))
     energy = np.zeros(len(kernel.ENERGY_TERMS))
+    drv = driver or DEFAULT_DRIVER
+    follow = scn.target_speed is not None
+    target = scn.target_speed.sample(t + drv.preview_s) if follow else np.zeros(1)
     kernel.run(veh, motor or PAPER_MOTOR, sens, cal, strategy == "adaptive", dt,
                scn.grade.sample(t), scn.pedal.sample(t), scn.brake.sample(t),
-               noise_samples(seed, n), out, energy)
+               noise_samples(seed, n), out, energy, follow, drv, target)
     trace = dict(zip(kernel.COLUMNS, out, strict=True))
+    if follow:
+        trace["target_speed_kmh"] = scn.target_speed.sample(t)
     energy_j = dict(zip(kernel.ENERGY_TERMS, energy.tolist(), strict=True))
     shifts = detect_shifts(trace)
     summary = {
@@ -104,4 +114,8 @@ def simulate(
         "shifts": [s.as_dict() for s in shifts],
         "metrics": compute_metrics(trace, shifts, energy_j, dt),
     }
+    if follow:
+        err = trace["speed_kmh"] - trace["target_speed_kmh"]
+        summary["metrics"]["speed_error_rms_kmh"] = round(float(np.sqrt(np.mean(err * err))), 4)
+        summary["metrics"]["speed_error_max_kmh"] = round(float(np.max(np.abs(err))), 4)
     return SimulationResult(trace=trace, summary=summary, shifts=shifts, energy_j=energy_j)

@@ -28,7 +28,16 @@ app = create_app(Settings(
 schema = schemathesis.openapi.from_asgi("/openapi.json", app).exclude(operation_id="sweep_events")
 
 
+@schemathesis.check
+def no_server_error_but_a_full_queue(ctx, response, case):
+    """5xx fails, except the documented 503 with ``Retry-After`` when the sweep queue is full (a
+    generated sweep can still be running when the next one is posted, e.g. while the kernel compiles)."""
+    if response.status_code == 503 and "retry-after" in {k.lower() for k in response.headers}:
+        return None
+    return not_a_server_error(ctx, response, case)
+
+
 @schema.parametrize()
 @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
 def test_no_server_error(case):
-    case.call_and_validate(checks=[not_a_server_error])
+    case.call_and_validate(checks=[no_server_error_but_a_full_queue], excluded_checks=[not_a_server_error])

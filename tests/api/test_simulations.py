@@ -95,6 +95,30 @@ def test_custom_scenario_is_run_and_stored_as_given(client):
     assert got == run
 
 
+def test_target_speed_scenario_is_driven_by_the_speed_following_driver(client):
+    custom = {"title": "hold 40 km/h", "duration_s": 60, "mass_kg": 14400,
+              "grade": {"t_s": [0, 30, 40], "grade_sin": [0, 0, 0.03]},
+              "target_speed": {"t_s": [0, 2, 20], "speed_kmh": [0, 0, 40]}}
+    run = post_run(client, scenario=custom, noise=True)
+    assert run["scenario"]["target_speed"] == custom["target_speed"]
+    m = run["summary"]["metrics"]
+    assert m["speed_error_rms_kmh"] < 1.5 and m["speed_error_max_kmh"] < 5.0
+    tr = trace_of(client, run["id"], "speed_kmh,target_speed_kmh,pedal_pct")
+    v = np.asarray(tr["data"]["speed_kmh"])
+    target = np.asarray(tr["data"]["target_speed_kmh"])
+    t = np.asarray(tr["data"]["t_s"])
+    assert target[-1] == 40.0
+    assert abs(np.mean(v[t > 45] - 40.0)) < 0.5  # holds 40 km/h up the 3 % ramp
+    pedal = np.asarray(tr["data"]["pedal_pct"])
+    assert np.mean(pedal[t > 45]) > np.mean(pedal[(t > 25) & (t < 30)]) + 5  # more pedal on the ramp
+
+
+def test_builtin_speed_following_scenario_lists_its_target_speed(client):
+    d = client.get("/api/scenarios/stop-and-go").json()
+    assert d["target_speed"]["speed_kmh"][0] == 0.0 and max(d["target_speed"]["speed_kmh"]) == 50.0
+    assert client.get("/api/scenarios/hill-10deg").json()["target_speed"] is None
+
+
 def test_mass_override_is_used(client):
     light = post_run(client, mass_kg=6800, seed=0, noise=False)
     heavy = post_run(client, mass_kg=22000, seed=0, noise=False)
@@ -115,6 +139,10 @@ BAD_CUSTOM = [
     ({"pedal": {"t_s": [0, 1], "pedal_pct": [10]}}, "scenario.pedal"),
     ({"duration_s": 3600, "dt_s": 0.001}, "scenario"),  # 3.6 million steps
     ({"duration_s": 0.001, "dt_s": 0.01}, "scenario"),  # not a single step
+    ({"pedal": None}, "scenario"),  # neither a pedal profile nor a target speed
+    ({"target_speed": {"t_s": [0, 5], "speed_kmh": [0, 30]}}, "scenario"),  # both: the driver or the pedal
+    ({"pedal": None, "target_speed": {"t_s": [0], "speed_kmh": [-5]}}, "scenario.target_speed.speed_kmh.0"),
+    ({"pedal": None, "target_speed": {"t_s": [0], "speed_kmh": [200]}}, "scenario.target_speed.speed_kmh.0"),
 ]
 
 

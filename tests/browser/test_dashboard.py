@@ -445,6 +445,28 @@ def test_launch_a_drawn_gradient_profile(page, api):
     assert v[(ts > 20) & (ts < 28)].min() > 1.0
 
 
+def test_speed_following_scenario_shows_its_target(page, api):
+    """A target-speed scenario: its preview plots the target, and the compare view draws it beside the speed."""
+    page.goto("/#/run")
+    wait_ready(page, "run")
+    page.locator('[data-testid="scenario-stop-and-go"]').check(force=True)
+    page.wait_for_function("""() => { const d = document.querySelector('[data-testid="scenario-preview"]');
+        return !!d && !!d.data && d.data.some((t) => t.name.startsWith('target speed')); }""")
+    page.locator('[data-testid="strategy-baseline"]').check(force=True)
+    page.locator('[data-testid="launch"]').click()
+    page.wait_for_selector('[data-testid="compare-new"]', timeout=120_000)
+    run_id = int(re.findall(r"#(\d+)", page.locator('[data-testid="launch-status"]').inner_text())[0])
+    rms = api.get(f"/api/simulations/{run_id}").json()["summary"]["metrics"]["speed_error_rms_kmh"]
+    page.locator('[data-testid="compare-new"]').click()
+    wait_ready(page, "compare")
+    page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]')
+    cols = page.evaluate("""() => document.querySelector('[data-testid="compare-plot"]').data
+        .filter((t) => t.meta && t.meta.panel === 'speed').map((t) => t.meta.column)""")
+    assert "speed_kmh" in cols and "target_speed_kmh" in cols, cols
+    row = page.locator('[data-testid="metrics-table"] tr[data-metric="speed_error_rms_kmh"]')
+    assert float(row.locator(f'td[data-run="{run_id}"]').inner_text()) == pytest.approx(rms, rel=1e-3)
+
+
 def test_compare_three_runs_render_time(page, api, perf, page_module_runs, artifacts):
     """Three 6,000-sample runs drawn in the compare view; the time is printed and kept in perf.json."""
     ids = list(page_module_runs.get("ids", []))

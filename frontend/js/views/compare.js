@@ -8,7 +8,7 @@ import { react, purge, ensurePlotly, COLORS, THEME, lineTraceType, webglInfo } f
 // Each panel: title, unit, and the signals (regexes tried in order against the trace columns).
 // `dash` tells the variant of a signal (true vs estimated...) apart while the colour tells the run.
 export const PANELS = [
-  { id: 'speed', title: 'Vehicle speed', unit: 'km/h', signals: [{ col: /^speed_kmh$/, label: 'speed' }] },
+  { id: 'speed', title: 'Vehicle speed', unit: 'km/h', signals: [{ col: /^speed_kmh$/, label: 'speed' }, { col: /^target_speed_kmh$/, label: 'target', dash: 'dash' }] },
   { id: 'gear', title: 'Gear', unit: '', signals: [{ col: /^gear$/, label: 'gear', shape: 'hv' }, { col: /^target_gear$/, label: 'target gear', dash: 'dot', shape: 'hv' }] },
   { id: 'pedal', title: 'Pedal / brake', unit: '%', signals: [{ col: /^pedal_pct$/, label: 'pedal' }, { col: /^brake_pct$/, label: 'brake', dash: 'dot' }] },
   { id: 'motor_speed', title: 'Motor speed', unit: 'rpm', signals: [{ col: /^motor_speed_rpm$/, label: 'motor speed' }] },
@@ -21,7 +21,8 @@ export const PANELS = [
 
 const KEY_METRICS = ['shift_count', 'hunting_count', 'min_speed_kmh', 'energy_kwh', 'mass_convergence_time_s',
   'mass_error_max_pct', 'mass_error_final_pct', 'grade_error_model_max_sin', 'grade_error_model_rms_sin',
-  'grade_error_table_max_sin', 'mass_est_err', 'grade_est_err', 'upshift_count', 'downshift_count', 'first_upshift_12_s'];
+  'grade_error_table_max_sin', 'mass_est_err', 'grade_est_err', 'upshift_count', 'downshift_count', 'first_upshift_12_s',
+  'speed_error_rms_kmh', 'speed_error_max_kmh'];
 
 export function runLabel(r) {
   return `#${r.id} ${r.strategy} · ${r.calibration} v${r.version ?? '?'} · ${fmtNum(r.mass_kg / 1000, 3)} t`;

@@ -119,14 +119,15 @@ class Launcher {
       const ax = axisStyle();
       const deg = d.grade.grade_sin.map((g) => Math.asin(Math.max(-1, Math.min(1, g))) / DEG);
       const data = [{ x: d.grade.t_s, y: deg, name: 'gradient [°]', mode: 'lines', line: { color: COLORS[3], shape: 'linear' } }];
-      if (d.pedal) data.push({ x: d.pedal.t_s, y: d.pedal.pedal_pct, name: 'pedal [%]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[0], dash: 'dot' } });
-      if (d.brake && d.brake.brake_pct && d.brake.brake_pct.some((v) => v > 0)) data.push({ x: d.brake.t_s, y: d.brake.brake_pct, name: 'brake [%]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[1], dash: 'dot' } });
+      if (d.target_speed) data.push({ x: d.target_speed.t_s, y: d.target_speed.speed_kmh, name: 'target speed [km/h]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[2] } });
+      else if (d.pedal) data.push({ x: d.pedal.t_s, y: d.pedal.pedal_pct, name: 'pedal [%]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[0], dash: 'dot' } });
+      if (!d.target_speed && d.brake && d.brake.brake_pct && d.brake.brake_pct.some((v) => v > 0)) data.push({ x: d.brake.t_s, y: d.brake.brake_pct, name: 'brake [%]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[1], dash: 'dot' } });
       const lo = Math.min(0, ...deg); const hi = Math.max(1, ...deg);
       // extend the step profiles to the end of the scenario
       for (const tr of data) if (tr.x.length && tr.x[tr.x.length - 1] < d.duration_s) { tr.x = [...tr.x, d.duration_s]; tr.y = [...tr.y, tr.y[tr.y.length - 1]]; }
       await react(this.preview, data, baseLayout({ margin: { l: 40, r: 40, t: 6, b: 28 },
         xaxis: { ...ax, title: { text: 't [s]', standoff: 2 } }, yaxis: { ...ax, title: { text: '°' }, range: [lo - 0.05 * (hi - lo), hi * 1.12] },
-        yaxis2: { ...ax, overlaying: 'y', side: 'right', range: [0, 110], tickmode: 'linear', dtick: 25, showgrid: false, title: { text: '%' } },
+        yaxis2: { ...ax, overlaying: 'y', side: 'right', range: [0, d.target_speed ? Math.max(60, ...d.target_speed.speed_kmh) * 1.1 : 110], tickmode: 'linear', dtick: 25, showgrid: false, title: { text: d.target_speed ? 'km/h' : '%' } },
         legend: { orientation: 'h', y: 1, yanchor: 'top', x: 0.01, font: { size: 10 }, bgcolor: 'rgba(22,27,34,.7)' } }));
     } catch (e) {
       console.warn('scenario preview failed', e);
