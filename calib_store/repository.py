@@ -2,12 +2,16 @@
 
 Storage
 -------
-Each version row holds its SHA-256 content hash, parent, author, message and time; the full dataset, as
-zlib-compressed JSON (a few kB), sits in a side table keyed like the version (so listing scans small rows),
-plus an index table ``calib_change`` of the parameters the version
-added/changed/removed against its parent (per-parameter history without opening old datasets).  Reading one
-version is one indexed row and one ``model_validate_json``; the calibration row keeps head, reference and
-counts so listing needs no aggregate over the versions.
+Each version row holds its SHA-256 content hash, parent, author, message and time. The dataset, as
+zlib-compressed JSON (a few kB), sits in a side table keyed like the version, so listing scans small rows.
+Large parameters (JSON of 4 kB and more, e.g. the 99 × 99 compiled offset map, ~26 kB compressed) are
+stored once by content in ``calib_blob``: the version's JSON holds a ``"@blob:<sha256>"`` placeholder
+for each, and ``calib_blob_ref`` lists the blobs a version uses. A blob goes when the last version
+using it is deleted. Schema-1 rows (full JSON) still read. An index table ``calib_change`` lists the
+parameters each version added, changed or removed against its parent, so the history of a parameter
+needs no old datasets. Reading one version is one indexed row, one query for its blobs and one
+``model_validate_json``. The calibration row keeps head, reference and counts, so listing needs no
+aggregate over the versions.
 
 Concurrency
 -----------
@@ -23,6 +27,7 @@ as well as the API.
 
 from __future__ import annotations
 
+import hashlib
 import re
 import threading
 import weakref
@@ -65,14 +70,77 @@ def _dt(s: str | None) -> datetime | None:
     return datetime.fromisoformat(s) if s else None
 
 
-def encode_dataset(ds: Dataset) -> bytes:
-    """Compressed JSON of a dataset, as stored."""
-    return zlib.compress(ds.model_dump_json().encode(), 1)
+#: parameters whose JSON is at least this long are stored once by content (``calib_blob``)
+BLOB_MIN_BYTES = 4096
+_BLOBBED = b"\x00B2"  # marks version data with blob references (a zlib stream never starts with 0x00)
+_BLOB_REF = re.compile(r'"@blob:([0-9a-f]{64})"')
 
 
-def decode_dataset(blob: bytes) -> Dataset:
-    """Inverse of :func:`encode_dataset`."""
-    return Dataset.model_validate_json(zlib.decompress(blob))
+def encode_dataset(ds: Dataset) -> tuple[bytes, dict[str, str]]:
+    """The stored form of a dataset: compressed JSON, and the large parameters apart.
+
+    Returns ``(data, blobs)``. ``blobs`` maps the SHA-256 of each large parameter's JSON to that JSON.
+    In ``data`` such a parameter is the placeholder ``"@blob:<hash>"``. Without large parameters,
+    ``data`` is the plain compressed JSON of schema 1.
+    """
+    full = ds.model_dump_json()
+    blobs: dict[str, str] = {}
+    for p in ds.parameters.values():
+        pj = p.model_dump_json()
+        if len(pj) < BLOB_MIN_BYTES or pj not in full:
+            continue
+        digest = hashlib.sha256(pj.encode()).hexdigest()
+        full = full.replace(pj, f'"@blob:{digest}"', 1)
+        blobs[digest] = pj
+    if not blobs:
+        return zlib.compress(full.encode(), 1), {}
+    return _BLOBBED + zlib.compress(full.encode(), 1), blobs
+
+
+def decode_dataset(blob: bytes, session: Session | None = None) -> Dataset:
+    """Inverse of :func:`encode_dataset`; ``session`` reads the referenced large parameters."""
+    if not blob.startswith(_BLOBBED):
+        return Dataset.model_validate_json(zlib.decompress(blob))
+    doc = zlib.decompress(blob[len(_BLOBBED):]).decode()
+    wanted = sorted(set(_BLOB_REF.findall(doc)))
+    if session is None:
+        raise ValueError("this version references stored parameter blobs: decoding needs a session")
+    found = _fetch_blobs(session, wanted)
+    missing = [h for h in wanted if h not in found]
+    if missing:
+        raise ValueError(f"stored parameter blob {missing[0]} is missing")
+    doc = _BLOB_REF.sub(lambda m: found[m.group(1)], doc)
+    return Dataset.model_validate_json(doc)
+
+
+def _fetch_blobs(session: Session, hashes: list[str]) -> dict[str, str]:
+    if not hashes:
+        return {}
+    marks = ", ".join(f":h{i}" for i in range(len(hashes)))
+    rows = _exec(session, f"SELECT hash, data FROM calib_blob WHERE hash IN ({marks})",
+                 {f"h{i}": h for i, h in enumerate(hashes)}).all()
+    return {r.hash: zlib.decompress(r.data).decode() for r in rows}
+
+
+def _store_blobs(session: Session, cal_id: int, number: int, blobs: Mapping[str, str]) -> None:
+    """Blobs not stored yet are written (compressed once); the version references all of its blobs."""
+    if not blobs:
+        return
+    hashes = sorted(blobs)
+    marks = ", ".join(f":h{i}" for i in range(len(hashes)))
+    have = {r.hash for r in _exec(session, f"SELECT hash FROM calib_blob WHERE hash IN ({marks})",
+                                  {f"h{i}": h for i, h in enumerate(hashes)}).all()}
+    conn = session.connection()
+    new = [{"h": h, "d": zlib.compress(blobs[h].encode(), 1)} for h in hashes if h not in have]
+    if new:
+        conn.execute(text("INSERT INTO calib_blob (hash, data) VALUES (:h, :d)"), new)
+    conn.execute(text("INSERT INTO calib_blob_ref (calibration_id, number, hash) VALUES (:c, :n, :h)"),
+                 [{"c": cal_id, "n": number, "h": h} for h in hashes])
+
+
+def _drop_unreferenced_blobs(session: Session) -> None:
+    _exec(session, "DELETE FROM calib_blob WHERE NOT EXISTS "
+                   "(SELECT 1 FROM calib_blob_ref r WHERE r.hash = calib_blob.hash)")
 
 
 def _exec(session: Session, sql: str, params: Mapping[str, Any] | None = None):
@@ -141,7 +209,7 @@ def _load_shared(session: Session, cal_id: int, name: str, n: int) -> tuple[Data
     hit = CACHE.get(row.content_hash)
     if hit is not None:
         return hit
-    ds = decode_dataset(_version_row(session, cal_id, name, n, data=True).data)
+    ds = decode_dataset(_version_row(session, cal_id, name, n, data=True).data, session)
     CACHE.put(row.content_hash, ds)
     return ds, None
 
@@ -323,7 +391,7 @@ def get_calibration(session: Session, name: str) -> CalibrationInfo:
     row = _cal_row(session, name)
     count = None
     if row.head_version:
-        count = len(decode_dataset(_version_row(session, row.id, name, row.head_version, data=True).data).parameters)
+        count = len(decode_dataset(_version_row(session, row.id, name, row.head_version, data=True).data, session).parameters)
     return _cal_info(row, count)
 
 
@@ -420,7 +488,7 @@ def get_version(session: Session, name: str, n: int | None = None) -> tuple[Vers
     cal = _cal_row(session, name)
     n = cal.head_version if n is None else n
     row = _version_row(session, cal.id, name, n, data=True)
-    return _version_info(name, row), decode_dataset(row.data)
+    return _version_info(name, row), decode_dataset(row.data, session)
 
 
 def get_dataset(session: Session, name: str, n: int | None = None) -> Dataset:
@@ -490,11 +558,13 @@ def _insert_version(
         "content_hash) VALUES (:c, :n, :p, :a, :m, :t, :h)",
         {"c": cal_id, "n": number, "p": parent, "a": author, "m": message, "t": now, "h": digest or ds.content_hash()},
     )
+    data, blobs = encode_dataset(ds)
     _exec(
         session,
         "INSERT INTO calib_version_data (calibration_id, number, data) VALUES (:c, :n, :d)",
-        {"c": cal_id, "n": number, "d": encode_dataset(ds)},
+        {"c": cal_id, "n": number, "d": data},
     )
+    _store_blobs(session, cal_id, number, blobs)
     if changes:
         session.connection().execute(
             text("INSERT INTO calib_change (calibration_id, number, parameter, change) VALUES (:c, :n, :p, :k)"),
@@ -763,6 +833,7 @@ def delete_version(session: Session, name: str, n: int) -> None:
             "last_author = :a, last_message = :m, updated_at = :t WHERE id = :c",
             {"h": n - 1, "a": last.author, "m": last.message, "t": _now(), "c": cal.id},
         )
+        _drop_unreferenced_blobs(session)
         session.commit()
     except BaseException:
         session.rollback()
@@ -776,6 +847,7 @@ def delete_calibration(session: Session, name: str) -> None:
         if cal.reference_version is not None:
             raise Frozen(f"calibration {name!r} has released versions and cannot be deleted")
         _exec(session, "DELETE FROM calib_calibration WHERE id = :c", {"c": cal.id})
+        _drop_unreferenced_blobs(session)
         session.commit()
     except BaseException:
         session.rollback()
@@ -832,7 +904,7 @@ def _export_context(session: Session, name: str, n: int) -> tuple[ExportContext,
         description=cal.description,
         history=history,
     )
-    return ctx, decode_dataset(row.data)
+    return ctx, decode_dataset(row.data, session)
 
 
 def export_version(session: Session, name: str, n: int | None, fmt: str) -> tuple[bytes, str, str]:
@@ -881,7 +953,7 @@ def import_file(
     _check_author(author)
     cal = _cal_row(session, name)
     base_version = cal.head_version if base_version is None else base_version
-    base = decode_dataset(_version_row(session, cal.id, name, base_version, data=True).data)
+    base = decode_dataset(_version_row(session, cal.id, name, base_version, data=True).data, session)
     reader = registry.reader_for(filename, content, fmt)
     parsed = reader.read(content, base=base)
     report = ImportReport(format=parsed.format, skipped=list(parsed.skipped), notes=list(parsed.notes))

@@ -72,4 +72,29 @@ class ChangeRow(SQLModel, table=True):
     change: str
 
 
-STORE_TABLES = ("calib_calibration", "calib_version", "calib_version_data", "calib_change")
+class BlobRow(SQLModel, table=True):
+    """A large parameter stored once by content (SHA-256 of its JSON), zlib-compressed."""
+
+    __tablename__ = "calib_blob"
+
+    hash: str = Field(primary_key=True)
+    data: bytes = Field(sa_column=Column(LargeBinary, nullable=False))
+
+
+class BlobRefRow(SQLModel, table=True):
+    """Which versions reference which blobs (a blob goes when no version references it any more)."""
+
+    __tablename__ = "calib_blob_ref"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["calibration_id", "number"], ["calib_version.calibration_id", "calib_version.number"], ondelete="CASCADE"
+        ),
+    )
+
+    calibration_id: int = Field(primary_key=True)
+    number: int = Field(primary_key=True)
+    hash: str = Field(primary_key=True, foreign_key="calib_blob.hash")
+
+
+STORE_TABLES = ("calib_calibration", "calib_version", "calib_version_data", "calib_change", "calib_blob",
+                "calib_blob_ref")
