@@ -30,6 +30,7 @@ where a set's foot lies on another set's slope.)
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from backend.tcu.params import table_map
 from calib_store.model import Dataset, FuzzySet, FuzzySystem, FuzzyVariable, Parameter
@@ -209,39 +210,81 @@ _CHUNK = 2048
 
 
 def _evaluate_flat(fs: FuzzySystem, m: np.ndarray, g: np.ndarray) -> np.ndarray:
-    import skfuzzy as fuzz
-
     cuts_by_name = rule_strengths(fs, m, g)
     names = [s.name for s in fs.offset.sets]
-    cuts = np.stack([cuts_by_name[n] for n in names], axis=1)  # (n, n_sets)
+    cuts = np.ascontiguousarray(np.stack([cuts_by_name[n] for n in names], axis=1))  # (n, n_sets)
     lo, hi = (float(v) for v in fs.offset.universe)
-    n = cuts.shape[0]
     # fixed candidate kinks: universe ends, set breakpoints, crossings of two edges
-    fixed = [lo, hi] + [float(v) for s in fs.offset.sets for v in (s.a, s.b, s.c)] + _edge_crossings(fs)
+    fixed = np.asarray([lo, hi] + [float(v) for s in fs.offset.sets for v in (s.a, s.b, s.c)]
+                       + _edge_crossings(fs), dtype=float)
     edges = _edges(fs)
-    cand = [np.broadcast_to(np.asarray(fixed), (n, len(fixed)))]
-    # where each edge reaches the cut of a set overlapping it (the plateau of a clipped set meets an
-    # edge); sets that do not overlap the edge cannot make a kink on it
-    for x0, x1, k, c in edges:
-        near = [idx for idx, s in enumerate(fs.offset.sets) if s.a < x1 and s.c > x0]
-        x = (cuts[:, near] - c) / k
-        cand.append(np.clip(x, x0, x1))
-    xs = np.sort(np.clip(np.concatenate(cand, axis=1), lo, hi), axis=1)
-    # aggregated membership at every candidate
-    mu = np.zeros_like(xs)
-    for idx, s in enumerate(fs.offset.sets):
-        mf = fuzz.trimf(xs.ravel(), [s.a, s.b, s.c]).reshape(xs.shape)
-        np.maximum(mu, np.minimum(mf, cuts[:, idx:idx + 1]), out=mu)
-    dx = np.diff(xs, axis=1)
-    y0, y1 = mu[:, :-1], mu[:, 1:]
-    x0, x1 = xs[:, :-1], xs[:, 1:]
-    area = (dx * (y0 + y1) / 2.0).sum(axis=1)
-    moment = (dx * (y0 * (2.0 * x0 + x1) + y1 * (x0 + 2.0 * x1)) / 6.0).sum(axis=1)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        centroid = np.where(area > 0.0, moment / area, np.nan)
-    if np.any(~np.isfinite(centroid)):
+    # the sets overlapping each edge: only their cuts can make a kink on it (where the plateau of a
+    # clipped set meets the edge)
+    near = np.asarray([[s.a < x1 and s.c > x0 for s in fs.offset.sets] for x0, x1, _, _ in edges], dtype=np.bool_)
+    abc = np.asarray([[s.a, s.b, s.c] for s in fs.offset.sets], dtype=float)
+    out = _centroids(cuts, fixed, np.asarray(edges, dtype=float).reshape(-1, 4), near.reshape(len(edges), -1),
+                     abc, lo, hi)
+    if np.any(~np.isfinite(out)):
         raise ValueError("fuzzy system: no rule fires at some input (the sets must cover the universes)")
-    return centroid
+    return out
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _trimf(x, a, b, c):
+    """``skfuzzy.trimf`` at one point (same cases: open ramps, exactly 1 at the peak)."""
+    if x == b:
+        return 1.0
+    if a != b and a < x < b:
+        return (x - a) / (b - a)
+    if b != c and b < x < c:
+        return (c - x) / (c - b)
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _centroids(cuts, fixed, edges, near, abc, lo, hi):
+    """Exact centroid of ``μ(u) = max_k min(cut_k, trimf_k(u))`` per point (row of ``cuts``).
+
+    ``μ`` is linear between the candidate kinks (``fixed``, plus where each edge reaches the cut of a
+    set near it), so trapezoids over the sorted candidates integrate area and moment exactly.
+    """
+    n, n_sets = cuts.shape
+    n_edges = edges.shape[0]
+    n_cand = fixed.size
+    for e in range(n_edges):
+        for k in range(n_sets):
+            if near[e, k]:
+                n_cand += 1
+    xs = np.empty(n_cand)
+    mu = np.empty(n_cand)
+    out = np.empty(n)
+    for i in range(n):
+        j = 0
+        for q in range(fixed.size):
+            xs[j] = min(max(fixed[q], lo), hi)
+            j += 1
+        for e in range(n_edges):
+            x0, x1, kk, c = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+            for k in range(n_sets):
+                if near[e, k]:
+                    x = min(max((cuts[i, k] - c) / kk, x0), x1)
+                    xs[j] = min(max(x, lo), hi)
+                    j += 1
+        xs.sort()
+        for q in range(n_cand):
+            v = 0.0
+            for k in range(n_sets):
+                v = max(v, min(_trimf(xs[q], abc[k, 0], abc[k, 1], abc[k, 2]), cuts[i, k]))
+            mu[q] = v
+        area = 0.0
+        moment = 0.0
+        for q in range(n_cand - 1):
+            dx = xs[q + 1] - xs[q]
+            y0, y1 = mu[q], mu[q + 1]
+            area += dx * (y0 + y1) / 2.0
+            moment += dx * (y0 * (2.0 * xs[q] + xs[q + 1]) + y1 * (xs[q] + 2.0 * xs[q + 1])) / 6.0
+        out[i] = moment / area if area > 0.0 else np.nan
+    return out
 
 
 def control_system(fs: FuzzySystem):
@@ -308,16 +351,18 @@ def map_axes(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_
     kinks there).  The surface also has kinks inside the cells (where ``min`` switches from one
     input's membership to the other's, and ``max`` from one rule to another), so the grid has to be
     fine: the map is checked against the exact surface at the thirds of every cell, and both
-    densities are doubled (``n → 2n − 1``) until the largest miss is within ``tol_kmh`` or an axis
-    would exceed ``max_points``.  ``tol_kmh`` (0.035) sits below the 0.05 km/h guarantee because the
+    densities grow by half (``n → 1.5·(n − 1) + 1``) until the largest miss is within ``tol_kmh`` or
+    an axis would exceed ``max_points``. Growing by half rather than doubling keeps an edited
+    system's map near the smallest grid that meets the tolerance.  ``tol_kmh`` (0.035) sits below the 0.05 km/h guarantee because the
     check grid only samples each cell (the true maximum is about 1.2 times the sampled one).
     """
     n_m, n_g = int(n_mass), int(n_grade)
     while True:
         mx, gx = _axis_points(fs.mass, n_m), _axis_points(fs.grade, n_g)
-        if map_check_error(fs, mx, gx) <= tol_kmh or max(2 * n_m - 1, 2 * n_g - 1) > max_points:
+        grow_m, grow_g = (n_m - 1) * 3 // 2 + 1, (n_g - 1) * 3 // 2 + 1
+        if map_check_error(fs, mx, gx) <= tol_kmh or max(grow_m, grow_g) > max_points:
             return mx, gx
-        n_m, n_g = 2 * n_m - 1, 2 * n_g - 1
+        n_m, n_g = grow_m, grow_g
 
 
 def map_check_error(fs: FuzzySystem, mass_axis: np.ndarray, grade_axis: np.ndarray) -> float:

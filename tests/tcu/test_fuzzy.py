@@ -133,6 +133,30 @@ def test_a_coarse_map_would_miss_the_tolerance(fs):
     assert fuzzy.map_check_error(fs, mx, gx) <= fuzzy.MAP_TOLERANCE_KMH
 
 
+def test_an_edited_system_gets_a_finer_map_that_still_meets_the_tolerance(fs):
+    """Light truck on a steep hill → VB: sharper kinks, so the grid grows (by half per step) until
+    the map again agrees with scikit-fuzzy within 0.05 km/h."""
+    edited = fs.model_copy(deep=True)
+    edited.rules[2][0] = "VB"
+    mx, gx, table = fuzzy.compile_offset_map(edited)
+    assert mx.size > 101 and gx.size > 101  # the default grid is not enough any more
+    assert fuzzy.map_check_error(edited, mx, gx) <= fuzzy.MAP_TOLERANCE_KMH
+    # one growth step less would miss it: the grid is the smallest of the sequence that meets it
+    sizes = [fuzzy.MAP_MASS_POINTS]
+    while fuzzy._axis_points(edited.mass, sizes[-1]).size < mx.size:
+        sizes.append((sizes[-1] - 1) * 3 // 2 + 1)
+    assert len(sizes) >= 2
+    n_less = sizes[-2]
+    assert fuzzy.map_check_error(edited, fuzzy._axis_points(edited.mass, n_less),
+                                 fuzzy._axis_points(edited.grade, n_less)) > fuzzy.MAP_TOLERANCE_KMH
+    sim = ctrl.ControlSystemSimulation(fuzzy.control_system(edited))
+    rng = np.random.default_rng(7)
+    m, g = rng.uniform(6800, 22000, 200), rng.uniform(0.0, 0.2, 200)
+    ref = np.array([fuzzy.compute_reference(sim, a, b) for a, b in zip(m, g, strict=True)])
+    got = np.array([interp2(mx, gx, table, a, b) for a, b in zip(m, g, strict=True)])
+    assert np.max(np.abs(got - ref)) < 0.05
+
+
 def test_offset_map_is_a_derived_calibration_table():
     ds = paper_default_dataset()
     p = ds.parameters[fuzzy.OFFSET_MAP]
