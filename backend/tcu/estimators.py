@@ -48,6 +48,7 @@ from backend.tcu.grade_estimator import (
 from backend.tcu.mass_estimator import (
     M_HELD,
     M_LAM,
+    M_R,
     M_REL,
     MASS_STATE_SIZE,
     P0,
@@ -105,6 +106,7 @@ class EstimatorCalibration(NamedTuple):
     speed_res_kmh: float
     torque_noise_nm: float
     load_jerk: float
+    noise_adapt_s: float
     load_jerk_published: float
     grade_min_speed_kmh: float
     grade_output_std: float
@@ -161,6 +163,8 @@ _SCALARS = [
      "estimator: torque signal noise σ"),
     ("GEST_LoadJerk", "load_jerk", 0.0015, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
      "estimator: random walk of the gradient rate (lag vs noise of the model gradient)"),
+    ("GEST_NoiseAdapt_s", "noise_adapt_s", 1.0, "s", 0.0, 1e4, GROUP_GRADE,
+     "time over which the speed noise is learnt from the innovations (the calibrated noise is the floor); 0: off"),
     ("GEST_LoadJerkPublished", "load_jerk_published", 0.006, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
      "GEST_LoadJerk once the mass is published: the road load may then follow hills faster"),
     ("GEST_MinSpeed_kmh", "grade_min_speed_kmh", 0.5, "km/h", 0.0, 50.0, GROUP_GRADE,
@@ -206,14 +210,14 @@ def physical_tables(m0_kg: float = UNLOADED_MASS_KG,
 # paper-default calibration and pasted here. Regenerate after changing the estimator.
 _AUTOCAL_COMP = (
     (0.00000, -0.14397, -0.27278, -0.36646, -0.45774, -0.52468, -0.58684, -0.63345, -0.66312),
-    (-0.00068, 0.00717, 0.01272, 0.01559, 0.01939, 0.02248, 0.02475, 0.02684, 0.02791),
-    (-0.00098, 0.15922, 0.29824, 0.40060, 0.49906, 0.57003, 0.63455, 0.68683, 0.71930),
-    (-0.00250, 0.31406, 0.59120, 0.78291, 0.98015, 1.11671, 1.24341, 1.34764, 1.41026),
-    (-0.00215, 0.61595, 1.16622, 1.55105, 1.94016, 2.20853, 2.46547, 2.66622, 2.79167),
-    (-0.00135, 0.90732, 1.71921, 2.31165, 2.88833, 3.29572, 3.69056, 3.98584, 4.17382),
-    (0.00000, 1.35603, 2.56933, 3.45344, 4.31304, 4.94275, 5.52743, 5.97082, 6.24626),
+    (-0.00066, 0.00722, 0.01274, 0.01558, 0.01938, 0.02215, 0.02495, 0.02682, 0.02810),
+    (-0.00098, 0.15935, 0.29828, 0.40076, 0.49912, 0.56993, 0.63483, 0.68682, 0.71933),
+    (-0.00229, 0.31381, 0.59084, 0.78371, 0.97953, 1.11773, 1.24402, 1.34788, 1.41016),
+    (-0.00198, 0.61503, 1.16476, 1.55204, 1.93952, 2.21150, 2.46572, 2.66610, 2.79180),
+    (-0.00137, 0.90734, 1.71924, 2.31221, 2.88830, 3.29671, 3.69030, 3.98810, 4.17375),
+    (0.00000, 1.35603, 2.56933, 3.45342, 4.31306, 4.94282, 5.52703, 5.96969, 6.24595),
 )
-_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05095, -0.00004, 0.05085, 0.10214, 0.15290, 0.20366, 0.35703)
+_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05095, -0.00003, 0.05085, 0.10212, 0.15288, 0.20371, 0.35704)
 
 
 
@@ -371,7 +375,8 @@ def estimator_step(state, cal, veh, meas, dt_s):
 # internal signals exported by estimate_log (for the auto-calibration and diagnostics)
 LOG_SIGNALS = ("mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_converged",
                "acc0_mps2", "acc_mps2", "dacc_mps2", "dacc_comp_mps2", "valid", "moving",
-               "mass_lambda", "mass_rel_std", "load_mps2", "mass_raw_kg", "grade_rate_ps", "grade_model_std_sin")
+               "mass_lambda", "mass_rel_std", "load_mps2", "mass_raw_kg", "grade_rate_ps", "grade_model_std_sin",
+               "speed_noise_est_kmh")
 
 
 @njit(cache=True, error_model="numpy")
@@ -400,6 +405,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, dt_
         out[14, k] = 1.0 / max(state[ms0 + X_TH], 1e-9)
         out[15, k] = state[ms0 + X_WD] / 9.81
         out[16, k] = state[E_GRADE_STD]
+        out[17, k] = 3.6 * np.sqrt(max(state[ms0 + M_R], 0.0))
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

@@ -60,7 +60,8 @@ P0 = 4  # 4×4 covariance, row-major, slots 4..19
 S_M = 34  # scratch: 4×4 product A·P (slots 34..49), then P[:, 0] and the gain (50..57)
 S_P0 = 50
 S_K = 54
-MASS_STATE_SIZE = 58
+M_R = 58  # adapted speed-noise variance (m/s)²
+MASS_STATE_SIZE = 59
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -193,11 +194,21 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
     jerk = cal.load_jerk_published if s[M_PUBLISHED] > 0.0 else cal.load_jerk
     s[P0 + 15] += (9.81 * jerk) ** 2 * dt_s
     # ---- update with the speed at the end of the interval ----
-    r = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
+    r_nom = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
+    r = r_nom
+    if cal.noise_adapt_s > 0.0:
+        if s[M_R] <= 0.0:
+            s[M_R] = r_nom
+        r = s[M_R]
     for i in range(4):
         s[S_P0 + i] = _p(s, i, 0)
     sv = s[S_P0] + r
     nu = v1_mps - s[X_V]
+    if cal.noise_adapt_s > 0.0:
+        # innovation-based noise estimate: E[ν²] = P_vv + r, averaged over GEST_NoiseAdapt_s; never
+        # below the sensor specification (the calibrated noise is the floor)
+        beta = min(dt_s / cal.noise_adapt_s, 1.0)
+        s[M_R] = min(max(r + beta * (nu * nu - s[S_P0] - r), r_nom), 100.0 * r_nom)
     s[M_NU] = nu * nu / sv
     for i in range(4):
         s[S_K + i] = s[S_P0 + i] / sv

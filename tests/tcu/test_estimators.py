@@ -196,3 +196,24 @@ def test_light_truck_mass_is_published_precise_enough_for_the_gradient():
     later = [np.nonzero(simulate("estimator-hill", mass_kg=10000.0, seed=s).trace["mass_est_kg"] != 6800.0)[0][0]
              for s in range(4)]
     assert all(a < b for a, b in zip(early, later, strict=True))
+
+
+def test_speed_noise_is_learnt_from_the_innovations_and_keeps_the_gradient_under_twice_the_noise():
+    """The TCU is calibrated for σ 0.05 km/h; with twice that on the sensor the estimator learns it
+    (GEST_NoiseAdapt_s) instead of trusting every sample as much as its calibration says."""
+    from backend.sim.sensors import DEFAULT_SENSORS
+
+    for scale in (1.0, 2.0):
+        tr = simulate("estimator-hill", mass_kg=14400.0, seed=3, sensors=DEFAULT_SENSORS.scaled(scale)).trace
+        sig = estimate_log(measurements_from_trace(tr))
+        learnt = float(np.median(sig["speed_noise_est_kmh"][tr["t_s"] > 5.0]))
+        assert learnt == pytest.approx(0.05 * scale, rel=0.1)
+    ds = paper_default_dataset()
+    ds.parameters["GEST_NoiseAdapt_s"].values = 0.0  # off: the calibrated noise is taken as given
+    worse, better = [], []
+    for mass in (6800.0, 10000.0, 14400.0):
+        for seed in (0, 1):
+            kw = {"mass_kg": mass, "seed": seed, "sensors": DEFAULT_SENSORS.scaled(2.0)}
+            better.append(simulate("estimator-hill", **kw).metrics["grade_error_model_max_sin"] or 1.0)
+            worse.append(simulate("estimator-hill", calibration=ds, **kw).metrics["grade_error_model_max_sin"] or 1.0)
+    assert max(better) <= 0.010 < max(worse), (better, worse)
