@@ -10,6 +10,7 @@ import numpy as np
 from backend.sim.estimation_metrics import estimation_metrics
 
 HUNTING_WINDOW_S = 20.0
+STOP_KMH = 1.0
 HILL_GRADE_SIN = 0.067
 
 
@@ -70,11 +71,20 @@ def detect_shifts(trace: dict[str, np.ndarray]) -> list[Shift]:
                   float(trace["speed_kmh"][i])) for i in starts]
 
 
-def hunting_count(shifts: list[Shift], window_s: float = HUNTING_WINDOW_S) -> int:
-    """Number of shifts that undo the previous shift within ``window_s`` (e.g. 1→2 then 2→1)."""
+def hunting_count(shifts: list[Shift], window_s: float = HUNTING_WINDOW_S,
+                  trace: dict[str, np.ndarray] | None = None) -> int:
+    """Number of shifts that undo the previous shift within ``window_s`` (e.g. 1→2 then 2→1).
+
+    With ``trace`` (``t_s``, ``speed_kmh``), a pair with a stop in between (below 1 km/h: stop and go,
+    not hunting) does not count.
+    """
     n = 0
     for prev, cur in zip(shifts, shifts[1:], strict=False):
         if cur.from_gear == prev.to_gear and cur.to_gear == prev.from_gear and cur.t_s - prev.t_s <= window_s:
+            if trace is not None:
+                between = (trace["t_s"] >= prev.t_s) & (trace["t_s"] <= cur.t_s)
+                if between.any() and float(np.min(trace["speed_kmh"][between])) < STOP_KMH:
+                    continue
             n += 1
     return n
 
@@ -94,7 +104,7 @@ def compute_metrics(trace: dict[str, np.ndarray], shifts: list[Shift], energy_j:
         "shift_count": len(shifts),
         "upshift_count": sum(s.to_gear > s.from_gear for s in shifts),
         "downshift_count": sum(s.to_gear < s.from_gear for s in shifts),
-        "hunting_count": hunting_count(shifts),
+        "hunting_count": hunting_count(shifts, trace=trace),
         "min_speed_kmh": _r(speed[hill].min()) if hill.any() else None,
         "hill_time_s": _r(hill.sum() * dt_s, 3),
         "climb_distance_m": _r(float(np.sum(trace["speed_kmh"][hill] / 3.6) * dt_s), 2) if hill.any() else None,

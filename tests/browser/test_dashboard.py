@@ -467,6 +467,32 @@ def test_speed_following_scenario_shows_its_target(page, api):
     assert float(row.locator(f'td[data-run="{run_id}"]').inner_text()) == pytest.approx(rms, rel=1e-3)
 
 
+def test_custom_profile_with_a_speed_holding_driver(page, api):
+    """The pad's driver can hold a speed instead of a fixed pedal: the run follows it up the drawn hill."""
+    page.goto("/#/run")
+    wait_ready(page, "run")
+    page.locator('[data-testid="scenario-__custom"]').check(force=True)
+    page.locator('[data-testid="drawpad-duration"]').fill("60")
+    page.locator('[data-testid="drawpad-duration"]').dispatch_event("change")
+    page.get_by_role("button", name="10° hill").click()
+    page.select_option('[data-testid="drawpad-driver"]', "speed")
+    assert not page.locator('[data-testid="drawpad-pedal"]').is_visible()
+    page.locator('[data-testid="drawpad-speed"]').fill("30")
+    page.locator('[data-testid="mass-input"]').fill("10000")
+    page.locator('[data-testid="strategy-baseline"]').check(force=True)
+    page.locator('[data-testid="launch"]').click()
+    page.wait_for_selector('[data-testid="compare-new"]', timeout=120_000)
+    run_id = int(re.findall(r"#(\d+)", page.locator('[data-testid="launch-status"]').inner_text())[0])
+    run = api.get(f"/api/simulations/{run_id}").json()
+    assert run["scenario"]["target_speed"] == {"t_s": [0, 2, 17], "speed_kmh": [0, 0, 30]}
+    assert "pedal" not in run["scenario"] or run["scenario"]["pedal"] is None
+    assert run["summary"]["metrics"]["speed_error_rms_kmh"] < 2.0
+    tr = api.get(f"/api/simulations/{run_id}/trace", params={"columns": "t_s,speed_kmh,grade_sin"}).json()["data"]
+    t, v, g = (np.asarray(tr[k]) for k in ("t_s", "speed_kmh", "grade_sin"))
+    on_hill = (t > 20) & (t < 25)
+    assert g[on_hill].min() > 0.15 and abs(np.mean(v[on_hill]) - 30.0) < 2.0
+
+
 def test_compare_three_runs_render_time(page, api, perf, page_module_runs, artifacts):
     """Three 6,000-sample runs drawn in the compare view; the time is printed and kept in perf.json."""
     ids = list(page_module_runs.get("ids", []))

@@ -66,3 +66,13 @@ def test_bad_target_speed_is_rejected_naming_the_field():
     with pytest.raises(ValueError, match="target_speed"):
         Scenario.custom(duration_s=10.0, mass_kg=10000.0, grade_t_s=(0.0,), grade_sin=(0.0,), target_t_s=(0.0,))
     assert get_scenario("stop-and-go").target_speed is not None
+
+
+def test_a_stop_between_a_downshift_and_the_next_upshift_is_not_hunting():
+    from backend.sim.result import hunting_count
+
+    r = simulate("stop-and-go", seed=0)
+    # 2→1 while stopping at 40 s, 1→2 after driving off again at 50 s: 11 s apart, inside the window
+    assert hunting_count(r.shifts) >= 1
+    assert hunting_count(r.shifts, trace=r.trace) == r.metrics["hunting_count"] == 0
+    assert simulate("hill-10deg").metrics["hunting_count"] == 2  # the paper's hunting on the hill still counts

@@ -174,13 +174,25 @@ class DrawPad {
   constructor(host) {
     this.duration = el('input', { type: 'number', value: 60, min: 5, max: 600, step: 5, style: { width: '70px' }, 'data-testid': 'drawpad-duration' });
     this.pedal = el('input', { type: 'number', value: 80, min: 0, max: 100, step: 5, style: { width: '70px' }, 'data-testid': 'drawpad-pedal' });
+    this.driver = el('select', { 'data-testid': 'drawpad-driver', 'aria-label': 'Driver' },
+      el('option', { value: 'pedal', selected: true }, 'fixed pedal'), el('option', { value: 'speed' }, 'hold a speed'));
+    this.speed = el('input', { type: 'number', value: 40, min: 5, max: 150, step: 5, style: { width: '70px' }, 'data-testid': 'drawpad-speed' });
     this.maxDeg = 15;
     this.n = 61;
     this.deg = new Array(this.n).fill(0);
     this.canvas = el('canvas.drawpad', { width: 500, height: 180, 'aria-label': 'Draw the gradient profile: drag to set the gradient in degrees over time', role: 'img', 'data-testid': 'drawpad' });
     const reset = el('button.btn.small', { type: 'button', onclick: () => { this.deg.fill(0); this.draw(); } }, 'Flat');
     const hill = el('button.btn.small', { type: 'button', onclick: () => this.preset() }, '10° hill');
-    host.append(el('h3', 'Custom gradient profile'), el('div.inline-fields', field('Duration [s]', this.duration), field('Pedal [%]', this.pedal), reset, hill),
+    const pedalField = field('Pedal [%]', this.pedal);
+    const speedField = field('Target speed [km/h]', this.speed);
+    const syncDriver = () => {
+      pedalField.style.display = this.driver.value === 'pedal' ? '' : 'none';
+      speedField.style.display = this.driver.value === 'speed' ? '' : 'none';
+    };
+    this.driver.addEventListener('change', syncDriver);
+    syncDriver();
+    host.append(el('h3', 'Custom gradient profile'), el('div.inline-fields', field('Duration [s]', this.duration), field('Driver', this.driver),
+      pedalField, speedField, reset, hill),
       el('div', { style: { marginTop: '6px' } }, this.canvas), el('div.muted.small', 'Drag on the pad: time runs left to right, gradient 0–15° bottom to top (1 s resolution).'));
     this.duration.addEventListener('change', () => this.resize());
     let down = false;
@@ -253,11 +265,20 @@ class DrawPad {
   scenario(massKg) {
     const dur = this.n - 1;
     const t = this.deg.map((_, i) => i);
-    return {
+    const body = {
       title: 'custom gradient profile', duration_s: dur, dt_s: 0.01, mass_kg: massKg,
       grade: { t_s: t, grade_sin: this.deg.map((d) => Number(Math.sin(d * DEG).toFixed(5))) },
-      pedal: { t_s: [0, 2, dur], pedal_pct: [0, Number(this.pedal.value) || 0, Number(this.pedal.value) || 0] },
     };
+    if (this.driver.value === 'speed') {
+      // drive off after 2 s and reach the target speed at 2 km/h per second, then hold it
+      const v = Math.min(150, Math.max(0, Number(this.speed.value) || 0));
+      const tReach = Math.min(dur, 2 + v / 2);
+      body.title = `custom gradient profile, ${v} km/h`;
+      body.target_speed = tReach > 2 ? { t_s: [0, 2, tReach], speed_kmh: [0, 0, v] } : { t_s: [0], speed_kmh: [v] };
+    } else {
+      body.pedal = { t_s: [0, 2, dur], pedal_pct: [0, Number(this.pedal.value) || 0, Number(this.pedal.value) || 0] };
+    }
+    return body;
   }
 }
 
