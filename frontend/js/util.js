@@ -10,7 +10,9 @@ export function el(spec, attrs = {}, ...children) {
       else node.id = part.slice(1);
     }
   }
-  if (attrs && (typeof attrs !== 'object' || attrs instanceof Node || Array.isArray(attrs))) {
+  // a first argument that is not an attribute object is a child (0 and '' included)
+  if (attrs !== null && attrs !== undefined && attrs !== false
+      && (typeof attrs !== 'object' || attrs instanceof Node || Array.isArray(attrs))) {
     children.unshift(attrs);
     attrs = {};
   }

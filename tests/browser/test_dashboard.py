@@ -377,6 +377,9 @@ def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, pag
     assert sorted(r["strategy"] for r in runs.values()) == ["adaptive", "baseline"]
     assert all(r["scenario"] == "hill-10deg" and r["calibration"] == CAL and r["mass_kg"] == 22000 for r in runs.values())
     page.wait_for_selector(f'[data-testid="runs-table"] tr[data-run="{ids[0]}"]')
+    for i in ids:  # zero hunting shows as 0, not as an empty cell
+        hunt = page.locator(f'[data-testid="runs-table"] tr[data-run="{i}"] td[data-metric="hunting_count"]').inner_text()
+        assert hunt == str(runs[i]["summary"]["metrics"]["hunting_count"])
     shot(page, artifacts, "08-runs")
     page_module_runs["ids"] = ids
     page.locator('[data-testid="compare-new"]').click()

@@ -305,7 +305,7 @@ class RunsList {
         el('td.nowrap', `${r.calibration} v${r.version ?? '?'}`),
         el('td.num', fmtNum(r.mass_kg / 1000, 4)),
         el('td.num', { 'data-metric': 'shift_count' }, m.shift_count ?? '–'),
-        el('td.num', m.hunting_count ?? '–'),
+        el('td.num', { 'data-metric': 'hunting_count' }, m.hunting_count ?? '–'),
         el('td.num', fmtNum(m.min_speed_kmh, 4)),
         el('td.num', fmtNum(m.energy_kwh, 4)),
         el('td.small.nowrap', fmtDate(r.created_at).slice(11)),
