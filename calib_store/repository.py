@@ -85,6 +85,8 @@ def encode_dataset(ds: Dataset) -> tuple[bytes, dict[str, str]]:
     """
     full = ds.model_dump_json()
     blobs: dict[str, str] = {}
+    if _BLOB_REF.search(full):  # a text value that looks like a placeholder: keep this version whole
+        return zlib.compress(full.encode(), 1), {}
     for p in ds.parameters.values():
         pj = p.model_dump_json()
         if len(pj) < BLOB_MIN_BYTES or pj not in full:

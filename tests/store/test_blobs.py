@@ -99,3 +99,11 @@ def test_schema_1_rows_and_small_datasets_stay_plain_compressed_json(session, pa
     with pytest.raises(ValueError, match="needs a session"):
         repo.decode_dataset(data)
     assert repo.decode_dataset(data, session) == paper
+
+
+def test_a_text_that_looks_like_a_placeholder_is_stored_whole(session, paper):
+    fake = '"@blob:' + "0" * 64 + '"'
+    p = paper.parameters["MEST_InitMass_kg"].model_copy(update={"description": fake.strip('"')})
+    ds = paper.model_copy(update={"parameters": {**paper.parameters, "MEST_InitMass_kg": p}})
+    data, blobs = repo.encode_dataset(ds)
+    assert blobs == {} and repo.decode_dataset(data) == ds
