@@ -51,10 +51,10 @@ from backend.tcu.mass_estimator import (
     M_R,
     M_REL,
     MASS_STATE_SIZE,
-    P0,
     X_TH,
     X_W,
     X_WD,
+    accel_std,
     mass_init,
     mass_step,
 )
@@ -358,11 +358,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
         w_pub = w + (1.0 / m - ms[X_TH]) * fnet
         # given the published mass its uncertainty is that of the acceleration θ·F − w the filter
         # infers (large only while the filter settles after starting to move)
-        p_tt = ms[P0 + 4 * X_TH + X_TH]
-        p_tw = ms[P0 + 4 * X_TH + X_W]
-        p_ww = ms[P0 + 4 * X_W + X_W]
-        var_a = fnet * fnet * p_tt + p_ww - 2.0 * fnet * p_tw
-        sd_sin = np.sqrt(max(var_a, 0.0)) / 9.81
+        sd_sin = accel_std(ms, fnet) / 9.81
         state[E_GRADE_STD] = sd_sin
         if sd_sin <= cal.grade_output_std:
             # published only when certain enough; until then the last published value holds

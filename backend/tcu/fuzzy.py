@@ -222,8 +222,8 @@ def _evaluate_flat(fs: FuzzySystem, m: np.ndarray, g: np.ndarray) -> np.ndarray:
     # clipped set meets the edge)
     near = np.asarray([[s.a < x1 and s.c > x0 for s in fs.offset.sets] for x0, x1, _, _ in edges], dtype=np.bool_)
     abc = np.asarray([[s.a, s.b, s.c] for s in fs.offset.sets], dtype=float)
-    out = _centroids(cuts, fixed, np.asarray(edges, dtype=float).reshape(-1, 4), near.reshape(len(edges), -1),
-                     abc, lo, hi)
+    out = _centroids(cuts, fixed, np.asarray(edges, dtype=float).reshape(-1, 4),
+                     near.reshape(len(edges), len(fs.offset.sets)), abc, lo, hi)
     if np.any(~np.isfinite(out)):
         raise ValueError("fuzzy system: no rule fires at some input (the sets must cover the universes)")
     return out

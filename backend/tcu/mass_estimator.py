@@ -70,6 +70,14 @@ def _p(s, i, j):
 
 
 @njit(cache=True, error_model="numpy")
+def accel_std(s, fnet_n):
+    """Standard deviation of the acceleration ``θ·F − w`` the filter infers under the force ``fnet_n``,
+    m/s²: the uncertainty of the road load given the mass."""
+    var_a = fnet_n * fnet_n * _p(s, 1, 1) + _p(s, 2, 2) - 2.0 * fnet_n * _p(s, 1, 2)
+    return np.sqrt(max(var_a, 0.0))
+
+
+@njit(cache=True, error_model="numpy")
 def _init_cov_theta(s, cal):
     th = 1.0 / cal.init_mass_kg
     sd = th * cal.init_std_kg / cal.init_mass_kg  # d(1/m) = dm/m²
@@ -244,8 +252,7 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
             thr = min(thr, cal.output_grade_std * 9.81 / max(th * s[M_FMAX], 0.1))
         # ... and together with the first model gradient: the road load given the mass is as certain
         # as GEST_OutputStd_sin asks (std of the inferred acceleration θ·F − w)
-        var_a = u * u * _p(s, 1, 1) + _p(s, 2, 2) - 2.0 * u * _p(s, 1, 2)
-        if rel < thr and np.sqrt(max(var_a, 0.0)) <= 9.81 * cal.grade_output_std:
+        if rel < thr and accel_std(s, u) <= 9.81 * cal.grade_output_std:
             s[M_PUBLISHED] = 1.0
         if s[M_PUBLISHED] > 0.0:
             s[M_MASS] = min(max(1.0 / th, cal.mass_min_kg), cal.mass_max_kg)
