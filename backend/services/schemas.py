@@ -12,16 +12,20 @@ from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
-MAX_DURATION_S = 3600.0
-MIN_DT_S = 0.001
-MAX_DT_S = 0.1
+# the simulator's own bounds of a scenario (one source)
+from backend.sim.scenarios import (
+    MASS_RANGE_KG,
+    MAX_DT_S,
+    MAX_DURATION_S,
+    MAX_GRADE_SIN,
+    MAX_TARGET_SPEED_KMH,
+    MIN_DT_S,
+)
+
 MAX_STEPS = 360_000
 """At most this many simulation steps per run (3,600 s at 10 ms): bounds memory and time per request."""
 MIN_STEPS = 10
-MIN_MASS_KG = 1000.0
-MAX_MASS_KG = 60000.0
-MAX_GRADE_SIN = 0.35
-MAX_TARGET_SPEED_KMH = 150.0
+MIN_MASS_KG, MAX_MASS_KG = MASS_RANGE_KG
 MAX_PROFILE_POINTS = 100_000
 MAX_SWEEP_RUNS = 2000
 MAX_COMPARE_RUNS = 8
