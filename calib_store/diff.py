@@ -23,15 +23,26 @@ _META_FIELDS = (
     "min",
     "max",
     "derived",
+    "x_axis",
+    "y_axis",
+    "x_ref",
+    "y_ref",
+    "verbal",
+    "display_name",
+    "comment",
+    "variants",
+    "category",
+    "history",
 )
+_DATASET_FIELDS = ("functions", "header", "origin")
 
 
 class CellChange(BaseModel):
     """A value cell that differs: ``cell`` is ``[]`` (scalar), ``[i]`` or ``[iy, ix]``."""
 
     cell: list[int]
-    old: float | None
-    new: float | None
+    old: float | bool | str | None
+    new: float | bool | str | None
 
 
 class AxisChange(BaseModel):
@@ -49,6 +60,8 @@ class ParameterChange(BaseModel):
     ``fields`` names every changed attribute (``values``, ``x``, ``y``, ``unit``, ``min``...).  ``cells``
     lists changed value cells when the shapes agree; when the shape changed, ``old``/``new`` carry the
     whole old and new values instead.  ``meta`` maps each changed metadata field to ``[old, new]``.
+    ``shared_axes`` maps ``"x"``/``"y"`` to the shared axis parameter when that axis changed because the
+    axis parameter changed (the table itself was not edited).
     """
 
     parameter: str
@@ -56,6 +69,7 @@ class ParameterChange(BaseModel):
     cells: list[CellChange] = Field(default_factory=list)
     axis_changes: list[AxisChange] = Field(default_factory=list)
     meta: dict[str, list[Any]] = Field(default_factory=dict)
+    shared_axes: dict[str, str] = Field(default_factory=dict)
     old: Any = None
     new: Any = None
 
@@ -69,11 +83,14 @@ class Diff(BaseModel):
     added: list[str] = Field(default_factory=list)
     removed: list[str] = Field(default_factory=list)
     fuzzy_changed: bool = False
+    dataset_changed: list[str] = Field(
+        default_factory=list, description="dataset-level fields that differ (functions, header, origin)"
+    )
 
     @property
     def empty(self) -> bool:
         """True when both datasets are identical."""
-        return not (self.changed or self.added or self.removed or self.fuzzy_changed)
+        return not (self.changed or self.added or self.removed or self.fuzzy_changed or self.dataset_changed)
 
 
 def _shape(values: Any) -> tuple[int, ...]:
@@ -98,11 +115,15 @@ def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
             fields.append(f)
             meta[f] = [va, vb]
     axis_changes: list[AxisChange] = []
+    shared: dict[str, str] = {}
     for ax in ("x", "y"):
         xa, xb = getattr(a, ax), getattr(b, ax)
         if xa == xb:
             continue
         fields.append(ax)
+        ref = getattr(b, f"{ax}_ref")
+        if ref is not None and ref == getattr(a, f"{ax}_ref"):
+            shared[ax] = ref
         la, lb = list(xa or []), list(xb or [])
         for i in range(max(len(la), len(lb))):
             oa = la[i] if i < len(la) else None
@@ -133,7 +154,14 @@ def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
     if not fields:
         return None
     return ParameterChange(
-        parameter=a.name, fields=fields, cells=cells, axis_changes=axis_changes, meta=meta, old=old, new=new
+        parameter=a.name,
+        fields=fields,
+        cells=cells,
+        axis_changes=axis_changes,
+        meta=meta,
+        shared_axes=shared,
+        old=old,
+        new=new,
     )
 
 
@@ -162,6 +190,7 @@ def diff_datasets(a: Dataset, b: Dataset, *, from_version: int | None = None, to
         added=sorted(b.parameters.keys() - a.parameters.keys()),
         removed=sorted(a.parameters.keys() - b.parameters.keys()),
         fuzzy_changed=a.fuzzy != b.fuzzy,
+        dataset_changed=[f for f in _DATASET_FIELDS if getattr(a, f) != getattr(b, f)],
     )
 
 

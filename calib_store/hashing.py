@@ -14,7 +14,7 @@ import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
 
-from calib_store.model import Dataset, Parameter
+from calib_store.model import Dataset, Parameter, canonical_dump, dataset_extras
 
 
 def _dumps(obj) -> str:
@@ -35,11 +35,14 @@ def content_hash(ds: Dataset, known: Fragments | None = None) -> tuple[str, Frag
     for name in sorted(ds.parameters):
         p = ds.parameters[name]
         hit = known.by_name.get(name) if known is not None else None
-        frag = hit[1] if hit is not None and hit[0] is p else _dumps(p.model_dump())
+        frag = hit[1] if hit is not None and hit[0] is p else _dumps(canonical_dump(p))
         out.by_name[name] = (p, frag)
         parts.append(f"{_dumps(name)}:{frag}")
     fuzzy = _dumps(ds.fuzzy.model_dump()) if ds.fuzzy is not None else "null"
-    blob = '{"fuzzy":' + fuzzy + ',"parameters":{' + ",".join(parts) + "}}"
+    extras = dataset_extras(ds)  # in the key order of the canonical JSON (sort_keys)
+    pre = f'"functions":{_dumps(extras["functions"])},' if "functions" in extras else ""
+    mid = "".join(f",{_dumps(k)}:{_dumps(extras[k])}" for k in ("header", "origin") if k in extras)
+    blob = "{" + pre + '"fuzzy":' + fuzzy + mid + ',"parameters":{' + ",".join(parts) + "}}"
     return hashlib.sha256(blob.encode()).hexdigest(), out
 
 

@@ -341,7 +341,7 @@ def apply_changes(
             new_fuzzy = fuzzy if isinstance(fuzzy, FuzzySystem) else FuzzySystem.model_validate(fuzzy)
         except ValidationError as exc:
             problems += _problems_from_pydantic("fuzzy", exc)
-    return Dataset(parameters=params, fuzzy=new_fuzzy), problems
+    return base.model_copy(update={"parameters": params, "fuzzy": new_fuzzy}), problems
 
 
 def _run_derive(base: Dataset | None, ds: Dataset, derive: Derive | None) -> tuple[Dataset, list[Problem]]:
@@ -371,8 +371,12 @@ def _run_derive(base: Dataset | None, ds: Dataset, derive: Derive | None) -> tup
 
 
 def prepare_dataset(base: Dataset | None, ds: Dataset, derive: Derive | None = None) -> Dataset:
-    """Derive, then validate; :class:`ValidationFailed` with every problem if implausible."""
-    ds, problems = _run_derive(base, ds, derive)
+    """Link shared axes, derive, then validate; :class:`ValidationFailed` with every problem if implausible."""
+    from calib_store.axes import link_axes
+
+    ds, problems = link_axes(base, ds)
+    ds, more = _run_derive(base, ds, derive)
+    problems += more
     problems += validate_dataset(ds)
     if problems:
         raise ValidationFailed(f"{len(problems)} plausibility problem(s); nothing was written", problems)
@@ -909,10 +913,13 @@ def _export_context(session: Session, name: str, n: int) -> tuple[ExportContext,
     return ctx, decode_dataset(row.data, session)
 
 
-def export_version(session: Session, name: str, n: int | None, fmt: str) -> tuple[bytes, str, str]:
+def export_version(
+    session: Session, name: str, n: int | None, fmt: str, *, encoding: str | None = None
+) -> tuple[bytes, str, str]:
     """Version ``n`` (head when None) as a file: ``(content, media_type, filename)``.
 
-    ``fmt`` is one of ``dcm``, ``cdfx``, ``csv``, ``json``, ``h``.
+    ``fmt`` is one of ``dcm``, ``cdfx``, ``csv``, ``json``, ``h``; ``encoding`` (DCM only) one of
+    ``ascii`` (default), ``latin-1``, ``utf-8``.
     """
     from calib_store.formats import registry
 
@@ -920,8 +927,113 @@ def export_version(session: Session, name: str, n: int | None, fmt: str) -> tupl
     if n is None:
         n = _cal_row(session, name).head_version
     ctx, ds = _export_context(session, name, n)
+    ctx.encoding = encoding or ""
     content = writer.write(ds, ctx)
-    return content, writer.media_type, f"{name}_v{n}.{writer.extension}"
+    media = writer.media_type
+    if fmt == "dcm":
+        media = f"text/plain; charset={ctx.encoding or 'ascii'}".replace("latin-1", "iso-8859-1")
+    return content, media, f"{name}_v{n}.{writer.extension}"
+
+
+def plan_import(
+    session: Session,
+    name: str,
+    filename: str,
+    content: bytes,
+    *,
+    base_version: int | None = None,
+    fmt: str | None = None,
+) -> tuple[int, Dataset, Dataset, ImportReport]:
+    """Read a file onto a base version without writing: ``(base_version, base, merged, report)``.
+
+    The file's parameters become changes onto the base: parameters the base has are replaced in the fields
+    the format carries (DCM: values, axes and their links, units, texts, function group, display name,
+    comments, variants; CDFX and JSON: everything), parameters it lacks are added (``report.added``);
+    nothing is removed.  Function versions, the file header and the CDF origin replace the base's where
+    the file has them.  ``merged`` is neither derived nor validated (see :func:`preview_import`).
+    """
+    from calib_store.formats import registry
+
+    cal = _cal_row(session, name)
+    base_version = cal.head_version if base_version is None else base_version
+    base = decode_dataset(_version_row(session, cal.id, name, base_version, data=True).data, session)
+    reader = registry.reader_for(filename, content, fmt)
+    parsed = reader.read(content, base=base)
+    report = ImportReport(format=parsed.format, skipped=list(parsed.skipped), notes=list(parsed.notes))
+    params = dict(base.parameters)
+    for pname, p in parsed.parameters.items():
+        old = params.get(pname)
+        if old is None:
+            params[pname] = p
+            report.added.append(pname)
+            report.imported.append(pname)
+            continue
+        fields = {f: getattr(p, f) for f in parsed.carried}
+        new = Parameter.model_validate({**old.model_dump(), **fields})
+        if old.derived:
+            if new == old:
+                report.imported.append(pname)
+            elif parsed.fuzzy is not None and parsed.fuzzy != base.fuzzy:
+                report.notes.append(
+                    SkippedItem(name=pname, reason="derived parameter: recomputed from the imported fuzzy system")
+                )
+            else:
+                report.skipped.append(
+                    SkippedItem(
+                        name=pname,
+                        reason="derived parameter (compiled from the fuzzy system): file values differ and "
+                        "were not taken",
+                    )
+                )
+            continue
+        params[pname] = new
+        report.imported.append(pname)
+        if new != old:
+            report.changed.append(pname)
+    fuzzy = base.fuzzy
+    if parsed.fuzzy is not None:
+        fuzzy = parsed.fuzzy
+        report.fuzzy_imported = True
+    update: dict[str, Any] = {"parameters": params, "fuzzy": fuzzy}
+    if parsed.functions:
+        update["functions"] = {**base.functions, **parsed.functions}
+    if parsed.header:
+        update["header"] = parsed.header
+    if parsed.origin:
+        update["origin"] = parsed.origin
+    return base_version, base, base.model_copy(update=update), report
+
+
+def preview_import(
+    session: Session,
+    name: str,
+    filename: str,
+    content: bytes,
+    *,
+    base_version: int | None = None,
+    derive: Derive | None = None,
+    fmt: str | None = None,
+) -> tuple[int, ImportReport, Diff, list[Problem]]:
+    """What :func:`import_file` would write, without writing: ``(base_version, report, diff, problems)``.
+
+    ``diff`` goes from the base version to the dataset the import would store (shared axes linked and the
+    fuzzy map recompiled when the fuzzy system changed); ``problems`` lists every plausibility problem
+    (an import with problems would be refused with 422).
+
+    Raises
+    ------
+    ImportFailed, NotFound
+        Unknown format, unparsable file, unknown calibration or version.
+    """
+    base_version, base, merged, report = plan_import(
+        session, name, filename, content, base_version=base_version, fmt=fmt
+    )
+    from calib_store.axes import link_axes
+
+    new, problems = link_axes(base, merged)
+    new, more = _run_derive(base, new, derive)
+    problems += more + validate_dataset(new)
+    return base_version, report, diff_datasets(base, new, from_version=base_version), problems
 
 
 def import_file(
@@ -938,10 +1050,8 @@ def import_file(
 ) -> tuple[VersionInfo, ImportReport]:
     """Import a DCM, CDFX or JSON file into a new version of ``name`` based on ``base_version`` (head).
 
-    The file's parameters become changes onto the base: parameters the base has are replaced in the fields
-    the format carries (DCM: values, axes, units, description, function group; CDFX and JSON: everything),
-    parameters it lacks are added (listed in ``report.added``); nothing is removed.  Blocks the dataset model
-    cannot hold are listed in ``report.skipped`` with the reason, lost attributes in ``report.notes``.
+    What is taken from the file is described in :func:`plan_import`; blocks the dataset model cannot hold
+    are listed in ``report.skipped`` with the reason, lost attributes in ``report.notes``.
 
     Raises
     ------
@@ -950,51 +1060,10 @@ def import_file(
     Conflict, ValidationFailed, NotFound
         As :func:`create_version`.
     """
-    from calib_store.formats import registry
-
     _check_author(author)
-    cal = _cal_row(session, name)
-    base_version = cal.head_version if base_version is None else base_version
-    base = decode_dataset(_version_row(session, cal.id, name, base_version, data=True).data, session)
-    reader = registry.reader_for(filename, content, fmt)
-    parsed = reader.read(content, base=base)
-    report = ImportReport(format=parsed.format, skipped=list(parsed.skipped), notes=list(parsed.notes))
-    params = dict(base.parameters)
-    recompute = derive is not None and parsed.fuzzy is not None and parsed.fuzzy != base.fuzzy
-    for pname, p in parsed.parameters.items():
-        old = params.get(pname)
-        if old is None:
-            params[pname] = p
-            report.added.append(pname)
-            report.imported.append(pname)
-            continue
-        fields = {f: getattr(p, f) for f in parsed.carried}
-        new = old.model_copy(update=fields)
-        new = Parameter.model_validate(new.model_dump())
-        if old.derived:
-            if new == old:
-                report.imported.append(pname)
-            elif recompute:
-                report.notes.append(
-                    SkippedItem(name=pname, reason="derived parameter: recomputed from the imported fuzzy system")
-                )
-            else:
-                report.skipped.append(
-                    SkippedItem(
-                        name=pname,
-                        reason="derived parameter (compiled from the "
-                        "fuzzy system): file values differ and "
-                        "were not taken",
-                    )
-                )
-            continue
-        params[pname] = new
-        report.imported.append(pname)
-    fuzzy = base.fuzzy
-    if parsed.fuzzy is not None:
-        fuzzy = parsed.fuzzy
-        report.fuzzy_imported = True
-    ds = Dataset(parameters=params, fuzzy=fuzzy)
+    base_version, _base, ds, report = plan_import(
+        session, name, filename, content, base_version=base_version, fmt=fmt
+    )
     info = create_version(
         session,
         name,

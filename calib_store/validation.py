@@ -6,7 +6,12 @@ parameter (or fuzzy element), the cell (``[i]`` for arrays/curves/axes, ``[iy, i
 
 Checks
 ------
-- identifiers valid in C, DCM and CDF (``[A-Za-z_][A-Za-z0-9_.]*``; dots as in ASAM names);
+- identifiers valid in DCM and CDF (``[A-Za-z_][A-Za-z0-9_.]*``; dots as in ASAM names, array elements
+  ``name[3]`` as in CDF ``CDF20.ARRAY.ELEMENT[0]``);
+- text kinds: ``text``/``enum`` hold a string without control characters (tab allowed), an enum's text
+  is one of its verbal table (when it has one), ``boolean`` holds true or false;
+- shared axes (``axis``) strictly increasing; linked curves and maps refer to an existing axis whose
+  length fits (:func:`calib_store.axes.check_links`);
 - shapes: scalar is a number; array a list (or a list of equal rows); curve ``len(values) == len(x)``;
   map ``values[len(y)][len(x)]``;
 - finite numbers (no NaN or infinity) in values and axes;
@@ -29,7 +34,10 @@ from pydantic import BaseModel
 
 from calib_store.model import Dataset, FuzzySystem, FuzzyVariable, Parameter
 
-NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
+NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*(?:\[[0-9]+\][A-Za-z0-9_.]*)*$")
+#: control characters refused in text values (tab is allowed)
+_CONTROL_RE = re.compile(r"[\x00-\x08\x0a-\x1f\x7f]")
+TEXT_MAX_CHARS = 4096
 
 #: Shift schedule curves (over pedal opening %, values in km/h).
 SHIFT_UP12 = "SHFT_Up12_kmh"
@@ -95,6 +103,14 @@ def check_shape(p: Parameter) -> list[Problem]:
         out.append(Problem(parameter=name, cell=cell, axis=axis, message=msg))
 
     v = p.values
+    if p.kind in ("text", "enum", "boolean"):
+        return _check_text_kind(p, bad)
+    if p.kind == "axis":
+        if p.x is not None or p.y is not None:
+            bad("a shared axis has no axes of its own (its values are the breakpoints)")
+        if not isinstance(v, list) or not v or isinstance(v[0], list):
+            bad("a shared axis's values must be a non-empty list of breakpoints")
+        return out
     if p.kind == "scalar":
         if not _is_num(v):
             bad("a scalar's value must be a single number")
@@ -160,6 +176,32 @@ def check_shape(p: Parameter) -> list[Problem]:
     return out
 
 
+def _check_text_kind(p: Parameter, bad) -> list[Problem]:
+    v = p.values
+    if p.x is not None or p.y is not None:
+        bad(f"a {p.kind} value has no axes", axis="x" if p.x is not None else "y")
+    if p.kind == "boolean":
+        if not isinstance(v, bool):
+            bad("a boolean's value must be true or false")
+        return []
+    if not isinstance(v, str):
+        bad(f"a {p.kind}'s value must be a text")
+        return []
+    if len(v) > TEXT_MAX_CHARS:
+        bad(f"text of {len(v)} characters is longer than {TEXT_MAX_CHARS}")
+    m = _CONTROL_RE.search(v)
+    if m:
+        bad(f"text holds the control character U+{ord(m.group()):04X} at position {m.start()} (only tab is allowed)")
+    if p.kind == "enum" and p.verbal:
+        texts = [e.text for e in p.verbal]
+        codes = [e.value for e in p.verbal]
+        if len(set(texts)) != len(texts) or len(set(codes)) != len(codes):
+            bad("the verbal table of an enum needs unique values and unique texts")
+        if v not in texts:
+            bad(f"{v!r} is not in the verbal table ({', '.join(repr(t) for t in texts)})")
+    return []
+
+
 def check_parameter(p: Parameter) -> list[Problem]:
     """All single-parameter checks: name, shape, finiteness, axes, limits."""
     out: list[Problem] = []
@@ -210,8 +252,21 @@ def check_parameter(p: Parameter) -> list[Problem]:
         hi = None
     if lo is not None and hi is not None and lo > hi:
         out.append(Problem(parameter=p.name, message=f"hard limits inverted: min {_fmt(lo)} > max {_fmt(hi)}"))
-    if shape:
+    if shape or p.kind in ("text", "enum", "boolean"):
         return out
+    if p.kind == "axis":
+        pts = p.values
+        for i in range(1, len(pts)):  # type: ignore[arg-type]
+            a0, a1 = pts[i - 1], pts[i]  # type: ignore[index]
+            if math.isfinite(a0) and math.isfinite(a1) and not a1 > a0:
+                out.append(
+                    Problem(
+                        parameter=p.name,
+                        cell=[i],
+                        message=f"a shared axis must be strictly increasing: breakpoint {i} ({_fmt(a1)}) "
+                        f"is not above breakpoint {i - 1} ({_fmt(a0)})",
+                    )
+                )
     if p.kind != "scalar":
         arr = np.asarray(p.values, dtype=float)
         if np.all(np.isfinite(arr)) and (lo is None or arr.min() >= lo) and (hi is None or arr.max() <= hi):
@@ -397,6 +452,9 @@ def validate_dataset(ds: Dataset) -> list[Problem]:
                 Problem(parameter=p.name, message=f"{p.name!r} is reserved for the fuzzy system in exported files")
             )
         out += check_parameter(p)
+    from calib_store.axes import check_links
+
+    out += check_links(ds)
     out += check_shift_schedule(ds)
     if ds.fuzzy is not None:
         out += check_fuzzy(ds.fuzzy)

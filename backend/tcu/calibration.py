@@ -6,6 +6,7 @@ from functools import lru_cache
 from typing import NamedTuple
 
 from backend.tcu import adaptive, estimators, schedule, shift_execution, vehicle_model
+from calib_store.axes import resolve_axes
 from calib_store.model import Dataset
 
 
@@ -27,8 +28,10 @@ def from_dataset(ds: Dataset) -> TcuCalibration:
     KeyError
         A parameter the TCU needs is missing (the message names it).
     ValueError
-        A parameter has the wrong kind or size.
+        A parameter has the wrong kind or size, or a curve's or map's shared axis (``x_ref``/``y_ref``)
+        is missing or does not fit it (the message names both).
     """
+    ds = resolve_axes(ds)  # a linked table runs on the breakpoints of its shared axis parameter
     return TcuCalibration(
         schedule=schedule.from_dataset(ds),
         amt=shift_execution.from_dataset(ds),

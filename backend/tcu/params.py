@@ -47,8 +47,15 @@ def table_map(name: str, x: Sequence[float], y: Sequence[float], values, *, unit
 
 
 def value(ds: Dataset, name: str) -> float:
-    """A scalar parameter's value as float."""
+    """A scalar parameter's value as float (a boolean as 0/1, an enum as the value of its text)."""
     p = ds.get(name)
+    if p.kind == "boolean":  # a switch: 1.0 or 0.0
+        return 1.0 if p.values is True else 0.0
+    if p.kind == "enum":  # a choice: the integer its text stands for in the verbal table
+        for e in p.verbal:
+            if e.text == p.values:
+                return float(e.value)
+        raise ValueError(f"parameter {name!r}: {p.values!r} is not in its verbal table")
     if p.kind != "scalar":
         raise ValueError(f"parameter {name!r} must be a scalar, is a {p.kind}")
     return float(p.values)

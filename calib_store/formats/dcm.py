@@ -1,21 +1,45 @@
 """DCM 2.0 (``KONSERVIERUNG_FORMAT 2.0``, ETAS/ASAM data conservation format): writer and reader.
 
-Writer
-------
-``FESTWERT`` (scalar), ``FESTWERTEBLOCK nx`` / ``nx @ ny`` (1-D / 2-D array, one ``WERT`` line per row),
-``KENNLINIE`` (curve) and ``KENNFELD`` (map, ``ST/Y`` then the row's ``WERT`` for every y breakpoint); axis
-and value lines of curves and maps wrap after 6 numbers.  Every block carries ``LANGNAME``, ``FUNKTION``
-and ``EINHEIT_X/Y/W``; the ``FUNKTIONEN`` block lists the function groups.  Numbers are written with
-Python's shortest round-trip representation, so a reader gets back exactly the stored doubles.  The
-fuzzy system is written as the ``FZY_*`` blocks of :mod:`calib_store.formats.fuzzy_params`.  DCM has no
-place for hard limits, axis labels, the derived flag or version history (they stay in the store).
+Block types, both ways
+----------------------
+=====================================  ===========================================================
+dataset                                DCM
+=====================================  ===========================================================
+scalar                                 ``FESTWERT`` with ``WERT`` (a switch or choice as an integer)
+boolean                                ``FESTWERT`` with ``WERT 1`` / ``WERT 0``
+enum                                   ``FESTWERT`` with ``TEXT "verbal"``
+text                                   ``TEXTSTRING`` with ``TEXT "..."``
+array (1-D / 2-D)                      ``FESTWERTEBLOCK nx`` / ``nx @ ny`` (one ``WERT`` line per row)
+curve, ``x_axis`` std / fix / com      ``KENNLINIE`` / ``FESTKENNLINIE`` / ``GRUPPENKENNLINIE``
+map, ``x_axis``/``y_axis``             ``GRUPPENKENNFELD`` if an axis is com, else ``FESTKENNFELD`` if one
+                                       is fix, else ``KENNFELD``
+axis                                   ``STUETZSTELLENVERTEILUNG`` (``ST/X``, ``EINHEIT_X``)
+``x_ref`` / ``y_ref``                  ``*SSTX name`` / ``*SSTY name``
+=====================================  ===========================================================
+
+Every block carries ``LANGNAME``, ``DISPLAYNAME``, ``FUNKTION``, ``EINHEIT_X/Y/W``, its comment lines and
+``VAR`` variants when the parameter has them; the ``FUNKTIONEN`` block lists the function groups with
+their versions and long names (``Dataset.functions``), and an imported file's header comment is written
+back.  Numbers are written with Python's shortest round-trip representation, so a reader gets back
+exactly the stored doubles.  The fuzzy system is written as the ``FZY_*`` blocks of
+:mod:`calib_store.formats.fuzzy_params`.  DCM has no place for hard limits, axis labels, verbal tables,
+the derived flag or version history (they stay in the store).
+
+Text and encoding
+-----------------
+DCM strings have no escape: a double quote becomes a single quote, line breaks and control characters
+become spaces, so no text (author, message, description, unit, group, comment) can start a line of its
+own, and a comment line can never be read as a block or as ``END``.  The file is ASCII by default
+(``→`` becomes ``->``, ``Δ`` ``D``, ``°`` ``deg``: tools of the INCA era read DCM as Windows-1252),
+``latin-1`` keeps ``° µ ä ö ü ß`` and ``utf-8`` keeps everything; the header comment names the encoding.
+The reader takes UTF-8 (with or without BOM) and falls back to Latin-1.
 
 Reader
 ------
-Reads FESTWERT, FESTWERTEBLOCK, KENNLINIE, FESTKENNLINIE and GRUPPENKENNLINIE (curves), KENNFELD,
-FESTKENNFELD and GRUPPENKENNFELD (maps) and STUETZSTELLENVERTEILUNG (a shared axis, stored as an array).
-Text values (``TEXT``, ``TEXTSTRING``), unknown blocks and malformed blocks are skipped with the reason;
-variants (``VAR``), ``DISPLAYNAME`` and references to shared axes (``*SSTX``) are reported as notes.
+Reads every block type above; a table's ``*SSTX``/``*SSTY`` reference becomes a link (``x_ref``) when the
+distribution is in the file with the same breakpoints, otherwise the comment line is kept and the report
+says why.  Onto a base whose parameter is a boolean or an enum, ``WERT 0/1`` and a verbal ``TEXT`` keep
+that kind.  Unknown and malformed blocks are skipped with the reason and line.
 """
 
 from __future__ import annotations
@@ -24,21 +48,59 @@ import re
 import shlex
 from collections.abc import Iterable
 
-from calib_store.formats.common import ExportContext, ParsedFile, SkippedItem, fmt_float
+from calib_store.formats.common import (
+    ExportContext,
+    ParsedFile,
+    SkippedItem,
+    check_encoding,
+    fmt_float,
+    one_line,
+    transliterate,
+)
 from calib_store.formats.fuzzy_params import RESERVED_NAMES, fuzzy_to_parameters, parameters_to_fuzzy
-from calib_store.model import Dataset, Parameter
+from calib_store.model import Dataset, FunctionInfo, Parameter
 
-CARRIED = frozenset({"kind", "values", "x", "y", "unit", "unit_x", "unit_y", "description", "group"})
+CARRIED = frozenset(
+    {
+        "kind",
+        "values",
+        "x",
+        "y",
+        "unit",
+        "unit_x",
+        "unit_y",
+        "description",
+        "group",
+        "x_axis",
+        "y_axis",
+        "x_ref",
+        "y_ref",
+        "display_name",
+        "comment",
+        "variants",
+    }
+)
 WRAP = 6
-_CURVES = ("KENNLINIE", "FESTKENNLINIE", "GRUPPENKENNLINIE")
-_MAPS = ("KENNFELD", "FESTKENNFELD", "GRUPPENKENNFELD")
-_BLOCKS = ("FESTWERT", "FESTWERTEBLOCK", *_CURVES, *_MAPS, "STUETZSTELLENVERTEILUNG")
-_KNOWN_OTHER = ("TEXTSTRING", "FESTWERTEBLOCK_TEXT")
+_CURVE_TYPE = {"std": "KENNLINIE", "fix": "FESTKENNLINIE", "com": "GRUPPENKENNLINIE"}
+_CURVES = {v: k for k, v in _CURVE_TYPE.items()}
+_MAPS = {"KENNFELD": "std", "FESTKENNFELD": "fix", "GRUPPENKENNFELD": "com"}
+_BLOCKS = ("FESTWERT", "FESTWERTEBLOCK", "TEXTSTRING", *_CURVES, *_MAPS, "STUETZSTELLENVERTEILUNG")
+_TOKEN = re.compile(r"^[A-Za-z0-9_.\[\]\-]+$")
+_SST = re.compile(r"^[*!]\s*(SST[XY])\b\s*(.*?)\s*$")
 
 
 def _q(s: str) -> str:
-    """A DCM string: double quotes have no escape in DCM, so they become single quotes; one line."""
-    return '"' + s.replace('"', "'").replace("\r", " ").replace("\n", " ") + '"'
+    """A DCM string: one line, double quotes (no escape in DCM) become single quotes."""
+    return '"' + one_line(s).replace('"', "'") + '"'
+
+
+def _tok(s: str) -> str:
+    """A name-like attribute (``FUNKTION``, ``DISPLAYNAME``): bare when it is a token, else a DCM string."""
+    return s if _TOKEN.match(s) else _q(s)
+
+
+def _comment_line(s: str) -> str:
+    return "* " + one_line(s)
 
 
 def _nums(values: Iterable[float]) -> str:
@@ -49,82 +111,123 @@ def _wrapped(key: str, values: list[float]) -> list[str]:
     return [f"  {key:<13} {_nums(values[k : k + WRAP])}" for k in range(0, max(len(values), 1), WRAP)]
 
 
+def _is_whole_choice(p: Parameter) -> bool:
+    """A switch or a choice held as a number: whole value with whole limits and no unit (``-``)."""
+    v = p.values
+    return (
+        isinstance(v, float)
+        and v.is_integer()
+        and p.unit in ("", "-")
+        and p.min is not None
+        and p.max is not None
+        and float(p.min).is_integer()
+        and float(p.max).is_integer()
+    )
+
+
+def _variant_value(v: float | str) -> str:
+    return _q(v) if isinstance(v, str) else fmt_float(v)
+
+
 def _attrs(p: Parameter, axes: str = "") -> list[str]:
-    out = []
+    out = [_comment_line(c) for c in p.comment.splitlines()] if p.comment else []
     if p.description:
         out.append(f"  LANGNAME      {_q(p.description)}")
+    if p.display_name:
+        out.append(f"  DISPLAYNAME   {_tok(p.display_name)}")
     if p.group:
-        out.append(f"  FUNKTION      {p.group}")
+        out.append(f"  FUNKTION      {_tok(p.group)}")
     if "x" in axes and p.unit_x:
         out.append(f"  EINHEIT_X     {_q(p.unit_x)}")
     if "y" in axes and p.unit_y:
         out.append(f"  EINHEIT_Y     {_q(p.unit_y)}")
-    if p.unit:
+    if p.unit and p.kind != "axis":
         out.append(f"  EINHEIT_W     {_q(p.unit)}")
+    if "x" in axes and p.x_ref:
+        out.append(f"*SSTX {one_line(p.x_ref)}")
+    if "y" in axes and p.y_ref:
+        out.append(f"*SSTY {one_line(p.y_ref)}")
     return out
+
+
+def _variants(p: Parameter) -> list[str]:
+    return [f"  VAR           {_tok(k)}={_variant_value(v)}" for k, v in p.variants.items()]
 
 
 def parameter_block(p: Parameter) -> str:
     """The DCM block of one parameter."""
     v = p.values
+    name = one_line(p.name).replace(" ", "_")
     if p.kind == "scalar":
-        lines = [f"FESTWERT {p.name}", *_attrs(p), f"  WERT          {fmt_float(v)}"]  # type: ignore[arg-type]
+        num = str(int(v)) if _is_whole_choice(p) else fmt_float(v)  # type: ignore[arg-type]
+        lines = [f"FESTWERT {name}", *_attrs(p), f"  WERT          {num}"]
+    elif p.kind == "boolean":
+        lines = [f"FESTWERT {name}", *_attrs(p), f"  WERT          {1 if v is True else 0}"]
+    elif p.kind == "enum":
+        lines = [f"FESTWERT {name}", *_attrs(p), f"  TEXT          {_q(str(v))}"]
+    elif p.kind == "text":
+        lines = [f"TEXTSTRING {name}", *_attrs(p), f"  TEXT          {_q(str(v))}"]
     elif p.kind == "array":
         if v and isinstance(v[0], list):  # type: ignore[index]
-            lines = [f"FESTWERTEBLOCK {p.name} {len(v[0])} @ {len(v)}", *_attrs(p)]  # type: ignore[index,arg-type]
+            lines = [f"FESTWERTEBLOCK {name} {len(v[0])} @ {len(v)}", *_attrs(p)]  # type: ignore[index,arg-type]
             lines += [f"  WERT          {_nums(row)}" for row in v]  # type: ignore[union-attr]
         else:
-            lines = [
-                f"FESTWERTEBLOCK {p.name} {len(v)}",
-                *_attrs(p),  # type: ignore[arg-type]
-                f"  WERT          {_nums(v)}",
-            ]  # type: ignore[arg-type]
+            lines = [f"FESTWERTEBLOCK {name} {len(v)}", *_attrs(p), f"  WERT          {_nums(v)}"]  # type: ignore
+    elif p.kind == "axis":  # a shared axis: its unit is that of its breakpoints (EINHEIT_X)
+        lines = [f"STUETZSTELLENVERTEILUNG {name} {len(v)}", *_attrs(p)]  # type: ignore[arg-type]
+        if p.unit:
+            lines.append(f"  EINHEIT_X     {_q(p.unit)}")
+        lines += _wrapped("ST/X", v)  # type: ignore[arg-type]
     elif p.kind == "curve":
         lines = [
-            f"KENNLINIE {p.name} {len(p.x)}",
-            *_attrs(p, "x"),  # type: ignore[arg-type]
-            *_wrapped("ST/X", p.x),
-            *_wrapped("WERT", v),
-        ]  # type: ignore[arg-type]
+            f"{_CURVE_TYPE[p.x_axis]} {name} {len(p.x)}",  # type: ignore[arg-type]
+            *_attrs(p, "x"),
+            *_wrapped("ST/X", p.x),  # type: ignore[arg-type]
+            *_wrapped("WERT", v),  # type: ignore[arg-type]
+        ]
     else:
-        lines = [
-            f"KENNFELD {p.name} {len(p.x)} {len(p.y)}",
-            *_attrs(p, "xy"),  # type: ignore[arg-type]
-            *_wrapped("ST/X", p.x),
-        ]  # type: ignore[arg-type]
+        types = {p.x_axis, p.y_axis}
+        keyword = "GRUPPENKENNFELD" if "com" in types else "FESTKENNFELD" if "fix" in types else "KENNFELD"
+        lines = [f"{keyword} {name} {len(p.x)} {len(p.y)}", *_attrs(p, "xy"), *_wrapped("ST/X", p.x)]  # type: ignore
         for yv, row in zip(p.y, v, strict=True):  # type: ignore[arg-type]
             lines.append(f"  ST/Y          {fmt_float(yv)}")
             lines += _wrapped("WERT", row)  # type: ignore[arg-type]
-    return "\n".join([*lines, "END"])
+    return "\n".join([*lines, *_variants(p), "END"])
 
 
 def write_dcm(ds: Dataset, ctx: ExportContext) -> bytes:
-    """The dataset as a DCM 2.0 file (UTF-8)."""
+    """The dataset as a DCM 2.0 file, in ``ctx.encoding`` (``ascii`` by default, see module doc)."""
+    encoding = check_encoding(ctx.encoding)
     params = list(ds.parameters.values())
     if ds.fuzzy is not None:
         params += fuzzy_to_parameters(ds.fuzzy)
     head = [
         "* ShiftCal calibration data (DCM 2.0)",
-        f"* calibration: {ctx.calibration}",
+        f"* encoding: {'ISO-8859-1' if encoding == 'latin-1' else encoding.upper()}",
+        _comment_line(f"calibration: {ctx.calibration}"),
         f"* version: {ctx.version}{' (released)' if ctx.released else ''}",
     ]
     if ctx.author:
-        head.append(f"* author: {ctx.author}")
+        head.append(_comment_line(f"author: {ctx.author}"))
     if ctx.created_at:
         head.append(f"* created: {ctx.created_at.isoformat()}")
     for line in (ctx.message or "").splitlines():
-        head.append(f"* message: {line}")
+        head.append(_comment_line(f"message: {line}"))
     if ctx.content_hash:
         head.append(f"* content hash (sha256): {ctx.content_hash}")
-    groups = sorted({p.group for p in params if p.group})
+    head += [_comment_line(line) for line in ds.header.splitlines()]
+    groups = sorted({p.group for p in params if p.group} | set(ds.functions))
     out = [*head, "", "KONSERVIERUNG_FORMAT 2.0", ""]
     if groups:
         out.append("FUNKTIONEN")
-        out += [f'  FKT {g} "v{ctx.version}" {_q(g)}' for g in groups]
+        for g in groups:
+            fn = ds.functions.get(g) or FunctionInfo(version=f"v{ctx.version}", description=g)
+            out.append(f"  FKT {_tok(g)} {_q(fn.version)} {_q(fn.description)}")
         out += ["END", ""]
     for p in params:
         out += [parameter_block(p), ""]
-    return ("\n".join(out)).encode("utf-8")
+    text = transliterate("\n".join(out), encoding)
+    return text.encode(encoding)
 
 
 # ---------------------------------------------------------------------------------------------- reader
@@ -159,23 +262,44 @@ class _Block:
         self.stx: list[float] = []
         self.rows: list[tuple[float, list[float]]] = []  # (ST/Y, values) for maps
         self.text: str | None = None
-        self.variants: list[str] = []
+        self.variants: dict[str, float | str] = {}
+        self.comments: list[str] = []
+        self.sst: dict[str, str] = {}  # "x"/"y" -> referenced distribution
+        self.sst_lines: dict[str, str] = {}
         self.notes: list[str] = []
         self.errors: list[str] = []
 
 
-def _parse_blocks(text: str) -> tuple[list[_Block], list[SkippedItem], dict[str, str]]:
+def _variant(val: str) -> tuple[str, float | str] | None:
+    crit, eq, rest = val.partition("=")
+    if not eq or not crit.strip():
+        return None
+    rest = rest.strip()
+    if rest.startswith('"'):
+        return crit.strip(), _text(rest)
+    try:
+        return crit.strip(), float(rest)
+    except ValueError:
+        return None
+
+
+def _parse_blocks(text: str):
     lines = text.splitlines()
     blocks: list[_Block] = []
     skipped: list[SkippedItem] = []
-    functions: dict[str, str] = {}
+    functions: dict[str, FunctionInfo] = {}
+    header: list[str] = []
     i = 0
     seen_format = False
     while i < len(lines):
         raw = lines[i]
         line = raw.strip()
         i += 1
-        if not line or line[0] in "*!.":
+        if not line:
+            continue
+        if line[0] in "*!.":
+            if not seen_format and not line.startswith("* ShiftCal") and not _is_own_header(line):
+                header.append(line[1:].strip())
             continue
         head, _, rest = line.partition(" ")
         if head == "KONSERVIERUNG_FORMAT":
@@ -191,11 +315,14 @@ def _parse_blocks(text: str) -> tuple[list[_Block], list[SkippedItem], dict[str,
                 i += 1
                 if fl.startswith("FKT "):
                     try:
-                        parts = shlex.split(fl[4:])
+                        parts = shlex.split(fl[4:], posix=True)
                     except ValueError:
                         parts = fl[4:].split()
                     if parts:
-                        functions[parts[0]] = " ".join(parts[1:])
+                        functions[parts[0]] = FunctionInfo(
+                            version=parts[1] if len(parts) > 1 else "",
+                            description=" ".join(parts[2:]),
+                        )
             i += 1
             continue
         if head not in _BLOCKS:
@@ -205,8 +332,8 @@ def _parse_blocks(text: str) -> tuple[list[_Block], list[SkippedItem], dict[str,
             i += 1
             name = rest.split()[0] if rest.split() else head
             reason = (
-                "text values are not supported by the dataset model"
-                if head in _KNOWN_OTHER
+                "text blocks (FESTWERTEBLOCK_TEXT) are not supported by the dataset model"
+                if head == "FESTWERTEBLOCK_TEXT"
                 else f"unknown DCM block type {head}"
             )
             skipped.append(SkippedItem(name=name, reason=f"{reason} (line {start})"))
@@ -230,13 +357,14 @@ def _parse_blocks(text: str) -> tuple[list[_Block], list[SkippedItem], dict[str,
                 break
             if not bl:
                 continue
-            if bl[0] in "*!":
-                m = re.match(r"^[*!]\s*(SST[XY])\s+(.*\S)", bl)
-                if m:
-                    blk.notes.append(
-                        f"{m.group(1)}: axis shared with distribution {m.group(2)!r}, stored as "
-                        "this parameter's own axis"
-                    )
+            if bl[0] in "*!.":
+                m = _SST.match(bl)
+                if m and m.group(2):
+                    axis = m.group(1)[-1].lower()
+                    blk.sst[axis] = m.group(2)
+                    blk.sst_lines[axis] = f"{m.group(1)} {m.group(2)}"
+                elif bl[1:].strip() != "SST":
+                    blk.comments.append(bl[1:].strip())
                 continue
             key, _, val = bl.partition(" ")
             val = val.strip()
@@ -257,7 +385,11 @@ def _parse_blocks(text: str) -> tuple[list[_Block], list[SkippedItem], dict[str,
                 elif key == "TEXT":
                     blk.text = _text(val)
                 elif key == "VAR":
-                    blk.variants.append(val)
+                    var = _variant(val)
+                    if var is None:
+                        blk.notes.append(f"variant VAR {val} not understood, not imported")
+                    else:
+                        blk.variants[var[0]] = var[1]
                 else:
                     blk.notes.append(f"attribute {key} not supported, ignored")
             except (ValueError, IndexError):
@@ -265,10 +397,20 @@ def _parse_blocks(text: str) -> tuple[list[_Block], list[SkippedItem], dict[str,
         blocks.append(blk)
     if not seen_format:
         raise DcmSyntaxError(1, "not a DCM file: KONSERVIERUNG_FORMAT 2.0 missing")
-    return blocks, skipped, functions
+    return blocks, skipped, functions, header
 
 
-def _to_parameter(b: _Block) -> Parameter | str:
+_OWN_HEADER = re.compile(
+    r"^\*\s*(encoding|calibration|version|author|created|message|content hash \(sha256\)):", re.IGNORECASE
+)
+
+
+def _is_own_header(line: str) -> bool:
+    """A header line ShiftCal writes itself (not carried over as the file's header)."""
+    return bool(_OWN_HEADER.match(line))
+
+
+def _to_parameter(b: _Block, base: Dataset | None) -> Parameter | str:
     """The parameter of a block, or the reason it cannot be imported."""
     if b.errors:
         return "; ".join(b.errors)
@@ -277,14 +419,31 @@ def _to_parameter(b: _Block) -> Parameter | str:
         "description": b.attrs.get("LANGNAME", ""),
         "group": b.attrs.get("FUNKTION", ""),
         "unit": b.attrs.get("EINHEIT_W", ""),
+        "display_name": b.attrs.get("DISPLAYNAME", ""),
+        "comment": "\n".join(b.comments),
+        "variants": b.variants,
     }
+    old = base.parameters.get(b.name) if base is not None else None
     k = b.keyword
     if k == "FESTWERT":
         if b.text is not None and not b.wert:
-            return "text value (TEXT) is not supported by the dataset model"
+            if old is not None and old.kind == "text":
+                return Parameter(kind="text", values=b.text, **common)
+            return Parameter(kind="enum", values=b.text, **common)
         if len(b.wert) != 1:
             return f"FESTWERT needs exactly one WERT value, found {len(b.wert)}"
-        return Parameter(kind="scalar", values=b.wert[0], **common)
+        v = b.wert[0]
+        if old is not None and old.kind == "boolean" and v in (0.0, 1.0):
+            return Parameter(kind="boolean", values=v == 1.0, **common)
+        if old is not None and old.kind == "enum":
+            for e in old.verbal:
+                if float(e.value) == v:
+                    return Parameter(kind="enum", values=e.text, **common)
+        return Parameter(kind="scalar", values=v, **common)
+    if k == "TEXTSTRING":
+        if b.text is None:
+            return "TEXTSTRING without TEXT"
+        return Parameter(kind="text", values=b.text, **common)
     if k == "FESTWERTEBLOCK":
         nx = b.dims[0] if b.dims else len(b.wert)
         ny = b.dims[1] if len(b.dims) > 1 else None
@@ -299,7 +458,9 @@ def _to_parameter(b: _Block) -> Parameter | str:
         n = b.dims[0] if b.dims else len(b.stx)
         if len(b.stx) != n or len(b.wert) != n:
             return f"{k} {n}: found {len(b.stx)} breakpoints and {len(b.wert)} values"
-        return Parameter(kind="curve", x=b.stx, values=b.wert, unit_x=b.attrs.get("EINHEIT_X", ""), **common)
+        return Parameter(
+            kind="curve", x=b.stx, values=b.wert, unit_x=b.attrs.get("EINHEIT_X", ""), x_axis=_CURVES[k], **common
+        )
     if k in _MAPS:
         if len(b.dims) < 2:
             return f"{k} needs two dimensions"
@@ -309,6 +470,7 @@ def _to_parameter(b: _Block) -> Parameter | str:
                 f"{k} {nx} {ny}: found {len(b.stx)} x breakpoints, {len(b.rows)} rows of "
                 f"{[len(r) for _, r in b.rows]} values"
             )
+        t = _MAPS[k]
         return Parameter(
             kind="map",
             x=b.stx,
@@ -316,61 +478,148 @@ def _to_parameter(b: _Block) -> Parameter | str:
             values=[r for _, r in b.rows],
             unit_x=b.attrs.get("EINHEIT_X", ""),
             unit_y=b.attrs.get("EINHEIT_Y", ""),
+            x_axis=t,
+            y_axis=t,
             **common,
         )
-    # STUETZSTELLENVERTEILUNG: a shared axis; no such object in the model, stored as an array of breakpoints.
+    # STUETZSTELLENVERTEILUNG: a shared axis
     n = b.dims[0] if b.dims else len(b.stx)
     if len(b.stx) != n:
         return f"STUETZSTELLENVERTEILUNG {n}: found {len(b.stx)} breakpoints"
-    common["unit"] = b.attrs.get("EINHEIT_X", "")
-    return Parameter(kind="array", values=b.stx, **common)
+    common["unit"] = b.attrs.get("EINHEIT_X", "") or b.attrs.get("EINHEIT_W", "")
+    return Parameter(kind="axis", values=b.stx, **common)
+
+
+_TEXT_FIELDS = ("description", "unit", "unit_x", "unit_y", "display_name", "group")
+
+
+def _renderings(s: str) -> set[str]:
+    """How the writer may have put ``s`` into a DCM file (one line, quotes, each encoding)."""
+    flat = one_line(s).replace('"', "'")
+    return {s, flat, transliterate(flat, "ascii"), transliterate(flat, "latin-1")}
+
+
+def _keep_base_texts(p: Parameter, old: Parameter | None) -> Parameter:
+    """Texts that are only the file's rendering of the base's texts (``degC`` for ``°C``) stay the base's.
+
+    An ASCII export of ``1→2`` reads back as ``1->2``; taking that would change the stored text on every
+    round trip, so the base's text is kept when the file's is exactly what the writer makes of it.
+    """
+    if old is None:
+        return p
+    upd: dict[str, object] = {}
+    for f in _TEXT_FIELDS:
+        new, was = getattr(p, f), getattr(old, f)
+        if new != was and new in _renderings(was):
+            upd[f] = was
+    if p.comment != old.comment:
+        lines_old = old.comment.splitlines()
+        lines_new = p.comment.splitlines()
+        if len(lines_old) == len(lines_new) and all(
+            n in _renderings(o) for n, o in zip(lines_new, lines_old, strict=True)
+        ):
+            upd["comment"] = old.comment
+    if (
+        isinstance(p.values, str)
+        and isinstance(old.values, str)
+        and p.values != old.values
+        and p.values in _renderings(old.values)
+    ):
+        upd["values"] = old.values
+    return p.model_copy(update=upd) if upd else p
+
+
+def _link(params: dict[str, Parameter], blocks: list[_Block], notes: list[SkippedItem]) -> None:
+    """Turn ``*SSTX``/``*SSTY`` references into links where the distribution is in the file and fits."""
+    for b in blocks:
+        p = params.get(b.name)
+        if p is None or not b.sst:
+            continue
+        upd: dict[str, str] = {}
+        kept: list[str] = []
+        for axis, ref in b.sst.items():
+            target = params.get(ref)
+            own = getattr(p, axis) if p.kind in ("curve", "map") else None
+            if own is None or (p.kind == "curve" and axis == "y"):
+                kept.append(b.sst_lines[axis])
+                notes.append(SkippedItem(name=b.name, reason=f"SST{axis.upper()} on a {p.kind}: kept as a comment"))
+            elif target is None or target.kind != "axis":
+                kept.append(b.sst_lines[axis])
+                notes.append(
+                    SkippedItem(
+                        name=b.name,
+                        reason=f"SST{axis.upper()} refers to the distribution {ref!r}, which is not in the file: "
+                        "breakpoints kept as the table's own axis, the reference kept as a comment",
+                    )
+                )
+            elif target.values != own:
+                kept.append(b.sst_lines[axis])
+                notes.append(
+                    SkippedItem(
+                        name=b.name,
+                        reason=f"SST{axis.upper()}: the breakpoints differ from those of the distribution {ref!r}; "
+                        "the table's own breakpoints kept, the reference kept as a comment",
+                    )
+                )
+            else:
+                upd[f"{axis}_ref"] = ref
+        if kept:
+            upd["comment"] = "\n".join([*p.comment.splitlines(), *kept])
+        if upd:
+            params[b.name] = Parameter.model_validate({**p.model_dump(), **upd})
 
 
 def read_dcm(content: bytes, base: Dataset | None = None) -> ParsedFile:
-    """Parse a DCM 2.0 file (UTF-8, or Latin-1 as written by older tools)."""
+    """Parse a DCM 2.0 file (UTF-8, or Latin-1 / Windows-1252 as written by older tools)."""
     try:
         text = content.decode("utf-8-sig")
     except UnicodeDecodeError:
-        text = content.decode("latin-1")
-    blocks, skipped, _functions = _parse_blocks(text)
+        text = content.decode("cp1252", errors="strict") if _cp1252_ok(content) else content.decode("latin-1")
+    blocks, skipped, functions, header = _parse_blocks(text)
     params: dict[str, Parameter] = {}
     notes: list[SkippedItem] = []
+    kept: list[_Block] = []
     for b in blocks:
-        res = _to_parameter(b)
+        res = _to_parameter(b, base)
         if isinstance(res, str):
             skipped.append(SkippedItem(name=b.name, reason=f"{b.keyword} (line {b.line}): {res}"))
             continue
         if b.name in params:
             skipped.append(SkippedItem(name=b.name, reason=f"duplicate block (line {b.line}); first one kept"))
             continue
-        params[b.name] = res
-        for v in b.variants:
-            notes.append(SkippedItem(name=b.name, reason=f"variant VAR {v} not supported; base value imported"))
         if b.text is not None and b.wert:
             notes.append(SkippedItem(name=b.name, reason="TEXT value ignored, numeric value imported"))
-        if "DISPLAYNAME" in b.attrs:
-            notes.append(SkippedItem(name=b.name, reason=f"DISPLAYNAME {b.attrs['DISPLAYNAME']!r} not stored"))
-        if b.keyword in ("FESTKENNLINIE", "GRUPPENKENNLINIE", "FESTKENNFELD", "GRUPPENKENNFELD"):
-            notes.append(
-                SkippedItem(
-                    name=b.name,
-                    reason=f"{b.keyword} imported as a "
-                    f"{'curve' if b.keyword in _CURVES else 'map'} with "
-                    "its own axes (fixed/group axis type not kept)",
-                )
-            )
-        if b.keyword == "STUETZSTELLENVERTEILUNG":
-            notes.append(
-                SkippedItem(
-                    name=b.name,
-                    reason="shared axis (STUETZSTELLENVERTEILUNG) imported as an array of its breakpoints",
-                )
-            )
+        params[b.name] = _keep_base_texts(res, base.parameters.get(b.name) if base is not None else None)
+        kept.append(b)
         for n in b.notes:
             notes.append(SkippedItem(name=b.name, reason=n))
+    _link(params, kept, notes)
     fuzzy_params = {n: params.pop(n) for n in list(params) if n in RESERVED_NAMES}
     fuzzy, problems = parameters_to_fuzzy(fuzzy_params, base.fuzzy if base is not None else None)
     for msg in problems:
         for n in sorted(fuzzy_params):
             skipped.append(SkippedItem(name=n, reason=msg))
-    return ParsedFile(parameters=params, fuzzy=fuzzy, skipped=skipped, notes=notes, carried=CARRIED, format="dcm")
+    # "FKT g "v7" "g"" is what the writer puts for a group without function info: not function info
+    own_functions = {
+        g: f
+        for g, f in functions.items()
+        if not (re.fullmatch(r"v\d+", f.version) and f.description in ("", g))
+    }
+    return ParsedFile(
+        parameters=params,
+        fuzzy=fuzzy,
+        skipped=skipped,
+        notes=notes,
+        carried=CARRIED,
+        format="dcm",
+        functions=own_functions,
+        header="\n".join(header),
+    )
+
+
+def _cp1252_ok(content: bytes) -> bool:
+    try:
+        content.decode("cp1252")
+    except UnicodeDecodeError:
+        return False
+    return True

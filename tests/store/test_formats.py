@@ -14,6 +14,7 @@ import pytest
 from lxml import etree
 from store_fixtures import REFERENCE, SAMPLES, peak_offset_map
 
+from calib_store.formats.common import transliterate
 from calib_store.formats.fuzzy_params import fuzzy_to_parameters
 from calib_store.store import (
     ImportFailed,
@@ -111,12 +112,14 @@ def test_dcm_values_exact_with_independent_parser(rich, tmp_path):
         assert kind == p.kind, name
         assert values == p.values, name  # exact equality of every double
         assert x == p.x and y == p.y, name
-        assert (unit or "") == p.unit and (function or "") == p.group and (desc or "") == p.description, name
+        # the default DCM is ASCII: texts are transliterated (°C -> degC), see test_dcm_encodings.py
+        assert (unit or "") == transliterate(p.unit, "ascii") and (function or "") == p.group, name
+        assert (desc or "") == transliterate(p.description, "ascii"), name
         if p.kind in ("curve", "map"):
             unit_x = next(
                 q for q in [*r.get_characteristic_lines(), *r.get_characteristic_maps()] if q.name == name
             ).unit_x
-            assert (unit_x or "") == p.unit_x
+            assert (unit_x or "") == transliterate(p.unit_x, "ascii")
     assert {f.name for f in r.get_functions()} == {p.group for p in expected.values() if p.group}
     text = content.decode()
     assert "ST/X          0.0 1.0 2.0 3.0 4.0 5.0\n  ST/X          6.0" in text  # wrapped axis
@@ -125,7 +128,7 @@ def test_dcm_values_exact_with_independent_parser(rich, tmp_path):
 
 def test_dcm_round_trip_is_identical(rich):
     before_info, before = get_version(rich, "cal", 2)
-    content, _, _ = export_version(rich, "cal", 2, "dcm")
+    content, _, _ = export_version(rich, "cal", 2, "dcm", encoding="utf-8")  # ASCII would transliterate °C
     info, report = import_file(rich, "cal", "cal_v2.dcm", content, author="eve", message="round trip", base_version=2)
     after_info, after = get_version(rich, "cal", info.number)
     assert after == before and after_info.content_hash == before_info.content_hash
@@ -276,6 +279,11 @@ int main(void) {{
     assert nums == exp
 
 
+def p_text(ds):
+    p = ds.parameters["textParameter"]
+    return p.kind, p.values
+
+
 def test_sample_dcm_imports_every_fitting_block(store):
     content = (SAMPLES / "Sample.dcm").read_bytes()
     info, report = import_file(store, "cal", "Sample.dcm", content, author="eve", message="sample")
@@ -291,9 +299,12 @@ def test_sample_dcm_imports_every_fitting_block(store):
         "fixedCharacteristicMap",
         "groupCharacteristicMap",
         "distrib",
+        "textParameter",
     }
-    assert [(s.name, "text" in s.reason) for s in report.skipped] == [("textParameter", True)]
-    assert any(n.name == "valueParameter" and "VariantA" in n.reason for n in report.notes)
+    # (issue 15: text values, variants and the shared axis are now kept; see test_dcm_blocks.py)
+    assert report.skipped == []
+    assert p_text(ds) == ("enum", "ParameterA")
+    assert ds.parameters["valueParameter"].variants == {"VariantA": 27.5}
     p = ds.parameters
     assert (p["valueParameter"].values, p["valueParameter"].unit, p["valueParameter"].group) == (
         25.0,
@@ -311,7 +322,7 @@ def test_sample_dcm_imports_every_fitting_block(store):
         "m/s",
         "bar",
     )
-    assert p["distrib"].kind == "array" and p["distrib"].values == [1.0, 2.0, 3.0] and p["distrib"].unit == "mm"
+    assert p["distrib"].kind == "axis" and p["distrib"].values == [1.0, 2.0, 3.0] and p["distrib"].unit == "mm"
     # the base parameters are still there
     assert get_version(store, "cal", 1)[1].parameters.items() <= ds.parameters.items()
 
@@ -329,10 +340,11 @@ def test_sample_cdfx_imports_every_fitting_instance(store):
     assert p["CDF20.curve.GKL_xCOM_wU16"].x == [2.0, 5.0, 6.0, 14.0, 16.0]
     assert p["CDF20.axis.X_AXIS_xU16"].values == [2.0, 5.0, 6.0, 14.0, 16.0]
     skipped = {s.name: s.reason for s in report.skipped}
+    # (issue 15: BOOLEAN, ASCII and DEPENDENT_VALUE are now imported; see test_cdfx_categories.py)
+    assert p["CDF20.BOOLEAN.FW_wU8"].values is True
+    assert p["CDF20.ASCII.N42_wU8"].kind == "text"
+    assert p["CDF20.Dependent.Ref_1.FW_wU16"].category == "DEPEDNDENT_VALUE"
     assert set(skipped) == {
-        "CDF20.BOOLEAN.FW_wU8",
-        "CDF20.ASCII.N42_wU8",
-        "CDF20.Dependent.Ref_1.FW_wU16",
         "CDF20.map.KF_xCURu16u8_yCURu16u8_wU8",
         "CDF20.curve.KL_xRESs8_wS16",
         "CDF20.axis.X_RE_AXIS_xS8",
@@ -352,7 +364,7 @@ def test_sample_files_reexport_valid(store):
     before = get_version(store, "cal", info.number)[1]
     info2, _ = import_file(store, "cal", "again.cdfx", content, author="e")
     assert get_version(store, "cal", info2.number)[1] == before
-    dcm, _, _ = export_version(store, "cal", info.number, "dcm")
+    dcm, _, _ = export_version(store, "cal", info.number, "dcm", encoding="utf-8")
     info3, _ = import_file(store, "cal", "again.dcm", dcm, author="e")
     assert get_version(store, "cal", info3.number)[1] == before
 
