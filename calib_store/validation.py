@@ -104,7 +104,8 @@ def check_shape(p: Parameter) -> list[Problem]:
 
     v = p.values
     if p.kind in ("text", "enum", "boolean"):
-        return _check_text_kind(p, bad)
+        _check_text_kind(p, bad)
+        return out
     if p.kind == "axis":
         if p.x is not None or p.y is not None:
             bad("a shared axis has no axes of its own (its values are the breakpoints)")
@@ -176,17 +177,17 @@ def check_shape(p: Parameter) -> list[Problem]:
     return out
 
 
-def _check_text_kind(p: Parameter, bad) -> list[Problem]:
+def _check_text_kind(p: Parameter, bad) -> None:
     v = p.values
     if p.x is not None or p.y is not None:
         bad(f"a {p.kind} value has no axes", axis="x" if p.x is not None else "y")
     if p.kind == "boolean":
         if not isinstance(v, bool):
             bad("a boolean's value must be true or false")
-        return []
+        return
     if not isinstance(v, str):
         bad(f"a {p.kind}'s value must be a text")
-        return []
+        return
     if len(v) > TEXT_MAX_CHARS:
         bad(f"text of {len(v)} characters is longer than {TEXT_MAX_CHARS}")
     m = _CONTROL_RE.search(v)
@@ -199,7 +200,6 @@ def _check_text_kind(p: Parameter, bad) -> list[Problem]:
             bad("the verbal table of an enum needs unique values and unique texts")
         if v not in texts:
             bad(f"{v!r} is not in the verbal table ({', '.join(repr(t) for t in texts)})")
-    return []
 
 
 def check_parameter(p: Parameter) -> list[Problem]:

@@ -99,8 +99,19 @@ def _tok(s: str) -> str:
     return s if _TOKEN.match(s) else _q(s)
 
 
+_SST_REF = re.compile(r"^SST[XY]\s+\S")
+_SST_WORD = re.compile(r"SST([XY])(?=\s|$)")
+
+
 def _comment_line(s: str) -> str:
-    return "* " + one_line(s)
+    """A ``*`` comment line; ``SSTX``/``SSTY`` are defanged (readers take them anywhere as axis links)."""
+    return "* " + _SST_WORD.sub(r"SST-\1", one_line(s))
+
+
+def _block_comment(s: str) -> str:
+    """A comment line of a block: a kept unresolved reference (``SSTX name``) is written back as such."""
+    s = one_line(s)
+    return f"*{s}" if _SST_REF.match(s) and _SST_WORD.search(s[4:]) is None else _comment_line(s)
 
 
 def _nums(values: Iterable[float]) -> str:
@@ -130,7 +141,7 @@ def _variant_value(v: float | str) -> str:
 
 
 def _attrs(p: Parameter, axes: str = "") -> list[str]:
-    out = [_comment_line(c) for c in p.comment.splitlines()] if p.comment else []
+    out = [_block_comment(c) for c in p.comment.splitlines()] if p.comment else []
     if p.description:
         out.append(f"  LANGNAME      {_q(p.description)}")
     if p.display_name:

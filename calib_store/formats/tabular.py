@@ -6,7 +6,7 @@ import csv
 import io
 import re
 
-from calib_store.formats.common import ExportContext, fmt_float
+from calib_store.formats.common import ExportContext, fmt_float, one_line
 from calib_store.formats.fuzzy_params import fuzzy_to_parameters
 from calib_store.model import Dataset, Parameter
 
@@ -32,10 +32,19 @@ def _opt(v: float | None) -> str:
     return "" if v is None else fmt_float(v)
 
 
+#: a spreadsheet takes a cell starting with one of these as a formula (CSV injection)
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r", "\n", "|", "%")
+
+
+def csv_text(s: str) -> str:
+    """A text cell that a spreadsheet shows as text: a leading ``= + - @`` (tab, CR...) gets a ``'``."""
+    return "'" + s if s.startswith(_FORMULA_START) else s
+
+
 def _cells(p: Parameter):
     """(ix, iy, x, y, value) of every cell; unused positions are None."""
     v = p.values
-    if p.kind == "scalar":
+    if p.kind in ("scalar", "text", "enum", "boolean"):
         yield None, None, None, None, v
     elif p.kind == "array":
         if v and isinstance(v[0], list):  # type: ignore[index]
@@ -58,7 +67,9 @@ def write_csv(ds: Dataset, ctx: ExportContext) -> bytes:
     """Long-form CSV: header row, then one row per value cell (UTF-8 with BOM for spreadsheets).
 
     ``ix``/``iy`` are 0-based cell indices, ``x``/``y`` the breakpoints of the cell (curves and maps).
-    Numbers are written exactly (shortest round-trip text) with ``.`` as decimal separator.
+    Numbers are written exactly (shortest round-trip text) with ``.`` as decimal separator; text values
+    as they are, booleans as ``true``/``false``.  Every text cell that a spreadsheet would take as a
+    formula (starting with ``= + - @``, tab or CR) is prefixed with ``'`` (:func:`csv_text`).
     """
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\r\n")
@@ -70,23 +81,31 @@ def write_csv(ds: Dataset, ctx: ExportContext) -> bytes:
         for ix, iy, x, y, v in _cells(p):
             w.writerow(
                 [
-                    p.name,
+                    csv_text(p.name),
                     p.kind,
-                    p.group,
-                    p.unit,
-                    p.unit_x if x is not None else "",
-                    p.unit_y if y is not None else "",
+                    csv_text(p.group),
+                    csv_text(p.unit),
+                    csv_text(p.unit_x) if x is not None else "",
+                    csv_text(p.unit_y) if y is not None else "",
                     _opt(x),
                     _opt(y),
                     "" if ix is None else ix,
                     "" if iy is None else iy,
-                    fmt_float(v),
+                    _cell_value(v),
                     _opt(p.min),
                     _opt(p.max),
-                    p.description,
+                    csv_text(p.description),
                 ]
             )
     return ("\ufeff" + buf.getvalue()).encode("utf-8")
+
+
+def _cell_value(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return csv_text(v)
+    return fmt_float(v)
 
 
 def c_identifier(name: str) -> str:
@@ -104,7 +123,28 @@ def _carr(values) -> str:
 
 
 def _comment(s: str) -> str:
-    return s.replace("*/", "* /").replace("\n", " ")
+    """Text inside ``/* */``: one line, no ``*/`` (nor a ``/*`` that warns), no trigraph ``??/``."""
+    out = one_line(s)
+    while "*/" in out or "/*" in out or "??" in out:
+        out = out.replace("*/", "* /").replace("/*", "/ *").replace("??", "? ?")
+    return out
+
+
+def c_string(s: str) -> str:
+    """A C string literal of ``s`` (escapes, non-ASCII as UTF-8 octal escapes, no trigraphs)."""
+    out = []
+    for byte in s.encode("utf-8"):
+        ch = chr(byte)
+        if ch in "\\\"":
+            out.append("\\" + ch)
+        elif ch == "?":
+            out.append("\\?")
+        elif 0x20 <= byte < 0x7F:
+            out.append(ch)
+        else:
+            out.append(f"\\{byte:03o}")
+    return '"' + "".join(out) + '"'
+
 
 
 def write_c_header(ds: Dataset, ctx: ExportContext) -> bytes:
@@ -123,7 +163,7 @@ def write_c_header(ds: Dataset, ctx: ExportContext) -> bytes:
         f"#ifndef {guard}",
         f"#define {guard}",
         "",
-        f'#define SHIFTCAL_CALIBRATION "{ctx.calibration}"',
+        f"#define SHIFTCAL_CALIBRATION {c_string(ctx.calibration)}",
         f"#define SHIFTCAL_VERSION {ctx.version}",
         "",
     ]
@@ -138,9 +178,21 @@ def write_c_header(ds: Dataset, ctx: ExportContext) -> bytes:
         used.add(c)
         desc = _comment(p.description)
         unit = f" [{_comment(p.unit)}]" if p.unit else ""
-        out.append(f"/* {p.name}: {desc}{unit} */")
+        out.append(f"/* {_comment(p.name)}: {desc}{unit} */")
         v = p.values
-        if p.kind == "scalar":
+        if p.kind == "boolean":
+            out.append(f"static const unsigned char {c} = {1 if v is True else 0}u;")
+        elif p.kind == "enum":
+            code = next((e.value for e in p.verbal if e.text == v), None)
+            out.append(f"/* {_comment(str(v))} */")
+            if code is not None:
+                out.append(f"static const int {c} = {int(code)};")
+            out.append(f"static const char {c}_TEXT[] = {c_string(str(v))};")
+        elif p.kind == "text":
+            out.append(f"static const char {c}[] = {c_string(str(v))};")
+        elif p.kind == "axis":
+            out += [f"#define {c}_N {len(v)}", f"static const float {c}[{c}_N] = {_carr(v)}; /* shared axis */"]  # type: ignore
+        elif p.kind == "scalar":
             out.append(f"static const float {c} = {_cnum(v)};")  # type: ignore[arg-type]
         elif p.kind == "array" and v and isinstance(v[0], list):  # type: ignore[index]
             out += [
