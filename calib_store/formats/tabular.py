@@ -36,9 +36,17 @@ def _opt(v: float | None) -> str:
 _FORMULA_START = ("=", "+", "-", "@", "\t", "\r", "\n", "|", "%")
 
 
+_PLAIN = re.compile(r"^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$|^[+-]$")
+
+
 def csv_text(s: str) -> str:
-    """A text cell that a spreadsheet shows as text: a leading ``= + - @`` (tab, CR...) gets a ``'``."""
-    return "'" + s if s.startswith(_FORMULA_START) else s
+    """A text cell that a spreadsheet shows as text: a leading ``= + - @`` (tab, CR...) gets a ``'``.
+
+    A lone sign (the unit ``-``) and a plain number are no formula and stay as they are.
+    """
+    if s.startswith(_FORMULA_START) and not _PLAIN.match(s):
+        return "'" + s
+    return s
 
 
 def _cells(p: Parameter):

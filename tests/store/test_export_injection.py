@@ -174,7 +174,9 @@ def test_csv_neutralises_formulas(hostile):
     text_cols = ("parameter", "group", "unit", "x_unit", "description")
     for r in body:
         for c in text_cols:
-            assert not r[col[c]].startswith(("=", "+", "-", "@", "\t", "\r")), (c, r[col[c]])
+            cell = r[col[c]]
+            assert csv_text(cell) == cell, (c, cell)  # nothing a spreadsheet would take as a formula
+            assert not cell.startswith(("=", "+", "@", "\t", "\r")) and not cell.startswith("-") or cell == "-"
     by_desc = [r for r in body if r[col["parameter"]] == "HST_Curve7"]
     assert by_desc[0][col["description"]] == "'" + HOSTILE[7] == csv_text(HOSTILE[7])
     text_row = next(r for r in body if r[col["parameter"]] == "HST_Text")
