@@ -19,8 +19,8 @@ axis                                   ``STUETZSTELLENVERTEILUNG`` (``ST/X``, ``
 
 Every block carries ``LANGNAME``, ``DISPLAYNAME``, ``FUNKTION``, ``EINHEIT_X/Y/W``, its comment lines and
 ``VAR`` variants when the parameter has them; the ``FUNKTIONEN`` block lists the function groups with
-their versions and long names (``Dataset.functions``), and an imported file's header comment is written
-back.  Numbers are written with Python's shortest round-trip representation, so a reader gets back
+their versions and long names (``Dataset.functions``); an imported file's header comment, ``MODULKOPF``
+lines and ``VARIANTENKODIERUNG`` block (kept in ``Dataset.origin``) are written back.  Numbers are written with Python's shortest round-trip representation, so a reader gets back
 exactly the stored doubles.  The fuzzy system is written as the ``FZY_*`` blocks of
 :mod:`calib_store.formats.fuzzy_params`.  DCM has no place for hard limits, axis labels, verbal tables,
 the derived flag or version history (they stay in the store).
@@ -137,7 +137,9 @@ def _is_whole_choice(p: Parameter) -> bool:
 
 
 def _variant_value(v: float | str) -> str:
-    return _q(v) if isinstance(v, str) else fmt_float(v)
+    if isinstance(v, str):
+        return v if _TOKEN.match(v) and not re.match(r"^[-+.\d]", v) else _q(v)
+    return fmt_float(v)
 
 
 def _attrs(p: Parameter, axes: str = "") -> list[str]:
@@ -162,7 +164,12 @@ def _attrs(p: Parameter, axes: str = "") -> list[str]:
 
 
 def _variants(p: Parameter) -> list[str]:
-    return [f"  VAR           {_tok(k)}={_variant_value(v)}" for k, v in p.variants.items()]
+    """One ``VAR crit=value, ...`` line (DCM 2.0 grammar: one list of criterion values per block)."""
+    if not p.variants:
+        return []
+    items = [f"{one_line(k).replace(' ', '_').replace(',', '_').replace('=', '_')}={_variant_value(v)}"
+             for k, v in p.variants.items()]
+    return [f"  VAR           {', '.join(items)}"]
 
 
 def parameter_block(p: Parameter) -> str:
@@ -229,12 +236,18 @@ def write_dcm(ds: Dataset, ctx: ExportContext) -> bytes:
     head += [_comment_line(line) for line in ds.header.splitlines()]
     groups = sorted({p.group for p in params if p.group} | set(ds.functions))
     out = [*head, "", "KONSERVIERUNG_FORMAT 2.0", ""]
+    modulkopf = [one_line(m) for m in ds.origin.get("dcm_modulkopf", "").splitlines() if m.strip()]
+    if modulkopf:
+        out += [f"MODULKOPF {m}" for m in modulkopf] + [""]
     if groups:
         out.append("FUNKTIONEN")
         for g in groups:
             fn = ds.functions.get(g) or FunctionInfo(version=f"v{ctx.version}", description=g)
             out.append(f"  FKT {_tok(g)} {_q(fn.version)} {_q(fn.description)}")
         out += ["END", ""]
+    crits = [one_line(c) for c in ds.origin.get("dcm_variantenkodierung", "").splitlines() if c.strip()]
+    if crits:
+        out += ["VARIANTENKODIERUNG", *[f"  {c}" for c in crits if c != "END"], "END", ""]
     for p in params:
         out += [parameter_block(p), ""]
     text = transliterate("\n".join(out), encoding)
@@ -281,17 +294,24 @@ class _Block:
         self.errors: list[str] = []
 
 
-def _variant(val: str) -> tuple[str, float | str] | None:
-    crit, eq, rest = val.partition("=")
-    if not eq or not crit.strip():
-        return None
-    rest = rest.strip()
-    if rest.startswith('"'):
-        return crit.strip(), _text(rest)
-    try:
-        return crit.strip(), float(rest)
-    except ValueError:
-        return None
+def _variants_of(val: str) -> list[tuple[str, float | str]] | None:
+    """``VAR a=1.5, b=NAME, c="text"`` → ``[(a, 1.5), (b, "NAME"), (c, "text")]`` (None if unreadable)."""
+    out: list[tuple[str, float | str]] = []
+    for part in re.findall(r'(?:[^,"]|"[^"]*")+', val):
+        crit, eq, rest = part.partition("=")
+        if not eq or not crit.strip():
+            return None
+        rest = rest.strip()
+        if rest.startswith('"'):
+            out.append((crit.strip(), _text(rest)))
+            continue
+        try:
+            out.append((crit.strip(), float(rest)))
+        except ValueError:
+            if not _TOKEN.match(rest):
+                return None
+            out.append((crit.strip(), rest))
+    return out or None
 
 
 def _parse_blocks(text: str):
@@ -300,6 +320,8 @@ def _parse_blocks(text: str):
     skipped: list[SkippedItem] = []
     functions: dict[str, FunctionInfo] = {}
     header: list[str] = []
+    modulkopf: list[str] = []
+    variantenkodierung: list[str] = []
     i = 0
     seen_format = False
     while i < len(lines):
@@ -320,6 +342,16 @@ def _parse_blocks(text: str):
             continue
         if not seen_format:
             raise DcmSyntaxError(i, "not a DCM file: KONSERVIERUNG_FORMAT 2.0 must come first")
+        if head == "MODULKOPF":
+            modulkopf.append(rest.strip())
+            continue
+        if head == "VARIANTENKODIERUNG":
+            while i < len(lines) and lines[i].strip() != "END":
+                if lines[i].strip():
+                    variantenkodierung.append(lines[i].strip())
+                i += 1
+            i += 1
+            continue
         if head == "FUNKTIONEN":
             while i < len(lines) and lines[i].strip() != "END":
                 fl = lines[i].strip()
@@ -396,11 +428,13 @@ def _parse_blocks(text: str):
                 elif key == "TEXT":
                     blk.text = _text(val)
                 elif key == "VAR":
-                    var = _variant(val)
+                    var = _variants_of(val)
                     if var is None:
                         blk.notes.append(f"variant VAR {val} not understood, not imported")
                     else:
-                        blk.variants[var[0]] = var[1]
+                        blk.variants.update(var)
+                elif key in ("ST_TX/X", "ST_TX/Y"):
+                    blk.errors.append(f"line {i}: text breakpoints ({key}) are not supported by the dataset model")
                 else:
                     blk.notes.append(f"attribute {key} not supported, ignored")
             except (ValueError, IndexError):
@@ -408,7 +442,12 @@ def _parse_blocks(text: str):
         blocks.append(blk)
     if not seen_format:
         raise DcmSyntaxError(1, "not a DCM file: KONSERVIERUNG_FORMAT 2.0 missing")
-    return blocks, skipped, functions, header
+    origin = {}
+    if modulkopf:
+        origin["dcm_modulkopf"] = "\n".join(modulkopf)
+    if variantenkodierung:
+        origin["dcm_variantenkodierung"] = "\n".join(variantenkodierung)
+    return blocks, skipped, functions, header, origin
 
 
 _OWN_HEADER = re.compile(
@@ -586,7 +625,7 @@ def read_dcm(content: bytes, base: Dataset | None = None) -> ParsedFile:
         text = content.decode("utf-8-sig")
     except UnicodeDecodeError:
         text = content.decode("cp1252", errors="strict") if _cp1252_ok(content) else content.decode("latin-1")
-    blocks, skipped, functions, header = _parse_blocks(text)
+    blocks, skipped, functions, header, origin = _parse_blocks(text)
     params: dict[str, Parameter] = {}
     notes: list[SkippedItem] = []
     kept: list[_Block] = []
@@ -625,6 +664,7 @@ def read_dcm(content: bytes, base: Dataset | None = None) -> ParsedFile:
         format="dcm",
         functions=own_functions,
         header="\n".join(header),
+        origin=origin,
     )
 
 

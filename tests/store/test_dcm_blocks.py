@@ -1,0 +1,203 @@
+"""Every DCM block type round-trips with its type, links, texts and numbers (issue 15, items 2, 5, 6).
+
+The lossless round trip: import a file, export it as DCM, and the independent reader dcmReader finds the
+same blocks of the same types (FESTWERT, FESTWERTEBLOCK, KENNLINIE, FESTKENNLINIE, GRUPPENKENNLINIE,
+KENNFELD, FESTKENNFELD, GRUPPENKENNFELD, STUETZSTELLENVERTEILUNG), the same ``*SSTX``/``*SSTY`` links,
+display names, variants, function versions, texts and numbers as in the original.  Files: our own
+``fixtures/every_block.dcm`` (every block type and attribute), and the third-party ``Sample.dcm`` when
+``../shared`` is there.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from store_fixtures import SAMPLES
+
+from calib_store.store import export_version, get_version, import_file
+
+dcm_reader = pytest.importorskip("dcmReader.dcm_reader")
+
+FIXTURES = Path(__file__).parent / "fixtures"
+OWN = FIXTURES / "every_block.dcm"
+LISTS = (
+    "parameters",
+    "block_parameters",
+    "characteristic_lines",
+    "fixed_characteristic_lines",
+    "group_characteristic_lines",
+    "characteristic_maps",
+    "fixed_characteristic_maps",
+    "group_characteristic_maps",
+    "distributions",
+)
+ATTRS = (
+    "value",
+    "values",
+    "text",
+    "description",
+    "display_name",
+    "function",
+    "unit",
+    "unit_x",
+    "unit_y",
+    "unit_values",
+    "x_mapping",
+    "y_mapping",
+    "variants",
+)
+
+
+def read(path: Path, encoding: str = "utf-8") -> dict:
+    """What dcmReader finds: ``{(list, name): {attribute: value}}`` and the functions."""
+    r = dcm_reader.DcmReader()
+    r.read(str(path), file_encoding=encoding)
+    out = {}
+    for lst in LISTS:
+        for p in getattr(r, f"get_{lst}")():
+            out[(lst, p.name)] = {a: _norm(getattr(p, a)) for a in ATTRS if hasattr(p, a)}
+    funcs = {f.name: (f.version, f.description) for f in r.get_functions()}
+    return {"blocks": out, "functions": funcs}
+
+
+def _norm(v):
+    """Numbers as floats (dcmReader gives ints for "25"), texts without surrounding quotes."""
+    if isinstance(v, bool) or v is None:
+        return v
+    if isinstance(v, int | float):
+        return float(v)
+    if isinstance(v, dict):
+        return {_norm(k): _norm(x) for k, x in v.items()}
+    if isinstance(v, list):
+        return [_norm(x) for x in v]
+    if isinstance(v, str):
+        return v.strip().strip('"')
+    return v
+
+
+def _round_trip(store, path: Path, tmp_path: Path, encoding: str):
+    info, report = import_file(store, "cal", path.name, path.read_bytes(), author="eve")
+    content, media, _ = export_version(store, "cal", info.number, "dcm", encoding=encoding)
+    out = tmp_path / f"out_{encoding}.dcm"
+    out.write_bytes(content)
+    return info, report, content, out
+
+
+def _assert_same_blocks(original: dict, exported: dict) -> None:
+    for key, attrs in original["blocks"].items():
+        assert key in exported["blocks"], f"{key} lost"
+        assert exported["blocks"][key] == attrs, key
+    for name, (version, desc) in original["functions"].items():
+        assert exported["functions"][name] == (version, desc), name
+
+
+def test_own_fixture_imports_every_block_with_its_kind(store):
+    info, report = import_file(store, "cal", OWN.name, OWN.read_bytes(), author="eve")
+    assert report.skipped == []
+    ds = get_version(store, "cal", info.number)[1]
+    p = ds.parameters
+    assert (p["T_Scalar"].kind, p["T_Scalar"].values, p["T_Scalar"].display_name) == ("scalar", 25.5, "T.Scalar")
+    assert p["T_Scalar"].variants == {"Truck": "Heavy"} and p["T_Scalar"].comment == "comment of a scalar"
+    assert (p["T_Choice"].kind, p["T_Choice"].values) == ("enum", "MODEL")
+    assert (p["T_Text"].kind, p["T_Text"].values) == ("text", "Tester 1, build 7")
+    assert (p["T_PedalAxis"].kind, p["T_PedalAxis"].values, p["T_PedalAxis"].unit) == (
+        "axis", [0.0, 25.0, 50.0, 100.0], "%")
+    assert (p["T_FixCurve"].x_axis, p["T_FixCurve"].x_ref) == ("fix", None)
+    assert (p["T_GroupCurve"].x_axis, p["T_GroupCurve"].x_ref) == ("com", "T_PedalAxis")
+    gm = p["T_GroupMap"]
+    assert (gm.x_ref, gm.y_ref, gm.x, gm.y) == ("T_PedalAxis", "T_MassAxis", [0.0, 25.0, 50.0, 100.0],
+                                                [7000.0, 20000.0])
+    assert p["T_Block2D"].values == [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]
+    away = p["T_GroupCurveAway"]
+    assert (away.x_axis, away.x_ref, away.x) == ("com", None, [1.0, 2.0])
+    assert any(n.name == "T_GroupCurveAway" and "T_NotInThisFile" in n.reason for n in report.notes)
+    assert ds.functions["ShiftFn"].version == "1.4.2" and ds.functions["AxisFn"].description == "Shared axes"
+    assert "Öl 25 °C" in ds.header
+    assert "ShiftCal test" in ds.origin["dcm_modulkopf"] and "KRITERIUM Truck" in ds.origin["dcm_variantenkodierung"]
+
+
+@pytest.mark.parametrize("encoding", ["utf-8", "latin-1"])
+def test_own_fixture_round_trip_through_dcmreader(store, tmp_path, encoding):
+    info, _, content, out = _round_trip(store, OWN, tmp_path, encoding)
+    original, exported = read(OWN), read(out, encoding)
+    _assert_same_blocks(original, exported)
+    text = content.decode(encoding)
+    assert "TEXTSTRING T_Text" in text and 'TEXT          "Tester 1, build 7"' in text  # dcmReader skips these
+    assert "MODULKOPF Projekt" in text and "KRITERIUM Truck Light Heavy" in text
+    assert "Öl 25 °C" in text  # both encodings hold it
+    # and back into the store: nothing changes
+    before = get_version(store, "cal", info.number)
+    info2, report = import_file(store, "cal", out.name, content, author="eve", base_version=info.number)
+    after = get_version(store, "cal", info2.number)
+    assert after[1] == before[1] and after[0].content_hash == before[0].content_hash
+    assert report.changed == [] and report.skipped == []
+
+
+def test_ascii_default_transliterates_and_still_round_trips(store, tmp_path):
+    info, _, content, out = _round_trip(store, OWN, tmp_path, "ascii")
+    text = content.decode("ascii")  # raises if anything is not ASCII
+    assert "* encoding: ASCII" in text and "Ol 25 degC" in text
+    original, exported = read(OWN), read(out)
+    _assert_same_blocks(original, exported)  # the fixture's blocks are ASCII
+    # the transliterated header does not replace the stored one: a round trip changes nothing
+    before = get_version(store, "cal", info.number)[1]
+    info2, _ = import_file(store, "cal", out.name, content, author="eve", base_version=info.number)
+    after = get_version(store, "cal", info2.number)[1]
+    assert {n: p for n, p in after.parameters.items()} == before.parameters
+
+
+def test_ascii_output_of_unicode_texts(store, tmp_path):
+    from calib_store.store import create_version
+
+    create_version(store, "cal", base_version=1, author="Jürgen Groß", message="1→2 später",
+                   changes={"VEH_Mass0_kg": {"description": "Δm σ → 1→2", "unit": "°C"}})
+    content, media, _ = export_version(store, "cal", 2, "dcm")
+    assert media == "text/plain; charset=ascii"
+    text = content.decode("ascii")
+    assert "* author: Jurgen Gross" in text and "* message: 1->2 spater" in text
+    assert 'LANGNAME      "Dm s -> 1->2"' in text and 'EINHEIT_W     "degC"' in text
+    latin, media, _ = export_version(store, "cal", 2, "dcm", encoding="latin-1")
+    assert media == "text/plain; charset=iso-8859-1"
+    assert 'EINHEIT_W     "°C"' in latin.decode("latin-1") and "Jürgen Groß" in latin.decode("latin-1")
+    assert "Dm s -> 1->2" in latin.decode("latin-1")  # outside Latin-1: transliterated
+    # a re-import of either file keeps the stored Unicode texts
+    for blob in (content, latin):
+        info, _ = import_file(store, "cal", "x.dcm", blob, author="t")
+        p = get_version(store, "cal", info.number)[1].parameters["VEH_Mass0_kg"]
+        assert (p.description, p.unit) == ("Δm σ → 1→2", "°C")
+
+
+def test_switches_and_choices_are_written_as_integers_and_text(store):
+    from calib_store.store import create_version
+
+    create_version(store, "cal", base_version=1, author="t", changes={
+        "T_Source": {"kind": "scalar", "values": 1.0, "unit": "-", "min": 0.0, "max": 1.0},
+        "T_Ratio": {"kind": "scalar", "values": 1.0, "unit": "-"},
+        "T_On": {"kind": "boolean", "values": True},
+        "T_Mode": {"kind": "enum", "values": "model", "verbal": [{"value": 0, "text": "tables"},
+                                                                 {"value": 1, "text": "model"}]},
+    })
+    text = export_version(store, "cal", 2, "dcm")[0].decode()
+    block = {b.split()[1]: b for b in text.split("\nEND") if b.strip().startswith(("FESTWERT ", "\nFESTWERT "))}
+    assert "WERT          1\n" in block["T_Source"] + "\n"
+    assert "WERT          1.0" in block["T_Ratio"]
+    assert "WERT          1\n" in block["T_On"] + "\n"
+    assert 'TEXT          "model"' in block["T_Mode"]
+    info, report = import_file(store, "cal", "x.dcm", text.encode(), author="t", base_version=2)
+    p = get_version(store, "cal", info.number)[1].parameters
+    assert (p["T_On"].kind, p["T_On"].values, p["T_Mode"].kind, p["T_Mode"].values) == (
+        "boolean", True, "enum", "model")
+    assert report.changed == []
+
+
+@pytest.mark.skipif(not (SAMPLES / "Sample.dcm").exists(), reason="third-party samples in ../shared are absent")
+def test_third_party_sample_round_trips(store, tmp_path):
+    info, report, content, out = _round_trip(store, SAMPLES / "Sample.dcm", tmp_path, "utf-8")
+    assert report.skipped == []
+    original, exported = read(SAMPLES / "Sample.dcm"), read(out)
+    _assert_same_blocks(original, exported)
+    ds = get_version(store, "cal", info.number)[1]
+    assert ds.parameters["valueParameter"].variants == {"VariantA": 27.5}
+    assert ds.parameters["textParameter"].variants == {"VariantA": "ParameterB"}
+    assert "This is a Sample DCM-File" in ds.header
