@@ -340,6 +340,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
         raise ValueError(f"not a CDF file: root element is {root.tag!r}, expected MSRSW")
     meta: dict[str, dict] = {}
     extra: dict = {}
+    own_tree = None
     ours = False
     for sdg in root.iterfind("SDGS/SDG"):
         if sdg.get("GID") != SDG_GID:
@@ -352,6 +353,9 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
                     meta[gid[6:]] = json.loads(sd.text or "{}")
                 elif gid == "dataset":
                     extra = json.loads(sd.text or "{}")
+                elif gid == "export":
+                    exp = json.loads(sd.text or "{}")
+                    own_tree = f"{exp.get('calibration')}_v{exp.get('version')}"
     skipped: list[SkippedItem] = []
     notes: list[SkippedItem] = []
     origin: dict[str, str] = {}
@@ -387,10 +391,10 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
         raw.append((name, inst))
 
     for tree in root.iterfind("SW-SYSTEMS/SW-SYSTEM/SW-INSTANCE-SPEC/SW-INSTANCE-TREE"):
-        if not ours:
+        if _txt(tree, "SHORT-NAME") != own_tree:
             origin["tree"] = _txt(tree, "SHORT-NAME")
-            if _txt(tree, "CATEGORY"):
-                origin["tree_category"] = _txt(tree, "CATEGORY")
+        if _txt(tree, "CATEGORY") not in ("", "NO_VCD"):
+            origin["tree_category"] = _txt(tree, "CATEGORY")
         org = tree.find("SW-INSTANCE-TREE-ORIGIN")
         if org is not None:
             for key, tag in (("symbolic_file", "SYMBOLIC-FILE"), ("data_file", "DATA-FILE")):
@@ -553,13 +557,6 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
         if inst.find("SW-MODEL-LINK") is not None or c.find("SW-MODEL-LINK") is not None:
             notes.append(SkippedItem(name=name, reason="SW-MODEL-LINK not imported"))
         params[name] = p
-    if not ours:
-        # a SHORT-NAME of the tree or a category that is ShiftCal's own default need not be kept
-        if origin.get("tree_category") == "NO_VCD":
-            origin.pop("tree_category")
-    else:
-        origin.pop("tree", None)
-        origin.pop("tree_category", None)
     header = extra.get("header") if isinstance(extra.get("header"), str) else ""
     fuzzy_params = {n: params.pop(n) for n in list(params) if n in RESERVED_NAMES}
     fuzzy, problems = parameters_to_fuzzy(fuzzy_params, base.fuzzy if base is not None else None)
