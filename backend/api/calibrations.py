@@ -43,6 +43,7 @@ from calib_store.errors import (
 from calib_store.formats.common import ImportReport
 from calib_store.info import CalibrationInfo, HistoryEntry, VersionInfo
 from calib_store.model import Dataset, FuzzySystem
+from calib_store.validation import Problem
 
 router = APIRouter(prefix="/calibrations", tags=["calibrations"])
 
@@ -157,6 +158,23 @@ class ImportResult(BaseModel):
 
     version: VersionInfo
     report: ImportReport
+
+
+class ImportPreview(BaseModel):
+    """Answer of an import preview: what saving the file onto ``base_version`` would write (nothing is)."""
+
+    base_version: int
+    report: ImportReport
+    diff: Diff
+    problems: list[Problem] = Field(
+        default_factory=list, description="plausibility problems: saving would be refused with 422"
+    )
+
+
+class TextEncoding(StrEnum):
+    ascii = "ascii"
+    latin_1 = "latin-1"
+    utf_8 = "utf-8"
 
 
 class ExportFormat(StrEnum):
@@ -397,10 +415,16 @@ def export_version(
         ExportFormat,
         Query(description="dcm (DCM 2.0), cdfx (ASAM CDF 2.0), csv (long form), json (lossless), h (C header)"),
     ] = ExportFormat.dcm,
+    encoding: Annotated[
+        TextEncoding,
+        Query(description="DCM text encoding: ascii (transliterated, default), latin-1 or utf-8"),
+    ] = TextEncoding.ascii,
 ):
     """Version ``n`` as DCM, CDFX (with the version chain's history), CSV, JSON or C header; download
     named ``{name}_v{n}.{ext}``."""
-    content, media_type, filename = _call(store.export_version, session, name, n, format.value)
+    content, media_type, filename = _call(
+        store.export_version, session, name, n, format.value, encoding=encoding.value
+    )
     return Response(
         content=content, media_type=media_type, headers={"Content-Disposition": f'attachment; filename="{filename}"'}
     )
@@ -453,3 +477,40 @@ def import_calibration(
         derive=_derive_hook(),
     )
     return ImportResult(version=info, report=report)
+
+
+@router.post(
+    "/{name}/import/preview",
+    operation_id="preview_import",
+    response_model=ImportPreview,
+    summary="What importing a DCM, CDFX or JSON file would change (nothing is written)",
+    responses={
+        **_404,
+        413: _err("file larger than the upload limit", "upload of 6000000 bytes exceeds the limit of 5000000 bytes"),
+        422: _err("unparsable file", {"message": "cannot read the CDFX file: not well-formed XML", "problems": []}),
+    },
+)
+def preview_import(
+    name: Name,
+    request: Request,
+    session: SessionDep,
+    file: Annotated[UploadFile, File(description="DCM (.dcm), CDFX (.cdfx) or JSON (.json) file")],
+    base_version: Annotated[int | None, Form(ge=1, le=MAX_VERSION)] = None,
+):
+    """The import report (imported, added, changed, skipped with the reason, notes), the diff from
+    ``base_version`` (default head) to the dataset the import would store, and its plausibility problems.
+    Save with ``POST /{name}/import`` and the same ``base_version``; 409 there if someone wrote first."""
+    limit = _upload_limit(request)
+    content = file.file.read(limit + 1)
+    if len(content) > limit:
+        raise HTTPException(413, detail=f"upload of more than {limit} bytes exceeds the limit of {limit} bytes")
+    base, report, diff, problems = _call(
+        store.preview_import,
+        session,
+        name,
+        file.filename or "upload",
+        content,
+        base_version=base_version,
+        derive=_derive_hook(),
+    )
+    return ImportPreview(base_version=base, report=report, diff=diff, problems=problems)
