@@ -3,6 +3,7 @@ import { api } from '../api.js';
 import { href, navigate } from '../router.js';
 import { el, clear, field, fmtDate, fmtNum, toast, errorBox, spinner, getAuthor, modal } from '../util.js';
 import { diffGrid } from '../components/table-editor.js';
+import { importPanel } from '../components/import-dialog.js';
 
 export const EXPORT_FORMATS = [
   ['dcm', 'DCM'], ['cdfx', 'CDFX'], ['csv', 'CSV'], ['json', 'JSON'], ['h', '.h'],
@@ -145,6 +146,7 @@ async function loadDetail(right, name, route) {
     el('thead', el('tr', el('th.num', 'Ver'), el('th.num', 'Parent'), el('th', 'Message'), el('th', 'Author'),
       el('th', 'Created'), el('th', ''), el('th', 'Export'))), tbody)));
   right.append(hist);
+  right.append(importPanel(name, versions.map((v) => v.number), head));
 
   // diff of two versions
   const q = route.query;
