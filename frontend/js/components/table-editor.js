@@ -44,7 +44,7 @@ export function parseTSV(text) {
 /** Geometry of the grid for a parameter. */
 export function gridShape(p) {
   if (p.kind === 'map') return { rows: p.y.length + 1, cols: p.x.length + 1 };
-  if (p.kind === 'curve' || p.kind === 'array') return { rows: 2, cols: p.values.length + 1 };
+  if (p.kind === 'curve' || p.kind === 'array' || p.kind === 'axis') return { rows: 2, cols: p.values.length + 1 };
   return { rows: 1, cols: 2 };
 }
 
@@ -77,7 +77,15 @@ export function getCell(p, info) {
   }
 }
 
+/** The shared axis parameter a grid cell belongs to (a linked axis is edited there, not here). */
+export function linkedAxis(p, info) {
+  if (info.type === 'x') return p.x_ref || null;
+  if (info.type === 'y') return p.y_ref || null;
+  return null;
+}
+
 function setCell(p, info, v) {
+  if (linkedAxis(p, info)) return; // kept by the server from the shared axis parameter
   switch (info.type) {
     case 'x': p.x[info.ix] = v; break;
     case 'y': p.y[info.iy] = v; break;
@@ -259,7 +267,8 @@ export class TableEditor {
           const yl = p.kind === 'map' ? `${p.y_label || 'y'}${p.unit_y ? ` [${p.unit_y}]` : ''} ↓` : '';
           td.append(el('div', xl));
           if (yl) td.append(el('div', yl));
-          if (p.kind === 'array') td.textContent = 'index →';
+          if (p.kind === 'array' || p.kind === 'axis') td.textContent = 'index →';
+          if (p.x_ref || p.y_ref) td.title = `shared axes: ${[p.x_ref && `x = ${p.x_ref}`, p.y_ref && `y = ${p.y_ref}`].filter(Boolean).join(', ')}`;
         } else if (info.type === 'label') {
           td.className = 'rowlabel';
           td.textContent = `${p.kind === 'scalar' ? p.name : 'value'}${p.unit ? ` [${p.unit}]` : ''}`;
@@ -313,7 +322,7 @@ export class TableEditor {
         const key = cellKey(info);
         const cls = [info.type === 'v' ? 'val' : 'axis'];
         if (info.type === 'y') cls.push('yaxis');
-        if (this.readonly) cls.push('readonly');
+        if (this.readonly || linkedAxis(p, info)) cls.push('readonly');
         if (changed.has(key)) cls.push('changed');
         if (server.has(key)) cls.push('invalid');
         if (local.has(key)) cls.push('outoflimits');
@@ -544,6 +553,8 @@ export class TableEditor {
     const { r, c } = this.cursor;
     const info = cellInfo(this.p, r, c);
     if (!editable(info)) return;
+    const shared = linkedAxis(this.p, info);
+    if (shared) { toast(`axis ${info.type} of ${this.p.name} is the shared axis ${shared}: edit ${shared}`, 'warn'); return; }
     const td = this.tds[r][c];
     const input = el('input.cell-input', { type: 'text', 'aria-label': `edit ${this.describe(info)}`, 'data-testid': 'cell-input' });
     input.value = initial !== null && initial !== undefined ? initial : String(getCell(this.p, info));

@@ -1,5 +1,6 @@
 // Table editor view: parameter list, INCA-style grid, live plot, save as new version (422 / 409 handling).
 import { api } from '../api.js';
+import { valueEditor, axisLinks, isTextKind } from '../components/value-editor.js';
 import { href, navigate } from '../router.js';
 import { el, clear, field, fmtNum, fmtDate, toast, errorBox, spinner, deepCopy, getAuthor, modal } from '../util.js';
 import { TableEditor, changedKeys, cellInfo, getCell, gridShape, HEAT_CSS } from '../components/table-editor.js';
@@ -83,10 +84,11 @@ class EditorView {
       opBtn('interp', 'Interpolate', 'Linear (1-D) or bilinear (2-D) interpolation between the corners of the selection'),
       el('span.sep'), this.revertBtn);
     this.gridHost = el('div');
+    this.valueHost = el('div');
     this.plotA = el('div.plot', { 'data-testid': 'param-plot', style: { height: '280px' } });
     this.plotB = el('div.plot', { 'data-testid': 'param-plot-3d', style: { height: '270px', minHeight: '120px' } });
     this.history = el('div.small');
-    const center = el('section.panel', { 'aria-label': 'Table editor' }, this.header, this.meta, toolbar, this.problemBox, this.gridHost,
+    const center = el('section.panel', { 'aria-label': 'Table editor' }, this.header, this.meta, toolbar, this.problemBox, this.valueHost, this.gridHost,
       el('div.row', { style: { marginTop: '6px', alignItems: 'center' } },
         el('div.heat-legend', el('span', 'low'), el('span.bar', { style: { background: HEAT_CSS } }), el('span', 'high')),
         el('span.small', el('span.legend-swatch', { style: { border: '2px solid var(--changed)' } }), 'changed vs base'),
@@ -162,13 +164,18 @@ class EditorView {
     el('dl.param-meta',
       el('dt', 'Description'), el('dd', p.description || '–'),
       el('dt', 'Unit'), el('dd', `${p.unit || '–'}${p.kind === 'curve' || p.kind === 'map' ? ` over ${p.x_label || 'x'} [${p.unit_x || ''}]` : ''}${p.kind === 'map' ? ` × ${p.y_label || 'y'} [${p.unit_y || ''}]` : ''}`),
-      el('dt', 'Limits'), el('dd', `${lim(p.min)} … ${lim(p.max)}`)));
+      el('dt', 'Limits'), el('dd', `${lim(p.min)} … ${lim(p.max)}`),
+      axisLinks(p, (ref) => { if (this.work[ref]) this.select(ref); })));
     if (p.derived) {
       this.meta.append(el('div.infobox.small', 'Computed by the server from the fuzzy sets and rules. ',
         el('a', { href: href('fuzzy', [this.name, this.baseVersion]) }, 'Edit the fuzzy system'), ' to change it.'));
     }
-    this.toolbar.style.display = p.derived ? 'none' : '';
-    this.editor.setParam(p, this.base[n], this.problems.filter((x) => x.parameter === n));
+    const textKind = isTextKind(p); // text, enum, boolean: an input of their own, not the numeric grid
+    this.toolbar.style.display = p.derived || textKind ? 'none' : '';
+    this.gridHost.style.display = textKind ? 'none' : '';
+    clear(this.valueHost);
+    if (textKind) this.valueHost.append(valueEditor(p, (v) => { p.values = v; this.onEdit(); }, { readonly: p.derived }));
+    else this.editor.setParam(p, this.base[n], this.problems.filter((x) => x.parameter === n));
     this.renderList();
     this.renderProblems();
     this.updateButtons();
