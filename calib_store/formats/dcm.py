@@ -273,6 +273,12 @@ def _text(rest: str) -> str:
     return rest
 
 
+def _split(line: str) -> tuple[str, str]:
+    """Keyword and the rest of a line; tools separate them with spaces or tabs."""
+    parts = line.split(None, 1)
+    return (parts[0], parts[1]) if len(parts) == 2 else (parts[0] if parts else "", "")
+
+
 def _floats(tokens: list[str]) -> list[float]:
     return [float(t) for t in tokens]
 
@@ -334,7 +340,7 @@ def _parse_blocks(text: str):
             if not seen_format and not line.startswith("* ShiftCal") and not _is_own_header(line):
                 header.append(line[1:].strip())
             continue
-        head, _, rest = line.partition(" ")
+        head, rest = _split(line)
         if head == "KONSERVIERUNG_FORMAT":
             if rest.strip() not in ("2.0", "2"):
                 raise DcmSyntaxError(i, f"unsupported DCM format {rest.strip()!r} (expected 2.0)")
@@ -343,12 +349,13 @@ def _parse_blocks(text: str):
         if not seen_format:
             raise DcmSyntaxError(i, "not a DCM file: KONSERVIERUNG_FORMAT 2.0 must come first")
         if head == "MODULKOPF":
-            modulkopf.append(rest.strip())
+            mk_name, mk_rest = _split(rest.strip())
+            modulkopf.append(f"{mk_name} {mk_rest}".strip())
             continue
         if head == "VARIANTENKODIERUNG":
             while i < len(lines) and lines[i].strip() != "END":
-                if lines[i].strip():
-                    variantenkodierung.append(lines[i].strip())
+                if lines[i].strip():  # KRITERIUM name value...: names only, white space normalised
+                    variantenkodierung.append(" ".join(lines[i].split()))
                 i += 1
             i += 1
             continue
@@ -356,11 +363,12 @@ def _parse_blocks(text: str):
             while i < len(lines) and lines[i].strip() != "END":
                 fl = lines[i].strip()
                 i += 1
-                if fl.startswith("FKT "):
+                fkt, frest = _split(fl)
+                if fkt == "FKT":
                     try:
-                        parts = shlex.split(fl[4:], posix=True)
+                        parts = shlex.split(frest, posix=True)
                     except ValueError:
-                        parts = fl[4:].split()
+                        parts = frest.split()
                     if parts:
                         functions[parts[0]] = FunctionInfo(
                             version=parts[1] if len(parts) > 1 else "",
@@ -409,7 +417,7 @@ def _parse_blocks(text: str):
                 elif bl[1:].strip() != "SST":
                     blk.comments.append(bl[1:].strip())
                 continue
-            key, _, val = bl.partition(" ")
+            key, val = _split(bl)
             val = val.strip()
             try:
                 if key in ("LANGNAME", "FUNKTION", "EINHEIT_X", "EINHEIT_Y", "EINHEIT_W", "DISPLAYNAME"):

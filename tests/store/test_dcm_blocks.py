@@ -201,3 +201,16 @@ def test_third_party_sample_round_trips(store, tmp_path):
     assert ds.parameters["valueParameter"].variants == {"VariantA": 27.5}
     assert ds.parameters["textParameter"].variants == {"VariantA": "ParameterB"}
     assert "This is a Sample DCM-File" in ds.header
+
+
+def test_tabs_crlf_and_windows_1252_read_like_the_original(store):
+    """Other tools separate with tabs, end lines with CR LF and write Windows-1252: the same dataset."""
+    text = OWN.read_text(encoding="utf-8")
+    other = "\r\n".join(
+        "\t".join(line.split(None, 1)) if line.strip() and not line.lstrip().startswith(("*", "!")) else line
+        for line in text.splitlines()
+    ).encode("cp1252")
+    a, _ = import_file(store, "cal", "a.dcm", OWN.read_bytes(), author="t")
+    b, report = import_file(store, "cal", "b.dcm", other, author="t")
+    assert report.skipped == []
+    assert get_version(store, "cal", b.number)[1] == get_version(store, "cal", a.number)[1]
