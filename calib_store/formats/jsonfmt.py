@@ -74,4 +74,7 @@ def read_json(content: bytes, base: Dataset | None = None) -> ParsedFile:
         notes=[],
         carried=ALL_FIELDS,
         format="json",
+        functions=dict(ds.functions),
+        header=ds.header,
+        origin=dict(ds.origin),
     )

@@ -54,7 +54,7 @@ def _cells(p: Parameter):
     v = p.values
     if p.kind in ("scalar", "text", "enum", "boolean"):
         yield None, None, None, None, v
-    elif p.kind == "array":
+    elif p.kind in ("array", "axis"):
         if v and isinstance(v[0], list):  # type: ignore[index]
             for iy, row in enumerate(v):  # type: ignore[arg-type]
                 for ix, c in enumerate(row):  # type: ignore[arg-type]

@@ -214,3 +214,35 @@ def test_tabs_crlf_and_windows_1252_read_like_the_original(store):
     b, report = import_file(store, "cal", "b.dcm", other, author="t")
     assert report.skipped == []
     assert get_version(store, "cal", b.number)[1] == get_version(store, "cal", a.number)[1]
+
+
+def test_every_kind_exports_in_every_format(store, tmp_path):
+    """Text kinds, shared axes and linked tables in CSV, JSON and a C header that gcc compiles."""
+    import csv
+    import io
+    import json
+    import shutil
+    import subprocess
+
+    cdfx = Path(__file__).parent / "fixtures" / "every_category.cdfx"
+    import_file(store, "cal", OWN.name, OWN.read_bytes(), author="t")
+    info, _ = import_file(store, "cal", cdfx.name, cdfx.read_bytes(), author="t")
+    ds = get_version(store, "cal", info.number)[1]
+    rows = list(csv.DictReader(io.StringIO(export_version(store, "cal", info.number, "csv")[0].decode("utf-8-sig"))))
+    by = {}
+    for r in rows:
+        by.setdefault(r["parameter"], []).append(r)
+    assert [r["value"] for r in by["T_PedalAxis"]] == ["0.0", "25.0", "50.0", "100.0"]
+    assert by["T_Choice"][0]["value"] == "MODEL" and by["T.Bool"][0]["value"] == "true"
+    assert [r["x"] for r in by["T_GroupCurve"]] == ["0.0", "25.0", "50.0", "100.0"]
+    doc = json.loads(export_version(store, "cal", info.number, "json")[0])
+    info2, _ = import_file(store, "cal", "x.json", json.dumps(doc).encode(), author="t")
+    assert get_version(store, "cal", info2.number)[1] == ds  # functions, header and origin included
+    if shutil.which("gcc") is None:
+        pytest.skip("needs gcc for the C header")
+    (tmp_path / "cal.h").write_bytes(export_version(store, "cal", info.number, "h")[0])
+    (tmp_path / "m.c").write_text('#include "cal.h"\nint main(void) { return (int)T_PedalAxis[1] '
+                                  '+ (int)sizeof(T_Text) + T_Bool + (int)T_GroupMap[1][3]; }\n')
+    res = subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-Wno-unused-const-variable", "-fsyntax-only",
+                          str(tmp_path / "m.c")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
