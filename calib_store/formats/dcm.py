@@ -221,7 +221,7 @@ def write_dcm(ds: Dataset, ctx: ExportContext) -> bytes:
         params += fuzzy_to_parameters(ds.fuzzy)
     head = [
         "* ShiftCal calibration data (DCM 2.0)",
-        f"* encoding: {'ISO-8859-1' if encoding == 'latin-1' else encoding.upper()}",
+        f'* encoding="{_DECLARED[encoding]}"',  # as INCA / DAMOS tools declare it
         _comment_line(f"calibration: {ctx.calibration}"),
         f"* version: {ctx.version}{' (released)' if ctx.released else ''}",
     ]
@@ -458,8 +458,11 @@ def _parse_blocks(text: str):
     return blocks, skipped, functions, header, origin
 
 
+_DECLARED = {"ascii": "US-ASCII", "latin-1": "ISO-8859-1", "utf-8": "UTF-8"}
+_ENCODING_DECL = re.compile(rb"^[*!.][^\n]*?\bencoding\s*[=:]\s*\"?([A-Za-z0-9_.:-]+)", re.MULTILINE | re.IGNORECASE)
 _OWN_HEADER = re.compile(
-    r"^\*\s*(encoding|calibration|version|author|created|message|content hash \(sha256\)):", re.IGNORECASE
+    r'^\*\s*(encoding="[^"]*"\s*$|(calibration|version|author|created|message|content hash \(sha256\)):)',
+    re.IGNORECASE,
 )
 
 
@@ -629,10 +632,7 @@ def _link(params: dict[str, Parameter], blocks: list[_Block], notes: list[Skippe
 
 def read_dcm(content: bytes, base: Dataset | None = None) -> ParsedFile:
     """Parse a DCM 2.0 file (UTF-8, or Latin-1 / Windows-1252 as written by older tools)."""
-    try:
-        text = content.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        text = content.decode("cp1252", errors="strict") if _cp1252_ok(content) else content.decode("latin-1")
+    text = decode_dcm(content)
     blocks, skipped, functions, header, origin = _parse_blocks(text)
     params: dict[str, Parameter] = {}
     notes: list[SkippedItem] = []
@@ -674,6 +674,30 @@ def read_dcm(content: bytes, base: Dataset | None = None) -> ParsedFile:
         header="\n".join(header),
         origin=origin,
     )
+
+
+def decode_dcm(content: bytes) -> str:
+    """The text of a DCM file: the encoding its header declares (``* encoding="ISO-8859-1"``), else UTF-8,
+    else Windows-1252 (what INCA-era tools write), else Latin-1."""
+    import codecs
+
+    m = _ENCODING_DECL.search(content[:4096])
+    if m:
+        try:
+            name = codecs.lookup(m.group(1).decode("ascii")).name
+        except (LookupError, UnicodeDecodeError):
+            name = ""
+        if name in ("iso8859-1", "latin-1"):  # what such files hold is Windows-1252 more often than not
+            name = "cp1252" if _cp1252_ok(content) else "latin-1"
+        if name:
+            try:
+                return content.decode("utf-8-sig" if name == "utf-8" else name)
+            except UnicodeDecodeError:
+                pass
+    try:
+        return content.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        return content.decode("cp1252") if _cp1252_ok(content) else content.decode("latin-1")
 
 
 def _cp1252_ok(content: bytes) -> bool:

@@ -137,7 +137,7 @@ def test_own_fixture_round_trip_through_dcmreader(store, tmp_path, encoding):
 def test_ascii_default_transliterates_and_still_round_trips(store, tmp_path):
     info, _, content, out = _round_trip(store, OWN, tmp_path, "ascii")
     text = content.decode("ascii")  # raises if anything is not ASCII
-    assert "* encoding: ASCII" in text and "Ol 25 degC" in text
+    assert '* encoding="US-ASCII"' in text and "Ol 25 degC" in text
     original, exported = read(OWN), read(out)
     _assert_same_blocks(original, exported)  # the fixture's blocks are ASCII
     # the transliterated header does not replace the stored one: a round trip changes nothing
@@ -246,3 +246,14 @@ def test_every_kind_exports_in_every_format(store, tmp_path):
     res = subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-Wno-unused-const-variable", "-fsyntax-only",
                           str(tmp_path / "m.c")], capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
+
+
+def test_declared_encoding_is_honoured(store):
+    """A header ``* encoding="ISO-8859-1"`` is read as such even when the bytes happen to be valid UTF-8."""
+    body = 'KONSERVIERUNG_FORMAT 2.0\n\nFESTWERT T_Temp\n  EINHEIT_W "\u00c2\u00b0C"\n  WERT 1\nEND\n'
+    latin = ('* encoding="ISO-8859-1"\n' + body).encode("latin-1")  # the bytes of "Â°C" are UTF-8 for "°C"
+    info, _ = import_file(store, "cal", "l.dcm", latin, author="t")
+    assert get_version(store, "cal", info.number)[1].parameters["T_Temp"].unit == "\u00c2\u00b0C"
+    undeclared = body.encode("latin-1")
+    info, _ = import_file(store, "cal", "u.dcm", undeclared, author="t")
+    assert get_version(store, "cal", info.number)[1].parameters["T_Temp"].unit == "°C"  # UTF-8 by default
