@@ -257,3 +257,29 @@ def test_declared_encoding_is_honoured(store):
     undeclared = body.encode("latin-1")
     info, _ = import_file(store, "cal", "u.dcm", undeclared, author="t")
     assert get_version(store, "cal", info.number)[1].parameters["T_Temp"].unit == "°C"  # UTF-8 by default
+
+
+CDM_STYLE = (
+    '* encoding="UTF-8"\r\n* DAMOS format\r\n* Created by a calibration data manager\r\n*\r\n'
+    "KONSERVIERUNG_FORMAT 2.0\r\n\r\n* no memory layouts specified\r\n\r\n"
+    "GRUPPENKENNLINIE T_Lookup 4\r\n   LANGNAME \"Lookup over a shared axis\"\r\n   EINHEIT_X \"percent\"\r\n"
+    "   EINHEIT_W \"mA\"\r\n*SSTX\tT_LookupAxis\r\n"
+    "   ST/X   0.0000000000000000   12.5000000000000000\r\n   ST/X   25.0000000000000000   37.5000000000000000\r\n"
+    "   WERT   320.0000000000000000   480.0000000000000000\r\n   WERT   640.0000000000000000   800.0000000000000000\r\n"
+    "END\r\n\r\n"
+    "STUETZSTELLENVERTEILUNG T_LookupAxis 4\r\n   EINHEIT_X \"percent\"\r\n"
+    "   ST/X   0.0000000000000000   12.5000000000000000   25.0000000000000000   37.5000000000000000\r\nEND\r\n"
+)
+
+
+def test_a_distribution_after_its_tables_is_linked(store, tmp_path):
+    """Calibration data managers write the distributions last and ``*SSTX<TAB>name``: still a link."""
+    info, report = import_file(store, "cal", "cdm.dcm", CDM_STYLE.encode(), author="t")
+    assert report.skipped == [] and report.notes == []
+    p = get_version(store, "cal", info.number)[1].parameters["T_Lookup"]
+    assert (p.x_ref, p.x_axis, p.x, p.values) == ("T_LookupAxis", "com", [0.0, 12.5, 25.0, 37.5],
+                                                  [320.0, 480.0, 640.0, 800.0])
+    out = tmp_path / "again.dcm"
+    out.write_bytes(export_version(store, "cal", info.number, "dcm")[0])
+    got = read(out)["blocks"][("group_characteristic_lines", "T_Lookup")]
+    assert got["x_mapping"] == "T_LookupAxis" and got["unit_x"] == "percent"
