@@ -506,6 +506,8 @@ def _to_parameter(b: _Block, base: Dataset | None) -> Parameter | str:
             return "TEXTSTRING without TEXT"
         return Parameter(kind="text", values=b.text, **common)
     if k == "FESTWERTEBLOCK":
+        if b.text is not None and not b.wert:
+            return "a block of texts (TEXT lines) is not supported by the dataset model"
         nx = b.dims[0] if b.dims else len(b.wert)
         ny = b.dims[1] if len(b.dims) > 1 else None
         if ny is None:
