@@ -3,8 +3,9 @@
 Each format either carries the text exactly (JSON; CDFX except what XML 1.0 cannot hold), or escapes it
 (DCM strings and comments on one line, quotes made single; C comments and string literals; CSV formula
 cells prefixed with ``'``), and no hostile text can add, drop or change a block, a row or a declaration.
-Every file is read back by an independent reader: dcmReader, lxml (with the ASAM DTD), ``json``, ``csv``
-and gcc.
+Every file is read back by an independent reader (dcmReader, lxml with the ASAM DTD, ``json``, ``csv``,
+gcc) and by ShiftCal's own reader.  The hostile dataset is built in memory, as a version stored before
+any text rule would hold it: the writers must be safe whatever the store accepts.
 """
 
 from __future__ import annotations
@@ -14,22 +15,18 @@ import io
 import json
 import shutil
 import subprocess
+from datetime import UTC, datetime
 
 import pytest
 from lxml import etree
-from store_fixtures import REFERENCE
+from store_fixtures import REFERENCE, small_dataset
 
+from calib_store.formats import registry
 from calib_store.formats.cdfx import xml_text
-from calib_store.formats.common import one_line, transliterate
+from calib_store.formats.common import ExportContext, HistoryItem, one_line, transliterate
 from calib_store.formats.tabular import csv_text
-from calib_store.store import (
-    ValidationFailed,
-    create_calibration,
-    create_version,
-    export_version,
-    get_version,
-    import_file,
-)
+from calib_store.model import Parameter, VerbalEntry
+from calib_store.store import ValidationFailed, create_version
 
 HOSTILE = [
     'plain"quote"and\'single',
@@ -55,52 +52,69 @@ FIELDS = ("description", "group", "unit", "unit_x", "x_label", "display_name", "
 
 
 @pytest.fixture
-def hostile(session, dataset):
-    """A calibration whose every text field holds a hostile string (one curve per string)."""
-    create_calibration(session, "hostile", author="a", description=HOSTILE[1], dataset=dataset)
-    changes = {}
+def hostile():
+    """``(dataset, context)``: every text field of the dataset and of the version holds a hostile string."""
+    ds = small_dataset()
+    params = dict(ds.parameters)
     for k, s in enumerate(HOSTILE):
-        changes[f"HST_Curve{k}"] = {
-            "kind": "curve",
-            "x": [0.0, 1.0],
-            "values": [k - 1.0, 2.0],
-            **{f: s for f in FIELDS},
-            "variants": {"VariantA": one_line(s)},
-        }
-    changes["HST_Text"] = {"kind": "text", "values": '=cmd|" /C calc"!A0 END', "description": HOSTILE[2]}
-    changes["HST_Enum"] = {
-        "kind": "enum",
-        "values": '"quoted" -1',
-        "verbal": [{"value": 0, "text": '"quoted" -1'}, {"value": 1, "text": "@other"}],
-    }
-    info = create_version(session, "hostile", base_version=1, author=HOSTILE[1], message=HOSTILE[2], changes=changes)
-    assert info.number == 2
-    return session
+        params[f"HST_Curve{k}"] = Parameter(
+            name=f"HST_Curve{k}", kind="curve", x=[0.0, 1.0], values=[k - 1.0, 2.0],
+            **{f: s for f in FIELDS}, variants={"VariantA": s},
+        )
+    params["HST_Text"] = Parameter(name="HST_Text", kind="text", values=HOSTILE[1] + '=cmd|" /C calc"!A0',
+                                   description=HOSTILE[2])
+    params["HST_Enum"] = Parameter(name="HST_Enum", kind="enum", values='"quoted" -1',
+                                   verbal=[VerbalEntry(value=0, text='"quoted" -1'), VerbalEntry(value=1, text=HOSTILE[2])])
+    ds = ds.model_copy(update={"parameters": params, "header": HOSTILE[2], "origin": {"dcm_modulkopf": HOSTILE[1]}})
+    now = datetime(2026, 1, 2, tzinfo=UTC)
+    history = [HistoryItem(number=1, author=HOSTILE[1], message=HOSTILE[2], created_at=now, changed=["HST_Curve1"])]
+    ctx = ExportContext(calibration="hostile", version=1, author=HOSTILE[1], message=HOSTILE[2], created_at=now,
+                        description=HOSTILE[4], history=history)
+    return ds, ctx
+
+
+def export(hostile, fmt: str) -> bytes:
+    ds, ctx = hostile
+    return registry.writer(fmt).write(ds, ctx)
+
+
+def read_back(content: bytes, fmt: str):
+    return registry.reader_for(f"x.{fmt}", content).read(content)
 
 
 def _dcm_text(s: str) -> str:
     return transliterate(one_line(s).replace('"', "'"), "ascii")
 
 
-def test_control_characters_in_text_values_are_refused(hostile):
+def test_control_characters_in_text_values_are_refused(store):
     for bad in ("a\nb", "nul\x00", "esc\x1b", "\r"):
         with pytest.raises(ValidationFailed) as exc:
-            create_version(
-                hostile, "hostile", base_version=2, author="a", changes={"HST_Text": {"values": bad}}
-            )
+            create_version(store, "cal", base_version=1, author="a",
+                           changes={"HST_Text": {"kind": "text", "values": bad}})
         assert exc.value.problems[0].parameter == "HST_Text"
         assert "control character" in exc.value.problems[0].message
 
 
+def _assert_no_planted_block(parsed, ds, text=lambda s: s) -> None:
+    """Same parameters, kinds, numbers and axes; text values as the format carries them (``text``)."""
+    assert not any("EVIL" in n for n in parsed.parameters)
+    assert set(parsed.parameters) == set(ds.parameters) and parsed.skipped == []
+    for name, p in ds.parameters.items():
+        q = parsed.parameters[name]
+        want = text(p.values) if isinstance(p.values, str) else p.values
+        assert (q.kind, q.values, q.x, q.y) == (p.kind, want, p.x, p.y), name
+
+
 def test_dcm_cannot_be_injected(hostile, tmp_path):
     dcm_reader = pytest.importorskip("dcmReader.dcm_reader")
-    content, _, _ = export_version(hostile, "hostile", 2, "dcm")
-    content.decode("ascii")  # ASCII by default
+    ds, _ = hostile
+    content = export(hostile, "dcm")
+    text = content.decode("ascii")  # ASCII by default
+    assert not any(line.startswith(("FESTWERT EVIL", "END\r")) for line in text.splitlines())
     path = tmp_path / "h.dcm"
     path.write_bytes(content)
     r = dcm_reader.DcmReader()
     r.read(str(path))
-    ds = get_version(hostile, "hostile", 2)[1]
     lines = {p.name: p for p in r.get_characteristic_lines()}
     params = {p.name: p for p in r.get_parameters()}
     assert not any("EVIL" in n for n in [*lines, *params])
@@ -112,61 +126,55 @@ def test_dcm_cannot_be_injected(hostile, tmp_path):
         assert got.unit_x == _dcm_text(s).strip(' "')
         assert got.x_mapping is None, s  # no comment can plant a shared-axis reference
     assert params["HST_Enum"].text == "'quoted' -1"
-    # and ShiftCal reads back the same parameters, every text as the file wrote it, no block added
-    info, report = import_file(hostile, "hostile", "h.dcm", content, author="r", base_version=2)
-    assert report.skipped == [] and report.added == []
-    back = get_version(hostile, "hostile", info.number)[1]
-    assert set(back.parameters) == set(ds.parameters)
-    for name, p in ds.parameters.items():
-        q = back.parameters[name]
-        assert (q.kind, q.values, q.x) == (p.kind, p.values, p.x), name
-        if name.startswith("HST_Curve"):
-            s = p.description
-            assert q.description in (s, _dcm_text(s)), name  # the base's text, or the escaped one
+    # ShiftCal's reader finds the same parameters and numbers, every text as the file wrote it
+    parsed = read_back(content, "dcm")
+    _assert_no_planted_block(parsed, ds, _dcm_text)
+    for k, s in enumerate(HOSTILE):
+        q = parsed.parameters[f"HST_Curve{k}"]
+        assert q.description == q.unit_x == _dcm_text(s)
+        # each comment line stays one "*" comment line, nothing more
+        assert len(q.comment.splitlines()) == len(s.splitlines()), s
 
 
 def test_cdfx_cannot_be_injected(hostile):
-    content, _, _ = export_version(hostile, "hostile", 2, "cdfx")
+    ds, _ = hostile
+    content = export(hostile, "cdfx")
     doc = etree.fromstring(content, etree.XMLParser(load_dtd=False, no_network=True, resolve_entities=False))
     dtd = etree.DTD(str(REFERENCE / "cdf_v2.0.0.sl.dtd"))
     assert dtd.validate(doc), dtd.error_log.filter_from_errors()
     insts = {i.findtext("SHORT-NAME"): i for i in doc.iter("SW-INSTANCE")}
-    ds = get_version(hostile, "hostile", 2)[1]
     assert set(ds.parameters) <= set(insts)
     for k, s in enumerate(HOSTILE):
         inst = insts[f"HST_Curve{k}"]
         assert inst.findtext("LONG-NAME") == xml_text(s)
         assert inst.findtext("DISPLAY-NAME") == xml_text(s)
         assert [v.text for v in inst.find(".//SW-VALUE-CONT/SW-VALUES-PHYS")] == [repr(k - 1.0), "2.0"]
-    assert insts["HST_Text"].findtext(".//VT") == '=cmd|" /C calc"!A0 END'
+    assert insts["HST_Text"].findtext(".//VT") == xml_text(ds.parameters["HST_Text"].values)
     entries = doc.findall(".//SW-CS-COLLECTION/SW-CS-HISTORY/CS-ENTRY")
-    assert [e.findtext("CSUS") for e in entries] == [xml_text("a"), xml_text(HOSTILE[1])]
-    # round trip: every text that XML can hold comes back exactly
-    info, report = import_file(hostile, "hostile", "h.cdfx", content, author="r", base_version=2)
-    back = get_version(hostile, "hostile", info.number)[1]
-    assert report.skipped == [] and set(back.parameters) == set(ds.parameters)
+    assert [(e.findtext("CSUS"), e.findtext("REMARK/P")) for e in entries] == [(xml_text(HOSTILE[1]),
+                                                                                xml_text(HOSTILE[2]))]
+    # every text that XML 1.0 can hold comes back exactly
+    parsed = read_back(content, "cdfx")
+    _assert_no_planted_block(parsed, ds)
     for k, s in enumerate(HOSTILE):
-        q = back.parameters[f"HST_Curve{k}"]
+        q = parsed.parameters[f"HST_Curve{k}"]
         assert q.description == xml_text(s).strip()  # CDF text is read without surrounding white space
+        assert q.variants == {"VariantA": s}  # kept in the SDG as JSON: exact
 
 
 def test_json_carries_every_text_exactly(hostile):
-    content, _, _ = export_version(hostile, "hostile", 2, "json")
-    doc = json.loads(content)
-    ds = get_version(hostile, "hostile", 2)[1]
+    ds, _ = hostile
+    doc = json.loads(export(hostile, "json"))
     assert (doc["version"]["author"], doc["version"]["message"]) == (HOSTILE[1], HOSTILE[2])
-    assert doc["description"] == HOSTILE[1]
-    for k, s in enumerate(HOSTILE):
-        assert doc["dataset"]["parameters"][f"HST_Curve{k}"]["description"] == s
-    info, _ = import_file(hostile, "hostile", "h.json", content, author="r", base_version=2)
-    assert get_version(hostile, "hostile", info.number)[1] == ds
+    assert doc["description"] == HOSTILE[4]
+    assert read_back(export(hostile, "json"), "json").parameters == ds.parameters
 
 
 def test_csv_neutralises_formulas(hostile):
-    content, _, _ = export_version(hostile, "hostile", 2, "csv")
+    ds, _ = hostile
+    content = export(hostile, "csv")
     rows = list(csv.reader(io.StringIO(content.decode("utf-8-sig"), newline="")))
     header, body = rows[0], rows[1:]
-    ds = get_version(hostile, "hostile", 2)[1]
     cells = sum(len(p.values) if isinstance(p.values, list) else 1 for p in ds.parameters.values() if p.kind != "map")
     cells += sum(len(r) for p in ds.parameters.values() if p.kind == "map" for r in p.values)
     assert len(body) >= cells and all(len(r) == len(header) for r in body)
@@ -180,7 +188,9 @@ def test_csv_neutralises_formulas(hostile):
     by_desc = [r for r in body if r[col["parameter"]] == "HST_Curve7"]
     assert by_desc[0][col["description"]] == "'" + HOSTILE[7] == csv_text(HOSTILE[7])
     text_row = next(r for r in body if r[col["parameter"]] == "HST_Text")
-    assert text_row[col["value"]] == "'" + '=cmd|" /C calc"!A0 END'
+    assert text_row[col["value"]] == ds.parameters["HST_Text"].values  # starts with "cr": no formula
+    enum_row = next(r for r in body if r[col["parameter"]] == "HST_Enum")
+    assert enum_row[col["value"]] == '"quoted" -1'
     # numbers keep their sign: only text cells are neutralised
     first = next(r for r in body if r[col["parameter"]] == "HST_Curve0" and r[col["ix"]] == "0")
     assert first[col["value"]] == "-1.0"
@@ -188,7 +198,7 @@ def test_csv_neutralises_formulas(hostile):
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="needs gcc")
 def test_c_header_cannot_be_injected(hostile, tmp_path):
-    content, _, _ = export_version(hostile, "hostile", 2, "h")
+    content = export(hostile, "h")
     (tmp_path / "cal.h").write_bytes(content)
     (tmp_path / "main.c").write_text(
         '#include <string.h>\n#include "cal.h"\n'
