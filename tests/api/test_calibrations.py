@@ -213,7 +213,8 @@ def test_import_sample_and_round_trip(client):
     body = r.json()
     assert body["version"]["number"] == 2
     assert "characteristicMap" in body["report"]["imported"]
-    assert body["report"]["skipped"] == [{"name": "textParameter", "reason": body["report"]["skipped"][0]["reason"]}]
+    # (issue 15: the text value is now imported as an enum, nothing of the sample is skipped)
+    assert body["report"]["skipped"] == [] and "textParameter" in body["report"]["added"]
     exported = client.get("/api/calibrations/paper-default/versions/2/export", params={"format": "cdfx"}).content
     r = client.post(
         "/api/calibrations/paper-default/import",
@@ -273,6 +274,7 @@ def test_openapi_operation_ids(client):
         "parameter_history",
         "export_version",
         "import_calibration",
+        "preview_import",
     }
 
 
