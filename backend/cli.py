@@ -9,9 +9,13 @@ import sys
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from backend.sim import simulate
+    from backend.sim.scenarios import get_scenario
 
     try:
-        result = simulate(args.scenario, strategy=args.strategy, mass_kg=args.mass_kg, seed=args.seed,
+        scenario = get_scenario(args.scenario)
+        if args.load_change:
+            scenario = scenario.with_load_changes(_parse_load_changes(args.load_change))
+        result = simulate(scenario, strategy=args.strategy, mass_kg=args.mass_kg, seed=args.seed,
                           noise=not args.no_noise)
     except (KeyError, ValueError, NotImplementedError) as exc:
         msg = exc.args[0] if exc.args else str(exc)
@@ -34,6 +38,20 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if args.trace:
             print(f"  trace written to {args.trace}")
     return 0
+
+
+def _parse_load_changes(items: list[str]) -> list[tuple[float, float]]:
+    """``["37:8000", ...]`` → ``[(37.0, 8000.0), ...]``; ``ValueError`` naming the bad item."""
+    out = []
+    for item in items:
+        t, sep, m = item.partition(":")
+        try:
+            if not sep:
+                raise ValueError
+            out.append((float(t), float(m)))
+        except ValueError:
+            raise ValueError(f"--load-change {item!r}: expected T_S:MASS_KG, e.g. 37:8000") from None
+    return out
 
 
 def _cmd_serve(args: argparse.Namespace) -> int:
@@ -60,6 +78,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--strategy", choices=("baseline", "adaptive"), default="baseline")
     s.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
     s.add_argument("--no-noise", action="store_true", help="ideal sensors")
+    s.add_argument("--load-change", action="append", metavar="T_S:MASS_KG", default=[],
+                   help="from T_S on the truck weighs MASS_KG (loading/unloading at a stop; repeatable)")
     s.add_argument("--trace", metavar="FILE.csv", help="write the trace as CSV")
     s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     s.set_defaults(func=_cmd_simulate)

@@ -32,7 +32,8 @@ def build_custom(cs: CustomScenario):
     try:
         return scenarios.Scenario.custom(
             id="custom", title=cs.title, description=cs.description, duration_s=cs.duration_s,
-            dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin, **kwargs)
+            dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin,
+            load_changes=[(c.t_s, c.mass_kg) for c in cs.load_changes], **kwargs)
     except (ValueError, TypeError) as exc:
         raise HTTPException(422, f"scenario: {exc}") from exc
 

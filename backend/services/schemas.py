@@ -101,6 +101,14 @@ class SpeedProfile(_Profile):
     _values_field: ClassVar[str] = "speed_kmh"
 
 
+class LoadChange(BaseModel):
+    """A load change: from ``t_s`` on the truck weighs ``mass_kg`` (the TCU is not told)."""
+
+    model_config = ConfigDict(extra="forbid")
+    t_s: float = Field(ge=0.0, le=MAX_DURATION_S, allow_inf_nan=False, description="s")
+    mass_kg: MassKg
+
+
 class CustomScenario(BaseModel):
     """An inline scenario: gradient, and either pedal (and optionally brake) profiles or a target speed.
 
@@ -142,6 +150,18 @@ class CustomScenario(BaseModel):
     pedal: PedalProfile | None = Field(None, description="required unless target_speed is given")
     brake: BrakeProfile | None = None
     target_speed: SpeedProfile | None = Field(None, description="km/h over time: a speed-following driver")
+    load_changes: list[LoadChange] = Field(
+        default_factory=list, max_length=50,
+        description="loading or unloading (normally during a stop): times strictly increasing, within duration_s")
+
+    @model_validator(mode="after")
+    def _load_changes_in_order(self):
+        last = -1.0
+        for i, c in enumerate(self.load_changes):
+            if c.t_s <= last or c.t_s > self.duration_s:
+                raise ValueError(f"load_changes[{i}].t_s: times must increase strictly and lie within duration_s")
+            last = c.t_s
+        return self
 
     @model_validator(mode="after")
     def _one_driver(self):

@@ -63,6 +63,9 @@ class Scenario:
         Target speed in km/h over time. When set, a speed-following driver
         (``backend.sim.driver.DriverParams``) works the pedal and the brake, and ``pedal`` and
         ``brake`` are not used.
+    load_changes : tuple of (t_s, mass_kg)
+        Load changes: from ``t_s`` on the plant's mass is ``mass_kg`` (loading or unloading,
+        normally during a stop). The TCU is not told; its estimator has to notice.
     """
 
     id: str
@@ -75,6 +78,7 @@ class Scenario:
     dt_s: float = 0.01
     description: str = ""
     target_speed: Profile | None = None
+    load_changes: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         if not (0.0 < self.duration_s <= MAX_DURATION_S):
@@ -91,6 +95,17 @@ class Scenario:
             v = np.asarray(self.target_speed.values)
             if np.any(v < 0) or np.any(v > MAX_TARGET_SPEED_KMH):
                 raise ValueError(f"target_speed: values must be within 0..{MAX_TARGET_SPEED_KMH:g} km/h")
+        last_t = -np.inf
+        for i, change in enumerate(self.load_changes):
+            if len(change) != 2:
+                raise ValueError(f"load_changes[{i}]: needs (t_s, mass_kg)")
+            t, m = float(change[0]), float(change[1])
+            if not (np.isfinite(t) and 0.0 <= t <= self.duration_s) or t <= last_t:
+                raise ValueError(f"load_changes[{i}]: t_s must be within 0..duration_s and increase, got {t:g}")
+            if not (MASS_RANGE_KG[0] <= m <= MASS_RANGE_KG[1]):
+                raise ValueError(f"load_changes[{i}]: mass_kg must be in [{MASS_RANGE_KG[0]:g}, "
+                                 f"{MASS_RANGE_KG[1]:g}], got {m:g}")
+            last_t = t
         for name, prof in (("pedal", self.pedal), ("brake", self.brake)):
             v = np.asarray(prof.values)
             if np.any(v < 0) or np.any(v > 100):
@@ -101,15 +116,27 @@ class Scenario:
         """Number of simulation steps."""
         return int(round(self.duration_s / self.dt_s))
 
+    def mass_schedule_kg(self, t_s: np.ndarray, mass_kg: float | None = None) -> np.ndarray:
+        """The plant's mass at the times ``t_s``, kg: ``mass_kg`` (default the scenario's) until the
+        first load change, then each change's mass from its time on."""
+        m = np.full(np.shape(t_s), float(self.mass_kg if mass_kg is None else mass_kg))
+        for t, mc in self.load_changes:
+            m[np.asarray(t_s) >= t - 1e-9] = float(mc)
+        return m
+
+    def with_load_changes(self, changes) -> Scenario:
+        """The same scenario with these load changes (``[(t_s, mass_kg), ...]``)."""
+        return dataclasses.replace(self, load_changes=tuple((float(t), float(m)) for t, m in changes))
+
     @classmethod
     def custom(cls, *, duration_s: float, mass_kg: float, grade_t_s, grade_sin, pedal_t_s=(0.0,),
                pedal_pct=(0.0,), brake_t_s=(0.0,), brake_pct=(0.0,), target_t_s=None, target_speed_kmh=None,
                dt_s: float = 0.01, id: str = "custom", title: str = "Custom scenario",
-               description: str = "") -> Scenario:
+               description: str = "", load_changes=()) -> Scenario:
         """A custom scenario from breakpoint lists; ``ValueError`` naming the bad field.
 
         Give ``target_t_s`` and ``target_speed_kmh`` for a speed-following driver instead of the
-        pedal and brake profiles.
+        pedal and brake profiles; ``load_changes`` as ``[(t_s, mass_kg), ...]``.
         """
         target = None
         if target_t_s is not None or target_speed_kmh is not None:
@@ -120,7 +147,8 @@ class Scenario:
                    dt_s=float(dt_s), mass_kg=float(mass_kg),
                    grade=Profile.of(grade_t_s, grade_sin, name="grade", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN),
                    pedal=Profile.of(pedal_t_s, pedal_pct, name="pedal", lo=0.0, hi=100.0),
-                   brake=Profile.of(brake_t_s, brake_pct, name="brake", lo=0.0, hi=100.0), target_speed=target)
+                   brake=Profile.of(brake_t_s, brake_pct, name="brake", lo=0.0, hi=100.0), target_speed=target,
+                   load_changes=tuple((float(t), float(m)) for t, m in load_changes))
 
     def with_peak_grade(self, peak_sin: float) -> Scenario:
         """The same scenario with its gradient profile scaled to a peak of ``peak_sin``."""
@@ -172,6 +200,23 @@ SCENARIOS: dict[str, Scenario] = {
             duration_s=120.0, mass_kg=14_400.0, pedal=constant(0.0),
             grade=Profile((0.0, 30.0, 45.0, 75.0, 90.0), (0.0, 0.0, 0.1045, 0.1045, 0.0)),
             target_speed=Profile((0.0, 2.0, 22.0), (0.0, 0.0, 40.0))),
+        Scenario(
+            id="delivery-stop", title="Delivery stop: 22 t unloaded to 8 t (speed-following driver)",
+            description="flat road; 0→30 km/h, stop at 25 s, 20 s stop in which the load drops from 22 t to "
+                        "8 t (the TCU is not told), then 0→40 km/h",
+            duration_s=90.0, mass_kg=22_000.0, grade=constant(0.0), pedal=constant(0.0),
+            target_speed=Profile((0.0, 2.0, 14.0, 20.0, 27.0, 47.0, 61.0, 90.0),
+                                 (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 40.0, 40.0)),
+            load_changes=((37.0, 8_000.0),)),
+        Scenario(
+            id="pickup-stop", title="Pick-up stop: 8 t loaded to 22 t, then a 6° hill (speed-following driver)",
+            description="0→30 km/h, stop at 25 s, 20 s stop in which the load rises from 8 t to 22 t, then "
+                        "0→30 km/h and a 6° hill from 70 s (a load change and a hill the estimator must tell apart)",
+            duration_s=110.0, mass_kg=8_000.0, pedal=constant(0.0),
+            grade=Profile((0.0, 70.0, 80.0, 110.0), (0.0, 0.0, 0.1045, 0.1045)),
+            target_speed=Profile((0.0, 2.0, 14.0, 20.0, 27.0, 47.0, 59.0, 110.0),
+                                 (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 30.0, 30.0)),
+            load_changes=((37.0, 22_000.0),)),
     )
 }
 

@@ -20,6 +20,14 @@ class SensorParams(NamedTuple):
         Noise (σ) and quantisation of the motor torque signal on the network, Nm.
     torque_delay_s : float
         Network delay of the torque signal, s.
+    brake_gain_npbar : float
+        Nominal friction-brake force at the wheels per bar of brake pressure, N/bar: the
+        36,000 Nm of Table 1 at 10 bar and rw 0.512 m (7,031 N/bar). The TCU is calibrated with it.
+    brake_gain_error : float
+        Relative deviation of the real brake from that gain (lining friction, temperature): the
+        pressure signal reads ``F_brake / (gain·(1 + error))``. Default +5 %.
+    brake_pressure_noise_bar : float
+        Noise σ of the brake-pressure signal, bar.
     """
 
     speed_noise_kmh: float = 0.05
@@ -27,6 +35,9 @@ class SensorParams(NamedTuple):
     torque_noise_nm: float = 5.0
     torque_resolution_nm: float = 1.0
     torque_delay_s: float = 0.02
+    brake_gain_npbar: float = 36_000.0 / 0.512 / 10.0
+    brake_gain_error: float = 0.05
+    brake_pressure_noise_bar: float = 0.02
 
     def scaled(self, factor: float) -> SensorParams:
         """These sensors with ``factor`` times the noise (resolution and delay unchanged)."""
@@ -36,9 +47,14 @@ class SensorParams(NamedTuple):
 
 DEFAULT_SENSORS = SensorParams()
 NOISELESS = SensorParams(speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0,
-                         torque_resolution_nm=0.0, torque_delay_s=0.0)
+                         torque_resolution_nm=0.0, torque_delay_s=0.0, brake_gain_error=0.0,
+                         brake_pressure_noise_bar=0.0)
+
+
+NOISE_CHANNELS = 3  # speed, torque, brake pressure
 
 
 def noise_samples(seed: int, n_steps: int) -> np.ndarray:
-    """Standard-normal samples ``(2, n_steps)`` for speed and torque, reproducible from ``seed``."""
-    return np.random.default_rng(seed).standard_normal((2, n_steps))
+    """Standard-normal samples ``(3, n_steps)`` for speed, torque and brake pressure, reproducible
+    from ``seed`` (the speed and torque rows are those of earlier releases with two channels)."""
+    return np.random.default_rng(seed).standard_normal((NOISE_CHANNELS, n_steps))

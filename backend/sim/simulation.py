@@ -8,6 +8,7 @@ import numpy as np
 
 from backend.sim import kernel
 from backend.sim.driver import DEFAULT_DRIVER, DriverParams
+from backend.sim.estimation_metrics import METRIC_WINDOWS
 from backend.sim.motor import PAPER_MOTOR, MotorParams
 from backend.sim.result import SimulationResult, compute_metrics, detect_shifts
 from backend.sim.scenarios import Scenario, get_scenario
@@ -96,7 +97,7 @@ def simulate(
     follow = scn.target_speed is not None
     target = scn.target_speed.sample(t + drv.preview_s) if follow else np.zeros(1)
     kernel.run(veh, motor or PAPER_MOTOR, sens, cal, strategy == "adaptive", dt,
-               scn.grade.sample(t), scn.pedal.sample(t), scn.brake.sample(t),
+               scn.grade.sample(t), scn.mass_schedule_kg(t, mass), scn.pedal.sample(t), scn.brake.sample(t),
                noise_samples(seed, n), out, energy, follow, drv, target)
     trace = dict(zip(kernel.COLUMNS, out, strict=True))
     if follow:
@@ -113,7 +114,10 @@ def simulate(
         "noise": noise,
         "shifts": [s.as_dict() for s in shifts],
         "metrics": compute_metrics(trace, shifts, energy_j, dt),
+        "metric_windows": METRIC_WINDOWS,
     }
+    if scn.load_changes:
+        summary["load_changes"] = [{"t_s": t, "mass_kg": m} for t, m in scn.load_changes]
     if follow:
         err = trace["speed_kmh"] - trace["target_speed_kmh"]
         summary["metrics"]["speed_error_rms_kmh"] = round(float(np.sqrt(np.mean(err * err))), 4)

@@ -36,6 +36,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from backend.tcu.grade_estimator import sin_from_load
 from backend.tcu.lookup import bracket
 from backend.tcu.params import array, axis, scalar, value, values
 from calib_store.model import Dataset, Parameter
@@ -208,8 +209,35 @@ def adaptive_init(state, a):
     state[S_SINCE_SHIFT] = a.hold_after_shift_s
 
 
+OBSERVABLE_MASS_POINTS = 9
+
+
 @njit(cache=True, error_model="numpy")
-def offset_step(state, a, mass_kg, grade_sin, speed_kmh, in_gear, dt_s):
+def observable_offset_kmh(a, fnet_n, accel_mps2, rot_mass_kg, roll_coeff):
+    """Target offset while the mass is not yet known, from what is observable, km/h.
+
+    With the force ``fnet_n`` (N) and the acceleration ``accel_mps2`` the filter infers, every
+    mass ``m`` of the map's mass axis implies a road: ``(m + m_rot)·a = F − m·g·(f·cos α + sin α)``.
+    The true (mass, gradient) pair is one of them. The target is the *smallest* map offset over
+    those pairs (nine masses spread over the axis): the offset that every explanation of what the
+    TCU sees asks for. It is never more than the truth would ask for (no economy is given away on a
+    guess), and it is large when even the lightest explanation needs it — a truck that accelerates
+    this little under this force is heavy or climbing, or both. Once the mass is known the map is
+    read at the estimates themselves.
+    """
+    m_lo = a.mass_axis_kg[0]
+    m_hi = a.mass_axis_kg[a.mass_axis_kg.size - 1]
+    best = np.inf
+    for j in range(OBSERVABLE_MASS_POINTS):
+        m = m_lo + (m_hi - m_lo) * j / (OBSERVABLE_MASS_POINTS - 1)
+        w = (fnet_n - rot_mass_kg * accel_mps2) / m - accel_mps2
+        best = min(best, offset_kmh(a, m, sin_from_load(w, roll_coeff)))
+    return best
+
+
+@njit(cache=True, error_model="numpy")
+def offset_step(state, a, mass_kg, grade_sin, speed_kmh, in_gear, dt_s, mass_valid=True, grade_valid=True,
+                fnet_n=0.0, accel_mps2=0.0, rot_mass_kg=0.0, roll_coeff=0.0):
     """Applied shift-point offset this step, km/h (rate-limited, held around shifts).
 
     Parameters
@@ -225,17 +253,26 @@ def offset_step(state, a, mass_kg, grade_sin, speed_kmh, in_gear, dt_s):
         ``False`` while the AMT is shifting.
     dt_s : float
         Step, s.
+    mass_valid, grade_valid : bool
+        Whether the estimates are known. Mass and gradient known: the map at the estimates. Mass
+        known, gradient not (braking without a brake signal, the filter settling): the last target
+        holds. Mass not known: :func:`observable_offset_kmh` from ``fnet_n``, ``accel_mps2``,
+        ``rot_mass_kg`` and ``roll_coeff`` (the estimator's net force and inferred acceleration).
     """
-    if state[S_STARTED] == 0.0:
-        state[S_STARTED] = 1.0
-        state[S_MASS0] = mass_kg
-    if mass_kg != state[S_MASS0]:
+    state[S_STARTED] = 1.0
+    if mass_valid:
         state[S_MASS_MOVED] = 1.0
     if speed_kmh > a.enable_speed_kmh:
         state[S_DRIVEN] += dt_s
-    enabled = (state[S_DRIVEN] >= a.enable_delay_s and state[S_MASS_MOVED] > 0.0) or (
-        state[S_DRIVEN] >= a.enable_timeout_s)
-    target = offset_kmh(a, mass_kg, grade_sin) if enabled else 0.0
+    enabled = (state[S_DRIVEN] >= a.enable_delay_s and mass_valid) or (state[S_DRIVEN] >= a.enable_timeout_s)
+    if not enabled:
+        target = 0.0
+    elif mass_valid and grade_valid:
+        target = offset_kmh(a, mass_kg, grade_sin)
+    elif mass_valid:
+        target = state[S_TARGET]
+    else:
+        target = observable_offset_kmh(a, fnet_n, accel_mps2, rot_mass_kg, roll_coeff)
     state[S_TARGET] = target
     if not in_gear:
         state[S_SINCE_SHIFT] = 0.0
@@ -266,7 +303,9 @@ def apply_offset(a, offset, up12, up23, dn21, dn32, top_kmh):
 
 @njit(cache=True, error_model="numpy")
 def level(bounds, x):
-    """Level index 0/1/2 of ``x`` against two ascending bounds."""
+    """Level index 0/1/2 of ``x`` against two ascending bounds (NaN for an unknown ``x``)."""
+    if not np.isfinite(x):
+        return np.nan
     if x < bounds[0]:
         return 0
     if x < bounds[1]:

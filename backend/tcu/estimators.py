@@ -48,14 +48,18 @@ from backend.tcu.grade_estimator import (
 from backend.tcu.mass_estimator import (
     M_HELD,
     M_LAM,
+    M_MROT,
     M_R,
     M_REL,
+    M_VALID,
     MASS_STATE_SIZE,
     X_TH,
     X_W,
     X_WD,
     accel_std,
+    load_of,
     mass_init,
+    mass_of,
     mass_step,
 )
 from backend.tcu.measurement import (
@@ -74,10 +78,14 @@ GROUP_GRADE = "GradeEstimation"
 # ---- state layout: outputs first (the interface), then the aligned record, then sub-states ----
 E_MASS, E_GRADE_TABLE, E_GRADE_MODEL, E_GRADE = 0, 1, 2, 3
 E_MASS_CONVERGED, E_STEP, E_FORCE, E_ALIGNED_V, E_VALID, E_MOVING, E_GRADE_STD = 4, 5, 6, 7, 8, 9, 10
+# validity of the outputs (1: known; 0: not yet known — the value outputs are then NaN), the net
+# known force and the acceleration the filter infers (the observables the adaptive strategy uses
+# while the mass is not known), and whether the gradient is estimated through braking
+E_MASS_VALID, E_GRADE_VALID, E_FNET, E_ACC = 11, 12, 13, 14
 RING = 16  # ring-buffer length: torque delays up to (RING − 2)·dt
 _OFF_RING = 16
-_R_V, _R_GEAR, _R_PHASE, _R_BRAKE = (_OFF_RING + i * RING for i in range(4))
-_OFF_MASS = _OFF_RING + 4 * RING
+_R_V, _R_GEAR, _R_PHASE, _R_BRAKE, _R_PRESS = (_OFF_RING + i * RING for i in range(5))
+_OFF_MASS = _OFF_RING + 5 * RING
 _OFF_TAB = _OFF_MASS + MASS_STATE_SIZE
 EST_STATE_SIZE = _OFF_TAB + TABLE_STATE_SIZE
 
@@ -114,6 +122,18 @@ class EstimatorCalibration(NamedTuple):
     accel_filter_s: float
     table_filter_s: float
     grade_source: float
+    torque_delay_std_s: float
+    vff_filter_s: float
+    confirm_s: float
+    load_speed_ref_kmh: float
+    launch_distance_m: float
+    excite_accel_mps2: float
+    load_change_std_kg: float
+    excite_filter_s: float
+    excite_hold_s: float
+    brake_gain_npbar: float
+    brake_gain_std: float
+    brake_min_bar: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -123,12 +143,22 @@ class EstimatorCalibration(NamedTuple):
 
 # (name, field, default, unit, min, max, group, description)
 _SCALARS = [
-    ("MEST_LambdaMin", "lambda_min", 0.9995, "-", 0.5, 1.0, GROUP_MASS,
-     "smallest forgetting factor of the mass (Eq. 3), per 10 ms update"),
+    ("MEST_LambdaMin", "lambda_min", 0.9, "-", 0.5, 1.0, GROUP_MASS,
+     "smallest forgetting factor of the mass (Eq. 3), per 10 ms update, while the mass is to be "
+     "confirmed after a stop (loading happens at standstill)"),
     ("MEST_LambdaMax", "lambda_max", 1.0, "-", 0.5, 1.0, GROUP_MASS,
      "largest forgetting factor of the mass (Eq. 3), per 10 ms update"),
-    ("MEST_ErrorNorm", "error_norm", 16.0, "-", 1.0, 1e4, GROUP_MASS,
-     "VFF law: normalised innovation ν²/S at which the forgetting factor reaches its minimum"),
+    ("MEST_ErrorNorm", "error_norm", 6.0, "-", 2.5, 1e4, GROUP_MASS,
+     "VFF law: averaged normalised innovation ν²/S (about 1 when the model fits; nothing is forgotten "
+     "up to 2) at which the forgetting factor reaches its minimum"),
+    ("MEST_VffFilter_s", "vff_filter_s", 0.2, "s", 0.01, 10.0, GROUP_MASS,
+     "VFF law: time over which the normalised innovation is averaged"),
+    ("MEST_LoadChangeStd_kg", "load_change_std_kg", 3000.0, "kg", 0.0, 60000.0, GROUP_MASS,
+     "after a stop of MEST_Relearn_s the mass is taken as uncertain by this much (a load change); the "
+     "variable forgetting factor adds to it when the innovations show a larger change"),
+    ("MEST_Confirm_s", "confirm_s", 1.0, "s", 0.0, 60.0, GROUP_MASS,
+     "after a stop of MEST_Relearn_s the mass is unknown until the truck has driven this long with "
+     "innovations the noise explains and the (re-learnt) mass certain again"),
     ("MEST_InitMass_kg", "init_mass_kg", UNLOADED_MASS_KG, "kg", 1000.0, 60000.0, GROUP_MASS,
      "initial mass estimate (unloaded: until the mass is learnt, extra load shows as road load)"),
     ("MEST_InitStd_kg", "init_std_kg", 8000.0, "kg", 1.0, 60000.0, GROUP_MASS,
@@ -151,10 +181,28 @@ _SCALARS = [
      "time the relative std must stay below MEST_ConvStd"),
     ("MEST_HoldConverged", "hold_converged", 1.0, "-", 0.0, 1.0, GROUP_MASS,
      "1: hold the mass once converged; 0: keep updating"),
-    ("MEST_Relearn_s", "relearn_s", 60.0, "s", 1.0, 1e6, GROUP_MASS,
-     "a standstill this long (loading) re-opens a held estimate"),
+    ("MEST_Relearn_s", "relearn_s", 5.0, "s", 0.5, 1e6, GROUP_MASS,
+     "a standstill this long (long enough to load or unload) makes the mass to be confirmed at the "
+     "next launch"),
     ("MEST_TorqueDelay_s", "torque_delay_s", DEFAULT_SENSORS.torque_delay_s, "s", 0.0, 0.14, GROUP_MASS,
      "network delay of the torque signal (aligns torque with speed)"),
+    ("MEST_ExciteAccel_mps2", "excite_accel_mps2", 0.3, "m/s^2", 0.0, 10.0, GROUP_MASS,
+     "once published, the mass learns only from force changes faster than a road can mimic: the force "
+     "departing from its MEST_ExciteFilter_s low-pass by more than this acceleration; 0: always learns"),
+    ("MEST_ExciteFilter_s", "excite_filter_s", 0.5, "s", 0.01, 10.0, GROUP_MASS,
+     "time constant of that low-pass"),
+    ("MEST_ExciteHold_s", "excite_hold_s", 0.5, "s", 0.0, 10.0, GROUP_MASS,
+     "the mass goes on learning this long after such a force change (while the speed answers it)"),
+    ("MEST_TorqueDelayStd_s", "torque_delay_std_s", 0.01, "s", 0.0, 0.1, GROUP_MASS,
+     "uncertainty of that delay: a changing force is trusted less by its rate times this"),
+    ("MEST_BrakeGain_Npbar", "brake_gain_npbar", DEFAULT_SENSORS.brake_gain_npbar, "N/bar", 0.0, 1e6, GROUP_MASS,
+     "nominal brake force at the wheels per bar of the brake-pressure signal (36,000 Nm at 10 bar); "
+     "0: no brake signal (the estimate pauses while braking)"),
+    ("MEST_BrakeGainStd", "brake_gain_std", 0.1, "-", 0.0, 1.0, GROUP_MASS,
+     "relative uncertainty of that gain (lining friction): the mass is kept while braking, the road "
+     "load goes on with this much force uncertainty"),
+    ("MEST_BrakeMinPressure_bar", "brake_min_bar", 0.1, "bar", 0.0, 10.0, GROUP_MASS,
+     "a brake pressure above this means braking (the signal's noise stays below it when the brake is off)"),
     ("GEST_SpeedNoise_kmh", "speed_noise_kmh", DEFAULT_SENSORS.speed_noise_kmh, "km/h", 1e-4, 5.0, GROUP_GRADE,
      "estimator: speed sensor noise σ"),
     ("GEST_SpeedRes_kmh", "speed_res_kmh", DEFAULT_SENSORS.speed_resolution_kmh, "km/h", 0.0, 5.0, GROUP_GRADE,
@@ -165,6 +213,11 @@ _SCALARS = [
      "estimator: random walk of the gradient rate (lag vs noise of the model gradient)"),
     ("GEST_NoiseAdapt_s", "noise_adapt_s", 1.0, "s", 0.0, 1e4, GROUP_GRADE,
      "time over which the speed noise is learnt from the innovations (the calibrated noise is the floor); 0: off"),
+    ("GEST_LoadSpeedRef_kmh", "load_speed_ref_kmh", 36.0, "km/h", 0.0, 200.0, GROUP_GRADE,
+     "until the mass is known, the road-load rate's uncertainty scales with speed up to this one (the "
+     "gradient is a function of position: a slow truck cannot see it change); 0: off"),
+    ("GEST_LaunchDistance_m", "launch_distance_m", 2.0, "m", 0.0, 1000.0, GROUP_GRADE,
+     "... within this distance after a standstill only; beyond it the road load may change in time"),
     ("GEST_LoadJerkPublished", "load_jerk_published", 0.006, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
      "GEST_LoadJerk once the mass is published: the road load may then follow hills faster"),
     ("GEST_MinSpeed_kmh", "grade_min_speed_kmh", 0.5, "km/h", 0.0, 50.0, GROUP_GRADE,
@@ -210,14 +263,14 @@ def physical_tables(m0_kg: float = UNLOADED_MASS_KG,
 # paper-default calibration and pasted here. Regenerate after changing the estimator.
 _AUTOCAL_COMP = (
     (0.00000, -0.14397, -0.27278, -0.36646, -0.45774, -0.52468, -0.58684, -0.63345, -0.66312),
-    (-0.00066, 0.00722, 0.01274, 0.01558, 0.01938, 0.02215, 0.02495, 0.02682, 0.02810),
-    (-0.00098, 0.15935, 0.29828, 0.40076, 0.49912, 0.56993, 0.63483, 0.68682, 0.71933),
-    (-0.00229, 0.31381, 0.59084, 0.78371, 0.97953, 1.11773, 1.24402, 1.34788, 1.41016),
-    (-0.00198, 0.61503, 1.16476, 1.55204, 1.93952, 2.21150, 2.46572, 2.66610, 2.79180),
-    (-0.00137, 0.90734, 1.71924, 2.31221, 2.88830, 3.29671, 3.69030, 3.98810, 4.17375),
-    (0.00000, 1.35603, 2.56933, 3.45342, 4.31306, 4.94282, 5.52703, 5.96969, 6.24595),
+    (0.00004, 0.00769, 0.01228, 0.01603, 0.01998, 0.02182, 0.02507, 0.02752, 0.02766),
+    (-0.00239, 0.16250, 0.29643, 0.40003, 0.49998, 0.57142, 0.63568, 0.68768, 0.72046),
+    (-0.00437, 0.31725, 0.59470, 0.78684, 0.97412, 1.12795, 1.24869, 1.34692, 1.41221),
+    (-0.00020, 0.60992, 1.15437, 1.55401, 1.93736, 2.21430, 2.47775, 2.66467, 2.79098),
+    (0.00000, 0.90603, 1.71669, 2.30700, 2.88081, 3.30024, 3.69369, 3.98704, 4.17117),
+    (0.00000, 1.35603, 2.56933, 3.45172, 4.31149, 4.94199, 5.52745, 5.96655, 6.24597),
 )
-_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05095, -0.00003, 0.05085, 0.10212, 0.15288, 0.20371, 0.35704)
+_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05090, -0.00008, 0.05092, 0.10196, 0.15289, 0.20392, 0.35704)
 
 
 
@@ -306,11 +359,27 @@ def _wheel_force(veh, torque_nm, gear):
 
 
 @njit(cache=True, error_model="numpy")
+def rotating_mass_kg(veh, gear, neutral):
+    """Equivalent mass of the rotating parts (kg) the TCU's model adds in ``gear``.
+
+    ``J_rotor·(ig·i0)²/rw² + J_wheels/rw²`` in gear; only the wheels' part while the gearbox is in
+    neutral (the rotor is decoupled).
+    """
+    rw2 = veh.wheel_radius_m * veh.wheel_radius_m
+    if neutral:
+        return veh.wheel_inertia_kgm2 / rw2
+    ratio = veh.gear_ratios[gear - 1] * veh.final_drive
+    return (veh.rotor_inertia_kgm2 * ratio * ratio + veh.wheel_inertia_kgm2) / rw2
+
+
+@njit(cache=True, error_model="numpy")
 def estimator_step(state, cal, veh, meas, dt_s):
     """One 10 ms update from the measurement record ``meas`` (a ``TcuMeasurement``).
 
     Results: ``state[E_MASS]`` (kg), ``state[E_GRADE_TABLE]``, ``state[E_GRADE_MODEL]``,
-    ``state[E_GRADE]`` (sin α) and ``state[E_MASS_CONVERGED]`` (0/1).
+    ``state[E_GRADE]`` (sin α; NaN while not known), ``state[E_MASS_VALID]`` and
+    ``state[E_GRADE_VALID]`` (1 when known), ``state[E_GRADE_STD]`` (sin α) and
+    ``state[E_MASS_CONVERGED]`` (0/1).
     """
     k = int(state[E_STEP])
     state[E_STEP] = k + 1
@@ -323,7 +392,13 @@ def estimator_step(state, cal, veh, meas, dt_s):
     state[_R_GEAR + i_now] = meas.gear
     state[_R_PHASE + i_now] = meas.shift_phase
     state[_R_BRAKE + i_now] = meas.brake_pct
+    state[_R_PRESS + i_now] = meas.brake_pressure_bar
     if k < d:
+        state[E_MASS_VALID] = 0.0
+        state[E_GRADE_VALID] = 0.0
+        state[E_GRADE_MODEL] = np.nan
+        state[E_GRADE_TABLE] = np.nan
+        state[E_GRADE] = np.nan
         return
     i0 = (k - d) % RING        # speed at the start of the interval the torque acted over
     i1 = (k - d + 1) % RING    # speed at its end
@@ -332,39 +407,66 @@ def estimator_step(state, cal, veh, meas, dt_s):
     gear = int(state[_R_GEAR + i0])    # the gear and phase reported when that interval began
     phase = int(state[_R_PHASE + i0])
     brake = max(state[_R_BRAKE + i0], state[_R_BRAKE + i1])
+    # the brake system's pressure signal read at a sample tells the brake force over the interval
+    # that ended there (NaN: no signal)
+    press = state[_R_PRESS + i1]
     neutral = phase == PH_DISENGAGE or phase == PH_SELECT or phase == PH_SYNC
     ft = 0.0 if neutral else _wheel_force(veh, meas.torque_nm, gear)
     fa = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2 * v0 * abs(v0)
     fnet = ft - fa
+    fnoise = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
+    # ---- braking: with a brake signal the brake force joins the known forces ----
+    braking = brake > 0.0 or (np.isfinite(press) and press > cal.brake_min_bar)
+    brake_known = braking and cal.brake_gain_npbar > 0.0 and np.isfinite(press)
+    if brake_known:
+        fb = cal.brake_gain_npbar * max(press, 0.0)
+        fnet -= fb if v0 >= 0.0 else -fb
+        fnoise = np.sqrt(fnoise * fnoise + (cal.brake_gain_std * fb) ** 2)
+    # ---- rotating masses: (m + m_rot)·a = F − m·w ----
+    ms = state[_OFF_MASS:_OFF_TAB]
+    m_rot = rotating_mass_kg(veh, max(gear, 1), neutral)
     state[E_FORCE] = ft
     state[E_ALIGNED_V] = v1
     v_kmh = 3.6 * min(v0, v1)
     moving = v_kmh > cal.min_speed_kmh
     standstill = 3.6 * max(v0, v1) < cal.min_speed_kmh
-    state[E_VALID] = 1.0 if (moving and brake <= 0.0) else 0.0
+    state[E_VALID] = 1.0 if (moving and not braking) else 0.0
     state[E_MOVING] = 1.0 if moving else 0.0
     # ---- mass and road load, jointly (VFF least squares with the road load as a state) ----
-    ms = state[_OFF_MASS:_OFF_TAB]
-    fnoise = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
-    m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, brake > 0.0, standstill, dt_s)
+    paused = braking and not brake_known
+    m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
+    mass_valid = ms[M_VALID] > 0.0
     state[E_MASS] = m
+    state[E_MASS_VALID] = 1.0 if mass_valid else 0.0
     state[E_MASS_CONVERGED] = ms[M_HELD]
+    state[E_FNET] = fnet
+    state[E_ACC] = ms[X_TH] * fnet - ms[X_W]
     # ---- gradient, model-based: the road load of the joint estimator, brought forward by the delay ----
-    hold = brake > 0.0 or v_kmh < cal.grade_min_speed_kmh
-    if not hold:
-        # the road load consistent with the *published* mass: Ft − Fa = m·(acc + w) is what the
-        # speed and force tell, so until the mass is published a wrong mass shows as extra (or less)
-        # road load — the product the shift decision depends on stays right
-        w_pub = w + (1.0 / m - ms[X_TH]) * fnet
+    slow = v_kmh < cal.grade_min_speed_kmh
+    if mass_valid and not paused and not slow:
         # given the published mass its uncertainty is that of the acceleration θ·F − w the filter
-        # infers (large only while the filter settles after starting to move)
+        # infers (large while the filter settles after starting to move, and while braking with
+        # an uncertain brake gain)
         sd_sin = accel_std(ms, fnet) / 9.81
         state[E_GRADE_STD] = sd_sin
         if sd_sin <= cal.grade_output_std:
-            # published only when certain enough; until then the last published value holds
-            state[E_GRADE_MODEL] = sin_from_load(w_pub + ms[X_WD] * d * dt_s, veh.roll_coeff)
-    # ---- gradient, paper's tables ----
-    state[E_GRADE_TABLE] = table_step(state[_OFF_TAB:EST_STATE_SIZE], cal, veh, v1, fnet, m, hold, dt_s)
+            per_mass = 1.0 / max(1.0 - ms[M_MROT] * ms[X_TH], 1e-6)  # (m + m_rot)/m
+            state[E_GRADE_MODEL] = sin_from_load(w + ms[X_WD] * per_mass * d * dt_s, veh.roll_coeff)
+            state[E_GRADE_VALID] = 1.0
+        else:
+            state[E_GRADE_VALID] = 0.0
+    elif not mass_valid or paused:
+        # not knowable: before the mass is known (w depends on 1/m), or while braking without a
+        # brake signal; at a standstill the last value holds (the road under the truck is the same)
+        state[E_GRADE_VALID] = 0.0
+        state[E_GRADE_STD] = np.inf
+    if state[E_GRADE_VALID] == 0.0:
+        state[E_GRADE_MODEL] = np.nan
+    # ---- gradient, paper's tables (they need the mass too) ----
+    # (held through a shift too: its rotating mass changes under the filters' lag)
+    hold = braking or slow or neutral
+    g_tab = table_step(state[_OFF_TAB:EST_STATE_SIZE], cal, veh, v1, ft - fa, m, hold, dt_s, m_rot)
+    state[E_GRADE_TABLE] = g_tab if mass_valid and not paused else np.nan
     state[E_GRADE] = state[E_GRADE_MODEL] if cal.grade_source >= 0.5 else state[E_GRADE_TABLE]
 
 
@@ -372,19 +474,19 @@ def estimator_step(state, cal, veh, meas, dt_s):
 LOG_SIGNALS = ("mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_converged",
                "acc0_mps2", "acc_mps2", "dacc_mps2", "dacc_comp_mps2", "valid", "moving",
                "mass_lambda", "mass_rel_std", "load_mps2", "mass_raw_kg", "grade_rate_ps", "grade_model_std_sin",
-               "speed_noise_est_kmh")
+               "speed_noise_est_kmh", "mass_est_valid", "grade_sin_est_valid")
 
 
 @njit(cache=True, error_model="numpy")
-def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, dt_s, out):
+def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, press, dt_s, out):
     state = np.zeros(EST_STATE_SIZE)
     estimator_init(state, cal, veh)
     ms0 = _OFF_MASS
     tb0 = _OFF_TAB
     for k in range(speed_kmh.size):
-        meas = TcuMeasurement(speed_kmh[k], torque_nm[k], gear[k], phase[k], pedal[k], brake[k])
+        meas = TcuMeasurement(speed_kmh[k], torque_nm[k], gear[k], phase[k], pedal[k], brake[k], press[k])
         estimator_step(state, cal, veh, meas, dt_s)
-        out[0, k] = state[E_MASS]
+        out[0, k] = state[E_MASS] if state[E_MASS_VALID] > 0.0 else np.nan
         out[1, k] = state[E_GRADE]
         out[2, k] = state[E_GRADE_TABLE]
         out[3, k] = state[E_GRADE_MODEL]
@@ -397,11 +499,13 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, dt_
         out[10, k] = state[E_MOVING]
         out[11, k] = state[ms0 + M_LAM]
         out[12, k] = state[ms0 + M_REL]
-        out[13, k] = state[ms0 + X_W]
-        out[14, k] = 1.0 / max(state[ms0 + X_TH], 1e-9)
+        out[13, k] = load_of(state[ms0:ms0 + MASS_STATE_SIZE])
+        out[14, k] = mass_of(state[ms0:ms0 + MASS_STATE_SIZE])
         out[15, k] = state[ms0 + X_WD] / 9.81
         out[16, k] = state[E_GRADE_STD]
         out[17, k] = 3.6 * np.sqrt(max(state[ms0 + M_R], 0.0))
+        out[18, k] = state[E_MASS_VALID]
+        out[19, k] = state[E_GRADE_VALID]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:
@@ -434,10 +538,11 @@ def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) ->
         raise ValueError(f"dt_s must be in (0, 0.1] s, got {dt_s}")
     out = np.empty((len(LOG_SIGNALS), len(log)))
     _estimate_log(cal, veh, log.speed_kmh, log.torque_nm, log.gear, log.shift_phase, log.pedal_pct,
-                  log.brake_pct, float(dt_s), out)
+                  log.brake_pct, log.brake_pressure_bar, float(dt_s), out)
     return dict(zip(LOG_SIGNALS, out, strict=True))
 
 
 __all__ = ["EST_STATE_SIZE", "E_MASS", "E_GRADE_TABLE", "E_GRADE_MODEL", "E_GRADE", "E_MASS_CONVERGED",
+           "E_MASS_VALID", "E_GRADE_VALID", "E_GRADE_STD", "E_FNET", "E_ACC", "rotating_mass_kg",
            "EstimatorCalibration", "parameters", "from_dataset", "estimator_init", "estimator_step",
            "estimate_log", "LOG_SIGNALS"]

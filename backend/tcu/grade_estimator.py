@@ -90,14 +90,17 @@ def table_init(s):
 
 
 @njit(cache=True, error_model="numpy")
-def table_step(s, cal, veh, v_mps, fnet_n, mass_kg, hold, dt_s):
+def table_step(s, cal, veh, v_mps, fnet_n, mass_kg, hold, dt_s, rot_mass_kg=0.0):
     """One step of the paper's table method on an aligned sample; returns sin α.
 
     ``fnet_n`` = tractive force − aerodynamic drag (N) over the interval ending at speed sample
     ``v_mps``; ``hold`` freezes the output (braking, standstill) for ``GEST_Settle_s`` beyond.
+    ``rot_mass_kg``: the rotating parts' equivalent mass in the engaged gear, which the unloaded
+    truck's acceleration ``acc0`` accounts for (Eq. 4 with δ·m0); ``Δa`` is then taken per unit of
+    the truck's mass, ``(acc0 − acc)·(m + m_rot)/m``, which makes the tables the same in every gear.
     """
     m0 = veh.mass_unloaded_kg
-    acc0 = (fnet_n - m0 * G * veh.roll_coeff) / m0
+    acc0 = (fnet_n - m0 * G * veh.roll_coeff) / (m0 + rot_mass_kg)
     a = dt_s / (cal.accel_filter_s + dt_s)
     if s[T_PRIMED] == 0.0:
         s[T_HV1] = v_mps
@@ -112,7 +115,9 @@ def table_step(s, cal, veh, v_mps, fnet_n, mass_kg, hold, dt_s):
     s[T_HA2] += a * (s[T_HA1] - s[T_HA2])
     acc = (s[T_HV2] - hv2_old) / dt_s
     acc0_f = s[T_HA2]
-    dacc = acc0_f - acc
+    # per unit of the truck's mass: with the rotating masses, (acc0 − acc)·(m + m_rot)/m
+    # = (acc0 + g·f)·(1 − m0/m) + g·(sin α + f·(cos α − 1)), the same in every gear
+    dacc = (acc0_f - acc) * (mass_kg + rot_mass_kg) / max(mass_kg, 1.0)
     comp = interp_map(mass_kg, acc0_f, cal.comp_mass_kg, cal.comp_acc0_mps2, cal.comp_dacc_mps2)
     dacc_c = dacc - comp
     s[T_ACC0] = acc0_f

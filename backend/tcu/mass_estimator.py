@@ -61,7 +61,13 @@ S_M = 34  # scratch: 4×4 product A·P (slots 34..49), then P[:, 0] and the gain
 S_P0 = 50
 S_K = 54
 M_R = 58  # adapted speed-noise variance (m/s)²
-MASS_STATE_SIZE = 59
+# re-confirmation after a stop (a load change is possible only at standstill)
+M_RECONF, M_CONFIRM_T, M_EPS_F, M_VALID, M_FPREV = 59, 60, 61, 62, 63
+M_MROT = 64  # the rotating mass the present parametrisation of θ and w is for (kg)
+M_DIST = 65  # distance driven since the last standstill, m
+M_FLP, M_EXCITE_T = 66, 67  # low-passed force (N); time left in which the mass may learn after excitation (s)
+MASS_STATE_SIZE = 68
+VFF_DEADBAND = 2.0  # averaged normalised innovation up to which nothing is forgotten
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -78,9 +84,66 @@ def accel_std(s, fnet_n):
 
 
 @njit(cache=True, error_model="numpy")
+def mass_of(s):
+    """The mass (kg) the filter state stands for: ``1/θ − m_rot``."""
+    return 1.0 / max(s[X_TH], 1e-12) - s[M_MROT]
+
+
+@njit(cache=True, error_model="numpy")
+def load_of(s):
+    """The road load per unit of the truck's mass, ``g·(f·cos α + sin α)`` (m/s²): ``w·(m + m_rot)/m``."""
+    m = mass_of(s)
+    return s[X_W] * (m + s[M_MROT]) / max(m, 1.0)
+
+
+@njit(cache=True, error_model="numpy")
+def mass_rel_std(s):
+    """Relative standard deviation of the mass: ``σ_θ/θ · (m + m_rot)/m``."""
+    m = mass_of(s)
+    return np.sqrt(max(_p(s, 1, 1), 0.0)) / s[X_TH] * (m + s[M_MROT]) / max(m, 1.0)
+
+
+@njit(cache=True, error_model="numpy")
+def reparametrise(s, rot_mass_kg):
+    """Carry θ = 1/(m + m_rot) and w over to another rotating mass (a gear change, neutral).
+
+    Eq. 1 with the rotating masses, ``(m + m_rot)·a = F − m·g·(f·cos α + sin α)``, is linear in
+    ``θ = 1/(m + m_rot)`` and ``w = m·g·(…)/(m + m_rot)`` (``a = θ·F − w``) for a fixed ``m_rot``. When
+    ``m_rot`` changes by Δ, with the mass and the road unchanged: ``θ' = θ/(1 + θ·Δ)``,
+    ``w' = w/(1 + θ·Δ)`` (and ``ẇ`` likewise); the covariance goes through the Jacobian.
+    """
+    d = rot_mass_kg - s[M_MROT]
+    if d == 0.0:
+        return
+    th = s[X_TH]
+    q = 1.0 + th * d
+    # Jacobian rows (v unchanged): θ' = [0, 1/q², 0, 0]; w' = [0, −wΔ/q², 1/q, 0]; ẇ' = [0, −ẇΔ/q², 0, 1/q]
+    j11 = 1.0 / (q * q)
+    j21 = -s[X_W] * d / (q * q)
+    j31 = -s[X_WD] * d / (q * q)
+    jd = 1.0 / q
+    # M = J·P (rows), then P = M·Jᵀ, in the scratch area
+    for c in range(4):
+        s[S_M + c] = _p(s, 0, c)
+        s[S_M + 4 + c] = j11 * _p(s, 1, c)
+        s[S_M + 8 + c] = j21 * _p(s, 1, c) + jd * _p(s, 2, c)
+        s[S_M + 12 + c] = j31 * _p(s, 1, c) + jd * _p(s, 3, c)
+    for r in range(4):
+        r0 = S_M + 4 * r
+        s[P0 + 4 * r + 0] = s[r0]
+        s[P0 + 4 * r + 1] = j11 * s[r0 + 1]
+        s[P0 + 4 * r + 2] = j21 * s[r0 + 1] + jd * s[r0 + 2]
+        s[P0 + 4 * r + 3] = j31 * s[r0 + 1] + jd * s[r0 + 3]
+    s[X_TH] = th / q
+    s[X_W] = s[X_W] / q
+    s[X_WD] = s[X_WD] / q
+    s[M_MROT] = rot_mass_kg
+
+
+@njit(cache=True, error_model="numpy")
 def _init_cov_theta(s, cal):
-    th = 1.0 / cal.init_mass_kg
-    sd = th * cal.init_std_kg / cal.init_mass_kg  # d(1/m) = dm/m²
+    th = s[X_TH]
+    sd = th * th * cal.init_std_kg  # dθ = θ²·dm
     for j in range(4):
         s[P0 + 4 * X_TH + j] = 0.0
         s[P0 + 4 * j + X_TH] = 0.0
@@ -91,22 +154,44 @@ def _init_cov_theta(s, cal):
 def _reset_motion_states(s, cal, v_mps, pause_s=1e9):
     """(Re)start the speed and road-load states after standstill or braking; θ keeps what it knows.
 
-    After a pause in motion of ``pause_s`` (braking while rolling) the road load keeps its value,
-    with an uncertainty grown at the initial gradient rate over the pause; after a standstill it
-    starts from the initial gradient uncertainty.
+    The road is a function of position: while the truck stands, its gradient does not change, so
+    after a standstill the road load keeps its value and its uncertainty (the first launch starts
+    from ``MEST_InitGradeStd_sin``); its rate restarts at 0 with an uncertainty that scales with
+    the speed (``ẇ = v·dw/dx``). After a pause in motion of ``pause_s`` while rolling (braking
+    without a brake signal) the road load keeps its value with an uncertainty grown at the initial
+    gradient rate over the pause.
     """
     s[X_V] = v_mps
     s[X_WD] = 0.0
     r = (cal.speed_noise_kmh / 3.6) ** 2
-    w_sd = 9.81 * min(cal.init_grade_std_sin, cal.init_grade_rate_sin * (pause_s + 0.5))
+    w_var = _p(s, 2, 2)
+    if pause_s < 1e8:
+        w_sd = 9.81 * min(cal.init_grade_std_sin, cal.init_grade_rate_sin * (pause_s + 0.5))
+        w_var = max(w_var, w_sd * w_sd)
     for i in range(4):
         for j in range(4):
             if i == X_TH and j == X_TH:
                 continue
             s[P0 + 4 * i + j] = 0.0
     s[P0 + 4 * X_V + X_V] = r
-    s[P0 + 4 * X_W + X_W] = w_sd * w_sd
-    s[P0 + 4 * X_WD + X_WD] = (9.81 * cal.init_grade_rate_sin) ** 2
+    s[P0 + 4 * X_W + X_W] = w_var
+    wd_sd = 9.81 * cal.init_grade_rate_sin * _speed_share(cal, v_mps)
+    s[P0 + 4 * X_WD + X_WD] = wd_sd * wd_sd
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _speed_share(cal, v_mps, dist_m=0.0):
+    """How much of the road-load rate's uncertainty a speed allows: ``min(1, v/v_ref)`` within the
+    first ``GEST_LaunchDistance_m`` after a standstill, 1 beyond.
+
+    The gradient is a function of position, so its rate in time is the speed times its slope
+    over distance: a truck that has barely moved cannot have seen the road change, and a change
+    of acceleration that follows the force there is the mass. Further on the road may change as it
+    will (and a scenario's gradient over time may change under a slow truck).
+    """
+    if cal.load_speed_ref_kmh <= 0.0 or dist_m > cal.launch_distance_m:
+        return 1.0
+    return min(abs(v_mps) * 3.6 / cal.load_speed_ref_kmh, 1.0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -116,6 +201,8 @@ def mass_init(s, cal, roll_coeff):
     s[X_TH] = 1.0 / cal.init_mass_kg
     s[X_W] = 9.81 * roll_coeff
     _init_cov_theta(s, cal)
+    w_sd = 9.81 * cal.init_grade_std_sin
+    s[P0 + 4 * X_W + X_W] = w_sd * w_sd
     _reset_motion_states(s, cal, 0.0)
     s[M_WAS_STILL] = 1.0
     s[M_MASS] = cal.init_mass_kg
@@ -124,7 +211,8 @@ def mass_init(s, cal, roll_coeff):
 
 
 @njit(cache=True, error_model="numpy")
-def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standstill, dt_s):
+def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standstill, dt_s, freeze_mass=False,
+              rot_mass_kg=0.0, drive_n=np.nan):
     """One update over the aligned interval ``[v0, v1]`` driven by the net force ``fnet_n``.
 
     Parameters
@@ -135,27 +223,45 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
     v0_mps, v1_mps : float
         Measured speed at the start and the end of the interval, m/s.
     fnet_n : float
-        Tractive force minus aerodynamic drag over the interval, N (no traction in neutral).
+        Net known force over the interval, N: traction (none in neutral) minus aerodynamic drag,
+        and minus the measured brake force.
     fnoise_n : float
-        Standard deviation of the tractive force from the torque-signal noise, N.
+        Standard deviation of that force (torque-signal noise, brake-gain uncertainty), N.
     moving, braking, standstill : bool
-        Enable conditions of the interval.
+        Enable conditions of the interval. ``braking``: the brake force is not known (no brake
+        signal); with a brake signal the caller passes ``False`` and the brake force in ``fnet_n``.
     dt_s : float
         Step, s.
+    freeze_mass : bool
+        Keep θ (the road load is still estimated): braking with a brake signal whose gain is
+        uncertain.
+    rot_mass_kg : float
+        Equivalent mass of the rotating parts in the engaged gear: the filter runs on
+        ``θ = 1/(m + m_rot)`` and ``w = m·g·(f·cos α + sin α)/(m + m_rot)``, in which Eq. 1 is linear
+        (:func:`reparametrise` carries them over when ``m_rot`` changes).
+    drive_n : float
+        The driveline's part of ``fnet_n`` (traction minus drag, no brake), N: its changes are the
+        excitation that teaches the mass (default ``fnet_n``). A brake release is none: the brake's
+        gain is uncertain.
 
     Returns
     -------
     mass_kg, load_mps2 : float
-        Published mass estimate and the estimated road load per unit mass ``w``.
+        Last published mass estimate (see ``s[M_VALID]`` for whether it is known now) and the
+        estimated road load per unit mass ``w``.
     """
     s[M_CLOCK] += dt_s
     if standstill:
         s[M_STILL_T] += dt_s
-        if s[M_STILL_T] >= cal.relearn_s and s[M_HELD] > 0.0:
+        if s[M_STILL_T] >= cal.relearn_s and s[M_RECONF] == 0.0 and (s[M_HELD] > 0.0 or s[M_PUBLISHED] > 0.0):
+            # long enough to load or unload: the mass is to be confirmed at the next launch, by the
+            # variable forgetting factor (innovations that a changed mass explains forget θ fast)
             s[M_HELD] = 0.0
             s[M_BELOW_T] = 0.0
-            s[M_FMAX] = 0.0
-            _init_cov_theta(s, cal)
+            s[M_RECONF] = 1.0
+            s[M_CONFIRM_T] = 0.0
+            s[M_EPS_F] = 1.0
+            s[M_VALID] = 0.0
     else:
         s[M_STILL_T] = 0.0
     if braking or not moving:
@@ -166,41 +272,82 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
         if not moving:
             s[M_WAS_STILL] = 1.0
         s[M_ACTIVE] = 0.0
-        return s[M_MASS], s[X_W]
+        return s[M_MASS], load_of(s)
     if s[M_ACTIVE] == 0.0:
+        if s[M_WAS_STILL] > 0.0:
+            s[M_DIST] = 0.0
+            if s[M_RECONF] > 0.0:
+                # a load change is possible: the mass is as uncertain as a load change
+                # (MEST_LoadChangeStd_kg), the road load as certain as it was (the same place)
+                th = s[X_TH]
+                sd_th = th * th * cal.load_change_std_kg
+                if sd_th * sd_th > _p(s, 1, 1):
+                    for j in range(4):
+                        s[P0 + 4 * X_TH + j] = 0.0
+                        s[P0 + 4 * j + X_TH] = 0.0
+                    s[P0 + 4 * X_TH + X_TH] = sd_th * sd_th
         _reset_motion_states(s, cal, v0_mps, 1e9 if s[M_WAS_STILL] > 0.0 else s[M_PAUSE_T])
         s[M_ACTIVE] = 1.0
+        s[M_FPREV] = fnet_n
+        s[M_FLP] = fnet_n if not np.isfinite(drive_n) else drive_n
     held = s[M_HELD] > 0.0
-    # ---- variable forgetting of θ (Eq. 3), from the last normalised innovation ----
+    reconf = s[M_RECONF] > 0.0
+    # excitation: a change of force faster than a road can mimic (shift, tip-in). Once the mass is
+    # published it learns only within MEST_ExciteHold_s of such a change: a hill (a slow change of
+    # the road load) then cannot pull the mass, however the pedal moves with it
+    f_ex = fnet_n if not np.isfinite(drive_n) else drive_n
+    b_lp = min(dt_s / max(cal.excite_filter_s, dt_s), 1.0)
+    s[M_FLP] += b_lp * (f_ex - s[M_FLP])
+    if s[X_TH] * abs(f_ex - s[M_FLP]) > cal.excite_accel_mps2 and not freeze_mass:
+        s[M_EXCITE_T] = cal.excite_hold_s
+    else:
+        s[M_EXCITE_T] = max(s[M_EXCITE_T] - dt_s, 0.0)
+    # within the launch distance the road cannot have changed, so every change of force teaches the
+    # mass; beyond it only changes faster than a road (reconfirmation after a stop: always)
+    in_launch = s[M_DIST] <= cal.launch_distance_m and cal.load_speed_ref_kmh > 0.0
+    gated = cal.excite_accel_mps2 > 0.0 and not reconf and not in_launch and s[M_EXCITE_T] <= 0.0
+    # ---- variable forgetting of θ (Eq. 3) while the mass is to be confirmed after a stop ----
+    # the normalised innovation ε = ν²/S, averaged over MEST_VffFilter_s, is about 1 when the model
+    # fits (below VFF_DEADBAND nearly always); beyond that λ falls towards MEST_LambdaMin,
+    # reaching it at ε = MEST_ErrorNorm
     lam = cal.lambda_max
-    if not held:
-        lam = cal.lambda_max - (cal.lambda_max - cal.lambda_min) * min(s[M_NU] / cal.error_norm, 1.0)
+    if reconf:
+        excess = min(max((s[M_EPS_F] - VFF_DEADBAND) / max(cal.error_norm - VFF_DEADBAND, 1e-6), 0.0), 1.0)
+        lam = cal.lambda_max - (cal.lambda_max - cal.lambda_min) * excess
         if lam < 1.0:
-            f = 1.0 / np.sqrt(lam)
-            for j in range(4):
-                s[P0 + 4 * X_TH + j] *= f
-                s[P0 + 4 * j + X_TH] *= f
+            # forgetting of θ alone (process noise on θ): what the filter knows of the road load
+            # (the truck stood where it stopped) is kept, so a changed load is not taken for a hill
+            s[P0 + 4 * X_TH + X_TH] /= lam
     s[M_LAM] = lam
     # ---- predict: x⁺ = A·x, A = I + dt·(u·e0e1ᵀ − e0e2ᵀ + e2e3ᵀ) ----
+    reparametrise(s, rot_mass_kg)
     u = fnet_n
     a01 = dt_s * u
+    a02 = dt_s
     s[X_V] += dt_s * (s[X_TH] * u - s[X_W])
     s[X_W] += dt_s * s[X_WD]
     for j in range(4):  # M = A·P (scratch, no allocation in the 10 ms loop)
-        s[S_M + j] = _p(s, 0, j) + a01 * _p(s, 1, j) - dt_s * _p(s, 2, j)
+        s[S_M + j] = _p(s, 0, j) + a01 * _p(s, 1, j) - a02 * _p(s, 2, j)
         s[S_M + 4 + j] = _p(s, 1, j)
         s[S_M + 8 + j] = _p(s, 2, j) + dt_s * _p(s, 3, j)
         s[S_M + 12 + j] = _p(s, 3, j)
     for i in range(4):  # P = M·Aᵀ + Q
         r0 = S_M + 4 * i
-        s[P0 + 4 * i + 0] = s[r0] + a01 * s[r0 + 1] - dt_s * s[r0 + 2]
+        s[P0 + 4 * i + 0] = s[r0] + a01 * s[r0 + 1] - a02 * s[r0 + 2]
         s[P0 + 4 * i + 1] = s[r0 + 1]
         s[P0 + 4 * i + 2] = s[r0 + 2] + dt_s * s[r0 + 3]
         s[P0 + 4 * i + 3] = s[r0 + 3]
-    q_v = dt_s * s[X_TH] * fnoise_n
+    # force uncertainty: signal noise, and the unknown part of the network delay, which misplaces
+    # a changing force in time by about MEST_TorqueDelayStd_s
+    df = (u - s[M_FPREV]) / dt_s * cal.torque_delay_std_s
+    s[M_FPREV] = u
+    q_v = dt_s * s[X_TH] * np.sqrt(fnoise_n * fnoise_n + df * df)
     s[P0 + 0] += q_v * q_v + 1e-10
-    jerk = cal.load_jerk_published if s[M_PUBLISHED] > 0.0 else cal.load_jerk
-    s[P0 + 15] += (9.81 * jerk) ** 2 * dt_s
+    published = s[M_PUBLISHED] > 0.0 and not reconf
+    jerk = cal.load_jerk_published if published else cal.load_jerk
+    s[M_DIST] += dt_s * abs(v1_mps)
+    share = 1.0 if published else _speed_share(cal, v1_mps, s[M_DIST])
+    s[P0 + 15] += (9.81 * jerk) ** 2 * dt_s * share * share * share
     # ---- update with the speed at the end of the interval ----
     r_nom = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
     r = r_nom
@@ -218,12 +365,14 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
         beta = min(dt_s / cal.noise_adapt_s, 1.0)
         s[M_R] = min(max(r + beta * (nu * nu - s[S_P0] - r), r_nom), 100.0 * r_nom)
     s[M_NU] = nu * nu / sv
+    b_eps = min(dt_s / max(cal.vff_filter_s, dt_s), 1.0)
+    s[M_EPS_F] += b_eps * (s[M_NU] - s[M_EPS_F])
     for i in range(4):
         s[S_K + i] = s[S_P0 + i] / sv
-    if held:
+    if held or freeze_mass or gated:
         s[S_K + X_TH] = 0.0
     th_new = s[X_TH] + s[S_K + X_TH] * nu
-    if th_new < 1.0 / cal.mass_max_kg * 0.5 or th_new > 2.0 / cal.mass_min_kg:
+    if th_new < 0.5 / (cal.mass_max_kg + s[M_MROT]) or th_new > 2.0 / (cal.mass_min_kg + s[M_MROT]):
         s[S_K + X_TH] = 0.0  # an outlier that would leave the physical range: θ keeps its value
     for i in range(4):
         s[i] += s[S_K + i] * nu
@@ -234,10 +383,10 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
             s[P0 + 4 * i + j] += -ki * s[S_P0 + j] - pi * s[S_K + j] + ki * s[S_K + j] * sv
     # ---- convergence, hold and output ----
     th = s[X_TH]
-    rel = np.sqrt(max(_p(s, 1, 1), 0.0)) / th
+    rel = mass_rel_std(s)
     s[M_REL] = rel
-    if not held:
-        if rel < cal.conv_std:
+    if not held and not freeze_mass:
+        if rel < cal.conv_std and not reconf:
             s[M_BELOW_T] += dt_s
             if s[M_BELOW_T] >= cal.conv_window_s and cal.hold_converged > 0.5:
                 s[M_HELD] = 1.0
@@ -252,8 +401,20 @@ def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standst
             thr = min(thr, cal.output_grade_std * 9.81 / max(th * s[M_FMAX], 0.1))
         # ... and together with the first model gradient: the road load given the mass is as certain
         # as GEST_OutputStd_sin asks (std of the inferred acceleration θ·F − w)
-        if rel < thr and accel_std(s, u) <= 9.81 * cal.grade_output_std:
+        certain = rel < thr and accel_std(s, u) <= 9.81 * cal.grade_output_std
+        if reconf:
+            # confirmed after a stop: driven MEST_Confirm_s on end with the innovations what the noise
+            # explains (no forgetting) and the (possibly re-learnt) mass certain again
+            if s[M_EPS_F] > VFF_DEADBAND or not certain:
+                s[M_CONFIRM_T] = 0.0
+            else:
+                s[M_CONFIRM_T] += dt_s
+            if s[M_CONFIRM_T] >= cal.confirm_s:
+                s[M_RECONF] = 0.0
+                s[M_PUBLISHED] = 1.0
+        elif certain:
             s[M_PUBLISHED] = 1.0
-        if s[M_PUBLISHED] > 0.0:
-            s[M_MASS] = min(max(1.0 / th, cal.mass_min_kg), cal.mass_max_kg)
-    return s[M_MASS], s[X_W]
+        if s[M_PUBLISHED] > 0.0 and s[M_RECONF] == 0.0 and not freeze_mass:
+            s[M_MASS] = min(max(mass_of(s), cal.mass_min_kg), cal.mass_max_kg)
+            s[M_VALID] = 1.0
+    return s[M_MASS], load_of(s)

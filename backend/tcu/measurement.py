@@ -32,6 +32,8 @@ class TcuMeasurement(NamedTuple):
         Accelerator pedal, %.
     brake_pct : float
         Brake pedal, %.
+    brake_pressure_bar : float
+        Brake pressure as the brake system puts it on the vehicle network, bar (NaN: no signal).
     """
 
     speed_kmh: float
@@ -40,6 +42,7 @@ class TcuMeasurement(NamedTuple):
     shift_phase: int
     pedal_pct: float
     brake_pct: float
+    brake_pressure_bar: float = np.nan
 
 
 class MeasurementLog(NamedTuple):
@@ -51,6 +54,7 @@ class MeasurementLog(NamedTuple):
     shift_phase: np.ndarray
     pedal_pct: np.ndarray
     brake_pct: np.ndarray
+    brake_pressure_bar: np.ndarray
 
     def __len__(self) -> int:  # number of steps
         return int(self.speed_kmh.size)
@@ -58,11 +62,15 @@ class MeasurementLog(NamedTuple):
     def record(self, k: int) -> TcuMeasurement:
         """Step ``k`` as a :class:`TcuMeasurement`."""
         return TcuMeasurement(float(self.speed_kmh[k]), float(self.torque_nm[k]), int(self.gear[k]),
-                              int(self.shift_phase[k]), float(self.pedal_pct[k]), float(self.brake_pct[k]))
+                              int(self.shift_phase[k]), float(self.pedal_pct[k]), float(self.brake_pct[k]),
+                              float(self.brake_pressure_bar[k]))
 
 
-def measurement_log(speed_kmh, torque_nm, gear, shift_phase, pedal_pct, brake_pct) -> MeasurementLog:
+def measurement_log(speed_kmh, torque_nm, gear, shift_phase, pedal_pct, brake_pct,
+                    brake_pressure_bar=None) -> MeasurementLog:
     """A validated :class:`MeasurementLog` from array-likes of equal length.
+
+    ``brake_pressure_bar`` may be omitted (a log without the brake signal: NaN throughout).
 
     Raises
     ------
@@ -76,6 +84,9 @@ def measurement_log(speed_kmh, torque_nm, gear, shift_phase, pedal_pct, brake_pc
         "shift_phase": np.ascontiguousarray(np.round(np.asarray(shift_phase, dtype=np.float64)), dtype=np.int64),
         "pedal_pct": np.ascontiguousarray(pedal_pct, dtype=np.float64),
         "brake_pct": np.ascontiguousarray(brake_pct, dtype=np.float64),
+        "brake_pressure_bar": np.ascontiguousarray(
+            np.full(np.shape(speed_kmh), np.nan) if brake_pressure_bar is None else brake_pressure_bar,
+            dtype=np.float64),
     }
     n = arrs["speed_kmh"].size
     for name, a in arrs.items():
@@ -102,4 +113,4 @@ def measurements_from_trace(trace: dict[str, np.ndarray]) -> MeasurementLog:
     prev = np.concatenate(([PH_IN_GEAR], phase[:-1]))
     phase_seen = np.where((phase == PH_TORQUE_DOWN) & (prev == PH_IN_GEAR), PH_IN_GEAR, phase)
     return measurement_log(trace["speed_meas_kmh"], trace["torque_meas_nm"], gear_seen, phase_seen,
-                           trace["pedal_pct"], trace["brake_pct"])
+                           trace["pedal_pct"], trace["brake_pct"], trace.get("brake_pressure_bar"))

@@ -31,6 +31,8 @@ class VehicleModel(NamedTuple):
     frontal_area_m2: float
     air_density_kgpm3: float
     motor_max_speed_rpm: float
+    rotor_inertia_kgm2: float
+    wheel_inertia_kgm2: float
 
 
 _v, _m = PAPER_VEHICLE, PAPER_MOTOR
@@ -45,6 +47,10 @@ _SCALARS = [
     ("VEH_AirDensity_kgpm3", "air_density_kgpm3", _v.air_density_kgpm3, "kg/m^3", 0.8, 1.5, "air density ρ"),
     ("VEH_MotorMaxSpeed_rpm", "motor_max_speed_rpm", _m.max_speed_rpm, "rpm", 1000.0, 30000.0,
      "motor maximum speed (upshift points are kept below each gear's limit)"),
+    ("VEH_RotorInertia_kgm2", "rotor_inertia_kgm2", _m.inertia_kgm2, "kg*m^2", 0.0, 10.0,
+     "motor rotor inertia: δ·m = m + J_rotor·(ig·i0)²/rw² + J_wheels/rw² in gear"),
+    ("VEH_WheelInertia_kgm2", "wheel_inertia_kgm2", _v.wheel_inertia_kgm2, "kg*m^2", 0.0, 1000.0,
+     "inertia of wheels, tyres, hubs, drums and axle shafts at the wheel speed (in gear and in neutral)"),
 ]
 
 

@@ -64,9 +64,13 @@ def test_trace_columns_of_the_adaptive_strategy(hill_runs):
                                atol=1e-9)
     # levels follow the estimates and the documented bounds
     mb = np.asarray(cal.parameters["LVL_MassBounds_kg"].values)
-    np.testing.assert_array_equal(tr["mass_level"], np.searchsorted(mb, tr["mass_est_kg"], side="right"))
+    known = np.isfinite(tr["mass_est_kg"])
+    np.testing.assert_array_equal(tr["mass_level"][known], np.searchsorted(mb, tr["mass_est_kg"][known], side="right"))
+    assert np.all(np.isnan(tr["mass_level"][~known]))  # not yet known: no level either
     gb = np.asarray(cal.parameters["LVL_GradeBounds_sin"].values)
-    np.testing.assert_array_equal(tr["grade_level"], np.searchsorted(gb, tr["grade_sin_est"], side="right"))
+    gk = np.isfinite(tr["grade_sin_est"])
+    np.testing.assert_array_equal(tr["grade_level"][gk], np.searchsorted(gb, tr["grade_sin_est"][gk], side="right"))
+    assert np.all(np.isnan(tr["grade_level"][~gk]))
     # the baseline carries no offset
     assert np.all(hill_runs["baseline"].trace["shift_offset_kmh"] == 0.0)
 
@@ -129,11 +133,13 @@ def test_an_edited_rule_changes_the_map_and_the_run(hill_runs):
     ds = paper_default_dataset()
     default = hill_runs["adaptive"]
     tr = default.trace
-    # the rule that drives this run most (by firing strength over the climb, 5–35 s)
+    # the rule that drives this run most (by firing strength over the climb, 5–35 s, at the truck's
+    # true mass and gradient: the mass is known only from the 1→2 shift on, and until then the
+    # offset is the map's smallest over the states the observables allow, the truth among them)
     on = (tr["t_s"] > 5.0) & (tr["t_s"] < 35.0)
     fz = ds.fuzzy
-    mu_m = fuzzy._memberships(fz.mass, tr["mass_est_kg"][on])
-    mu_g = fuzzy._memberships(fz.grade, tr["grade_sin_est"][on])
+    mu_m = fuzzy._memberships(fz.mass, tr["mass_kg"][on])
+    mu_g = fuzzy._memberships(fz.grade, tr["grade_sin"][on])
     strength = np.array([[np.minimum(mu_g[i], mu_m[j]).sum() for j in range(3)] for i in range(3)])
     i, j = np.unravel_index(np.argmax(strength), strength.shape)
     assert fz.rules[i][j] != "VS"
@@ -144,8 +150,13 @@ def test_an_edited_rule_changes_the_map_and_the_run(hill_runs):
     old_map = ds.parameters[fuzzy.OFFSET_MAP]
     new_map = edited.parameters[fuzzy.OFFSET_MAP]
     m_peak, g_peak = fz.mass.sets[j].b, fz.grade.sets[i].b
-    old_value = old_map.values[old_map.y.index(g_peak)][old_map.x.index(m_peak)]
-    new_value = new_map.values[new_map.y.index(g_peak)][new_map.x.index(m_peak)]  # (its grid may be finer)
+    def at(p, x, y):  # the map's value at a grid point (its grid may be finer after the edit)
+        ix, iy = int(np.argmin(np.abs(np.asarray(p.x) - x))), int(np.argmin(np.abs(np.asarray(p.y) - y)))
+        assert p.x[ix] == pytest.approx(x, abs=1e-9) and p.y[iy] == pytest.approx(y, abs=1e-9)
+        return p.values[iy][ix]
+
+    old_value = at(old_map, m_peak, g_peak)
+    new_value = at(new_map, m_peak, g_peak)
     old_centre = next(s.b for s in fz.offset.sets if s.name == fz.rules[i][j])
     assert old_value - new_value == pytest.approx(old_centre, abs=1e-6)
     # and the run: the shift points move and the shifts change
@@ -172,9 +183,9 @@ def test_offset_rate_limits_and_enable_delay():
     # standing: no offset, whatever the estimates say
     for _ in range(300):
         assert adaptive.offset_step(st, a, 14400.0, 0.2, 0.0, True, dt) == 0.0
-    # driving, but the mass estimate still holds its initial value: no offset either
+    # driving, but the mass is not yet known (before the timeout): no offset either
     for _ in range(200):
-        assert adaptive.offset_step(st, a, 14400.0, 0.2, 5.0, True, dt) == 0.0
+        assert adaptive.offset_step(st, a, np.nan, np.nan, 5.0, True, dt, False, False) == 0.0
     # the estimate moves: the offset rises at 4 km/h/s at most
     out = [adaptive.offset_step(st, a, 22000.0, 0.2, 5.0, True, dt) for _ in range(500)]
     assert np.max(np.diff(out)) <= 4.0 * dt + 1e-12
@@ -184,13 +195,35 @@ def test_offset_rate_limits_and_enable_delay():
     assert glitch[-1] == pytest.approx(16.0 - 0.6, abs=0.03)
 
 
-def test_offset_enabled_after_the_timeout_even_if_the_mass_estimate_never_moves():
+def test_offset_enabled_after_the_timeout_from_the_observables_while_the_mass_is_unknown():
+    """Mass not known after ADP_EnableTimeout_s: the target is the smallest map offset over the (mass,
+    gradient) pairs the force and acceleration allow (what every explanation asks for)."""
     a = _cal(enable_speed_kmh=2.0, enable_delay_s=1.0, enable_timeout_s=6.0, rise_kmhps=1e6)
     st = np.zeros(adaptive.ADP_STATE_SIZE)
     adaptive.adaptive_init(st, a)
-    out = [adaptive.offset_step(st, a, 14400.0, 0.2, 5.0, True, 0.01) for _ in range(700)]
+    f_n, acc, m_rot, f = 40_000.0, 0.2, 4531.0, 0.0041
+    out = [adaptive.offset_step(st, a, np.nan, np.nan, 5.0, True, 0.01, False, False, f_n, acc, m_rot, f)
+           for _ in range(700)]
     first = int(np.argmax(np.asarray(out) > 0.0))
-    assert 598 <= first <= 601 and out[-1] == pytest.approx(adaptive.offset_kmh(a, 14400.0, 0.2))
+    assert 598 <= first <= 601
+    # what each candidate mass implies: (m + m_rot)·a = F − m·g·(f·cos α + sin α)
+    from backend.tcu.grade_estimator import sin_from_load
+
+    masses = np.linspace(a.mass_axis_kg[0], a.mass_axis_kg[-1], adaptive.OBSERVABLE_MASS_POINTS)
+    offsets = [adaptive.offset_kmh(a, m, sin_from_load((f_n - m_rot * acc) / m - acc, f)) for m in masses]
+    assert out[-1] == pytest.approx(min(offsets))
+    # 40 kN and 0.2 m/s²: at 22 t that is a 9.4 % slope, at 6.8 t a 56 % one: every explanation is heavy
+    # or steep, so even the smallest offset is well above the unloaded truck's on the flat
+    assert out[-1] > adaptive.offset_kmh(a, 6800.0, 0.0) + 2.0
+    # a light truck accelerating briskly under the same force: the flat, light explanation wins
+    st2 = np.zeros(adaptive.ADP_STATE_SIZE)
+    adaptive.adaptive_init(st2, a)
+    out3 = [adaptive.offset_step(st2, a, np.nan, np.nan, 5.0, True, 0.01, False, False, f_n, 3.5, m_rot, f)
+            for _ in range(700)]
+    assert out3[-1] == pytest.approx(adaptive.offset_kmh(a, 6800.0, 0.0), abs=0.3)
+    # once the mass is known the map is read at the estimates
+    out2 = [adaptive.offset_step(st, a, 6800.0, 0.0, 5.0, True, 0.01, True, True) for _ in range(2000)]
+    assert out2[-1] == pytest.approx(adaptive.offset_kmh(a, 6800.0, 0.0), abs=1e-6)
 
 
 def test_offset_is_held_during_and_after_a_shift():

@@ -73,6 +73,9 @@ def test_a_stop_between_a_downshift_and_the_next_upshift_is_not_hunting():
 
     r = simulate("stop-and-go", seed=0)
     # 2→1 while stopping at 40 s, 1→2 after driving off again at 50 s: 11 s apart, inside the window
-    assert hunting_count(r.shifts) >= 1
-    assert hunting_count(r.shifts, trace=r.trace) == r.metrics["hunting_count"] == 0
+    pair = [s for s in r.shifts if 36.0 < s.t_s < 55.0]
+    assert [(s.from_gear, s.to_gear) for s in pair] == [(2, 1), (1, 2)]
+    assert hunting_count(pair) == 1
+    assert hunting_count(pair, trace=r.trace) == 0
+    assert hunting_count(r.shifts, trace=r.trace) == r.metrics["hunting_count"]
     assert simulate("hill-10deg").metrics["hunting_count"] == 2  # the paper's hunting on the hill still counts

@@ -90,9 +90,12 @@ def test_a_braking_phase_does_not_disturb_the_mass_estimate():
     after = tr["mass_est_kg"][-1]
     assert abs(before - 12000.0) / 12000.0 < 0.04  # accuracy of this launch; the point is below
     assert abs(after - before) / 12000.0 < 0.01
-    # and the gradient estimate holds through the braking instead of reading the brake as a hill
+    # and the gradient goes on through the braking (brake-pressure signal) instead of reading the
+    # brake as a hill; what is published there is right
     sel = (t >= 15.5) & (t <= 20.0)
-    assert np.max(np.abs(tr["grade_sin_est_model"][sel])) < 0.03
+    pub = sel & (tr["grade_sin_est_valid"] > 0)
+    assert pub.sum() > 0.5 * sel.sum()
+    assert np.max(np.abs(tr["grade_sin_est_model"][pub])) < 0.015
 
 
 def test_mismatched_plant_errors_stay_bounded():
@@ -144,13 +147,18 @@ def test_measurement_log_validation_names_the_field():
         measurement_log([1.0, 2.0], [0.0], [1, 1], [0, 0], [0.0, 0.0], [0.0, 0.0])
 
 
-def test_model_gradient_after_the_estimator_declares_convergence_is_within_0_010():
-    """Once the estimator holds its mass, the model gradient stays within 0.010 sin α of the truth."""
+def test_published_model_gradient_is_within_0_010_from_the_first_published_sample():
+    """Whatever the estimator publishes (grade_sin_est_valid = 1) is within 0.010 sin α of the truth;
+    before that the trace says "not yet known" (NaN), never a number."""
     for mass in (6800.0, 10000.0, 14400.0):
-        m = simulate("estimator-hill", mass_kg=mass, seed=7).metrics
-        assert m["mass_converged_flag_s"] is not None and m["mass_converged_flag_s"] < 6.0
-        assert m["grade_error_model_max_after_flag_sin"] <= 0.010, (mass, m)
+        r = simulate("estimator-hill", mass_kg=mass, seed=7)
+        m, tr = r.metrics, r.trace
+        assert m["mass_valid_from_s"] is not None and m["mass_valid_from_s"] < 4.0
+        assert m["grade_error_published_max_sin"] <= 0.010, (mass, m)
         assert abs(m["mass_error_final_pct"]) < 1.5
+        unknown = tr["grade_sin_est_valid"] == 0
+        assert np.all(np.isnan(tr["grade_sin_est"][unknown])) and np.all(np.isfinite(tr["grade_sin_est"][~unknown]))
+        assert np.all(np.isnan(tr["mass_est_kg"][tr["mass_est_valid"] == 0]))
 
 
 @pytest.mark.parametrize("mass", [8000.0, 12000.0, 20000.0])
@@ -172,7 +180,8 @@ def test_hill_start_mass_and_gradient_are_published_together():
     for seed in (0, 1):
         r = simulate(scn, seed=seed)
         tr = r.trace
-        published = np.nonzero(tr["mass_est_kg"] != tr["mass_est_kg"][0])[0][0]
+        published = int(np.argmax(tr["mass_est_valid"] > 0))
+        assert tr["grade_sin_est_valid"][published] == 1 and np.all(tr["grade_sin_est_valid"][:published] == 0)
         assert abs(tr["grade_sin_est_model"][published] - s5) < 0.010
         assert r.metrics["mass_convergence_time_s"] <= 3.0
         assert r.metrics["grade_error_model_max_sin"] <= 0.010
@@ -182,9 +191,11 @@ def test_light_truck_mass_is_published_precise_enough_for_the_gradient():
     """A mass error δ tilts the model gradient by δ·a/g: at a light truck's 5–9 m/s² launch the mass is
     published only once it is within about 1 %, where the old 4 % output threshold let 2 % through."""
     errs = []
+    later = []
     for seed in range(4):
         tr = simulate("estimator-hill", mass_kg=10000.0, seed=seed).trace
-        published = np.nonzero(tr["mass_est_kg"] != tr["mass_est_kg"][0])[0][0]
+        published = int(np.argmax(tr["mass_est_valid"] > 0))
+        later.append(published)
         errs.append(abs(_mass_err(tr)[published]))
     assert max(errs) < 0.015, errs
     ds = paper_default_dataset()
@@ -192,9 +203,7 @@ def test_light_truck_mass_is_published_precise_enough_for_the_gradient():
     early = []
     for seed in range(4):
         tr = simulate("estimator-hill", mass_kg=10000.0, seed=seed, calibration=ds).trace
-        early.append(np.nonzero(tr["mass_est_kg"] != tr["mass_est_kg"][0])[0][0])
-    later = [np.nonzero(simulate("estimator-hill", mass_kg=10000.0, seed=s).trace["mass_est_kg"] != 6800.0)[0][0]
-             for s in range(4)]
+        early.append(int(np.argmax(tr["mass_est_valid"] > 0)))
     assert all(a < b for a, b in zip(early, later, strict=True))
 
 
