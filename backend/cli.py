@@ -54,6 +54,44 @@ def _parse_load_changes(items: list[str]) -> list[tuple[float, float]]:
     return out
 
 
+def _read_trace_csv(path: str) -> dict:
+    import numpy as np
+
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.shape[1] != len(header):
+        raise ValueError(f"{path}: {len(header)} header columns but {data.shape[1]} data columns")
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def _cmd_delay(args: argparse.Namespace) -> int:
+    from backend.tcu.delay_ident import identify_torque_delay
+    from backend.tcu.measurement import measurements_from_trace
+
+    try:
+        logs = []
+        for path in args.trace:
+            tr = _read_trace_csv(path)
+            missing = [c for c in ("speed_meas_kmh", "torque_meas_nm", "gear", "shift_phase", "pedal_pct", "brake_pct")
+                       if c not in tr]
+            if missing:
+                raise ValueError(f"{path}: missing columns {', '.join(missing)}")
+            logs.append(measurements_from_trace(tr))
+        res = identify_torque_delay(logs)
+    except (OSError, ValueError) as exc:
+        print(f"shiftcal delay: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(res.as_dict()))
+    else:
+        print(f"torque-signal delay: {res.delay_s * 1000:.0f} ms (calibrated: {res.calibrated_delay_s * 1000:.0f} ms)")
+        for d, c in res.cost_by_delay.items():
+            print(f"  {d * 1000:5.0f} ms  learnt speed noise² {c:.6f} (km/h)²{'  <-' if d == res.delay_s else ''}")
+        print("  set MEST_TorqueDelay_s to this value in the calibration")
+    return 0
+
+
 def _cmd_serve(args: argparse.Namespace) -> int:
     from backend.main import serve
 
@@ -83,6 +121,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--trace", metavar="FILE.csv", help="write the trace as CSV")
     s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     s.set_defaults(func=_cmd_simulate)
+
+    d = sub.add_parser("delay", help="identify the torque-signal network delay from recorded traces (CSV)")
+    d.add_argument("--trace", action="append", required=True, metavar="FILE.csv",
+                   help="a trace as 'shiftcal simulate --trace' writes it (repeatable; drives with launches and shifts)")
+    d.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    d.set_defaults(func=_cmd_delay)
 
     v = sub.add_parser("serve", help="start the dashboard and REST API")
     v.add_argument("--host", default="127.0.0.1")

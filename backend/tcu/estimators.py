@@ -193,7 +193,7 @@ _SCALARS = [
      "time constant of that low-pass"),
     ("MEST_ExciteHold_s", "excite_hold_s", 0.5, "s", 0.0, 10.0, GROUP_MASS,
      "the mass goes on learning this long after such a force change (while the speed answers it)"),
-    ("MEST_TorqueDelayStd_s", "torque_delay_std_s", 0.01, "s", 0.0, 0.1, GROUP_MASS,
+    ("MEST_TorqueDelayStd_s", "torque_delay_std_s", 0.02, "s", 0.0, 0.1, GROUP_MASS,
      "uncertainty of that delay: a changing force is trusted less by its rate times this"),
     ("MEST_BrakeGain_Npbar", "brake_gain_npbar", DEFAULT_SENSORS.brake_gain_npbar, "N/bar", 0.0, 1e6, GROUP_MASS,
      "nominal brake force at the wheels per bar of the brake-pressure signal (36,000 Nm at 10 bar); "

@@ -1,0 +1,163 @@
+"""Estimation on the drives trucks really do (issue 10): gentle and driver launches, braking, load
+changes at stops, an unknown torque delay, rotating masses. Noise on, several seeds."""
+
+import numpy as np
+import pytest
+
+from backend.sim import simulate
+from backend.sim.scenarios import Scenario, get_scenario
+from backend.sim.sensors import DEFAULT_SENSORS
+from backend.tcu.calibration import default_calibration
+from backend.tcu.delay_ident import identify_torque_delay
+from backend.tcu.estimators import rotating_mass_kg
+from backend.tcu.measurement import measurements_from_trace
+
+
+def _published(tr, col="grade_sin_est", flag="grade_sin_est_valid"):
+    return tr[flag] > 0.5, tr[col]
+
+
+def test_rotating_masses_per_gear_are_the_rotor_and_wheels_referred_to_the_wheel():
+    veh = default_calibration().vehicle
+    wheels = veh.wheel_inertia_kgm2 / veh.wheel_radius_m ** 2
+    rotor = [veh.rotor_inertia_kgm2 * (r * veh.final_drive) ** 2 / veh.wheel_radius_m ** 2 for r in veh.gear_ratios]
+    assert rotor == pytest.approx([4150.0, 1430.0, 250.0], rel=0.01)  # DOMAIN.md: ≈ 4,150 / 1,430 / 250 kg
+    for g in (1, 2, 3):
+        assert rotating_mass_kg(veh, g, False) == pytest.approx(rotor[g - 1] + wheels)
+        assert rotating_mass_kg(veh, g, True) == pytest.approx(wheels)  # neutral: the rotor is decoupled
+
+
+@pytest.mark.parametrize("mass", [6800.0, 14400.0, 22000.0])
+def test_hill_10deg_publishes_no_gradient_derived_from_a_wrong_mass(mass):
+    """The paper's hill with its gentle pedal: whatever is published is right, before it NaN."""
+    for seed in (0, 1):
+        r = simulate("hill-10deg", strategy="adaptive", mass_kg=mass, seed=seed)
+        tr, m = r.trace, r.metrics
+        known, g = _published(tr)
+        assert np.all(np.isnan(g[~known])) and np.all(np.isfinite(g[known]))
+        err = np.abs(g[known] - tr["grade_sin"][known])
+        assert err.max() <= 0.015, (mass, seed, err.max())
+        # the metric says the same as the plot: the largest error over what the trace shows
+        assert m["grade_error_published_max_sin"] == pytest.approx(err.max(), abs=1e-5)
+        # the mass is never published before the gradient can be, nor far off
+        mk = tr["mass_est_valid"] > 0.5
+        assert np.all(mk[known])
+        assert m["mass_error_published_max_pct"] <= 6.0, (mass, seed, m)
+    # experiment 2 keeps its outcome: 1st gear through the hill
+    if mass == 22000.0:
+        assert [(s.from_gear, s.to_gear) for s in r.shifts][0] == (1, 2) and r.shifts[0].t_s > 34.0
+        assert r.metrics["hunting_count"] == 0
+
+
+def test_gentle_pedal_launch_publishes_the_mass_by_the_first_shift_and_nothing_wrong_before():
+    """0→20 % pedal in 5 s on the flat: the first metres carry part of the mass, the first shift the
+    rest; the mass is known within 10 s, and what is published is right."""
+    times = []
+    for mass in (8000.0, 12500.0, 19000.0):
+        for seed in (0, 1):
+            scn = Scenario.custom(duration_s=30.0, mass_kg=mass, grade_t_s=(0.0,), grade_sin=(0.0,),
+                                  pedal_t_s=(0.0, 5.0, 12.0), pedal_pct=(0.0, 20.0, 80.0))
+            m = simulate(scn, seed=seed).metrics
+            assert m["mass_valid_from_s"] is not None and m["mass_valid_from_s"] <= 10.0, (mass, seed, m)
+            assert abs(m["mass_error_final_pct"]) <= 3.0
+            assert m["mass_error_published_max_pct"] <= 5.0
+            assert m["grade_error_published_max_sin"] <= 0.012, (mass, seed, m)
+            times.append(m["mass_valid_from_s"])
+    assert np.median(times) <= 9.0, times
+
+
+def test_braking_keeps_estimating_the_gradient_from_the_brake_pressure():
+    """−3° with brake dabs: the gradient goes on (brake-pressure signal, its gain 5 % off and known
+    to 10 %), and 2 s after each release it is within 0.015 sin α."""
+    g = float(np.sin(np.radians(-3.0)))
+    scn = Scenario.custom(duration_s=50.0, mass_kg=14400.0, grade_t_s=(0, 12, 16), grade_sin=(0, 0, g),
+                          pedal_t_s=(0, 1, 12, 13), pedal_pct=(0, 60, 60, 0),
+                          brake_t_s=(0, 20, 20.3, 22, 22.3, 30, 30.3, 31, 31.3, 40, 40.3, 43, 43.3),
+                          brake_pct=(0, 0, 12, 12, 0, 0, 20, 20, 0, 0, 8, 8, 0))
+    for seed in (0, 1, 2):
+        tr = simulate(scn, seed=seed).trace
+        t = tr["t_s"]
+        e = np.abs(tr["grade_sin_est"] - tr["grade_sin"])
+        braking = tr["brake_pct"] > 0
+        assert np.mean(tr["grade_sin_est_valid"][braking] > 0) > 0.9  # estimated through the braking
+        for release in (22.3, 31.3, 43.3):
+            sel = (t >= release + 2.0) & (t <= release + 6.0)
+            assert np.nanmax(e[sel]) <= 0.015, (seed, release, np.nanmax(e[sel]))
+        assert np.nanmax(e[tr["grade_sin_est_valid"] > 0]) <= 0.02
+    # without a brake signal the gradient is marked not known while braking, never frozen as known
+    ds_cal = default_calibration()
+    cal = ds_cal._replace(estimator=ds_cal.estimator._replace(brake_gain_npbar=0.0))
+    tr = simulate(scn, seed=0, calibration=cal).trace
+    b = tr["brake_pct"] > 0
+    settled = b & np.roll(b, 3)  # the estimator works 20 ms behind (the torque's network delay)
+    assert np.all(tr["grade_sin_est_valid"][settled] == 0)
+
+
+def test_a_load_change_at_a_stop_is_relearnt_and_not_taken_for_a_hill():
+    for scn_id, before, after in (("delivery-stop", 22000.0, 8000.0), ("pickup-stop", 8000.0, 22000.0)):
+        scn = get_scenario(scn_id)
+        (t_change, m_new), = scn.load_changes
+        assert m_new == after
+        for seed in (0, 1, 2):
+            r = simulate(scn_id, seed=seed)
+            tr, m = r.trace, r.metrics
+            t = tr["t_s"]
+            assert np.all(tr["mass_kg"][t < t_change] == before) and np.all(tr["mass_kg"][t >= t_change] == after)
+            # during the stop the mass is not known (a load change is possible)
+            assert np.all(tr["mass_est_valid"][(t > t_change) & (t < t_change + 5.0)] == 0)
+            relearn = m["mass_relearn_s"][0]
+            assert relearn is not None and relearn <= 30.0, (scn_id, seed, m)
+            # what is published after the relaunch is the new load, within 8 %; the gradient on the
+            # flat stays the flat (the load change is not read as a hill)
+            launch = t_change + 10.0
+            sel = (t > launch) & (t < 68.0) & (tr["mass_est_valid"] > 0)
+            assert np.max(np.abs(tr["mass_est_kg"][sel] - after) / after) <= 0.08
+            gsel = (t > launch) & (t < 68.0) & (tr["grade_sin_est_valid"] > 0)
+            assert np.max(np.abs(tr["grade_sin_est"][gsel])) <= 0.015, (scn_id, seed)
+    # ... nor a hill for a load change: pickup-stop climbs 6° from 70 s with the mass unchanged
+    tr = simulate("pickup-stop", seed=0).trace
+    t = tr["t_s"]
+    m_before_hill = tr["mass_est_kg"][int(69.0 / 0.01)]
+    on_hill = (t > 80.0) & (tr["mass_est_valid"] > 0)
+    assert np.max(np.abs(tr["mass_est_kg"][on_hill] - m_before_hill)) / m_before_hill < 0.01
+
+
+def test_the_forgetting_factor_acts_only_on_a_changed_load():
+    """λ falls below 1 at the relaunch after the delivery (22 → 8 t: the innovations show the change
+    beyond the relaunch prior), and stays 1 after stops without a change."""
+    from backend.tcu.estimators import estimate_log
+
+    for seed in (0, 1, 2):
+        changed = estimate_log(measurements_from_trace(simulate("delivery-stop", seed=seed).trace))
+        assert changed["mass_lambda"].min() < 0.995
+        same = estimate_log(measurements_from_trace(simulate("stop-and-go", seed=seed).trace))
+        assert same["mass_lambda"].min() == 1.0
+
+
+def test_ten_ms_more_torque_delay_than_calibrated_keeps_the_model_gradient_within_0_010():
+    sens = DEFAULT_SENSORS._replace(torque_delay_s=0.03)  # calibrated: 0.02 s
+    for scn_id, mass in (("estimator-hill", 6800.0), ("estimator-hill", 14400.0), ("estimator-flat", 22000.0)):
+        for seed in (0, 1):
+            m = simulate(scn_id, mass_kg=mass, seed=seed, sensors=sens).metrics
+            assert m["grade_error_published_max_sin"] <= 0.010, (scn_id, mass, seed, m)
+
+
+def test_the_torque_delay_is_identified_from_recorded_drives():
+    for true_s in (0.03, 0.05):
+        sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
+        logs = [measurements_from_trace(simulate(sc, mass_kg=m, seed=s, sensors=sens).trace)
+                for sc, m, s in (("estimator-hill", 14400.0, 5), ("estimator-flat", 22000.0, 6))]
+        res = identify_torque_delay(logs)
+        assert res.delay_s == pytest.approx(true_s, abs=1e-9), res.as_dict()
+        assert res.parameter().values == pytest.approx(true_s)
+    with pytest.raises(ValueError, match="logs"):
+        identify_torque_delay([])
+
+
+def test_every_estimation_metric_names_its_window():
+    r = simulate("hill-10deg", strategy="adaptive")
+    windows = r.summary["metric_windows"]
+    est_keys = [k for k in r.metrics if k.startswith(("mass_", "grade_error", "grade_valid"))]
+    missing = [k for k in est_keys if k not in windows and k not in ("mass_error_max_kg", "mass_error_final_kg",
+                                                                      "mass_converged_flag_s")]
+    assert not missing, missing
