@@ -1,13 +1,13 @@
-"""Accuracy of the mass and gradient estimators (issue 3, Figs. 6–8) against the plant truth.
+"""Accuracy of the mass and gradient estimators per class of launch and drive (issues 3 and 10).
 
-Gradient errors count from the first time the mass estimate stays within ±2 % (``mod_max``,
-``tab_max``) and, for the model gradient, also from the estimator's own convergence flag (``modflag``).
+For every class × mass × seed it prints: the time from moving to a lasting ±2 % mass (``t2%``), when
+the mass is first published (``pub_s``), the final mass error, the largest published mass error,
+the published gradient's largest and RMS error (what the trace shows: NaN, "not yet known", is not
+counted), the largest published gradient error before the mass had converged to ±2 % (``pre``), the
+share of the moving time with a published gradient, and for load changes the re-learning time.
+Then a summary per class, and the simulator's warm run time against a bare kernel reference.
 
-Prints one row per case × seed × condition (sensor noise ×1, ×2, and model mismatch: plant rolling
-resistance ×1.2 and driveline efficiency −0.02 against the TCU's nominal calibration), then a
-summary per condition, and the simulator's warm run time.
-
-    python bench/estimator_accuracy.py [--seeds N]
+    python bench/estimator_accuracy.py [--seeds N] [--quick]
 """
 
 from __future__ import annotations
@@ -18,125 +18,137 @@ import time
 import numpy as np
 
 from backend.sim import simulate
-from backend.sim.scenarios import get_scenario
+from backend.sim.scenarios import Scenario
 from backend.sim.sensors import DEFAULT_SENSORS
 from backend.sim.vehicle import PAPER_VEHICLE
 
 MISMATCH_VEHICLE = PAPER_VEHICLE._replace(roll_coeff=PAPER_VEHICLE.roll_coeff * 1.2,
                                           driveline_eff=PAPER_VEHICLE.driveline_eff - 0.02)
-CASES = [
-    ("estimator-hill", 6800.0, None),
-    ("estimator-hill", 14400.0, None),
-    ("estimator-flat", 22000.0, None),
-    ("estimator-hill", 10000.0, None),
-    ("estimator-hill", 18000.0, None),
-    ("estimator-hill", 22000.0, 0.12),
-    ("hill-10deg", 22000.0, None),
-]
-CONDITIONS = {
-    "noise x1": {},
-    "noise x2": {"sensors": DEFAULT_SENSORS.scaled(2.0)},
-    "mismatch": {"vehicle": MISMATCH_VEHICLE},
+SIN3 = float(np.sin(np.radians(-3.0)))
+
+
+def _gentle(m):
+    return Scenario.custom(duration_s=30.0, mass_kg=m, grade_t_s=(0.0,), grade_sin=(0.0,),
+                           pedal_t_s=(0.0, 5.0, 12.0), pedal_pct=(0.0, 20.0, 80.0), id="gentle-flat")
+
+
+def _braking(m):
+    return Scenario.custom(duration_s=50.0, mass_kg=m, grade_t_s=(0, 12, 16), grade_sin=(0, 0, SIN3),
+                           pedal_t_s=(0, 1, 12, 13), pedal_pct=(0, 60, 60, 0),
+                           brake_t_s=(0, 20, 20.3, 22, 22.3, 30, 30.3, 31, 31.3, 40, 40.3, 43, 43.3),
+                           brake_pct=(0, 0, 12, 12, 0, 0, 20, 20, 0, 0, 8, 8, 0), id="brake-dabs-3deg")
+
+
+def _pedal_change(m):
+    """Cruise, then tip-in / back-out of the pedal on the flat (changes of force while driving)."""
+    return Scenario.custom(duration_s=60.0, mass_kg=m, grade_t_s=(0.0,), grade_sin=(0.0,),
+                           pedal_t_s=(0, 3, 20, 20.5, 30, 30.5, 40, 40.5), pedal_pct=(0, 25, 25, 70, 70, 20, 20, 60),
+                           id="pedal-changes")
+
+
+CLASSES = {
+    "paper estimator cases (Figs. 6-8)": [("estimator-hill", 6800.0, {}), ("estimator-hill", 14400.0, {}),
+                                          ("estimator-flat", 22000.0, {})],
+    "hill-10deg, gentle pedal (Fig. 14)": [("hill-10deg", m, {"strategy": "adaptive"}) for m in (6800.0, 14400.0, 22000.0)],
+    "gentle pedal launch, flat": [(_gentle, m, {}) for m in (8000.0, 12500.0, 19000.0)],
+    "pedal changes while cruising": [(_pedal_change, m, {}) for m in (8000.0, 14400.0, 22000.0)],
+    "driver launch: stop-and-go": [("stop-and-go", m, {}) for m in (6800.0, 14400.0, 22000.0)],
+    "driver launch: hill held at 40 km/h": [("hill-40kmh", m, {}) for m in (6800.0, 14400.0, 22000.0)],
+    "braking on -3 deg with brake dabs": [(_braking, m, {}) for m in (8000.0, 14400.0, 22000.0)],
+    "load change at a stop (delivery 22->8 t, pick-up 8->22 t)": [("delivery-stop", None, {}),
+                                                                  ("pickup-stop", None, {})],
+    "torque delay 30 ms (calibrated 20 ms), paper cases": [
+        (s, m, {"sensors": DEFAULT_SENSORS._replace(torque_delay_s=0.03)})
+        for s, m in (("estimator-hill", 6800.0), ("estimator-hill", 14400.0), ("estimator-flat", 22000.0))],
+    "noise x2, paper cases": [(s, m, {"sensors": DEFAULT_SENSORS.scaled(2.0)})
+                              for s, m in (("estimator-hill", 6800.0), ("estimator-hill", 14400.0),
+                                           ("estimator-flat", 22000.0))],
+    "model mismatch (f x1.2, eta -0.02), paper cases": [(s, m, {"vehicle": MISMATCH_VEHICLE})
+                                                         for s, m in (("estimator-hill", 6800.0),
+                                                                      ("estimator-hill", 14400.0),
+                                                                      ("estimator-flat", 22000.0))],
 }
 
 
 def _f(x, fmt):
-    return "   -  " if x is None else format(x, fmt)
+    return "    -  " if x is None else format(x, fmt)
 
 
-WIDE_MASSES_KG = (6800.0, 7500.0, 8500.0, 10000.0, 12000.0, 14400.0, 16000.0, 18000.0, 20000.0, 22000.0)
-#: hill shapes beyond the paper's (grade breakpoints, s → sin α), full-pedal launch as in Fig. 5
-WIDE_SHAPES = {
-    "10deg in 10 s": ((0, 6, 16, 30, 40, 60), (0, 0, np.sin(np.radians(10)), np.sin(np.radians(10)), 0, 0)),
-    "10deg in 7.5 s": ((0, 6, 13.5, 30, 37.5, 60), (0, 0, np.sin(np.radians(10)), np.sin(np.radians(10)), 0, 0)),
-    "10deg in 5 s": ((0, 5, 10, 30, 35, 60), (0, 0, np.sin(np.radians(10)), np.sin(np.radians(10)), 0, 0)),
-    "start on 5deg, 10deg": ((0, 10, 20, 40, 60), (np.sin(np.radians(5)), np.sin(np.radians(5)),
-                                                   np.sin(np.radians(10)), np.sin(np.radians(10)), 0)),
-    "rolling +6/-4/+8deg": ((0, 4, 10, 16, 22, 28, 34, 60),
-                            tuple(np.sin(np.radians(d)) for d in (0, 0, 6, 6, -4, -4, 8, 8))),
-}
+def _pre_convergence_error(tr, conv_s):
+    """Largest published gradient error before the mass converged to ±2 % (None: nothing published)."""
+    t = tr["t_s"]
+    sel = tr["grade_sin_est_valid"] > 0
+    if conv_s is not None:
+        sel &= t < conv_s
+    if not sel.any():
+        return None
+    return float(np.max(np.abs(tr["grade_sin_est"][sel] - tr["grade_sin"][sel])))
 
 
-def _row(ms: list[dict]) -> str:
-    conv = np.array([m["mass_convergence_time_s"] if m["mass_convergence_time_s"] is not None else np.inf
-                     for m in ms])
-    gm = np.array([m["grade_error_model_max_sin"] for m in ms if m["grade_error_model_max_sin"] is not None])
-    gt = np.array([m["grade_error_table_max_sin"] for m in ms if m["grade_error_table_max_sin"] is not None])
-    rms = max((m["grade_error_model_rms_sin"] or 0.0) for m in ms)
-    return (f"runs {len(ms):3d}  mass ±2 % within 3 s {int(np.sum(conv <= 3.0)):3d}  median {np.median(conv):5.2f} s "
-            f"worst {np.max(conv):6.2f} s | model grad max {gm.max():.4f} (>0.010: {int(np.sum(gm > 0.010))}) "
-            f"rms ≤ {rms:.4f} | table max {gt.max():.4f}")
-
-
-def _wide(seeds: int) -> None:
-    """Cases the paper does not have: ten masses on both estimator scenarios, and other hill shapes."""
-    from backend.sim.scenarios import Scenario
-
-    print()
-    print("cases the paper does not have (noise x1; gradient errors from the mass convergence time)")
-    for scn_id in ("estimator-hill", "estimator-flat"):
-        ms = [simulate(scn_id, mass_kg=m, seed=s).summary["metrics"] for m in WIDE_MASSES_KG for s in range(seeds)]
-        print(f"  {scn_id:22s} 6.8–22 t ×{len(WIDE_MASSES_KG)}: {_row(ms)}")
-    for name, (t_s, g) in WIDE_SHAPES.items():
-        ms = []
-        for m in (8000.0, 14400.0, 22000.0):
-            scn = Scenario.custom(duration_s=60.0, mass_kg=m, grade_t_s=t_s, grade_sin=[float(x) for x in g],
-                                  pedal_t_s=(0.0, 1.0), pedal_pct=(0.0, 100.0), id="wide")
-            ms.extend(simulate(scn, seed=s).summary["metrics"] for s in range(seeds))
-        print(f"  {name:22s} 8/14.4/22 t : {_row(ms)}")
+def run_case(scn, mass, kw, seed):
+    scenario = scn(mass) if callable(scn) else scn
+    r = simulate(scenario, mass_kg=None if callable(scn) else mass, seed=seed, **kw)
+    m, tr = r.metrics, r.trace
+    return {
+        "t2": m["mass_time_to_2pct_after_moving_s"], "pub": m["mass_valid_from_s"],
+        "mfin": m["mass_error_final_pct"], "mpub": m["mass_error_published_max_pct"],
+        "gmax": m["grade_error_published_max_sin"], "grms": m["grade_error_published_rms_sin"],
+        "pre": _pre_convergence_error(tr, m["mass_convergence_time_s"]), "share": m["grade_valid_share"],
+        "relearn": (m.get("mass_relearn_s") or [None])[0], "label": r.summary["scenario"], "mass": r.summary["mass_kg"],
+    }
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
-    ap.add_argument("--no-wide", dest="wide", action="store_false",
-                    help="skip the cases the paper does not have (other masses, hill shapes)")
+    ap.add_argument("--quick", action="store_true", help="paper cases and hill-10deg only")
     args = ap.parse_args()
     simulate("estimator-hill")  # compile / load the kernel
-    hdr = (f"{'condition':9s} {'case':26s} {'seed':>4s} {'conv_s':>6s} {'flag_s':>6s} {'m_max%':>6s} "
-           f"{'m_fin%':>6s} {'mod_max':>7s} {'mod_rms':>7s} {'modflag':>7s} {'tab_max':>7s} {'tab_rms':>7s}")
-    print(hdr)
-    print("-" * len(hdr))
-    summary: dict[str, list[dict]] = {c: [] for c in CONDITIONS}
-    for cond, kw in CONDITIONS.items():
-        for scn_id, mass, peak in CASES:
-            scn = get_scenario(scn_id)
-            label = f"{scn_id}@{mass / 1000:.1f}t"
-            if peak is not None:
-                scn = scn.with_peak_grade(peak)
-                label += f" pk{peak:.2f}"
+    hdr = (f"{'case':24s} {'seed':>4s} {'t2%':>6s} {'pub_s':>6s} {'m_fin%':>6s} {'m_pub%':>6s} {'g_max':>7s} "
+           f"{'g_rms':>7s} {'pre':>7s} {'share':>5s} {'relearn':>7s}")
+    summaries = []
+    for cls, cases in CLASSES.items():
+        if args.quick and not cls.startswith(("paper", "hill-10deg")):
+            continue
+        print(f"\n## {cls}\n{hdr}")
+        rows = []
+        for scn, mass, kw in cases:
             for seed in range(args.seeds):
-                m = simulate(scn, mass_kg=mass, seed=seed, **kw).summary["metrics"]
-                summary[cond].append(m)
-                print(f"{cond:9s} {label:26s} {seed:4d} {_f(m['mass_convergence_time_s'], '6.2f')} "
-                      f"{_f(m['mass_converged_flag_s'], '6.2f')} {_f(m['mass_error_max_pct'], '6.2f')} "
-                      f"{_f(m['mass_error_final_pct'], '6.2f')} {_f(m['grade_error_model_max_sin'], '7.4f')} "
-                      f"{_f(m['grade_error_model_rms_sin'], '7.4f')} "
-                      f"{_f(m['grade_error_model_max_after_flag_sin'], '7.4f')} {_f(m['grade_error_table_max_sin'], '7.4f')} "
-                      f"{_f(m['grade_error_table_rms_sin'], '7.4f')}")
-    print()
-    print("summary per condition (over all cases and seeds)")
-    for cond, ms in summary.items():
-        conv = [m["mass_convergence_time_s"] for m in ms]
-        ok = [c for c in conv if c is not None]
-        fin = np.abs([m["mass_error_final_pct"] for m in ms])
-
-        def worst(key, ms=ms):
-            v = [m[key] for m in ms if m[key] is not None]
-            return max(v) if v else float("nan")
-
-        print(f"  {cond:9s} converged (±2 %) {len(ok)}/{len(conv)} runs, within 3 s {sum(c <= 3.0 for c in ok)}, "
-              f"median conv {np.median(ok) if ok else float('nan'):.2f} s; |final mass err| median {np.median(fin):.2f} % "
-              f"max {fin.max():.2f} %; model grad max {worst('grade_error_model_max_sin'):.4f} "
-              f"rms {worst('grade_error_model_rms_sin'):.4f} (max after the estimator's convergence flag "
-              f"{worst('grade_error_model_max_after_flag_sin'):.4f}); table grad max {worst('grade_error_table_max_sin'):.4f} "
-              f"rms {worst('grade_error_table_rms_sin'):.4f}")
-    if args.wide:
-        _wide(args.seeds)
+                row = run_case(scn, mass, kw, seed)
+                rows.append(row)
+                print(f"{row['label'][:16] + '@' + format(row['mass'] / 1000, '.1f') + 't':24s} {seed:4d} "
+                      f"{_f(row['t2'], '6.2f')} {_f(row['pub'], '6.2f')} {_f(row['mfin'], '6.2f')} "
+                      f"{_f(row['mpub'], '6.2f')} {_f(row['gmax'], '7.4f')} {_f(row['grms'], '7.4f')} "
+                      f"{_f(row['pre'], '7.4f')} {_f(row['share'], '5.2f')} {_f(row['relearn'], '7.2f')}")
+        summaries.append((cls, rows))
+    print("\nsummary per class: runs | mass ±2 % reached (median / worst s after moving) | published mass error max | "
+          "published gradient max / rms | worst published before convergence")
+    for cls, rows in summaries:
+        t2 = [r["t2"] for r in rows if r["t2"] is not None]
+        gm = [r["gmax"] for r in rows if r["gmax"] is not None]
+        gr = [r["grms"] for r in rows if r["grms"] is not None]
+        mp = [r["mpub"] for r in rows if r["mpub"] is not None]
+        pre = [r["pre"] for r in rows if r["pre"] is not None]
+        rl = [r["relearn"] for r in rows if r["relearn"] is not None]
+        print(f"  {cls}: {len(rows)} runs | {len(t2)}/{len(rows)} "
+              f"({np.median(t2) if t2 else float('nan'):.2f} / {max(t2) if t2 else float('nan'):.2f} s) | "
+              f"{max(mp) if mp else float('nan'):.2f} % | {max(gm) if gm else float('nan'):.4f} / "
+              f"{max(gr) if gr else float('nan'):.4f} | {max(pre) if pre else float('nan'):.4f}"
+              + (f" | relearn {min(rl):.2f}-{max(rl):.2f} s ({len(rl)}/{len(rows)})" if rl or "load" in cls else ""))
+    # speed: a 60 s run against the same run without the estimators' work being visible (reference:
+    # the baseline strategy, same kernel) — the ratio is what carries across machines
+    for strategy in ("baseline", "adaptive"):
+        simulate("hill-10deg", strategy=strategy)
     t0 = time.perf_counter()
     for _ in range(20):
-        simulate("estimator-hill", mass_kg=14400.0)
-    print(f"\nwarm simulate('estimator-hill') 60 s / 6,000 steps: {(time.perf_counter() - t0) / 20 * 1000:.1f} ms")
+        simulate("hill-10deg", strategy="baseline")
+    t_base = (time.perf_counter() - t0) / 20
+    t0 = time.perf_counter()
+    for _ in range(20):
+        simulate("hill-10deg", strategy="adaptive")
+    t_adp = (time.perf_counter() - t0) / 20
+    print(f"\nwarm 60 s / 6,000-step run: baseline {t_base * 1000:.1f} ms, adaptive {t_adp * 1000:.1f} ms "
+          f"(ratio {t_adp / t_base:.2f}; target ≤ 20 ms)")
     return 0
 
 
