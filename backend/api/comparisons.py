@@ -18,7 +18,8 @@ router = APIRouter(prefix="/comparisons", tags=["comparisons"])
 
 DEFAULT_COLUMNS = [
     "speed_kmh", "target_speed_kmh", "gear", "target_gear", "pedal_pct", "brake_pct", "motor_torque_nm", "motor_speed_rpm",
-    "grade_sin", "mass_kg", "mass_est_kg", "grade_sin_est", "shift_offset_kmh", "upshift_point_kmh", "lever_push_mm", "lever_select_mm",
+    "grade_sin", "mass_kg", "mass_est_kg", "grade_sin_est", "mass_est_valid", "grade_sin_est_valid", "grade_sin_est_std",
+    "shift_offset_kmh", "upshift_point_kmh", "lever_push_mm", "lever_select_mm",
 ]
 MAX_POINTS = 200_000
 
