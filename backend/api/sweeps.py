@@ -8,11 +8,11 @@ import json
 import time
 from typing import Annotated
 
-from fastapi import APIRouter, Body, HTTPException, Path, Request
+from fastapi import APIRouter, Body, HTTPException, Path, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 
-from backend.services.schemas import SweepCreated, SweepRequest, SweepStatus
+from backend.services.schemas import SweepCreated, SweepRequest, SweepStatus, SweepSummary
 from backend.services.sweeps import SweepQueueFull, sweep_view
 
 router = APIRouter(prefix="/sweeps", tags=["sweeps"])
@@ -46,6 +46,19 @@ def create_sweep(request: Request, body: Annotated[SweepRequest, Body(openapi_ex
     except SweepQueueFull as exc:
         raise HTTPException(503, str(exc), headers={"Retry-After": "5"}) from exc
     return {"id": job.id, "total": job.total}
+
+
+@router.get("", operation_id="list_sweeps", response_model=list[SweepSummary], summary="Past sweeps, newest first")
+def list_sweeps(request: Request, limit: Annotated[int, Query(ge=1, le=500)] = 50,
+                offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0):
+    """Every sweep with its calibration, exact version, scenario, grid and status (no cells: see
+    ``GET /api/sweeps/{id}``)."""
+    out = []
+    for job in request.app.state.sweeps.recent(limit=limit, offset=offset):
+        view = sweep_view(job)
+        view.pop("cells", None)
+        out.append(view)
+    return out
 
 
 def _get(request: Request, sweep_id: int):

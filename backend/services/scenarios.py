@@ -1,8 +1,9 @@
-"""Scenario lookup and construction for the API (built-in ids, inline custom scenarios, hill scaling)."""
+"""Scenario lookup and construction for the API (built-in ids, inline custom scenarios).
+
+Hill scaling for sweeps is ``backend.sim.hill_scaling.scaled_scenario`` (one definition for CLI and API).
+"""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from fastapi import HTTPException
@@ -42,24 +43,6 @@ def resolve(scenario: str | CustomScenario):
     if isinstance(scenario, CustomScenario):
         return build_custom(scenario)
     return get_builtin(scenario)
-
-
-def with_peak_grade(scenario, peak_grade_deg: float):
-    """The scenario with its gradient profile scaled so that its largest ``|sin α|`` is ``sin(peak)``.
-
-    Raises
-    ------
-    ValueError
-        If the scenario is flat (nothing to scale) and a non-zero peak is asked for.
-    """
-    grade = np.asarray(scenario.grade.values, dtype=float)
-    peak = float(np.max(np.abs(grade))) if grade.size else 0.0
-    target = math.sin(math.radians(peak_grade_deg))
-    if peak == 0.0:
-        if target == 0.0:
-            return scenario
-        raise ValueError(f"scenario {scenario.id!r} is flat: its hill cannot be scaled to {peak_grade_deg}°")
-    return scenario.with_peak_grade(target)
 
 
 def info(sc) -> dict:

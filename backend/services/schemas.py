@@ -13,6 +13,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
 
 # the simulator's own bounds of a scenario (one source)
+from backend.sim.hill_scaling import MAX_PEAK_GRADE_DEG
 from backend.sim.scenarios import (
     MASS_RANGE_KG,
     MAX_DT_S,
@@ -285,8 +286,10 @@ class SweepRequest(BaseModel):
     calibration: CalibrationName = "paper-default"
     version: int | None = Field(None, ge=1, le=2**31 - 1)
     masses_kg: list[MassKg] = Field(min_length=1, max_length=MAX_SWEEP_RUNS)
-    peak_grades_deg: list[Annotated[float, Field(ge=0.0, le=20.0, allow_inf_nan=False)]] = Field(
-        min_length=1, max_length=MAX_SWEEP_RUNS, description="peak of the hill, degrees (0–20)"
+    peak_grades_deg: list[Annotated[float, Field(ge=0.0, le=MAX_PEAK_GRADE_DEG, allow_inf_nan=False)]] = Field(
+        min_length=1, max_length=MAX_SWEEP_RUNS,
+        description=f"peak of the hill, degrees (0–{MAX_PEAK_GRADE_DEG:g}); the scenario's gradient profile is "
+                    "scaled to it (backend.sim.hill_scaling)"
     )
     strategies: list[Strategy] = Field(default=["baseline", "adaptive"], min_length=1, max_length=2)
     seed: int = Field(0, ge=0, le=2**32 - 1)
@@ -327,7 +330,9 @@ class SweepCell(BaseModel):
     metrics: dict[str, Any]
 
 
-class SweepStatus(BaseModel):
+class SweepSummary(BaseModel):
+    """One sweep in the list of past sweeps (``GET /api/sweeps``): what ran, on which version, and its state."""
+
     id: int
     status: Literal["queued", "running", "done", "failed"]
     done: int
@@ -338,7 +343,17 @@ class SweepStatus(BaseModel):
     masses_kg: list[float]
     peak_grades_deg: list[float]
     strategies: list[str]
+    seed: int = 0
+    noise: bool = True
     error: str | None = None
+    created_at: datetime | None = None
+    updated_at: datetime | None = None
+
+
+class SweepStatus(SweepSummary):
+    """A sweep with, once done, its cells: the run's summary metrics plus ``min_hill_speed_kmh``,
+    ``time_to_climb_s`` and ``hill_distance_m`` (``backend.sim.sweep.run_cells``)."""
+
     cells: list[SweepCell] | None = None
 
 

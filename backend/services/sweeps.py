@@ -28,6 +28,7 @@ from sqlmodel import Session, select
 from backend.services import scenarios as scen
 from backend.services.calibrations import CalibrationResolver
 from backend.services.schemas import SweepRequest
+from backend.sim.hill_scaling import scaled_scenario
 from calib_store.runs import SweepJob
 
 log = logging.getLogger("shiftcal.sweeps")
@@ -49,8 +50,9 @@ _WORKER_DATASETS: dict[str, object] = {}
 
 def _run_cells(scenario, dataset_json: str, dataset_hash: str, cells: list[tuple[str, float, float]],
                seed: int, noise: bool) -> list[dict]:
-    """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) in a worker process; their metrics."""
-    from backend.sim import simulate
+    """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) in a worker process with the one cell runner
+    (``backend.sim.sweep.run_cells``); the calibration is converted once per worker and version."""
+    from backend.sim.sweep import run_cells
     from backend.tcu.calibration import from_dataset
     from calib_store.model import Dataset
 
@@ -59,28 +61,16 @@ def _run_cells(scenario, dataset_json: str, dataset_hash: str, cells: list[tuple
         tcu = from_dataset(Dataset.model_validate_json(dataset_json))
         _WORKER_DATASETS.clear()
         _WORKER_DATASETS[dataset_hash] = tcu
-    out = []
-    for strategy, mass_kg, peak_deg in cells:
-        sc = scen.with_peak_grade(scenario, peak_deg)
-        res = simulate(sc, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=tcu)
-        metrics = dict(res.summary.get("metrics", {}))
-        out.append({"strategy": strategy, "mass_kg": mass_kg, "peak_grade_deg": peak_deg,
-                    "metrics": _jsonable(metrics)})
-    return out
+    return run_cells(scenario, cells, seed, noise, tcu)
 
 
-def _jsonable(obj):
-    import numpy as np
+def _finish_cells(results: list[dict]) -> list[dict]:
+    """The stored cells of a finished grid: time to climb filled in over the whole grid, curves dropped."""
+    from backend.sim.sweep import fill_time_to_climb
 
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and obj != obj:  # NaN
-        return None
-    return obj
+    fill_time_to_climb(results)
+    return [{"strategy": c["strategy"], "mass_kg": c["mass_kg"], "peak_grade_deg": c["peak_grade_deg"],
+             "metrics": c["metrics"]} for c in results]
 
 
 # ---------------------------------------------------------------- server side
@@ -106,7 +96,8 @@ def sweep_view(job: SweepJob) -> dict:
         "id": job.id, "status": job.status, "done": job.done, "total": job.total,
         "scenario": req["scenario"], "calibration": req["calibration"], "version": req.get("version"),
         "masses_kg": req["masses_kg"], "peak_grades_deg": req["peak_grades_deg"],
-        "strategies": req["strategies"], "error": job.error, "cells": None,
+        "strategies": req["strategies"], "seed": req.get("seed", 0), "noise": req.get("noise", True),
+        "error": job.error, "created_at": job.created_at, "updated_at": job.updated_at, "cells": None,
     }
     if job.status == "done" and job.result_json:
         out["cells"] = json.loads(job.result_json)
@@ -150,7 +141,7 @@ class SweepManager:
         base = scen.get_builtin(req.scenario)
         for deg in req.peak_grades_deg:
             try:
-                scen.with_peak_grade(base, deg)
+                scaled_scenario(base, deg)
             except ValueError as exc:
                 raise HTTPException(422, f"peak_grades_deg: {exc}") from exc
         with Session(self.engine) as session:
@@ -176,6 +167,12 @@ class SweepManager:
             with self._lock:
                 self._active -= 1
             raise
+
+    def recent(self, *, limit: int = 50, offset: int = 0) -> list[SweepJob]:
+        """The newest sweeps first (``limit`` of them from ``offset``)."""
+        with Session(self.engine) as session:
+            q = select(SweepJob).order_by(SweepJob.id.desc()).offset(offset).limit(limit)
+            return list(session.exec(q).all())
 
     def get(self, job_id: int) -> SweepJob | None:
         with Session(self.engine) as session:
@@ -251,7 +248,7 @@ class SweepManager:
             finally:
                 for f in pending:
                     f.cancel()
-        cells = [cell for i in range(len(chunks)) for cell in results[i]]
+        cells = _finish_cells([cell for i in range(len(chunks)) for cell in results[i]])
         self._update(p.job_id, status="done", done=total, result_json=json.dumps(cells, allow_nan=False))
 
     def _drain(self, futures, pending, chunks, results, p: _Pending) -> None:

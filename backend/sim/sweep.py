@@ -42,6 +42,7 @@ from typing import Any
 
 import numpy as np
 
+from backend.sim.hill_scaling import MAX_PEAK_GRADE_DEG, scaled_scenario
 from backend.sim.scenarios import Scenario, get_scenario
 from backend.sim.simulation import STRATEGIES, resolve_calibration, simulate
 
@@ -161,7 +162,7 @@ class SweepResult:
         return "\n".join(lines)
 
 
-# ---------------------------------------------------------------- worker side
+# ---------------------------------------------------------------- the cell runner (CLI and API)
 _WORKER_CAL = None
 
 
@@ -170,9 +171,44 @@ def _init_worker(cal) -> None:
     _WORKER_CAL = cal
 
 
-def _run_cells(scenario: Scenario, cells: list[tuple[str, float, float]], seed: int, noise: bool,
-               cal=None) -> list[dict[str, Any]]:
-    """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg); metrics and the hill distance curve."""
+def jsonable(obj: Any) -> Any:
+    """``obj`` with numpy scalars as Python numbers and NaN as ``None`` (strict JSON)."""
+    if isinstance(obj, dict):
+        return {str(k): jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float) and obj != obj:  # NaN
+        return None
+    return obj
+
+
+def run_cells(scenario: Scenario, cells: list[tuple[str, float, float]], seed: int, noise: bool,
+              cal=None) -> list[dict[str, Any]]:
+    """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) on ``scenario`` scaled to each peak.
+
+    The one cell runner of the sweeps (``sweep`` here and the API's ``backend.services.sweeps``).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    cells : list of (str, float, float)
+        Strategy, mass (kg), peak gradient (degrees).
+    seed : int
+        Sensor-noise seed of every run.
+    noise : bool
+    cal : TcuCalibration, optional
+        Default: the one this worker process was started with (``_init_worker``), else paper-default.
+
+    Returns
+    -------
+    list of dict
+        ``{strategy, mass_kg, peak_grade_deg, metrics, shifts, hill_curve}`` per cell.  ``metrics`` are the
+        run's summary metrics (strict JSON) plus ``min_hill_speed_kmh`` and ``hill_distance_m`` (``None`` on a
+        flat road) and ``time_to_climb_s`` (``None`` until :func:`fill_time_to_climb` sees the whole grid);
+        ``hill_curve`` (time and distance since the hill started, every 50 ms) feeds that function.
+    """
     cal = _WORKER_CAL if cal is None else cal
     out = []
     for strategy, mass_kg, peak_deg in cells:
@@ -181,15 +217,8 @@ def _run_cells(scenario: Scenario, cells: list[tuple[str, float, float]], seed: 
         tr = res.trace
         grade = tr["grade_sin"]
         peak = float(np.max(grade)) if grade.size else 0.0
-        m = res.metrics
-        metrics: dict[str, Any] = {
-            "shift_count": int(m["shift_count"]),
-            "hunting_count": int(m["hunting_count"]),
-            "energy_kwh": m["energy_kwh"],
-            "min_hill_speed_kmh": None,
-            "time_to_climb_s": None,
-            "hill_distance_m": None,
-        }
+        metrics: dict[str, Any] = jsonable(dict(res.summary.get("metrics", {})))
+        metrics.update({"min_hill_speed_kmh": None, "time_to_climb_s": None, "hill_distance_m": None})
         hill_curve = None
         if peak > 0.0:
             steep = grade >= 0.5 * peak
@@ -202,31 +231,13 @@ def _run_cells(scenario: Scenario, cells: list[tuple[str, float, float]], seed: 
             hill_curve = ((tr["t_s"][i0:i1 + 1:step] - tr["t_s"][i0]).tolist(),
                           (x[i0:i1 + 1:step] - x[i0]).tolist())
         out.append({"strategy": strategy, "mass_kg": mass_kg, "peak_grade_deg": peak_deg, "metrics": metrics,
-                    "shifts": res.summary["shifts"], "hill_curve": hill_curve})
+                    "shifts": jsonable(res.summary["shifts"]), "hill_curve": hill_curve})
     return out
 
 
-def scaled_scenario(scenario: Scenario, peak_grade_deg: float) -> Scenario:
-    """``scenario`` with its gradient profile scaled to a peak of ``peak_grade_deg`` degrees.
 
-    Raises
-    ------
-    ValueError
-        The peak is outside 0–19° (sin α 0.35), or the scenario is flat and a hill is asked for.
-    """
-    if not np.isfinite(peak_grade_deg) or not (0.0 <= peak_grade_deg <= 19.0):
-        raise ValueError(f"peak_grades_deg: {peak_grade_deg} is outside 0..19 degrees")
-    target = float(np.sin(np.radians(peak_grade_deg)))
-    if float(np.max(np.abs(scenario.grade.values))) == 0.0:
-        if target == 0.0:
-            return scenario
-        raise ValueError(f"peak_grades_deg: scenario {scenario.id!r} is flat, it has no hill to scale")
-    return scenario.with_peak_grade(target)
-
-
-# ---------------------------------------------------------------- driver side
-def _time_to_climb(cells: list[dict[str, Any]]) -> None:
-    """Fill ``time_to_climb_s`` of the cells sharing a mass and peak grade (see the module doc)."""
+def fill_time_to_climb(cells: list[dict[str, Any]]) -> None:
+    """Fill ``time_to_climb_s`` of the cells sharing a mass and peak grade (see the module doc), in place."""
     groups: dict[tuple[float, float], list[dict[str, Any]]] = {}
     for c in cells:
         if c["hill_curve"] is not None:
@@ -235,13 +246,14 @@ def _time_to_climb(cells: list[dict[str, Any]]) -> None:
         d_common = min(c["hill_curve"][1][-1] for c in group)
         for c in group:
             t, x = (np.asarray(v) for v in c["hill_curve"])
-            if d_common <= 0.0:
+            if d_common <= 0.0 or x.size < 2:
                 continue
             k = int(np.searchsorted(x, d_common, side="left"))
             k = min(max(k, 1), x.size - 1)
             # x is non-decreasing: interpolate the time at which the common distance is reached
             t_hit = t[k - 1] + (t[k] - t[k - 1]) * (d_common - x[k - 1]) / max(x[k] - x[k - 1], 1e-12)
             c["metrics"]["time_to_climb_s"] = round(float(t_hit), 3)
+
 
 
 def _default_workers() -> int:
@@ -260,7 +272,8 @@ def sweep(masses_kg, peak_grades_deg, strategies=("baseline", "adaptive"), scena
     masses_kg : sequence of float
         Vehicle masses, kg (each within 1,000–60,000).
     peak_grades_deg : sequence of float
-        Peak gradients of the hill, degrees (0–19); the scenario's gradient profile is scaled to each
+        Peak gradients of the hill, degrees (0–20, ``MAX_PEAK_GRADE_DEG``); the scenario's gradient
+        profile is scaled to each
         (``Scenario.with_peak_grade``).
     strategies : sequence of {"baseline", "adaptive"}
     scenario : str or Scenario
@@ -302,7 +315,10 @@ def sweep(masses_kg, peak_grades_deg, strategies=("baseline", "adaptive"), scena
         if not np.isfinite(m) or not (1000.0 <= m <= 60000.0):
             raise ValueError(f"masses_kg: {m} is outside 1000..60000 kg")
     for g in grades:
-        scaled_scenario(scn, g)
+        try:
+            scaled_scenario(scn, g)
+        except ValueError as exc:
+            raise ValueError(f"peak_grades_deg: {exc}") from None
     for s in strats:
         if s not in STRATEGIES:
             raise ValueError(f"strategies: {s!r} is not one of {', '.join(STRATEGIES)}")
@@ -320,7 +336,7 @@ def sweep(masses_kg, peak_grades_deg, strategies=("baseline", "adaptive"), scena
     t0 = time.perf_counter()
     if n_workers <= 1:
         n_workers = 0
-        results = _run_cells(scn, cells, seed, noise, cal)
+        results = run_cells(scn, cells, seed, noise, cal)
     else:
         # interleave so that every chunk mixes light/heavy and flat/steep runs (similar cost)
         n_chunks = min(len(cells), n_workers * 4)
@@ -328,10 +344,10 @@ def sweep(masses_kg, peak_grades_deg, strategies=("baseline", "adaptive"), scena
         ctx = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker,
                                  initargs=(cal,)) as pool:
-            parts = list(pool.map(_run_cells, [scn] * n_chunks, chunks, [seed] * n_chunks, [noise] * n_chunks))
+            parts = list(pool.map(run_cells, [scn] * n_chunks, chunks, [seed] * n_chunks, [noise] * n_chunks))
         by_key = {(r["strategy"], r["mass_kg"], r["peak_grade_deg"]): r for part in parts for r in part}
         results = [by_key[c] for c in cells]
-    _time_to_climb(results)
+    fill_time_to_climb(results)
     wall = time.perf_counter() - t0
     out_cells = [SweepCell(r["strategy"], r["mass_kg"], r["peak_grade_deg"], r["metrics"], r["shifts"])
                  for r in results]
@@ -368,7 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--masses-kg", type=_floats, default=list(DEFAULT_MASSES_KG),
                    help="masses: 'a,b,c' or 'start:stop:count' (default 6800:22000:7)")
     p.add_argument("--peak-grades-deg", type=_floats, default=list(DEFAULT_PEAK_GRADES_DEG),
-                   help="hill peak gradients in degrees (default 0:10:11)")
+                   help=f"hill peak gradients in degrees, 0..{MAX_PEAK_GRADE_DEG:g} (default 0:10:11)")
     p.add_argument("--strategies", default="baseline,adaptive", help="comma-separated (default baseline,adaptive)")
     p.add_argument("--calibration", metavar="DATASET.json", help="calibration dataset as JSON (default paper-default)")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed")

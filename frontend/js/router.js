@@ -33,11 +33,57 @@ export function navigate(view, args = [], query = null, { replace = false } = {}
   }
 }
 
+// ---- leaving a view with unsaved edits ----
+// A view with edits registers a guard: guard(targetHash) returns null (nothing to lose, or the target is
+// the same document) or {message, discard()}. The router then asks before it leaves: stay, leave (the
+// draft stays in local storage and is offered back), or discard the edits and leave.
+let leaveGuard = null;
+let shownHash = null;
+let asking = false;
+
+export function setLeaveGuard(fn) { leaveGuard = fn; }
+
+/** A view changed the address itself (history.replaceState, e.g. ?param=): the guard reverts to it. */
+export function noteHash(h = location.hash) { shownHash = h; }
+
+async function askLeave(info) {
+  const { modal, el } = await import('./util.js');
+  return modal('Leave with unsaved edits?', [
+    el('p', info.message),
+    el('p.small.muted', 'Leaving keeps them as a draft in this browser, offered back when you return.'),
+  ], [
+    { label: 'Discard edits and leave', value: 'discard', testid: 'leave-discard' },
+    { label: 'Leave (keep draft)', value: 'leave', testid: 'leave-keep' },
+    { label: 'Stay', value: 'stay', primary: true, testid: 'leave-stay' },
+  ]);
+}
+
 /** Starts routing: `routes` maps a view name to an async loader returning {render}. */
 export function startRouter(routes, mount) {
   let cleanup = null;
   let seq = 0;
   async function go() {
+    const target = location.hash;
+    if (leaveGuard && shownHash !== null && target !== shownHash) {
+      if (asking) return;
+      const info = leaveGuard(target);
+      if (info) {
+        const back = shownHash;
+        history.replaceState(null, '', back);
+        asking = true;
+        let choice;
+        try { choice = await askLeave(info); } finally { asking = false; }
+        if (choice !== 'leave' && choice !== 'discard') {
+          const app = document.getElementById('app');
+          if (app && app.dataset.route === back) app.dataset.ready = '1';
+          return;
+        }
+        if (choice === 'discard' && info.discard) info.discard();
+        history.replaceState(null, '', target);
+      }
+    }
+    leaveGuard = null;
+    shownHash = target;
     const route = parseHash();
     const my = ++seq;
     document.getElementById('app')?.removeAttribute('data-ready');

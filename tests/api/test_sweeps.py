@@ -51,7 +51,10 @@ def test_sweep_grid_matches_direct_simulations(client):
     hill = get_scenario("hill-10deg")
     direct = simulate(hill.with_peak_grade(math.sin(math.radians(5))), strategy="baseline",
                       mass_kg=22000, seed=0, noise=False)
-    assert cells[("baseline", 22000.0, 5.0)] == json.loads(json.dumps(direct.summary["metrics"]))
+    # the run's summary metrics, plus the hill metrics of the one cell runner (backend.sim.sweep.run_cells)
+    summary = json.loads(json.dumps(direct.summary["metrics"]))
+    got = cells[("baseline", 22000.0, 5.0)]
+    assert {k: got[k] for k in summary} == summary
     # a steeper hill slows the heavy truck more
     assert cells[("baseline", 22000.0, 10.0)]["min_speed_kmh"] < cells[("baseline", 22000.0, 5.0)]["min_speed_kmh"]
 
