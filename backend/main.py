@@ -9,7 +9,9 @@ store, starts the simulation and sweep services and warms the simulator kernel i
 
 from __future__ import annotations
 
+import asyncio
 import logging
+import time
 from contextlib import asynccontextmanager, contextmanager
 from pathlib import Path
 
@@ -47,6 +49,32 @@ def frontend_dir(settings: Settings) -> Path:
         return Path(settings.frontend_dir)
     beside = Path(__file__).resolve().parents[1] / "frontend"
     return beside if beside.is_dir() else Path.cwd() / "frontend"
+
+
+def _startup_logging(s: Settings) -> float:
+    """Start-up steps go to stderr at ``log_level`` when nothing else configured logging; the start time."""
+    if not log.handlers and not logging.getLogger().handlers:
+        handler = logging.StreamHandler()
+        handler.setFormatter(logging.Formatter("%(levelname)s:     %(name)s %(message)s"))
+        log.addHandler(handler)
+        log.setLevel(str(s.log_level).upper())
+        log.propagate = False
+    return time.perf_counter()
+
+
+async def _log_when_ready(runner, t0: float) -> None:
+    """Logs once the simulator is warm (or that it is unavailable)."""
+    while True:
+        state = str(getattr(runner, "simulator_state", "ready"))
+        if state == "ready" or state.startswith("unavailable") or state == "cold":
+            break
+        await asyncio.sleep(0.2)
+    if state == "ready":
+        log.info("start-up: simulator ready, ShiftCal is ready (%.1f s)", time.perf_counter() - t0)
+    elif state == "cold":
+        log.info("start-up: ShiftCal is ready; the simulator compiles on the first run (warm-up off)")
+    else:
+        log.warning("start-up: simulator %s", state)
 
 
 def plotly_js() -> Path | None:
@@ -195,7 +223,11 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
 
         s = settings or get_settings()
         app.state.settings = s
+        t0 = _startup_logging(s)
+        log.info("start-up: opening the database and applying migrations")
         app.state.engine = _open_database(s, engine)
+        log.info("start-up: database %s ready (%.1f s)", app.state.engine.url.render_as_string(hide_password=True),
+                 time.perf_counter() - t0)
         app.state.runner = SimulationService(app.state.engine, max_queued=s.max_queued_simulations,
                                              processes=s.sim_processes, threads=s.sim_threads,
                                              max_steps=s.max_sim_steps)
@@ -203,10 +235,17 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
                                         max_active=s.max_active_sweeps, resolver=app.state.runner.resolver,
                                         max_runs=s.max_sweep_runs)
         app.state.sweeps.fail_orphans()
+        log.info("start-up: starting the simulator (%s); the first start compiles the numeric core, "
+                 "about 30 s, later starts load it from the cache", f"{s.sim_processes} worker processes"
+                 if s.sim_processes else "in this process")
         await app.state.runner.start(warm_up=s.warm_up)
+        ready_task = asyncio.create_task(_log_when_ready(app.state.runner, t0))
+        log.info("start-up: accepting requests (%.1f s); the simulator reports when it is ready",
+                 time.perf_counter() - t0)
         try:
             yield
         finally:
+            ready_task.cancel()
             app.state.sweeps.shutdown()
             await app.state.runner.aclose()
             if engine is None:
