@@ -12,7 +12,7 @@ def test_startup_steps_are_logged_until_ready(caplog):
     caplog.set_level(logging.INFO, logger="shiftcal")
     with app_client(warm_up=True) as client:
         deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and not any("is ready" in r.getMessage() for r in caplog.records):
+        while time.monotonic() < deadline and not any("ShiftCal is ready" in r.getMessage() for r in caplog.records):
             time.sleep(0.1)
         assert client.get("/api/health").status_code == 200
     msgs = [r.getMessage() for r in caplog.records if r.name == "shiftcal"]
