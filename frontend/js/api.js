@@ -65,6 +65,8 @@ export const api = {
   releaseVersion: (name, n) => request('POST', `/api/calibrations/${enc(name)}/versions/${n}/release`),
   diff: (name, from, to) => request('GET', `/api/calibrations/${enc(name)}/diff${qs({ from, to })}`),
   parameterHistory: (name, p) => request('GET', `/api/calibrations/${enc(name)}/parameters/${enc(p)}/history`),
+  parameterValues: (name, p) => request('GET', `/api/calibrations/${enc(name)}/parameters/${enc(p)}/values`),
+  versionRelease: (name, n) => request('GET', `/api/calibrations/${enc(name)}/versions/${n}/release`),
   exportUrl: (name, n, format) => `/api/calibrations/${enc(name)}/versions/${n}/export?format=${enc(format)}`,
 
   // scenarios & simulations
@@ -78,6 +80,7 @@ export const api = {
 
   // sweeps
   createSweep: (body) => request('POST', '/api/sweeps', body),
+  listSweeps: (params = {}) => request('GET', `/api/sweeps${qs(params)}`),
   getSweep: (id) => request('GET', `/api/sweeps/${enc(id)}`),
   sweepEventsUrl: (id) => `/api/sweeps/${enc(id)}/events`,
 };

@@ -238,11 +238,18 @@ export function selectedCells(p, sel) {
   return out;
 }
 
-/** count, min, max, mean of the selected values ({count: 0} when nothing numeric is selected). */
-export function selectionSummary(p, sel) {
+/** Display conversion {to, from} of a cell under `conv` ({v?, x?, y?}), or null. */
+export function convOf(conv, info) {
+  if (!conv) return null;
+  return (info.type === 'v' ? conv.v : info.type === 'x' ? conv.x : info.type === 'y' ? conv.y : null) || null;
+}
+
+/** count, min, max, mean of the selected values ({count: 0} when nothing numeric is selected), in display units. */
+export function selectionSummary(p, sel, conv = null) {
   let n = 0; let s = 0; let lo = Infinity; let hi = -Infinity;
   for (const { info } of selectedCells(p, sel)) {
-    const v = getCell(p, info);
+    const cv = convOf(conv, info);
+    const v = cv ? cv.to(getCell(p, info)) : getCell(p, info);
     if (!Number.isFinite(v)) continue;
     n += 1; s += v; if (v < lo) lo = v; if (v > hi) hi = v;
   }
@@ -259,22 +266,25 @@ function pos(p, info, dir) {
 }
 
 /**
- * Range operation on the selection, in place: op = 'set' | 'add' | 'mul' | 'interp'.
+ * Range operation on the selection, in place: op = 'set' | 'add' | 'mul' | 'interp'; `conv` ({v?, x?, y?}
+ * of {to, from}) makes set/add/mul work in the displayed unit.
  * 'interp' is linear between the end cells of one row/column (weighted by the axis breakpoints) or
  * bilinear from the four corners of a rectangle of map values.
  *
  * @throws {Error} a non-finite operand, or a 2-D interpolation over axis cells.
  */
-export function applyOp(p, sel, op, operand) {
+export function applyOp(p, sel, op, operand, conv = null) {
   const cells = selectedCells(p, sel);
   if (!cells.length) return;
   if (op === 'interp') { interpolate(p, sel, cells); return; }
   if (!Number.isFinite(operand)) throw new Error('enter a number for the operation');
   if (!['set', 'add', 'mul'].includes(op)) throw new Error(`unknown operation ${op}`);
   for (const { info } of cells) {
-    const v = getCell(p, info);
+    // with a display conversion (e.g. a gradient shown in %), the operation works in the displayed unit
+    const cv = convOf(conv, info);
+    const v = cv ? cv.to(getCell(p, info)) : getCell(p, info);
     const nv = op === 'set' ? operand : op === 'add' ? v + operand : v * operand;
-    setCell(p, info, roundSig(nv));
+    setCell(p, info, roundSig(cv ? cv.from(nv) : nv));
   }
 }
 

@@ -9,7 +9,7 @@ import { el, clear, deepCopy, fmtNum, toast } from '../util.js';
 import {
   HEAT_CSS, heatColor, parseNumber, parseTSV, gridShape, frozen, cellInfo, getCell, setCell, isEditable, cellKey,
   keyToRC, problemKeys, changedKeys, valueRange, localProblems, roundSig, normSel, selectedCells, selectionSummary,
-  applyOp, pasteMatrix, copyBlock, moveCursor, windowRange, scrollToShow, cellLabel,
+  applyOp, pasteMatrix, copyBlock, moveCursor, windowRange, scrollToShow, cellLabel, convOf,
 } from './grid-model.js';
 
 export { HEAT_CSS, heatColor, parseNumber, parseTSV, gridShape, cellInfo, getCell, setCell, isEditable, cellKey, problemKeys, changedKeys, roundSig };
@@ -106,6 +106,17 @@ export class TableEditor {
       this.wrap.scrollLeft = 0;
     }
     this.build();
+  }
+
+  /** Display conversions {v?, x?, y?} of {to, from, label} (e.g. a gradient in % instead of sin α). */
+  setDisplay(conv) {
+    this.conv = conv && Object.keys(conv).length ? conv : null;
+    if (this.p) this.build();
+  }
+
+  shown(info, v) {
+    const cv = convOf(this.conv, info);
+    return cv ? cv.to(v) : v;
   }
 
   setProblems(problems) {
@@ -240,13 +251,16 @@ export class TableEditor {
     if (info.type === 'corner') {
       td.className = 'corner';
       if (p.kind === 'array') { td.textContent = 'index →'; return; }
-      td.append(el('div', `${p.x_label || 'x'}${p.unit_x ? ` [${p.unit_x}]` : ''} →`));
-      if (p.kind === 'map') td.append(el('div', `${p.y_label || 'y'}${p.unit_y ? ` [${p.unit_y}]` : ''} ↓`));
+      const ux = this.conv && this.conv.x ? this.conv.x.label : p.unit_x;
+      const uy = this.conv && this.conv.y ? this.conv.y.label : p.unit_y;
+      td.append(el('div', `${p.x_label || 'x'}${ux ? ` [${ux}]` : ''} →`));
+      if (p.kind === 'map') td.append(el('div', `${p.y_label || 'y'}${uy ? ` [${uy}]` : ''} ↓`));
       return;
     }
     if (info.type === 'label') {
       td.className = 'rowlabel';
-      td.textContent = `${p.kind === 'scalar' ? p.name : 'value'}${p.unit ? ` [${p.unit}]` : ''}`;
+      const u = this.conv && this.conv.v ? this.conv.v.label : p.unit;
+      td.textContent = `${p.kind === 'scalar' ? p.name : 'value'}${u ? ` [${u}]` : ''}`;
       return;
     }
     if (info.type === 'idx') { td.className = 'axis readonly'; td.textContent = String(info.ix); return; }
@@ -268,9 +282,10 @@ export class TableEditor {
     if (note) {
       td.append(el('span.old', fmtNum(note.old, 5)), ' → ', el('span.new', fmtNum(note.new, 5)));
     } else {
-      td.textContent = fmtNum(v, 5);
+      td.textContent = fmtNum(this.shown(info, v), 5);
     }
     const tips = [cellLabel(p, info)];
+    if (convOf(this.conv, info)) tips.push(`stored ${fmtNum(v, 8)}`);
     if (this.server.has(key)) tips.push(`Server: ${this.server.get(key)}`);
     if (this.local.has(key)) tips.push(`Check: ${this.local.get(key)}`);
     if (note) tips.push(`${fmtNum(note.old, 8)} → ${fmtNum(note.new, 8)}`);
@@ -319,7 +334,7 @@ export class TableEditor {
 
   selectedCells() { return selectedCells(this.p, this.sel); }
 
-  selectionSummary() { return selectionSummary(this.p, this.sel); }
+  selectionSummary() { return selectionSummary(this.p, this.sel, this.conv); }
 
   /** Scrolls to the cell with `key` (e.g. the first change of a diff) and puts the cursor there. */
   jumpTo(key) {
@@ -382,7 +397,7 @@ export class TableEditor {
   applyOp(op, operand) {
     if (!this.selectedCells().length) return false;
     if (op !== 'interp' && !Number.isFinite(operand)) { toast('enter a number for the operation', 'warn'); return false; }
-    return this.mutate(() => applyOp(this.p, this.sel, op, operand));
+    return this.mutate(() => applyOp(this.p, this.sel, op, operand, this.conv));
   }
 
   /** Writes a matrix at the cursor (or fills the whole selection with a single value). */
@@ -408,7 +423,7 @@ export class TableEditor {
     const td = this.td(r, c);
     if (!td) return;
     const input = el('input.cell-input', { type: 'text', 'aria-label': `edit ${this.describe(info)}`, 'data-testid': 'cell-input' });
-    input.value = initial !== null && initial !== undefined ? initial : String(getCell(this.p, info));
+    input.value = initial !== null && initial !== undefined ? initial : String(Number(this.shown(info, getCell(this.p, info)).toPrecision(10)));
     this.editing = { r, c, input };
     td.textContent = '';
     td.append(input);
@@ -443,7 +458,9 @@ export class TableEditor {
     }
     this.editing = null;
     const info = cellInfo(this.p, r, c);
-    if (!this.mutate(() => setCell(this.p, info, v))) this.refresh();
+    const cv = convOf(this.conv, info);
+    const stored = cv ? roundSig(cv.from(v)) : v;
+    if (!this.mutate(() => setCell(this.p, info, stored))) this.refresh();
     if (refocus) this.wrap.focus();
     return true;
   }

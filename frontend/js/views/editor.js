@@ -1,12 +1,44 @@
-// Table editor view: parameter list, INCA-style grid, live plot, save as new version (422 / 409 handling).
+// Table editor view (the calibration workbench): parameter browser (search, filters, scalar lists), the
+// virtualised INCA-style grid, the shift-schedule editor, live plot, value history, release state, drafts in
+// local storage and a guard against leaving with unsaved edits; save as new version (422 / 409 handling).
 import { api } from '../api.js';
-import { href, navigate } from '../router.js';
+import { href, navigate, setLeaveGuard, noteHash, parseHash } from '../router.js';
 import { el, clear, field, fmtNum, fmtDate, toast, errorBox, spinner, deepCopy, getAuthor, modal } from '../util.js';
-import { TableEditor, changedKeys, cellInfo, getCell, gridShape, HEAT_CSS } from '../components/table-editor.js';
+import { TableEditor, changedKeys, cellInfo, getCell, gridShape, HEAT_CSS, parseNumber } from '../components/table-editor.js';
 import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE, webglInfo } from '../components/plots.js';
+import { ScheduleEditor } from '../components/schedule-editor.js';
+import { hasSchedule, checkSchedule, LINES, MIN_HYSTERESIS } from '../schedule-model.js';
+import { GRADE_UNITS, gradeConversions, hasGrade } from '../units.js';
+import { loadDraft, saveDraft, dropDraft } from '../drafts.js';
 
 const KIND_LABEL = { scalar: 'scal', array: 'arr', curve: 'curve', map: 'map' };
 const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
+export const SCHEDULE = '__schedule';
+const SURFACE_MAX_POINTS = 64;
+
+/** Indices 0, k, 2k, … and the last one, with k chosen so that at most `n` remain. */
+function every(len, n) {
+  const step = Math.max(1, Math.ceil(len / n));
+  const idx = [];
+  for (let i = 0; i < len; i += step) idx.push(i);
+  if (idx[idx.length - 1] !== len - 1) idx.push(len - 1);
+  return { idx, step };
+}
+
+/** A map thinned to at most `n` breakpoints per axis for the 3-D view. */
+export function decimate(p, n) {
+  const ix = every(p.x.length, n); const iy = every(p.y.length, n);
+  return { x: ix.idx.map((i) => p.x[i]), y: iy.idx.map((i) => p.y[i]), z: iy.idx.map((j) => ix.idx.map((i) => p.values[j][i])), step: Math.max(ix.step, iy.step) };
+}
+/** "AdaptiveShift" → "Adaptive shift" (group names are CamelCase in the datasets). */
+export const groupTitle = (g) => String(g || 'other').replace(/([a-z0-9])([A-Z])/g, '$1 $2').replace(/(?<= )[A-Z](?=[a-z])/g, (c) => c.toLowerCase());
+/** Does parameter `p` (named `n`) match a search text (name, description, unit, axis labels)? */
+export function matches(n, p, text) {
+  const t = text.trim().toLowerCase();
+  if (!t) return true;
+  const hay = [n, p.description, p.unit, p.unit_x, p.unit_y, p.x_label, p.y_label, p.group, groupTitle(p.group)].filter(Boolean).join(' ').toLowerCase();
+  return t.split(/\s+/).every((w) => hay.includes(w));
+}
 
 export async function render(root, route) {
   let [name, version] = route.args;
@@ -23,21 +55,25 @@ export async function render(root, route) {
   }
   version = Number(version);
   root.append(spinner(`Loading ${name} v${version}…`));
-  let ver; let info;
+  let ver; let info; let release = null;
   try {
-    [ver, info] = await Promise.all([api.getVersion(name, version), api.getCalibration(name)]);
+    [ver, info, release] = await Promise.all([api.getVersion(name, version), api.getCalibration(name),
+      api.versionRelease(name, version).catch(() => null)]);
   } catch (e) {
     clear(root); root.append(errorBox(e, `Could not load ${name} v${version}`)); return null;
   }
   clear(root);
-  const view = new EditorView(root, name, ver, info, route.query.get('param'));
+  const view = new EditorView(root, name, ver, info, route.query.get('param'), release);
   return () => view.destroy();
 }
 
 class EditorView {
-  constructor(root, name, ver, info, paramName) {
+  constructor(root, name, ver, info, paramName, release) {
     this.root = root;
     this.name = name;
+    this.release = release;
+    this.filter = { text: '', group: '', kind: '', modified: false };
+    this.gradeUnit = localStorage.getItem('shiftcal.gradeUnit') || 'sin';
     this.baseVersion = ver.number;
     this.headVersion = info.head_version;
     this.base = ver.dataset.parameters;
@@ -46,16 +82,81 @@ class EditorView {
     this.problems = [];
     const names = Object.keys(this.work);
     const firstEditable = names.find((n) => !this.work[n].derived && this.work[n].kind !== 'scalar') || names[0];
-    this.current = paramName && this.work[paramName] ? paramName : firstEditable;
+    this.current = paramName === SCHEDULE || (paramName && this.work[paramName]) ? paramName : firstEditable;
+    this.draft = loadDraft(name);
     this.build();
     this.select(this.current);
+    this.offerDraft();
+    setLeaveGuard((target) => this.leaveGuard(target));
   }
 
   destroy() {
     clearTimeout(this.surfaceTimer);
+    clearTimeout(this.draftTimer);
+    this.writeDraft();
     this.editor.destroy();
+    if (this.schedule) this.schedule.destroy();
     purge(this.plotA); purge(this.plotB);
     window.removeEventListener('beforeunload', this.onUnload);
+  }
+
+  // ---- nothing lost unsaved: drafts in local storage, a guard on leaving ----
+  leaveGuard(target) {
+    const mods = this.modifiedNames();
+    if (!mods.length || this.saved) return null;
+    const r = parseHash(target);
+    if (r.view === 'edit' && r.args[0] === this.name && Number(r.args[1]) === this.baseVersion) return null;
+    this.writeDraft();
+    return {
+      message: `${mods.length} parameter(s) of ${this.name} v${this.baseVersion} are edited and not saved: ${mods.slice(0, 6).join(', ')}${mods.length > 6 ? ' …' : ''}.`,
+      discard: () => { this.discarded = true; dropDraft(this.name); },
+    };
+  }
+
+  /** Writes (or clears) the draft of this calibration: the changed fields of every modified parameter. */
+  writeDraft() {
+    if (this.saved || this.discarded || this.draftPending) return;
+    const changes = this.buildChanges();
+    if (!Object.keys(changes).length) { dropDraft(this.name); this.draftState = null; return; }
+    if (saveDraft(this.name, { base_version: this.baseVersion, current: this.current, changes })) this.draftState = new Date();
+    else this.draftState = 'full';
+  }
+
+  scheduleDraft() {
+    clearTimeout(this.draftTimer);
+    this.draftTimer = setTimeout(() => { this.writeDraft(); this.renderHeader(); }, 400);
+  }
+
+  offerDraft() {
+    const d = this.draft;
+    if (!d || !d.changes || !Object.keys(d.changes).length) return;
+    const names = Object.keys(d.changes).filter((n) => this.work[n]);
+    if (!names.length) { dropDraft(this.name); return; }
+    this.draftPending = true;
+    const other = d.base_version !== this.baseVersion;
+    const banner = el('div.infobox.draft-banner', { role: 'alert', 'data-testid': 'draft-banner' },
+      el('strong', 'Unsaved draft: '),
+      `${names.length} parameter(s) edited on v${d.base_version}, kept in this browser since ${fmtDate(d.saved_at)}: `,
+      el('span.mono', names.slice(0, 5).join(', ')), names.length > 5 ? ' …' : '', '. ',
+      other ? el('span.badge.warn', `made on v${d.base_version}, you are on v${this.baseVersion}: restoring puts those values onto v${this.baseVersion}`) : null,
+      ' ',
+      el('button.btn.small.primary', { type: 'button', 'data-testid': 'draft-restore', onclick: () => { banner.remove(); this.restoreDraft(d); } }, 'Restore draft'), ' ',
+      el('button.btn.small', { type: 'button', 'data-testid': 'draft-discard', onclick: () => { banner.remove(); this.draftPending = false; dropDraft(this.name); toast('draft discarded', 'info'); } }, 'Discard draft'));
+    this.centerPanel.prepend(banner);
+  }
+
+  restoreDraft(d) {
+    this.draftPending = false;
+    for (const [n, ch] of Object.entries(d.changes)) {
+      const w = this.work[n];
+      if (!w) continue;
+      for (const f of ['x', 'y', 'values']) if (f in ch) w[f] = deepCopy(ch[f]);
+    }
+    this.editor.stacks.clear();
+    const cur = d.current && (d.current === SCHEDULE || this.work[d.current]) ? d.current : this.current;
+    this.select(cur);
+    this.onEdit();
+    toast(`draft restored: ${Object.keys(d.changes).length} parameter(s)`, 'ok');
   }
 
   modifiedNames() { return Object.keys(this.work).filter((n) => !same(this.work[n], this.base[n])); }
@@ -63,7 +164,7 @@ class EditorView {
   build() {
     const root = this.root;
     this.header = el('div.panel-head');
-    this.list = el('nav.panel.param-list', { 'aria-label': 'Parameters' });
+    this.list = el('nav.panel.param-list', { 'aria-label': 'Parameters', 'data-testid': 'param-list' });
     this.meta = el('div');
     this.problemBox = el('div', { 'data-testid': 'problems' });
     this.selInfo = el('span.muted.small.mono', { 'aria-live': 'polite' });
@@ -86,16 +187,28 @@ class EditorView {
     this.plotA = el('div.plot', { 'data-testid': 'param-plot', style: { height: '280px' } });
     this.plotB = el('div.plot', { 'data-testid': 'param-plot-3d', style: { height: '270px', minHeight: '120px' } });
     this.history = el('div.small');
-    const center = el('section.panel', { 'aria-label': 'Table editor' }, this.header, this.meta, toolbar, this.problemBox, this.gridHost,
+    this.unitSel = el('select', { id: 'grade-unit', 'data-testid': 'grade-unit', 'aria-label': 'Gradient unit',
+      onchange: () => { this.gradeUnit = this.unitSel.value; localStorage.setItem('shiftcal.gradeUnit', this.gradeUnit); this.applyUnits(); this.plot(); } },
+    Object.values(GRADE_UNITS).map((u) => el('option', { value: u.id, selected: u.id === this.gradeUnit }, u.label)));
+    this.unitBox = el('span.unit-box', el('label.muted.small', { for: 'grade-unit' }, 'Gradient in'), this.unitSel);
+    toolbar.append(el('span.sep'), this.unitBox);
+    this.paramPane = el('div.param-pane');
+    this.schedulePane = el('div.schedule-pane', { 'data-testid': 'schedule-editor' });
+    this.scalarPane = el('div.scalar-pane', { 'data-testid': 'scalar-list' });
+    const center = this.centerPanel = el('section.panel', { 'aria-label': 'Table editor' }, this.header, this.paramPane, this.schedulePane, this.scalarPane);
+    this.paramPane.append(this.meta, toolbar, this.problemBox, this.gridHost,
       el('div.row', { style: { marginTop: '6px', alignItems: 'center' } },
         el('div.heat-legend', el('span', 'low'), el('span.bar', { style: { background: HEAT_CSS } }), el('span', 'high')),
         el('span.small', el('span.legend-swatch', { style: { border: '2px solid var(--changed)' } }), 'changed vs base'),
         el('span.small', el('span.legend-swatch', { style: { border: '2px solid var(--bad)' } }), 'rejected by server'),
         el('span.grow'), this.selInfo),
       el('div.muted.small', { style: { marginTop: '4px' } },
-        'Arrows/Tab/Enter move · type or F2 to edit · Shift+arrows or drag to select · Ctrl+V pastes a spreadsheet block · Ctrl+Z/Ctrl+Y'));
-    const side = el('section.panel', { 'aria-label': 'Plot' }, this.plotA, this.plotB, el('h3', 'Parameter history'), this.history);
-    root.append(el('div.editor-layout', this.list, center, side));
+        'Arrows/Tab/Enter/PgUp/PgDn move · type or F2 to edit · Shift+arrows or drag to select · Ctrl+V pastes a spreadsheet block · Ctrl+Z/Ctrl+Y'));
+    this.historyTitle = el('h3', 'Value history');
+    const side = this.sidePanel = el('section.panel', { 'aria-label': 'Plot' }, this.plotA, this.plotB, this.historyTitle, this.history);
+    this.browser = this.buildBrowser();
+    this.layout = el('div.editor-layout', el('div.param-browser', this.browser, this.list), center, side);
+    root.append(this.layout);
     this.editor = new TableEditor(this.gridHost, {
       label: 'calibration table',
       onChange: () => this.onEdit(),
@@ -114,6 +227,9 @@ class EditorView {
     const mods = this.modifiedNames().length;
     this.header.append(el('h1.nowrap', { style: { margin: 0, fontSize: '15px' } }, el('span.mono', this.name), ` · base v${this.baseVersion}`),
       this.baseVersion < this.headVersion ? el('span.badge.warn', { title: 'saving will need a rebase' }, `head is v${this.headVersion}`) : el('span.badge.info', 'head'),
+      this.releaseBadge(),
+      ...(this.draftState ? [el('span.muted.small', { 'data-testid': 'draft-state', title: 'your edits are kept in this browser until saved or discarded' },
+        this.draftState === 'full' ? 'draft NOT kept: local storage full' : `draft kept ${fmtDate(this.draftState.toISOString())}`)] : []),
       el('span.spacer'),
       el('a.btn.small', { href: href('fuzzy', [this.name, this.baseVersion]) }, 'Fuzzy'),
       el('a.btn.small', { href: href('calibrations', [this.name]) }, 'History'),
@@ -122,17 +238,74 @@ class EditorView {
     this.saveBtn.disabled = mods === 0;
   }
 
+  releaseBadge() {
+    const r = this.release;
+    if (!r) return el('span.badge', { 'data-testid': 'release-state' }, 'release state unknown');
+    if (r.released) {
+      return el('span.badge.ok', { 'data-testid': 'release-state', 'data-released': '1',
+        title: `released ${fmtDate(r.released_at)}${r.released_by ? ` by ${r.released_by}` : ''}` },
+      `released ${fmtDate(r.released_at)}${r.released_by ? ` by ${r.released_by}` : ''}`);
+    }
+    return el('span.badge.warn', { 'data-testid': 'release-state', 'data-released': '0',
+      title: r.reference_version ? `the reference (released) version is v${r.reference_version}` : 'no version is released yet' },
+    `not released${r.reference_version ? ` · reference v${r.reference_version}` : ''}`);
+  }
+
+  buildBrowser() {
+    const groups = [...new Set(Object.values(this.work).map((p) => p.group || 'other'))].sort();
+    const search = el('input', { type: 'search', placeholder: 'Search name, description, unit…', 'data-testid': 'param-search',
+      'aria-label': 'Search parameters', oninput: () => { this.filter.text = search.value; this.renderList(); } });
+    const group = el('select', { 'data-testid': 'param-group', 'aria-label': 'Filter by group',
+      onchange: () => { this.filter.group = group.value; this.renderList(); } },
+    el('option', { value: '' }, 'all groups'), groups.map((g) => el('option', { value: g }, groupTitle(g))));
+    const kind = el('select', { 'data-testid': 'param-kind', 'aria-label': 'Filter by kind',
+      onchange: () => { this.filter.kind = kind.value; this.renderList(); } },
+    [['', 'all kinds'], ['scalar', 'scalars'], ['curve', 'curves'], ['map', 'maps'], ['array', 'arrays']].map(([v, l]) => el('option', { value: v }, l)));
+    const mod = el('input', { type: 'checkbox', id: 'param-modified', 'data-testid': 'param-modified',
+      onchange: () => { this.filter.modified = mod.checked; this.renderList(); } });
+    this.countLabel = el('span.muted.small', { 'data-testid': 'param-count' });
+    return el('div.panel.param-filter', search, el('div.row', { style: { gap: '4px', marginTop: '4px' } }, group, kind),
+      el('div.row', { style: { gap: '6px', marginTop: '4px', alignItems: 'center' } },
+        el('label.check.small', { for: 'param-modified' }, mod, 'modified only'), el('span.grow'), this.countLabel));
+  }
+
+  visibleNames() {
+    const f = this.filter;
+    return Object.keys(this.work).filter((n) => {
+      const p = this.work[n];
+      if (f.group && (p.group || 'other') !== f.group) return false;
+      if (f.kind && p.kind !== f.kind) return false;
+      if (f.modified && same(p, this.base[n])) return false;
+      return matches(n, p, f.text);
+    });
+  }
+
   renderList() {
     clear(this.list);
+    const visible = this.visibleNames();
+    this.countLabel.textContent = `${visible.length} of ${Object.keys(this.work).length}`;
+    if (hasSchedule(this.work) && !this.filter.kind && !this.filter.modified
+      && (!this.filter.group || this.filter.group === 'ShiftSchedule') && (matches('shift schedule lines', {}, this.filter.text) || LINES.some((l) => visible.includes(l.name)))) {
+      const schedMod = LINES.some((l) => !same(this.work[l.name], this.base[l.name]));
+      this.list.append(el('a', { class: `pl special${this.current === SCHEDULE ? ' active' : ''}${schedMod ? ' modified' : ''}`,
+        href: href('edit', [this.name, this.baseVersion], { param: SCHEDULE }), 'data-param': SCHEDULE,
+        onclick: (e) => { e.preventDefault(); this.select(SCHEDULE); } },
+      el('span.kind', 'all'), 'Shift schedule (4 lines)', el('span.flag')));
+    }
+    if (!visible.length) this.list.append(el('div.muted.small', { style: { padding: '8px 10px' } }, 'No parameter matches.'));
     const byGroup = new Map();
-    for (const [n, p] of Object.entries(this.work)) {
+    for (const n of visible) {
+      const p = this.work[n];
       const g = p.group || 'other';
       if (!byGroup.has(g)) byGroup.set(g, []);
       byGroup.get(g).push(n);
     }
     const probNames = new Set(this.problems.map((p) => p.parameter));
     for (const [g, names] of [...byGroup.entries()].sort()) {
-      this.list.append(el('div.group', g));
+      const scalars = names.filter((n) => this.work[n].kind === 'scalar');
+      this.list.append(el('div.group', { 'data-group': g, title: `${names.length} parameter(s)` }, el('span.grow', groupTitle(g)),
+        scalars.length > 1 ? el('a.scalars-link', { href: '#', 'data-testid': `scalars-${g}`, title: `all ${scalars.length} scalars of ${groupTitle(g)} as one editable list`,
+          onclick: (e) => { e.preventDefault(); this.select(scalars.sort()[0]); } }, `${scalars.length} scalars`) : null));
       for (const n of names.sort()) {
         const p = this.work[n];
         const cls = ['pl'];
@@ -154,6 +327,18 @@ class EditorView {
     if (this.editor.editing) this.editor.commitEdit(false);
     this.current = n;
     history.replaceState(null, '', href('edit', [this.name, this.baseVersion], { param: n }));
+    noteHash();
+    const mode = n === SCHEDULE ? 'schedule' : this.work[n].kind === 'scalar' ? 'scalars' : 'param';
+    this.mode = mode;
+    this.paramPane.style.display = mode === 'param' ? '' : 'none';
+    this.schedulePane.style.display = mode === 'schedule' ? '' : 'none';
+    this.scalarPane.style.display = mode === 'scalars' ? '' : 'none';
+    // the schedule takes the plot column too: its graph and its table side by side
+    this.layout.classList.toggle('wide', mode === 'schedule');
+    this.sidePanel.style.display = mode === 'schedule' ? 'none' : '';
+    if (mode === 'schedule') { this.showSchedule(); return; }
+    if (this.schedule) { this.schedule.destroy(); this.schedule = null; clear(this.schedulePane); }
+    if (mode === 'scalars') { this.showScalars(n); return; }
     const p = this.work[n];
     clear(this.meta);
     const lim = (v) => (v === null || v === undefined ? '–' : fmtNum(v, 6));
@@ -168,7 +353,9 @@ class EditorView {
         el('a', { href: href('fuzzy', [this.name, this.baseVersion]) }, 'Edit the fuzzy system'), ' to change it.'));
     }
     this.toolbar.style.display = p.derived ? 'none' : '';
-    this.editor.setParam(p, this.base[n], this.problems.filter((x) => x.parameter === n));
+    this.unitBox.style.display = hasGrade(p) ? '' : 'none';
+    this.editor.conv = hasGrade(p) ? this.convFor(p) : null;
+    this.editor.setParam(p, this.base[n], this.problemsFor(n));
     this.renderList();
     this.renderProblems();
     this.updateButtons();
@@ -176,17 +363,142 @@ class EditorView {
     this.loadHistory(n);
   }
 
+  convFor(p) {
+    const c = gradeConversions(p, this.gradeUnit);
+    return Object.keys(c).length ? c : null;
+  }
+
+  applyUnits() {
+    const p = this.work[this.current];
+    if (!p || this.mode !== 'param') return;
+    this.editor.setDisplay(this.convFor(p));
+  }
+
+  /** Server problems of a parameter, and the schedule rules checked while editing (shown as local checks). */
+  problemsFor(n) {
+    const out = this.problems.filter((x) => x.parameter === n);
+    return out;
+  }
+
+  scheduleProblems() {
+    if (!hasSchedule(this.work)) return [];
+    const mh = this.work[MIN_HYSTERESIS];
+    return checkSchedule(this.work, mh ? mh.values : null);
+  }
+
+  showSchedule() {
+    clear(this.schedulePane);
+    clear(this.meta);
+    this.schedulePane.append(el('h2', { 'data-testid': 'param-name' }, 'Shift schedule ', el('span.badge', '4 curves over pedal'),
+      ' ', el('span.muted.small', LINES.map((l) => l.name).join(' · '))));
+    if (this.schedule) this.schedule.destroy();
+    this.schedule = new ScheduleEditor(this.schedulePane, { work: this.work, base: this.base, onChange: () => this.onEdit() });
+    this.schedule.side.append(el('div.small', { style: { marginTop: '8px' } }, el('span.muted', 'Edit one line in the grid editor: '),
+      LINES.map((l) => [el('a.btn.small', { href: href('edit', [this.name, this.baseVersion], { param: l.name }),
+        onclick: (e) => { e.preventDefault(); this.select(l.name); } }, l.label), ' '])));
+    this.renderList();
+    this.renderProblems();
+    purge(this.plotA); purge(this.plotB);
+  }
+
+  showScalars(focus) {
+    const p0 = this.work[focus];
+    const g = p0.group || 'other';
+    const names = Object.keys(this.work).filter((n) => this.work[n].kind === 'scalar' && (this.work[n].group || 'other') === g).sort();
+    clear(this.scalarPane);
+    clear(this.meta);
+    const tbody = el('tbody');
+    const lim = (v) => (v === null || v === undefined ? '–' : fmtNum(v, 6));
+    for (const n of names) {
+      const p = this.work[n];
+      const b = this.base[n];
+      const input = el('input.scalar-input', { type: 'text', inputmode: 'decimal', value: String(p.values), 'data-testid': `scalar-${n}`,
+        'aria-label': `${n} [${p.unit || '-'}]`, disabled: !!p.derived });
+      const msg = el('span.small', { 'data-testid': `scalar-msg-${n}` });
+      const revert = el('button.btn.small', { type: 'button', title: `back to v${this.baseVersion}: ${b ? fmtNum(b.values, 8) : ''}`, 'aria-label': `Revert ${n}`,
+        onclick: () => { if (b) { p.values = b.values; input.value = String(b.values); paint(); this.onEdit(); } } }, '↺');
+      const paint = () => {
+        const changed = b && b.values !== p.values;
+        input.classList.toggle('changed', !!changed);
+        revert.disabled = !changed;
+        const srv = this.problems.find((x) => x.parameter === n);
+        let text = '';
+        if (srv) text = srv.message;
+        else if (p.min !== null && p.min !== undefined && p.values < p.min) text = `below the limit ${p.min}`;
+        else if (p.max !== null && p.max !== undefined && p.values > p.max) text = `above the limit ${p.max}`;
+        input.classList.toggle('invalid', !!srv);
+        input.classList.toggle('outoflimits', !srv && !!text);
+        msg.textContent = text;
+        msg.className = `small ${text ? 'bad-text' : 'muted'}`;
+        if (!text && changed) msg.textContent = `was ${fmtNum(b.values, 8)}`;
+      };
+      input.addEventListener('change', () => {
+        const v = parseNumber(input.value);
+        if (!Number.isFinite(v)) { toast(`${n}: "${input.value}" is not a number`, 'error'); input.value = String(p.values); return; }
+        p.values = v;
+        paint();
+        this.onEdit();
+      });
+      input.addEventListener('keydown', (e) => {
+        if (e.key === 'Enter' || e.key === 'ArrowDown' || e.key === 'ArrowUp') {
+          e.preventDefault();
+          input.dispatchEvent(new Event('change'));
+          const all = [...tbody.querySelectorAll('input.scalar-input')];
+          const i = all.indexOf(input) + (e.key === 'ArrowUp' ? -1 : 1);
+          if (all[i]) { all[i].focus(); all[i].select(); }
+        }
+      });
+      input.addEventListener('focus', () => { if (this.current !== n) { this.current = n; history.replaceState(null, '', href('edit', [this.name, this.baseVersion], { param: n })); noteHash(); this.renderList(); this.loadHistory(n); } });
+      const tr = el('tr', { 'data-param': n, class: n === focus ? 'selected' : '' },
+        el('td.mono.small', { title: p.description || '' }, n, p.derived ? el('span.badge', { style: { marginLeft: '4px' } }, 'RO') : null),
+        el('td', input), el('td.small', p.unit || '–'), el('td.num.small.muted.nowrap', `${lim(p.min)} … ${lim(p.max)}`),
+        el('td.nowrap', revert, ' ', el('button.btn.small', { type: 'button', 'data-testid': `scalar-history-${n}`, title: `value history of ${n}`,
+          onclick: () => { this.current = n; this.renderList(); this.loadHistory(n); } }, 'history')),
+        el('td.small', el('div.muted.ellipsis-wide', { title: p.description || '' }, p.description || ''), msg));
+      tbody.append(tr);
+      paint();
+    }
+    this.scalarPane.append(el('h2', { 'data-testid': 'param-name' }, `${groupTitle(g)} — scalars `, el('span.badge', `${names.length}`)),
+      el('div.muted.small', { style: { marginBottom: '6px' } }, 'Type a value and press Enter (↑/↓ move between rows). Limits are checked as you type; the server checks again on save.'),
+      el('div.scroll', { style: { maxHeight: 'calc(100vh - 230px)' } }, el('table.data.scalars', el('thead', el('tr', el('th', 'Parameter'), el('th', 'Value'), el('th', 'Unit'),
+        el('th.num', 'Limits'), el('th', ''), el('th', 'Description'))), tbody)));
+    this.renderList();
+    this.renderProblems();
+    purge(this.plotA); purge(this.plotB); clear(this.plotA);
+    this.plotA.style.display = 'none';
+    this.plotB.style.display = 'none';
+    this.loadHistory(focus);
+    const row = tbody.querySelector(`tr[data-param="${CSS.escape(focus)}"] input`);
+    if (row) requestAnimationFrame(() => row.focus({ preventScroll: false }));
+  }
+
   onEdit() {
     this.renderHeader();
     this.renderList();
     this.updateButtons();
-    this.plot();
+    if (this.mode === 'param') {
+      // the schedule rules are checked while editing a single line as well
+      if (LINES.some((l) => l.name === this.current)) this.showLiveScheduleChecks();
+      this.plot();
+    }
+    this.scheduleDraft();
+  }
+
+  showLiveScheduleChecks() {
+    const mine = this.scheduleProblems().filter((x) => x.parameter === this.current);
+    let box = this.problemBox.querySelector('[data-testid="live-checks"]');
+    if (box) box.remove();
+    if (!mine.length) return;
+    box = el('div.warnbox.small', { 'data-testid': 'live-checks' }, el('strong', 'Shift-schedule rules (checked while you edit): '),
+      el('ul.problems', mine.map((x) => el('li', `[${x.cell.join(', ')}] ${x.message}`))));
+    this.problemBox.append(box);
   }
 
   updateButtons() {
+    if (!this.editor.p) return;
     this.undoBtn.disabled = !this.editor.canUndo();
     this.redoBtn.disabled = !this.editor.canRedo();
-    this.revertBtn.disabled = same(this.work[this.current], this.base[this.current]);
+    this.revertBtn.disabled = !this.work[this.current] || same(this.work[this.current], this.base[this.current]);
   }
 
   revert() {
@@ -204,41 +516,49 @@ class EditorView {
     this.problemBox.append(el('div.errorbox', { role: 'alert' },
       el('strong', this.problemMessage || 'The server rejected the version:'),
       el('ul.problems', this.problems.map((pr) => el('li',
-        el('a', { onclick: () => this.select(pr.parameter) }, el('span.mono', pr.parameter)),
+        el('a', { onclick: () => this.select(pr.parameter in this.work ? pr.parameter : this.current) }, el('span.mono', pr.parameter)),
         pr.cell ? ` [${pr.cell.join(', ')}]` : '', pr.axis ? ` (axis ${pr.axis})` : '', ': ', pr.message)))));
   }
 
   async plot() {
     const p = this.work[this.current];
     const b = this.base[this.current];
+    if (!p) return;
+    this.plotA.style.display = '';
     const ax = axisStyle();
+    const conv = hasGrade(p) ? this.convFor(p) : null;
+    const cv = (part, arr) => (conv && conv[part] ? arr.map((row) => (Array.isArray(row) ? row.map(conv[part].to) : conv[part].to(row))) : arr);
+    const unitOf = (part, u) => (conv && conv[part] ? conv[part].label : u);
     try {
       if (p.kind === 'curve' || p.kind === 'array') {
         const x = p.kind === 'curve' ? p.x : p.values.map((_, i) => i);
         const data = [];
         // the other curves of the same group (e.g. the whole shift schedule), faint
+        // the other curves of the same group (e.g. the whole shift schedule), each in its own colour
+        let k = 1;
         for (const [n, q] of Object.entries(this.work)) {
           if (n === this.current || q.kind !== 'curve' || q.group !== p.group || q.x_label !== p.x_label) continue;
-          data.push({ x: q.x, y: q.values, name: n, mode: 'lines', line: { width: 1, color: '#5b6673' }, hoverinfo: 'name+y' });
+          data.push({ x: cv('x', q.x), y: cv('v', q.values), name: n, mode: 'lines', line: { width: 1.2, color: COLORS[k % COLORS.length], dash: /_Dn/.test(n) ? 'dash' : 'solid' }, opacity: 0.75, hoverinfo: 'name+y' });
+          k += 1;
         }
         if (b && !same(b.values, p.values)) {
-          data.push({ x: b.kind === 'curve' ? b.x : x, y: b.values, name: `v${this.baseVersion}`, mode: 'lines', line: { dash: 'dot', color: '#8b96a3' } });
+          data.push({ x: cv('x', b.kind === 'curve' ? b.x : x), y: cv('v', b.values), name: `v${this.baseVersion}`, mode: 'lines', line: { dash: 'dot', color: '#8b96a3' } });
         }
-        data.push({ x, y: p.values, name: this.current, mode: 'lines+markers', line: { color: COLORS[0], width: 2 }, marker: { size: 6 } });
+        data.push({ x: p.kind === 'curve' ? cv('x', x) : x, y: cv('v', p.values), name: this.current, mode: 'lines+markers', line: { color: COLORS[0], width: 2.5 }, marker: { size: 6 } });
         await react(this.plotA, data, baseLayout({
           margin: { l: 50, r: 10, t: 50, b: 40 },
-          xaxis: { ...ax, title: { text: `${p.x_label || 'index'} ${p.unit_x ? `[${p.unit_x}]` : ''}` } },
-          yaxis: { ...ax, title: { text: p.unit || '' } },
+          xaxis: { ...ax, title: { text: `${p.x_label || 'index'} ${p.unit_x ? `[${unitOf('x', p.unit_x)}]` : ''}` } },
+          yaxis: { ...ax, title: { text: unitOf('v', p.unit) || '' } },
           legend: { orientation: 'h', y: 1.02, yanchor: 'bottom', x: 0, font: { size: 10 } },
         }));
         this.plotB.style.display = 'none';
         purge(this.plotB);
         this.surfaceKey = undefined;
       } else if (p.kind === 'map') {
-        const titleX = `${p.x_label || 'x'} [${p.unit_x || ''}]`;
-        const titleY = `${p.y_label || 'y'} [${p.unit_y || ''}]`;
-        await react(this.plotA, [{ type: 'heatmap', x: p.x, y: p.y, z: p.values, colorscale: HEAT_SCALE, zsmooth: false,
-          colorbar: { thickness: 10, title: { text: p.unit || '' } }, hovertemplate: 'x %{x}<br>y %{y}<br>%{z}<extra></extra>' }],
+        const titleX = `${p.x_label || 'x'} [${unitOf('x', p.unit_x) || ''}]`;
+        const titleY = `${p.y_label || 'y'} [${unitOf('y', p.unit_y) || ''}]`;
+        await react(this.plotA, [{ type: 'heatmap', x: cv('x', p.x), y: cv('y', p.y), z: cv('v', p.values), colorscale: HEAT_SCALE, zsmooth: false,
+          colorbar: { thickness: 10, title: { text: unitOf('v', p.unit) || '', side: 'right' } }, hovertemplate: 'x %{x}<br>y %{y}<br>%{z}<extra></extra>' }],
         baseLayout({ title: { text: `${this.current} — heat map`, font: { size: 12 } }, margin: { l: 55, r: 10, t: 28, b: 44 },
           xaxis: { ...ax, title: { text: titleX } }, yaxis: { ...ax, title: { text: titleY } } }));
         this.plotB.style.display = '';
@@ -272,25 +592,59 @@ class EditorView {
       if (this.work[this.current] !== p) return;
       if (this.plotB.querySelector('.infobox')) { purge(this.plotB); clear(this.plotB); }
       this.surfaceKey = key;
+      // a large map is drawn on every k-th breakpoint (the last one kept): a 3-D mesh finer than the
+      // panel's pixels shows nothing more and costs seconds with software WebGL
+      const s3 = decimate(p, SURFACE_MAX_POINTS);
       try {
-        await react(this.plotB, [{ type: 'surface', x: p.x, y: p.y, z: p.values, colorscale: HEAT_SCALE, showscale: false }],
-          baseLayout({ title: { text: '3-D surface', font: { size: 12 } }, margin: { l: 0, r: 0, t: 26, b: 0 },
+        await react(this.plotB, [{ type: 'surface', x: s3.x, y: s3.y, z: s3.z, colorscale: HEAT_SCALE, showscale: false }],
+          baseLayout({ title: { text: s3.step > 1 ? `3-D surface (every ${s3.step}th breakpoint of ${p.x.length} × ${p.y.length})` : '3-D surface', font: { size: 12 } }, margin: { l: 0, r: 0, t: 26, b: 0 },
             scene: { xaxis: { title: { text: p.x_label || 'x' }, color: '#9aa4ae' }, yaxis: { title: { text: p.y_label || 'y' }, color: '#9aa4ae' },
               zaxis: { title: { text: p.unit || '' }, color: '#9aa4ae' }, camera: { eye: { x: 1.6, y: -1.6, z: 0.9 } } } }));
       } catch (e) { console.warn('surface plot failed', e); }
     }, this.surfaceKey === undefined ? 60 : (webglInfo().software ? 700 : 250));
   }
 
-  async loadHistory(n) {
+  /** Value history of `n`: the value in every version that changed it, released versions marked. */
+  async loadHistory(n, force = false) {
     clear(this.history);
+    clear(this.historyTitle);
+    this.historyTitle.append('Value history ', el('span.mono.plain', n));
+    this.history.append(spinner('Loading history…'));
     try {
-      const h = await api.parameterHistory(this.name, n);
-      if (n !== this.current) return;
+      const h = await api.parameterValues(this.name, n);
+      if (n !== this.current && !force) return;
       clear(this.history);
-      this.history.append(el('table.data', el('tbody', h.slice(-8).reverse().map((e) => el('tr',
-        el('td.num', `v${e.version}`), el('td', el('span.badge', e.change)), el('td', e.author), el('td', e.message),
-        el('td.nowrap', fmtDate(e.created_at)))))));
+      const cur = this.work[n];
+      const summary = (q) => {
+        if (!q) return el('span.muted', 'removed');
+        const u = q.unit && q.unit !== '-' ? ` ${q.unit}` : '';
+        if (q.kind === 'scalar') return el('b.mono', `${fmtNum(q.values, 8)}${u}`);
+        if (q.kind === 'map') {
+          const flat = q.values.flat();
+          return el('span.mono', `${q.y.length}×${q.x.length} · ${fmtNum(Math.min(...flat.slice(0, 100000)))} … ${fmtNum(Math.max(...flat.slice(0, 100000)))}${u}`);
+        }
+        const vals = q.values.slice(0, 8).map((v) => fmtNum(v, 4)).join(', ');
+        return el('span.mono', `[${vals}${q.values.length > 8 ? ', …' : ''}]${u}`);
+      };
+      const rows = h.slice().reverse();
+      const tbody = el('tbody');
+      rows.forEach((e, i) => {
+        const prev = rows[i + 1];
+        tbody.append(el('tr', { 'data-version': e.version },
+          el('td.num', el('b', `v${e.version}`), e.version === this.baseVersion ? el('div.muted.small', 'on screen') : null),
+          el('td', summary(e.parameter), e.released ? [' ', el('span.badge.ok', 'released')] : null,
+            el('div.muted.small', `${e.change} · ${e.author} · ${fmtDate(e.created_at)}`),
+            e.message ? el('div.small.ellipsis-wide', { title: e.message }, e.message) : null),
+          el('td.nowrap', prev ? el('a.btn.small', { href: href('calibrations', [this.name], { from: prev.version, to: e.version }),
+            title: `diff v${prev.version} → v${e.version}` }, 'diff') : null,
+          e.parameter && cur && e.parameter.kind === 'scalar' && e.parameter.values !== cur.values && !cur.derived
+            ? [' ', el('button.btn.small', { type: 'button', title: `use the value of v${e.version} (an edit you can save)`, 'data-testid': `use-v${e.version}`,
+              onclick: () => { cur.values = e.parameter.values; this.select(n); this.onEdit(); } }, 'use')] : null)));
+      });
+      this.history.append(el('div.muted.small', `${h.length} version(s) set ${n}; newest first`),
+        el('div.scroll', { style: { maxHeight: '300px' } }, el('table.data.history', { 'data-testid': 'value-history' }, tbody)));
     } catch (e) {
+      clear(this.history);
       this.history.append(el('span.muted', `history unavailable (${e.message})`));
     }
   }
@@ -323,6 +677,9 @@ class EditorView {
     try {
       const v = await api.createVersion(this.name, { base_version: this.baseVersion, author: getAuthor(), message, changes });
       toast(`saved ${this.name} v${v.number}`, 'ok');
+      this.saved = true;
+      dropDraft(this.name);
+      setLeaveGuard(null);
       window.removeEventListener('beforeunload', this.onUnload);
       navigate('edit', [this.name, v.number], { param: this.current });
     } catch (e) {
@@ -372,6 +729,9 @@ class EditorView {
       { label: `Load v${head} (drop my edits)`, value: 'drop' },
       { label: `Rebase my edit onto v${head}`, value: 'rebase', primary: true, testid: 'confirm-rebase' }]);
     if (choice === 'drop') {
+      this.discarded = true;
+      dropDraft(this.name);
+      setLeaveGuard(null);
       window.removeEventListener('beforeunload', this.onUnload);
       navigate('edit', [this.name, head], { param: this.current });
     } else if (choice === 'rebase') {
