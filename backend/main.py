@@ -375,13 +375,23 @@ def _version() -> str:
 
 
 def _include_routers(app: FastAPI) -> None:
-    from backend.api import calibration_views, calibrations, comparisons, health, scenarios, simulations, sweeps
+    from backend.api import (
+        calibration_views,
+        calibrations,
+        channels,
+        comparisons,
+        health,
+        scenarios,
+        simulations,
+        sweeps,
+    )
 
     app.include_router(health.router, prefix="/api")
     app.include_router(calibrations.router, prefix="/api")
     app.include_router(calibration_views.router, prefix="/api")
     app.include_router(scenarios.router, prefix="/api")
     app.include_router(simulations.router, prefix="/api")
+    app.include_router(channels.router, prefix="/api")
     app.include_router(comparisons.router, prefix="/api")
     app.include_router(sweeps.router, prefix="/api")
 

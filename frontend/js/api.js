@@ -76,7 +76,8 @@ export const api = {
   listSimulations: (params = {}) => request('GET', `/api/simulations${qs(params)}`),
   getSimulation: (id) => request('GET', `/api/simulations/${enc(id)}`),
   traceUrl: (id, format) => `/api/simulations/${enc(id)}/trace?format=${enc(format)}`,
-  compare: (ids) => request('GET', `/api/comparisons?runs=${ids.map(enc).join(',')}`),
+  compare: (ids, columns = null) => request('GET', `/api/comparisons?runs=${ids.map(enc).join(',')}${columns ? `&columns=${columns.map(enc).join(',')}` : ''}`),
+  channels: (id) => request('GET', `/api/simulations/${enc(id)}/channels`),
 
   // sweeps
   createSweep: (body) => request('POST', '/api/sweeps', body),

@@ -1,9 +1,13 @@
-// Compare view: overlaid, time-synchronised traces of several runs (one plotly figure, stacked subplots,
-// one shared time axis, WebGL lines), shift events marked across every subplot, metrics side by side.
+// Compare view as a measurement window: overlaid, time-synchronised traces of several runs (one plotly
+// figure, stacked subplots, one shared time axis), signals added or removed from the runs' full channel
+// list, two cursors that read every signal of every run, a fixed colour per run, a chosen reference run
+// for the Δ column, metrics with units coloured better/worse, panel heights that fit the window, and a
+// "two versions on one scenario" launcher with the versions' diff beside the traces.
 import { api } from '../api.js';
 import { href, navigate } from '../router.js';
-import { el, clear, fmtNum, fmtDate, errorBox, spinner } from '../util.js';
+import { el, clear, fmtNum, fmtDate, errorBox, spinner, toast, field } from '../util.js';
 import { react, purge, ensurePlotly, COLORS, THEME, lineTraceType, webglInfo } from '../components/plots.js';
+import { metricInfo, betterOrWorse, signalUnit, runColors } from '../measure.js';
 
 // Each panel: title, unit, and the signals (regexes tried in order against the trace columns).
 // `dash` tells the variant of a signal (true vs estimated...) apart while the colour tells the run.
@@ -18,6 +22,10 @@ export const PANELS = [
   { id: 'offset', title: 'Shift offset and upshift point', unit: 'km/h', signals: [{ col: /^shift_offset_kmh$/, label: 'offset' }, { col: /^upshift_point_kmh$/, label: 'upshift point', dash: 'dash' }] },
   { id: 'lever', title: 'Lever positions', unit: 'mm', signals: [{ col: /^lever_push_mm$/, label: 'push (shift)', shape: 'linear' }, { col: /^lever_select_mm$/, label: 'select', dash: 'dot' }] },
 ];
+
+/** The comparison endpoint's default columns (backend/api/comparisons.py DEFAULT_COLUMNS). */
+export const DEFAULT_COLUMNS = ['speed_kmh', 'target_speed_kmh', 'gear', 'target_gear', 'pedal_pct', 'brake_pct', 'motor_torque_nm',
+  'motor_speed_rpm', 'grade_sin', 'mass_kg', 'mass_est_kg', 'grade_sin_est', 'shift_offset_kmh', 'upshift_point_kmh', 'lever_push_mm', 'lever_select_mm'];
 
 const KEY_METRICS = ['shift_count', 'hunting_count', 'min_speed_kmh', 'energy_kwh', 'mass_convergence_time_s',
   'mass_error_max_pct', 'mass_error_final_pct', 'grade_error_model_max_sin', 'grade_error_model_rms_sin',
@@ -45,9 +53,16 @@ export async function render(root, route) {
     return null;
   }
   out.append(spinner('Loading traces…'));
+  const extra = addedSignals();
   let cmp;
   try {
-    [cmp] = await Promise.all([api.compare(ids), plotlyReady]);
+    let columns = null;
+    if (extra.length) {
+      // only the columns some run has (the server refuses a column no run holds)
+      const have = new Set((await Promise.all(ids.map((i) => api.channels(i).then((c) => c.columns).catch(() => [])))).flat());
+      columns = [...DEFAULT_COLUMNS, ...extra].filter((c) => have.has(c));
+    }
+    [cmp] = await Promise.all([api.compare(ids, columns), plotlyReady]);
     await addMissingColumns(cmp);
   } catch (e) {
     clear(out); out.append(errorBox(e, 'Comparison failed')); return null;
@@ -55,28 +70,55 @@ export async function render(root, route) {
   perf.fetch_ms = performance.now() - t0;
   clear(out);
   const runs = cmp.runs || [];
-  const colorOf = new Map(runs.map((r, i) => [String(r.id), COLORS[i % COLORS.length]]));
+  // a run keeps its colour wherever it appears (assigned once, kept in this browser)
+  const colorOf = runColors(runs.map((r) => r.id), COLORS);
+  const refId = runs.some((r) => String(r.id) === route.query.get('ref')) ? route.query.get('ref') : String(runs[0].id);
+  const state = { ids, refId, cursors: [null, null], route };
   const pref = localStorage.getItem('shiftcal.renderer') || 'auto';
   const rendererSel = el('select', { id: 'renderer-select', 'aria-label': 'Plot renderer', onchange: (e) => {
     localStorage.setItem('shiftcal.renderer', e.target.value);
     navigate('compare', [], { runs: ids.join(',') }, { replace: true });
   } }, [['auto', 'auto'], ['svg', 'SVG'], ['webgl', 'WebGL']].map(([v, l]) => el('option', { value: v, selected: v === pref }, l)));
-  out.append(el('section.panel', { 'aria-label': 'Runs compared' }, el('div.toolbar', el('label.muted.small', { for: 'renderer-select' }, 'Renderer'), rendererSel, el('span.sep'), runs.map((r) => el('span.run-chip',
-    el('span.legend-swatch', { style: { background: colorOf.get(String(r.id)) } }), runLabel(r), ' ',
-    el('span.muted', r.scenario && typeof r.scenario === 'object' ? r.scenario.title || 'custom' : r.scenario), ' ',
-    el('a', { href: api.traceUrl(r.id, 'csv'), download: '', 'aria-label': `Trace CSV of run ${r.id}` }, 'CSV'), ' ',
-    el('a', { href: api.traceUrl(r.id, 'mf4'), download: '', 'aria-label': `Trace MDF4 of run ${r.id}` }, 'MF4'))))));
+  const refSel = el('select', { id: 'ref-run', 'data-testid': 'ref-run', 'aria-label': 'Reference run for Δ',
+    onchange: () => navigate('compare', [], { ...Object.fromEntries(route.query), ref: refSel.value }, { replace: true }) },
+  runs.map((r) => el('option', { value: r.id, selected: String(r.id) === refId }, `#${r.id}`)));
+  const heightSel = el('select', { id: 'panel-height', 'data-testid': 'panel-height', 'aria-label': 'Panel height',
+    onchange: () => { localStorage.setItem('shiftcal.panelHeight', heightSel.value); navigate('compare', [], Object.fromEntries(route.query), { replace: true }); } },
+  [['fit', 'fit window'], ['tall', 'tall (135 px)']].map(([v, l]) => el('option', { value: v, selected: v === (localStorage.getItem('shiftcal.panelHeight') || 'fit') }, l)));
+  out.append(el('section.panel', { 'aria-label': 'Runs compared', 'data-testid': 'run-legend' }, el('div.toolbar',
+    el('label.muted.small', { for: 'renderer-select' }, 'Renderer'), rendererSel,
+    el('label.muted.small', { for: 'panel-height' }, 'Panels'), heightSel,
+    el('label.muted.small', { for: 'ref-run' }, 'Δ reference'), refSel, el('span.sep'),
+    runs.map((r) => el('span.run-chip', { 'data-run': r.id, class: String(r.id) === refId ? 'run-chip ref' : 'run-chip' },
+      el('span.legend-swatch', { style: { background: colorOf.get(String(r.id)) } }), runLabel(r), ' ',
+      el('span.muted', r.scenario && typeof r.scenario === 'object' ? r.scenario.title || 'custom' : r.scenario), ' ',
+      String(r.id) === refId ? el('span.badge.info', 'ref') : null, ' ',
+      el('a', { href: api.traceUrl(r.id, 'csv'), download: '', 'aria-label': `Trace CSV of run ${r.id}` }, 'CSV'), ' ',
+      el('a', { href: api.traceUrl(r.id, 'mf4'), download: '', 'aria-label': `Trace MDF4 of run ${r.id}` }, 'MF4'))))));
+  const signalsPanel = el('section.panel', { 'aria-label': 'Signals', 'data-testid': 'signals-panel' });
+  out.append(signalsPanel);
 
   const metricsPanel = el('section.panel', { 'aria-label': 'Metrics' });
+  const cursorPanel = el('section.panel', { 'aria-label': 'Cursors', 'data-testid': 'cursor-panel' });
+  const diffPanel = el('section.panel', { 'aria-label': 'Version diff', 'data-testid': 'version-diff' });
   const plotDiv = el('div.compare-plot', { 'data-testid': 'compare-plot' });
+  const side = el('div.compare-side', cursorPanel, metricsPanel);
   out.append(el('div.row', { style: { alignItems: 'flex-start' } },
-    el('section.panel.col', { style: { padding: '4px' } }, plotDiv),
-    el('div', { style: { flex: '0 0 400px', position: 'sticky', top: '56px' } }, metricsPanel)));
-  renderMetrics(metricsPanel, cmp, runs, colorOf);
+    el('section.panel.col', { style: { padding: '4px' } }, plotDiv), side));
+  renderMetrics(metricsPanel, cmp, runs, colorOf, refId);
+  const diffSpec = route.query.get('diff');
+  if (diffSpec) { side.prepend(diffPanel); renderVersionDiff(diffPanel, diffSpec).catch((e) => diffPanel.append(errorBox(e, 'Diff failed'))); }
 
   const t1 = performance.now();
-  const fig = buildFigure(cmp, runs, colorOf, pref);
+  const fit = (localStorage.getItem('shiftcal.panelHeight') || 'fit') === 'fit';
+  const panelsDef = activePanels();
+  // "fit window": every panel on one screen below the top bar (scroll to the plot and all of it shows)
+  const fig = buildFigure(cmp, runs, colorOf, pref, { panels: panelsDef, height: fit ? Math.max(420, window.innerHeight - 44 - 20) : null });
+  renderSignals(signalsPanel, runs, fig, state);
   await react(plotDiv, fig.data, fig.layout, { responsive: true });
+  const cursors = new Cursors(plotDiv, cursorPanel, cmp, runs, colorOf, fig);
+  plotDiv.on('plotly_click', (ev) => { if (ev && ev.points && ev.points.length) cursors.set(ev.event && ev.event.shiftKey ? 1 : 0, ev.points[0].x); });
+  window.__shiftcal.cursors = cursors;
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
   const t2 = performance.now();
   perf.draw_ms = t2 - t1;
@@ -88,6 +130,131 @@ export async function render(root, route) {
   window.__shiftcal.compare = perf;
   plotDiv.dataset.rendered = '1';
   return () => purge(plotDiv);
+}
+
+// ---- panels: the default set, minus the removed ones, plus signals added from the channel list ----
+const PANEL_KEY = 'shiftcal.comparePanels';
+function panelPrefs() {
+  try { return JSON.parse(localStorage.getItem(PANEL_KEY)) || { removed: [], added: [] }; } catch { return { removed: [], added: [] }; }
+}
+function savePanelPrefs(p) { localStorage.setItem(PANEL_KEY, JSON.stringify(p)); }
+function addedSignals() { return panelPrefs().added; }
+
+const escapeRe = (c) => c.replace(/[.*+?^${}()|[\]\\]/g, '\\$&');
+/** The panels to draw: default panels not removed, then one panel per added signal. */
+export function activePanels(prefs = panelPrefs()) {
+  const removed = new Set(prefs.removed || []);
+  const out = PANELS.filter((p) => !removed.has(p.id));
+  for (const c of prefs.added || []) {
+    if (out.some((p) => p.signals.some((s) => s.col.test(c)))) continue;
+    out.push({ id: `sig:${c}`, title: c, unit: signalUnit(c), signals: [{ col: new RegExp(`^${escapeRe(c)}$`), label: c }], added: true });
+  }
+  return out;
+}
+
+function renderSignals(panel, runs, fig, state) {
+  clear(panel);
+  const prefs = panelPrefs();
+  const chips = fig.panelDefs.map((p) => el('span.signal-chip', { 'data-panel': p.id },
+    el('b', p.title), p.unit ? el('span.muted', ` [${p.unit}]`) : null, ' ',
+    el('span.muted.small', p.signals.map((s) => `${s.label}${s.dash === 'dash' ? ' - -' : s.dash === 'dot' ? ' ···' : ' —'}`).join(', ')), ' ',
+    el('button.btn.small', { type: 'button', title: `remove the panel ${p.title}`, 'aria-label': `Remove panel ${p.title}`, 'data-testid': `remove-${p.id}`,
+      onclick: () => {
+        if (p.added) prefs.added = prefs.added.filter((c) => `sig:${c}` !== p.id);
+        else prefs.removed = [...new Set([...(prefs.removed || []), p.id])];
+        savePanelPrefs(prefs);
+        navigate('compare', [], Object.fromEntries(state.route.query), { replace: true });
+      } }, '×')));
+  const pick = el('select', { 'data-testid': 'add-signal', 'aria-label': 'Add a signal' }, el('option', { value: '' }, 'loading channels…'));
+  const add = el('button.btn.small', { type: 'button', 'data-testid': 'add-signal-go', onclick: () => {
+    const c = pick.value;
+    if (!c) return;
+    if (c.startsWith('panel:')) prefs.removed = (prefs.removed || []).filter((x) => x !== c.slice(6));
+    else prefs.added = [...new Set([...(prefs.added || []), c])];
+    savePanelPrefs(prefs);
+    navigate('compare', [], Object.fromEntries(state.route.query), { replace: true });
+  } }, '＋ Add');
+  const reset = el('button.btn.small', { type: 'button', title: 'the default panels', onclick: () => { savePanelPrefs({ removed: [], added: [] }); navigate('compare', [], Object.fromEntries(state.route.query), { replace: true }); } }, 'Default panels');
+  panel.append(el('div.toolbar', { style: { marginBottom: 0 } }, el('span.muted.small', 'Signals:'), chips, el('span.sep'), pick, add, reset));
+  Promise.all(runs.map((r) => api.channels(r.id).then((c) => c.columns).catch(() => []))).then((lists) => {
+    const all = [...new Set(lists.flat())].filter((c) => c !== 't_s').sort();
+    const shown = new Set(fig.columns);
+    clear(pick);
+    pick.append(el('option', { value: '' }, `${all.length} channels — pick one`));
+    for (const p of PANELS.filter((q) => (prefs.removed || []).includes(q.id))) pick.append(el('option', { value: `panel:${p.id}` }, `panel: ${p.title}`));
+    for (const c of all) pick.append(el('option', { value: c, disabled: shown.has(c) }, `${c}${signalUnit(c) ? ` [${signalUnit(c)}]` : ''}${shown.has(c) ? ' (shown)' : ''}`));
+    pick.dataset.loaded = String(all.length);
+  });
+}
+
+/** Two cursors (click; Shift+click for the second): every signal of every run read at both, and Δt. */
+class Cursors {
+  constructor(gd, panel, cmp, runs, colorOf, fig) {
+    Object.assign(this, { gd, panel, cmp, runs, colorOf, fig, t: [null, null] });
+    this.render();
+  }
+
+  /** Value of `col` of run `id` at time t (nearest sample of the common time base). */
+  valueAt(id, col, t) {
+    const tr = (this.cmp.traces || {})[id] || {};
+    const x = tr.t_s || this.cmp.t_s || [];
+    const y = tr[col];
+    if (!y || !x.length) return null;
+    let lo = 0; let hi = x.length - 1;
+    while (hi - lo > 1) { const mid = (lo + hi) >> 1; if (x[mid] < t) lo = mid; else hi = mid; }
+    const i = Math.abs(x[lo] - t) <= Math.abs(x[hi] - t) ? lo : hi;
+    return y[i];
+  }
+
+  set(k, t) {
+    this.t[k] = t;
+    const shapes = (this.gd.layout.shapes || []).filter((s) => !s.name || !s.name.startsWith('cursor'));
+    this.t.forEach((v, i) => {
+      if (v === null) return;
+      shapes.push({ name: `cursor${i + 1}`, type: 'line', xref: 'x', yref: 'paper', x0: v, x1: v, y0: 0, y1: 1,
+        line: { color: i === 0 ? '#ffffff' : '#f7d154', width: 1.5, dash: i === 0 ? 'solid' : 'dash' } });
+    });
+    window.Plotly.relayout(this.gd, { shapes });
+    this.render();
+  }
+
+  render() {
+    const p = this.panel;
+    clear(p);
+    const [a, b] = this.t;
+    p.append(el('div.panel-head', el('h2', 'Cursors'), el('span.spacer'),
+      el('span.mono.small', { 'data-testid': 'cursor-times' }, a === null ? 'click the plot: cursor 1 · Shift+click: cursor 2'
+        : `C1 ${fmtNum(a, 5)} s${b !== null ? ` · C2 ${fmtNum(b, 5)} s · Δt ${fmtNum(b - a, 4)} s` : ''}`)));
+    if (a === null) return;
+    const head = el('tr', el('th', 'Signal'), this.runs.map((r) => el('th.num', { colspan: b !== null ? 3 : 1 },
+      el('span.legend-swatch', { style: { background: this.colorOf.get(String(r.id)) } }), `#${r.id}`)));
+    const sub = b !== null ? el('tr', el('th', ''), this.runs.map(() => [el('th.num.small', 'C1'), el('th.num.small', 'C2'), el('th.num.small', 'Δ')])) : null;
+    const body = el('tbody');
+    for (const col of this.fig.columns) {
+      body.append(el('tr', { 'data-signal': col }, el('td.mono.small', { title: signalUnit(col) ? `${col} [${signalUnit(col)}]` : col }, col),
+        this.runs.map((r) => {
+          const id = String(r.id);
+          const va = this.valueAt(id, col, a);
+          if (b === null) return el('td.num', { 'data-run': id }, fmtNum(va, 5));
+          const vb = this.valueAt(id, col, b);
+          return [el('td.num', { 'data-run': id }, fmtNum(va, 5)), el('td.num', fmtNum(vb, 5)),
+            el('td.num.muted', Number.isFinite(va) && Number.isFinite(vb) ? fmtNum(vb - va, 4) : '–')];
+        })));
+    }
+    p.append(el('div.scroll', { style: { maxHeight: '38vh' } }, el('table.data.readout', { 'data-testid': 'cursor-readout' }, el('thead', head, sub), body)));
+  }
+}
+
+async function renderVersionDiff(panel, spec) {
+  const [name, a, b] = spec.split(':');
+  panel.append(el('h2', `Diff ${name} v${a} → v${b}`), spinner('Computing diff…'));
+  const d = await api.diff(name, Number(a), Number(b));
+  panel.querySelector('.loading').remove();
+  const rows = (d.changed || []).map((c) => el('li', el('span.mono', c.parameter), ' ', el('span.muted.small',
+    (c.cells || []).length ? `${c.cells.length} cell(s)` : 'old' in c ? `${fmtNum(c.old, 6)} → ${fmtNum(c.new, 6)}` : (c.fields || []).join(', '))));
+  if (d.fuzzy_changed) rows.push(el('li', 'fuzzy system changed'));
+  panel.append(rows.length ? el('ul.small', rows) : el('div.muted', 'The two versions hold the same parameters.'),
+    el('a.small', { href: href('calibrations', [name], { from: a, to: b }) }, 'full diff →'));
 }
 
 async function renderPicker(panel, ids) {
@@ -111,11 +278,47 @@ async function renderPicker(panel, ids) {
     el('div.scroll', { style: { maxHeight: '220px' } }, el('table.data', el('thead', el('tr', el('th', ''), el('th.num', 'Run'),
       el('th', 'Scenario'), el('th', 'Strategy'), el('th', 'Calibration'), el('th.num', 'Mass kg'), el('th.num', 'Shifts'), el('th', 'Created'))), tbody)),
     el('div.toolbar', { style: { marginTop: '6px' } }, go));
-  panel.append(el('div.panel-head', el('h1', 'Compare runs'), el('span.spacer'), ids.length ? el('span.muted.small', `runs ${ids.join(', ')}`) : null), details);
+  panel.append(el('div.panel-head', el('h1', 'Compare runs'), el('span.spacer'), ids.length ? el('span.muted.small', `runs ${ids.join(', ')}`) : null), details,
+    await versionsLauncher());
+}
+
+/** "Compare versions": one scenario on two versions of a calibration, then the traces and the diff. */
+async function versionsLauncher() {
+  const [cals, scenarios] = await Promise.all([api.listCalibrations(), api.listScenarios()]);
+  const cal = el('select', { 'data-testid': 'cv-calibration', 'aria-label': 'Calibration' }, cals.map((c) => el('option', { value: c.name }, c.name)));
+  const va = el('select', { 'data-testid': 'cv-from', 'aria-label': 'Version A' });
+  const vb = el('select', { 'data-testid': 'cv-to', 'aria-label': 'Version B' });
+  const scn = el('select', { 'data-testid': 'cv-scenario', 'aria-label': 'Scenario' }, scenarios.map((x) => el('option', { value: x.id, selected: x.id === 'hill-10deg' }, x.title || x.id)));
+  const strat = el('select', { 'data-testid': 'cv-strategy', 'aria-label': 'Strategy' }, ['adaptive', 'baseline'].map((x) => el('option', { value: x }, x)));
+  const mass = el('input', { type: 'number', min: 1000, max: 60000, step: 100, placeholder: 'scenario', 'data-testid': 'cv-mass', 'aria-label': 'Mass kg' });
+  const go = el('button.btn.primary', { type: 'button', 'data-testid': 'cv-go' }, 'Run both & compare');
+  const status = el('span.muted.small', { 'data-testid': 'cv-status' });
+  const loadVersions = async () => {
+    const vs = (await api.listVersions(cal.value)).map((v) => v.number).sort((x, y) => y - x);
+    clear(va); clear(vb);
+    vs.forEach((n, i) => { va.append(el('option', { value: n, selected: i === Math.min(1, vs.length - 1) }, `v${n}`)); vb.append(el('option', { value: n, selected: i === 0 }, `v${n}`)); });
+  };
+  cal.addEventListener('change', loadVersions);
+  await loadVersions();
+  go.addEventListener('click', async () => {
+    go.disabled = true;
+    try {
+      const made = [];
+      for (const v of [va.value, vb.value]) {
+        status.textContent = `running ${scn.value} on ${cal.value} v${v}…`;
+        made.push(await api.createSimulation({ scenario: scn.value, calibration: cal.value, version: Number(v), strategy: strat.value,
+          mass_kg: mass.value ? Number(mass.value) : undefined, seed: 0, noise: true }));
+      }
+      navigate('compare', [], { runs: made.map((r) => r.id).join(','), diff: `${cal.value}:${va.value}:${vb.value}` });
+    } catch (e) { toast(`could not run: ${e.message}`, 'error', 8000); status.textContent = e.message; } finally { go.disabled = false; }
+  });
+  return el('details', { 'data-testid': 'compare-versions' }, el('summary', 'Compare versions — one scenario on two versions, with their diff'),
+    el('div.inline-fields', field('Calibration', cal), field('Version A', va), field('Version B', vb), field('Scenario', scn), field('Strategy', strat),
+      field('Mass [kg]', mass), go, status));
 }
 
 /** Builds the stacked figure: every panel is a y axis on a shared x (time) axis. */
-export function buildFigure(cmp, runs, colorOf, pref = 'auto') {
+export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDefs = PANELS, height = null } = {}) {
   const traces = cmp.traces || {};
   const tBase = cmp.t_s || [];
   const nSamples = Math.max(tBase.length, ...Object.values(traces).map((t) => (t.speed_kmh || t.t_s || []).length));
@@ -124,14 +327,14 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto') {
   const traceType = lineTraceType(nSamples, nSamples * nCols, pref);
   const cols = new Set();
   for (const tr of Object.values(traces)) for (const c of Object.keys(tr)) cols.add(c);
-  const panels = PANELS.map((p) => ({ ...p, signals: p.signals.map((s) => ({ ...s, name: [...cols].find((c) => s.col.test(c)) })).filter((s) => s.name) }))
+  const panels = panelDefs.map((p) => ({ ...p, signals: p.signals.map((s) => ({ ...s, name: [...cols].find((c) => s.col.test(c)) })).filter((s) => s.name) }))
     .filter((p) => p.signals.length);
   const n = panels.length;
   const gap = 0.012;
   const h = (1 - gap * (n - 1)) / n;
   const layout = {
     paper_bgcolor: THEME.paper_bgcolor, plot_bgcolor: THEME.plot_bgcolor, font: THEME.font,
-    height: Math.max(700, n * 135 + 70), margin: { l: 62, r: 12, t: 30, b: 40 },
+    height: height ? Math.max(n * 48 + 70, height) : Math.max(700, n * 135 + 70), margin: { l: 62, r: 12, t: 12, b: 40 },
     showlegend: false, hovermode: 'x', dragmode: 'zoom',
     hoverlabel: { bgcolor: '#0d1117', bordercolor: '#3a4452', font: { color: '#e6edf3', size: 10 } },
     shapes: [], annotations: [],
@@ -146,7 +349,9 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto') {
     const top = 1 - i * (h + gap);
     layout[lname] = { ...ax, domain: [top - h, top], title: { text: p.unit, font: { size: 10 } }, automargin: false,
       ...(p.id === 'gear' ? { dtick: 1, range: [0.5, 3.5] } : {}) };
-    layout.annotations.push({ text: `<b>${p.title}</b>`, xref: 'paper', yref: 'paper', x: 0.005, y: top, xanchor: 'left', yanchor: 'top',
+    // the panel title is its legend: signal names with their line style (the colour is the run)
+    const styles = p.signals.map((sg) => `${sg.label} ${sg.dash === 'dash' ? '╌╌' : sg.dash === 'dot' ? '┈┈' : '──'}`).join('  ');
+    layout.annotations.push({ text: `<b>${p.title}</b>${p.signals.length > 1 ? `  <span style="color:#8b96a3">${styles}</span>` : ''}`, xref: 'paper', yref: 'paper', x: 0.005, y: top, xanchor: 'left', yanchor: 'top',
       showarrow: false, font: { size: 11, color: '#c9d1d9' }, bgcolor: 'rgba(22,27,34,.75)' });
     for (const r of runs) {
       const id = String(r.id);
@@ -185,7 +390,8 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto') {
         meta: { panel: 'speed', run: id, column: 'shifts' } });
     }
   }
-  return { data, layout, samples, traceType, panels: panels.map((p) => p.id) };
+  const columns = [...new Set(panels.flatMap((p) => p.signals.map((sg) => sg.name)))];
+  return { data, layout, samples, traceType, panels: panels.map((p) => p.id), panelDefs: panels, columns };
 }
 
 /** Columns a panel needs that the comparison did not send (e.g. lever positions): fetched per run. */
@@ -275,27 +481,30 @@ function flattenMetrics(cmp, runs) {
   return rows.sort((a, b) => rank(a.metric) - rank(b.metric));
 }
 
-function renderMetrics(panel, cmp, runs, colorOf) {
+function renderMetrics(panel, cmp, runs, colorOf, refId) {
   const rows = flattenMetrics(cmp, runs);
-  const first = runs[0] ? String(runs[0].id) : null;
+  const ref = refId || (runs[0] ? String(runs[0].id) : null);
+  const others = runs.filter((r) => String(r.id) !== ref);
   const head = el('tr', el('th', 'Metric'), runs.map((r) => el('th.num', el('span.legend-swatch', { style: { background: colorOf.get(String(r.id)) } }), `#${r.id}`)),
-    runs.slice(1).map((r) => el('th.num', `Δ#${r.id}`)));
+    others.map((r) => el('th.num', `Δ#${r.id}`)));
   const body = el('tbody');
   for (const m of rows) {
     const vals = m.values || {};
     const get = (id) => vals[id] ?? vals[Number(id)];
+    const info = metricInfo(m.metric);
     body.append(el('tr', { 'data-metric': m.metric },
-      el('td.mono.small', { title: m.computed ? 'computed in the browser from the traces (t ≥ 5 s, after the estimator settles)' : '' }, m.metric, m.computed ? ' *' : ''),
-      runs.map((r) => el('td.num', { 'data-run': r.id }, fmtNum(get(String(r.id)), 5))),
-      runs.slice(1).map((r) => {
+      el('td.small', { title: `${m.metric}${m.computed ? ' — computed in the browser from the traces (t ≥ 5 s, after the estimator settles)' : ''}${info.better ? ` · ${info.better} is better` : ''}` },
+        info.label, info.unit ? el('span.muted', ` [${info.unit}]`) : null, m.computed ? ' *' : ''),
+      runs.map((r) => el('td.num', { 'data-run': r.id, class: String(r.id) === ref ? 'num ref' : 'num' }, fmtNum(get(String(r.id)), 5))),
+      others.map((r) => {
         const id = String(r.id);
-        let d = m.diff ? (m.diff[id] ?? m.diff[Number(id)]) : undefined;
-        const a = get(first); const b = get(id);
-        if ((d === undefined || d === null) && typeof a === 'number' && typeof b === 'number') d = b - a;
-        const cls = typeof d === 'number' ? (d > 0 ? 'td.num.pos' : d < 0 ? 'td.num.neg' : 'td.num.zero') : 'td.num';
-        return el(cls, typeof d === 'number' ? `${d > 0 ? '+' : ''}${fmtNum(d, 4)}` : '–');
+        const a = get(ref); const b = get(id);
+        const d = typeof a === 'number' && typeof b === 'number' ? b - a : undefined;
+        const verdict = betterOrWorse(m.metric, d);
+        const cls = typeof d !== 'number' ? 'num' : verdict ? `num ${verdict}` : d === 0 ? 'num zero' : 'num neutral';
+        return el('td', { class: cls, 'data-delta': id, title: verdict ? `${verdict} than #${ref}` : '' }, typeof d === 'number' ? `${d > 0 ? '+' : ''}${fmtNum(d, 4)}` : '–');
       })));
   }
-  panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${first} · * from the traces, t ≥ 5 s`),
+  panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${ref} (reference) · green better, red worse where defined · * from the traces, t ≥ 5 s`),
     el('div.scroll', { style: { maxHeight: 'calc(100vh - 170px)' } }, el('table.data', { 'data-testid': 'metrics-table' }, el('thead', head), body)));
 }

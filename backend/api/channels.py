@@ -1,0 +1,31 @@
+"""``GET /api/simulations/{id}/channels``: the signals a stored run's trace holds (the compare view's
+channel list)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, HTTPException, Path
+from pydantic import BaseModel
+
+from backend.api.deps import SessionDep
+from backend.api.simulations import load_run
+from calib_store.runs import SimulationTrace, trace_columns
+
+router = APIRouter(prefix="/simulations", tags=["simulations"])
+
+
+class Channels(BaseModel):
+    run: int
+    columns: list[str]
+
+
+@router.get("/{run_id}/channels", operation_id="simulation_channels", response_model=Channels,
+            summary="The signals of a run's trace", responses={404: {"description": "unknown run"}})
+def get_channels(run_id: Annotated[int, Path(ge=1, le=2**63 - 1)], session: SessionDep):
+    """Every column of the run's stored trace (``t_s`` first), in the order the simulator wrote them."""
+    load_run(session, run_id)
+    row = session.get(SimulationTrace, run_id)
+    if row is None:
+        raise HTTPException(404, f"simulation run {run_id} has no stored trace")
+    return {"run": run_id, "columns": list(trace_columns(row.blob))}
