@@ -84,3 +84,41 @@ export function checkVariable(v) {
   }
   return out;
 }
+
+/**
+ * What changed between two fuzzy systems, as an engineer reviews it:
+ * {sets: [{variable, set, old: {a, b, c} | null, new: {a, b, c} | null}], universes: [{variable, old, new}],
+ *  rules: [{cell: [i, j], grade, mass, old, new}], resolution: {old, new} | null}.
+ * Sets are matched by name (added/removed sets have old/new null); rule cells are named by the new system's
+ * set names (gradient row, mass column).
+ */
+export function fuzzyDiff(a, b) {
+  const out = { sets: [], universes: [], rules: [], resolution: null };
+  if (!a || !b) return out;
+  for (const key of ['mass', 'grade', 'offset']) {
+    const va = a[key]; const vb = b[key];
+    if (!va || !vb) continue;
+    if (va.universe[0] !== vb.universe[0] || va.universe[1] !== vb.universe[1]) out.universes.push({ variable: key, old: va.universe, new: vb.universe });
+    const pick = (s) => ({ a: s.a, b: s.b, c: s.c });
+    const oldSets = new Map(va.sets.map((s) => [s.name, s]));
+    const newSets = new Map(vb.sets.map((s) => [s.name, s]));
+    for (const [name, s] of newSets) {
+      const o = oldSets.get(name);
+      if (!o) out.sets.push({ variable: key, set: name, old: null, new: pick(s) });
+      else if (o.a !== s.a || o.b !== s.b || o.c !== s.c) out.sets.push({ variable: key, set: name, old: pick(o), new: pick(s) });
+    }
+    for (const [name, o] of oldSets) if (!newSets.has(name)) out.sets.push({ variable: key, set: name, old: pick(o), new: null });
+  }
+  const rows = Math.max(a.rules.length, b.rules.length);
+  for (let i = 0; i < rows; i += 1) {
+    const ra = a.rules[i] || []; const rb = b.rules[i] || [];
+    for (let j = 0; j < Math.max(ra.length, rb.length); j += 1) {
+      if (ra[j] !== rb[j]) {
+        out.rules.push({ cell: [i, j], grade: (b.grade.sets[i] || a.grade.sets[i] || {}).name, mass: (b.mass.sets[j] || a.mass.sets[j] || {}).name,
+          old: ra[j] ?? null, new: rb[j] ?? null });
+      }
+    }
+  }
+  if (a.output_resolution !== b.output_resolution) out.resolution = { old: a.output_resolution, new: b.output_resolution };
+  return out;
+}

@@ -72,3 +72,23 @@ test('checkVariable names broken sets', () => {
   assert.ok(msgs.some((m) => m.includes('mass.X') && m.includes('outside')));
   assert.deepEqual(checkVariable(system([]).mass), []);
 });
+
+import { fuzzyDiff } from '../js/fuzzy.js';
+
+test('fuzzyDiff lists changed sets (old → new breakpoints), added/removed sets and changed rules', () => {
+  const a = system([['M', 'Z'], ['B', 'M']]);
+  const b = JSON.parse(JSON.stringify(a));
+  b.mass.sets[1].a = 4;
+  b.offset.sets.push(tri('XB', 8, 10, 10));
+  b.grade.sets = b.grade.sets.filter((s) => s.name !== 'S').concat([tri('Steep', 0.5, 1, 1)]);
+  b.rules[1][0] = 'XB';
+  b.output_resolution = 0.02;
+  const d = fuzzyDiff(a, b);
+  assert.deepEqual(d.sets.find((s) => s.variable === 'mass'), { variable: 'mass', set: 'H', old: { a: 5, b: 10, c: 10 }, new: { a: 4, b: 10, c: 10 } });
+  assert.deepEqual(d.sets.find((s) => s.set === 'XB').old, null);
+  assert.ok(d.sets.some((s) => s.set === 'S' && s.new === null));
+  assert.ok(d.sets.some((s) => s.set === 'Steep' && s.old === null));
+  assert.deepEqual(d.rules, [{ cell: [1, 0], grade: 'Steep', mass: 'L', old: 'B', new: 'XB' }]);
+  assert.deepEqual(d.resolution, { old: 0.01, new: 0.02 });
+  assert.deepEqual(fuzzyDiff(a, JSON.parse(JSON.stringify(a))), { sets: [], universes: [], rules: [], resolution: null });
+});

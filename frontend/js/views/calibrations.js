@@ -3,6 +3,7 @@ import { api } from '../api.js';
 import { href, navigate } from '../router.js';
 import { el, clear, field, fmtDate, fmtNum, toast, errorBox, spinner, getAuthor, modal } from '../util.js';
 import { diffGrid } from '../components/table-editor.js';
+import { fuzzyDiff } from '../fuzzy.js';
 
 export const EXPORT_FORMATS = [
   ['dcm', 'DCM'], ['cdfx', 'CDFX'], ['csv', 'CSV'], ['json', 'JSON'], ['h', '.h'],
@@ -170,9 +171,10 @@ async function renderDiff(out, name, from, to) {
   clear(out);
   if (from === to) { out.append(el('div.muted', 'Pick two different versions.')); return; }
   out.append(spinner('Computing diff…'));
-  let diff; let toVer;
+  let diff; let toVer; let fromVer = null;
   try {
     [diff, toVer] = await Promise.all([api.diff(name, from, to), api.getVersion(name, to)]);
+    if (diff.fuzzy_changed) fromVer = await api.getVersion(name, from);
   } catch (e) {
     clear(out); out.append(errorBox(e, 'Diff failed')); return;
   }
@@ -187,6 +189,7 @@ async function renderDiff(out, name, from, to) {
   if (diff.added && diff.added.length) out.append(el('div.small', el('b', 'Added: '), diff.added.join(', ')));
   if (diff.removed && diff.removed.length) out.append(el('div.small', el('b', 'Removed: '), diff.removed.join(', ')));
   if (!changed.length && !diff.fuzzy_changed) out.append(el('div.muted', 'No parameter differs.'));
+  if (diff.fuzzy_changed && fromVer) out.append(fuzzyReview(fuzzyDiff(fromVer.dataset.fuzzy, toVer.dataset.fuzzy), name, to));
   const params = (toVer.dataset && toVer.dataset.parameters) || {};
   for (const ch of changed) {
     const p = params[ch.parameter];
@@ -206,4 +209,28 @@ async function renderDiff(out, name, from, to) {
     }
     out.append(block);
   }
+}
+
+/** The fuzzy part of a diff: changed membership sets (old → new breakpoints), universes and rules. */
+function fuzzyReview(d, name, to) {
+  const abc = (s) => (s ? `${fmtNum(s.a, 6)} / ${fmtNum(s.b, 6)} / ${fmtNum(s.c, 6)}` : '—');
+  const block = el('div', { style: { margin: '10px 0' }, 'data-testid': 'diff-fuzzy' },
+    el('div', el('b', 'Fuzzy system'), ' ', el('a.small', { href: href('fuzzy', [name, to]) }, 'open in the fuzzy editor')));
+  if (d.sets.length || d.universes.length) {
+    block.append(el('table.data.small', { 'data-testid': 'diff-fuzzy-sets', style: { width: 'auto', marginTop: '4px' } },
+      el('thead', el('tr', el('th', 'Variable'), el('th', 'Set'), el('th', 'old a / b / c'), el('th', 'new a / b / c'))),
+      el('tbody', d.universes.map((u) => el('tr', { 'data-set': `${u.variable}:universe` }, el('td', u.variable), el('td', el('i', 'universe')),
+        el('td.mono', `${fmtNum(u.old[0], 6)} … ${fmtNum(u.old[1], 6)}`), el('td.mono', `${fmtNum(u.new[0], 6)} … ${fmtNum(u.new[1], 6)}`))),
+      d.sets.map((s) => el('tr', { 'data-set': `${s.variable}:${s.set}` }, el('td', s.variable), el('td.mono', s.set, s.old === null ? ' (added)' : s.new === null ? ' (removed)' : ''),
+        el('td.mono', el('span.old-text', abc(s.old))), el('td.mono', abc(s.new)))))));
+  }
+  if (d.rules.length) {
+    block.append(el('table.data.small', { 'data-testid': 'diff-fuzzy-rules', style: { width: 'auto', marginTop: '4px' } },
+      el('thead', el('tr', el('th', 'Rule cell'), el('th', 'gradient'), el('th', 'mass'), el('th', 'old → new offset set'))),
+      el('tbody', d.rules.map((r) => el('tr', { 'data-rule': r.cell.join(',') }, el('td.mono', `[${r.cell.join(', ')}]`), el('td', r.grade), el('td', r.mass),
+        el('td.mono', el('span.old-text', r.old ?? '—'), ' → ', r.new ?? '—'))))));
+  }
+  if (d.resolution) block.append(el('div.small', `output resolution ${fmtNum(d.resolution.old)} → ${fmtNum(d.resolution.new)}`));
+  if (!d.sets.length && !d.rules.length && !d.universes.length && !d.resolution) block.append(el('div.muted.small', 'Only names or order changed.'));
+  return block;
 }

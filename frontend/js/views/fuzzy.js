@@ -143,17 +143,26 @@ class FuzzyView {
     const host = clear(this.varHosts[key]);
     const v = this.fz[key];
     const title = key === 'grade' ? 'Gradient' : key === 'mass' ? 'Mass' : 'Output: shift-point offset';
-    const num = (val, label, on) => {
+    const bv = this.base && this.base[key];
+    // a value that differs from the saved version is outlined (sets as well as rules)
+    const mark = (i, was) => {
+      const changed = was !== undefined && Number(i.value) !== was;
+      i.classList.toggle('fz-changed', changed);
+      i.title = changed ? `saved: ${was}` : '';
+    };
+    const num = (val, label, on, was) => {
       const i = el('input', { type: 'number', value: val, step: 'any', 'aria-label': label });
-      i.addEventListener('input', () => { const x = Number(i.value); if (i.value !== '' && Number.isFinite(x)) { on(x); this.changed(); } });
+      mark(i, was);
+      i.addEventListener('input', () => { const x = Number(i.value); if (i.value !== '' && Number.isFinite(x)) { on(x); mark(i, was); this.changed(); } });
       return i;
     };
-    const lo = num(v.universe[0], `${key} universe lower bound`, (x) => { v.universe = [x, v.universe[1]]; });
-    const hi = num(v.universe[1], `${key} universe upper bound`, (x) => { v.universe = [v.universe[0], x]; });
+    const lo = num(v.universe[0], `${key} universe lower bound`, (x) => { v.universe = [x, v.universe[1]]; }, bv ? bv.universe[0] : undefined);
+    const hi = num(v.universe[1], `${key} universe upper bound`, (x) => { v.universe = [v.universe[0], x]; }, bv ? bv.universe[1] : undefined);
     const tbody = el('tbody');
     v.sets.forEach((s, i) => {
-      tbody.append(el('tr', el('td', el('span.legend-swatch', { style: { background: COLORS[i % COLORS.length] } }), el('b.mono', s.name)),
-        ['a', 'b', 'c'].map((k) => el('td', num(s[k], `${key} set ${s.name} ${k}`, (x) => { s[k] = x; })))));
+      const bs = bv ? bv.sets.find((x) => x.name === s.name) : undefined;
+      tbody.append(el('tr', { 'data-set': s.name, class: bs ? '' : 'fz-new' }, el('td', el('span.legend-swatch', { style: { background: COLORS[i % COLORS.length] } }), el('b.mono', s.name)),
+        ['a', 'b', 'c'].map((k) => el('td', num(s[k], `${key} set ${s.name} ${k}`, (x) => { s[k] = x; }, bs ? bs[k] : undefined)))));
     });
     const plot = el('div.plot', { style: { height: '150px', minHeight: '150px' }, 'data-testid': `mf-plot-${key}` });
     host.append(el('div.panel-head', el('h2', `${title} [${v.unit || '–'}]`), el('span.spacer'),
