@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import time
+from urllib.parse import unquote
 
 import numpy as np
 import pytest
@@ -574,7 +575,7 @@ def test_sweep_studies_list_difference_map_and_click_through(page, api, artifact
         gd.emit('plotly_click', { points: [{ x: '18000', y: '8' }] }); }""")
     page.wait_for_function("location.hash.startsWith('#/compare?runs=')", timeout=120_000)
     wait_ready(page, "compare")
-    ids = page.evaluate("location.hash").split("runs=")[1].split("&")[0].split(",")
+    ids = unquote(page.evaluate("location.hash").split("runs=")[1].split("&")[0]).split(",")
     assert len(ids) == 2
     for rid in ids:
         run = api.get(f"/api/simulations/{rid}").json()

@@ -35,6 +35,7 @@ function columnWidths(p, notes) {
     first = Math.max(96, Math.ceil(yc * 7.4) + 16);
   } else if (p.kind === 'scalar') first = Math.min(260, Math.max(120, p.name.length * 7.6 + 40));
   else first = 120;
+  if (notes && [...notes.keys()].some((k) => k.startsWith('y:'))) first = first * 2 + 18;
   return { first, body };
 }
 

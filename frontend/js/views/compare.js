@@ -173,7 +173,7 @@ function renderSignals(panel, runs, fig, state) {
     else prefs.added = [...new Set([...(prefs.added || []), c])];
     savePanelPrefs(prefs);
     navigate('compare', [], Object.fromEntries(state.route.query), { replace: true });
-  } }, '＋ Add');
+  } }, '+ Add');
   const reset = el('button.btn.small', { type: 'button', title: 'the default panels', onclick: () => { savePanelPrefs({ removed: [], added: [] }); navigate('compare', [], Object.fromEntries(state.route.query), { replace: true }); } }, 'Default panels');
   panel.append(el('div.toolbar', { style: { marginBottom: 0 } }, el('span.muted.small', 'Signals:'), chips, el('span.sep'), pick, add, reset));
   Promise.all(runs.map((r) => api.channels(r.id).then((c) => c.columns).catch(() => []))).then((lists) => {

@@ -250,10 +250,11 @@ async function drawMaps(host, s, sweeps, route) {
     }
     if (dz) {
       const mag = Math.max(1e-12, ...dz.flat().filter(Number.isFinite).map(Math.abs));
-      const note = info.better ? ` (${info.better} is better)` : '';
+      const note = info.better ? ` (${info.better} is better: blue better, red worse)` : '';
       const div = el('div.plot', { style: { height: '300px' }, 'data-testid': 'sweep-map-diff' });
       diffHost.append(el('section.panel', { style: { marginTop: '12px' } }, el('h2', `Difference — ${dtitle} — Δ ${info.label}${unit}${note}`), div));
-      await react(div, [heat(dz, -mag, mag, `Δ ${info.label}${unit}`, DIVERGING)], layoutFor('diff'));
+      // red is worse, blue better, where the metric has a better direction (else red is more)
+      await react(div, [{ ...heat(dz, -mag, mag, `Δ ${info.label}${unit}`, DIVERGING), reversescale: info.better === 'higher' }], layoutFor('diff'));
     }
   };
   pick.addEventListener('change', draw);

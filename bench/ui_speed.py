@@ -1,0 +1,180 @@
+"""Speed of the workbench's large tables in the browser (issue 16, point 4), against a real uvicorn server.
+
+Starts ``uvicorn backend.main:app`` on a temporary SQLite database, makes a calibration whose gradient-
+compensation map is 256 × 256, and measures in Debian's Chromium (Playwright, headless, 1366 × 768):
+
+``open``
+    navigation to the editor on the map → the view is ready with the grid drawn (goal ≤ 1,000 ms);
+``cursor``
+    one arrow-key step of the cursor, mean over steps that scroll the map (goal ≤ 50 ms);
+``3-D``
+    the 3-D surface of the map (goal ≤ 1,000 ms);
+``diff``
+    the diff view of two versions of the 256 × 256 map (all cells changed), navigation → first changed
+    cell drawn (goal ≤ 1,000 ms).
+
+Every figure is printed in ms and as a ratio to the same operation on a 6-point curve
+(``SHFT_Up12_kmh``, the reference measured in the same run), so that a loaded machine shows as a slow
+reference rather than as a slow map.
+
+Usage::
+
+    python bench/ui_speed.py [--repeat 3] [--size 256]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+CHROMIUM = os.environ.get("SHIFTCAL_CHROMIUM", "/usr/bin/chromium")
+MAP = "GEST_DaccComp_mps2"
+CURVE = "SHFT_Up12_kmh"
+GOALS_MS = {"open": 1000.0, "cursor": 50.0, "3-D": 1000.0, "diff": 1000.0}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def start_server(tmp: Path) -> tuple[subprocess.Popen, str]:
+    port = free_port()
+    env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 'bench.sqlite3'}", PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1", "--port", str(port),
+                             "--log-level", "warning"], cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    base = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise SystemExit(f"server exited with {proc.returncode}")
+        try:
+            if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
+                return proc, base
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.3)
+    proc.terminate()
+    raise SystemExit("server did not start")
+
+
+def make_big(base: str, size: int) -> tuple[str, int, int]:
+    """A copy of paper-default with a size × size map; returns (name, version, version with every cell changed)."""
+    c = httpx.Client(base_url=base, timeout=120)
+    name = "bench-big"
+    c.post("/api/calibrations", json={"name": name, "from_calibration": "paper-default", "author": "bench", "message": "copy"})
+    v = c.get(f"/api/calibrations/{name}").json()["head_version"]
+    p = c.get(f"/api/calibrations/{name}/versions/{v}").json()["dataset"]["parameters"][MAP]
+    x = np.linspace(p["x"][0], p["x"][-1], size).round(3).tolist()
+    y = np.linspace(p["y"][0], p["y"][-1], size).round(5).tolist()
+    gx, gy = np.meshgrid(x, y)
+    vals = 0.5 * np.sin(gx / 3000.0) * np.cos(gy * 0.5)
+    body = {"base_version": v, "author": "bench", "message": "big", "changes": {MAP: {"x": x, "y": y, "values": vals.round(6).tolist()}}}
+    v1 = c.post(f"/api/calibrations/{name}/versions", json=body).json()["number"]
+    body = {"base_version": v1, "author": "bench", "message": "every cell", "changes": {MAP: {"values": (vals + 0.01).round(6).tolist()}}}
+    v2 = c.post(f"/api/calibrations/{name}/versions", json=body).json()["number"]
+    return name, v1, v2
+
+
+OPEN_JS = """() => { const a = document.getElementById('app'); const g = document.querySelector('[data-testid="table-grid"] td.val');
+    return a && a.dataset.ready === '1' && a.dataset.route === location.hash && !!g; }"""
+
+
+def timed_goto(page, url: str, ready_js: str, timeout_ms: int = 60_000) -> float:
+    """ms from starting a navigation (a fresh document) to `ready_js` being true."""
+    page.goto("about:blank")
+    t0 = time.perf_counter()
+    page.goto(url)
+    page.wait_for_function(ready_js, timeout=timeout_ms, polling=10)
+    return (time.perf_counter() - t0) * 1000.0
+
+
+CURSOR_JS = """(n) => { const g = document.querySelector('[data-testid="table-grid"]');
+    const first = g.querySelector('td.val'); first.dispatchEvent(new MouseEvent('mousedown', {bubbles: true}));
+    const keys = ['ArrowDown', 'ArrowRight'];
+    const t0 = performance.now();
+    for (let i = 0; i < n; i += 1) g.dispatchEvent(new KeyboardEvent('keydown', {key: keys[i % 2], bubbles: true}));
+    const cur = g.querySelector('td.cursor');  // the step is done when the cursor cell is in the DOM
+    return [(performance.now() - t0) / n, cur ? cur.dataset.cell : null]; }"""
+
+SURFACE_JS = """async () => { const d = document.querySelector('[data-testid="param-plot-3d"]');
+    const btn = d.querySelector('[data-testid="draw-surface"]');
+    for (let i = 0; i < 200 && !btn && d.data === undefined; i += 1) await new Promise((r) => setTimeout(r, 25));
+    const t0 = performance.now();
+    const b = d.querySelector('[data-testid="draw-surface"]'); if (b) b.click();
+    while (!(d.data && d.data[0] && d.data[0].type === 'surface' && d.querySelector('.gl-container canvas'))) await new Promise((r) => requestAnimationFrame(r));
+    await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+    return performance.now() - t0; }"""
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--size", type=int, default=256)
+    args = ap.parse_args(argv)
+    from playwright.sync_api import sync_playwright
+
+    with tempfile.TemporaryDirectory(prefix="shiftcal-ui-bench-") as tmp:
+        proc, base = start_server(Path(tmp))
+        try:
+            name, v1, v2 = make_big(base, args.size)
+            results: dict[str, list[tuple[float, float]]] = {k: [] for k in GOALS_MS}
+            with sync_playwright() as p:
+                b = p.chromium.launch(executable_path=CHROMIUM, args=["--headless", "--no-sandbox", "--disable-gpu"])
+                ctx = b.new_context(viewport={"width": 1366, "height": 768})
+                page = ctx.new_page()
+                page.goto(f"{base}/#/calibrations")  # warm the module and plotly caches once
+                page.wait_for_function("document.getElementById('app').dataset.ready === '1'", timeout=60_000)
+                for _ in range(args.repeat):
+                    big_url = f"{base}/#/edit/{name}/{v1}?param={MAP}"
+                    ref_url = f"{base}/#/edit/{name}/{v1}?param={CURVE}"
+                    t_big = timed_goto(page, big_url, OPEN_JS)
+                    c_big, cell = page.evaluate(CURSOR_JS, 40)
+                    s_big = page.evaluate(SURFACE_JS)
+                    t_ref = timed_goto(page, ref_url, OPEN_JS)
+                    c_ref, _ = page.evaluate(CURSOR_JS, 40)
+                    results["open"].append((t_big, t_ref))
+                    results["cursor"].append((c_big, c_ref))
+                    # 3-D: the reference is the heat map of the same page's small map (paper-default's 9 × 7)
+                    page.goto(f"{base}/#/edit/paper-default/1?param={MAP}")
+                    page.wait_for_function(OPEN_JS, timeout=60_000)
+                    s_ref = page.evaluate(SURFACE_JS)
+                    results["3-D"].append((s_big, s_ref))
+                    d_big = timed_goto(page, f"{base}/#/calibrations/{name}?from={v1}&to={v2}",
+                                       f"() => !!document.querySelector('[data-testid=\"diff-param-{MAP}\"] td.diffcell')")
+                    d_ref = timed_goto(page, f"{base}/#/calibrations/{name}?from={v2}&to={v2}",
+                                       "() => document.getElementById('app').dataset.ready === '1'")
+                    results["diff"].append((d_big, d_ref))
+                b.close()
+            print(f"ShiftCal UI speed, {args.size} × {args.size} map vs a 6-point curve (reference, same run), "
+                  f"median of {args.repeat}, Chromium headless 1366 × 768, software WebGL")
+            print(f"{'what':<8} {'map ms':>9} {'ref ms':>9} {'ratio':>7} {'goal ms':>8}  verdict")
+            for k, vals in results.items():
+                big = statistics.median(v[0] for v in vals)
+                ref = statistics.median(v[1] for v in vals)
+                ok = "ok" if big <= GOALS_MS[k] else "OVER"
+                print(f"{k:<8} {big:>9.1f} {ref:>9.1f} {big / max(ref, 1e-9):>7.2f} {GOALS_MS[k]:>8.0f}  {ok}")
+            print(f"(cursor: last cell {cell}; diff reference: the calibrations view with an empty diff)")
+        finally:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
