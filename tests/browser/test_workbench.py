@@ -151,6 +151,26 @@ def test_discard_and_save_clear_the_draft(page, api):
     assert page.locator("dialog.modal").count() == 0
 
 
+def test_fuzzy_edits_are_guarded_and_kept_as_a_draft(page, api):
+    name = copy_of(api, "wb-fuzzy-draft")
+    n = head(api, name)
+    page.goto(f"/#/fuzzy/{name}/{n}")
+    wait_ready(page, "fuzzy")
+    sel = page.locator('[data-testid="rule-1-1"]')
+    old = sel.input_value()
+    new = next(o for o in sel.locator("option").evaluate_all("(o) => o.map((x) => x.value)") if o != old)
+    sel.select_option(new)
+    nav(page, "run")
+    page.locator("dialog.modal").wait_for()
+    page.locator('[data-testid="leave-keep"]').click()
+    wait_ready(page, "run")
+    page.goto(f"/#/fuzzy/{name}/{n}")
+    wait_ready(page, "fuzzy")
+    page.locator('[data-testid="draft-restore"]').click()
+    assert page.locator('[data-testid="rule-1-1"]').input_value() == new
+    assert head(api, name) == n
+
+
 # -------------------------------------------------------------------------------- 2. parameter browser
 def test_parameter_browser_search_filters_scalar_list_and_value_history(page, api, artifacts):
     name = copy_of(api, "wb-browser")

@@ -1,7 +1,8 @@
 // Fuzzy editor: membership functions (plotted, editable), the 3×3 rule table, and the offset surface —
 // a live preview computed in the browser, and the server-compiled FZY_OffsetMap of the saved version.
 import { api } from '../api.js';
-import { href, navigate } from '../router.js';
+import { href, navigate, setLeaveGuard, noteHash, parseHash } from '../router.js';
+import { loadDraft, saveDraft, dropDraft } from '../drafts.js';
 import { el, clear, fmtNum, toast, errorBox, spinner, deepCopy, getAuthor, modal, field, linspace, extent } from '../util.js';
 import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE, webglInfo } from '../components/plots.js';
 import { trimf, surface, checkVariable } from '../fuzzy.js';
@@ -114,10 +115,44 @@ class FuzzyView {
       el('section.panel', { 'aria-label': 'Stored compiled map' }, el('div.panel-head', el('h2', `Stored ${OFFSET_MAP} (server, v${this.version})`)), this.storedPlot));
     this.renderAll();
     this.plotStored();
+    if (!edits) this.offerDraft();
+    setLeaveGuard((target) => {
+      if (!this.dirty() || this.saved) return null;
+      const r = parseHash(target);
+      if (r.view === 'fuzzy' && r.args[0] === this.name && Number(r.args[1]) === this.version) return null;
+      this.writeDraft();
+      return { message: `The fuzzy system of ${this.name} v${this.version} is edited and not saved.`,
+        discard: () => { this.discarded = true; dropDraft(this.name, 'fuzzy'); } };
+    });
+  }
+
+  // ---- drafts: the edited fuzzy system kept in local storage until saved or discarded ----
+  writeDraft() {
+    if (this.saved || this.discarded || this.draftPending) return;
+    if (this.dirty()) saveDraft(this.name, { base_version: this.version, changes: { '@fuzzy': this.fz } }, 'fuzzy');
+    else dropDraft(this.name, 'fuzzy');
+  }
+
+  offerDraft() {
+    const d = loadDraft(this.name, 'fuzzy');
+    const fz = d && d.changes && d.changes['@fuzzy'];
+    if (!fz || JSON.stringify(fz) === JSON.stringify(this.base)) return;
+    this.draftPending = true;
+    const banner = el('div.infobox.draft-banner', { role: 'alert', 'data-testid': 'draft-banner' },
+      el('strong', 'Unsaved draft: '), `a fuzzy system edited on v${d.base_version}, kept in this browser since ${d.saved_at ? d.saved_at.slice(0, 16).replace('T', ' ') : '?'}. `,
+      el('button.btn.small.primary', { type: 'button', 'data-testid': 'draft-restore', onclick: () => {
+        banner.remove(); this.draftPending = false; this.fz = deepCopy(fz); this.renderAll(); toast('draft restored', 'ok');
+      } }, 'Restore draft'), ' ',
+      el('button.btn.small', { type: 'button', 'data-testid': 'draft-discard', onclick: () => {
+        banner.remove(); this.draftPending = false; dropDraft(this.name, 'fuzzy');
+      } }, 'Discard draft'));
+    this.errors.before(banner);
   }
 
   destroy() {
     clearTimeout(this.timer);
+    clearTimeout(this.draftTimer);
+    this.writeDraft();
     for (const d of [this.previewPlot, this.storedPlot, ...Object.values(this.varHosts).map((h) => h.querySelector('.plot'))]) purge(d);
   }
 
@@ -131,6 +166,8 @@ class FuzzyView {
 
   changed() {
     this.saveBtn.disabled = !this.dirty();
+    clearTimeout(this.draftTimer);
+    this.draftTimer = setTimeout(() => this.writeDraft(), 400);
     const probs = ['mass', 'grade', 'offset'].flatMap((k) => checkVariable(this.fz[k]));
     clear(this.errors);
     if (probs.length) this.errors.append(el('div.warnbox', el('b', 'Check: '), probs.join(' · ')));
@@ -280,7 +317,7 @@ class FuzzyView {
       { label: 'Cancel', value: 'cancel' },
       { label: `Load v${head} (drop my edits)`, value: 'drop' },
       { label: `Rebase my edit onto v${head}`, value: 'rebase', primary: true, testid: 'confirm-rebase' }]);
-    if (choice === 'drop') navigate('fuzzy', [this.name, head]);
+    if (choice === 'drop') { this.discarded = true; dropDraft(this.name, 'fuzzy'); setLeaveGuard(null); navigate('fuzzy', [this.name, head]); }
     else if (choice === 'rebase') await this.rebase(head);
   }
 
@@ -290,6 +327,7 @@ class FuzzyView {
     if (!hv.dataset.fuzzy) { toast(`v${head} has no fuzzy system`, 'error'); return; }
     const { merged, conflicts, structural } = rebaseFuzzy(this.base, this.fz, hv.dataset.fuzzy);
     history.replaceState(null, '', href('fuzzy', [this.name, head]));
+    noteHash();
     document.getElementById('app')?.setAttribute('data-route', location.hash);
     this.remount(hv, merged);
     if (structural) toast(`rebased onto v${head}: the sets differ in number, so your whole fuzzy system is kept`, 'warn', 9000);
@@ -305,6 +343,9 @@ class FuzzyView {
     try {
       const v = await api.createVersion(this.name, { base_version: this.version, author: getAuthor(), message: msg.value.trim() || 'fuzzy system edit', changes: {}, fuzzy: this.fz });
       toast(`saved ${this.name} v${v.number}; ${OFFSET_MAP} recompiled`, 'ok');
+      this.saved = true;
+      dropDraft(this.name, 'fuzzy');
+      setLeaveGuard(null);
       navigate('fuzzy', [this.name, v.number]);
     } catch (e) {
       if (e.status === 422 && e.detail && Array.isArray(e.detail.problems)) {
