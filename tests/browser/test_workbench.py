@@ -333,7 +333,8 @@ def test_large_map_is_virtualised_named_by_axis_values(page, api, big_cal, artif
     in_dom = grid.locator("td").count()
     assert 50 < in_dom < 3000, in_dom  # 66,049 cells in the table, a few hundred in the DOM
     p = params(api, big_cal, n)[BIG]
-    # cells are named by their axis values
+    # cells are named by their axis values (in the tooltip, when the mouse comes)
+    cell(page, "v:3,5").hover()
     tip = cell(page, "v:3,5").get_attribute("title")
     assert f"{p['y'][3]:g}" in tip and f"{p['x'][5]:g}" in tip, tip
     # the cursor walks far into the map; the cell under it is in the DOM, visible, and shows the value

@@ -15,6 +15,9 @@ import {
 export { HEAT_CSS, heatColor, parseNumber, parseTSV, gridShape, cellInfo, getCell, setCell, isEditable, cellKey, problemKeys, changedKeys, roundSig };
 
 const ROW_PX = 24;
+// 256 precomputed heat colours: a window of a large map paints without building colour strings per cell
+const HEAT_LUT = Array.from({ length: 256 }, (_, i) => heatColor(i / 255));
+const heat = (t) => (Number.isFinite(t) ? HEAT_LUT[Math.max(0, Math.min(255, Math.round(t * 255)))] : heatColor(t));
 
 /** Column widths (px) of a parameter's grid: first (axis/label) column and the body columns. */
 function columnWidths(p, notes) {
@@ -279,14 +282,20 @@ export class TableEditor {
     td._cls = cls.join(' ');
     td.className = td._cls;
     td.dataset.cell = key;
-    if (info.type === 'v') td.style.background = heatColor(this.hi > this.lo ? (v - this.lo) / (this.hi - this.lo) : 0.5);
+    if (info.type === 'v') td.style.background = heat(this.hi > this.lo ? (v - this.lo) / (this.hi - this.lo) : 0.5);
     if (note) {
       td.append(el('span.old', fmtNum(note.old, 5)), ' → ', el('span.new', fmtNum(note.new, 5)));
     } else {
       td.textContent = fmtNum(this.shown(info, v), 5);
     }
+    const cv = convOf(this.conv, info);
+    if (!cv && !note && !changed && !this.server.has(key) && !this.local.has(key)) {
+      // a plain cell: its name in axis values is set when the mouse comes (see onMouseOver), which
+      // keeps a window of a large map cheap to draw
+      return;
+    }
     const tips = [cellLabel(p, info)];
-    if (convOf(this.conv, info)) tips.push(`stored ${fmtNum(v, 8)}`);
+    if (cv) tips.push(`stored ${fmtNum(v, 8)}`);
     if (this.server.has(key)) tips.push(`Server: ${this.server.get(key)}`);
     if (this.local.has(key)) tips.push(`Check: ${this.local.get(key)}`);
     if (note) tips.push(`${fmtNum(note.old, 8)} → ${fmtNum(note.new, 8)}`);
@@ -536,8 +545,13 @@ export class TableEditor {
   }
 
   onMouseOver(e) {
+    const td = e.target.closest('td');
+    if (td && td.dataset.cell && !td.title) {
+      const info = cellInfo(this.p, Number(td.dataset.r), Number(td.dataset.c));
+      td.title = cellLabel(this.p, info);
+    }
     if (!this.dragging) return;
-    const t = e.target.closest('td');
+    const t = td;
     if (!t || t.dataset.r === undefined) return;
     const rr = Number(t.dataset.r); const cc = Number(t.dataset.c);
     if (rr === this.sel.r1 && cc === this.sel.c1) return;
@@ -570,11 +584,12 @@ export function diffGrid(p, notes, { height = 340 } = {}) {
   const host = el('div.diffgrid-host');
   const ed = new TableEditor(host, { notes, height, label: `diff of ${p.name}`, testid: 'diff-grid' });
   ed.setParam(p, null, []);
-  const first = [...notes.keys()].sort((a, b) => {
-    const ra = keyToRC(p, a); const rb = keyToRC(p, b);
-    if (!ra || !rb) return 0;
-    return ra.r - rb.r || ra.c - rb.c;
-  })[0];
+  // the first change in reading order (one pass: a diff of a large map has tens of thousands of cells)
+  let first = null; let best = null;
+  for (const k of notes.keys()) {
+    const rc = keyToRC(p, k);
+    if (rc && (!best || rc.r < best.r || (rc.r === best.r && rc.c < best.c))) { best = rc; first = k; }
+  }
   requestAnimationFrame(() => { ed.renderWindow(true); if (first) ed.jumpTo(first); });
   host.editor = ed;
   return host;

@@ -4,9 +4,11 @@
 import { api } from '../api.js';
 import { href, navigate, setLeaveGuard, noteHash, parseHash } from '../router.js';
 import { el, clear, field, fmtNum, fmtDate, toast, errorBox, spinner, deepCopy, getAuthor, modal } from '../util.js';
-import { TableEditor, changedKeys, cellInfo, getCell, gridShape, HEAT_CSS, parseNumber } from '../components/table-editor.js';
+import { TableEditor, changedKeys, cellInfo, getCell, gridShape, HEAT_CSS } from '../components/table-editor.js';
 import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE, webglInfo } from '../components/plots.js';
 import { ScheduleEditor } from '../components/schedule-editor.js';
+import { scalarList } from '../components/scalar-list.js';
+import { valueHistory } from '../components/value-history.js';
 import { hasSchedule, checkSchedule, LINES, MIN_HYSTERESIS } from '../schedule-model.js';
 import { GRADE_UNITS, gradeConversions, hasGrade } from '../units.js';
 import { loadDraft, saveDraft, dropDraft } from '../drafts.js';
@@ -91,6 +93,7 @@ class EditorView {
   }
 
   destroy() {
+    cancelAnimationFrame(this.plotFrame);
     clearTimeout(this.surfaceTimer);
     clearTimeout(this.draftTimer);
     this.writeDraft();
@@ -359,7 +362,9 @@ class EditorView {
     this.renderList();
     this.renderProblems();
     this.updateButtons();
-    this.plot();
+    // the grid first: the plot (a heat map of a large map costs a few hundred ms) follows after a paint
+    cancelAnimationFrame(this.plotFrame);
+    this.plotFrame = requestAnimationFrame(() => { if (this.current === n) this.plot(); });
     this.loadHistory(n);
   }
 
@@ -402,66 +407,24 @@ class EditorView {
   }
 
   showScalars(focus) {
-    const p0 = this.work[focus];
-    const g = p0.group || 'other';
+    const g = this.work[focus].group || 'other';
     const names = Object.keys(this.work).filter((n) => this.work[n].kind === 'scalar' && (this.work[n].group || 'other') === g).sort();
     clear(this.scalarPane);
     clear(this.meta);
-    const tbody = el('tbody');
-    const lim = (v) => (v === null || v === undefined ? '–' : fmtNum(v, 6));
-    for (const n of names) {
-      const p = this.work[n];
-      const b = this.base[n];
-      const input = el('input.scalar-input', { type: 'text', inputmode: 'decimal', value: String(p.values), 'data-testid': `scalar-${n}`,
-        'aria-label': `${n} [${p.unit || '-'}]`, disabled: !!p.derived });
-      const msg = el('span.small', { 'data-testid': `scalar-msg-${n}` });
-      const revert = el('button.btn.small', { type: 'button', title: `back to v${this.baseVersion}: ${b ? fmtNum(b.values, 8) : ''}`, 'aria-label': `Revert ${n}`,
-        onclick: () => { if (b) { p.values = b.values; input.value = String(b.values); paint(); this.onEdit(); } } }, '↺');
-      const paint = () => {
-        const changed = b && b.values !== p.values;
-        input.classList.toggle('changed', !!changed);
-        revert.disabled = !changed;
-        const srv = this.problems.find((x) => x.parameter === n);
-        let text = '';
-        if (srv) text = srv.message;
-        else if (p.min !== null && p.min !== undefined && p.values < p.min) text = `below the limit ${p.min}`;
-        else if (p.max !== null && p.max !== undefined && p.values > p.max) text = `above the limit ${p.max}`;
-        input.classList.toggle('invalid', !!srv);
-        input.classList.toggle('outoflimits', !srv && !!text);
-        msg.textContent = text;
-        msg.className = `small ${text ? 'bad-text' : 'muted'}`;
-        if (!text && changed) msg.textContent = `was ${fmtNum(b.values, 8)}`;
-      };
-      input.addEventListener('change', () => {
-        const v = parseNumber(input.value);
-        if (!Number.isFinite(v)) { toast(`${n}: "${input.value}" is not a number`, 'error'); input.value = String(p.values); return; }
-        p.values = v;
-        paint();
-        this.onEdit();
-      });
-      input.addEventListener('keydown', (e) => {
-        if (e.key === 'Enter' || e.key === 'ArrowDown' || e.key === 'ArrowUp') {
-          e.preventDefault();
-          input.dispatchEvent(new Event('change'));
-          const all = [...tbody.querySelectorAll('input.scalar-input')];
-          const i = all.indexOf(input) + (e.key === 'ArrowUp' ? -1 : 1);
-          if (all[i]) { all[i].focus(); all[i].select(); }
-        }
-      });
-      input.addEventListener('focus', () => { if (this.current !== n) { this.current = n; history.replaceState(null, '', href('edit', [this.name, this.baseVersion], { param: n })); noteHash(); this.renderList(); this.loadHistory(n); } });
-      const tr = el('tr', { 'data-param': n, class: n === focus ? 'selected' : '' },
-        el('td.mono.small', { title: p.description || '' }, n, p.derived ? el('span.badge', { style: { marginLeft: '4px' } }, 'RO') : null),
-        el('td', input), el('td.small', p.unit || '–'), el('td.num.small.muted.nowrap', `${lim(p.min)} … ${lim(p.max)}`),
-        el('td.nowrap', revert, ' ', el('button.btn.small', { type: 'button', 'data-testid': `scalar-history-${n}`, title: `value history of ${n}`,
-          onclick: () => { this.current = n; this.renderList(); this.loadHistory(n); } }, 'history')),
-        el('td.small', el('div.muted.ellipsis-wide', { title: p.description || '' }, p.description || ''), msg));
-      tbody.append(tr);
-      paint();
-    }
-    this.scalarPane.append(el('h2', { 'data-testid': 'param-name' }, `${groupTitle(g)} — scalars `, el('span.badge', `${names.length}`)),
-      el('div.muted.small', { style: { marginBottom: '6px' } }, 'Type a value and press Enter (↑/↓ move between rows). Limits are checked as you type; the server checks again on save.'),
-      el('div.scroll', { style: { maxHeight: 'calc(100vh - 230px)' } }, el('table.data.scalars', el('thead', el('tr', el('th', 'Parameter'), el('th', 'Value'), el('th', 'Unit'),
-        el('th.num', 'Limits'), el('th', ''), el('th', 'Description'))), tbody)));
+    this.scalarPane.append(el('h2', { 'data-testid': 'param-name' }, `${groupTitle(g)} — scalars `, el('span.badge', `${names.length}`)));
+    const tbody = scalarList(this.scalarPane, {
+      work: this.work, base: this.base, names, focus, baseVersion: this.baseVersion, problems: this.problems,
+      onEdit: () => this.onEdit(),
+      onFocus: (n) => {
+        if (this.current === n) return;
+        this.current = n;
+        history.replaceState(null, '', href('edit', [this.name, this.baseVersion], { param: n }));
+        noteHash();
+        this.renderList();
+        this.loadHistory(n);
+      },
+      onHistory: (n) => { this.current = n; this.renderList(); this.loadHistory(n); },
+    });
     this.renderList();
     this.renderProblems();
     purge(this.plotA); purge(this.plotB); clear(this.plotA);
@@ -614,35 +577,8 @@ class EditorView {
       const h = await api.parameterValues(this.name, n);
       if (n !== this.current && !force) return;
       clear(this.history);
-      const cur = this.work[n];
-      const summary = (q) => {
-        if (!q) return el('span.muted', 'removed');
-        const u = q.unit && q.unit !== '-' ? ` ${q.unit}` : '';
-        if (q.kind === 'scalar') return el('b.mono', `${fmtNum(q.values, 8)}${u}`);
-        if (q.kind === 'map') {
-          const flat = q.values.flat();
-          return el('span.mono', `${q.y.length}×${q.x.length} · ${fmtNum(Math.min(...flat.slice(0, 100000)))} … ${fmtNum(Math.max(...flat.slice(0, 100000)))}${u}`);
-        }
-        const vals = q.values.slice(0, 8).map((v) => fmtNum(v, 4)).join(', ');
-        return el('span.mono', `[${vals}${q.values.length > 8 ? ', …' : ''}]${u}`);
-      };
-      const rows = h.slice().reverse();
-      const tbody = el('tbody');
-      rows.forEach((e, i) => {
-        const prev = rows[i + 1];
-        tbody.append(el('tr', { 'data-version': e.version },
-          el('td.num', el('b', `v${e.version}`), e.version === this.baseVersion ? el('div.muted.small', 'on screen') : null),
-          el('td', summary(e.parameter), e.released ? [' ', el('span.badge.ok', 'released')] : null,
-            el('div.muted.small', `${e.change} · ${e.author} · ${fmtDate(e.created_at)}`),
-            e.message ? el('div.small.ellipsis-wide', { title: e.message }, e.message) : null),
-          el('td.nowrap', prev ? el('a.btn.small', { href: href('calibrations', [this.name], { from: prev.version, to: e.version }),
-            title: `diff v${prev.version} → v${e.version}` }, 'diff') : null,
-          e.parameter && cur && e.parameter.kind === 'scalar' && e.parameter.values !== cur.values && !cur.derived
-            ? [' ', el('button.btn.small', { type: 'button', title: `use the value of v${e.version} (an edit you can save)`, 'data-testid': `use-v${e.version}`,
-              onclick: () => { cur.values = e.parameter.values; this.select(n); this.onEdit(); } }, 'use')] : null)));
-      });
-      this.history.append(el('div.muted.small', `${h.length} version(s) set ${n}; newest first`),
-        el('div.scroll', { style: { maxHeight: '300px' } }, el('table.data.history', { 'data-testid': 'value-history' }, tbody)));
+      this.history.append(valueHistory(h, { name: this.name, param: n, current: this.work[n], baseVersion: this.baseVersion,
+        onUse: (value) => { this.work[n].values = value; this.select(n); this.onEdit(); } }));
     } catch (e) {
       clear(this.history);
       this.history.append(el('span.muted', `history unavailable (${e.message})`));
