@@ -60,6 +60,8 @@ export class TableEditor {
     this.editing = null;
     this.win = null;
     this.tdAt = new Map();
+    this.trAt = new Map();
+    this.tbody = null;
     this.wrap = el('div.grid-wrap.vgrid', { tabindex: '0', role: 'grid', 'aria-label': opts.label || 'calibration table',
       'data-testid': opts.testid || 'table-grid' });
     this.sizer = el('div.vgrid-sizer');
@@ -210,40 +212,102 @@ export class TableEditor {
     const old = this.win;
     if (!force && old && old.r0 === w.r0 && old.nr === w.nr && old.c0 === w.c0 && old.nc === w.nc) return;
     this.win = w;
-    const p = this.p;
-    const fr = this.frozen.rows;
-    const rowsIdx = [];
-    for (let r = 0; r < fr; r += 1) rowsIdx.push(r);
-    for (let i = 0; i < w.nr; i += 1) rowsIdx.push(fr + w.r0 + i);
-    const colsIdx = [0];
-    for (let j = 0; j < w.nc; j += 1) colsIdx.push(1 + w.c0 + j);
-    const colgroup = el('colgroup', colsIdx.map((c) => el('col', { style: { width: `${c === 0 ? this.widths.first : this.widths.body}px` } })));
-    const tbody = el('tbody');
-    this.tdAt = new Map();
-    for (const r of rowsIdx) {
-      const tr = document.createElement('tr');
-      tr.setAttribute('role', 'row');
-      tr.setAttribute('aria-rowindex', String(r + 1));
-      if (r === 0 && fr) { tr.className = 'headrow'; tr.style.height = `${this.headPx}px`; }
-      for (const c of colsIdx) {
-        const td = document.createElement('td');
-        td.dataset.r = r; td.dataset.c = c;
-        td.setAttribute('role', 'gridcell');
-        td.setAttribute('aria-colindex', String(c + 1));
-        this.decorate(td, r, c);
-        tr.append(td);
-        this.tdAt.set(r * 1e6 + c, td);
-      }
-      tbody.append(tr);
-    }
-    clear(this.table);
-    this.table.style.width = `${this.widths.first + w.nc * this.widths.body}px`;
-    this.table.append(colgroup, tbody);
+    // a small move (arrow key, wheel) keeps the cells still in view and adds only the new rows/columns
+    const small = !force && old && this.tbody && Math.abs(w.r0 - old.r0) < w.nr / 2 && Math.abs(w.c0 - old.c0) < w.nc / 2
+      && w.nr === old.nr && w.nc === old.nc;
+    if (small) this.shiftWindow(old, w); else this.buildWindow(w);
     if (this.editing) {
       const td = this.tdAt.get(this.editing.r * 1e6 + this.editing.c);
-      if (td) { td.textContent = ''; td.append(this.editing.input); this.editing.input.focus(); }
+      if (td && this.editing.input.parentNode !== td) { td.textContent = ''; td.append(this.editing.input); this.editing.input.focus(); }
     }
     this.paintSelection();
+  }
+
+  bodyRows(w) {
+    const out = [];
+    for (let i = 0; i < w.nr; i += 1) out.push(this.frozen.rows + w.r0 + i);
+    return out;
+  }
+
+  bodyCols(w) {
+    const out = [];
+    for (let j = 0; j < w.nc; j += 1) out.push(1 + w.c0 + j);
+    return out;
+  }
+
+  makeTd(r, c) {
+    const td = document.createElement('td');
+    td.dataset.r = r; td.dataset.c = c;
+    td.setAttribute('role', 'gridcell');
+    td.setAttribute('aria-colindex', String(c + 1));
+    this.decorate(td, r, c);
+    this.tdAt.set(r * 1e6 + c, td);
+    return td;
+  }
+
+  makeTr(r, cols) {
+    const tr = document.createElement('tr');
+    tr.setAttribute('role', 'row');
+    tr.setAttribute('aria-rowindex', String(r + 1));
+    if (r === 0 && this.frozen.rows) { tr.className = 'headrow'; tr.style.height = `${this.headPx}px`; }
+    tr.append(this.makeTd(r, 0));
+    for (const c of cols) tr.append(this.makeTd(r, c));
+    this.trAt.set(r, tr);
+    return tr;
+  }
+
+  /** The whole window anew. */
+  buildWindow(w) {
+    const cols = this.bodyCols(w);
+    this.tdAt = new Map();
+    this.trAt = new Map();
+    const tbody = el('tbody');
+    for (let r = 0; r < this.frozen.rows; r += 1) tbody.append(this.makeTr(r, cols));
+    for (const r of this.bodyRows(w)) tbody.append(this.makeTr(r, cols));
+    this.tbody = tbody;
+    clear(this.table);
+    this.table.style.width = `${this.widths.first + w.nc * this.widths.body}px`;
+    this.table.append(this.colgroup(cols), tbody);
+  }
+
+  colgroup(cols) {
+    return el('colgroup', el('col', { style: { width: `${this.widths.first}px` } }),
+      cols.map(() => el('col', { style: { width: `${this.widths.body}px` } })));
+  }
+
+  /** Moves the window by a few rows/columns: drops the cells that left the view, creates the new ones. */
+  shiftWindow(old, w) {
+    const oldCols = this.bodyCols(old); const newCols = this.bodyCols(w);
+    const oldRows = this.bodyRows(old); const newRows = this.bodyRows(w);
+    const keepRows = new Set(newRows);
+    for (const r of oldRows) {
+      if (keepRows.has(r)) continue;
+      const tr = this.trAt.get(r);
+      if (tr) { for (const td of tr.children) this.tdAt.delete(r * 1e6 + Number(td.dataset.c)); tr.remove(); }
+      this.trAt.delete(r);
+    }
+    if (w.c0 !== old.c0) {
+      const gone = oldCols.filter((c) => c < newCols[0] || c > newCols[newCols.length - 1]);
+      const added = newCols.filter((c) => c < oldCols[0] || c > oldCols[oldCols.length - 1]);
+      const rows = [...Array(this.frozen.rows).keys(), ...oldRows.filter((r) => keepRows.has(r))];
+      for (const r of rows) {
+        const tr = this.trAt.get(r);
+        for (const c of gone) { const td = this.tdAt.get(r * 1e6 + c); if (td) { td.remove(); this.tdAt.delete(r * 1e6 + c); } }
+        const left = added.filter((c) => c < oldCols[0]);
+        const right = added.filter((c) => c > oldCols[oldCols.length - 1]);
+        const anchor = tr.children[1] || null;
+        for (const c of left) tr.insertBefore(this.makeTd(r, c), anchor);
+        for (const c of right) tr.append(this.makeTd(r, c));
+      }
+    }
+    const have = new Set(oldRows.filter((r) => keepRows.has(r)));
+    const firstKept = this.trAt.get(newRows.find((r) => have.has(r)));
+    for (const r of newRows) {
+      if (have.has(r)) continue;
+      const tr = this.makeTr(r, newCols);
+      if (firstKept && r < Number(firstKept.getAttribute('aria-rowindex')) - 1) this.tbody.insertBefore(tr, firstKept);
+      else this.tbody.append(tr);
+    }
   }
 
   td(r, c) { return this.tdAt.get(r * 1e6 + c); }
