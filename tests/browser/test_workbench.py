@@ -51,6 +51,10 @@ def new_version(api, name, changes, message="pytest", base=None) -> int:
     return r.json()["number"]
 
 
+WINDOW_JS = """(g) => [...g.querySelectorAll('tr')].map((tr) => [...tr.querySelectorAll('td')]
+    .map((td) => [Number(td.dataset.r), Number(td.dataset.c), td.dataset.cell || null, td.textContent]))"""
+
+
 def cell(page, key, grid="table-grid"):
     return page.locator(f'[data-testid="{grid}"] td[data-cell="{key}"]')
 
@@ -349,6 +353,21 @@ def test_large_map_is_virtualised_named_by_axis_values(page, api, big_cal, artif
     assert ix == 30 and iy > 40, key
     assert cur.is_visible()
     assert float(cur.inner_text()) == pytest.approx(p["values"][iy][ix], rel=1e-3, abs=1e-4)
+    # after the window moved cell by cell, every cell in the DOM shows its own value, rows and columns in order
+    shown = grid.evaluate(WINDOW_JS)
+    for row in shown:
+        assert [c for _, c, _, _ in row] == sorted(c for _, c, _, _ in row)
+        assert len({r for r, _, _, _ in row}) == 1
+    body_rows = [row[0][0] for row in shown]
+    assert body_rows == sorted(body_rows) and len(set(body_rows)) == len(body_rows)
+    checked = 0
+    for row in shown:
+        for _, _, key, text in row:
+            if key and key.startswith("v:"):
+                jy, jx = (int(v) for v in key[2:].split(","))
+                assert float(text) == pytest.approx(p["values"][jy][jx], rel=1e-3, abs=1e-4), key
+                checked += 1
+    assert checked > 50
     # typing edits the far cell
     page.keyboard.type("0.25")
     page.keyboard.press("Enter")
