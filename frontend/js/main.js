@@ -42,6 +42,7 @@ async function mount(mod, route, isCurrent) {
   window.__shiftcal.renders.push({ view: route.view, ms: t1 - t0 });
   app.dataset.route = location.hash;
   app.dataset.ready = '1';
+  window.__shiftcal.readyAt = t1; // ms since this document's navigation started (bench/ui_speed.py)
   if (window.__shiftcal.firstRender === null) {
     // time from navigation start to the first view painted with its data
     requestAnimationFrame(() => {

@@ -150,6 +150,7 @@ class EditorView {
 
   restoreDraft(d) {
     this.draftPending = false;
+    this.editSeq = (this.editSeq || 0) + 1;
     for (const [n, ch] of Object.entries(d.changes)) {
       const w = this.work[n];
       if (!w) continue;
@@ -162,7 +163,16 @@ class EditorView {
     toast(`draft restored: ${Object.keys(d.changes).length} parameter(s)`, 'ok');
   }
 
-  modifiedNames() { return Object.keys(this.work).filter((n) => !same(this.work[n], this.base[n])); }
+  /** Whether parameter `n` differs from the base (memoised per edit: a large map is compared once per change). */
+  isModified(n) {
+    const seq = this.editSeq || 0;
+    if (!this.modMemo || this.modMemo.seq !== seq) this.modMemo = { seq, map: new Map() };
+    let m = this.modMemo.map.get(n);
+    if (m === undefined) { m = !same(this.work[n], this.base[n]); this.modMemo.map.set(n, m); }
+    return m;
+  }
+
+  modifiedNames() { return Object.keys(this.work).filter((n) => this.isModified(n)); }
 
   build() {
     const root = this.root;
@@ -278,7 +288,7 @@ class EditorView {
       const p = this.work[n];
       if (f.group && (p.group || 'other') !== f.group) return false;
       if (f.kind && p.kind !== f.kind) return false;
-      if (f.modified && same(p, this.base[n])) return false;
+      if (f.modified && !this.isModified(n)) return false;
       return matches(n, p, f.text);
     });
   }
@@ -289,7 +299,7 @@ class EditorView {
     this.countLabel.textContent = `${visible.length} of ${Object.keys(this.work).length}`;
     if (hasSchedule(this.work) && !this.filter.kind && !this.filter.modified
       && (!this.filter.group || this.filter.group === 'ShiftSchedule') && (matches('shift schedule lines', {}, this.filter.text) || LINES.some((l) => visible.includes(l.name)))) {
-      const schedMod = LINES.some((l) => !same(this.work[l.name], this.base[l.name]));
+      const schedMod = LINES.some((l) => this.isModified(l.name));
       this.list.append(el('a', { class: `pl special${this.current === SCHEDULE ? ' active' : ''}${schedMod ? ' modified' : ''}`,
         href: href('edit', [this.name, this.baseVersion], { param: SCHEDULE }), 'data-param': SCHEDULE,
         onclick: (e) => { e.preventDefault(); this.select(SCHEDULE); } },
@@ -313,7 +323,7 @@ class EditorView {
         const p = this.work[n];
         const cls = ['pl'];
         if (n === this.current) cls.push('active');
-        if (!same(p, this.base[n])) cls.push('modified');
+        if (this.isModified(n)) cls.push('modified');
         if (probNames.has(n)) cls.push('hasproblem');
         if (p.derived) cls.push('derived');
         this.list.append(el('a', {
@@ -436,6 +446,7 @@ class EditorView {
   }
 
   onEdit() {
+    this.editSeq = (this.editSeq || 0) + 1;
     this.renderHeader();
     this.renderList();
     this.updateButtons();
@@ -461,7 +472,7 @@ class EditorView {
     if (!this.editor.p) return;
     this.undoBtn.disabled = !this.editor.canUndo();
     this.redoBtn.disabled = !this.editor.canRedo();
-    this.revertBtn.disabled = !this.work[this.current] || same(this.work[this.current], this.base[this.current]);
+    this.revertBtn.disabled = !this.work[this.current] || !this.isModified(this.current);
   }
 
   revert() {
@@ -578,7 +589,7 @@ class EditorView {
       if (n !== this.current && !force) return;
       clear(this.history);
       this.history.append(valueHistory(h, { name: this.name, param: n, current: this.work[n], baseVersion: this.baseVersion,
-        onUse: (value) => { this.work[n].values = value; this.select(n); this.onEdit(); } }));
+        onUse: (value) => { this.work[n].values = value; this.editSeq = (this.editSeq || 0) + 1; this.select(n); this.onEdit(); } }));
     } catch (e) {
       clear(this.history);
       this.history.append(el('span.muted', `history unavailable (${e.message})`));
@@ -701,6 +712,7 @@ class EditorView {
         }
       }
     }
+    this.editSeq = (this.editSeq || 0) + 1;
     this.base = headParams;
     this.fuzzy = hv.dataset.fuzzy;
     this.work = rebased;
