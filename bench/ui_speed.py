@@ -14,9 +14,11 @@ compensation map is 256 × 256, and measures in Debian's Chromium (Playwright, h
     the diff view of two versions of the 256 × 256 map (all cells changed), navigation → first changed
     cell drawn (goal ≤ 1,000 ms).
 
-Every figure is printed in ms and as a ratio to the same operation on a 6-point curve
-(``SHFT_Up12_kmh``, the reference measured in the same run), so that a loaded machine shows as a slow
-reference rather than as a slow map.
+Every figure is printed in ms and as a ratio to a reference measured in the same run, so that a loaded
+machine shows as a slow reference rather than as a slow map: open and cursor against the same on a
+6-point curve (``SHFT_Up12_kmh``) of the same calibration, 3-D against the surface of paper-default's
+9 × 7 map, diff against the calibrations view with an empty diff. The diff's time is also split into
+waiting for the server's diff and drawing it.
 
 Usage::
 
@@ -137,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             name, v1, v2 = make_big(base, args.size)
             results: dict[str, list[tuple[float, float]]] = {k: [] for k in GOALS_MS}
+            diff_split: list[dict] = []
             with sync_playwright() as p:
                 b = p.chromium.launch(executable_path=CHROMIUM, args=["--headless", "--no-sandbox", "--disable-gpu"])
                 ctx = b.new_context(viewport={"width": 1366, "height": 768})
@@ -153,16 +156,18 @@ def main(argv: list[str] | None = None) -> int:
                     c_ref, _ = page.evaluate(CURSOR_JS, 40)
                     results["open"].append((t_big, t_ref))
                     results["cursor"].append((c_big, c_ref))
-                    # 3-D: the reference is the heat map of the same page's small map (paper-default's 9 × 7)
+                    # 3-D: the reference is the 3-D surface of paper-default's 9 × 7 map of the same parameter
                     page.goto(f"{base}/#/edit/paper-default/1?param={MAP}")
                     page.wait_for_function(OPEN_JS, timeout=60_000)
                     s_ref = page.evaluate(SURFACE_JS)
                     results["3-D"].append((s_big, s_ref))
                     d_big = timed_goto(page, f"{base}/#/calibrations/{name}?from={v1}&to={v2}",
                                        f"() => !!document.querySelector('[data-testid=\"diff-param-{MAP}\"] td.diffcell')")
+                    split = page.evaluate("window.__shiftcal.diff")
                     d_ref = timed_goto(page, f"{base}/#/calibrations/{name}?from={v2}&to={v2}",
                                        "() => document.getElementById('app').dataset.ready === '1'")
                     results["diff"].append((d_big, d_ref))
+                    diff_split.append(split)
                 b.close()
             print(f"ShiftCal UI speed, {args.size} × {args.size} map vs a 6-point curve (reference, same run), "
                   f"median of {args.repeat}, Chromium headless 1366 × 768, software WebGL")
@@ -173,6 +178,11 @@ def main(argv: list[str] | None = None) -> int:
                 ok = "ok" if big <= GOALS_MS[k] else "OVER"
                 print(f"{k:<8} {big:>9.1f} {ref:>9.1f} {big / max(ref, 1e-9):>7.2f} {GOALS_MS[k]:>8.0f}  {ok}")
             print(f"(cursor: last cell {cell}; diff reference: the calibrations view with an empty diff)")
+            if diff_split and all(diff_split):
+                f = statistics.median(d["fetch_ms"] for d in diff_split)
+                r = statistics.median(d["render_ms"] for d in diff_split)
+                print(f"diff of {diff_split[0]['cells']} changed cells: {f:.0f} ms waiting for the server's diff and the "
+                      f"version (GET …/diff, …/versions/n), {r:.0f} ms drawing it in the browser")
         finally:
             proc.terminate()
             try:

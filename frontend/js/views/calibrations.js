@@ -171,6 +171,7 @@ async function renderDiff(out, name, from, to) {
   clear(out);
   if (from === to) { out.append(el('div.muted', 'Pick two different versions.')); return; }
   out.append(spinner('Computing diff…'));
+  const t0 = performance.now();
   let diff; let toVer; let fromVer = null;
   try {
     [diff, toVer] = await Promise.all([api.diff(name, from, to), api.getVersion(name, to)]);
@@ -178,6 +179,7 @@ async function renderDiff(out, name, from, to) {
   } catch (e) {
     clear(out); out.append(errorBox(e, 'Diff failed')); return;
   }
+  const tFetch = performance.now();
   clear(out);
   const changed = diff.changed || [];
   out.append(el('div.toolbar',
@@ -209,6 +211,9 @@ async function renderDiff(out, name, from, to) {
     }
     out.append(block);
   }
+  // what the diff cost: the server's answer (and its transfer) against drawing it (bench/ui_speed.py)
+  window.__shiftcal.diff = { fetch_ms: tFetch - t0, render_ms: performance.now() - tFetch,
+    cells: changed.reduce((a, c) => a + (c.cells || []).length, 0) };
 }
 
 /** The fuzzy part of a diff: changed membership sets (old → new breakpoints), universes and rules. */
