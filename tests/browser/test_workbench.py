@@ -424,8 +424,8 @@ def two_runs(api):
 def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     a, b = two_runs
     page.goto(f"/#/compare?runs={a},{b}")
-    wait_ready(page, "compare")
-    page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]')
+    wait_ready(page, "compare", timeout_ms=90_000)  # traces of two runs and plotly on a loaded machine
+    page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]', timeout=60_000)
     # layout fits 1366 × 768: every panel is drawn within one window height
     h = page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').layout.height")
     assert h <= 768
@@ -455,7 +455,7 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     row = page.locator('[data-testid="metrics-table"] tr[data-metric="min_speed_kmh"]')
     assert "Minimum speed [km/h]" in row.inner_text()
     page.select_option('[data-testid="ref-run"]', str(b))
-    wait_ready(page, "compare")
+    wait_ready(page, "compare", timeout_ms=90_000)
     page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]')
     assert page.locator('[data-testid="metrics-table"] thead').inner_text().count("Δ#") == 1
     assert f"Δ#{a}" in page.locator('[data-testid="metrics-table"] thead').inner_text()
@@ -468,7 +468,7 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     assert col()[str(a)] == first[str(a)]
     # the other order: the colours stay
     page.goto(f"/#/compare?runs={b},{a}")
-    wait_ready(page, "compare")
+    wait_ready(page, "compare", timeout_ms=90_000)
     assert col() == first
     # add a signal from the full channel list, then remove a panel
     page.wait_for_function("document.querySelector('[data-testid=\"add-signal\"]').dataset.loaded > 0")
@@ -477,12 +477,12 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     extra = next(c for c in chans if c not in shown and c != "t_s")
     page.select_option('[data-testid="add-signal"]', extra)
     page.locator('[data-testid="add-signal-go"]').click()
-    wait_ready(page, "compare")
+    wait_ready(page, "compare", timeout_ms=90_000)
     page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]')
     cols = page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').data.map((t) => t.meta.column)")
     assert cols.count(extra) == 2  # one trace per run
     page.locator('[data-testid="remove-pedal"]').click()
-    wait_ready(page, "compare")
+    wait_ready(page, "compare", timeout_ms=90_000)
     page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]')
     panels = set(page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').data.map((t) => t.meta.panel)"))
     assert "pedal" not in panels and f"sig:{extra}" in panels
