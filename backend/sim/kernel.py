@@ -27,7 +27,7 @@ from backend.sim.amt import (
 )
 from backend.sim.driver import DRIVER_STATE_SIZE, driver_step
 from backend.sim.motor import RPM_PER_RADPS, max_torque_nm
-from backend.sim.vehicle import G_MPS2, aero_force_n, step_speed, wheel_force_n
+from backend.sim.vehicle import G_MPS2, aero_force_n, equivalent_mass_kg, step_speed, wheel_force_n
 from backend.tcu.adaptive import ADP_STATE_SIZE, adaptive_init, apply_offset, level, offset_step
 from backend.tcu.estimators import (
     E_GRADE,
@@ -48,15 +48,19 @@ COLUMNS = (
     "valve_push_ma", "valve_select_ma", "distance_m", "wheel_force_n", "speed_meas_kmh", "torque_meas_nm",
     "mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_level",
     "grade_level", "shift_offset_kmh", "upshift_point_kmh", "downshift_point_kmh", "mass_converged",
+    "brake_force_n",
 )
 COL = {name: i for i, name in enumerate(COLUMNS)}
 (C_T, C_V, C_A, C_PED, C_BRK, C_GEAR, C_TGT, C_PHASE, C_WM, C_TM, C_GRADE, C_MASS, C_PUSH, C_SEL,
  C_VPUSH, C_VSEL, C_X, C_FT, C_VMEAS, C_TMEAS, C_MEST, C_GEST, C_GEST_T, C_GEST_M, C_MLVL, C_GLVL,
- C_OFF, C_UP, C_DN, C_MCONV) = range(len(COLUMNS))
+ C_OFF, C_UP, C_DN, C_MCONV, C_FBRK) = range(len(COLUMNS))
 
 ENERGY_TERMS = ("motor_traction_j", "motor_regen_j", "driveline_loss_j", "rolling_j", "aero_j",
-                "brake_j", "potential_j", "kinetic_j", "rotor_j")
-(W_TRAC, W_REGEN, W_DRIVELINE, W_ROLL, W_AERO, W_BRAKE, W_POT, W_KIN, W_ROTOR) = range(len(ENERGY_TERMS))
+                "brake_j", "potential_j", "kinetic_j", "rotor_j", "engage_j")
+"""Energy terms of a run, J. ``kinetic_j``: the truck's translation and its wheels (m + J_wheels/rw²);
+``rotor_j``: the rotor's kinetic energy (coupled in gear, speed-controlled while synchronising);
+``engage_j``: rotor energy lost when the dog clutch meshes with the residual synchronisation error."""
+(W_TRAC, W_REGEN, W_DRIVELINE, W_ROLL, W_AERO, W_BRAKE, W_POT, W_KIN, W_ROTOR, W_ENGAGE) = range(len(ENERGY_TERMS))
 
 
 @njit(cache=True, error_model="numpy")
@@ -65,9 +69,12 @@ def _quantize(x, step):
 
 
 @njit(cache=True, error_model="numpy")
-def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct, noise, out, energy,
+def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, brake_pct, noise, out, energy,
         follow_on, drv, target_kmh):
     """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
+
+    ``mass_kg`` is the plant's true mass per step (a load change at a stop is a step in it);
+    ``veh.mass_kg`` is not used by the loop. The TCU is not told the mass.
 
     With ``follow_on`` the driver ``drv`` works pedal and brake towards ``target_kmh`` (the target
     speed ``drv.preview_s`` ahead, per step) from the measured speed; else ``pedal_pct`` and
@@ -83,6 +90,7 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
     delay = max(int(np.round(sens.torque_delay_s / dt_s)), 1)
     torque_hist = np.zeros(delay)
     rw = veh.wheel_radius_m
+    j_rotor = mot.inertia_kgm2
     v = 0.0
     x = 0.0
     motor_w = 0.0
@@ -101,6 +109,7 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
     energy[:] = 0.0
     for k in range(n):
         sin_a = grade_sin[k]
+        m = mass_kg[k]
         ped = pedal_pct[k]
         brk = brake_pct[k]
         # ---- sensors (what the TCU sees) ----
@@ -141,24 +150,33 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
         # ---- motor and plant ----
         brake_n = brk / 100.0 * veh.max_brake_torque_nm / rw
         if phase_in_neutral(phase_exec):
+            # rotor decoupled: only the wheels' inertia adds to the mass
             traction = 0.0
+            w_rec = motor_w
             if int(phase_exec) == SYNC:
                 dw = min(max(target_w - motor_w, -sync_rate * dt_s), sync_rate * dt_s)
-                motor_torque = mot.inertia_kgm2 * dw / dt_s
-                energy[W_ROTOR] += 0.5 * mot.inertia_kgm2 * ((motor_w + dw) ** 2 - motor_w ** 2)
+                motor_torque = j_rotor * dw / dt_s
+                energy[W_ROTOR] += 0.5 * j_rotor * ((motor_w + dw) ** 2 - motor_w ** 2)
                 p_motor = motor_torque * (motor_w + 0.5 * dw)
                 motor_w += dw
+                w_rec = motor_w
             else:
                 motor_torque = 0.0
                 p_motor = 0.0
-            v_new, acc = step_speed(veh, v, 0.0, brake_n, sin_a, dt_s)
+            v_new, acc = step_speed(veh, v, 0.0, brake_n, sin_a, dt_s, m, equivalent_mass_kg(veh, m, j_rotor, 0.0))
         else:
-            motor_w = v * ratio / rw
-            motor_torque = ped / 100.0 * max_torque_nm(mot, motor_w) * factor
+            # rotor coupled through the gear: δ·m = m + J_rotor·ratio²/rw² + J_wheels/rw²
+            w_rec = v * ratio / rw
+            if motor_w != w_rec:  # the dog clutch meshed with the residual synchronisation error
+                energy[W_ENGAGE] += 0.5 * j_rotor * (motor_w * motor_w - w_rec * w_rec)
+            motor_torque = ped / 100.0 * max_torque_nm(mot, w_rec) * factor
             traction = wheel_force_n(veh, motor_torque, ratio)
-            v_new, acc = step_speed(veh, v, traction, brake_n, sin_a, dt_s)
+            v_new, acc = step_speed(veh, v, traction, brake_n, sin_a, dt_s, m,
+                                    equivalent_mass_kg(veh, m, j_rotor, ratio))
             p_motor = motor_torque * 0.5 * (v + v_new) * ratio / rw
             energy[W_DRIVELINE] += (p_motor - traction * 0.5 * (v + v_new)) * dt_s
+            motor_w = v_new * ratio / rw
+            energy[W_ROTOR] += 0.5 * j_rotor * (motor_w * motor_w - w_rec * w_rec)
         v_mid = 0.5 * (v + v_new)
         if p_motor >= 0.0:
             energy[W_TRAC] += p_motor * dt_s
@@ -166,10 +184,10 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
             energy[W_REGEN] += p_motor * dt_s
         cos_a = np.sqrt(1.0 - sin_a * sin_a)
         energy[W_AERO] += aero_force_n(veh, v) * v_mid * dt_s
-        energy[W_POT] += veh.mass_kg * G_MPS2 * sin_a * v_mid * dt_s
-        energy[W_KIN] += 0.5 * veh.mass_kg * (v_new * v_new - v * v)
+        energy[W_POT] += m * G_MPS2 * sin_a * v_mid * dt_s
+        energy[W_KIN] += 0.5 * equivalent_mass_kg(veh, m, 0.0, 0.0) * (v_new * v_new - v * v)
         # rolling resistance and brakes (Coulomb forces) absorb their force times the distance
-        energy[W_ROLL] += veh.mass_kg * G_MPS2 * veh.roll_coeff * cos_a * abs(v_mid) * dt_s
+        energy[W_ROLL] += m * G_MPS2 * veh.roll_coeff * cos_a * abs(v_mid) * dt_s
         energy[W_BRAKE] += brake_n * abs(v_mid) * dt_s
         torque_hist[k % delay] = motor_torque
         # ---- record ----
@@ -181,16 +199,17 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, pedal_pct, brake_pct,
         out[C_GEAR, k] = gear_now
         out[C_TGT, k] = amt[A_TO]
         out[C_PHASE, k] = phase_exec
-        out[C_WM, k] = motor_w * RPM_PER_RADPS
+        out[C_WM, k] = w_rec * RPM_PER_RADPS
         out[C_TM, k] = motor_torque
         out[C_GRADE, k] = sin_a
-        out[C_MASS, k] = veh.mass_kg
+        out[C_MASS, k] = m
         out[C_PUSH, k] = amt[A_PUSH]
         out[C_SEL, k] = amt[A_SEL]
         out[C_VPUSH, k] = valve_push
         out[C_VSEL, k] = valve_sel
         out[C_X, k] = x
         out[C_FT, k] = traction
+        out[C_FBRK, k] = brake_n
         out[C_VMEAS, k] = v_meas
         out[C_TMEAS, k] = torque_meas
         out[C_MEST, k] = mass_est

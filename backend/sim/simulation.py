@@ -96,7 +96,7 @@ def simulate(
     follow = scn.target_speed is not None
     target = scn.target_speed.sample(t + drv.preview_s) if follow else np.zeros(1)
     kernel.run(veh, motor or PAPER_MOTOR, sens, cal, strategy == "adaptive", dt,
-               scn.grade.sample(t), scn.pedal.sample(t), scn.brake.sample(t),
+               scn.grade.sample(t), np.full(n, mass), scn.pedal.sample(t), scn.brake.sample(t),
                noise_samples(seed, n), out, energy, follow, drv, target)
     trace = dict(zip(kernel.COLUMNS, out, strict=True))
     if follow:

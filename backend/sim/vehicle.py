@@ -1,6 +1,13 @@
 """Longitudinal vehicle dynamics (Eq. 1 of the paper) with the Table 1 parameters.
 
-    Tm·ig·i0·ηT / rw = m·g·f·cos α + ½·CD·A·ρ·V² + m·g·sin α + m·acc
+    Tm·ig·i0·ηT / rw = m·g·f·cos α + ½·CD·A·ρ·V² + m·g·sin α + δ·m·acc
+
+The rotating masses make the inertial mass δ·m larger than the mass m that gravity and rolling
+resistance act on (``equivalent_mass_kg``): in gear the rotor turns with the wheels,
+δ·m = m + J_motor·(ig·i0)²/rw² + J_wheels/rw² (about 4,150 / 1,430 / 250 kg of rotor plus 381 kg of
+wheels and axles in 1st / 2nd / 3rd); in neutral (the shift phases DISENGAGE to SYNC) the rotor is
+decoupled and only the wheels' inertia remains. The rotor's inertia torque is taken as passing the
+driveline without loss (the standard equivalent-mass idealisation).
 
 Rolling resistance and brakes are Coulomb forces: they oppose motion, and at standstill they hold the
 truck up to their full value, so a stopped truck neither creeps nor rolls back unless gravity (or the
@@ -39,6 +46,11 @@ class VehicleParams(NamedTuple):
         CD 0.56, A 7.92 m², ρ 1.225 kg/m³.
     max_brake_torque_nm : float
         Maximum service-brake torque at the wheels, 36,000 Nm.
+    wheel_inertia_kgm2 : float
+        Rotational inertia of all wheels, tyres, hubs, brake drums and axle shafts, referred to the
+        wheel speed, kg·m². Not in the paper; 100 kg·m² (381 kg equivalent at rw 0.512 m): six
+        22.5-inch steel wheels with 315/80 R22.5 tyres of about 14 kg·m² each (≈ 100 kg at a radius
+        of gyration of ≈ 0.37 m), plus about 16 kg·m² of hubs, drums and shafts.
     """
 
     mass_kg: float = 22_000.0
@@ -51,6 +63,7 @@ class VehicleParams(NamedTuple):
     frontal_area_m2: float = 7.92
     air_density_kgpm3: float = 1.225
     max_brake_torque_nm: float = 36_000.0
+    wheel_inertia_kgm2: float = 100.0
 
 
 PAPER_VEHICLE = VehicleParams()
@@ -79,23 +92,36 @@ def wheel_force_n(p, motor_torque_nm, ratio):
 
 
 @njit(cache=True, error_model="numpy")
-def step_speed(p, speed_mps, traction_n, brake_n, grade_sin, dt_s):
+def equivalent_mass_kg(p, mass_kg, rotor_inertia_kgm2, ratio):
+    """Inertial mass δ·m (kg) of the truck of ``mass_kg`` with the rotor coupled through ``ratio``.
+
+    δ·m = m + J_rotor·ratio²/rw² + J_wheels/rw², ``ratio`` the overall ratio ig·i0 (0 in neutral:
+    the rotor is decoupled, only the wheels' inertia remains).
+    """
+    rw2 = p.wheel_radius_m * p.wheel_radius_m
+    return mass_kg + (rotor_inertia_kgm2 * ratio * ratio + p.wheel_inertia_kgm2) / rw2
+
+
+@njit(cache=True, error_model="numpy")
+def step_speed(p, speed_mps, traction_n, brake_n, grade_sin, dt_s, mass_kg, inertial_mass_kg):
     """Advance the speed by one explicit step of Eq. 1 and return ``(new_speed_mps, accel_mps2)``.
 
-    ``traction_n`` is the wheel force of the motor; ``brake_n`` ≥ 0 the service brake force. The
-    Coulomb forces (rolling resistance, brakes) hold a stopped truck up to their magnitude and
-    never push it through zero: a step that would reverse the motion stops the truck instead.
+    ``traction_n`` is the wheel force of the motor; ``brake_n`` ≥ 0 the service brake force;
+    ``mass_kg`` the mass gravity and rolling resistance act on, ``inertial_mass_kg`` the
+    equivalent mass δ·m that is accelerated (``equivalent_mass_kg``). The Coulomb forces
+    (rolling resistance, brakes) hold a stopped truck up to their magnitude and never push it
+    through zero: a step that would reverse the motion stops the truck instead.
     """
     cos_a = np.sqrt(1.0 - grade_sin * grade_sin)
-    coulomb_n = p.mass_kg * G_MPS2 * p.roll_coeff * cos_a + brake_n
-    active_n = traction_n - aero_force_n(p, speed_mps) - p.mass_kg * G_MPS2 * grade_sin
+    coulomb_n = mass_kg * G_MPS2 * p.roll_coeff * cos_a + brake_n
+    active_n = traction_n - aero_force_n(p, speed_mps) - mass_kg * G_MPS2 * grade_sin
     if speed_mps == 0.0:
         if abs(active_n) <= coulomb_n:
             return 0.0, 0.0
         net_n = active_n - np.sign(active_n) * coulomb_n
     else:
         net_n = active_n - np.sign(speed_mps) * coulomb_n
-    accel = net_n / p.mass_kg
+    accel = net_n / inertial_mass_kg
     new_speed = speed_mps + accel * dt_s
     if speed_mps != 0.0 and new_speed * speed_mps < 0.0:
         # the Coulomb forces stop the truck within this step; whether it then moves the other

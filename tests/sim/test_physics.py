@@ -17,6 +17,14 @@ RATIOS = (55.75, 32.7, 13.68)
 ETA = PAPER_VEHICLE.driveline_eff
 F_ROLL = 0.0041
 CDA_RHO = 0.56 * 7.92 * 1.225
+J_ROTOR = 0.35  # kg·m², the rotor (MotorParams)
+J_WHEELS = PAPER_VEHICLE.wheel_inertia_kgm2  # kg·m², wheels and axles at the wheel speed
+
+
+def inertial_mass_kg(mass_kg, gear):
+    """δ·m in ``gear`` (0: neutral, rotor decoupled)."""
+    ratio = RATIOS[gear - 1] if gear else 0.0
+    return mass_kg + (J_ROTOR * ratio**2 + J_WHEELS) / RW**2
 
 
 def resistance_n(v_mps, mass_kg, sin_a):
@@ -77,14 +85,14 @@ def test_steady_speed_on_constant_grade_matches_force_balance(sin_a, pedal):
     assert abs(tr["accel_mps2"][-1]) < 2e-3
 
 
-def test_coast_down_deceleration_is_resistances_over_mass():
+def test_coast_down_deceleration_is_resistances_over_equivalent_mass():
     scn = Scenario.custom(duration_s=90.0, mass_kg=M_TRUCK, grade_t_s=[0.0], grade_sin=[0.0],
                           pedal_t_s=[0.0, 60.0, 60.5], pedal_pct=[100.0, 100.0, 0.0])
     tr = simulate(scn, noise=False, calibration=held_in_gear(3)).trace
     coast = (tr["t_s"] > 61.0) & (tr["speed_kmh"] > 5.0)
     assert coast.sum() > 1000
     v = tr["speed_kmh"][coast] / 3.6
-    expected = -(M_TRUCK * G * F_ROLL + 0.5 * CDA_RHO * v**2) / M_TRUCK
+    expected = -(M_TRUCK * G * F_ROLL + 0.5 * CDA_RHO * v**2) / inertial_mass_kg(M_TRUCK, 3)
     np.testing.assert_allclose(tr["accel_mps2"][coast], expected, rtol=1e-9, atol=1e-12)
 
 
@@ -110,7 +118,8 @@ def test_third_gear_top_speed_is_power_limited():
 @pytest.mark.parametrize("scenario,strategy", [("hill-10deg", "baseline"), ("throttle-ramp", "baseline"),
                                                ("estimator-hill", "baseline")])
 def test_energy_balance_motor_work_equals_kinetic_potential_and_losses(scenario, strategy):
-    """Motor work at the shaft = ΔKE + potential + rolling + aero + brakes + driveline (+ rotor), ≤ 1 %."""
+    """Motor work at the shaft (synchronisation included) = ΔKE of truck, wheels and rotor + potential +
+    rolling + aero + brakes + driveline, ≤ 1 %."""
     r = simulate(scenario, strategy=strategy, noise=False)
     tr = r.trace
     dt = r.summary["dt_s"]
@@ -121,13 +130,13 @@ def test_energy_balance_motor_work_equals_kinetic_potential_and_losses(scenario,
     sin_a = tr["grade_sin"]
     p_motor = torque * w
     engaged = ~np.isin(tr["shift_phase"], (2, 3, 4))
-    w_motor = np.sum(p_motor[engaged]) * dt
+    w_motor = np.sum(p_motor) * dt  # in neutral the motor works only on the rotor (synchronising)
     driveline = np.sum(np.where(p_motor > 0, (1 - ETA) * p_motor, (1 / ETA - 1) * -p_motor)[engaged]) * dt
     brake_n = tr["brake_pct"] / 100 * 36_000 / RW
     resist = m * G * (F_ROLL * np.sqrt(1 - sin_a**2) + sin_a) + 0.5 * CDA_RHO * v**2 + brake_n * (v > 0)
     losses = np.sum(resist * v) * dt
     v_end = v[-1] + tr["accel_mps2"][-1] * dt
-    kinetic = 0.5 * m * v_end**2
+    kinetic = 0.5 * (m + J_WHEELS / RW**2) * v_end**2 + 0.5 * J_ROTOR * w[-1] ** 2
     budget = kinetic + losses + driveline
     assert w_motor > 0
     assert w_motor == pytest.approx(budget, rel=0.01)
@@ -151,7 +160,7 @@ def test_truck_that_cannot_climb_rolls_back_with_the_force_balance_and_never_div
     k = -1
     w = abs(v[k]) * RATIOS[0] / RW
     expected = (motor_limit_nm(w) * RATIOS[0] * ETA / RW - M_TRUCK * G * 0.30
-                + M_TRUCK * G * F_ROLL * math.sqrt(1 - 0.09) - 0.5 * CDA_RHO * v[k] * abs(v[k])) / M_TRUCK
+                + M_TRUCK * G * F_ROLL * math.sqrt(1 - 0.09) - 0.5 * CDA_RHO * v[k] * abs(v[k])) / inertial_mass_kg(M_TRUCK, 1)
     assert tr["accel_mps2"][k] == pytest.approx(expected, rel=1e-6)
 
 
