@@ -2,7 +2,8 @@
 
 One numba-compiled loop calls the same small compiled functions that each concept module exposes
 (``vehicle.step_speed``, ``motor.max_torque_nm``, ``amt.amt_step``, ``schedule.decide_gear``,
-``estimators.estimator_step``, ``adaptive.offset_kmh``): there is one implementation of the model,
+``estimators.estimator_step``, ``adaptive.offset_kmh``, ``powertrain.drive_losses_w``,
+``battery.current_a``): there is one implementation of the model,
 readable per concept, compiled once (cached on disk) and run without Python overhead per step.
 """
 
@@ -25,6 +26,7 @@ from backend.sim.amt import (
     amt_step,
     phase_in_neutral,
 )
+from backend.sim.battery import current_a, power_limits_w
 from backend.sim.driver import DRIVER_STATE_SIZE, driver_step
 from backend.sim.motor import RPM_PER_RADPS, max_torque_nm
 from backend.sim.vehicle import G_MPS2, aero_force_n, equivalent_mass_kg, step_speed, wheel_force_n
@@ -40,7 +42,8 @@ from backend.tcu.estimators import (
     estimator_step,
 )
 from backend.tcu.measurement import TcuMeasurement
-from backend.tcu.schedule import decide_gear, shift_points_kmh
+from backend.tcu.powertrain import coast_wheel_torque_nm, drive_losses_w, regen_fade, thermal_limit_nm, thermal_step
+from backend.tcu.schedule import decide_gear, guard_gear, hold_force_n, shift_points_kmh
 
 COLUMNS = (
     "t_s", "speed_kmh", "accel_mps2", "pedal_pct", "brake_pct", "gear", "target_gear", "shift_phase",
@@ -49,19 +52,40 @@ COLUMNS = (
     "mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_level",
     "grade_level", "shift_offset_kmh", "upshift_point_kmh", "downshift_point_kmh", "mass_converged",
     "brake_force_n",
+    # ---- issue 11: drive and battery ----
+    "regen_force_n", "motor_loss_w", "inverter_loss_w", "battery_power_w", "battery_current_a", "soc",
+    "motor_torque_limit_nm", "motor_thermal", "limit_flags",
 )
+"""Trace columns. ``brake_force_n``: the friction brake's force; ``regen_force_n``: the braking force the
+motor gives at the wheels (coast regeneration, blended braking, overspeed hold); ``battery_power_w``: at the
+pack terminals (> 0 discharging); ``motor_thermal``: the normalised winding temperature θ;
+``limit_flags``: a bit set of the limits acting (see ``LIMIT_FLAGS``)."""
 COL = {name: i for i, name in enumerate(COLUMNS)}
 (C_T, C_V, C_A, C_PED, C_BRK, C_GEAR, C_TGT, C_PHASE, C_WM, C_TM, C_GRADE, C_MASS, C_PUSH, C_SEL,
  C_VPUSH, C_VSEL, C_X, C_FT, C_VMEAS, C_TMEAS, C_MEST, C_GEST, C_GEST_T, C_GEST_M, C_MLVL, C_GLVL,
- C_OFF, C_UP, C_DN, C_MCONV, C_FBRK) = range(len(COLUMNS))
+ C_OFF, C_UP, C_DN, C_MCONV, C_FBRK, C_FREG, C_LMOT, C_LINV, C_PBAT, C_IBAT, C_SOC, C_TLIM, C_THETA,
+ C_FLAGS) = range(len(COLUMNS))
+
+LIMIT_FLAGS = {"thermal_derate": 1, "battery_discharge": 2, "battery_charge": 4, "overspeed_hold": 8,
+               "sync_power": 16, "regen_short": 32}
+"""Bits of ``limit_flags``: the motor's thermal limit below peak torque; drive torque cut by the battery's
+discharge limit; regeneration cut by its charge limit; the TCU's overspeed hold braking; synchronisation
+held to the power envelope; a brake demand regeneration could not cover (the friction brake gives more)."""
+F_THERMAL, F_BAT_DIS, F_BAT_CHG, F_HOLD, F_SYNC, F_REGEN_SHORT = 1, 2, 4, 8, 16, 32
 
 ENERGY_TERMS = ("motor_traction_j", "motor_regen_j", "driveline_loss_j", "rolling_j", "aero_j",
-                "brake_j", "potential_j", "kinetic_j", "rotor_j", "engage_j")
-"""Energy terms of a run, J. ``kinetic_j``: the truck's translation and its wheels (m + J_wheels/rw²);
-``rotor_j``: the rotor's kinetic energy (coupled in gear, speed-controlled while synchronising);
-``engage_j``: rotor energy lost when the dog clutch meshes with the residual synchronisation error."""
-(W_TRAC, W_REGEN, W_DRIVELINE, W_ROLL, W_AERO, W_BRAKE, W_POT, W_KIN, W_ROTOR, W_ENGAGE) = range(len(ENERGY_TERMS))
-
+                "brake_j", "potential_j", "kinetic_j", "rotor_j", "engage_j",
+                "motor_loss_j", "inverter_loss_j", "battery_loss_j", "battery_terminal_j", "battery_store_j",
+                "battery_discharge_j", "battery_charge_j", "regen_brake_j")
+"""Energy terms of a run, J. ``motor_traction_j`` / ``motor_regen_j``: shaft work driving (> 0) and
+generating (< 0); ``kinetic_j``: the truck's translation and its wheels (m + J_wheels/rw²); ``rotor_j``: the
+rotor's kinetic energy (coupled in gear, speed-controlled while synchronising); ``engage_j``: rotor energy
+lost when the dog clutch meshes with the residual synchronisation error; ``battery_terminal_j``: net energy
+out of the pack terminals; ``battery_store_j``: net energy taken from the cells (V_oc·I; terminal +
+internal loss); ``battery_discharge_j`` / ``battery_charge_j``: the store's energy out (> 0) and back in
+(< 0); ``regen_brake_j``: braking energy the motor took at the wheels (coast, blended braking, hold)."""
+(W_TRAC, W_REGEN, W_DRIVELINE, W_ROLL, W_AERO, W_BRAKE, W_POT, W_KIN, W_ROTOR, W_ENGAGE, W_LMOT, W_LINV,
+ W_LBAT, W_BTERM, W_BSTORE, W_BDIS, W_BCHG, W_REGBRK) = range(len(ENERGY_TERMS))
 
 @njit(cache=True, error_model="numpy")
 def _quantize(x, step):
@@ -69,12 +93,41 @@ def _quantize(x, step):
 
 
 @njit(cache=True, error_model="numpy")
-def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, brake_pct, noise, out, energy,
-        follow_on, drv, target_kmh):
+def _drive_cap_nm(pt, w, t_cap, p_dis):
+    """Largest motoring torque ≤ ``t_cap`` whose electrical power stays within ``p_dis`` at speed ``w``."""
+    rpm = w * RPM_PER_RADPS
+    lm, li = drive_losses_w(pt, rpm, t_cap)
+    if t_cap * w + lm + li <= p_dis:
+        return t_cap
+    t = t_cap
+    for _ in range(4):  # fixed point on T = (P − losses(T)) / ω; the losses change slowly with T
+        lm, li = drive_losses_w(pt, rpm, t)
+        t = min(max((p_dis - lm - li) / max(w, 1e-6), 0.0), t_cap)
+    return t
+
+
+@njit(cache=True, error_model="numpy")
+def _regen_cap_nm(pt, w, t_cap, p_chg):
+    """Largest generating torque magnitude ≤ ``t_cap`` whose charging power stays within ``p_chg``."""
+    rpm = w * RPM_PER_RADPS
+    lm, li = drive_losses_w(pt, rpm, -t_cap)
+    if t_cap * w - lm - li <= p_chg:
+        return t_cap
+    t = t_cap
+    for _ in range(4):
+        lm, li = drive_losses_w(pt, rpm, -t)
+        t = min(max((p_chg + lm + li) / max(w, 1e-6), 0.0), t_cap)
+    return t
+
+
+@njit(cache=True, error_model="numpy")
+def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, brake_pct, noise, out,
+        energy, follow_on, drv, target_kmh):
     """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
 
     ``mass_kg`` is the plant's true mass per step (a load change at a stop is a step in it);
-    ``veh.mass_kg`` is not used by the loop. The TCU is not told the mass.
+    ``veh.mass_kg`` is not used by the loop. The TCU is not told the mass. ``bat`` is the traction
+    battery (``backend.sim.battery.BatteryParams``).
 
     With ``follow_on`` the driver ``drv`` works pedal and brake towards ``target_kmh`` (the target
     speed ``drv.preview_s`` ahead, per step) from the measured speed; else ``pedal_pct`` and
@@ -91,27 +144,35 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, b
     torque_hist = np.zeros(delay)
     rw = veh.wheel_radius_m
     j_rotor = mot.inertia_kgm2
+    pt = cal.powertrain
     v = 0.0
     x = 0.0
     motor_w = 0.0
     motor_torque = 0.0
     speed_f = 0.0
+    soc = bat.soc_init
+    theta = 0.0
     t_in_gear = cal.schedule.min_time_in_gear_s
     k_speed = dt_s / (cal.schedule.speed_filter_s + dt_s)
     sync_rate = cal.amt.sync_rate_rpmps / RPM_PER_RADPS
     nominal_top_kmh = np.empty(3)
+    rpm_per_kmh = np.empty(3)  # the TCU's motor speed per km/h in each gear (nominal ratios)
     for g in range(3):
         nominal_top_kmh[g] = (cal.vehicle.motor_max_speed_rpm / RPM_PER_RADPS * cal.vehicle.wheel_radius_m
                               / (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive) * 3.6)
+        rpm_per_kmh[g] = (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive / cal.vehicle.wheel_radius_m
+                          / 3.6 * RPM_PER_RADPS)
     drv_state = np.zeros(DRIVER_STATE_SIZE)
     adp = np.zeros(ADP_STATE_SIZE)
     adaptive_init(adp, cal.adaptive)
     energy[:] = 0.0
+    brake_max_n = veh.max_brake_torque_nm / rw
     for k in range(n):
         sin_a = grade_sin[k]
         m = mass_kg[k]
         ped = pedal_pct[k]
         brk = brake_pct[k]
+        flags = 0
         # ---- sensors (what the TCU sees) ----
         v_meas = _quantize(v * 3.6 + sens.speed_noise_kmh * noise[0, k], sens.speed_resolution_kmh)
         torque_meas = _quantize(torque_hist[k % delay] + sens.torque_noise_nm * noise[1, k],
@@ -134,11 +195,17 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, b
         speed_f += k_speed * (v_meas - speed_f)
         if phase == IN_GEAR:
             t_in_gear += dt_s
+            target = gear
             if t_in_gear >= cal.schedule.min_time_in_gear_s:
                 target = decide_gear(gear, speed_f, up12, up23, dn21, dn32)
-                if target != gear:
-                    amt_start_shift(amt, target)
-                    t_in_gear = 0.0
+            # overspeed protection: no downshift that overspeeds, a forced upshift near the limit
+            target = guard_gear(cal.overspeed, gear, target, rpm_per_kmh, speed_f)
+            if target != gear:
+                amt_start_shift(amt, target)
+                t_in_gear = 0.0
+        # the overspeed hold: a braking force the TCU asks for above the hold speed (in the gear that
+        # is, or will be, engaged)
+        hold_n = hold_force_n(cal.overspeed, abs(speed_f) * rpm_per_kmh[max(gear, int(amt[A_TO])) - 1])
         # ---- AMT execution ----
         to_gear = int(amt[A_TO])
         target_w = v * veh.gear_ratios[to_gear - 1] * veh.final_drive / rw
@@ -148,35 +215,98 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, b
         gear_now = int(amt[A_FROM])
         ratio = veh.gear_ratios[gear_now - 1] * veh.final_drive
         # ---- motor and plant ----
-        brake_n = brk / 100.0 * veh.max_brake_torque_nm / rw
+        brake_demand_n = min(brk / 100.0 * brake_max_n + hold_n, brake_max_n)
+        if hold_n > 0.0:
+            flags |= F_HOLD
+        p_dis, p_chg = power_limits_w(bat, soc)
+        t_lim = thermal_limit_nm(pt, theta, mot.peak_torque_nm)
+        if t_lim < mot.peak_torque_nm:
+            flags |= F_THERMAL
+        regen_n = 0.0
         if phase_in_neutral(phase_exec):
-            # rotor decoupled: only the wheels' inertia adds to the mass
+            # rotor decoupled: only the wheels' inertia adds to the mass; no regeneration
             traction = 0.0
+            friction_n = brake_demand_n
             w_rec = motor_w
             if int(phase_exec) == SYNC:
-                dw = min(max(target_w - motor_w, -sync_rate * dt_s), sync_rate * dt_s)
+                # speed-controlled to the target gear's speed, within the torque/power envelope
+                rate = min(sync_rate, min(max_torque_nm(mot, motor_w), t_lim) / j_rotor)
+                if rate < sync_rate:
+                    flags |= F_SYNC
+                dw = min(max(target_w - motor_w, -rate * dt_s), rate * dt_s)
                 motor_torque = j_rotor * dw / dt_s
                 energy[W_ROTOR] += 0.5 * j_rotor * ((motor_w + dw) ** 2 - motor_w ** 2)
                 p_motor = motor_torque * (motor_w + 0.5 * dw)
+                w_loss = motor_w + 0.5 * dw
                 motor_w += dw
                 w_rec = motor_w
             else:
                 motor_torque = 0.0
                 p_motor = 0.0
-            v_new, acc = step_speed(veh, v, 0.0, brake_n, sin_a, dt_s, m, equivalent_mass_kg(veh, m, j_rotor, 0.0))
+                w_loss = motor_w
+            v_new, acc = step_speed(veh, v, 0.0, friction_n, sin_a, dt_s, m, equivalent_mass_kg(veh, m, j_rotor, 0.0))
         else:
             # rotor coupled through the gear: δ·m = m + J_rotor·ratio²/rw² + J_wheels/rw²
             w_rec = v * ratio / rw
+            w_loss = w_rec
             if motor_w != w_rec:  # the dog clutch meshed with the residual synchronisation error
                 energy[W_ENGAGE] += 0.5 * j_rotor * (motor_w * motor_w - w_rec * w_rec)
-            motor_torque = ped / 100.0 * max_torque_nm(mot, w_rec) * factor
+            t_env = max_torque_nm(mot, w_rec)
+            t_cap = min(t_env, t_lim)
+            # driving: the pedal asks a share of the motor's envelope, within the thermal and the
+            # battery's limit
+            t_drive = min(ped / 100.0 * t_env, t_cap)
+            if t_drive > 0.0:
+                t_ok = _drive_cap_nm(pt, abs(w_rec), t_drive, p_dis)
+                if t_ok < t_drive:
+                    flags |= F_BAT_DIS
+                    t_drive = t_ok
+            # regeneration: coast curve with the pedal released, brake demand regeneration first
+            fade = regen_fade(pt, v * 3.6)
+            t_gen = _regen_cap_nm(pt, abs(w_rec), t_cap, p_chg) * fade
+            if t_gen < t_cap * fade:
+                flags |= F_BAT_CHG
+            f_gen = t_gen * ratio / (veh.driveline_eff * rw)  # wheel force of the largest regen torque
+            f_coast = coast_wheel_torque_nm(pt, v * 3.6) / rw * fade if ped <= 0.0 else 0.0
+            f_coast = min(f_coast, f_gen)
+            f_brake_regen = min(brake_demand_n * pt.blend_share * fade, f_gen - f_coast)
+            if f_brake_regen < brake_demand_n and brake_demand_n > 0.0 and v > 0.0:
+                flags |= F_REGEN_SHORT
+            t_regen = (f_coast + f_brake_regen) * veh.driveline_eff * rw / ratio
+            if v <= 0.0:  # no regeneration at standstill or rolling back
+                t_regen = 0.0
+                f_brake_regen = 0.0
+            motor_torque = (t_drive - t_regen) * factor
             traction = wheel_force_n(veh, motor_torque, ratio)
-            v_new, acc = step_speed(veh, v, traction, brake_n, sin_a, dt_s, m,
+            # the friction brake gives the brake demand the motor does not (also while torque ramps)
+            friction_n = max(brake_demand_n - f_brake_regen * factor, 0.0)
+            regen_n = -traction if traction < 0.0 else 0.0
+            v_new, acc = step_speed(veh, v, traction, friction_n, sin_a, dt_s, m,
                                     equivalent_mass_kg(veh, m, j_rotor, ratio))
             p_motor = motor_torque * 0.5 * (v + v_new) * ratio / rw
             energy[W_DRIVELINE] += (p_motor - traction * 0.5 * (v + v_new)) * dt_s
+            if traction < 0.0:
+                energy[W_REGBRK] += -traction * 0.5 * (v + v_new) * dt_s
             motor_w = v_new * ratio / rw
             energy[W_ROTOR] += 0.5 * j_rotor * (motor_w * motor_w - w_rec * w_rec)
+        # ---- electrical side: motor and inverter losses, battery ----
+        loss_m, loss_i = drive_losses_w(pt, w_loss * RPM_PER_RADPS, motor_torque)
+        p_el = p_motor + loss_m + loss_i
+        i_bat = current_a(bat, soc, p_el)
+        loss_b = bat.resistance_ohm * i_bat * i_bat
+        p_store = p_el + loss_b
+        soc -= i_bat * dt_s / (3600.0 * bat.capacity_ah)
+        theta = thermal_step(pt, theta, motor_torque, dt_s)
+        energy[W_LMOT] += loss_m * dt_s
+        energy[W_LINV] += loss_i * dt_s
+        energy[W_LBAT] += loss_b * dt_s
+        energy[W_BTERM] += p_el * dt_s
+        energy[W_BSTORE] += p_store * dt_s
+        if p_store >= 0.0:
+            energy[W_BDIS] += p_store * dt_s
+        else:
+            energy[W_BCHG] += p_store * dt_s
+        # ---- energy at the road ----
         v_mid = 0.5 * (v + v_new)
         if p_motor >= 0.0:
             energy[W_TRAC] += p_motor * dt_s
@@ -188,7 +318,7 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, b
         energy[W_KIN] += 0.5 * equivalent_mass_kg(veh, m, 0.0, 0.0) * (v_new * v_new - v * v)
         # rolling resistance and brakes (Coulomb forces) absorb their force times the distance
         energy[W_ROLL] += m * G_MPS2 * veh.roll_coeff * cos_a * abs(v_mid) * dt_s
-        energy[W_BRAKE] += brake_n * abs(v_mid) * dt_s
+        energy[W_BRAKE] += friction_n * abs(v_mid) * dt_s
         torque_hist[k % delay] = motor_torque
         # ---- record ----
         out[C_T, k] = k * dt_s
@@ -209,7 +339,16 @@ def run(veh, mot, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, b
         out[C_VSEL, k] = valve_sel
         out[C_X, k] = x
         out[C_FT, k] = traction
-        out[C_FBRK, k] = brake_n
+        out[C_FBRK, k] = friction_n
+        out[C_FREG, k] = regen_n
+        out[C_LMOT, k] = loss_m
+        out[C_LINV, k] = loss_i
+        out[C_PBAT, k] = p_el
+        out[C_IBAT, k] = i_bat
+        out[C_SOC, k] = soc
+        out[C_TLIM, k] = t_lim
+        out[C_THETA, k] = theta
+        out[C_FLAGS, k] = flags
         out[C_VMEAS, k] = v_meas
         out[C_TMEAS, k] = torque_meas
         out[C_MEST, k] = mass_est

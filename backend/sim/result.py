@@ -94,8 +94,12 @@ def _r(x: float, nd: int = 4) -> float | None:
 
 
 def compute_metrics(trace: dict[str, np.ndarray], shifts: list[Shift], energy_j: dict[str, float],
-                    dt_s: float) -> dict[str, Any]:
-    """Summary metrics of a run (see the keys); values are plain floats/ints or ``None``."""
+                    dt_s: float, motor_max_speed_rpm: float = 12_000.0) -> dict[str, Any]:
+    """Summary metrics of a run (see the keys); values are plain floats/ints or ``None``.
+
+    ``energy_kwh`` (and ``energy_traction_kwh`` / ``energy_regen_kwh``) is the motor's shaft work; the
+    energy at the battery and the losses by source are in ``energy_metrics``' keys.
+    """
     speed = trace["speed_kmh"]
     hill = trace["grade_sin"] > HILL_GRADE_SIN
     gear = trace["gear"]
@@ -118,4 +122,50 @@ def compute_metrics(trace: dict[str, np.ndarray], shifts: list[Shift], energy_j:
         "first_upshift_12_s": next((_r(s.t_s, 3) for s in shifts if (s.from_gear, s.to_gear) == (1, 2)), None),
     }
     metrics.update(estimation_metrics(trace, dt_s))
+    if "battery_store_j" in energy_j:
+        metrics.update(energy_metrics(trace, energy_j, dt_s, metrics["distance_m"], motor_max_speed_rpm))
     return metrics
+
+
+# ---- energy and limits (issue 11) ------------------------------------------------------------------
+LOSS_SOURCES = {"motor": "motor_loss_j", "inverter": "inverter_loss_j", "driveline": "driveline_loss_j",
+                "battery": "battery_loss_j", "friction_brake": "brake_j", "aero": "aero_j", "rolling": "rolling_j"}
+"""Loss terms of ``energy_breakdown_kwh`` (name → energy term)."""
+
+
+def energy_metrics(trace: dict[str, np.ndarray], energy_j: dict[str, float], dt_s: float, distance_m: float | None,
+                   motor_max_speed_rpm: float) -> dict[str, Any]:
+    """Energy at the battery, losses by source and the time at limits.
+
+    Keys: ``battery_energy_kwh`` (net energy taken from the cells, V_oc·I), ``battery_terminal_kwh``
+    (at the pack terminals), ``kwh_per_100km`` and ``kwh_per_tkm`` (battery energy per distance and per
+    tonne-kilometre, mean mass), ``regen_recovered_kwh`` (energy put back into the cells),
+    ``regen_share`` (recovered over discharged), ``energy_breakdown_kwh`` (losses by source, plus
+    ``grade`` = potential energy gained and ``kinetic`` = kinetic energy gained by truck, wheels and
+    rotor, so that its items add up to ``battery_energy_kwh``), ``soc_end``, ``overspeed_s`` (time the
+    motor turned faster than its maximum speed), ``thermal_derate_s``, ``battery_limit_s``,
+    ``overspeed_hold_s``.
+    """
+    j_per_kwh = 3.6e6
+    store = energy_j["battery_store_j"]
+    km = (distance_m or 0.0) / 1000.0
+    mean_t = float(np.mean(trace["mass_kg"])) / 1000.0
+    breakdown = {name: _r(energy_j[key] / j_per_kwh, 5) for name, key in LOSS_SOURCES.items()}
+    breakdown["grade"] = _r(energy_j["potential_j"] / j_per_kwh, 5)
+    breakdown["kinetic"] = _r((energy_j["kinetic_j"] + energy_j["rotor_j"] + energy_j["engage_j"]) / j_per_kwh, 5)
+    flags = trace["limit_flags"].astype(np.int64)
+    discharged = energy_j["battery_discharge_j"]
+    return {
+        "battery_energy_kwh": _r(store / j_per_kwh, 5),
+        "battery_terminal_kwh": _r(energy_j["battery_terminal_j"] / j_per_kwh, 5),
+        "kwh_per_100km": _r(store / j_per_kwh / km * 100.0, 3) if km > 0.01 else None,
+        "kwh_per_tkm": _r(store / j_per_kwh / (km * mean_t), 4) if km > 0.01 else None,
+        "regen_recovered_kwh": _r(-energy_j["battery_charge_j"] / j_per_kwh, 5),
+        "regen_share": _r(-energy_j["battery_charge_j"] / discharged, 4) if discharged > 0 else None,
+        "energy_breakdown_kwh": breakdown,
+        "soc_end": _r(float(trace["soc"][-1]), 5),
+        "overspeed_s": _r(float(np.sum(trace["motor_speed_rpm"] > motor_max_speed_rpm)) * dt_s, 3),
+        "thermal_derate_s": _r(float(np.sum(flags & 1 > 0)) * dt_s, 3),
+        "battery_limit_s": _r(float(np.sum(flags & 6 > 0)) * dt_s, 3),
+        "overspeed_hold_s": _r(float(np.sum(flags & 8 > 0)) * dt_s, 3),
+    }

@@ -4,10 +4,11 @@ Built-in scenarios (by id):
 
 ``throttle-ramp`` (Fig. 2)
     Flat road, 22,000 kg. The truck stands until 16.5 s, the pedal then rises steadily 0 → 100 % until
-    64 s, is released, and the driver brakes at 13 % from 66 s. The paper gives only the shift times
+    64 s, is released, and the driver brakes at 9 % from 66 s. The paper gives only the shift times
     (1→2 ≈ 30 s, 2→3 ≈ 52 s, downshifts ≈ 92 s and 100 s); this profile was chosen to reproduce
-    them with the default schedule and the plant's rotating masses (it gives 29.9 s, 52.6 s, 92.2 s,
-    100.1 s; before the rotating masses were modelled the ramp ran from 18 s to 65 s).
+    them with the default schedule, the plant's rotating masses and the default coast regeneration
+    (it gives 29.9 s, 52.6 s, 91.8 s, 100.9 s; before the rotating masses and regeneration were
+    modelled the ramp ran from 18 s to 65 s and the driver braked at 13 %).
 ``estimator-hill`` (Fig. 5)
     sin α 0 until 5 s, rising to 0.1744 (10°) at 20 s, held 10 s, falling to 0.0872 (5°) at 40 s,
     then held; 14,400 kg (the paper also runs it at 6,800 kg). Pedal: a full-throttle launch,
@@ -146,11 +147,11 @@ SCENARIOS: dict[str, Scenario] = {
             pedal=_HILL_PEDAL),
         Scenario(
             id="throttle-ramp", title="Throttle ramp on a flat road (Fig. 2)",
-            description="pedal 0→100 % from 16.5 s to 64 s, released, braking 13 % from 66 s; 22 t",
+            description="pedal 0→100 % from 16.5 s to 64 s, released, braking 9 % from 66 s; 22 t",
             duration_s=110.0, mass_kg=22_000.0,
             grade=constant(0.0),
             pedal=Profile((0.0, 16.5, 64.0, 65.0), (0.0, 0.0, 100.0, 0.0)),
-            brake=Profile((0.0, 65.0, 66.0), (0.0, 0.0, 13.0))),
+            brake=Profile((0.0, 65.0, 66.0), (0.0, 0.0, 9.0))),
         Scenario(
             id="estimator-hill", title="Estimator hill (Fig. 5)",
             description="sin α 0 until 5 s, 10° at 20 s held 10 s, 5° from 40 s; full-pedal launch",

@@ -7,6 +7,7 @@ from typing import Literal
 import numpy as np
 
 from backend.sim import kernel
+from backend.sim.battery import PAPER_BATTERY, BatteryParams
 from backend.sim.driver import DEFAULT_DRIVER, DriverParams
 from backend.sim.motor import PAPER_MOTOR, MotorParams
 from backend.sim.result import SimulationResult, compute_metrics, detect_shifts
@@ -43,6 +44,7 @@ def simulate(
     motor: MotorParams | None = None,
     sensors: SensorParams | None = None,
     driver: DriverParams | None = None,
+    battery: BatteryParams | None = None,
 ) -> SimulationResult:
     """Simulate ``scenario`` with the TCU in the loop.
 
@@ -67,6 +69,8 @@ def simulate(
     driver : DriverParams, optional
         The speed-following driver of scenarios with a ``target_speed`` (default
         ``DEFAULT_DRIVER``); ignored by pedal-profile scenarios.
+    battery : BatteryParams, optional
+        The traction battery (default ``PAPER_BATTERY``: 210 kWh, SOC 0.8 at the start).
 
     Returns
     -------
@@ -95,7 +99,8 @@ def simulate(
     drv = driver or DEFAULT_DRIVER
     follow = scn.target_speed is not None
     target = scn.target_speed.sample(t + drv.preview_s) if follow else np.zeros(1)
-    kernel.run(veh, motor or PAPER_MOTOR, sens, cal, strategy == "adaptive", dt,
+    mot = motor or PAPER_MOTOR
+    kernel.run(veh, mot, battery or PAPER_BATTERY, sens, cal, strategy == "adaptive", dt,
                scn.grade.sample(t), np.full(n, mass), scn.pedal.sample(t), scn.brake.sample(t),
                noise_samples(seed, n), out, energy, follow, drv, target)
     trace = dict(zip(kernel.COLUMNS, out, strict=True))
@@ -112,7 +117,7 @@ def simulate(
         "seed": seed,
         "noise": noise,
         "shifts": [s.as_dict() for s in shifts],
-        "metrics": compute_metrics(trace, shifts, energy_j, dt),
+        "metrics": compute_metrics(trace, shifts, energy_j, dt, motor_max_speed_rpm=mot.max_speed_rpm),
     }
     if follow:
         err = trace["speed_kmh"] - trace["target_speed_kmh"]

@@ -6,6 +6,7 @@ from functools import lru_cache
 from typing import NamedTuple
 
 from backend.tcu import adaptive, estimators, schedule, shift_execution, vehicle_model
+from backend.tcu import powertrain  # issue 11: drive efficiency, torque limits, regeneration
 from calib_store.model import Dataset
 
 
@@ -17,6 +18,9 @@ class TcuCalibration(NamedTuple):
     vehicle: vehicle_model.VehicleModel
     estimator: estimators.EstimatorCalibration
     adaptive: adaptive.AdaptiveCalibration
+    # ---- issue 11: drive and overspeed protection ----
+    powertrain: powertrain.PowertrainCalibration
+    overspeed: schedule.OverspeedGuard
 
 
 def from_dataset(ds: Dataset) -> TcuCalibration:
@@ -35,6 +39,8 @@ def from_dataset(ds: Dataset) -> TcuCalibration:
         vehicle=vehicle_model.from_dataset(ds),
         estimator=estimators.from_dataset(ds),
         adaptive=adaptive.from_dataset(ds),
+        powertrain=powertrain.from_dataset(ds),
+        overspeed=schedule.overspeed_from_dataset(ds),
     )
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 from backend.tcu import adaptive, estimators, fuzzy, schedule, shift_execution, vehicle_model
+from backend.tcu import powertrain  # issue 11
 from calib_store.model import Dataset
 
 PAPER_DEFAULT_NAME = "paper-default"
@@ -19,6 +20,9 @@ def _paper_default_json() -> str:
         *vehicle_model.parameters(),
         *estimators.parameters(),
         *adaptive.parameters(),
+        # ---- issue 11: drive efficiency, torque limits, regeneration, overspeed protection ----
+        *powertrain.parameters(),
+        *schedule.overspeed_parameters(),
     ]
     fs = fuzzy.default_fuzzy_system()
     ds = Dataset(parameters={p.name: p for p in params}, fuzzy=fs)

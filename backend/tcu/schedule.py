@@ -104,3 +104,75 @@ def decide_gear(gear, speed_kmh, up12, up23, dn21, dn32):
             return 1
         return 2
     return 2 if speed_kmh < dn32 else 3
+
+
+# ---- overspeed protection (issue 11) -------------------------------------------------------------
+GROUP_OVERSPEED = "OverspeedProtection"
+
+
+class OverspeedGuard(NamedTuple):
+    """Overspeed protection of the TCU: keeps the motor below its maximum speed.
+
+    Attributes
+    ----------
+    downshift_max_rpm : float
+        A downshift is not started if the motor would turn faster than this in the target gear.
+    upshift_rpm : float
+        Above this motor speed the TCU upshifts at once (also within the minimum time in gear).
+    hold_rpm : float
+        Above this motor speed in the top gear (or while no upshift is possible) the TCU asks for a
+        braking force that holds the truck: regeneration first, the friction brake for the rest.
+    hold_gain_n_per_rpm : float
+        Braking force asked per rpm above ``hold_rpm``, N/rpm.
+    """
+
+    downshift_max_rpm: float
+    upshift_rpm: float
+    hold_rpm: float
+    hold_gain_n_per_rpm: float
+
+
+_OVERSPEED = [
+    ("OVS_DownshiftMax_rpm", "downshift_max_rpm", 10_500.0, "rpm",
+     "no downshift that would turn the motor faster than this"),
+    ("OVS_Upshift_rpm", "upshift_rpm", 11_000.0, "rpm", "forced upshift above this motor speed"),
+    ("OVS_Hold_rpm", "hold_rpm", 11_200.0, "rpm",
+     "above this motor speed the TCU asks for a holding brake force (regeneration first)"),
+]
+
+
+def overspeed_parameters() -> list[Parameter]:
+    """The overspeed protection's calibration parameters with their defaults (motor limit 12,000 rpm)."""
+    out = [scalar(n, v, unit=u, group=GROUP_OVERSPEED, min=1000.0, max=30_000.0, description=d)
+           for n, _, v, u, d in _OVERSPEED]
+    out.append(scalar("OVS_HoldGain_Nprpm", 150.0, unit="N/rpm", group=GROUP_OVERSPEED, min=0.0, max=10_000.0,
+                      description="holding brake force per rpm above OVS_Hold_rpm"))
+    return out
+
+
+def overspeed_from_dataset(ds: Dataset) -> OverspeedGuard:
+    """The typed overspeed guard from a dataset."""
+    return OverspeedGuard(hold_gain_n_per_rpm=value(ds, "OVS_HoldGain_Nprpm"),
+                          **{f: value(ds, n) for n, f, *_ in _OVERSPEED})
+
+
+@njit(cache=True, error_model="numpy")
+def guard_gear(g, gear, target, motor_rpm_per_kmh, speed_kmh):
+    """The target gear after the overspeed guard.
+
+    ``motor_rpm_per_kmh[i]`` is the motor speed per km/h in gear ``i + 1`` (TCU's nominal ratios).
+    A downshift that would exceed ``downshift_max_rpm`` is not started; above ``upshift_rpm`` in a
+    gear below the top one the TCU upshifts.
+    """
+    n_gears = motor_rpm_per_kmh.size
+    if target < gear and speed_kmh * motor_rpm_per_kmh[target - 1] > g.downshift_max_rpm:
+        target = gear
+    if gear < n_gears and speed_kmh * motor_rpm_per_kmh[gear - 1] > g.upshift_rpm:
+        target = gear + 1
+    return target
+
+
+@njit(cache=True, error_model="numpy")
+def hold_force_n(g, motor_rpm):
+    """Holding brake force (N, ≥ 0) the TCU asks for at ``motor_rpm``."""
+    return max(0.0, (motor_rpm - g.hold_rpm) * g.hold_gain_n_per_rpm)

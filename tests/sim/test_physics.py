@@ -71,6 +71,8 @@ def held_in_gear(gear):
     for name, v in (("SHFT_Up12_kmh", up12), ("SHFT_Up23_kmh", up23), ("SHFT_Dn21_kmh", dn21),
                     ("SHFT_Dn32_kmh", dn32)):
         p[name].values = [float(v)] * n
+    for name in ("OVS_Upshift_rpm", "OVS_Hold_rpm", "OVS_DownshiftMax_rpm"):  # overspeed protection off
+        p[name].values = 30_000.0
     return ds
 
 
@@ -85,14 +87,20 @@ def test_steady_speed_on_constant_grade_matches_force_balance(sin_a, pedal):
     assert abs(tr["accel_mps2"][-1]) < 2e-3
 
 
-def test_coast_down_deceleration_is_resistances_over_equivalent_mass():
+COAST_KMH = (0.0, 4.0, 10.0, 20.0, 40.0, 90.0)  # paper-default REG_CoastWheelTorque_Nm
+COAST_NM = (0.0, 0.0, 1000.0, 1500.0, 1500.0, 1500.0)
+
+
+def test_coast_down_deceleration_is_resistances_and_coast_regeneration_over_equivalent_mass():
     scn = Scenario.custom(duration_s=90.0, mass_kg=M_TRUCK, grade_t_s=[0.0], grade_sin=[0.0],
                           pedal_t_s=[0.0, 60.0, 60.5], pedal_pct=[100.0, 100.0, 0.0])
     tr = simulate(scn, noise=False, calibration=held_in_gear(3)).trace
     coast = (tr["t_s"] > 61.0) & (tr["speed_kmh"] > 5.0)
     assert coast.sum() > 1000
     v = tr["speed_kmh"][coast] / 3.6
-    expected = -(M_TRUCK * G * F_ROLL + 0.5 * CDA_RHO * v**2) / inertial_mass_kg(M_TRUCK, 3)
+    regen_n = np.interp(tr["speed_kmh"][coast], COAST_KMH, COAST_NM) / RW  # coast regeneration above 5 km/h
+    np.testing.assert_allclose(-tr["wheel_force_n"][coast], regen_n, rtol=1e-9)
+    expected = -(M_TRUCK * G * F_ROLL + 0.5 * CDA_RHO * v**2 + regen_n) / inertial_mass_kg(M_TRUCK, 3)
     np.testing.assert_allclose(tr["accel_mps2"][coast], expected, rtol=1e-9, atol=1e-12)
 
 
@@ -132,7 +140,7 @@ def test_energy_balance_motor_work_equals_kinetic_potential_and_losses(scenario,
     engaged = ~np.isin(tr["shift_phase"], (2, 3, 4))
     w_motor = np.sum(p_motor) * dt  # in neutral the motor works only on the rotor (synchronising)
     driveline = np.sum(np.where(p_motor > 0, (1 - ETA) * p_motor, (1 / ETA - 1) * -p_motor)[engaged]) * dt
-    brake_n = tr["brake_pct"] / 100 * 36_000 / RW
+    brake_n = tr["brake_force_n"]  # the friction brake (regeneration is in the motor torque)
     resist = m * G * (F_ROLL * np.sqrt(1 - sin_a**2) + sin_a) + 0.5 * CDA_RHO * v**2 + brake_n * (v > 0)
     losses = np.sum(resist * v) * dt
     v_end = v[-1] + tr["accel_mps2"][-1] * dt
@@ -156,10 +164,12 @@ def test_truck_that_cannot_climb_rolls_back_with_the_force_balance_and_never_div
     v = tr["speed_kmh"] / 3.6
     assert np.all(np.isfinite(v))
     assert v[-1] < 0
-    assert np.all(np.diff(v[300:]) <= 1e-12)  # monotone roll-back once the pedal is in
+    free = (tr["limit_flags"][300:-1].astype(int) & 8) == 0  # until the overspeed hold brakes the roll-back
+    assert free.sum() > 300
+    assert np.all(np.diff(v[300:])[free] <= 1e-12)  # monotone roll-back once the pedal is in
     k = -1
     w = abs(v[k]) * RATIOS[0] / RW
-    expected = (motor_limit_nm(w) * RATIOS[0] * ETA / RW - M_TRUCK * G * 0.30
+    expected = (motor_limit_nm(w) * RATIOS[0] * ETA / RW - M_TRUCK * G * 0.30 + tr["brake_force_n"][k]
                 + M_TRUCK * G * F_ROLL * math.sqrt(1 - 0.09) - 0.5 * CDA_RHO * v[k] * abs(v[k])) / inertial_mass_kg(M_TRUCK, 1)
     assert tr["accel_mps2"][k] == pytest.approx(expected, rel=1e-6)
 

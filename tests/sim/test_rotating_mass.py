@@ -11,6 +11,7 @@ import pytest
 
 from backend.sim import Scenario, kernel, simulate
 from backend.sim.driver import DEFAULT_DRIVER
+from backend.sim.battery import PAPER_BATTERY
 from backend.sim.motor import PAPER_MOTOR
 from backend.sim.sensors import DEFAULT_SENSORS, noise_samples
 from backend.sim.vehicle import PAPER_VEHICLE
@@ -44,7 +45,7 @@ def expected_accel(tr, k):
     torque = 0.0 if neutral else tr["motor_torque_nm"][k]
     ratio = RATIOS[gear - 1] if gear else 0.0
     wheel = torque * ratio * ETA / RW if torque >= 0 else torque * ratio / (ETA * RW)
-    brake = tr["brake_pct"][k] / 100 * BRAKE_NM / RW
+    brake = tr["brake_force_n"][k]  # the friction brake (the motor brakes through ``torque``)
     resist = m * G * (F_ROLL * math.sqrt(1 - sin_a**2) + sin_a) + 0.5 * CDA_RHO * v * abs(v) + brake
     return (wheel - resist) / inertial_mass_kg(m, gear)
 
@@ -100,7 +101,7 @@ def _run_kernel(scn, mass_steps_kg, calibration=None):
     veh = PAPER_VEHICLE._replace(mass_kg=float(mass_steps_kg[0]))
     sens = DEFAULT_SENSORS._replace(speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0,
                                     torque_resolution_nm=0.0)
-    kernel.run(veh, PAPER_MOTOR, sens, cal, False, scn.dt_s, scn.grade.sample(t),
+    kernel.run(veh, PAPER_MOTOR, PAPER_BATTERY, sens, cal, False, scn.dt_s, scn.grade.sample(t),
                np.asarray(mass_steps_kg, dtype=np.float64), scn.pedal.sample(t), scn.brake.sample(t),
                noise_samples(0, n), out, energy, False, DEFAULT_DRIVER, np.zeros(1))
     return dict(zip(kernel.COLUMNS, out, strict=True)), dict(zip(kernel.ENERGY_TERMS, energy, strict=True))
@@ -144,12 +145,18 @@ def test_constant_mass_is_the_default_and_matches_a_constant_schedule():
 
 
 def test_trace_has_the_friction_brake_force():
+    """The friction brake gives what regeneration does not: all of the demand in neutral and near standstill."""
     r = simulate("throttle-ramp", noise=False)
     tr = r.trace
-    np.testing.assert_allclose(tr["brake_force_n"], tr["brake_pct"] / 100 * BRAKE_NM / RW, rtol=1e-12)
-    braking = (tr["brake_pct"] > 0) & (tr["speed_kmh"] > 1.0)
+    demand = tr["brake_pct"] / 100 * BRAKE_NM / RW
+    v_next = tr["speed_kmh"] / 3.6 + tr["accel_mps2"] * r.summary["dt_s"]
+    braking = (tr["brake_pct"] > 0) & (tr["speed_kmh"] > 0.0) & (v_next > 1e-9)  # (not the step that stops)
     assert braking.sum() > 100
-    assert tr["brake_force_n"][braking].max() == pytest.approx(0.13 * BRAKE_NM / RW)
+    assert np.all(tr["brake_force_n"] <= demand + 1e-9)
+    neutral = braking & np.isin(tr["shift_phase"], NEUTRAL_PHASES)
+    slow = braking & (tr["speed_kmh"] < 2.0)
+    assert neutral.sum() > 5 and slow.sum() > 5
+    np.testing.assert_allclose(tr["brake_force_n"][neutral | slow], demand[neutral | slow], rtol=1e-12)
     # the brake force decelerates the truck as Eq. 1 says (δ·m in gear or neutral)
     idx = np.nonzero(braking)[0]
     np.testing.assert_allclose(tr["accel_mps2"][idx], [expected_accel(tr, k) for k in idx], rtol=1e-9, atol=1e-9)
