@@ -42,7 +42,14 @@ from backend.tcu.estimators import (
     estimator_step,
 )
 from backend.tcu.measurement import TcuMeasurement
-from backend.tcu.powertrain import coast_wheel_torque_nm, drive_losses_w, regen_fade, thermal_limit_nm, thermal_step
+from backend.tcu.powertrain import (
+    coast_wheel_torque_nm,
+    drive_losses_w,
+    regen_fade,
+    thermal_budget,
+    thermal_limit_nm,
+    thermal_step,
+)
 from backend.tcu.schedule import decide_gear, guard_gear, hold_force_n, shift_points_kmh
 
 COLUMNS = (
@@ -152,6 +159,8 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
     speed_f = 0.0
     soc = bat.soc_init
     theta = 0.0
+    theta_max = thermal_budget(pt, mot.peak_torque_nm)
+    theta_decay = np.exp(-dt_s / pt.thermal_tau_s)
     t_in_gear = cal.schedule.min_time_in_gear_s
     k_speed = dt_s / (cal.schedule.speed_filter_s + dt_s)
     sync_rate = cal.amt.sync_rate_rpmps / RPM_PER_RADPS
@@ -219,7 +228,7 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
         if hold_n > 0.0:
             flags |= F_HOLD
         p_dis, p_chg = power_limits_w(bat, soc)
-        t_lim = thermal_limit_nm(pt, theta, mot.peak_torque_nm)
+        t_lim = thermal_limit_nm(pt, theta, mot.peak_torque_nm, theta_max)
         if t_lim < mot.peak_torque_nm:
             flags |= F_THERMAL
         regen_n = 0.0
@@ -234,6 +243,19 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
                 if rate < sync_rate:
                     flags |= F_SYNC
                 dw = min(max(target_w - motor_w, -rate * dt_s), rate * dt_s)
+                # ... and within the battery's charge and discharge limits
+                t_sync = j_rotor * dw / dt_s
+                w_abs = abs(motor_w)
+                if t_sync * motor_w < 0.0:
+                    t_ok = _regen_cap_nm(pt, w_abs, abs(t_sync), p_chg)
+                    if t_ok < abs(t_sync):
+                        flags |= F_BAT_CHG | F_SYNC
+                        dw *= t_ok / abs(t_sync)
+                elif t_sync * motor_w > 0.0:
+                    t_ok = _drive_cap_nm(pt, w_abs, abs(t_sync), p_dis)
+                    if t_ok < abs(t_sync):
+                        flags |= F_BAT_DIS | F_SYNC
+                        dw *= t_ok / abs(t_sync)
                 motor_torque = j_rotor * dw / dt_s
                 energy[W_ROTOR] += 0.5 * j_rotor * ((motor_w + dw) ** 2 - motor_w ** 2)
                 p_motor = motor_torque * (motor_w + 0.5 * dw)
@@ -263,9 +285,11 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
                     t_drive = t_ok
             # regeneration: coast curve with the pedal released, brake demand regeneration first
             fade = regen_fade(pt, v * 3.6)
-            t_gen = _regen_cap_nm(pt, abs(w_rec), t_cap, p_chg) * fade
-            if t_gen < t_cap * fade:
-                flags |= F_BAT_CHG
+            t_gen = 0.0
+            if fade > 0.0 and v > 0.0 and (ped <= 0.0 or brake_demand_n > 0.0):
+                t_gen = _regen_cap_nm(pt, abs(w_rec), t_cap, p_chg) * fade
+                if t_gen < t_cap * fade:
+                    flags |= F_BAT_CHG
             f_gen = t_gen * ratio / (veh.driveline_eff * rw)  # wheel force of the largest regen torque
             f_coast = coast_wheel_torque_nm(pt, v * 3.6) / rw * fade if ped <= 0.0 else 0.0
             f_coast = min(f_coast, f_gen)
@@ -296,7 +320,7 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
         loss_b = bat.resistance_ohm * i_bat * i_bat
         p_store = p_el + loss_b
         soc -= i_bat * dt_s / (3600.0 * bat.capacity_ah)
-        theta = thermal_step(pt, theta, motor_torque, dt_s)
+        theta = thermal_step(pt, theta, motor_torque, theta_decay)
         energy[W_LMOT] += loss_m * dt_s
         energy[W_LINV] += loss_i * dt_s
         energy[W_LBAT] += loss_b * dt_s

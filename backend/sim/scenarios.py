@@ -189,3 +189,20 @@ def get_scenario(scenario_id: str) -> Scenario:
         return SCENARIOS[scenario_id]
     except KeyError:
         raise KeyError(f"unknown scenario {scenario_id!r}; known: {', '.join(SCENARIOS)}") from None
+
+
+# ---- issue 11: drive cycles and a descent, as built-in speed-following scenarios ----
+def _energy_scenarios() -> list[Scenario]:
+    from backend.sim.cycles import drive_cycle_scenarios
+
+    descent = Scenario(
+        id="downhill-40kmh", title="Descent at 40 km/h (speed-following driver), 22 t",
+        description="the driver holds 40 km/h; sin α 0 until 30 s, −0.07 (−4°) from 40 s to 130 s, 0 from 140 s; "
+                    "regeneration and the friction brake hold the speed",
+        duration_s=160.0, mass_kg=22_000.0, pedal=constant(0.0),
+        grade=Profile((0.0, 30.0, 40.0, 130.0, 140.0), (0.0, 0.0, -0.07, -0.07, 0.0)),
+        target_speed=Profile((0.0, 2.0, 22.0), (0.0, 0.0, 40.0)))
+    return [descent, *drive_cycle_scenarios()]
+
+
+SCENARIOS.update({s.id: s for s in _energy_scenarios()})

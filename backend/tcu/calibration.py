@@ -5,8 +5,14 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import NamedTuple
 
-from backend.tcu import adaptive, estimators, schedule, shift_execution, vehicle_model
-from backend.tcu import powertrain  # issue 11: drive efficiency, torque limits, regeneration
+from backend.tcu import (
+    adaptive,
+    estimators,
+    powertrain,  # issue 11: drive efficiency, torque limits, regeneration
+    schedule,
+    shift_execution,
+    vehicle_model,
+)
 from calib_store.model import Dataset
 
 

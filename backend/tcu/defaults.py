@@ -5,8 +5,15 @@ from __future__ import annotations
 
 from functools import lru_cache
 
-from backend.tcu import adaptive, estimators, fuzzy, schedule, shift_execution, vehicle_model
-from backend.tcu import powertrain  # issue 11
+from backend.tcu import (
+    adaptive,
+    estimators,
+    fuzzy,
+    powertrain,  # issue 11
+    schedule,
+    shift_execution,
+    vehicle_model,
+)
 from calib_store.model import Dataset
 
 PAPER_DEFAULT_NAME = "paper-default"

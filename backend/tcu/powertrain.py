@@ -11,7 +11,7 @@ physics-based loss model of ``backend.sim.efficiency`` (see ``docs/ENERGY.md``).
 
 Peak torque over time: a normalised winding temperature θ with dθ/dt = ((T/T_rated)² − θ)/τ (an I²t model
 with cooling). From cold, the peak torque lasts ``MOT_PeakTorqueTime_s``; the limit then falls linearly to
-the rated torque over the last 10 % of that thermal budget, and comes back when θ has cooled below it.
+the rated torque while θ rises by another 11 % (to θ_max), and comes back when θ has cooled again.
 
 Regeneration: with the accelerator released, the motor brakes with the wheel torque of the coast curve
 ``REG_CoastWheelTorque_Nm`` over vehicle speed. A brake-pedal demand is met by the motor first, within its
@@ -157,10 +157,17 @@ def drive_losses_w(p, speed_rpm, torque_nm):
 
 
 @njit(cache=True, error_model="numpy")
-def thermal_limit_nm(p, theta, peak_torque_nm):
-    """Torque limit (Nm) at the normalised winding temperature ``theta``: peak, then down to rated."""
+def thermal_budget(p, peak_torque_nm):
+    """θ at which the limit reaches the rated torque: θ_max = θ_derate / 0.9 with θ_derate the temperature the
+    peak torque reaches from cold in ``peak_torque_time_s``, (T_peak/T_rated)²·(1 − exp(−t_peak/τ))."""
     r2 = (peak_torque_nm / p.rated_torque_nm) ** 2
-    theta_max = r2 * (1.0 - np.exp(-p.peak_torque_time_s / p.thermal_tau_s))
+    return r2 * (1.0 - np.exp(-p.peak_torque_time_s / p.thermal_tau_s)) / 0.9
+
+
+@njit(cache=True, error_model="numpy")
+def thermal_limit_nm(p, theta, peak_torque_nm, theta_max):
+    """Torque limit (Nm) at the normalised winding temperature ``theta``: the peak torque up to 90 % of the
+    budget ``theta_max`` (``thermal_budget``), falling linearly to the rated torque at ``theta_max``."""
     theta_derate = 0.9 * theta_max
     if theta <= theta_derate:
         return peak_torque_nm
@@ -170,10 +177,11 @@ def thermal_limit_nm(p, theta, peak_torque_nm):
 
 
 @njit(cache=True, error_model="numpy")
-def thermal_step(p, theta, torque_nm, dt_s):
-    """Advance θ by ``dt_s`` at ``torque_nm``: dθ/dt = ((T/T_rated)² − θ)/τ (exact for a held torque)."""
+def thermal_step(p, theta, torque_nm, decay):
+    """Advance θ one step at ``torque_nm``: dθ/dt = ((T/T_rated)² − θ)/τ, exact for a held torque with
+    ``decay`` = exp(−dt/τ)."""
     target = (torque_nm / p.rated_torque_nm) ** 2
-    return target + (theta - target) * np.exp(-dt_s / p.thermal_tau_s)
+    return target + (theta - target) * decay
 
 
 @njit(cache=True, error_model="numpy")

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from backend.sim import Scenario, kernel, simulate
-from backend.sim.driver import DEFAULT_DRIVER
 from backend.sim.battery import PAPER_BATTERY
+from backend.sim.driver import DEFAULT_DRIVER
 from backend.sim.motor import PAPER_MOTOR
 from backend.sim.sensors import DEFAULT_SENSORS, noise_samples
 from backend.sim.vehicle import PAPER_VEHICLE
