@@ -29,7 +29,8 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for sh in s["shifts"]:
             print(f"  {sh['t_s']:7.2f} s  {sh['from_gear']}→{sh['to_gear']}  at {sh['speed_kmh']:6.2f} km/h")
         for key in ("shift_count", "hunting_count", "min_speed_kmh", "final_speed_kmh", "distance_m",
-                    "energy_traction_kwh", "energy_regen_kwh"):
+                    "energy_traction_kwh", "energy_regen_kwh", "battery_energy_kwh", "kwh_per_100km",
+                    "regen_recovered_kwh", "soc_end", "overspeed_s"):
             print(f"  {key:<20} {m.get(key)}")
         if args.trace:
             print(f"  trace written to {args.trace}")
@@ -55,7 +56,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("simulate", help="run a scenario with the TCU in the loop")
-    s.add_argument("--scenario", required=True, help="scenario id: hill-10deg, throttle-ramp, estimator-hill, ...")
+    s.add_argument("--scenario", required=True, help="scenario id: hill-10deg, throttle-ramp, estimator-hill, downhill-40kmh, "
+                   "vecto-urban-delivery, vecto-regional-delivery, ...")
     s.add_argument("--mass-kg", type=float, default=None, help="vehicle mass, kg (default: the scenario's)")
     s.add_argument("--strategy", choices=("baseline", "adaptive"), default="baseline")
     s.add_argument("--seed", type=int, default=0, help="sensor-noise seed")

@@ -30,9 +30,10 @@ from backend.tcu.lookup import bracket
 
 RPM_PER_RADPS = 30.0 / np.pi
 
-EFF_SPEED_RPM = np.array([250.0, *np.arange(500.0, 12_001.0, 500.0)])
-"""Speed axis of the efficiency maps, rpm (the map holds its first column below 250 rpm)."""
-_T_POS = [10.0, 25.0, 50.0, 100.0, 150.0, 200.0, 250.0, 300.0, 350.0, 400.0, 450.0, 500.0, 580.0]
+EFF_SPEED_RPM = np.array([250.0, 500.0, 1000.0, 1500.0, 2000.0, 3000.0, 4000.0, 5000.0, 6000.0, 7000.0, 8000.0,
+                          9000.0, 10_000.0, 11_000.0, 12_000.0])
+"""Speed axis of the efficiency maps, rpm (below 250 rpm the losses fall to the current-dependent part)."""
+_T_POS = [10.0, 25.0, 50.0, 75.0, 100.0, 150.0, 200.0, 250.0, 300.0, 350.0, 400.0, 450.0, 500.0, 580.0]
 EFF_TORQUE_NM = np.array([-t for t in reversed(_T_POS)] + _T_POS)
 """Torque axis of the efficiency maps, Nm: generating (negative) and motoring (positive), no 0 Nm
 (an efficiency is undefined there; the spin-loss curves carry the zero-torque losses)."""

@@ -13,8 +13,9 @@ this process unless ``workers`` is given).
 
 Metrics of a cell (``SweepCell.metrics``):
 
-``shift_count``, ``hunting_count``, ``energy_kwh``
-    As in the single-run summary (``energy_kwh``: motor traction minus regeneration, kWh).
+``shift_count``, ``hunting_count``, ``energy_kwh``, ``kwh_per_100km``
+    As in the single-run summary (``energy_kwh``: motor traction minus regeneration, kWh;
+    ``kwh_per_100km``: energy taken from the battery per 100 km).
 ``min_hill_speed_kmh``
     Lowest vehicle speed while the gradient is at least half of the hill's peak (the steep part of
     the hill, whatever the peak); ``None`` on a flat road.
@@ -127,7 +128,7 @@ class SweepResult:
         """The table an engineer reads: one row per mass × peak gradient, a column group per strategy."""
         cols = (("shifts", "shift_count", "{:>6d}", 6), ("hunt", "hunting_count", "{:>4d}", 4),
                 ("vmin", "min_hill_speed_kmh", "{:>6.2f}", 6), ("t_climb", "time_to_climb_s", "{:>7.2f}", 7),
-                ("kWh", "energy_kwh", "{:>6.3f}", 6))
+                ("kWh", "energy_kwh", "{:>6.3f}", 6), ("kWh/100", "kwh_per_100km", "{:>7.1f}", 7))
         by_key = {(c.strategy, c.mass_kg, c.peak_grade_deg): c for c in self.cells}
         head1 = f"{'':>8} {'':>5} "
         head2 = f"{'mass_kg':>8} {'peak°':>5} "
@@ -140,7 +141,7 @@ class SweepResult:
                  f"noise {'on' if self.noise else 'off'}, {self.workers or 'no'} worker processes, "
                  f"{self.wall_s:.2f} s",
                  "vmin: lowest speed where sin α ≥ half the peak (km/h); t_climb: time to cover the hill "
-                 "distance every strategy reached (s); kWh: net motor energy",
+                 "distance every strategy reached (s); kWh: net motor energy; kWh/100: battery energy per 100 km",
                  head1.rstrip(), head2.rstrip()]
         for m in self.masses_kg:
             for g in self.peak_grades_deg:
@@ -186,6 +187,7 @@ def _run_cells(scenario: Scenario, cells: list[tuple[str, float, float]], seed: 
             "shift_count": int(m["shift_count"]),
             "hunting_count": int(m["hunting_count"]),
             "energy_kwh": m["energy_kwh"],
+            "kwh_per_100km": m.get("kwh_per_100km"),  # battery energy per distance (issue 11)
             "min_hill_speed_kmh": None,
             "time_to_climb_s": None,
             "hill_distance_m": None,
