@@ -4,6 +4,7 @@ import { api } from '../api.js';
 import { href, navigate } from '../router.js';
 import { el, clear, fmtNum, fmtDate, errorBox, spinner } from '../util.js';
 import { react, purge, ensurePlotly, COLORS, THEME, lineTraceType, webglInfo } from '../components/plots.js';
+import { mountEnergy } from '../components/energy.js';
 
 // Each panel: title, unit, and the signals (regexes tried in order against the trace columns).
 // `dash` tells the variant of a signal (true vs estimated...) apart while the colour tells the run.
@@ -73,6 +74,7 @@ export async function render(root, route) {
     el('section.panel.col', { style: { padding: '4px' } }, plotDiv),
     el('div', { style: { flex: '0 0 400px', position: 'sticky', top: '56px' } }, metricsPanel)));
   renderMetrics(metricsPanel, cmp, runs, colorOf);
+  mountEnergy(out, cmp, runs, colorOf).catch((e) => out.append(errorBox(e, 'Energy view failed')));
 
   const t1 = performance.now();
   const fig = buildFigure(cmp, runs, colorOf, pref);
