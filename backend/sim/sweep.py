@@ -128,7 +128,7 @@ class SweepResult:
         """The table an engineer reads: one row per mass × peak gradient, a column group per strategy."""
         cols = (("shifts", "shift_count", "{:>6d}", 6), ("hunt", "hunting_count", "{:>4d}", 4),
                 ("vmin", "min_hill_speed_kmh", "{:>6.2f}", 6), ("t_climb", "time_to_climb_s", "{:>7.2f}", 7),
-                ("kWh", "energy_kwh", "{:>6.3f}", 6), ("kWh/100", "kwh_per_100km", "{:>7.1f}", 7))
+                ("kWh", "energy_kwh", "{:>6.3f}", 6))
         by_key = {(c.strategy, c.mass_kg, c.peak_grade_deg): c for c in self.cells}
         head1 = f"{'':>8} {'':>5} "
         head2 = f"{'mass_kg':>8} {'peak°':>5} "
@@ -141,7 +141,7 @@ class SweepResult:
                  f"noise {'on' if self.noise else 'off'}, {self.workers or 'no'} worker processes, "
                  f"{self.wall_s:.2f} s",
                  "vmin: lowest speed where sin α ≥ half the peak (km/h); t_climb: time to cover the hill "
-                 "distance every strategy reached (s); kWh: net motor energy; kWh/100: battery energy per 100 km",
+                 "distance every strategy reached (s); kWh: net motor energy",
                  head1.rstrip(), head2.rstrip()]
         for m in self.masses_kg:
             for g in self.peak_grades_deg:

@@ -97,8 +97,8 @@ _SCALARS = [
 
 def parameters() -> list[Parameter]:
     """The drive calibration parameters with their defaults (the loss model's maps)."""
-    eta_m, eta_i = (np.round(e, 4) for e in efficiency_maps())
-    spin_m, spin_i = (np.round(x, 1) for x in spin_losses_w())
+    eta_m, eta_i = (np.round(e, 3) for e in efficiency_maps())
+    spin_m, spin_i = (np.round(x, 0) for x in spin_losses_w())
     kw = dict(unit="-", unit_x="rpm", unit_y="Nm", x_label="motor speed", y_label="motor torque",
               group=GROUP_EFF, min=0.05, max=1.0)
     out = [
