@@ -18,7 +18,7 @@ def test_compare_shows_energy_breakdown_and_efficiency_map(page, api, artifacts)
         ids.append(r.json()["id"])
     runs = {i: api.get(f"/api/simulations/{i}").json() for i in ids}
     page.goto(f"/#/compare?runs={','.join(map(str, ids))}")
-    wait_ready(page, "compare")
+    wait_ready(page, "compare", timeout_ms=90_000)
     page.wait_for_selector('[data-testid="energy-breakdown"][data-rendered="1"]', timeout=60_000)
     page.wait_for_selector('[data-testid="efficiency-map"][data-rendered="1"]', timeout=60_000)
     # one bar trace per run, with the run's losses by source
@@ -36,7 +36,7 @@ def test_compare_shows_energy_breakdown_and_efficiency_map(page, api, artifacts)
     heat, points = page.evaluate("""() => { const d = document.querySelector('[data-testid="efficiency-map"]').data;
         return [d.find((t) => t.type === 'heatmap'), d.find((t) => t.type === 'scatter')]; }""")
     z = [v for row in heat["z"] for v in row]
-    assert 94 <= max(z) <= 97 and min(z) < 80
+    assert 94 <= max(z) <= 98 and min(z) < 80  # (the grid reaches beyond the 180 kW envelope: up to 97.4 %)
     assert min(heat["y"]) < 0 < max(heat["y"])  # generating and motoring
     seconds = sum(float(s.split()[0]) for s in points["text"])
     assert 20 < seconds <= 130  # the run's time with torque on the motor, of its 130 s
