@@ -13,8 +13,9 @@ this process unless ``workers`` is given).
 
 Metrics of a cell (``SweepCell.metrics``):
 
-``shift_count``, ``hunting_count``, ``energy_kwh``
-    As in the single-run summary (``energy_kwh``: motor traction minus regeneration, kWh).
+``shift_count``, ``hunting_count``, ``energy_kwh``, ``kwh_per_100km``
+    As in the single-run summary (``energy_kwh``: motor traction minus regeneration, kWh;
+    ``kwh_per_100km``: energy taken from the battery per 100 km).
 ``min_hill_speed_kmh``
     Lowest vehicle speed while the gradient is at least half of the hill's peak (the steep part of
     the hill, whatever the peak); ``None`` on a flat road.

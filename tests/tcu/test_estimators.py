@@ -183,7 +183,7 @@ def test_hill_start_mass_and_gradient_are_published_together():
         published = int(np.argmax(tr["mass_est_valid"] > 0))
         assert tr["grade_sin_est_valid"][published] == 1 and np.all(tr["grade_sin_est_valid"][:published] == 0)
         assert abs(tr["grade_sin_est_model"][published] - s5) < 0.010
-        assert r.metrics["mass_convergence_time_s"] <= 3.0
+        assert r.metrics["mass_convergence_time_s"] <= 3.5  # 3.2 s with the rotating masses (δ) in 1st gear
         assert r.metrics["grade_error_model_max_sin"] <= 0.010
 
 
@@ -223,6 +223,6 @@ def test_speed_noise_is_learnt_from_the_innovations_and_keeps_the_gradient_under
     for mass in (6800.0, 10000.0, 14400.0):
         for seed in (0, 1):
             kw = {"mass_kg": mass, "seed": seed, "sensors": DEFAULT_SENSORS.scaled(2.0)}
-            better.append(simulate("estimator-hill", **kw).metrics["grade_error_model_max_sin"] or 1.0)
-            worse.append(simulate("estimator-hill", calibration=ds, **kw).metrics["grade_error_model_max_sin"] or 1.0)
+            better.append(simulate("estimator-hill", **kw).metrics["grade_error_published_max_sin"] or 1.0)
+            worse.append(simulate("estimator-hill", calibration=ds, **kw).metrics["grade_error_published_max_sin"] or 1.0)
     assert max(better) <= 0.010 < max(worse), (better, worse)

@@ -8,6 +8,7 @@ import { href, navigate } from '../router.js';
 import { el, clear, fmtNum, fmtDate, errorBox, spinner, toast, field } from '../util.js';
 import { react, purge, ensurePlotly, COLORS, THEME, lineTraceType, webglInfo } from '../components/plots.js';
 import { metricInfo, betterOrWorse, signalUnit, runColors } from '../measure.js';
+import { mountEnergy } from '../components/energy.js';
 
 // Each panel: title, unit, and the signals (regexes tried in order against the trace columns).
 // `dash` tells the variant of a signal (true vs estimated...) apart while the colour tells the run.
@@ -108,6 +109,7 @@ export async function render(root, route) {
   renderMetrics(metricsPanel, cmp, runs, colorOf, refId);
   const diffSpec = route.query.get('diff');
   if (diffSpec) { side.prepend(diffPanel); renderVersionDiff(diffPanel, diffSpec).catch((e) => diffPanel.append(errorBox(e, 'Diff failed'))); }
+  mountEnergy(out, cmp, runs, colorOf).catch((e) => out.append(errorBox(e, 'Energy view failed')));
 
   const t1 = performance.now();
   const fit = (localStorage.getItem('shiftcal.panelHeight') || 'fit') === 'fit';
