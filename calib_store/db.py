@@ -1,14 +1,23 @@
-"""Engine and schema of the calibration store (SQLite with WAL and foreign keys).
+"""Engine and schema of the calibration store: SQLite (WAL, foreign keys) or PostgreSQL (psycopg 3).
+
+Databases
+---------
+``sqlite:///path/file.sqlite3`` is the single-user default (``sqlite://`` an in-memory one for tests);
+``postgresql+psycopg://user:password@host/db`` (or ``postgresql://``, which is mapped to psycopg 3) is the
+team database.  The store's SQL is written against the SQLAlchemy tables of :mod:`calib_store.tables`, so
+the same code runs on both; what differs is isolated here (transaction start, migration lock) and in the
+trigger DDL of :mod:`calib_store.schema`.
 
 Schema versioning
 -----------------
-The schema is a sequence of SQL scripts ``calib_store/migrations/NNNN_name.sql``.  Table
+The schema is a sequence of migrations (:data:`calib_store.schema.MIGRATIONS`: steps that create the
+tables from ``tables.py`` plus their triggers; a migration may also be a SQL script).  Table
 ``calib_schema_migrations`` records which have run; :func:`init_db` applies the missing ones in order, each in
 its own transaction, so a later release upgrades an existing database in place (``ALTER TABLE``, data
-copies) without losing data.  A migration table of our own instead of alembic: the store is a single SQLite
-file owned by one application, the scripts are plain SQL that can be reviewed and tested, and there is no
-autogeneration or branching to manage; alembic would add a dependency, an ``env.py`` and a second source
-of truth for the same DDL.
+copies) without losing data.  Migrators are serialised by SQLite's write lock (``BEGIN IMMEDIATE``) or a
+PostgreSQL advisory lock.  A migration table of our own instead of alembic: the steps are short, reviewed and
+tested here, there is no autogeneration or branching to manage, and the column definitions stay in one place
+(``tables.py``).
 """
 
 from __future__ import annotations
@@ -20,15 +29,36 @@ from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
 
-from sqlalchemy import event
+from sqlalchemy import Column, Integer, MetaData, String, Table, event, inspect, select, text
 from sqlalchemy.engine import Engine, make_url
 from sqlalchemy.pool import StaticPool
 from sqlmodel import SQLModel, create_engine
 
 MIGRATIONS_DIR = Path(__file__).with_name("migrations")
+"""Optional folder of extra SQL migrations ``NNNN_name.sql`` (after the built-in ones); usually absent."""
 _MIGRATION_RE = re.compile(r"^(\d{4})_([A-Za-z0-9_]+)\.sql$")
+_MIGRATIONS_TABLE = Table(
+    "calib_schema_migrations", MetaData(),
+    Column("version", Integer, primary_key=True, autoincrement=False),
+    Column("name", String, nullable=False),
+    Column("applied_at", String, nullable=False),
+)
+_PG_MIGRATION_LOCK = 0x5C_A1_1B  # advisory lock key of the migrators
 #: Other SQLModel modules of calib_store whose tables :func:`init_db` creates (imported if present).
 EXTRA_TABLE_MODULES = ("calib_store.runs",)
+
+
+def normalise_url(url: str) -> str:
+    """``postgresql://`` and ``postgres://`` mean psycopg 3 (``postgresql+psycopg://``); others unchanged."""
+    u = make_url(url)
+    if u.drivername in ("postgresql", "postgres"):
+        u = u.set(drivername="postgresql+psycopg")
+    return u.render_as_string(hide_password=False)
+
+
+def is_sqlite(bind) -> bool:
+    """Whether an engine, connection or session talks to SQLite."""
+    return bind.dialect.name == "sqlite"
 
 
 def make_engine(url: str = "sqlite://", *, echo: bool = False, busy_timeout_ms: int = 10_000) -> Engine:
@@ -37,17 +67,25 @@ def make_engine(url: str = "sqlite://", *, echo: bool = False, busy_timeout_ms: 
     Parameters
     ----------
     url : str
-        ``sqlite:///path/to/file.sqlite3`` (parent directory created if missing) or ``sqlite://`` for an
-        in-memory database shared by all sessions (``StaticPool``, for tests).
+        ``sqlite:///path/to/file.sqlite3`` (parent directory created if missing), ``sqlite://`` for an
+        in-memory database shared by all sessions (``StaticPool``, for tests), or
+        ``postgresql+psycopg://user:password@host:port/db``.
     busy_timeout_ms : int
-        How long a writer waits for another writer's lock, in ms.
+        How long a writer waits for another writer's lock, in ms (SQLite: busy timeout; PostgreSQL:
+        ``lock_timeout`` of a writer waiting for a calibration's row lock).
 
-    Every connection gets ``foreign_keys=ON``, ``journal_mode=WAL`` (file databases), ``synchronous=NORMAL``
-    and the busy timeout.  Transactions are begun explicitly (``BEGIN``) so that SQLite's locking, not the
-    driver's implicit transactions, decides who writes first.
+    SQLite connections get ``foreign_keys=ON``, ``journal_mode=WAL`` (file databases),
+    ``synchronous=NORMAL`` and the busy timeout; transactions are begun explicitly (``BEGIN``) so that
+    SQLite's locking, not the driver's implicit transactions, decides who writes first.  PostgreSQL
+    connections are checked before use (``pool_pre_ping``) and run at READ COMMITTED; writers lock the row of
+    their calibration, so writes to different calibrations never wait for each other.
     """
+    url = normalise_url(url)
     u = make_url(url)
     kwargs: dict = {"echo": echo}
+    if u.get_backend_name() == "postgresql":
+        kwargs["pool_pre_ping"] = True
+        kwargs["connect_args"] = {"options": f"-c lock_timeout={int(busy_timeout_ms)}"}
     if u.get_backend_name() == "sqlite":
         kwargs["connect_args"] = {"check_same_thread": False, "timeout": busy_timeout_ms / 1000}
         memory = u.database in (None, "", ":memory:")
@@ -81,29 +119,31 @@ def _utcnow() -> str:
     return datetime.now(UTC).isoformat(timespec="microseconds")
 
 
-def available_migrations(directory: Path = MIGRATIONS_DIR) -> list[tuple[int, str, str]]:
-    """``(number, name, sql)`` of the migration scripts, in order."""
-    out = []
-    for p in sorted(directory.iterdir()):
-        m = _MIGRATION_RE.match(p.name)
-        if m:
-            out.append((int(m.group(1)), m.group(2), p.read_text(encoding="utf-8")))
+def available_migrations(directory: Path = MIGRATIONS_DIR) -> list[tuple]:
+    """``(number, name, step)`` of the migrations, in order: the built-in steps of
+    :mod:`calib_store.schema`, then SQL scripts ``NNNN_name.sql`` of ``directory`` if it exists."""
+    from calib_store.schema import MIGRATIONS
+
+    out: list[tuple] = list(MIGRATIONS)
+    if directory.is_dir():
+        for p in sorted(directory.iterdir()):
+            m = _MIGRATION_RE.match(p.name)
+            if m:
+                out.append((int(m.group(1)), m.group(2), p.read_text(encoding="utf-8")))
     numbers = [n for n, _, _ in out]
     if numbers != list(range(1, len(numbers) + 1)):
-        raise RuntimeError(f"migrations in {directory} must be numbered 1..N without gaps: {numbers}")
+        raise RuntimeError(f"migrations must be numbered 1..N without gaps: {numbers}")
     return out
 
 
 def schema_version(engine: Engine) -> int:
     """Highest applied migration (0 for an empty database)."""
     with engine.connect() as conn:
-        exists = conn.exec_driver_sql(
-            "SELECT 1 FROM sqlite_master WHERE type='table' AND name='calib_schema_migrations'"
-        ).first()
-        if not exists:
+        if not inspect(conn).has_table(_MIGRATIONS_TABLE.name):
             return 0
-        row = conn.exec_driver_sql("SELECT MAX(version) FROM calib_schema_migrations").first()
-        return int(row[0] or 0)
+        from sqlalchemy import func
+
+        return int(conn.execute(select(func.max(_MIGRATIONS_TABLE.c.version))).scalar() or 0)
 
 
 def split_statements(sql: str) -> list[str]:
@@ -120,36 +160,45 @@ def split_statements(sql: str) -> list[str]:
     return out
 
 
-def migrate(engine: Engine, migrations: Iterable[tuple[int, str, str]] | None = None) -> list[int]:
-    """Apply the missing migrations in order, each in its own ``BEGIN IMMEDIATE`` transaction.
+def migrate(engine: Engine, migrations: Iterable[tuple] | None = None) -> list[int]:
+    """Apply the missing migrations in order, each in its own transaction under the migration lock.
 
-    The applied set is re-read under the write lock, so two processes starting together apply each
-    migration once; a failing migration is rolled back completely.  Returns the numbers applied.
+    A migration's step is a callable taking the SQLAlchemy connection, or a SQL script (on SQLite run
+    statement by statement through the driver, so its errors are ``sqlite3`` errors).  The applied set is
+    re-read under the lock (SQLite ``BEGIN IMMEDIATE``, PostgreSQL ``pg_advisory_xact_lock``), so two
+    processes starting together apply each migration once; a failing migration is rolled back completely
+    (DDL is transactional on both).  Returns the numbers applied.
     """
     migrations = list(available_migrations() if migrations is None else migrations)
     applied: list[int] = []
+    tbl = _MIGRATIONS_TABLE
     with engine.connect() as conn:
-        raw = conn.connection.driver_connection
-        if raw.in_transaction:
-            raw.execute("COMMIT")
-        raw.execute(
-            "CREATE TABLE IF NOT EXISTS calib_schema_migrations (version INTEGER PRIMARY KEY, "
-            "name TEXT NOT NULL, applied_at TEXT NOT NULL)"
-        )
-        for number, name, sql in migrations:
-            statements = split_statements(sql)
-            raw.execute("BEGIN IMMEDIATE")
-            try:
-                done = raw.execute("SELECT 1 FROM calib_schema_migrations WHERE version = ?", (number,)).fetchone()
-                if done is None:
-                    for stmt in statements:
+        conn = conn.execution_options(shiftcal_immediate=True)
+        if conn.in_transaction():
+            conn.commit()
+
+        def lock() -> None:
+            if conn.dialect.name == "postgresql":
+                conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_MIGRATION_LOCK})
+
+        with conn.begin():
+            lock()
+            tbl.create(conn, checkfirst=True)
+        for number, name, step in migrations:
+            with conn.begin():
+                lock()
+                if conn.execute(select(tbl.c.version).where(tbl.c.version == number)).first() is not None:
+                    continue
+                if callable(step):
+                    step(conn)
+                elif is_sqlite(conn):
+                    raw = conn.connection.driver_connection
+                    for stmt in split_statements(step):
                         raw.execute(stmt)
-                    raw.execute("INSERT INTO calib_schema_migrations VALUES (?, ?, ?)", (number, name, _utcnow()))
-                    applied.append(number)
-                raw.execute("COMMIT")
-            except BaseException:
-                raw.execute("ROLLBACK")
-                raise
+                else:
+                    conn.exec_driver_sql(step)
+                conn.execute(tbl.insert().values(version=number, name=name, applied_at=_utcnow()))
+            applied.append(number)
     return applied
 
 
@@ -174,5 +223,7 @@ def init_db(engine: Engine, migrations: Iterable[tuple[int, str, str]] | None = 
         with engine.connect() as conn:
             conn = conn.execution_options(shiftcal_immediate=True)
             with conn.begin():
+                if conn.dialect.name == "postgresql":
+                    conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_MIGRATION_LOCK})
                 SQLModel.metadata.create_all(conn, tables=others)
     return applied

@@ -7,9 +7,14 @@ NotFound           404     unknown calibration, version or parameter
 AlreadyExists      409     a calibration of that name exists
 Conflict           409     the base version is not the head; carries the diff base→head
 ValidationFailed   422     plausibility problems; carries the full list
+NoChange           422     the edit or file changes nothing (a ValidationFailed)
 Frozen             409     a released version cannot be changed or deleted
 ImportFailed       422     a file could not be parsed
+TooLarge           413     a dataset or file beyond the configured size limits
+Busy               503     the database stayed locked by other writers (retry)
 =================  ======  ==========================================================
+
+The HTTP statuses are applied by the application (``backend.app.errors``), in one table.
 """
 
 from __future__ import annotations
@@ -89,3 +94,25 @@ class ImportFailed(StoreError):
 
     def detail(self) -> dict[str, Any]:
         return {"message": self.message, "problems": [p.model_dump(mode="json") for p in self.problems]}
+
+
+class TooLarge(StoreError):
+    """The dataset or file exceeds a configured limit (parameters, cells); nothing was written."""
+
+
+class Busy(StoreError):
+    """The database stayed locked by other writers for every retry; nothing was written."""
+
+
+class NoChange(ValidationFailed):
+    """The edit or imported file changes nothing: no version was written (``report`` of an import, if any)."""
+
+    def __init__(self, message: str, problems: list[Problem], report: Any = None) -> None:
+        super().__init__(message, problems)
+        self.report = report
+
+    def detail(self) -> dict[str, Any]:
+        out = super().detail()
+        if self.report is not None:
+            out["report"] = self.report.model_dump(mode="json")
+        return out

@@ -7,18 +7,23 @@ from calib_store.db import init_db, make_engine, migrate, schema_version
 from calib_store.diff import Diff, diff_datasets
 from calib_store.errors import (
     AlreadyExists,
+    Busy,
     Conflict,
     Frozen,
     ImportFailed,
     NotFound,
     StoreError,
+    TooLarge,
     ValidationFailed,
 )
 from calib_store.formats.common import ImportReport, SkippedItem
 from calib_store.formats.registry import EXPORT_FORMATS, IMPORT_FORMATS
 from calib_store.info import CalibrationInfo, HistoryEntry, VersionInfo
 from calib_store.repository import (
+    DEFINITION_FIELDS,
+    Limits,
     apply_changes,
+    change_definition,
     clear_caches,
     compare_with_reference,
     create_calibration,
@@ -33,6 +38,7 @@ from calib_store.repository import (
     import_file,
     list_calibrations,
     list_versions,
+    lookup_version,
     parameter_history,
     release_version,
     rollback_version,
@@ -42,6 +48,12 @@ from calib_store.validation import Problem, validate_dataset
 
 __all__ = [
     "AlreadyExists",
+    "Busy",
+    "DEFINITION_FIELDS",
+    "Limits",
+    "TooLarge",
+    "change_definition",
+    "lookup_version",
     "CalibrationInfo",
     "Conflict",
     "Diff",

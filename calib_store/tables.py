@@ -1,13 +1,23 @@
-"""SQLModel tables of the calibration store.
+"""SQLModel tables of the calibration store: the one definition of its schema.
 
-The schema itself is created and upgraded by the SQL migrations in ``calib_store/migrations`` (see
-:mod:`calib_store.db`); these classes map the same tables for queries.  ``tests/store`` checks that both
-agree column by column.
+The migrations (:mod:`calib_store.schema`) create these tables from this metadata (``CREATE TABLE`` for
+the connected dialect, SQLite or PostgreSQL) and add what the metadata cannot say (immutability
+triggers); queries (:mod:`calib_store.rows`, :mod:`calib_store.edits` ...) are written against the same
+``Table`` objects, so no column name is spelled out in SQL text anywhere else.
 """
 
 from __future__ import annotations
 
-from sqlalchemy import Column, ForeignKeyConstraint, LargeBinary, UniqueConstraint
+from sqlalchemy import (
+    CheckConstraint,
+    Column,
+    ForeignKeyConstraint,
+    Index,
+    LargeBinary,
+    PrimaryKeyConstraint,
+    UniqueConstraint,
+    text,
+)
 from sqlmodel import Field, SQLModel
 
 
@@ -32,7 +42,13 @@ class VersionRow(SQLModel, table=True):
     """One immutable version (its dataset is in :class:`VersionDataRow`)."""
 
     __tablename__ = "calib_version"
-    __table_args__ = (UniqueConstraint("calibration_id", "number"),)
+    __table_args__ = (
+        UniqueConstraint("calibration_id", "number"),
+        CheckConstraint("number >= 1", name="ck_calib_version_number"),
+        # released versions of a calibration (few rows), for the listing cache
+        Index("ix_calib_version_released", "calibration_id", "number",
+              sqlite_where=text("released_at IS NOT NULL"), postgresql_where=text("released_at IS NOT NULL")),
+    )
 
     id: int | None = Field(default=None, primary_key=True)
     calibration_id: int = Field(foreign_key="calib_calibration.id", ondelete="CASCADE")
@@ -65,6 +81,14 @@ class ChangeRow(SQLModel, table=True):
     """Index of the parameters a version changed against its parent (per-parameter history)."""
 
     __tablename__ = "calib_change"
+    __table_args__ = (
+        PrimaryKeyConstraint("calibration_id", "parameter", "number"),
+        ForeignKeyConstraint(
+            ["calibration_id", "number"], ["calib_version.calibration_id", "calib_version.number"], ondelete="CASCADE"
+        ),
+        CheckConstraint("change IN ('added', 'changed', 'removed')", name="ck_calib_change_change"),
+        Index("ix_calib_change_version", "calibration_id", "number"),
+    )
 
     calibration_id: int = Field(primary_key=True)
     number: int = Field(primary_key=True)
@@ -89,6 +113,7 @@ class BlobRefRow(SQLModel, table=True):
         ForeignKeyConstraint(
             ["calibration_id", "number"], ["calib_version.calibration_id", "calib_version.number"], ondelete="CASCADE"
         ),
+        Index("ix_calib_blob_ref_hash", "hash"),
     )
 
     calibration_id: int = Field(primary_key=True)
@@ -98,3 +123,10 @@ class BlobRefRow(SQLModel, table=True):
 
 STORE_TABLES = ("calib_calibration", "calib_version", "calib_version_data", "calib_change", "calib_blob",
                 "calib_blob_ref")
+
+CAL = CalibrationRow.__table__
+VERSION = VersionRow.__table__
+VERSION_DATA = VersionDataRow.__table__
+CHANGE = ChangeRow.__table__
+BLOB = BlobRow.__table__
+BLOB_REF = BlobRefRow.__table__

@@ -15,7 +15,13 @@ Checks
 - shift schedule sanity: for every pedal point 2→1 below 1→2, 3→2 below 2→3 and 1→2 below 2→3
   (compared at the breakpoints of both curves, linear interpolation with end values held);
 - fuzzy sets ordered ``a <= b <= c`` inside their universe, unique names, universe ``lo < hi``;
-- rule table complete (one row per gradient set, one column per mass set) naming only offset sets.
+- rule table complete (one row per gradient set, one column per mass set) naming only offset sets;
+- bounded fuzzy systems (:data:`MAX_FUZZY_INPUT_SETS` sets per input, :data:`MAX_FUZZY_OUTPUT_SETS` output
+  sets, output resolution at least 1/:data:`MAX_FUZZY_OUTPUT_POINTS` of the offset universe), so that
+  compiling the offset map stays within seconds (``bench/fuzzy_limits.py``);
+- texts: names at most :data:`MAX_NAME_LENGTH` characters; descriptions, units, groups, labels, authors and
+  messages within :data:`TEXT_LIMITS` and free of control characters (tab allowed; line feed too in the
+  multi-line descriptions and version messages; never CR, NUL, escape sequences or line separators).
 """
 
 from __future__ import annotations
@@ -30,6 +36,17 @@ from pydantic import BaseModel
 from calib_store.model import Dataset, FuzzySystem, FuzzyVariable, Parameter
 
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*$")
+MAX_NAME_LENGTH = 128
+#: Longest text of each kind, in characters.
+TEXT_LIMITS = {"description": 2000, "message": 2000, "author": 200, "group": 128, "unit": 64, "unit_x": 64,
+               "unit_y": 64, "x_label": 64, "y_label": 64}
+_CONTROL = re.compile(r"[\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029]")
+_CONTROL_MULTILINE = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f\u2028\u2029]")
+#: Texts that may span lines (line feed allowed; never CR or other control characters).
+MULTILINE_TEXTS = frozenset({"description", "message"})
+MAX_FUZZY_INPUT_SETS = 12
+MAX_FUZZY_OUTPUT_SETS = 12
+MAX_FUZZY_OUTPUT_POINTS = 1000
 
 #: Shift schedule curves (over pedal opening %, values in km/h).
 SHIFT_UP12 = "SHFT_Up12_kmh"
@@ -160,9 +177,55 @@ def check_shape(p: Parameter) -> list[Problem]:
     return out
 
 
-def check_parameter(p: Parameter) -> list[Problem]:
-    """All single-parameter checks: name, shape, finiteness, axes, limits."""
+def check_texts(texts: dict[str, str | None], *, required: tuple[str, ...] = (), where: str | None = None
+                ) -> list[Problem]:
+    """Length and character problems of ``{field: text}`` (limits of :data:`TEXT_LIMITS`).
+
+    ``where`` names the parameter the texts belong to (default: the field itself).
+    """
     out: list[Problem] = []
+    for field, value in texts.items():
+        label = where or field
+        if value is None:
+            value = ""
+        if not isinstance(value, str):
+            out.append(Problem(parameter=label, message=f"{field} must be a text"))
+            continue
+        if field in required and not value.strip():
+            out.append(Problem(parameter=label, message=f"{field} must not be empty"))
+            continue
+        limit = TEXT_LIMITS.get(field, 2000)
+        if len(value) > limit:
+            out.append(Problem(parameter=label, message=f"{field} has {len(value)} characters; at most {limit}"))
+        multiline = field in MULTILINE_TEXTS
+        bad = (_CONTROL_MULTILINE if multiline else _CONTROL).search(value)
+        if bad:
+            allowed = "tab and line feed are" if multiline else "only tab is"
+            out.append(Problem(parameter=label, message=(
+                f"{field} contains the control character U+{ord(bad.group()):04X} at position {bad.start()} "
+                f"({allowed} allowed here)")))
+    return out
+
+
+def check_name(name: str, label: str) -> list[Problem]:
+    """Identifier problems of ``name`` (characters, length)."""
+    if len(name) > MAX_NAME_LENGTH:
+        return [Problem(parameter=label, message=f"name has {len(name)} characters; at most {MAX_NAME_LENGTH}")]
+    if not NAME_RE.match(name):
+        return [Problem(parameter=label, message=(
+            f"invalid name {name!r}: use letters, digits, '_' and '.', starting with a letter or '_'"))]
+    return []
+
+
+def check_parameter(p: Parameter) -> list[Problem]:
+    """All single-parameter checks: name, texts, shape, finiteness, axes, limits."""
+    out: list[Problem] = []
+    if len(p.name) > MAX_NAME_LENGTH:
+        out.append(Problem(parameter=p.name[:MAX_NAME_LENGTH] + "…",
+                           message=f"name has {len(p.name)} characters; at most {MAX_NAME_LENGTH}"))
+        return out
+    out += check_texts({f: getattr(p, f) for f in ("description", "group", "unit", "unit_x", "unit_y", "x_label",
+                                                  "y_label")}, where=p.name)
     if not NAME_RE.match(p.name):
         out.append(
             Problem(
@@ -301,6 +364,13 @@ def _check_variable(label: str, var: FuzzyVariable) -> list[Problem]:
         )
     if not var.sets:
         out.append(Problem(parameter=param, message=f"variable {var.name!r} needs at least one fuzzy set"))
+    limit = MAX_FUZZY_OUTPUT_SETS if label == "offset" else MAX_FUZZY_INPUT_SETS
+    if len(var.sets) > limit:
+        out.append(Problem(parameter=param, message=(
+            f"variable {var.name!r} has {len(var.sets)} sets; at most {limit} (bounds the compile time)")))
+        return out
+    out += check_name(var.name, param) if var.name else []
+    out += check_texts({"unit": var.unit}, where=param)
     seen: set[str] = set()
     for i, s in enumerate(var.sets):
         if not s.name or not NAME_RE.match(s.name):
@@ -351,7 +421,7 @@ def check_fuzzy(fz: FuzzySystem) -> list[Problem]:
                 message=(f"the rule table needs one row per gradient set ({n_rows}), it has {len(fz.rules)}"),
             )
         )
-    for i, row in enumerate(fz.rules):
+    for i, row in enumerate(fz.rules[: MAX_FUZZY_INPUT_SETS + 1]):
         if len(row) != n_cols:
             out.append(
                 Problem(
@@ -360,7 +430,7 @@ def check_fuzzy(fz: FuzzySystem) -> list[Problem]:
                     message=(f"rule row {i} needs one entry per mass set ({n_cols}), it has {len(row)}"),
                 )
             )
-        for j, name in enumerate(row):
+        for j, name in enumerate(row[: MAX_FUZZY_INPUT_SETS + 1]):
             if name not in names:
                 out.append(
                     Problem(
@@ -381,6 +451,16 @@ def check_fuzzy(fz: FuzzySystem) -> list[Problem]:
                 ),
             )
         )
+    elif math.isfinite(width) and fz.output_resolution < width / MAX_FUZZY_OUTPUT_POINTS:
+        out.append(
+            Problem(
+                parameter="fuzzy.output_resolution",
+                message=(
+                    f"output resolution {_fmt(fz.output_resolution)} samples the offset universe at more than "
+                    f"{MAX_FUZZY_OUTPUT_POINTS} points; at least {_fmt(width / MAX_FUZZY_OUTPUT_POINTS)}"
+                ),
+            )
+        )
     return out
 
 
@@ -390,6 +470,10 @@ def validate_dataset(ds: Dataset) -> list[Problem]:
 
     out: list[Problem] = []
     for key, p in ds.parameters.items():
+        if len(key) > MAX_NAME_LENGTH and (len(key) != len(p.name) or key != p.name):
+            out.append(Problem(parameter=key[:MAX_NAME_LENGTH] + "…",
+                               message=f"name has {len(key)} characters; at most {MAX_NAME_LENGTH}"))
+            continue
         if key != p.name:
             out.append(Problem(parameter=key, message=f"stored under {key!r} but named {p.name!r}"))
         if p.name in RESERVED_NAMES:

@@ -34,7 +34,7 @@ def _edit_scalar(session, base, value, name="paper"):
 
 def test_unchanged_large_map_is_stored_once_and_versions_stay_small(session, paper):
     for i in range(8):
-        _edit_scalar(session, i + 1, 6800.0 + i)
+        _edit_scalar(session, i + 1, 6801.0 + i)
     assert _count(session, "SELECT COUNT(*) FROM calib_blob") == 1
     assert _count(session, "SELECT COUNT(*) FROM calib_blob_ref") == 9
     # each version's own row is the small rest of the dataset; the map would be ~26 kB compressed
@@ -46,7 +46,7 @@ def test_unchanged_large_map_is_stored_once_and_versions_stay_small(session, pap
         info, ds = get_version(session, "paper", n)
         assert ds.parameters[MAP] == paper.parameters[MAP]
         assert ds.content_hash() == info.content_hash
-    assert get_version(session, "paper", 9)[1].parameters["MEST_InitMass_kg"].values == 6807.0
+    assert get_version(session, "paper", 9)[1].parameters["MEST_InitMass_kg"].values == 6808.0
 
 
 def test_an_edited_map_is_a_new_blob_and_both_versions_keep_their_own(session, paper):

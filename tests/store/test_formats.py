@@ -14,6 +14,7 @@ import pytest
 from lxml import etree
 from store_fixtures import REFERENCE, SAMPLES, peak_offset_map
 
+from calib_store.errors import NoChange
 from calib_store.formats.fuzzy_params import fuzzy_to_parameters
 from calib_store.store import (
     ImportFailed,
@@ -126,9 +127,11 @@ def test_dcm_values_exact_with_independent_parser(rich, tmp_path):
 def test_dcm_round_trip_is_identical(rich):
     before_info, before = get_version(rich, "cal", 2)
     content, _, _ = export_version(rich, "cal", 2, "dcm")
-    info, report = import_file(rich, "cal", "cal_v2.dcm", content, author="eve", message="round trip", base_version=2)
-    after_info, after = get_version(rich, "cal", info.number)
-    assert after == before and after_info.content_hash == before_info.content_hash
+    # identical content: the import is refused as a no-op (its dataset hashes to v2's), with the report
+    with pytest.raises(NoChange) as refused:
+        import_file(rich, "cal", "cal_v2.dcm", content, author="eve", message="round trip", base_version=2)
+    report = refused.value.report
+    assert get_version(rich, "cal")[0].content_hash == before_info.content_hash
     assert report.format == "dcm" and report.skipped == [] and report.added == []
     assert report.fuzzy_imported and set(report.imported) == set(before.parameters)
 
@@ -188,8 +191,9 @@ def test_invalid_cdfx_is_detected_by_the_dtd(rich):
 def test_cdfx_round_trip_identical_even_without_base(rich):
     before = get_version(rich, "cal", 2)[1]
     content, _, _ = export_version(rich, "cal", 2, "cdfx")
-    info, report = import_file(rich, "cal", "x.cdfx", content, author="eve", base_version=2)
-    assert get_version(rich, "cal", info.number)[1] == before
+    with pytest.raises(NoChange) as refused:  # identical content: a no-op, refused with the report
+        import_file(rich, "cal", "x.cdfx", content, author="eve", base_version=2)
+    report = refused.value.report
     assert report.skipped == [] and report.fuzzy_imported
     # into a calibration that has none of these parameters: everything (limits, labels, derived) comes back
     seed = before.model_copy(
@@ -210,8 +214,8 @@ def test_json_lossless(rich):
     assert media == "application/json" and doc["version"]["content_hash"] == info2.content_hash
     assert [h["number"] for h in doc["history"]] == [1, 2] and doc["version"]["released"] is True
     assert doc["history"][1]["changed"] == ["TST_LongCurve_degC", "TST_Tiny", "VEH_Mass0_kg"]
-    info, report = import_file(rich, "cal", "cal_v2.json", content, author="eve", base_version=2)
-    assert get_version(rich, "cal", info.number)[0].content_hash == info2.content_hash
+    with pytest.raises(NoChange):  # the file's dataset hashes to v2's: nothing to write
+        import_file(rich, "cal", "cal_v2.json", content, author="eve", base_version=2)
 
 
 def test_csv_long_form_one_row_per_cell(rich):
@@ -350,11 +354,12 @@ def test_sample_files_reexport_valid(store):
     content, _, _ = export_version(store, "cal", info.number, "cdfx")
     assert _dtd().validate(etree.fromstring(content))
     before = get_version(store, "cal", info.number)[1]
-    info2, _ = import_file(store, "cal", "again.cdfx", content, author="e")
-    assert get_version(store, "cal", info2.number)[1] == before
+    with pytest.raises(NoChange):  # the re-import equals the head
+        import_file(store, "cal", "again.cdfx", content, author="e")
     dcm, _, _ = export_version(store, "cal", info.number, "dcm")
-    info3, _ = import_file(store, "cal", "again.dcm", dcm, author="e")
-    assert get_version(store, "cal", info3.number)[1] == before
+    with pytest.raises(NoChange):
+        import_file(store, "cal", "again.dcm", dcm, author="e")
+    assert get_version(store, "cal")[1] == before
 
 
 def test_fuzzy_system_travels_through_dcm(store, dataset):

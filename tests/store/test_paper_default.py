@@ -10,6 +10,7 @@ from store_fixtures import REFERENCE
 import backend.sim  # noqa: F401  (import order: backend.tcu.defaults -> estimators -> backend.sim)
 from backend.tcu.defaults import paper_default_dataset
 from backend.tcu.fuzzy import with_compiled_offset_map
+from calib_store.errors import NoChange
 from calib_store.store import (
     ValidationFailed,
     create_version,
@@ -53,11 +54,12 @@ def test_round_trip_of_the_default(paper, fmt):
     content, _, filename = export_version(paper, "paper-default", 1, fmt)
     if fmt == "cdfx":
         assert etree.DTD(str(REFERENCE / "cdf_v2.0.0.sl.dtd")).validate(etree.fromstring(content))
-    info, report = import_file(
-        paper, "paper-default", filename, content, author="t", base_version=1, derive=with_compiled_offset_map
-    )
-    assert report.skipped == []
-    assert get_version(paper, "paper-default", info.number)[0].content_hash == info1.content_hash
+    with pytest.raises(NoChange) as refused:  # the re-import hashes to v1: a no-op, refused with the report
+        import_file(
+            paper, "paper-default", filename, content, author="t", base_version=1, derive=with_compiled_offset_map
+        )
+    assert refused.value.report.skipped == []
+    assert get_version(paper, "paper-default")[0].content_hash == info1.content_hash
 
 
 @pytest.mark.slow

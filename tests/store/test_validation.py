@@ -10,7 +10,7 @@ from store_fixtures import peak_offset_map
 from calib_store.store import ValidationFailed, create_version, get_calibration, list_versions, validate_dataset
 
 
-def _reject(store, changes=None, fuzzy=None):
+def _reject(store, changes=None, fuzzy=None, definitions=False):
     """Attempt the write, return the problems, assert nothing was written."""
     before = list_versions(store, "cal")
     head = get_calibration(store, "cal")
@@ -24,6 +24,7 @@ def _reject(store, changes=None, fuzzy=None):
             changes=changes,
             fuzzy=fuzzy,
             derive=peak_offset_map,
+            definitions=definitions,
         )
     assert list_versions(store, "cal") == before
     assert get_calibration(store, "cal").head_version == head.head_version == 1
@@ -97,7 +98,8 @@ def test_scalar_must_be_a_number(store):
 
 
 def test_inverted_limits(store):
-    problems = _reject(store, {"VEH_Mass0_kg": {"min": 9000.0, "max": 8000.0}})
+    # limits are the parameter's definition (a value edit refuses them; see test_store_hardening.py)
+    problems = _reject(store, {"VEH_Mass0_kg": {"min": 9000.0, "max": 8000.0}}, definitions=True)
     _has(problems, "VEH_Mass0_kg", None, None, "limits inverted")
 
 

@@ -216,6 +216,7 @@ def test_diff_per_cell_axis_added_removed(store, dataset):
             "NEW_Param": {"kind": "array", "values": [1.0, 2.0], "group": "X"},
             "EST_Block2D": None,
         },
+        definitions=True,  # unit and max are the definition: not allowed in a plain value edit
     )
     d = diff_versions(store, "cal", 1, 2)
     assert d.added == ["NEW_Param"] and d.removed == ["EST_Block2D"] and not d.fuzzy_changed
