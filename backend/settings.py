@@ -18,7 +18,12 @@ class Settings(BaseSettings):
     Attributes
     ----------
     database_url : str
-        SQLAlchemy URL (``SHIFTCAL_DATABASE_URL``).
+        SQLAlchemy URL (``SHIFTCAL_DATABASE_URL``): ``sqlite:///path.sqlite3``, or
+        ``postgresql://user:password@host/db`` (psycopg 3) for a team database.
+    max_parameters : int
+        Most parameters a calibration dataset may hold; a larger import or edit gets 413.
+    max_cells : int
+        Most value and axis cells of all parameters of a dataset together (413 beyond).
     max_upload_bytes : int
         Largest request body accepted (uploads included); larger ones get 413.
     max_queued_simulations : int
@@ -48,6 +53,8 @@ class Settings(BaseSettings):
 
     database_url: str = f"sqlite:///{Path('data') / 'shiftcal.sqlite3'}"
     max_upload_bytes: int = Field(5_000_000, ge=1024)
+    max_parameters: int = Field(20_000, ge=100, le=1_000_000)
+    max_cells: int = Field(2_000_000, ge=1000, le=100_000_000)
     max_queued_simulations: int = Field(32, ge=1)
     sim_processes: int = Field(2, ge=0, le=64)
     sim_threads: int = Field(2, ge=1, le=64)

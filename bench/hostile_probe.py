@@ -214,7 +214,7 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
     if big:
         lines = ["KONSERVIERUNG_FORMAT 2.0", ""]
         for i in range(big):
-            lines += [f"FESTWERT BIG_P{i:06d}", "  EINHEIT_W \"-\"", f"  WERT {i * 0.5}", "END", ""]
+            lines += [f"FESTWERT P{i}", f"  WERT {i}", "END", ""]
         blob = "\n".join(lines).encode()
         rss0 = rss_mb(proc.pid) if proc else float("nan")
         t0 = time.perf_counter()

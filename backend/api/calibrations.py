@@ -1,90 +1,88 @@
 """``/api/calibrations``: versioned calibration datasets, diffs, history, export and import.
 
-Thin handlers over :mod:`calib_store.store`; store errors become JSON errors here (so the router behaves
-the same with or without the application's global handlers):
-
-==========================  ======  ==========================================================
-store error                 status  body ``detail``
-==========================  ======  ==========================================================
-NotFound                    404     message
-AlreadyExists, Frozen       409     message
-Conflict (stale base)       409     ``{message, head_version, diff}``
-ValidationFailed            422     ``{message, problems: [{parameter, cell, axis, message}]}``
-ImportFailed                422     ``{message, problems}``
-upload over the limit       413     message
-==========================  ======  ==========================================================
+Thin handlers over :mod:`calib_store.store`: they translate the request into a store call and return its
+result.  Store errors pass through to the application, which maps them to statuses in one table
+(:mod:`backend.app.errors`).  A value edit (``POST .../versions``, imports) cannot change a parameter's
+definition (kind, units, limits): that is ``PUT .../parameters/{param}/definition``, an operation of its own.
 
 The router is mounted under ``/api`` by ``backend.main`` (``prefix="/calibrations"`` here).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from enum import StrEnum
 from typing import Annotated, Any
 
-from fastapi import APIRouter, File, Form, HTTPException, Query, Request, UploadFile
+from fastapi import APIRouter, File, Form, Query, Request, UploadFile
 from fastapi import Path as PathParam
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.api.deps import SessionDep
+from backend.services.calibrations import edit_options
 from calib_store import store
 from calib_store.diff import Diff
-from calib_store.errors import (
-    AlreadyExists,
-    Conflict,
-    Frozen,
-    ImportFailed,
-    NotFound,
-    StoreError,
-    ValidationFailed,
-)
+from calib_store.errors import TooLarge
 from calib_store.formats.common import ImportReport
 from calib_store.info import CalibrationInfo, HistoryEntry, VersionInfo
-from calib_store.model import Dataset, FuzzySystem
+from calib_store.model import Dataset, FuzzySet, FuzzySystem, FuzzyVariable, ParameterKind
+from calib_store.validation import (
+    MAX_FUZZY_INPUT_SETS,
+    MAX_FUZZY_OUTPUT_SETS,
+    MAX_NAME_LENGTH,
+    TEXT_LIMITS,
+)
 
 router = APIRouter(prefix="/calibrations", tags=["calibrations"])
 
-_STATUS: list[tuple[type[StoreError], int]] = [
-    (NotFound, 404),
-    (AlreadyExists, 409),
-    (Conflict, 409),
-    (Frozen, 409),
-    (ValidationFailed, 422),
-    (ImportFailed, 422),
-]
 
-
-def _http(exc: StoreError) -> HTTPException:
-    for cls, code in _STATUS:
-        if isinstance(exc, cls):
-            return HTTPException(status_code=code, detail=exc.detail())
-    return HTTPException(status_code=400, detail=exc.detail())
-
-
-def _call(fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
-    """Run a store function, turning store errors into HTTP errors."""
-    try:
-        return fn(*args, **kwargs)
-    except StoreError as exc:
-        raise _http(exc) from exc
-
-
-def _derive_hook() -> Callable[[Dataset], Dataset]:
-    """The fuzzy compiler (``backend.tcu.fuzzy.with_compiled_offset_map``), imported when first needed."""
-    from backend.tcu.fuzzy import with_compiled_offset_map
-
-    return with_compiled_offset_map
-
-
-def _upload_limit(request: Request) -> int:
+def _settings(request: Request):
     settings = getattr(request.app.state, "settings", None)
     if settings is None:
         from backend.settings import get_settings
 
         settings = get_settings()
-    return int(settings.max_upload_bytes)
+    return settings
+
+
+def _upload_limit(request: Request) -> int:
+    return int(_settings(request).max_upload_bytes)
+
+
+def _options(request: Request) -> dict:
+    """derive hook, required parameters and size limits of this server for a store write."""
+    s = _settings(request)
+    return edit_options(store.Limits(max_parameters=s.max_parameters, max_cells=s.max_cells))
+
+
+_SINGLE_LINE = r"^[^\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029]*$"
+_MULTI_LINE = r"^[^\x00-\x08\x0b-\x1f\x7f-\x9f\u2028\u2029]*$"
+Author = Annotated[str, Field(min_length=1, max_length=TEXT_LIMITS["author"], pattern=_SINGLE_LINE)]
+Message = Annotated[str, Field(max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE,
+                               description="why (line feeds allowed, no other control characters)")]
+ParamName = Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH, pattern=r"^[A-Za-z_][A-Za-z0-9_.]*$")]
+
+
+class FuzzyInput(FuzzyVariable):
+    sets: list[FuzzySet] = Field(min_length=1, max_length=MAX_FUZZY_INPUT_SETS)
+
+
+class FuzzyOutput(FuzzyVariable):
+    sets: list[FuzzySet] = Field(min_length=1, max_length=MAX_FUZZY_OUTPUT_SETS)
+
+
+class FuzzySystemEdit(FuzzySystem):
+    """A fuzzy system as posted: bounded (sets per input and output, rule table), so that compiling its
+    offset map stays within seconds; ``output_resolution`` must also be at least 1/1000 of the offset
+    universe (checked with the other plausibility rules)."""
+
+    mass: FuzzyInput
+    grade: FuzzyInput
+    offset: FuzzyOutput
+    rules: list[list[str]] = Field(min_length=1, max_length=MAX_FUZZY_INPUT_SETS)
+
+    def plain(self) -> FuzzySystem:
+        return FuzzySystem.model_validate(self.model_dump())
 
 
 # ----------------------------------------------------------------------------------------------- schemas
@@ -109,20 +107,23 @@ class CreateCalibration(BaseModel):
     )
 
     name: str = Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
-    description: str = ""
-    from_calibration: str = "paper-default"
+    description: Annotated[str, Field(max_length=TEXT_LIMITS["description"], pattern=_MULTI_LINE)] = ""
+    from_calibration: str = Field("paper-default", max_length=128)
     from_version: int | None = Field(None, ge=1, le=2**31 - 1, description="source version (default: its head)")
-    author: str = Field(min_length=1, max_length=200)
-    message: str = ""
+    author: Author
+    message: Message = ""
 
 
 class CreateVersion(BaseModel):
     """Body of ``POST /api/calibrations/{name}/versions``.
 
-    ``changes`` maps a parameter name to the fields to replace (``values``, ``x``, ``y``, ``unit``,
-    ``min``, ``max``, ``description``...), to a whole new parameter (with ``kind`` and ``values``), or to
-    ``null`` / ``{"remove": true}`` to remove it.  The compiled offset map ``FZY_OffsetMap`` is derived: it
-    is recomputed by the server when ``fuzzy`` changes and cannot be edited directly.
+    ``changes`` maps a parameter name to the fields to replace (``values``, ``x``, ``y``, ``description``,
+    ``group``, labels), to a whole new parameter (with ``kind`` and ``values``), or to ``null`` /
+    ``{"remove": true}`` to remove it.  An existing parameter's definition (``kind``, ``unit``, ``unit_x``,
+    ``unit_y``, ``min``, ``max``) cannot change here (422 naming it; see the definition operation), the
+    parameters the TCU needs cannot be removed, and an edit that changes nothing is a 422.  The compiled
+    offset map ``FZY_OffsetMap`` is derived: it is recomputed by the server when ``fuzzy`` changes and
+    cannot be edited directly.
     """
 
     model_config = ConfigDict(
@@ -140,10 +141,39 @@ class CreateVersion(BaseModel):
     )
 
     base_version: int = Field(ge=1, le=2**31 - 1, description="the version the edit started from; must be the head")
-    author: str = Field(min_length=1, max_length=200)
-    message: str = ""
-    changes: dict[str, dict[str, Any] | None] = Field(default_factory=dict)
-    fuzzy: FuzzySystem | None = None
+    author: Author
+    message: Message = ""
+    changes: dict[ParamName, dict[str, Any] | None] = Field(default_factory=dict, max_length=20_000)
+    fuzzy: FuzzySystemEdit | None = None
+
+
+class DefinitionChange(BaseModel):
+    """Body of ``PUT /api/calibrations/{name}/parameters/{param}/definition``: the new definition.
+
+    Only the fields given change (``null`` clears a limit).  ``values``, ``x`` and ``y`` may come along
+    where the new kind or limits need them.  ``message`` (the reason) is required.
+    """
+
+    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
+        {"base_version": 1, "author": "j.doe", "message": "actuator spec sheet rev. C",
+         "min": 100.0, "max": 5000.0}]})
+
+    base_version: int = Field(ge=1, le=2**31 - 1, description="the version the change started from; the head")
+    author: Author
+    message: Annotated[str, Field(min_length=1, max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE)]
+    kind: ParameterKind | None = None
+    unit: Annotated[str, Field(max_length=TEXT_LIMITS["unit"], pattern=_SINGLE_LINE)] | None = None
+    unit_x: Annotated[str, Field(max_length=TEXT_LIMITS["unit_x"], pattern=_SINGLE_LINE)] | None = None
+    unit_y: Annotated[str, Field(max_length=TEXT_LIMITS["unit_y"], pattern=_SINGLE_LINE)] | None = None
+    min: float | None = Field(None, allow_inf_nan=False)
+    max: float | None = Field(None, allow_inf_nan=False)
+    values: float | list[float] | list[list[float]] | None = None
+    x: list[float] | None = None
+    y: list[float] | None = None
+
+    def fields(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.model_fields_set
+                if k not in ("base_version", "author", "message")}
 
 
 class VersionDetail(VersionInfo):
@@ -227,7 +257,7 @@ _422_PROBLEMS = {
 @router.get("", operation_id="list_calibrations", response_model=list[CalibrationInfo], summary="List calibrations")
 def list_calibrations(session: SessionDep):
     """Every calibration with its head, released reference version and last change."""
-    return _call(store.list_calibrations, session)
+    return store.list_calibrations(session)
 
 
 @router.post(
@@ -238,11 +268,10 @@ def list_calibrations(session: SessionDep):
     summary="Create a calibration as a copy of another",
     responses={**_404, 409: _err("the name exists", "calibration 'heavy-truck' already exists"), **_422_PROBLEMS},
 )
-def create_calibration(body: CreateCalibration, session: SessionDep):
+def create_calibration(body: CreateCalibration, request: Request, session: SessionDep):
     """A new calibration whose version 1 copies ``from_calibration`` (default ``paper-default``) at
     ``from_version`` (default its head)."""
-    return _call(
-        store.create_calibration,
+    return store.create_calibration(
         session,
         body.name,
         author=body.author,
@@ -250,6 +279,7 @@ def create_calibration(body: CreateCalibration, session: SessionDep):
         description=body.description,
         from_calibration=body.from_calibration,
         from_version=body.from_version,
+        limits=_options(request)["limits"],
     )
 
 
@@ -258,7 +288,7 @@ def create_calibration(body: CreateCalibration, session: SessionDep):
 )
 def get_calibration(name: Name, session: SessionDep):
     """The calibration with ``parameter_count`` of its head version."""
-    return _call(store.get_calibration, session, name)
+    return store.get_calibration(session, name)
 
 
 @router.get(
@@ -276,7 +306,7 @@ def list_versions(
     newest_first: bool = False,
 ):
     """Versions 1..N (oldest first unless ``newest_first``); ``limit``/``offset`` page through them."""
-    return _call(store.list_versions, session, name, limit=limit, offset=offset, newest_first=newest_first)
+    return store.list_versions(session, name, limit=limit, offset=offset, newest_first=newest_first)
 
 
 @router.get(
@@ -288,7 +318,7 @@ def list_versions(
 )
 def get_version(name: Name, n: Number, session: SessionDep):
     """Version ``n`` with its complete dataset (parameters and fuzzy system)."""
-    info, ds = _call(store.get_version, session, name, n)
+    info, ds = store.get_version(session, name, n)
     return VersionDetail(**info.model_dump(), dataset=ds)
 
 
@@ -300,20 +330,44 @@ def get_version(name: Name, n: Number, session: SessionDep):
     summary="Make a new version from the head plus changes",
     responses={**_404, **_409_STALE, **_422_PROBLEMS},
 )
-def create_version(name: Name, body: CreateVersion, session: SessionDep):
+def create_version(name: Name, body: CreateVersion, request: Request, session: SessionDep):
     """Version head+1 = ``base_version`` + ``changes`` (+ ``fuzzy``).  Refused with 409 and the diff when
-    ``base_version`` is not the head, with 422 and every plausibility problem otherwise; nothing is written
-    in either case."""
-    return _call(
-        store.create_version,
+    ``base_version`` is not the head (also when it moved while the server was compiling the fuzzy system),
+    with 422 and every problem otherwise; nothing is written in either case."""
+    return store.create_version(
         session,
         name,
         base_version=body.base_version,
         author=body.author,
         message=body.message,
         changes=body.changes,
-        fuzzy=body.fuzzy,
-        derive=_derive_hook(),
+        fuzzy=body.fuzzy.plain() if body.fuzzy is not None else None,
+        **_options(request),
+    )
+
+
+@router.put(
+    "/{name}/parameters/{param}/definition",
+    operation_id="change_parameter_definition",
+    response_model=VersionInfo,
+    status_code=201,
+    summary="Change a parameter's definition (kind, units, limits) as a new version",
+    responses={**_404, **_409_STALE, **_422_PROBLEMS},
+)
+def change_parameter_definition(
+    name: Name,
+    param: Annotated[str, PathParam(max_length=MAX_NAME_LENGTH, examples=["AMT_SyncRate_rpmps"])],
+    body: DefinitionChange,
+    request: Request,
+    session: SessionDep,
+):
+    """The plausibility schema of one parameter — ``kind``, ``unit``, ``unit_x``, ``unit_y``, ``min``,
+    ``max`` — is changed only here, never inside a value edit; the values are checked against the new
+    definition and ``message`` records why.  A new version head+1, as for an edit."""
+    opts = _options(request)
+    return store.change_definition(
+        session, name, param, base_version=body.base_version, author=body.author, message=body.message,
+        fields=body.fields(), derive=opts["derive"], limits=opts["limits"],
     )
 
 
@@ -325,11 +379,12 @@ def create_version(name: Name, body: CreateVersion, session: SessionDep):
     responses=_404,
 )
 def release_version(
-    name: Name, n: Number, session: SessionDep, author: Annotated[str | None, Query(max_length=200)] = None
+    name: Name, n: Number, session: SessionDep,
+    author: Annotated[str | None, Query(min_length=1, max_length=200, pattern=_SINGLE_LINE)] = None
 ):
     """Freeze version ``n``: it can no longer be changed or deleted and becomes the reference version
     (INCA's reference page).  Releasing twice is fine."""
-    return _call(store.release_version, session, name, n, author=author)
+    return store.release_version(session, name, n, author=author)
 
 
 @router.get(
@@ -347,7 +402,7 @@ def diff_versions(
 ):
     """Per parameter and per cell (old, new), axis changes, added and removed parameters, and whether the
     fuzzy system changed, from version ``from`` to version ``to``."""
-    return _call(store.diff_versions, session, name, from_, to)
+    return store.diff_versions(session, name, from_, to)
 
 
 @router.get(
@@ -367,7 +422,7 @@ def parameter_history(
 ):
     """Every version that added, changed or removed ``param``: who, when, why.  ``@fuzzy`` is the fuzzy
     system."""
-    return _call(store.parameter_history, session, name, param)
+    return store.parameter_history(session, name, param)
 
 
 @router.get(
@@ -400,7 +455,7 @@ def export_version(
 ):
     """Version ``n`` as DCM, CDFX (with the version chain's history), CSV, JSON or C header; download
     named ``{name}_v{n}.{ext}``."""
-    content, media_type, filename = _call(store.export_version, session, name, n, format.value)
+    content, media_type, filename = store.export_version(session, name, n, format.value)
     return Response(
         content=content, media_type=media_type, headers={"Content-Disposition": f'attachment; filename="{filename}"'}
     )
@@ -430,8 +485,8 @@ def import_calibration(
     request: Request,
     session: SessionDep,
     file: Annotated[UploadFile, File(description="DCM (.dcm), CDFX (.cdfx) or JSON (.json) file")],
-    author: Annotated[str, Form(min_length=1, max_length=200)],
-    message: Annotated[str, Form()] = "",
+    author: Annotated[str, Form(min_length=1, max_length=200, pattern=_SINGLE_LINE)],
+    message: Annotated[str, Form(max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE)] = "",
     base_version: Annotated[int | None, Form(ge=1, le=MAX_VERSION)] = None,
 ):
     """The file's parameters become changes onto ``base_version`` (default head): parameters the base has
@@ -440,9 +495,8 @@ def import_calibration(
     limit = _upload_limit(request)
     content = file.file.read(limit + 1)
     if len(content) > limit:
-        raise HTTPException(413, detail=f"upload of more than {limit} bytes exceeds the limit of {limit} bytes")
-    info, report = _call(
-        store.import_file,
+        raise TooLarge(f"upload of more than {limit} bytes exceeds the limit of {limit} bytes")
+    info, report = store.import_file(
         session,
         name,
         file.filename or "upload",
@@ -450,6 +504,6 @@ def import_calibration(
         author=author,
         message=message,
         base_version=base_version,
-        derive=_derive_hook(),
+        **_options(request),
     )
     return ImportResult(version=info, report=report)

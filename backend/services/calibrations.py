@@ -9,21 +9,42 @@ database query, and a cheap one (the head number of the calibration row).
 
 from __future__ import annotations
 
+import functools
 import threading
 from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any
 
-from fastapi import HTTPException
 from sqlmodel import Session
 
+from backend.services.errors import InvalidRequest
+from calib_store.errors import NotFound
 from calib_store.model import Dataset
 
-_LOOKUP_SQL = (
-    "SELECT c.head_version, v.number, v.content_hash FROM calib_calibration c "
-    "LEFT JOIN calib_version v ON v.calibration_id = c.id AND v.number = COALESCE(?, c.head_version) "
-    "WHERE c.name = ?"
-)
+
+@functools.cache
+def required_parameters() -> frozenset[str]:
+    """Parameters the TCU needs (every non-derived parameter of this release's ``paper-default``): an edit
+    cannot remove them."""
+    import backend.sim  # noqa: F401  (import order: backend.tcu.defaults → estimators → backend.sim)
+    from backend.tcu.defaults import paper_default_dataset
+
+    return frozenset(n for n, p in paper_default_dataset().parameters.items() if not p.derived)
+
+
+def derive_hook():
+    """The fuzzy compiler that derives ``FZY_OffsetMap`` (imported when first needed)."""
+    from backend.tcu.fuzzy import with_compiled_offset_map
+
+    return with_compiled_offset_map
+
+
+def edit_options(limits=None) -> dict:
+    """Keyword arguments of the store's write functions for API edits: derive hook, required set, limits."""
+    out = {"derive": derive_hook(), "required": required_parameters()}
+    if limits is not None:
+        out["limits"] = limits
+    return out
 
 
 @dataclass
@@ -39,7 +60,8 @@ class ResolvedCalibration:
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
 
     def tcu(self):
-        """The simulator's typed calibration (converted once; 422 if the dataset cannot drive the TCU)."""
+        """The simulator's typed calibration (converted once; :class:`InvalidRequest` if the dataset cannot
+        drive the TCU)."""
         if self._tcu is None:
             with self._lock:
                 if self._tcu is None:
@@ -48,8 +70,8 @@ class ResolvedCalibration:
                     try:
                         self._tcu = from_dataset(self.dataset)
                     except (KeyError, ValueError, TypeError) as exc:
-                        raise HTTPException(
-                            422, f"calibration {self.name!r} v{self.version} cannot drive the TCU: {exc}"
+                        raise InvalidRequest(
+                            f"calibration {self.name!r} v{self.version} cannot drive the TCU: {exc}"
                         ) from exc
         return self._tcu
 
@@ -71,16 +93,16 @@ class CalibrationResolver:
         self._max = max_entries
 
     def _lookup(self, session: Session, name: str, version: int | None, field: str) -> tuple[int, str]:
-        """(version number, content hash) in one small query, without decoding the dataset; 404 if unknown."""
-        with session.get_bind().connect() as conn:
-            row = conn.exec_driver_sql(_LOOKUP_SQL, (version, name)).first()
-            conn.rollback()
-        if row is None:
-            raise HTTPException(404, f"{field}: unknown calibration {name!r}")
-        head, number, content_hash = row
-        if content_hash is None:
-            raise HTTPException(404, f"version: calibration {name!r} has no version {version} (head is {head})")
-        return int(number), str(content_hash)
+        """(version number, content hash) in one small query (the store's), nothing decoded."""
+        from calib_store.reads import lookup_version
+
+        try:
+            return lookup_version(session, name, version)
+        except NotFound as exc:
+            label = field if "has no version" not in exc.message else "version"
+            raise NotFound(f"{label}: {exc.message}") from None
+        finally:
+            session.rollback()
 
     def resolve(self, session: Session, name: str, version: int | None, *, field: str = "calibration"
                 ) -> ResolvedCalibration:
@@ -91,11 +113,10 @@ class CalibrationResolver:
 
         Raises
         ------
-        fastapi.HTTPException
-            404 naming the calibration or version when unknown.
+        calib_store.errors.NotFound
+            Naming the calibration or version when unknown.
         """
         from calib_store import repository
-        from calib_store.errors import NotFound
 
         number, content_hash = self._lookup(session, name, version, field)
         key = (name, number, content_hash)
@@ -107,7 +128,7 @@ class CalibrationResolver:
         try:
             vinfo, dataset = repository.get_version(session, name, number)
         except NotFound as exc:
-            raise HTTPException(404, f"{field}: {exc.message}") from exc
+            raise NotFound(f"{field}: {exc.message}") from exc
         finally:
             session.rollback()
         resolved = ResolvedCalibration(name=name, version=number, content_hash=str(vinfo.content_hash),

@@ -22,30 +22,31 @@ from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
 from importlib import metadata
 
-from fastapi import HTTPException
 from sqlalchemy import insert
 from sqlalchemy.engine import Engine
 from sqlmodel import Session
 
 from backend.services import scenarios as scen
 from backend.services.calibrations import CalibrationResolver
+from backend.services.errors import InvalidRequest, Unavailable
 from backend.services.schemas import CustomScenario, RunInfo, SimulationRequest
 from backend.services.workers import ProcessWorkerPool, WorkerDied
+from calib_store.rows import retry_on_contention
 from calib_store.runs import SimulationRun, SimulationTrace, encode_trace
 
 log = logging.getLogger("shiftcal.runner")
 
 
 def package_version() -> str:
-    """Installed ``shiftcal`` version (``0+unknown`` when running from a bare checkout)."""
+    """Installed ``shiftcal`` version (``0+unknown`` when running from a bare checkout); the one version helper."""
     try:
         return metadata.version("shiftcal")
     except metadata.PackageNotFoundError:  # pragma: no cover - depends on installation
         return "0+unknown"
 
 
-class QueueFull(Exception):
-    """The simulation queue of this process is full."""
+class QueueFull(Unavailable):
+    """The simulation queue of this process is full (503 with ``Retry-After``)."""
 
     def __init__(self, limit: int) -> None:
         super().__init__(f"simulation queue full ({limit} runs in flight); retry shortly")
@@ -53,14 +54,14 @@ class QueueFull(Exception):
 
 
 def call_simulate(scenario, *, strategy: str, mass_kg: float | None, seed: int, noise: bool, calibration):
-    """Call the simulator, turning its input errors into HTTP errors (never a 500 for bad input)."""
+    """Call the simulator, turning its input errors into :class:`InvalidRequest` (never a 500 for bad input)."""
     from backend.sim import simulate
 
     try:
         return simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise,
                         calibration=calibration)
     except (ValueError, KeyError) as exc:
-        raise HTTPException(422, f"simulation rejected the request: {exc}") from exc
+        raise InvalidRequest(f"simulation rejected the request: {exc}") from exc
 
 
 # ---------------------------------------------------------------- worker side (process or thread)
@@ -109,7 +110,7 @@ def simulate_and_encode(scenario, tcu, strategy: str, mass_kg: float | None, see
         tcu = cached
     result = call_simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise,
                            calibration=tcu)
-    summary = json.dumps(result.summary, allow_nan=False, default=_json_default)
+    summary = json.dumps(result.summary, allow_nan=False, default=json_default)
     return summary, encode_trace(result.trace), time.perf_counter() - t0
 
 
@@ -210,7 +211,7 @@ class SimulationService:
                     summary, blob, sim_s = await self._pool.run(
                         simulate_and_encode, args[0], PickledTcu(cal.content_hash, cal.tcu_pickle()), *args[1:])
                 except WorkerDied as exc:
-                    raise HTTPException(503, f"{exc}; retry the request", headers={"Retry-After": "1"}) from exc
+                    raise Unavailable(f"{exc}; retry the request") from exc
             else:
                 summary, blob, sim_s = await loop.run_in_executor(
                     self._threads, simulate_and_encode, args[0], cal.tcu(), *args[1:])
@@ -227,15 +228,19 @@ class SimulationService:
         scenario = scen.resolve(request.scenario)
         steps = scenario.n_steps
         if self.max_steps is not None and steps > self.max_steps:
-            raise HTTPException(422, f"scenario: duration_s / dt_s = {steps} steps exceeds this server's limit "
-                                     f"of {self.max_steps} steps")
+            raise InvalidRequest(f"scenario: duration_s / dt_s = {steps} steps exceeds this server's limit "
+                                 f"of {self.max_steps} steps")
         with Session(self.engine) as session:
             cal = self.resolver.resolve(session, request.calibration, request.version)
         cal.tcu()
         return scenario, cal
 
     def store(self, request: SimulationRequest, cal, summary_json: str, blob: bytes) -> RunInfo:
-        """Insert the run and its trace in one transaction (one writer at a time in this process)."""
+        """Insert the run and its trace in one transaction (one writer at a time in this process).
+
+        A computed run is never lost to contention: a database locked by another writer (another process,
+        a long import) is retried with growing pauses for about a minute before giving up.
+        """
         custom = request.scenario if isinstance(request.scenario, CustomScenario) else None
         summary = json.loads(summary_json)
         values = {
@@ -248,9 +253,13 @@ class SimulationService:
             "seed": request.seed, "noise": request.noise, "summary_json": summary_json,
             "trace_bytes": len(blob), "sim_version": self.version,
         }
-        with self._write_lock, self.engine.begin() as conn:
-            run_id = conn.execute(insert(SimulationRun.__table__).values(**values)).inserted_primary_key[0]
-            conn.execute(insert(SimulationTrace.__table__).values(run_id=run_id, blob=blob))
+        def write() -> int:
+            with self._write_lock, self.engine.begin() as conn:
+                rid = conn.execute(insert(SimulationRun.__table__).values(**values)).inserted_primary_key[0]
+                conn.execute(insert(SimulationTrace.__table__).values(run_id=rid, blob=blob))
+            return rid
+
+        run_id = retry_on_contention(write, attempts=40, first_wait_s=0.05)
         return RunInfo(id=run_id, created_at=values["created_at"],
                        scenario=values["scenario_id"] if custom is None else json.loads(
                            values["custom_scenario_json"]),
@@ -290,8 +299,8 @@ class SimulationService:
         self._io.shutdown(wait=True, cancel_futures=True)
 
 
-def _json_default(obj):
-    """JSON for numpy scalars and arrays left in a summary."""
+def json_default(obj):
+    """JSON for numpy scalars and arrays left in a summary or a sweep result (the one JSON default)."""
     import numpy as np
 
     if isinstance(obj, np.generic):
@@ -299,3 +308,6 @@ def _json_default(obj):
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     raise TypeError(f"summary value of type {type(obj).__name__} is not JSON serialisable")
+
+
+_json_default = json_default  # former name

@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from fastapi import HTTPException
 
+from backend.services.errors import InvalidRequest, UnknownResource
 from backend.services.schemas import CustomScenario
 from backend.sim import scenarios
 
@@ -17,7 +17,7 @@ def get_builtin(scenario_id: str, *, field: str = "scenario"):
         return scenarios.get_scenario(scenario_id)
     except (KeyError, ValueError) as exc:
         known = ", ".join(s.id for s in scenarios.list_scenarios())
-        raise HTTPException(404, f"{field}: unknown scenario {scenario_id!r} (known: {known})") from exc
+        raise UnknownResource(f"{field}: unknown scenario {scenario_id!r} (known: {known})") from exc
 
 
 def build_custom(cs: CustomScenario):
@@ -34,7 +34,7 @@ def build_custom(cs: CustomScenario):
             id="custom", title=cs.title, description=cs.description, duration_s=cs.duration_s,
             dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin, **kwargs)
     except (ValueError, TypeError) as exc:
-        raise HTTPException(422, f"scenario: {exc}") from exc
+        raise InvalidRequest(f"scenario: {exc}") from exc
 
 
 def resolve(scenario: str | CustomScenario):

@@ -10,7 +10,7 @@ import math
 from datetime import datetime
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, StrictBool, Tag, field_validator, model_validator
 
 # the simulator's own bounds of a scenario (one source)
 from backend.sim.scenarios import (
@@ -54,7 +54,7 @@ def _check_axis(t_s: list[float]) -> list[float]:
 class _Profile(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    t_s: list[TimeS] = Field(min_length=1, max_length=MAX_PROFILE_POINTS, description="breakpoints, s")
+    t_s: list[TimeS] = Field(min_length=1, max_length=MAX_PROFILE_POINTS, description="breakpoints, s, strictly increasing (each greater than the one before)")
 
     _values_field: ClassVar[str] = ""
 
@@ -197,7 +197,7 @@ class SimulationRequest(BaseModel):
     strategy: Strategy = "baseline"
     mass_kg: MassKg | None = Field(None, description="vehicle mass, kg; default the scenario's")
     seed: int = Field(0, ge=0, le=2**32 - 1, description="seed of the sensor noise")
-    noise: bool = True
+    noise: StrictBool = True
 
 
 class RunInfo(BaseModel):
@@ -288,9 +288,10 @@ class SweepRequest(BaseModel):
     peak_grades_deg: list[Annotated[float, Field(ge=0.0, le=20.0, allow_inf_nan=False)]] = Field(
         min_length=1, max_length=MAX_SWEEP_RUNS, description="peak of the hill, degrees (0–20)"
     )
-    strategies: list[Strategy] = Field(default=["baseline", "adaptive"], min_length=1, max_length=2)
+    strategies: list[Strategy] = Field(default=["baseline", "adaptive"], min_length=1, max_length=2,
+                                     json_schema_extra={"uniqueItems": True})
     seed: int = Field(0, ge=0, le=2**32 - 1)
-    noise: bool = True
+    noise: StrictBool = True
 
     @field_validator("strategies")
     @classmethod

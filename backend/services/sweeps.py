@@ -21,12 +21,12 @@ from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Future, ProcessP
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
-from fastapi import HTTPException
 from sqlalchemy.engine import Engine
 from sqlmodel import Session, select
 
 from backend.services import scenarios as scen
 from backend.services.calibrations import CalibrationResolver
+from backend.services.errors import InvalidRequest
 from backend.services.schemas import SweepRequest
 from calib_store.runs import SweepJob
 
@@ -145,14 +145,14 @@ class SweepManager:
     def submit(self, req: SweepRequest) -> SweepJob:
         """Validate references, store the job as ``queued`` and enqueue it (raises ``SweepQueueFull``)."""
         if self.max_runs is not None and req.total > self.max_runs:
-            raise HTTPException(422, f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
+            raise InvalidRequest(f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
                                      f"server's limit of {self.max_runs} runs per sweep")
         base = scen.get_builtin(req.scenario)
         for deg in req.peak_grades_deg:
             try:
                 scen.with_peak_grade(base, deg)
             except ValueError as exc:
-                raise HTTPException(422, f"peak_grades_deg: {exc}") from exc
+                raise InvalidRequest(f"peak_grades_deg: {exc}") from exc
         with Session(self.engine) as session:
             cal = self.resolver.resolve(session, req.calibration, req.version)
         cal.tcu()  # 422 now if this version cannot drive the TCU
@@ -195,7 +195,10 @@ class SweepManager:
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers,
+            from backend.services.workers import die_with_parent
+
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=die_with_parent,
+                                             initargs=(os.getpid(),),
                                              mp_context=multiprocessing.get_context("spawn"))
         return self._pool
 

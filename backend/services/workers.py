@@ -35,8 +35,42 @@ class WorkerDied(RuntimeError):
     """The worker process running a task exited before answering."""
 
 
-def _worker_main(conn: Connection, initializer: Callable[[], None] | None) -> None:
+def die_with_parent(parent_pid: int | None = None, *, poll_s: float = 1.0) -> None:
+    """End this worker process when the server that started it dies, even by ``kill -9``.
+
+    On Linux the kernel sends SIGTERM at the parent's death (``prctl(PR_SET_PDEATHSIG)``); everywhere a
+    daemon thread also checks once a second whether the parent is still the one that started us, and
+    ends the process if not.  Used as (part of) the initializer of every worker pool.
+    """
+    import signal
+    import sys
+    import threading
+    import time
+
+    parent = parent_pid if parent_pid is not None else os.getppid()
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+            pass
+    if os.getppid() != parent:  # the parent died before the signal was armed
+        os._exit(0)
+
+    def watch() -> None:
+        while True:
+            time.sleep(poll_s)
+            if os.getppid() != parent:
+                os._exit(0)
+
+    threading.Thread(target=watch, name="shiftcal-parent-watch", daemon=True).start()
+
+
+def _worker_main(conn: Connection, initializer: Callable[[], None] | None, parent_pid: int | None = None) -> None:
     """Loop of a worker process: receive ``(fn, args)``, answer ``("ok", result)`` or ``("err", exc)``."""
+    die_with_parent(parent_pid)
     if initializer is not None:
         initializer()
     conn.send(("ready", os.getpid()))
@@ -98,7 +132,7 @@ class ProcessWorkerPool:
 
     def _spawn(self) -> _Worker:
         parent, child = self._ctx.Pipe(duplex=True)
-        proc = self._ctx.Process(target=_worker_main, args=(child, self.initializer), daemon=True,
+        proc = self._ctx.Process(target=_worker_main, args=(child, self.initializer, os.getpid()), daemon=True,
                                  name="shiftcal-sim-worker")
         proc.start()
         child.close()

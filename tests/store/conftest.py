@@ -5,6 +5,8 @@ from __future__ import annotations
 import pytest
 from store_fixtures import peak_offset_map, small_dataset
 
+from tests.db_backends import BACKENDS, pg_test_url, worker_id
+
 from calib_store.model import Dataset
 from calib_store.store import create_calibration, init_db, make_engine
 
@@ -14,9 +16,11 @@ def dataset() -> Dataset:
     return small_dataset()
 
 
-@pytest.fixture
-def engine():
-    eng = make_engine("sqlite://")
+@pytest.fixture(params=BACKENDS)
+def engine(request):
+    """A fresh store on SQLite (in memory) and on PostgreSQL (skipped when no server is reachable)."""
+    url = "sqlite://" if request.param == "sqlite" else pg_test_url(worker_id(request))
+    eng = make_engine(url)
     init_db(eng)
     yield eng
     eng.dispose()
