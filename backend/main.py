@@ -104,7 +104,7 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
     if offline_docs:
         mount_offline_docs(app, offline_docs)
     app.add_middleware(BodyLimit, max_body_size=s0.max_upload_bytes)
-    app.add_middleware(Options, router=app.router)
+    app.add_middleware(Options, api=app)
     install_error_handlers(app)
     _include_routers(app)
     mount_frontend(app, s0)

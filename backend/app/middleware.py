@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from fastapi.responses import JSONResponse, Response
-from starlette.routing import Match
+from starlette.routing import compile_path
 
 
 class BodyLimit:
@@ -70,27 +70,38 @@ class BodyLimit:
 
 
 class Options:
-    """``OPTIONS`` on any path of the app: 204 with ``Allow`` listing every method its routes accept.
+    """``OPTIONS`` on any API path: 204 with ``Allow`` listing every method the path accepts.
 
-    (Starlette would answer 405 naming one method.)  Other requests pass through untouched.
+    (Starlette would answer 405 naming one method.)  The methods come from the application's OpenAPI
+    paths, so they are exactly what the schema documents.  Other requests pass through untouched.
     """
 
-    def __init__(self, app, router) -> None:
+    def __init__(self, app, api) -> None:
         self.app = app
-        self.router = router
+        self.api = api
+        self._table: list[tuple] | None = None
+
+    def _methods(self, path: str) -> set[str]:
+        if self._table is None:
+            table = []
+            for template, ops in self.api.openapi().get("paths", {}).items():
+                regex, _, _ = compile_path(template)
+                table.append((regex, {m.upper() for m in ops if m in _HTTP_METHODS}))
+            self._table = table
+        out: set[str] = set()
+        for regex, methods in self._table:
+            if regex.match(path):
+                out |= methods
+        return out
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http" or scope.get("method") != "OPTIONS":
             return await self.app(scope, receive, send)
-        methods: set[str] = set()
-        probe = dict(scope)
-        for route in self.router.routes:
-            for method in getattr(route, "methods", None) or ():
-                probe["method"] = method
-                match, _ = route.matches(probe)
-                if match == Match.FULL:
-                    methods.add(method)
+        methods = self._methods(scope["path"])
         if not methods:
             return await self.app(scope, receive, send)
         allow = ", ".join(sorted(methods | {"OPTIONS"}))
         return await Response(status_code=204, headers={"Allow": allow})(scope, receive, send)
+
+
+_HTTP_METHODS = {"get", "put", "post", "delete", "patch", "head"}

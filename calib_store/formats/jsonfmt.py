@@ -51,12 +51,17 @@ def read_json(content: bytes, base: Dataset | None = None) -> ParsedFile:
         doc = json.loads(content.decode("utf-8-sig"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"not valid JSON: {exc}") from None
+    except RecursionError:
+        raise ValueError("not valid JSON: nested too deeply") from None
     if not isinstance(doc, dict):
         raise ValueError("JSON calibration must be an object")
     if "dataset" in doc:
         if doc.get("format") not in (None, FORMAT):
             raise ValueError(f"unknown JSON format {doc.get('format')!r}")
-        if int(doc.get("format_version", 1)) > FORMAT_VERSION:
+        fv = doc.get("format_version", 1)
+        if isinstance(fv, bool) or not isinstance(fv, int):
+            raise ValueError(f"format_version must be an integer, got {json.dumps(fv)[:40]}")
+        if fv > FORMAT_VERSION:
             raise ValueError(
                 f"JSON format_version {doc['format_version']} is newer than this ShiftCal ({FORMAT_VERSION})"
             )

@@ -34,7 +34,10 @@ def _app(max_upload_bytes: int = 5_000_000):
         create_calibration(
             s, "paper-default", author="ShiftCal", message="seed", dataset=with_compiled_offset_map(small_dataset())
         )
+    from backend.app.errors import install_error_handlers
+
     app = FastAPI()
+    install_error_handlers(app)  # domain errors → statuses happen in the app, in one table
     app.include_router(calibrations.router, prefix="/api")
     app.state.engine = engine
     app.state.settings = Settings(max_upload_bytes=max_upload_bytes)
@@ -220,9 +223,11 @@ def test_import_sample_and_round_trip(client):
         files={"file": ("v2.cdfx", exported)},
         data={"author": "ann", "base_version": "2"},
     )
-    assert r.status_code == 201, r.text
+    # the round trip changes nothing: refused as a no-op (issue 12), no third version written
+    assert r.status_code == 422 and "changes nothing" in r.json()["detail"]["message"], r.text
+    assert r.json()["detail"]["report"]["format"] == "cdfx"
     versions = client.get("/api/calibrations/paper-default/versions").json()
-    assert versions[2]["content_hash"] == versions[1]["content_hash"]
+    assert len(versions) == 2
 
 
 def test_import_errors_leave_store_unchanged(client):

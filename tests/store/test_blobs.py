@@ -82,7 +82,7 @@ def test_a_referenced_blob_cannot_be_deleted_or_changed(session, paper):
         conn.execute(text("DELETE FROM calib_blob"))
     session.rollback()
     with pytest.raises(Exception, match="immutable"):
-        session.connection().execute(text("UPDATE calib_blob SET data = x'00'"))
+        session.connection().execute(text("UPDATE calib_blob SET data = :d"), {"d": b"\x00"})
     session.rollback()
     with pytest.raises(Frozen):
         repo.release_version(session, "paper", 1, author="alice")
