@@ -278,6 +278,7 @@ def test_openapi_operation_ids(client):
         "parameter_history",
         "export_version",
         "import_calibration",
+        "change_parameter_definition",  # issue 12: definitions change only by their own operation
     }
 
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 import pytest
 from store_fixtures import peak_offset_map, small_dataset
 
-from tests.db_backends import BACKENDS, pg_test_url, worker_id
-
 from calib_store.model import Dataset
 from calib_store.store import create_calibration, init_db, make_engine
+from tests.db_backends import BACKENDS, pg_test_url, worker_id
 
 
 @pytest.fixture

@@ -37,6 +37,13 @@ from calib_store.store import (
     seed_if_empty,
 )
 
+try:  # the triggers' errors as the driver raises them: sqlite3, or psycopg on PostgreSQL
+    import psycopg
+
+    DB_ERRORS: tuple[type[Exception], ...] = (sqlite3.DatabaseError, psycopg.Error)
+except ImportError:  # pragma: no cover - psycopg is a test dependency
+    DB_ERRORS = (sqlite3.DatabaseError,)
+
 
 def test_create_version_records_parent_author_hash(store, dataset):
     v2 = create_version(
@@ -159,7 +166,7 @@ def test_release_freezes_a_version(store, engine):
             "DELETE FROM calib_version WHERE number = 2",
             "DELETE FROM calib_calibration",
         ):
-            with pytest.raises(sqlite3.DatabaseError, match="immutable|frozen"):
+            with pytest.raises(DB_ERRORS, match="immutable|frozen"):
                 raw.driver_connection.execute(sql)
     finally:
         raw.close()
@@ -183,7 +190,7 @@ def test_release_freezes_a_version(store, engine):
 def test_unreleased_versions_are_immutable_too(store, engine):
     raw = engine.raw_connection()
     try:
-        with pytest.raises(sqlite3.DatabaseError, match="immutable"):
+        with pytest.raises(DB_ERRORS, match="immutable"):
             raw.driver_connection.execute("UPDATE calib_version SET author = 'mallory' WHERE number = 1")
     finally:
         raw.close()
@@ -326,9 +333,11 @@ def test_seed_if_empty(session, dataset):
 
 def test_schema_tables_match_models(engine):
     """The SQL migrations and the SQLModel classes describe the same columns."""
+    from sqlalchemy import inspect
+
     with engine.connect() as conn:
         for t in tables.STORE_TABLES:
-            cols = {r[1] for r in conn.exec_driver_sql(f"PRAGMA table_info({t})")}
+            cols = {c["name"] for c in inspect(conn).get_columns(t)}
             assert cols == set(SQLModel.metadata.tables[t].columns.keys()), t
     assert schema_version(engine) == len(store_db.available_migrations())
 
