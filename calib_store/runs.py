@@ -37,6 +37,9 @@ from sqlalchemy import Column, LargeBinary
 from sqlmodel import Field, SQLModel
 
 __all__ = [
+    "get_run",
+    "get_trace_blob",
+    "list_runs",
     "SimulationRun",
     "SimulationTrace",
     "SweepJob",
@@ -98,6 +101,43 @@ class SweepJob(SQLModel, table=True):
     result_json: str | None = None
     error: str | None = None
     owner_pid: int = Field(default=0, description="process running the sweep")
+
+
+def list_runs(session, *, calibration: str | None = None, version: int | None = None,
+              scenario: str | None = None, limit: int = 100, offset: int = 0) -> list[SimulationRun]:
+    """Stored runs, newest first, optionally of one calibration, version or built-in scenario id."""
+    from sqlmodel import col, select
+
+    stmt = select(SimulationRun)
+    if calibration is not None:
+        stmt = stmt.where(SimulationRun.calibration == calibration)
+    if version is not None:
+        stmt = stmt.where(SimulationRun.version == version)
+    if scenario is not None:
+        stmt = stmt.where(SimulationRun.scenario_id == scenario)
+    stmt = stmt.order_by(col(SimulationRun.id).desc()).offset(offset).limit(limit)
+    return list(session.exec(stmt).all())
+
+
+def get_run(session, run_id: int) -> SimulationRun:
+    """Run ``run_id``; :class:`~calib_store.errors.NotFound` if unknown."""
+    from calib_store.errors import NotFound
+
+    run = session.get(SimulationRun, run_id)
+    if run is None:
+        raise NotFound(f"unknown simulation run {run_id}")
+    return run
+
+
+def get_trace_blob(session, run_id: int) -> bytes:
+    """The encoded trace of run ``run_id``; :class:`~calib_store.errors.NotFound` if the run or trace is missing."""
+    from calib_store.errors import NotFound
+
+    get_run(session, run_id)
+    row = session.get(SimulationTrace, run_id)
+    if row is None:
+        raise NotFound(f"simulation run {run_id} has no stored trace")
+    return row.blob
 
 
 _UINT = {1: np.dtype("<u1"), 2: np.dtype("<u2"), 4: np.dtype("<u4"), 8: np.dtype("<u8")}

@@ -12,7 +12,7 @@ from backend.api.deps import SessionDep
 from backend.api.simulations import load_run, parse_columns
 from backend.services.runner import run_info
 from backend.services.schemas import MAX_COMPARE_RUNS, Comparison
-from calib_store.runs import SimulationTrace, decode_trace, trace_columns
+from calib_store.runs import decode_trace, get_trace_blob, trace_columns
 
 router = APIRouter(prefix="/comparisons", tags=["comparisons"])
 
@@ -85,10 +85,7 @@ def compare_runs(
     infos, blobs = [], []
     for rid in ids:
         infos.append(run_info(load_run(session, rid)))
-        row = session.get(SimulationTrace, rid)
-        if row is None:
-            raise HTTPException(404, f"simulation run {rid} has no stored trace")
-        blobs.append(row.blob)
+        blobs.append(get_trace_blob(session, rid))
     available = [set(trace_columns(b)) for b in blobs]
     if wanted is None:
         union = set().union(*available)

@@ -7,13 +7,12 @@ from typing import Annotated, Literal
 
 from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
 from fastapi.responses import JSONResponse
-from sqlmodel import col, select
 
 from backend.api.deps import SessionDep
 from backend.services import exports
 from backend.services.runner import QueueFull, run_info
 from backend.services.schemas import RunInfo, SimulationRequest
-from calib_store.runs import SimulationRun, SimulationTrace, decode_trace, trace_columns
+from calib_store.runs import SimulationRun, decode_trace, get_run, get_trace_blob, list_runs, trace_columns
 
 router = APIRouter(prefix="/simulations", tags=["simulations"])
 
@@ -82,37 +81,25 @@ def list_simulations(
     offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ):
     """Stored runs, newest first, with their summaries."""
-    stmt = select(SimulationRun)
-    if calibration is not None:
-        stmt = stmt.where(SimulationRun.calibration == calibration)
-    if version is not None:
-        stmt = stmt.where(SimulationRun.version == version)
-    if scenario is not None:
-        stmt = stmt.where(SimulationRun.scenario_id == scenario)
-    stmt = stmt.order_by(col(SimulationRun.id).desc()).offset(offset).limit(limit)
-    return [run_info(r) for r in session.exec(stmt).all()]
+    runs = list_runs(session, calibration=calibration, version=version, scenario=scenario, limit=limit,
+                     offset=offset)
+    return [run_info(r) for r in runs]
 
 
 def load_run(session, run_id: int) -> SimulationRun:
-    run = session.get(SimulationRun, run_id)
-    if run is None:
-        raise HTTPException(404, f"unknown simulation run {run_id}")
-    return run
+    return get_run(session, run_id)
 
 
 def load_trace(session, run_id: int, columns: list[str] | None = None) -> dict:
     """The decoded trace of run ``run_id`` (``t_s`` first); 422 naming unknown columns."""
-    load_run(session, run_id)
-    row = session.get(SimulationTrace, run_id)
-    if row is None:
-        raise HTTPException(404, f"simulation run {run_id} has no stored trace")
+    blob = get_trace_blob(session, run_id)
     if columns is not None:
-        available = trace_columns(row.blob)
+        available = trace_columns(blob)
         unknown = [c for c in columns if c not in available]
         if unknown:
             raise HTTPException(422, f"columns: unknown column(s) {unknown}; available: {available}")
         columns = ["t_s"] + [c for c in dict.fromkeys(columns) if c != "t_s"]
-    return decode_trace(row.blob, columns)
+    return decode_trace(blob, columns)
 
 
 def parse_columns(columns: str | None) -> list[str] | None:
