@@ -156,10 +156,11 @@ def test_release_freezes_a_version(store, engine):
         delete_calibration(store, "cal")
     # the database itself refuses to change or delete it, whatever the caller
     raw = engine.raw_connection()
+    blob = "x'00'" if engine.dialect.name == "sqlite" else "'\\x00'::bytea"
     try:
         for sql in (
             "UPDATE calib_version SET message = 'x' WHERE number = 2",
-            "UPDATE calib_version_data SET data = x'00' WHERE number = 2",
+            f"UPDATE calib_version_data SET data = {blob} WHERE number = 2",
             "DELETE FROM calib_version_data WHERE number = 2",
             "UPDATE calib_change SET change = 'removed' WHERE number = 2",
             "UPDATE calib_version SET released_at = NULL WHERE number = 2",
@@ -168,6 +169,7 @@ def test_release_freezes_a_version(store, engine):
         ):
             with pytest.raises(DB_ERRORS, match="immutable|frozen"):
                 raw.driver_connection.execute(sql)
+            raw.driver_connection.rollback()  # PostgreSQL: the failed statement aborted the transaction
     finally:
         raw.close()
     assert get_version(store, "cal", 2)[0].released
