@@ -63,6 +63,45 @@ Message = Annotated[str, Field(max_length=TEXT_LIMITS["message"], pattern=_MULTI
 ParamName = Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH, pattern=r"^[A-Za-z_][A-Za-z0-9_.]*$")]
 
 
+def _strict_names(schema: dict) -> None:
+    """Parameter names as keys: only identifiers (``patternProperties`` alone would allow any key)."""
+    schema["additionalProperties"] = False
+    schema.setdefault("propertyNames", {})["pattern"] = r"^[A-Za-z_][A-Za-z0-9_.]*$"
+
+
+Number = float
+Values = float | list[float] | list[list[float]]
+
+
+class ParameterChange(BaseModel):
+    """The fields of one parameter to set (an existing parameter: only the given ones change; a new one:
+    ``kind`` and ``values`` at least), or ``{"remove": true}``.  ``kind``, ``unit``, ``unit_x``, ``unit_y``,
+    ``min`` and ``max`` of an existing parameter are its definition: a value edit must leave them as they
+    are (see ``PUT .../parameters/{param}/definition``)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    remove: bool | None = None
+    name: ParamName | None = None
+    kind: ParameterKind | None = None
+    description: Annotated[str, Field(max_length=TEXT_LIMITS["description"], pattern=_MULTI_LINE)] | None = None
+    group: Annotated[str, Field(max_length=TEXT_LIMITS["group"], pattern=_SINGLE_LINE)] | None = None
+    unit: Annotated[str, Field(max_length=TEXT_LIMITS["unit"], pattern=_SINGLE_LINE)] | None = None
+    unit_x: Annotated[str, Field(max_length=TEXT_LIMITS["unit_x"], pattern=_SINGLE_LINE)] | None = None
+    unit_y: Annotated[str, Field(max_length=TEXT_LIMITS["unit_y"], pattern=_SINGLE_LINE)] | None = None
+    x_label: Annotated[str, Field(max_length=TEXT_LIMITS["x_label"], pattern=_SINGLE_LINE)] | None = None
+    y_label: Annotated[str, Field(max_length=TEXT_LIMITS["y_label"], pattern=_SINGLE_LINE)] | None = None
+    x: list[float] | None = None
+    y: list[float] | None = None
+    values: Values | None = None
+    min: float | None = None
+    max: float | None = None
+    derived: bool | None = None
+
+    def fields(self) -> dict[str, Any]:
+        return {k: getattr(self, k) for k in self.model_fields_set}
+
+
 class FuzzyInput(FuzzyVariable):
     sets: list[FuzzySet] = Field(min_length=1, max_length=MAX_FUZZY_INPUT_SETS)
 
@@ -143,7 +182,11 @@ class CreateVersion(BaseModel):
     base_version: int = Field(ge=1, le=2**31 - 1, description="the version the edit started from; must be the head")
     author: Author
     message: Message = ""
-    changes: dict[ParamName, dict[str, Any] | None] = Field(default_factory=dict, max_length=20_000)
+    changes: dict[ParamName, ParameterChange | None] = Field(default_factory=dict, max_length=20_000,
+                                                             json_schema_extra=_strict_names)
+
+    def change_fields(self) -> dict[str, dict[str, Any] | None]:
+        return {k: (v.fields() if v is not None else None) for k, v in self.changes.items()}
     fuzzy: FuzzySystemEdit | None = None
 
 
@@ -340,7 +383,7 @@ def create_version(name: Name, body: CreateVersion, request: Request, session: S
         base_version=body.base_version,
         author=body.author,
         message=body.message,
-        changes=body.changes,
+        changes=body.change_fields(),
         fuzzy=body.fuzzy.plain() if body.fuzzy is not None else None,
         **_options(request),
     )

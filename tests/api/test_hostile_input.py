@@ -85,9 +85,9 @@ def test_required_parameter_cannot_be_removed_and_empty_edits_are_refused(client
 
 @pytest.mark.parametrize(("changes", "text"), [
     ({"X" * 100_000: {"kind": "scalar", "values": 1.0}}, "at most 128"),
-    ({"SHFT_Up12_kmh": {"description": "nul\x00byte"}}, "U+0000"),
-    ({"SHFT_Up12_kmh": {"description": "esc\x1b[31m"}}, "U+001B"),
-    ({"SHFT_Up12_kmh": {"group": "a\nFESTWERT X"}}, "U+000A"),
+    ({"SHFT_Up12_kmh": {"description": "nul\x00byte"}}, "description"),
+    ({"SHFT_Up12_kmh": {"description": "esc\x1b[31m"}}, "description"),
+    ({"SHFT_Up12_kmh": {"group": "a\nFESTWERT X"}}, "group"),
     ({"SHFT_Up12_kmh": {"description": "d" * 5000}}, "at most 2000"),
 ])
 def test_names_and_texts_have_limits(client, changes, text):
@@ -95,6 +95,13 @@ def test_names_and_texts_have_limits(client, changes, text):
     r = _edit(client, changes)
     assert r.status_code == 422 and text in r.text, r.text[:400]
     assert _state(client) == before
+
+
+def test_store_names_the_control_character(client):
+    """The same rule in the store (for imports and other callers than the API): the character is named."""
+    r = client.post(f"{CAL}/import", files={"file": ("nul.json", (HOSTILE / "nul_in_text.json").read_bytes())},
+                    data={"author": "mallory"})
+    assert r.status_code == 422 and "U+0000" in r.text, r.text[:300]
 
 
 def test_author_and_message_are_single_and_multi_line_texts(client):
