@@ -11,7 +11,7 @@ from sqlmodel import Session
 from calib_store import tables as T
 from calib_store.edits import DEFAULT_LIMITS, DEFINITION_FIELDS, Limits, check_author, check_size, create_version
 from calib_store.encoding import decode_dataset
-from calib_store.errors import ImportFailed, NoChange
+from calib_store.errors import ImportFailed, NoChange, TooLarge
 from calib_store.formats.common import ExportContext, HistoryItem, ImportReport, SkippedItem
 from calib_store.info import VersionInfo
 from calib_store.model import Dataset, Parameter
@@ -73,6 +73,20 @@ def export_version(session: Session, name: str, n: int | None, fmt: str) -> tupl
     return content, writer.media_type, f"{name}_v{n}.{writer.extension}"
 
 
+_BLOCK_MARKS = {"dcm": (b"\nEND", 1), "cdfx": (b"<SW-INSTANCE>", 1), "json": (b'"kind"', 1)}
+
+
+def _precheck_size(fmt: str, content: bytes, limits: Limits) -> None:
+    """Refuse a file with far more blocks than the parameter limit before spending seconds parsing it."""
+    mark = _BLOCK_MARKS.get(fmt)
+    if mark is None:
+        return
+    blocks = content.count(mark[0])
+    if blocks > 2 * limits.max_parameters + 100:  # generous: some blocks are not parameters
+        raise TooLarge(f"the file holds about {blocks} parameter blocks; this server accepts at most "
+                       f"{limits.max_parameters} parameters")
+
+
 def _parse(reader, filename: str, content: bytes, base: Dataset):
     """The reader's result; any failure of a hostile file becomes :class:`ImportFailed` naming it."""
     try:
@@ -127,6 +141,7 @@ def import_file(
     base = load_shared(session, cal.id, name, base_version)[0]
     end_read(session)
     reader = registry.reader_for(filename, content, fmt)
+    _precheck_size(reader.name, content, limits)
     parsed = _parse(reader, filename, content, base)
     if len(parsed.parameters) > limits.max_parameters:
         check_size(Dataset.model_construct(parameters=parsed.parameters, fuzzy=None), limits)

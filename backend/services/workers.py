@@ -38,7 +38,8 @@ class WorkerDied(RuntimeError):
 def die_with_parent(parent_pid: int | None = None, *, poll_s: float = 1.0) -> None:
     """End this worker process when the server that started it dies, even by ``kill -9``.
 
-    On Linux the kernel sends SIGTERM at the parent's death (``prctl(PR_SET_PDEATHSIG)``); everywhere a
+    On Linux the kernel sends SIGKILL at the parent's death (``prctl(PR_SET_PDEATHSIG)``: immediate even
+    while numba compiles with the GIL held; a worker holds nothing that needs cleaning up); everywhere a
     daemon thread also checks once a second whether the parent is still the one that started us, and
     ends the process if not.  Used as (part of) the initializer of every worker pool.
     """
@@ -53,7 +54,7 @@ def die_with_parent(parent_pid: int | None = None, *, poll_s: float = 1.0) -> No
             import ctypes
 
             libc = ctypes.CDLL(None, use_errno=True)
-            libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+            libc.prctl(1, signal.SIGKILL, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
         except (OSError, AttributeError):  # pragma: no cover - no libc prctl
             pass
     if os.getppid() != parent:  # the parent died before the signal was armed
