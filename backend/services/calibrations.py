@@ -84,8 +84,34 @@ class ResolvedCalibration:
         return self._tcu_pickle
 
 
+_WORKER_TCU: OrderedDict[str, Any] = OrderedDict()
+_WORKER_TCU_LOCK = threading.Lock()
+WORKER_TCU_ENTRIES = 32
+
+
+def worker_tcu(content_hash: str, load):
+    """The typed calibration of a version inside a worker process (simulation or sweep), converted once.
+
+    The one per-process cache of calibrations on the worker side, keyed by the version's content hash
+    (which names one dataset); ``load()`` makes the ``TcuCalibration`` on a miss.  LRU of
+    :data:`WORKER_TCU_ENTRIES` entries.
+    """
+    with _WORKER_TCU_LOCK:
+        hit = _WORKER_TCU.get(content_hash)
+        if hit is not None:
+            _WORKER_TCU.move_to_end(content_hash)
+            return hit
+    tcu = load()
+    with _WORKER_TCU_LOCK:
+        _WORKER_TCU[content_hash] = tcu
+        while len(_WORKER_TCU) > WORKER_TCU_ENTRIES:
+            _WORKER_TCU.popitem(last=False)
+    return tcu
+
+
 class CalibrationResolver:
-    """Thread-safe LRU cache of resolved calibration versions."""
+    """Thread-safe LRU cache of resolved calibration versions (the server side; :func:`worker_tcu` is the
+    worker side)."""
 
     def __init__(self, max_entries: int = 64) -> None:
         self._cache: OrderedDict[tuple[str, int, str], ResolvedCalibration] = OrderedDict()

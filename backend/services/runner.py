@@ -75,9 +75,6 @@ def warm_worker() -> None:
         log.exception("simulator warm-up in worker failed")
 
 
-_WORKER_TCU: dict[str, object] = {}
-
-
 class PickledTcu:
     """A ``TcuCalibration`` pickled once per version, with the version's content hash as cache key."""
 
@@ -98,16 +95,12 @@ def simulate_and_encode(scenario, tcu, strategy: str, mass_kg: float | None, see
     """
     t0 = time.perf_counter()
     if isinstance(tcu, PickledTcu):
-        key = tcu.key
-        cached = _WORKER_TCU.get(key)
-        if cached is None:
-            import pickle
+        import pickle
 
-            cached = pickle.loads(tcu.data)
-            if len(_WORKER_TCU) > 32:
-                _WORKER_TCU.clear()
-            _WORKER_TCU[key] = cached
-        tcu = cached
+        from backend.services.calibrations import worker_tcu
+
+        data = tcu.data
+        tcu = worker_tcu(tcu.key, lambda: pickle.loads(data))
     result = call_simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise,
                            calibration=tcu)
     summary = json.dumps(result.summary, allow_nan=False, default=json_default)

@@ -44,21 +44,17 @@ class SweepQueueFull(Exception):
 
 
 # ---------------------------------------------------------------- worker-process side
-_WORKER_DATASETS: dict[str, object] = {}
 
 
 def _run_cells(scenario, dataset_json: str, dataset_hash: str, cells: list[tuple[str, float, float]],
                seed: int, noise: bool) -> list[dict]:
     """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) in a worker process; their metrics."""
+    from backend.services.calibrations import worker_tcu
     from backend.sim import simulate
     from backend.tcu.calibration import from_dataset
     from calib_store.model import Dataset
 
-    tcu = _WORKER_DATASETS.get(dataset_hash)
-    if tcu is None:
-        tcu = from_dataset(Dataset.model_validate_json(dataset_json))
-        _WORKER_DATASETS.clear()
-        _WORKER_DATASETS[dataset_hash] = tcu
+    tcu = worker_tcu(dataset_hash, lambda: from_dataset(Dataset.model_validate_json(dataset_json)))
     out = []
     for strategy, mass_kg, peak_deg in cells:
         sc = scen.with_peak_grade(scenario, peak_deg)
