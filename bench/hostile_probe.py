@@ -254,18 +254,33 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
     c.close()
 
 
+def _descendants(pid: int) -> list[int]:
+    out, todo = [], [pid]
+    while todo:
+        kids = subprocess.run(["pgrep", "-P", str(todo.pop())], capture_output=True, text=True).stdout.split()
+        out += [int(k) for k in kids]
+        todo += [int(k) for k in kids]
+    return out
+
+
 def workers_outlive(tmp: Path) -> None:
-    """6f: kill -9 the server; do its sweep and simulation worker processes end?"""
-    proc, base = start_server(tmp, SHIFTCAL_SIM_PROCESSES="1", SHIFTCAL_SWEEP_WORKERS="1")
-    time.sleep(2)
-    kids = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True, text=True).stdout.split()
+    """6f: a sweep running in worker processes, then kill -9 of the server: do its workers end?"""
+    proc, base = start_server(tmp, SHIFTCAL_SIM_PROCESSES="1", SHIFTCAL_SWEEP_WORKERS="2")
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and httpx.get(f"{base}/api/health").json().get("simulator") != "ready":
+        time.sleep(0.5)
+    r = httpx.post(f"{base}/api/sweeps", json={"masses_kg": [6800, 14400, 22000, 30000], "peak_grades_deg":
+                                                [2, 4, 6, 8, 10, 12], "strategies": ["baseline", "adaptive"]})
+    time.sleep(5)  # sweep workers spawned and busy
+    kids = _descendants(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    time.sleep(5)
+    time.sleep(10)
     alive = [k for k in kids if Path(f"/proc/{k}").exists()]
-    print(f"6f workers alive 5 s after kill -9 of the server: {len(alive)} of {len(kids)}")
+    print(f"6f sweep {r.status_code}; worker processes alive 10 s after kill -9 of the server: "
+          f"{len(alive)} of {len(kids)}")
     for k in alive:
-        os.kill(int(k), signal.SIGKILL)
+        os.kill(k, signal.SIGKILL)
 
 
 def main(argv=None) -> None:
@@ -274,10 +289,13 @@ def main(argv=None) -> None:
     ap.add_argument("--big", type=int, default=0, help="parameters of the big DCM of point 5 (0: skip)")
     ap.add_argument("--sets", type=int, default=40, help="fuzzy sets per input of the edit of point 1")
     ap.add_argument("--no-kill", action="store_true", help="skip point 6f")
+    ap.add_argument("--only-kill", action="store_true", help="only point 6f")
     args = ap.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="shiftcal-probe-") as tmp:
         if args.url:
             probe(args.url, None, args.big, args.sets)
+        elif args.only_kill:
+            pass
         else:
             proc, base = start_server(Path(tmp))
             try:
