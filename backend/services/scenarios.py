@@ -6,8 +6,8 @@ Hill scaling for sweeps is ``backend.sim.hill_scaling.scaled_scenario`` (one def
 from __future__ import annotations
 
 import numpy as np
-from fastapi import HTTPException
 
+from backend.services.errors import InvalidRequest, UnknownResource
 from backend.services.schemas import CustomScenario
 from backend.sim import scenarios
 
@@ -18,7 +18,7 @@ def get_builtin(scenario_id: str, *, field: str = "scenario"):
         return scenarios.get_scenario(scenario_id)
     except (KeyError, ValueError) as exc:
         known = ", ".join(s.id for s in scenarios.list_scenarios())
-        raise HTTPException(404, f"{field}: unknown scenario {scenario_id!r} (known: {known})") from exc
+        raise UnknownResource(f"{field}: unknown scenario {scenario_id!r} (known: {known})") from exc
 
 
 def build_custom(cs: CustomScenario):
@@ -36,7 +36,7 @@ def build_custom(cs: CustomScenario):
             dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin,
             load_changes=[(c.t_s, c.mass_kg) for c in cs.load_changes], **kwargs)
     except (ValueError, TypeError) as exc:
-        raise HTTPException(422, f"scenario: {exc}") from exc
+        raise InvalidRequest(f"scenario: {exc}") from exc
 
 
 def resolve(scenario: str | CustomScenario):
