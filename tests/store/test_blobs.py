@@ -40,7 +40,8 @@ def test_unchanged_large_map_is_stored_once_and_versions_stay_small(session, pap
     # each version's own row is the small rest of the dataset; the map would be ~26 kB compressed
     largest = _count(session, "SELECT MAX(LENGTH(data)) FROM calib_version_data")
     full = len(zlib.compress(paper.model_dump_json().encode(), 1))
-    assert largest < full / 4, (largest, full)
+    map_alone = len(zlib.compress(paper.parameters[MAP].model_dump_json().encode(), 1))
+    assert largest < full - 0.8 * map_alone, (largest, full, map_alone)  # the map is not in the row
     # and every version reads back whole, with the map, under its content hash
     for n in (1, 5, 9):
         info, ds = get_version(session, "paper", n)
