@@ -80,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] == "sweep":
         return _delegate("backend.sim.sweep", argv[1:])
     if argv and argv[0] == "autocal":
-        return _delegate("backend.tcu.autocal", argv[1:])
+        return _delegate("backend.services.autocal", argv[1:])
     args = build_parser().parse_args(argv)
     return int(args.func(args))
 

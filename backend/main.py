@@ -42,11 +42,17 @@ TAGS = [
 
 
 def frontend_dir(settings: Settings) -> Path:
-    """The dashboard folder: ``SHIFTCAL_FRONTEND_DIR``, else ``frontend/`` beside the package, else ./frontend."""
+    """The dashboard folder: ``SHIFTCAL_FRONTEND_DIR``, else the installed ``backend/frontend`` (wheel), else
+    ``frontend/`` beside the package (source checkout, editable install), else ./frontend."""
     if settings.frontend_dir:
         return Path(settings.frontend_dir)
-    beside = Path(__file__).resolve().parents[1] / "frontend"
-    return beside if beside.is_dir() else Path.cwd() / "frontend"
+    import backend
+
+    package = Path(backend.__file__).resolve().parent
+    for folder in (package / "frontend", package.parent / "frontend"):
+        if folder.is_dir():
+            return folder
+    return Path.cwd() / "frontend"
 
 
 def plotly_js() -> Path | None:

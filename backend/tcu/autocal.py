@@ -24,7 +24,9 @@ residual. Only samples the table method itself would use are fitted: moving, no 
 and settled after a shift, after the mass estimate has converged.
 
 ``shiftcal autocal`` runs it from the command line; ``--save NAME`` stores the result as a new
-version of calibration ``NAME`` in the calibration store (``calib_store.create_version``).
+version of calibration ``NAME``. This module only returns the result: the numeric core neither imports
+nor writes the calibration store, the saving is ``backend.services.autocal.save_version``, handed to
+:func:`cli_main` by the ``shiftcal`` command.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -316,26 +319,6 @@ def validate_tables(result: AutocalResult, cal, *, scenario: str = "estimator-hi
             "max_abs_error_sin": float(np.max(np.abs(err))), "rms_error_sin": float(np.sqrt(np.mean(err ** 2)))}
 
 
-def save_version(result: AutocalResult, name: str, *, database_url: str, author: str = "autocal",
-                 base_version: int | None = None, message: str | None = None):
-    """Store the fitted tables as a new version of calibration ``name`` (``calib_store``).
-
-    Returns the new version's ``VersionInfo``; store errors (unknown calibration, conflict,
-    validation) propagate with their messages.
-    """
-    from sqlmodel import Session
-
-    from calib_store.store import create_version, get_calibration, make_engine
-
-    engine = make_engine(database_url)
-    with Session(engine) as session:
-        base = base_version if base_version is not None else get_calibration(session, name).head_version
-        msg = message or (f"autocal: gradient tables from {result.report.get('runs')} simulated runs, "
-                          f"rms {result.report.get('rms_grade_sin', float('nan')):.4f} sin α")
-        return create_version(session, name, base_version=base, author=author, message=msg,
-                              changes=result.changes())
-
-
 def defaults_source(result: AutocalResult) -> str:
     """Python literals of the fitted tables, to paste into ``estimators._AUTOCAL_*``."""
     comp = "(\n" + "".join(f"    ({', '.join(f'{v:.5f}' for v in row)}),\n" for row in result.comp_mps2) + ")"
@@ -343,8 +326,12 @@ def defaults_source(result: AutocalResult) -> str:
     return f"_AUTOCAL_COMP = {comp}\n_AUTOCAL_GRADE = {grade}\n"
 
 
-def cli_main(argv: list[str]) -> int:
-    """``shiftcal autocal``: fit the gradient tables; print the report; optionally save a version."""
+def cli_main(argv: list[str], save: Callable[..., Any] | None = None) -> int:
+    """``shiftcal autocal``: fit the gradient tables; print the report; optionally save a version.
+
+    ``save(result, name, database_url=..., author=..., base_version=...)`` stores the result for ``--save``
+    (``backend.services.autocal.save_version``, passed in by ``shiftcal``); without it ``--save`` is refused.
+    """
     ap = argparse.ArgumentParser(prog="shiftcal autocal", description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="small sweep (a few seconds)")
     ap.add_argument("--seed", type=int, default=0, help="noise seed of the first run")
@@ -358,6 +345,9 @@ def cli_main(argv: list[str]) -> int:
     ap.add_argument("--author", default="autocal")
     ap.add_argument("--print-defaults", action="store_true", help="print the tables as Python literals")
     args = ap.parse_args(argv)
+    if args.save and save is None:
+        print("shiftcal autocal: --save needs the calibration store; run it as 'shiftcal autocal'", file=sys.stderr)
+        return 2
     base = QUICK_SWEEP if args.quick else SweepSpec()
 
     def floats(s, name):
@@ -392,12 +382,8 @@ def cli_main(argv: list[str]) -> int:
     if args.print_defaults:
         print(defaults_source(result))
     if args.save:
-        from backend.settings import get_settings
-
-        url = args.db or get_settings().database_url
         try:
-            info = save_version(result, args.save, database_url=url, author=args.author,
-                                base_version=args.base_version)
+            info = save(result, args.save, database_url=args.db, author=args.author, base_version=args.base_version)
         except Exception as exc:  # store errors carry their own messages
             print(f"shiftcal autocal: could not save: {exc}", file=sys.stderr)
             return 1

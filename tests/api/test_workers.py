@@ -27,6 +27,12 @@ def exit_at_start() -> None:
     os._exit(3)
 
 
+async def until(condition, poll_s: float = 0.01) -> None:
+    """Return once ``condition()`` holds (bound it with ``asyncio.wait_for``)."""
+    while not condition():
+        await asyncio.sleep(poll_s)
+
+
 def loops():
     yield pytest.param(asyncio.run, id="asyncio")
     try:
@@ -66,8 +72,7 @@ def test_a_killed_worker_fails_its_task_and_is_replaced(run):
         try:
             (pid,) = pool.pids
             task = asyncio.ensure_future(pool.run(asyncio_sleep_then, 5.0))
-            while pool.busy == 0:
-                await asyncio.sleep(0.01)
+            await asyncio.wait_for(until(lambda: pool.busy > 0), 30)  # the task has reached the worker
             os.kill(pid, signal.SIGKILL)
             with pytest.raises(WorkerDied, match="died"):
                 await asyncio.wait_for(task, 30)

@@ -5,14 +5,28 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from calib_store.model import Dataset, FuzzySet, FuzzySystem, FuzzyVariable, Parameter
 
-REFERENCE = Path(__file__).resolve().parents[2].parent / "shared" / "reference"
+#: third-party reference files (ASAM DTD, sample DCM/CDFX) live in ``../shared`` beside the repository,
+#: not in it; ``SHIFTCAL_SHARED_DIR`` points elsewhere (e.g. at an empty folder, to check the skips)
+SHARED = Path(os.environ.get("SHIFTCAL_SHARED_DIR") or Path(__file__).resolve().parents[2].parent / "shared")
+REFERENCE = SHARED / "reference"
 SAMPLES = REFERENCE / "samples"
+
+
+def reference_file(relative: str) -> Path:
+    """The path of a third-party file under ``shared/reference``; skips the calling test when it is absent."""
+    path = REFERENCE / relative
+    if not path.is_file():
+        pytest.skip(f"third-party file {relative} not found in {REFERENCE} (shared/ is not part of the "
+                    "repository; set SHIFTCAL_SHARED_DIR to the folder that holds reference/)")
+    return path
 PEDAL = [0.0, 20.0, 40.0, 60.0, 80.0, 100.0]
 
 

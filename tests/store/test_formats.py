@@ -12,7 +12,7 @@ import subprocess
 import numpy as np
 import pytest
 from lxml import etree
-from store_fixtures import REFERENCE, SAMPLES, peak_offset_map
+from store_fixtures import peak_offset_map, reference_file
 
 from calib_store.formats.fuzzy_params import fuzzy_to_parameters
 from calib_store.store import (
@@ -146,7 +146,7 @@ def test_dcm_import_onto_changed_base_keeps_limits(rich):
 
 
 def _dtd():
-    return etree.DTD(str(REFERENCE / "cdf_v2.0.0.sl.dtd"))
+    return etree.DTD(str(reference_file("cdf_v2.0.0.sl.dtd")))
 
 
 def test_cdfx_valid_against_dtd_with_history(rich):
@@ -277,7 +277,7 @@ int main(void) {{
 
 
 def test_sample_dcm_imports_every_fitting_block(store):
-    content = (SAMPLES / "Sample.dcm").read_bytes()
+    content = reference_file("samples/Sample.dcm").read_bytes()
     info, report = import_file(store, "cal", "Sample.dcm", content, author="eve", message="sample")
     ds = get_version(store, "cal", info.number)[1]
     assert set(report.added) == {
@@ -317,7 +317,7 @@ def test_sample_dcm_imports_every_fitting_block(store):
 
 
 def test_sample_cdfx_imports_every_fitting_instance(store):
-    content = (SAMPLES / "CDF20demo.cdfx").read_bytes()
+    content = reference_file("samples/CDF20demo.cdfx").read_bytes()
     info, report = import_file(store, "cal", "CDF20demo.cdfx", content, author="eve")
     ds = get_version(store, "cal", info.number)[1]
     p = ds.parameters
@@ -339,16 +339,18 @@ def test_sample_cdfx_imports_every_fitting_instance(store):
     }
     assert "CURVE_AXIS" in skipped["CDF20.map.KF_xCURu16u8_yCURu16u8_wU8"]
     # every instance of the file is either imported or reported
-    doc = etree.parse(str(SAMPLES / "CDF20demo.cdfx"))
+    doc = etree.parse(str(reference_file("samples/CDF20demo.cdfx")))
     names = {i.findtext("SHORT-NAME") for i in doc.iter("SW-INSTANCE")}
     assert names == set(report.imported) | set(skipped)
 
 
 def test_sample_files_reexport_valid(store):
-    import_file(store, "cal", "CDF20demo.cdfx", (SAMPLES / "CDF20demo.cdfx").read_bytes(), author="e")
-    info, _ = import_file(store, "cal", "Sample.dcm", (SAMPLES / "Sample.dcm").read_bytes(), author="e")
+    dtd = _dtd()
+    cdfx, dcm = (reference_file(f"samples/{n}").read_bytes() for n in ("CDF20demo.cdfx", "Sample.dcm"))
+    import_file(store, "cal", "CDF20demo.cdfx", cdfx, author="e")
+    info, _ = import_file(store, "cal", "Sample.dcm", dcm, author="e")
     content, _, _ = export_version(store, "cal", info.number, "cdfx")
-    assert _dtd().validate(etree.fromstring(content))
+    assert dtd.validate(etree.fromstring(content))
     before = get_version(store, "cal", info.number)[1]
     info2, _ = import_file(store, "cal", "again.cdfx", content, author="e")
     assert get_version(store, "cal", info2.number)[1] == before

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from lxml import etree
 from sqlmodel import Session
-from store_fixtures import REFERENCE
+from store_fixtures import reference_file
 
 import backend.sim  # noqa: F401  (import order: backend.tcu.defaults -> estimators -> backend.sim)
 from backend.tcu.defaults import paper_default_dataset
@@ -51,13 +51,13 @@ def test_seeded_dataset_is_the_default(paper):
 def test_round_trip_of_the_default(paper, fmt):
     info1, before = get_version(paper, "paper-default", 1)
     content, _, filename = export_version(paper, "paper-default", 1, fmt)
-    if fmt == "cdfx":
-        assert etree.DTD(str(REFERENCE / "cdf_v2.0.0.sl.dtd")).validate(etree.fromstring(content))
     info, report = import_file(
         paper, "paper-default", filename, content, author="t", base_version=1, derive=with_compiled_offset_map
     )
     assert report.skipped == []
     assert get_version(paper, "paper-default", info.number)[0].content_hash == info1.content_hash
+    if fmt == "cdfx":  # last: skips (after the round trip) when the third-party DTD is absent
+        assert etree.DTD(str(reference_file("cdf_v2.0.0.sl.dtd"))).validate(etree.fromstring(content))
 
 
 @pytest.mark.slow

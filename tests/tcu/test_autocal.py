@@ -84,7 +84,9 @@ def test_save_as_new_calibration_version(result, tmp_path):
     init_db(engine)
     with Session(engine) as s:
         create_calibration(s, "truck", author="test", dataset=paper_default_dataset())
-    info = A.save_version(result, "truck", database_url=url, author="test")
+    from backend.services.autocal import save_version  # the numeric core itself does not write the store
+
+    info = save_version(result, "truck", database_url=url, author="test")
     assert info.number == 2
     with Session(engine) as s:
         ds = get_dataset(s, "truck", 2)
