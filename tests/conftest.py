@@ -21,7 +21,29 @@ SLOW_TIMEOUT_S = 900.0
 
 #: tests that take more than a few seconds on a warm numba cache (measured with ``--durations``); kept here,
 #: not in their files, so that the tiers can be tuned in one place.  ``file::name`` (all parametrisations).
-SLOW: set[str] = set()
+SLOW = {
+    # spawns worker processes, each loading the kernel; kills one
+    "tests/api/test_simulations.py::test_simulations_in_worker_processes_match_and_survive_a_dead_worker",
+    "tests/api/test_sweeps.py::test_sweep_runs_in_worker_processes",
+    "tests/sim/test_sweep.py::test_parallel_and_serial_sweeps_agree",
+    "tests/sim/test_sweep.py::test_a_calibration_reaches_the_workers",
+    "tests/sim/test_sweep.py::test_adaptive_never_hunts_on_the_grid_while_the_baseline_does",
+    # a real server or CLI in a subprocess (imports numba, loads the kernel)
+    "tests/api/test_dockerfile.py::test_serve_starts_uvicorn_and_the_healthcheck_passes",
+    "tests/sim/test_cli.py::test_simulate_text_and_errors",
+    "tests/sim/test_cli.py::test_simulate_json_summary",
+    # Schemathesis: generated requests against every operation
+    "tests/api/test_openapi_property.py::test_no_server_error",
+    # fuzzy maps recompiled on finer grids, or checked against scikit-fuzzy at many points
+    "tests/tcu/test_fuzzy.py::test_an_edited_system_gets_a_finer_map_that_still_meets_the_tolerance",
+    "tests/tcu/test_fuzzy.py::test_edited_rule_changes_the_map",
+    "tests/tcu/test_fuzzy.py::test_compiled_map_within_005_kmh_of_skfuzzy_at_random_points",
+    "tests/sim/test_adaptive.py::test_an_edited_rule_changes_the_map_and_the_run",
+    "tests/store/test_blobs.py::test_deleting_versions_and_calibrations_drops_only_unreferenced_blobs",
+    "tests/store/test_blobs.py::test_an_edited_map_is_a_new_blob_and_both_versions_keep_their_own",
+    # grids of simulations
+    "tests/sim/test_adaptive.py::test_no_hunting_anywhere_on_a_dense_grid",
+}
 
 
 def _slow_key(item: pytest.Item) -> str:
