@@ -110,6 +110,9 @@ def _imports(module: str, path: Path) -> list[tuple[str, int]]:
     return out
 
 
+IMPORTS = {mod: _imports(mod, path) for mod, path in MODULES.items()}
+
+
 def _resolve(name: str) -> str:
     """A first-party name to the module it loads (``backend.sim.simulate`` → ``backend.sim``); others as is."""
     if name.split(".")[0] not in FIRST_PARTY:
@@ -123,9 +126,9 @@ def _graph() -> dict[str, list[tuple[str, str, int]]]:
     """``{module: [(loaded module or third-party name, name as written, line)]}``, parent packages included
     (importing ``a.b.c`` runs ``a/__init__`` and ``a/b/__init__``)."""
     graph = {}
-    for mod, path in MODULES.items():
+    for mod in MODULES:
         edges = []
-        for name, line in _imports(mod, path):
+        for name, line in IMPORTS[mod]:
             target = _resolve(name)
             edges.append((target, name, line))
             parts = target.split(".")
@@ -241,8 +244,7 @@ def test_the_checks_see_a_violation():
 
 
 def test_router_exceptions_are_still_needed():
-    live = {(mod, name) for mod, path in MODULES.items() if mod.startswith("backend.api")
-            for name, _ in _imports(mod, path)}
+    live = {(mod, name) for mod in MODULES if mod.startswith("backend.api") for name, _ in IMPORTS[mod]}
     stale = sorted(ROUTER_EXCEPTIONS - live)
     assert not stale, f"remove from ROUTER_EXCEPTIONS in tests/test_architecture.py (fixed): {stale}"
 
@@ -260,8 +262,8 @@ def _unit(module: str) -> str:
 def _package_edges() -> dict[tuple[str, str], set[tuple[str, str]]]:
     """``{(from package, to package): {(module, imported module)}}`` over the imports as written."""
     edges: dict[tuple[str, str], set[tuple[str, str]]] = {}
-    for mod, path in MODULES.items():
-        for name, _line in _imports(mod, path):
+    for mod in MODULES:
+        for name, _line in IMPORTS[mod]:
             target = _resolve(name)
             if target.split(".")[0] in FIRST_PARTY and _unit(target) != _unit(mod):
                 edges.setdefault((_unit(mod), _unit(target)), set()).add((mod, target))
