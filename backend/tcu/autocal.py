@@ -381,7 +381,7 @@ def cli_main(argv: list[str], save: Callable[..., Any] | None = None) -> int:
                                               zip(rep["grade_cells"]["dacc_axis_mps2"], result.grade_sin, strict=True)))
     if args.print_defaults:
         print(defaults_source(result))
-    if args.save:
+    if args.save and save is not None:  # (refused above without a saver)
         try:
             info = save(result, args.save, database_url=args.db, author=args.author, base_version=args.base_version)
         except Exception as exc:  # store errors carry their own messages
