@@ -9,7 +9,7 @@ ENV PYTHONDONTWRITEBYTECODE=1 \
 WORKDIR /app
 
 # the package (pyproject + sources), then the dashboard it serves
-COPY pyproject.toml README.md ./
+COPY pyproject.toml setup.py README.md ./
 COPY backend ./backend
 COPY calib_store ./calib_store
 COPY frontend ./frontend

@@ -91,3 +91,13 @@ with TestClient(create_app(s)) as c:
     assert status == 200 and ctype.startswith("text/html") and '<script type="module"' in html
     assert got["js"][0] == 200 and "javascript" in got["js"][1]
     assert got["cals"] == [200, ["paper-default"]]
+
+
+def test_the_dockerfile_copies_what_the_build_reads():
+    """``pip install .`` in the image needs the same sources as the wheel built here (setup.py included)."""
+    copied = set()
+    for line in (REPO / "Dockerfile").read_text().splitlines():
+        if line.startswith("COPY "):
+            *sources, _dest = line.split()[1:]
+            copied |= {s.rstrip("/") for s in sources if not s.startswith("--")}
+    assert set(SOURCES) <= copied, f"the Dockerfile does not copy {sorted(set(SOURCES) - copied)}"
