@@ -21,9 +21,6 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SOURCES = ("pyproject.toml", "setup.py", "README.md", "backend", "calib_store", "frontend")
 
-pytestmark = pytest.mark.slow
-
-
 def _tracked(folder: str, pattern: str) -> set[str]:
     """Files of the source tree under ``folder`` (caches and test artifacts left out)."""
     root = REPO / folder
@@ -48,6 +45,7 @@ def wheel(tmp_path_factory) -> Path:
     return whl
 
 
+@pytest.mark.slow
 def test_the_wheel_holds_every_module_the_dashboard_and_the_migrations(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
     for pkg in ("backend", "calib_store"):
@@ -63,6 +61,7 @@ def test_the_wheel_holds_every_module_the_dashboard_and_the_migrations(wheel):
         assert not [ln for ln in runtime if ln.split()[1].lower().startswith(tool)], f"{tool} is a runtime dependency"
 
 
+@pytest.mark.slow
 def test_the_unpacked_wheel_serves_the_dashboard_from_another_folder(wheel, tmp_path):
     site, elsewhere = tmp_path / "site", tmp_path / "elsewhere"
     zipfile.ZipFile(wheel).extractall(site)
