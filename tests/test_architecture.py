@@ -37,18 +37,26 @@ CYCLE_EXCEPTIONS = {
     ("backend.tcu.autocal", "backend.sim.estimation_metrics"),
     ("backend.tcu.autocal", "backend.sim.scenarios"),
     ("backend.tcu.autocal", "backend.sim.simulation"),
+    ("backend.tcu.powertrain", "backend.sim.efficiency"),
 }
 
 # routers that still hold storage or computation (issue 13: SQL moves into calib_store, trace resampling
 # into the services); (module, imported name)
 ROUTER_EXCEPTIONS = {
     ("backend.api.health", "sqlalchemy.text"),
-    ("backend.api.simulations", "sqlmodel.col"),
-    ("backend.api.simulations", "sqlmodel.select"),
     ("backend.api.comparisons", "numpy"),
+    # services that still build a statement themselves (the sweep job rows, the run insert)
+    ("backend.services.runner", "sqlalchemy.insert"),
+    ("backend.services.sweeps", "sqlmodel.select"),
 }
 
+SESSION_TYPES = {"sqlmodel.Session", "sqlalchemy.engine.Engine", "sqlalchemy.orm.Session"}
+HTTP_ERRORS = {"fastapi.HTTPException", "fastapi.exceptions.HTTPException", "starlette.exceptions"}
+
 NOT_AN_IMPORT_RULE = {
+    "map errors to statuses": "routers raise HTTPException for their own request parsing (a bad query "
+    "string); domain errors are mapped in one table, backend/app/errors.py, and the services cannot raise "
+    "HTTPException (checked above), so no router can receive one to map",
     "let the TCU side read the true mass or gradient": "a data-flow rule inside the compiled loop: the TCU's "
     "inputs are the sensor records (TcuMeasurement), see tests/sim/test_sensors_and_reproducibility.py",
 }
@@ -207,6 +215,10 @@ CLAUSES = {
     # a router takes a Session (SessionDep) but builds no query: no SQL constructs, no raw SQL
     "storage logic": lambda pkg: _no_direct(pkg, {"sqlalchemy", "sqlmodel"}, allowed={"sqlmodel.Session"}),
     "load anything from the internet": _no_internet,
+    # SQL constructs (select, text, col ...) in routers or services; a Session handed on is not SQL
+    "SQL": lambda pkg: _no_direct(pkg, {"sqlalchemy", "sqlmodel"}, allowed=SESSION_TYPES),
+    "run SQL": lambda pkg: _no_direct(pkg, {"sqlalchemy", "sqlmodel"}, allowed=SESSION_TYPES),
+    "raise `HTTPException`": lambda pkg: _no_direct(pkg, HTTP_ERRORS),
 }
 
 
