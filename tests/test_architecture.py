@@ -256,7 +256,7 @@ def test_the_checks_see_a_violation():
 
 
 def test_router_exceptions_are_still_needed():
-    live = {(mod, name) for mod in MODULES if mod.startswith("backend.api") for name, _ in IMPORTS[mod]}
+    live = {(mod, name) for mod in MODULES if mod.startswith(("backend.api", "backend.services")) for name, _ in IMPORTS[mod]}
     stale = sorted(ROUTER_EXCEPTIONS - live)
     assert not stale, f"remove from ROUTER_EXCEPTIONS in tests/test_architecture.py (fixed): {stale}"
 
