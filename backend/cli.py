@@ -9,9 +9,13 @@ import sys
 
 def _cmd_simulate(args: argparse.Namespace) -> int:
     from backend.sim import simulate
+    from backend.sim.scenarios import get_scenario
 
     try:
-        result = simulate(args.scenario, strategy=args.strategy, mass_kg=args.mass_kg, seed=args.seed,
+        scenario = get_scenario(args.scenario)
+        if args.load_change:
+            scenario = scenario.with_load_changes(_parse_load_changes(args.load_change))
+        result = simulate(scenario, strategy=args.strategy, mass_kg=args.mass_kg, seed=args.seed,
                           noise=not args.no_noise)
     except (KeyError, ValueError, NotImplementedError) as exc:
         msg = exc.args[0] if exc.args else str(exc)
@@ -29,10 +33,63 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         for sh in s["shifts"]:
             print(f"  {sh['t_s']:7.2f} s  {sh['from_gear']}→{sh['to_gear']}  at {sh['speed_kmh']:6.2f} km/h")
         for key in ("shift_count", "hunting_count", "min_speed_kmh", "final_speed_kmh", "distance_m",
-                    "energy_traction_kwh", "energy_regen_kwh"):
+                    "energy_traction_kwh", "energy_regen_kwh", "battery_energy_kwh", "kwh_per_100km",
+                    "regen_recovered_kwh", "soc_end", "overspeed_s"):
             print(f"  {key:<20} {m.get(key)}")
         if args.trace:
             print(f"  trace written to {args.trace}")
+    return 0
+
+
+def _parse_load_changes(items: list[str]) -> list[tuple[float, float]]:
+    """``["37:8000", ...]`` → ``[(37.0, 8000.0), ...]``; ``ValueError`` naming the bad item."""
+    out = []
+    for item in items:
+        t, sep, m = item.partition(":")
+        try:
+            if not sep:
+                raise ValueError
+            out.append((float(t), float(m)))
+        except ValueError:
+            raise ValueError(f"--load-change {item!r}: expected T_S:MASS_KG, e.g. 37:8000") from None
+    return out
+
+
+def _read_trace_csv(path: str) -> dict:
+    import numpy as np
+
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    if data.shape[1] != len(header):
+        raise ValueError(f"{path}: {len(header)} header columns but {data.shape[1]} data columns")
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def _cmd_delay(args: argparse.Namespace) -> int:
+    from backend.tcu.delay_ident import identify_torque_delay
+    from backend.tcu.measurement import measurements_from_trace
+
+    try:
+        logs = []
+        for path in args.trace:
+            tr = _read_trace_csv(path)
+            missing = [c for c in ("speed_meas_kmh", "torque_meas_nm", "gear", "shift_phase", "pedal_pct", "brake_pct")
+                       if c not in tr]
+            if missing:
+                raise ValueError(f"{path}: missing columns {', '.join(missing)}")
+            logs.append(measurements_from_trace(tr))
+        res = identify_torque_delay(logs)
+    except (OSError, ValueError) as exc:
+        print(f"shiftcal delay: {exc}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(res.as_dict()))
+    else:
+        print(f"torque-signal delay: {res.delay_s * 1000:.0f} ms (calibrated: {res.calibrated_delay_s * 1000:.0f} ms)")
+        for d, c in res.cost_by_delay.items():
+            print(f"  {d * 1000:5.0f} ms  learnt speed noise² {c:.6f} (km/h)²{'  <-' if d == res.delay_s else ''}")
+        print("  set MEST_TorqueDelay_s to this value in the calibration")
     return 0
 
 
@@ -55,14 +112,23 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("simulate", help="run a scenario with the TCU in the loop")
-    s.add_argument("--scenario", required=True, help="scenario id: hill-10deg, throttle-ramp, estimator-hill, ...")
+    s.add_argument("--scenario", required=True, help="scenario id: hill-10deg, throttle-ramp, estimator-hill, downhill-40kmh, "
+                   "vecto-urban-delivery, vecto-regional-delivery, ...")
     s.add_argument("--mass-kg", type=float, default=None, help="vehicle mass, kg (default: the scenario's)")
     s.add_argument("--strategy", choices=("baseline", "adaptive"), default="baseline")
     s.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
     s.add_argument("--no-noise", action="store_true", help="ideal sensors")
+    s.add_argument("--load-change", action="append", metavar="T_S:MASS_KG", default=[],
+                   help="from T_S on the truck weighs MASS_KG (loading/unloading at a stop; repeatable)")
     s.add_argument("--trace", metavar="FILE.csv", help="write the trace as CSV")
     s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     s.set_defaults(func=_cmd_simulate)
+
+    d = sub.add_parser("delay", help="identify the torque-signal network delay from recorded traces (CSV)")
+    d.add_argument("--trace", action="append", required=True, metavar="FILE.csv",
+                   help="a trace as 'shiftcal simulate --trace' writes it (repeatable; drives with launches and shifts)")
+    d.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    d.set_defaults(func=_cmd_delay)
 
     v = sub.add_parser("serve", help="start the dashboard and REST API")
     v.add_argument("--host", default="127.0.0.1")
@@ -80,7 +146,7 @@ def main(argv: list[str] | None = None) -> int:
     if argv and argv[0] == "sweep":
         return _delegate("backend.sim.sweep", argv[1:])
     if argv and argv[0] == "autocal":
-        return _delegate("backend.tcu.autocal", argv[1:])
+        return _delegate("backend.services.autocal", argv[1:])
     args = build_parser().parse_args(argv)
     return int(args.func(args))
 

@@ -12,13 +12,14 @@ from backend.api.deps import SessionDep
 from backend.api.simulations import load_run, parse_columns
 from backend.services.runner import run_info
 from backend.services.schemas import MAX_COMPARE_RUNS, Comparison
-from calib_store.runs import SimulationTrace, decode_trace, trace_columns
+from calib_store.runs import decode_trace, get_trace_blob, trace_columns
 
 router = APIRouter(prefix="/comparisons", tags=["comparisons"])
 
 DEFAULT_COLUMNS = [
     "speed_kmh", "target_speed_kmh", "gear", "target_gear", "pedal_pct", "brake_pct", "motor_torque_nm", "motor_speed_rpm",
-    "grade_sin", "mass_kg", "mass_est_kg", "grade_sin_est", "shift_offset_kmh", "upshift_point_kmh", "lever_push_mm", "lever_select_mm",
+    "grade_sin", "mass_kg", "mass_est_kg", "grade_sin_est", "mass_est_valid", "grade_sin_est_valid", "grade_sin_est_std",
+    "shift_offset_kmh", "upshift_point_kmh", "lever_push_mm", "lever_select_mm",
 ]
 MAX_POINTS = 200_000
 
@@ -85,10 +86,7 @@ def compare_runs(
     infos, blobs = [], []
     for rid in ids:
         infos.append(run_info(load_run(session, rid)))
-        row = session.get(SimulationTrace, rid)
-        if row is None:
-            raise HTTPException(404, f"simulation run {rid} has no stored trace")
-        blobs.append(row.blob)
+        blobs.append(get_trace_blob(session, rid))
     available = [set(trace_columns(b)) for b in blobs]
     if wanted is None:
         union = set().union(*available)

@@ -1,12 +1,13 @@
-"""Scenario lookup and construction for the API (built-in ids, inline custom scenarios, hill scaling)."""
+"""Scenario lookup and construction for the API (built-in ids, inline custom scenarios).
+
+Hill scaling for sweeps is ``backend.sim.hill_scaling.scaled_scenario`` (one definition for CLI and API).
+"""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
-from fastapi import HTTPException
 
+from backend.services.errors import InvalidRequest, UnknownResource
 from backend.services.schemas import CustomScenario
 from backend.sim import scenarios
 
@@ -17,7 +18,7 @@ def get_builtin(scenario_id: str, *, field: str = "scenario"):
         return scenarios.get_scenario(scenario_id)
     except (KeyError, ValueError) as exc:
         known = ", ".join(s.id for s in scenarios.list_scenarios())
-        raise HTTPException(404, f"{field}: unknown scenario {scenario_id!r} (known: {known})") from exc
+        raise UnknownResource(f"{field}: unknown scenario {scenario_id!r} (known: {known})") from exc
 
 
 def build_custom(cs: CustomScenario):
@@ -32,9 +33,10 @@ def build_custom(cs: CustomScenario):
     try:
         return scenarios.Scenario.custom(
             id="custom", title=cs.title, description=cs.description, duration_s=cs.duration_s,
-            dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin, **kwargs)
+            dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin,
+            load_changes=[(c.t_s, c.mass_kg) for c in cs.load_changes], **kwargs)
     except (ValueError, TypeError) as exc:
-        raise HTTPException(422, f"scenario: {exc}") from exc
+        raise InvalidRequest(f"scenario: {exc}") from exc
 
 
 def resolve(scenario: str | CustomScenario):
@@ -42,24 +44,6 @@ def resolve(scenario: str | CustomScenario):
     if isinstance(scenario, CustomScenario):
         return build_custom(scenario)
     return get_builtin(scenario)
-
-
-def with_peak_grade(scenario, peak_grade_deg: float):
-    """The scenario with its gradient profile scaled so that its largest ``|sin α|`` is ``sin(peak)``.
-
-    Raises
-    ------
-    ValueError
-        If the scenario is flat (nothing to scale) and a non-zero peak is asked for.
-    """
-    grade = np.asarray(scenario.grade.values, dtype=float)
-    peak = float(np.max(np.abs(grade))) if grade.size else 0.0
-    target = math.sin(math.radians(peak_grade_deg))
-    if peak == 0.0:
-        if target == 0.0:
-            return scenario
-        raise ValueError(f"scenario {scenario.id!r} is flat: its hill cannot be scaled to {peak_grade_deg}°")
-    return scenario.with_peak_grade(target)
 
 
 def info(sc) -> dict:

@@ -10,9 +10,10 @@ import math
 from datetime import datetime
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Discriminator, Field, StrictBool, Tag, field_validator, model_validator
 
 # the simulator's own bounds of a scenario (one source)
+from backend.sim.hill_scaling import MAX_PEAK_GRADE_DEG
 from backend.sim.scenarios import (
     MASS_RANGE_KG,
     MAX_DT_S,
@@ -54,7 +55,7 @@ def _check_axis(t_s: list[float]) -> list[float]:
 class _Profile(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    t_s: list[TimeS] = Field(min_length=1, max_length=MAX_PROFILE_POINTS, description="breakpoints, s")
+    t_s: list[TimeS] = Field(min_length=1, max_length=MAX_PROFILE_POINTS, description="breakpoints, s, strictly increasing (each greater than the one before)")
 
     _values_field: ClassVar[str] = ""
 
@@ -101,6 +102,14 @@ class SpeedProfile(_Profile):
     _values_field: ClassVar[str] = "speed_kmh"
 
 
+class LoadChange(BaseModel):
+    """A load change: from ``t_s`` on the truck weighs ``mass_kg`` (the TCU is not told)."""
+
+    model_config = ConfigDict(extra="forbid")
+    t_s: float = Field(ge=0.0, le=MAX_DURATION_S, allow_inf_nan=False, description="s")
+    mass_kg: MassKg
+
+
 class CustomScenario(BaseModel):
     """An inline scenario: gradient, and either pedal (and optionally brake) profiles or a target speed.
 
@@ -142,6 +151,18 @@ class CustomScenario(BaseModel):
     pedal: PedalProfile | None = Field(None, description="required unless target_speed is given")
     brake: BrakeProfile | None = None
     target_speed: SpeedProfile | None = Field(None, description="km/h over time: a speed-following driver")
+    load_changes: list[LoadChange] = Field(
+        default_factory=list, max_length=50,
+        description="loading or unloading (normally during a stop): times strictly increasing, within duration_s")
+
+    @model_validator(mode="after")
+    def _load_changes_in_order(self):
+        last = -1.0
+        for i, c in enumerate(self.load_changes):
+            if c.t_s <= last or c.t_s > self.duration_s:
+                raise ValueError(f"load_changes[{i}].t_s: times must increase strictly and lie within duration_s")
+            last = c.t_s
+        return self
 
     @model_validator(mode="after")
     def _one_driver(self):
@@ -197,7 +218,7 @@ class SimulationRequest(BaseModel):
     strategy: Strategy = "baseline"
     mass_kg: MassKg | None = Field(None, description="vehicle mass, kg; default the scenario's")
     seed: int = Field(0, ge=0, le=2**32 - 1, description="seed of the sensor noise")
-    noise: bool = True
+    noise: StrictBool = True
 
 
 class RunInfo(BaseModel):
@@ -285,12 +306,15 @@ class SweepRequest(BaseModel):
     calibration: CalibrationName = "paper-default"
     version: int | None = Field(None, ge=1, le=2**31 - 1)
     masses_kg: list[MassKg] = Field(min_length=1, max_length=MAX_SWEEP_RUNS)
-    peak_grades_deg: list[Annotated[float, Field(ge=0.0, le=20.0, allow_inf_nan=False)]] = Field(
-        min_length=1, max_length=MAX_SWEEP_RUNS, description="peak of the hill, degrees (0–20)"
+    peak_grades_deg: list[Annotated[float, Field(ge=0.0, le=MAX_PEAK_GRADE_DEG, allow_inf_nan=False)]] = Field(
+        min_length=1, max_length=MAX_SWEEP_RUNS,
+        description=f"peak of the hill, degrees (0–{MAX_PEAK_GRADE_DEG:g}); the scenario's gradient profile is "
+                    "scaled to it (backend.sim.hill_scaling)"
     )
-    strategies: list[Strategy] = Field(default=["baseline", "adaptive"], min_length=1, max_length=2)
+    strategies: list[Strategy] = Field(default=["baseline", "adaptive"], min_length=1, max_length=2,
+                                     json_schema_extra={"uniqueItems": True})
     seed: int = Field(0, ge=0, le=2**32 - 1)
-    noise: bool = True
+    noise: StrictBool = True
 
     @field_validator("strategies")
     @classmethod
@@ -327,7 +351,9 @@ class SweepCell(BaseModel):
     metrics: dict[str, Any]
 
 
-class SweepStatus(BaseModel):
+class SweepSummary(BaseModel):
+    """One sweep in the list of past sweeps (``GET /api/sweeps``): what ran, on which version, and its state."""
+
     id: int
     status: Literal["queued", "running", "done", "failed"]
     done: int
@@ -338,7 +364,17 @@ class SweepStatus(BaseModel):
     masses_kg: list[float]
     peak_grades_deg: list[float]
     strategies: list[str]
+    seed: int = 0
+    noise: bool = True
     error: str | None = None
+    created_at: datetime | None = None
+    updated_at: datetime | None = None
+
+
+class SweepStatus(SweepSummary):
+    """A sweep with, once done, its cells: the run's summary metrics plus ``min_hill_speed_kmh``,
+    ``time_to_climb_s`` and ``hill_distance_m`` (``backend.sim.sweep.run_cells``)."""
+
     cells: list[SweepCell] | None = None
 
 

@@ -16,6 +16,7 @@ import pytest
 from lxml import etree
 from store_fixtures import REFERENCE, SAMPLES
 
+from calib_store.errors import NoChange
 from calib_store.store import export_version, get_version, import_file
 
 OWN = Path(__file__).parent / "fixtures" / "every_category.cdfx"
@@ -148,8 +149,9 @@ def test_own_fixture_every_category(store):
     assert p["T.Value"].history[0].csus == "m.mustermann" and p["T.Value"].unit == "°C"
     assert (p["T.Struct.Gain"].values, p["T.Struct[1]"].values) == (0.5, 7.0)
     # and a second round trip changes nothing
-    info2, report2 = import_file(store, "cal", "again.cdfx", content, author="eve", base_version=info.number)
-    assert get_version(store, "cal", info2.number)[1] == ds and report2.changed == []
+    with pytest.raises(NoChange) as refused:  # refused as a no-op, with the report
+        import_file(store, "cal", "again.cdfx", content, author="eve", base_version=info.number)
+    assert get_version(store, "cal")[1] == ds and refused.value.report.changed == []
 
 
 @pytest.mark.skipif(not (SAMPLES / "CDF20demo.cdfx").exists(), reason="third-party samples in ../shared are absent")

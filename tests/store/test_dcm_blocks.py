@@ -10,11 +10,13 @@ display names, variants, function versions, texts and numbers as in the original
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import pytest
 from store_fixtures import SAMPLES
 
+from calib_store.errors import NoChange
 from calib_store.store import export_version, get_version, import_file
 
 dcm_reader = pytest.importorskip("dcmReader.dcm_reader")
@@ -126,11 +128,12 @@ def test_own_fixture_round_trip_through_dcmreader(store, tmp_path, encoding):
     assert "TEXTSTRING T_Text" in text and 'TEXT          "Tester 1, build 7"' in text  # dcmReader skips these
     assert "MODULKOPF Projekt" in text and "KRITERIUM Truck Light Heavy" in text
     assert "Öl 25 °C" in text  # both encodings hold it
-    # and back into the store: nothing changes
+    # and back into the store: nothing changes, so the import is refused as a no-op (with its report)
     before = get_version(store, "cal", info.number)
-    info2, report = import_file(store, "cal", out.name, content, author="eve", base_version=info.number)
-    after = get_version(store, "cal", info2.number)
-    assert after[1] == before[1] and after[0].content_hash == before[0].content_hash
+    with pytest.raises(NoChange) as refused:
+        import_file(store, "cal", out.name, content, author="eve", base_version=info.number)
+    report = refused.value.report
+    assert get_version(store, "cal")[0].content_hash == before[0].content_hash
     assert report.changed == [] and report.skipped == []
 
 
@@ -148,23 +151,27 @@ def test_ascii_default_transliterates_and_still_round_trips(store, tmp_path):
 
 
 def test_ascii_output_of_unicode_texts(store, tmp_path):
-    from calib_store.store import create_version
+    from calib_store.store import change_definition, create_version
 
-    create_version(store, "cal", base_version=1, author="Jürgen Groß", message="1→2 später",
-                   changes={"VEH_Mass0_kg": {"description": "Δm σ → 1→2", "unit": "°C"}})
-    content, media, _ = export_version(store, "cal", 2, "dcm")
+    # the unit is the parameter's definition: changed by its own operation, before the texts
+    change_definition(store, "cal", "VEH_Mass0_kg", base_version=1, author="Jürgen Groß", message="unit",
+                      fields={"unit": "°C"})
+    create_version(store, "cal", base_version=2, author="Jürgen Groß", message="1→2 später",
+                   changes={"VEH_Mass0_kg": {"description": "Δm σ → 1→2"}})
+    content, media, _ = export_version(store, "cal", 3, "dcm")
     assert media == "text/plain; charset=ascii"
     text = content.decode("ascii")
     assert "* author: Jurgen Gross" in text and "* message: 1->2 spater" in text
     assert 'LANGNAME      "Dm s -> 1->2"' in text and 'EINHEIT_W     "degC"' in text
-    latin, media, _ = export_version(store, "cal", 2, "dcm", encoding="latin-1")
+    latin, media, _ = export_version(store, "cal", 3, "dcm", encoding="latin-1")
     assert media == "text/plain; charset=iso-8859-1"
     assert 'EINHEIT_W     "°C"' in latin.decode("latin-1") and "Jürgen Groß" in latin.decode("latin-1")
     assert "Dm s -> 1->2" in latin.decode("latin-1")  # outside Latin-1: transliterated
     # a re-import of either file keeps the stored Unicode texts
     for blob in (content, latin):
-        info, _ = import_file(store, "cal", "x.dcm", blob, author="t")
-        p = get_version(store, "cal", info.number)[1].parameters["VEH_Mass0_kg"]
+        with contextlib.suppress(NoChange):  # nothing but the kept texts: a no-op
+            import_file(store, "cal", "x.dcm", blob, author="t")
+        p = get_version(store, "cal")[1].parameters["VEH_Mass0_kg"]
         assert (p.description, p.unit) == ("Δm σ → 1→2", "°C")
 
 
@@ -184,8 +191,10 @@ def test_switches_and_choices_are_written_as_integers_and_text(store):
     assert "WERT          1.0" in block["T_Ratio"]
     assert "WERT          1\n" in block["T_On"] + "\n"
     assert 'TEXT          "model"' in block["T_Mode"]
-    info, report = import_file(store, "cal", "x.dcm", text.encode(), author="t", base_version=2)
-    p = get_version(store, "cal", info.number)[1].parameters
+    with pytest.raises(NoChange) as refused:  # the file is the version: a no-op
+        import_file(store, "cal", "x.dcm", text.encode(), author="t", base_version=2)
+    report = refused.value.report
+    p = get_version(store, "cal", 2)[1].parameters
     assert (p["T_On"].kind, p["T_On"].values, p["T_Mode"].kind, p["T_Mode"].values) == (
         "boolean", True, "enum", "model")
     assert report.changed == []
@@ -211,9 +220,10 @@ def test_tabs_crlf_and_windows_1252_read_like_the_original(store):
         for line in text.splitlines()
     ).encode("cp1252")
     a, _ = import_file(store, "cal", "a.dcm", OWN.read_bytes(), author="t")
-    b, report = import_file(store, "cal", "b.dcm", other, author="t")
-    assert report.skipped == []
-    assert get_version(store, "cal", b.number)[1] == get_version(store, "cal", a.number)[1]
+    with pytest.raises(NoChange) as refused:  # the same dataset: nothing to write
+        import_file(store, "cal", "b.dcm", other, author="t")
+    assert refused.value.report.skipped == []
+    assert get_version(store, "cal")[0].number == a.number
 
 
 def test_every_kind_exports_in_every_format(store, tmp_path):
@@ -236,8 +246,9 @@ def test_every_kind_exports_in_every_format(store, tmp_path):
     assert by["T_Choice"][0]["value"] == "MODEL" and by["T.Bool"][0]["value"] == "true"
     assert [r["x"] for r in by["T_GroupCurve"]] == ["0.0", "25.0", "50.0", "100.0"]
     doc = json.loads(export_version(store, "cal", info.number, "json")[0])
-    info2, _ = import_file(store, "cal", "x.json", json.dumps(doc).encode(), author="t")
-    assert get_version(store, "cal", info2.number)[1] == ds  # functions, header and origin included
+    with pytest.raises(NoChange):  # functions, header and origin included: the JSON is the version
+        import_file(store, "cal", "x.json", json.dumps(doc).encode(), author="t")
+    assert get_version(store, "cal")[1] == ds
     if shutil.which("gcc") is None:
         pytest.skip("needs gcc for the C header")
     (tmp_path / "cal.h").write_bytes(export_version(store, "cal", info.number, "h")[0])
@@ -254,9 +265,10 @@ def test_declared_encoding_is_honoured(store):
     latin = ('* encoding="ISO-8859-1"\n' + body).encode("latin-1")  # the bytes of "Â°C" are UTF-8 for "°C"
     info, _ = import_file(store, "cal", "l.dcm", latin, author="t")
     assert get_version(store, "cal", info.number)[1].parameters["T_Temp"].unit == "\u00c2\u00b0C"
-    undeclared = body.encode("latin-1")
+    # (another parameter: the unit of an existing one is its definition, kept by an import)
+    undeclared = body.replace("T_Temp", "T_Temp2").encode("latin-1")
     info, _ = import_file(store, "cal", "u.dcm", undeclared, author="t")
-    assert get_version(store, "cal", info.number)[1].parameters["T_Temp"].unit == "°C"  # UTF-8 by default
+    assert get_version(store, "cal", info.number)[1].parameters["T_Temp2"].unit == "°C"  # UTF-8 by default
 
 
 CDM_STYLE = (
@@ -283,3 +295,16 @@ def test_a_distribution_after_its_tables_is_linked(store, tmp_path):
     out.write_bytes(export_version(store, "cal", info.number, "dcm")[0])
     got = read(out)["blocks"][("group_characteristic_lines", "T_Lookup")]
     assert got["x_mapping"] == "T_LookupAxis" and got["unit_x"] == "percent"
+
+
+def test_a_text_the_store_refuses_is_skipped_with_the_reason(store):
+    """The store's text rules win over the file: a control character in a text is reported, not imported."""
+    dcm = ('KONSERVIERUNG_FORMAT 2.0\n\nTEXTSTRING T_Bad\n  TEXT "bell\x07 here"\nEND\n\n'
+           'TEXTSTRING T_Good\n  TEXT "fine\there"\nEND\n\n'
+           'FESTWERT T_BadName\n  LANGNAME "escape \x1b[31m red"\n  WERT 1\nEND\n').encode()
+    info, report = import_file(store, "cal", "ctrl.dcm", dcm, author="t")
+    skipped = {s.name: s.reason for s in report.skipped}
+    assert set(skipped) == {"T_Bad", "T_BadName"}
+    assert "U+0007" in skipped["T_Bad"] and "U+001B" in skipped["T_BadName"]
+    p = get_version(store, "cal", info.number)[1].parameters
+    assert "T_Bad" not in p and "T_BadName" not in p and p["T_Good"].values == "fine\there"
