@@ -15,7 +15,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from calib_store.diff import Diff
 from calib_store.formats.common import ImportReport
 from calib_store.info import VersionInfo
-from calib_store.model import Dataset, FuzzySet, FuzzySystem, FuzzyVariable, ParameterKind, VerbalEntry
+from calib_store.model import AxisType, Dataset, FuzzySet, FuzzySystem, FuzzyVariable, ParameterKind, VerbalEntry
 from calib_store.validation import (
     MAX_FUZZY_INPUT_SETS,
     MAX_FUZZY_OUTPUT_SETS,
@@ -75,6 +75,8 @@ class ParameterChange(BaseModel):
     display_name: Annotated[str, Field(max_length=TEXT_LIMITS["display_name"], pattern=_SINGLE_LINE)] | None = None
     x_ref: ParamName | None = None
     y_ref: ParamName | None = None
+    x_axis: AxisType | None = None
+    y_axis: AxisType | None = None
 
     def fields(self) -> dict[str, Any]:
         return {k: getattr(self, k) for k in self.model_fields_set}

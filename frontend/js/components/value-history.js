@@ -7,6 +7,8 @@ function summary(q) {
   if (!q) return el('span.muted', 'removed');
   const u = q.unit && q.unit !== '-' ? ` ${q.unit}` : '';
   if (q.kind === 'scalar') return el('b.mono', `${fmtNum(q.values, 8)}${u}`);
+  if (typeof q.values === 'boolean') return el('b.mono', q.values ? 'true' : 'false');
+  if (typeof q.values === 'string') return el('b.mono', JSON.stringify(q.values)); // text, enum
   if (q.kind === 'map') {
     let lo = Infinity; let hi = -Infinity;
     for (const row of q.values) for (const v of row) { if (v < lo) lo = v; if (v > hi) hi = v; }
