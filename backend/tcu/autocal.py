@@ -315,6 +315,7 @@ def validate_tables(result: AutocalResult, cal, *, scenario: str = "estimator-hi
     tr = simulate(scenario, mass_kg=mass_kg, seed=seed, calibration=cal2).trace
     i0 = mass_convergence_index(tr["mass_est_kg"], tr["mass_kg"]) or 0
     err = tr["grade_sin_est_table"][i0:] - tr["grade_sin"][i0:]
+    err = err[np.isfinite(err)]  # what the table method published (NaN: not yet known)
     return {"scenario": scenario, "mass_kg": mass_kg, "seed": seed, "from_s": round(i0 * 0.01, 2),
             "max_abs_error_sin": float(np.max(np.abs(err))), "rms_error_sin": float(np.sqrt(np.mean(err ** 2)))}
 

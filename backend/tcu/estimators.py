@@ -40,6 +40,7 @@ from backend.tcu.grade_estimator import (
     T_ACC0,
     T_DACC,
     T_DACC_C,
+    T_VALID_T,
     TABLE_STATE_SIZE,
     sin_from_load,
     table_init,
@@ -81,7 +82,7 @@ E_MASS_CONVERGED, E_STEP, E_FORCE, E_ALIGNED_V, E_VALID, E_MOVING, E_GRADE_STD =
 # validity of the outputs (1: known; 0: not yet known — the value outputs are then NaN), the net
 # known force and the acceleration the filter infers (the observables the adaptive strategy uses
 # while the mass is not known), and whether the gradient is estimated through braking
-E_MASS_VALID, E_GRADE_VALID, E_FNET, E_ACC = 11, 12, 13, 14
+E_MASS_VALID, E_GRADE_VALID, E_FNET, E_ACC, E_TABLE_FRESH = 11, 12, 13, 14, 15
 RING = 16  # ring-buffer length: torque delays up to (RING − 2)·dt
 _OFF_RING = 16
 _R_V, _R_GEAR, _R_PHASE, _R_BRAKE, _R_PRESS = (_OFF_RING + i * RING for i in range(5))
@@ -263,14 +264,14 @@ def physical_tables(m0_kg: float = UNLOADED_MASS_KG,
 # paper-default calibration and pasted here. Regenerate after changing the estimator.
 _AUTOCAL_COMP = (
     (0.00000, -0.14397, -0.27278, -0.36646, -0.45774, -0.52468, -0.58684, -0.63345, -0.66312),
-    (0.00004, 0.00769, 0.01228, 0.01603, 0.01998, 0.02182, 0.02507, 0.02752, 0.02766),
-    (-0.00239, 0.16250, 0.29643, 0.40003, 0.49998, 0.57142, 0.63568, 0.68768, 0.72046),
-    (-0.00437, 0.31725, 0.59470, 0.78684, 0.97412, 1.12795, 1.24869, 1.34692, 1.41221),
-    (-0.00020, 0.60992, 1.15437, 1.55401, 1.93736, 2.21430, 2.47775, 2.66467, 2.79098),
-    (0.00000, 0.90603, 1.71669, 2.30700, 2.88081, 3.30024, 3.69369, 3.98704, 4.17117),
+    (-0.00000, 0.00732, 0.01207, 0.01598, 0.01981, 0.02147, 0.02519, 0.02751, 0.02746),
+    (-0.00275, 0.16039, 0.29765, 0.40044, 0.49950, 0.57152, 0.63560, 0.68871, 0.72026),
+    (-0.00325, 0.31607, 0.59470, 0.78567, 0.97622, 1.12555, 1.24922, 1.34692, 1.41218),
+    (-0.00047, 0.61063, 1.15661, 1.55126, 1.93557, 2.21368, 2.47570, 2.66252, 2.78986),
+    (0.00000, 0.90603, 1.71669, 2.30695, 2.88046, 3.29942, 3.69262, 3.98546, 4.17134),
     (0.00000, 1.35603, 2.56933, 3.45172, 4.31149, 4.94199, 5.52745, 5.96655, 6.24597),
 )
-_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05090, -0.00008, 0.05092, 0.10196, 0.15289, 0.20392, 0.35704)
+_AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05087, -0.00004, 0.05087, 0.10201, 0.15282, 0.20388, 0.35704)
 
 
 
@@ -466,7 +467,12 @@ def estimator_step(state, cal, veh, meas, dt_s):
     # (held through a shift too: its rotating mass changes under the filters' lag)
     hold = braking or slow or neutral
     g_tab = table_step(state[_OFF_TAB:EST_STATE_SIZE], cal, veh, v1, ft - fa, m, hold, dt_s, m_rot)
-    state[E_GRADE_TABLE] = g_tab if mass_valid and not paused else np.nan
+    # shown once it has been computed with the published mass (not a value held from before)
+    if not mass_valid or paused:
+        state[E_TABLE_FRESH] = 0.0
+    elif not hold and state[_OFF_TAB + T_VALID_T] >= cal.grade_settle_s:
+        state[E_TABLE_FRESH] = 1.0
+    state[E_GRADE_TABLE] = g_tab if state[E_TABLE_FRESH] > 0.0 else np.nan
     state[E_GRADE] = state[E_GRADE_MODEL] if cal.grade_source >= 0.5 else state[E_GRADE_TABLE]
 
 
