@@ -299,9 +299,9 @@ def test_a_distribution_after_its_tables_is_linked(store, tmp_path):
 
 def test_a_text_the_store_refuses_is_skipped_with_the_reason(store):
     """The store's text rules win over the file: a control character in a text is reported, not imported."""
-    dcm = ('KONSERVIERUNG_FORMAT 2.0\n\nTEXTSTRING T_Bad\n  TEXT "bell\x07 here"\nEND\n\n'
-           'TEXTSTRING T_Good\n  TEXT "fine\there"\nEND\n\n'
-           'FESTWERT T_BadName\n  LANGNAME "escape \x1b[31m red"\n  WERT 1\nEND\n').encode()
+    dcm = (b'KONSERVIERUNG_FORMAT 2.0\n\nTEXTSTRING T_Bad\n  TEXT "bell\x07 here"\nEND\n\n'
+           b'TEXTSTRING T_Good\n  TEXT "fine\there"\nEND\n\n'
+           b'FESTWERT T_BadName\n  LANGNAME "escape \x1b[31m red"\n  WERT 1\nEND\n')
     info, report = import_file(store, "cal", "ctrl.dcm", dcm, author="t")
     skipped = {s.name: s.reason for s in report.skipped}
     assert set(skipped) == {"T_Bad", "T_BadName"}
