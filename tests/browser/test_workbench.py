@@ -629,7 +629,7 @@ def test_sweep_studies_list_difference_map_and_click_through(page, api, artifact
 def test_editor_shows_release_state(page, api, artifacts):
     name = copy_of(api, "wb-release")
     n1 = head(api, name)
-    n2 = new_version(api, name, {"SHFT_MinTimeInGear_s": {"values": 2.0}}, "v2")
+    n2 = new_version(api, name, {"SHFT_MinTimeInGear_s": {"values": 2.5}}, "v2")
     assert api.post(f"/api/calibrations/{name}/versions/{n1}/release").status_code == 200
     rec = api.get(f"/api/calibrations/{name}/versions/{n1}/release").json()
     page.goto(f"/#/edit/{name}/{n1}")
