@@ -21,7 +21,7 @@ from sqlalchemy.engine import Engine
 from sqlalchemy.exc import IntegrityError, OperationalError
 from sqlmodel import Session, SQLModel
 
-from backend.settings import Settings, get_settings
+from backend.settings import LOOPBACK_HOSTS, Settings, get_settings
 
 log = logging.getLogger("shiftcal")
 
@@ -38,6 +38,8 @@ TAGS = [
     {"name": "simulations", "description": "simulation runs and their traces"},
     {"name": "comparisons", "description": "several runs side by side"},
     {"name": "sweeps", "description": "grids of runs in worker processes"},
+    {"name": "auth", "description": "sign-in, the signed-in caller, personal API tokens"},
+    {"name": "users", "description": "accounts and roles, the audit log, deletion (administrators)"},
 ]
 
 
@@ -72,7 +74,24 @@ def _open_database(settings: Settings, engine: Engine | None) -> Engine:
             engine, tables=[SimulationRun.__table__, SimulationTrace.__table__, SweepJob.__table__])
         _seed(engine)
         _upgrade_calibrations(engine)
+        _first_start(engine, settings)
     return engine
+
+
+def _first_start(engine: Engine, settings: Settings) -> None:
+    """Sign-in on and no accounts: create ``admin`` and show a generated password once (stderr and log)."""
+    import sys
+
+    from backend.services.auth import ensure_admin
+    from calib_store.accounts import ensure_owner_columns
+
+    ensure_owner_columns(engine)
+    generated = ensure_admin(engine, settings)
+    if generated:
+        msg = (f"ShiftCal first start: created the account 'admin' with the password  {generated}  "
+               "(shown only this once; change it with 'shiftcal user passwd admin')")
+        print(msg, file=sys.stderr, flush=True)
+        log.warning("first start: created the account 'admin' (its generated password was printed on stderr)")
 
 
 @contextmanager
@@ -212,6 +231,12 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
             if engine is None:
                 app.state.engine.dispose()
 
+    from fastapi import Depends
+    from starlette.middleware.trustedhost import TrustedHostMiddleware
+
+    from backend.services.auth import authorize
+    from backend.services.security import AuditTrail, OriginCheck, SecurityHeaders
+
     s0 = settings or get_settings()
     offline_docs = _offline_docs_dir()
     app = FastAPI(
@@ -220,11 +245,17 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
         description=API_DESCRIPTION,
         openapi_tags=TAGS,
         lifespan=lifespan,
+        dependencies=[Depends(authorize)],
         **({"docs_url": None, "redoc_url": None} if offline_docs else {}),
     )
+    app.state.settings = s0
     if offline_docs:
         _mount_offline_docs(app, offline_docs)
     app.add_middleware(BodyLimit, max_body_size=s0.max_upload_bytes)
+    app.add_middleware(AuditTrail)
+    app.add_middleware(OriginCheck, allowed_origins=s0.allowed_origins)
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=s0.allowed_hosts or ["127.0.0.1"])
+    app.add_middleware(SecurityHeaders)
     _install_error_handlers(app)
     _include_routers(app)
     _mount_frontend(app, s0)
@@ -336,9 +367,11 @@ def _version() -> str:
 
 
 def _include_routers(app: FastAPI) -> None:
-    from backend.api import calibrations, comparisons, health, scenarios, simulations, sweeps
+    from backend.api import auth, calibrations, comparisons, health, scenarios, simulations, sweeps, users
 
     app.include_router(health.router, prefix="/api")
+    app.include_router(auth.router, prefix="/api")
+    app.include_router(users.router, prefix="/api")
     app.include_router(calibrations.router, prefix="/api")
     app.include_router(scenarios.router, prefix="/api")
     app.include_router(simulations.router, prefix="/api")
@@ -353,7 +386,9 @@ def _mount_frontend(app: FastAPI, settings: Settings) -> None:
     def index():
         page = folder / "index.html"
         if not page.is_file():
-            raise HTTPException(404, f"dashboard not installed: {page} is missing (set SHIFTCAL_FRONTEND_DIR)")
+            log.error("dashboard not installed: %s is missing (set SHIFTCAL_FRONTEND_DIR)", page)
+            raise HTTPException(404, "dashboard not installed (set SHIFTCAL_FRONTEND_DIR; the server log names "
+                                     "the folder)")
         return FileResponse(page, media_type="text/html")
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)
@@ -402,9 +437,14 @@ def _install_error_handlers(app: FastAPI) -> None:
 
     app.add_exception_handler(RequestValidationError, validation_error)
 
-    async def unexpected(_request: Request, exc: Exception):
-        log.exception("unhandled error", exc_info=exc)
-        return JSONResponse({"detail": f"internal error: {type(exc).__name__}: {exc}"}, status_code=500)
+    async def unexpected(request: Request, exc: Exception):
+        # the answer names no path, message or stack: those go to the server log under a reference
+        import secrets
+
+        ref = secrets.token_hex(6)
+        log.error("unhandled error [ref %s] in %s %s", ref, request.method, request.url.path, exc_info=exc)
+        return JSONResponse({"detail": f"internal error (reference {ref}; the server log has the details)"},
+                            status_code=500)
 
     app.add_exception_handler(Exception, unexpected)
 
@@ -439,9 +479,26 @@ def serve(host: str = "127.0.0.1", port: int = 8000, *, workers: int | None = No
     import uvicorn
 
     s = get_settings()
+    if not s.auth_on and not _is_loopback(host):
+        raise SystemExit(f"shiftcal serve: with SHIFTCAL_AUTH=off the server listens only on 127.0.0.1 "
+                         f"(single-user local use), not on {host!r}; turn sign-in on to serve other machines")
+    if s.auth_on and not _is_loopback(host) and set(s.allowed_hosts) <= set(LOOPBACK_HOSTS):
+        log.warning("listening on %s, but SHIFTCAL_ALLOWED_HOSTS only allows loopback names: set it to the "
+                    "server's host name(s)", host)
     n = workers if workers is not None else s.workers
     uvicorn.run("backend.main:app", host=host, port=port, workers=n if n > 1 else None,
                 log_level=log_level or s.log_level, access_log=False)
+
+
+def _is_loopback(host: str) -> bool:
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 app = create_app()

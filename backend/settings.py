@@ -5,8 +5,15 @@ from __future__ import annotations
 from functools import lru_cache
 from pathlib import Path
 
-from pydantic import Field
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1", "testserver")
+"""Default ``SHIFTCAL_ALLOWED_HOSTS``: the loopback names (and ``testserver``, the name Starlette's test
+client sends, which no public DNS name can take)."""
 
 
 class Settings(BaseSettings):
@@ -42,6 +49,44 @@ class Settings(BaseSettings):
         else ``./frontend``.
     warm_up : bool
         Compile/load the simulator kernel in a background thread at start.
+
+    Sign-in and hardening (see ``docs/AUTH.md``):
+
+    auth : {"on", "off"}
+        ``on`` (default): accounts, roles and sign-in.  ``off``: single-user local use, every request acts
+        as ``local_user`` with the admin role; the server then listens on 127.0.0.1 only.
+    admin_password : str or None
+        Password of the ``admin`` account created on the first start with no users
+        (``SHIFTCAL_ADMIN_PASSWORD``); unset: one is generated and printed once.
+    local_user : str or None
+        Name recorded for changes with auth off (default: the operating-system user).
+    allowed_hosts : list of str
+        ``Host`` header values served (``SHIFTCAL_ALLOWED_HOSTS``, comma separated; ``*`` allows any, a
+        leading ``*.`` a subdomain); the default is the loopback names.  Others get 400.
+    allowed_origins : list of str
+        Further origins allowed on state-changing requests besides the server's own.
+    session_hours : float
+        Lifetime of a browser session.
+    token_max_days : int
+        Longest lifetime of a personal API token.
+    cookie_secure : bool
+        Mark the session cookie ``Secure``.
+    four_eyes_release : bool
+        A version may not be released by the user who wrote it.
+    read_only_calibrations : list of str
+        Calibrations that nobody may change (copy them instead); default ``paper-default``.
+    login_attempts : int
+        Failed logins per account (and per client address) within ``login_window_s`` before 429.
+    simulations_per_minute, sweeps_per_minute : int
+        Per-user rate limits of ``POST /api/simulations`` and ``POST /api/sweeps`` (429 with Retry-After).
+    oidc_issuer, oidc_client_id, oidc_client_secret : str or None
+        OpenID Connect provider; sign-in through it is offered when all three are set.
+    oidc_redirect_url : str or None
+        The callback URL registered at the provider (default: ``<request base>/api/auth/oidc/callback``).
+    oidc_default_role : str
+        Role of an account created at its first OpenID Connect sign-in.
+    oidc_username_claim : str
+        ID-token claim used as the user name (``preferred_username``, else ``email``, else ``sub``).
     """
 
     model_config = SettingsConfigDict(env_prefix="SHIFTCAL_", env_file=None)
@@ -59,6 +104,43 @@ class Settings(BaseSettings):
     frontend_dir: str | None = None
     warm_up: bool = True
     log_level: str = "info"
+
+    auth: Literal["on", "off"] = "on"
+    admin_password: str | None = Field(None, min_length=8)
+    local_user: str | None = None
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(
+        default_factory=lambda: list(LOOPBACK_HOSTS))
+    allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
+    session_hours: float = Field(12.0, gt=0, le=24 * 30)
+    token_max_days: int = Field(365, ge=1, le=3650)
+    cookie_secure: bool = True
+    four_eyes_release: bool = False
+    read_only_calibrations: Annotated[list[str], NoDecode] = Field(default_factory=lambda: ["paper-default"])
+    login_attempts: int = Field(5, ge=1)
+    login_window_s: float = Field(300.0, gt=0)
+    simulations_per_minute: int = Field(120, ge=1)
+    sweeps_per_minute: int = Field(10, ge=1)
+    oidc_issuer: str | None = None
+    oidc_client_id: str | None = None
+    oidc_client_secret: str | None = None
+    oidc_redirect_url: str | None = None
+    oidc_default_role: Literal["viewer", "engineer", "releaser", "admin"] = "viewer"
+    oidc_username_claim: str = "preferred_username"
+
+    @field_validator("allowed_hosts", "allowed_origins", "read_only_calibrations", mode="before")
+    @classmethod
+    def _comma_list(cls, v):
+        if isinstance(v, str):
+            return [p.strip() for p in v.split(",") if p.strip()]
+        return v
+
+    @property
+    def auth_on(self) -> bool:
+        return self.auth == "on"
+
+    @property
+    def oidc_enabled(self) -> bool:
+        return bool(self.oidc_issuer and self.oidc_client_id and self.oidc_client_secret)
 
 
 @lru_cache

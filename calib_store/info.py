@@ -36,6 +36,7 @@ class VersionInfo(BaseModel):
     content_hash: str
     released: bool = False
     released_at: datetime | None = None
+    released_by: str | None = None
 
 
 class HistoryEntry(BaseModel):

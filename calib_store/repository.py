@@ -181,11 +181,12 @@ def _version_info(name: str, row) -> VersionInfo:
         content_hash=row.content_hash,
         released=row.released_at is not None,
         released_at=_dt(row.released_at),
+        released_by=getattr(row, "released_by", None),
     )
 
 
 _VERSION_LIST = TypeAdapter(list[VersionInfo])
-_VCOLS = "number, parent, author, message, created_at, content_hash, released_at"
+_VCOLS = "number, parent, author, message, created_at, content_hash, released_at, released_by"
 
 
 def _version_row(session: Session, cal_id: int, name: str, n: int, *, data: bool = False):
@@ -415,8 +416,9 @@ class _VersionListCache:
         sql = (
             "SELECT json_group_array(json_object('calibration', :name, 'number', number, 'parent', parent, "
             "'author', author, 'message', message, 'created_at', created_at, 'content_hash', content_hash, "
-            "'released', released_at IS NOT NULL, 'released_at', released_at)) FROM (SELECT number, parent, "
-            "author, message, created_at, content_hash, released_at FROM calib_version "
+            "'released', released_at IS NOT NULL, 'released_at', released_at, 'released_by', released_by)) "
+            "FROM (SELECT number, parent, author, message, created_at, content_hash, released_at, released_by "
+            "FROM calib_version "
             "WHERE calibration_id = :c AND number >= :first ORDER BY number)"
         )
         blob = _exec(session, sql, {"c": cal_id, "name": name, "first": first}).scalar()
@@ -444,13 +446,15 @@ class _VersionListCache:
         if cached:
             released = _exec(
                 session,
-                "SELECT number, released_at FROM calib_version WHERE calibration_id = :c AND released_at IS NOT NULL",
+                "SELECT number, released_at, released_by FROM calib_version WHERE calibration_id = :c "
+                "AND released_at IS NOT NULL",
                 {"c": cal.id},
             ).all()
-            for number, stamp in released:
+            for number, stamp, by in released:
                 k = number - 1
                 if 0 <= k < len(cached) and not out[k].released:
-                    out[k] = out[k].model_copy(update={"released": True, "released_at": _dt(stamp)})
+                    out[k] = out[k].model_copy(update={"released": True, "released_at": _dt(stamp),
+                                                       "released_by": by})
         with self._lock:
             self._by_engine.setdefault(engine, {})[key] = out
         return list(out)

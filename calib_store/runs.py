@@ -72,6 +72,7 @@ class SimulationRun(SQLModel, table=True):
     summary_json: str
     trace_bytes: int = Field(default=0, description="size of the stored trace blob in bytes")
     sim_version: str = Field(default="", description="shiftcal version that computed the run")
+    created_by: str = Field(default="", description="the signed-in user who requested the run")
 
 
 class SimulationTrace(SQLModel, table=True):

@@ -29,6 +29,8 @@ from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend.api.deps import SessionDep
+from backend.services.auth import Actor
+from backend.services.security import check_upload
 from calib_store import store
 from calib_store.diff import Diff
 from calib_store.errors import (
@@ -90,6 +92,9 @@ def _upload_limit(request: Request) -> int:
 # ----------------------------------------------------------------------------------------------- schemas
 
 
+_AUTHOR_IGNORED = "ignored: the signed-in user is recorded as the author"
+
+
 class CreateCalibration(BaseModel):
     """Body of ``POST /api/calibrations``: a new calibration copied from another one."""
 
@@ -101,7 +106,6 @@ class CreateCalibration(BaseModel):
                     "name": "heavy-truck",
                     "description": "22 t tractor, mountain routes",
                     "from_calibration": "paper-default",
-                    "author": "j.doe",
                     "message": "start from the paper's calibration",
                 }
             ]
@@ -112,7 +116,7 @@ class CreateCalibration(BaseModel):
     description: str = ""
     from_calibration: str = "paper-default"
     from_version: int | None = Field(None, ge=1, le=2**31 - 1, description="source version (default: its head)")
-    author: str = Field(min_length=1, max_length=200)
+    author: str | None = Field(None, max_length=200, deprecated=True, description=_AUTHOR_IGNORED)
     message: str = ""
 
 
@@ -131,7 +135,6 @@ class CreateVersion(BaseModel):
             "examples": [
                 {
                     "base_version": 1,
-                    "author": "j.doe",
                     "message": "later 1→2 upshift at full pedal",
                     "changes": {"SHFT_Up12_kmh": {"values": [10.0, 12.0, 15.0, 18.0, 21.0, 24.0]}},
                 }
@@ -140,7 +143,7 @@ class CreateVersion(BaseModel):
     )
 
     base_version: int = Field(ge=1, le=2**31 - 1, description="the version the edit started from; must be the head")
-    author: str = Field(min_length=1, max_length=200)
+    author: str | None = Field(None, max_length=200, deprecated=True, description=_AUTHOR_IGNORED)
     message: str = ""
     changes: dict[str, dict[str, Any] | None] = Field(default_factory=dict)
     fuzzy: FuzzySystem | None = None
@@ -238,14 +241,14 @@ def list_calibrations(session: SessionDep):
     summary="Create a calibration as a copy of another",
     responses={**_404, 409: _err("the name exists", "calibration 'heavy-truck' already exists"), **_422_PROBLEMS},
 )
-def create_calibration(body: CreateCalibration, session: SessionDep):
+def create_calibration(body: CreateCalibration, session: SessionDep, actor: Actor):
     """A new calibration whose version 1 copies ``from_calibration`` (default ``paper-default``) at
     ``from_version`` (default its head)."""
     return _call(
         store.create_calibration,
         session,
         body.name,
-        author=body.author,
+        author=actor.name,
         message=body.message,
         description=body.description,
         from_calibration=body.from_calibration,
@@ -300,7 +303,7 @@ def get_version(name: Name, n: Number, session: SessionDep):
     summary="Make a new version from the head plus changes",
     responses={**_404, **_409_STALE, **_422_PROBLEMS},
 )
-def create_version(name: Name, body: CreateVersion, session: SessionDep):
+def create_version(name: Name, body: CreateVersion, session: SessionDep, actor: Actor):
     """Version head+1 = ``base_version`` + ``changes`` (+ ``fuzzy``).  Refused with 409 and the diff when
     ``base_version`` is not the head, with 422 and every plausibility problem otherwise; nothing is written
     in either case."""
@@ -309,7 +312,7 @@ def create_version(name: Name, body: CreateVersion, session: SessionDep):
         session,
         name,
         base_version=body.base_version,
-        author=body.author,
+        author=actor.name,
         message=body.message,
         changes=body.changes,
         fuzzy=body.fuzzy,
@@ -324,12 +327,11 @@ def create_version(name: Name, body: CreateVersion, session: SessionDep):
     summary="Release (freeze) a version as the reference",
     responses=_404,
 )
-def release_version(
-    name: Name, n: Number, session: SessionDep, author: Annotated[str | None, Query(max_length=200)] = None
-):
+def release_version(name: Name, n: Number, session: SessionDep, actor: Actor):
     """Freeze version ``n``: it can no longer be changed or deleted and becomes the reference version
-    (INCA's reference page).  Releasing twice is fine."""
-    return _call(store.release_version, session, name, n, author=author)
+    (INCA's reference page); the signed-in releaser is recorded.  Releasing twice is fine (the first
+    release stands)."""
+    return _call(store.release_version, session, name, n, author=actor.name)
 
 
 @router.get(
@@ -430,7 +432,8 @@ def import_calibration(
     request: Request,
     session: SessionDep,
     file: Annotated[UploadFile, File(description="DCM (.dcm), CDFX (.cdfx) or JSON (.json) file")],
-    author: Annotated[str, Form(min_length=1, max_length=200)],
+    actor: Actor,
+    author: Annotated[str | None, Form(max_length=200, deprecated=True, description=_AUTHOR_IGNORED)] = None,
     message: Annotated[str, Form()] = "",
     base_version: Annotated[int | None, Form(ge=1, le=MAX_VERSION)] = None,
 ):
@@ -441,13 +444,14 @@ def import_calibration(
     content = file.file.read(limit + 1)
     if len(content) > limit:
         raise HTTPException(413, detail=f"upload of more than {limit} bytes exceeds the limit of {limit} bytes")
+    check_upload(file.filename or "upload", content, limit)
     info, report = _call(
         store.import_file,
         session,
         name,
         file.filename or "upload",
         content,
-        author=author,
+        author=actor.name,
         message=message,
         base_version=base_version,
         derive=_derive_hook(),

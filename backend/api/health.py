@@ -17,7 +17,10 @@ def _db_ok(engine) -> str:
         with engine.connect() as conn:
             conn.execute(text("SELECT 1"))
     except Exception as exc:  # noqa: BLE001 - reported, not raised
-        return f"error: {type(exc).__name__}: {exc}"
+        import logging
+
+        logging.getLogger("shiftcal").error("database health check failed", exc_info=exc)
+        return f"error: {type(exc).__name__} (see the server log)"
     return "ok"
 
 

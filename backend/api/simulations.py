@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from sqlmodel import col, select
 
 from backend.api.deps import SessionDep
+from backend.services.auth import Actor
 from backend.services import exports
 from backend.services.runner import QueueFull, run_info
 from backend.services.schemas import RunInfo, SimulationRequest
@@ -58,6 +59,7 @@ def _queue_full(exc: QueueFull) -> HTTPException:
 async def create_simulation(
     request: Request,
     body: Annotated[SimulationRequest, Body(openapi_examples=_EXAMPLES)],
+    actor: Actor,
 ):
     """Simulate ``scenario`` (a built-in id or an inline scenario) with an exact calibration version
     (head when ``version`` is omitted), store the run and its trace, and answer its id and summary.
@@ -65,7 +67,7 @@ async def create_simulation(
     The run records the calibration version, its content hash and the seed: posting the same request
     again gives the identical trace."""
     try:
-        info, timings = await request.app.state.runner.submit(body)
+        info, timings = await request.app.state.runner.submit(body, created_by=actor.name)
     except QueueFull as exc:
         raise _queue_full(exc) from exc
     timing = ", ".join(f"{k};dur={v:.1f}" for k, v in timings.items())

@@ -12,6 +12,7 @@ from fastapi import APIRouter, Body, HTTPException, Path, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 
+from backend.services.auth import Actor
 from backend.services.schemas import SweepCreated, SweepRequest, SweepStatus
 from backend.services.sweeps import SweepQueueFull, sweep_view
 
@@ -37,12 +38,12 @@ _EXAMPLES = {
              responses={404: {"description": "unknown scenario, calibration or version"},
                         422: {"description": "invalid grid (at most 2,000 runs)"},
                         503: {"description": "sweep queue full (see Retry-After)"}})
-def create_sweep(request: Request, body: Annotated[SweepRequest, Body(openapi_examples=_EXAMPLES)]):
+def create_sweep(request: Request, body: Annotated[SweepRequest, Body(openapi_examples=_EXAMPLES)], actor: Actor):
     """Queue the grid ``masses_kg × peak_grades_deg × strategies`` on ``scenario`` (its gradient profile
     scaled to each peak grade); answers 202 with the sweep id at once.  Poll ``GET /api/sweeps/{id}``
     or stream ``GET /api/sweeps/{id}/events``."""
     try:
-        job = request.app.state.sweeps.submit(body)
+        job = request.app.state.sweeps.submit(body, created_by=actor.name)
     except SweepQueueFull as exc:
         raise HTTPException(503, str(exc), headers={"Retry-After": "5"}) from exc
     return {"id": job.id, "total": job.total}

@@ -120,7 +120,7 @@ def run_info(run: SimulationRun) -> RunInfo:
         id=run.id, created_at=run.created_at, scenario=scenario, calibration=run.calibration,
         version=run.version, calibration_hash=run.calibration_hash, strategy=run.strategy,
         mass_kg=run.mass_kg, seed=run.seed, noise=run.noise, trace_bytes=run.trace_bytes,
-        summary=json.loads(run.summary_json),
+        summary=json.loads(run.summary_json), created_by=run.created_by or "",
     )
 
 
@@ -196,8 +196,9 @@ class SimulationService:
         with self._lock:
             self._in_flight -= 1
 
-    async def submit(self, request: SimulationRequest) -> tuple[RunInfo, dict[str, float]]:
-        """Run ``request`` and store it; the run and timings in ms (raises ``QueueFull``)."""
+    async def submit(self, request: SimulationRequest, created_by: str = "") -> tuple[RunInfo, dict[str, float]]:
+        """Run ``request`` for user ``created_by`` and store it; the run and timings in ms (raises
+        ``QueueFull``)."""
         self._admit()
         try:
             t0 = time.perf_counter()
@@ -215,7 +216,7 @@ class SimulationService:
                 summary, blob, sim_s = await loop.run_in_executor(
                     self._threads, simulate_and_encode, args[0], cal.tcu(), *args[1:])
             t2 = time.perf_counter()
-            info = await loop.run_in_executor(self._io, self.store, request, cal, summary, blob)
+            info = await loop.run_in_executor(self._io, self.store, request, cal, summary, blob, created_by)
             t3 = time.perf_counter()
         finally:
             self._release()
@@ -234,7 +235,7 @@ class SimulationService:
         cal.tcu()
         return scenario, cal
 
-    def store(self, request: SimulationRequest, cal, summary_json: str, blob: bytes) -> RunInfo:
+    def store(self, request: SimulationRequest, cal, summary_json: str, blob: bytes, created_by: str = "") -> RunInfo:
         """Insert the run and its trace in one transaction (one writer at a time in this process)."""
         custom = request.scenario if isinstance(request.scenario, CustomScenario) else None
         summary = json.loads(summary_json)
@@ -246,7 +247,7 @@ class SimulationService:
             "strategy": request.strategy,
             "mass_kg": float(summary.get("mass_kg", request.mass_kg or 0.0)),
             "seed": request.seed, "noise": request.noise, "summary_json": summary_json,
-            "trace_bytes": len(blob), "sim_version": self.version,
+            "trace_bytes": len(blob), "sim_version": self.version, "created_by": created_by,
         }
         with self._write_lock, self.engine.begin() as conn:
             run_id = conn.execute(insert(SimulationRun.__table__).values(**values)).inserted_primary_key[0]
@@ -256,7 +257,7 @@ class SimulationService:
                            values["custom_scenario_json"]),
                        calibration=cal.name, version=cal.version, calibration_hash=cal.content_hash,
                        strategy=request.strategy, mass_kg=values["mass_kg"], seed=request.seed,
-                       noise=request.noise, trace_bytes=len(blob), summary=summary)
+                       noise=request.noise, trace_bytes=len(blob), summary=summary, created_by=created_by)
 
     def run_sync(self, request: SimulationRequest) -> RunInfo:
         """Prepare, simulate, encode and store one run in the calling thread (tests, CLI)."""

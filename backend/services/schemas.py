@@ -215,6 +215,7 @@ class RunInfo(BaseModel):
     noise: bool
     trace_bytes: int
     summary: dict[str, Any]
+    created_by: str = Field("", description="the signed-in user who requested the run")
 
 
 class ScenarioInfo(BaseModel):
@@ -340,6 +341,7 @@ class SweepStatus(BaseModel):
     strategies: list[str]
     error: str | None = None
     cells: list[SweepCell] | None = None
+    created_by: str = Field("", description="the signed-in user who started the sweep")
 
 
 class Health(BaseModel):

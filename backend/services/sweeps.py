@@ -107,6 +107,7 @@ def sweep_view(job: SweepJob) -> dict:
         "scenario": req["scenario"], "calibration": req["calibration"], "version": req.get("version"),
         "masses_kg": req["masses_kg"], "peak_grades_deg": req["peak_grades_deg"],
         "strategies": req["strategies"], "error": job.error, "cells": None,
+        "created_by": req.get("created_by") or "",
     }
     if job.status == "done" and job.result_json:
         out["cells"] = json.loads(job.result_json)
@@ -142,8 +143,9 @@ class SweepManager:
         self._thread.start()
 
     # ------------------------------------------------------------ API side
-    def submit(self, req: SweepRequest) -> SweepJob:
-        """Validate references, store the job as ``queued`` and enqueue it (raises ``SweepQueueFull``)."""
+    def submit(self, req: SweepRequest, created_by: str = "") -> SweepJob:
+        """Validate references, store the job (requested by ``created_by``) as ``queued`` and enqueue it
+        (raises ``SweepQueueFull``)."""
         if self.max_runs is not None and req.total > self.max_runs:
             raise HTTPException(422, f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
                                      f"server's limit of {self.max_runs} runs per sweep")
@@ -161,7 +163,7 @@ class SweepManager:
                 raise SweepQueueFull(self.max_active)
             self._active += 1
         try:
-            stored = req.model_dump(mode="json") | {"version": cal.version}
+            stored = req.model_dump(mode="json") | {"version": cal.version, "created_by": created_by}
             job = SweepJob(total=req.total, request_json=json.dumps(stored), owner_pid=os.getpid())
             with Session(self.engine) as session:
                 session.add(job)
