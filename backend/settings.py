@@ -4,12 +4,10 @@ from __future__ import annotations
 
 from functools import lru_cache
 from pathlib import Path
-
 from typing import Annotated, Literal
 
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
-
 
 LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1", "testserver")
 """Default ``SHIFTCAL_ALLOWED_HOSTS``: the loopback names (and ``testserver``, the name Starlette's test

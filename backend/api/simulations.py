@@ -10,8 +10,8 @@ from fastapi.responses import JSONResponse
 from sqlmodel import col, select
 
 from backend.api.deps import SessionDep
-from backend.services.auth import Actor
 from backend.services import exports
+from backend.services.auth import Actor
 from backend.services.runner import QueueFull, run_info
 from backend.services.schemas import RunInfo, SimulationRequest
 from calib_store.runs import SimulationRun, SimulationTrace, decode_trace, trace_columns
