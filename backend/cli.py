@@ -43,6 +43,12 @@ def _cmd_serve(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_user(args: argparse.Namespace) -> int:
+    from backend.services.usercli import run
+
+    return run(args)
+
+
 def _delegate(module: str, argv: list[str]) -> int:
     import importlib
 
@@ -68,6 +74,31 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--host", default="127.0.0.1")
     v.add_argument("--port", type=int, default=8000)
     v.set_defaults(func=_cmd_serve)
+
+    u = sub.add_parser("user", help="manage accounts: add, passwd, token, list, set")
+    usub = u.add_subparsers(dest="user_command", required=True)
+    ua = usub.add_parser("add", help="create an account")
+    ua.add_argument("name")
+    ua.add_argument("--role", choices=("viewer", "engineer", "releaser", "admin"), default="viewer")
+    ua.add_argument("--display-name", default="")
+    ua.add_argument("--password-stdin", action="store_true", help="read the password from standard input "
+                    "(default: ask twice on a terminal, else generate one and print it)")
+    up = usub.add_parser("passwd", help="set an account's password (ends its browser sessions)")
+    up.add_argument("name")
+    up.add_argument("--password-stdin", action="store_true")
+    ut = usub.add_parser("token", help="create a personal API token and print it (only once)")
+    ut.add_argument("name")
+    ut.add_argument("--scope", choices=("viewer", "engineer", "releaser", "admin"), default=None,
+                    help="role cap of the token (default: the account's role)")
+    ut.add_argument("--days", type=int, default=90, help="lifetime in days")
+    ut.add_argument("--label", default="", help="what the token is for, e.g. CI")
+    usub.add_parser("list", help="list the accounts")
+    us = usub.add_parser("set", help="change an account's role or disable/enable it")
+    us.add_argument("name")
+    us.add_argument("--role", choices=("viewer", "engineer", "releaser", "admin"))
+    us.add_argument("--disable", action="store_true")
+    us.add_argument("--enable", action="store_true")
+    u.set_defaults(func=_cmd_user)
 
     sub.add_parser("sweep", help="mass × peak-gradient robustness sweep (see 'shiftcal sweep -h')", add_help=False)
     sub.add_parser("autocal", help="auto-calibrate the gradient tables (see 'shiftcal autocal -h')", add_help=False)

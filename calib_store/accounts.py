@@ -272,16 +272,26 @@ def lookup_token(session: Session, secret: str) -> tuple[Token, User] | None:
 
 
 def touch_token(session: Session, token_id: int, *, min_interval: timedelta = timedelta(minutes=1)) -> None:
-    """Record the token's use (at most once per ``min_interval`` to keep reads cheap)."""
+    """Record the token's use (at most once per ``min_interval`` to keep reads cheap).
+
+    Best effort: when another writer holds the database the stamp is skipped (the next use records it);
+    a credential check never fails for want of a last-used time.
+    """
+    from sqlalchemy.exc import OperationalError
+
     now = _now()
+    before = _iso(now - min_interval)
+    row = _exec(session, "SELECT last_used_at FROM auth_token WHERE id = :i", {"i": token_id}).first()
+    session.commit()  # end the read transaction: a write is begun afresh, so it waits for the lock
+    if row is None or (row.last_used_at is not None and row.last_used_at >= before):
+        return
     try:
         _exec(session, "UPDATE auth_token SET last_used_at = :t WHERE id = :i AND "
                        "(last_used_at IS NULL OR last_used_at < :before)",
-              {"t": _iso(now), "i": token_id, "before": _iso(now - min_interval)})
+              {"t": _iso(now), "i": token_id, "before": before})
         session.commit()
-    except Exception:
+    except OperationalError:
         session.rollback()
-        raise
 
 
 def list_tokens(session: Session, user: User, *, kind: str = "api") -> list[Token]:

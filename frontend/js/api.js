@@ -20,9 +20,22 @@ export class ApiError extends Error {
   }
 }
 
+// The session's CSRF token (from /api/auth/me or the login answer): every state-changing request sends it.
+let csrfToken = null;
+export function setCsrfToken(token) { csrfToken = token || null; }
+/** Headers a state-changing request of this session must carry (for callers that use fetch directly). */
+export function writeHeaders() { return csrfToken ? { 'X-CSRF-Token': csrfToken } : {}; }
+
+// Called when the server answers 401 (session expired or revoked): main.js shows the sign-in page.
+let onUnauthorized = null;
+export function setUnauthorizedHandler(fn) { onUnauthorized = fn; }
+
 async function request(method, url, body) {
-  const opts = { method, headers: { Accept: 'application/json' } };
-  if (body !== undefined) {
+  const opts = { method, headers: { Accept: 'application/json' }, credentials: 'same-origin' };
+  if (method !== 'GET' && method !== 'HEAD') Object.assign(opts.headers, writeHeaders());
+  if (body instanceof FormData) {
+    opts.body = body;
+  } else if (body !== undefined) {
     opts.headers['Content-Type'] = 'application/json';
     opts.body = JSON.stringify(body);
   }
@@ -39,6 +52,7 @@ async function request(method, url, body) {
   }
   if (!res.ok) {
     const detail = data && typeof data === 'object' && 'detail' in data ? data.detail : data;
+    if (res.status === 401 && onUnauthorized && !url.startsWith('/api/auth/')) onUnauthorized(detail);
     throw new ApiError(res.status, detail, url);
   }
   return data;
@@ -54,6 +68,23 @@ const qs = (params) => {
 
 export const api = {
   health: () => request('GET', '/api/health'),
+
+  // sign-in, the signed-in user, personal API tokens
+  authConfig: () => request('GET', '/api/auth/config'),
+  me: () => request('GET', '/api/auth/me'),
+  login: (name, password) => request('POST', '/api/auth/login', { name, password }),
+  logout: () => request('POST', '/api/auth/logout'),
+  listTokens: () => request('GET', '/api/auth/tokens'),
+  createToken: (body) => request('POST', '/api/auth/tokens', body),
+  revokeToken: (id) => request('DELETE', `/api/auth/tokens/${enc(id)}`),
+
+  // accounts (admin) and the audit log (releaser, admin)
+  listUsers: () => request('GET', '/api/users'),
+  createUser: (body) => request('POST', '/api/users', body),
+  updateUser: (name, body) => request('PATCH', `/api/users/${enc(name)}`, body),
+  listAudit: (params = {}) => request('GET', `/api/audit${qs(params)}`),
+  verifyAudit: () => request('GET', '/api/audit/verify'),
+  auditCsvUrl: () => '/api/audit/export',
 
   // calibrations
   listCalibrations: () => request('GET', '/api/calibrations'),

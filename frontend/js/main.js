@@ -1,10 +1,10 @@
-// Entry point: routing, author field, server status, performance marks.
-import { api } from './api.js';
+// Entry point: sign-in, routing, the signed-in user and sign-out, server status, performance marks.
+import { api, setCsrfToken, setUnauthorizedHandler } from './api.js';
 import { startRouter } from './router.js';
-import { clear, errorBox } from './util.js';
+import { clear, errorBox, userMay } from './util.js';
 import { preloadPlotly } from './components/plots.js';
 
-window.__shiftcal = { firstRender: null, renders: [], ready: false };
+window.__shiftcal = { firstRender: null, renders: [], ready: false, user: null };
 
 const routes = {
   calibrations: () => import('./views/calibrations.js'),
@@ -13,11 +13,26 @@ const routes = {
   run: () => import('./views/run.js'),
   compare: () => import('./views/compare.js'),
   sweeps: () => import('./views/sweeps.js'),
+  account: () => import('./views/account.js'),
+  audit: () => import('./views/audit.js'),
 };
 
-const author = document.getElementById('author-input');
-author.value = localStorage.getItem('shiftcal.author') || 'engineer';
-author.addEventListener('change', () => localStorage.setItem('shiftcal.author', author.value.trim() || 'engineer'));
+function showUser(me) {
+  window.__shiftcal.user = me;
+  setCsrfToken(me.csrf_token);
+  const name = document.getElementById('user-name');
+  name.textContent = me.display_name || me.name;
+  name.append(Object.assign(document.createElement('span'), { className: 'role muted small', textContent: me.role }));
+  name.title = `signed in as ${me.name} (${me.role}); your account and API tokens`;
+  name.hidden = false;
+  const out = document.getElementById('sign-out');
+  out.hidden = me.via !== 'session';
+  out.onclick = async () => {
+    try { await api.logout(); } catch (e) { console.warn('sign-out failed', e); }
+    location.reload();
+  };
+  for (const a of document.querySelectorAll('[data-min-role]')) a.hidden = !userMay(a.dataset.minRole);
+}
 
 const app = document.getElementById('app');
 
@@ -54,7 +69,27 @@ async function mount(mod, route, isCurrent) {
   return cleanup;
 }
 
-startRouter(routes, mount);
+async function start() {
+  let me = null;
+  try {
+    me = await api.me();
+  } catch (e) {
+    if (e.status !== 401) {
+      app.append(errorBox(e, 'The server does not answer'));
+      return;
+    }
+  }
+  if (!me) {
+    const { renderLogin } = await import('./views/login.js');
+    await renderLogin(app);
+    return;
+  }
+  showUser(me);
+  // a session that expires or is revoked while the page is open: back to the sign-in page
+  setUnauthorizedHandler(() => { if (window.__shiftcal.user && window.__shiftcal.user.via === 'session') location.reload(); });
+  startRouter(routes, mount);
+}
+start();
 
 async function pollHealth() {
   const dot = document.getElementById('server-status');

@@ -80,9 +80,16 @@ export function toast(msg, kind = 'info', ms = 4000) {
 
 export const deepCopy = (o) => (o === undefined ? undefined : JSON.parse(JSON.stringify(o)));
 
+export const ROLES = ['viewer', 'engineer', 'releaser', 'admin'];
+/** Whether the signed-in user acts with at least `role` (the server checks again; this only hides controls). */
+export function userMay(role) {
+  const u = window.__shiftcal && window.__shiftcal.user;
+  return !!u && ROLES.indexOf(u.role) >= ROLES.indexOf(role);
+}
+
+/** The signed-in user's name (the server records it with every change; it is never typed). */
 export function getAuthor() {
-  const inp = document.getElementById('author-input');
-  return (inp && inp.value.trim()) || 'engineer';
+  return (window.__shiftcal && window.__shiftcal.user && window.__shiftcal.user.name) || '';
 }
 
 /** Render an error box for a failed load. */

@@ -1,4 +1,9 @@
-"""Fixtures of the API tests: the real app on a fresh temporary SQLite database.
+"""Fixtures of the API tests: the real app on a fresh temporary SQLite database, signed in.
+
+Sign-in is on, as in production: every client made here carries a real personal API token
+(``Authorization: Bearer``) of a real account, by default ``ann`` with the admin role, made through the
+store as ``shiftcal user add`` / ``shiftcal user token`` do.  :func:`signed_in` signs any started
+TestClient in; :func:`token_for` makes further accounts for tests of roles.
 
 A temporary *file* rather than ``sqlite://`` with ``StaticPool``: the app works from several threads at
 once (request threads, the database thread pool, the sweep dispatcher), and a StaticPool engine hands
@@ -20,6 +25,28 @@ from backend.main import create_app
 from backend.settings import Settings
 
 HILL = "hill-10deg"
+TEST_USER = "ann"
+
+
+def token_for(app, name: str, role: str = "admin", *, scope: str | None = None, days: float = 1.0) -> str:
+    """A new API token of account ``name`` (created with ``role`` if missing) on the app's database."""
+    from datetime import timedelta
+
+    from sqlmodel import Session
+
+    from calib_store import accounts
+
+    with Session(app.state.engine) as session:
+        user = accounts.find_user(session, name) or accounts.create_user(session, name, role)
+        secret, _ = accounts.issue_token(session, user, kind="api", scope=scope, lifetime=timedelta(days=days),
+                                         label="pytest")
+    return secret
+
+
+def signed_in(client: TestClient, name: str = TEST_USER, role: str = "admin") -> TestClient:
+    """Sign a started TestClient in as ``name`` (a bearer token on every request); returns the client."""
+    client.headers["Authorization"] = f"Bearer {token_for(client.app, name, role)}"
+    return client
 
 
 @contextmanager
@@ -30,7 +57,7 @@ def app_client(**settings) -> Iterator[TestClient]:
         opts = {"database_url": url, "warm_up": False, "sweep_workers": 0, "sim_processes": 0} | settings
         app = create_app(Settings(**opts))
         with TestClient(app) as client:
-            yield client
+            yield signed_in(client)
 
 
 @pytest.fixture(scope="module")

@@ -22,6 +22,8 @@ from calib_store.store import create_calibration, init_db, make_engine
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "store"))
 from store_fixtures import REFERENCE, SAMPLES, small_dataset  # noqa: E402
 
+from tests.api.conftest import signed_in  # noqa: E402
+
 
 def _app(max_upload_bytes: int = 5_000_000):
     from sqlmodel import Session
@@ -37,7 +39,8 @@ def _app(max_upload_bytes: int = 5_000_000):
     app = FastAPI()
     app.include_router(calibrations.router, prefix="/api")
     app.state.engine = engine
-    app.state.settings = Settings(max_upload_bytes=max_upload_bytes)
+    # paper-default here is this test's own seed, edited on purpose (the read-only policy is tested in test_auth_*)
+    app.state.settings = Settings(max_upload_bytes=max_upload_bytes, read_only_calibrations=[])
     return app, engine
 
 
@@ -45,7 +48,7 @@ def _app(max_upload_bytes: int = 5_000_000):
 def client():
     app, engine = _app()
     with TestClient(app) as c:
-        yield c
+        yield signed_in(c)
     engine.dispose()
 
 
@@ -247,6 +250,7 @@ def test_import_errors_leave_store_unchanged(client):
 def test_upload_limit_is_413_and_nothing_written():
     app, engine = _app(max_upload_bytes=2048)
     with TestClient(app) as c:
+        signed_in(c)
         before = _snapshot(c)
         r = c.post(
             "/api/calibrations/paper-default/import",

@@ -19,8 +19,30 @@ from backend.main import create_app
 from backend.settings import Settings
 
 _TMP = tempfile.TemporaryDirectory(prefix="shiftcal-schemathesis-")
+_URL = f"sqlite:///{Path(_TMP.name) / 'prop.sqlite3'}"
+
+
+def _admin_token() -> str:
+    """A personal API token of an admin account on the test database (sign-in is on)."""
+    from datetime import timedelta
+
+    from sqlmodel import Session
+
+    from calib_store import accounts
+    from calib_store.db import init_db, make_engine
+
+    engine = make_engine(_URL)
+    init_db(engine)
+    with Session(engine) as session:
+        user = accounts.create_user(session, "prop-admin", "admin")
+        secret, _ = accounts.issue_token(session, user, lifetime=timedelta(days=1))
+    engine.dispose()
+    return secret
+
+
+AUTH = {"Authorization": f"Bearer {_admin_token()}"}
 app = create_app(Settings(
-    database_url=f"sqlite:///{Path(_TMP.name) / 'prop.sqlite3'}", warm_up=False, sim_processes=0,
+    database_url=_URL, warm_up=False, sim_processes=0,
     sweep_workers=0, max_sim_steps=2000, max_sweep_runs=4, max_active_sweeps=1,
     max_upload_bytes=200_000,
 ))
@@ -40,4 +62,5 @@ def no_server_error_but_a_full_queue(ctx, response, case):
 @schema.parametrize()
 @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
 def test_no_server_error(case):
-    case.call_and_validate(checks=[no_server_error_but_a_full_queue], excluded_checks=[not_a_server_error])
+    case.call_and_validate(headers=AUTH, checks=[no_server_error_but_a_full_queue],
+                           excluded_checks=[not_a_server_error])

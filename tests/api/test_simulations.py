@@ -15,7 +15,7 @@ from asammdf import MDF
 from sqlmodel import Session
 
 from backend.sim import get_scenario, simulate
-from tests.api.conftest import HILL, app_client, detail_message, post_run
+from tests.api.conftest import HILL, app_client, detail_message, post_run, token_for
 
 
 def trace_of(client, run_id: int, columns: str | None = None) -> dict:
@@ -210,7 +210,8 @@ def test_queue_full_is_503_with_retry_after(tmp_path):
     async def scenario():
         async with app.router.lifespan_context(app):
             transport = httpx.ASGITransport(app=app)
-            async with httpx.AsyncClient(transport=transport, base_url="http://t") as c:
+            auth = {"Authorization": f"Bearer {token_for(app, 'ann')}"}
+            async with httpx.AsyncClient(transport=transport, base_url="http://testserver", headers=auth) as c:
                 body = {"scenario": HILL, "noise": False}
                 return await asyncio.gather(*(c.post("/api/simulations", json=body) for _ in range(8)))
 

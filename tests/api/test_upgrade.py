@@ -14,6 +14,7 @@ from backend.settings import Settings
 from backend.tcu.defaults import paper_default_dataset
 from calib_store import repository
 from calib_store.db import init_db, make_engine
+from tests.api.conftest import signed_in
 
 
 def _old_release_dataset():
@@ -41,6 +42,7 @@ def test_start_up_upgrades_an_old_database_as_a_new_version_and_runs_simulate():
         engine.dispose()
         app = create_app(Settings(database_url=url, warm_up=False, sweep_workers=0, sim_processes=0))
         with TestClient(app) as client:
+            signed_in(client)
             versions = client.get("/api/calibrations/truck-a/versions").json()
             assert sorted(v["number"] for v in versions) == [1, 2]
             v2 = next(v for v in versions if v["number"] == 2)
@@ -55,4 +57,5 @@ def test_start_up_upgrades_an_old_database_as_a_new_version_and_runs_simulate():
         # a second start finds nothing to do
         app = create_app(Settings(database_url=url, warm_up=False, sweep_workers=0, sim_processes=0))
         with TestClient(app) as client:
+            signed_in(client)
             assert len(client.get("/api/calibrations/truck-a/versions").json()) == 2

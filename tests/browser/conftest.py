@@ -1,6 +1,10 @@
 """Fixtures of the browser tests: a real uvicorn server on a temporary database, Debian's Chromium
 driven by Playwright, console-error recording, screenshots and performance figures.
 
+Sign-in is on, as in production: the server's first start creates ``admin`` with
+``SHIFTCAL_ADMIN_PASSWORD``; ``api`` carries a personal API token of ``admin`` made with
+``shiftcal user token``, and ``page`` is signed in through ``POST /api/auth/login`` (session cookie).
+
 Artifacts (screenshots, ``perf.json``) go to ``tests/browser/artifacts/`` (git-ignored).
 """
 
@@ -27,6 +31,8 @@ CHROMIUM_ARGS = [
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]
 VIEWPORT = {"width": 1366, "height": 768}
+ADMIN = "admin"
+ADMIN_PASSWORD = "browser-test-admin-pw"
 
 
 def _free_port() -> int:
@@ -72,7 +78,8 @@ def server(tmp_path_factory):
         pytest.skip(f"Chromium not found at {CHROMIUM}")
     tmp = tmp_path_factory.mktemp("server")
     port = _free_port()
-    env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 't.sqlite3'}", PYTHONUNBUFFERED="1")
+    env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 't.sqlite3'}", PYTHONUNBUFFERED="1",
+               SHIFTCAL_ADMIN_PASSWORD=ADMIN_PASSWORD)
     log = (tmp / "server.log").open("w")
     proc = subprocess.Popen(
         [sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1", "--port", str(port),
@@ -93,6 +100,7 @@ def server(tmp_path_factory):
             if time.monotonic() > deadline:
                 raise RuntimeError(f"server did not become healthy:\n{(tmp / 'server.log').read_text()[-3000:]}")
             time.sleep(0.25)
+        server_env[base] = env
         yield base
     finally:
         proc.terminate()
@@ -104,10 +112,29 @@ def server(tmp_path_factory):
         shutil.copy(tmp / "server.log", ARTIFACTS / "server.log") if ARTIFACTS.exists() else None
 
 
+server_env: dict[str, dict] = {}
+"""The environment each server was started with (its database), by base URL."""
+
+
+def cli(server: str, *args: str, stdin: str | None = None) -> str:
+    """Run ``shiftcal ARGS`` on the server's database; its standard output."""
+    out = subprocess.run([sys.executable, "-m", "backend.cli", *args], cwd=REPO, env=server_env[server],
+                         input=stdin, capture_output=True, text=True, timeout=60, check=True)
+    return out.stdout
+
+
 @pytest.fixture(scope="session")
 def api(server):
-    with httpx.Client(base_url=server, timeout=120) as client:
+    """An httpx client of the server signed in as ``admin`` with a personal API token."""
+    token = cli(server, "user", "token", ADMIN, "--label", "browser tests", "--days", "1").strip()
+    with httpx.Client(base_url=server, timeout=120, headers={"Authorization": f"Bearer {token}"}) as client:
         yield client
+
+
+def sign_in(ctx, server: str, name: str = ADMIN, password: str = ADMIN_PASSWORD) -> None:
+    """Sign a browser context in (the session cookie lands in the context's cookie jar)."""
+    r = ctx.request.post(f"{server}/api/auth/login", data={"name": name, "password": password})
+    assert r.ok, r.text()
 
 
 @pytest.fixture(scope="session")
@@ -144,6 +171,7 @@ def console():
 def page(browser, server, console):
     """A 1366×768 page on the server; fails the test on any console error it did not allow."""
     ctx = browser.new_context(viewport=VIEWPORT, base_url=server, accept_downloads=True)
+    sign_in(ctx, server)
     pg = ctx.new_page()
     pg.set_default_timeout(20_000)
     pg.on("console", lambda m: console.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)

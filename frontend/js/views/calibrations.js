@@ -1,7 +1,7 @@
 // Calibrations: list (head, reference, last author/date), version history, diff of two versions, release, exports.
 import { api } from '../api.js';
 import { href, navigate } from '../router.js';
-import { el, clear, field, fmtDate, fmtNum, toast, errorBox, spinner, getAuthor, modal } from '../util.js';
+import { el, clear, field, fmtDate, fmtNum, toast, errorBox, spinner, modal, userMay } from '../util.js';
 import { diffGrid } from '../components/table-editor.js';
 
 export const EXPORT_FORMATS = [
@@ -86,7 +86,7 @@ function newCalibrationPanel(cals) {
       try {
         const info = await api.createCalibration({
           name: name.value.trim(), description: desc.value, from_calibration: from.value,
-          author: getAuthor(), message: `created from ${from.value}`,
+          message: `created from ${from.value}`,
         });
         toast(`created ${info.name}`, 'ok');
         navigate('calibrations', [info.name]);
@@ -132,13 +132,13 @@ async function loadDetail(right, name, route) {
       el('td.num', el('b', `v${v.number}`)),
       el('td.num.muted', v.parent !== null && v.parent !== undefined ? `v${v.parent}` : '–'),
       el('td', v.message || el('span.muted', '(no message)'),
-        v.released ? [' ', el('span.badge.ok', 'released')] : null,
+        v.released ? [' ', el('span.badge.ok', { title: `released${v.released_by ? ` by ${v.released_by}` : ''} ${fmtDate(v.released_at)}` }, 'released')] : null,
         v.number === head ? [' ', el('span.badge.info', 'head')] : null),
       el('td', v.author),
       el('td.nowrap.small', fmtDate(v.created_at)),
       el('td.nowrap', el('a.btn.small', { href: href('edit', [name, v.number]), 'aria-label': `Edit version ${v.number}` }, 'Edit'), ' ',
         el('a.btn.small', { href: href('fuzzy', [name, v.number]), 'aria-label': `Fuzzy editor for version ${v.number}` }, 'Fuzzy'), ' ',
-        v.released ? null : rel),
+        v.released || !userMay('releaser') ? null : rel),
       el('td.nowrap', exportLinks(name, v.number))));
   }
   hist.append(el('div.scroll', { style: { maxHeight: '300px' } }, el('table.data', { 'data-testid': 'versions-table' },

@@ -321,7 +321,7 @@ class EditorView {
     const message = msg.value.trim() || `edit ${names.join(', ')}`;
     this.saveBtn.disabled = true;
     try {
-      const v = await api.createVersion(this.name, { base_version: this.baseVersion, author: getAuthor(), message, changes });
+      const v = await api.createVersion(this.name, { base_version: this.baseVersion, message, changes });
       toast(`saved ${this.name} v${v.number}`, 'ok');
       window.removeEventListener('beforeunload', this.onUnload);
       navigate('edit', [this.name, v.number], { param: this.current });

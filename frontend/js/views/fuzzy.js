@@ -294,7 +294,7 @@ class FuzzyView {
       [{ label: 'Cancel', value: 'cancel' }, { label: 'Save version', value: 'save', primary: true, testid: 'confirm-save' }]);
     if (choice !== 'save') return;
     try {
-      const v = await api.createVersion(this.name, { base_version: this.version, author: getAuthor(), message: msg.value.trim() || 'fuzzy system edit', changes: {}, fuzzy: this.fz });
+      const v = await api.createVersion(this.name, { base_version: this.version, message: msg.value.trim() || 'fuzzy system edit', changes: {}, fuzzy: this.fz });
       toast(`saved ${this.name} v${v.number}; ${OFFSET_MAP} recompiled`, 'ok');
       navigate('fuzzy', [this.name, v.number]);
     } catch (e) {
