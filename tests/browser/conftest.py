@@ -170,7 +170,9 @@ def console():
 @pytest.fixture
 def page(browser, server, console):
     """A 1366×768 page on the server; fails the test on any console error it did not allow."""
-    ctx = browser.new_context(viewport=VIEWPORT, base_url=server, accept_downloads=True)
+    # bypass_csp: Playwright's wait_for_function evaluates its predicate with eval() inside the page, which
+    # the app's Content-Security-Policy forbids; tests/browser/test_auth.py drives the app under its policy
+    ctx = browser.new_context(viewport=VIEWPORT, base_url=server, accept_downloads=True, bypass_csp=True)
     sign_in(ctx, server)
     pg = ctx.new_page()
     pg.set_default_timeout(20_000)
