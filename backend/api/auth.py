@@ -113,16 +113,17 @@ def auth_config(request: Request):
                         429: {"description": "too many failed attempts (see Retry-After)"}})
 def login(request: Request, body: LoginBody, session: SessionDep):
     """Check the password and start a browser session (cookie ``shiftcal_session``).  After
-    ``SHIFTCAL_LOGIN_ATTEMPTS`` failures within ``SHIFTCAL_LOGIN_WINDOW_S`` for the account or from the
-    client address, further attempts get 429 until the window has passed."""
+    ``SHIFTCAL_LOGIN_ATTEMPTS`` failures within ``SHIFTCAL_LOGIN_WINDOW_S`` for the account (or four times
+    as many from one client address), further attempts get 429 until the window has passed."""
     s = A._settings(request)
     if not s.auth_on:
         raise HTTPException(409, "sign-in is off (SHIFTCAL_AUTH=off): every request acts as the local user")
     throttle = A.throttle_of(request.app)
     client = _client(request)
-    keys = [f"login:user:{body.name.lower()}", f"login:client:{client}"]
-    for key in keys:
-        wait = throttle.blocked(key, s.login_attempts, s.login_window_s)
+    # per account, and (4 times as many, an office shares one address) per client address
+    keys = [(f"login:user:{body.name.lower()}", s.login_attempts), (f"login:client:{client}", 4 * s.login_attempts)]
+    for key, amount in keys:
+        wait = throttle.blocked(key, amount, s.login_window_s)
         if wait is not None:
             audit.append(session, actor=body.name, action="login", outcome="denied", client=client,
                          details={"reason": "throttled"})
@@ -130,12 +131,12 @@ def login(request: Request, body: LoginBody, session: SessionDep):
     user = accounts.find_user(session, body.name)
     ok = A.verify_password(accounts.password_hash_of(session, body.name), body.password)
     if not ok or user is None or user.disabled:
-        for key in keys:
-            throttle.hit(key, s.login_attempts, s.login_window_s)
+        for key, amount in keys:
+            throttle.hit(key, amount, s.login_window_s)
         audit.append(session, actor=body.name, action="login", outcome="failed", client=client,
                      details={"reason": "disabled" if ok and user and user.disabled else "wrong name or password"})
         raise A.unauthorized("wrong name or password" if not (ok and user) else f"account {body.name!r} is disabled")
-    throttle.reset(keys[0], s.login_attempts, s.login_window_s)
+    throttle.reset(keys[0][0], keys[0][1], s.login_window_s)
     secret, token = accounts.issue_token(session, user, kind="session", lifetime=A.session_lifetime(s),
                                          label=request.headers.get("user-agent", "")[:200])
     audit.append(session, actor=user.name, role=user.role, action="login", client=client,

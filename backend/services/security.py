@@ -68,7 +68,8 @@ class SecurityHeaders:
                 (b"cross-origin-opener-policy", b"same-origin"),
                 (b"permissions-policy", b"camera=(), microphone=(), geolocation=()"),
             ]
-            if scope.get("path", "").startswith("/api/auth"):
+            if scope.get("path", "").startswith("/api/auth") and not any(k.lower() == b"cache-control"
+                                                                         for k, _ in headers):
                 headers.append((b"cache-control", b"no-store"))
             return {**message, "headers": headers}
 

@@ -211,13 +211,14 @@ def test_edit_map_cell_and_save(page, api, map_cal, artifacts):
     assert api.get(f"/api/calibrations/{map_cal}").json()["reference_version"] == n + 1
 
 
-def test_implausible_value_is_marked(page, api, console, artifacts):
-    """A downshift line above the upshift line is rejected (422) and the offending cell is marked."""
+def test_implausible_value_is_marked(page, api, console, artifacts, map_cal):
+    """A downshift line above the upshift line is rejected (422) and the offending cell is marked (on the copy:
+    paper-default itself is read-only)."""
     console.allow(r"status of 422")
-    n = head(api)
-    params = dataset(api, CAL, n)["dataset"]["parameters"]
+    n = head(api, map_cal)
+    params = dataset(api, map_cal, n)["dataset"]["parameters"]
     up = params["SHFT_Up12_kmh"]["values"]
-    page.goto(f"/#/edit/{CAL}/{n}?param=SHFT_Dn21_kmh")
+    page.goto(f"/#/edit/{map_cal}/{n}?param=SHFT_Dn21_kmh")
     wait_ready(page, "edit")
     bad = up[2] + 5  # 2→1 downshift above the 1→2 upshift at the same pedal: no hysteresis
     cell(page, "v:2").click()
@@ -233,7 +234,7 @@ def test_implausible_value_is_marked(page, api, console, artifacts):
     tip = c.get_attribute("title")
     assert "SHFT_Up12_kmh" in tip, tip
     assert "SHFT_Dn21_kmh" in page.locator('[data-testid="problems"]').inner_text()
-    assert head(api) == n, "the rejected edit must not create a version"
+    assert head(api, map_cal) == n, "the rejected edit must not create a version"
     shot(page, artifacts, "05-editor-422")
     page.evaluate("window.onbeforeunload = null")
 
@@ -275,10 +276,10 @@ def test_stale_base_offers_rebase(page, api, console, map_cal):
     assert new[0][0] == theirs[0][0] and new[2][3] == mine
 
 
-def test_fuzzy_editor_preview_and_save(page, api, artifacts):
+def test_fuzzy_editor_preview_and_save(page, api, artifacts, map_cal):
     """Sets plotted, rules editable; the browser preview equals the server's compiled map before and after saving."""
-    n = head(api)
-    page.goto(f"/#/fuzzy/{CAL}/{n}")
+    n = head(api, map_cal)
+    page.goto(f"/#/fuzzy/{map_cal}/{n}")
     wait_ready(page, "fuzzy")
     info = page.locator('[data-testid="fuzzy-preview-info"]')
     page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined")
@@ -287,7 +288,7 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts):
         sel = f'[data-testid="mf-plot-{key}"]'
         page.wait_for_function(f"document.querySelector('{sel}')?.data !== undefined")
         n_sets = page.evaluate(f"document.querySelector('{sel}').data.length")
-        assert n_sets == len(dataset(api, CAL, n)["dataset"]["fuzzy"][key]["sets"])
+        assert n_sets == len(dataset(api, map_cal, n)["dataset"]["fuzzy"][key]["sets"])
     shot(page, artifacts, "06-fuzzy")
     # light truck on a steep hill: offset M → VB (rule row B, column S)
     before = page.evaluate("document.querySelector('[data-testid=\"fuzzy-preview\"]').data[0].z")
@@ -299,13 +300,13 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts):
     page.locator('[data-testid="fuzzy-save"]').click()
     page.fill("#fuzzy-save-message", "light truck, steep hill: very big offset")
     page.locator('[data-testid="confirm-save"]').click()
-    wait_hash(page, f"#/fuzzy/{CAL}/{n + 1}")
+    wait_hash(page, f"#/fuzzy/{map_cal}/{n + 1}")
     wait_ready(page, "fuzzy")
     page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined")
     assert float(page.locator('[data-testid="fuzzy-preview-info"]').get_attribute("data-maxdiff")) < 1e-3
-    stored = dataset(api, CAL, n + 1)["dataset"]
+    stored = dataset(api, map_cal, n + 1)["dataset"]
     assert stored["fuzzy"]["rules"][2][0] == "VB"
-    old_map = dataset(api, CAL, n)["dataset"]["parameters"]["FZY_OffsetMap"]["values"]
+    old_map = dataset(api, map_cal, n)["dataset"]["parameters"]["FZY_OffsetMap"]["values"]
     assert stored["parameters"]["FZY_OffsetMap"]["values"][-1][0] > old_map[-1][0] + 1
 
 
