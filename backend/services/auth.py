@@ -304,9 +304,9 @@ def authorize(request: Request) -> Principal | None:
         log.error("route %s (%s) has no role in ROUTE_ROLES: refused", getattr(route, "path", "?"), op)
         raise HTTPException(403, "this route declares no role and is refused")
     if need == PUBLIC:
-        try:
+        try:  # who it is matters only for the audit trail here: never fail a public route on it
             principal = authenticate(request, required=False)
-        except HTTPException:
+        except Exception:  # noqa: BLE001 - a bad credential, or a database that is down (health)
             principal = None
         request.state.principal = principal
         return principal
