@@ -4,9 +4,11 @@ running under its Content-Security-Policy (no bypass) without a single violation
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from tests.browser.conftest import CHROMIUM_ARGS, VIEWPORT, shot, sign_in, wait_hash, wait_ready  # noqa: F401
+from tests.browser.conftest import VIEWPORT, shot, sign_in, wait_hash, wait_ready
 
 pytestmark = pytest.mark.browser
 
@@ -57,7 +59,7 @@ def test_sign_in_edit_and_see_own_name_in_history(page, api, engineer, console, 
     page.goto(f"/#/edit/{CAL}/{n}?param={PARAM}")
     wait_ready(page, "edit")
     new_value = round(old[3] + 0.5, 2)
-    page.locator(f'[data-testid="table-grid"] td[data-cell="v:3"]').click()
+    page.locator('[data-testid="table-grid"] td[data-cell="v:3"]').click()
     page.keyboard.type(str(new_value))
     page.keyboard.press("Enter")
     page.locator('[data-testid="save-version"]').click()
@@ -118,7 +120,7 @@ def test_audit_log_view(page, api, engineer, artifacts):
     shot(page, artifacts, "auth-05-audit")
     with page.expect_download() as dl:
         page.locator('[data-testid="audit-csv"]').click()
-    text = open(dl.value.path(), encoding="utf-8").read()
+    text = Path(dl.value.path()).read_text(encoding="utf-8")
     assert text.startswith("id,at,actor,role,action,target,outcome,client,content_hash,details,prev_hash,entry_hash")
     assert len(text.splitlines()) - 1 == api.get("/api/audit/verify").json()["entries"]
 
