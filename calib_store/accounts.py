@@ -263,15 +263,20 @@ def issue_token(session: Session, user: User, *, kind: str = "api", scope: str |
 def lookup_token(session: Session, secret: str) -> tuple[Token, User] | None:
     """The token and its user for a presented secret, or None (unknown).  Expiry and revocation are the
     caller's to check (``Token.active``), so that it can say which applies."""
-    row = _exec(session, f"SELECT {_TCOLS} FROM auth_token WHERE token_hash = :h",
-                {"h": hash_token(secret)}).first()
+    tcols = ", ".join(f"t.{c}" for c in _TCOLS.split(", "))
+    ucols = ", ".join(f"u.{c} AS u_{c}" for c in _UCOLS.split(", "))
+    row = _exec(session, f"SELECT {tcols}, {ucols} FROM auth_token t JOIN auth_user u ON u.id = t.user_id "
+                         "WHERE t.token_hash = :h", {"h": hash_token(secret)}).first()
     if row is None:
         return None
-    user = user_by_id(session, row.user_id)
-    return (_token(row), user) if user else None
+    m = row._mapping
+    user = User(id=m["u_id"], name=m["u_name"], display_name=m["u_display_name"], role=m["u_role"],
+                has_password=m["u_password_hash"] is not None, oidc_subject=m["u_oidc_subject"],
+                disabled=bool(m["u_disabled"]), created_at=_dt(m["u_created_at"]), updated_at=_dt(m["u_updated_at"]))
+    return _token(row), user
 
 
-def touch_token(session: Session, token_id: int, *, min_interval: timedelta = timedelta(minutes=1)) -> None:
+def touch_token(session: Session, token: Token, *, min_interval: timedelta = timedelta(minutes=1)) -> None:
     """Record the token's use (at most once per ``min_interval`` to keep reads cheap).
 
     Best effort: when another writer holds the database the stamp is skipped (the next use records it);
@@ -280,11 +285,12 @@ def touch_token(session: Session, token_id: int, *, min_interval: timedelta = ti
     from sqlalchemy.exc import OperationalError
 
     now = _now()
-    before = _iso(now - min_interval)
-    row = _exec(session, "SELECT last_used_at FROM auth_token WHERE id = :i", {"i": token_id}).first()
-    session.commit()  # end the read transaction: a write is begun afresh, so it waits for the lock
-    if row is None or (row.last_used_at is not None and row.last_used_at >= before):
+    if token.last_used_at is not None and token.last_used_at >= now - min_interval:
         return
+    before = _iso(now - min_interval)
+    token_id = token.id
+    if session.in_transaction():
+        session.commit()  # end the read transaction: a write is begun afresh, so it waits for the lock
     try:
         _exec(session, "UPDATE auth_token SET last_used_at = :t WHERE id = :i AND "
                        "(last_used_at IS NULL OR last_used_at < :before)",

@@ -14,7 +14,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, HTTPException, Query, Request
 from fastapi import Path as PathParam
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import JSONResponse, RedirectResponse
+from fastapi.responses import JSONResponse, RedirectResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 from sqlmodel import Session
 
@@ -154,7 +154,7 @@ def logout(request: Request, principal: A.Actor, session: SessionDep):
     (revoke it with ``DELETE /api/auth/tokens/{id}``)."""
     if principal.via == "session" and principal.token_id is not None:
         accounts.revoke_token(session, principal.token_id)
-    response = JSONResponse(None, status_code=204)
+    response = Response(status_code=204)
     response.delete_cookie(A.SESSION_COOKIE, path="/", secure=A._settings(request).cookie_secure,
                            httponly=True, samesite="strict")
     return response

@@ -210,7 +210,7 @@ def authenticate(request: Request, *, required: bool = True) -> Principal | None
             raise unauthorized(f"this {what} expired at {token.expires_at.isoformat(timespec='seconds')}")
         if user.disabled:
             raise unauthorized(f"account {user.name!r} is disabled")
-        accounts.touch_token(session, token.id)
+        accounts.touch_token(session, token)
     return Principal(name=user.name, role=accounts.lower_role(token.scope, user.role), user_role=user.role,
                      via="session" if token.kind == "session" else "token", token_id=token.id,
                      csrf_token=token.csrf_token, display_name=user.display_name, expires_at=token.expires_at)
