@@ -85,6 +85,7 @@ export const api = {
   listAudit: (params = {}) => request('GET', `/api/audit${qs(params)}`),
   verifyAudit: () => request('GET', '/api/audit/verify'),
   auditCsvUrl: () => '/api/audit/export',
+  deleteCalibration: (name, reason) => request('DELETE', `/api/calibrations/${enc(name)}${qs({ reason })}`),
 
   // calibrations
   listCalibrations: () => request('GET', '/api/calibrations'),

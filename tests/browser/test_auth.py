@@ -150,3 +150,24 @@ def test_dashboard_runs_under_its_content_security_policy(browser, server, api, 
         ctx.close()
     assert not violations, violations
     assert not [e for e in errors if "status of 4" not in e], errors
+
+
+def test_admin_deletes_a_released_calibration_with_a_reason(page, api, console):
+    console.allow(r"status of 422")
+    name = "to-be-deleted"
+    assert api.post("/api/calibrations", json={"name": name}).status_code == 201
+    assert api.post(f"/api/calibrations/{name}/versions/1/release").status_code == 200
+    page.goto(f"/#/calibrations/{name}")
+    wait_ready(page, "calibrations")
+    page.locator('[data-testid="delete-calibration"]').click()
+    assert "v1 is released" in page.locator("dialog.modal").inner_text()
+    page.locator('[data-testid="confirm-delete"]').click()  # no reason: refused, nothing deleted
+    page.locator(".toast", has_text="reason").wait_for()
+    assert api.get(f"/api/calibrations/{name}").status_code == 200
+    page.locator('[data-testid="delete-calibration"]').click()
+    page.fill("#delete-reason", "wrong vehicle variant")
+    page.locator('[data-testid="confirm-delete"]').click()
+    page.locator(f'[data-testid="cal-row-{name}"]').wait_for(state="detached")
+    assert api.get(f"/api/calibrations/{name}").status_code == 404
+    entry = api.get("/api/audit", params={"action": "delete_calibration"}).json()[0]
+    assert entry["actor"] == "admin" and "wrong+vehicle+variant" in entry["details"]["query"]

@@ -100,6 +100,28 @@ function newCalibrationPanel(cals) {
   return el('section.panel', el('details', el('summary', 'New calibration (copy of an existing one)'), form));
 }
 
+/** Administrators: delete the calibration (one with a released version needs a reason, kept in the audit log). */
+function deleteButton(name, info) {
+  return el('button.btn.small.danger', {
+    type: 'button', 'data-testid': 'delete-calibration',
+    onclick: async () => {
+      const released = info.reference_version !== null && info.reference_version !== undefined;
+      const reason = el('input#delete-reason', { type: 'text', maxlength: 500 });
+      const ok = await modal(`Delete ${name}?`, [
+        el('p', `All ${info.version_count} version(s) of ${name} are deleted.`),
+        released ? el('p', el('b', `v${info.reference_version} is released.`), ' Say why it may go; the reason is kept in the audit log.') : null,
+        field(released ? 'Reason (required)' : 'Reason', reason)],
+      [{ label: 'Cancel', value: 'cancel' }, { label: 'Delete', value: 'ok', primary: true, testid: 'confirm-delete' }]);
+      if (ok !== 'ok') return;
+      try {
+        await api.deleteCalibration(name, reason.value.trim());
+        toast(`${name} deleted`, 'ok');
+        navigate('calibrations', [], null, { replace: true });
+      } catch (e) { toast(e.message, 'error', 6000); }
+    },
+  }, 'Delete…');
+}
+
 async function loadDetail(right, name, route) {
   const [info, versions] = await Promise.all([api.getCalibration(name), api.listVersions(name)]);
   clear(right);
@@ -111,7 +133,8 @@ async function loadDetail(right, name, route) {
     el('span.badge.info', `head v${head}`),
     info.reference_version !== null && info.reference_version !== undefined
       ? el('span.badge.ok', `reference v${info.reference_version}`) : el('span.badge', 'no reference'),
-    el('span.muted.small', `${info.parameter_count ?? '?'} parameters`)));
+    el('span.muted.small', `${info.parameter_count ?? '?'} parameters`),
+    userMay('admin') ? deleteButton(name, info) : null));
   const tbody = el('tbody');
   for (const v of versions) {
     const rel = el('button.btn.small', {
