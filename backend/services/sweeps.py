@@ -22,6 +22,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 
 from fastapi import HTTPException
+from sqlalchemy import update
 from sqlalchemy.engine import Engine
 from sqlmodel import Session, select
 
@@ -185,15 +186,10 @@ class SweepManager:
 
     # ------------------------------------------------------------ dispatcher
     def _update(self, job_id: int, **fields) -> None:
-        with Session(self.engine) as session:
-            job = session.get(SweepJob, job_id)
-            if job is None:
-                return
-            for k, v in fields.items():
-                setattr(job, k, v)
-            job.updated_at = _now()
-            session.add(job)
-            session.commit()
+        # one UPDATE in its own transaction: it waits for SQLite's write lock (busy timeout), where a read
+        # followed by a write would fail at once if another writer (the audit log, a run) committed between
+        with self.engine.begin() as conn:
+            conn.execute(update(SweepJob).where(SweepJob.id == job_id).values(**fields, updated_at=_now()))
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:

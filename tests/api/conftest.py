@@ -54,7 +54,9 @@ def app_client(**settings) -> Iterator[TestClient]:
     """A TestClient (lifespan run) of a new app on its own temporary database."""
     with tempfile.TemporaryDirectory(prefix="shiftcal-api-test-") as tmp:
         url = f"sqlite:///{Path(tmp) / 'test.sqlite3'}"
-        opts = {"database_url": url, "warm_up": False, "sweep_workers": 0, "sim_processes": 0} | settings
+        # the per-user rate limits are raised: tests post faster than a person (test_auth_session tests them)
+        opts = {"database_url": url, "warm_up": False, "sweep_workers": 0, "sim_processes": 0,
+                "simulations_per_minute": 100_000, "sweeps_per_minute": 100_000} | settings
         app = create_app(Settings(**opts))
         with TestClient(app) as client:
             yield signed_in(client)

@@ -79,7 +79,9 @@ def server(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("server")
     port = _free_port()
     env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 't.sqlite3'}", PYTHONUNBUFFERED="1",
-               SHIFTCAL_ADMIN_PASSWORD=ADMIN_PASSWORD)
+               SHIFTCAL_ADMIN_PASSWORD=ADMIN_PASSWORD,
+               # tests post runs and sweeps faster than a person would
+               SHIFTCAL_SIMULATIONS_PER_MINUTE="100000", SHIFTCAL_SWEEPS_PER_MINUTE="100000")
     log = (tmp / "server.log").open("w")
     proc = subprocess.Popen(
         [sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1", "--port", str(port),
@@ -87,7 +89,7 @@ def server(tmp_path_factory):
         cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT,
     )
     base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 180  # a loaded 2-core CI machine: the first start compiles and hashes
     try:
         while True:
             if proc.poll() is not None:
