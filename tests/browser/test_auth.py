@@ -68,6 +68,7 @@ def test_sign_in_edit_and_see_own_name_in_history(page, api, engineer, console, 
     page.fill("#save-message", "later 1→2 upshift at 60 % pedal")
     page.locator('[data-testid="confirm-save"]').click()
     wait_hash(page, f"#/edit/{CAL}/{n + 1}?param={PARAM}")
+    wait_ready(page, "edit")  # the editor re-renders on the new version before we leave it
 
     page.goto(f"/#/calibrations/{CAL}")
     wait_ready(page, "calibrations")
