@@ -1,4 +1,4 @@
-"""Accounts, API tokens and browser sessions in the store (tables of migration ``0003_auth.sql``).
+"""Accounts, API tokens and browser sessions in the store (migration 3 ``auth``, :mod:`calib_store.tables`).
 
 This module stores and looks up; it never sees a password or a token in clear beyond hashing the token:
 password hashes are made by the caller (``backend.services.auth`` with argon2-cffi), tokens are stored as
@@ -413,6 +413,5 @@ def ensure_owner_columns(engine) -> None:
     with engine.connect() as conn:
         conn = conn.execution_options(shiftcal_immediate=True)
         with conn.begin():
-            cols = {r[1] for r in conn.exec_driver_sql("PRAGMA table_info(simulation_run)")}
-            if "created_by" not in cols:
+            if "created_by" not in {c["name"] for c in inspect(conn).get_columns("simulation_run")}:
                 conn.exec_driver_sql("ALTER TABLE simulation_run ADD COLUMN created_by VARCHAR NOT NULL DEFAULT ''")

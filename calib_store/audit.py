@@ -1,4 +1,4 @@
-"""The audit log: append-only and hash-chained (table ``audit_log`` of migration ``0003_auth.sql``).
+"""The audit log: append-only and hash-chained (table ``audit_log`` of migration 3, :mod:`calib_store.tables`).
 
 Each entry records who (``actor``, ``role``), what (``action``, ``target``, ``outcome``, ``details``), when
 (``at``, UTC), from where (``client``) and the content hash of what was written.  Its ``entry_hash`` is
@@ -20,10 +20,13 @@ from dataclasses import asdict, dataclass
 from datetime import UTC, datetime
 from typing import Any
 
-from sqlalchemy import text
+from sqlalchemy import insert, select, text
 from sqlmodel import Session
 
+from calib_store.tables import AUDIT
+
 GENESIS = "0" * 64
+_PG_AUDIT_LOCK = 0x5C_A1_A0  # advisory lock key of the audit appenders (PostgreSQL)
 FIELDS = ("at", "actor", "role", "action", "target", "outcome", "client", "content_hash", "details")
 """The fields covered by an entry's hash, in this order."""
 
@@ -107,12 +110,13 @@ def append(session: Session, *, actor: str, action: str, outcome: str = "ok", ro
         session.commit()
     try:
         conn = session.connection(execution_options={"shiftcal_immediate": True})
-        last = conn.execute(text("SELECT entry_hash FROM audit_log ORDER BY id DESC LIMIT 1")).first()
+        if conn.dialect.name == "postgresql":  # one appender at a time (SQLite: BEGIN IMMEDIATE above)
+            conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_AUDIT_LOCK})
+        last = conn.execute(select(AUDIT.c.entry_hash).order_by(AUDIT.c.id.desc()).limit(1)).first()
         prev = last.entry_hash if last else GENESIS
         h = entry_hash(prev, fields)
-        res = conn.execute(text(f"INSERT INTO audit_log ({', '.join(FIELDS)}, prev_hash, entry_hash) VALUES "
-                                f"({', '.join(':' + k for k in FIELDS)}, :prev, :h)"), fields | {"prev": prev, "h": h})
-        new_id = res.lastrowid
+        res = conn.execute(insert(AUDIT).values(**fields, prev_hash=prev, entry_hash=h))
+        new_id = res.inserted_primary_key[0]
         session.commit()
     except Exception:
         session.rollback()

@@ -1,13 +1,23 @@
-"""SQLModel tables of the calibration store.
+"""SQLModel tables of the calibration store: the one definition of its schema.
 
-The schema itself is created and upgraded by the SQL migrations in ``calib_store/migrations`` (see
-:mod:`calib_store.db`); these classes map the same tables for queries.  ``tests/store`` checks that both
-agree column by column.
+The migrations (:mod:`calib_store.schema`) create these tables from this metadata (``CREATE TABLE`` for
+the connected dialect, SQLite or PostgreSQL) and add what the metadata cannot say (immutability
+triggers); queries (:mod:`calib_store.rows`, :mod:`calib_store.edits` ...) are written against the same
+``Table`` objects, so no column name is spelled out in SQL text anywhere else.
 """
 
 from __future__ import annotations
 
-from sqlalchemy import Column, ForeignKeyConstraint, LargeBinary, UniqueConstraint
+from sqlalchemy import (
+    CheckConstraint,
+    Column,
+    ForeignKeyConstraint,
+    Index,
+    LargeBinary,
+    PrimaryKeyConstraint,
+    UniqueConstraint,
+    text,
+)
 from sqlmodel import Field, SQLModel
 
 
@@ -32,7 +42,13 @@ class VersionRow(SQLModel, table=True):
     """One immutable version (its dataset is in :class:`VersionDataRow`)."""
 
     __tablename__ = "calib_version"
-    __table_args__ = (UniqueConstraint("calibration_id", "number"),)
+    __table_args__ = (
+        UniqueConstraint("calibration_id", "number"),
+        CheckConstraint("number >= 1", name="ck_calib_version_number"),
+        # released versions of a calibration (few rows), for the listing cache
+        Index("ix_calib_version_released", "calibration_id", "number",
+              sqlite_where=text("released_at IS NOT NULL"), postgresql_where=text("released_at IS NOT NULL")),
+    )
 
     id: int | None = Field(default=None, primary_key=True)
     calibration_id: int = Field(foreign_key="calib_calibration.id", ondelete="CASCADE")
@@ -65,6 +81,14 @@ class ChangeRow(SQLModel, table=True):
     """Index of the parameters a version changed against its parent (per-parameter history)."""
 
     __tablename__ = "calib_change"
+    __table_args__ = (
+        PrimaryKeyConstraint("calibration_id", "parameter", "number"),
+        ForeignKeyConstraint(
+            ["calibration_id", "number"], ["calib_version.calibration_id", "calib_version.number"], ondelete="CASCADE"
+        ),
+        CheckConstraint("change IN ('added', 'changed', 'removed')", name="ck_calib_change_change"),
+        Index("ix_calib_change_version", "calibration_id", "number"),
+    )
 
     calibration_id: int = Field(primary_key=True)
     number: int = Field(primary_key=True)
@@ -89,6 +113,7 @@ class BlobRefRow(SQLModel, table=True):
         ForeignKeyConstraint(
             ["calibration_id", "number"], ["calib_version.calibration_id", "calib_version.number"], ondelete="CASCADE"
         ),
+        Index("ix_calib_blob_ref_hash", "hash"),
     )
 
     calibration_id: int = Field(primary_key=True)
@@ -96,5 +121,107 @@ class BlobRefRow(SQLModel, table=True):
     hash: str = Field(primary_key=True, foreign_key="calib_blob.hash")
 
 
+# ------------------------------------------------------------------ accounts and the audit log (migration 3)
+# Secrets are never stored: passwords as argon2id hashes, tokens and sessions as the SHA-256 of the random
+# token.  Timestamps are ISO 8601 text, as in the calibration tables.
+
+_ROLES = "('viewer', 'engineer', 'releaser', 'admin')"
+
+
+class UserRow(SQLModel, table=True):
+    """An account."""
+
+    __tablename__ = "auth_user"
+    __table_args__ = (CheckConstraint(f"role IN {_ROLES}", name="ck_auth_user_role"),)
+
+    id: int | None = Field(default=None, primary_key=True)
+    name: str = Field(unique=True)
+    display_name: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    role: str
+    password_hash: str | None = None  # argon2id; NULL for accounts that sign in only through OpenID Connect
+    oidc_subject: str | None = Field(default=None, unique=True)  # "issuer|sub" of an OpenID Connect account
+    disabled: int = Field(default=0, sa_column_kwargs={"server_default": "0"})
+    created_at: str
+    updated_at: str
+
+
+class TokenRow(SQLModel, table=True):
+    """A personal API token or a browser session (``kind``)."""
+
+    __tablename__ = "auth_token"
+    __table_args__ = (
+        CheckConstraint("kind IN ('api', 'session')", name="ck_auth_token_kind"),
+        CheckConstraint(f"scope IN {_ROLES}", name="ck_auth_token_scope"),
+        Index("ix_auth_token_user", "user_id", "kind"),
+    )
+
+    id: int | None = Field(default=None, primary_key=True)
+    user_id: int = Field(foreign_key="auth_user.id", ondelete="CASCADE")
+    kind: str
+    token_hash: str = Field(unique=True)  # SHA-256 (hex) of the token
+    prefix: str  # first characters, to recognise a token in a list
+    label: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    scope: str
+    csrf_token: str | None = None  # sessions only: the value the X-CSRF-Token header must carry
+    created_at: str
+    expires_at: str
+    last_used_at: str | None = None
+    revoked_at: str | None = None
+
+
+class OidcStateRow(SQLModel, table=True):
+    """A pending OpenID Connect login (state, nonce, PKCE verifier)."""
+
+    __tablename__ = "auth_oidc_state"
+
+    state: str = Field(primary_key=True)
+    nonce: str
+    code_verifier: str
+    created_at: str
+
+
+class AuditRow(SQLModel, table=True):
+    """The append-only audit log; each entry's hash is SHA-256 over the previous entry's hash and this
+    entry's fields (see :mod:`calib_store.audit`)."""
+
+    __tablename__ = "audit_log"
+
+    id: int | None = Field(default=None, primary_key=True)
+    at: str
+    actor: str
+    role: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    action: str
+    target: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    outcome: str
+    client: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    content_hash: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    details: str = Field(default="{}", sa_column_kwargs={"server_default": "{}"})
+    prev_hash: str
+    entry_hash: str = Field(unique=True)
+
+
+class DeletionPermitRow(SQLModel, table=True):
+    """Held for the length of an administrator's deletion of a calibration with released versions (with a
+    reason, audited): the frozen-delete triggers let that one deletion through."""
+
+    __tablename__ = "auth_deletion_permit"
+
+    calibration_id: int = Field(primary_key=True, sa_column_kwargs={"autoincrement": False})
+    reason: str
+    actor: str
+
+
 STORE_TABLES = ("calib_calibration", "calib_version", "calib_version_data", "calib_change", "calib_blob",
-                "calib_blob_ref")
+                "calib_blob_ref", "auth_user", "auth_token", "auth_oidc_state", "audit_log", "auth_deletion_permit")
+
+CAL = CalibrationRow.__table__
+VERSION = VersionRow.__table__
+VERSION_DATA = VersionDataRow.__table__
+CHANGE = ChangeRow.__table__
+BLOB = BlobRow.__table__
+BLOB_REF = BlobRefRow.__table__
+USER = UserRow.__table__
+TOKEN = TokenRow.__table__
+OIDC_STATE = OidcStateRow.__table__
+AUDIT = AuditRow.__table__
+DELETION_PERMIT = DeletionPermitRow.__table__

@@ -235,7 +235,8 @@ async def oidc_login(request: Request):
             response_class=RedirectResponse, status_code=303,
             responses={303: {"description": "signed in: to the dashboard"},
                        400: {"description": "unknown or expired state, or the provider refused"},
-                       401: {"description": "the ID token did not verify"}})
+                       401: {"description": "the ID token did not verify"},
+                       404: {"description": "OpenID Connect sign-in is not configured"}})
 async def oidc_callback(
     request: Request,
     code: Annotated[str | None, Query(max_length=4096)] = None,

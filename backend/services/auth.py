@@ -25,10 +25,11 @@ from typing import Annotated
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
-from fastapi import Depends, HTTPException, Request
+from fastapi import Depends, Request
 from limits import RateLimitItemPerSecond, storage, strategies
 from sqlmodel import Session
 
+from backend.services.errors import Forbidden, TooManyRequests, Unauthenticated
 from calib_store import accounts
 from calib_store.accounts import ROLES, role_rank
 
@@ -56,10 +57,13 @@ ROUTE_ROLES: dict[str, str] = {
     "get_version": "viewer",
     "diff_versions": "viewer",
     "parameter_history": "viewer",
+    "parameter_values": "viewer",
+    "version_release": "viewer",
     "export_version": "viewer",
     # changing calibrations
     "create_calibration": "engineer",
     "create_version": "engineer",
+    "change_parameter_definition": "engineer",
     "import_calibration": "engineer",
     "release_version": "releaser",
     "delete_calibration": "admin",
@@ -70,8 +74,10 @@ ROUTE_ROLES: dict[str, str] = {
     "list_simulations": "viewer",
     "get_simulation": "viewer",
     "get_trace": "viewer",
+    "simulation_channels": "viewer",
     "compare_runs": "viewer",
     "create_sweep": "viewer",
+    "list_sweeps": "viewer",
     "get_sweep": "viewer",
     "sweep_events": "viewer",
     # accounts and the audit log
@@ -84,7 +90,8 @@ ROUTE_ROLES: dict[str, str] = {
 }
 """The least role of every API operation (``operationId``), or :data:`PUBLIC`."""
 
-WRITES_TO_CALIBRATION = {"create_version", "import_calibration", "release_version", "delete_calibration"}
+WRITES_TO_CALIBRATION = {"create_version", "change_parameter_definition", "import_calibration", "release_version",
+                         "delete_calibration"}
 """Operations that change the calibration named by the ``name`` path parameter."""
 
 RATE_LIMITED = {"create_simulation": "simulations_per_minute", "create_sweep": "sweeps_per_minute"}
@@ -165,8 +172,8 @@ def local_user_name(settings) -> str:
         return "local"
 
 
-def unauthorized(message: str) -> HTTPException:
-    return HTTPException(401, message, headers={"WWW-Authenticate": 'Bearer realm="shiftcal"'})
+def unauthorized(message: str) -> Unauthenticated:
+    return Unauthenticated(message)
 
 
 def _bearer(request: Request) -> str | None:
@@ -259,16 +266,16 @@ def throttle_of(app) -> Throttle:
     return t
 
 
-def too_many(message: str, retry_after_s: float) -> HTTPException:
-    return HTTPException(429, message, headers={"Retry-After": str(int(retry_after_s + 0.999))})
+def too_many(message: str, retry_after_s: float) -> TooManyRequests:
+    return TooManyRequests(message, int(retry_after_s + 0.999))
 
 
 def _check_policies(request: Request, op: str, principal: Principal) -> None:
     settings = _settings(request)
     name = request.path_params.get("name")
     if op in WRITES_TO_CALIBRATION and name in settings.read_only_calibrations:
-        raise HTTPException(403, f"calibration {name!r} is read-only: copy it (POST /api/calibrations with "
-                                 f"from_calibration={name!r}) and change the copy")
+        raise Forbidden(f"calibration {name!r} is read-only: copy it (POST /api/calibrations with "
+                        f"from_calibration={name!r}) and change the copy")
     if op == "release_version" and settings.four_eyes_release:
         from calib_store import repository
         from calib_store.errors import StoreError
@@ -279,7 +286,7 @@ def _check_policies(request: Request, op: str, principal: Principal) -> None:
         except (StoreError, ValueError, KeyError):
             return  # the route answers 404
         if not info.released and info.author == principal.name:
-            raise HTTPException(403, f"four-eyes release: version {info.number} of {name!r} was written by "
+            raise Forbidden(f"four-eyes release: version {info.number} of {name!r} was written by "
                                      f"{principal.name!r}; another releaser must release it")
     limit_setting = RATE_LIMITED.get(op)
     if limit_setting:
@@ -302,7 +309,7 @@ def authorize(request: Request) -> Principal | None:
     need = ROUTE_ROLES.get(op or "")
     if need is None:
         log.error("route %s (%s) has no role in ROUTE_ROLES: refused", getattr(route, "path", "?"), op)
-        raise HTTPException(403, "this route declares no role and is refused")
+        raise Forbidden("this route declares no role and is refused")
     if need == PUBLIC:
         try:  # who it is matters only for the audit trail here: never fail a public route on it
             principal = authenticate(request, required=False)
@@ -315,10 +322,10 @@ def authorize(request: Request) -> Principal | None:
     if principal.via == "session" and request.method not in SAFE_METHODS:
         sent = request.headers.get(CSRF_HEADER.lower())
         if not sent or not principal.csrf_token or not secrets.compare_digest(sent, principal.csrf_token):
-            raise HTTPException(403, f"CSRF check failed: a signed-in browser request that changes data must carry "
+            raise Forbidden(f"CSRF check failed: a signed-in browser request that changes data must carry "
                                      f"the {CSRF_HEADER} header of its session")
     if not principal.may(need):
-        raise HTTPException(403, f"{op} needs the role {need!r}; {principal.name!r} acts as {principal.role!r}")
+        raise Forbidden(f"{op} needs the role {need!r}; {principal.name!r} acts as {principal.role!r}")
     _check_policies(request, op, principal)
     return principal
 

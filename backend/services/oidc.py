@@ -14,12 +14,13 @@ import time
 import warnings
 
 import httpx
-from fastapi import HTTPException, Request
+from fastapi import Request
 from joserfc import jwt
 from joserfc.errors import JoseError
 from joserfc.jwk import KeySet
 from sqlmodel import Session
 
+from backend.services.errors import BadRequest, Conflicting, InvalidRequest, Unauthenticated, UpstreamFailed
 from calib_store import accounts
 
 with warnings.catch_warnings():
@@ -39,7 +40,7 @@ def _get_json(url: str) -> dict:
         r.raise_for_status()
         return r.json()
     except (httpx.HTTPError, ValueError) as exc:
-        raise HTTPException(502, f"the identity provider did not answer {url}: {type(exc).__name__}") from exc
+        raise UpstreamFailed(f"the identity provider did not answer {url}: {type(exc).__name__}") from exc
 
 
 def metadata(issuer: str) -> dict:
@@ -51,9 +52,9 @@ def metadata(issuer: str) -> dict:
     meta = _get_json(issuer.rstrip("/") + "/.well-known/openid-configuration")
     for key in ("authorization_endpoint", "token_endpoint", "jwks_uri"):
         if key not in meta:
-            raise HTTPException(502, f"the identity provider's metadata lacks {key}")
+            raise UpstreamFailed(f"the identity provider's metadata lacks {key}")
     if meta.get("issuer", "").rstrip("/") != issuer.rstrip("/"):
-        raise HTTPException(502, "the identity provider's metadata names another issuer")
+        raise UpstreamFailed("the identity provider's metadata names another issuer")
     with _LOCK:
         _META[issuer] = (time.monotonic(), meta)
     return meta
@@ -112,7 +113,7 @@ def verify_id_token(id_token: str, settings, meta: dict, nonce: str) -> dict:
         )
         claims.validate(tok.claims)
     except (JoseError, ValueError) as exc:
-        raise HTTPException(401, f"the ID token did not verify: {type(exc).__name__}: {exc}") from exc
+        raise Unauthenticated(f"the ID token did not verify: {type(exc).__name__}: {exc}") from exc
     return tok.claims
 
 
@@ -121,7 +122,7 @@ def complete(request: Request, settings, code: str, state: str) -> accounts.User
     with Session(request.app.state.engine) as session:
         pending = accounts.pop_oidc_state(session, state)
     if pending is None:
-        raise HTTPException(400, "unknown or expired sign-in state: start the sign-in again")
+        raise BadRequest("unknown or expired sign-in state: start the sign-in again")
     nonce, verifier = pending
     meta = metadata(settings.oidc_issuer)
     try:
@@ -129,9 +130,9 @@ def complete(request: Request, settings, code: str, state: str) -> accounts.User
             token = client.fetch_token(meta["token_endpoint"], code=code, code_verifier=verifier,
                                        grant_type="authorization_code")
     except Exception as exc:  # noqa: BLE001 - authlib raises OAuthError and httpx errors
-        raise HTTPException(400, f"the identity provider refused the code: {type(exc).__name__}") from exc
+        raise BadRequest(f"the identity provider refused the code: {type(exc).__name__}") from exc
     if "id_token" not in token:
-        raise HTTPException(400, "the identity provider sent no ID token")
+        raise BadRequest("the identity provider sent no ID token")
     claims = verify_id_token(token["id_token"], settings, meta, nonce)
     subject = f"{claims['iss']}|{claims['sub']}"
     with Session(request.app.state.engine) as session:
@@ -139,13 +140,13 @@ def complete(request: Request, settings, code: str, state: str) -> accounts.User
         if user is None:
             name = str(claims.get(settings.oidc_username_claim) or claims.get("email") or claims["sub"])[:64]
             if accounts.find_user(session, name) is not None:
-                raise HTTPException(409, f"an account named {name!r} exists already; an administrator must "
+                raise Conflicting(f"an account named {name!r} exists already; an administrator must "
                                          "rename it before it can sign in through the identity provider")
             try:
                 user = accounts.create_user(session, name, settings.oidc_default_role, oidc_subject=subject,
                                             display_name=str(claims.get("name") or "")[:200])
             except accounts.InvalidAccount as exc:
-                raise HTTPException(422, f"cannot make an account from the ID token: {exc}") from exc
+                raise InvalidRequest(f"cannot make an account from the ID token: {exc}") from exc
         if user.disabled:
-            raise HTTPException(401, f"account {user.name!r} is disabled")
+            raise Unauthenticated(f"account {user.name!r} is disabled")
     return user

@@ -258,24 +258,25 @@ UPLOAD_SUFFIXES = {".dcm": "dcm", ".cdfx": "cdfx", ".cdf": "cdfx", ".xml": "cdfx
 def check_upload(filename: str, content: bytes, limit_bytes: int) -> None:
     """Refuse an upload before any parser sees it: size, file type by name, and content that fits the type.
 
-    Raises ``HTTPException`` 413 (too large), 415 (unsupported type) or 422 (empty, binary, or content
+    Raises ``TooLarge`` (413), ``UnsupportedType`` (415) or ``InvalidRequest`` (422: empty, binary, or content
     that is not what the name says), each naming the file.
     """
-    from fastapi import HTTPException
+    from backend.services.errors import InvalidRequest, UnsupportedType
+    from calib_store.errors import TooLarge
 
     name = filename or "upload"
     if len(content) > limit_bytes:
-        raise HTTPException(413, f"file: {name} is larger than the upload limit of {limit_bytes} bytes")
+        raise TooLarge(f"file: {name} is larger than the upload limit of {limit_bytes} bytes")
     suffix = "." + name.rsplit(".", 1)[-1].lower() if "." in name else ""
     kind = UPLOAD_SUFFIXES.get(suffix)
     if kind is None:
-        raise HTTPException(415, f"file: {name}: only {', '.join(sorted(UPLOAD_SUFFIXES))} files can be imported")
+        raise UnsupportedType(f"file: {name}: only {', '.join(sorted(UPLOAD_SUFFIXES))} files can be imported")
     if not content.strip():
-        raise HTTPException(422, f"file: {name} is empty")
+        raise InvalidRequest(f"file: {name} is empty")
     if b"\x00" in content[:65536]:
-        raise HTTPException(422, f"file: {name} is binary, not a {kind.upper()} text file")
+        raise InvalidRequest(f"file: {name} is binary, not a {kind.upper()} text file")
     head = content[:4096].lstrip(b"\xef\xbb\xbf \t\r\n")
     if kind == "cdfx" and not head.startswith(b"<"):
-        raise HTTPException(422, f"file: {name} is not XML (a CDFX file starts with '<')")
+        raise InvalidRequest(f"file: {name} is not XML (a CDFX file starts with '<')")
     if kind == "json" and not head.startswith((b"{", b"[")):
-        raise HTTPException(422, f"file: {name} is not JSON (it must start with '{{')")
+        raise InvalidRequest(f"file: {name} is not JSON (it must start with '{{')")

@@ -21,15 +21,15 @@ from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Future, ProcessP
 from dataclasses import dataclass
 from datetime import UTC, datetime
 
-from fastapi import HTTPException
-from sqlalchemy import update
 from sqlalchemy.engine import Engine
 from sqlmodel import Session, select
 
 from backend.services import scenarios as scen
 from backend.services.calibrations import CalibrationResolver
+from backend.services.errors import InvalidRequest
 from backend.services.schemas import SweepRequest
-from calib_store.runs import SweepJob
+from backend.sim.hill_scaling import scaled_scenario
+from calib_store.runs import SweepJob, update_sweep_job
 
 log = logging.getLogger("shiftcal.sweeps")
 
@@ -45,43 +45,28 @@ class SweepQueueFull(Exception):
 
 
 # ---------------------------------------------------------------- worker-process side
-_WORKER_DATASETS: dict[str, object] = {}
 
 
 def _run_cells(scenario, dataset_json: str, dataset_hash: str, cells: list[tuple[str, float, float]],
                seed: int, noise: bool) -> list[dict]:
-    """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) in a worker process; their metrics."""
-    from backend.sim import simulate
+    """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) in a worker process with the one cell runner
+    (``backend.sim.sweep.run_cells``); the calibration is converted once per worker and version."""
+    from backend.services.calibrations import worker_tcu
+    from backend.sim.sweep import run_cells
     from backend.tcu.calibration import from_dataset
     from calib_store.model import Dataset
 
-    tcu = _WORKER_DATASETS.get(dataset_hash)
-    if tcu is None:
-        tcu = from_dataset(Dataset.model_validate_json(dataset_json))
-        _WORKER_DATASETS.clear()
-        _WORKER_DATASETS[dataset_hash] = tcu
-    out = []
-    for strategy, mass_kg, peak_deg in cells:
-        sc = scen.with_peak_grade(scenario, peak_deg)
-        res = simulate(sc, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=tcu)
-        metrics = dict(res.summary.get("metrics", {}))
-        out.append({"strategy": strategy, "mass_kg": mass_kg, "peak_grade_deg": peak_deg,
-                    "metrics": _jsonable(metrics)})
-    return out
+    tcu = worker_tcu(dataset_hash, lambda: from_dataset(Dataset.model_validate_json(dataset_json)))
+    return run_cells(scenario, cells, seed, noise, tcu)
 
 
-def _jsonable(obj):
-    import numpy as np
+def _finish_cells(results: list[dict]) -> list[dict]:
+    """The stored cells of a finished grid: time to climb filled in over the whole grid, curves dropped."""
+    from backend.sim.sweep import fill_time_to_climb
 
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and obj != obj:  # NaN
-        return None
-    return obj
+    fill_time_to_climb(results)
+    return [{"strategy": c["strategy"], "mass_kg": c["mass_kg"], "peak_grade_deg": c["peak_grade_deg"],
+             "metrics": c["metrics"]} for c in results]
 
 
 # ---------------------------------------------------------------- server side
@@ -107,7 +92,8 @@ def sweep_view(job: SweepJob) -> dict:
         "id": job.id, "status": job.status, "done": job.done, "total": job.total,
         "scenario": req["scenario"], "calibration": req["calibration"], "version": req.get("version"),
         "masses_kg": req["masses_kg"], "peak_grades_deg": req["peak_grades_deg"],
-        "strategies": req["strategies"], "error": job.error, "cells": None,
+        "strategies": req["strategies"], "seed": req.get("seed", 0), "noise": req.get("noise", True),
+        "error": job.error, "created_at": job.created_at, "updated_at": job.updated_at, "cells": None,
         "created_by": req.get("created_by") or "",
     }
     if job.status == "done" and job.result_json:
@@ -148,14 +134,14 @@ class SweepManager:
         """Validate references, store the job (requested by ``created_by``) as ``queued`` and enqueue it
         (raises ``SweepQueueFull``)."""
         if self.max_runs is not None and req.total > self.max_runs:
-            raise HTTPException(422, f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
+            raise InvalidRequest(f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
                                      f"server's limit of {self.max_runs} runs per sweep")
         base = scen.get_builtin(req.scenario)
         for deg in req.peak_grades_deg:
             try:
-                scen.with_peak_grade(base, deg)
+                scaled_scenario(base, deg)
             except ValueError as exc:
-                raise HTTPException(422, f"peak_grades_deg: {exc}") from exc
+                raise InvalidRequest(f"peak_grades_deg: {exc}") from exc
         with Session(self.engine) as session:
             cal = self.resolver.resolve(session, req.calibration, req.version)
         cal.tcu()  # 422 now if this version cannot drive the TCU
@@ -180,6 +166,12 @@ class SweepManager:
                 self._active -= 1
             raise
 
+    def recent(self, *, limit: int = 50, offset: int = 0) -> list[SweepJob]:
+        """The newest sweeps first (``limit`` of them from ``offset``)."""
+        with Session(self.engine) as session:
+            q = select(SweepJob).order_by(SweepJob.id.desc()).offset(offset).limit(limit)
+            return list(session.exec(q).all())
+
     def get(self, job_id: int) -> SweepJob | None:
         with Session(self.engine) as session:
             return session.get(SweepJob, job_id)
@@ -188,12 +180,14 @@ class SweepManager:
     def _update(self, job_id: int, **fields) -> None:
         # one UPDATE in its own transaction: it waits for SQLite's write lock (busy timeout), where a read
         # followed by a write would fail at once if another writer (the audit log, a run) committed between
-        with self.engine.begin() as conn:
-            conn.execute(update(SweepJob).where(SweepJob.id == job_id).values(**fields, updated_at=_now()))
+        update_sweep_job(self.engine, job_id, **fields, updated_at=_now())
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers,
+            from backend.services.workers import die_with_parent
+
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=die_with_parent,
+                                             initargs=(os.getpid(),),
                                              mp_context=multiprocessing.get_context("spawn"))
         return self._pool
 
@@ -249,7 +243,7 @@ class SweepManager:
             finally:
                 for f in pending:
                     f.cancel()
-        cells = [cell for i in range(len(chunks)) for cell in results[i]]
+        cells = _finish_cells([cell for i in range(len(chunks)) for cell in results[i]])
         self._update(p.job_id, status="done", done=total, result_json=json.dumps(cells, allow_nan=False))
 
     def _drain(self, futures, pending, chunks, results, p: _Pending) -> None:

@@ -7,7 +7,9 @@ from typing import Literal
 import numpy as np
 
 from backend.sim import kernel
+from backend.sim.battery import PAPER_BATTERY, BatteryParams
 from backend.sim.driver import DEFAULT_DRIVER, DriverParams
+from backend.sim.estimation_metrics import METRIC_WINDOWS
 from backend.sim.motor import PAPER_MOTOR, MotorParams
 from backend.sim.result import SimulationResult, compute_metrics, detect_shifts
 from backend.sim.scenarios import Scenario, get_scenario
@@ -43,6 +45,7 @@ def simulate(
     motor: MotorParams | None = None,
     sensors: SensorParams | None = None,
     driver: DriverParams | None = None,
+    battery: BatteryParams | None = None,
 ) -> SimulationResult:
     """Simulate ``scenario`` with the TCU in the loop.
 
@@ -67,6 +70,8 @@ def simulate(
     driver : DriverParams, optional
         The speed-following driver of scenarios with a ``target_speed`` (default
         ``DEFAULT_DRIVER``); ignored by pedal-profile scenarios.
+    battery : BatteryParams, optional
+        The traction battery (default ``PAPER_BATTERY``: 210 kWh, SOC 0.8 at the start).
 
     Returns
     -------
@@ -95,8 +100,9 @@ def simulate(
     drv = driver or DEFAULT_DRIVER
     follow = scn.target_speed is not None
     target = scn.target_speed.sample(t + drv.preview_s) if follow else np.zeros(1)
-    kernel.run(veh, motor or PAPER_MOTOR, sens, cal, strategy == "adaptive", dt,
-               scn.grade.sample(t), scn.pedal.sample(t), scn.brake.sample(t),
+    mot = motor or PAPER_MOTOR
+    kernel.run(veh, mot, battery or PAPER_BATTERY, sens, cal, strategy == "adaptive", dt,
+               scn.grade.sample(t), scn.mass_schedule_kg(t, mass), scn.pedal.sample(t), scn.brake.sample(t),
                noise_samples(seed, n), out, energy, follow, drv, target)
     trace = dict(zip(kernel.COLUMNS, out, strict=True))
     if follow:
@@ -112,8 +118,11 @@ def simulate(
         "seed": seed,
         "noise": noise,
         "shifts": [s.as_dict() for s in shifts],
-        "metrics": compute_metrics(trace, shifts, energy_j, dt),
+        "metrics": compute_metrics(trace, shifts, energy_j, dt, motor_max_speed_rpm=mot.max_speed_rpm),
+        "metric_windows": METRIC_WINDOWS,
     }
+    if scn.load_changes:
+        summary["load_changes"] = [{"t_s": t, "mass_kg": m} for t, m in scn.load_changes]
     if follow:
         err = trace["speed_kmh"] - trace["target_speed_kmh"]
         summary["metrics"]["speed_error_rms_kmh"] = round(float(np.sqrt(np.mean(err * err))), 4)

@@ -97,6 +97,8 @@ export const api = {
   releaseVersion: (name, n) => request('POST', `/api/calibrations/${enc(name)}/versions/${n}/release`),
   diff: (name, from, to) => request('GET', `/api/calibrations/${enc(name)}/diff${qs({ from, to })}`),
   parameterHistory: (name, p) => request('GET', `/api/calibrations/${enc(name)}/parameters/${enc(p)}/history`),
+  parameterValues: (name, p) => request('GET', `/api/calibrations/${enc(name)}/parameters/${enc(p)}/values`),
+  versionRelease: (name, n) => request('GET', `/api/calibrations/${enc(name)}/versions/${n}/release`),
   exportUrl: (name, n, format) => `/api/calibrations/${enc(name)}/versions/${n}/export?format=${enc(format)}`,
 
   // scenarios & simulations
@@ -106,10 +108,12 @@ export const api = {
   listSimulations: (params = {}) => request('GET', `/api/simulations${qs(params)}`),
   getSimulation: (id) => request('GET', `/api/simulations/${enc(id)}`),
   traceUrl: (id, format) => `/api/simulations/${enc(id)}/trace?format=${enc(format)}`,
-  compare: (ids) => request('GET', `/api/comparisons?runs=${ids.map(enc).join(',')}`),
+  compare: (ids, columns = null) => request('GET', `/api/comparisons?runs=${ids.map(enc).join(',')}${columns ? `&columns=${columns.map(enc).join(',')}` : ''}`),
+  channels: (id) => request('GET', `/api/simulations/${enc(id)}/channels`),
 
   // sweeps
   createSweep: (body) => request('POST', '/api/sweeps', body),
+  listSweeps: (params = {}) => request('GET', `/api/sweeps${qs(params)}`),
   getSweep: (id) => request('GET', `/api/sweeps/${enc(id)}`),
   sweepEventsUrl: (id) => `/api/sweeps/${enc(id)}/events`,
 };

@@ -163,8 +163,10 @@ def test_identity_is_the_signed_in_user_never_a_typed_name(world):
     rel = {"Authorization": f"Bearer {world['tokens']['releaser']}"}
     r = c.post("/api/calibrations", json={"name": "who", "author": "mallory"}, headers=eng)
     assert r.status_code == 201 and r.json()["last_author"] == "u-engineer"
-    r = c.post("/api/calibrations/who/versions", headers=eng, json={
-        "base_version": 1, "author": "mallory", "message": "m", "changes": {}})
+    up = c.get("/api/calibrations/who/versions/1", headers=eng).json()["dataset"]["parameters"]["SHFT_Up12_kmh"]
+    r = c.post("/api/calibrations/who/versions", headers=eng, json={  # an edit that changes nothing is a 422
+        "base_version": 1, "author": "mallory", "message": "m",
+        "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up["values"]]}}})
     assert r.status_code == 201 and r.json()["author"] == "u-engineer"
     dump = c.get("/api/calibrations/who/versions/1/export", params={"format": "json"}, headers=eng).content
     r = c.post("/api/calibrations/who/import", files={"file": ("who.json", dump)},

@@ -97,7 +97,8 @@ def test_state_changing_requests_from_another_origin_are_refused(client):
     # the server's own origin, and a configured one, may write; reading from anywhere is harmless
     own = client.post("/api/calibrations/hard/import", files={"file": ("x.json", dump)},
                       headers={"Origin": "http://testserver"})
-    assert own.status_code == 201, own.text
+    # past the Origin check: the store answers (the file equals the head, so it is the NoChange 422)
+    assert own.status_code == 422 and "changes nothing" in own.text, own.text
     other = client.post("/api/calibrations", json={"name": "from-portal"}, headers={"Origin": "https://cal.example.com"})
     assert other.status_code == 201
     assert client.get("/api/calibrations", headers=evil).status_code == 200

@@ -35,6 +35,8 @@ def _write_requests(c, dump: bytes) -> dict[str, list[dict]]:
                                                  "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up]}}}},
             {"url": f"{base}/versions", "json": {"base_version": 1, "changes": {"SHFT_Up12_kmh": None}}},
         ],
+        "change_parameter_definition": [{"method": "PUT", "url": f"{base}/parameters/SHFT_Up12_kmh/definition",
+                                         "json": {"base_version": 1, "message": "widen the limit", "max": 500.0}}],
         "import_calibration": [{"url": f"{base}/import", "files": {"file": ("again.json", dump)},
                                 "data": {"base_version": "1"}}],
         "release_version": [{"url": f"{base}/versions/1/release"}],
@@ -80,6 +82,7 @@ def test_released_version_unchanged_after_every_write_route():
         # the writes that could have touched it were refused or made new versions
         assert answers["create_calibration"] == [409]
         assert answers["create_version"] == [201, 409]  # v2 made from v1; the second is now stale
+        assert answers["change_parameter_definition"] == [409]  # stale: v2 is the head now
         assert answers["import_calibration"] == [409]
         assert answers["release_version"] == [200]  # idempotent: the first release stands
         assert answers["delete_calibration"] == [422, 403]

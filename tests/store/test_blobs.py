@@ -34,19 +34,20 @@ def _edit_scalar(session, base, value, name="paper"):
 
 def test_unchanged_large_map_is_stored_once_and_versions_stay_small(session, paper):
     for i in range(8):
-        _edit_scalar(session, i + 1, 6800.0 + i)
+        _edit_scalar(session, i + 1, 6801.0 + i)
     assert _count(session, "SELECT COUNT(*) FROM calib_blob") == 1
     assert _count(session, "SELECT COUNT(*) FROM calib_blob_ref") == 9
     # each version's own row is the small rest of the dataset; the map would be ~26 kB compressed
     largest = _count(session, "SELECT MAX(LENGTH(data)) FROM calib_version_data")
     full = len(zlib.compress(paper.model_dump_json().encode(), 1))
-    assert largest < full / 4, (largest, full)
+    map_alone = len(zlib.compress(paper.parameters[MAP].model_dump_json().encode(), 1))
+    assert largest < full - 0.8 * map_alone, (largest, full, map_alone)  # the map is not in the row
     # and every version reads back whole, with the map, under its content hash
     for n in (1, 5, 9):
         info, ds = get_version(session, "paper", n)
         assert ds.parameters[MAP] == paper.parameters[MAP]
         assert ds.content_hash() == info.content_hash
-    assert get_version(session, "paper", 9)[1].parameters["MEST_InitMass_kg"].values == 6807.0
+    assert get_version(session, "paper", 9)[1].parameters["MEST_InitMass_kg"].values == 6808.0
 
 
 def test_an_edited_map_is_a_new_blob_and_both_versions_keep_their_own(session, paper):
@@ -82,7 +83,7 @@ def test_a_referenced_blob_cannot_be_deleted_or_changed(session, paper):
         conn.execute(text("DELETE FROM calib_blob"))
     session.rollback()
     with pytest.raises(Exception, match="immutable"):
-        session.connection().execute(text("UPDATE calib_blob SET data = x'00'"))
+        session.connection().execute(text("UPDATE calib_blob SET data = :d"), {"d": b"\x00"})
     session.rollback()
     with pytest.raises(Frozen):
         repo.release_version(session, "paper", 1, author="alice")
