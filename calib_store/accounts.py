@@ -248,10 +248,10 @@ def issue_token(session: Session, user: User, *, kind: str = "api", scope: str |
     now = _now()
     try:
         res = _exec(session, "INSERT INTO auth_token (user_id, kind, token_hash, prefix, label, scope, csrf_token, "
-                             "created_at, expires_at) VALUES (:u, :k, :h, :p, :l, :s, :c, :t, :e)",
+                             "created_at, expires_at) VALUES (:u, :k, :h, :p, :l, :s, :c, :t, :e) RETURNING id",
                     {"u": user.id, "k": kind, "h": hash_token(secret), "p": secret[:10], "l": label, "s": scope,
                      "c": csrf, "t": _iso(now), "e": _iso(now + lifetime)})
-        token_id = res.lastrowid
+        token_id = res.scalar_one()  # RETURNING: SQLite and PostgreSQL
         session.commit()
     except Exception:
         session.rollback()

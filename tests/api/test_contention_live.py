@@ -102,11 +102,11 @@ def _copy(c: httpx.Client, name: str) -> None:
 
 def test_writes_to_other_calibrations_succeed_during_a_fuzzy_compile(live):
     with _client(live) as c:
-        for n in ("w1", "w2", "w3"):
+        for n in ("w1", "w2", "w3", "fz"):  # fz: the fuzzy edit's copy (paper-default is read-only)
             _copy(c, n)
         up12 = c.get("/api/calibrations/w1/versions/1").json()["dataset"]["parameters"]["SHFT_Up12_kmh"]["values"]
         fz = fuzzy_system(MAX_FUZZY_INPUT_SETS)
-        base = _head(c, "paper-default")
+        base = _head(c, "fz")
     done: dict[str, tuple[int, float, str]] = {}
 
     def call(label, method, url, body):
@@ -114,7 +114,7 @@ def test_writes_to_other_calibrations_succeed_during_a_fuzzy_compile(live):
             r = cl.request(method, url, json=body)
             done[label] = (r.status_code, time.monotonic(), r.text[:300])
 
-    fuzzy = threading.Thread(target=call, args=("fuzzy", "POST", "/api/calibrations/paper-default/versions",
+    fuzzy = threading.Thread(target=call, args=("fuzzy", "POST", "/api/calibrations/fz/versions",
                                                 {"base_version": base, "author": "t", "fuzzy": fz}))
     fuzzy.start()
     time.sleep(1.0)  # the compile is under way (it takes seconds)

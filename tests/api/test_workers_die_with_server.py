@@ -26,7 +26,11 @@ def test_workers_end_when_the_server_is_killed(tmp_path):
         while httpx.get(f"{base}/api/health", timeout=10).json().get("simulator") != "ready":
             assert time.monotonic() < deadline, "simulation worker never became ready"
             time.sleep(0.5)
-        r = httpx.post(f"{base}/api/sweeps", timeout=30, json={
+        from tests.api.test_contention_live import _token_on
+
+        db_url = "sqlite:///" + str(tmp_path / "probe.sqlite3")
+        auth = {"Authorization": f"Bearer {_token_on(db_url)}"}
+        r = httpx.post(f"{base}/api/sweeps", timeout=30, headers=auth, json={
             "masses_kg": [6800, 14400, 22000, 30000], "peak_grades_deg": [2, 4, 6, 8, 10, 12],
             "strategies": ["baseline", "adaptive"]})
         assert r.status_code == 202, r.text
