@@ -79,7 +79,8 @@ with TestClient(create_app(s)) as c:
                       "js": [js.status_code, js.headers["content-type"]],
                       "cals": [cals.status_code, [x["name"] for x in cals.json()]]}}))
 """
-    env = {k: v for k, v in os.environ.items() if not k.startswith("SHIFTCAL_")} | {"PYTHONPATH": str(site)}
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SHIFTCAL_")} | {"PYTHONPATH": str(site),
+                                                                                    "SHIFTCAL_AUTH": "off"}
     done = subprocess.run([sys.executable, "-c", script], cwd=elsewhere, env=env, capture_output=True, text=True,
                           timeout=600)
     assert done.returncode == 0, done.stderr[-3000:]
