@@ -24,7 +24,7 @@ from backend.app.errors import document_errors, install_error_handlers
 from backend.app.middleware import BodyLimit, Options
 from backend.app.static import frontend_dir, mount_frontend, mount_offline_docs, offline_docs_dir, plotly_js
 from backend.services.runner import package_version
-from backend.settings import Settings, get_settings
+from backend.settings import LOOPBACK_HOSTS, Settings, get_settings
 
 log = logging.getLogger("shiftcal")
 
@@ -43,6 +43,8 @@ TAGS = [
     {"name": "simulations", "description": "simulation runs and their traces"},
     {"name": "comparisons", "description": "several runs side by side"},
     {"name": "sweeps", "description": "grids of runs in worker processes"},
+    {"name": "auth", "description": "sign-in, the signed-in caller, personal API tokens"},
+    {"name": "users", "description": "accounts and roles, the audit log, deletion (administrators)"},
 ]
 
 
@@ -74,6 +76,7 @@ async def _log_when_ready(runner, t0: float) -> None:
 
 def _include_routers(app: FastAPI) -> None:
     from backend.api import (
+        auth,
         calibration_views,
         calibrations,
         channels,
@@ -82,12 +85,15 @@ def _include_routers(app: FastAPI) -> None:
         scenarios,
         simulations,
         sweeps,
+        users,
     )
 
     app.include_router(calibration_views.router, prefix="/api")
     app.include_router(channels.router, prefix="/api")
 
     app.include_router(health.router, prefix="/api")
+    app.include_router(auth.router, prefix="/api")
+    app.include_router(users.router, prefix="/api")
     app.include_router(calibrations.router, prefix="/api")
     app.include_router(scenarios.router, prefix="/api")
     app.include_router(simulations.router, prefix="/api")
@@ -142,6 +148,12 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
             if engine is None:
                 app.state.engine.dispose()
 
+    from fastapi import Depends
+    from starlette.middleware.trustedhost import TrustedHostMiddleware
+
+    from backend.services.auth import authorize
+    from backend.services.security import AuditTrail, OriginCheck, SecurityHeaders
+
     s0 = settings or get_settings()
     offline_docs = offline_docs_dir()
     app = FastAPI(
@@ -150,12 +162,18 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
         description=API_DESCRIPTION,
         openapi_tags=TAGS,
         lifespan=lifespan,
+        dependencies=[Depends(authorize)],
         **({"docs_url": None, "redoc_url": None} if offline_docs else {}),
     )
+    app.state.settings = s0
     if offline_docs:
         mount_offline_docs(app, offline_docs)
     app.add_middleware(BodyLimit, max_body_size=s0.max_upload_bytes)
     app.add_middleware(Options, api=app)
+    app.add_middleware(AuditTrail)
+    app.add_middleware(OriginCheck, allowed_origins=s0.allowed_origins)
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=s0.allowed_hosts or ["127.0.0.1"])
+    app.add_middleware(SecurityHeaders)
     install_error_handlers(app)
     _include_routers(app)
     mount_frontend(app, s0)
@@ -177,9 +195,26 @@ def serve(host: str = "127.0.0.1", port: int = 8000, *, workers: int | None = No
     import uvicorn
 
     s = get_settings()
+    if not s.auth_on and not _is_loopback(host):
+        raise SystemExit(f"shiftcal serve: with SHIFTCAL_AUTH=off the server listens only on 127.0.0.1 "
+                         f"(single-user local use), not on {host!r}; turn sign-in on to serve other machines")
+    if s.auth_on and not _is_loopback(host) and set(s.allowed_hosts) <= set(LOOPBACK_HOSTS):
+        log.warning("listening on %s, but SHIFTCAL_ALLOWED_HOSTS only allows loopback names: set it to the "
+                    "server's host name(s)", host)
     n = workers if workers is not None else s.workers
     uvicorn.run("backend.main:app", host=host, port=port, workers=n if n > 1 else None,
                 log_level=log_level or s.log_level, access_log=False)
+
+
+def _is_loopback(host: str) -> bool:
+    import ipaddress
+
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 app = create_app()

@@ -20,7 +20,8 @@ from calib_store.info import CalibrationInfo, VersionInfo
 R = TypeVar("R")
 MAX_VERSION = 2**31 - 1
 _VERSION_COLS = (T.VERSION.c.number, T.VERSION.c.parent, T.VERSION.c.author, T.VERSION.c.message,
-                 T.VERSION.c.created_at, T.VERSION.c.content_hash, T.VERSION.c.released_at)
+                 T.VERSION.c.created_at, T.VERSION.c.content_hash, T.VERSION.c.released_at,
+                 T.VERSION.c.released_by)
 
 
 def now() -> str:
@@ -68,7 +69,7 @@ def version_info(name: str, row) -> VersionInfo:
     return VersionInfo.model_construct(
         calibration=name, number=row.number, parent=row.parent, author=row.author, message=row.message,
         created_at=dt(row.created_at), content_hash=row.content_hash, released=row.released_at is not None,
-        released_at=dt(row.released_at),
+        released_at=dt(row.released_at), released_by=row.released_by,
     )
 
 

@@ -33,7 +33,7 @@ from datetime import UTC, datetime
 
 import lz4.block
 import numpy as np
-from sqlalchemy import Column, LargeBinary
+from sqlalchemy import Column, LargeBinary, update
 from sqlmodel import Field, SQLModel
 
 __all__ = [
@@ -75,6 +75,7 @@ class SimulationRun(SQLModel, table=True):
     summary_json: str
     trace_bytes: int = Field(default=0, description="size of the stored trace blob in bytes")
     sim_version: str = Field(default="", description="shiftcal version that computed the run")
+    created_by: str = Field(default="", description="the signed-in user who requested the run")
 
 
 class SimulationTrace(SQLModel, table=True):
@@ -305,3 +306,11 @@ def decode_trace(blob: bytes, columns: list[str] | None = None) -> dict[str, np.
             raise ValueError(f"trace column {name!r}: unknown filter {filt!r}")
         out[name] = bits.view(dtype).astype(dtype.newbyteorder("="))
     return out
+
+
+def update_sweep_job(engine, job_id: int, **fields) -> None:
+    """Set ``fields`` of sweep job ``job_id`` in one UPDATE in its own transaction: it waits for SQLite's
+    write lock (busy timeout), where a read followed by a write would fail at once if another writer (the
+    audit log, a run) committed between."""
+    with engine.begin() as conn:
+        conn.execute(update(SweepJob).where(SweepJob.id == job_id).values(**fields))

@@ -11,6 +11,9 @@ table adds a step here (``ALTER TABLE`` written against the same ``Table`` objec
 =====  ==============  =============================================================================
  1     initial         calibrations, immutable versions and their data, the per-version change index
  2     shared_blobs    large parameters stored once by content, and which versions reference them
+ 3     auth            accounts, API tokens and sessions, OpenID Connect login states, the append-only
+                       hash-chained audit log, and the deletion permit that lets an administrator's
+                       audited deletion remove released versions (the frozen-delete triggers check it)
 =====  ==============  =============================================================================
 """
 
@@ -27,6 +30,8 @@ Migration = tuple[int, str, "str | Callable[[Connection], None]"]
 _IMMUTABLE = "calibration versions are immutable"
 _FROZEN = "a released calibration version is frozen"
 _BLOB_IMMUTABLE = "stored parameter blobs are immutable"
+_APPEND_ONLY = "the audit log is append-only"
+_NO_PERMIT = "NOT EXISTS (SELECT 1 FROM auth_deletion_permit p WHERE p.calibration_id = OLD.calibration_id)"
 
 _SQLITE_TRIGGERS = {
     1: [
@@ -53,6 +58,22 @@ BEGIN SELECT RAISE(ABORT, '{_FROZEN}'); END""",
 BEGIN SELECT RAISE(ABORT, '{_BLOB_IMMUTABLE}'); END""",
         f"""CREATE TRIGGER calib_blob_ref_immutable BEFORE UPDATE ON calib_blob_ref
 BEGIN SELECT RAISE(ABORT, '{_IMMUTABLE}'); END""",
+    ],
+    3: [
+        f"""CREATE TRIGGER audit_log_no_update BEFORE UPDATE ON audit_log
+BEGIN SELECT RAISE(ABORT, '{_APPEND_ONLY}'); END""",
+        f"""CREATE TRIGGER audit_log_no_delete BEFORE DELETE ON audit_log
+BEGIN SELECT RAISE(ABORT, '{_APPEND_ONLY}'); END""",
+        "DROP TRIGGER calib_version_frozen_delete",
+        f"""CREATE TRIGGER calib_version_frozen_delete BEFORE DELETE ON calib_version
+WHEN OLD.released_at IS NOT NULL AND {_NO_PERMIT}
+BEGIN SELECT RAISE(ABORT, '{_FROZEN}'); END""",
+        "DROP TRIGGER calib_version_data_frozen_delete",
+        f"""CREATE TRIGGER calib_version_data_frozen_delete BEFORE DELETE ON calib_version_data
+WHEN (SELECT released_at FROM calib_version v
+      WHERE v.calibration_id = OLD.calibration_id AND v.number = OLD.number) IS NOT NULL
+     AND {_NO_PERMIT}
+BEGIN SELECT RAISE(ABORT, '{_FROZEN}'); END""",
     ],
 }
 
@@ -91,11 +112,28 @@ _PG_TRIGGERS = {
         "CREATE TRIGGER calib_blob_ref_immutable BEFORE UPDATE ON calib_blob_ref "
         "FOR EACH ROW EXECUTE FUNCTION calib_raise_immutable()",
     ],
+    3: [
+        _pg_raise("audit_raise_append_only", _APPEND_ONLY),
+        "CREATE TRIGGER audit_log_no_update BEFORE UPDATE ON audit_log "
+        "FOR EACH ROW EXECUTE FUNCTION audit_raise_append_only()",
+        "CREATE TRIGGER audit_log_no_delete BEFORE DELETE ON audit_log "
+        "FOR EACH ROW EXECUTE FUNCTION audit_raise_append_only()",
+        # the frozen-delete checks let an administrator's audited deletion (permit row) through
+        "DROP TRIGGER calib_version_frozen_delete ON calib_version",
+        _pg_raise("calib_version_check_frozen", _FROZEN, f"OLD.released_at IS NOT NULL AND {_NO_PERMIT}"),
+        "CREATE TRIGGER calib_version_frozen_delete BEFORE DELETE ON calib_version "
+        "FOR EACH ROW EXECUTE FUNCTION calib_version_check_frozen()",
+        "CREATE OR REPLACE FUNCTION calib_version_data_check_frozen() RETURNS trigger LANGUAGE plpgsql AS $$ "
+        "BEGIN IF (SELECT released_at FROM calib_version v WHERE v.calibration_id = OLD.calibration_id "
+        f"AND v.number = OLD.number) IS NOT NULL AND {_NO_PERMIT} THEN RAISE EXCEPTION '{_FROZEN}'; END IF; "
+        "RETURN OLD; END $$",
+    ],
 }
 
 _TABLES = {
     1: (T.CAL, T.VERSION, T.VERSION_DATA, T.CHANGE),
     2: (T.BLOB, T.BLOB_REF),
+    3: (T.USER, T.TOKEN, T.OIDC_STATE, T.AUDIT, T.DELETION_PERMIT),
 }
 
 
@@ -121,4 +159,5 @@ def _step(number: int) -> Callable[[Connection], None]:
 MIGRATIONS: list[Migration] = [
     (1, "initial", _step(1)),
     (2, "shared_blobs", _step(2)),
+    (3, "auth", _step(3)),
 ]

@@ -121,8 +121,98 @@ class BlobRefRow(SQLModel, table=True):
     hash: str = Field(primary_key=True, foreign_key="calib_blob.hash")
 
 
+# ------------------------------------------------------------------ accounts and the audit log (migration 3)
+# Secrets are never stored: passwords as argon2id hashes, tokens and sessions as the SHA-256 of the random
+# token.  Timestamps are ISO 8601 text, as in the calibration tables.
+
+_ROLES = "('viewer', 'engineer', 'releaser', 'admin')"
+
+
+class UserRow(SQLModel, table=True):
+    """An account."""
+
+    __tablename__ = "auth_user"
+    __table_args__ = (CheckConstraint(f"role IN {_ROLES}", name="ck_auth_user_role"),)
+
+    id: int | None = Field(default=None, primary_key=True)
+    name: str = Field(unique=True)
+    display_name: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    role: str
+    password_hash: str | None = None  # argon2id; NULL for accounts that sign in only through OpenID Connect
+    oidc_subject: str | None = Field(default=None, unique=True)  # "issuer|sub" of an OpenID Connect account
+    disabled: int = Field(default=0, sa_column_kwargs={"server_default": "0"})
+    created_at: str
+    updated_at: str
+
+
+class TokenRow(SQLModel, table=True):
+    """A personal API token or a browser session (``kind``)."""
+
+    __tablename__ = "auth_token"
+    __table_args__ = (
+        CheckConstraint("kind IN ('api', 'session')", name="ck_auth_token_kind"),
+        CheckConstraint(f"scope IN {_ROLES}", name="ck_auth_token_scope"),
+        Index("ix_auth_token_user", "user_id", "kind"),
+    )
+
+    id: int | None = Field(default=None, primary_key=True)
+    user_id: int = Field(foreign_key="auth_user.id", ondelete="CASCADE")
+    kind: str
+    token_hash: str = Field(unique=True)  # SHA-256 (hex) of the token
+    prefix: str  # first characters, to recognise a token in a list
+    label: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    scope: str
+    csrf_token: str | None = None  # sessions only: the value the X-CSRF-Token header must carry
+    created_at: str
+    expires_at: str
+    last_used_at: str | None = None
+    revoked_at: str | None = None
+
+
+class OidcStateRow(SQLModel, table=True):
+    """A pending OpenID Connect login (state, nonce, PKCE verifier)."""
+
+    __tablename__ = "auth_oidc_state"
+
+    state: str = Field(primary_key=True)
+    nonce: str
+    code_verifier: str
+    created_at: str
+
+
+class AuditRow(SQLModel, table=True):
+    """The append-only audit log; each entry's hash is SHA-256 over the previous entry's hash and this
+    entry's fields (see :mod:`calib_store.audit`)."""
+
+    __tablename__ = "audit_log"
+
+    id: int | None = Field(default=None, primary_key=True)
+    at: str
+    actor: str
+    role: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    action: str
+    target: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    outcome: str
+    client: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    content_hash: str = Field(default="", sa_column_kwargs={"server_default": ""})
+    details: str = Field(default="{}", sa_column_kwargs={"server_default": "{}"})
+    prev_hash: str
+    entry_hash: str = Field(unique=True)
+
+
+class DeletionPermitRow(SQLModel, table=True):
+    """Held for the length of an administrator's deletion of a calibration with released versions (with a
+    reason, audited): the frozen-delete triggers let that one deletion through."""
+
+    __tablename__ = "auth_deletion_permit"
+
+    calibration_id: int = Field(primary_key=True, sa_column_kwargs={"autoincrement": False})
+    reason: str
+    actor: str
+
+
 STORE_TABLES = ("calib_calibration", "calib_version", "calib_version_data", "calib_change", "calib_blob",
-                "calib_blob_ref")
+                "calib_blob_ref", "auth_user", "auth_token", "auth_oidc_state", "audit_log", "auth_deletion_permit")
 
 CAL = CalibrationRow.__table__
 VERSION = VersionRow.__table__
@@ -130,3 +220,8 @@ VERSION_DATA = VersionDataRow.__table__
 CHANGE = ChangeRow.__table__
 BLOB = BlobRow.__table__
 BLOB_REF = BlobRefRow.__table__
+USER = UserRow.__table__
+TOKEN = TokenRow.__table__
+OIDC_STATE = OidcStateRow.__table__
+AUDIT = AuditRow.__table__
+DELETION_PERMIT = DeletionPermitRow.__table__

@@ -28,6 +28,8 @@ from calib_store.validation import (
 _SINGLE_LINE = r"^[^\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029]*$"
 _MULTI_LINE = r"^[^\x00-\x08\x0b-\x1f\x7f-\x9f\u2028\u2029]*$"
 Author = Annotated[str, Field(min_length=1, max_length=TEXT_LIMITS["author"], pattern=_SINGLE_LINE)]
+_AUTHOR_IGNORED = "ignored: the signed-in user is recorded as the author"
+IgnoredAuthor = Annotated[Author | None, Field(deprecated=True, description=_AUTHOR_IGNORED)]
 Message = Annotated[str, Field(max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE,
                                description="why (line feeds allowed, no other control characters)")]
 #: parameter identifiers, array elements ``name[3]`` included (as :data:`calib_store.validation.NAME_RE`)
@@ -117,7 +119,6 @@ class CreateCalibration(BaseModel):
                     "name": "heavy-truck",
                     "description": "22 t tractor, mountain routes",
                     "from_calibration": "paper-default",
-                    "author": "j.doe",
                     "message": "start from the paper's calibration",
                 }
             ]
@@ -128,7 +129,7 @@ class CreateCalibration(BaseModel):
     description: Annotated[str, Field(max_length=TEXT_LIMITS["description"], pattern=_MULTI_LINE)] = ""
     from_calibration: str = Field("paper-default", max_length=128)
     from_version: int | None = Field(None, ge=1, le=2**31 - 1, description="source version (default: its head)")
-    author: Author
+    author: IgnoredAuthor = None
     message: Message = ""
 
 
@@ -150,7 +151,6 @@ class CreateVersion(BaseModel):
             "examples": [
                 {
                     "base_version": 1,
-                    "author": "j.doe",
                     "message": "later 1→2 upshift at full pedal",
                     "changes": {"SHFT_Up12_kmh": {"values": [10.0, 12.0, 15.0, 18.0, 21.0, 24.0]}},
                 }
@@ -159,7 +159,7 @@ class CreateVersion(BaseModel):
     )
 
     base_version: int = Field(ge=1, le=2**31 - 1, description="the version the edit started from; must be the head")
-    author: Author
+    author: IgnoredAuthor = None
     message: Message = ""
     changes: dict[ParamName, ParameterChange | None] = Field(default_factory=dict, max_length=20_000,
                                                              json_schema_extra=_strict_names)
@@ -177,11 +177,11 @@ class DefinitionChange(BaseModel):
     """
 
     model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
-        {"base_version": 1, "author": "j.doe", "message": "actuator spec sheet rev. C",
+        {"base_version": 1, "message": "actuator spec sheet rev. C",
          "min": 100.0, "max": 5000.0}]})
 
     base_version: int = Field(ge=1, le=2**31 - 1, description="the version the change started from; the head")
-    author: Author
+    author: IgnoredAuthor = None
     message: Annotated[str, Field(min_length=1, max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE)]
     kind: ParameterKind | None = None
     unit: Annotated[str, Field(max_length=TEXT_LIMITS["unit"], pattern=_SINGLE_LINE)] | None = None

@@ -19,6 +19,7 @@ from fastapi.responses import Response
 from backend.api.calibration_schemas import (  # noqa: F401  (re-exported for clients of this module)
     _409_STALE,
     _422_PROBLEMS,
+    _AUTHOR_IGNORED,
     _MULTI_LINE,
     _SINGLE_LINE,
     MAX_VERSION,
@@ -38,7 +39,9 @@ from backend.api.calibration_schemas import (  # noqa: F401  (re-exported for cl
     _err,
 )
 from backend.api.deps import SessionDep
+from backend.services.auth import Actor
 from backend.services.calibrations import edit_options
+from backend.services.security import check_upload
 from calib_store import store
 from calib_store.diff import Diff
 from calib_store.errors import TooLarge
@@ -85,13 +88,13 @@ def list_calibrations(session: SessionDep):
     summary="Create a calibration as a copy of another",
     responses={**_404, 409: _err("the name exists", "calibration 'heavy-truck' already exists"), **_422_PROBLEMS},
 )
-def create_calibration(body: CreateCalibration, request: Request, session: SessionDep):
+def create_calibration(body: CreateCalibration, request: Request, session: SessionDep, actor: Actor):
     """A new calibration whose version 1 copies ``from_calibration`` (default ``paper-default``) at
     ``from_version`` (default its head)."""
     return store.create_calibration(
         session,
         body.name,
-        author=body.author,
+        author=actor.name,
         message=body.message,
         description=body.description,
         from_calibration=body.from_calibration,
@@ -147,7 +150,7 @@ def get_version(name: Name, n: Number, session: SessionDep):
     summary="Make a new version from the head plus changes",
     responses={**_404, **_409_STALE, **_422_PROBLEMS},
 )
-def create_version(name: Name, body: CreateVersion, request: Request, session: SessionDep):
+def create_version(name: Name, body: CreateVersion, request: Request, session: SessionDep, actor: Actor):
     """Version head+1 = ``base_version`` + ``changes`` (+ ``fuzzy``).  Refused with 409 and the diff when
     ``base_version`` is not the head (also when it moved while the server was compiling the fuzzy system),
     with 422 and every problem otherwise; nothing is written in either case."""
@@ -155,7 +158,7 @@ def create_version(name: Name, body: CreateVersion, request: Request, session: S
         session,
         name,
         base_version=body.base_version,
-        author=body.author,
+        author=actor.name,
         message=body.message,
         changes=body.change_fields(),
         fuzzy=body.fuzzy.plain() if body.fuzzy is not None else None,
@@ -177,13 +180,14 @@ def change_parameter_definition(
     body: DefinitionChange,
     request: Request,
     session: SessionDep,
+    actor: Actor,
 ):
     """The plausibility schema of one parameter — ``kind``, ``unit``, ``unit_x``, ``unit_y``, ``min``,
     ``max`` — is changed only here, never inside a value edit; the values are checked against the new
     definition and ``message`` records why.  A new version head+1, as for an edit."""
     opts = _options(request)
     return store.change_definition(
-        session, name, param, base_version=body.base_version, author=body.author, message=body.message,
+        session, name, param, base_version=body.base_version, author=actor.name, message=body.message,
         fields=body.fields(), derive=opts["derive"], limits=opts["limits"],
     )
 
@@ -195,13 +199,11 @@ def change_parameter_definition(
     summary="Release (freeze) a version as the reference",
     responses=_404,
 )
-def release_version(
-    name: Name, n: Number, session: SessionDep,
-    author: Annotated[str | None, Query(min_length=1, max_length=200, pattern=_SINGLE_LINE)] = None
-):
+def release_version(name: Name, n: Number, session: SessionDep, actor: Actor):
     """Freeze version ``n``: it can no longer be changed or deleted and becomes the reference version
-    (INCA's reference page).  Releasing twice is fine."""
-    return store.release_version(session, name, n, author=author)
+    (INCA's reference page); the signed-in releaser is recorded.  Releasing twice is fine (the first
+    release stands)."""
+    return store.release_version(session, name, n, author=actor.name)
 
 
 @router.get(
@@ -293,6 +295,7 @@ def export_version(
         **_404,
         **_409_STALE,
         413: _err("file larger than the upload limit", "upload of 6000000 bytes exceeds the limit of 5000000 bytes"),
+        415: _err("not a .dcm, .cdfx or .json file", "file: x.exe: only .cdfx, .dcm, .json files can be imported"),
         422: _err(
             "unparsable or implausible file",
             {
@@ -307,7 +310,9 @@ def import_calibration(
     request: Request,
     session: SessionDep,
     file: Annotated[UploadFile, File(description="DCM (.dcm), CDFX (.cdfx) or JSON (.json) file")],
-    author: Annotated[str, Form(min_length=1, max_length=200, pattern=_SINGLE_LINE)],
+    actor: Actor,
+    author: Annotated[str | None, Form(min_length=1, max_length=200, pattern=_SINGLE_LINE, deprecated=True,
+                                       description=_AUTHOR_IGNORED)] = None,
     message: Annotated[str, Form(max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE)] = "",
     base_version: Annotated[int | None, Form(ge=1, le=MAX_VERSION)] = None,
 ):
@@ -318,12 +323,13 @@ def import_calibration(
     content = file.file.read(limit + 1)
     if len(content) > limit:
         raise TooLarge(f"upload of more than {limit} bytes exceeds the limit of {limit} bytes")
+    check_upload(file.filename or "upload", content, limit)
     info, report = store.import_file(
         session,
         name,
         file.filename or "upload",
         content,
-        author=author,
+        author=actor.name,
         message=message,
         base_version=base_version,
         **_options(request),

@@ -25,7 +25,24 @@ def open_database(settings: Settings, engine: Engine | None) -> Engine:
         init_db(engine)  # the store's migrations and the run/sweep tables of calib_store.runs
         _seed(engine)
         _upgrade_calibrations(engine)
+        _first_start(engine, settings)
     return engine
+
+
+def _first_start(engine: Engine, settings: Settings) -> None:
+    """Sign-in on and no accounts: create ``admin`` and show a generated password once (stderr and log)."""
+    import sys
+
+    from backend.services.auth import ensure_admin
+    from calib_store.accounts import ensure_owner_columns
+
+    ensure_owner_columns(engine)
+    generated = ensure_admin(engine, settings)
+    if generated:
+        msg = (f"ShiftCal first start: created the account 'admin' with the password  {generated}  "
+               "(shown only this once; change it with 'shiftcal user passwd admin')")
+        print(msg, file=sys.stderr, flush=True)
+        log.warning("first start: created the account 'admin' (its generated password was printed on stderr)")
 
 
 @contextmanager

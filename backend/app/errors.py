@@ -7,18 +7,25 @@ routers let them through; only this module turns them into HTTP answers.  Every 
 =====================================  ======  ======================================================
 error                                  status  body ``detail``
 =====================================  ======  ======================================================
+services BadRequest                    400     message
+services Unauthenticated               401     message, with ``WWW-Authenticate``
+services Forbidden                     403     message
 calib_store NotFound                   404     message
 services UnknownResource               404     message
 calib_store AlreadyExists, Frozen      409     message
 calib_store Conflict (stale base)      409     ``{message, head_version, diff}``
+services Conflicting                   409     message
 calib_store TooLarge                   413     message
+services UnsupportedType               415     message
 calib_store ValidationFailed/NoChange  422     ``{message, problems: [{parameter, cell, axis, message}]}``
 calib_store ImportFailed               422     ``{message, problems}``
 services InvalidRequest                422     message
 request validation (FastAPI)           422     ``{message, problems: [{field, message, type}], errors}``
+services TooManyRequests               429     message, with ``Retry-After``
+services UpstreamFailed                502     message
 calib_store Busy, services Unavailable 503     message, with ``Retry-After``
-anything else                          500     ``internal error (<type>); see the server log`` (no SQL,
-                                               no traceback)
+anything else                          500     ``internal error (reference <ref>; ...)``: no type,
+                                               path, SQL or traceback (the server log has them)
 =====================================  ======  ======================================================
 """
 
@@ -38,15 +45,22 @@ from calib_store import errors as E
 log = logging.getLogger("shiftcal")
 
 STATUS_OF: list[tuple[type[Exception], int]] = [
+    (S.BadRequest, 400),
+    (S.Unauthenticated, 401),
+    (S.Forbidden, 403),
     (E.NotFound, 404),
     (S.UnknownResource, 404),
     (E.AlreadyExists, 409),
     (E.Conflict, 409),
     (E.Frozen, 409),
+    (S.Conflicting, 409),
     (E.TooLarge, 413),
+    (S.UnsupportedType, 415),
     (E.ValidationFailed, 422),
     (E.ImportFailed, 422),
     (S.InvalidRequest, 422),
+    (S.TooManyRequests, 429),
+    (S.UpstreamFailed, 502),
     (E.Busy, 503),
     (S.Unavailable, 503),
 ]
@@ -78,8 +92,10 @@ class ErrorBody(BaseModel):
 def _answer(exc: E.StoreError | S.ServiceError) -> JSONResponse:
     status = status_of(exc)
     headers = None
-    if status == 503:
+    if status in (429, 503):
         headers = {"Retry-After": str(getattr(exc, "retry_after_s", 1))}
+    elif status == 401:
+        headers = {"WWW-Authenticate": 'Bearer realm="shiftcal"'}
     return JSONResponse({"detail": exc.detail()}, status_code=status, headers=headers)
 
 
@@ -126,13 +142,17 @@ def install_error_handlers(app: FastAPI) -> None:
 
     app.add_exception_handler(RequestValidationError, validation_error)
 
-    async def unexpected(_request: Request, exc: Exception):
+    async def unexpected(request: Request, exc: Exception):
+        import secrets
+
         from calib_store.rows import is_lock_error
 
         if is_lock_error(exc):  # a writer outlasted every retry: back-pressure, not a server fault
             return _answer(E.Busy("the database is busy with other writers; retry shortly"))
-        log.exception("unhandled error", exc_info=exc)
-        return JSONResponse({"detail": f"internal error ({type(exc).__name__}); see the server log"},
+        # the answer names no path, message or stack: those go to the server log under a reference
+        ref = secrets.token_hex(6)
+        log.error("unhandled error [ref %s] in %s %s", ref, request.method, request.url.path, exc_info=exc)
+        return JSONResponse({"detail": f"internal error (reference {ref}; the server log has the details)"},
                             status_code=500)
 
     app.add_exception_handler(Exception, unexpected)
@@ -145,9 +165,12 @@ def _ref(name: str) -> dict:
 def document_errors(app: FastAPI) -> None:
     """Make the OpenAPI schema state the error answers the server gives (wraps ``app.openapi``).
 
-    Every operation documents 422 (and, with a body, 400 "not JSON" and 413 "too large") with
+    Every operation documents 422 (and, with a body, 400 "not JSON" and 413 "too large"; unless public,
+    401 "sign in" and 403 "not allowed") with
     :class:`ErrorBody`; the 4xx answers the routes declare get the same schema.
     """
+    from backend.services.auth import PUBLIC, ROUTE_ROLES
+
     original = app.openapi
 
     def openapi() -> dict:
@@ -167,6 +190,10 @@ def document_errors(app: FastAPI) -> None:
                     continue
                 responses = op["responses"]
                 extra = {"422": "invalid request: every problem, naming the field"}
+                if ROUTE_ROLES.get(op.get("operationId", "")) != PUBLIC:
+                    extra |= {"401": "sign in first (session cookie or `Authorization: Bearer` token)",
+                              "403": "the signed-in role or a policy (read-only calibration, four-eyes release, "
+                                     "CSRF check) does not allow it"}
                 if "requestBody" in op:
                     extra |= {"400": "the body cannot be parsed (a broken multipart form)",
                               "413": "the body exceeds the size limit"}

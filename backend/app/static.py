@@ -80,8 +80,9 @@ def mount_frontend(app: FastAPI, settings: Settings) -> None:
     def index():
         page = folder / "index.html"
         if not page.is_file():
-            return JSONResponse({"detail": f"dashboard not installed: {page} is missing (set SHIFTCAL_FRONTEND_DIR)"},
-                                status_code=404)
+            log.error("dashboard not installed: %s is missing (set SHIFTCAL_FRONTEND_DIR)", page)
+            return JSONResponse({"detail": "dashboard not installed (set SHIFTCAL_FRONTEND_DIR; the server log "
+                                           "names the folder)"}, status_code=404)
         return FileResponse(page, media_type="text/html")
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)

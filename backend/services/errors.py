@@ -31,3 +31,35 @@ class Unavailable(ServiceError):
     def __init__(self, message: str, retry_after_s: int = 1) -> None:
         super().__init__(message)
         self.retry_after_s = retry_after_s
+
+
+class BadRequest(ServiceError):
+    """The request cannot be understood in its context (an unknown sign-in state...) (400)."""
+
+
+class Unauthenticated(ServiceError):
+    """No valid credentials: sign in or send a token (401, with ``WWW-Authenticate``)."""
+
+
+class Forbidden(ServiceError):
+    """Signed in, but not allowed: role, policy or CSRF check (403)."""
+
+
+class Conflicting(ServiceError):
+    """The request conflicts with what exists (an account name taken...) (409)."""
+
+
+class UnsupportedType(ServiceError):
+    """An upload of a type that cannot be imported (415)."""
+
+
+class TooManyRequests(ServiceError):
+    """A rate limit: retry after ``retry_after_s`` seconds (429, with ``Retry-After``)."""
+
+    def __init__(self, message: str, retry_after_s: int = 1) -> None:
+        super().__init__(message)
+        self.retry_after_s = retry_after_s
+
+
+class UpstreamFailed(ServiceError):
+    """Another server (the identity provider) did not answer as it should (502)."""

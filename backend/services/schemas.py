@@ -236,6 +236,7 @@ class RunInfo(BaseModel):
     noise: bool
     trace_bytes: int
     summary: dict[str, Any]
+    created_by: str = Field("", description="the signed-in user who requested the run")
 
 
 class ScenarioInfo(BaseModel):
@@ -376,6 +377,7 @@ class SweepStatus(SweepSummary):
     ``time_to_climb_s`` and ``hill_distance_m`` (``backend.sim.sweep.run_cells``)."""
 
     cells: list[SweepCell] | None = None
+    created_by: str = Field("", description="the signed-in user who started the sweep")
 
 
 class Health(BaseModel):

@@ -29,7 +29,7 @@ from backend.services.calibrations import CalibrationResolver
 from backend.services.errors import InvalidRequest
 from backend.services.schemas import SweepRequest
 from backend.sim.hill_scaling import scaled_scenario
-from calib_store.runs import SweepJob
+from calib_store.runs import SweepJob, update_sweep_job
 
 log = logging.getLogger("shiftcal.sweeps")
 
@@ -94,6 +94,7 @@ def sweep_view(job: SweepJob) -> dict:
         "masses_kg": req["masses_kg"], "peak_grades_deg": req["peak_grades_deg"],
         "strategies": req["strategies"], "seed": req.get("seed", 0), "noise": req.get("noise", True),
         "error": job.error, "created_at": job.created_at, "updated_at": job.updated_at, "cells": None,
+        "created_by": req.get("created_by") or "",
     }
     if job.status == "done" and job.result_json:
         out["cells"] = json.loads(job.result_json)
@@ -129,8 +130,9 @@ class SweepManager:
         self._thread.start()
 
     # ------------------------------------------------------------ API side
-    def submit(self, req: SweepRequest) -> SweepJob:
-        """Validate references, store the job as ``queued`` and enqueue it (raises ``SweepQueueFull``)."""
+    def submit(self, req: SweepRequest, created_by: str = "") -> SweepJob:
+        """Validate references, store the job (requested by ``created_by``) as ``queued`` and enqueue it
+        (raises ``SweepQueueFull``)."""
         if self.max_runs is not None and req.total > self.max_runs:
             raise InvalidRequest(f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
                                      f"server's limit of {self.max_runs} runs per sweep")
@@ -148,7 +150,7 @@ class SweepManager:
                 raise SweepQueueFull(self.max_active)
             self._active += 1
         try:
-            stored = req.model_dump(mode="json") | {"version": cal.version}
+            stored = req.model_dump(mode="json") | {"version": cal.version, "created_by": created_by}
             job = SweepJob(total=req.total, request_json=json.dumps(stored), owner_pid=os.getpid())
             with Session(self.engine) as session:
                 session.add(job)
@@ -176,15 +178,9 @@ class SweepManager:
 
     # ------------------------------------------------------------ dispatcher
     def _update(self, job_id: int, **fields) -> None:
-        with Session(self.engine) as session:
-            job = session.get(SweepJob, job_id)
-            if job is None:
-                return
-            for k, v in fields.items():
-                setattr(job, k, v)
-            job.updated_at = _now()
-            session.add(job)
-            session.commit()
+        # one UPDATE in its own transaction: it waits for SQLite's write lock (busy timeout), where a read
+        # followed by a write would fail at once if another writer (the audit log, a run) committed between
+        update_sweep_job(self.engine, job_id, **fields, updated_at=_now())
 
     def _get_pool(self) -> ProcessPoolExecutor:
         if self._pool is None:

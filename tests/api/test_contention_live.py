@@ -36,7 +36,7 @@ def live(request, tmp_path_factory):
     url = f"sqlite:///{tmp / 'live.sqlite3'}" if request.param == "sqlite" else pg_test_url(worker_id(request))
     port = _free_port()
     env = dict(os.environ, SHIFTCAL_DATABASE_URL=url, SHIFTCAL_WARM_UP="false", SHIFTCAL_SIM_PROCESSES="0",
-               SHIFTCAL_SWEEP_WORKERS="0", PYTHONUNBUFFERED="1",
+               SHIFTCAL_SWEEP_WORKERS="0", PYTHONUNBUFFERED="1", SHIFTCAL_SIMULATIONS_PER_MINUTE="100000",
                PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     log = (tmp / "server.log").open("w")
     proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1", "--port",
@@ -56,7 +56,7 @@ def live(request, tmp_path_factory):
             if time.monotonic() > deadline:
                 raise RuntimeError(f"server did not start: {(tmp / 'server.log').read_text()[-3000:]}")
             time.sleep(0.25)
-        yield base
+        yield base, _token_on(url)
     finally:
         proc.terminate()
         try:
@@ -64,6 +64,30 @@ def live(request, tmp_path_factory):
         except subprocess.TimeoutExpired:
             proc.kill()
         log.close()
+
+
+def _token_on(url: str) -> str:
+    """A personal API token of a real admin account made on the server's database (``shiftcal user``'s way)."""
+    from datetime import timedelta
+
+    from sqlmodel import Session
+
+    from calib_store import accounts
+    from calib_store.db import make_engine
+
+    engine = make_engine(url)
+    try:
+        with Session(engine) as session:
+            user = accounts.find_user(session, "ann") or accounts.create_user(session, "ann", "admin")
+            secret, _ = accounts.issue_token(session, user, kind="api", lifetime=timedelta(days=1), label="pytest")
+    finally:
+        engine.dispose()
+    return secret
+
+
+def _client(live) -> httpx.Client:
+    base, token = live
+    return httpx.Client(base_url=base, timeout=300, headers={"Authorization": f"Bearer {token}"})
 
 
 def _head(c: httpx.Client, name: str) -> int:
@@ -77,20 +101,20 @@ def _copy(c: httpx.Client, name: str) -> None:
 
 
 def test_writes_to_other_calibrations_succeed_during_a_fuzzy_compile(live):
-    with httpx.Client(base_url=live, timeout=300) as c:
-        for n in ("w1", "w2", "w3"):
+    with _client(live) as c:
+        for n in ("w1", "w2", "w3", "fz"):  # fz: the fuzzy edit's copy (paper-default is read-only)
             _copy(c, n)
         up12 = c.get("/api/calibrations/w1/versions/1").json()["dataset"]["parameters"]["SHFT_Up12_kmh"]["values"]
         fz = fuzzy_system(MAX_FUZZY_INPUT_SETS)
-        base = _head(c, "paper-default")
+        base = _head(c, "fz")
     done: dict[str, tuple[int, float, str]] = {}
 
     def call(label, method, url, body):
-        with httpx.Client(base_url=live, timeout=300) as cl:
+        with _client(live) as cl:
             r = cl.request(method, url, json=body)
             done[label] = (r.status_code, time.monotonic(), r.text[:300])
 
-    fuzzy = threading.Thread(target=call, args=("fuzzy", "POST", "/api/calibrations/paper-default/versions",
+    fuzzy = threading.Thread(target=call, args=("fuzzy", "POST", "/api/calibrations/fz/versions",
                                                 {"base_version": base, "author": "t", "fuzzy": fz}))
     fuzzy.start()
     time.sleep(1.0)  # the compile is under way (it takes seconds)
@@ -114,21 +138,21 @@ def test_writes_to_other_calibrations_succeed_during_a_fuzzy_compile(live):
 
 
 def test_a_base_that_moves_during_the_compile_is_a_conflict(live):
-    with httpx.Client(base_url=live, timeout=300) as c:
+    with _client(live) as c:
         _copy(c, "moving")
         up12 = c.get("/api/calibrations/moving/versions/1").json()["dataset"]["parameters"]["SHFT_Up12_kmh"]["values"]
     fz = fuzzy_system(MAX_FUZZY_INPUT_SETS)
     out = {}
 
     def fuzzy_edit():
-        with httpx.Client(base_url=live, timeout=300) as cl:
+        with _client(live) as cl:
             out["fuzzy"] = cl.post("/api/calibrations/moving/versions",
                                    json={"base_version": 1, "author": "t", "fuzzy": fz})
 
     t = threading.Thread(target=fuzzy_edit)
     t.start()
     time.sleep(1.0)
-    with httpx.Client(base_url=live, timeout=300) as c:
+    with _client(live) as c:
         r = c.post("/api/calibrations/moving/versions", json={
             "base_version": 1, "author": "t", "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up12]}}})
         assert r.status_code == 201, r.text

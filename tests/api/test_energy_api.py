@@ -36,17 +36,19 @@ def test_descent_run_has_battery_metrics_and_trace_columns(client):
 
 
 def test_an_edited_inverter_map_changes_the_battery_energy(client):
-    ds = client.get("/api/calibrations/paper-default/versions/1").json()["dataset"]
+    # paper-default is read-only: the edit goes to a copy
+    assert client.post("/api/calibrations", json={"name": "energy-copy"}).status_code in (201, 409)
+    ds = client.get("/api/calibrations/energy-copy/versions/1").json()["dataset"]
     p = ds["parameters"]["MOT_EffInverter"]
     assert p["kind"] == "map" and p["unit_x"] == "rpm" and p["unit_y"] == "Nm"
     worse = [[round(max(0.05, v - 0.05), 6) for v in row] for row in p["values"]]
-    r = client.post("/api/calibrations/paper-default/versions",
+    r = client.post("/api/calibrations/energy-copy/versions",
                     json={"base_version": 1, "author": "ann", "message": "inverter −5 points",
                           "changes": {"MOT_EffInverter": {"values": worse}}})
     assert r.status_code in (200, 201), r.text
     version = r.json()["number"]
-    base = post_run(client, scenario="estimator-flat", version=1, noise=False)
-    edit = post_run(client, scenario="estimator-flat", version=version, noise=False)
+    base = post_run(client, scenario="estimator-flat", calibration="energy-copy", version=1, noise=False)
+    edit = post_run(client, scenario="estimator-flat", calibration="energy-copy", version=version, noise=False)
     mb, me = base["summary"]["metrics"], edit["summary"]["metrics"]
     assert me["energy_traction_kwh"] == mb["energy_traction_kwh"]
     assert me["battery_energy_kwh"] > 1.03 * mb["battery_energy_kwh"]

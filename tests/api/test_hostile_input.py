@@ -12,7 +12,13 @@ from bench.hostile_probe import fuzzy_system
 from tests.api.conftest import detail_message
 
 HOSTILE = Path(__file__).resolve().parent / "hostile"
-CAL = "/api/calibrations/paper-default"
+CAL = "/api/calibrations/hostile"  # a copy of paper-default, which is read-only (SHIFTCAL_READ_ONLY_CALIBRATIONS)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _writable_copy(client):
+    r = client.post("/api/calibrations", json={"name": "hostile", "from_calibration": "paper-default"})
+    assert r.status_code in (201, 409), r.text
 
 
 def _state(client) -> list[tuple[int, str]]:
@@ -60,7 +66,7 @@ def test_definition_is_its_own_operation(client):
     n = r.json()["number"]
     new = client.get(f"{CAL}/versions/{n}").json()["dataset"]["parameters"]["AMT_SyncRate_rpmps"]
     assert new["max"] == old["max"] * 2 and new["values"] == old["values"] and new["min"] == old["min"]
-    assert r.json()["message"] == "spec rev. C" and r.json()["author"] == "eng"
+    assert r.json()["message"] == "spec rev. C" and r.json()["author"] == "ann"  # the signed-in user, not the typed name
     # values outside the new limits are refused by the same operation; a reason is required
     r = client.put(url, json={"base_version": n, "author": "eng", "message": "x", "max": old["values"] / 2})
     assert r.status_code == 422 and "above the hard limit" in r.text

@@ -29,8 +29,38 @@ from backend.settings import Settings
 
 load_all_checks()
 _TMP = tempfile.TemporaryDirectory(prefix="shiftcal-checks-all-")
+_URL = f"sqlite:///{Path(_TMP.name) / 'all.sqlite3'}"
+
+
+_ENGINE = None
+_SERIAL = iter(range(1, 10**9))
+
+
+def auth() -> dict[str, str]:
+    """Headers with a personal API token of a new real admin account on the test database (sign-in is on).
+
+    A new account for every call: the checks sign out, revoke tokens and change or disable accounts, which
+    must not end the sign-in of the calls after them."""
+    global _ENGINE
+    from datetime import timedelta
+
+    from sqlmodel import Session
+
+    from calib_store import accounts
+    from calib_store.db import init_db, make_engine
+
+    if _ENGINE is None:
+        _ENGINE = make_engine(_URL)
+        init_db(_ENGINE)
+    with Session(_ENGINE) as session:
+        user = accounts.create_user(session, f"checks-{next(_SERIAL)}", "admin")
+        secret, _ = accounts.issue_token(session, user, lifetime=timedelta(days=1))
+    return {"Authorization": f"Bearer {secret}"}
+
+
+auth()
 app = create_app(Settings(
-    database_url=f"sqlite:///{Path(_TMP.name) / 'all.sqlite3'}", warm_up=False, sim_processes=0,
+    database_url=_URL, simulations_per_minute=100_000, sweeps_per_minute=100_000, warm_up=False, sim_processes=0,
     sweep_workers=0, max_sim_steps=2000, max_sweep_runs=4, max_active_sweeps=1, max_upload_bytes=200_000,
 ))
 schema = schemathesis.openapi.from_asgi("/openapi.json", app).exclude(operation_id="sweep_events")
@@ -70,7 +100,7 @@ CHECKS_ALL += [server_error_except_back_pressure, valid_data_accepted_or_refused
 @schema.parametrize()
 @settings(max_examples=6, deadline=None, suppress_health_check=list(HealthCheck), database=None)
 def test_every_operation_with_every_check(case):
-    case.call_and_validate(checks=CHECKS_ALL)
+    case.call_and_validate(headers=auth(), checks=CHECKS_ALL)
 
 
 @pytest.mark.slow
@@ -78,6 +108,9 @@ def test_stateful_links_with_every_check():
     machine = schema.as_state_machine()
 
     class Machine(machine):  # type: ignore[misc, valid-type]
+        def get_call_kwargs(self, case):
+            return {"headers": auth()}
+
         def validate_response(self, response, case, additional_checks=None, **kwargs):
             case.validate_response(response, checks=CHECKS_ALL, transport_kwargs=kwargs)
 

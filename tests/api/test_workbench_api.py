@@ -120,7 +120,7 @@ def test_parameter_values_across_versions(client):
     rows = r.json()
     assert [x["version"] for x in rows] == [v1, v2, v4]  # v3 did not touch it
     assert [x["parameter"]["values"] for x in rows[1:]] == [2.5, 3.0]
-    assert rows[2]["message"] == "even longer" and rows[2]["author"] == "pytest" and rows[2]["change"] == "changed"
+    assert rows[2]["message"] == "even longer" and rows[2]["author"] == "ann" and rows[2]["change"] == "changed"
     assert rows[1]["parameter"]["unit"] == "s"
     assert client.get(f"/api/calibrations/{name}/parameters/NOPE/values").status_code == 404
     assert client.get("/api/calibrations/nobody/parameters/SHFT_Up12_kmh/values").status_code == 404

@@ -1,7 +1,7 @@
 // Calibrations: list (head, reference, last author/date), version history, diff of two versions, release, exports.
 import { api } from '../api.js';
 import { href, navigate } from '../router.js';
-import { el, clear, field, fmtDate, fmtNum, toast, errorBox, spinner, getAuthor, modal } from '../util.js';
+import { el, clear, field, fmtDate, fmtNum, toast, errorBox, spinner, modal, userMay } from '../util.js';
 import { diffGrid } from '../components/table-editor.js';
 import { importPanel } from '../components/import-dialog.js';
 import { fuzzyDiff } from '../fuzzy.js';
@@ -88,7 +88,7 @@ function newCalibrationPanel(cals) {
       try {
         const info = await api.createCalibration({
           name: name.value.trim(), description: desc.value, from_calibration: from.value,
-          author: getAuthor(), message: `created from ${from.value}`,
+          message: `created from ${from.value}`,
         });
         toast(`created ${info.name}`, 'ok');
         navigate('calibrations', [info.name]);
@@ -102,6 +102,28 @@ function newCalibrationPanel(cals) {
   return el('section.panel', el('details', el('summary', 'New calibration (copy of an existing one)'), form));
 }
 
+/** Administrators: delete the calibration (one with a released version needs a reason, kept in the audit log). */
+function deleteButton(name, info) {
+  return el('button.btn.small.danger', {
+    type: 'button', 'data-testid': 'delete-calibration',
+    onclick: async () => {
+      const released = info.reference_version !== null && info.reference_version !== undefined;
+      const reason = el('input#delete-reason', { type: 'text', maxlength: 500 });
+      const ok = await modal(`Delete ${name}?`, [
+        el('p', `All ${info.version_count} version(s) of ${name} are deleted.`),
+        released ? el('p', el('b', `v${info.reference_version} is released.`), ' Say why it may go; the reason is kept in the audit log.') : null,
+        field(released ? 'Reason (required)' : 'Reason', reason)],
+      [{ label: 'Cancel', value: 'cancel' }, { label: 'Delete', value: 'ok', primary: true, testid: 'confirm-delete' }]);
+      if (ok !== 'ok') return;
+      try {
+        await api.deleteCalibration(name, reason.value.trim());
+        toast(`${name} deleted`, 'ok');
+        navigate('calibrations', [], null, { replace: true });
+      } catch (e) { toast(e.message, 'error', 6000); }
+    },
+  }, 'Delete…');
+}
+
 async function loadDetail(right, name, route) {
   const [info, versions] = await Promise.all([api.getCalibration(name), api.listVersions(name)]);
   clear(right);
@@ -113,7 +135,8 @@ async function loadDetail(right, name, route) {
     el('span.badge.info', `head v${head}`),
     info.reference_version !== null && info.reference_version !== undefined
       ? el('span.badge.ok', `reference v${info.reference_version}`) : el('span.badge', 'no reference'),
-    el('span.muted.small', `${info.parameter_count ?? '?'} parameters`)));
+    el('span.muted.small', `${info.parameter_count ?? '?'} parameters`),
+    userMay('admin') ? deleteButton(name, info) : null));
   const tbody = el('tbody');
   for (const v of versions) {
     const rel = el('button.btn.small', {
@@ -134,13 +157,13 @@ async function loadDetail(right, name, route) {
       el('td.num', el('b', `v${v.number}`)),
       el('td.num.muted', v.parent !== null && v.parent !== undefined ? `v${v.parent}` : '–'),
       el('td', v.message || el('span.muted', '(no message)'),
-        v.released ? [' ', el('span.badge.ok', 'released')] : null,
+        v.released ? [' ', el('span.badge.ok', { title: `released${v.released_by ? ` by ${v.released_by}` : ''} ${fmtDate(v.released_at)}` }, 'released')] : null,
         v.number === head ? [' ', el('span.badge.info', 'head')] : null),
       el('td', v.author),
       el('td.nowrap.small', fmtDate(v.created_at)),
       el('td.nowrap', el('a.btn.small', { href: href('edit', [name, v.number]), 'aria-label': `Edit version ${v.number}` }, 'Edit'), ' ',
         el('a.btn.small', { href: href('fuzzy', [name, v.number]), 'aria-label': `Fuzzy editor for version ${v.number}` }, 'Fuzzy'), ' ',
-        v.released ? null : rel),
+        v.released || !userMay('releaser') ? null : rel),
       el('td.nowrap', exportLinks(name, v.number))));
   }
   hist.append(el('div.scroll', { style: { maxHeight: '300px' } }, el('table.data', { 'data-testid': 'versions-table' },

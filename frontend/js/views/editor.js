@@ -631,7 +631,7 @@ class EditorView {
     const message = msg.value.trim() || `edit ${names.join(', ')}`;
     this.saveBtn.disabled = true;
     try {
-      const v = await api.createVersion(this.name, { base_version: this.baseVersion, author: getAuthor(), message, changes });
+      const v = await api.createVersion(this.name, { base_version: this.baseVersion, message, changes });
       toast(`saved ${this.name} v${v.number}`, 'ok');
       this.saved = true;
       dropDraft(this.name);
