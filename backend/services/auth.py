@@ -65,6 +65,7 @@ ROUTE_ROLES: dict[str, str] = {
     "create_version": "engineer",
     "change_parameter_definition": "engineer",
     "import_calibration": "engineer",
+    "preview_import": "engineer",  # parses a file and diffs it against a version; writes nothing
     "release_version": "releaser",
     "delete_calibration": "admin",
     # scenarios, simulations, comparisons, sweeps

@@ -84,8 +84,9 @@ def server_error_except_back_pressure(ctx, response, case):
 
 @schemathesis.check
 def valid_data_accepted_or_refused_as_documented(ctx, response, case):
-    """``positive_data_acceptance``, with the documented semantic refusals (409/413/422) as outcomes."""
-    if response.status_code in (409, 413, 422) and _documented(case, response):
+    """``positive_data_acceptance``, with the documented semantic refusals (409/413/415/422) as outcomes
+    (415: an upload whose content is not a calibration file, which the schema's ``binary`` cannot say)."""
+    if response.status_code in (409, 413, 415, 422) and _documented(case, response):
         return None
     if response.status_code == 503 and "retry-after" in {k.lower() for k in response.headers}:
         return None

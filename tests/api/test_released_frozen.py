@@ -39,6 +39,8 @@ def _write_requests(c, dump: bytes) -> dict[str, list[dict]]:
                                          "json": {"base_version": 1, "message": "widen the limit", "max": 500.0}}],
         "import_calibration": [{"url": f"{base}/import", "files": {"file": ("again.json", dump)},
                                 "data": {"base_version": "1"}}],
+        "preview_import": [{"url": f"{base}/import/preview", "files": {"file": ("again.json", dump)},
+                            "data": {"base_version": "1"}}],
         "release_version": [{"url": f"{base}/versions/1/release"}],
         "delete_calibration": [{"method": "DELETE", "url": base}, {"method": "DELETE", "url": base,
                                                                     "params": {"reason": "x"}, "role": "releaser"}],
