@@ -11,7 +11,10 @@ from setuptools import find_packages, setup
 setup(
     packages=[*find_packages(include=["backend", "backend.*", "calib_store", "calib_store.*"]), "backend.frontend"],
     package_dir={"backend.frontend": "frontend"},
-    package_data={"calib_store": ["migrations/*.sql"], "backend": ["sim/data/*.csv", "sim/data/*.txt"],
-                  "backend.frontend": ["**/*"]},
+    package_data={
+        "calib_store": ["migrations/*.sql"],
+        "backend": ["sim/data/*.csv", "sim/data/*.txt"],
+        "backend.frontend": ["**/*"],
+    },
     include_package_data=False,
 )

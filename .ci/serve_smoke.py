@@ -47,9 +47,18 @@ def main(venv: Path) -> None:
         env = {k: v for k, v in os.environ.items() if not k.startswith(("SHIFTCAL_", "PYTHON"))}
         # the installed package, not the checkout, and none of the developer's tools
         probe = subprocess.run(
-            [str(python), "-c", "import importlib.util as u, json, backend; "
-             f"print(json.dumps([backend.__file__, [m for m in {TEST_TOOLS!r} if u.find_spec(m)]]))"],
-            cwd=folder, env=env, capture_output=True, text=True, timeout=120)
+            [
+                str(python),
+                "-c",
+                "import importlib.util as u, json, backend; "
+                f"print(json.dumps([backend.__file__, [m for m in {TEST_TOOLS!r} if u.find_spec(m)]]))",
+            ],
+            cwd=folder,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         if probe.returncode:
             fail(f"import backend failed: {probe.stderr[-2000:]}")
         where, tools = json.loads(probe.stdout)
@@ -65,13 +74,21 @@ def main(venv: Path) -> None:
         base = f"http://127.0.0.1:{port}"
         log = (folder / "server.log").open("w")
         t0 = time.monotonic()
-        server = subprocess.Popen([str(shiftcal), "serve", "--port", str(port)], cwd=folder, env=env,
-                                  stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        server = subprocess.Popen(
+            [str(shiftcal), "serve", "--port", str(port)],
+            cwd=folder,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+        )
         try:
             deadline = t0 + 180
             while True:
                 if server.poll() is not None:
-                    fail(f"shiftcal serve exited with {server.returncode}:\n{(folder / 'server.log').read_text()[-3000:]}")
+                    fail(
+                        f"shiftcal serve exited with {server.returncode}:\n{(folder / 'server.log').read_text()[-3000:]}"
+                    )
                 try:
                     status, body, _ = request(f"{base}/api/health", timeout_s=5)
                     if status == 200:
@@ -86,8 +103,11 @@ def main(venv: Path) -> None:
             status, body, ctype = request(f"{base}/")
             if status != 200 or "text/html" not in ctype or b'type="module"' not in body:
                 fail(f"GET / gave {status} {ctype}: {body[:300]!r}")
-            for path, kind in (("/static/js/main.js", "javascript"), ("/static/css/app.css", "css"),
-                               ("/vendor/plotly.min.js", "javascript")):
+            for path, kind in (
+                ("/static/js/main.js", "javascript"),
+                ("/static/css/app.css", "css"),
+                ("/vendor/plotly.min.js", "javascript"),
+            ):
                 status, body, ctype = request(f"{base}{path}")
                 if status != 200 or kind not in ctype or not body:
                     fail(f"GET {path} gave {status} {ctype}")
@@ -98,13 +118,16 @@ def main(venv: Path) -> None:
             print(f"serve_smoke: dashboard (/, its modules, plotly) and /api/calibrations {names} served")
 
             t1 = time.monotonic()
-            status, body, _ = request(f"{base}/api/simulations", {"scenario": "hill-10deg", "strategy": "adaptive"},
-                                      timeout_s=300)
+            status, body, _ = request(
+                f"{base}/api/simulations", {"scenario": "hill-10deg", "strategy": "adaptive"}, timeout_s=300
+            )
             run = json.loads(body) if status == 201 else None
             if run is None or not run.get("summary", {}).get("shifts"):
                 fail(f"POST /api/simulations gave {status}: {body[:500]!r}")
-            print(f"serve_smoke: simulation run {run['id']} stored in {time.monotonic() - t1:.1f} s "
-                  f"(kernel compiled on first use), {len(run['summary']['shifts'])} shifts")
+            print(
+                f"serve_smoke: simulation run {run['id']} stored in {time.monotonic() - t1:.1f} s "
+                f"(kernel compiled on first use), {len(run['summary']['shifts'])} shifts"
+            )
         finally:
             os.killpg(server.pid, signal.SIGTERM)
             try:

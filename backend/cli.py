@@ -15,8 +15,9 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         scenario = get_scenario(args.scenario)
         if args.load_change:
             scenario = scenario.with_load_changes(_parse_load_changes(args.load_change))
-        result = simulate(scenario, strategy=args.strategy, mass_kg=args.mass_kg, seed=args.seed,
-                          noise=not args.no_noise)
+        result = simulate(
+            scenario, strategy=args.strategy, mass_kg=args.mass_kg, seed=args.seed, noise=not args.no_noise
+        )
     except (KeyError, ValueError, NotImplementedError) as exc:
         msg = exc.args[0] if exc.args else str(exc)
         print(f"shiftcal simulate: {msg}", file=sys.stderr)
@@ -28,13 +29,26 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     else:
         s = result.summary
         m = s["metrics"]
-        print(f"{s['scenario']}  strategy={s['strategy']}  mass={s['mass_kg']:.0f} kg  "
-              f"{s['duration_s']:g} s @ {s['dt_s'] * 1000:g} ms")
+        print(
+            f"{s['scenario']}  strategy={s['strategy']}  mass={s['mass_kg']:.0f} kg  "
+            f"{s['duration_s']:g} s @ {s['dt_s'] * 1000:g} ms"
+        )
         for sh in s["shifts"]:
             print(f"  {sh['t_s']:7.2f} s  {sh['from_gear']}→{sh['to_gear']}  at {sh['speed_kmh']:6.2f} km/h")
-        for key in ("shift_count", "hunting_count", "min_speed_kmh", "final_speed_kmh", "distance_m",
-                    "energy_traction_kwh", "energy_regen_kwh", "battery_energy_kwh", "kwh_per_100km",
-                    "regen_recovered_kwh", "soc_end", "overspeed_s"):
+        for key in (
+            "shift_count",
+            "hunting_count",
+            "min_speed_kmh",
+            "final_speed_kmh",
+            "distance_m",
+            "energy_traction_kwh",
+            "energy_regen_kwh",
+            "battery_energy_kwh",
+            "kwh_per_100km",
+            "regen_recovered_kwh",
+            "soc_end",
+            "overspeed_s",
+        ):
             print(f"  {key:<20} {m.get(key)}")
         if args.trace:
             print(f"  trace written to {args.trace}")
@@ -74,8 +88,11 @@ def _cmd_delay(args: argparse.Namespace) -> int:
         logs = []
         for path in args.trace:
             tr = _read_trace_csv(path)
-            missing = [c for c in ("speed_meas_kmh", "torque_meas_nm", "gear", "shift_phase", "pedal_pct", "brake_pct")
-                       if c not in tr]
+            missing = [
+                c
+                for c in ("speed_meas_kmh", "torque_meas_nm", "gear", "shift_phase", "pedal_pct", "brake_pct")
+                if c not in tr
+            ]
             if missing:
                 raise ValueError(f"{path}: missing columns {', '.join(missing)}")
             logs.append(measurements_from_trace(tr))
@@ -118,21 +135,35 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("simulate", help="run a scenario with the TCU in the loop")
-    s.add_argument("--scenario", required=True, help="scenario id: hill-10deg, throttle-ramp, estimator-hill, downhill-40kmh, "
-                   "vecto-urban-delivery, vecto-regional-delivery, ...")
+    s.add_argument(
+        "--scenario",
+        required=True,
+        help="scenario id: hill-10deg, throttle-ramp, estimator-hill, downhill-40kmh, "
+        "vecto-urban-delivery, vecto-regional-delivery, ...",
+    )
     s.add_argument("--mass-kg", type=float, default=None, help="vehicle mass, kg (default: the scenario's)")
     s.add_argument("--strategy", choices=("baseline", "adaptive"), default="baseline")
     s.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
     s.add_argument("--no-noise", action="store_true", help="ideal sensors")
-    s.add_argument("--load-change", action="append", metavar="T_S:MASS_KG", default=[],
-                   help="from T_S on the truck weighs MASS_KG (loading/unloading at a stop; repeatable)")
+    s.add_argument(
+        "--load-change",
+        action="append",
+        metavar="T_S:MASS_KG",
+        default=[],
+        help="from T_S on the truck weighs MASS_KG (loading/unloading at a stop; repeatable)",
+    )
     s.add_argument("--trace", metavar="FILE.csv", help="write the trace as CSV")
     s.add_argument("--json", action="store_true", help="print the summary as one JSON object")
     s.set_defaults(func=_cmd_simulate)
 
     d = sub.add_parser("delay", help="identify the torque-signal network delay from recorded traces (CSV)")
-    d.add_argument("--trace", action="append", required=True, metavar="FILE.csv",
-                   help="a trace as 'shiftcal simulate --trace' writes it (repeatable; drives with launches and shifts)")
+    d.add_argument(
+        "--trace",
+        action="append",
+        required=True,
+        metavar="FILE.csv",
+        help="a trace as 'shiftcal simulate --trace' writes it (repeatable; drives with launches and shifts)",
+    )
     d.add_argument("--json", action="store_true", help="print the result as one JSON object")
     d.set_defaults(func=_cmd_delay)
 
@@ -147,15 +178,22 @@ def build_parser() -> argparse.ArgumentParser:
     ua.add_argument("name")
     ua.add_argument("--role", choices=("viewer", "engineer", "releaser", "admin"), default="viewer")
     ua.add_argument("--display-name", default="")
-    ua.add_argument("--password-stdin", action="store_true", help="read the password from standard input "
-                    "(default: ask twice on a terminal, else generate one and print it)")
+    ua.add_argument(
+        "--password-stdin",
+        action="store_true",
+        help="read the password from standard input (default: ask twice on a terminal, else generate one and print it)",
+    )
     up = usub.add_parser("passwd", help="set an account's password (ends its browser sessions)")
     up.add_argument("name")
     up.add_argument("--password-stdin", action="store_true")
     ut = usub.add_parser("token", help="create a personal API token and print it (only once)")
     ut.add_argument("name")
-    ut.add_argument("--scope", choices=("viewer", "engineer", "releaser", "admin"), default=None,
-                    help="role cap of the token (default: the account's role)")
+    ut.add_argument(
+        "--scope",
+        choices=("viewer", "engineer", "releaser", "admin"),
+        default=None,
+        help="role cap of the token (default: the account's role)",
+    )
     ut.add_argument("--days", type=int, default=90, help="lifetime in days")
     ut.add_argument("--label", default="", help="what the token is for, e.g. CI")
     usub.add_parser("list", help="list the accounts")

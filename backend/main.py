@@ -123,22 +123,36 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
         t0 = _startup_logging(s)
         log.info("start-up: opening the database and applying migrations")
         app.state.engine = open_database(s, engine)
-        log.info("start-up: database %s ready (%.1f s)", app.state.engine.url.render_as_string(hide_password=True),
-                 time.perf_counter() - t0)
-        log.info("start-up: starting the simulator (%s); the first start compiles the numeric core, "
-                 "about 30 s, later starts load it from the cache", f"{s.sim_processes} worker processes"
-                 if s.sim_processes else "in this process")
-        app.state.runner = SimulationService(app.state.engine, max_queued=s.max_queued_simulations,
-                                             processes=s.sim_processes, threads=s.sim_threads,
-                                             max_steps=s.max_sim_steps)
-        app.state.sweeps = SweepManager(app.state.engine, workers=s.sweep_workers,
-                                        max_active=s.max_active_sweeps, resolver=app.state.runner.resolver,
-                                        max_runs=s.max_sweep_runs)
+        log.info(
+            "start-up: database %s ready (%.1f s)",
+            app.state.engine.url.render_as_string(hide_password=True),
+            time.perf_counter() - t0,
+        )
+        log.info(
+            "start-up: starting the simulator (%s); the first start compiles the numeric core, "
+            "about 30 s, later starts load it from the cache",
+            f"{s.sim_processes} worker processes" if s.sim_processes else "in this process",
+        )
+        app.state.runner = SimulationService(
+            app.state.engine,
+            max_queued=s.max_queued_simulations,
+            processes=s.sim_processes,
+            threads=s.sim_threads,
+            max_steps=s.max_sim_steps,
+        )
+        app.state.sweeps = SweepManager(
+            app.state.engine,
+            workers=s.sweep_workers,
+            max_active=s.max_active_sweeps,
+            resolver=app.state.runner.resolver,
+            max_runs=s.max_sweep_runs,
+        )
         app.state.sweeps.fail_orphans()
         await app.state.runner.start(warm_up=s.warm_up)
         ready_task = asyncio.create_task(_log_when_ready(app.state.runner, t0))
-        log.info("start-up: accepting requests (%.1f s); the simulator reports when it is ready",
-                 time.perf_counter() - t0)
+        log.info(
+            "start-up: accepting requests (%.1f s); the simulator reports when it is ready", time.perf_counter() - t0
+        )
         try:
             yield
         finally:
@@ -181,8 +195,9 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
     return app
 
 
-def serve(host: str = "127.0.0.1", port: int = 8000, *, workers: int | None = None,
-          log_level: str | None = None) -> None:
+def serve(
+    host: str = "127.0.0.1", port: int = 8000, *, workers: int | None = None, log_level: str | None = None
+) -> None:
     """Run the server with uvicorn (``shiftcal serve``).
 
     Parameters
@@ -196,14 +211,25 @@ def serve(host: str = "127.0.0.1", port: int = 8000, *, workers: int | None = No
 
     s = get_settings()
     if not s.auth_on and not _is_loopback(host):
-        raise SystemExit(f"shiftcal serve: with SHIFTCAL_AUTH=off the server listens only on 127.0.0.1 "
-                         f"(single-user local use), not on {host!r}; turn sign-in on to serve other machines")
+        raise SystemExit(
+            f"shiftcal serve: with SHIFTCAL_AUTH=off the server listens only on 127.0.0.1 "
+            f"(single-user local use), not on {host!r}; turn sign-in on to serve other machines"
+        )
     if s.auth_on and not _is_loopback(host) and set(s.allowed_hosts) <= set(LOOPBACK_HOSTS):
-        log.warning("listening on %s, but SHIFTCAL_ALLOWED_HOSTS only allows loopback names: set it to the "
-                    "server's host name(s)", host)
+        log.warning(
+            "listening on %s, but SHIFTCAL_ALLOWED_HOSTS only allows loopback names: set it to the "
+            "server's host name(s)",
+            host,
+        )
     n = workers if workers is not None else s.workers
-    uvicorn.run("backend.main:app", host=host, port=port, workers=n if n > 1 else None,
-                log_level=log_level or s.log_level, access_log=False)
+    uvicorn.run(
+        "backend.main:app",
+        host=host,
+        port=port,
+        workers=n if n > 1 else None,
+        log_level=log_level or s.log_level,
+        access_log=False,
+    )
 
 
 def _is_loopback(host: str) -> bool:

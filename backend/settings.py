@@ -113,8 +113,7 @@ class Settings(BaseSettings):
     auth: Literal["on", "off"] = "on"
     admin_password: str | None = Field(None, min_length=8)
     local_user: str | None = None
-    allowed_hosts: Annotated[list[str], NoDecode] = Field(
-        default_factory=lambda: list(LOOPBACK_HOSTS))
+    allowed_hosts: Annotated[list[str], NoDecode] = Field(default_factory=lambda: list(LOOPBACK_HOSTS))
     allowed_origins: Annotated[list[str], NoDecode] = Field(default_factory=list)
     session_hours: float = Field(12.0, gt=0, le=24 * 30)
     token_max_days: int = Field(365, ge=1, le=3650)

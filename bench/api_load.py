@@ -91,8 +91,10 @@ class HttpConnection:
     async def post_json(self, path: str, payload: bytes) -> tuple[int, bytes, str]:
         if self.writer is None:
             self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
-        head = (f"POST {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n"
-                f"Content-Type: application/json\r\nContent-Length: {len(payload)}\r\n\r\n").encode()
+        head = (
+            f"POST {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n"
+            f"Content-Type: application/json\r\nContent-Length: {len(payload)}\r\n\r\n"
+        ).encode()
         self.writer.write(head + payload)
         await self.writer.drain()
         status_line = await self.reader.readline()
@@ -131,8 +133,9 @@ def parse_timing(header: str, into: dict[str, list[float]]) -> None:
             into.setdefault(name, []).append(float(dur))
 
 
-async def client(port: int, body_for, stop_at: float, latencies: list[float], errors: list[str],
-                 timings: dict[str, list[float]]) -> None:
+async def client(
+    port: int, body_for, stop_at: float, latencies: list[float], errors: list[str], timings: dict[str, list[float]]
+) -> None:
     conn = HttpConnection("127.0.0.1", port)
     try:
         while time.perf_counter() < stop_at:
@@ -158,16 +161,20 @@ async def run_load(port: int, clients: int, seconds: float, strategy: str, same_
     seeds = itertools.count(1)
 
     def body_for():
-        return {"scenario": "hill-10deg", "calibration": "paper-default", "strategy": strategy,
-                "seed": 0 if same_seed else next(seeds), "noise": True}
+        return {
+            "scenario": "hill-10deg",
+            "calibration": "paper-default",
+            "strategy": strategy,
+            "seed": 0 if same_seed else next(seeds),
+            "noise": True,
+        }
 
     latencies: list[float] = []
     errors: list[str] = []
     timings: dict[str, list[float]] = {}
     t0 = time.perf_counter()
     stop_at = t0 + seconds
-    await asyncio.gather(*(client(port, body_for, stop_at, latencies, errors, timings)
-                           for _ in range(clients)))
+    await asyncio.gather(*(client(port, body_for, stop_at, latencies, errors, timings) for _ in range(clients)))
     return latencies, errors, time.perf_counter() - t0, timings
 
 
@@ -200,8 +207,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--clients", type=int, default=20)
     ap.add_argument("--seconds", type=float, default=30.0)
-    ap.add_argument("--workers", type=int, default=1,
-                    help="uvicorn worker processes (each has SHIFTCAL_SIM_PROCESSES simulation workers)")
+    ap.add_argument(
+        "--workers",
+        type=int,
+        default=1,
+        help="uvicorn worker processes (each has SHIFTCAL_SIM_PROCESSES simulation workers)",
+    )
     ap.add_argument("--strategy", default="baseline", choices=["baseline", "adaptive"])
     ap.add_argument("--same-seed", action="store_true", help="post the identical request every time")
     args = ap.parse_args()
@@ -218,7 +229,8 @@ def main() -> int:
             cpu0 = _proc_tree_cpu_s(proc.pid)
             own0 = os.times()
             latencies, errors, wall, timings = asyncio.run(
-                run_load(port, args.clients, args.seconds, args.strategy, args.same_seed))
+                run_load(port, args.clients, args.seconds, args.strategy, args.same_seed)
+            )
             cpu1 = _proc_tree_cpu_s(proc.pid)
             own1 = os.times()
             server_cpu = sum(cpu1.get(p, 0.0) - cpu0.get(p, 0.0) for p in cpu1)
@@ -233,8 +245,10 @@ def main() -> int:
         db_mb = sum(p.stat().st_size for p in Path(tmp).glob("bench.sqlite3*")) / 1e6
 
     n = len(latencies)
-    print(f"POST /api/simulations hill-10deg {args.strategy}: {args.clients} clients, {args.seconds:g} s, "
-          f"{args.workers} uvicorn worker(s), {'same seed' if args.same_seed else 'a new seed per request'}")
+    print(
+        f"POST /api/simulations hill-10deg {args.strategy}: {args.clients} clients, {args.seconds:g} s, "
+        f"{args.workers} uvicorn worker(s), {'same seed' if args.same_seed else 'a new seed per request'}"
+    )
     if n:
         ms = [v * 1e3 for v in latencies]
         print(f"  requests ok   {n}")
@@ -244,9 +258,11 @@ def main() -> int:
         print(f"  latency p99   {pct(ms, 99):.1f} ms")
         print(f"  latency max   {max(ms):.1f} ms")
     if n:
-        print(f"  CPU per request: server {server_cpu / n * 1e3:.1f} ms (all its processes), "
-              f"load generator {client_cpu / n * 1e3:.1f} ms; {os.cpu_count()} cores, "
-              f"load average {load1:.1f} at the end")
+        print(
+            f"  CPU per request: server {server_cpu / n * 1e3:.1f} ms (all its processes), "
+            f"load generator {client_cpu / n * 1e3:.1f} ms; {os.cpu_count()} cores, "
+            f"load average {load1:.1f} at the end"
+        )
         busy = (server_cpu + client_cpu) / (wall * (os.cpu_count() or 1))
         print(f"  this benchmark used {100 * busy:.0f} % of the machine's CPU during the run")
     if timings:

@@ -53,8 +53,9 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         common = dict(warm_up=False, sweep_workers=0, sim_processes=0)
         off = create_app(Settings(database_url=f"sqlite:///{Path(tmp) / 'off.db'}", auth="off", **common))
-        on = create_app(Settings(database_url=f"sqlite:///{Path(tmp) / 'on.db'}", admin_password="bench-password",
-                                 **common))
+        on = create_app(
+            Settings(database_url=f"sqlite:///{Path(tmp) / 'on.db'}", admin_password="bench-password", **common)
+        )
         with TestClient(off) as c_off, TestClient(on, base_url="https://testserver") as c_on:
             with Session(on.state.engine) as s:
                 user = accounts.create_user(s, "bench", "engineer", password_hash=hash_password("bench-password"))
@@ -67,30 +68,50 @@ def main(argv=None) -> int:
             results["session cookie"] = _time(lambda: c_on.get(url), args.requests)
             b = TestClient(on, base_url="https://testserver")
             results["password sign-in (argon2id)"] = _time(
-                lambda: b.post("/api/auth/login", json={"name": "bench", "password": "bench-password"}), 20)
+                lambda: b.post("/api/auth/login", json={"name": "bench", "password": "bench-password"}), 20
+            )
             i = iter(range(10**6))
             c_on.post("/api/calibrations", json={"name": "bench-cal"}, headers={"X-CSRF-Token": me["csrf_token"]})
-            results["audited write (new version)"] = _time(lambda: c_on.post(
-                "/api/calibrations/bench-cal/versions", headers={"X-CSRF-Token": me["csrf_token"]},
-                json={"base_version": c_on.get("/api/calibrations/bench-cal").json()["head_version"],
-                      "message": f"bench {next(i)}", "changes": {}}), 30)
+            results["audited write (new version)"] = _time(
+                lambda: c_on.post(
+                    "/api/calibrations/bench-cal/versions",
+                    headers={"X-CSRF-Token": me["csrf_token"]},
+                    json={
+                        "base_version": c_on.get("/api/calibrations/bench-cal").json()["head_version"],
+                        "message": f"bench {next(i)}",
+                        "changes": {},
+                    },
+                ),
+                30,
+            )
             c_off.post("/api/calibrations", json={"name": "bench-cal"})
             j = iter(range(10**6))
-            results["write with sign-in off"] = _time(lambda: c_off.post(
-                "/api/calibrations/bench-cal/versions",
-                json={"base_version": c_off.get("/api/calibrations/bench-cal").json()["head_version"],
-                      "message": f"bench {next(j)}", "changes": {}}), 30)
+            results["write with sign-in off"] = _time(
+                lambda: c_off.post(
+                    "/api/calibrations/bench-cal/versions",
+                    json={
+                        "base_version": c_off.get("/api/calibrations/bench-cal").json()["head_version"],
+                        "message": f"bench {next(j)}",
+                        "changes": {},
+                    },
+                ),
+                30,
+            )
     ref = results["sign-in off (reference)"]
     wref = results["write with sign-in off"]
     print(f"{'GET ' + '/api/calibrations/paper-default':<44} median ms   ratio")
     for k in ("sign-in off (reference)", "API token", "session cookie"):
         print(f"  {k:<42} {results[k]:8.2f}   {results[k] / ref:5.2f}x")
-    print(f"  {'password sign-in (argon2id)':<42} {results['password sign-in (argon2id)']:8.2f}   "
-          f"{results['password sign-in (argon2id)'] / ref:5.1f}x")
+    print(
+        f"  {'password sign-in (argon2id)':<42} {results['password sign-in (argon2id)']:8.2f}   "
+        f"{results['password sign-in (argon2id)'] / ref:5.1f}x"
+    )
     print(f"{'POST versions (GET head + POST)':<44}")
     print(f"  {'write with sign-in off (reference)':<42} {wref:8.2f}   1.00x")
-    print(f"  {'audited write with session + CSRF':<42} {results['audited write (new version)']:8.2f}   "
-          f"{results['audited write (new version)'] / wref:5.2f}x")
+    print(
+        f"  {'audited write with session + CSRF':<42} {results['audited write (new version)']:8.2f}   "
+        f"{results['audited write (new version)'] / wref:5.2f}x"
+    )
     return 0
 
 

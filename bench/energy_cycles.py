@@ -18,8 +18,10 @@ MASSES_KG = (6_800.0, 14_400.0, 22_000.0)
 
 def main() -> None:
     simulate("hill-10deg")  # load the compiled kernel
-    print(f"{'cycle':26s} {'mass t':>6s} {'strategy':9s} {'kWh/100km':>9s} {'kWh/t·km':>9s} {'regen %':>7s} "
-          f"{'shifts':>6s} {'v err rms':>9s} {'run s':>6s}")
+    print(
+        f"{'cycle':26s} {'mass t':>6s} {'strategy':9s} {'kWh/100km':>9s} {'kWh/t·km':>9s} {'regen %':>7s} "
+        f"{'shifts':>6s} {'v err rms':>9s} {'run s':>6s}"
+    )
     for cyc in CYCLES:
         for mass in MASSES_KG:
             for strategy in ("baseline", "adaptive"):
@@ -27,16 +29,20 @@ def main() -> None:
                 r = simulate(cyc, strategy=strategy, mass_kg=mass)
                 dt = time.perf_counter() - t0
                 m = r.metrics
-                print(f"{cyc:26s} {mass / 1000:6.1f} {strategy:9s} {m['kwh_per_100km']:9.2f} {m['kwh_per_tkm']:9.4f} "
-                      f"{100 * m['regen_share']:7.1f} {m['shift_count']:6d} {m['speed_error_rms_kmh']:9.2f} {dt:6.3f}")
+                print(
+                    f"{cyc:26s} {mass / 1000:6.1f} {strategy:9s} {m['kwh_per_100km']:9.2f} {m['kwh_per_tkm']:9.4f} "
+                    f"{100 * m['regen_share']:7.1f} {m['shift_count']:6d} {m['speed_error_rms_kmh']:9.2f} {dt:6.3f}"
+                )
     for strategy in ("baseline", "adaptive"):
         r = simulate("downhill-40kmh", strategy=strategy)
         e = r.energy_j
         released = -e["potential_j"]
         recovered = -e["battery_charge_j"]
-        print(f"downhill-40kmh 22 t {strategy:9s}: potential energy released {released / 3.6e6:.3f} kWh, "
-              f"recovered into the cells {recovered / 3.6e6:.3f} kWh = {100 * recovered / released:.1f} %; "
-              f"friction brake {e['brake_j'] / 3.6e6:.3f} kWh")
+        print(
+            f"downhill-40kmh 22 t {strategy:9s}: potential energy released {released / 3.6e6:.3f} kWh, "
+            f"recovered into the cells {recovered / 3.6e6:.3f} kWh = {100 * recovered / released:.1f} %; "
+            f"friction brake {e['brake_j'] / 3.6e6:.3f} kWh"
+        )
     # speed: a 60 s run against a 1,800 s one (the same kernel; the ratio shows the cost per step is flat)
     short, long_ = [], []
     for seed in range(15):
@@ -48,9 +54,11 @@ def main() -> None:
         simulate("vecto-regional-delivery", seed=seed)
         long_.append(time.perf_counter() - t0)
     s, lg = statistics.median(short), statistics.median(long_)
-    print(f"60 s hill-10deg: {s * 1e3:.2f} ms (target ≤ 20 ms, goal ≤ 5 ms); 1,676 s vecto-regional-delivery: "
-          f"{lg:.3f} s (target for a 1,800 s cycle ≤ 0.3 s: {lg * 1800 / 1676:.3f} s scaled); ratio long/short "
-          f"{lg / s:.1f} for {1676 / 60:.1f}× the steps")
+    print(
+        f"60 s hill-10deg: {s * 1e3:.2f} ms (target ≤ 20 ms, goal ≤ 5 ms); 1,676 s vecto-regional-delivery: "
+        f"{lg:.3f} s (target for a 1,800 s cycle ≤ 0.3 s: {lg * 1800 / 1676:.3f} s scaled); ratio long/short "
+        f"{lg / s:.1f} for {1676 / 60:.1f}× the steps"
+    )
 
 
 if __name__ == "__main__":

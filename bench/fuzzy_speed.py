@@ -62,8 +62,10 @@ def main() -> int:
     t0 = time.perf_counter()
     _lookup_loop(a, m, g)
     t_njit = (time.perf_counter() - t0) / m.size
-    print(f"map lookup offset_kmh, from compiled code: {t_njit * 1e9:8.1f} ns per call "
-          f"({t_ref / t_njit:,.0f}× faster than compute())")
+    print(
+        f"map lookup offset_kmh, from compiled code: {t_njit * 1e9:8.1f} ns per call "
+        f"({t_ref / t_njit:,.0f}× faster than compute())"
+    )
     adaptive.offset_kmh(a, 14400.0, 0.1)
     t0 = time.perf_counter()
     for k in range(20_000):
@@ -89,8 +91,10 @@ def main() -> int:
             simulate("hill-10deg", strategy=strategy, seed=seed)
             runs.append(time.perf_counter() - t0)
         times[strategy] = statistics.median(runs)
-        print(f"hill-10deg 60 s, {strategy:<8}: {times[strategy] * 1e3:7.2f} ms per run (median of 30, warm; "
-              f"target ≤ 20 ms)")
+        print(
+            f"hill-10deg 60 s, {strategy:<8}: {times[strategy] * 1e3:7.2f} ms per run (median of 30, warm; "
+            f"target ≤ 20 ms)"
+        )
     print(f"adaptive strategy overhead: {(times['adaptive'] - times['baseline']) * 1e3:+.2f} ms per 60 s run")
 
     masses = np.linspace(6800, 22000, 7)
@@ -100,8 +104,10 @@ def main() -> int:
     print(f"sweep start-up, 2 spawn workers, 2 runs: {time.perf_counter() - t0:6.2f} s")
     r0 = sweep(masses, grades, workers=0)
     r2 = sweep(masses, grades, workers=2)
-    print(f"sweep 7 × 11 × 2 = {len(r0.cells)} runs: in-process {r0.wall_s:6.2f} s, 2 workers {r2.wall_s:6.2f} s "
-          f"(pool start included)")
+    print(
+        f"sweep 7 × 11 × 2 = {len(r0.cells)} runs: in-process {r0.wall_s:6.2f} s, 2 workers {r2.wall_s:6.2f} s "
+        f"(pool start included)"
+    )
     return 0
 
 

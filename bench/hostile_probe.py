@@ -39,13 +39,35 @@ def _free_port() -> int:
 
 def start_server(tmp: Path, **env_extra: str) -> tuple[subprocess.Popen, str]:
     port = _free_port()
-    env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 'probe.sqlite3'}", PYTHONUNBUFFERED="1",
-               SHIFTCAL_WARM_UP="false", SHIFTCAL_SIM_PROCESSES="0", SHIFTCAL_SWEEP_WORKERS="0")
+    env = dict(
+        os.environ,
+        SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 'probe.sqlite3'}",
+        PYTHONUNBUFFERED="1",
+        SHIFTCAL_WARM_UP="false",
+        SHIFTCAL_SIM_PROCESSES="0",
+        SHIFTCAL_SWEEP_WORKERS="0",
+    )
     env.update(env_extra)
     log = (tmp / "server.log").open("w")
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1",
-                             "--port", str(port), "--log-level", "warning"],
-                            cwd=tmp, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "backend.main:app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        cwd=tmp,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,
+    )
     base = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 120
     while True:
@@ -106,17 +128,33 @@ def fuzzy_system(n_sets: int) -> dict:
 
     def var(name, unit, lo, hi, n):
         step = (hi - lo) / (n - 1)
-        sets = [{"name": f"S{i}", "a": max(lo, lo + (i - 1) * step), "b": min(hi, lo + i * step),
-                 "c": min(hi, lo + (i + 1) * step)} for i in range(n)]
+        sets = [
+            {
+                "name": f"S{i}",
+                "a": max(lo, lo + (i - 1) * step),
+                "b": min(hi, lo + i * step),
+                "c": min(hi, lo + (i + 1) * step),
+            }
+            for i in range(n)
+        ]
         return {"name": name, "unit": unit, "universe": [lo, hi], "sets": sets}
 
     out = var("offset", "km/h", 0.0, 10.0, 5)
-    out["sets"] = [{"name": n, **s} for n, s in zip(["VS", "S", "M", "B", "VB"],
-                   [{k: v for k, v in s.items() if k != "name"} for s in out["sets"]], strict=True)]
+    out["sets"] = [
+        {"name": n, **s}
+        for n, s in zip(
+            ["VS", "S", "M", "B", "VB"], [{k: v for k, v in s.items() if k != "name"} for s in out["sets"]], strict=True
+        )
+    ]
     names = ["VS", "S", "M", "B", "VB"]
     rules = [[names[min(4, (i + j) * 5 // (2 * n_sets))] for j in range(n_sets)] for i in range(n_sets)]
-    return {"mass": var("mass", "kg", 6800.0, 22000.0, n_sets), "grade": var("grade", "sin", 0.0, 0.2, n_sets),
-            "offset": out, "rules": rules, "output_resolution": 0.05}
+    return {
+        "mass": var("mass", "kg", 6800.0, 22000.0, n_sets),
+        "grade": var("grade", "sin", 0.0, 0.2, n_sets),
+        "offset": out,
+        "rules": rules,
+        "output_resolution": 0.05,
+    }
 
 
 def head(c: httpx.Client, name: str) -> int:
@@ -139,8 +177,9 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
 
     def fuzzy_edit():
         t0 = time.perf_counter()
-        r = safe(c.post, "/api/calibrations/paper-default/versions",
-                 json={"base_version": 1, "author": "probe", "fuzzy": fz})
+        r = safe(
+            c.post, "/api/calibrations/paper-default/versions", json={"base_version": 1, "author": "probe", "fuzzy": fz}
+        )
         res["fuzzy"] = (r, (time.perf_counter() - t0) * 1e3)
 
     th = threading.Thread(target=fuzzy_edit)
@@ -151,9 +190,11 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
         for i in range(3):
             t0 = time.perf_counter()
             values = [v + 0.1 * (i + 1) for v in up12]
-            r = safe(c2.post, "/api/calibrations/other/versions",
-                     json={"base_version": 1 + i, "author": "probe",
-                           "changes": {"SHFT_Up12_kmh": {"values": values}}})
+            r = safe(
+                c2.post,
+                "/api/calibrations/other/versions",
+                json={"base_version": 1 + i, "author": "probe", "changes": {"SHFT_Up12_kmh": {"values": values}}},
+            )
             others.append((r, (time.perf_counter() - t0) * 1e3))
         t0 = time.perf_counter()
         run = safe(c2.post, "/api/simulations", json={"scenario": "hill-10deg", "calibration": "third"})
@@ -167,17 +208,19 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
     print(f"1d SQL in an error body: {any('SELECT' in x.text or 'UPDATE' in x.text for x, _ in others)}")
     fz40 = fuzzy_system(40)
     t0 = time.perf_counter()
-    r = c.post("/api/calibrations/third/versions", json={"base_version": head(c, "third"), "author": "probe",
-                                                            "fuzzy": fz40})
+    r = c.post(
+        "/api/calibrations/third/versions", json={"base_version": head(c, "third"), "author": "probe", "fuzzy": fz40}
+    )
     print(f"1e fuzzy 40x40 edit: {short(r, 90)} in {(time.perf_counter() - t0) * 1e3:.0f} ms")
 
     # 2 ------------------------------------------------------------------------------------------------
     def edit(changes, name="other"):
-        return c.post(f"/api/calibrations/{name}/versions",
-                      json={"base_version": head(c, name), "author": "probe", "changes": changes})
+        return c.post(
+            f"/api/calibrations/{name}/versions",
+            json={"base_version": head(c, name), "author": "probe", "changes": changes},
+        )
 
-    print("2a limits moved with the value:",
-          short(edit({"AMT_SyncRate_rpmps": {"values": -1e9, "min": None}})))
+    print("2a limits moved with the value:", short(edit({"AMT_SyncRate_rpmps": {"values": -1e9, "min": None}})))
     print("2b required parameter removed:", short(edit({"SHFT_Up12_kmh": None})))
     n0 = head(c, "other")
     r = edit({})
@@ -189,8 +232,12 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
 
     # 4 ------------------------------------------------------------------------------------------------
     def imp(content: bytes, filename="x.json"):
-        return safe(c.post, "/api/calibrations/other/import", files={"file": (filename, io.BytesIO(content))},
-                      data={"author": "probe"})
+        return safe(
+            c.post,
+            "/api/calibrations/other/import",
+            files={"file": (filename, io.BytesIO(content))},
+            data={"author": "probe"},
+        )
 
     ds = {"format": "shiftcal-calibration", "dataset": {"parameters": {}}}
     for label, fv in (("null", "null"), ("a list", "[1]"), ("1e400", "1e400")):
@@ -204,8 +251,10 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
     print("4c description with U+0000:", short(r))
     if r.status_code == 201:
         n = head(c, "other")
-        print("   then CDFX export:", short(c.get(f"/api/calibrations/other/versions/{n}/export",
-                                                  params={"format": "cdfx"}), 80))
+        print(
+            "   then CDFX export:",
+            short(c.get(f"/api/calibrations/other/versions/{n}/export", params={"format": "cdfx"}), 80),
+        )
     n0 = head(c, "other")
     r = imp(b"KONSERVIERUNG_FORMAT 2.0\n\nFESTWERT SHFT_Broken\n  WERT abc\nEND\n", "bad.dcm")
     print(f"4d malformed DCM block: {short(r, 90)} (head {n0} -> {head(c, 'other')})")
@@ -218,20 +267,31 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
         blob = "\n".join(lines).encode()
         rss0 = rss_mb(proc.pid) if proc else float("nan")
         t0 = time.perf_counter()
-        r = c.post("/api/calibrations/third/import", files={"file": ("big.dcm", io.BytesIO(blob))},
-                   data={"author": "probe"})
-        print(f"5a {big}-parameter DCM ({len(blob) / 1e6:.1f} MB): {short(r, 80)} in "
-              f"{(time.perf_counter() - t0) * 1e3:.0f} ms")
+        r = c.post(
+            "/api/calibrations/third/import", files={"file": ("big.dcm", io.BytesIO(blob))}, data={"author": "probe"}
+        )
+        print(
+            f"5a {big}-parameter DCM ({len(blob) / 1e6:.1f} MB): {short(r, 80)} in "
+            f"{(time.perf_counter() - t0) * 1e3:.0f} ms"
+        )
         t0 = time.perf_counter()
         g = c.get("/api/calibrations/third")
-        print(f"5b GET the calibration: {g.status_code} in {(time.perf_counter() - t0) * 1e3:.0f} ms "
-              f"(reference {ref_ms:.1f} ms)")
+        print(
+            f"5b GET the calibration: {g.status_code} in {(time.perf_counter() - t0) * 1e3:.0f} ms "
+            f"(reference {ref_ms:.1f} ms)"
+        )
         t0 = time.perf_counter()
         g = c.get(f"/api/calibrations/third/versions/{head(c, 'third')}")
         print(f"5c GET its head version: {g.status_code} in {(time.perf_counter() - t0) * 1e3:.0f} ms")
         t0 = time.perf_counter()
-        w = c.post("/api/calibrations/third/versions", json={"base_version": head(c, "third"), "author": "probe",
-                                                               "changes": {"SHFT_Up12_kmh": {"description": "x"}}})
+        w = c.post(
+            "/api/calibrations/third/versions",
+            json={
+                "base_version": head(c, "third"),
+                "author": "probe",
+                "changes": {"SHFT_Up12_kmh": {"description": "x"}},
+            },
+        )
         print(f"5d a write to it: {w.status_code} in {(time.perf_counter() - t0) * 1e3:.0f} ms")
         print(f"5e server RSS: {rss0:.0f} MB before, {rss_mb(proc.pid) if proc else float('nan'):.0f} MB after")
 
@@ -240,8 +300,10 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
     op = spec["paths"]["/api/calibrations/{name}/versions"]["post"]
     r = c.post("/api/calibrations/other/versions", json={"base_version": "x"})
     documented = op["responses"].get("422", {})
-    print(f"6a 422 body keys {sorted(r.json()['detail'])}; documented 422 schema: "
-          f"{json.dumps(documented.get('content', {}).get('application/json', {}).get('schema'))[:90]}")
+    print(
+        f"6a 422 body keys {sorted(r.json()['detail'])}; documented 422 schema: "
+        f"{json.dumps(documented.get('content', {}).get('application/json', {}).get('schema'))[:90]}"
+    )
     r = c.post("/api/calibrations/other/versions", content=b"{not json", headers={"content-type": "application/json"})
     print(f"6b unparsable body: {r.status_code}; documented: {str(r.status_code) in op['responses']}")
     r = c.options("/api/calibrations")
@@ -269,16 +331,24 @@ def workers_outlive(tmp: Path) -> None:
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and httpx.get(f"{base}/api/health").json().get("simulator") != "ready":
         time.sleep(0.5)
-    r = httpx.post(f"{base}/api/sweeps", json={"masses_kg": [6800, 14400, 22000, 30000], "peak_grades_deg":
-                                                [2, 4, 6, 8, 10, 12], "strategies": ["baseline", "adaptive"]})
+    r = httpx.post(
+        f"{base}/api/sweeps",
+        json={
+            "masses_kg": [6800, 14400, 22000, 30000],
+            "peak_grades_deg": [2, 4, 6, 8, 10, 12],
+            "strategies": ["baseline", "adaptive"],
+        },
+    )
     time.sleep(5)  # sweep workers spawned and busy
     kids = _descendants(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     time.sleep(10)
     alive = [k for k in kids if Path(f"/proc/{k}").exists()]
-    print(f"6f sweep {r.status_code}; worker processes alive 10 s after kill -9 of the server: "
-          f"{len(alive)} of {len(kids)}")
+    print(
+        f"6f sweep {r.status_code}; worker processes alive 10 s after kill -9 of the server: "
+        f"{len(alive)} of {len(kids)}"
+    )
     for k in alive:
         os.kill(k, signal.SIGKILL)
 
@@ -302,8 +372,10 @@ def main(argv=None) -> None:
                 probe(base, proc, args.big, args.sets)
             finally:
                 if proc.poll() is not None:
-                    print(f"server exited with {proc.returncode}; its log ends:\n"
-                          + (Path(tmp) / "server.log").read_text()[-2000:])
+                    print(
+                        f"server exited with {proc.returncode}; its log ends:\n"
+                        + (Path(tmp) / "server.log").read_text()[-2000:]
+                    )
                 stop_server(proc)
         if not args.no_kill and not args.url:
             (Path(tmp) / "k").mkdir()

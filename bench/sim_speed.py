@@ -45,9 +45,11 @@ def main() -> None:
             simulate("hill-10deg", seed=seed, strategy=strategy)
             times.append(time.perf_counter() - t0)
         med = statistics.median(times)
-        print(f"single 60 s hill-10deg run ({strategy:8s}): median {med * 1e3:6.2f} ms, "
-              f"min {min(times) * 1e3:6.2f} ms  (target ≤ 20 ms) → {6000 / med:,.0f} steps/s "
-              f"= {6000 / med / FASTSIM_STEPS_PER_S:.1f}× FASTSim (target > 5×)")
+        print(
+            f"single 60 s hill-10deg run ({strategy:8s}): median {med * 1e3:6.2f} ms, "
+            f"min {min(times) * 1e3:6.2f} ms  (target ≤ 20 ms) → {6000 / med:,.0f} steps/s "
+            f"= {6000 / med / FASTSIM_STEPS_PER_S:.1f}× FASTSim (target > 5×)"
+        )
 
     workers = os.cpu_count() or 2
     with ProcessPoolExecutor(workers) as pool:

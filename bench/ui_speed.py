@@ -56,8 +56,24 @@ def free_port() -> int:
 def start_server(tmp: Path) -> tuple[subprocess.Popen, str]:
     port = free_port()
     env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 'bench.sqlite3'}", PYTHONPATH=str(REPO))
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1", "--port", str(port),
-                             "--log-level", "warning"], cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "backend.main:app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     base = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
@@ -77,16 +93,29 @@ def make_big(base: str, size: int) -> tuple[str, int, int]:
     """A copy of paper-default with a size × size map; returns (name, version, version with every cell changed)."""
     c = httpx.Client(base_url=base, timeout=120)
     name = "bench-big"
-    c.post("/api/calibrations", json={"name": name, "from_calibration": "paper-default", "author": "bench", "message": "copy"})
+    c.post(
+        "/api/calibrations",
+        json={"name": name, "from_calibration": "paper-default", "author": "bench", "message": "copy"},
+    )
     v = c.get(f"/api/calibrations/{name}").json()["head_version"]
     p = c.get(f"/api/calibrations/{name}/versions/{v}").json()["dataset"]["parameters"][MAP]
     x = np.linspace(p["x"][0], p["x"][-1], size).round(3).tolist()
     y = np.linspace(p["y"][0], p["y"][-1], size).round(5).tolist()
     gx, gy = np.meshgrid(x, y)
     vals = 0.5 * np.sin(gx / 3000.0) * np.cos(gy * 0.5)
-    body = {"base_version": v, "author": "bench", "message": "big", "changes": {MAP: {"x": x, "y": y, "values": vals.round(6).tolist()}}}
+    body = {
+        "base_version": v,
+        "author": "bench",
+        "message": "big",
+        "changes": {MAP: {"x": x, "y": y, "values": vals.round(6).tolist()}},
+    }
     v1 = c.post(f"/api/calibrations/{name}/versions", json=body).json()["number"]
-    body = {"base_version": v1, "author": "bench", "message": "every cell", "changes": {MAP: {"values": (vals + 0.01).round(6).tolist()}}}
+    body = {
+        "base_version": v1,
+        "author": "bench",
+        "message": "every cell",
+        "changes": {MAP: {"values": (vals + 0.01).round(6).tolist()}},
+    }
     v2 = c.post(f"/api/calibrations/{name}/versions", json=body).json()["number"]
     return name, v1, v2
 
@@ -161,16 +190,24 @@ def main(argv: list[str] | None = None) -> int:
                     page.wait_for_function(OPEN_JS, timeout=60_000)
                     s_ref = page.evaluate(SURFACE_JS)
                     results["3-D"].append((s_big, s_ref))
-                    d_big = timed_goto(page, f"{base}/#/calibrations/{name}?from={v1}&to={v2}",
-                                       f"() => !!document.querySelector('[data-testid=\"diff-param-{MAP}\"] td.diffcell')")
+                    d_big = timed_goto(
+                        page,
+                        f"{base}/#/calibrations/{name}?from={v1}&to={v2}",
+                        f"() => !!document.querySelector('[data-testid=\"diff-param-{MAP}\"] td.diffcell')",
+                    )
                     split = page.evaluate("window.__shiftcal.diff")
-                    d_ref = timed_goto(page, f"{base}/#/calibrations/{name}?from={v2}&to={v2}",
-                                       "() => document.getElementById('app').dataset.ready === '1'")
+                    d_ref = timed_goto(
+                        page,
+                        f"{base}/#/calibrations/{name}?from={v2}&to={v2}",
+                        "() => document.getElementById('app').dataset.ready === '1'",
+                    )
                     results["diff"].append((d_big, d_ref))
                     diff_split.append(split)
                 b.close()
-            print(f"ShiftCal UI speed, {args.size} × {args.size} map vs a 6-point curve (reference, same run), "
-                  f"median of {args.repeat}, Chromium headless 1366 × 768, software WebGL")
+            print(
+                f"ShiftCal UI speed, {args.size} × {args.size} map vs a 6-point curve (reference, same run), "
+                f"median of {args.repeat}, Chromium headless 1366 × 768, software WebGL"
+            )
             print(f"{'what':<8} {'map ms':>9} {'ref ms':>9} {'ratio':>7} {'goal ms':>8}  verdict")
             for k, vals in results.items():
                 big = statistics.median(v[0] for v in vals)
@@ -181,8 +218,10 @@ def main(argv: list[str] | None = None) -> int:
             if diff_split and all(diff_split):
                 f = statistics.median(d["fetch_ms"] for d in diff_split)
                 r = statistics.median(d["render_ms"] for d in diff_split)
-                print(f"diff of {diff_split[0]['cells']} changed cells: {f:.0f} ms waiting for the server's diff and the "
-                      f"version (GET …/diff, …/versions/n), {r:.0f} ms drawing it in the browser")
+                print(
+                    f"diff of {diff_split[0]['cells']} changed cells: {f:.0f} ms waiting for the server's diff and the "
+                    f"version (GET …/diff, …/versions/n), {r:.0f} ms drawing it in the browser"
+                )
         finally:
             proc.terminate()
             try:

@@ -104,9 +104,17 @@ _UCOLS = "id, name, display_name, role, password_hash, oidc_subject, disabled, c
 
 
 def _user(row) -> User:
-    return User(id=row.id, name=row.name, display_name=row.display_name, role=row.role,
-                has_password=row.password_hash is not None, oidc_subject=row.oidc_subject,
-                disabled=bool(row.disabled), created_at=_dt(row.created_at), updated_at=_dt(row.updated_at))
+    return User(
+        id=row.id,
+        name=row.name,
+        display_name=row.display_name,
+        role=row.role,
+        has_password=row.password_hash is not None,
+        oidc_subject=row.oidc_subject,
+        disabled=bool(row.disabled),
+        created_at=_dt(row.created_at),
+        updated_at=_dt(row.updated_at),
+    )
 
 
 def _exec(session: Session, sql: str, params: dict | None = None):
@@ -152,8 +160,15 @@ def password_hash_of(session: Session, name: str) -> str | None:
     return row.password_hash if row else None
 
 
-def create_user(session: Session, name: str, role: str, *, password_hash: str | None = None,
-                display_name: str = "", oidc_subject: str | None = None) -> User:
+def create_user(
+    session: Session,
+    name: str,
+    role: str,
+    *,
+    password_hash: str | None = None,
+    display_name: str = "",
+    oidc_subject: str | None = None,
+) -> User:
     """Create an account and commit.
 
     Raises
@@ -170,9 +185,12 @@ def create_user(session: Session, name: str, role: str, *, password_hash: str | 
         raise AlreadyExists(f"user {name!r} already exists")
     now = _iso(_now())
     try:
-        _exec(session, "INSERT INTO auth_user (name, display_name, role, password_hash, oidc_subject, disabled, "
-                       "created_at, updated_at) VALUES (:n, :d, :r, :p, :s, 0, :t, :t)",
-              {"n": name, "d": display_name, "r": role, "p": password_hash, "s": oidc_subject, "t": now})
+        _exec(
+            session,
+            "INSERT INTO auth_user (name, display_name, role, password_hash, oidc_subject, disabled, "
+            "created_at, updated_at) VALUES (:n, :d, :r, :p, :s, 0, :t, :t)",
+            {"n": name, "d": display_name, "r": role, "p": password_hash, "s": oidc_subject, "t": now},
+        )
         session.commit()
     except Exception:
         session.rollback()
@@ -180,8 +198,15 @@ def create_user(session: Session, name: str, role: str, *, password_hash: str | 
     return get_user(session, name)
 
 
-def update_user(session: Session, name: str, *, role: str | None = None, disabled: bool | None = None,
-                password_hash: str | None = None, display_name: str | None = None) -> User:
+def update_user(
+    session: Session,
+    name: str,
+    *,
+    role: str | None = None,
+    disabled: bool | None = None,
+    password_hash: str | None = None,
+    display_name: str | None = None,
+) -> User:
     """Change an account's role, disabled flag, password hash or display name, and commit.
 
     Disabling an account or changing its password revokes its browser sessions.
@@ -206,8 +231,11 @@ def update_user(session: Session, name: str, *, role: str | None = None, disable
     try:
         _exec(session, f"UPDATE auth_user SET {', '.join(sets)}, updated_at = :t WHERE id = :i", params)
         if disabled or password_hash is not None:
-            _exec(session, "UPDATE auth_token SET revoked_at = :t WHERE user_id = :i AND kind = 'session' "
-                           "AND revoked_at IS NULL", params)
+            _exec(
+                session,
+                "UPDATE auth_token SET revoked_at = :t WHERE user_id = :i AND kind = 'session' AND revoked_at IS NULL",
+                params,
+            )
         session.commit()
     except Exception:
         session.rollback()
@@ -218,18 +246,28 @@ def update_user(session: Session, name: str, *, role: str | None = None, disable
 # ----------------------------------------------------------------------------------------- tokens
 
 
-_TCOLS = ("id, user_id, kind, prefix, label, scope, csrf_token, created_at, expires_at, last_used_at, "
-          "revoked_at")
+_TCOLS = "id, user_id, kind, prefix, label, scope, csrf_token, created_at, expires_at, last_used_at, revoked_at"
 
 
 def _token(row) -> Token:
-    return Token(id=row.id, user_id=row.user_id, kind=row.kind, prefix=row.prefix, label=row.label,
-                 scope=row.scope, csrf_token=row.csrf_token, created_at=_dt(row.created_at),
-                 expires_at=_dt(row.expires_at), last_used_at=_dt(row.last_used_at), revoked_at=_dt(row.revoked_at))
+    return Token(
+        id=row.id,
+        user_id=row.user_id,
+        kind=row.kind,
+        prefix=row.prefix,
+        label=row.label,
+        scope=row.scope,
+        csrf_token=row.csrf_token,
+        created_at=_dt(row.created_at),
+        expires_at=_dt(row.expires_at),
+        last_used_at=_dt(row.last_used_at),
+        revoked_at=_dt(row.revoked_at),
+    )
 
 
-def issue_token(session: Session, user: User, *, kind: str = "api", scope: str | None = None,
-                lifetime: timedelta, label: str = "") -> tuple[str, Token]:
+def issue_token(
+    session: Session, user: User, *, kind: str = "api", scope: str | None = None, lifetime: timedelta, label: str = ""
+) -> tuple[str, Token]:
     """Create a random token for ``user`` and commit; the token in clear (shown once) and its record.
 
     ``scope`` defaults to the user's role and may not exceed it.  Sessions also get a CSRF token.
@@ -247,10 +285,22 @@ def issue_token(session: Session, user: User, *, kind: str = "api", scope: str |
     csrf = secrets.token_urlsafe(24) if kind == "session" else None
     now = _now()
     try:
-        res = _exec(session, "INSERT INTO auth_token (user_id, kind, token_hash, prefix, label, scope, csrf_token, "
-                             "created_at, expires_at) VALUES (:u, :k, :h, :p, :l, :s, :c, :t, :e) RETURNING id",
-                    {"u": user.id, "k": kind, "h": hash_token(secret), "p": secret[:10], "l": label, "s": scope,
-                     "c": csrf, "t": _iso(now), "e": _iso(now + lifetime)})
+        res = _exec(
+            session,
+            "INSERT INTO auth_token (user_id, kind, token_hash, prefix, label, scope, csrf_token, "
+            "created_at, expires_at) VALUES (:u, :k, :h, :p, :l, :s, :c, :t, :e) RETURNING id",
+            {
+                "u": user.id,
+                "k": kind,
+                "h": hash_token(secret),
+                "p": secret[:10],
+                "l": label,
+                "s": scope,
+                "c": csrf,
+                "t": _iso(now),
+                "e": _iso(now + lifetime),
+            },
+        )
         token_id = res.scalar_one()  # RETURNING: SQLite and PostgreSQL
         session.commit()
     except Exception:
@@ -265,14 +315,25 @@ def lookup_token(session: Session, secret: str) -> tuple[Token, User] | None:
     caller's to check (``Token.active``), so that it can say which applies."""
     tcols = ", ".join(f"t.{c}" for c in _TCOLS.split(", "))
     ucols = ", ".join(f"u.{c} AS u_{c}" for c in _UCOLS.split(", "))
-    row = _exec(session, f"SELECT {tcols}, {ucols} FROM auth_token t JOIN auth_user u ON u.id = t.user_id "
-                         "WHERE t.token_hash = :h", {"h": hash_token(secret)}).first()
+    row = _exec(
+        session,
+        f"SELECT {tcols}, {ucols} FROM auth_token t JOIN auth_user u ON u.id = t.user_id WHERE t.token_hash = :h",
+        {"h": hash_token(secret)},
+    ).first()
     if row is None:
         return None
     m = row._mapping
-    user = User(id=m["u_id"], name=m["u_name"], display_name=m["u_display_name"], role=m["u_role"],
-                has_password=m["u_password_hash"] is not None, oidc_subject=m["u_oidc_subject"],
-                disabled=bool(m["u_disabled"]), created_at=_dt(m["u_created_at"]), updated_at=_dt(m["u_updated_at"]))
+    user = User(
+        id=m["u_id"],
+        name=m["u_name"],
+        display_name=m["u_display_name"],
+        role=m["u_role"],
+        has_password=m["u_password_hash"] is not None,
+        oidc_subject=m["u_oidc_subject"],
+        disabled=bool(m["u_disabled"]),
+        created_at=_dt(m["u_created_at"]),
+        updated_at=_dt(m["u_updated_at"]),
+    )
     return _token(row), user
 
 
@@ -292,9 +353,12 @@ def touch_token(session: Session, token: Token, *, min_interval: timedelta = tim
     if session.in_transaction():
         session.commit()  # end the read transaction: a write is begun afresh, so it waits for the lock
     try:
-        _exec(session, "UPDATE auth_token SET last_used_at = :t WHERE id = :i AND "
-                       "(last_used_at IS NULL OR last_used_at < :before)",
-              {"t": _iso(now), "i": token_id, "before": before})
+        _exec(
+            session,
+            "UPDATE auth_token SET last_used_at = :t WHERE id = :i AND "
+            "(last_used_at IS NULL OR last_used_at < :before)",
+            {"t": _iso(now), "i": token_id, "before": before},
+        )
         session.commit()
     except OperationalError:
         session.rollback()
@@ -302,8 +366,11 @@ def touch_token(session: Session, token: Token, *, min_interval: timedelta = tim
 
 def list_tokens(session: Session, user: User, *, kind: str = "api") -> list[Token]:
     """The user's tokens of ``kind``, newest first (revoked and expired included)."""
-    rows = _exec(session, f"SELECT {_TCOLS} FROM auth_token WHERE user_id = :u AND kind = :k ORDER BY id DESC",
-                 {"u": user.id, "k": kind})
+    rows = _exec(
+        session,
+        f"SELECT {_TCOLS} FROM auth_token WHERE user_id = :u AND kind = :k ORDER BY id DESC",
+        {"u": user.id, "k": kind},
+    )
     return [_token(r) for r in rows]
 
 
@@ -313,8 +380,11 @@ def revoke_token(session: Session, token_id: int, *, user: User | None = None) -
     if row is None or (user is not None and row.user_id != user.id):
         raise NotFound(f"token {token_id} not found")
     try:
-        _exec(session, "UPDATE auth_token SET revoked_at = :t WHERE id = :i AND revoked_at IS NULL",
-              {"t": _iso(_now()), "i": token_id})
+        _exec(
+            session,
+            "UPDATE auth_token SET revoked_at = :t WHERE id = :i AND revoked_at IS NULL",
+            {"t": _iso(_now()), "i": token_id},
+        )
         session.commit()
     except Exception:
         session.rollback()
@@ -326,10 +396,13 @@ def purge_expired_sessions(session: Session, *, older_than: timedelta = timedelt
     """Delete browser sessions that expired or were revoked more than ``older_than`` ago."""
     cut = _iso(_now() - older_than)
     try:
-        res = _exec(session, "DELETE FROM auth_token WHERE kind = 'session' AND "
-                             "(expires_at < :c OR (revoked_at IS NOT NULL AND revoked_at < :c))", {"c": cut})
-        _exec(session, "DELETE FROM auth_oidc_state WHERE created_at < :c",
-              {"c": _iso(_now() - timedelta(minutes=15))})
+        res = _exec(
+            session,
+            "DELETE FROM auth_token WHERE kind = 'session' AND "
+            "(expires_at < :c OR (revoked_at IS NOT NULL AND revoked_at < :c))",
+            {"c": cut},
+        )
+        _exec(session, "DELETE FROM auth_oidc_state WHERE created_at < :c", {"c": _iso(_now() - timedelta(minutes=15))})
         session.commit()
     except Exception:
         session.rollback()
@@ -342,8 +415,11 @@ def purge_expired_sessions(session: Session, *, older_than: timedelta = timedelt
 
 def save_oidc_state(session: Session, state: str, nonce: str, code_verifier: str) -> None:
     try:
-        _exec(session, "INSERT INTO auth_oidc_state (state, nonce, code_verifier, created_at) VALUES "
-                       "(:s, :n, :v, :t)", {"s": state, "n": nonce, "v": code_verifier, "t": _iso(_now())})
+        _exec(
+            session,
+            "INSERT INTO auth_oidc_state (state, nonce, code_verifier, created_at) VALUES (:s, :n, :v, :t)",
+            {"s": state, "n": nonce, "v": code_verifier, "t": _iso(_now())},
+        )
         session.commit()
     except Exception:
         session.rollback()
@@ -353,8 +429,9 @@ def save_oidc_state(session: Session, state: str, nonce: str, code_verifier: str
 def pop_oidc_state(session: Session, state: str, *, max_age: timedelta = timedelta(minutes=10)):
     """``(nonce, code_verifier)`` of a pending login (used once), or None if unknown or too old."""
     try:
-        row = _exec(session, "SELECT nonce, code_verifier, created_at FROM auth_oidc_state WHERE state = :s",
-                    {"s": state}).first()
+        row = _exec(
+            session, "SELECT nonce, code_verifier, created_at FROM auth_oidc_state WHERE state = :s", {"s": state}
+        ).first()
         _exec(session, "DELETE FROM auth_oidc_state WHERE state = :s", {"s": state})
         session.commit()
     except Exception:
@@ -383,12 +460,13 @@ def delete_calibration_with_released(session: Session, name: str, *, actor: str,
         if session.in_transaction():
             session.commit()
         conn = session.connection(execution_options={"shiftcal_immediate": True})
-        row = conn.execute(text("SELECT id, version_count FROM calib_calibration WHERE name = :n"),
-                           {"n": name}).first()
+        row = conn.execute(text("SELECT id, version_count FROM calib_calibration WHERE name = :n"), {"n": name}).first()
         if row is None:
             raise NotFound(f"calibration {name!r} not found")
-        conn.execute(text("INSERT INTO auth_deletion_permit (calibration_id, reason, actor) VALUES (:c, :r, :a)"),
-                     {"c": row.id, "r": reason, "a": actor})
+        conn.execute(
+            text("INSERT INTO auth_deletion_permit (calibration_id, reason, actor) VALUES (:c, :r, :a)"),
+            {"c": row.id, "r": reason, "a": actor},
+        )
         conn.execute(text("DELETE FROM calib_calibration WHERE id = :c"), {"c": row.id})
         conn.execute(text("DELETE FROM auth_deletion_permit WHERE calibration_id = :c"), {"c": row.id})
         conn.execute(text("DELETE FROM calib_blob WHERE hash NOT IN (SELECT hash FROM calib_blob_ref)"))

@@ -78,9 +78,19 @@ def _entry(row) -> AuditEntry:
     return AuditEntry(**{k: getattr(row, k) for k in _COLS.split(", ")})
 
 
-def append(session: Session, *, actor: str, action: str, outcome: str = "ok", role: str = "", target: str = "",
-           client: str = "", content_hash: str = "", details: dict[str, Any] | None = None,
-           at: datetime | None = None) -> AuditEntry:
+def append(
+    session: Session,
+    *,
+    actor: str,
+    action: str,
+    outcome: str = "ok",
+    role: str = "",
+    target: str = "",
+    client: str = "",
+    content_hash: str = "",
+    details: dict[str, Any] | None = None,
+    at: datetime | None = None,
+) -> AuditEntry:
     """Append one entry (its own transaction, under the write lock) and commit.
 
     Parameters
@@ -102,8 +112,13 @@ def append(session: Session, *, actor: str, action: str, outcome: str = "ok", ro
     """
     fields = {
         "at": (at or datetime.now(UTC)).astimezone(UTC).isoformat(timespec="microseconds"),
-        "actor": actor, "role": role, "action": action, "target": target[:2000], "outcome": outcome,
-        "client": client[:200], "content_hash": content_hash,
+        "actor": actor,
+        "role": role,
+        "action": action,
+        "target": target[:2000],
+        "outcome": outcome,
+        "client": client[:200],
+        "content_hash": content_hash,
         "details": json.dumps(details or {}, sort_keys=True, separators=(",", ":"), default=str),
     }
     if session.in_transaction():
@@ -124,8 +139,15 @@ def append(session: Session, *, actor: str, action: str, outcome: str = "ok", ro
     return AuditEntry(id=new_id, prev_hash=prev, entry_hash=h, **fields)
 
 
-def list_entries(session: Session, *, limit: int = 100, offset: int = 0, actor: str | None = None,
-                 action: str | None = None, newest_first: bool = True) -> list[AuditEntry]:
+def list_entries(
+    session: Session,
+    *,
+    limit: int = 100,
+    offset: int = 0,
+    actor: str | None = None,
+    action: str | None = None,
+    newest_first: bool = True,
+) -> list[AuditEntry]:
     """Entries, newest first by default, optionally of one actor or action."""
     where, params = [], {"l": limit, "o": offset}
     if actor:
@@ -134,8 +156,10 @@ def list_entries(session: Session, *, limit: int = 100, offset: int = 0, actor: 
     if action:
         where.append("action = :x")
         params["x"] = action
-    sql = (f"SELECT {_COLS} FROM audit_log {'WHERE ' + ' AND '.join(where) if where else ''} "
-           f"ORDER BY id {'DESC' if newest_first else 'ASC'} LIMIT :l OFFSET :o")
+    sql = (
+        f"SELECT {_COLS} FROM audit_log {'WHERE ' + ' AND '.join(where) if where else ''} "
+        f"ORDER BY id {'DESC' if newest_first else 'ASC'} LIMIT :l OFFSET :o"
+    )
     return [_entry(r) for r in session.connection().execute(text(sql), params)]
 
 
@@ -147,8 +171,11 @@ def iter_entries(session: Session, batch: int = 1000):
     """Every entry, oldest first, read in batches."""
     last = 0
     while True:
-        rows = session.connection().execute(
-            text(f"SELECT {_COLS} FROM audit_log WHERE id > :i ORDER BY id LIMIT :n"), {"i": last, "n": batch}).all()
+        rows = (
+            session.connection()
+            .execute(text(f"SELECT {_COLS} FROM audit_log WHERE id > :i ORDER BY id LIMIT :n"), {"i": last, "n": batch})
+            .all()
+        )
         if not rows:
             return
         for r in rows:
@@ -163,8 +190,13 @@ def verify_chain(session: Session) -> ChainCheck:
     for e in iter_entries(session):
         n += 1
         if e.prev_hash != prev:
-            return ChainCheck(False, n, e.id, f"entry {e.id} does not follow the entry before it "
-                                              "(an entry was removed or inserted)", prev)
+            return ChainCheck(
+                False,
+                n,
+                e.id,
+                f"entry {e.id} does not follow the entry before it (an entry was removed or inserted)",
+                prev,
+            )
         fields = {k: getattr(e, k) for k in FIELDS}
         if entry_hash(prev, fields) != e.entry_hash:
             return ChainCheck(False, n, e.id, f"entry {e.id} was changed after it was written", prev)

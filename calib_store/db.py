@@ -38,7 +38,8 @@ MIGRATIONS_DIR = Path(__file__).with_name("migrations")
 """Optional folder of extra SQL migrations ``NNNN_name.sql`` (after the built-in ones); usually absent."""
 _MIGRATION_RE = re.compile(r"^(\d{4})_([A-Za-z0-9_]+)\.sql$")
 _MIGRATIONS_TABLE = Table(
-    "calib_schema_migrations", MetaData(),
+    "calib_schema_migrations",
+    MetaData(),
     Column("version", Integer, primary_key=True, autoincrement=False),
     Column("name", String, nullable=False),
     Column("applied_at", String, nullable=False),

@@ -268,8 +268,9 @@ def _run_derive(base: Dataset | None, ds: Dataset, derive: Derive | None) -> tup
     return out, problems
 
 
-def prepare_dataset(base: Dataset | None, ds: Dataset, derive: Derive | None = None,
-                    limits: Limits = DEFAULT_LIMITS) -> Dataset:
+def prepare_dataset(
+    base: Dataset | None, ds: Dataset, derive: Derive | None = None, limits: Limits = DEFAULT_LIMITS
+) -> Dataset:
     """Size check, link shared axes, derive, then validate; :class:`ValidationFailed` with every problem."""
     from calib_store.axes import link_axes
 
@@ -304,28 +305,64 @@ def _prepare_rows(base: Dataset | None, new: Dataset, fragments=None) -> _Prepar
     return _Prepared(new, digest, data, compress_blobs(blobs), changed_parameter_names(base, new), frags)
 
 
-def _insert_version(session: Session, cal_id: int, number: int, parent: int | None, author: str, message: str,
-                    rows: _Prepared, stamp: str) -> None:
+def _insert_version(
+    session: Session,
+    cal_id: int,
+    number: int,
+    parent: int | None,
+    author: str,
+    message: str,
+    rows: _Prepared,
+    stamp: str,
+) -> None:
     conn = session.connection()
-    conn.execute(insert(T.VERSION).values(calibration_id=cal_id, number=number, parent=parent, author=author,
-                                          message=message, created_at=stamp, content_hash=rows.digest))
+    conn.execute(
+        insert(T.VERSION).values(
+            calibration_id=cal_id,
+            number=number,
+            parent=parent,
+            author=author,
+            message=message,
+            created_at=stamp,
+            content_hash=rows.digest,
+        )
+    )
     conn.execute(insert(T.VERSION_DATA).values(calibration_id=cal_id, number=number, data=rows.data))
     store_blobs(session, cal_id, number, rows.blobs)
     if rows.changes:
-        conn.execute(insert(T.CHANGE), [{"calibration_id": cal_id, "number": number, "parameter": p, "change": k}
-                                        for p, k in rows.changes.items()])
-    conn.execute(update(T.CAL).where(T.CAL.c.id == cal_id).values(
-        head_version=number, version_count=T.CAL.c.version_count + 1, last_author=author, last_message=message,
-        updated_at=stamp))
+        conn.execute(
+            insert(T.CHANGE),
+            [
+                {"calibration_id": cal_id, "number": number, "parameter": p, "change": k}
+                for p, k in rows.changes.items()
+            ],
+        )
+    conn.execute(
+        update(T.CAL)
+        .where(T.CAL.c.id == cal_id)
+        .values(
+            head_version=number,
+            version_count=T.CAL.c.version_count + 1,
+            last_author=author,
+            last_message=message,
+            updated_at=stamp,
+        )
+    )
 
 
 def _check_calibration_name(name: str) -> None:
     if not CALIBRATION_NAME_RE.match(name or ""):
         raise ValidationFailed(
             "invalid calibration name",
-            [Problem(parameter="name", message=(
-                f"invalid calibration name {name[:200]!r}: up to 128 letters, digits, '_', '-' and '.', "
-                "not starting with '-' or '.'"))],
+            [
+                Problem(
+                    parameter="name",
+                    message=(
+                        f"invalid calibration name {name[:200]!r}: up to 128 letters, digits, '_', '-' and '.', "
+                        "not starting with '-' or '.'"
+                    ),
+                )
+            ],
         )
 
 
@@ -374,10 +411,24 @@ def create_calibration(
         end_read(session)
         stamp = now()
         try:
-            cal_id = session.connection().execute(
-                insert(T.CAL).values(name=name, description=description, created_at=stamp, updated_at=stamp,
-                                     head_version=0, version_count=0, last_author="", last_message="")
-                .returning(T.CAL.c.id)).scalar_one()
+            cal_id = (
+                session.connection()
+                .execute(
+                    insert(T.CAL)
+                    .values(
+                        name=name,
+                        description=description,
+                        created_at=stamp,
+                        updated_at=stamp,
+                        head_version=0,
+                        version_count=0,
+                        last_author="",
+                        last_message="",
+                    )
+                    .returning(T.CAL.c.id)
+                )
+                .scalar_one()
+            )
             _insert_version(session, cal_id, 1, None, author, message, rows, stamp)
             session.commit()
         except IntegrityError:
@@ -406,8 +457,9 @@ def seed_if_empty(
         session.commit()
         return None
     try:
-        return create_calibration(session, name, author=author, message=message, description=description,
-                                  dataset=dataset, derive=derive)
+        return create_calibration(
+            session, name, author=author, message=message, description=description, dataset=dataset, derive=derive
+        )
     except AlreadyExists:  # another process seeded it meanwhile
         return None
 
@@ -424,8 +476,9 @@ def _conflict(session: Session, name: str, base_version: int, head_version: int,
     )
 
 
-def _write_version(session: Session, name: str, base_version: int, base: Dataset, author: str, message: str,
-                   rows: _Prepared) -> VersionInfo:
+def _write_version(
+    session: Session, name: str, base_version: int, base: Dataset, author: str, message: str, rows: _Prepared
+) -> VersionInfo:
     """The short write transaction: lock, recheck the head, insert, commit (retried on contention)."""
 
     def write() -> tuple[int, int]:
@@ -509,8 +562,9 @@ def create_version(
         new, problems = apply_changes(base, changes, fuzzy, definitions=definitions)
     problems += check_required(base, new, required)
     if problems:
-        raise ValidationFailed(f"{len(problems)} problem(s) in the changes; nothing was written",
-                               problems + validate_dataset(new))
+        raise ValidationFailed(
+            f"{len(problems)} problem(s) in the changes; nothing was written", problems + validate_dataset(new)
+        )
     new = prepare_dataset(base, new, derive, limits)
     rows = _prepare_rows(base, new, base_fragments)
     if rows.digest == base_hash:
@@ -546,8 +600,11 @@ def change_definition(
         Unknown fields, a derived parameter, no reason given, or an implausible result.
     """
     allowed = set(DEFINITION_FIELDS) | {"values", "x", "y"}
-    problems = [Problem(parameter=parameter, message=f"{f!r} is not a definition field (allowed: "
-                        f"{', '.join(sorted(allowed))})") for f in fields if f not in allowed]
+    problems = [
+        Problem(parameter=parameter, message=f"{f!r} is not a definition field (allowed: {', '.join(sorted(allowed))})")
+        for f in fields
+        if f not in allowed
+    ]
     if not (message or "").strip():
         problems.append(Problem(parameter="message", message="a definition change needs a reason in 'message'"))
     if problems:
@@ -557,8 +614,17 @@ def change_definition(
     end_read(session)
     if parameter not in base.parameters:
         raise NotFound(f"calibration {name!r} v{base_version} has no parameter {parameter!r}")
-    return create_version(session, name, base_version=base_version, author=author, message=message,
-                          changes={parameter: dict(fields)}, derive=derive, limits=limits, definitions=True)
+    return create_version(
+        session,
+        name,
+        base_version=base_version,
+        author=author,
+        message=message,
+        changes={parameter: dict(fields)},
+        derive=derive,
+        limits=limits,
+        definitions=True,
+    )
 
 
 def rollback_version(
@@ -573,8 +639,15 @@ def rollback_version(
 ) -> VersionInfo:
     """A new head whose content equals version ``to_version`` (nothing is deleted)."""
     ds = get_version(session, name, to_version)[1]
-    return create_version(session, name, base_version=base_version, author=author,
-                          message=message or f"roll back to v{to_version}", _dataset=ds, derive=derive)
+    return create_version(
+        session,
+        name,
+        base_version=base_version,
+        author=author,
+        message=message or f"roll back to v{to_version}",
+        _dataset=ds,
+        derive=derive,
+    )
 
 
 def release_version(session: Session, name: str, n: int, *, author: str | None = None) -> VersionInfo:
@@ -590,8 +663,11 @@ def release_version(session: Session, name: str, n: int, *, author: str | None =
             if row.released_at is None:
                 conn = session.connection()
                 v = T.VERSION
-                conn.execute(update(v).where(v.c.calibration_id == cal.id, v.c.number == n)
-                             .values(released_at=now(), released_by=author))
+                conn.execute(
+                    update(v)
+                    .where(v.c.calibration_id == cal.id, v.c.number == n)
+                    .values(released_at=now(), released_by=author)
+                )
                 if cal.reference_version is None or n > cal.reference_version:
                     conn.execute(update(T.CAL).where(T.CAL.c.id == cal.id).values(reference_version=n))
             session.commit()
@@ -631,11 +707,20 @@ def delete_version(session: Session, name: str, n: int) -> None:
             conn = session.connection()
             v = T.VERSION
             conn.execute(delete(v).where(v.c.calibration_id == cal.id, v.c.number == n))
-            last = conn.execute(select(v.c.author, v.c.message)
-                                .where(v.c.calibration_id == cal.id, v.c.number == (row.parent or n - 1))).first()
-            conn.execute(update(T.CAL).where(T.CAL.c.id == cal.id).values(
-                head_version=n - 1, version_count=T.CAL.c.version_count - 1, last_author=last.author,
-                last_message=last.message, updated_at=now()))
+            last = conn.execute(
+                select(v.c.author, v.c.message).where(v.c.calibration_id == cal.id, v.c.number == (row.parent or n - 1))
+            ).first()
+            conn.execute(
+                update(T.CAL)
+                .where(T.CAL.c.id == cal.id)
+                .values(
+                    head_version=n - 1,
+                    version_count=T.CAL.c.version_count - 1,
+                    last_author=last.author,
+                    last_message=last.message,
+                    updated_at=now(),
+                )
+            )
             drop_unreferenced_blobs(session)
             session.commit()
         except BaseException:

@@ -53,7 +53,7 @@ def decode_dataset(blob: bytes, session: Session | None = None) -> Dataset:
     """Inverse of :func:`encode_dataset`; ``session`` reads the referenced large parameters."""
     if not blob.startswith(_BLOBBED):
         return Dataset.model_validate_json(zlib.decompress(blob))
-    doc = zlib.decompress(blob[len(_BLOBBED):]).decode()
+    doc = zlib.decompress(blob[len(_BLOBBED) :]).decode()
     wanted = sorted(set(_BLOB_REF.findall(doc)))
     if session is None:
         raise ValueError("this version references stored parameter blobs: decoding needs a session")
@@ -93,8 +93,9 @@ def store_blobs(session: Session, cal_id: int, number: int, blobs: Mapping[str, 
     new = [{"hash": h, "data": blobs[h]} for h in hashes if h not in have]
     if new:
         _insert_ignoring_duplicates(session, T.BLOB, new)
-    session.connection().execute(T.BLOB_REF.insert(),
-                                 [{"calibration_id": cal_id, "number": number, "hash": h} for h in hashes])
+    session.connection().execute(
+        T.BLOB_REF.insert(), [{"calibration_id": cal_id, "number": number, "hash": h} for h in hashes]
+    )
 
 
 def compress_blobs(blobs: Mapping[str, str]) -> dict[str, bytes]:

@@ -42,9 +42,11 @@ def lookup_version(session: Session, name: str, n: int | None = None) -> tuple[i
     if n is not None and (isinstance(n, bool) or not 1 <= int(n) <= MAX_VERSION):
         raise NotFound(f"calibration {name!r} has no version {n}")
     wanted = c.c.head_version if n is None else int(n)
-    q = (select(c.c.head_version, v.c.number, v.c.content_hash)
-         .select_from(c.outerjoin(v, (v.c.calibration_id == c.c.id) & (v.c.number == wanted)))
-         .where(c.c.name == name))
+    q = (
+        select(c.c.head_version, v.c.number, v.c.content_hash)
+        .select_from(c.outerjoin(v, (v.c.calibration_id == c.c.id) & (v.c.number == wanted)))
+        .where(c.c.name == name)
+    )
     row = session.connection().execute(q).first()
     if row is None:
         raise NotFound(f"unknown calibration {name!r}")
@@ -102,14 +104,18 @@ def parameter_history(session: Session, name: str, param: str) -> list[HistoryEn
     """Versions that added, changed or removed ``param``: who, when, why (oldest first)."""
     cal = cal_row(session, name)
     c, v = T.CHANGE, T.VERSION
-    q = (select(v.c.number, v.c.author, v.c.message, v.c.created_at, c.c.change)
-         .join(v, (v.c.calibration_id == c.c.calibration_id) & (v.c.number == c.c.number))
-         .where(c.c.calibration_id == cal.id, c.c.parameter == param).order_by(c.c.number))
+    q = (
+        select(v.c.number, v.c.author, v.c.message, v.c.created_at, c.c.change)
+        .join(v, (v.c.calibration_id == c.c.calibration_id) & (v.c.number == c.c.number))
+        .where(c.c.calibration_id == cal.id, c.c.parameter == param)
+        .order_by(c.c.number)
+    )
     rows = session.connection().execute(q).all()
     if not rows:
         raise NotFound(f"calibration {name!r} never had a parameter {param!r}")
     return [
-        HistoryEntry.model_construct(version=r.number, author=r.author, message=r.message,
-                                     created_at=dt(r.created_at), change=r.change)
+        HistoryEntry.model_construct(
+            version=r.number, author=r.author, message=r.message, created_at=dt(r.created_at), change=r.change
+        )
         for r in rows
     ]

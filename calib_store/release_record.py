@@ -56,6 +56,11 @@ def release_record(session: Session, name: str, n: int) -> ReleaseRecord:
     row = session.exec(select(VersionRow).where(VersionRow.calibration_id == cal.id, VersionRow.number == n)).first()
     if row is None:
         raise NotFound(f"calibration {name!r} has no version {n}")
-    return ReleaseRecord(calibration=name, version=n, released=row.released_at is not None,
-                         released_at=_dt(row.released_at), released_by=row.released_by,
-                         reference_version=cal.reference_version)
+    return ReleaseRecord(
+        calibration=name,
+        version=n,
+        released=row.released_at is not None,
+        released_at=_dt(row.released_at),
+        released_by=row.released_by,
+        reference_version=cal.reference_version,
+    )

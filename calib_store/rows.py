@@ -19,9 +19,16 @@ from calib_store.info import CalibrationInfo, VersionInfo
 
 R = TypeVar("R")
 MAX_VERSION = 2**31 - 1
-_VERSION_COLS = (T.VERSION.c.number, T.VERSION.c.parent, T.VERSION.c.author, T.VERSION.c.message,
-                 T.VERSION.c.created_at, T.VERSION.c.content_hash, T.VERSION.c.released_at,
-                 T.VERSION.c.released_by)
+_VERSION_COLS = (
+    T.VERSION.c.number,
+    T.VERSION.c.parent,
+    T.VERSION.c.author,
+    T.VERSION.c.message,
+    T.VERSION.c.created_at,
+    T.VERSION.c.content_hash,
+    T.VERSION.c.released_at,
+    T.VERSION.c.released_by,
+)
 
 
 def now() -> str:
@@ -47,8 +54,9 @@ def version_row(session: Session, cal_id: int, name: str, n: int, *, data: bool 
         raise NotFound(f"calibration {name!r} has no version {n}")
     v, d = T.VERSION, T.VERSION_DATA
     if data:
-        q = (select(*_VERSION_COLS, d.c.data)
-             .join(d, (d.c.calibration_id == v.c.calibration_id) & (d.c.number == v.c.number)))
+        q = select(*_VERSION_COLS, d.c.data).join(
+            d, (d.c.calibration_id == v.c.calibration_id) & (d.c.number == v.c.number)
+        )
     else:
         q = select(*_VERSION_COLS)
     row = session.connection().execute(q.where(v.c.calibration_id == cal_id, v.c.number == n)).first()
@@ -59,17 +67,30 @@ def version_row(session: Session, cal_id: int, name: str, n: int, *, data: bool 
 
 def cal_info(row, parameter_count: int | None = None) -> CalibrationInfo:
     return CalibrationInfo.model_construct(
-        name=row.name, description=row.description, head_version=row.head_version,
-        reference_version=row.reference_version, version_count=row.version_count, last_author=row.last_author,
-        last_message=row.last_message, updated_at=dt(row.updated_at), parameter_count=parameter_count,
+        name=row.name,
+        description=row.description,
+        head_version=row.head_version,
+        reference_version=row.reference_version,
+        version_count=row.version_count,
+        last_author=row.last_author,
+        last_message=row.last_message,
+        updated_at=dt(row.updated_at),
+        parameter_count=parameter_count,
     )
 
 
 def version_info(name: str, row) -> VersionInfo:
     return VersionInfo.model_construct(
-        calibration=name, number=row.number, parent=row.parent, author=row.author, message=row.message,
-        created_at=dt(row.created_at), content_hash=row.content_hash, released=row.released_at is not None,
-        released_at=dt(row.released_at), released_by=row.released_by,
+        calibration=name,
+        number=row.number,
+        parent=row.parent,
+        author=row.author,
+        message=row.message,
+        created_at=dt(row.created_at),
+        content_hash=row.content_hash,
+        released=row.released_at is not None,
+        released_at=dt(row.released_at),
+        released_by=row.released_by,
     )
 
 
@@ -86,16 +107,21 @@ def lock_calibration(session: Session, name: str):
     or PostgreSQL's row lock of that calibration only, so the head read next is current.
     """
     end_read(session)
-    res = session.connection().execute(
-        update(T.CAL).where(T.CAL.c.name == name).values(updated_at=T.CAL.c.updated_at))
+    res = session.connection().execute(update(T.CAL).where(T.CAL.c.name == name).values(updated_at=T.CAL.c.updated_at))
     if res.rowcount == 0:
         session.rollback()
         raise NotFound(f"calibration {name!r} not found")
     return cal_row(session, name)
 
 
-_LOCK_MESSAGES = ("database is locked", "database table is locked", "lock timeout", "could not obtain lock",
-                  "deadlock detected", "could not serialize")
+_LOCK_MESSAGES = (
+    "database is locked",
+    "database table is locked",
+    "lock timeout",
+    "could not obtain lock",
+    "deadlock detected",
+    "could not serialize",
+)
 
 
 def is_lock_error(exc: BaseException) -> bool:

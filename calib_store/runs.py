@@ -104,8 +104,15 @@ class SweepJob(SQLModel, table=True):
     owner_pid: int = Field(default=0, description="process running the sweep")
 
 
-def list_runs(session, *, calibration: str | None = None, version: int | None = None,
-              scenario: str | None = None, limit: int = 100, offset: int = 0) -> list[SimulationRun]:
+def list_runs(
+    session,
+    *,
+    calibration: str | None = None,
+    version: int | None = None,
+    scenario: str | None = None,
+    limit: int = 100,
+    offset: int = 0,
+) -> list[SimulationRun]:
     """Stored runs, newest first, optionally of one calibration, version or built-in scenario id."""
     from sqlmodel import col, select
 
@@ -160,6 +167,7 @@ def _compress(name: str, dtype: np.dtype, bits: np.ndarray) -> tuple[str, bytes]
     Both are tried for the first encodes of a column and then every ``_RETRY_EVERY`` encodes; in
     between the last winner is used (the choice only affects the blob size, never the decoded values).
     """
+
     def delta_of(b: np.ndarray) -> np.ndarray:
         d = b.copy()
         d[1:] -= b[:-1]  # wrapping difference of the bit patterns: lossless

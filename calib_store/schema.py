@@ -82,16 +82,19 @@ def _pg_raise(fn: str, message: str, when: str = "") -> str:
     body = f"RAISE EXCEPTION '{message}';"
     if when:
         body = f"IF {when} THEN {body} END IF; RETURN OLD;"
-    return (f"CREATE FUNCTION {fn}() RETURNS trigger LANGUAGE plpgsql AS $$ BEGIN {body} END $$")
+    return f"CREATE FUNCTION {fn}() RETURNS trigger LANGUAGE plpgsql AS $$ BEGIN {body} END $$"
 
 
 _PG_TRIGGERS = {
     1: [
         _pg_raise("calib_raise_immutable", _IMMUTABLE),
         _pg_raise("calib_raise_frozen", _FROZEN),
-        _pg_raise("calib_version_data_check_frozen", _FROZEN,
-                  "(SELECT released_at FROM calib_version v WHERE v.calibration_id = OLD.calibration_id "
-                  "AND v.number = OLD.number) IS NOT NULL"),
+        _pg_raise(
+            "calib_version_data_check_frozen",
+            _FROZEN,
+            "(SELECT released_at FROM calib_version v WHERE v.calibration_id = OLD.calibration_id "
+            "AND v.number = OLD.number) IS NOT NULL",
+        ),
         "CREATE TRIGGER calib_version_immutable BEFORE UPDATE OF calibration_id, number, parent, author, "
         "message, created_at, content_hash ON calib_version FOR EACH ROW EXECUTE FUNCTION calib_raise_immutable()",
         "CREATE TRIGGER calib_version_data_immutable BEFORE UPDATE ON calib_version_data "

@@ -46,8 +46,13 @@ class VersionRow(SQLModel, table=True):
         UniqueConstraint("calibration_id", "number"),
         CheckConstraint("number >= 1", name="ck_calib_version_number"),
         # released versions of a calibration (few rows), for the listing cache
-        Index("ix_calib_version_released", "calibration_id", "number",
-              sqlite_where=text("released_at IS NOT NULL"), postgresql_where=text("released_at IS NOT NULL")),
+        Index(
+            "ix_calib_version_released",
+            "calibration_id",
+            "number",
+            sqlite_where=text("released_at IS NOT NULL"),
+            postgresql_where=text("released_at IS NOT NULL"),
+        ),
     )
 
     id: int | None = Field(default=None, primary_key=True)
@@ -211,8 +216,19 @@ class DeletionPermitRow(SQLModel, table=True):
     actor: str
 
 
-STORE_TABLES = ("calib_calibration", "calib_version", "calib_version_data", "calib_change", "calib_blob",
-                "calib_blob_ref", "auth_user", "auth_token", "auth_oidc_state", "audit_log", "auth_deletion_permit")
+STORE_TABLES = (
+    "calib_calibration",
+    "calib_version",
+    "calib_version_data",
+    "calib_change",
+    "calib_blob",
+    "calib_blob_ref",
+    "auth_user",
+    "auth_token",
+    "auth_oidc_state",
+    "audit_log",
+    "auth_deletion_permit",
+)
 
 CAL = CalibrationRow.__table__
 VERSION = VersionRow.__table__

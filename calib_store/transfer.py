@@ -38,7 +38,8 @@ def _export_context(session: Session, name: str, n: int) -> tuple[ExportContext,
     c, v = T.CHANGE, T.VERSION
     changes: dict[int, list[str]] = {}
     for r in session.connection().execute(
-        select(c.c.number, c.c.parameter).where(c.c.calibration_id == cal.id, c.c.number <= n)
+        select(c.c.number, c.c.parameter)
+        .where(c.c.calibration_id == cal.id, c.c.number <= n)
         .order_by(c.c.number, c.c.parameter)
     ):
         changes.setdefault(r.number, []).append(r.parameter)
@@ -46,8 +47,10 @@ def _export_context(session: Session, name: str, n: int) -> tuple[ExportContext,
     rows = {
         r.number: r
         for r in session.connection().execute(
-            select(v.c.number, v.c.parent, v.c.author, v.c.message, v.c.created_at, v.c.released_at)
-            .where(v.c.calibration_id == cal.id, v.c.number <= n))
+            select(v.c.number, v.c.parent, v.c.author, v.c.message, v.c.created_at, v.c.released_at).where(
+                v.c.calibration_id == cal.id, v.c.number <= n
+            )
+        )
     }
     chain = []
     k: int | None = n
@@ -55,13 +58,25 @@ def _export_context(session: Session, name: str, n: int) -> tuple[ExportContext,
         chain.append(rows[k])
         k = rows[k].parent
     history = [
-        HistoryItem(number=r.number, author=r.author, message=r.message, created_at=dt(r.created_at),
-                    released=r.released_at is not None, changed=changes.get(r.number, []))
+        HistoryItem(
+            number=r.number,
+            author=r.author,
+            message=r.message,
+            created_at=dt(r.created_at),
+            released=r.released_at is not None,
+            changed=changes.get(r.number, []),
+        )
         for r in reversed(chain)
     ]
     ctx = ExportContext(
-        calibration=name, version=n, author=row.author, message=row.message, created_at=dt(row.created_at),
-        content_hash=row.content_hash, released=row.released_at is not None, description=cal.description,
+        calibration=name,
+        version=n,
+        author=row.author,
+        message=row.message,
+        created_at=dt(row.created_at),
+        content_hash=row.content_hash,
+        released=row.released_at is not None,
+        description=cal.description,
         history=history,
     )
     return ctx, decode_dataset(row.data, session)
@@ -100,8 +115,10 @@ def _precheck_size(fmt: str, content: bytes, limits: Limits) -> None:
         return
     blocks = content.count(mark[0])
     if blocks > 2 * limits.max_parameters + 100:  # generous: some blocks are not parameters
-        raise TooLarge(f"the file holds about {blocks} parameter blocks; this server accepts at most "
-                       f"{limits.max_parameters} parameters")
+        raise TooLarge(
+            f"the file holds about {blocks} parameter blocks; this server accepts at most "
+            f"{limits.max_parameters} parameters"
+        )
 
 
 def _parse(reader, filename: str, content: bytes, base: Dataset):
@@ -112,14 +129,32 @@ def _parse(reader, filename: str, content: bytes, base: Dataset):
         raise
     except RecursionError:
         raise ImportFailed(f"cannot read {filename!r}: nested too deeply") from None
-    except (ValueError, TypeError, ArithmeticError, KeyError, IndexError, AttributeError, UnicodeError,
-            ValidationError) as exc:
+    except (
+        ValueError,
+        TypeError,
+        ArithmeticError,
+        KeyError,
+        IndexError,
+        AttributeError,
+        UnicodeError,
+        ValidationError,
+    ) as exc:
         raise ImportFailed(f"cannot read {filename!r}: {type(exc).__name__}: {str(exc)[:500]}") from None
 
 
 #: text fields of a parameter held to the store's text rules (:func:`calib_store.validation.check_texts`)
-_TEXT_FIELDS = ("description", "group", "unit", "unit_x", "unit_y", "x_label", "y_label", "display_name",
-                "comment", "category")
+_TEXT_FIELDS = (
+    "description",
+    "group",
+    "unit",
+    "unit_x",
+    "unit_y",
+    "x_label",
+    "y_label",
+    "display_name",
+    "comment",
+    "category",
+)
 
 
 def _text_problem(p: Parameter) -> str | None:
@@ -130,8 +165,10 @@ def _text_problem(p: Parameter) -> str | None:
     if p.kind in ("text", "enum") and isinstance(p.values, str):
         bad = _CONTROL.search(p.values)
         if bad:
-            return (f"text value contains the control character U+{ord(bad.group()):04X} at position "
-                    f"{bad.start()}, which the store does not accept (only tab is allowed)")
+            return (
+                f"text value contains the control character U+{ord(bad.group()):04X} at position "
+                f"{bad.start()}, which the store does not accept (only tab is allowed)"
+            )
         if len(p.values) > TEXT_MAX_CHARS:
             return f"text value has {len(p.values)} characters; the store accepts at most {TEXT_MAX_CHARS}"
     if problems:
@@ -198,9 +235,16 @@ def plan_import(
         new = Parameter.model_validate({**old.model_dump(), **{f: getattr(p, f) for f in carried}})
         kept = [f for f in DEFINITION_FIELDS if f in parsed.carried and getattr(p, f) != getattr(old, f)]
         if kept and not old.derived:
-            report.notes.append(SkippedItem(name=pname, reason=(
-                "definition kept (" + ", ".join(f"{f} {getattr(old, f)!r}, file {getattr(p, f)!r}" for f in kept)
-                + "): change it with the definition operation")))
+            report.notes.append(
+                SkippedItem(
+                    name=pname,
+                    reason=(
+                        "definition kept ("
+                        + ", ".join(f"{f} {getattr(old, f)!r}, file {getattr(p, f)!r}" for f in kept)
+                        + "): change it with the definition operation"
+                    ),
+                )
+            )
         if old.derived:
             if new == old:
                 report.imported.append(pname)
@@ -210,8 +254,11 @@ def plan_import(
                 )
             else:
                 report.skipped.append(
-                    SkippedItem(name=pname, reason="derived parameter (compiled from the fuzzy system): file "
-                                "values differ and were not taken")
+                    SkippedItem(
+                        name=pname,
+                        reason="derived parameter (compiled from the fuzzy system): file "
+                        "values differ and were not taken",
+                    )
                 )
             continue
         params[pname] = new
@@ -256,8 +303,9 @@ def preview_import(
     """
     from calib_store.axes import link_axes
 
-    base_version, base, merged, report = plan_import(session, name, filename, content, base_version=base_version,
-                                                     fmt=fmt, limits=limits)
+    base_version, base, merged, report = plan_import(
+        session, name, filename, content, base_version=base_version, fmt=fmt, limits=limits
+    )
     new, problems = link_axes(base, merged)
     new, more = _run_derive(base, new, derive)
     problems += more + validate_dataset(new)
@@ -298,13 +346,23 @@ def import_file(
         As :func:`create_version`.
     """
     check_author(author)
-    base_version, _base, ds, report = plan_import(session, name, filename, content, base_version=base_version,
-                                                  fmt=fmt, limits=limits)
+    base_version, _base, ds, report = plan_import(
+        session, name, filename, content, base_version=base_version, fmt=fmt, limits=limits
+    )
     try:
-        info = create_version(session, name, base_version=base_version, author=author,
-                              message=message or _CONTROL.sub("?", f"import {filename}")[:200], _dataset=ds,
-                              derive=derive, required=required, limits=limits)
+        info = create_version(
+            session,
+            name,
+            base_version=base_version,
+            author=author,
+            message=message or _CONTROL.sub("?", f"import {filename}")[:200],
+            _dataset=ds,
+            derive=derive,
+            required=required,
+            limits=limits,
+        )
     except NoChange as exc:
-        raise NoChange(f"the file changes nothing against version {base_version}; no version was written",
-                       exc.problems, report) from None
+        raise NoChange(
+            f"the file changes nothing against version {base_version}; no version was written", exc.problems, report
+        ) from None
     return info, report

@@ -43,8 +43,20 @@ from calib_store.model import Dataset, FuzzySystem, FuzzyVariable, Parameter
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*(?:\[[0-9]+\][A-Za-z0-9_.]*)*$")
 MAX_NAME_LENGTH = 128
 #: Longest text of each kind, in characters.
-TEXT_LIMITS = {"description": 2000, "message": 2000, "author": 200, "group": 128, "unit": 64, "unit_x": 64,
-               "unit_y": 64, "x_label": 64, "y_label": 64, "display_name": 200, "comment": 2000, "category": 64}
+TEXT_LIMITS = {
+    "description": 2000,
+    "message": 2000,
+    "author": 200,
+    "group": 128,
+    "unit": 64,
+    "unit_x": 64,
+    "unit_y": 64,
+    "x_label": 64,
+    "y_label": 64,
+    "display_name": 200,
+    "comment": 2000,
+    "category": 64,
+}
 #: Longest text value of a ``text`` or ``enum`` parameter, in characters.
 TEXT_MAX_CHARS = 4096
 _CONTROL = re.compile(r"[\x00-\x08\x0a-\x1f\x7f-\x9f\u2028\u2029]")
@@ -218,8 +230,9 @@ def _check_text_kind(p: Parameter, bad) -> None:
             bad(f"{v!r} is not in the verbal table ({', '.join(repr(t) for t in texts)})")
 
 
-def check_texts(texts: dict[str, str | None], *, required: tuple[str, ...] = (), where: str | None = None
-                ) -> list[Problem]:
+def check_texts(
+    texts: dict[str, str | None], *, required: tuple[str, ...] = (), where: str | None = None
+) -> list[Problem]:
     """Length and character problems of ``{field: text}`` (limits of :data:`TEXT_LIMITS`).
 
     ``where`` names the parameter the texts belong to (default: the field itself).
@@ -242,9 +255,15 @@ def check_texts(texts: dict[str, str | None], *, required: tuple[str, ...] = (),
         bad = (_CONTROL_MULTILINE if multiline else _CONTROL).search(value)
         if bad:
             allowed = "tab and line feed are" if multiline else "only tab is"
-            out.append(Problem(parameter=label, message=(
-                f"{field} contains the control character U+{ord(bad.group()):04X} at position {bad.start()} "
-                f"({allowed} allowed here)")))
+            out.append(
+                Problem(
+                    parameter=label,
+                    message=(
+                        f"{field} contains the control character U+{ord(bad.group()):04X} at position {bad.start()} "
+                        f"({allowed} allowed here)"
+                    ),
+                )
+            )
     return out
 
 
@@ -253,8 +272,12 @@ def check_name(name: str, label: str) -> list[Problem]:
     if len(name) > MAX_NAME_LENGTH:
         return [Problem(parameter=label, message=f"name has {len(name)} characters; at most {MAX_NAME_LENGTH}")]
     if not NAME_RE.match(name):
-        return [Problem(parameter=label, message=(
-            f"invalid name {name!r}: use letters, digits, '_' and '.', starting with a letter or '_'"))]
+        return [
+            Problem(
+                parameter=label,
+                message=(f"invalid name {name!r}: use letters, digits, '_' and '.', starting with a letter or '_'"),
+            )
+        ]
     return []
 
 
@@ -262,11 +285,31 @@ def check_parameter(p: Parameter) -> list[Problem]:
     """All single-parameter checks: name, texts, shape, finiteness, axes, limits."""
     out: list[Problem] = []
     if len(p.name) > MAX_NAME_LENGTH:
-        out.append(Problem(parameter=p.name[:MAX_NAME_LENGTH] + "…",
-                           message=f"name has {len(p.name)} characters; at most {MAX_NAME_LENGTH}"))
+        out.append(
+            Problem(
+                parameter=p.name[:MAX_NAME_LENGTH] + "…",
+                message=f"name has {len(p.name)} characters; at most {MAX_NAME_LENGTH}",
+            )
+        )
         return out
-    out += check_texts({f: getattr(p, f) for f in ("description", "group", "unit", "unit_x", "unit_y", "x_label",
-                                                  "y_label", "display_name", "comment", "category")}, where=p.name)
+    out += check_texts(
+        {
+            f: getattr(p, f)
+            for f in (
+                "description",
+                "group",
+                "unit",
+                "unit_x",
+                "unit_y",
+                "x_label",
+                "y_label",
+                "display_name",
+                "comment",
+                "category",
+            )
+        },
+        where=p.name,
+    )
     for e in p.verbal:
         out += check_texts({"verbal text": e.text}, where=p.name)
     if not NAME_RE.match(p.name):
@@ -422,8 +465,12 @@ def _check_variable(label: str, var: FuzzyVariable) -> list[Problem]:
         out.append(Problem(parameter=param, message=f"variable {var.name!r} needs at least one fuzzy set"))
     limit = MAX_FUZZY_OUTPUT_SETS if label == "offset" else MAX_FUZZY_INPUT_SETS
     if len(var.sets) > limit:
-        out.append(Problem(parameter=param, message=(
-            f"variable {var.name!r} has {len(var.sets)} sets; at most {limit} (bounds the compile time)")))
+        out.append(
+            Problem(
+                parameter=param,
+                message=(f"variable {var.name!r} has {len(var.sets)} sets; at most {limit} (bounds the compile time)"),
+            )
+        )
         return out
     out += check_name(var.name, param) if var.name else []
     out += check_texts({"unit": var.unit}, where=param)
@@ -527,8 +574,12 @@ def validate_dataset(ds: Dataset) -> list[Problem]:
     out: list[Problem] = []
     for key, p in ds.parameters.items():
         if len(key) > MAX_NAME_LENGTH and (len(key) != len(p.name) or key != p.name):
-            out.append(Problem(parameter=key[:MAX_NAME_LENGTH] + "…",
-                               message=f"name has {len(key)} characters; at most {MAX_NAME_LENGTH}"))
+            out.append(
+                Problem(
+                    parameter=key[:MAX_NAME_LENGTH] + "…",
+                    message=f"name has {len(key)} characters; at most {MAX_NAME_LENGTH}",
+                )
+            )
             continue
         if key != p.name:
             out.append(Problem(parameter=key, message=f"stored under {key!r} but named {p.name!r}"))

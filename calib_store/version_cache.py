@@ -35,14 +35,43 @@ def load_shared(session: Session, cal_id: int, name: str, n: int) -> tuple[Datas
 def _listing_query(session: Session, cal_id: int, name: str, first: int):
     """The versions ``>= first`` of a calibration as one JSON array built by the database."""
     v = T.VERSION
-    sub = (select(v.c.number, v.c.parent, v.c.author, v.c.message, v.c.created_at, v.c.content_hash,
-                  v.c.released_at, v.c.released_by)
-           .where(v.c.calibration_id == cal_id, v.c.number >= first).order_by(v.c.number).subquery())
-    fields = [literal("calibration"), literal(name), literal("number"), sub.c.number, literal("parent"),
-              sub.c.parent, literal("author"), sub.c.author, literal("message"), sub.c.message,
-              literal("created_at"), sub.c.created_at, literal("content_hash"), sub.c.content_hash,
-              literal("released"), sub.c.released_at.isnot(None), literal("released_at"), sub.c.released_at,
-              literal("released_by"), sub.c.released_by]
+    sub = (
+        select(
+            v.c.number,
+            v.c.parent,
+            v.c.author,
+            v.c.message,
+            v.c.created_at,
+            v.c.content_hash,
+            v.c.released_at,
+            v.c.released_by,
+        )
+        .where(v.c.calibration_id == cal_id, v.c.number >= first)
+        .order_by(v.c.number)
+        .subquery()
+    )
+    fields = [
+        literal("calibration"),
+        literal(name),
+        literal("number"),
+        sub.c.number,
+        literal("parent"),
+        sub.c.parent,
+        literal("author"),
+        sub.c.author,
+        literal("message"),
+        sub.c.message,
+        literal("created_at"),
+        sub.c.created_at,
+        literal("content_hash"),
+        sub.c.content_hash,
+        literal("released"),
+        sub.c.released_at.isnot(None),
+        literal("released_at"),
+        sub.c.released_at,
+        literal("released_by"),
+        sub.c.released_by,
+    ]
     if session.get_bind().dialect.name == "postgresql":
         from sqlalchemy.dialects.postgresql import aggregate_order_by
 
@@ -92,15 +121,19 @@ class VersionListCache:
             return self._fetch(session, cal.id, cal.name, 1)
         if cached:
             v = T.VERSION
-            released = session.connection().execute(
-                select(v.c.number, v.c.released_at, v.c.released_by)
-                .where(v.c.calibration_id == cal.id, v.c.released_at.isnot(None))
-            ).all()
+            released = (
+                session.connection()
+                .execute(
+                    select(v.c.number, v.c.released_at, v.c.released_by).where(
+                        v.c.calibration_id == cal.id, v.c.released_at.isnot(None)
+                    )
+                )
+                .all()
+            )
             for number, stamp, by in released:
                 k = number - 1
                 if 0 <= k < len(cached) and not out[k].released:
-                    out[k] = out[k].model_copy(update={"released": True, "released_at": dt(stamp),
-                                                       "released_by": by})
+                    out[k] = out[k].model_copy(update={"released": True, "released_at": dt(stamp), "released_by": by})
         with self._lock:
             self._by_engine.setdefault(engine, {})[key] = out
         return list(out)

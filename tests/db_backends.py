@@ -31,12 +31,20 @@ def pg_unavailable() -> str | None:
         return "psycopg is not installed (pip install 'psycopg[binary]')"
     url = make_url(pg_admin_url())
     try:
-        with psycopg.connect(host=url.host, port=url.port or 5432, user=url.username, password=url.password,
-                             dbname=url.database or "postgres", connect_timeout=3):
+        with psycopg.connect(
+            host=url.host,
+            port=url.port or 5432,
+            user=url.username,
+            password=url.password,
+            dbname=url.database or "postgres",
+            connect_timeout=3,
+        ):
             return None
     except Exception as exc:  # noqa: BLE001 - any failure means: no server for the tests
-        return (f"no PostgreSQL server reachable at {url.render_as_string(hide_password=True)} "
-                f"(set SHIFTCAL_TEST_PG_URL; .ci/run starts one): {str(exc).strip()[:200]}")
+        return (
+            f"no PostgreSQL server reachable at {url.render_as_string(hide_password=True)} "
+            f"(set SHIFTCAL_TEST_PG_URL; .ci/run starts one): {str(exc).strip()[:200]}"
+        )
 
 
 def pg_test_url(worker: str = "main") -> str:

@@ -112,8 +112,14 @@ def _imports(module: str, path: Path) -> list[tuple[str, int]]:
                 up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
                 base = ".".join(up + ([node.module] if node.module else []))
             out += [(f"{base}.{a.name}", node.lineno) for a in node.names]
-        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr == "import_module"
-              and node.args and isinstance(node.args[0], ast.Constant) and isinstance(node.args[0].value, str)):
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "import_module"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+            and isinstance(node.args[0].value, str)
+        ):
             out.append((node.args[0].value, node.lineno))
     return out
 
@@ -141,7 +147,9 @@ def _graph() -> dict[str, list[tuple[str, str, int]]]:
             edges.append((target, name, line))
             parts = target.split(".")
             if parts[0] in FIRST_PARTY:
-                edges += [(".".join(parts[:k]), name, line) for k in range(1, len(parts)) if ".".join(parts[:k]) in MODULES]
+                edges += [
+                    (".".join(parts[:k]), name, line) for k in range(1, len(parts)) if ".".join(parts[:k]) in MODULES
+                ]
         graph[mod] = edges
     return graph
 
@@ -191,8 +199,11 @@ def _no_direct(package: str, forbidden: set[str], allowed: set[str] = frozenset(
     return out
 
 
-URL_USE = re.compile(r"""(?:\bimport\s[^;'"]*?from\s*|\bimport\s*\(\s*|\bsrc\s*=\s*|\bhref\s*=\s*|\burl\(\s*|"""
-                     r"""\bfetch\(\s*|@import\s+)['"]?(?:https?:)?//""", re.IGNORECASE)
+URL_USE = re.compile(
+    r"""(?:\bimport\s[^;'"]*?from\s*|\bimport\s*\(\s*|\bsrc\s*=\s*|\bhref\s*=\s*|\burl\(\s*|"""
+    r"""\bfetch\(\s*|@import\s+)['"]?(?:https?:)?//""",
+    re.IGNORECASE,
+)
 
 
 def _no_internet(package: str) -> list[str]:
@@ -230,8 +241,10 @@ def _clauses(cell: str) -> list[str]:
             found.append(phrase)
             rest = rest.replace(phrase, " ")
     leftover = re.sub(r"\b(or|and|nor)\b|[—–\-,;.()]", " ", rest).strip()
-    assert not leftover, (f"docs/ARCHITECTURE.md: the must-not clause {leftover!r} ({cell!r}) has no check in "
-                          "tests/test_architecture.py; add one to CLAUSES (or NOT_AN_IMPORT_RULE, with the reason)")
+    assert not leftover, (
+        f"docs/ARCHITECTURE.md: the must-not clause {leftover!r} ({cell!r}) has no check in "
+        "tests/test_architecture.py; add one to CLAUSES (or NOT_AN_IMPORT_RULE, with the reason)"
+    )
     return found
 
 
@@ -246,8 +259,10 @@ def test_must_not_column_holds_through_the_imports(package):
 
 def test_the_checks_see_a_violation():
     """The walker is not blind: it finds the known chains and reports an import's line."""
-    assert any(c.startswith("backend.services.runner:") and c.endswith("sqlmodel")
-               for c in _reach("backend.services.runner", DATABASE))
+    assert any(
+        c.startswith("backend.services.runner:") and c.endswith("sqlmodel")
+        for c in _reach("backend.services.runner", DATABASE)
+    )
     assert _reach("calib_store.store", DATABASE)
     assert not _reach("calib_store.model", DATABASE | WEB)
     assert "backend.sim" in {t for t, _, _ in GRAPH["backend.tcu.autocal"]}  # function-level import seen
@@ -256,7 +271,12 @@ def test_the_checks_see_a_violation():
 
 
 def test_router_exceptions_are_still_needed():
-    live = {(mod, name) for mod in MODULES if mod.startswith(("backend.api", "backend.services")) for name, _ in IMPORTS[mod]}
+    live = {
+        (mod, name)
+        for mod in MODULES
+        if mod.startswith(("backend.api", "backend.services"))
+        for name, _ in IMPORTS[mod]
+    }
     stale = sorted(ROUTER_EXCEPTIONS - live)
     assert not stale, f"remove from ROUTER_EXCEPTIONS in tests/test_architecture.py (fixed): {stale}"
 
@@ -300,8 +320,12 @@ def test_no_package_cycle_but_the_documented_one():
         while stack:
             node, path = stack.pop()
             for nxt in graph.get(node, ()):
-                assert nxt != start, "package cycle: " + " → ".join((*path, nxt)) + "; " + "; ".join(
-                    f"{a} → {b}: {sorted(edges[(a, b)])[:3]}" for a, b in pairwise((*path, nxt)))
+                assert nxt != start, (
+                    "package cycle: "
+                    + " → ".join((*path, nxt))
+                    + "; "
+                    + "; ".join(f"{a} → {b}: {sorted(edges[(a, b)])[:3]}" for a, b in pairwise((*path, nxt)))
+                )
                 if nxt not in seen:
                     seen.add(nxt)
                     stack.append((nxt, (*path, nxt)))

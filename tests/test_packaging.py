@@ -21,11 +21,15 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SOURCES = ("pyproject.toml", "setup.py", "README.md", "backend", "calib_store", "frontend")
 
+
 def _tracked(folder: str, pattern: str) -> set[str]:
     """Files of the source tree under ``folder`` (caches and test artifacts left out)."""
     root = REPO / folder
-    return {str(p.relative_to(root)) for p in root.rglob(pattern)
-            if p.is_file() and "__pycache__" not in p.parts and not p.name.endswith((".pyc", ".pyo"))}
+    return {
+        str(p.relative_to(root))
+        for p in root.rglob(pattern)
+        if p.is_file() and "__pycache__" not in p.parts and not p.name.endswith((".pyc", ".pyo"))
+    }
 
 
 @pytest.fixture(scope="module")
@@ -38,8 +42,12 @@ def wheel(tmp_path_factory) -> Path:
         else:
             shutil.copy2(path, src / name)
     out = tmp_path_factory.mktemp("dist")
-    done = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q",
-                           "-w", str(out), str(src)], capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-q", "-w", str(out), str(src)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-3000:]
     (whl,) = out.glob("shiftcal-*.whl")
     return whl
@@ -71,7 +79,7 @@ import json, backend
 from fastapi.testclient import TestClient
 from backend.main import create_app, frontend_dir
 from backend.settings import Settings
-s = Settings(database_url="sqlite:///{tmp_path / 'db.sqlite3'}", warm_up=False, sim_processes=0, sweep_workers=0)
+s = Settings(database_url="sqlite:///{tmp_path / "db.sqlite3"}", warm_up=False, sim_processes=0, sweep_workers=0)
 with TestClient(create_app(s)) as c:
     home, js, cals = c.get("/"), c.get("/static/js/main.js"), c.get("/api/calibrations")
     print(json.dumps({{"backend": backend.__file__, "frontend": str(frontend_dir(s)),
@@ -79,10 +87,13 @@ with TestClient(create_app(s)) as c:
                       "js": [js.status_code, js.headers["content-type"]],
                       "cals": [cals.status_code, [x["name"] for x in cals.json()]]}}))
 """
-    env = {k: v for k, v in os.environ.items() if not k.startswith("SHIFTCAL_")} | {"PYTHONPATH": str(site),
-                                                                                    "SHIFTCAL_AUTH": "off"}
-    done = subprocess.run([sys.executable, "-c", script], cwd=elsewhere, env=env, capture_output=True, text=True,
-                          timeout=600)
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SHIFTCAL_")} | {
+        "PYTHONPATH": str(site),
+        "SHIFTCAL_AUTH": "off",
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", script], cwd=elsewhere, env=env, capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stderr[-3000:]
     got = json.loads(done.stdout.strip().splitlines()[-1])
     assert Path(got["backend"]).is_relative_to(site)  # the unpacked wheel, not the checkout

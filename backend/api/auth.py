@@ -30,8 +30,9 @@ Role = Literal["viewer", "engineer", "releaser", "admin"]
 
 
 class LoginBody(BaseModel):
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"name": "j.doe",
-                                                                             "password": "correct horse"}]})
+    model_config = ConfigDict(
+        extra="forbid", json_schema_extra={"examples": [{"name": "j.doe", "password": "correct horse"}]}
+    )
 
     name: str = Field(min_length=1, max_length=64)
     password: str = Field(min_length=1, max_length=1024)
@@ -73,8 +74,9 @@ class NewToken(TokenInfo):
 
 
 class CreateToken(BaseModel):
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [{"label": "CI", "scope": "viewer",
-                                                                             "expires_days": 90}]})
+    model_config = ConfigDict(
+        extra="forbid", json_schema_extra={"examples": [{"label": "CI", "scope": "viewer", "expires_days": 90}]}
+    )
 
     label: str = Field("", max_length=200)
     scope: Role | None = Field(None, description="role cap of the token (default: your role)")
@@ -86,19 +88,42 @@ def _client(request: Request) -> str:
 
 
 def _me(p: A.Principal, settings) -> Me:
-    return Me(name=p.name, display_name=p.display_name, role=p.role, user_role=p.user_role, via=p.via,
-              csrf_token=p.csrf_token, expires_at=p.expires_at, auth=settings.auth)
+    return Me(
+        name=p.name,
+        display_name=p.display_name,
+        role=p.role,
+        user_role=p.user_role,
+        via=p.via,
+        csrf_token=p.csrf_token,
+        expires_at=p.expires_at,
+        auth=settings.auth,
+    )
 
 
 def _token_info(t: accounts.Token) -> dict:
-    return {"id": t.id, "prefix": t.prefix, "label": t.label, "scope": t.scope, "created_at": t.created_at,
-            "expires_at": t.expires_at, "last_used_at": t.last_used_at, "revoked_at": t.revoked_at,
-            "active": t.active}
+    return {
+        "id": t.id,
+        "prefix": t.prefix,
+        "label": t.label,
+        "scope": t.scope,
+        "created_at": t.created_at,
+        "expires_at": t.expires_at,
+        "last_used_at": t.last_used_at,
+        "revoked_at": t.revoked_at,
+        "active": t.active,
+    }
 
 
 def set_session_cookie(response, secret: str, settings) -> None:
-    response.set_cookie(A.SESSION_COOKIE, secret, max_age=int(A.session_lifetime(settings).total_seconds()),
-                        httponly=True, secure=settings.cookie_secure, samesite="strict", path="/")
+    response.set_cookie(
+        A.SESSION_COOKIE,
+        secret,
+        max_age=int(A.session_lifetime(settings).total_seconds()),
+        httponly=True,
+        secure=settings.cookie_secure,
+        samesite="strict",
+        path="/",
+    )
 
 
 @router.get("/config", operation_id="auth_config", response_model=AuthConfig, summary="How to sign in")
@@ -108,9 +133,16 @@ def auth_config(request: Request):
     return AuthConfig(auth=s.auth, password_login=s.auth_on, oidc=s.auth_on and s.oidc_enabled)
 
 
-@router.post("/login", operation_id="login", response_model=Me, summary="Sign in with name and password",
-             responses={401: {"description": "wrong name or password"},
-                        429: {"description": "too many failed attempts (see Retry-After)"}})
+@router.post(
+    "/login",
+    operation_id="login",
+    response_model=Me,
+    summary="Sign in with name and password",
+    responses={
+        401: {"description": "wrong name or password"},
+        429: {"description": "too many failed attempts (see Retry-After)"},
+    },
+)
 def login(request: Request, body: LoginBody, session: SessionDep):
     """Check the password and start a browser session (cookie ``shiftcal_session``).  After
     ``SHIFTCAL_LOGIN_ATTEMPTS`` failures within ``SHIFTCAL_LOGIN_WINDOW_S`` for the account (or four times
@@ -125,24 +157,51 @@ def login(request: Request, body: LoginBody, session: SessionDep):
     for key, amount in keys:
         wait = throttle.blocked(key, amount, s.login_window_s)
         if wait is not None:
-            audit.append(session, actor=body.name, action="login", outcome="denied", client=client,
-                         details={"reason": "throttled"})
+            audit.append(
+                session,
+                actor=body.name,
+                action="login",
+                outcome="denied",
+                client=client,
+                details={"reason": "throttled"},
+            )
             raise A.too_many(f"too many failed sign-ins; retry in {int(wait + 0.999)} s", wait)
     user = accounts.find_user(session, body.name)
     ok = A.verify_password(accounts.password_hash_of(session, body.name), body.password)
     if not ok or user is None or user.disabled:
         for key, amount in keys:
             throttle.hit(key, amount, s.login_window_s)
-        audit.append(session, actor=body.name, action="login", outcome="failed", client=client,
-                     details={"reason": "disabled" if ok and user and user.disabled else "wrong name or password"})
+        audit.append(
+            session,
+            actor=body.name,
+            action="login",
+            outcome="failed",
+            client=client,
+            details={"reason": "disabled" if ok and user and user.disabled else "wrong name or password"},
+        )
         raise A.unauthorized("wrong name or password" if not (ok and user) else f"account {body.name!r} is disabled")
     throttle.reset(keys[0][0], keys[0][1], s.login_window_s)
-    secret, token = accounts.issue_token(session, user, kind="session", lifetime=A.session_lifetime(s),
-                                         label=request.headers.get("user-agent", "")[:200])
-    audit.append(session, actor=user.name, role=user.role, action="login", client=client,
-                 details={"method": "password", "session": token.id})
-    p = A.Principal(name=user.name, role=user.role, user_role=user.role, via="session", token_id=token.id,
-                    csrf_token=token.csrf_token, display_name=user.display_name, expires_at=token.expires_at)
+    secret, token = accounts.issue_token(
+        session, user, kind="session", lifetime=A.session_lifetime(s), label=request.headers.get("user-agent", "")[:200]
+    )
+    audit.append(
+        session,
+        actor=user.name,
+        role=user.role,
+        action="login",
+        client=client,
+        details={"method": "password", "session": token.id},
+    )
+    p = A.Principal(
+        name=user.name,
+        role=user.role,
+        user_role=user.role,
+        via="session",
+        token_id=token.id,
+        csrf_token=token.csrf_token,
+        display_name=user.display_name,
+        expires_at=token.expires_at,
+    )
     response = JSONResponse(_me(p, s).model_dump(mode="json"), headers={"Cache-Control": "no-store"})
     set_session_cookie(response, secret, s)
     return response
@@ -155,16 +214,18 @@ def logout(request: Request, principal: A.Actor, session: SessionDep):
     if principal.via == "session" and principal.token_id is not None:
         accounts.revoke_token(session, principal.token_id)
     response = Response(status_code=204)
-    response.delete_cookie(A.SESSION_COOKIE, path="/", secure=A._settings(request).cookie_secure,
-                           httponly=True, samesite="strict")
+    response.delete_cookie(
+        A.SESSION_COOKIE, path="/", secure=A._settings(request).cookie_secure, httponly=True, samesite="strict"
+    )
     return response
 
 
 @router.get("/me", operation_id="whoami", response_model=Me, summary="The signed-in caller")
 def whoami(request: Request, principal: A.Actor):
     """Name, role and, for a browser session, the CSRF token its writes must send."""
-    return JSONResponse(_me(principal, A._settings(request)).model_dump(mode="json"),
-                        headers={"Cache-Control": "no-store"})
+    return JSONResponse(
+        _me(principal, A._settings(request)).model_dump(mode="json"), headers={"Cache-Control": "no-store"}
+    )
 
 
 def _user_of(session: Session, principal: A.Principal) -> accounts.User:
@@ -180,8 +241,13 @@ def list_tokens(principal: A.Actor, session: SessionDep):
     return [_token_info(t) for t in accounts.list_tokens(session, _user_of(session, principal))]
 
 
-@router.post("/tokens", operation_id="create_token", response_model=NewToken, status_code=201,
-             summary="Create a personal API token")
+@router.post(
+    "/tokens",
+    operation_id="create_token",
+    response_model=NewToken,
+    status_code=201,
+    summary="Create a personal API token",
+)
 def create_token(request: Request, body: CreateToken, principal: A.Actor, session: SessionDep):
     """A new token (shown once in ``token``) with a scope (role cap, at most your role) and an expiry."""
     s = A._settings(request)
@@ -192,16 +258,25 @@ def create_token(request: Request, body: CreateToken, principal: A.Actor, sessio
     if accounts.role_rank(scope) > accounts.role_rank(principal.role):
         raise HTTPException(422, f"scope: {scope!r} exceeds the role you act with ({principal.role!r})")
     try:
-        secret, token = accounts.issue_token(session, user, kind="api", scope=scope,
-                                             lifetime=timedelta(days=body.expires_days), label=body.label)
+        secret, token = accounts.issue_token(
+            session, user, kind="api", scope=scope, lifetime=timedelta(days=body.expires_days), label=body.label
+        )
     except accounts.InvalidAccount as exc:
         raise HTTPException(422, str(exc)) from exc
-    return JSONResponse(NewToken(token=secret, **_token_info(token)).model_dump(mode="json"), status_code=201,
-                        headers={"Cache-Control": "no-store"})
+    return JSONResponse(
+        NewToken(token=secret, **_token_info(token)).model_dump(mode="json"),
+        status_code=201,
+        headers={"Cache-Control": "no-store"},
+    )
 
 
-@router.delete("/tokens/{token_id}", operation_id="revoke_token", response_model=TokenInfo,
-               summary="Revoke one of your API tokens", responses={404: {"description": "no such token of yours"}})
+@router.delete(
+    "/tokens/{token_id}",
+    operation_id="revoke_token",
+    response_model=TokenInfo,
+    summary="Revoke one of your API tokens",
+    responses={404: {"description": "no such token of yours"}},
+)
 def revoke_token(token_id: Annotated[int, PathParam(ge=1, le=2**63 - 1)], principal: A.Actor, session: SessionDep):
     """Revoke the token at once: requests with it get 401 from now on."""
     user = _user_of(session, principal)
@@ -217,26 +292,41 @@ def revoke_token(token_id: Annotated[int, PathParam(ge=1, le=2**63 - 1)], princi
 # --------------------------------------------------------------------------------- OpenID Connect
 
 
-@router.get("/oidc/login", operation_id="oidc_login", summary="Sign in through the OpenID Connect provider",
-            response_class=RedirectResponse, status_code=302,
-            responses={302: {"description": "to the provider's authorization endpoint"},
-                       404: {"description": "OpenID Connect is not configured"}})
+@router.get(
+    "/oidc/login",
+    operation_id="oidc_login",
+    summary="Sign in through the OpenID Connect provider",
+    response_class=RedirectResponse,
+    status_code=302,
+    responses={
+        302: {"description": "to the provider's authorization endpoint"},
+        404: {"description": "OpenID Connect is not configured"},
+    },
+)
 async def oidc_login(request: Request):
     """Redirect to the provider (authorization code flow with PKCE, state and nonce)."""
     s = A._settings(request)
     if not (s.auth_on and s.oidc_enabled):
-        raise HTTPException(404, "OpenID Connect sign-in is not configured (SHIFTCAL_OIDC_ISSUER, _CLIENT_ID, "
-                                 "_CLIENT_SECRET)")
+        raise HTTPException(
+            404, "OpenID Connect sign-in is not configured (SHIFTCAL_OIDC_ISSUER, _CLIENT_ID, _CLIENT_SECRET)"
+        )
     url = await run_in_threadpool(oidc.authorization_url, request, s)
     return RedirectResponse(url, status_code=302)
 
 
-@router.get("/oidc/callback", operation_id="oidc_callback", summary="Return from the OpenID Connect provider",
-            response_class=RedirectResponse, status_code=303,
-            responses={303: {"description": "signed in: to the dashboard"},
-                       400: {"description": "unknown or expired state, or the provider refused"},
-                       401: {"description": "the ID token did not verify"},
-                       404: {"description": "OpenID Connect sign-in is not configured"}})
+@router.get(
+    "/oidc/callback",
+    operation_id="oidc_callback",
+    summary="Return from the OpenID Connect provider",
+    response_class=RedirectResponse,
+    status_code=303,
+    responses={
+        303: {"description": "signed in: to the dashboard"},
+        400: {"description": "unknown or expired state, or the provider refused"},
+        401: {"description": "the ID token did not verify"},
+        404: {"description": "OpenID Connect sign-in is not configured"},
+    },
+)
 async def oidc_callback(
     request: Request,
     code: Annotated[str | None, Query(max_length=4096)] = None,
@@ -254,10 +344,21 @@ async def oidc_callback(
         raise HTTPException(400, "code and state are required")
     user = await run_in_threadpool(oidc.complete, request, s, code, state)
     with Session(request.app.state.engine) as session:
-        secret, token = accounts.issue_token(session, user, kind="session", lifetime=A.session_lifetime(s),
-                                             label=request.headers.get("user-agent", "")[:200])
-        audit.append(session, actor=user.name, role=user.role, action="login", client=_client(request),
-                     details={"method": "oidc", "session": token.id, "subject": user.oidc_subject})
+        secret, token = accounts.issue_token(
+            session,
+            user,
+            kind="session",
+            lifetime=A.session_lifetime(s),
+            label=request.headers.get("user-agent", "")[:200],
+        )
+        audit.append(
+            session,
+            actor=user.name,
+            role=user.role,
+            action="login",
+            client=_client(request),
+            details={"method": "oidc", "session": token.id, "subject": user.oidc_subject},
+        )
     response = RedirectResponse("/", status_code=303)
     set_session_cookie(response, secret, s)
     return response

@@ -30,8 +30,14 @@ _MULTI_LINE = r"^[^\x00-\x08\x0b-\x1f\x7f-\x9f\u2028\u2029]*$"
 Author = Annotated[str, Field(min_length=1, max_length=TEXT_LIMITS["author"], pattern=_SINGLE_LINE)]
 _AUTHOR_IGNORED = "ignored: the signed-in user is recorded as the author"
 IgnoredAuthor = Annotated[Author | None, Field(deprecated=True, description=_AUTHOR_IGNORED)]
-Message = Annotated[str, Field(max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE,
-                               description="why (line feeds allowed, no other control characters)")]
+Message = Annotated[
+    str,
+    Field(
+        max_length=TEXT_LIMITS["message"],
+        pattern=_MULTI_LINE,
+        description="why (line feeds allowed, no other control characters)",
+    ),
+]
 #: parameter identifiers, array elements ``name[3]`` included (as :data:`calib_store.validation.NAME_RE`)
 _PARAM_NAME = r"^[A-Za-z_][A-Za-z0-9_.]*(?:\[[0-9]+\][A-Za-z0-9_.]*)*$"
 ParamName = Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH, pattern=_PARAM_NAME)]
@@ -106,8 +112,6 @@ class FuzzySystemEdit(FuzzySystem):
         return FuzzySystem.model_validate(self.model_dump())
 
 
-
-
 class CreateCalibration(BaseModel):
     """Body of ``POST /api/calibrations``: a new calibration copied from another one."""
 
@@ -161,11 +165,13 @@ class CreateVersion(BaseModel):
     base_version: int = Field(ge=1, le=2**31 - 1, description="the version the edit started from; must be the head")
     author: IgnoredAuthor = None
     message: Message = ""
-    changes: dict[ParamName, ParameterChange | None] = Field(default_factory=dict, max_length=20_000,
-                                                             json_schema_extra=_strict_names)
+    changes: dict[ParamName, ParameterChange | None] = Field(
+        default_factory=dict, max_length=20_000, json_schema_extra=_strict_names
+    )
 
     def change_fields(self) -> dict[str, dict[str, Any] | None]:
         return {k: (v.fields() if v is not None else None) for k, v in self.changes.items()}
+
     fuzzy: FuzzySystemEdit | None = None
 
 
@@ -176,9 +182,12 @@ class DefinitionChange(BaseModel):
     where the new kind or limits need them.  ``message`` (the reason) is required.
     """
 
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
-        {"base_version": 1, "message": "actuator spec sheet rev. C",
-         "min": 100.0, "max": 5000.0}]})
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [{"base_version": 1, "message": "actuator spec sheet rev. C", "min": 100.0, "max": 5000.0}]
+        },
+    )
 
     base_version: int = Field(ge=1, le=2**31 - 1, description="the version the change started from; the head")
     author: IgnoredAuthor = None
@@ -194,8 +203,7 @@ class DefinitionChange(BaseModel):
     y: list[float] | None = None
 
     def fields(self) -> dict[str, Any]:
-        return {k: getattr(self, k) for k in self.model_fields_set
-                if k not in ("base_version", "author", "message")}
+        return {k: getattr(self, k) for k in self.model_fields_set if k not in ("base_version", "author", "message")}
 
 
 class VersionDetail(VersionInfo):
@@ -288,5 +296,3 @@ _422_PROBLEMS = {
         },
     )
 }
-
-

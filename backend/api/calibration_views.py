@@ -31,18 +31,26 @@ class ParameterValue(BaseModel):
     parameter: dict[str, Any] | None
 
 
-@router.get("/{name}/parameters/{param}/values", operation_id="parameter_values",
-            response_model=list[ParameterValue], summary="A parameter's value in every version that changed it",
-            responses={404: {"description": "unknown calibration, or the parameter never existed"}})
+@router.get(
+    "/{name}/parameters/{param}/values",
+    operation_id="parameter_values",
+    response_model=list[ParameterValue],
+    summary="A parameter's value in every version that changed it",
+    responses={404: {"description": "unknown calibration, or the parameter never existed"}},
+)
 def get_parameter_values(name: Name, param: Param, session: SessionDep):
     """The history of ``param`` (as ``/history``) with the parameter as it was in each of those versions
     (``null`` once removed).  ``@fuzzy`` is the fuzzy system."""
     return parameter_values(session, name, param)
 
 
-@router.get("/{name}/versions/{n}/release", operation_id="version_release", response_model=ReleaseRecord,
-            summary="Whether a version is released, by whom and when",
-            responses={404: {"description": "unknown calibration or version"}})
+@router.get(
+    "/{name}/versions/{n}/release",
+    operation_id="version_release",
+    response_model=ReleaseRecord,
+    summary="Whether a version is released, by whom and when",
+    responses={404: {"description": "unknown calibration or version"}},
+)
 def get_release(name: Name, n: Number, session: SessionDep):
     """Release state of version ``n``: ``released``, ``released_at``, ``released_by`` and the calibration's
     reference version."""

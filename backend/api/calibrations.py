@@ -70,7 +70,6 @@ def _options(request: Request) -> dict:
     return edit_options(store.Limits(max_parameters=s.max_parameters, max_cells=s.max_cells))
 
 
-
 # ------------------------------------------------------------------------------------------------ routes
 
 
@@ -187,8 +186,15 @@ def change_parameter_definition(
     definition and ``message`` records why.  A new version head+1, as for an edit."""
     opts = _options(request)
     return store.change_definition(
-        session, name, param, base_version=body.base_version, author=actor.name, message=body.message,
-        fields=body.fields(), derive=opts["derive"], limits=opts["limits"],
+        session,
+        name,
+        param,
+        base_version=body.base_version,
+        author=actor.name,
+        message=body.message,
+        fields=body.fields(),
+        derive=opts["derive"],
+        limits=opts["limits"],
     )
 
 
@@ -278,8 +284,7 @@ def export_version(
 ):
     """Version ``n`` as DCM, CDFX (with the version chain's history), CSV, JSON or C header; download
     named ``{name}_v{n}.{ext}``."""
-    content, media_type, filename = store.export_version(session, name, n, format.value,
-                                                         encoding=encoding.value)
+    content, media_type, filename = store.export_version(session, name, n, format.value, encoding=encoding.value)
     return Response(
         content=content, media_type=media_type, headers={"Content-Disposition": f'attachment; filename="{filename}"'}
     )
@@ -311,8 +316,10 @@ def import_calibration(
     session: SessionDep,
     file: Annotated[UploadFile, File(description="DCM (.dcm), CDFX (.cdfx) or JSON (.json) file")],
     actor: Actor,
-    author: Annotated[str | None, Form(min_length=1, max_length=200, pattern=_SINGLE_LINE, deprecated=True,
-                                       description=_AUTHOR_IGNORED)] = None,
+    author: Annotated[
+        str | None,
+        Form(min_length=1, max_length=200, pattern=_SINGLE_LINE, deprecated=True, description=_AUTHOR_IGNORED),
+    ] = None,
     message: Annotated[str, Form(max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE)] = "",
     base_version: Annotated[int | None, Form(ge=1, le=MAX_VERSION)] = None,
 ):

@@ -20,8 +20,13 @@ class Channels(BaseModel):
     columns: list[str]
 
 
-@router.get("/{run_id}/channels", operation_id="simulation_channels", response_model=Channels,
-            summary="The signals of a run's trace", responses={404: {"description": "unknown run"}})
+@router.get(
+    "/{run_id}/channels",
+    operation_id="simulation_channels",
+    response_model=Channels,
+    summary="The signals of a run's trace",
+    responses={404: {"description": "unknown run"}},
+)
 def get_channels(run_id: Annotated[int, Path(ge=1, le=2**63 - 1)], session: SessionDep):
     """Every column of the run's stored trace (``t_s`` first), in the order the simulator wrote them."""
     load_run(session, run_id)

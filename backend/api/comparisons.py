@@ -17,9 +17,25 @@ from calib_store.runs import decode_trace, get_trace_blob, trace_columns
 router = APIRouter(prefix="/comparisons", tags=["comparisons"])
 
 DEFAULT_COLUMNS = [
-    "speed_kmh", "target_speed_kmh", "gear", "target_gear", "pedal_pct", "brake_pct", "motor_torque_nm", "motor_speed_rpm",
-    "grade_sin", "mass_kg", "mass_est_kg", "grade_sin_est", "mass_est_valid", "grade_sin_est_valid", "grade_sin_est_std",
-    "shift_offset_kmh", "upshift_point_kmh", "lever_push_mm", "lever_select_mm",
+    "speed_kmh",
+    "target_speed_kmh",
+    "gear",
+    "target_gear",
+    "pedal_pct",
+    "brake_pct",
+    "motor_torque_nm",
+    "motor_speed_rpm",
+    "grade_sin",
+    "mass_kg",
+    "mass_est_kg",
+    "grade_sin_est",
+    "mass_est_valid",
+    "grade_sin_est_valid",
+    "grade_sin_est_std",
+    "shift_offset_kmh",
+    "upshift_point_kmh",
+    "lever_push_mm",
+    "lever_select_mm",
 ]
 MAX_POINTS = 200_000
 
@@ -74,10 +90,16 @@ def _is_number(v) -> bool:
 def compare_runs(
     session: SessionDep,
     runs: Annotated[str, Query(max_length=200, description="comma-separated run ids", examples=["1,2"])],
-    columns: Annotated[str | None, Query(max_length=2000, description="columns to resample (default: the "
-                                         "main signals present in the runs)")] = None,
-    dt_s: Annotated[float | None, Query(ge=0.001, le=60.0, description="step of the common time base, s "
-                                        "(default: the coarsest step of the runs)")] = None,
+    columns: Annotated[
+        str | None,
+        Query(max_length=2000, description="columns to resample (default: the main signals present in the runs)"),
+    ] = None,
+    dt_s: Annotated[
+        float | None,
+        Query(
+            ge=0.001, le=60.0, description="step of the common time base, s (default: the coarsest step of the runs)"
+        ),
+    ] = None,
 ):
     """The runs' traces resampled onto one time base (the overlap of their time spans, at the coarsest
     step), their summary metrics side by side with differences to the first run, and their shifts."""
@@ -97,8 +119,7 @@ def compare_runs(
             raise HTTPException(422, f"columns: no run has column(s) {unknown}")
         wanted = [c for c in dict.fromkeys(wanted) if c != "t_s"]
 
-    traces = [decode_trace(b, ["t_s"] + [c for c in wanted if c in a]) for b, a in zip(blobs, available,
-                                                                                      strict=True)]
+    traces = [decode_trace(b, ["t_s"] + [c for c in wanted if c in a]) for b, a in zip(blobs, available, strict=True)]
     t_starts = [float(tr["t_s"][0]) for tr in traces if tr["t_s"].size]
     t_ends = [float(tr["t_s"][-1]) for tr in traces if tr["t_s"].size]
     if len(t_starts) != len(traces):

@@ -10,19 +10,29 @@ from backend.sim import scenarios as sim_scenarios
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 
-_NOT_FOUND = {404: {"description": "unknown scenario id", "content": {"application/json": {
-    "example": {"detail": "scenario: unknown scenario 'x' (known: hill-10deg, ...)"}}}}}
+_NOT_FOUND = {
+    404: {
+        "description": "unknown scenario id",
+        "content": {
+            "application/json": {"example": {"detail": "scenario: unknown scenario 'x' (known: hill-10deg, ...)"}}
+        },
+    }
+}
 
 
-@router.get("", operation_id="list_scenarios", response_model=list[ScenarioInfo],
-            summary="List the built-in scenarios")
+@router.get("", operation_id="list_scenarios", response_model=list[ScenarioInfo], summary="List the built-in scenarios")
 def list_scenarios():
     """Every built-in scenario (id, title, description, default mass, duration and step)."""
     return [scen.info(s) for s in sim_scenarios.list_scenarios()]
 
 
-@router.get("/{scenario_id}", operation_id="get_scenario", response_model=ScenarioDetail,
-            responses=_NOT_FOUND, summary="One scenario with its profiles")
+@router.get(
+    "/{scenario_id}",
+    operation_id="get_scenario",
+    response_model=ScenarioDetail,
+    responses=_NOT_FOUND,
+    summary="One scenario with its profiles",
+)
 def get_scenario(scenario_id: str = Path(max_length=64, examples=["hill-10deg"])):
     """The scenario with its gradient (sin α), pedal (%) and brake (%) profiles over time (s)."""
     return scen.detail(scen.get_builtin(scenario_id))

@@ -22,21 +22,41 @@ RunId = Annotated[int, Path(ge=1, le=2**63 - 1, description="run id", examples=[
 _EXAMPLES = {
     "hill_baseline": {
         "summary": "10° hill, 22 t, baseline schedule",
-        "value": {"scenario": "hill-10deg", "calibration": "paper-default", "strategy": "baseline",
-                  "mass_kg": 22000, "seed": 0, "noise": True},
+        "value": {
+            "scenario": "hill-10deg",
+            "calibration": "paper-default",
+            "strategy": "baseline",
+            "mass_kg": 22000,
+            "seed": 0,
+            "noise": True,
+        },
     },
     "hill_adaptive": {
         "summary": "10° hill, 22 t, mass/gradient estimation and fuzzy offset",
-        "value": {"scenario": "hill-10deg", "calibration": "paper-default", "strategy": "adaptive",
-                  "mass_kg": 22000, "seed": 0, "noise": True},
+        "value": {
+            "scenario": "hill-10deg",
+            "calibration": "paper-default",
+            "strategy": "adaptive",
+            "mass_kg": 22000,
+            "seed": 0,
+            "noise": True,
+        },
     },
     "custom": {
         "summary": "inline custom scenario",
         "value": {
-            "scenario": {"title": "5 % ramp", "duration_s": 60, "dt_s": 0.01, "mass_kg": 22000,
-                         "grade": {"t_s": [0, 10, 20], "grade_sin": [0, 0.05, 0.05]},
-                         "pedal": {"t_s": [0, 2], "pedal_pct": [0, 80]}},
-            "calibration": "paper-default", "strategy": "baseline", "seed": 1, "noise": True,
+            "scenario": {
+                "title": "5 % ramp",
+                "duration_s": 60,
+                "dt_s": 0.01,
+                "mass_kg": 22000,
+                "grade": {"t_s": [0, 10, 20], "grade_sin": [0, 0.05, 0.05]},
+                "pedal": {"t_s": [0, 2], "pedal_pct": [0, 80]},
+            },
+            "calibration": "paper-default",
+            "strategy": "baseline",
+            "seed": 1,
+            "noise": True,
         },
     },
 }
@@ -53,8 +73,14 @@ def _queue_full(exc: QueueFull) -> HTTPException:
     return HTTPException(503, str(exc), headers={"Retry-After": "1"})
 
 
-@router.post("", operation_id="create_simulation", status_code=201, response_model=RunInfo,
-             responses=_ERRORS, summary="Run a simulation")
+@router.post(
+    "",
+    operation_id="create_simulation",
+    status_code=201,
+    response_model=RunInfo,
+    responses=_ERRORS,
+    summary="Run a simulation",
+)
 async def create_simulation(
     request: Request,
     body: Annotated[SimulationRequest, Body(openapi_examples=_EXAMPLES)],
@@ -83,8 +109,7 @@ def list_simulations(
     offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
 ):
     """Stored runs, newest first, with their summaries."""
-    runs = list_runs(session, calibration=calibration, version=version, scenario=scenario, limit=limit,
-                     offset=offset)
+    runs = list_runs(session, calibration=calibration, version=version, scenario=scenario, limit=limit, offset=offset)
     return [run_info(r) for r in runs]
 
 
@@ -110,8 +135,13 @@ def parse_columns(columns: str | None) -> list[str] | None:
     return [c.strip() for c in columns.split(",") if c.strip()]
 
 
-@router.get("/{run_id}", operation_id="get_simulation", response_model=RunInfo,
-            responses={404: {"description": "unknown run"}}, summary="One run")
+@router.get(
+    "/{run_id}",
+    operation_id="get_simulation",
+    response_model=RunInfo,
+    responses={404: {"description": "unknown run"}},
+    summary="One run",
+)
 def get_simulation(run_id: RunId, session: SessionDep):
     """The run's inputs (scenario, exact calibration version, strategy, mass, seed, noise) and summary."""
     return run_info(load_run(session, run_id))
@@ -122,8 +152,10 @@ def get_simulation(run_id: RunId, session: SessionDep):
     operation_id="get_trace",
     summary="The run's trace (JSON, CSV or MDF4)",
     responses={
-        200: {"content": {"application/json": {}, "text/csv": {}, "application/octet-stream": {}},
-              "description": "json: `{run_id, columns, units, n, data: {col: [...]}}`; csv and mf4 as downloads"},
+        200: {
+            "content": {"application/json": {}, "text/csv": {}, "application/octet-stream": {}},
+            "description": "json: `{run_id, columns, units, n, data: {col: [...]}}`; csv and mf4 as downloads",
+        },
         404: {"description": "unknown run"},
         422: {"description": "unknown column or format"},
     },
@@ -132,8 +164,9 @@ def get_trace(
     run_id: RunId,
     session: SessionDep,
     format: Annotated[Literal["json", "csv", "mf4"], Query(description="json, csv or mf4 (MDF 4.10)")] = "json",
-    columns: Annotated[str | None, Query(max_length=2000, description="comma-separated column names",
-                                         examples=["speed_kmh,gear"])] = None,
+    columns: Annotated[
+        str | None, Query(max_length=2000, description="comma-separated column names", examples=["speed_kmh,gear"])
+    ] = None,
 ):
     """The stored trace: time ``t_s`` (s) and one column per signal (units in the names, e.g.
     ``speed_kmh``).  ``mf4`` is an ASAM MDF 4.10 file (written with asammdf) for measurement tools."""
@@ -145,7 +178,8 @@ def get_trace(
     if format == "csv":
         return Response(exports.trace_csv(trace), media_type="text/csv", headers=headers)
     run = load_run(session, run_id)
-    comment = (f"ShiftCal run {run_id}: scenario {run.scenario_id or 'custom'}, calibration "
-               f"{run.calibration} v{run.version}, strategy {run.strategy}, seed {run.seed}")
-    return Response(exports.trace_mf4(trace, comment=comment), media_type="application/octet-stream",
-                    headers=headers)
+    comment = (
+        f"ShiftCal run {run_id}: scenario {run.scenario_id or 'custom'}, calibration "
+        f"{run.calibration} v{run.version}, strategy {run.strategy}, seed {run.seed}"
+    )
+    return Response(exports.trace_mf4(trace, comment=comment), media_type="application/octet-stream", headers=headers)

@@ -26,18 +26,31 @@ KEEPALIVE_S = 15.0
 _EXAMPLES = {
     "hill_grid": {
         "summary": "hill-10deg, 3 masses × 3 peak grades × both strategies (18 runs)",
-        "value": {"scenario": "hill-10deg", "calibration": "paper-default",
-                  "masses_kg": [6800, 14400, 22000], "peak_grades_deg": [4, 7, 10],
-                  "strategies": ["baseline", "adaptive"], "seed": 0, "noise": True},
+        "value": {
+            "scenario": "hill-10deg",
+            "calibration": "paper-default",
+            "masses_kg": [6800, 14400, 22000],
+            "peak_grades_deg": [4, 7, 10],
+            "strategies": ["baseline", "adaptive"],
+            "seed": 0,
+            "noise": True,
+        },
     }
 }
 
 
-@router.post("", operation_id="create_sweep", status_code=202, response_model=SweepCreated,
-             summary="Start a sweep",
-             responses={404: {"description": "unknown scenario, calibration or version"},
-                        422: {"description": "invalid grid (at most 2,000 runs)"},
-                        503: {"description": "sweep queue full (see Retry-After)"}})
+@router.post(
+    "",
+    operation_id="create_sweep",
+    status_code=202,
+    response_model=SweepCreated,
+    summary="Start a sweep",
+    responses={
+        404: {"description": "unknown scenario, calibration or version"},
+        422: {"description": "invalid grid (at most 2,000 runs)"},
+        503: {"description": "sweep queue full (see Retry-After)"},
+    },
+)
 def create_sweep(request: Request, body: Annotated[SweepRequest, Body(openapi_examples=_EXAMPLES)], actor: Actor):
     """Queue the grid ``masses_kg × peak_grades_deg × strategies`` on ``scenario`` (its gradient profile
     scaled to each peak grade); answers 202 with the sweep id at once.  Poll ``GET /api/sweeps/{id}``
@@ -50,8 +63,11 @@ def create_sweep(request: Request, body: Annotated[SweepRequest, Body(openapi_ex
 
 
 @router.get("", operation_id="list_sweeps", response_model=list[SweepSummary], summary="Past sweeps, newest first")
-def list_sweeps(request: Request, limit: Annotated[int, Query(ge=1, le=500)] = 50,
-                offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0):
+def list_sweeps(
+    request: Request,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0, le=2**31 - 1)] = 0,
+):
     """Every sweep with its calibration, exact version, scenario, grid and status (no cells: see
     ``GET /api/sweeps/{id}``)."""
     out = []
@@ -69,8 +85,13 @@ def _get(request: Request, sweep_id: int):
     return job
 
 
-@router.get("/{sweep_id}", operation_id="get_sweep", response_model=SweepStatus, summary="Sweep progress",
-            responses={404: {"description": "unknown sweep"}})
+@router.get(
+    "/{sweep_id}",
+    operation_id="get_sweep",
+    response_model=SweepStatus,
+    summary="Sweep progress",
+    responses={404: {"description": "unknown sweep"}},
+)
 def get_sweep(request: Request, sweep_id: SweepId):
     """Status and progress (``done``/``total``); when ``done``, the grid of cells with their metrics."""
     return sweep_view(_get(request, sweep_id))
@@ -86,11 +107,17 @@ def _sse(event: str, data: dict) -> bytes:
     summary="Sweep progress as server-sent events",
     response_class=StreamingResponse,
     responses={
-        200: {"content": {"text/event-stream": {"example": 'event: progress\ndata: {"done": 4, "total": 18}\n\n'
-                                                           'event: done\ndata: {"status": "done", "done": 18, '
-                                                           '"total": 18, "error": null}\n\n'}},
-              "description": "`progress` events `{done, total}`, then one `done` event `{status, done, total, "
-                             "error}` (status `done` or `failed`), then the stream ends."},
+        200: {
+            "content": {
+                "text/event-stream": {
+                    "example": 'event: progress\ndata: {"done": 4, "total": 18}\n\n'
+                    'event: done\ndata: {"status": "done", "done": 18, '
+                    '"total": 18, "error": null}\n\n'
+                }
+            },
+            "description": "`progress` events `{done, total}`, then one `done` event `{status, done, total, "
+            "error}` (status `done` or `failed`), then the stream ends.",
+        },
         404: {"description": "unknown sweep"},
     },
 )
@@ -112,8 +139,10 @@ async def sweep_events(request: Request, sweep_id: SweepId):
                 last = state
                 last_sent = time.monotonic()
             if current.status in ("done", "failed"):
-                yield _sse("done", {"status": current.status, "done": current.done, "total": current.total,
-                                    "error": current.error})
+                yield _sse(
+                    "done",
+                    {"status": current.status, "done": current.done, "total": current.total, "error": current.error},
+                )
                 return
             if time.monotonic() - last_sent > KEEPALIVE_S:
                 yield b": keep-alive\n\n"
@@ -125,5 +154,6 @@ async def sweep_events(request: Request, sweep_id: SweepId):
             if current is None:
                 return
 
-    return StreamingResponse(stream(), media_type="text/event-stream",
-                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+    return StreamingResponse(
+        stream(), media_type="text/event-stream", headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"}
+    )

@@ -34,13 +34,20 @@ class UserInfo(BaseModel):
 
 
 class CreateUser(BaseModel):
-    model_config = ConfigDict(extra="forbid", json_schema_extra={"examples": [
-        {"name": "j.doe", "role": "engineer", "password": "a long passphrase", "display_name": "Jane Doe"}]})
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {"name": "j.doe", "role": "engineer", "password": "a long passphrase", "display_name": "Jane Doe"}
+            ]
+        },
+    )
 
     name: str = Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.@-]*$")
     role: Role = "viewer"
-    password: str | None = Field(None, min_length=8, max_length=1024,
-                                 description="omit for an account that signs in only through OpenID Connect")
+    password: str | None = Field(
+        None, min_length=8, max_length=1024, description="omit for an account that signs in only through OpenID Connect"
+    )
     display_name: str = Field("", max_length=200)
 
 
@@ -83,9 +90,16 @@ class Deleted(BaseModel):
 
 
 def _info(u: accounts.User) -> UserInfo:
-    return UserInfo(name=u.name, display_name=u.display_name, role=u.role, has_password=u.has_password,
-                    oidc=u.oidc_subject is not None, disabled=u.disabled, created_at=u.created_at,
-                    updated_at=u.updated_at)
+    return UserInfo(
+        name=u.name,
+        display_name=u.display_name,
+        role=u.role,
+        has_password=u.has_password,
+        oidc=u.oidc_subject is not None,
+        disabled=u.disabled,
+        created_at=u.created_at,
+        updated_at=u.updated_at,
+    )
 
 
 @router.get("/users", operation_id="list_users", response_model=list[UserInfo], summary="Accounts")
@@ -94,22 +108,34 @@ def list_users(session: SessionDep):
     return [_info(u) for u in accounts.list_users(session)]
 
 
-@router.post("/users", operation_id="create_user", response_model=UserInfo, status_code=201,
-             summary="Create an account", responses={409: {"description": "the name is taken"}})
+@router.post(
+    "/users",
+    operation_id="create_user",
+    response_model=UserInfo,
+    status_code=201,
+    summary="Create an account",
+    responses={409: {"description": "the name is taken"}},
+)
 def create_user(body: CreateUser, session: SessionDep):
     """A new account with a role and (optionally) a password, hashed with argon2id."""
     try:
         pw = A.hash_password(body.password) if body.password else None
-        return _info(accounts.create_user(session, body.name, body.role, password_hash=pw,
-                                          display_name=body.display_name))
+        return _info(
+            accounts.create_user(session, body.name, body.role, password_hash=pw, display_name=body.display_name)
+        )
     except AlreadyExists as exc:
         raise HTTPException(409, str(exc)) from exc
     except accounts.InvalidAccount as exc:
         raise HTTPException(422, str(exc)) from exc
 
 
-@router.patch("/users/{name}", operation_id="update_user", response_model=UserInfo,
-              summary="Change an account's role, password or state", responses={404: {"description": "no such user"}})
+@router.patch(
+    "/users/{name}",
+    operation_id="update_user",
+    response_model=UserInfo,
+    summary="Change an account's role, password or state",
+    responses={404: {"description": "no such user"}},
+)
 def update_user(name: UserName, body: UpdateUser, principal: A.Actor, session: SessionDep):
     """Set the role, disable or enable, set a new password (ends the account's browser sessions).  An
     administrator cannot demote or disable themself (so that one administrator always remains)."""
@@ -117,8 +143,11 @@ def update_user(name: UserName, body: UpdateUser, principal: A.Actor, session: S
         raise HTTPException(409, "you cannot demote or disable your own account; another administrator can")
     try:
         pw = A.hash_password(body.password) if body.password else None
-        return _info(accounts.update_user(session, name, role=body.role, disabled=body.disabled, password_hash=pw,
-                                          display_name=body.display_name))
+        return _info(
+            accounts.update_user(
+                session, name, role=body.role, disabled=body.disabled, password_hash=pw, display_name=body.display_name
+            )
+        )
     except NotFound as exc:
         raise HTTPException(404, str(exc)) from exc
     except accounts.InvalidAccount as exc:
@@ -134,30 +163,42 @@ def list_audit(
     action: Annotated[str | None, Query(max_length=64)] = None,
 ):
     """Entries newest first: who, what, when, from where, the content hash, and the chain hashes."""
-    return [e.as_dict() for e in audit.list_entries(session, limit=limit, offset=offset, actor=actor,
-                                                    action=action)]
+    return [e.as_dict() for e in audit.list_entries(session, limit=limit, offset=offset, actor=actor, action=action)]
 
 
-@router.get("/audit/export", operation_id="export_audit", summary="The audit log as CSV",
-            response_class=Response, responses={200: {"content": {"text/csv": {}}, "description": "CSV file"}})
+@router.get(
+    "/audit/export",
+    operation_id="export_audit",
+    summary="The audit log as CSV",
+    response_class=Response,
+    responses={200: {"content": {"text/csv": {}}, "description": "CSV file"}},
+)
 def export_audit(session: SessionDep):
     """The whole log, oldest first, as CSV with the chain hashes (re-checkable offline)."""
-    return Response(audit.export_csv(session), media_type="text/csv",
-                    headers={"Content-Disposition": 'attachment; filename="shiftcal_audit.csv"'})
+    return Response(
+        audit.export_csv(session),
+        media_type="text/csv",
+        headers={"Content-Disposition": 'attachment; filename="shiftcal_audit.csv"'},
+    )
 
 
 @router.get("/audit/verify", operation_id="verify_audit", response_model=AuditCheck, summary="Check the hash chain")
 def verify_audit(session: SessionDep):
     """Recompute the chain; ``ok`` is false with the first entry that was changed, removed or inserted."""
     c = audit.verify_chain(session)
-    return AuditCheck(ok=c.ok, entries=c.entries, first_bad_id=c.first_bad_id, reason=c.reason,
-                      head_hash=c.head_hash)
+    return AuditCheck(ok=c.ok, entries=c.entries, first_bad_id=c.first_bad_id, reason=c.reason, head_hash=c.head_hash)
 
 
-@router.delete("/calibrations/{name}", operation_id="delete_calibration", response_model=Deleted,
-               summary="Delete a calibration (administrators)",
-               responses={404: {"description": "unknown calibration"},
-                          422: {"description": "a calibration with released versions needs a reason"}})
+@router.delete(
+    "/calibrations/{name}",
+    operation_id="delete_calibration",
+    response_model=Deleted,
+    summary="Delete a calibration (administrators)",
+    responses={
+        404: {"description": "unknown calibration"},
+        422: {"description": "a calibration with released versions needs a reason"},
+    },
+)
 def delete_calibration(
     name: Annotated[str, PathParam(max_length=128)],
     principal: A.Actor,
@@ -172,8 +213,10 @@ def delete_calibration(
         raise HTTPException(404, str(exc)) from exc
     released = cal.reference_version is not None
     if released and not reason.strip():
-        raise HTTPException(422, f"reason: {name!r} has released versions (reference v{cal.reference_version}); "
-                                 "deleting it needs a reason")
+        raise HTTPException(
+            422,
+            f"reason: {name!r} has released versions (reference v{cal.reference_version}); deleting it needs a reason",
+        )
     if released:
         n = accounts.delete_calibration_with_released(session, name, actor=principal.name, reason=reason)
     else:

@@ -39,8 +39,10 @@ def _first_start(engine: Engine, settings: Settings) -> None:
     ensure_owner_columns(engine)
     generated = ensure_admin(engine, settings)
     if generated:
-        msg = (f"ShiftCal first start: created the account 'admin' with the password  {generated}  "
-               "(shown only this once; change it with 'shiftcal user passwd admin')")
+        msg = (
+            f"ShiftCal first start: created the account 'admin' with the password  {generated}  "
+            "(shown only this once; change it with 'shiftcal user passwd admin')"
+        )
         print(msg, file=sys.stderr, flush=True)
         log.warning("first start: created the account 'admin' (its generated password was printed on stderr)")
 
@@ -127,11 +129,16 @@ def _upgrade_calibrations(engine: Engine) -> None:
             names = ", ".join(sorted(changes))
             try:
                 v = repository.create_version(
-                    session, cal.name, base_version=info.number, author="ShiftCal",
+                    session,
+                    cal.name,
+                    base_version=info.number,
+                    author="ShiftCal",
                     message=f"upgrade to ShiftCal {package_version()}: parameters added or reshaped with defaults: "
-                            f"{names}"[:2000],
-                    changes=changes, derive=with_compiled_offset_map,
-                    definitions=True)  # a reshaped parameter gets this release's definition
+                    f"{names}"[:2000],
+                    changes=changes,
+                    derive=with_compiled_offset_map,
+                    definitions=True,
+                )  # a reshaped parameter gets this release's definition
             except StoreError as exc:  # a concurrent edit or an implausible combination: leave it as it is
                 session.rollback()
                 log.warning("calibration %r not upgraded: %s", cal.name, exc)

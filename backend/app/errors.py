@@ -137,8 +137,10 @@ def install_error_handlers(app: FastAPI) -> None:
         else:
             message = "invalid request"
         # keep FastAPI's list under "errors" for clients that read it
-        return JSONResponse({"detail": {"message": message, "problems": problems,
-                                        "errors": _jsonable_errors(exc.errors())}}, status_code=422)
+        return JSONResponse(
+            {"detail": {"message": message, "problems": problems, "errors": _jsonable_errors(exc.errors())}},
+            status_code=422,
+        )
 
     app.add_exception_handler(RequestValidationError, validation_error)
 
@@ -152,8 +154,9 @@ def install_error_handlers(app: FastAPI) -> None:
         # the answer names no path, message or stack: those go to the server log under a reference
         ref = secrets.token_hex(6)
         log.error("unhandled error [ref %s] in %s %s", ref, request.method, request.url.path, exc_info=exc)
-        return JSONResponse({"detail": f"internal error (reference {ref}; the server log has the details)"},
-                            status_code=500)
+        return JSONResponse(
+            {"detail": f"internal error (reference {ref}; the server log has the details)"}, status_code=500
+        )
 
     app.add_exception_handler(Exception, unexpected)
 
@@ -191,12 +194,16 @@ def document_errors(app: FastAPI) -> None:
                 responses = op["responses"]
                 extra = {"422": "invalid request: every problem, naming the field"}
                 if ROUTE_ROLES.get(op.get("operationId", "")) != PUBLIC:
-                    extra |= {"401": "sign in first (session cookie or `Authorization: Bearer` token)",
-                              "403": "the signed-in role or a policy (read-only calibration, four-eyes release, "
-                                     "CSRF check) does not allow it"}
+                    extra |= {
+                        "401": "sign in first (session cookie or `Authorization: Bearer` token)",
+                        "403": "the signed-in role or a policy (read-only calibration, four-eyes release, "
+                        "CSRF check) does not allow it",
+                    }
                 if "requestBody" in op:
-                    extra |= {"400": "the body cannot be parsed (a broken multipart form)",
-                              "413": "the body exceeds the size limit"}
+                    extra |= {
+                        "400": "the body cannot be parsed (a broken multipart form)",
+                        "413": "the body exceeds the size limit",
+                    }
                 for code, text in extra.items():
                     responses.setdefault(code, {"description": text})
                 for code, resp in responses.items():

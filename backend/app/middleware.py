@@ -19,8 +19,7 @@ class BodyLimit:
 
     def _too_large(self, size: int | None) -> JSONResponse:
         told = f"request body of {size} bytes" if size is not None else "request body"
-        return JSONResponse({"detail": f"{told} exceeds the limit of {self.max_body_size} bytes"},
-                            status_code=413)
+        return JSONResponse({"detail": f"{told} exceeds the limit of {self.max_body_size} bytes"}, status_code=413)
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":

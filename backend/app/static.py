@@ -57,10 +57,13 @@ def mount_offline_docs(app: FastAPI, folder: Path) -> None:
     @app.get("/docs", include_in_schema=False)
     def swagger_ui():
         return get_swagger_ui_html(
-            openapi_url=app.openapi_url, title="ShiftCal API",
+            openapi_url=app.openapi_url,
+            title="ShiftCal API",
             oauth2_redirect_url=app.swagger_ui_oauth2_redirect_url,
-            swagger_js_url="/vendor/docs/swagger-ui-bundle.js", swagger_css_url="/vendor/docs/swagger-ui.css",
-            swagger_favicon_url="/vendor/docs/favicon.png")
+            swagger_js_url="/vendor/docs/swagger-ui-bundle.js",
+            swagger_css_url="/vendor/docs/swagger-ui.css",
+            swagger_favicon_url="/vendor/docs/favicon.png",
+        )
 
     @app.get(app.swagger_ui_oauth2_redirect_url, include_in_schema=False)
     def swagger_ui_redirect():
@@ -68,9 +71,13 @@ def mount_offline_docs(app: FastAPI, folder: Path) -> None:
 
     @app.get("/redoc", include_in_schema=False)
     def redoc():
-        return get_redoc_html(openapi_url=app.openapi_url, title="ShiftCal API",
-                              redoc_js_url="/vendor/docs/redoc.standalone.js",
-                              redoc_favicon_url="/vendor/docs/favicon.png", with_google_fonts=False)
+        return get_redoc_html(
+            openapi_url=app.openapi_url,
+            title="ShiftCal API",
+            redoc_js_url="/vendor/docs/redoc.standalone.js",
+            redoc_favicon_url="/vendor/docs/favicon.png",
+            with_google_fonts=False,
+        )
 
 
 def mount_frontend(app: FastAPI, settings: Settings) -> None:
@@ -81,17 +88,17 @@ def mount_frontend(app: FastAPI, settings: Settings) -> None:
         page = folder / "index.html"
         if not page.is_file():
             log.error("dashboard not installed: %s is missing (set SHIFTCAL_FRONTEND_DIR)", page)
-            return JSONResponse({"detail": "dashboard not installed (set SHIFTCAL_FRONTEND_DIR; the server log "
-                                           "names the folder)"}, status_code=404)
+            return JSONResponse(
+                {"detail": "dashboard not installed (set SHIFTCAL_FRONTEND_DIR; the server log names the folder)"},
+                status_code=404,
+            )
         return FileResponse(page, media_type="text/html")
 
     @app.get("/vendor/plotly.min.js", include_in_schema=False)
     def plotly():
         path = plotly_js()
         if path is None:
-            return JSONResponse({"detail": "plotly.min.js not found in the installed plotly package"},
-                                status_code=404)
-        return FileResponse(path, media_type="text/javascript",
-                            headers={"Cache-Control": "public, max-age=86400"})
+            return JSONResponse({"detail": "plotly.min.js not found in the installed plotly package"}, status_code=404)
+        return FileResponse(path, media_type="text/javascript", headers={"Cache-Control": "public, max-age=86400"})
 
     app.mount("/static", StaticFiles(directory=folder, check_dir=False), name="static")

@@ -91,8 +91,13 @@ ROUTE_ROLES: dict[str, str] = {
 }
 """The least role of every API operation (``operationId``), or :data:`PUBLIC`."""
 
-WRITES_TO_CALIBRATION = {"create_version", "change_parameter_definition", "import_calibration", "release_version",
-                         "delete_calibration"}
+WRITES_TO_CALIBRATION = {
+    "create_version",
+    "change_parameter_definition",
+    "import_calibration",
+    "release_version",
+    "delete_calibration",
+}
 """Operations that change the calibration named by the ``name`` path parameter."""
 
 RATE_LIMITED = {"create_simulation": "simulations_per_minute", "create_sweep": "sweeps_per_minute"}
@@ -219,9 +224,16 @@ def authenticate(request: Request, *, required: bool = True) -> Principal | None
         if user.disabled:
             raise unauthorized(f"account {user.name!r} is disabled")
         accounts.touch_token(session, token)
-    return Principal(name=user.name, role=accounts.lower_role(token.scope, user.role), user_role=user.role,
-                     via="session" if token.kind == "session" else "token", token_id=token.id,
-                     csrf_token=token.csrf_token, display_name=user.display_name, expires_at=token.expires_at)
+    return Principal(
+        name=user.name,
+        role=accounts.lower_role(token.scope, user.role),
+        user_role=user.role,
+        via="session" if token.kind == "session" else "token",
+        token_id=token.id,
+        csrf_token=token.csrf_token,
+        display_name=user.display_name,
+        expires_at=token.expires_at,
+    )
 
 
 class Throttle:
@@ -275,8 +287,10 @@ def _check_policies(request: Request, op: str, principal: Principal) -> None:
     settings = _settings(request)
     name = request.path_params.get("name")
     if op in WRITES_TO_CALIBRATION and name in settings.read_only_calibrations:
-        raise Forbidden(f"calibration {name!r} is read-only: copy it (POST /api/calibrations with "
-                        f"from_calibration={name!r}) and change the copy")
+        raise Forbidden(
+            f"calibration {name!r} is read-only: copy it (POST /api/calibrations with "
+            f"from_calibration={name!r}) and change the copy"
+        )
     if op == "release_version" and settings.four_eyes_release:
         from calib_store import repository
         from calib_store.errors import StoreError
@@ -287,15 +301,20 @@ def _check_policies(request: Request, op: str, principal: Principal) -> None:
         except (StoreError, ValueError, KeyError):
             return  # the route answers 404
         if not info.released and info.author == principal.name:
-            raise Forbidden(f"four-eyes release: version {info.number} of {name!r} was written by "
-                                     f"{principal.name!r}; another releaser must release it")
+            raise Forbidden(
+                f"four-eyes release: version {info.number} of {name!r} was written by "
+                f"{principal.name!r}; another releaser must release it"
+            )
     limit_setting = RATE_LIMITED.get(op)
     if limit_setting:
         per_min = int(getattr(settings, limit_setting))
         wait = throttle_of(request.app).hit(f"rate:{op}:{principal.name}", per_min, 60)
         if wait is not None:
-            raise too_many(f"rate limit: at most {per_min} {op.removeprefix('create_')} requests a minute per "
-                           f"user; retry in {int(wait + 0.999)} s", wait)
+            raise too_many(
+                f"rate limit: at most {per_min} {op.removeprefix('create_')} requests a minute per "
+                f"user; retry in {int(wait + 0.999)} s",
+                wait,
+            )
 
 
 def authorize(request: Request) -> Principal | None:
@@ -323,8 +342,10 @@ def authorize(request: Request) -> Principal | None:
     if principal.via == "session" and request.method not in SAFE_METHODS:
         sent = request.headers.get(CSRF_HEADER.lower())
         if not sent or not principal.csrf_token or not secrets.compare_digest(sent, principal.csrf_token):
-            raise Forbidden(f"CSRF check failed: a signed-in browser request that changes data must carry "
-                                     f"the {CSRF_HEADER} header of its session")
+            raise Forbidden(
+                f"CSRF check failed: a signed-in browser request that changes data must carry "
+                f"the {CSRF_HEADER} header of its session"
+            )
     if not principal.may(need):
         raise Forbidden(f"{op} needs the role {need!r}; {principal.name!r} acts as {principal.role!r}")
     _check_policies(request, op, principal)
@@ -359,15 +380,24 @@ def ensure_admin(engine, settings) -> str | None:
         if not password:
             password = generated = secrets.token_urlsafe(15)
         try:
-            accounts.create_user(session, "admin", "admin", password_hash=hash_password(password),
-                                 display_name="Administrator")
+            accounts.create_user(
+                session, "admin", "admin", password_hash=hash_password(password), display_name="Administrator"
+            )
         except accounts.AlreadyExists:  # another worker process created it at the same moment
             return None
         from calib_store import audit
 
-        audit.append(session, actor="ShiftCal", action="create_user", target="/api/users/admin",
-                     details={"role": "admin", "first_start": True,
-                              "password": "generated" if generated else "SHIFTCAL_ADMIN_PASSWORD"})
+        audit.append(
+            session,
+            actor="ShiftCal",
+            action="create_user",
+            target="/api/users/admin",
+            details={
+                "role": "admin",
+                "first_start": True,
+                "password": "generated" if generated else "SHIFTCAL_ADMIN_PASSWORD",
+            },
+        )
     return generated
 
 
@@ -375,5 +405,15 @@ def session_lifetime(settings) -> timedelta:
     return timedelta(hours=float(settings.session_hours))
 
 
-__all__ = ["ROLES", "ROUTE_ROLES", "PUBLIC", "Principal", "Actor", "authorize", "authenticate", "hash_password",
-           "verify_password", "ensure_admin"]
+__all__ = [
+    "ROLES",
+    "ROUTE_ROLES",
+    "PUBLIC",
+    "Principal",
+    "Actor",
+    "authorize",
+    "authenticate",
+    "hash_password",
+    "verify_password",
+    "ensure_admin",
+]

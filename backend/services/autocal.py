@@ -17,8 +17,15 @@ if TYPE_CHECKING:
     from backend.tcu.autocal import AutocalResult
 
 
-def save_version(result: AutocalResult, name: str, *, database_url: str | None = None, author: str = "autocal",
-                 base_version: int | None = None, message: str | None = None) -> VersionInfo:
+def save_version(
+    result: AutocalResult,
+    name: str,
+    *,
+    database_url: str | None = None,
+    author: str = "autocal",
+    base_version: int | None = None,
+    message: str | None = None,
+) -> VersionInfo:
     """Store the fitted tables as a new version of calibration ``name``.
 
     Parameters
@@ -48,10 +55,13 @@ def save_version(result: AutocalResult, name: str, *, database_url: str | None =
     try:
         with Session(engine) as session:
             base = base_version if base_version is not None else get_calibration(session, name).head_version
-            msg = message or (f"autocal: gradient tables from {result.report.get('runs')} simulated runs, "
-                              f"rms {result.report.get('rms_grade_sin', float('nan')):.4f} sin α")
-            return create_version(session, name, base_version=base, author=author, message=msg,
-                                  changes=result.changes())
+            msg = message or (
+                f"autocal: gradient tables from {result.report.get('runs')} simulated runs, "
+                f"rms {result.report.get('rms_grade_sin', float('nan')):.4f} sin α"
+            )
+            return create_version(
+                session, name, base_version=base, author=author, message=msg, changes=result.changes()
+            )
     finally:
         engine.dispose()
 

@@ -130,8 +130,9 @@ class CalibrationResolver:
         finally:
             session.rollback()
 
-    def resolve(self, session: Session, name: str, version: int | None, *, field: str = "calibration"
-                ) -> ResolvedCalibration:
+    def resolve(
+        self, session: Session, name: str, version: int | None, *, field: str = "calibration"
+    ) -> ResolvedCalibration:
         """The exact version ``version`` (head when ``None``) of calibration ``name``.
 
         The cache is keyed by name, number and content hash, so a deleted and re-created version can
@@ -157,8 +158,7 @@ class CalibrationResolver:
             raise NotFound(f"{field}: {exc.message}") from exc
         finally:
             session.rollback()
-        resolved = ResolvedCalibration(name=name, version=number, content_hash=str(vinfo.content_hash),
-                                       dataset=dataset)
+        resolved = ResolvedCalibration(name=name, version=number, content_hash=str(vinfo.content_hash), dataset=dataset)
         with self._lock:
             self._cache[key] = resolved
             while len(self._cache) > self._max:

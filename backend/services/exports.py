@@ -8,9 +8,21 @@ import re
 import numpy as np
 
 _UNIT_SUFFIXES = [
-    ("_kmh", "km/h"), ("_mps2", "m/s^2"), ("_mps", "m/s"), ("_rpm", "rpm"), ("_nm", "Nm"),
-    ("_pct", "%"), ("_mm", "mm"), ("_ma", "mA"), ("_kg", "kg"), ("_kwh", "kWh"), ("_kw", "kW"),
-    ("_s", "s"), ("_m", "m"), ("_deg", "deg"), ("_n", "N"),
+    ("_kmh", "km/h"),
+    ("_mps2", "m/s^2"),
+    ("_mps", "m/s"),
+    ("_rpm", "rpm"),
+    ("_nm", "Nm"),
+    ("_pct", "%"),
+    ("_mm", "mm"),
+    ("_ma", "mA"),
+    ("_kg", "kg"),
+    ("_kwh", "kWh"),
+    ("_kw", "kW"),
+    ("_s", "s"),
+    ("_m", "m"),
+    ("_deg", "deg"),
+    ("_n", "N"),
 ]
 
 
@@ -42,10 +54,14 @@ def trace_json(run_id: int, trace: dict[str, np.ndarray]) -> str:
 
     cols = list(trace)
     parts = [
-        '{"run_id":', str(int(run_id)),
-        ',"columns":', json.dumps(cols),
-        ',"units":', json.dumps({c: unit_of(c) for c in cols}),
-        ',"n":', str(len(next(iter(trace.values()))) if trace else 0),
+        '{"run_id":',
+        str(int(run_id)),
+        ',"columns":',
+        json.dumps(cols),
+        ',"units":',
+        json.dumps({c: unit_of(c) for c in cols}),
+        ',"n":',
+        str(len(next(iter(trace.values()))) if trace else 0),
         ',"data":{',
     ]
     for i, c in enumerate(cols):
@@ -95,8 +111,7 @@ def trace_mf4(trace: dict[str, np.ndarray], *, comment: str = "") -> bytes:
         samples = np.asarray(values)
         if samples.dtype == np.bool_:
             samples = samples.astype(np.uint8)
-        signals.append(Signal(samples=samples, timestamps=t, name=name, unit=unit_of(name),
-                              comment=_readable(name)))
+        signals.append(Signal(samples=samples, timestamps=t, name=name, unit=unit_of(name), comment=_readable(name)))
     if signals:
         mdf.append(signals, comment="ShiftCal simulation trace")
     if comment:

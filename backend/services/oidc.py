@@ -76,9 +76,14 @@ def redirect_uri(request: Request, settings) -> str:
 
 
 def _client(request: Request, settings) -> OAuth2Client:
-    return OAuth2Client(client_id=settings.oidc_client_id, client_secret=settings.oidc_client_secret,
-                        scope="openid profile email", redirect_uri=redirect_uri(request, settings),
-                        code_challenge_method="S256", timeout=10)
+    return OAuth2Client(
+        client_id=settings.oidc_client_id,
+        client_secret=settings.oidc_client_secret,
+        scope="openid profile email",
+        redirect_uri=redirect_uri(request, settings),
+        code_challenge_method="S256",
+        timeout=10,
+    )
 
 
 def authorization_url(request: Request, settings) -> str:
@@ -89,8 +94,9 @@ def authorization_url(request: Request, settings) -> str:
         accounts.purge_expired_sessions(session)
         accounts.save_oidc_state(session, state, nonce, verifier)
     with _client(request, settings) as client:
-        url, _ = client.create_authorization_url(meta["authorization_endpoint"], state=state, nonce=nonce,
-                                                 code_verifier=verifier)
+        url, _ = client.create_authorization_url(
+            meta["authorization_endpoint"], state=state, nonce=nonce, code_verifier=verifier
+        )
     return url
 
 
@@ -127,8 +133,9 @@ def complete(request: Request, settings, code: str, state: str) -> accounts.User
     meta = metadata(settings.oidc_issuer)
     try:
         with _client(request, settings) as client:
-            token = client.fetch_token(meta["token_endpoint"], code=code, code_verifier=verifier,
-                                       grant_type="authorization_code")
+            token = client.fetch_token(
+                meta["token_endpoint"], code=code, code_verifier=verifier, grant_type="authorization_code"
+            )
     except Exception as exc:  # noqa: BLE001 - authlib raises OAuthError and httpx errors
         raise BadRequest(f"the identity provider refused the code: {type(exc).__name__}") from exc
     if "id_token" not in token:
@@ -140,11 +147,18 @@ def complete(request: Request, settings, code: str, state: str) -> accounts.User
         if user is None:
             name = str(claims.get(settings.oidc_username_claim) or claims.get("email") or claims["sub"])[:64]
             if accounts.find_user(session, name) is not None:
-                raise Conflicting(f"an account named {name!r} exists already; an administrator must "
-                                         "rename it before it can sign in through the identity provider")
+                raise Conflicting(
+                    f"an account named {name!r} exists already; an administrator must "
+                    "rename it before it can sign in through the identity provider"
+                )
             try:
-                user = accounts.create_user(session, name, settings.oidc_default_role, oidc_subject=subject,
-                                            display_name=str(claims.get("name") or "")[:200])
+                user = accounts.create_user(
+                    session,
+                    name,
+                    settings.oidc_default_role,
+                    oidc_subject=subject,
+                    display_name=str(claims.get("name") or "")[:200],
+                )
             except accounts.InvalidAccount as exc:
                 raise InvalidRequest(f"cannot make an account from the ID token: {exc}") from exc
         if user.disabled:

@@ -34,6 +34,15 @@ def parameter_values(session: Session, name: str, param: str) -> list[dict[str, 
         else:
             p = ds.parameters.get(param)
             value = None if p is None else p.model_dump(mode="json")
-        out.append({"version": e.version, "author": e.author, "message": e.message, "created_at": e.created_at,
-                    "change": e.change, "released": e.version in released, "parameter": value})
+        out.append(
+            {
+                "version": e.version,
+                "author": e.author,
+                "message": e.message,
+                "created_at": e.created_at,
+                "change": e.change,
+                "released": e.version in released,
+                "parameter": value,
+            }
+        )
     return out

@@ -58,8 +58,7 @@ def call_simulate(scenario, *, strategy: str, mass_kg: float | None, seed: int, 
     from backend.sim import simulate
 
     try:
-        return simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise,
-                        calibration=calibration)
+        return simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=calibration)
     except (ValueError, KeyError) as exc:
         raise InvalidRequest(f"simulation rejected the request: {exc}") from exc
 
@@ -87,8 +86,9 @@ class PickledTcu:
         return (PickledTcu, (self.key, self.data))
 
 
-def simulate_and_encode(scenario, tcu, strategy: str, mass_kg: float | None, seed: int,
-                        noise: bool) -> tuple[str, bytes, float]:
+def simulate_and_encode(
+    scenario, tcu, strategy: str, mass_kg: float | None, seed: int, noise: bool
+) -> tuple[str, bytes, float]:
     """Simulate and encode (runs in a worker); ``(summary JSON, trace blob, seconds)``.
 
     ``tcu`` is a ``TcuCalibration`` or a ``PickledTcu``, unpickled once per worker and version.
@@ -101,8 +101,7 @@ def simulate_and_encode(scenario, tcu, strategy: str, mass_kg: float | None, see
 
         data = tcu.data
         tcu = worker_tcu(tcu.key, lambda: pickle.loads(data))
-    result = call_simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise,
-                           calibration=tcu)
+    result = call_simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=tcu)
     summary = json.dumps(result.summary, allow_nan=False, default=json_default)
     return summary, encode_trace(result.trace), time.perf_counter() - t0
 
@@ -111,10 +110,19 @@ def run_info(run: SimulationRun) -> RunInfo:
     """The API view of a stored run."""
     scenario = run.scenario_id if run.scenario_id is not None else json.loads(run.custom_scenario_json or "{}")
     return RunInfo(
-        id=run.id, created_at=run.created_at, scenario=scenario, calibration=run.calibration,
-        version=run.version, calibration_hash=run.calibration_hash, strategy=run.strategy,
-        mass_kg=run.mass_kg, seed=run.seed, noise=run.noise, trace_bytes=run.trace_bytes,
-        summary=json.loads(run.summary_json), created_by=run.created_by or "",
+        id=run.id,
+        created_at=run.created_at,
+        scenario=scenario,
+        calibration=run.calibration,
+        version=run.version,
+        calibration_hash=run.calibration_hash,
+        strategy=run.strategy,
+        mass_kg=run.mass_kg,
+        seed=run.seed,
+        noise=run.noise,
+        trace_bytes=run.trace_bytes,
+        summary=json.loads(run.summary_json),
+        created_by=run.created_by or "",
     )
 
 
@@ -133,8 +141,16 @@ class SimulationService:
         Threads for the database work (and for simulating when ``processes == 0``).
     """
 
-    def __init__(self, engine: Engine, *, max_queued: int, processes: int = 0, threads: int = 2,
-                 resolver: CalibrationResolver | None = None, max_steps: int | None = None) -> None:
+    def __init__(
+        self,
+        engine: Engine,
+        *,
+        max_queued: int,
+        processes: int = 0,
+        threads: int = 2,
+        resolver: CalibrationResolver | None = None,
+        max_steps: int | None = None,
+    ) -> None:
         self.engine = engine
         self.max_steps = max_steps
         self.max_queued = max_queued
@@ -143,8 +159,11 @@ class SimulationService:
         self.processes = processes
         self.threads = threads
         self._pool = ProcessWorkerPool(processes, initializer=warm_worker) if processes > 0 else None
-        self._threads = (ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-sim")
-                         if processes == 0 else None)
+        self._threads = (
+            ThreadPoolExecutor(max_workers=max(1, threads), thread_name_prefix="shiftcal-sim")
+            if processes == 0
+            else None
+        )
         self._ready_task: asyncio.Task | None = None
         self._lock = threading.Lock()
         self._write_lock = threading.Lock()
@@ -203,27 +222,34 @@ class SimulationService:
             if self._pool is not None:
                 try:
                     summary, blob, sim_s = await self._pool.run(
-                        simulate_and_encode, args[0], PickledTcu(cal.content_hash, cal.tcu_pickle()), *args[1:])
+                        simulate_and_encode, args[0], PickledTcu(cal.content_hash, cal.tcu_pickle()), *args[1:]
+                    )
                 except WorkerDied as exc:
                     raise Unavailable(f"{exc}; retry the request") from exc
             else:
                 summary, blob, sim_s = await loop.run_in_executor(
-                    self._threads, simulate_and_encode, args[0], cal.tcu(), *args[1:])
+                    self._threads, simulate_and_encode, args[0], cal.tcu(), *args[1:]
+                )
             t2 = time.perf_counter()
             info = await loop.run_in_executor(self._io, self.store, request, cal, summary, blob, created_by)
             t3 = time.perf_counter()
         finally:
             self._release()
-        return info, {"prepare": (t1 - t0) * 1e3, "sim": sim_s * 1e3, "queue": (t2 - t1 - sim_s) * 1e3,
-                      "store": (t3 - t2) * 1e3}
+        return info, {
+            "prepare": (t1 - t0) * 1e3,
+            "sim": sim_s * 1e3,
+            "queue": (t2 - t1 - sim_s) * 1e3,
+            "store": (t3 - t2) * 1e3,
+        }
 
     def prepare(self, request: SimulationRequest):
         """The simulator scenario and the exact calibration version of ``request`` (404/422 errors)."""
         scenario = scen.resolve(request.scenario)
         steps = scenario.n_steps
         if self.max_steps is not None and steps > self.max_steps:
-            raise InvalidRequest(f"scenario: duration_s / dt_s = {steps} steps exceeds this server's limit "
-                                 f"of {self.max_steps} steps")
+            raise InvalidRequest(
+                f"scenario: duration_s / dt_s = {steps} steps exceeds this server's limit of {self.max_steps} steps"
+            )
         with Session(self.engine) as session:
             cal = self.resolver.resolve(session, request.calibration, request.version)
         cal.tcu()
@@ -241,12 +267,19 @@ class SimulationService:
             "created_at": datetime.now(UTC),
             "scenario_id": None if custom is not None else request.scenario,
             "custom_scenario_json": custom.model_dump_json() if custom is not None else None,
-            "calibration": cal.name, "version": cal.version, "calibration_hash": cal.content_hash,
+            "calibration": cal.name,
+            "version": cal.version,
+            "calibration_hash": cal.content_hash,
             "strategy": request.strategy,
             "mass_kg": float(summary.get("mass_kg", request.mass_kg or 0.0)),
-            "seed": request.seed, "noise": request.noise, "summary_json": summary_json,
-            "trace_bytes": len(blob), "sim_version": self.version, "created_by": created_by,
+            "seed": request.seed,
+            "noise": request.noise,
+            "summary_json": summary_json,
+            "trace_bytes": len(blob),
+            "sim_version": self.version,
+            "created_by": created_by,
         }
+
         def write() -> int:
             with self._write_lock, self.engine.begin() as conn:
                 rid = conn.execute(insert(SimulationRun.__table__).values(**values)).inserted_primary_key[0]
@@ -254,18 +287,28 @@ class SimulationService:
             return rid
 
         run_id = retry_on_contention(write, attempts=40, first_wait_s=0.05)
-        return RunInfo(id=run_id, created_at=values["created_at"],
-                       scenario=values["scenario_id"] if custom is None else json.loads(
-                           values["custom_scenario_json"]),
-                       calibration=cal.name, version=cal.version, calibration_hash=cal.content_hash,
-                       strategy=request.strategy, mass_kg=values["mass_kg"], seed=request.seed,
-                       noise=request.noise, trace_bytes=len(blob), summary=summary, created_by=created_by)
+        return RunInfo(
+            id=run_id,
+            created_at=values["created_at"],
+            scenario=values["scenario_id"] if custom is None else json.loads(values["custom_scenario_json"]),
+            calibration=cal.name,
+            version=cal.version,
+            calibration_hash=cal.content_hash,
+            strategy=request.strategy,
+            mass_kg=values["mass_kg"],
+            seed=request.seed,
+            noise=request.noise,
+            trace_bytes=len(blob),
+            summary=summary,
+            created_by=created_by,
+        )
 
     def run_sync(self, request: SimulationRequest) -> RunInfo:
         """Prepare, simulate, encode and store one run in the calling thread (tests, CLI)."""
         scenario, cal = self.prepare(request)
-        summary, blob, _ = simulate_and_encode(scenario, cal.tcu(), request.strategy, request.mass_kg,
-                                               request.seed, request.noise)
+        summary, blob, _ = simulate_and_encode(
+            scenario, cal.tcu(), request.strategy, request.mass_kg, request.seed, request.noise
+        )
         return self.store(request, cal, summary, blob)
 
     def warm_up(self) -> None:

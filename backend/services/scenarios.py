@@ -32,9 +32,17 @@ def build_custom(cs: CustomScenario):
         kwargs |= {"target_t_s": cs.target_speed.t_s, "target_speed_kmh": cs.target_speed.speed_kmh}
     try:
         return scenarios.Scenario.custom(
-            id="custom", title=cs.title, description=cs.description, duration_s=cs.duration_s,
-            dt_s=cs.dt_s, mass_kg=cs.mass_kg, grade_t_s=cs.grade.t_s, grade_sin=cs.grade.grade_sin,
-            load_changes=[(c.t_s, c.mass_kg) for c in cs.load_changes], **kwargs)
+            id="custom",
+            title=cs.title,
+            description=cs.description,
+            duration_s=cs.duration_s,
+            dt_s=cs.dt_s,
+            mass_kg=cs.mass_kg,
+            grade_t_s=cs.grade.t_s,
+            grade_sin=cs.grade.grade_sin,
+            load_changes=[(c.t_s, c.mass_kg) for c in cs.load_changes],
+            **kwargs,
+        )
     except (ValueError, TypeError) as exc:
         raise InvalidRequest(f"scenario: {exc}") from exc
 
@@ -68,6 +76,7 @@ def detail(sc) -> dict:
         "grade": {"t_s": floats(sc.grade.t_s), "grade_sin": floats(sc.grade.values)},
         "pedal": {"t_s": floats(sc.pedal.t_s), "pedal_pct": floats(sc.pedal.values)},
         "brake": {"t_s": floats(sc.brake.t_s), "brake_pct": floats(sc.brake.values)},
-        "target_speed": None if sc.target_speed is None else {"t_s": floats(sc.target_speed.t_s),
-                                                               "speed_kmh": floats(sc.target_speed.values)},
+        "target_speed": None
+        if sc.target_speed is None
+        else {"t_s": floats(sc.target_speed.t_s), "speed_kmh": floats(sc.target_speed.values)},
     }

@@ -55,7 +55,11 @@ def _check_axis(t_s: list[float]) -> list[float]:
 class _Profile(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    t_s: list[TimeS] = Field(min_length=1, max_length=MAX_PROFILE_POINTS, description="breakpoints, s, strictly increasing (each greater than the one before)")
+    t_s: list[TimeS] = Field(
+        min_length=1,
+        max_length=MAX_PROFILE_POINTS,
+        description="breakpoints, s, strictly increasing (each greater than the one before)",
+    )
 
     _values_field: ClassVar[str] = ""
 
@@ -68,9 +72,7 @@ class _Profile(BaseModel):
     def _same_length(self):
         values = getattr(self, self._values_field)
         if len(values) != len(self.t_s):
-            raise ValueError(
-                f"{self._values_field} has {len(values)} values but t_s has {len(self.t_s)} breakpoints"
-            )
+            raise ValueError(f"{self._values_field} has {len(values)} values but t_s has {len(self.t_s)} breakpoints")
         return self
 
 
@@ -152,8 +154,10 @@ class CustomScenario(BaseModel):
     brake: BrakeProfile | None = None
     target_speed: SpeedProfile | None = Field(None, description="km/h over time: a speed-following driver")
     load_changes: list[LoadChange] = Field(
-        default_factory=list, max_length=50,
-        description="loading or unloading (normally during a stop): times strictly increasing, within duration_s")
+        default_factory=list,
+        max_length=50,
+        description="loading or unloading (normally during a stop): times strictly increasing, within duration_s",
+    )
 
     @model_validator(mode="after")
     def _load_changes_in_order(self):
@@ -169,7 +173,9 @@ class CustomScenario(BaseModel):
         if self.target_speed is None and self.pedal is None:
             raise ValueError("pedal: required unless target_speed is given")
         if self.target_speed is not None and (self.pedal is not None or self.brake is not None):
-            raise ValueError("target_speed: the speed-following driver works pedal and brake; leave pedal and brake out")
+            raise ValueError(
+                "target_speed: the speed-following driver works pedal and brake; leave pedal and brake out"
+            )
         return self
 
     @model_validator(mode="after")
@@ -206,8 +212,14 @@ class SimulationRequest(BaseModel):
         extra="forbid",
         json_schema_extra={
             "examples": [
-                {"scenario": "hill-10deg", "calibration": "paper-default", "strategy": "baseline",
-                 "mass_kg": 22000, "seed": 0, "noise": True},
+                {
+                    "scenario": "hill-10deg",
+                    "calibration": "paper-default",
+                    "strategy": "baseline",
+                    "mass_kg": 22000,
+                    "seed": 0,
+                    "noise": True,
+                },
             ]
         },
     )
@@ -296,9 +308,15 @@ class SweepRequest(BaseModel):
         extra="forbid",
         json_schema_extra={
             "examples": [
-                {"scenario": "hill-10deg", "calibration": "paper-default",
-                 "masses_kg": [6800, 14400, 22000], "peak_grades_deg": [4, 7, 10],
-                 "strategies": ["baseline", "adaptive"], "seed": 0, "noise": True},
+                {
+                    "scenario": "hill-10deg",
+                    "calibration": "paper-default",
+                    "masses_kg": [6800, 14400, 22000],
+                    "peak_grades_deg": [4, 7, 10],
+                    "strategies": ["baseline", "adaptive"],
+                    "seed": 0,
+                    "noise": True,
+                },
             ]
         },
     )
@@ -308,12 +326,14 @@ class SweepRequest(BaseModel):
     version: int | None = Field(None, ge=1, le=2**31 - 1)
     masses_kg: list[MassKg] = Field(min_length=1, max_length=MAX_SWEEP_RUNS)
     peak_grades_deg: list[Annotated[float, Field(ge=0.0, le=MAX_PEAK_GRADE_DEG, allow_inf_nan=False)]] = Field(
-        min_length=1, max_length=MAX_SWEEP_RUNS,
+        min_length=1,
+        max_length=MAX_SWEEP_RUNS,
         description=f"peak of the hill, degrees (0–{MAX_PEAK_GRADE_DEG:g}); the scenario's gradient profile is "
-                    "scaled to it (backend.sim.hill_scaling)"
+        "scaled to it (backend.sim.hill_scaling)",
     )
-    strategies: list[Strategy] = Field(default=["baseline", "adaptive"], min_length=1, max_length=2,
-                                     json_schema_extra={"uniqueItems": True})
+    strategies: list[Strategy] = Field(
+        default=["baseline", "adaptive"], min_length=1, max_length=2, json_schema_extra={"uniqueItems": True}
+    )
     seed: int = Field(0, ge=0, le=2**32 - 1)
     noise: StrictBool = True
 

@@ -28,9 +28,11 @@ log = logging.getLogger("shiftcal.security")
 
 UNSAFE_METHODS = {"POST", "PUT", "PATCH", "DELETE"}
 
-CSP = ("default-src 'self'; script-src 'self'{extra}; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; "
-       "font-src 'self' data:; connect-src 'self'; worker-src 'self' blob:; object-src 'none'; base-uri 'none'; "
-       "form-action 'self'; frame-ancestors 'none'")
+CSP = (
+    "default-src 'self'; script-src 'self'{extra}; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; "
+    "font-src 'self' data:; connect-src 'self'; worker-src 'self' blob:; object-src 'none'; base-uri 'none'; "
+    "form-action 'self'; frame-ancestors 'none'"
+)
 """The policy; ``style-src`` allows inline styles because plotly.js sets them on its SVG elements (styles, not
 scripts)."""
 
@@ -58,8 +60,11 @@ class SecurityHeaders:
         held: list[dict] = []
 
         def _headers(message, body: bytes | None):
-            headers = [(k, v) for k, v in message.get("headers", []) if k.lower() not in
-                       (b"content-security-policy", b"x-frame-options")]
+            headers = [
+                (k, v)
+                for k, v in message.get("headers", [])
+                if k.lower() not in (b"content-security-policy", b"x-frame-options")
+            ]
             headers += [
                 (b"content-security-policy", _csp_for(body).encode()),
                 (b"x-content-type-options", b"nosniff"),
@@ -68,8 +73,9 @@ class SecurityHeaders:
                 (b"cross-origin-opener-policy", b"same-origin"),
                 (b"permissions-policy", b"camera=(), microphone=(), geolocation=()"),
             ]
-            if scope.get("path", "").startswith("/api/auth") and not any(k.lower() == b"cache-control"
-                                                                         for k, _ in headers):
+            if scope.get("path", "").startswith("/api/auth") and not any(
+                k.lower() == b"cache-control" for k, _ in headers
+            ):
                 headers.append((b"cache-control", b"no-store"))
             return {**message, "headers": headers}
 
@@ -133,9 +139,15 @@ def _audit_refusal(scope, headers: Headers, reason: str) -> None:
         from calib_store import audit
 
         with Session(engine) as session:
-            audit.append(session, actor="anonymous", action=f"{scope['method']} {scope['path']}", outcome="denied",
-                         target=scope["path"], client=(scope.get("client") or ("",))[0],
-                         details={"reason": reason, "origin": headers.get("origin")})
+            audit.append(
+                session,
+                actor="anonymous",
+                action=f"{scope['method']} {scope['path']}",
+                outcome="denied",
+                target=scope["path"],
+                client=(scope.get("client") or ("",))[0],
+                details={"reason": reason, "origin": headers.get("origin")},
+            )
     except Exception:  # noqa: BLE001 - the refusal stands even if it cannot be logged
         log.exception("could not audit a refused request")
 
@@ -168,8 +180,13 @@ def _details(status: int, scope, response_json) -> dict:
                 d[key] = obj[key]
         if status >= 400:
             detail = response_json.get("detail")
-            d["error"] = detail if isinstance(detail, str) else (detail or {}).get("message", "") \
-                if isinstance(detail, dict) else ""
+            d["error"] = (
+                detail
+                if isinstance(detail, str)
+                else (detail or {}).get("message", "")
+                if isinstance(detail, dict)
+                else ""
+            )
     return d
 
 
@@ -196,8 +213,9 @@ class AuditTrail:
                 response["status"] = message["status"]
                 ctype = Headers(raw=message.get("headers", [])).get("content-type", "")
                 response["json"] = ctype.startswith("application/json")
-            elif message["type"] == "http.response.body" and response["json"] \
-                    and len(response["body"]) < _CAPTURE_LIMIT:
+            elif (
+                message["type"] == "http.response.body" and response["json"] and len(response["body"]) < _CAPTURE_LIMIT
+            ):
                 response["body"].extend(message.get("body", b""))
             await send(message)
 
@@ -229,11 +247,15 @@ class AuditTrail:
             rj = None
         headers = Headers(scope=scope)
         entry = dict(
-            actor=principal.name if principal else "anonymous", role=principal.role if principal else "",
-            action=op, target=scope["path"], outcome=outcome, client=(scope.get("client") or ("",))[0],
+            actor=principal.name if principal else "anonymous",
+            role=principal.role if principal else "",
+            action=op,
+            target=scope["path"],
+            outcome=outcome,
+            client=(scope.get("client") or ("",))[0],
             content_hash="" if op in NO_BODY_HASH else _content_hash(body, rj),
-            details=_details(status, scope, rj) | ({"user_agent": headers.get("user-agent", "")[:120]}
-                                                   if outcome == "denied" else {}),
+            details=_details(status, scope, rj)
+            | ({"user_agent": headers.get("user-agent", "")[:120]} if outcome == "denied" else {}),
         )
 
         def write():

@@ -47,8 +47,9 @@ class SweepQueueFull(Exception):
 # ---------------------------------------------------------------- worker-process side
 
 
-def _run_cells(scenario, dataset_json: str, dataset_hash: str, cells: list[tuple[str, float, float]],
-               seed: int, noise: bool) -> list[dict]:
+def _run_cells(
+    scenario, dataset_json: str, dataset_hash: str, cells: list[tuple[str, float, float]], seed: int, noise: bool
+) -> list[dict]:
     """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) in a worker process with the one cell runner
     (``backend.sim.sweep.run_cells``); the calibration is converted once per worker and version."""
     from backend.services.calibrations import worker_tcu
@@ -65,8 +66,15 @@ def _finish_cells(results: list[dict]) -> list[dict]:
     from backend.sim.sweep import fill_time_to_climb
 
     fill_time_to_climb(results)
-    return [{"strategy": c["strategy"], "mass_kg": c["mass_kg"], "peak_grade_deg": c["peak_grade_deg"],
-             "metrics": c["metrics"]} for c in results]
+    return [
+        {
+            "strategy": c["strategy"],
+            "mass_kg": c["mass_kg"],
+            "peak_grade_deg": c["peak_grade_deg"],
+            "metrics": c["metrics"],
+        }
+        for c in results
+    ]
 
 
 # ---------------------------------------------------------------- server side
@@ -89,11 +97,22 @@ def sweep_view(job: SweepJob) -> dict:
     """``SweepStatus`` dict of a job row."""
     req = json.loads(job.request_json)
     out = {
-        "id": job.id, "status": job.status, "done": job.done, "total": job.total,
-        "scenario": req["scenario"], "calibration": req["calibration"], "version": req.get("version"),
-        "masses_kg": req["masses_kg"], "peak_grades_deg": req["peak_grades_deg"],
-        "strategies": req["strategies"], "seed": req.get("seed", 0), "noise": req.get("noise", True),
-        "error": job.error, "created_at": job.created_at, "updated_at": job.updated_at, "cells": None,
+        "id": job.id,
+        "status": job.status,
+        "done": job.done,
+        "total": job.total,
+        "scenario": req["scenario"],
+        "calibration": req["calibration"],
+        "version": req.get("version"),
+        "masses_kg": req["masses_kg"],
+        "peak_grades_deg": req["peak_grades_deg"],
+        "strategies": req["strategies"],
+        "seed": req.get("seed", 0),
+        "noise": req.get("noise", True),
+        "error": job.error,
+        "created_at": job.created_at,
+        "updated_at": job.updated_at,
+        "cells": None,
         "created_by": req.get("created_by") or "",
     }
     if job.status == "done" and job.result_json:
@@ -114,8 +133,15 @@ class SweepManager:
         Sweeps queued or running in this process at most.
     """
 
-    def __init__(self, engine: Engine, *, workers: int, max_active: int,
-                 resolver: CalibrationResolver | None = None, max_runs: int | None = None) -> None:
+    def __init__(
+        self,
+        engine: Engine,
+        *,
+        workers: int,
+        max_active: int,
+        resolver: CalibrationResolver | None = None,
+        max_runs: int | None = None,
+    ) -> None:
         self.engine = engine
         self.max_runs = max_runs
         self.workers = workers
@@ -134,8 +160,10 @@ class SweepManager:
         """Validate references, store the job (requested by ``created_by``) as ``queued`` and enqueue it
         (raises ``SweepQueueFull``)."""
         if self.max_runs is not None and req.total > self.max_runs:
-            raise InvalidRequest(f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
-                                     f"server's limit of {self.max_runs} runs per sweep")
+            raise InvalidRequest(
+                f"masses_kg × peak_grades_deg × strategies = {req.total} runs exceeds this "
+                f"server's limit of {self.max_runs} runs per sweep"
+            )
         base = scen.get_builtin(req.scenario)
         for deg in req.peak_grades_deg:
             try:
@@ -156,10 +184,12 @@ class SweepManager:
                 session.add(job)
                 session.commit()
                 session.refresh(job)
-            cells = [(s, float(m), float(g)) for s in req.strategies for m in req.masses_kg
-                     for g in req.peak_grades_deg]
-            self._queue.put(_Pending(job.id, base, cal.dataset.model_dump_json(), cal.content_hash, cells,
-                                     req.seed, req.noise))
+            cells = [
+                (s, float(m), float(g)) for s in req.strategies for m in req.masses_kg for g in req.peak_grades_deg
+            ]
+            self._queue.put(
+                _Pending(job.id, base, cal.dataset.model_dump_json(), cal.content_hash, cells, req.seed, req.noise)
+            )
             return job
         except BaseException:
             with self._lock:
@@ -186,9 +216,12 @@ class SweepManager:
         if self._pool is None:
             from backend.services.workers import die_with_parent
 
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, initializer=die_with_parent,
-                                             initargs=(os.getpid(),),
-                                             mp_context=multiprocessing.get_context("spawn"))
+            self._pool = ProcessPoolExecutor(
+                max_workers=self.workers,
+                initializer=die_with_parent,
+                initargs=(os.getpid(),),
+                mp_context=multiprocessing.get_context("spawn"),
+            )
         return self._pool
 
     def _loop(self) -> None:

@@ -133,8 +133,9 @@ class ProcessWorkerPool:
 
     def _spawn(self) -> _Worker:
         parent, child = self._ctx.Pipe(duplex=True)
-        proc = self._ctx.Process(target=_worker_main, args=(child, self.initializer, os.getpid()), daemon=True,
-                                 name="shiftcal-sim-worker")
+        proc = self._ctx.Process(
+            target=_worker_main, args=(child, self.initializer, os.getpid()), daemon=True, name="shiftcal-sim-worker"
+        )
         proc.start()
         child.close()
         worker = _Worker(proc, parent)
@@ -261,8 +262,7 @@ class ProcessWorkerPool:
             return
         self._early_deaths = 0 if worker.ready else self._early_deaths + 1
         if self._early_deaths >= MAX_EARLY_DEATHS:
-            self.failure = (f"simulation workers exit before they are ready (last exit code {code}); "
-                            "see the server log")
+            self.failure = f"simulation workers exit before they are ready (last exit code {code}); see the server log"
             log.error("%s: giving up", self.failure)
             self._fail_waiters_if_no_workers()
             return

@@ -141,5 +141,4 @@ def phase_in_neutral(phase):
     return p == DISENGAGE or p == SELECT or p == SYNC
 
 
-
 __all__ = ["amt_init", "amt_step", "amt_start_shift", "phase_in_neutral", "AMT_STATE_SIZE", "PHASE_NAMES"]

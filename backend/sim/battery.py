@@ -43,8 +43,7 @@ class BatteryParams(NamedTuple):
 
     capacity_ah: float = 300.0
     soc_axis: np.ndarray = np.array([0.0, 0.05, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 1.0])
-    ocv_v: np.ndarray = 192.0 * np.array([3.00, 3.35, 3.45, 3.53, 3.58, 3.62, 3.65, 3.70, 3.79, 3.88, 3.99, 4.07,
-                                          4.18])
+    ocv_v: np.ndarray = 192.0 * np.array([3.00, 3.35, 3.45, 3.53, 3.58, 3.62, 3.65, 3.70, 3.79, 3.88, 3.99, 4.07, 4.18])
     resistance_ohm: float = 0.08
     max_discharge_a: float = 600.0
     max_charge_a: float = 400.0
@@ -68,10 +67,10 @@ def power_limits_w(p, soc):
     """``(max_discharge_w, max_charge_w)`` at the terminals (both ≥ 0): the SOC curves and the current limits."""
     v = ocv_v(p, soc)
     r = p.resistance_ohm
-    dis = min(interp1(soc, p.power_soc_axis, p.max_discharge_power_w), v * p.max_discharge_a - r * p.max_discharge_a ** 2)
+    dis = min(interp1(soc, p.power_soc_axis, p.max_discharge_power_w), v * p.max_discharge_a - r * p.max_discharge_a**2)
     # the most the terminals can deliver at all is V²/(4R)
     dis = min(dis, 0.25 * v * v / r)
-    chg = min(interp1(soc, p.power_soc_axis, p.max_charge_power_w), v * p.max_charge_a + r * p.max_charge_a ** 2)
+    chg = min(interp1(soc, p.power_soc_axis, p.max_charge_power_w), v * p.max_charge_a + r * p.max_charge_a**2)
     return max(dis, 0.0), max(chg, 0.0)
 
 

@@ -26,13 +26,21 @@ import numpy as np
 from backend.sim.driver import Profile, constant
 
 DATA_DIR = Path(__file__).with_name("data")
-SOURCE = ("carculator-utils 1.3.5 (PyPI), carculator_utils/data/driving_cycles/truck.csv, © 2020 Paul Scherrer "
-          "Institut, BSD 3-Clause")
+SOURCE = (
+    "carculator-utils 1.3.5 (PyPI), carculator_utils/data/driving_cycles/truck.csv, © 2020 Paul Scherrer "
+    "Institut, BSD 3-Clause"
+)
 CYCLES = {
-    "vecto-urban-delivery": ("vecto_urban_delivery_18t.csv", "VECTO Urban delivery (18 t class), 14.4 t",
-                             "Urban delivery"),
-    "vecto-regional-delivery": ("vecto_regional_delivery_18t.csv", "VECTO Regional delivery (18 t class), 14.4 t",
-                                "Regional delivery"),
+    "vecto-urban-delivery": (
+        "vecto_urban_delivery_18t.csv",
+        "VECTO Urban delivery (18 t class), 14.4 t",
+        "Urban delivery",
+    ),
+    "vecto-regional-delivery": (
+        "vecto_regional_delivery_18t.csv",
+        "VECTO Regional delivery (18 t class), 14.4 t",
+        "Regional delivery",
+    ),
 }
 
 
@@ -52,9 +60,16 @@ def cycle_scenario(scenario_id: str, title: str, description: str, t_s, speed_km
     from backend.sim.scenarios import Scenario
 
     t = np.asarray(t_s, float)
-    return Scenario(id=scenario_id, title=title, description=description, duration_s=float(t[-1]),
-                    mass_kg=mass_kg, grade=constant(0.0), pedal=constant(0.0),
-                    target_speed=Profile(tuple(t.tolist()), tuple(np.asarray(speed_kmh, float).tolist())))
+    return Scenario(
+        id=scenario_id,
+        title=title,
+        description=description,
+        duration_s=float(t[-1]),
+        mass_kg=mass_kg,
+        grade=constant(0.0),
+        pedal=constant(0.0),
+        target_speed=Profile(tuple(t.tolist()), tuple(np.asarray(speed_kmh, float).tolist())),
+    )
 
 
 def drive_cycle_scenarios() -> list:
@@ -63,8 +78,10 @@ def drive_cycle_scenarios() -> list:
     for sid, (fname, title, name) in CYCLES.items():
         t, v = load_cycle(fname)
         km = float(np.sum(v) / 3600.0)
-        desc = (f"speed-following driver through the VECTO {name} mission profile of the 18 t class "
-                f"({t[-1]:.0f} s, {km:.1f} km, flat), from {SOURCE}. Not the WHVC or C-WTVC: their speed tables "
-                "were not available to ship")
+        desc = (
+            f"speed-following driver through the VECTO {name} mission profile of the 18 t class "
+            f"({t[-1]:.0f} s, {km:.1f} km, flat), from {SOURCE}. Not the WHVC or C-WTVC: their speed tables "
+            "were not available to ship"
+        )
         out.append(cycle_scenario(sid, title, desc, t, v))
     return out

@@ -22,8 +22,15 @@ class Profile:
     values: tuple[float, ...]
 
     @classmethod
-    def of(cls, t_s: Sequence[float], values: Sequence[float], *, name: str = "profile",
-           lo: float | None = None, hi: float | None = None) -> Profile:
+    def of(
+        cls,
+        t_s: Sequence[float],
+        values: Sequence[float],
+        *,
+        name: str = "profile",
+        lo: float | None = None,
+        hi: float | None = None,
+    ) -> Profile:
         """Validated profile; ``ValueError`` naming ``name`` and the offending point."""
         t = np.asarray(t_s, dtype=float)
         v = np.asarray(values, dtype=float)
@@ -36,8 +43,10 @@ class Profile:
         bad = np.nonzero(np.diff(t) <= 0)[0]
         if bad.size:
             raise ValueError(f"{name}: time must increase strictly (point {int(bad[0]) + 1})")
-        for limit, test, word in ((lo, v < (lo if lo is not None else 0), "below"),
-                                  (hi, v > (hi if hi is not None else 0), "above")):
+        for limit, test, word in (
+            (lo, v < (lo if lo is not None else 0), "below"),
+            (hi, v > (hi if hi is not None else 0), "above"),
+        ):
             if limit is not None and np.any(test):
                 i = int(np.nonzero(test)[0][0])
                 raise ValueError(f"{name}: value {v[i]:g} at point {i} is {word} {limit:g}")

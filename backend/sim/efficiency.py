@@ -30,8 +30,25 @@ from backend.tcu.lookup import bracket
 
 RPM_PER_RADPS = 30.0 / np.pi
 
-EFF_SPEED_RPM = np.array([250.0, 500.0, 1000.0, 1500.0, 2000.0, 3000.0, 4000.0, 5000.0, 6000.0, 7000.0, 8000.0,
-                          9000.0, 10_000.0, 11_000.0, 12_000.0])
+EFF_SPEED_RPM = np.array(
+    [
+        250.0,
+        500.0,
+        1000.0,
+        1500.0,
+        2000.0,
+        3000.0,
+        4000.0,
+        5000.0,
+        6000.0,
+        7000.0,
+        8000.0,
+        9000.0,
+        10_000.0,
+        11_000.0,
+        12_000.0,
+    ]
+)
 """Speed axis of the efficiency maps, rpm (below 250 rpm the losses fall to the current-dependent part)."""
 _T_POS = [10.0, 25.0, 50.0, 75.0, 100.0, 150.0, 200.0, 250.0, 300.0, 350.0, 400.0, 450.0, 500.0, 580.0]
 EFF_TORQUE_NM = np.array([-t for t in reversed(_T_POS)] + _T_POS)
@@ -95,14 +112,17 @@ def losses_w(model: PmsmLossModel, speed_rpm, torque_nm) -> tuple[np.ndarray, np
     i = np.sqrt(iq * iq + i_d * i_d)
     copper = 3.0 * model.phase_resistance_ohm * i * i
     iron = (model.hysteresis_w_per_radps * w + model.eddy_w_per_radps2 * w * w) * ratio
-    mech = model.friction_w_per_radps * w + model.windage_w_per_radps3 * w ** 3
-    inverter = (3.0 * (model.igbt_knee_v * 2.0 * np.sqrt(2.0) / np.pi * i + model.igbt_resistance_ohm * i * i)
-                + model.switching_w_per_va * model.dc_voltage_v * i)
+    mech = model.friction_w_per_radps * w + model.windage_w_per_radps3 * w**3
+    inverter = (
+        3.0 * (model.igbt_knee_v * 2.0 * np.sqrt(2.0) / np.pi * i + model.igbt_resistance_ohm * i * i)
+        + model.switching_w_per_va * model.dc_voltage_v * i
+    )
     return copper + iron + mech, inverter
 
 
-def efficiency_maps(model: PmsmLossModel = PAPER_LOSS_MODEL, speed_rpm=EFF_SPEED_RPM,
-                    torque_nm=EFF_TORQUE_NM) -> tuple[np.ndarray, np.ndarray]:
+def efficiency_maps(
+    model: PmsmLossModel = PAPER_LOSS_MODEL, speed_rpm=EFF_SPEED_RPM, torque_nm=EFF_TORQUE_NM
+) -> tuple[np.ndarray, np.ndarray]:
     """Motor and inverter efficiency maps ``[i_torque, i_speed]`` (fractions) from the loss model.
 
     Motoring (T > 0): the motor turns electrical into shaft power, η_m = P_shaft / (P_shaft + P_motor),

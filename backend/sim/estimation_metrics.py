@@ -20,14 +20,14 @@ MOVING_KMH = 0.5
 
 METRIC_WINDOWS: dict[str, str] = {
     "mass_convergence_time_s": "time from which the mass stays within ±2 % of the truth until the end of the run "
-                               "(NaN, not yet known, counts as outside)",
+    "(NaN, not yet known, counts as outside)",
     "mass_time_to_2pct_after_moving_s": "the same, counted from the first time the truck moves (> 0.5 km/h)",
     "mass_valid_from_s": "first time the estimator publishes a mass (mass_est_valid = 1)",
     "mass_error_max_pct": "largest |mass error| after convergence",
     "mass_error_published_max_pct": "largest |mass error| over all published samples (mass_est_valid = 1)",
     "mass_error_final_pct": "signed mass error of the last published sample",
     "mass_relearn_s": "per load change during a stop: time from the next launch until the mass stays within ±2 % "
-                      "of the new mass (until the next change or the end)",
+    "of the new mass (until the next change or the end)",
     "grade_valid_share": "share of the moving time with a published gradient (grade_sin_est_valid = 1)",
     "grade_error_published_max_sin": "largest |gradient error| over all published samples (what the plot shows)",
     "grade_error_published_rms_sin": "RMS gradient error over all published samples",
@@ -38,7 +38,7 @@ METRIC_WINDOWS: dict[str, str] = {
     "grade_error_selected_max_sin": "largest |error| of the gradient the TCU uses, published samples after convergence",
     "grade_error_selected_rms_sin": "RMS error of the gradient the TCU uses, published samples after convergence",
     "grade_error_model_max_after_flag_sin": "largest |model gradient error| over published samples after the "
-                                            "estimator's own convergence flag",
+    "estimator's own convergence flag",
 }
 
 
@@ -100,8 +100,9 @@ def estimation_metrics(trace: dict[str, np.ndarray], dt_s: float) -> dict[str, A
     speed = np.asarray(trace["speed_kmh"], dtype=float)
     n = m.size
     m_valid = np.asarray(trace.get("mass_est_valid", np.isfinite(m_est)), dtype=float) > 0.5
-    g_valid = np.asarray(trace.get("grade_sin_est_valid", np.isfinite(trace.get("grade_sin_est", m_est))),
-                         dtype=float) > 0.5
+    g_valid = (
+        np.asarray(trace.get("grade_sin_est_valid", np.isfinite(trace.get("grade_sin_est", m_est))), dtype=float) > 0.5
+    )
     out: dict[str, Any] = {}
     # the mass to the end of the run, or from the last load change on
     changes = np.nonzero(np.abs(np.diff(m)) > 1e-6 * m[:-1])[0] + 1
@@ -110,7 +111,8 @@ def estimation_metrics(trace: dict[str, np.ndarray], dt_s: float) -> dict[str, A
     out["mass_convergence_time_s"] = None if i0 is None else _r(i0 * dt_s, 3)
     moving = np.nonzero(speed[:seg0] > MOVING_KMH)[0]
     out["mass_time_to_2pct_after_moving_s"] = (
-        None if i0 is None or moving.size == 0 else _r(max(i0 - int(moving[0]), 0) * dt_s, 3))
+        None if i0 is None or moving.size == 0 else _r(max(i0 - int(moving[0]), 0) * dt_s, 3)
+    )
     out["mass_valid_from_s"] = _r(float(np.argmax(m_valid)) * dt_s, 3) if m_valid.any() else None
     conv = trace.get("mass_converged")
     if conv is not None and np.any(conv > 0):
@@ -150,7 +152,11 @@ def estimation_metrics(trace: dict[str, np.ndarray], dt_s: float) -> dict[str, A
     after = np.zeros(n, dtype=bool)
     if i0 is not None:
         after[i0:] = True
-    for which, col in (("table", "grade_sin_est_table"), ("model", "grade_sin_est_model"), ("selected", "grade_sin_est")):
+    for which, col in (
+        ("table", "grade_sin_est_table"),
+        ("model", "grade_sin_est_model"),
+        ("selected", "grade_sin_est"),
+    ):
         if col not in trace or i0 is None:
             out[f"grade_error_{which}_max_sin"] = None
             out[f"grade_error_{which}_rms_sin"] = None

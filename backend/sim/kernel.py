@@ -59,39 +59,138 @@ from backend.tcu.powertrain import (
 from backend.tcu.schedule import decide_gear, guard_gear, hold_force_n, shift_points_kmh
 
 COLUMNS = (
-    "t_s", "speed_kmh", "accel_mps2", "pedal_pct", "brake_pct", "gear", "target_gear", "shift_phase",
-    "motor_speed_rpm", "motor_torque_nm", "grade_sin", "mass_kg", "lever_push_mm", "lever_select_mm",
-    "valve_push_ma", "valve_select_ma", "distance_m", "wheel_force_n", "speed_meas_kmh", "torque_meas_nm",
-    "mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_level",
-    "grade_level", "shift_offset_kmh", "upshift_point_kmh", "downshift_point_kmh", "mass_converged",
+    "t_s",
+    "speed_kmh",
+    "accel_mps2",
+    "pedal_pct",
+    "brake_pct",
+    "gear",
+    "target_gear",
+    "shift_phase",
+    "motor_speed_rpm",
+    "motor_torque_nm",
+    "grade_sin",
+    "mass_kg",
+    "lever_push_mm",
+    "lever_select_mm",
+    "valve_push_ma",
+    "valve_select_ma",
+    "distance_m",
+    "wheel_force_n",
+    "speed_meas_kmh",
+    "torque_meas_nm",
+    "mass_est_kg",
+    "grade_sin_est",
+    "grade_sin_est_table",
+    "grade_sin_est_model",
+    "mass_level",
+    "grade_level",
+    "shift_offset_kmh",
+    "upshift_point_kmh",
+    "downshift_point_kmh",
+    "mass_converged",
     "brake_force_n",
     # ---- issue 11: drive and battery ----
-    "regen_force_n", "motor_loss_w", "inverter_loss_w", "battery_power_w", "battery_current_a", "soc",
-    "motor_torque_limit_nm", "motor_thermal", "limit_flags",
+    "regen_force_n",
+    "motor_loss_w",
+    "inverter_loss_w",
+    "battery_power_w",
+    "battery_current_a",
+    "soc",
+    "motor_torque_limit_nm",
+    "motor_thermal",
+    "limit_flags",
     # ---- issue 10: what the estimators know ----
-    "brake_pressure_bar", "mass_est_valid", "grade_sin_est_valid", "grade_sin_est_std",
+    "brake_pressure_bar",
+    "mass_est_valid",
+    "grade_sin_est_valid",
+    "grade_sin_est_std",
 )
 """Trace columns. ``brake_force_n``: the friction brake's force; ``regen_force_n``: the braking force the
 motor gives at the wheels (coast regeneration, blended braking, overspeed hold); ``battery_power_w``: at the
 pack terminals (> 0 discharging); ``motor_thermal``: the normalised winding temperature θ;
 ``limit_flags``: a bit set of the limits acting (see ``LIMIT_FLAGS``)."""
 COL = {name: i for i, name in enumerate(COLUMNS)}
-(C_T, C_V, C_A, C_PED, C_BRK, C_GEAR, C_TGT, C_PHASE, C_WM, C_TM, C_GRADE, C_MASS, C_PUSH, C_SEL,
- C_VPUSH, C_VSEL, C_X, C_FT, C_VMEAS, C_TMEAS, C_MEST, C_GEST, C_GEST_T, C_GEST_M, C_MLVL, C_GLVL,
- C_OFF, C_UP, C_DN, C_MCONV, C_FBRK, C_FREG, C_LMOT, C_LINV, C_PBAT, C_IBAT, C_SOC, C_TLIM, C_THETA,
- C_FLAGS, C_PRESS, C_MVALID, C_GVALID, C_GSTD) = range(len(COLUMNS))
+(
+    C_T,
+    C_V,
+    C_A,
+    C_PED,
+    C_BRK,
+    C_GEAR,
+    C_TGT,
+    C_PHASE,
+    C_WM,
+    C_TM,
+    C_GRADE,
+    C_MASS,
+    C_PUSH,
+    C_SEL,
+    C_VPUSH,
+    C_VSEL,
+    C_X,
+    C_FT,
+    C_VMEAS,
+    C_TMEAS,
+    C_MEST,
+    C_GEST,
+    C_GEST_T,
+    C_GEST_M,
+    C_MLVL,
+    C_GLVL,
+    C_OFF,
+    C_UP,
+    C_DN,
+    C_MCONV,
+    C_FBRK,
+    C_FREG,
+    C_LMOT,
+    C_LINV,
+    C_PBAT,
+    C_IBAT,
+    C_SOC,
+    C_TLIM,
+    C_THETA,
+    C_FLAGS,
+    C_PRESS,
+    C_MVALID,
+    C_GVALID,
+    C_GSTD,
+) = range(len(COLUMNS))
 
-LIMIT_FLAGS = {"thermal_derate": 1, "battery_discharge": 2, "battery_charge": 4, "overspeed_hold": 8,
-               "sync_power": 16, "regen_short": 32}
+LIMIT_FLAGS = {
+    "thermal_derate": 1,
+    "battery_discharge": 2,
+    "battery_charge": 4,
+    "overspeed_hold": 8,
+    "sync_power": 16,
+    "regen_short": 32,
+}
 """Bits of ``limit_flags``: the motor's thermal limit below peak torque; drive torque cut by the battery's
 discharge limit; regeneration cut by its charge limit; the TCU's overspeed hold braking; synchronisation
 held to the power envelope; a brake demand regeneration could not cover (the friction brake gives more)."""
 F_THERMAL, F_BAT_DIS, F_BAT_CHG, F_HOLD, F_SYNC, F_REGEN_SHORT = 1, 2, 4, 8, 16, 32
 
-ENERGY_TERMS = ("motor_traction_j", "motor_regen_j", "driveline_loss_j", "rolling_j", "aero_j",
-                "brake_j", "potential_j", "kinetic_j", "rotor_j", "engage_j",
-                "motor_loss_j", "inverter_loss_j", "battery_loss_j", "battery_terminal_j", "battery_store_j",
-                "battery_discharge_j", "battery_charge_j", "regen_brake_j")
+ENERGY_TERMS = (
+    "motor_traction_j",
+    "motor_regen_j",
+    "driveline_loss_j",
+    "rolling_j",
+    "aero_j",
+    "brake_j",
+    "potential_j",
+    "kinetic_j",
+    "rotor_j",
+    "engage_j",
+    "motor_loss_j",
+    "inverter_loss_j",
+    "battery_loss_j",
+    "battery_terminal_j",
+    "battery_store_j",
+    "battery_discharge_j",
+    "battery_charge_j",
+    "regen_brake_j",
+)
 """Energy terms of a run, J. ``motor_traction_j`` / ``motor_regen_j``: shaft work driving (> 0) and
 generating (< 0); ``kinetic_j``: the truck's translation and its wheels (m + J_wheels/rw²); ``rotor_j``: the
 rotor's kinetic energy (coupled in gear, speed-controlled while synchronising); ``engage_j``: rotor energy
@@ -99,8 +198,27 @@ lost when the dog clutch meshes with the residual synchronisation error; ``batte
 out of the pack terminals; ``battery_store_j``: net energy taken from the cells (V_oc·I; terminal +
 internal loss); ``battery_discharge_j`` / ``battery_charge_j``: the store's energy out (> 0) and back in
 (< 0); ``regen_brake_j``: braking energy the motor took at the wheels (coast, blended braking, hold)."""
-(W_TRAC, W_REGEN, W_DRIVELINE, W_ROLL, W_AERO, W_BRAKE, W_POT, W_KIN, W_ROTOR, W_ENGAGE, W_LMOT, W_LINV,
- W_LBAT, W_BTERM, W_BSTORE, W_BDIS, W_BCHG, W_REGBRK) = range(len(ENERGY_TERMS))
+(
+    W_TRAC,
+    W_REGEN,
+    W_DRIVELINE,
+    W_ROLL,
+    W_AERO,
+    W_BRAKE,
+    W_POT,
+    W_KIN,
+    W_ROTOR,
+    W_ENGAGE,
+    W_LMOT,
+    W_LINV,
+    W_LBAT,
+    W_BTERM,
+    W_BSTORE,
+    W_BDIS,
+    W_BCHG,
+    W_REGBRK,
+) = range(len(ENERGY_TERMS))
+
 
 @njit(cache=True, error_model="numpy")
 def _quantize(x, step):
@@ -136,8 +254,25 @@ def _regen_cap_nm(pt, w, t_cap, p_chg):
 
 
 @njit(cache=True, error_model="numpy")
-def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_pct, brake_pct, noise, out,
-        energy, follow_on, drv, target_kmh):
+def run(
+    veh,
+    mot,
+    bat,
+    sens,
+    cal,
+    adaptive_on,
+    dt_s,
+    grade_sin,
+    mass_kg,
+    pedal_pct,
+    brake_pct,
+    noise,
+    out,
+    energy,
+    follow_on,
+    drv,
+    target_kmh,
+):
     """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
 
     ``mass_kg`` is the plant's true mass per step (a load change at a stop is a step in it);
@@ -175,10 +310,16 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
     nominal_top_kmh = np.empty(3)
     rpm_per_kmh = np.empty(3)  # the TCU's motor speed per km/h in each gear (nominal ratios)
     for g in range(3):
-        nominal_top_kmh[g] = (cal.vehicle.motor_max_speed_rpm / RPM_PER_RADPS * cal.vehicle.wheel_radius_m
-                              / (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive) * 3.6)
-        rpm_per_kmh[g] = (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive / cal.vehicle.wheel_radius_m
-                          / 3.6 * RPM_PER_RADPS)
+        nominal_top_kmh[g] = (
+            cal.vehicle.motor_max_speed_rpm
+            / RPM_PER_RADPS
+            * cal.vehicle.wheel_radius_m
+            / (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive)
+            * 3.6
+        )
+        rpm_per_kmh[g] = (
+            cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive / cal.vehicle.wheel_radius_m / 3.6 * RPM_PER_RADPS
+        )
     drv_state = np.zeros(DRIVER_STATE_SIZE)
     adp = np.zeros(ADP_STATE_SIZE)
     adaptive_init(adp, cal.adaptive)
@@ -194,8 +335,7 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
         flags = 0
         # ---- sensors (what the TCU sees) ----
         v_meas = _quantize(v * 3.6 + sens.speed_noise_kmh * noise[0, k], sens.speed_resolution_kmh)
-        torque_meas = _quantize(torque_hist[k % delay] + sens.torque_noise_nm * noise[1, k],
-                                sens.torque_resolution_nm)
+        torque_meas = _quantize(torque_hist[k % delay] + sens.torque_noise_nm * noise[1, k], sens.torque_resolution_nm)
         if follow_on:
             ped, brk = driver_step(drv_state, drv, target_kmh[k], v_meas, dt_s)
         # ---- TCU: estimators ----
@@ -205,8 +345,9 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
         press = 0.0
         if brake_gain_real > 0.0:
             press = max(friction_prev_n / brake_gain_real + sens.brake_pressure_noise_bar * noise[2, k], 0.0)
-        estimator_step(est, cal.estimator, cal.vehicle,
-                       TcuMeasurement(v_meas, torque_meas, gear, phase, ped, brk, press), dt_s)
+        estimator_step(
+            est, cal.estimator, cal.vehicle, TcuMeasurement(v_meas, torque_meas, gear, phase, ped, brk, press), dt_s
+        )
         mass_valid = est[E_MASS_VALID] > 0.0
         grade_valid = est[E_GRADE_VALID] > 0.0
         mass_est = est[E_MASS] if mass_valid else np.nan
@@ -215,10 +356,21 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
         up12, up23, dn21, dn32 = shift_points_kmh(cal.schedule, ped)
         offset = 0.0
         if adaptive_on:
-            offset = offset_step(adp, cal.adaptive, mass_est, grade_est, v_meas, phase == IN_GEAR, dt_s,
-                                 mass_valid, grade_valid, est[E_FNET], est[E_ACC],
-                                 rotating_mass_kg(cal.vehicle, gear, phase_in_neutral(phase)),
-                                 cal.vehicle.roll_coeff)
+            offset = offset_step(
+                adp,
+                cal.adaptive,
+                mass_est,
+                grade_est,
+                v_meas,
+                phase == IN_GEAR,
+                dt_s,
+                mass_valid,
+                grade_valid,
+                est[E_FNET],
+                est[E_ACC],
+                rotating_mass_kg(cal.vehicle, gear, phase_in_neutral(phase)),
+                cal.vehicle.roll_coeff,
+            )
             up12, up23, dn21, dn32 = apply_offset(cal.adaptive, offset, up12, up23, dn21, dn32, nominal_top_kmh)
         speed_f += k_speed * (v_meas - speed_f)
         if phase == IN_GEAR:
@@ -276,7 +428,7 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
                         flags |= F_BAT_DIS | F_SYNC
                         dw *= t_ok / abs(t_sync)
                 motor_torque = j_rotor * dw / dt_s
-                energy[W_ROTOR] += 0.5 * j_rotor * ((motor_w + dw) ** 2 - motor_w ** 2)
+                energy[W_ROTOR] += 0.5 * j_rotor * ((motor_w + dw) ** 2 - motor_w**2)
                 p_motor = motor_torque * (motor_w + 0.5 * dw)
                 w_loss = motor_w + 0.5 * dw
                 motor_w += dw
@@ -324,8 +476,9 @@ def run(veh, mot, bat, sens, cal, adaptive_on, dt_s, grade_sin, mass_kg, pedal_p
             # the friction brake gives the brake demand the motor does not (also while torque ramps)
             friction_n = max(brake_demand_n - f_brake_regen * factor, 0.0)
             regen_n = -traction if traction < 0.0 else 0.0
-            v_new, acc = step_speed(veh, v, traction, friction_n, sin_a, dt_s, m,
-                                    equivalent_mass_kg(veh, m, j_rotor, ratio))
+            v_new, acc = step_speed(
+                veh, v, traction, friction_n, sin_a, dt_s, m, equivalent_mass_kg(veh, m, j_rotor, ratio)
+            )
             p_motor = motor_torque * 0.5 * (v + v_new) * ratio / rw
             energy[W_DRIVELINE] += (p_motor - traction * 0.5 * (v + v_new)) * dt_s
             if traction < 0.0:

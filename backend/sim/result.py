@@ -24,8 +24,12 @@ class Shift:
     speed_kmh: float
 
     def as_dict(self) -> dict[str, Any]:
-        return {"t_s": round(self.t_s, 4), "from_gear": self.from_gear, "to_gear": self.to_gear,
-                "speed_kmh": round(self.speed_kmh, 3)}
+        return {
+            "t_s": round(self.t_s, 4),
+            "from_gear": self.from_gear,
+            "to_gear": self.to_gear,
+            "speed_kmh": round(self.speed_kmh, 3),
+        }
 
 
 @dataclass(frozen=True)
@@ -67,12 +71,15 @@ def detect_shifts(trace: dict[str, np.ndarray]) -> list[Shift]:
     starts = np.nonzero((phase[1:] != 0) & (phase[:-1] == 0))[0] + 1
     if phase.size and phase[0] != 0:
         starts = np.concatenate([[0], starts])
-    return [Shift(float(trace["t_s"][i]), int(trace["gear"][i]), int(trace["target_gear"][i]),
-                  float(trace["speed_kmh"][i])) for i in starts]
+    return [
+        Shift(float(trace["t_s"][i]), int(trace["gear"][i]), int(trace["target_gear"][i]), float(trace["speed_kmh"][i]))
+        for i in starts
+    ]
 
 
-def hunting_count(shifts: list[Shift], window_s: float = HUNTING_WINDOW_S,
-                  trace: dict[str, np.ndarray] | None = None) -> int:
+def hunting_count(
+    shifts: list[Shift], window_s: float = HUNTING_WINDOW_S, trace: dict[str, np.ndarray] | None = None
+) -> int:
     """Number of shifts that undo the previous shift within ``window_s`` (e.g. 1→2 then 2→1).
 
     With ``trace`` (``t_s``, ``speed_kmh``), a pair with a stop in between (below 1 km/h: stop and go,
@@ -93,8 +100,13 @@ def _r(x: float, nd: int = 4) -> float | None:
     return None if x is None or not np.isfinite(x) else round(float(x), nd)
 
 
-def compute_metrics(trace: dict[str, np.ndarray], shifts: list[Shift], energy_j: dict[str, float],
-                    dt_s: float, motor_max_speed_rpm: float = 12_000.0) -> dict[str, Any]:
+def compute_metrics(
+    trace: dict[str, np.ndarray],
+    shifts: list[Shift],
+    energy_j: dict[str, float],
+    dt_s: float,
+    motor_max_speed_rpm: float = 12_000.0,
+) -> dict[str, Any]:
     """Summary metrics of a run (see the keys); values are plain floats/ints or ``None``.
 
     ``energy_kwh`` (and ``energy_traction_kwh`` / ``energy_regen_kwh``) is the motor's shaft work; the
@@ -128,13 +140,25 @@ def compute_metrics(trace: dict[str, np.ndarray], shifts: list[Shift], energy_j:
 
 
 # ---- energy and limits (issue 11) ------------------------------------------------------------------
-LOSS_SOURCES = {"motor": "motor_loss_j", "inverter": "inverter_loss_j", "driveline": "driveline_loss_j",
-                "battery": "battery_loss_j", "friction_brake": "brake_j", "aero": "aero_j", "rolling": "rolling_j"}
+LOSS_SOURCES = {
+    "motor": "motor_loss_j",
+    "inverter": "inverter_loss_j",
+    "driveline": "driveline_loss_j",
+    "battery": "battery_loss_j",
+    "friction_brake": "brake_j",
+    "aero": "aero_j",
+    "rolling": "rolling_j",
+}
 """Loss terms of ``energy_breakdown_kwh`` (name → energy term)."""
 
 
-def energy_metrics(trace: dict[str, np.ndarray], energy_j: dict[str, float], dt_s: float, distance_m: float | None,
-                   motor_max_speed_rpm: float) -> dict[str, Any]:
+def energy_metrics(
+    trace: dict[str, np.ndarray],
+    energy_j: dict[str, float],
+    dt_s: float,
+    distance_m: float | None,
+    motor_max_speed_rpm: float,
+) -> dict[str, Any]:
     """Energy at the battery, losses by source and the time at limits.
 
     Keys: ``battery_energy_kwh`` (net energy taken from the cells, V_oc·I), ``battery_terminal_kwh``

@@ -105,8 +105,9 @@ class Scenario:
             if not (np.isfinite(t) and 0.0 <= t <= self.duration_s) or t <= last_t:
                 raise ValueError(f"load_changes[{i}]: t_s must be within 0..duration_s and increase, got {t:g}")
             if not (MASS_RANGE_KG[0] <= m <= MASS_RANGE_KG[1]):
-                raise ValueError(f"load_changes[{i}]: mass_kg must be in [{MASS_RANGE_KG[0]:g}, "
-                                 f"{MASS_RANGE_KG[1]:g}], got {m:g}")
+                raise ValueError(
+                    f"load_changes[{i}]: mass_kg must be in [{MASS_RANGE_KG[0]:g}, {MASS_RANGE_KG[1]:g}], got {m:g}"
+                )
             last_t = t
         for name, prof in (("pedal", self.pedal), ("brake", self.brake)):
             v = np.asarray(prof.values)
@@ -131,10 +132,25 @@ class Scenario:
         return dataclasses.replace(self, load_changes=tuple((float(t), float(m)) for t, m in changes))
 
     @classmethod
-    def custom(cls, *, duration_s: float, mass_kg: float, grade_t_s, grade_sin, pedal_t_s=(0.0,),
-               pedal_pct=(0.0,), brake_t_s=(0.0,), brake_pct=(0.0,), target_t_s=None, target_speed_kmh=None,
-               dt_s: float = 0.01, id: str = "custom", title: str = "Custom scenario",
-               description: str = "", load_changes=()) -> Scenario:
+    def custom(
+        cls,
+        *,
+        duration_s: float,
+        mass_kg: float,
+        grade_t_s,
+        grade_sin,
+        pedal_t_s=(0.0,),
+        pedal_pct=(0.0,),
+        brake_t_s=(0.0,),
+        brake_pct=(0.0,),
+        target_t_s=None,
+        target_speed_kmh=None,
+        dt_s: float = 0.01,
+        id: str = "custom",
+        title: str = "Custom scenario",
+        description: str = "",
+        load_changes=(),
+    ) -> Scenario:
         """A custom scenario from breakpoint lists; ``ValueError`` naming the bad field.
 
         Give ``target_t_s`` and ``target_speed_kmh`` for a speed-following driver instead of the
@@ -145,12 +161,19 @@ class Scenario:
             if target_t_s is None or target_speed_kmh is None:
                 raise ValueError("target_speed: needs both target_t_s and target_speed_kmh")
             target = Profile.of(target_t_s, target_speed_kmh, name="target_speed", lo=0.0, hi=MAX_TARGET_SPEED_KMH)
-        return cls(id=id, title=title, description=description, duration_s=float(duration_s),
-                   dt_s=float(dt_s), mass_kg=float(mass_kg),
-                   grade=Profile.of(grade_t_s, grade_sin, name="grade", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN),
-                   pedal=Profile.of(pedal_t_s, pedal_pct, name="pedal", lo=0.0, hi=100.0),
-                   brake=Profile.of(brake_t_s, brake_pct, name="brake", lo=0.0, hi=100.0), target_speed=target,
-                   load_changes=tuple((float(t), float(m)) for t, m in load_changes))
+        return cls(
+            id=id,
+            title=title,
+            description=description,
+            duration_s=float(duration_s),
+            dt_s=float(dt_s),
+            mass_kg=float(mass_kg),
+            grade=Profile.of(grade_t_s, grade_sin, name="grade", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN),
+            pedal=Profile.of(pedal_t_s, pedal_pct, name="pedal", lo=0.0, hi=100.0),
+            brake=Profile.of(brake_t_s, brake_pct, name="brake", lo=0.0, hi=100.0),
+            target_speed=target,
+            load_changes=tuple((float(t), float(m)) for t, m in load_changes),
+        )
 
     def with_peak_grade(self, peak_sin: float) -> Scenario:
         """The same scenario with its gradient profile scaled to a peak of ``peak_sin``."""
@@ -168,57 +191,93 @@ SCENARIOS: dict[str, Scenario] = {
     s.id: s
     for s in (
         Scenario(
-            id="hill-10deg", title="10° hill (Fig. 14), 22 t",
+            id="hill-10deg",
+            title="10° hill (Fig. 14), 22 t",
             description="sin α 0 until 5 s, 0.1744 (10°) at 20 s, held 5 s, back to 0 at 40 s; pedal 80 %",
-            duration_s=60.0, mass_kg=22_000.0,
+            duration_s=60.0,
+            mass_kg=22_000.0,
             grade=Profile((0.0, 5.0, 20.0, 25.0, 40.0), (0.0, 0.0, SIN_10DEG, SIN_10DEG, 0.0)),
-            pedal=_HILL_PEDAL),
+            pedal=_HILL_PEDAL,
+        ),
         Scenario(
-            id="throttle-ramp", title="Throttle ramp on a flat road (Fig. 2)",
+            id="throttle-ramp",
+            title="Throttle ramp on a flat road (Fig. 2)",
             description="pedal 0→100 % from 16.5 s to 64 s, released, braking 9 % from 66 s; 22 t",
-            duration_s=110.0, mass_kg=22_000.0,
+            duration_s=110.0,
+            mass_kg=22_000.0,
             grade=constant(0.0),
             pedal=Profile((0.0, 16.5, 64.0, 65.0), (0.0, 0.0, 100.0, 0.0)),
-            brake=Profile((0.0, 65.0, 66.0), (0.0, 0.0, 9.0))),
+            brake=Profile((0.0, 65.0, 66.0), (0.0, 0.0, 9.0)),
+        ),
         Scenario(
-            id="estimator-hill", title="Estimator hill (Fig. 5)",
+            id="estimator-hill",
+            title="Estimator hill (Fig. 5)",
             description="sin α 0 until 5 s, 10° at 20 s held 10 s, 5° from 40 s; full-pedal launch",
-            duration_s=60.0, mass_kg=14_400.0,
+            duration_s=60.0,
+            mass_kg=14_400.0,
             grade=Profile((0.0, 5.0, 20.0, 30.0, 40.0), (0.0, 0.0, SIN_10DEG, SIN_10DEG, 0.0872)),
-            pedal=_ESTIMATOR_PEDAL),
+            pedal=_ESTIMATOR_PEDAL,
+        ),
         Scenario(
-            id="estimator-flat", title="Estimator pedal on a flat road (Fig. 8), 22 t",
+            id="estimator-flat",
+            title="Estimator pedal on a flat road (Fig. 8), 22 t",
             description="the estimator hill's pedal profile on a flat road",
-            duration_s=60.0, mass_kg=22_000.0, grade=constant(0.0), pedal=_ESTIMATOR_PEDAL),
+            duration_s=60.0,
+            mass_kg=22_000.0,
+            grade=constant(0.0),
+            pedal=_ESTIMATOR_PEDAL,
+        ),
         Scenario(
-            id="stop-and-go", title="Stop and go (speed-following driver), 14.4 t",
+            id="stop-and-go",
+            title="Stop and go (speed-following driver), 14.4 t",
             description="flat road; the driver follows 0→30 km/h, stop, 0→50 km/h, 25 km/h, stop",
-            duration_s=130.0, mass_kg=14_400.0, grade=constant(0.0), pedal=constant(0.0),
-            target_speed=Profile((0.0, 2.0, 14.0, 30.0, 40.0, 46.0, 62.0, 85.0, 95.0, 110.0, 120.0),
-                                 (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 50.0, 50.0, 25.0, 25.0, 0.0))),
+            duration_s=130.0,
+            mass_kg=14_400.0,
+            grade=constant(0.0),
+            pedal=constant(0.0),
+            target_speed=Profile(
+                (0.0, 2.0, 14.0, 30.0, 40.0, 46.0, 62.0, 85.0, 95.0, 110.0, 120.0),
+                (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 50.0, 50.0, 25.0, 25.0, 0.0),
+            ),
+        ),
         Scenario(
-            id="hill-40kmh", title="6° hill at 40 km/h (speed-following driver), 14.4 t",
+            id="hill-40kmh",
+            title="6° hill at 40 km/h (speed-following driver), 14.4 t",
             description="the driver holds 40 km/h; sin α 0 until 30 s, 6° at 45 s held to 75 s, 0 at 90 s",
-            duration_s=120.0, mass_kg=14_400.0, pedal=constant(0.0),
+            duration_s=120.0,
+            mass_kg=14_400.0,
+            pedal=constant(0.0),
             grade=Profile((0.0, 30.0, 45.0, 75.0, 90.0), (0.0, 0.0, 0.1045, 0.1045, 0.0)),
-            target_speed=Profile((0.0, 2.0, 22.0), (0.0, 0.0, 40.0))),
+            target_speed=Profile((0.0, 2.0, 22.0), (0.0, 0.0, 40.0)),
+        ),
         Scenario(
-            id="delivery-stop", title="Delivery stop: 22 t unloaded to 8 t (speed-following driver)",
+            id="delivery-stop",
+            title="Delivery stop: 22 t unloaded to 8 t (speed-following driver)",
             description="flat road; 0→30 km/h, stop at 25 s, 20 s stop in which the load drops from 22 t to "
-                        "8 t (the TCU is not told), then 0→40 km/h",
-            duration_s=90.0, mass_kg=22_000.0, grade=constant(0.0), pedal=constant(0.0),
-            target_speed=Profile((0.0, 2.0, 14.0, 20.0, 27.0, 47.0, 61.0, 90.0),
-                                 (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 40.0, 40.0)),
-            load_changes=((37.0, 8_000.0),)),
+            "8 t (the TCU is not told), then 0→40 km/h",
+            duration_s=90.0,
+            mass_kg=22_000.0,
+            grade=constant(0.0),
+            pedal=constant(0.0),
+            target_speed=Profile(
+                (0.0, 2.0, 14.0, 20.0, 27.0, 47.0, 61.0, 90.0), (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 40.0, 40.0)
+            ),
+            load_changes=((37.0, 8_000.0),),
+        ),
         Scenario(
-            id="pickup-stop", title="Pick-up stop: 8 t loaded to 22 t, then a 6° hill (speed-following driver)",
+            id="pickup-stop",
+            title="Pick-up stop: 8 t loaded to 22 t, then a 6° hill (speed-following driver)",
             description="0→30 km/h, stop at 25 s, 20 s stop in which the load rises from 8 t to 22 t, then "
-                        "0→30 km/h and a 6° hill from 70 s (a load change and a hill the estimator must tell apart)",
-            duration_s=110.0, mass_kg=8_000.0, pedal=constant(0.0),
+            "0→30 km/h and a 6° hill from 70 s (a load change and a hill the estimator must tell apart)",
+            duration_s=110.0,
+            mass_kg=8_000.0,
+            pedal=constant(0.0),
             grade=Profile((0.0, 70.0, 80.0, 110.0), (0.0, 0.0, 0.1045, 0.1045)),
-            target_speed=Profile((0.0, 2.0, 14.0, 20.0, 27.0, 47.0, 59.0, 110.0),
-                                 (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 30.0, 30.0)),
-            load_changes=((37.0, 22_000.0),)),
+            target_speed=Profile(
+                (0.0, 2.0, 14.0, 20.0, 27.0, 47.0, 59.0, 110.0), (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 30.0, 30.0)
+            ),
+            load_changes=((37.0, 22_000.0),),
+        ),
     )
 }
 
@@ -241,12 +300,16 @@ def _energy_scenarios() -> list[Scenario]:
     from backend.sim.cycles import drive_cycle_scenarios
 
     descent = Scenario(
-        id="downhill-40kmh", title="Descent at 40 km/h (speed-following driver), 22 t",
+        id="downhill-40kmh",
+        title="Descent at 40 km/h (speed-following driver), 22 t",
         description="the driver holds 40 km/h; sin α 0 until 30 s, −0.07 (−4°) from 40 s to 130 s, 0 from 140 s; "
-                    "regeneration and the friction brake hold the speed",
-        duration_s=160.0, mass_kg=22_000.0, pedal=constant(0.0),
+        "regeneration and the friction brake hold the speed",
+        duration_s=160.0,
+        mass_kg=22_000.0,
+        pedal=constant(0.0),
         grade=Profile((0.0, 30.0, 40.0, 130.0, 140.0), (0.0, 0.0, -0.07, -0.07, 0.0)),
-        target_speed=Profile((0.0, 2.0, 22.0), (0.0, 0.0, 40.0)))
+        target_speed=Profile((0.0, 2.0, 22.0), (0.0, 0.0, 40.0)),
+    )
     return [descent, *drive_cycle_scenarios()]
 
 

@@ -41,14 +41,21 @@ class SensorParams(NamedTuple):
 
     def scaled(self, factor: float) -> SensorParams:
         """These sensors with ``factor`` times the noise (resolution and delay unchanged)."""
-        return self._replace(speed_noise_kmh=self.speed_noise_kmh * factor,
-                             torque_noise_nm=self.torque_noise_nm * factor)
+        return self._replace(
+            speed_noise_kmh=self.speed_noise_kmh * factor, torque_noise_nm=self.torque_noise_nm * factor
+        )
 
 
 DEFAULT_SENSORS = SensorParams()
-NOISELESS = SensorParams(speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0,
-                         torque_resolution_nm=0.0, torque_delay_s=0.0, brake_gain_error=0.0,
-                         brake_pressure_noise_bar=0.0)
+NOISELESS = SensorParams(
+    speed_noise_kmh=0.0,
+    speed_resolution_kmh=0.0,
+    torque_noise_nm=0.0,
+    torque_resolution_nm=0.0,
+    torque_delay_s=0.0,
+    brake_gain_error=0.0,
+    brake_pressure_noise_bar=0.0,
+)
 
 
 NOISE_CHANNELS = 3  # speed, torque, brake pressure

@@ -90,8 +90,9 @@ def simulate(
     veh = veh._replace(gear_ratios=np.asarray(veh.gear_ratios, dtype=np.float64))
     sens = sensors or DEFAULT_SENSORS
     if not noise:
-        sens = sens._replace(speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0,
-                             torque_resolution_nm=0.0)
+        sens = sens._replace(
+            speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0, torque_resolution_nm=0.0
+        )
     n = scn.n_steps
     dt = scn.dt_s
     t = np.arange(n) * dt
@@ -101,9 +102,25 @@ def simulate(
     follow = scn.target_speed is not None
     target = scn.target_speed.sample(t + drv.preview_s) if follow else np.zeros(1)
     mot = motor or PAPER_MOTOR
-    kernel.run(veh, mot, battery or PAPER_BATTERY, sens, cal, strategy == "adaptive", dt,
-               scn.grade.sample(t), scn.mass_schedule_kg(t, mass), scn.pedal.sample(t), scn.brake.sample(t),
-               noise_samples(seed, n), out, energy, follow, drv, target)
+    kernel.run(
+        veh,
+        mot,
+        battery or PAPER_BATTERY,
+        sens,
+        cal,
+        strategy == "adaptive",
+        dt,
+        scn.grade.sample(t),
+        scn.mass_schedule_kg(t, mass),
+        scn.pedal.sample(t),
+        scn.brake.sample(t),
+        noise_samples(seed, n),
+        out,
+        energy,
+        follow,
+        drv,
+        target,
+    )
     trace = dict(zip(kernel.COLUMNS, out, strict=True))
     if follow:
         trace["target_speed_kmh"] = scn.target_speed.sample(t)

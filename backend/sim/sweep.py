@@ -66,8 +66,13 @@ class SweepCell:
     shifts: list[dict[str, Any]] = field(default_factory=list)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"strategy": self.strategy, "mass_kg": self.mass_kg, "peak_grade_deg": self.peak_grade_deg,
-                "metrics": dict(self.metrics), "shifts": list(self.shifts)}
+        return {
+            "strategy": self.strategy,
+            "mass_kg": self.mass_kg,
+            "peak_grade_deg": self.peak_grade_deg,
+            "metrics": dict(self.metrics),
+            "shifts": list(self.shifts),
+        }
 
 
 @dataclass(frozen=True)
@@ -115,21 +120,33 @@ class SweepResult:
             if c.strategy == strategy:
                 v = c.metrics.get(metric)
                 out[self.masses_kg.index(c.mass_kg), self.peak_grades_deg.index(c.peak_grade_deg)] = (
-                    np.nan if v is None else float(v))
+                    np.nan if v is None else float(v)
+                )
         return out
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready dict of the sweep."""
-        return {"scenario": self.scenario, "masses_kg": list(self.masses_kg),
-                "peak_grades_deg": list(self.peak_grades_deg), "strategies": list(self.strategies),
-                "seed": self.seed, "noise": self.noise, "workers": self.workers, "wall_s": round(self.wall_s, 3),
-                "cells": [c.as_dict() for c in self.cells]}
+        return {
+            "scenario": self.scenario,
+            "masses_kg": list(self.masses_kg),
+            "peak_grades_deg": list(self.peak_grades_deg),
+            "strategies": list(self.strategies),
+            "seed": self.seed,
+            "noise": self.noise,
+            "workers": self.workers,
+            "wall_s": round(self.wall_s, 3),
+            "cells": [c.as_dict() for c in self.cells],
+        }
 
     def format_table(self) -> str:
         """The table an engineer reads: one row per mass × peak gradient, a column group per strategy."""
-        cols = (("shifts", "shift_count", "{:>6d}", 6), ("hunt", "hunting_count", "{:>4d}", 4),
-                ("vmin", "min_hill_speed_kmh", "{:>6.2f}", 6), ("t_climb", "time_to_climb_s", "{:>7.2f}", 7),
-                ("kWh", "energy_kwh", "{:>6.3f}", 6))
+        cols = (
+            ("shifts", "shift_count", "{:>6d}", 6),
+            ("hunt", "hunting_count", "{:>4d}", 4),
+            ("vmin", "min_hill_speed_kmh", "{:>6.2f}", 6),
+            ("t_climb", "time_to_climb_s", "{:>7.2f}", 7),
+            ("kWh", "energy_kwh", "{:>6.3f}", 6),
+        )
         by_key = {(c.strategy, c.mass_kg, c.peak_grade_deg): c for c in self.cells}
         head1 = f"{'':>8} {'':>5} "
         head2 = f"{'mass_kg':>8} {'peak°':>5} "
@@ -137,13 +154,16 @@ class SweepResult:
             width = sum(w + 1 for *_, w in cols) - 1
             head1 += f"| {s:^{width}} "
             head2 += "| " + " ".join(f"{name:>{w}}" for name, _, _, w in cols) + " "
-        lines = [f"sweep {self.scenario}: {len(self.masses_kg)} masses × {len(self.peak_grades_deg)} peak "
-                 f"gradients × {len(self.strategies)} strategies = {len(self.cells)} runs, seed {self.seed}, "
-                 f"noise {'on' if self.noise else 'off'}, {self.workers or 'no'} worker processes, "
-                 f"{self.wall_s:.2f} s",
-                 "vmin: lowest speed where sin α ≥ half the peak (km/h); t_climb: time to cover the hill "
-                 "distance every strategy reached (s); kWh: net motor energy",
-                 head1.rstrip(), head2.rstrip()]
+        lines = [
+            f"sweep {self.scenario}: {len(self.masses_kg)} masses × {len(self.peak_grades_deg)} peak "
+            f"gradients × {len(self.strategies)} strategies = {len(self.cells)} runs, seed {self.seed}, "
+            f"noise {'on' if self.noise else 'off'}, {self.workers or 'no'} worker processes, "
+            f"{self.wall_s:.2f} s",
+            "vmin: lowest speed where sin α ≥ half the peak (km/h); t_climb: time to cover the hill "
+            "distance every strategy reached (s); kWh: net motor energy",
+            head1.rstrip(),
+            head2.rstrip(),
+        ]
         for m in self.masses_kg:
             for g in self.peak_grades_deg:
                 row = f"{m:>8.0f} {g:>5.1f} "
@@ -158,8 +178,10 @@ class SweepResult:
         for s in self.strategies:
             hunt = self.grid("hunting_count", s)
             n_bad = int(np.sum(hunt > 0))
-            lines.append(f"{s}: hunting in {n_bad} of {hunt.size} cells (total {int(np.nansum(hunt))}), "
-                         f"shifts {int(np.nansum(self.grid('shift_count', s)))}")
+            lines.append(
+                f"{s}: hunting in {n_bad} of {hunt.size} cells (total {int(np.nansum(hunt))}), "
+                f"shifts {int(np.nansum(self.grid('shift_count', s)))}"
+            )
         return "\n".join(lines)
 
 
@@ -185,8 +207,9 @@ def jsonable(obj: Any) -> Any:
     return obj
 
 
-def run_cells(scenario: Scenario, cells: list[tuple[str, float, float]], seed: int, noise: bool,
-              cal=None) -> list[dict[str, Any]]:
+def run_cells(
+    scenario: Scenario, cells: list[tuple[str, float, float]], seed: int, noise: bool, cal=None
+) -> list[dict[str, Any]]:
     """Simulate ``cells`` (strategy, mass_kg, peak_grade_deg) on ``scenario`` scaled to each peak.
 
     The one cell runner of the sweeps (``sweep`` here and the API's ``backend.services.sweeps``).
@@ -229,12 +252,21 @@ def run_cells(scenario: Scenario, cells: list[tuple[str, float, float]], seed: i
             x = tr["distance_m"]
             metrics["hill_distance_m"] = round(float(x[i1] - x[i0]), 2)
             step = max(1, int(round(0.05 / res.summary["dt_s"])))
-            hill_curve = ((tr["t_s"][i0:i1 + 1:step] - tr["t_s"][i0]).tolist(),
-                          (x[i0:i1 + 1:step] - x[i0]).tolist())
-        out.append({"strategy": strategy, "mass_kg": mass_kg, "peak_grade_deg": peak_deg, "metrics": metrics,
-                    "shifts": jsonable(res.summary["shifts"]), "hill_curve": hill_curve})
+            hill_curve = (
+                (tr["t_s"][i0 : i1 + 1 : step] - tr["t_s"][i0]).tolist(),
+                (x[i0 : i1 + 1 : step] - x[i0]).tolist(),
+            )
+        out.append(
+            {
+                "strategy": strategy,
+                "mass_kg": mass_kg,
+                "peak_grade_deg": peak_deg,
+                "metrics": metrics,
+                "shifts": jsonable(res.summary["shifts"]),
+                "hill_curve": hill_curve,
+            }
+        )
     return out
-
 
 
 def fill_time_to_climb(cells: list[dict[str, Any]]) -> None:
@@ -256,7 +288,6 @@ def fill_time_to_climb(cells: list[dict[str, Any]]) -> None:
             c["metrics"]["time_to_climb_s"] = round(float(t_hit), 3)
 
 
-
 def _default_workers() -> int:
     try:
         return max(1, len(os.sched_getaffinity(0)))
@@ -264,8 +295,16 @@ def _default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def sweep(masses_kg, peak_grades_deg, strategies=("baseline", "adaptive"), scenario: str | Scenario = "hill-10deg",
-          calibration=None, seed: int = 0, noise: bool = True, workers: int | None = None) -> SweepResult:
+def sweep(
+    masses_kg,
+    peak_grades_deg,
+    strategies=("baseline", "adaptive"),
+    scenario: str | Scenario = "hill-10deg",
+    calibration=None,
+    seed: int = 0,
+    noise: bool = True,
+    workers: int | None = None,
+) -> SweepResult:
     """Run ``scenario`` over masses × peak gradients × strategies in parallel.
 
     Parameters
@@ -343,17 +382,28 @@ def sweep(masses_kg, peak_grades_deg, strategies=("baseline", "adaptive"), scena
         n_chunks = min(len(cells), n_workers * 4)
         chunks = [cells[i::n_chunks] for i in range(n_chunks)]
         ctx = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker,
-                                 initargs=(cal,)) as pool:
+        with ProcessPoolExecutor(
+            max_workers=n_workers, mp_context=ctx, initializer=_init_worker, initargs=(cal,)
+        ) as pool:
             parts = list(pool.map(run_cells, [scn] * n_chunks, chunks, [seed] * n_chunks, [noise] * n_chunks))
         by_key = {(r["strategy"], r["mass_kg"], r["peak_grade_deg"]): r for part in parts for r in part}
         results = [by_key[c] for c in cells]
     fill_time_to_climb(results)
     wall = time.perf_counter() - t0
-    out_cells = [SweepCell(r["strategy"], r["mass_kg"], r["peak_grade_deg"], r["metrics"], r["shifts"])
-                 for r in results]
-    return SweepResult(scenario=scn.id, masses_kg=masses, peak_grades_deg=grades, strategies=strats, seed=seed,
-                       noise=noise, cells=out_cells, workers=n_workers, wall_s=wall)
+    out_cells = [
+        SweepCell(r["strategy"], r["mass_kg"], r["peak_grade_deg"], r["metrics"], r["shifts"]) for r in results
+    ]
+    return SweepResult(
+        scenario=scn.id,
+        masses_kg=masses,
+        peak_grades_deg=grades,
+        strategies=strats,
+        seed=seed,
+        noise=noise,
+        cells=out_cells,
+        workers=n_workers,
+        wall_s=wall,
+    )
 
 
 # ---------------------------------------------------------------- command line
@@ -379,19 +429,32 @@ def _floats(text: str) -> list[float]:
 
 def build_parser() -> argparse.ArgumentParser:
     """Arguments of ``shiftcal sweep``."""
-    p = argparse.ArgumentParser(prog="shiftcal sweep",
-                                description="Mass × peak-gradient robustness sweep of a hill scenario.")
+    p = argparse.ArgumentParser(
+        prog="shiftcal sweep", description="Mass × peak-gradient robustness sweep of a hill scenario."
+    )
     p.add_argument("--scenario", default="hill-10deg", help="built-in scenario id (default hill-10deg)")
-    p.add_argument("--masses-kg", type=_floats, default=list(DEFAULT_MASSES_KG),
-                   help="masses: 'a,b,c' or 'start:stop:count' (default 6800:22000:7)")
-    p.add_argument("--peak-grades-deg", type=_floats, default=list(DEFAULT_PEAK_GRADES_DEG),
-                   help=f"hill peak gradients in degrees, 0..{MAX_PEAK_GRADE_DEG:g} (default 0:10:11)")
+    p.add_argument(
+        "--masses-kg",
+        type=_floats,
+        default=list(DEFAULT_MASSES_KG),
+        help="masses: 'a,b,c' or 'start:stop:count' (default 6800:22000:7)",
+    )
+    p.add_argument(
+        "--peak-grades-deg",
+        type=_floats,
+        default=list(DEFAULT_PEAK_GRADES_DEG),
+        help=f"hill peak gradients in degrees, 0..{MAX_PEAK_GRADE_DEG:g} (default 0:10:11)",
+    )
     p.add_argument("--strategies", default="baseline,adaptive", help="comma-separated (default baseline,adaptive)")
     p.add_argument("--calibration", metavar="DATASET.json", help="calibration dataset as JSON (default paper-default)")
     p.add_argument("--seed", type=int, default=0, help="sensor-noise seed")
     p.add_argument("--no-noise", action="store_true", help="ideal sensors")
-    p.add_argument("--workers", type=int, default=None,
-                   help=f"worker processes (default: all cores from {POOL_MIN_CELLS} runs on; 0: none)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help=f"worker processes (default: all cores from {POOL_MIN_CELLS} runs on; 0: none)",
+    )
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     return p
 
@@ -414,10 +477,16 @@ def cli_main(argv: list[str]) -> int:
             print(f"shiftcal sweep: --calibration: {exc}", file=sys.stderr)
             return 2
     try:
-        res = sweep(args.masses_kg, args.peak_grades_deg,
-                    strategies=tuple(s.strip() for s in args.strategies.split(",") if s.strip()),
-                    scenario=args.scenario, calibration=calibration, seed=args.seed, noise=not args.no_noise,
-                    workers=args.workers)
+        res = sweep(
+            args.masses_kg,
+            args.peak_grades_deg,
+            strategies=tuple(s.strip() for s in args.strategies.split(",") if s.strip()),
+            scenario=args.scenario,
+            calibration=calibration,
+            seed=args.seed,
+            noise=not args.no_noise,
+            workers=args.workers,
+        )
     except (KeyError, ValueError, TypeError) as exc:
         msg = exc.args[0] if exc.args else str(exc)
         print(f"shiftcal sweep: {msg}", file=sys.stderr)

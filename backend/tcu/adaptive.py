@@ -96,31 +96,111 @@ class AdaptiveCalibration(NamedTuple):
 def parameters() -> list[Parameter]:
     """Adaptive-strategy parameters other than the compiled map (that one comes from the fuzzy system)."""
     return [
-        array("ADP_LineWeight", [1.0, 1.0, 0.25, 0.25], unit="-", group=GROUP, x_label="line", min=0.0,
-              max=2.0, description="offset factor for the lines 1→2, 2→3, 2→1, 3→2 (downshift lines "
-                                   "below 1: the hysteresis band widens with the offset)"),
-        array("LVL_MassBounds_kg", [11_866.0, 16_933.0], unit="kg", group=GROUP, x_label="bound",
-              min=0.0, max=60_000.0, description="mass level bounds light|medium|heavy"),
-        array("LVL_GradeBounds_sin", [0.067, 0.134], unit="sin", group=GROUP, x_label="bound", min=0.0,
-              max=0.5, description="gradient level bounds small|medium|large"),
-        scalar("ADP_GearSpeedMargin", 0.95, unit="-", group=GROUP, min=0.5, max=1.0,
-               description="upshift points stay below this fraction of the gear's top speed"),
-        scalar("ADP_MinHysteresis_kmh", 4.0, unit="km/h", group=GROUP, min=0.5, max=30.0,
-               description="a downshift line stays at least this far below its upshift line"),
-        scalar("ADP_OffsetRise_kmhps", 8.0, unit="km/h/s", group=GROUP, min=0.01, max=1000.0,
-               description="largest rate of rise of the applied shift-point offset"),
-        scalar("ADP_OffsetFall_kmhps", 2.0, unit="km/h/s", group=GROUP, min=0.01, max=1000.0,
-               description="largest rate of fall of the applied shift-point offset"),
-        scalar("ADP_HoldAfterShift_s", 1.0, unit="s", group=GROUP, min=0.0, max=30.0,
-               description="the offset is held during a shift and this long after it"),
-        scalar("ADP_EnableSpeed_kmh", 2.0, unit="km/h", group=GROUP, min=0.0, max=50.0,
-               description="driving above this speed counts towards ADP_EnableDelay_s"),
-        scalar("ADP_EnableDelay_s", 1.0, unit="s", group=GROUP, min=0.0, max=60.0,
-               description="target offset 0 until the truck has driven this long above ADP_EnableSpeed_kmh "
-                           "(the estimates converge about 1 s after the launch)"),
-        scalar("ADP_EnableTimeout_s", 4.0, unit="s", group=GROUP, min=0.0, max=600.0,
-               description="the offset is enabled after this much driving above ADP_EnableSpeed_kmh even "
-                           "if the mass estimate still holds its initial value"),
+        array(
+            "ADP_LineWeight",
+            [1.0, 1.0, 0.25, 0.25],
+            unit="-",
+            group=GROUP,
+            x_label="line",
+            min=0.0,
+            max=2.0,
+            description="offset factor for the lines 1→2, 2→3, 2→1, 3→2 (downshift lines "
+            "below 1: the hysteresis band widens with the offset)",
+        ),
+        array(
+            "LVL_MassBounds_kg",
+            [11_866.0, 16_933.0],
+            unit="kg",
+            group=GROUP,
+            x_label="bound",
+            min=0.0,
+            max=60_000.0,
+            description="mass level bounds light|medium|heavy",
+        ),
+        array(
+            "LVL_GradeBounds_sin",
+            [0.067, 0.134],
+            unit="sin",
+            group=GROUP,
+            x_label="bound",
+            min=0.0,
+            max=0.5,
+            description="gradient level bounds small|medium|large",
+        ),
+        scalar(
+            "ADP_GearSpeedMargin",
+            0.95,
+            unit="-",
+            group=GROUP,
+            min=0.5,
+            max=1.0,
+            description="upshift points stay below this fraction of the gear's top speed",
+        ),
+        scalar(
+            "ADP_MinHysteresis_kmh",
+            4.0,
+            unit="km/h",
+            group=GROUP,
+            min=0.5,
+            max=30.0,
+            description="a downshift line stays at least this far below its upshift line",
+        ),
+        scalar(
+            "ADP_OffsetRise_kmhps",
+            8.0,
+            unit="km/h/s",
+            group=GROUP,
+            min=0.01,
+            max=1000.0,
+            description="largest rate of rise of the applied shift-point offset",
+        ),
+        scalar(
+            "ADP_OffsetFall_kmhps",
+            2.0,
+            unit="km/h/s",
+            group=GROUP,
+            min=0.01,
+            max=1000.0,
+            description="largest rate of fall of the applied shift-point offset",
+        ),
+        scalar(
+            "ADP_HoldAfterShift_s",
+            1.0,
+            unit="s",
+            group=GROUP,
+            min=0.0,
+            max=30.0,
+            description="the offset is held during a shift and this long after it",
+        ),
+        scalar(
+            "ADP_EnableSpeed_kmh",
+            2.0,
+            unit="km/h",
+            group=GROUP,
+            min=0.0,
+            max=50.0,
+            description="driving above this speed counts towards ADP_EnableDelay_s",
+        ),
+        scalar(
+            "ADP_EnableDelay_s",
+            1.0,
+            unit="s",
+            group=GROUP,
+            min=0.0,
+            max=60.0,
+            description="target offset 0 until the truck has driven this long above ADP_EnableSpeed_kmh "
+            "(the estimates converge about 1 s after the launch)",
+        ),
+        scalar(
+            "ADP_EnableTimeout_s",
+            4.0,
+            unit="s",
+            group=GROUP,
+            min=0.0,
+            max=600.0,
+            description="the offset is enabled after this much driving above ADP_EnableSpeed_kmh even "
+            "if the mass estimate still holds its initial value",
+        ),
     ]
 
 
@@ -139,8 +219,9 @@ def from_dataset(ds: Dataset) -> AdaptiveCalibration:
     grade_axis = axis(ds, OFFSET_MAP, "y")
     table = values(ds, OFFSET_MAP)
     if table.shape != (grade_axis.size, mass_axis.size):
-        raise ValueError(f"{OFFSET_MAP}: values have shape {table.shape}, axes need "
-                         f"({grade_axis.size}, {mass_axis.size})")
+        raise ValueError(
+            f"{OFFSET_MAP}: values have shape {table.shape}, axes need ({grade_axis.size}, {mass_axis.size})"
+        )
     for name, ax in (("x", mass_axis), ("y", grade_axis)):
         if ax.size < 1 or np.any(np.diff(ax) <= 0):
             raise ValueError(f"{OFFSET_MAP}: the {name} axis must be strictly increasing")
@@ -236,8 +317,21 @@ def observable_offset_kmh(a, fnet_n, accel_mps2, rot_mass_kg, roll_coeff):
 
 
 @njit(cache=True, error_model="numpy")
-def offset_step(state, a, mass_kg, grade_sin, speed_kmh, in_gear, dt_s, mass_valid=True, grade_valid=True,
-                fnet_n=0.0, accel_mps2=0.0, rot_mass_kg=0.0, roll_coeff=0.0):
+def offset_step(
+    state,
+    a,
+    mass_kg,
+    grade_sin,
+    speed_kmh,
+    in_gear,
+    dt_s,
+    mass_valid=True,
+    grade_valid=True,
+    fnet_n=0.0,
+    accel_mps2=0.0,
+    rot_mass_kg=0.0,
+    roll_coeff=0.0,
+):
     """Applied shift-point offset this step, km/h (rate-limited, held around shifts).
 
     Parameters

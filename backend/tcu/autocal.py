@@ -83,8 +83,9 @@ class SweepSpec:
             raise ValueError("duration_s: must be within 10..600 s")
 
 
-QUICK_SWEEP = SweepSpec(masses_kg=(6800.0, 14400.0, 22000.0), grades_sin=(0.06, 0.14), pedals_pct=(60.0, 100.0),
-                        duration_s=25.0)
+QUICK_SWEEP = SweepSpec(
+    masses_kg=(6800.0, 14400.0, 22000.0), grades_sin=(0.06, 0.14), pedals_pct=(60.0, 100.0), duration_s=25.0
+)
 
 
 @dataclass
@@ -98,8 +99,9 @@ class AutocalResult:
 
     def changes(self) -> dict[str, dict[str, Any]]:
         """The result as ``calib_store`` changes (``{name: {"values": ...}}``)."""
-        return {p.name: {"values": p.values, "x": p.x, **({"y": p.y} if p.y is not None else {})}
-                for p in self.parameters}
+        return {
+            p.name: {"values": p.values, "x": p.x, **({"y": p.y} if p.y is not None else {})} for p in self.parameters
+        }
 
     def apply(self, ds: Dataset) -> Dataset:
         """A copy of ``ds`` with the fitted tables."""
@@ -115,9 +117,15 @@ def _scenario(mass_kg: float, grade_sin: float, pedal_pct: float, duration_s: fl
     p, h = pedal_pct, 0.5 * pedal_pct
     t = duration_s
     return Scenario.custom(
-        duration_s=t, mass_kg=mass_kg, grade_t_s=(0.0,), grade_sin=(grade_sin,),
+        duration_s=t,
+        mass_kg=mass_kg,
+        grade_t_s=(0.0,),
+        grade_sin=(grade_sin,),
         pedal_t_s=(0.0, 3.0, 0.4 * t, 0.4 * t + 1.0, 0.7 * t, 0.7 * t + 1.0),
-        pedal_pct=(0.0, p, p, h, h, p), id="autocal", title="autocal sweep run")
+        pedal_pct=(0.0, p, p, h, h, p),
+        id="autocal",
+        title="autocal sweep run",
+    )
 
 
 def _run(mass_kg, grade_sin, pedal_pct, duration_s, seed, calibration):
@@ -126,13 +134,15 @@ def _run(mass_kg, grade_sin, pedal_pct, duration_s, seed, calibration):
 
     res = simulate(_scenario(mass_kg, grade_sin, pedal_pct, duration_s), seed=seed, calibration=calibration)
     tr = res.trace
-    sig = est_mod.estimate_log(measurements_from_trace(tr), calibration.estimator, calibration.vehicle,
-                               dt_s=float(tr["t_s"][1] - tr["t_s"][0]))
+    sig = est_mod.estimate_log(
+        measurements_from_trace(tr), calibration.estimator, calibration.vehicle, dt_s=float(tr["t_s"][1] - tr["t_s"][0])
+    )
     return tr, sig
 
 
-def fit_mask(trace: dict[str, np.ndarray], sig: dict[str, np.ndarray], settle_s: float = 1.0,
-             dt_s: float = 0.01, step: int = 4) -> np.ndarray:
+def fit_mask(
+    trace: dict[str, np.ndarray], sig: dict[str, np.ndarray], settle_s: float = 1.0, dt_s: float = 0.01, step: int = 4
+) -> np.ndarray:
     """Samples the table method uses (moving, no brake, settled in gear, mass converged), every ``step``-th."""
     phase = trace["shift_phase"]
     n = phase.size
@@ -198,8 +208,16 @@ def _cell_report(B, resid):
     return cover, count, rms
 
 
-def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200.0, stage1_hills: bool = True,
-            mass_tol: float = 0.03, validate: bool = True, progress=None) -> AutocalResult:
+def autocal(
+    spec: SweepSpec | None = None,
+    *,
+    calibration=None,
+    reg: float = 200.0,
+    stage1_hills: bool = True,
+    mass_tol: float = 0.03,
+    validate: bool = True,
+    progress=None,
+) -> AutocalResult:
     """Simulate the sweep and fit both gradient tables by least squares.
 
     Parameters
@@ -248,8 +266,14 @@ def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200
                 # the tables are meant for a working mass estimate: runs where the TCU's estimate
                 # missed the (simulated, known) mass by more than mass_tol are not fitted on
                 if abs(sig["mass_est_kg"][-1] - m) > mass_tol * m:
-                    skipped.append({"mass_kg": m, "grade_sin": g, "pedal_pct": p,
-                                    "mass_est_kg": round(float(sig["mass_est_kg"][-1]), 1)})
+                    skipped.append(
+                        {
+                            "mass_kg": m,
+                            "grade_sin": g,
+                            "pedal_pct": p,
+                            "mass_est_kg": round(float(sig["mass_est_kg"][-1]), 1),
+                        }
+                    )
                     continue
                 rec = (sig["mass_est_kg"][k], sig["acc0_mps2"][k], sig["dacc_mps2"][k], tr["grade_sin"][k])
                 (flat if g == 0.0 else hill).append(rec)
@@ -280,18 +304,23 @@ def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200
         "skipped_runs": skipped,
         "samples_compensation": int(da_f.size),
         "samples_grade": int(s_a.size),
-        "rms_compensation_mps2": float(np.sqrt(np.mean(res1 ** 2))),
-        "rms_grade_sin": float(np.sqrt(np.mean(res2 ** 2))),
+        "rms_compensation_mps2": float(np.sqrt(np.mean(res1**2))),
+        "rms_grade_sin": float(np.sqrt(np.mean(res2**2))),
         "max_abs_grade_residual_sin": float(np.max(np.abs(res2))),
         "compensation_cells": {
-            "mass_axis_kg": mx.tolist(), "acc0_axis_mps2": ay.tolist(),
+            "mass_axis_kg": mx.tolist(),
+            "acc0_axis_mps2": ay.tolist(),
             "coverage": c1.reshape(ay.size, mx.size).round(1).tolist(),
             "samples": n1.reshape(ay.size, mx.size).tolist(),
-            "rms_residual_mps2": [[None if not np.isfinite(v) else round(float(v), 4) for v in row]
-                                  for row in r1.reshape(ay.size, mx.size)],
+            "rms_residual_mps2": [
+                [None if not np.isfinite(v) else round(float(v), 4) for v in row]
+                for row in r1.reshape(ay.size, mx.size)
+            ],
         },
         "grade_cells": {
-            "dacc_axis_mps2": gx.tolist(), "coverage": c2.round(1).tolist(), "samples": n2.tolist(),
+            "dacc_axis_mps2": gx.tolist(),
+            "coverage": c2.round(1).tolist(),
+            "samples": n2.tolist(),
             "rms_residual_sin": [None if not np.isfinite(v) else round(float(v), 5) for v in r2],
         },
         "uncovered_cells": int(np.sum(n1 == 0) + np.sum(n2 == 0)),
@@ -303,21 +332,29 @@ def autocal(spec: SweepSpec | None = None, *, calibration=None, reg: float = 200
     return result
 
 
-def validate_tables(result: AutocalResult, cal, *, scenario: str = "estimator-hill", mass_kg: float = 12_500.0,
-                    seed: int = 1000) -> dict[str, Any]:
+def validate_tables(
+    result: AutocalResult, cal, *, scenario: str = "estimator-hill", mass_kg: float = 12_500.0, seed: int = 1000
+) -> dict[str, Any]:
     """Gradient error of the fitted tables on a run outside the sweep (a ramped hill, another mass)."""
     from backend.sim import simulate
     from backend.sim.estimation_metrics import mass_convergence_index
 
-    e2 = cal.estimator._replace(comp_dacc_mps2=np.ascontiguousarray(result.comp_mps2),
-                                grade_sin=np.ascontiguousarray(result.grade_sin))
+    e2 = cal.estimator._replace(
+        comp_dacc_mps2=np.ascontiguousarray(result.comp_mps2), grade_sin=np.ascontiguousarray(result.grade_sin)
+    )
     cal2 = cal._replace(estimator=e2)
     tr = simulate(scenario, mass_kg=mass_kg, seed=seed, calibration=cal2).trace
     i0 = mass_convergence_index(tr["mass_est_kg"], tr["mass_kg"]) or 0
     err = tr["grade_sin_est_table"][i0:] - tr["grade_sin"][i0:]
     err = err[np.isfinite(err)]  # what the table method published (NaN: not yet known)
-    return {"scenario": scenario, "mass_kg": mass_kg, "seed": seed, "from_s": round(i0 * 0.01, 2),
-            "max_abs_error_sin": float(np.max(np.abs(err))), "rms_error_sin": float(np.sqrt(np.mean(err ** 2)))}
+    return {
+        "scenario": scenario,
+        "mass_kg": mass_kg,
+        "seed": seed,
+        "from_s": round(i0 * 0.01, 2),
+        "max_abs_error_sin": float(np.max(np.abs(err))),
+        "rms_error_sin": float(np.sqrt(np.mean(err**2))),
+    }
 
 
 def defaults_source(result: AutocalResult) -> str:
@@ -362,7 +399,9 @@ def cli_main(argv: list[str], save: Callable[..., Any] | None = None) -> int:
             masses_kg=floats(args.masses, "masses") if args.masses else base.masses_kg,
             grades_sin=floats(args.grades, "grades") if args.grades else base.grades_sin,
             pedals_pct=floats(args.pedals, "pedals") if args.pedals else base.pedals_pct,
-            duration_s=base.duration_s, seed=args.seed)
+            duration_s=base.duration_s,
+            seed=args.seed,
+        )
         result = autocal(spec)
     except ValueError as exc:
         print(f"shiftcal autocal: {exc}", file=sys.stderr)
@@ -372,14 +411,22 @@ def cli_main(argv: list[str], save: Callable[..., Any] | None = None) -> int:
         print(json.dumps(rep))
     else:
         print(f"autocal: {rep['runs']} runs, {rep['samples_grade']} samples, {rep['elapsed_s']} s")
-        print(f"  compensation rms residual {rep['rms_compensation_mps2']:.4f} m/s², "
-              f"gradient rms residual {rep['rms_grade_sin']:.5f} sin α, uncovered cells {rep['uncovered_cells']}")
+        print(
+            f"  compensation rms residual {rep['rms_compensation_mps2']:.4f} m/s², "
+            f"gradient rms residual {rep['rms_grade_sin']:.5f} sin α, uncovered cells {rep['uncovered_cells']}"
+        )
         v = rep.get("validation")
         if v:
-            print(f"  validation {v['scenario']} {v['mass_kg']:.0f} kg seed {v['seed']}: "
-                  f"max |err| {v['max_abs_error_sin']:.4f}, rms {v['rms_error_sin']:.4f} sin α")
-        print("  GEST_GradeTable_sin:", " ".join(f"{x:g}:{y:.4f}" for x, y in
-                                              zip(rep["grade_cells"]["dacc_axis_mps2"], result.grade_sin, strict=True)))
+            print(
+                f"  validation {v['scenario']} {v['mass_kg']:.0f} kg seed {v['seed']}: "
+                f"max |err| {v['max_abs_error_sin']:.4f}, rms {v['rms_error_sin']:.4f} sin α"
+            )
+        print(
+            "  GEST_GradeTable_sin:",
+            " ".join(
+                f"{x:g}:{y:.4f}" for x, y in zip(rep["grade_cells"]["dacc_axis_mps2"], result.grade_sin, strict=True)
+            ),
+        )
     if args.print_defaults:
         print(defaults_source(result))
     if args.save and save is not None:  # (refused above without a saver)

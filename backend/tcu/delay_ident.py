@@ -49,17 +49,33 @@ class DelayResult:
         """``MEST_TorqueDelay_s`` set to the identified delay (to apply to a dataset)."""
         from backend.tcu.estimators import GROUP_MASS
 
-        return scalar("MEST_TorqueDelay_s", self.delay_s, unit="s", group=GROUP_MASS, min=0.0, max=0.14,
-                      description="network delay of the torque signal (aligns torque with speed); identified "
-                                  "from recorded drives")
+        return scalar(
+            "MEST_TorqueDelay_s",
+            self.delay_s,
+            unit="s",
+            group=GROUP_MASS,
+            min=0.0,
+            max=0.14,
+            description="network delay of the torque signal (aligns torque with speed); identified "
+            "from recorded drives",
+        )
 
     def as_dict(self) -> dict[str, Any]:
-        return {"delay_s": self.delay_s, "calibrated_delay_s": self.calibrated_delay_s,
-                "cost_by_delay_kmh2": {f"{d:.3f}": round(c, 8) for d, c in self.cost_by_delay.items()}}
+        return {
+            "delay_s": self.delay_s,
+            "calibrated_delay_s": self.calibrated_delay_s,
+            "cost_by_delay_kmh2": {f"{d:.3f}": round(c, 8) for d, c in self.cost_by_delay.items()},
+        }
 
 
-def identify_torque_delay(logs: list[MeasurementLog], cal=None, veh=None, *,
-                          candidates_s: tuple[float, ...] = DEFAULT_CANDIDATES_S, dt_s: float = 0.01) -> DelayResult:
+def identify_torque_delay(
+    logs: list[MeasurementLog],
+    cal=None,
+    veh=None,
+    *,
+    candidates_s: tuple[float, ...] = DEFAULT_CANDIDATES_S,
+    dt_s: float = 0.01,
+) -> DelayResult:
     """The torque-signal delay that best explains the recorded speeds.
 
     Parameters

@@ -144,95 +144,389 @@ class EstimatorCalibration(NamedTuple):
 
 # (name, field, default, unit, min, max, group, description)
 _SCALARS = [
-    ("MEST_LambdaMin", "lambda_min", 0.9, "-", 0.5, 1.0, GROUP_MASS,
-     "smallest forgetting factor of the mass (Eq. 3), per 10 ms update, while the mass is to be "
-     "confirmed after a stop (loading happens at standstill)"),
-    ("MEST_LambdaMax", "lambda_max", 1.0, "-", 0.5, 1.0, GROUP_MASS,
-     "largest forgetting factor of the mass (Eq. 3), per 10 ms update"),
-    ("MEST_ErrorNorm", "error_norm", 6.0, "-", 2.5, 1e4, GROUP_MASS,
-     "VFF law: averaged normalised innovation ν²/S (about 1 when the model fits; nothing is forgotten "
-     "up to 2) at which the forgetting factor reaches its minimum"),
-    ("MEST_VffFilter_s", "vff_filter_s", 0.2, "s", 0.01, 10.0, GROUP_MASS,
-     "VFF law: time over which the normalised innovation is averaged"),
-    ("MEST_LoadChangeStd_kg", "load_change_std_kg", 3000.0, "kg", 0.0, 60000.0, GROUP_MASS,
-     "after a stop of MEST_Relearn_s the mass is taken as uncertain by this much (a load change); the "
-     "variable forgetting factor adds to it when the innovations show a larger change"),
-    ("MEST_Confirm_s", "confirm_s", 1.0, "s", 0.0, 60.0, GROUP_MASS,
-     "after a stop of MEST_Relearn_s the mass is unknown until the truck has driven this long with "
-     "innovations the noise explains and the (re-learnt) mass certain again"),
-    ("MEST_InitMass_kg", "init_mass_kg", UNLOADED_MASS_KG, "kg", 1000.0, 60000.0, GROUP_MASS,
-     "initial mass estimate (unloaded: until the mass is learnt, extra load shows as road load)"),
-    ("MEST_InitStd_kg", "init_std_kg", 8000.0, "kg", 1.0, 60000.0, GROUP_MASS,
-     "initial standard deviation of the mass (sets the initial covariance P0)"),
-    ("MEST_InitGradeStd_sin", "init_grade_std_sin", 0.1, "sin", 1e-4, 1.0, GROUP_MASS,
-     "standard deviation of the gradient when the estimator (re)starts moving"),
-    ("MEST_InitGradeRate_sin", "init_grade_rate_sin", 0.01, "sin/s", 0.0, 1.0, GROUP_MASS,
-     "standard deviation of the gradient rate when the estimator (re)starts moving"),
+    (
+        "MEST_LambdaMin",
+        "lambda_min",
+        0.9,
+        "-",
+        0.5,
+        1.0,
+        GROUP_MASS,
+        "smallest forgetting factor of the mass (Eq. 3), per 10 ms update, while the mass is to be "
+        "confirmed after a stop (loading happens at standstill)",
+    ),
+    (
+        "MEST_LambdaMax",
+        "lambda_max",
+        1.0,
+        "-",
+        0.5,
+        1.0,
+        GROUP_MASS,
+        "largest forgetting factor of the mass (Eq. 3), per 10 ms update",
+    ),
+    (
+        "MEST_ErrorNorm",
+        "error_norm",
+        6.0,
+        "-",
+        2.5,
+        1e4,
+        GROUP_MASS,
+        "VFF law: averaged normalised innovation ν²/S (about 1 when the model fits; nothing is forgotten "
+        "up to 2) at which the forgetting factor reaches its minimum",
+    ),
+    (
+        "MEST_VffFilter_s",
+        "vff_filter_s",
+        0.2,
+        "s",
+        0.01,
+        10.0,
+        GROUP_MASS,
+        "VFF law: time over which the normalised innovation is averaged",
+    ),
+    (
+        "MEST_LoadChangeStd_kg",
+        "load_change_std_kg",
+        3000.0,
+        "kg",
+        0.0,
+        60000.0,
+        GROUP_MASS,
+        "after a stop of MEST_Relearn_s the mass is taken as uncertain by this much (a load change); the "
+        "variable forgetting factor adds to it when the innovations show a larger change",
+    ),
+    (
+        "MEST_Confirm_s",
+        "confirm_s",
+        1.0,
+        "s",
+        0.0,
+        60.0,
+        GROUP_MASS,
+        "after a stop of MEST_Relearn_s the mass is unknown until the truck has driven this long with "
+        "innovations the noise explains and the (re-learnt) mass certain again",
+    ),
+    (
+        "MEST_InitMass_kg",
+        "init_mass_kg",
+        UNLOADED_MASS_KG,
+        "kg",
+        1000.0,
+        60000.0,
+        GROUP_MASS,
+        "initial mass estimate (unloaded: until the mass is learnt, extra load shows as road load)",
+    ),
+    (
+        "MEST_InitStd_kg",
+        "init_std_kg",
+        8000.0,
+        "kg",
+        1.0,
+        60000.0,
+        GROUP_MASS,
+        "initial standard deviation of the mass (sets the initial covariance P0)",
+    ),
+    (
+        "MEST_InitGradeStd_sin",
+        "init_grade_std_sin",
+        0.1,
+        "sin",
+        1e-4,
+        1.0,
+        GROUP_MASS,
+        "standard deviation of the gradient when the estimator (re)starts moving",
+    ),
+    (
+        "MEST_InitGradeRate_sin",
+        "init_grade_rate_sin",
+        0.01,
+        "sin/s",
+        0.0,
+        1.0,
+        GROUP_MASS,
+        "standard deviation of the gradient rate when the estimator (re)starts moving",
+    ),
     ("MEST_MinSpeed_kmh", "min_speed_kmh", 0.3, "km/h", 0.0, 50.0, GROUP_MASS, "no update below this speed"),
     ("MEST_MassMin_kg", "mass_min_kg", 4000.0, "kg", 1000.0, 60000.0, GROUP_MASS, "lower bound of the estimate"),
     ("MEST_MassMax_kg", "mass_max_kg", 30000.0, "kg", 1000.0, 60000.0, GROUP_MASS, "upper bound of the estimate"),
-    ("MEST_ConvStd", "conv_std", 0.006, "-", 1e-4, 1.0, GROUP_MASS,
-     "converged (and held) when the relative std of the mass stays below this"),
-    ("MEST_OutputStd", "output_std", 0.04, "-", 1e-4, 10.0, GROUP_MASS,
-     "the estimate is output once its relative std is below this (before: the initial estimate)"),
-    ("MEST_OutputGradeStd_sin", "output_grade_std", 0.005, "sin", 0.0, 1.0, GROUP_MASS,
-     "the estimate is output once its relative std times the largest traction acceleration seen, "
-     "over g, is below this (its share in the model gradient); 0: off"),
-    ("MEST_ConvWindow_s", "conv_window_s", 0.5, "s", 0.0, 10.0, GROUP_MASS,
-     "time the relative std must stay below MEST_ConvStd"),
-    ("MEST_HoldConverged", "hold_converged", 1.0, "-", 0.0, 1.0, GROUP_MASS,
-     "1: hold the mass once converged; 0: keep updating"),
-    ("MEST_Relearn_s", "relearn_s", 5.0, "s", 0.5, 1e6, GROUP_MASS,
-     "a standstill this long (long enough to load or unload) makes the mass to be confirmed at the "
-     "next launch"),
-    ("MEST_TorqueDelay_s", "torque_delay_s", DEFAULT_SENSORS.torque_delay_s, "s", 0.0, 0.14, GROUP_MASS,
-     "network delay of the torque signal (aligns torque with speed)"),
-    ("MEST_ExciteAccel_mps2", "excite_accel_mps2", 0.3, "m/s^2", 0.0, 10.0, GROUP_MASS,
-     "once published, the mass learns only from force changes faster than a road can mimic: the force "
-     "departing from its MEST_ExciteFilter_s low-pass by more than this acceleration; 0: always learns"),
-    ("MEST_ExciteFilter_s", "excite_filter_s", 0.5, "s", 0.01, 10.0, GROUP_MASS,
-     "time constant of that low-pass"),
-    ("MEST_ExciteHold_s", "excite_hold_s", 0.5, "s", 0.0, 10.0, GROUP_MASS,
-     "the mass goes on learning this long after such a force change (while the speed answers it)"),
-    ("MEST_TorqueDelayStd_s", "torque_delay_std_s", 0.02, "s", 0.0, 0.1, GROUP_MASS,
-     "uncertainty of that delay: a changing force is trusted less by its rate times this"),
-    ("MEST_BrakeGain_Npbar", "brake_gain_npbar", DEFAULT_SENSORS.brake_gain_npbar, "N/bar", 0.0, 1e6, GROUP_MASS,
-     "nominal brake force at the wheels per bar of the brake-pressure signal (36,000 Nm at 10 bar); "
-     "0: no brake signal (the estimate pauses while braking)"),
-    ("MEST_BrakeGainStd", "brake_gain_std", 0.1, "-", 0.0, 1.0, GROUP_MASS,
-     "relative uncertainty of that gain (lining friction): the mass is kept while braking, the road "
-     "load goes on with this much force uncertainty"),
-    ("MEST_BrakeMinPressure_bar", "brake_min_bar", 0.1, "bar", 0.0, 10.0, GROUP_MASS,
-     "a brake pressure above this means braking (the signal's noise stays below it when the brake is off)"),
-    ("GEST_SpeedNoise_kmh", "speed_noise_kmh", DEFAULT_SENSORS.speed_noise_kmh, "km/h", 1e-4, 5.0, GROUP_GRADE,
-     "estimator: speed sensor noise σ"),
-    ("GEST_SpeedRes_kmh", "speed_res_kmh", DEFAULT_SENSORS.speed_resolution_kmh, "km/h", 0.0, 5.0, GROUP_GRADE,
-     "estimator: speed sensor resolution"),
-    ("GEST_TorqueNoise_Nm", "torque_noise_nm", DEFAULT_SENSORS.torque_noise_nm, "Nm", 0.0, 100.0, GROUP_GRADE,
-     "estimator: torque signal noise σ"),
-    ("GEST_LoadJerk", "load_jerk", 0.0015, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
-     "estimator: random walk of the gradient rate (lag vs noise of the model gradient)"),
-    ("GEST_NoiseAdapt_s", "noise_adapt_s", 1.0, "s", 0.0, 1e4, GROUP_GRADE,
-     "time over which the speed noise is learnt from the innovations (the calibrated noise is the floor); 0: off"),
-    ("GEST_LoadSpeedRef_kmh", "load_speed_ref_kmh", 36.0, "km/h", 0.0, 200.0, GROUP_GRADE,
-     "until the mass is known, the road-load rate's uncertainty scales with speed up to this one (the "
-     "gradient is a function of position: a slow truck cannot see it change); 0: off"),
-    ("GEST_LaunchDistance_m", "launch_distance_m", 2.0, "m", 0.0, 1000.0, GROUP_GRADE,
-     "... within this distance after a standstill only; beyond it the road load may change in time"),
-    ("GEST_LoadJerkPublished", "load_jerk_published", 0.006, "sin/s/sqrt(s)", 0.0, 10.0, GROUP_GRADE,
-     "GEST_LoadJerk once the mass is published: the road load may then follow hills faster"),
-    ("GEST_MinSpeed_kmh", "grade_min_speed_kmh", 0.5, "km/h", 0.0, 50.0, GROUP_GRADE,
-     "below this speed the gradient is held (standstill holding force unknown)"),
-    ("GEST_OutputStd_sin", "grade_output_std", 0.004, "sin", 1e-4, 1.0, GROUP_GRADE,
-     "model gradient: published only while its standard deviation is below this (else held)"),
-    ("GEST_Settle_s", "grade_settle_s", 0.3, "s", 0.0, 5.0, GROUP_GRADE,
-     "table method: held this long after braking or standstill"),
-    ("GEST_AccelFilter_s", "accel_filter_s", 0.15, "s", 0.0, 5.0, GROUP_GRADE,
-     "table method: 2nd-order low-pass time constant on speed and acc0"),
-    ("GEST_TableFilter_s", "table_filter_s", 0.0, "s", 0.0, 5.0, GROUP_GRADE,
-     "table method: low-pass on the gradient output"),
-    ("GEST_Source", "grade_source", 1.0, "-", 0.0, 1.0, GROUP_GRADE,
-     "gradient the TCU uses: 0 calibration tables, 1 vehicle model (joint estimator)"),
+    (
+        "MEST_ConvStd",
+        "conv_std",
+        0.006,
+        "-",
+        1e-4,
+        1.0,
+        GROUP_MASS,
+        "converged (and held) when the relative std of the mass stays below this",
+    ),
+    (
+        "MEST_OutputStd",
+        "output_std",
+        0.04,
+        "-",
+        1e-4,
+        10.0,
+        GROUP_MASS,
+        "the estimate is output once its relative std is below this (before: the initial estimate)",
+    ),
+    (
+        "MEST_OutputGradeStd_sin",
+        "output_grade_std",
+        0.005,
+        "sin",
+        0.0,
+        1.0,
+        GROUP_MASS,
+        "the estimate is output once its relative std times the largest traction acceleration seen, "
+        "over g, is below this (its share in the model gradient); 0: off",
+    ),
+    (
+        "MEST_ConvWindow_s",
+        "conv_window_s",
+        0.5,
+        "s",
+        0.0,
+        10.0,
+        GROUP_MASS,
+        "time the relative std must stay below MEST_ConvStd",
+    ),
+    (
+        "MEST_HoldConverged",
+        "hold_converged",
+        1.0,
+        "-",
+        0.0,
+        1.0,
+        GROUP_MASS,
+        "1: hold the mass once converged; 0: keep updating",
+    ),
+    (
+        "MEST_Relearn_s",
+        "relearn_s",
+        5.0,
+        "s",
+        0.5,
+        1e6,
+        GROUP_MASS,
+        "a standstill this long (long enough to load or unload) makes the mass to be confirmed at the next launch",
+    ),
+    (
+        "MEST_TorqueDelay_s",
+        "torque_delay_s",
+        DEFAULT_SENSORS.torque_delay_s,
+        "s",
+        0.0,
+        0.14,
+        GROUP_MASS,
+        "network delay of the torque signal (aligns torque with speed)",
+    ),
+    (
+        "MEST_ExciteAccel_mps2",
+        "excite_accel_mps2",
+        0.3,
+        "m/s^2",
+        0.0,
+        10.0,
+        GROUP_MASS,
+        "once published, the mass learns only from force changes faster than a road can mimic: the force "
+        "departing from its MEST_ExciteFilter_s low-pass by more than this acceleration; 0: always learns",
+    ),
+    ("MEST_ExciteFilter_s", "excite_filter_s", 0.5, "s", 0.01, 10.0, GROUP_MASS, "time constant of that low-pass"),
+    (
+        "MEST_ExciteHold_s",
+        "excite_hold_s",
+        0.5,
+        "s",
+        0.0,
+        10.0,
+        GROUP_MASS,
+        "the mass goes on learning this long after such a force change (while the speed answers it)",
+    ),
+    (
+        "MEST_TorqueDelayStd_s",
+        "torque_delay_std_s",
+        0.02,
+        "s",
+        0.0,
+        0.1,
+        GROUP_MASS,
+        "uncertainty of that delay: a changing force is trusted less by its rate times this",
+    ),
+    (
+        "MEST_BrakeGain_Npbar",
+        "brake_gain_npbar",
+        DEFAULT_SENSORS.brake_gain_npbar,
+        "N/bar",
+        0.0,
+        1e6,
+        GROUP_MASS,
+        "nominal brake force at the wheels per bar of the brake-pressure signal (36,000 Nm at 10 bar); "
+        "0: no brake signal (the estimate pauses while braking)",
+    ),
+    (
+        "MEST_BrakeGainStd",
+        "brake_gain_std",
+        0.1,
+        "-",
+        0.0,
+        1.0,
+        GROUP_MASS,
+        "relative uncertainty of that gain (lining friction): the mass is kept while braking, the road "
+        "load goes on with this much force uncertainty",
+    ),
+    (
+        "MEST_BrakeMinPressure_bar",
+        "brake_min_bar",
+        0.1,
+        "bar",
+        0.0,
+        10.0,
+        GROUP_MASS,
+        "a brake pressure above this means braking (the signal's noise stays below it when the brake is off)",
+    ),
+    (
+        "GEST_SpeedNoise_kmh",
+        "speed_noise_kmh",
+        DEFAULT_SENSORS.speed_noise_kmh,
+        "km/h",
+        1e-4,
+        5.0,
+        GROUP_GRADE,
+        "estimator: speed sensor noise σ",
+    ),
+    (
+        "GEST_SpeedRes_kmh",
+        "speed_res_kmh",
+        DEFAULT_SENSORS.speed_resolution_kmh,
+        "km/h",
+        0.0,
+        5.0,
+        GROUP_GRADE,
+        "estimator: speed sensor resolution",
+    ),
+    (
+        "GEST_TorqueNoise_Nm",
+        "torque_noise_nm",
+        DEFAULT_SENSORS.torque_noise_nm,
+        "Nm",
+        0.0,
+        100.0,
+        GROUP_GRADE,
+        "estimator: torque signal noise σ",
+    ),
+    (
+        "GEST_LoadJerk",
+        "load_jerk",
+        0.0015,
+        "sin/s/sqrt(s)",
+        0.0,
+        10.0,
+        GROUP_GRADE,
+        "estimator: random walk of the gradient rate (lag vs noise of the model gradient)",
+    ),
+    (
+        "GEST_NoiseAdapt_s",
+        "noise_adapt_s",
+        1.0,
+        "s",
+        0.0,
+        1e4,
+        GROUP_GRADE,
+        "time over which the speed noise is learnt from the innovations (the calibrated noise is the floor); 0: off",
+    ),
+    (
+        "GEST_LoadSpeedRef_kmh",
+        "load_speed_ref_kmh",
+        36.0,
+        "km/h",
+        0.0,
+        200.0,
+        GROUP_GRADE,
+        "until the mass is known, the road-load rate's uncertainty scales with speed up to this one (the "
+        "gradient is a function of position: a slow truck cannot see it change); 0: off",
+    ),
+    (
+        "GEST_LaunchDistance_m",
+        "launch_distance_m",
+        2.0,
+        "m",
+        0.0,
+        1000.0,
+        GROUP_GRADE,
+        "... within this distance after a standstill only; beyond it the road load may change in time",
+    ),
+    (
+        "GEST_LoadJerkPublished",
+        "load_jerk_published",
+        0.006,
+        "sin/s/sqrt(s)",
+        0.0,
+        10.0,
+        GROUP_GRADE,
+        "GEST_LoadJerk once the mass is published: the road load may then follow hills faster",
+    ),
+    (
+        "GEST_MinSpeed_kmh",
+        "grade_min_speed_kmh",
+        0.5,
+        "km/h",
+        0.0,
+        50.0,
+        GROUP_GRADE,
+        "below this speed the gradient is held (standstill holding force unknown)",
+    ),
+    (
+        "GEST_OutputStd_sin",
+        "grade_output_std",
+        0.004,
+        "sin",
+        1e-4,
+        1.0,
+        GROUP_GRADE,
+        "model gradient: published only while its standard deviation is below this (else held)",
+    ),
+    (
+        "GEST_Settle_s",
+        "grade_settle_s",
+        0.3,
+        "s",
+        0.0,
+        5.0,
+        GROUP_GRADE,
+        "table method: held this long after braking or standstill",
+    ),
+    (
+        "GEST_AccelFilter_s",
+        "accel_filter_s",
+        0.15,
+        "s",
+        0.0,
+        5.0,
+        GROUP_GRADE,
+        "table method: 2nd-order low-pass time constant on speed and acc0",
+    ),
+    (
+        "GEST_TableFilter_s",
+        "table_filter_s",
+        0.0,
+        "s",
+        0.0,
+        5.0,
+        GROUP_GRADE,
+        "table method: low-pass on the gradient output",
+    ),
+    (
+        "GEST_Source",
+        "grade_source",
+        1.0,
+        "-",
+        0.0,
+        1.0,
+        GROUP_GRADE,
+        "gradient the TCU uses: 0 calibration tables, 1 vehicle model (joint estimator)",
+    ),
 ]
 
 # ---- the gradient tables (auto-calibrated: see default_tables()) ----
@@ -241,8 +535,9 @@ COMP_ACC0_AXIS_MPS2 = (-1.0, 0.0, 1.0, 2.0, 4.0, 6.0, 9.0)
 GRADE_DACC_AXIS_MPS2 = (-3.0, -1.5, -0.5, 0.0, 0.5, 1.0, 1.5, 2.0, 3.5)
 
 
-def physical_tables(m0_kg: float = UNLOADED_MASS_KG,
-                    roll_coeff: float = PAPER_VEHICLE.roll_coeff) -> tuple[np.ndarray, np.ndarray]:
+def physical_tables(
+    m0_kg: float = UNLOADED_MASS_KG, roll_coeff: float = PAPER_VEHICLE.roll_coeff
+) -> tuple[np.ndarray, np.ndarray]:
     """The tables Eq. 1 implies (the starting point of the auto-calibration).
 
     Returns ``comp[iy, ix] = (acc0 + g·f)·(1 − m0/m)`` over (acc0, mass) and
@@ -274,8 +569,6 @@ _AUTOCAL_COMP = (
 _AUTOCAL_GRADE = (-0.30561, -0.15286, -0.05087, -0.00004, 0.05087, 0.10201, 0.15282, 0.20388, 0.35704)
 
 
-
-
 def default_tables() -> tuple[np.ndarray, np.ndarray]:
     """The default compensation map and gradient curve (auto-calibrated, or Eq. 1 if not yet)."""
     comp, grade = physical_tables()
@@ -289,14 +582,34 @@ def default_tables() -> tuple[np.ndarray, np.ndarray]:
 def table_parameters(comp: np.ndarray, grade: np.ndarray) -> list[Parameter]:
     """The two gradient tables as calibration parameters."""
     return [
-        table_map("GEST_DaccComp_mps2", COMP_MASS_AXIS_KG, COMP_ACC0_AXIS_MPS2, comp, unit="m/s^2",
-                  unit_x="kg", unit_y="m/s^2", x_label="estimated mass", y_label="acc0", group=GROUP_GRADE,
-                  min=-10.0, max=10.0,
-                  description="compensation of Δa = acc0 − acc over estimated mass × unloaded flat-road "
-                              "acceleration acc0 (the extra-mass part of Δa)"),
-        curve("GEST_GradeTable_sin", GRADE_DACC_AXIS_MPS2, grade, unit="sin", unit_x="m/s^2",
-              x_label="compensated Δa", group=GROUP_GRADE, min=-0.5, max=0.5,
-              description="gradient sin α over the compensated acceleration difference"),
+        table_map(
+            "GEST_DaccComp_mps2",
+            COMP_MASS_AXIS_KG,
+            COMP_ACC0_AXIS_MPS2,
+            comp,
+            unit="m/s^2",
+            unit_x="kg",
+            unit_y="m/s^2",
+            x_label="estimated mass",
+            y_label="acc0",
+            group=GROUP_GRADE,
+            min=-10.0,
+            max=10.0,
+            description="compensation of Δa = acc0 − acc over estimated mass × unloaded flat-road "
+            "acceleration acc0 (the extra-mass part of Δa)",
+        ),
+        curve(
+            "GEST_GradeTable_sin",
+            GRADE_DACC_AXIS_MPS2,
+            grade,
+            unit="sin",
+            unit_x="m/s^2",
+            x_label="compensated Δa",
+            group=GROUP_GRADE,
+            min=-0.5,
+            max=0.5,
+            description="gradient sin α over the compensated acceleration difference",
+        ),
     ]
 
 
@@ -307,8 +620,7 @@ def parameters() -> list[Parameter]:
     auto-calibrated ones (``shiftcal autocal``, default sweep), written into ``_AUTOCAL_COMP`` and
     ``_AUTOCAL_GRADE`` of this module.
     """
-    out = [scalar(n, v, unit=u, group=grp, min=lo, max=hi, description=d)
-           for n, _, v, u, lo, hi, grp, d in _SCALARS]
+    out = [scalar(n, v, unit=u, group=grp, min=lo, max=hi, description=d) for n, _, v, u, lo, hi, grp, d in _SCALARS]
     out.extend(table_parameters(*default_tables()))
     return out
 
@@ -338,8 +650,14 @@ def from_dataset(ds: Dataset) -> EstimatorCalibration:
     kw = {f: value(ds, n) for n, f, *_ in _SCALARS}
     if kw["lambda_min"] > kw["lambda_max"]:
         raise ValueError("parameter 'MEST_LambdaMin' must not exceed 'MEST_LambdaMax'")
-    return EstimatorCalibration(comp_mass_kg=cm, comp_acc0_mps2=ca, comp_dacc_mps2=np.ascontiguousarray(comp),
-                                grade_dacc_mps2=gd, grade_sin=gs, **kw)
+    return EstimatorCalibration(
+        comp_mass_kg=cm,
+        comp_acc0_mps2=ca,
+        comp_dacc_mps2=np.ascontiguousarray(comp),
+        grade_dacc_mps2=gd,
+        grade_sin=gs,
+        **kw,
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -401,11 +719,11 @@ def estimator_step(state, cal, veh, meas, dt_s):
         state[E_GRADE_TABLE] = np.nan
         state[E_GRADE] = np.nan
         return
-    i0 = (k - d) % RING        # speed at the start of the interval the torque acted over
-    i1 = (k - d + 1) % RING    # speed at its end
+    i0 = (k - d) % RING  # speed at the start of the interval the torque acted over
+    i1 = (k - d + 1) % RING  # speed at its end
     v1 = state[_R_V + i1]
     v0 = state[_R_V + i0]
-    gear = int(state[_R_GEAR + i0])    # the gear and phase reported when that interval began
+    gear = int(state[_R_GEAR + i0])  # the gear and phase reported when that interval began
     phase = int(state[_R_PHASE + i0])
     brake = max(state[_R_BRAKE + i0], state[_R_BRAKE + i1])
     # the brake system's pressure signal read at a sample tells the brake force over the interval
@@ -477,10 +795,28 @@ def estimator_step(state, cal, veh, meas, dt_s):
 
 
 # internal signals exported by estimate_log (for the auto-calibration and diagnostics)
-LOG_SIGNALS = ("mass_est_kg", "grade_sin_est", "grade_sin_est_table", "grade_sin_est_model", "mass_converged",
-               "acc0_mps2", "acc_mps2", "dacc_mps2", "dacc_comp_mps2", "valid", "moving",
-               "mass_lambda", "mass_rel_std", "load_mps2", "mass_raw_kg", "grade_rate_ps", "grade_model_std_sin",
-               "speed_noise_est_kmh", "mass_est_valid", "grade_sin_est_valid")
+LOG_SIGNALS = (
+    "mass_est_kg",
+    "grade_sin_est",
+    "grade_sin_est_table",
+    "grade_sin_est_model",
+    "mass_converged",
+    "acc0_mps2",
+    "acc_mps2",
+    "dacc_mps2",
+    "dacc_comp_mps2",
+    "valid",
+    "moving",
+    "mass_lambda",
+    "mass_rel_std",
+    "load_mps2",
+    "mass_raw_kg",
+    "grade_rate_ps",
+    "grade_model_std_sin",
+    "speed_noise_est_kmh",
+    "mass_est_valid",
+    "grade_sin_est_valid",
+)
 
 
 @njit(cache=True, error_model="numpy")
@@ -505,8 +841,8 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[10, k] = state[E_MOVING]
         out[11, k] = state[ms0 + M_LAM]
         out[12, k] = state[ms0 + M_REL]
-        out[13, k] = load_of(state[ms0:ms0 + MASS_STATE_SIZE])
-        out[14, k] = mass_of(state[ms0:ms0 + MASS_STATE_SIZE])
+        out[13, k] = load_of(state[ms0 : ms0 + MASS_STATE_SIZE])
+        out[14, k] = mass_of(state[ms0 : ms0 + MASS_STATE_SIZE])
         out[15, k] = state[ms0 + X_WD] / 9.81
         out[16, k] = state[E_GRADE_STD]
         out[17, k] = 3.6 * np.sqrt(max(state[ms0 + M_R], 0.0))
@@ -543,12 +879,40 @@ def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) ->
     if not (0.0 < dt_s <= 0.1):
         raise ValueError(f"dt_s must be in (0, 0.1] s, got {dt_s}")
     out = np.empty((len(LOG_SIGNALS), len(log)))
-    _estimate_log(cal, veh, log.speed_kmh, log.torque_nm, log.gear, log.shift_phase, log.pedal_pct,
-                  log.brake_pct, log.brake_pressure_bar, float(dt_s), out)
+    _estimate_log(
+        cal,
+        veh,
+        log.speed_kmh,
+        log.torque_nm,
+        log.gear,
+        log.shift_phase,
+        log.pedal_pct,
+        log.brake_pct,
+        log.brake_pressure_bar,
+        float(dt_s),
+        out,
+    )
     return dict(zip(LOG_SIGNALS, out, strict=True))
 
 
-__all__ = ["EST_STATE_SIZE", "E_MASS", "E_GRADE_TABLE", "E_GRADE_MODEL", "E_GRADE", "E_MASS_CONVERGED",
-           "E_MASS_VALID", "E_GRADE_VALID", "E_GRADE_STD", "E_FNET", "E_ACC", "rotating_mass_kg",
-           "EstimatorCalibration", "parameters", "from_dataset", "estimator_init", "estimator_step",
-           "estimate_log", "LOG_SIGNALS"]
+__all__ = [
+    "EST_STATE_SIZE",
+    "E_MASS",
+    "E_GRADE_TABLE",
+    "E_GRADE_MODEL",
+    "E_GRADE",
+    "E_MASS_CONVERGED",
+    "E_MASS_VALID",
+    "E_GRADE_VALID",
+    "E_GRADE_STD",
+    "E_FNET",
+    "E_ACC",
+    "rotating_mass_kg",
+    "EstimatorCalibration",
+    "parameters",
+    "from_dataset",
+    "estimator_init",
+    "estimator_step",
+    "estimate_log",
+    "LOG_SIGNALS",
+]

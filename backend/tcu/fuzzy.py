@@ -68,23 +68,38 @@ def default_fuzzy_system() -> FuzzySystem:
     ``output_resolution`` 0.05 km/h is the sampling step of the reference control system's output
     universe.
     """
-    mass = FuzzyVariable(name="mass", unit="kg", universe=(6800.0, 22000.0), sets=[
-        FuzzySet(name="S", a=6800.0, b=6800.0, c=14400.0),
-        FuzzySet(name="M", a=9000.0, b=14400.0, c=19800.0),
-        FuzzySet(name="B", a=14400.0, b=22000.0, c=22000.0),
-    ])
-    grade = FuzzyVariable(name="grade", unit="sin", universe=(0.0, 0.2), sets=[
-        FuzzySet(name="S", a=0.0, b=0.0, c=0.1),
-        FuzzySet(name="M", a=0.03, b=0.1, c=0.17),
-        FuzzySet(name="B", a=0.1, b=0.2, c=0.2),
-    ])
-    offset = FuzzyVariable(name="offset", unit="km/h", universe=(-4.0, 20.0), sets=[
-        FuzzySet(name="VS", a=-4.0, b=0.0, c=4.0),
-        FuzzySet(name="S", a=0.0, b=4.0, c=8.0),
-        FuzzySet(name="M", a=4.0, b=8.0, c=12.0),
-        FuzzySet(name="B", a=8.0, b=12.0, c=16.0),
-        FuzzySet(name="VB", a=12.0, b=16.0, c=20.0),
-    ])
+    mass = FuzzyVariable(
+        name="mass",
+        unit="kg",
+        universe=(6800.0, 22000.0),
+        sets=[
+            FuzzySet(name="S", a=6800.0, b=6800.0, c=14400.0),
+            FuzzySet(name="M", a=9000.0, b=14400.0, c=19800.0),
+            FuzzySet(name="B", a=14400.0, b=22000.0, c=22000.0),
+        ],
+    )
+    grade = FuzzyVariable(
+        name="grade",
+        unit="sin",
+        universe=(0.0, 0.2),
+        sets=[
+            FuzzySet(name="S", a=0.0, b=0.0, c=0.1),
+            FuzzySet(name="M", a=0.03, b=0.1, c=0.17),
+            FuzzySet(name="B", a=0.1, b=0.2, c=0.2),
+        ],
+    )
+    offset = FuzzyVariable(
+        name="offset",
+        unit="km/h",
+        universe=(-4.0, 20.0),
+        sets=[
+            FuzzySet(name="VS", a=-4.0, b=0.0, c=4.0),
+            FuzzySet(name="S", a=0.0, b=4.0, c=8.0),
+            FuzzySet(name="M", a=4.0, b=8.0, c=12.0),
+            FuzzySet(name="B", a=8.0, b=12.0, c=16.0),
+            FuzzySet(name="VB", a=12.0, b=16.0, c=20.0),
+        ],
+    )
     rules = [["VS", "S", "M"], ["S", "M", "B"], ["M", "B", "VB"]]
     return FuzzySystem(mass=mass, grade=grade, offset=offset, rules=rules, output_resolution=0.05)
 
@@ -115,25 +130,29 @@ def validate(fs: FuzzySystem) -> None:
             if not (s.a <= s.b <= s.c) or not np.all(np.isfinite([s.a, s.b, s.c])):
                 raise ValueError(f"fuzzy.{key}.sets[{s.name}]: need a <= b <= c, got ({s.a}, {s.b}, {s.c})")
             if s.c < lo or s.a > hi:
-                raise ValueError(f"fuzzy.{key}.sets[{s.name}]: ({s.a}, {s.b}, {s.c}) lies outside the "
-                                 f"universe [{lo}, {hi}]")
+                raise ValueError(
+                    f"fuzzy.{key}.sets[{s.name}]: ({s.a}, {s.b}, {s.c}) lies outside the universe [{lo}, {hi}]"
+                )
         if key != "offset":
             x = _axis_points(var, 2001)
             if np.any(_memberships(var, x).max(axis=0) <= 0.0):
                 bad = x[np.argmax(_memberships(var, x).max(axis=0) <= 0.0)]
                 raise ValueError(f"fuzzy.{key}.sets: the sets do not cover the universe (no set at {bad:g})")
     if len(fs.rules) != len(fs.grade.sets) or any(len(r) != len(fs.mass.sets) for r in fs.rules):
-        raise ValueError(f"fuzzy.rules: need {len(fs.grade.sets)} rows (gradient sets) × "
-                         f"{len(fs.mass.sets)} columns (mass sets)")
+        raise ValueError(
+            f"fuzzy.rules: need {len(fs.grade.sets)} rows (gradient sets) × {len(fs.mass.sets)} columns (mass sets)"
+        )
     out_names = {s.name for s in fs.offset.sets}
     for i, row in enumerate(fs.rules):
         for j, name in enumerate(row):
             if name not in out_names:
-                raise ValueError(f"fuzzy.rules[{i}][{j}]: {name!r} is not an offset set "
-                                 f"({', '.join(sorted(out_names))})")
+                raise ValueError(
+                    f"fuzzy.rules[{i}][{j}]: {name!r} is not an offset set ({', '.join(sorted(out_names))})"
+                )
     if not (fs.output_resolution > 0) or fs.output_resolution > (fs.offset.universe[1] - fs.offset.universe[0]):
-        raise ValueError(f"fuzzy.output_resolution: must be > 0 and below the offset universe width, "
-                         f"got {fs.output_resolution}")
+        raise ValueError(
+            f"fuzzy.output_resolution: must be > 0 and below the offset universe width, got {fs.output_resolution}"
+        )
 
 
 # ---------------------------------------------------------------- evaluation
@@ -180,7 +199,7 @@ def _edge_crossings(fs: FuzzySystem) -> list[float]:
     out = []
     edges = _edges(fs)
     for i, (a0, a1, ka, ca) in enumerate(edges):
-        for b0, b1, kb, cb in edges[i + 1:]:
+        for b0, b1, kb, cb in edges[i + 1 :]:
             if ka != kb:
                 x = (cb - ca) / (ka - kb)
                 if max(a0, b0) <= x <= min(a1, b1):
@@ -202,7 +221,7 @@ def evaluate(fs: FuzzySystem, mass_kg, grade_sin) -> np.ndarray:
     m, g = m.ravel(), g.ravel()
     out = np.empty(m.size)
     for i in range(0, m.size, _CHUNK):
-        out[i:i + _CHUNK] = _evaluate_flat(fs, m[i:i + _CHUNK], g[i:i + _CHUNK])
+        out[i : i + _CHUNK] = _evaluate_flat(fs, m[i : i + _CHUNK], g[i : i + _CHUNK])
     return out.reshape(shape)
 
 
@@ -215,15 +234,23 @@ def _evaluate_flat(fs: FuzzySystem, m: np.ndarray, g: np.ndarray) -> np.ndarray:
     cuts = np.ascontiguousarray(np.stack([cuts_by_name[n] for n in names], axis=1))  # (n, n_sets)
     lo, hi = (float(v) for v in fs.offset.universe)
     # fixed candidate kinks: universe ends, set breakpoints, crossings of two edges
-    fixed = np.asarray([lo, hi] + [float(v) for s in fs.offset.sets for v in (s.a, s.b, s.c)]
-                       + _edge_crossings(fs), dtype=float)
+    fixed = np.asarray(
+        [lo, hi] + [float(v) for s in fs.offset.sets for v in (s.a, s.b, s.c)] + _edge_crossings(fs), dtype=float
+    )
     edges = _edges(fs)
     # the sets overlapping each edge: only their cuts can make a kink on it (where the plateau of a
     # clipped set meets the edge)
     near = np.asarray([[s.a < x1 and s.c > x0 for s in fs.offset.sets] for x0, x1, _, _ in edges], dtype=np.bool_)
     abc = np.asarray([[s.a, s.b, s.c] for s in fs.offset.sets], dtype=float)
-    out = _centroids(cuts, fixed, np.asarray(edges, dtype=float).reshape(-1, 4),
-                     near.reshape(len(edges), len(fs.offset.sets)), abc, lo, hi)
+    out = _centroids(
+        cuts,
+        fixed,
+        np.asarray(edges, dtype=float).reshape(-1, 4),
+        near.reshape(len(edges), len(fs.offset.sets)),
+        abc,
+        lo,
+        hi,
+    )
     if np.any(~np.isfinite(out)):
         raise ValueError("fuzzy system: no rule fires at some input (the sets must cover the universes)")
     return out
@@ -311,13 +338,17 @@ def control_system(fs: FuzzySystem):
     crossings = _edge_crossings(fs)
     mass = ctrl.Antecedent(universe(fs.mass, INPUT_RESOLUTION["mass"]), "mass")
     grade = ctrl.Antecedent(universe(fs.grade, INPUT_RESOLUTION["grade"]), "grade")
-    offset = ctrl.Consequent(universe(fs.offset, float(fs.output_resolution), crossings), "offset",
-                             defuzzify_method="centroid")
+    offset = ctrl.Consequent(
+        universe(fs.offset, float(fs.output_resolution), crossings), "offset", defuzzify_method="centroid"
+    )
     for var, fv in ((mass, fs.mass), (grade, fs.grade), (offset, fs.offset)):
         for s in fv.sets:
             var[s.name] = fuzz.trimf(var.universe, [s.a, s.b, s.c])
-    rules = [ctrl.Rule(grade[gs.name] & mass[ms.name], offset[fs.rules[i][j]])
-             for i, gs in enumerate(fs.grade.sets) for j, ms in enumerate(fs.mass.sets)]
+    rules = [
+        ctrl.Rule(grade[gs.name] & mass[ms.name], offset[fs.rules[i][j]])
+        for i, gs in enumerate(fs.grade.sets)
+        for j, ms in enumerate(fs.mass.sets)
+    ]
     return ctrl.ControlSystem(rules)
 
 
@@ -343,8 +374,13 @@ def _bilinear(x_axis: np.ndarray, y_axis: np.ndarray, table: np.ndarray, x: np.n
     return (t00 * (1 - tx) + t01 * tx) * (1 - ty) + (t10 * (1 - tx) + t11 * tx) * ty
 
 
-def map_axes(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS,
-             tol_kmh: float = MAP_TOLERANCE_KMH, max_points: int = MAP_MAX_POINTS):
+def map_axes(
+    fs: FuzzySystem,
+    n_mass: int = MAP_MASS_POINTS,
+    n_grade: int = MAP_GRADE_POINTS,
+    tol_kmh: float = MAP_TOLERANCE_KMH,
+    max_points: int = MAP_MAX_POINTS,
+):
     """Axes of the compiled map, refined until bilinear interpolation meets ``tol_kmh``.
 
     Each axis holds ``n`` uniform points on its universe plus every set breakpoint (the surface has
@@ -374,8 +410,7 @@ def map_check_error(fs: FuzzySystem, mass_axis: np.ndarray, grade_axis: np.ndarr
 
 def _thirds(ax: np.ndarray) -> np.ndarray:
     d = np.diff(ax)
-    return np.concatenate([np.column_stack([ax[:-1], ax[:-1] + d / 3.0, ax[:-1] + 2.0 * d / 3.0]).ravel(),
-                           ax[-1:]])
+    return np.concatenate([np.column_stack([ax[:-1], ax[:-1] + d / 3.0, ax[:-1] + 2.0 * d / 3.0]).ravel(), ax[-1:]])
 
 
 def _axis_points(var: FuzzyVariable, n: int) -> np.ndarray:
@@ -387,8 +422,9 @@ def _axis_points(var: FuzzyVariable, n: int) -> np.ndarray:
     return ax[keep]
 
 
-def compile_offset_map(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS,
-                       tol_kmh: float = MAP_TOLERANCE_KMH):
+def compile_offset_map(
+    fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: int = MAP_GRADE_POINTS, tol_kmh: float = MAP_TOLERANCE_KMH
+):
     """Evaluate ``fs`` on the map grid: ``(mass_axis_kg, grade_axis_sin, offset_kmh[grade, mass])``."""
     validate(fs)
     mass_axis, grade_axis = map_axes(fs, n_mass, n_grade, tol_kmh)
@@ -399,11 +435,23 @@ def compile_offset_map(fs: FuzzySystem, n_mass: int = MAP_MASS_POINTS, n_grade: 
 def offset_map_parameter(fs: FuzzySystem) -> Parameter:
     """The compiled offset map as a (derived) calibration table ``FZY_OffsetMap``."""
     mass_axis, grade_axis, table = compile_offset_map(fs)
-    return table_map(OFFSET_MAP, mass_axis, grade_axis, np.round(table, 5), unit="km/h", unit_x="kg",
-                     unit_y="sin", x_label="mass", y_label="gradient", group=GROUP, derived=True,
-                     description="shift-point offset compiled from the fuzzy system (mass × gradient); "
-                                 "recomputed whenever the fuzzy system changes",
-                     min=-50.0, max=100.0)
+    return table_map(
+        OFFSET_MAP,
+        mass_axis,
+        grade_axis,
+        np.round(table, 5),
+        unit="km/h",
+        unit_x="kg",
+        unit_y="sin",
+        x_label="mass",
+        y_label="gradient",
+        group=GROUP,
+        derived=True,
+        description="shift-point offset compiled from the fuzzy system (mass × gradient); "
+        "recomputed whenever the fuzzy system changes",
+        min=-50.0,
+        max=100.0,
+    )
 
 
 def with_compiled_offset_map(ds: Dataset) -> Dataset:

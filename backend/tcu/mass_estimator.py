@@ -55,8 +55,22 @@ from numba import njit
 # local state layout
 X_V, X_TH, X_W, X_WD = 0, 1, 2, 3
 P0 = 4  # 4×4 covariance, row-major, slots 4..19
-(M_ACTIVE, M_HELD, M_BELOW_T, M_STILL_T, M_MASS, M_REL, M_LAM, M_NU, M_PUBLISHED, M_CONV_T, M_CLOCK,
- M_PAUSE_T, M_WAS_STILL, M_FMAX) = range(20, 34)
+(
+    M_ACTIVE,
+    M_HELD,
+    M_BELOW_T,
+    M_STILL_T,
+    M_MASS,
+    M_REL,
+    M_LAM,
+    M_NU,
+    M_PUBLISHED,
+    M_CONV_T,
+    M_CLOCK,
+    M_PAUSE_T,
+    M_WAS_STILL,
+    M_FMAX,
+) = range(20, 34)
 S_M = 34  # scratch: 4×4 product A·P (slots 34..49), then P[:, 0] and the gain (50..57)
 S_P0 = 50
 S_K = 54
@@ -211,8 +225,21 @@ def mass_init(s, cal, roll_coeff):
 
 
 @njit(cache=True, error_model="numpy")
-def mass_step(s, cal, v0_mps, v1_mps, fnet_n, fnoise_n, moving, braking, standstill, dt_s, freeze_mass=False,
-              rot_mass_kg=0.0, drive_n=np.nan):
+def mass_step(
+    s,
+    cal,
+    v0_mps,
+    v1_mps,
+    fnet_n,
+    fnoise_n,
+    moving,
+    braking,
+    standstill,
+    dt_s,
+    freeze_mass=False,
+    rot_mass_kg=0.0,
+    drive_n=np.nan,
+):
     """One update over the aligned interval ``[v0, v1]`` driven by the net force ``fnet_n``.
 
     Parameters

@@ -61,13 +61,20 @@ class MeasurementLog(NamedTuple):
 
     def record(self, k: int) -> TcuMeasurement:
         """Step ``k`` as a :class:`TcuMeasurement`."""
-        return TcuMeasurement(float(self.speed_kmh[k]), float(self.torque_nm[k]), int(self.gear[k]),
-                              int(self.shift_phase[k]), float(self.pedal_pct[k]), float(self.brake_pct[k]),
-                              float(self.brake_pressure_bar[k]))
+        return TcuMeasurement(
+            float(self.speed_kmh[k]),
+            float(self.torque_nm[k]),
+            int(self.gear[k]),
+            int(self.shift_phase[k]),
+            float(self.pedal_pct[k]),
+            float(self.brake_pct[k]),
+            float(self.brake_pressure_bar[k]),
+        )
 
 
-def measurement_log(speed_kmh, torque_nm, gear, shift_phase, pedal_pct, brake_pct,
-                    brake_pressure_bar=None) -> MeasurementLog:
+def measurement_log(
+    speed_kmh, torque_nm, gear, shift_phase, pedal_pct, brake_pct, brake_pressure_bar=None
+) -> MeasurementLog:
     """A validated :class:`MeasurementLog` from array-likes of equal length.
 
     ``brake_pressure_bar`` may be omitted (a log without the brake signal: NaN throughout).
@@ -85,8 +92,8 @@ def measurement_log(speed_kmh, torque_nm, gear, shift_phase, pedal_pct, brake_pc
         "pedal_pct": np.ascontiguousarray(pedal_pct, dtype=np.float64),
         "brake_pct": np.ascontiguousarray(brake_pct, dtype=np.float64),
         "brake_pressure_bar": np.ascontiguousarray(
-            np.full(np.shape(speed_kmh), np.nan) if brake_pressure_bar is None else brake_pressure_bar,
-            dtype=np.float64),
+            np.full(np.shape(speed_kmh), np.nan) if brake_pressure_bar is None else brake_pressure_bar, dtype=np.float64
+        ),
     }
     n = arrs["speed_kmh"].size
     for name, a in arrs.items():
@@ -112,5 +119,12 @@ def measurements_from_trace(trace: dict[str, np.ndarray]) -> MeasurementLog:
     gear_seen = np.concatenate(([1.0], gear[:-1]))
     prev = np.concatenate(([PH_IN_GEAR], phase[:-1]))
     phase_seen = np.where((phase == PH_TORQUE_DOWN) & (prev == PH_IN_GEAR), PH_IN_GEAR, phase)
-    return measurement_log(trace["speed_meas_kmh"], trace["torque_meas_nm"], gear_seen, phase_seen,
-                           trace["pedal_pct"], trace["brake_pct"], trace.get("brake_pressure_bar"))
+    return measurement_log(
+        trace["speed_meas_kmh"],
+        trace["torque_meas_nm"],
+        gear_seen,
+        phase_seen,
+        trace["pedal_pct"],
+        trace["brake_pct"],
+        trace.get("brake_pressure_bar"),
+    )

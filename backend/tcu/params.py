@@ -13,37 +13,112 @@ def _floats(values: Sequence[float]) -> list[float]:
     return [float(v) for v in values]
 
 
-def scalar(name: str, value: float, *, unit: str, group: str, description: str,
-           min: float | None = None, max: float | None = None) -> Parameter:
+def scalar(
+    name: str,
+    value: float,
+    *,
+    unit: str,
+    group: str,
+    description: str,
+    min: float | None = None,
+    max: float | None = None,
+) -> Parameter:
     """A scalar parameter (DCM ``FESTWERT``)."""
-    return Parameter(name=name, kind="scalar", values=float(value), unit=unit, group=group,
-                     description=description, min=min, max=max)
+    return Parameter(
+        name=name, kind="scalar", values=float(value), unit=unit, group=group, description=description, min=min, max=max
+    )
 
 
-def array(name: str, values: Sequence[float], *, unit: str, group: str, description: str,
-          x_label: str = "index", min: float | None = None, max: float | None = None) -> Parameter:
+def array(
+    name: str,
+    values: Sequence[float],
+    *,
+    unit: str,
+    group: str,
+    description: str,
+    x_label: str = "index",
+    min: float | None = None,
+    max: float | None = None,
+) -> Parameter:
     """A one-dimensional array (DCM ``FESTWERTEBLOCK``)."""
-    return Parameter(name=name, kind="array", values=_floats(values), unit=unit, group=group,
-                     description=description, x_label=x_label, min=min, max=max)
+    return Parameter(
+        name=name,
+        kind="array",
+        values=_floats(values),
+        unit=unit,
+        group=group,
+        description=description,
+        x_label=x_label,
+        min=min,
+        max=max,
+    )
 
 
-def curve(name: str, x: Sequence[float], values: Sequence[float], *, unit: str, unit_x: str,
-          x_label: str, group: str, description: str, min: float | None = None,
-          max: float | None = None) -> Parameter:
+def curve(
+    name: str,
+    x: Sequence[float],
+    values: Sequence[float],
+    *,
+    unit: str,
+    unit_x: str,
+    x_label: str,
+    group: str,
+    description: str,
+    min: float | None = None,
+    max: float | None = None,
+) -> Parameter:
     """A curve over one axis (DCM ``KENNLINIE``)."""
-    return Parameter(name=name, kind="curve", x=_floats(x), values=_floats(values), unit=unit,
-                     unit_x=unit_x, x_label=x_label, group=group, description=description,
-                     min=min, max=max)
+    return Parameter(
+        name=name,
+        kind="curve",
+        x=_floats(x),
+        values=_floats(values),
+        unit=unit,
+        unit_x=unit_x,
+        x_label=x_label,
+        group=group,
+        description=description,
+        min=min,
+        max=max,
+    )
 
 
-def table_map(name: str, x: Sequence[float], y: Sequence[float], values, *, unit: str, unit_x: str,
-              unit_y: str, x_label: str, y_label: str, group: str, description: str,
-              min: float | None = None, max: float | None = None, derived: bool = False) -> Parameter:
+def table_map(
+    name: str,
+    x: Sequence[float],
+    y: Sequence[float],
+    values,
+    *,
+    unit: str,
+    unit_x: str,
+    unit_y: str,
+    x_label: str,
+    y_label: str,
+    group: str,
+    description: str,
+    min: float | None = None,
+    max: float | None = None,
+    derived: bool = False,
+) -> Parameter:
     """A map over two axes, ``values[iy][ix]`` (DCM ``KENNFELD``)."""
     rows = [_floats(row) for row in np.asarray(values, dtype=float)]
-    return Parameter(name=name, kind="map", x=_floats(x), y=_floats(y), values=rows, unit=unit,
-                     unit_x=unit_x, unit_y=unit_y, x_label=x_label, y_label=y_label, group=group,
-                     description=description, min=min, max=max, derived=derived)
+    return Parameter(
+        name=name,
+        kind="map",
+        x=_floats(x),
+        y=_floats(y),
+        values=rows,
+        unit=unit,
+        unit_x=unit_x,
+        unit_y=unit_y,
+        x_label=x_label,
+        y_label=y_label,
+        group=group,
+        description=description,
+        min=min,
+        max=max,
+        derived=derived,
+    )
 
 
 def value(ds: Dataset, name: str) -> float:

@@ -80,18 +80,66 @@ class PowertrainCalibration(NamedTuple):
 _COAST_KMH = [0.0, 4.0, 10.0, 20.0, 40.0, 90.0]
 _COAST_NM = [0.0, 0.0, 1000.0, 1500.0, 1500.0, 1500.0]
 _SCALARS = [
-    ("MOT_RatedTorque_Nm", "rated_torque_nm", 350.0, "Nm", 10.0, 2000.0, GROUP_THERMAL,
-     "continuous (rated) motor torque the limit falls back to (Table 1: 350 Nm)"),
-    ("MOT_PeakTorqueTime_s", "peak_torque_time_s", 60.0, "s", 1.0, 3600.0, GROUP_THERMAL,
-     "time the peak torque lasts from cold before the limit falls to the rated torque"),
-    ("MOT_ThermalTau_s", "thermal_tau_s", 300.0, "s", 10.0, 7200.0, GROUP_THERMAL,
-     "thermal time constant of the winding (I²t model with cooling)"),
-    ("REG_BrakeBlendShare", "blend_share", 1.0, "-", 0.0, 1.0, GROUP_REGEN,
-     "largest share of the brake demand taken by regeneration (regeneration first)"),
-    ("REG_FadeStart_kmh", "fade_start_kmh", 5.0, "km/h", 0.0, 30.0, GROUP_REGEN,
-     "regeneration starts to fade out below this speed"),
-    ("REG_FadeEnd_kmh", "fade_end_kmh", 2.0, "km/h", 0.0, 30.0, GROUP_REGEN,
-     "no regeneration below this speed (the friction brake stops the truck)"),
+    (
+        "MOT_RatedTorque_Nm",
+        "rated_torque_nm",
+        350.0,
+        "Nm",
+        10.0,
+        2000.0,
+        GROUP_THERMAL,
+        "continuous (rated) motor torque the limit falls back to (Table 1: 350 Nm)",
+    ),
+    (
+        "MOT_PeakTorqueTime_s",
+        "peak_torque_time_s",
+        60.0,
+        "s",
+        1.0,
+        3600.0,
+        GROUP_THERMAL,
+        "time the peak torque lasts from cold before the limit falls to the rated torque",
+    ),
+    (
+        "MOT_ThermalTau_s",
+        "thermal_tau_s",
+        300.0,
+        "s",
+        10.0,
+        7200.0,
+        GROUP_THERMAL,
+        "thermal time constant of the winding (I²t model with cooling)",
+    ),
+    (
+        "REG_BrakeBlendShare",
+        "blend_share",
+        1.0,
+        "-",
+        0.0,
+        1.0,
+        GROUP_REGEN,
+        "largest share of the brake demand taken by regeneration (regeneration first)",
+    ),
+    (
+        "REG_FadeStart_kmh",
+        "fade_start_kmh",
+        5.0,
+        "km/h",
+        0.0,
+        30.0,
+        GROUP_REGEN,
+        "regeneration starts to fade out below this speed",
+    ),
+    (
+        "REG_FadeEnd_kmh",
+        "fade_end_kmh",
+        2.0,
+        "km/h",
+        0.0,
+        30.0,
+        GROUP_REGEN,
+        "no regeneration below this speed (the friction brake stops the truck)",
+    ),
 ]
 
 
@@ -99,22 +147,69 @@ def parameters() -> list[Parameter]:
     """The drive calibration parameters with their defaults (the loss model's maps)."""
     eta_m, eta_i = (np.round(e, 3) for e in efficiency_maps())
     spin_m, spin_i = (np.round(x, 0) for x in spin_losses_w())
-    kw = dict(unit="-", unit_x="rpm", unit_y="Nm", x_label="motor speed", y_label="motor torque",
-              group=GROUP_EFF, min=0.05, max=1.0)
+    kw = dict(
+        unit="-",
+        unit_x="rpm",
+        unit_y="Nm",
+        x_label="motor speed",
+        y_label="motor torque",
+        group=GROUP_EFF,
+        min=0.05,
+        max=1.0,
+    )
     out = [
-        table_map("MOT_EffMotor", EFF_SPEED_RPM, EFF_TORQUE_NM, eta_m,
-                  description="motor efficiency over speed and torque (negative torque: generating)", **kw),
-        table_map("MOT_EffInverter", EFF_SPEED_RPM, EFF_TORQUE_NM, eta_i,
-                  description="inverter efficiency over motor speed and torque (negative torque: generating)", **kw),
-        curve("MOT_SpinLossMotor_W", EFF_SPEED_RPM, spin_m, unit="W", unit_x="rpm", x_label="motor speed",
-              group=GROUP_EFF, min=0.0, max=50_000.0,
-              description="motor losses at zero torque (iron, friction, windage, field weakening)"),
-        curve("MOT_SpinLossInverter_W", EFF_SPEED_RPM, spin_i, unit="W", unit_x="rpm", x_label="motor speed",
-              group=GROUP_EFF, min=0.0, max=50_000.0,
-              description="inverter losses at zero torque (field-weakening current)"),
-        curve("REG_CoastWheelTorque_Nm", _COAST_KMH, _COAST_NM, unit="Nm", unit_x="km/h", x_label="vehicle speed",
-              group=GROUP_REGEN, min=0.0, max=20_000.0,
-              description="regenerative wheel torque with the accelerator released (coast regeneration)"),
+        table_map(
+            "MOT_EffMotor",
+            EFF_SPEED_RPM,
+            EFF_TORQUE_NM,
+            eta_m,
+            description="motor efficiency over speed and torque (negative torque: generating)",
+            **kw,
+        ),
+        table_map(
+            "MOT_EffInverter",
+            EFF_SPEED_RPM,
+            EFF_TORQUE_NM,
+            eta_i,
+            description="inverter efficiency over motor speed and torque (negative torque: generating)",
+            **kw,
+        ),
+        curve(
+            "MOT_SpinLossMotor_W",
+            EFF_SPEED_RPM,
+            spin_m,
+            unit="W",
+            unit_x="rpm",
+            x_label="motor speed",
+            group=GROUP_EFF,
+            min=0.0,
+            max=50_000.0,
+            description="motor losses at zero torque (iron, friction, windage, field weakening)",
+        ),
+        curve(
+            "MOT_SpinLossInverter_W",
+            EFF_SPEED_RPM,
+            spin_i,
+            unit="W",
+            unit_x="rpm",
+            x_label="motor speed",
+            group=GROUP_EFF,
+            min=0.0,
+            max=50_000.0,
+            description="inverter losses at zero torque (field-weakening current)",
+        ),
+        curve(
+            "REG_CoastWheelTorque_Nm",
+            _COAST_KMH,
+            _COAST_NM,
+            unit="Nm",
+            unit_x="km/h",
+            x_label="vehicle speed",
+            group=GROUP_REGEN,
+            min=0.0,
+            max=20_000.0,
+            description="regenerative wheel torque with the accelerator released (coast regeneration)",
+        ),
     ]
     out += [scalar(n, v, unit=u, group=g, min=lo, max=hi, description=d) for n, _, v, u, lo, hi, g, d in _SCALARS]
     return out
@@ -128,14 +223,18 @@ def from_dataset(ds: Dataset) -> PowertrainCalibration:
     eta_i = values(ds, "MOT_EffInverter")
     for name, arr in (("MOT_EffMotor", eta_m), ("MOT_EffInverter", eta_i)):
         if arr.shape != (torque.size, speed.size):
-            raise ValueError(f"parameter {name!r} must be {torque.size}×{speed.size} (torque × speed), is "
-                             f"{'×'.join(map(str, arr.shape))}")
-    if not (np.array_equal(axis(ds, "MOT_EffInverter"), speed) and np.array_equal(axis(ds, "MOT_EffInverter", "y"),
-                                                                                  torque)):
+            raise ValueError(
+                f"parameter {name!r} must be {torque.size}×{speed.size} (torque × speed), is "
+                f"{'×'.join(map(str, arr.shape))}"
+            )
+    if not (
+        np.array_equal(axis(ds, "MOT_EffInverter"), speed) and np.array_equal(axis(ds, "MOT_EffInverter", "y"), torque)
+    ):
         raise ValueError("parameter 'MOT_EffInverter' must share the axes of 'MOT_EffMotor'")
     if torque[0] >= 0 or torque[-1] <= 0 or np.any(torque == 0):
-        raise ValueError("parameter 'MOT_EffMotor': the torque axis must span negative and positive torques "
-                         "without 0 Nm")
+        raise ValueError(
+            "parameter 'MOT_EffMotor': the torque axis must span negative and positive torques without 0 Nm"
+        )
     spin_m = np.interp(speed, axis(ds, "MOT_SpinLossMotor_W"), values(ds, "MOT_SpinLossMotor_W"))
     spin_i = np.interp(speed, axis(ds, "MOT_SpinLossInverter_W"), values(ds, "MOT_SpinLossInverter_W"))
     s_axis, t_axis, loss_m, loss_i = loss_grid_w(speed, torque, eta_m, eta_i, spin_m, spin_i)
@@ -143,17 +242,24 @@ def from_dataset(ds: Dataset) -> PowertrainCalibration:
     if scal["fade_end_kmh"] > scal["fade_start_kmh"]:
         raise ValueError("parameter 'REG_FadeEnd_kmh' must not exceed 'REG_FadeStart_kmh'")
     return PowertrainCalibration(
-        loss_speed_rpm=s_axis, loss_torque_nm=t_axis, motor_loss_w=loss_m,
-        inverter_loss_w=loss_i, coast_speed_kmh=axis(ds, "REG_CoastWheelTorque_Nm"),
-        coast_wheel_torque_nm=values(ds, "REG_CoastWheelTorque_Nm"), **scal)
+        loss_speed_rpm=s_axis,
+        loss_torque_nm=t_axis,
+        motor_loss_w=loss_m,
+        inverter_loss_w=loss_i,
+        coast_speed_kmh=axis(ds, "REG_CoastWheelTorque_Nm"),
+        coast_wheel_torque_nm=values(ds, "REG_CoastWheelTorque_Nm"),
+        **scal,
+    )
 
 
 @njit(cache=True, error_model="numpy")
 def drive_losses_w(p, speed_rpm, torque_nm):
     """``(motor_loss_w, inverter_loss_w)`` at ``speed_rpm`` and signed ``torque_nm``."""
     s = abs(speed_rpm)
-    return (interp2(s, torque_nm, p.loss_speed_rpm, p.loss_torque_nm, p.motor_loss_w),
-            interp2(s, torque_nm, p.loss_speed_rpm, p.loss_torque_nm, p.inverter_loss_w))
+    return (
+        interp2(s, torque_nm, p.loss_speed_rpm, p.loss_torque_nm, p.motor_loss_w),
+        interp2(s, torque_nm, p.loss_speed_rpm, p.loss_torque_nm, p.inverter_loss_w),
+    )
 
 
 @njit(cache=True, error_model="numpy")

@@ -55,14 +55,42 @@ _CURVES = {
 def parameters() -> list[Parameter]:
     """The schedule's calibration parameters with their documented defaults."""
     out = [
-        curve(name, _PEDAL_PCT, vals, unit="km/h", unit_x="%", x_label="pedal", group=GROUP,
-              description=desc, min=0.0, max=120.0)
+        curve(
+            name,
+            _PEDAL_PCT,
+            vals,
+            unit="km/h",
+            unit_x="%",
+            x_label="pedal",
+            group=GROUP,
+            description=desc,
+            min=0.0,
+            max=120.0,
+        )
         for name, (vals, desc) in _CURVES.items()
     ]
-    out.append(scalar("SHFT_MinTimeInGear_s", 2.0, unit="s", group=GROUP, min=0.0, max=30.0,
-                      description="minimum time in a gear after a shift before the next one"))
-    out.append(scalar("SHFT_SpeedFilter_s", 0.1, unit="s", group=GROUP, min=0.0, max=5.0,
-                      description="time constant of the speed low-pass filter for shift decisions"))
+    out.append(
+        scalar(
+            "SHFT_MinTimeInGear_s",
+            2.0,
+            unit="s",
+            group=GROUP,
+            min=0.0,
+            max=30.0,
+            description="minimum time in a gear after a shift before the next one",
+        )
+    )
+    out.append(
+        scalar(
+            "SHFT_SpeedFilter_s",
+            0.1,
+            unit="s",
+            group=GROUP,
+            min=0.0,
+            max=5.0,
+            description="time constant of the speed low-pass filter for shift decisions",
+        )
+    )
     return out
 
 
@@ -88,8 +116,12 @@ def from_dataset(ds: Dataset) -> ShiftSchedule:
 @njit(cache=True, error_model="numpy")
 def shift_points_kmh(s, pedal_pct):
     """Economic shift points at ``pedal_pct``: ``(up12, up23, dn21, dn32)`` in km/h."""
-    return (interp1(pedal_pct, s.pedal_pct, s.up12_kmh), interp1(pedal_pct, s.pedal_pct, s.up23_kmh),
-            interp1(pedal_pct, s.pedal_pct, s.dn21_kmh), interp1(pedal_pct, s.pedal_pct, s.dn32_kmh))
+    return (
+        interp1(pedal_pct, s.pedal_pct, s.up12_kmh),
+        interp1(pedal_pct, s.pedal_pct, s.up23_kmh),
+        interp1(pedal_pct, s.pedal_pct, s.dn21_kmh),
+        interp1(pedal_pct, s.pedal_pct, s.dn32_kmh),
+    )
 
 
 @njit(cache=True, error_model="numpy")
@@ -133,27 +165,49 @@ class OverspeedGuard(NamedTuple):
 
 
 _OVERSPEED = [
-    ("OVS_DownshiftMax_rpm", "downshift_max_rpm", 10_500.0, "rpm",
-     "no downshift that would turn the motor faster than this"),
+    (
+        "OVS_DownshiftMax_rpm",
+        "downshift_max_rpm",
+        10_500.0,
+        "rpm",
+        "no downshift that would turn the motor faster than this",
+    ),
     ("OVS_Upshift_rpm", "upshift_rpm", 11_000.0, "rpm", "forced upshift above this motor speed"),
-    ("OVS_Hold_rpm", "hold_rpm", 11_200.0, "rpm",
-     "above this motor speed the TCU asks for a holding brake force (regeneration first)"),
+    (
+        "OVS_Hold_rpm",
+        "hold_rpm",
+        11_200.0,
+        "rpm",
+        "above this motor speed the TCU asks for a holding brake force (regeneration first)",
+    ),
 ]
 
 
 def overspeed_parameters() -> list[Parameter]:
     """The overspeed protection's calibration parameters with their defaults (motor limit 12,000 rpm)."""
-    out = [scalar(n, v, unit=u, group=GROUP_OVERSPEED, min=1000.0, max=30_000.0, description=d)
-           for n, _, v, u, d in _OVERSPEED]
-    out.append(scalar("OVS_HoldGain_Nprpm", 150.0, unit="N/rpm", group=GROUP_OVERSPEED, min=0.0, max=10_000.0,
-                      description="holding brake force per rpm above OVS_Hold_rpm"))
+    out = [
+        scalar(n, v, unit=u, group=GROUP_OVERSPEED, min=1000.0, max=30_000.0, description=d)
+        for n, _, v, u, d in _OVERSPEED
+    ]
+    out.append(
+        scalar(
+            "OVS_HoldGain_Nprpm",
+            150.0,
+            unit="N/rpm",
+            group=GROUP_OVERSPEED,
+            min=0.0,
+            max=10_000.0,
+            description="holding brake force per rpm above OVS_Hold_rpm",
+        )
+    )
     return out
 
 
 def overspeed_from_dataset(ds: Dataset) -> OverspeedGuard:
     """The typed overspeed guard from a dataset."""
-    return OverspeedGuard(hold_gain_n_per_rpm=value(ds, "OVS_HoldGain_Nprpm"),
-                          **{f: value(ds, n) for n, f, *_ in _OVERSPEED})
+    return OverspeedGuard(
+        hold_gain_n_per_rpm=value(ds, "OVS_HoldGain_Nprpm"), **{f: value(ds, n) for n, f, *_ in _OVERSPEED}
+    )
 
 
 @njit(cache=True, error_model="numpy")

@@ -49,10 +49,24 @@ _SCALARS = [
     ("AMT_Disengage_s", "disengage_s", 0.10, "s", 0.01, 2.0, "push valve: lever to neutral"),
     ("AMT_Select_s", "select_s", 0.15, "s", 0.01, 2.0, "select valve: lever to the target gate"),
     ("AMT_SyncMin_s", "sync_min_s", 0.05, "s", 0.0, 2.0, "shortest motor speed synchronisation"),
-    ("AMT_SyncRate_rpmps", "sync_rate_rpmps", 12_000.0, "rpm/s", 100.0, 100_000.0,
-     "motor speed slew rate while synchronising"),
-    ("AMT_SyncTolerance_rpm", "sync_tolerance_rpm", 30.0, "rpm", 1.0, 500.0,
-     "speed difference at which the dog clutch may engage"),
+    (
+        "AMT_SyncRate_rpmps",
+        "sync_rate_rpmps",
+        12_000.0,
+        "rpm/s",
+        100.0,
+        100_000.0,
+        "motor speed slew rate while synchronising",
+    ),
+    (
+        "AMT_SyncTolerance_rpm",
+        "sync_tolerance_rpm",
+        30.0,
+        "rpm",
+        1.0,
+        500.0,
+        "speed difference at which the dog clutch may engage",
+    ),
     ("AMT_Engage_s", "engage_s", 0.10, "s", 0.01, 2.0, "push valve: lever into the target gear"),
     ("AMT_TorqueUp_s", "torque_up_s", 0.20, "s", 0.0, 2.0, "motor torque ramp-up after engaging"),
     ("AMT_ValveCurrent_mA", "valve_current_ma", 625.0, "mA", 0.0, 2000.0, "solenoid working current"),
@@ -61,12 +75,31 @@ _SCALARS = [
 
 def parameters() -> list[Parameter]:
     """Shift-execution parameters with their documented defaults."""
-    out = [scalar(n, v, unit=u, group=GROUP, min=lo, max=hi, description=d)
-           for n, _, v, u, lo, hi, d in _SCALARS]
-    out.append(array("AMT_LeverPushPos_mm", [10.0, -10.0, 10.0], unit="mm", group=GROUP, x_label="gear",
-                     min=-20.0, max=20.0, description="shift lever push position of gears 1, 2, 3"))
-    out.append(array("AMT_LeverSelectPos_mm", [0.0, 11.5, 11.5], unit="mm", group=GROUP, x_label="gear",
-                     min=-20.0, max=20.0, description="select position (gate) of gears 1, 2, 3"))
+    out = [scalar(n, v, unit=u, group=GROUP, min=lo, max=hi, description=d) for n, _, v, u, lo, hi, d in _SCALARS]
+    out.append(
+        array(
+            "AMT_LeverPushPos_mm",
+            [10.0, -10.0, 10.0],
+            unit="mm",
+            group=GROUP,
+            x_label="gear",
+            min=-20.0,
+            max=20.0,
+            description="shift lever push position of gears 1, 2, 3",
+        )
+    )
+    out.append(
+        array(
+            "AMT_LeverSelectPos_mm",
+            [0.0, 11.5, 11.5],
+            unit="mm",
+            group=GROUP,
+            x_label="gear",
+            min=-20.0,
+            max=20.0,
+            description="select position (gate) of gears 1, 2, 3",
+        )
+    )
     return out
 
 

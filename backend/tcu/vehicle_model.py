@@ -45,21 +45,51 @@ _SCALARS = [
     ("VEH_DragCoeff", "drag_coeff", _v.drag_coeff, "-", 0.1, 2.0, "drag coefficient CD"),
     ("VEH_FrontalArea_m2", "frontal_area_m2", _v.frontal_area_m2, "m^2", 1.0, 20.0, "frontal area A"),
     ("VEH_AirDensity_kgpm3", "air_density_kgpm3", _v.air_density_kgpm3, "kg/m^3", 0.8, 1.5, "air density ρ"),
-    ("VEH_MotorMaxSpeed_rpm", "motor_max_speed_rpm", _m.max_speed_rpm, "rpm", 1000.0, 30000.0,
-     "motor maximum speed (upshift points are kept below each gear's limit)"),
-    ("VEH_RotorInertia_kgm2", "rotor_inertia_kgm2", _m.inertia_kgm2, "kg*m^2", 0.0, 10.0,
-     "motor rotor inertia: δ·m = m + J_rotor·(ig·i0)²/rw² + J_wheels/rw² in gear"),
-    ("VEH_WheelInertia_kgm2", "wheel_inertia_kgm2", _v.wheel_inertia_kgm2, "kg*m^2", 0.0, 1000.0,
-     "inertia of wheels, tyres, hubs, drums and axle shafts at the wheel speed (in gear and in neutral)"),
+    (
+        "VEH_MotorMaxSpeed_rpm",
+        "motor_max_speed_rpm",
+        _m.max_speed_rpm,
+        "rpm",
+        1000.0,
+        30000.0,
+        "motor maximum speed (upshift points are kept below each gear's limit)",
+    ),
+    (
+        "VEH_RotorInertia_kgm2",
+        "rotor_inertia_kgm2",
+        _m.inertia_kgm2,
+        "kg*m^2",
+        0.0,
+        10.0,
+        "motor rotor inertia: δ·m = m + J_rotor·(ig·i0)²/rw² + J_wheels/rw² in gear",
+    ),
+    (
+        "VEH_WheelInertia_kgm2",
+        "wheel_inertia_kgm2",
+        _v.wheel_inertia_kgm2,
+        "kg*m^2",
+        0.0,
+        1000.0,
+        "inertia of wheels, tyres, hubs, drums and axle shafts at the wheel speed (in gear and in neutral)",
+    ),
 ]
 
 
 def parameters() -> list[Parameter]:
     """The nominal vehicle parameters with their defaults (Table 1)."""
-    out = [scalar(n, v, unit=u, group=GROUP, min=lo, max=hi, description=d)
-           for n, _, v, u, lo, hi, d in _SCALARS]
-    out.append(array("VEH_GearRatio", _v.gear_ratios, unit="-", group=GROUP, x_label="gear", min=0.1,
-                     max=200.0, description="overall ratio of gears 1, 2, 3 (final drive included)"))
+    out = [scalar(n, v, unit=u, group=GROUP, min=lo, max=hi, description=d) for n, _, v, u, lo, hi, d in _SCALARS]
+    out.append(
+        array(
+            "VEH_GearRatio",
+            _v.gear_ratios,
+            unit="-",
+            group=GROUP,
+            x_label="gear",
+            min=0.1,
+            max=200.0,
+            description="overall ratio of gears 1, 2, 3 (final drive included)",
+        )
+    )
     return out
 
 

@@ -76,8 +76,17 @@ BASIC = frozenset(
 )
 ALL_FIELDS = frozenset(Parameter.model_fields) - {"name"}
 _XML_BAD = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
-_HIST_TAGS = (("state", "STATE"), ("date", "DATE"), ("csus", "CSUS"), ("cspr", "CSPR"), ("cswp", "CSWP"),
-              ("csto", "CSTO"), ("cstv", "CSTV"), ("cspi", "CSPI"), ("csdi", "CSDI"))
+_HIST_TAGS = (
+    ("state", "STATE"),
+    ("date", "DATE"),
+    ("csus", "CSUS"),
+    ("cspr", "CSPR"),
+    ("cswp", "CSWP"),
+    ("csto", "CSTO"),
+    ("cstv", "CSTV"),
+    ("cspi", "CSPI"),
+    ("csdi", "CSDI"),
+)
 
 
 def xml_text(s: str) -> str:
@@ -422,9 +431,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
         variants = inst.findall("SW-INSTANCE-PROPS-VARIANTS/SW-INSTANCE-PROPS-VARIANT")
         if variants:
             if len(variants) > 1 or variants[0].find("SW-VCD-CRITERION-VALUES") is not None:
-                notes.append(
-                    SkippedItem(name=name, reason=f"{len(variants)} variant(s): only the first one imported")
-                )
+                notes.append(SkippedItem(name=name, reason=f"{len(variants)} variant(s): only the first one imported"))
             return variants[0]
         return inst
 
@@ -514,7 +521,13 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
                 if groups or texts:
                     raise _Skip("curve values in groups or texts")
                 p = Parameter(
-                    kind="curve", x=x, values=values, unit_x=ux, x_axis=xt, x_ref=xref, **common,
+                    kind="curve",
+                    x=x,
+                    values=values,
+                    unit_x=ux,
+                    x_axis=xt,
+                    x_ref=xref,
+                    **common,
                     **({"category": cat} if cat != "CURVE" else {}),
                 )
             elif cat == "MAP":
@@ -525,8 +538,17 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
                 if not groups or not all(isinstance(r, list) for r in values) or texts:
                     raise _Skip("MAP values are not one group per y breakpoint")
                 p = Parameter(
-                    kind="map", x=x, y=y, values=values, unit_x=ux, unit_y=uy, x_axis=xt, y_axis=yt,
-                    x_ref=xref, y_ref=yref, **common,
+                    kind="map",
+                    x=x,
+                    y=y,
+                    values=values,
+                    unit_x=ux,
+                    unit_y=uy,
+                    x_axis=xt,
+                    y_axis=yt,
+                    x_ref=xref,
+                    y_ref=yref,
+                    **common,
                 )
             elif cat == "RES_AXIS":
                 raise _Skip("RES_AXIS (rescale axis: pairs of input value and index) cannot be represented")

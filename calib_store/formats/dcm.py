@@ -167,8 +167,10 @@ def _variants(p: Parameter) -> list[str]:
     """One ``VAR crit=value, ...`` line (DCM 2.0 grammar: one list of criterion values per block)."""
     if not p.variants:
         return []
-    items = [f"{one_line(k).replace(' ', '_').replace(',', '_').replace('=', '_')}={_variant_value(v)}"
-             for k, v in p.variants.items()]
+    items = [
+        f"{one_line(k).replace(' ', '_').replace(',', '_').replace('=', '_')}={_variant_value(v)}"
+        for k, v in p.variants.items()
+    ]
     return [f"  VAR           {', '.join(items)}"]
 
 
@@ -661,9 +663,7 @@ def read_dcm(content: bytes, base: Dataset | None = None) -> ParsedFile:
             skipped.append(SkippedItem(name=n, reason=msg))
     # "FKT g "v7" "g"" is what the writer puts for a group without function info: not function info
     own_functions = {
-        g: f
-        for g, f in functions.items()
-        if not (re.fullmatch(r"v\d+", f.version) and f.description in ("", g))
+        g: f for g, f in functions.items() if not (re.fullmatch(r"v\d+", f.version) and f.description in ("", g))
     }
     return ParsedFile(
         parameters=params,

@@ -143,7 +143,7 @@ def c_string(s: str) -> str:
     out = []
     for byte in s.encode("utf-8"):
         ch = chr(byte)
-        if ch in "\\\"":
+        if ch in '\\"':
             out.append("\\" + ch)
         elif ch == "?":
             out.append("\\?")
@@ -152,7 +152,6 @@ def c_string(s: str) -> str:
         else:
             out.append(f"\\{byte:03o}")
     return '"' + "".join(out) + '"'
-
 
 
 def write_c_header(ds: Dataset, ctx: ExportContext) -> bytes:

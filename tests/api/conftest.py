@@ -38,8 +38,9 @@ def token_for(app, name: str, role: str = "admin", *, scope: str | None = None, 
 
     with Session(app.state.engine) as session:
         user = accounts.find_user(session, name) or accounts.create_user(session, name, role)
-        secret, _ = accounts.issue_token(session, user, kind="api", scope=scope, lifetime=timedelta(days=days),
-                                         label="pytest")
+        secret, _ = accounts.issue_token(
+            session, user, kind="api", scope=scope, lifetime=timedelta(days=days), label="pytest"
+        )
     return secret
 
 
@@ -55,8 +56,14 @@ def app_client(**settings) -> Iterator[TestClient]:
     with tempfile.TemporaryDirectory(prefix="shiftcal-api-test-") as tmp:
         url = f"sqlite:///{Path(tmp) / 'test.sqlite3'}"
         # the per-user rate limits are raised: tests post faster than a person (test_auth_session tests them)
-        opts = {"database_url": url, "warm_up": False, "sweep_workers": 0, "sim_processes": 0,
-                "simulations_per_minute": 100_000, "sweeps_per_minute": 100_000} | settings
+        opts = {
+            "database_url": url,
+            "warm_up": False,
+            "sweep_workers": 0,
+            "sim_processes": 0,
+            "simulations_per_minute": 100_000,
+            "sweeps_per_minute": 100_000,
+        } | settings
         app = create_app(Settings(**opts))
         with TestClient(app) as client:
             yield signed_in(client)

@@ -9,8 +9,17 @@ from backend.main import plotly_js
 REPO = Path(__file__).resolve().parents[2]
 
 OPERATION_IDS = {
-    "health", "list_scenarios", "get_scenario", "create_simulation", "list_simulations", "get_simulation",
-    "get_trace", "compare_runs", "create_sweep", "get_sweep", "sweep_events",
+    "health",
+    "list_scenarios",
+    "get_scenario",
+    "create_simulation",
+    "list_simulations",
+    "get_simulation",
+    "get_trace",
+    "compare_runs",
+    "create_sweep",
+    "get_sweep",
+    "sweep_events",
 }
 
 
@@ -59,8 +68,7 @@ def test_unknown_api_path_is_json_404(client):
 
 def test_openapi_has_stable_operation_ids_and_examples(client):
     spec = client.get("/openapi.json").json()
-    ops = {op["operationId"]: (path, method, op) for path, item in spec["paths"].items()
-           for method, op in item.items()}
+    ops = {op["operationId"]: (path, method, op) for path, item in spec["paths"].items() for method, op in item.items()}
     assert set(ops) >= OPERATION_IDS
     _, _, create = ops["create_simulation"]
     examples = create["requestBody"]["content"]["application/json"]["examples"]

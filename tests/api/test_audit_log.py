@@ -26,8 +26,11 @@ def logged():
         eng = {"Authorization": f"Bearer {token_for(c.app, 'eng', 'engineer')}"}
         view = {"Authorization": f"Bearer {token_for(c.app, 'view', 'viewer')}"}
         assert c.post("/api/calibrations", json={"name": "t1"}, headers=eng).status_code == 201
-        v2 = c.post("/api/calibrations/t1/versions", headers=eng,
-                    json={"base_version": 1, "message": "m", "changes": {"SHFT_Up12_kmh": {"description": "x"}}})
+        v2 = c.post(
+            "/api/calibrations/t1/versions",
+            headers=eng,
+            json={"base_version": 1, "message": "m", "changes": {"SHFT_Up12_kmh": {"description": "x"}}},
+        )
         assert v2.status_code == 201
         assert c.post("/api/simulations", json={"scenario": HILL, "noise": False}, headers=view).status_code == 201
         assert c.post("/api/calibrations/t1/versions/2/release", headers=view).status_code == 403
@@ -41,8 +44,12 @@ def test_changes_are_recorded_with_who_what_where_and_content_hash(logged):
     for e in entries:
         by_action.setdefault(e["action"], []).append(e)
     cv = by_action["create_version"][0]
-    assert (cv["actor"], cv["role"], cv["outcome"], cv["target"]) == ("eng", "engineer", "ok",
-                                                                        "/api/calibrations/t1/versions")
+    assert (cv["actor"], cv["role"], cv["outcome"], cv["target"]) == (
+        "eng",
+        "engineer",
+        "ok",
+        "/api/calibrations/t1/versions",
+    )
     assert cv["content_hash"] == v2["content_hash"] and cv["details"]["number"] == 2
     assert cv["client"] == "testclient" and cv["at"].endswith("Z")
     run = by_action["create_simulation"][0]
@@ -77,12 +84,15 @@ def _tamper(engine, sql: str) -> None:
         conn.exec_driver_sql(sql)
 
 
-@pytest.mark.parametrize("sql, reason", [
-    ("UPDATE audit_log SET actor = 'someone-else' WHERE id = {target}", "changed"),
-    ("UPDATE audit_log SET content_hash = '" + "0" * 64 + "' WHERE id = {target}", "changed"),
-    ("UPDATE audit_log SET at = '2020-01-01T00:00:00.000000+00:00' WHERE id = {target}", "changed"),
-    ("DELETE FROM audit_log WHERE id = {target}", "removed"),
-])
+@pytest.mark.parametrize(
+    "sql, reason",
+    [
+        ("UPDATE audit_log SET actor = 'someone-else' WHERE id = {target}", "changed"),
+        ("UPDATE audit_log SET content_hash = '" + "0" * 64 + "' WHERE id = {target}", "changed"),
+        ("UPDATE audit_log SET at = '2020-01-01T00:00:00.000000+00:00' WHERE id = {target}", "changed"),
+        ("DELETE FROM audit_log WHERE id = {target}", "removed"),
+    ],
+)
 def test_changing_a_past_entry_is_detected(logged, sql, reason):
     c, _ = logged
     entries = sorted(c.get("/api/audit", params={"limit": 1000}).json(), key=lambda e: e["id"])
@@ -103,8 +113,10 @@ def test_rewriting_an_entry_with_its_hash_breaks_the_next_link(logged):
     victim = rows[2]
     fields = {k: getattr(victim, k) for k in audit.FIELDS} | {"actor": "someone-else"}
     forged = audit.entry_hash(victim.prev_hash, fields)
-    _tamper(c.app.state.engine, f"UPDATE audit_log SET actor = 'someone-else', entry_hash = '{forged}' "
-                                f"WHERE id = {victim.id}")
+    _tamper(
+        c.app.state.engine,
+        f"UPDATE audit_log SET actor = 'someone-else', entry_hash = '{forged}' WHERE id = {victim.id}",
+    )
     check = c.get("/api/audit/verify").json()
     assert not check["ok"] and check["first_bad_id"] == rows[3].id
 
@@ -118,8 +130,14 @@ def test_csv_export_rechecks_independently(logged):
     assert len(rows) == c.get("/api/audit/verify").json()["entries"]
     prev = "0" * 64
     for row in rows:  # the chain recomputed from the CSV alone, with its documented formula
-        canon = json.dumps([row[k] for k in ("at", "actor", "role", "action", "target", "outcome", "client",
-                                              "content_hash", "details")], ensure_ascii=False, separators=(",", ":"))
+        canon = json.dumps(
+            [
+                row[k]
+                for k in ("at", "actor", "role", "action", "target", "outcome", "client", "content_hash", "details")
+            ],
+            ensure_ascii=False,
+            separators=(",", ":"),
+        )
         assert row["prev_hash"] == prev
         assert hashlib.sha256(f"{prev}\n{canon}".encode()).hexdigest() == row["entry_hash"], row["id"]
         prev = row["entry_hash"]

@@ -28,8 +28,15 @@ def db(tmp_path, monkeypatch):
 
 
 def _cli(*args, stdin: str = "") -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "backend.cli", "user", *args], input=stdin, capture_output=True,
-                          text=True, timeout=120, cwd=REPO, env=None)
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", "user", *args],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=REPO,
+        env=None,
+    )
 
 
 def _run(monkeypatch, capsys, *args, stdin: str = "") -> tuple[int, str, str]:
@@ -42,8 +49,9 @@ def _run(monkeypatch, capsys, *args, stdin: str = "") -> tuple[int, str, str]:
 
 
 def test_user_add_passwd_token_list_set(db, monkeypatch, capsys):
-    code, out, _ = _run(monkeypatch, capsys, "add", "j.doe", "--role", "engineer", "--password-stdin",
-                        stdin="first-password\n")
+    code, out, _ = _run(
+        monkeypatch, capsys, "add", "j.doe", "--role", "engineer", "--password-stdin", stdin="first-password\n"
+    )
     assert code == 0 and "created j.doe (engineer)" in out
     code, out, _ = _run(monkeypatch, capsys, "add", "robot", "--role", "viewer")  # not a terminal: generated
     assert code == 0 and "password: " in out
@@ -75,8 +83,10 @@ def test_user_add_passwd_token_list_set(db, monkeypatch, capsys):
         b = TestClient(app, base_url="https://testserver")
         r = b.post("/api/auth/login", json={"name": "robot", "password": generated})
         assert r.status_code == 401 and "disabled" in r.json()["detail"]
-        assert _run(monkeypatch, capsys, "add", "boss", "--role", "admin", "--password-stdin",
-                    stdin="boss-password\n")[0] == 0
+        assert (
+            _run(monkeypatch, capsys, "add", "boss", "--role", "admin", "--password-stdin", stdin="boss-password\n")[0]
+            == 0
+        )
         code, out, _ = _run(monkeypatch, capsys, "token", "boss")
         admin_token = out.strip()
         log = c.get("/api/audit", params={"limit": 100}, headers={"Authorization": f"Bearer {admin_token}"}).json()

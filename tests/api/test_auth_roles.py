@@ -37,8 +37,16 @@ def world():
         assert c.post("/api/calibrations", json={"name": CAL}).status_code == 201
         run = c.post("/api/simulations", json={"scenario": HILL, "noise": False})
         assert run.status_code == 201, run.text
-        sweep = c.post("/api/sweeps", json={"scenario": HILL, "calibration": CAL, "masses_kg": [14400],
-                                            "peak_grades_deg": [4], "strategies": ["baseline"]})
+        sweep = c.post(
+            "/api/sweeps",
+            json={
+                "scenario": HILL,
+                "calibration": CAL,
+                "masses_kg": [14400],
+                "peak_grades_deg": [4],
+                "strategies": ["baseline"],
+            },
+        )
         assert sweep.status_code == 202, sweep.text
         sid = sweep.json()["id"]
         for _ in range(600):
@@ -62,8 +70,15 @@ def test_every_openapi_route_declares_a_role(world):
 def _request(world, op: str, method: str, path: str) -> dict:
     """Arguments of a request to ``op`` that an authorised caller may make without harm (unknown ids where
     the operation would delete or revoke something real)."""
-    params = {"name": CAL, "n": "1", "param": "SHFT_Up12_kmh", "run_id": str(world["run"]),
-              "sweep_id": str(world["sweep"]), "token_id": "999999", "scenario_id": HILL}
+    params = {
+        "name": CAL,
+        "n": "1",
+        "param": "SHFT_Up12_kmh",
+        "run_id": str(world["run"]),
+        "sweep_id": str(world["sweep"]),
+        "token_id": "999999",
+        "scenario_id": HILL,
+    }
     if op in ("delete_calibration",):
         params["name"] = "no-such-calibration"
     if op == "update_user":
@@ -164,13 +179,24 @@ def test_identity_is_the_signed_in_user_never_a_typed_name(world):
     r = c.post("/api/calibrations", json={"name": "who", "author": "mallory"}, headers=eng)
     assert r.status_code == 201 and r.json()["last_author"] == "u-engineer"
     up = c.get("/api/calibrations/who/versions/1", headers=eng).json()["dataset"]["parameters"]["SHFT_Up12_kmh"]
-    r = c.post("/api/calibrations/who/versions", headers=eng, json={  # an edit that changes nothing is a 422
-        "base_version": 1, "author": "mallory", "message": "m",
-        "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up["values"]]}}})
+    r = c.post(
+        "/api/calibrations/who/versions",
+        headers=eng,
+        json={  # an edit that changes nothing is a 422
+            "base_version": 1,
+            "author": "mallory",
+            "message": "m",
+            "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up["values"]]}},
+        },
+    )
     assert r.status_code == 201 and r.json()["author"] == "u-engineer"
     dump = c.get("/api/calibrations/who/versions/1/export", params={"format": "json"}, headers=eng).content
-    r = c.post("/api/calibrations/who/import", files={"file": ("who.json", dump)},
-               data={"author": "mallory", "base_version": "2"}, headers=eng)
+    r = c.post(
+        "/api/calibrations/who/import",
+        files={"file": ("who.json", dump)},
+        data={"author": "mallory", "base_version": "2"},
+        headers=eng,
+    )
     assert r.status_code == 201, r.text
     assert r.json()["version"]["author"] == "u-engineer"
     r = c.post("/api/calibrations/who/versions/1/release", params={"author": "mallory"}, headers=rel)

@@ -109,9 +109,17 @@ def test_login_is_throttled_with_retry_after(client):
 def test_simulations_are_rate_limited_per_user(client):
     from tests.api.conftest import token_for
 
-    body = {"scenario": {"title": "short", "duration_s": 5, "dt_s": 0.01, "mass_kg": 14400,
-                         "grade": {"t_s": [0, 5], "grade_sin": [0, 0]},
-                         "pedal": {"t_s": [0, 1], "pedal_pct": [0, 50]}}, "noise": False}
+    body = {
+        "scenario": {
+            "title": "short",
+            "duration_s": 5,
+            "dt_s": 0.01,
+            "mass_kg": 14400,
+            "grade": {"t_s": [0, 5], "grade_sin": [0, 0]},
+            "pedal": {"t_s": [0, 1], "pedal_pct": [0, 50]},
+        },
+        "noise": False,
+    }
     h1 = {"Authorization": f"Bearer {token_for(client.app, 'sim-1', 'viewer')}"}
     h2 = {"Authorization": f"Bearer {token_for(client.app, 'sim-2', 'viewer')}"}
     codes = [client.post("/api/simulations", json=body, headers=h1).status_code for _ in range(3)]
@@ -150,8 +158,10 @@ def test_auth_off_acts_as_the_local_user(monkeypatch):
         assert r.status_code == 201 and r.json()["last_author"] == "lab-pc"
         assert c.post("/api/auth/login", json={"name": "x", "password": "y"}).status_code == 409
         # still no request from another site, and still only the allowed host names
-        assert c.post("/api/calibrations", json={"name": "evil"}, headers={"Origin": "http://evil.example"}
-                      ).status_code == 403
+        assert (
+            c.post("/api/calibrations", json={"name": "evil"}, headers={"Origin": "http://evil.example"}).status_code
+            == 403
+        )
         assert c.get("/api/health", headers={"Host": "attacker.example"}).status_code == 400
 
 

@@ -22,10 +22,12 @@ def test_pre_auth_database_is_upgraded_in_place(tmp_path):
     with sqlite3.connect(path) as con:  # the runs table as the previous release created it
         con.execute("ALTER TABLE simulation_run DROP COLUMN created_by")
         assert "created_by" not in {r[1] for r in con.execute("PRAGMA table_info(simulation_run)")}
-        con.execute("INSERT INTO simulation_run (created_at, scenario_id, calibration, version, calibration_hash, "
-                    "strategy, mass_kg, seed, noise, summary_json, trace_bytes, sim_version) VALUES "
-                    "('2026-01-01 00:00:00', 'hill-10deg', 'paper-default', 1, 'h', 'baseline', 22000, 0, 1, "
-                    "'{}', 0, 'old')")
+        con.execute(
+            "INSERT INTO simulation_run (created_at, scenario_id, calibration, version, calibration_hash, "
+            "strategy, mass_kg, seed, noise, summary_json, trace_bytes, sim_version) VALUES "
+            "('2026-01-01 00:00:00', 'hill-10deg', 'paper-default', 1, 'h', 'baseline', 22000, 0, 1, "
+            "'{}', 0, 'old')"
+        )
         assert {r[0] for r in con.execute("SELECT name FROM sqlite_master WHERE name LIKE 'auth_%'")} == set()
 
     app = create_app(Settings(database_url=url, warm_up=False, sweep_workers=0, sim_processes=0))

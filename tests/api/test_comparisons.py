@@ -12,8 +12,13 @@ from tests.api.conftest import detail_message, post_run
 def runs(client):
     a = post_run(client, strategy="baseline", seed=1)
     b = post_run(client, strategy="baseline", seed=1, mass_kg=14400)
-    custom = {"duration_s": 30, "dt_s": 0.02, "mass_kg": 22000, "grade": {"t_s": [0, 10], "grade_sin": [0, 0.05]},
-              "pedal": {"t_s": [0, 2], "pedal_pct": [0, 80]}}
+    custom = {
+        "duration_s": 30,
+        "dt_s": 0.02,
+        "mass_kg": 22000,
+        "grade": {"t_s": [0, 10], "grade_sin": [0, 0.05]},
+        "pedal": {"t_s": [0, 2], "pedal_pct": [0, 80]},
+    }
     c = post_run(client, scenario=custom, seed=1)
     return a, b, c
 
@@ -55,8 +60,7 @@ def test_metrics_side_by_side_with_differences_to_the_first_run(client, runs):
 
 def test_different_steps_and_durations_use_the_overlap_at_the_coarsest_step(client, runs):
     a, _, c = runs
-    cmp = client.get("/api/comparisons", params={"runs": f"{a['id']},{c['id']}",
-                                                 "columns": "speed_kmh,gear"}).json()
+    cmp = client.get("/api/comparisons", params={"runs": f"{a['id']},{c['id']}", "columns": "speed_kmh,gear"}).json()
     t = np.asarray(cmp["t_s"])
     assert np.allclose(np.diff(t), 0.02) and t[-1] <= 30.0 and t[-1] >= 29.9
     assert set(cmp["traces"][str(a["id"])]) == {"speed_kmh", "gear"}
@@ -73,13 +77,16 @@ def test_explicit_step(client, runs):
     assert len(cmp["t_s"]) == 120 and cmp["t_s"][1] == 0.5
 
 
-@pytest.mark.parametrize(("runs_param", "status", "word"), [
-    ("abc", 422, "abc"),
-    ("", 422, "runs"),
-    ("1,2,3,4,5,6,7,8,9", 422, "at most"),
-    ("1,999999", 404, "999999"),
-    ("0", 422, "0"),
-])
+@pytest.mark.parametrize(
+    ("runs_param", "status", "word"),
+    [
+        ("abc", 422, "abc"),
+        ("", 422, "runs"),
+        ("1,2,3,4,5,6,7,8,9", 422, "at most"),
+        ("1,999999", 404, "999999"),
+        ("0", 422, "0"),
+    ],
+)
 def test_bad_run_lists(client, runs, runs_param, status, word):
     r = client.get("/api/comparisons", params={"runs": runs_param})
     assert r.status_code == status

@@ -35,13 +35,35 @@ def live(request, tmp_path_factory):
     tmp = tmp_path_factory.mktemp(f"live-{request.param}")
     url = f"sqlite:///{tmp / 'live.sqlite3'}" if request.param == "sqlite" else pg_test_url(worker_id(request))
     port = _free_port()
-    env = dict(os.environ, SHIFTCAL_DATABASE_URL=url, SHIFTCAL_WARM_UP="false", SHIFTCAL_SIM_PROCESSES="0",
-               SHIFTCAL_SWEEP_WORKERS="0", PYTHONUNBUFFERED="1", SHIFTCAL_SIMULATIONS_PER_MINUTE="100000",
-               PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+    env = dict(
+        os.environ,
+        SHIFTCAL_DATABASE_URL=url,
+        SHIFTCAL_WARM_UP="false",
+        SHIFTCAL_SIM_PROCESSES="0",
+        SHIFTCAL_SWEEP_WORKERS="0",
+        PYTHONUNBUFFERED="1",
+        SHIFTCAL_SIMULATIONS_PER_MINUTE="100000",
+        PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
+    )
     log = (tmp / "server.log").open("w")
-    proc = subprocess.Popen([sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1", "--port",
-                             str(port), "--log-level", "warning"], cwd=tmp, env=env, stdout=log,
-                            stderr=subprocess.STDOUT)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "backend.main:app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        cwd=tmp,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     base = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 120
     try:
@@ -95,8 +117,9 @@ def _head(c: httpx.Client, name: str) -> int:
 
 
 def _copy(c: httpx.Client, name: str) -> None:
-    r = c.post("/api/calibrations", json={"name": name, "author": "t", "from_calibration": "paper-default",
-                                          "from_version": 1})
+    r = c.post(
+        "/api/calibrations", json={"name": name, "author": "t", "from_calibration": "paper-default", "from_version": 1}
+    )
     assert r.status_code == 201, r.text
 
 
@@ -114,17 +137,32 @@ def test_writes_to_other_calibrations_succeed_during_a_fuzzy_compile(live):
             r = cl.request(method, url, json=body)
             done[label] = (r.status_code, time.monotonic(), r.text[:300])
 
-    fuzzy = threading.Thread(target=call, args=("fuzzy", "POST", "/api/calibrations/fz/versions",
-                                                {"base_version": base, "author": "t", "fuzzy": fz}))
+    fuzzy = threading.Thread(
+        target=call,
+        args=("fuzzy", "POST", "/api/calibrations/fz/versions", {"base_version": base, "author": "t", "fuzzy": fz}),
+    )
     fuzzy.start()
     time.sleep(1.0)  # the compile is under way (it takes seconds)
     writers = []
     for k, n in enumerate(("w1", "w2", "w3")):
         values = [v + 0.5 * (k + 1) for v in up12]
-        writers.append(threading.Thread(target=call, args=(n, "POST", f"/api/calibrations/{n}/versions", {
-            "base_version": 1, "author": "t", "changes": {"SHFT_Up12_kmh": {"values": values}}})))
-    writers.append(threading.Thread(target=call, args=("run", "POST", "/api/simulations", {
-        "scenario": "hill-10deg", "calibration": "w3", "version": 1})))
+        writers.append(
+            threading.Thread(
+                target=call,
+                args=(
+                    n,
+                    "POST",
+                    f"/api/calibrations/{n}/versions",
+                    {"base_version": 1, "author": "t", "changes": {"SHFT_Up12_kmh": {"values": values}}},
+                ),
+            )
+        )
+    writers.append(
+        threading.Thread(
+            target=call,
+            args=("run", "POST", "/api/simulations", {"scenario": "hill-10deg", "calibration": "w3", "version": 1}),
+        )
+    )
     for t in writers:
         t.start()
     for t in writers:
@@ -146,15 +184,18 @@ def test_a_base_that_moves_during_the_compile_is_a_conflict(live):
 
     def fuzzy_edit():
         with _client(live) as cl:
-            out["fuzzy"] = cl.post("/api/calibrations/moving/versions",
-                                   json={"base_version": 1, "author": "t", "fuzzy": fz})
+            out["fuzzy"] = cl.post(
+                "/api/calibrations/moving/versions", json={"base_version": 1, "author": "t", "fuzzy": fz}
+            )
 
     t = threading.Thread(target=fuzzy_edit)
     t.start()
     time.sleep(1.0)
     with _client(live) as c:
-        r = c.post("/api/calibrations/moving/versions", json={
-            "base_version": 1, "author": "t", "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up12]}}})
+        r = c.post(
+            "/api/calibrations/moving/versions",
+            json={"base_version": 1, "author": "t", "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up12]}}},
+        )
         assert r.status_code == 201, r.text
         t.join()
         r = out["fuzzy"]

@@ -79,14 +79,14 @@ def test_runs_as_a_non_root_user_with_the_database_on_a_volume():
     env = " ".join(args for word, args in ins if word == "ENV")
     url = next(tok.split("=", 1)[1] for tok in shlex.split(env) if tok.startswith("SHIFTCAL_DATABASE_URL="))
     assert url.startswith("sqlite:////")
-    db_path = url[len("sqlite:///"):]
+    db_path = url[len("sqlite:///") :]
     assert any(db_path.startswith(v.rstrip("/") + "/") for v in volumes), (db_path, volumes)
     assert [args for word, args in ins if word == "EXPOSE"] == ["8000"]
 
 
 def test_healthcheck_calls_api_health_without_curl():
     (hc,) = [args for word, args in instructions() if word == "HEALTHCHECK"]
-    cmd = exec_form(hc[hc.index("CMD") + 3:].strip())
+    cmd = exec_form(hc[hc.index("CMD") + 3 :].strip())
     assert cmd[:2] == ["python", "-c"]
     assert "http://127.0.0.1:8000/api/health" in cmd[2] and "curl" not in hc
     compile(cmd[2], "<healthcheck>", "exec")  # the one-liner is valid Python
@@ -103,12 +103,17 @@ def test_serve_starts_uvicorn_and_the_healthcheck_passes(tmp_path):
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    env = os.environ | {"SHIFTCAL_DATABASE_URL": f"sqlite:///{tmp_path / 'db' / 'shiftcal.sqlite3'}",
-                        "SHIFTCAL_SIM_PROCESSES": "0", "SHIFTCAL_WARM_UP": "false", "SHIFTCAL_LOG_LEVEL": "warning"}
-    server = subprocess.Popen([sys.executable, "-c", f"from backend.main import serve; serve('127.0.0.1', {port})"],
-                              cwd=REPO, env=env)
+    env = os.environ | {
+        "SHIFTCAL_DATABASE_URL": f"sqlite:///{tmp_path / 'db' / 'shiftcal.sqlite3'}",
+        "SHIFTCAL_SIM_PROCESSES": "0",
+        "SHIFTCAL_WARM_UP": "false",
+        "SHIFTCAL_LOG_LEVEL": "warning",
+    }
+    server = subprocess.Popen(
+        [sys.executable, "-c", f"from backend.main import serve; serve('127.0.0.1', {port})"], cwd=REPO, env=env
+    )
     (hc,) = [args for word, args in instructions() if word == "HEALTHCHECK"]
-    check = exec_form(hc[hc.index("CMD") + 3:].strip())[2].replace("127.0.0.1:8000", f"127.0.0.1:{port}")
+    check = exec_form(hc[hc.index("CMD") + 3 :].strip())[2].replace("127.0.0.1:8000", f"127.0.0.1:{port}")
     try:
         deadline = time.monotonic() + 60
         while True:

@@ -26,10 +26,21 @@ def test_descent_run_has_battery_metrics_and_trace_columns(client):
     for key in ("battery_energy_kwh", "kwh_per_100km", "regen_recovered_kwh", "overspeed_s", "soc_end"):
         assert m[key] == direct[key]
     assert m["regen_recovered_kwh"] > 0 and m["battery_energy_kwh"] < 0  # the descent charges the battery
-    assert set(m["energy_breakdown_kwh"]) >= {"motor", "inverter", "driveline", "battery", "friction_brake", "aero",
-                                              "rolling", "grade", "kinetic"}
-    r = client.get(f"/api/simulations/{run['id']}/trace",
-                   params={"columns": "t_s,soc,battery_current_a,battery_power_w,motor_loss_w,limit_flags"})
+    assert set(m["energy_breakdown_kwh"]) >= {
+        "motor",
+        "inverter",
+        "driveline",
+        "battery",
+        "friction_brake",
+        "aero",
+        "rolling",
+        "grade",
+        "kinetic",
+    }
+    r = client.get(
+        f"/api/simulations/{run['id']}/trace",
+        params={"columns": "t_s,soc,battery_current_a,battery_power_w,motor_loss_w,limit_flags"},
+    )
     assert r.status_code == 200, r.text
     tr = r.json()
     assert set(tr["columns"]) >= {"soc", "battery_current_a", "battery_power_w", "motor_loss_w", "limit_flags"}
@@ -42,9 +53,15 @@ def test_an_edited_inverter_map_changes_the_battery_energy(client):
     p = ds["parameters"]["MOT_EffInverter"]
     assert p["kind"] == "map" and p["unit_x"] == "rpm" and p["unit_y"] == "Nm"
     worse = [[round(max(0.05, v - 0.05), 6) for v in row] for row in p["values"]]
-    r = client.post("/api/calibrations/energy-copy/versions",
-                    json={"base_version": 1, "author": "ann", "message": "inverter −5 points",
-                          "changes": {"MOT_EffInverter": {"values": worse}}})
+    r = client.post(
+        "/api/calibrations/energy-copy/versions",
+        json={
+            "base_version": 1,
+            "author": "ann",
+            "message": "inverter −5 points",
+            "changes": {"MOT_EffInverter": {"values": worse}},
+        },
+    )
     assert r.status_code in (200, 201), r.text
     version = r.json()["number"]
     base = post_run(client, scenario="estimator-flat", calibration="energy-copy", version=1, noise=False)
@@ -55,8 +72,14 @@ def test_an_edited_inverter_map_changes_the_battery_energy(client):
 
 
 def test_sweep_cells_carry_kwh_per_100km(client):
-    body = {"scenario": "hill-10deg", "masses_kg": [6800, 22000], "peak_grades_deg": [5],
-            "strategies": ["baseline"], "seed": 0, "noise": False}
+    body = {
+        "scenario": "hill-10deg",
+        "masses_kg": [6800, 22000],
+        "peak_grades_deg": [5],
+        "strategies": ["baseline"],
+        "seed": 0,
+        "noise": False,
+    }
     sid = client.post("/api/sweeps", json=body).json()["id"]
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline:

@@ -95,18 +95,22 @@ def test_state_changing_requests_from_another_origin_are_refused(client):
     refused = client.get("/api/audit", params={"action": "POST /api/calibrations/hard/import"}).json()
     assert refused and refused[0]["outcome"] == "denied" and refused[0]["details"]["origin"] == "http://evil.example"
     # the server's own origin, and a configured one, may write; reading from anywhere is harmless
-    own = client.post("/api/calibrations/hard/import", files={"file": ("x.json", dump)},
-                      headers={"Origin": "http://testserver"})
+    own = client.post(
+        "/api/calibrations/hard/import", files={"file": ("x.json", dump)}, headers={"Origin": "http://testserver"}
+    )
     # past the Origin check: the store answers (the file equals the head, so it is the NoChange 422)
     assert own.status_code == 422 and "changes nothing" in own.text, own.text
-    other = client.post("/api/calibrations", json={"name": "from-portal"}, headers={"Origin": "https://cal.example.com"})
+    other = client.post(
+        "/api/calibrations", json={"name": "from-portal"}, headers={"Origin": "https://cal.example.com"}
+    )
     assert other.status_code == 201
     assert client.get("/api/calibrations", headers=evil).status_code == 200
 
 
 def test_login_from_another_origin_is_refused(client):
-    r = client.post("/api/auth/login", json={"name": "ann", "password": "whatever-1"},
-                    headers={"Origin": "http://evil.example"})
+    r = client.post(
+        "/api/auth/login", json={"name": "ann", "password": "whatever-1"}, headers={"Origin": "http://evil.example"}
+    )
     assert r.status_code == 403
 
 
@@ -142,14 +146,17 @@ def test_unready_database_does_not_leak_its_location(client, monkeypatch):
     assert r.status_code == 503 and "/var/lib" not in r.text and "OperationalError" in r.json()["database"]
 
 
-@pytest.mark.parametrize("name, content, status, words", [
-    ("x.exe", b"MZ\x90\x00", 415, "only"),
-    ("notes.txt", b"KONSERVIERUNG_FORMAT 2.0", 415, "only"),
-    ("x.dcm", b"KONSERVIERUNG_FORMAT 2.0\n\x00\x01\x02", 422, "binary"),
-    ("x.cdfx", b"KONSERVIERUNG_FORMAT 2.0", 422, "not XML"),
-    ("x.json", b"<xml/>", 422, "not JSON"),
-    ("x.dcm", b"   \n ", 422, "empty"),
-])
+@pytest.mark.parametrize(
+    "name, content, status, words",
+    [
+        ("x.exe", b"MZ\x90\x00", 415, "only"),
+        ("notes.txt", b"KONSERVIERUNG_FORMAT 2.0", 415, "only"),
+        ("x.dcm", b"KONSERVIERUNG_FORMAT 2.0\n\x00\x01\x02", 422, "binary"),
+        ("x.cdfx", b"KONSERVIERUNG_FORMAT 2.0", 422, "not XML"),
+        ("x.json", b"<xml/>", 422, "not JSON"),
+        ("x.dcm", b"   \n ", 422, "empty"),
+    ],
+)
 def test_uploads_are_checked_before_parsing(client, name, content, status, words):
     before = client.get("/api/calibrations/hard").json()["head_version"]
     r = client.post("/api/calibrations/hard/import", files={"file": (name, content)})
@@ -174,9 +181,11 @@ def _cdfx_with_doctype(client, doctype: str, entity_ref: str) -> bytes:
     return f'<?xml version="1.0" encoding="UTF-8"?>\n{doctype}\n{xml}'.encode()
 
 
-LAUGHS = ('<!DOCTYPE MSRSW [<!ENTITY lol "lol">'
-          + "".join(f'<!ENTITY lol{i} "{("&lol" + (str(i - 1) if i > 1 else "") + ";") * 10}">' for i in range(1, 10))
-          + "]>")
+LAUGHS = (
+    '<!DOCTYPE MSRSW [<!ENTITY lol "lol">'
+    + "".join(f'<!ENTITY lol{i} "{("&lol" + (str(i - 1) if i > 1 else "") + ";") * 10}">' for i in range(1, 10))
+    + "]>"
+)
 
 
 def test_entity_expansion_bomb_is_not_expanded(client):

@@ -6,8 +6,9 @@ from tests.api.conftest import HILL
 
 
 def _run(client, strategy):
-    r = client.post("/api/simulations", json={"scenario": HILL, "strategy": strategy, "mass_kg": 22000,
-                                              "seed": 0, "noise": True})
+    r = client.post(
+        "/api/simulations", json={"scenario": HILL, "strategy": strategy, "mass_kg": 22000, "seed": 0, "noise": True}
+    )
     assert r.status_code == 201, r.text
     return r.json()
 

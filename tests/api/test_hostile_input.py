@@ -30,8 +30,9 @@ def _head(client) -> int:
 
 
 def _edit(client, changes=None, **body):
-    return client.post(f"{CAL}/versions", json={"base_version": _head(client), "author": "mallory",
-                                                "changes": changes or {}, **body})
+    return client.post(
+        f"{CAL}/versions", json={"base_version": _head(client), "author": "mallory", "changes": changes or {}, **body}
+    )
 
 
 @pytest.mark.parametrize("path", sorted(HOSTILE.iterdir()), ids=lambda p: p.name)
@@ -49,8 +50,10 @@ def test_limits_are_refused_inside_a_value_edit(client):
     r = _edit(client, {"AMT_SyncRate_rpmps": {"values": -1e9, "min": None}})
     assert r.status_code == 422
     problems = r.json()["detail"]["problems"]
-    assert any(p["parameter"] == "AMT_SyncRate_rpmps" and "min" in p["message"] and "definition" in p["message"]
-               for p in problems), problems
+    assert any(
+        p["parameter"] == "AMT_SyncRate_rpmps" and "min" in p["message"] and "definition" in p["message"]
+        for p in problems
+    ), problems
     for field, value in (("unit", "mph"), ("kind", "array"), ("max", 1e12)):
         r = _edit(client, {"AMT_SyncRate_rpmps": {field: value}})
         assert r.status_code == 422 and field in r.text, (field, r.text[:300])
@@ -60,20 +63,25 @@ def test_limits_are_refused_inside_a_value_edit(client):
 def test_definition_is_its_own_operation(client):
     old = client.get(f"{CAL}/versions/{_head(client)}").json()["dataset"]["parameters"]["AMT_SyncRate_rpmps"]
     url = f"{CAL}/parameters/AMT_SyncRate_rpmps/definition"
-    r = client.put(url, json={"base_version": _head(client), "author": "eng", "message": "spec rev. C",
-                              "max": old["max"] * 2})
+    r = client.put(
+        url, json={"base_version": _head(client), "author": "eng", "message": "spec rev. C", "max": old["max"] * 2}
+    )
     assert r.status_code == 201, r.text
     n = r.json()["number"]
     new = client.get(f"{CAL}/versions/{n}").json()["dataset"]["parameters"]["AMT_SyncRate_rpmps"]
     assert new["max"] == old["max"] * 2 and new["values"] == old["values"] and new["min"] == old["min"]
-    assert r.json()["message"] == "spec rev. C" and r.json()["author"] == "ann"  # the signed-in user, not the typed name
+    assert (
+        r.json()["message"] == "spec rev. C" and r.json()["author"] == "ann"
+    )  # the signed-in user, not the typed name
     # values outside the new limits are refused by the same operation; a reason is required
     r = client.put(url, json={"base_version": n, "author": "eng", "message": "x", "max": old["values"] / 2})
     assert r.status_code == 422 and "above the hard limit" in r.text
     r = client.put(url, json={"base_version": n, "author": "eng", "message": "", "max": 1.0})
     assert r.status_code == 422
-    r = client.put(f"{CAL}/parameters/NoSuchParam/definition",
-                   json={"base_version": n, "author": "eng", "message": "x", "max": 1.0})
+    r = client.put(
+        f"{CAL}/parameters/NoSuchParam/definition",
+        json={"base_version": n, "author": "eng", "message": "x", "max": 1.0},
+    )
     assert r.status_code == 404
 
 
@@ -89,13 +97,16 @@ def test_required_parameter_cannot_be_removed_and_empty_edits_are_refused(client
     assert _state(client) == before
 
 
-@pytest.mark.parametrize(("changes", "text"), [
-    ({"X" * 100_000: {"kind": "scalar", "values": 1.0}}, "at most 128"),
-    ({"SHFT_Up12_kmh": {"description": "nul\x00byte"}}, "description"),
-    ({"SHFT_Up12_kmh": {"description": "esc\x1b[31m"}}, "description"),
-    ({"SHFT_Up12_kmh": {"group": "a\nFESTWERT X"}}, "group"),
-    ({"SHFT_Up12_kmh": {"description": "d" * 5000}}, "at most 2000"),
-])
+@pytest.mark.parametrize(
+    ("changes", "text"),
+    [
+        ({"X" * 100_000: {"kind": "scalar", "values": 1.0}}, "at most 128"),
+        ({"SHFT_Up12_kmh": {"description": "nul\x00byte"}}, "description"),
+        ({"SHFT_Up12_kmh": {"description": "esc\x1b[31m"}}, "description"),
+        ({"SHFT_Up12_kmh": {"group": "a\nFESTWERT X"}}, "group"),
+        ({"SHFT_Up12_kmh": {"description": "d" * 5000}}, "at most 2000"),
+    ],
+)
 def test_names_and_texts_have_limits(client, changes, text):
     before = _state(client)
     r = _edit(client, changes)
@@ -105,8 +116,11 @@ def test_names_and_texts_have_limits(client, changes, text):
 
 def test_store_names_the_control_character(client):
     """The same rule in the store (for imports and other callers than the API): the character is named."""
-    r = client.post(f"{CAL}/import", files={"file": ("nul.json", (HOSTILE / "nul_in_text.json").read_bytes())},
-                    data={"author": "mallory"})
+    r = client.post(
+        f"{CAL}/import",
+        files={"file": ("nul.json", (HOSTILE / "nul_in_text.json").read_bytes())},
+        data={"author": "mallory"},
+    )
     assert r.status_code == 422 and "U+0000" in r.text, r.text[:300]
 
 
@@ -143,7 +157,8 @@ def test_openapi_documents_the_error_bodies(client):
     op = spec["paths"]["/api/calibrations/{name}/versions"]["post"]
     for code in ("400", "404", "409", "413", "422"):
         assert op["responses"][code]["content"]["application/json"]["schema"] == {
-            "$ref": "#/components/schemas/ErrorBody"}, code
+            "$ref": "#/components/schemas/ErrorBody"
+        }, code
     body = client.post(f"{CAL}/versions", json={"base_version": "x"}).json()
     assert set(body["detail"]) >= {"message", "problems"}
     prof = spec["components"]["schemas"]["GradeProfile"]["properties"]["t_s"]

@@ -60,24 +60,39 @@ class Provider:
                 url = urlsplit(self.path)
                 q = {k: v[0] for k, v in parse_qs(url.query).items()}
                 if url.path == "/.well-known/openid-configuration":
-                    return self._json(200, {
-                        "issuer": provider.issuer, "authorization_endpoint": provider.issuer + "/authorize",
-                        "token_endpoint": provider.issuer + "/token", "jwks_uri": provider.issuer + "/jwks",
-                        "response_types_supported": ["code"], "subject_types_supported": ["public"],
-                        "id_token_signing_alg_values_supported": ["RS256"],
-                        "code_challenge_methods_supported": ["S256"]})
+                    return self._json(
+                        200,
+                        {
+                            "issuer": provider.issuer,
+                            "authorization_endpoint": provider.issuer + "/authorize",
+                            "token_endpoint": provider.issuer + "/token",
+                            "jwks_uri": provider.issuer + "/jwks",
+                            "response_types_supported": ["code"],
+                            "subject_types_supported": ["public"],
+                            "id_token_signing_alg_values_supported": ["RS256"],
+                            "code_challenge_methods_supported": ["S256"],
+                        },
+                    )
                 if url.path == "/jwks":
                     return self._json(200, KeySet([provider.key]).as_dict(private=False))
                 if url.path == "/authorize":
-                    if q.get("client_id") != CLIENT_ID or q.get("response_type") != "code" \
-                            or q.get("code_challenge_method") != "S256" or "openid" not in q.get("scope", "").split():
+                    if (
+                        q.get("client_id") != CLIENT_ID
+                        or q.get("response_type") != "code"
+                        or q.get("code_challenge_method") != "S256"
+                        or "openid" not in q.get("scope", "").split()
+                    ):
                         return self._json(400, {"error": "invalid_request"})
                     code = secrets.token_urlsafe(16)
-                    provider.codes[code] = {"nonce": q["nonce"], "challenge": q["code_challenge"],
-                                            "redirect_uri": q["redirect_uri"]}
+                    provider.codes[code] = {
+                        "nonce": q["nonce"],
+                        "challenge": q["code_challenge"],
+                        "redirect_uri": q["redirect_uri"],
+                    }
                     self.send_response(302)
-                    self.send_header("Location", q["redirect_uri"] + "?" + urlencode({"code": code,
-                                                                                       "state": q["state"]}))
+                    self.send_header(
+                        "Location", q["redirect_uri"] + "?" + urlencode({"code": code, "state": q["state"]})
+                    )
                     self.end_headers()
                     return None
                 return self._json(404, {"error": "not_found"})
@@ -89,24 +104,42 @@ class Provider:
                 form = {k: v[0] for k, v in parse_qs(body).items()}
                 auth = self.headers.get("Authorization", "")
                 expected = "Basic " + base64.b64encode(f"{CLIENT_ID}:{CLIENT_SECRET}".encode()).decode()
-                if auth != expected and (form.get("client_id"), form.get("client_secret")) != (CLIENT_ID,
-                                                                                               CLIENT_SECRET):
+                if auth != expected and (form.get("client_id"), form.get("client_secret")) != (
+                    CLIENT_ID,
+                    CLIENT_SECRET,
+                ):
                     return self._json(401, {"error": "invalid_client"})
                 issued = provider.codes.pop(form.get("code", ""), None)  # a code is good once
-                if issued is None or form.get("grant_type") != "authorization_code" \
-                        or form.get("redirect_uri") != issued["redirect_uri"]:
+                if (
+                    issued is None
+                    or form.get("grant_type") != "authorization_code"
+                    or form.get("redirect_uri") != issued["redirect_uri"]
+                ):
                     return self._json(400, {"error": "invalid_grant"})
                 verifier = form.get("code_verifier", "")
                 challenge = base64.urlsafe_b64encode(hashlib.sha256(verifier.encode()).digest()).rstrip(b"=").decode()
                 if challenge != issued["challenge"]:
                     return self._json(400, {"error": "invalid_grant", "error_description": "PKCE"})
                 now = int(time.time())
-                claims = {"iss": provider.issuer, "aud": CLIENT_ID, "iat": now, "exp": now + 300,
-                          "nonce": provider.nonce_override or issued["nonce"], **provider.user}
+                claims = {
+                    "iss": provider.issuer,
+                    "aud": CLIENT_ID,
+                    "iat": now,
+                    "exp": now + 300,
+                    "nonce": provider.nonce_override or issued["nonce"],
+                    **provider.user,
+                }
                 key = provider.rogue_key if provider.sign_with_rogue_key else provider.key
                 id_token = jwt.encode({"alg": "RS256", "kid": "k1"}, claims, key)
-                return self._json(200, {"access_token": secrets.token_urlsafe(16), "token_type": "Bearer",
-                                        "expires_in": 300, "id_token": id_token})
+                return self._json(
+                    200,
+                    {
+                        "access_token": secrets.token_urlsafe(16),
+                        "token_type": "Bearer",
+                        "expires_in": 300,
+                        "id_token": id_token,
+                    },
+                )
 
         return Handler
 
@@ -122,8 +155,12 @@ def provider():
 
 @pytest.fixture
 def app(provider):
-    with app_client(oidc_issuer=provider.issuer, oidc_client_id=CLIENT_ID, oidc_client_secret=CLIENT_SECRET,
-                    oidc_default_role="engineer") as c:
+    with app_client(
+        oidc_issuer=provider.issuer,
+        oidc_client_id=CLIENT_ID,
+        oidc_client_secret=CLIENT_SECRET,
+        oidc_default_role="engineer",
+    ) as c:
         yield c
 
 
@@ -148,8 +185,12 @@ def test_sign_in_creates_the_account_and_a_session(app, provider):
     assert r.status_code == 303 and r.headers["location"] == "/"
     assert "shiftcal_session=" in r.headers["set-cookie"] and "HttpOnly" in r.headers["set-cookie"]
     me = b.get("/api/auth/me").json()
-    assert (me["name"], me["display_name"], me["role"], me["via"]) == ("oidc.erika", "Erika Mustermann",
-                                                                         "engineer", "session")
+    assert (me["name"], me["display_name"], me["role"], me["via"]) == (
+        "oidc.erika",
+        "Erika Mustermann",
+        "engineer",
+        "session",
+    )
     r = b.post("/api/calibrations", json={"name": "via-oidc"}, headers={"X-CSRF-Token": me["csrf_token"]})
     assert r.status_code == 201 and r.json()["last_author"] == "oidc.erika"
     # the second sign-in finds the same account (bound to issuer|sub, not to the name)
@@ -195,7 +236,8 @@ def test_a_local_account_is_not_taken_over(app, provider):
 
 def test_provider_refusal_is_reported(app):
     r = TestClient(app.app, base_url="https://testserver").get(
-        "/api/auth/oidc/callback", params={"error": "access_denied"}, follow_redirects=False)
+        "/api/auth/oidc/callback", params={"error": "access_denied"}, follow_redirects=False
+    )
     assert r.status_code == 400 and "access_denied" in r.json()["detail"]
 
 

@@ -59,10 +59,20 @@ def auth() -> dict[str, str]:
 
 
 auth()
-app = create_app(Settings(
-    database_url=_URL, simulations_per_minute=100_000, sweeps_per_minute=100_000, warm_up=False, sim_processes=0,
-    sweep_workers=0, max_sim_steps=2000, max_sweep_runs=4, max_active_sweeps=1, max_upload_bytes=200_000,
-))
+app = create_app(
+    Settings(
+        database_url=_URL,
+        simulations_per_minute=100_000,
+        sweeps_per_minute=100_000,
+        warm_up=False,
+        sim_processes=0,
+        sweep_workers=0,
+        max_sim_steps=2000,
+        max_sweep_runs=4,
+        max_active_sweeps=1,
+        max_upload_bytes=200_000,
+    )
+)
 schema = schemathesis.openapi.from_asgi("/openapi.json", app).exclude(operation_id="sweep_events")
 
 _ALL = {c.__name__: c for c in CHECKS.get_all()}
@@ -93,8 +103,9 @@ def valid_data_accepted_or_refused_as_documented(ctx, response, case):
     return _ALL["positive_data_acceptance"](ctx, response, case)
 
 
-CHECKS_ALL = [c for name, c in _ALL.items()
-              if name not in _SKIPPED | {"not_a_server_error", "positive_data_acceptance"}]
+CHECKS_ALL = [
+    c for name, c in _ALL.items() if name not in _SKIPPED | {"not_a_server_error", "positive_data_acceptance"}
+]
 CHECKS_ALL += [server_error_except_back_pressure, valid_data_accepted_or_refused_as_documented]
 
 
@@ -115,5 +126,8 @@ def test_stateful_links_with_every_check():
         def validate_response(self, response, case, additional_checks=None, **kwargs):
             case.validate_response(response, checks=CHECKS_ALL, transport_kwargs=kwargs)
 
-    Machine.run(settings=settings(max_examples=8, stateful_step_count=6, deadline=None, database=None,
-                                  suppress_health_check=list(HealthCheck)))
+    Machine.run(
+        settings=settings(
+            max_examples=8, stateful_step_count=6, deadline=None, database=None, suppress_health_check=list(HealthCheck)
+        )
+    )

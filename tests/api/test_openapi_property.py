@@ -41,11 +41,18 @@ def _admin_token() -> str:
 
 
 AUTH = {"Authorization": f"Bearer {_admin_token()}"}
-app = create_app(Settings(
-    database_url=_URL, warm_up=False, sim_processes=0,
-    sweep_workers=0, max_sim_steps=2000, max_sweep_runs=4, max_active_sweeps=1,
-    max_upload_bytes=200_000,
-))
+app = create_app(
+    Settings(
+        database_url=_URL,
+        warm_up=False,
+        sim_processes=0,
+        sweep_workers=0,
+        max_sim_steps=2000,
+        max_sweep_runs=4,
+        max_active_sweeps=1,
+        max_upload_bytes=200_000,
+    )
+)
 
 schema = schemathesis.openapi.from_asgi("/openapi.json", app).exclude(operation_id="sweep_events")
 
@@ -62,5 +69,6 @@ def no_server_error_but_a_full_queue(ctx, response, case):
 @schema.parametrize()
 @settings(max_examples=12, deadline=None, suppress_health_check=list(HealthCheck))
 def test_no_server_error(case):
-    case.call_and_validate(headers=AUTH, checks=[no_server_error_but_a_full_queue],
-                           excluded_checks=[not_a_server_error])
+    case.call_and_validate(
+        headers=AUTH, checks=[no_server_error_but_a_full_queue], excluded_checks=[not_a_server_error]
+    )

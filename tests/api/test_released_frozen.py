@@ -19,8 +19,10 @@ def _snapshot(c) -> dict:
     return {
         "info": c.get(f"/api/calibrations/{CAL}/versions/1").json(),
         "versions_1": c.get(f"/api/calibrations/{CAL}/versions", params={"limit": 1}).json(),
-        "exports": {f: c.get(f"/api/calibrations/{CAL}/versions/1/export", params={"format": f}).content
-                    for f in ("dcm", "cdfx", "json", "csv", "h")},
+        "exports": {
+            f: c.get(f"/api/calibrations/{CAL}/versions/1/export", params={"format": f}).content
+            for f in ("dcm", "cdfx", "json", "csv", "h")
+        },
     }
 
 
@@ -29,26 +31,54 @@ def _write_requests(c, dump: bytes) -> dict[str, list[dict]]:
     base = f"/api/calibrations/{CAL}"
     up = c.get(f"{base}/versions/1").json()["dataset"]["parameters"]["SHFT_Up12_kmh"]["values"]
     return {
-        "create_calibration": [{"url": "/api/calibrations", "json": {"name": CAL, "from_calibration": "paper-default"}}],
+        "create_calibration": [
+            {"url": "/api/calibrations", "json": {"name": CAL, "from_calibration": "paper-default"}}
+        ],
         "create_version": [
-            {"url": f"{base}/versions", "json": {"base_version": 1, "message": "edit on the released base",
-                                                 "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up]}}}},
+            {
+                "url": f"{base}/versions",
+                "json": {
+                    "base_version": 1,
+                    "message": "edit on the released base",
+                    "changes": {"SHFT_Up12_kmh": {"values": [v + 1 for v in up]}},
+                },
+            },
             {"url": f"{base}/versions", "json": {"base_version": 1, "changes": {"SHFT_Up12_kmh": None}}},
         ],
-        "change_parameter_definition": [{"method": "PUT", "url": f"{base}/parameters/SHFT_Up12_kmh/definition",
-                                         "json": {"base_version": 1, "message": "widen the limit", "max": 500.0}}],
-        "import_calibration": [{"url": f"{base}/import", "files": {"file": ("again.json", dump)},
-                                "data": {"base_version": "1"}}],
-        "preview_import": [{"url": f"{base}/import/preview", "files": {"file": ("again.json", dump)},
-                            "data": {"base_version": "1"}}],
+        "change_parameter_definition": [
+            {
+                "method": "PUT",
+                "url": f"{base}/parameters/SHFT_Up12_kmh/definition",
+                "json": {"base_version": 1, "message": "widen the limit", "max": 500.0},
+            }
+        ],
+        "import_calibration": [
+            {"url": f"{base}/import", "files": {"file": ("again.json", dump)}, "data": {"base_version": "1"}}
+        ],
+        "preview_import": [
+            {"url": f"{base}/import/preview", "files": {"file": ("again.json", dump)}, "data": {"base_version": "1"}}
+        ],
         "release_version": [{"url": f"{base}/versions/1/release"}],
-        "delete_calibration": [{"method": "DELETE", "url": base}, {"method": "DELETE", "url": base,
-                                                                    "params": {"reason": "x"}, "role": "releaser"}],
-        "create_simulation": [{"url": "/api/simulations", "json": {"scenario": HILL, "calibration": CAL, "version": 1,
-                                                                    "noise": False}}],
-        "create_sweep": [{"url": "/api/sweeps", "json": {"scenario": HILL, "calibration": CAL, "version": 1,
-                                                         "masses_kg": [14400], "peak_grades_deg": [4],
-                                                         "strategies": ["baseline"]}}],
+        "delete_calibration": [
+            {"method": "DELETE", "url": base},
+            {"method": "DELETE", "url": base, "params": {"reason": "x"}, "role": "releaser"},
+        ],
+        "create_simulation": [
+            {"url": "/api/simulations", "json": {"scenario": HILL, "calibration": CAL, "version": 1, "noise": False}}
+        ],
+        "create_sweep": [
+            {
+                "url": "/api/sweeps",
+                "json": {
+                    "scenario": HILL,
+                    "calibration": CAL,
+                    "version": 1,
+                    "masses_kg": [14400],
+                    "peak_grades_deg": [4],
+                    "strategies": ["baseline"],
+                },
+            }
+        ],
         "login": [{"url": "/api/auth/login", "json": {"name": "admin", "password": "not-the-password"}}],
         "logout": [{"url": "/api/auth/logout"}],
         "create_token": [{"url": "/api/auth/tokens", "json": {"label": "t"}}],
@@ -68,8 +98,12 @@ def test_released_version_unchanged_after_every_write_route():
         assert before["info"]["released"] and before["info"]["released_by"] == "u-admin"
         dump = before["exports"]["json"]
 
-        ops = {op["operationId"]: method.upper() for item in c.app.openapi()["paths"].values()
-               for method, op in item.items() if method in ("post", "put", "patch", "delete")}
+        ops = {
+            op["operationId"]: method.upper()
+            for item in c.app.openapi()["paths"].values()
+            for method, op in item.items()
+            if method in ("post", "put", "patch", "delete")
+        }
         plan = _write_requests(c, dump)
         assert set(plan) == set(ops), f"write routes without a request in this test: {sorted(set(ops) - set(plan))}"
         answers = {}
@@ -101,9 +135,13 @@ def test_the_database_refuses_to_change_a_released_version():
         assert c.post("/api/calibrations", json={"name": CAL}).status_code == 201
         assert c.post(f"/api/calibrations/{CAL}/versions/1/release").status_code == 200
         with Session(c.app.state.engine) as s:
-            for sql in ("UPDATE calib_version SET author = 'x'", "UPDATE calib_version SET released_by = 'x'",
-                        "DELETE FROM calib_version", "UPDATE calib_version_data SET data = x'00'",
-                        "DELETE FROM calib_version_data"):
+            for sql in (
+                "UPDATE calib_version SET author = 'x'",
+                "UPDATE calib_version SET released_by = 'x'",
+                "DELETE FROM calib_version",
+                "UPDATE calib_version_data SET data = x'00'",
+                "DELETE FROM calib_version_data",
+            ):
                 with pytest.raises(DatabaseError):
                     s.connection().execute(text(sql))
                 s.rollback()

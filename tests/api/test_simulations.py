@@ -39,8 +39,9 @@ def test_hill_run_matches_the_simulator_called_directly(client):
     tr = trace_of(client, run["id"])
     assert tr["columns"][0] == "t_s" and set(tr["columns"]) == set(direct.trace)
     for name in ("t_s", "speed_kmh", "gear", "motor_torque_nm", "grade_sin"):
-        np.testing.assert_allclose(np.asarray(tr["data"][name], dtype=float), direct.trace[name],
-                                   rtol=2e-7, atol=1e-6, err_msg=name)
+        np.testing.assert_allclose(
+            np.asarray(tr["data"][name], dtype=float), direct.trace[name], rtol=2e-7, atol=1e-6, err_msg=name
+        )
 
 
 def test_same_request_gives_the_identical_trace_and_another_seed_does_not(client):
@@ -66,8 +67,14 @@ def test_run_records_the_exact_calibration_version(fresh_client):
     with Session(engine) as s:
         _, ds = repository.get_version(s, "paper-default", 1)
         later = [v + 12.0 for v in ds.parameters["SHFT_Up12_kmh"].values]
-        repository.create_version(s, "paper-default", base_version=1, author="test",
-                                  message="later 1→2 upshift", changes={"SHFT_Up12_kmh": {"values": later}})
+        repository.create_version(
+            s,
+            "paper-default",
+            base_version=1,
+            author="test",
+            message="later 1→2 upshift",
+            changes={"SHFT_Up12_kmh": {"values": later}},
+        )
     head = post_run(client, seed=5)  # no version given: the new head
     assert head["version"] == 2 and head["calibration_hash"] != v1["calibration_hash"]
     first_up = [s_["t_s"] for s_ in head["summary"]["shifts"] if s_["from_gear"] == 1]
@@ -77,13 +84,19 @@ def test_run_records_the_exact_calibration_version(fresh_client):
     again = post_run(client, seed=5, version=1)  # re-run of the old version after the head moved
     assert again["version"] == 1 and again["calibration_hash"] == v1["calibration_hash"]
     assert again["summary"] == v1["summary"]
-    assert trace_of(client, again["id"]) ["data"] == trace_of(client, v1["id"])["data"]
+    assert trace_of(client, again["id"])["data"] == trace_of(client, v1["id"])["data"]
 
 
 def test_custom_scenario_is_run_and_stored_as_given(client):
-    custom = {"title": "flat launch", "duration_s": 20, "dt_s": 0.02, "mass_kg": 10000,
-              "grade": {"t_s": [0], "grade_sin": [0]}, "pedal": {"t_s": [0, 1], "pedal_pct": [0, 60]},
-              "brake": {"t_s": [0], "brake_pct": [0]}}
+    custom = {
+        "title": "flat launch",
+        "duration_s": 20,
+        "dt_s": 0.02,
+        "mass_kg": 10000,
+        "grade": {"t_s": [0], "grade_sin": [0]},
+        "pedal": {"t_s": [0, 1], "pedal_pct": [0, 60]},
+        "brake": {"t_s": [0], "brake_pct": [0]},
+    }
     run = post_run(client, scenario=custom, noise=False)
     assert run["scenario"]["title"] == "flat launch" and run["scenario"]["dt_s"] == 0.02
     assert run["mass_kg"] == 10000.0
@@ -96,9 +109,13 @@ def test_custom_scenario_is_run_and_stored_as_given(client):
 
 
 def test_target_speed_scenario_is_driven_by_the_speed_following_driver(client):
-    custom = {"title": "hold 40 km/h", "duration_s": 60, "mass_kg": 14400,
-              "grade": {"t_s": [0, 30, 40], "grade_sin": [0, 0, 0.03]},
-              "target_speed": {"t_s": [0, 2, 20], "speed_kmh": [0, 0, 40]}}
+    custom = {
+        "title": "hold 40 km/h",
+        "duration_s": 60,
+        "mass_kg": 14400,
+        "grade": {"t_s": [0, 30, 40], "grade_sin": [0, 0, 0.03]},
+        "target_speed": {"t_s": [0, 2, 20], "speed_kmh": [0, 0, 40]},
+    }
     run = post_run(client, scenario=custom, noise=True)
     assert run["scenario"]["target_speed"] == custom["target_speed"]
     m = run["summary"]["metrics"]
@@ -148,8 +165,13 @@ BAD_CUSTOM = [
 
 @pytest.mark.parametrize(("change", "field"), BAD_CUSTOM)
 def test_invalid_custom_scenario_is_422_naming_the_field(client, change, field):
-    custom = {"duration_s": 20, "dt_s": 0.01, "mass_kg": 10000, "grade": {"t_s": [0], "grade_sin": [0]},
-              "pedal": {"t_s": [0], "pedal_pct": [50]}} | change
+    custom = {
+        "duration_s": 20,
+        "dt_s": 0.01,
+        "mass_kg": 10000,
+        "grade": {"t_s": [0], "grade_sin": [0]},
+        "pedal": {"t_s": [0], "pedal_pct": [50]},
+    } | change
     r = client.post("/api/simulations", json={"scenario": custom})
     assert r.status_code == 422
     fields = [p["field"] for p in r.json()["detail"]["problems"]]
@@ -157,25 +179,31 @@ def test_invalid_custom_scenario_is_422_naming_the_field(client, change, field):
     assert detail_message(r).startswith(field.split(".")[0])
 
 
-@pytest.mark.parametrize(("body", "field"), [
-    ({"mass_kg": 70000}, "mass_kg"),
-    ({"strategy": "sporty"}, "strategy"),
-    ({"seed": -1}, "seed"),
-    ({"version": 0}, "version"),
-    ({"scenario": 5}, "scenario"),
-    ({"colour": "red"}, "colour"),
-])
+@pytest.mark.parametrize(
+    ("body", "field"),
+    [
+        ({"mass_kg": 70000}, "mass_kg"),
+        ({"strategy": "sporty"}, "strategy"),
+        ({"seed": -1}, "seed"),
+        ({"version": 0}, "version"),
+        ({"scenario": 5}, "scenario"),
+        ({"colour": "red"}, "colour"),
+    ],
+)
 def test_invalid_request_fields_are_422(client, body, field):
     r = client.post("/api/simulations", json={"scenario": HILL} | body)
     assert r.status_code == 422
     assert any(p["field"] == field for p in r.json()["detail"]["problems"]), r.json()
 
 
-@pytest.mark.parametrize(("body", "words"), [
-    ({"scenario": "no-such-hill"}, ["no-such-hill", "hill-10deg"]),
-    ({"calibration": "nobody"}, ["nobody"]),
-    ({"version": 99}, ["99"]),
-])
+@pytest.mark.parametrize(
+    ("body", "words"),
+    [
+        ({"scenario": "no-such-hill"}, ["no-such-hill", "hill-10deg"]),
+        ({"calibration": "nobody"}, ["nobody"]),
+        ({"version": 99}, ["99"]),
+    ],
+)
 def test_unknown_references_are_404(client, body, words):
     r = client.post("/api/simulations", json={"scenario": HILL} | body)
     assert r.status_code == 404
@@ -192,8 +220,14 @@ def test_unknown_run_is_404_and_bad_id_422(client):
 
 def test_oversized_body_is_413():
     with app_client(max_upload_bytes=4096) as c:
-        big = {"scenario": {"duration_s": 10, "mass_kg": 10000, "grade": {"t_s": list(range(1000)),
-               "grade_sin": [0.0] * 1000}, "pedal": {"t_s": [0], "pedal_pct": [50]}}}
+        big = {
+            "scenario": {
+                "duration_s": 10,
+                "mass_kg": 10000,
+                "grade": {"t_s": list(range(1000)), "grade_sin": [0.0] * 1000},
+                "pedal": {"t_s": [0], "pedal_pct": [50]},
+            }
+        }
         r = c.post("/api/simulations", json=big)
         assert r.status_code == 413
         assert r.json()["detail"]
@@ -204,8 +238,16 @@ def test_queue_full_is_503_with_retry_after(tmp_path):
     from backend.main import create_app
     from backend.settings import Settings
 
-    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 'q.sqlite3'}", warm_up=False,
-                              sweep_workers=0, sim_processes=0, max_queued_simulations=2, sim_threads=1))
+    app = create_app(
+        Settings(
+            database_url=f"sqlite:///{tmp_path / 'q.sqlite3'}",
+            warm_up=False,
+            sweep_workers=0,
+            sim_processes=0,
+            max_queued_simulations=2,
+            sim_threads=1,
+        )
+    )
 
     async def scenario():
         async with app.router.lifespan_context(app):
@@ -248,8 +290,15 @@ def test_simulations_in_worker_processes_match_and_survive_a_dead_worker():
 
         # a worker killed in the middle of a run: that request gets 503, the next one is served
         (worker_pid,) = runner.worker_pids
-        long_run = {"scenario": {"duration_s": 3600, "dt_s": 0.01, "mass_kg": 10000,
-                                 "grade": {"t_s": [0], "grade_sin": [0]}, "pedal": {"t_s": [0], "pedal_pct": [30]}}}
+        long_run = {
+            "scenario": {
+                "duration_s": 3600,
+                "dt_s": 0.01,
+                "mass_kg": 10000,
+                "grade": {"t_s": [0], "grade_sin": [0]},
+                "pedal": {"t_s": [0], "pedal_pct": [30]},
+            }
+        }
         with ThreadPoolExecutor(1) as ex:
             pending = ex.submit(c.post, "/api/simulations", json=long_run)
             while runner._pool.busy == 0 and time.monotonic() < deadline + 30:
@@ -330,9 +379,11 @@ def test_stored_trace_is_compact(client):
 
 def test_oversized_chunked_body_is_413():
     with app_client(max_upload_bytes=4096) as c:
+
         def chunks():
             for _ in range(10):
                 yield b'{"scenario": "' + b"x" * 1000
+
         r = c.post("/api/simulations", content=chunks(), headers={"content-type": "application/json"})
         assert r.status_code == 413
         assert "4096" in r.json()["detail"]

@@ -11,8 +11,14 @@ import pytest
 from backend.sim import get_scenario, simulate
 from tests.api.conftest import app_client, detail_message
 
-GRID = {"scenario": "hill-10deg", "masses_kg": [6800, 22000], "peak_grades_deg": [5, 10],
-        "strategies": ["baseline"], "seed": 0, "noise": False}
+GRID = {
+    "scenario": "hill-10deg",
+    "masses_kg": [6800, 22000],
+    "peak_grades_deg": [5, 10],
+    "strategies": ["baseline"],
+    "seed": 0,
+    "noise": False,
+}
 
 
 def wait_done(client, sweep_id, timeout_s=120.0):
@@ -31,8 +37,8 @@ def parse_sse(text: str) -> list[tuple[str, dict]]:
         lines = [ln for ln in block.splitlines() if not ln.startswith(":")]
         if not lines:
             continue
-        ev = next(ln[len("event: "):] for ln in lines if ln.startswith("event: "))
-        data = json.loads(next(ln[len("data: "):] for ln in lines if ln.startswith("data: ")))
+        ev = next(ln[len("event: ") :] for ln in lines if ln.startswith("event: "))
+        data = json.loads(next(ln[len("data: ") :] for ln in lines if ln.startswith("data: ")))
         events.append((ev, data))
     return events
 
@@ -49,8 +55,9 @@ def test_sweep_grid_matches_direct_simulations(client):
     cells = {(c["strategy"], c["mass_kg"], c["peak_grade_deg"]): c["metrics"] for c in st["cells"]}
     assert len(cells) == 4
     hill = get_scenario("hill-10deg")
-    direct = simulate(hill.with_peak_grade(math.sin(math.radians(5))), strategy="baseline",
-                      mass_kg=22000, seed=0, noise=False)
+    direct = simulate(
+        hill.with_peak_grade(math.sin(math.radians(5))), strategy="baseline", mass_kg=22000, seed=0, noise=False
+    )
     # the run's summary metrics, plus the hill metrics of the one cell runner (backend.sim.sweep.run_cells)
     summary = json.loads(json.dumps(direct.summary["metrics"]))
     got = cells[("baseline", 22000.0, 5.0)]
@@ -88,15 +95,20 @@ def test_sweep_runs_in_worker_processes():
         assert os.getpid() not in pool._processes
 
 
-@pytest.mark.parametrize(("change", "field"), [
-    ({"masses_kg": [10000.0] * 50, "peak_grades_deg": list(range(21)), "strategies": ["baseline", "adaptive"]},
-     "strategies"),  # 50 × 21 × 2 = 2100 runs
-    ({"masses_kg": []}, "masses_kg"),
-    ({"masses_kg": [100]}, "masses_kg.0"),
-    ({"peak_grades_deg": [25]}, "peak_grades_deg.0"),
-    ({"strategies": ["baseline", "baseline"]}, "strategies"),
-    ({"strategies": ["eco"]}, "strategies.0"),
-])
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        (
+            {"masses_kg": [10000.0] * 50, "peak_grades_deg": list(range(21)), "strategies": ["baseline", "adaptive"]},
+            "strategies",
+        ),  # 50 × 21 × 2 = 2100 runs
+        ({"masses_kg": []}, "masses_kg"),
+        ({"masses_kg": [100]}, "masses_kg.0"),
+        ({"peak_grades_deg": [25]}, "peak_grades_deg.0"),
+        ({"strategies": ["baseline", "baseline"]}, "strategies"),
+        ({"strategies": ["eco"]}, "strategies.0"),
+    ],
+)
 def test_invalid_grids_are_422(client, change, field):
     r = client.post("/api/sweeps", json=GRID | change)
     assert r.status_code == 422

@@ -13,8 +13,14 @@ from backend.sim.scenarios import get_scenario
 from backend.sim.sweep import sweep
 from tests.api.conftest import detail_message
 
-GRID = {"scenario": "hill-10deg", "masses_kg": [14400, 22000], "peak_grades_deg": [6, 10],
-        "strategies": ["baseline", "adaptive"], "seed": 2, "noise": True}
+GRID = {
+    "scenario": "hill-10deg",
+    "masses_kg": [14400, 22000],
+    "peak_grades_deg": [6, 10],
+    "strategies": ["baseline", "adaptive"],
+    "seed": 2,
+    "noise": True,
+}
 
 
 def wait_done(client, sweep_id, timeout_s=180.0):
@@ -35,24 +41,43 @@ def test_api_and_cli_sweeps_are_one_runner(client):
     st = wait_done(client, r.json()["id"])
     assert st["status"] == "done", st
     api_cells = {(c["strategy"], c["mass_kg"], c["peak_grade_deg"]): c["metrics"] for c in st["cells"]}
-    cli = sweep(GRID["masses_kg"], GRID["peak_grades_deg"], strategies=tuple(GRID["strategies"]),
-                scenario=GRID["scenario"], seed=GRID["seed"], noise=GRID["noise"], workers=0)
+    cli = sweep(
+        GRID["masses_kg"],
+        GRID["peak_grades_deg"],
+        strategies=tuple(GRID["strategies"]),
+        scenario=GRID["scenario"],
+        seed=GRID["seed"],
+        noise=GRID["noise"],
+        workers=0,
+    )
     assert len(cli.cells) == len(api_cells) == 8
     for c in cli.cells:
         got = api_cells[(c.strategy, c.mass_kg, c.peak_grade_deg)]
-        for key in ("min_hill_speed_kmh", "time_to_climb_s", "hill_distance_m", "shift_count", "hunting_count",
-                    "energy_kwh"):
+        for key in (
+            "min_hill_speed_kmh",
+            "time_to_climb_s",
+            "hill_distance_m",
+            "shift_count",
+            "hunting_count",
+            "energy_kwh",
+        ):
             assert got[key] == c.metrics[key], (key, c.strategy, c.mass_kg, c.peak_grade_deg)
         assert got["time_to_climb_s"] is not None and got["min_hill_speed_kmh"] > 0
     # time to climb: both strategies of a cell climb the same stretch, so at most one of them is slower
     # than the hill's hold, and a heavier truck takes at least as long on the steeper hill
-    assert api_cells[("baseline", 22000.0, 10.0)]["min_hill_speed_kmh"] < api_cells[("baseline", 22000.0, 6.0)]["min_hill_speed_kmh"]
+    assert (
+        api_cells[("baseline", 22000.0, 10.0)]["min_hill_speed_kmh"]
+        < api_cells[("baseline", 22000.0, 6.0)]["min_hill_speed_kmh"]
+    )
 
 
 def test_past_sweeps_list_names_calibration_version_scenario_status(client):
-    ids = [client.post("/api/sweeps", json=GRID | {"masses_kg": [m], "peak_grades_deg": [5],
-                                                   "strategies": ["baseline"]}).json()["id"]
-           for m in (9000, 12000)]
+    ids = [
+        client.post(
+            "/api/sweeps", json=GRID | {"masses_kg": [m], "peak_grades_deg": [5], "strategies": ["baseline"]}
+        ).json()["id"]
+        for m in (9000, 12000)
+    ]
     for i in ids:
         wait_done(client, i)
     r = client.get("/api/sweeps")
@@ -81,7 +106,9 @@ def test_one_peak_gradient_bound_for_cli_and_api(client):
     assert steep["min_hill_speed_kmh"] is not None and steep["hill_distance_m"] is not None
     with pytest.raises(ValueError, match="peak_grades_deg"):
         sweep([22000.0], [20.5], strategies=("baseline",), workers=0)
-    ok = client.post("/api/sweeps", json=GRID | {"masses_kg": [6800], "peak_grades_deg": [20], "strategies": ["baseline"]})
+    ok = client.post(
+        "/api/sweeps", json=GRID | {"masses_kg": [6800], "peak_grades_deg": [20], "strategies": ["baseline"]}
+    )
     assert ok.status_code == 202, ok.text
     assert wait_done(client, ok.json()["id"])["status"] == "done"
     bad = client.post("/api/sweeps", json=GRID | {"peak_grades_deg": [20.5]})
@@ -90,8 +117,11 @@ def test_one_peak_gradient_bound_for_cli_and_api(client):
 
 
 def test_flat_scenario_sweeps_at_zero_and_refuses_a_hill(client):
-    r = client.post("/api/sweeps", json=GRID | {"scenario": "estimator-flat", "peak_grades_deg": [0],
-                                                "masses_kg": [10000], "strategies": ["baseline"]})
+    r = client.post(
+        "/api/sweeps",
+        json=GRID
+        | {"scenario": "estimator-flat", "peak_grades_deg": [0], "masses_kg": [10000], "strategies": ["baseline"]},
+    )
     assert r.status_code == 202, r.text
     st = wait_done(client, r.json()["id"])
     assert st["status"] == "done" and st["cells"][0]["metrics"]["min_hill_speed_kmh"] is None
@@ -100,16 +130,20 @@ def test_flat_scenario_sweeps_at_zero_and_refuses_a_hill(client):
 
 
 def _new_version(client, name, base, changes, message):
-    r = client.post(f"/api/calibrations/{name}/versions",
-                    json={"base_version": base, "author": "pytest", "message": message, "changes": changes})
+    r = client.post(
+        f"/api/calibrations/{name}/versions",
+        json={"base_version": base, "author": "pytest", "message": message, "changes": changes},
+    )
     assert r.status_code == 201, r.text
     return r.json()["number"]
 
 
 def test_parameter_values_across_versions(client):
     name = "values-history"
-    r = client.post("/api/calibrations", json={"name": name, "from_calibration": "paper-default", "author": "pytest",
-                                               "message": "copy"})
+    r = client.post(
+        "/api/calibrations",
+        json={"name": name, "from_calibration": "paper-default", "author": "pytest", "message": "copy"},
+    )
     assert r.status_code == 201, r.text
     v1 = r.json()["head_version"]
     v2 = _new_version(client, name, v1, {"SHFT_MinTimeInGear_s": {"values": 2.5}}, "hold gears longer")
@@ -128,8 +162,10 @@ def test_parameter_values_across_versions(client):
 
 def test_release_record_names_who_and_when(client):
     name = "release-record"
-    r = client.post("/api/calibrations", json={"name": name, "from_calibration": "paper-default", "author": "pytest",
-                                               "message": "copy"})
+    r = client.post(
+        "/api/calibrations",
+        json={"name": name, "from_calibration": "paper-default", "author": "pytest", "message": "copy"},
+    )
     v1 = r.json()["head_version"]
     before = client.get(f"/api/calibrations/{name}/versions/{v1}/release")
     assert before.status_code == 200, before.text

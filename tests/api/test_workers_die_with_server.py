@@ -17,9 +17,12 @@ from bench.hostile_probe import _descendants, start_server
 
 @pytest.mark.slow
 def test_workers_end_when_the_server_is_killed(tmp_path):
-    proc, base = start_server(tmp_path, SHIFTCAL_SIM_PROCESSES="1", SHIFTCAL_SWEEP_WORKERS="2",
-                              PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[2]),
-                                                          os.environ.get("PYTHONPATH", "")]))
+    proc, base = start_server(
+        tmp_path,
+        SHIFTCAL_SIM_PROCESSES="1",
+        SHIFTCAL_SWEEP_WORKERS="2",
+        PYTHONPATH=os.pathsep.join([str(Path(__file__).resolve().parents[2]), os.environ.get("PYTHONPATH", "")]),
+    )
     kids: list[int] = []
     try:
         deadline = time.monotonic() + 180
@@ -30,9 +33,16 @@ def test_workers_end_when_the_server_is_killed(tmp_path):
 
         db_url = "sqlite:///" + str(tmp_path / "probe.sqlite3")
         auth = {"Authorization": f"Bearer {_token_on(db_url)}"}
-        r = httpx.post(f"{base}/api/sweeps", timeout=30, headers=auth, json={
-            "masses_kg": [6800, 14400, 22000, 30000], "peak_grades_deg": [2, 4, 6, 8, 10, 12],
-            "strategies": ["baseline", "adaptive"]})
+        r = httpx.post(
+            f"{base}/api/sweeps",
+            timeout=30,
+            headers=auth,
+            json={
+                "masses_kg": [6800, 14400, 22000, 30000],
+                "peak_grades_deg": [2, 4, 6, 8, 10, 12],
+                "strategies": ["baseline", "adaptive"],
+            },
+        )
         assert r.status_code == 202, r.text
         deadline = time.monotonic() + 60
         while len(kids := _descendants(proc.pid)) < 3:  # simulation worker, resource tracker, sweep workers

@@ -27,8 +27,14 @@ REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
 CHROMIUM = os.environ.get("SHIFTCAL_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = [
-    "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-    "--disable-background-networking", "--disable-component-update", "--disable-sync",
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
 ]
 VIEWPORT = {"width": 1366, "height": 768}
 ADMIN = "admin"
@@ -78,15 +84,33 @@ def server(tmp_path_factory):
         pytest.skip(f"Chromium not found at {CHROMIUM}")
     tmp = tmp_path_factory.mktemp("server")
     port = _free_port()
-    env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 't.sqlite3'}", PYTHONUNBUFFERED="1",
-               SHIFTCAL_ADMIN_PASSWORD=ADMIN_PASSWORD,
-               # tests post runs and sweeps faster than a person would
-               SHIFTCAL_SIMULATIONS_PER_MINUTE="100000", SHIFTCAL_SWEEPS_PER_MINUTE="100000")
+    env = dict(
+        os.environ,
+        SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 't.sqlite3'}",
+        PYTHONUNBUFFERED="1",
+        SHIFTCAL_ADMIN_PASSWORD=ADMIN_PASSWORD,
+        # tests post runs and sweeps faster than a person would
+        SHIFTCAL_SIMULATIONS_PER_MINUTE="100000",
+        SHIFTCAL_SWEEPS_PER_MINUTE="100000",
+    )
     log = (tmp / "server.log").open("w")
     proc = subprocess.Popen(
-        [sys.executable, "-m", "uvicorn", "backend.main:app", "--host", "127.0.0.1", "--port", str(port),
-         "--log-level", "warning"],
-        cwd=REPO, env=env, stdout=log, stderr=subprocess.STDOUT,
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "backend.main:app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        cwd=REPO,
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
     )
     base = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + 180  # a loaded 2-core CI machine: the first start compiles and hashes
@@ -120,8 +144,16 @@ server_env: dict[str, dict] = {}
 
 def cli(server: str, *args: str, stdin: str | None = None) -> str:
     """Run ``shiftcal ARGS`` on the server's database; its standard output."""
-    out = subprocess.run([sys.executable, "-m", "backend.cli", *args], cwd=REPO, env=server_env[server],
-                         input=stdin, capture_output=True, text=True, timeout=60, check=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "backend.cli", *args],
+        cwd=REPO,
+        env=server_env[server],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+    )
     return out.stdout
 
 
@@ -181,8 +213,14 @@ def page(browser, server, console):
     pg.on("console", lambda m: console.errors.append(f"console.{m.type}: {m.text}") if m.type == "error" else None)
     pg.on("pageerror", lambda e: console.errors.append(f"pageerror: {e}"))
     # requests cancelled by a navigation (ERR_ABORTED: reloads, downloads, closed event streams) are not failures
-    pg.on("requestfailed", lambda r: console.errors.append(f"requestfailed: {r.url} {r.failure}")
-          if "ERR_ABORTED" not in str(r.failure) else None)
+    pg.on(
+        "requestfailed",
+        lambda r: (
+            console.errors.append(f"requestfailed: {r.url} {r.failure}")
+            if "ERR_ABORTED" not in str(r.failure)
+            else None
+        ),
+    )
     pg.on("response", lambda r: console.errors.append(f"HTTP {r.status} {r.url}") if r.status >= 500 else None)
     yield pg
     ctx.close()
@@ -200,7 +238,9 @@ def wait_ready(page, view: str | None = None, timeout_ms: int = 20_000) -> None:
         """(view) => { const a = document.getElementById('app');
             return !!a && a.dataset.ready === '1' && a.dataset.route === location.hash
                    && (view === null || a.dataset.view === view); }""",
-        arg=view, timeout=timeout_ms)
+        arg=view,
+        timeout=timeout_ms,
+    )
 
 
 def shot(page, artifacts: Path, name: str, full_page: bool = False) -> Path:
@@ -216,5 +256,6 @@ def wait_hash(page, hash_: str, timeout_ms: int = 60_000) -> None:
         page.wait_for_function("(h) => location.hash === h", arg=hash_, timeout=timeout_ms)
     except Exception as e:  # playwright TimeoutError: report what the page shows instead
         toasts = page.evaluate("[...document.querySelectorAll('.toast')].map((t) => t.textContent)")
-        raise AssertionError(f"location.hash is {page.evaluate('location.hash')!r}, not {hash_!r}; "
-                             f"toasts: {toasts}") from e
+        raise AssertionError(
+            f"location.hash is {page.evaluate('location.hash')!r}, not {hash_!r}; toasts: {toasts}"
+        ) from e

@@ -19,8 +19,10 @@ PARAM = "SHFT_Up12_kmh"
 
 @pytest.fixture(scope="module")
 def engineer(api):
-    r = api.post("/api/users", json={"name": ENGINEER, "role": "engineer", "password": ENGINEER_PASSWORD,
-                                     "display_name": "Erika M."})
+    r = api.post(
+        "/api/users",
+        json={"name": ENGINEER, "role": "engineer", "password": ENGINEER_PASSWORD, "display_name": "Erika M."},
+    )
     assert r.status_code in (201, 409), r.text
     r = api.post("/api/calibrations", json={"name": CAL, "from_calibration": "paper-default"})
     assert r.status_code in (201, 409), r.text
@@ -133,16 +135,24 @@ def test_dashboard_runs_under_its_content_security_policy(browser, server, api, 
     try:
         sign_in(ctx, server)
         pg = ctx.new_page()
-        pg.on("console", lambda m: (violations if "Content Security Policy" in m.text else errors).append(m.text)
-              if m.type in ("error", "warning") else None)
+        pg.on(
+            "console",
+            lambda m: (
+                (violations if "Content Security Policy" in m.text else errors).append(m.text)
+                if m.type in ("error", "warning")
+                else None
+            ),
+        )
         pg.on("pageerror", lambda e: errors.append(str(e)))
         n = api.get(f"/api/calibrations/{CAL}").json()["head_version"]
-        for route, ready in [("#/calibrations", '[data-testid="cal-row-paper-default"]'),
-                             (f"#/edit/{CAL}/{n}?param=GEST_DaccComp_mps2", '[data-testid="param-plot"] .main-svg'),
-                             (f"#/fuzzy/{CAL}/{n}", '[data-testid="mf-plot-mass"] .main-svg'),
-                             ("#/run", '[data-testid="calibration-select"]'),
-                             ("#/account", '[data-testid="tokens-table"]'),
-                             ("#/audit", '[data-testid="audit-table"]')]:
+        for route, ready in [
+            ("#/calibrations", '[data-testid="cal-row-paper-default"]'),
+            (f"#/edit/{CAL}/{n}?param=GEST_DaccComp_mps2", '[data-testid="param-plot"] .main-svg'),
+            (f"#/fuzzy/{CAL}/{n}", '[data-testid="mf-plot-mass"] .main-svg'),
+            ("#/run", '[data-testid="calibration-select"]'),
+            ("#/account", '[data-testid="tokens-table"]'),
+            ("#/audit", '[data-testid="audit-table"]'),
+        ]:
             pg.goto(f"/{route}")
             pg.locator(ready).first.wait_for(timeout=30_000)
         shot(pg, artifacts, "auth-06-under-csp")

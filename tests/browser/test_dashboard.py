@@ -42,8 +42,10 @@ def dataset(api, name, n) -> dict:
 def map_cal(api):
     """A copy of paper-default, so that the map edits of these tests leave paper-default alone."""
     name = "browser-map"
-    r = api.post("/api/calibrations", json={"name": name, "from_calibration": CAL, "author": "pytest",
-                                            "message": "copy for the browser test"})
+    r = api.post(
+        "/api/calibrations",
+        json={"name": name, "from_calibration": CAL, "author": "pytest", "message": "copy for the browser test"},
+    )
     assert r.status_code in (201, 409), r.text
     p = dataset(api, name, head(api, name))["dataset"]["parameters"][MAP]
     assert p["kind"] == "map" and not p["derived"]
@@ -61,8 +63,11 @@ def draw_surface(page):
         return d.data !== undefined || !!d.querySelector('[data-testid="draw-surface"]'); }""")
     if btn.count():
         btn.click()
-    page.wait_for_function("""() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
-        return d.data !== undefined && d.data[0].type === 'surface'; }""", timeout=30_000)
+    page.wait_for_function(
+        """() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
+        return d.data !== undefined && d.data[0].type === 'surface'; }""",
+        timeout=30_000,
+    )
     page.wait_for_timeout(200)
 
 
@@ -92,9 +97,14 @@ def test_dashboard_first_render(page, server, artifacts, perf, api):
     nav = page.evaluate("JSON.stringify(performance.getEntriesByType('navigation')[0].toJSON())")
     api_ms = page.evaluate("""() => performance.getEntriesByType('resource').filter((e) => e.name.includes('/api/calibrations'))
         .map((e) => [e.name.replace(location.origin, ''), Math.round(e.duration)])""")
-    perf["dashboard_first_render_ms"] = {"cold": round(cold, 1), "warm": round(warm, 1), "goal": FIRST_RENDER_GOAL_MS,
-                                         "dom_content_loaded_ms": round(json.loads(nav)["domContentLoadedEventEnd"], 1),
-                                         "api_calls_warm_ms": api_ms, "load_average_1min": os.getloadavg()[0]}
+    perf["dashboard_first_render_ms"] = {
+        "cold": round(cold, 1),
+        "warm": round(warm, 1),
+        "goal": FIRST_RENDER_GOAL_MS,
+        "dom_content_loaded_ms": round(json.loads(nav)["domContentLoadedEventEnd"], 1),
+        "api_calls_warm_ms": api_ms,
+        "load_average_1min": os.getloadavg()[0],
+    }
     print(f"\ndashboard first render: cold {cold:.0f} ms, warm {warm:.0f} ms (goal ≤ {FIRST_RENDER_GOAL_MS:.0f} ms)")
     assert cold < 3 * FIRST_RENDER_GOAL_MS, f"first render took {cold:.0f} ms"
 
@@ -147,7 +157,7 @@ def test_table_editor_keyboard_paste_ops_undo(page, api, artifacts):
     # the cursor ended on v:5 (Shift+Right extends and moves it)
     page.keyboard.press("ArrowDown")  # stays in the values row (last row)
     assert "cursor" in cell(page, "v:5").get_attribute("class")
-    page.keyboard.press("ArrowUp")    # up to the x axis
+    page.keyboard.press("ArrowUp")  # up to the x axis
     assert "cursor" in page.locator('td[data-cell="x:5"]').get_attribute("class")
     page.keyboard.press("ArrowLeft")
     assert "cursor" in page.locator('td[data-cell="x:4"]').get_attribute("class")
@@ -250,8 +260,15 @@ def test_stale_base_offers_rebase(page, api, console, map_cal):
     page.goto(f"/#/edit/{map_cal}/{n}?param={MAP}")
     wait_ready(page, "edit")
     # a colleague saves a new version meanwhile (through the API)
-    r = api.post(f"/api/calibrations/{map_cal}/versions", json={"base_version": n, "author": "colleague",
-                                                                  "message": "concurrent edit", "changes": {MAP: {"values": theirs}}})
+    r = api.post(
+        f"/api/calibrations/{map_cal}/versions",
+        json={
+            "base_version": n,
+            "author": "colleague",
+            "message": "concurrent edit",
+            "changes": {MAP: {"values": theirs}},
+        },
+    )
     assert r.status_code == 201, r.text
     cell(page, "v:2,3").click()
     page.keyboard.type(str(mine))
@@ -282,7 +299,9 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts, map_cal):
     page.goto(f"/#/fuzzy/{map_cal}/{n}")
     wait_ready(page, "fuzzy")
     info = page.locator('[data-testid="fuzzy-preview-info"]')
-    page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined")
+    page.wait_for_function(
+        "document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined"
+    )
     assert float(info.get_attribute("data-maxdiff")) < 1e-3
     for key in ("mass", "grade", "offset"):
         sel = f'[data-testid="mf-plot-{key}"]'
@@ -293,7 +312,9 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts, map_cal):
     # light truck on a steep hill: offset M → VB (rule row B, column S)
     before = page.evaluate("document.querySelector('[data-testid=\"fuzzy-preview\"]').data[0].z")
     page.select_option('[data-testid="rule-2-0"]', "VB")
-    page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]').dataset.maxdiff === undefined")
+    page.wait_for_function(
+        "document.querySelector('[data-testid=\"fuzzy-preview-info\"]').dataset.maxdiff === undefined"
+    )
     page.wait_for_timeout(150)
     after = page.evaluate("document.querySelector('[data-testid=\"fuzzy-preview\"]').data[0].z")
     assert after[-1][0] > before[-1][0] + 1, "the preview must rise where the edited rule fires"
@@ -302,7 +323,9 @@ def test_fuzzy_editor_preview_and_save(page, api, artifacts, map_cal):
     page.locator('[data-testid="confirm-save"]').click()
     wait_hash(page, f"#/fuzzy/{map_cal}/{n + 1}")
     wait_ready(page, "fuzzy")
-    page.wait_for_function("document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined")
+    page.wait_for_function(
+        "document.querySelector('[data-testid=\"fuzzy-preview-info\"]')?.dataset.maxdiff !== undefined"
+    )
     assert float(page.locator('[data-testid="fuzzy-preview-info"]').get_attribute("data-maxdiff")) < 1e-3
     stored = dataset(api, map_cal, n + 1)["dataset"]
     assert stored["fuzzy"]["rules"][2][0] == "VB"
@@ -314,8 +337,10 @@ def test_fuzzy_stale_base_offers_rebase(page, api, console):
     """Saving the fuzzy system on an old base gets 409; rebasing keeps my rule and the colleague's."""
     console.allow(r"status of 409")
     name = "browser-fuzzy"
-    r = api.post("/api/calibrations", json={"name": name, "from_calibration": CAL, "author": "pytest",
-                                            "message": "copy for the fuzzy rebase test"})
+    r = api.post(
+        "/api/calibrations",
+        json={"name": name, "from_calibration": CAL, "author": "pytest", "message": "copy for the fuzzy rebase test"},
+    )
     assert r.status_code in (201, 409), r.text
     n = head(api, name)
     fz = dataset(api, name, n)["dataset"]["fuzzy"]
@@ -326,9 +351,16 @@ def test_fuzzy_stale_base_offers_rebase(page, api, console):
     wait_ready(page, "fuzzy")
     theirs = json.loads(json.dumps(fz))
     theirs["rules"][0][2] = theirs_rule
-    r = api.post(f"/api/calibrations/{name}/versions", json={"base_version": n, "author": "colleague",
-                                                              "message": "concurrent rule edit", "changes": {},
-                                                              "fuzzy": theirs})
+    r = api.post(
+        f"/api/calibrations/{name}/versions",
+        json={
+            "base_version": n,
+            "author": "colleague",
+            "message": "concurrent rule edit",
+            "changes": {},
+            "fuzzy": theirs,
+        },
+    )
     assert r.status_code == 201, r.text
     page.select_option('[data-testid="rule-2-0"]', mine_rule)
     page.locator('[data-testid="fuzzy-save"]').click()
@@ -376,10 +408,14 @@ def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, pag
     assert len(ids) == 2
     runs = {r["id"]: r for r in (api.get(f"/api/simulations/{i}").json() for i in ids)}
     assert sorted(r["strategy"] for r in runs.values()) == ["adaptive", "baseline"]
-    assert all(r["scenario"] == "hill-10deg" and r["calibration"] == CAL and r["mass_kg"] == 22000 for r in runs.values())
+    assert all(
+        r["scenario"] == "hill-10deg" and r["calibration"] == CAL and r["mass_kg"] == 22000 for r in runs.values()
+    )
     page.wait_for_selector(f'[data-testid="runs-table"] tr[data-run="{ids[0]}"]')
     for i in ids:  # zero hunting shows as 0, not as an empty cell
-        hunt = page.locator(f'[data-testid="runs-table"] tr[data-run="{i}"] td[data-metric="hunting_count"]').inner_text()
+        hunt = page.locator(
+            f'[data-testid="runs-table"] tr[data-run="{i}"] td[data-metric="hunting_count"]'
+        ).inner_text()
         assert hunt == str(runs[i]["summary"]["metrics"]["hunting_count"])
     shot(page, artifacts, "08-runs")
     page_module_runs["ids"] = ids
@@ -501,9 +537,16 @@ def test_compare_three_runs_render_time(page, api, perf, page_module_runs, artif
     """Three 6,000-sample runs drawn in the compare view; the time is printed and kept in perf.json."""
     ids = list(page_module_runs.get("ids", []))
     while len(ids) < 3:
-        r = api.post("/api/simulations", json={"scenario": "hill-10deg", "calibration": CAL,
-                                               "strategy": "adaptive" if len(ids) % 2 else "baseline",
-                                               "mass_kg": 14400.0 + 1000 * len(ids), "seed": 1})
+        r = api.post(
+            "/api/simulations",
+            json={
+                "scenario": "hill-10deg",
+                "calibration": CAL,
+                "strategy": "adaptive" if len(ids) % 2 else "baseline",
+                "mass_kg": 14400.0 + 1000 * len(ids),
+                "seed": 1,
+            },
+        )
         assert r.status_code == 201, r.text
         ids.append(r.json()["id"])
     page.goto("/#/run")
@@ -519,13 +562,22 @@ def test_compare_three_runs_render_time(page, api, perf, page_module_runs, artif
         wait_ready(page, "run")
     f = min(figures, key=lambda x: x["total_ms"])
     assert f["samples"] >= 6000 and f["runs"] == 3
-    perf["compare_three_runs_ms"] = {"total": round(f["total_ms"], 1), "fetch": round(f["fetch_ms"], 1),
-                                     "draw": round(f["draw_ms"], 1), "first_visit_total": round(figures[0]["total_ms"], 1),
-                                     "samples_per_run": f["samples"], "traces": f["traces"], "trace_type": f.get("trace_type"),
-                                     "webgl_renderer": f.get("webgl_renderer"), "goal": COMPARE_GOAL_MS,
-                                     "load_average_1min": os.getloadavg()[0]}
-    print(f"\ncompare view, 3 runs × {f['samples']} samples, {f['traces']} traces: total {f['total_ms']:.0f} ms "
-          f"(fetch {f['fetch_ms']:.0f} ms, draw {f['draw_ms']:.0f} ms; first visit {figures[0]['total_ms']:.0f} ms; goal ≤ {COMPARE_GOAL_MS:.0f} ms)")
+    perf["compare_three_runs_ms"] = {
+        "total": round(f["total_ms"], 1),
+        "fetch": round(f["fetch_ms"], 1),
+        "draw": round(f["draw_ms"], 1),
+        "first_visit_total": round(figures[0]["total_ms"], 1),
+        "samples_per_run": f["samples"],
+        "traces": f["traces"],
+        "trace_type": f.get("trace_type"),
+        "webgl_renderer": f.get("webgl_renderer"),
+        "goal": COMPARE_GOAL_MS,
+        "load_average_1min": os.getloadavg()[0],
+    }
+    print(
+        f"\ncompare view, 3 runs × {f['samples']} samples, {f['traces']} traces: total {f['total_ms']:.0f} ms "
+        f"(fetch {f['fetch_ms']:.0f} ms, draw {f['draw_ms']:.0f} ms; first visit {figures[0]['total_ms']:.0f} ms; goal ≤ {COMPARE_GOAL_MS:.0f} ms)"
+    )
     page.evaluate(f"location.hash = '#/compare?runs={','.join(map(str, ids))}'")
     page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]')
     shot(page, artifacts, "10-compare-three")
@@ -584,9 +636,16 @@ def test_no_console_errors_on_any_page(page, api, artifacts, page_module_runs):
     """Every view renders without console errors (the page fixture fails on any)."""
     n = head(api)
     ids = page_module_runs.get("ids") or [r["id"] for r in api.get("/api/simulations").json()[:2]]
-    routes = [("calibrations", "#/calibrations"), ("edit", f"#/edit/{CAL}/{n}"), ("edit", f"#/edit/{CAL}/{n}?param=FZY_OffsetMap"),
-              ("fuzzy", f"#/fuzzy/{CAL}/{n}"), ("run", "#/run"), ("compare", "#/compare"),
-              ("compare", f"#/compare?runs={','.join(map(str, ids))}"), ("sweeps", "#/sweeps")]
+    routes = [
+        ("calibrations", "#/calibrations"),
+        ("edit", f"#/edit/{CAL}/{n}"),
+        ("edit", f"#/edit/{CAL}/{n}?param=FZY_OffsetMap"),
+        ("fuzzy", f"#/fuzzy/{CAL}/{n}"),
+        ("run", "#/run"),
+        ("compare", "#/compare"),
+        ("compare", f"#/compare?runs={','.join(map(str, ids))}"),
+        ("sweeps", "#/sweeps"),
+    ]
     for view, route in routes:
         page.goto(f"/{route}")
         wait_ready(page, view)

@@ -33,13 +33,13 @@ def test_upload_preview_report_diff_and_save(page, api, cal, artifacts, tmp_path
     head = cal
     # a DCM that changes one paper-default value, adds blocks of every type, and has one the model refuses
     dcm = api.get(f"/api/calibrations/{CAL}/versions/{head}/export", params={"format": "dcm"}).text
-    block = dcm[dcm.index("FESTWERT VEH_MassUnloaded_kg"):]
+    block = dcm[dcm.index("FESTWERT VEH_MassUnloaded_kg") :]
     block = block[: block.index("END")]
     old_line = next(ln for ln in block.splitlines() if ln.strip().startswith("WERT"))
     changed = dcm.replace(block, block.replace(old_line, "  WERT          7123.5"), 1)
     extra = (FIXTURES / "every_block.dcm").read_text(encoding="utf-8").split("KONSERVIERUNG_FORMAT 2.0", 1)[1]
     extra = extra.split("FESTWERT T_Scalar", 1)[1]
-    bad = "\nFESTWERTEBLOCK_TEXT T_Texts 2\n  TEXT \"a\" \"b\"\nEND\n"
+    bad = '\nFESTWERTEBLOCK_TEXT T_Texts 2\n  TEXT "a" "b"\nEND\n'
     path = tmp_path / "from_inca.dcm"
     path.write_text(changed + "\nFESTWERT T_Scalar" + extra + bad, encoding="utf-8")
 
@@ -86,7 +86,7 @@ def test_unreadable_file_and_implausible_import_are_explained(page, api, cal, co
     head = api.get(f"/api/calibrations/{CAL}").json()["head_version"]
     dcm = api.get(f"/api/calibrations/{CAL}/versions/{head}/export", params={"format": "dcm"}).text
     start = dcm.index("KENNLINIE SHFT_Dn21_kmh")
-    blk = dcm[start: dcm.index("END", start)]
+    blk = dcm[start : dcm.index("END", start)]
     wert = [ln for ln in blk.splitlines() if ln.strip().startswith("WERT")]
     high = "\n".join("  WERT          " + " ".join("200.0" for _ in ln.split()[1:]) for ln in wert)
     bad = dcm.replace(blk, blk.replace("\n".join(wert), high), 1)

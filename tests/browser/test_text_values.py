@@ -17,18 +17,33 @@ def cal(api):
     r = api.post("/api/calibrations", json={"name": CAL, "from_calibration": "paper-default", "author": "pytest"})
     assert r.status_code in (201, 409), r.text
     n = api.get(f"/api/calibrations/{CAL}").json()["head_version"]
-    r = api.post(f"/api/calibrations/{CAL}/versions", json={
-        "base_version": n, "author": "pytest", "message": "text values and a shared axis",
-        "changes": {
-            "TXT_Mode": {"kind": "enum", "values": "model", "description": "gradient source",
-                         "verbal": [{"value": 0, "text": "tables"}, {"value": 1, "text": "model"}]},
-            "TXT_On": {"kind": "boolean", "values": False, "description": "switch"},
-            "TXT_Note": {"kind": "text", "values": "first", "description": "free text"},
-            "AX_Pedal": {"kind": "axis", "values": [0.0, 50.0, 100.0], "unit": "%"},
-            "LNK_Curve": {"kind": "curve", "values": [1.0, 2.0, 3.0], "x_ref": "AX_Pedal", "x_axis": "com",
-                          "unit_x": "%", "x_label": "pedal"},
+    r = api.post(
+        f"/api/calibrations/{CAL}/versions",
+        json={
+            "base_version": n,
+            "author": "pytest",
+            "message": "text values and a shared axis",
+            "changes": {
+                "TXT_Mode": {
+                    "kind": "enum",
+                    "values": "model",
+                    "description": "gradient source",
+                    "verbal": [{"value": 0, "text": "tables"}, {"value": 1, "text": "model"}],
+                },
+                "TXT_On": {"kind": "boolean", "values": False, "description": "switch"},
+                "TXT_Note": {"kind": "text", "values": "first", "description": "free text"},
+                "AX_Pedal": {"kind": "axis", "values": [0.0, 50.0, 100.0], "unit": "%"},
+                "LNK_Curve": {
+                    "kind": "curve",
+                    "values": [1.0, 2.0, 3.0],
+                    "x_ref": "AX_Pedal",
+                    "x_axis": "com",
+                    "unit_x": "%",
+                    "x_label": "pedal",
+                },
+            },
         },
-    })
+    )
     assert r.status_code == 201, r.text
     return r.json()["number"]
 
@@ -55,9 +70,13 @@ def test_enum_boolean_and_text_are_edited_as_such(page, api, cal, artifacts):
     _save(page, "text values edited in the browser")
     page.wait_for_function(f"location.hash.startsWith('#/edit/{CAL}/{cal + 1}')")
     p = api.get(f"/api/calibrations/{CAL}/versions/{cal + 1}").json()["dataset"]["parameters"]
-    assert (p["TXT_Mode"]["values"], p["TXT_On"]["values"], p["TXT_Note"]["values"]) == ("tables", True, "second, edited")
+    assert (p["TXT_Mode"]["values"], p["TXT_On"]["values"], p["TXT_Note"]["values"]) == (
+        "tables",
+        True,
+        "second, edited",
+    )
     dcm = api.get(f"/api/calibrations/{CAL}/versions/{cal + 1}/export", params={"format": "dcm"}).text
-    assert 'TEXT          "tables"' in dcm and 'TEXTSTRING TXT_Note' in dcm
+    assert 'TEXT          "tables"' in dcm and "TEXTSTRING TXT_Note" in dcm
 
 
 def test_a_shared_axis_is_shown_and_not_edited_in_the_table(page, api, cal, artifacts):
@@ -71,7 +90,7 @@ def test_a_shared_axis_is_shown_and_not_edited_in_the_table(page, api, cal, arti
     x1.click()
     page.keyboard.type("42")
     page.keyboard.press("Enter")
-    assert page.locator('.toast', has_text="shared axis AX_Pedal").count() >= 1
+    assert page.locator(".toast", has_text="shared axis AX_Pedal").count() >= 1
     assert x1.inner_text().strip() == "50"
     shot(page, artifacts, "editor-shared-axis")
     # edit the axis itself: the curve follows once saved

@@ -39,14 +39,18 @@ def params(api, name, n) -> dict:
 
 
 def copy_of(api, name, src=CAL) -> str:
-    r = api.post("/api/calibrations", json={"name": name, "from_calibration": src, "author": "pytest", "message": "copy"})
+    r = api.post(
+        "/api/calibrations", json={"name": name, "from_calibration": src, "author": "pytest", "message": "copy"}
+    )
     assert r.status_code in (201, 409), r.text
     return name
 
 
 def new_version(api, name, changes, message="pytest", base=None) -> int:
-    r = api.post(f"/api/calibrations/{name}/versions", json={
-        "base_version": base or head(api, name), "author": "pytest", "message": message, "changes": changes})
+    r = api.post(
+        f"/api/calibrations/{name}/versions",
+        json={"base_version": base or head(api, name), "author": "pytest", "message": message, "changes": changes},
+    )
     assert r.status_code == 201, r.text
     return r.json()["number"]
 
@@ -195,7 +199,10 @@ def test_parameter_browser_search_filters_scalar_list_and_value_history(page, ap
     page.fill('[data-testid="param-search"]', "")
     # filters: kind, group; group names readable
     page.select_option('[data-testid="param-kind"]', "map")
-    kinds = {params(api, name, n2)[x]["kind"] for x in lst.locator("a[data-param]").evaluate_all("(a) => a.map((x) => x.dataset.param)")}
+    kinds = {
+        params(api, name, n2)[x]["kind"]
+        for x in lst.locator("a[data-param]").evaluate_all("(a) => a.map((x) => x.dataset.param)")
+    }
     assert kinds == {"map"}
     page.select_option('[data-testid="param-kind"]', "")
     page.select_option('[data-testid="param-group"]', "AdaptiveShift")
@@ -237,10 +244,13 @@ def test_parameter_browser_search_filters_scalar_list_and_value_history(page, ap
 
 # -------------------------------------------------------------------------------- 3. shift-schedule editor
 def pixel_of(page, line, i):
-    return page.evaluate("""([line, i]) => { const gd = document.querySelector('[data-testid="schedule-plot"]');
+    return page.evaluate(
+        """([line, i]) => { const gd = document.querySelector('[data-testid="schedule-plot"]');
         const fl = gd._fullLayout; const tr = gd.data.find((t) => t.meta && t.meta.line === line);
         const box = gd.getBoundingClientRect();
-        return [box.left + fl.xaxis._offset + fl.xaxis.l2p(tr.x[i]), box.top + fl.yaxis._offset + fl.yaxis.l2p(tr.y[i])]; }""", [line, i])
+        return [box.left + fl.xaxis._offset + fl.xaxis.l2p(tr.x[i]), box.top + fl.yaxis._offset + fl.yaxis.l2p(tr.y[i])]; }""",
+        [line, i],
+    )
 
 
 def test_shift_schedule_editor_table_graph_drag_and_live_checks(page, api, artifacts):
@@ -258,7 +268,9 @@ def test_shift_schedule_editor_table_graph_drag_and_live_checks(page, api, artif
         .map((t) => [t.meta && (t.meta.line || t.meta.band), t.fill || ''])""")
     assert {t[0] for t in traces if t[1] == "toself"} == {"1↔2", "2↔3"}
     assert {t[0] for t in traces if t[1] == ""} >= {"SHFT_Up12_kmh", "SHFT_Dn21_kmh", "SHFT_Up23_kmh", "SHFT_Dn32_kmh"}
-    hyst = float(page.locator('[data-testid="schedule-table"] tbody tr').nth(2).locator('td[data-hyst="1↔2"]').inner_text())
+    hyst = float(
+        page.locator('[data-testid="schedule-table"] tbody tr').nth(2).locator('td[data-hyst="1↔2"]').inner_text()
+    )
     assert hyst == pytest.approx(p["SHFT_Up12_kmh"]["values"][2] - p["SHFT_Dn21_kmh"]["values"][2], abs=1e-3)
     shot(page, artifacts, "wb-04-schedule-1600")
     # typing a downshift above its upshift is flagged at once, before any save
@@ -383,8 +395,11 @@ def test_large_map_is_virtualised_named_by_axis_values(page, api, big_cal, artif
         return d.data !== undefined || !!d.querySelector('[data-testid="draw-surface"]'); }""")
     if btn.count():
         btn.click()
-    page.wait_for_function("""() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
-        return d.data !== undefined && d.data[0].type === 'surface'; }""", timeout=30_000)
+    page.wait_for_function(
+        """() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
+        return d.data !== undefined && d.data[0].type === 'surface'; }""",
+        timeout=30_000,
+    )
     xs = page.evaluate("document.querySelector('[data-testid=\"param-plot-3d\"]').data[0].x")
     assert 32 <= len(xs) <= 65 and xs[0] == p["x"][0] and xs[-1] == p["x"][-1]
     page.evaluate("window.onbeforeunload = null")
@@ -414,8 +429,10 @@ def test_diff_of_a_large_map_renders_virtualised(page, api, big_cal, artifacts):
 def two_runs(api):
     ids = []
     for strategy in ("baseline", "adaptive"):
-        r = api.post("/api/simulations", json={"scenario": "hill-10deg", "calibration": CAL, "strategy": strategy,
-                                               "mass_kg": 22000, "seed": 0})
+        r = api.post(
+            "/api/simulations",
+            json={"scenario": "hill-10deg", "calibration": CAL, "strategy": strategy, "mass_kg": 22000, "seed": 0},
+        )
         assert r.status_code in (200, 201), r.text
         ids.append(r.json()["id"])
     return ids
@@ -429,9 +446,12 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     # layout fits 1366 × 768: every panel is drawn within one window height
     h = page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').layout.height")
     assert h <= 768
+
     # fixed colour per run: the same in either order
-    col = lambda: page.evaluate("""() => Object.fromEntries([...document.querySelectorAll('[data-testid="run-legend"] .run-chip')]
-        .map((c) => [c.dataset.run, c.querySelector('.legend-swatch').style.background]))""")  # noqa: E731
+    def col():
+        return page.evaluate("""() => Object.fromEntries([...document.querySelectorAll('[data-testid="run-legend"] .run-chip')]
+        .map((c) => [c.dataset.run, c.querySelector('.legend-swatch').style.background]))""")
+
     first = col()
     assert first[str(a)] != first[str(b)]
     # cursors: one click reads every signal of every run; Shift+click adds the second and Δt
@@ -448,7 +468,9 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     assert n_signals >= 10
     page.evaluate("window.__shiftcal.cursors.set(1, 30.0)")
     assert "Δt 8 s" in page.locator('[data-testid="cursor-times"]').inner_text()
-    shapes = page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').layout.shapes.filter((s) => (s.name || '').startsWith('cursor')).length")
+    shapes = page.evaluate(
+        "document.querySelector('[data-testid=\"compare-plot\"]').layout.shapes.filter((s) => (s.name || '').startsWith('cursor')).length"
+    )
     assert shapes == 2
     shot(page, artifacts, "wb-07-compare-cursors-1366")
     # metrics: labels with units; Δ against the chosen reference, coloured better/worse
@@ -473,7 +495,9 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     # add a signal from the full channel list, then remove a panel
     page.wait_for_function("document.querySelector('[data-testid=\"add-signal\"]').dataset.loaded > 0")
     chans = api.get(f"/api/simulations/{a}/channels").json()["columns"]
-    shown = set(page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').data.map((t) => t.meta.column)"))
+    shown = set(
+        page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').data.map((t) => t.meta.column)")
+    )
     extra = next(c for c in chans if c not in shown and c != "t_s")
     page.select_option('[data-testid="add-signal"]', extra)
     page.locator('[data-testid="add-signal-go"]').click()
@@ -484,7 +508,9 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     page.locator('[data-testid="remove-pedal"]').click()
     wait_ready(page, "compare", timeout_ms=90_000)
     page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]')
-    panels = set(page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').data.map((t) => t.meta.panel)"))
+    panels = set(
+        page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').data.map((t) => t.meta.panel)")
+    )
     assert "pedal" not in panels and f"sig:{extra}" in panels
     page.set_viewport_size(WIDE)
     page.wait_for_timeout(300)
@@ -496,7 +522,9 @@ def test_compare_two_versions_on_one_scenario_with_their_diff(page, api, artifac
     name = copy_of(api, "wb-versions")
     n1 = head(api, name)
     p = params(api, name, n1)
-    n2 = new_version(api, name, {"SHFT_Up12_kmh": {"values": [v + 2 for v in p["SHFT_Up12_kmh"]["values"]]}}, "later 1→2")
+    n2 = new_version(
+        api, name, {"SHFT_Up12_kmh": {"values": [v + 2 for v in p["SHFT_Up12_kmh"]["values"]]}}, "later 1→2"
+    )
     page.goto("/#/compare")
     wait_ready(page, "compare")
     page.locator('[data-testid="compare-versions"] summary').click()
@@ -532,8 +560,10 @@ def test_fuzzy_diff_lists_changed_sets_and_rules(page, api, artifacts):
     old_rule = rules[2][0]
     rules[2][0] = next(o for o in outs if o != old_rule)
     fz2["rules"] = rules
-    r = api.post(f"/api/calibrations/{name}/versions", json={"base_version": n1, "author": "pytest", "message": "set and rule",
-                                                             "fuzzy": fz2, "changes": {}})
+    r = api.post(
+        f"/api/calibrations/{name}/versions",
+        json={"base_version": n1, "author": "pytest", "message": "set and rule", "fuzzy": fz2, "changes": {}},
+    )
     assert r.status_code == 201, r.text
     n2 = r.json()["number"]
     page.goto(f"/#/calibrations/{name}?from={n1}&to={n2}")
@@ -570,9 +600,18 @@ def test_sweep_studies_list_difference_map_and_click_through(page, api, artifact
     name = copy_of(api, "wb-sweep")
     n1 = head(api, name)
     p = params(api, name, n1)
-    n2 = new_version(api, name, {"SHFT_Up23_kmh": {"values": [v + 6 for v in p["SHFT_Up23_kmh"]["values"]]}}, "later 2→3")
-    grid = {"scenario": "estimator-hill", "calibration": name, "masses_kg": [9000, 18000], "peak_grades_deg": [4, 8],
-            "strategies": ["baseline", "adaptive"], "seed": 1, "noise": True}
+    n2 = new_version(
+        api, name, {"SHFT_Up23_kmh": {"values": [v + 6 for v in p["SHFT_Up23_kmh"]["values"]]}}, "later 2→3"
+    )
+    grid = {
+        "scenario": "estimator-hill",
+        "calibration": name,
+        "masses_kg": [9000, 18000],
+        "peak_grades_deg": [4, 8],
+        "strategies": ["baseline", "adaptive"],
+        "seed": 1,
+        "noise": True,
+    }
     s1 = api.post("/api/sweeps", json=grid | {"version": n1}).json()["id"]
     s2 = api.post("/api/sweeps", json=grid | {"version": n2}).json()["id"]
     st1, st2 = wait_sweep(api, s1), wait_sweep(api, s2)
@@ -591,7 +630,9 @@ def test_sweep_studies_list_difference_map_and_click_through(page, api, artifact
     # colour bars carry titles; the strategy panels are aligned
     title = page.evaluate("document.querySelector('[data-testid=\"sweep-map-baseline\"]').data[0].colorbar.title.text")
     assert title == "Shifts"
-    tops = page.evaluate("[...document.querySelectorAll('.heatmaps .plot')].map((d) => Math.round(d.getBoundingClientRect().top))")
+    tops = page.evaluate(
+        "[...document.querySelectorAll('.heatmaps .plot')].map((d) => Math.round(d.getBoundingClientRect().top))"
+    )
     assert len(set(tops)) == 1, tops
     # difference map against the sweep on the other version
     page.select_option('[data-testid="sweep-metric"]', "min_hill_speed_kmh")

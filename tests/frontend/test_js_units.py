@@ -30,14 +30,16 @@ def test_browser_fuzzy_evaluator_matches_the_server(tmp_path):
     lo_g, hi_g = fs.grade.universe
     mass = np.linspace(lo_m, hi_m, 23)
     grade = np.linspace(lo_g, hi_g, 19)
-    (tmp_path / "fz.json").write_text(json.dumps({"fz": fs.model_dump(mode="json"), "mass": mass.tolist(),
-                                                  "grade": grade.tolist()}))
+    (tmp_path / "fz.json").write_text(
+        json.dumps({"fz": fs.model_dump(mode="json"), "mass": mass.tolist(), "grade": grade.tolist()})
+    )
     script = tmp_path / "eval.mjs"
     script.write_text(
         f"import {{ readFileSync }} from 'node:fs';\n"
         f"import {{ surface }} from {json.dumps((REPO / 'frontend/js/fuzzy.js').as_uri())};\n"
         f"const d = JSON.parse(readFileSync({json.dumps(str(tmp_path / 'fz.json'))}, 'utf8'));\n"
-        "process.stdout.write(JSON.stringify(surface(d.fz, d.mass, d.grade)));\n")
+        "process.stdout.write(JSON.stringify(surface(d.fz, d.mass, d.grade)));\n"
+    )
     r = subprocess.run([NODE, str(script)], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     js = np.asarray(json.loads(r.stdout))

@@ -60,8 +60,9 @@ def test_trace_columns_of_the_adaptive_strategy(hill_runs):
     up12 = np.interp(tr["pedal_pct"], ped, cal.parameters["SHFT_Up12_kmh"].values)
     in_first = (tr["gear"] == 1) & (tr["shift_phase"] == 0)
     # the final 1→2 point is the economic point plus the weighted offset (below the 1st-gear cap here)
-    np.testing.assert_allclose(tr["upshift_point_kmh"][in_first], (up12 + w[0] * tr["shift_offset_kmh"])[in_first],
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        tr["upshift_point_kmh"][in_first], (up12 + w[0] * tr["shift_offset_kmh"])[in_first], atol=1e-9
+    )
     # levels follow the estimates and the documented bounds
     mb = np.asarray(cal.parameters["LVL_MassBounds_kg"].values)
     known = np.isfinite(tr["mass_est_kg"])
@@ -150,6 +151,7 @@ def test_an_edited_rule_changes_the_map_and_the_run(hill_runs):
     old_map = ds.parameters[fuzzy.OFFSET_MAP]
     new_map = edited.parameters[fuzzy.OFFSET_MAP]
     m_peak, g_peak = fz.mass.sets[j].b, fz.grade.sets[i].b
+
     def at(p, x, y):  # the map's value at a grid point (its grid may be finer after the edit)
         ix, iy = int(np.argmin(np.abs(np.asarray(p.x) - x))), int(np.argmin(np.abs(np.asarray(p.y) - y)))
         assert p.x[ix] == pytest.approx(x, abs=1e-9) and p.y[iy] == pytest.approx(y, abs=1e-9)
@@ -173,8 +175,14 @@ def _cal(**kw):
 
 
 def test_offset_rate_limits_and_enable_delay():
-    a = _cal(rise_kmhps=4.0, fall_kmhps=2.0, hold_after_shift_s=1.0, enable_speed_kmh=2.0, enable_delay_s=1.0,
-             enable_timeout_s=6.0)
+    a = _cal(
+        rise_kmhps=4.0,
+        fall_kmhps=2.0,
+        hold_after_shift_s=1.0,
+        enable_speed_kmh=2.0,
+        enable_delay_s=1.0,
+        enable_timeout_s=6.0,
+    )
     st = np.zeros(adaptive.ADP_STATE_SIZE)
     adaptive.adaptive_init(st, a)
     dt = 0.01
@@ -202,8 +210,10 @@ def test_offset_enabled_after_the_timeout_from_the_observables_while_the_mass_is
     st = np.zeros(adaptive.ADP_STATE_SIZE)
     adaptive.adaptive_init(st, a)
     f_n, acc, m_rot, f = 40_000.0, 0.2, 4531.0, 0.0041
-    out = [adaptive.offset_step(st, a, np.nan, np.nan, 5.0, True, 0.01, False, False, f_n, acc, m_rot, f)
-           for _ in range(700)]
+    out = [
+        adaptive.offset_step(st, a, np.nan, np.nan, 5.0, True, 0.01, False, False, f_n, acc, m_rot, f)
+        for _ in range(700)
+    ]
     first = int(np.argmax(np.asarray(out) > 0.0))
     assert 598 <= first <= 601
     # what each candidate mass implies: (m + m_rot)·a = F − m·g·(f·cos α + sin α)
@@ -218,8 +228,10 @@ def test_offset_enabled_after_the_timeout_from_the_observables_while_the_mass_is
     # a light truck accelerating briskly under the same force: the flat, light explanation wins
     st2 = np.zeros(adaptive.ADP_STATE_SIZE)
     adaptive.adaptive_init(st2, a)
-    out3 = [adaptive.offset_step(st2, a, np.nan, np.nan, 5.0, True, 0.01, False, False, f_n, 3.5, m_rot, f)
-            for _ in range(700)]
+    out3 = [
+        adaptive.offset_step(st2, a, np.nan, np.nan, 5.0, True, 0.01, False, False, f_n, 3.5, m_rot, f)
+        for _ in range(700)
+    ]
     assert out3[-1] == pytest.approx(adaptive.offset_kmh(a, 6800.0, 0.0), abs=0.3)
     # once the mass is known the map is read at the estimates
     out2 = [adaptive.offset_step(st, a, 6800.0, 0.0, 5.0, True, 0.01, True, True) for _ in range(2000)]
@@ -259,6 +271,7 @@ def test_from_dataset_rejects_bad_adaptive_parameters():
         adaptive.from_dataset(ds)
     ds = paper_default_dataset()
     ds.parameters["LVL_MassBounds_kg"] = ds.parameters["LVL_MassBounds_kg"].model_copy(
-        update={"values": [17000.0, 12000.0]})
+        update={"values": [17000.0, 12000.0]}
+    )
     with pytest.raises(ValueError, match="LVL_MassBounds_kg"):
         adaptive.from_dataset(ds)

@@ -13,8 +13,9 @@ def run(*args):
 
 def test_simulate_json_summary(tmp_path):
     trace = tmp_path / "t.csv"
-    p = run("simulate", "--scenario", "hill-10deg", "--mass-kg", "22000", "--seed", "1", "--json",
-            "--trace", str(trace))
+    p = run(
+        "simulate", "--scenario", "hill-10deg", "--mass-kg", "22000", "--seed", "1", "--json", "--trace", str(trace)
+    )
     assert p.returncode == 0, p.stderr
     s = json.loads(p.stdout)
     assert {"scenario", "strategy", "mass_kg", "duration_s", "dt_s", "shifts", "metrics"} <= set(s)

@@ -10,8 +10,14 @@ from backend.sim.vehicle import PAPER_VEHICLE
 
 
 def _flat_hold(speed_kmh: float, mass_kg: float) -> Scenario:
-    return Scenario.custom(duration_s=80.0, mass_kg=mass_kg, grade_t_s=(0.0,), grade_sin=(0.0,),
-                           target_t_s=(0.0, 2.0, 30.0), target_speed_kmh=(0.0, 0.0, speed_kmh))
+    return Scenario.custom(
+        duration_s=80.0,
+        mass_kg=mass_kg,
+        grade_t_s=(0.0,),
+        grade_sin=(0.0,),
+        target_t_s=(0.0, 2.0, 30.0),
+        target_speed_kmh=(0.0, 0.0, speed_kmh),
+    )
 
 
 def test_stop_and_go_is_followed_and_the_truck_is_held_at_the_stops():
@@ -39,8 +45,10 @@ def test_integral_action_removes_the_steady_speed_error(mass_kg):
     assert abs(np.mean(tr["speed_kmh"][late]) - 50.0) < 0.3
     # the pedal it settles at delivers the road load: rolling resistance plus drag at 50 km/h
     v = 50.0 / 3.6
-    load_n = (mass_kg * 9.81 * PAPER_VEHICLE.roll_coeff
-              + 0.5 * PAPER_VEHICLE.air_density_kgpm3 * PAPER_VEHICLE.drag_coeff * PAPER_VEHICLE.frontal_area_m2 * v * v)
+    load_n = (
+        mass_kg * 9.81 * PAPER_VEHICLE.roll_coeff
+        + 0.5 * PAPER_VEHICLE.air_density_kgpm3 * PAPER_VEHICLE.drag_coeff * PAPER_VEHICLE.frontal_area_m2 * v * v
+    )
     assert np.mean(tr["wheel_force_n"][late]) == pytest.approx(load_n, rel=0.05)
 
 
@@ -61,8 +69,14 @@ def test_pedal_scenarios_ignore_the_driver_and_have_no_target_column():
 
 def test_bad_target_speed_is_rejected_naming_the_field():
     with pytest.raises(ValueError, match="target_speed"):
-        Scenario.custom(duration_s=10.0, mass_kg=10000.0, grade_t_s=(0.0,), grade_sin=(0.0,),
-                        target_t_s=(0.0,), target_speed_kmh=(-1.0,))
+        Scenario.custom(
+            duration_s=10.0,
+            mass_kg=10000.0,
+            grade_t_s=(0.0,),
+            grade_sin=(0.0,),
+            target_t_s=(0.0,),
+            target_speed_kmh=(-1.0,),
+        )
     with pytest.raises(ValueError, match="target_speed"):
         Scenario.custom(duration_s=10.0, mass_kg=10000.0, grade_t_s=(0.0,), grade_sin=(0.0,), target_t_s=(0.0,))
     assert get_scenario("stop-and-go").target_speed is not None

@@ -180,9 +180,16 @@ def test_descent_recovers_energy_and_the_battery_charge_limit_holds():
 
 def test_peak_torque_lasts_the_calibrated_time_then_falls_to_rated_and_recovers():
     """Full pedal against the brakes at standstill: 580 Nm for 60 s, then down to the rated 350 Nm."""
-    scn = Scenario.custom(duration_s=400.0, mass_kg=22_000.0, grade_t_s=[0.0], grade_sin=[0.0],
-                          pedal_t_s=[0.0, 0.5, 150.0, 150.1], pedal_pct=[100.0, 100.0, 100.0, 0.0],
-                          brake_t_s=[0.0], brake_pct=[100.0])
+    scn = Scenario.custom(
+        duration_s=400.0,
+        mass_kg=22_000.0,
+        grade_t_s=[0.0],
+        grade_sin=[0.0],
+        pedal_t_s=[0.0, 0.5, 150.0, 150.1],
+        pedal_pct=[100.0, 100.0, 100.0, 0.0],
+        brake_t_s=[0.0],
+        brake_pct=[100.0],
+    )
     tr = simulate(scn, noise=False).trace
     t = tr["t_s"]
     assert np.all(tr["speed_kmh"] == 0.0)
@@ -212,8 +219,14 @@ def test_synchronisation_stays_within_the_power_envelope():
 
 def _descent(sin_a=-0.139):
     """22 t on −8°: pedal 30 % for 10 s, then released (the issue's runaway case)."""
-    return Scenario.custom(duration_s=120.0, mass_kg=22_000.0, grade_t_s=[0.0], grade_sin=[sin_a],
-                           pedal_t_s=[0.0, 1.0, 10.0, 10.5], pedal_pct=[0.0, 30.0, 30.0, 0.0])
+    return Scenario.custom(
+        duration_s=120.0,
+        mass_kg=22_000.0,
+        grade_t_s=[0.0],
+        grade_sin=[sin_a],
+        pedal_t_s=[0.0, 1.0, 10.0, 10.5],
+        pedal_pct=[0.0, 30.0, 30.0, 0.0],
+    )
 
 
 @pytest.mark.parametrize("strategy", ["baseline", "adaptive"])
@@ -237,8 +250,14 @@ def test_no_downshift_that_would_overspeed_the_motor():
     ds = paper_default_dataset()
     n = len(ds.parameters["SHFT_Dn32_kmh"].values)
     ds.parameters["SHFT_Dn32_kmh"].values = [110.0] * n
-    scn = Scenario.custom(duration_s=300.0, mass_kg=6_800.0, grade_t_s=[0.0], grade_sin=[0.0],
-                          pedal_t_s=[0.0, 2.0], pedal_pct=[0.0, 100.0])
+    scn = Scenario.custom(
+        duration_s=300.0,
+        mass_kg=6_800.0,
+        grade_t_s=[0.0],
+        grade_sin=[0.0],
+        pedal_t_s=[0.0, 2.0],
+        pedal_pct=[0.0, 100.0],
+    )
     r = simulate(scn, calibration=ds, noise=False)
     rpm_per_kmh_2nd = RATIOS[1] / RW / 3.6 * 30 / math.pi
     downs = [s for s in r.shifts if (s.from_gear, s.to_gear) == (3, 2)]

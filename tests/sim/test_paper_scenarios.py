@@ -51,7 +51,7 @@ def _window(result, index):
     tr = result.trace
     start = int(np.searchsorted(tr["t_s"], result.summary["shifts"][index]["t_s"]))
     end = start + int(np.argmax(tr["shift_phase"][start:] == 0))
-    return {k: v[start - 1:end + 1] for k, v in tr.items()}
+    return {k: v[start - 1 : end + 1] for k, v in tr.items()}
 
 
 def _distinct(values):
@@ -134,6 +134,7 @@ def test_hill_10deg_baseline_reproduces_experiment_1(hill_baseline):
 def test_first_gear_would_climb_the_10deg_hill_at_22t():
     """DOMAIN sanity check: 1st gives ~57 kN at 580 Nm, 2nd only ~33 kN against 37.6 kN of grade."""
     from backend.sim.vehicle import PAPER_VEHICLE, wheel_force_n
+
     f1 = wheel_force_n(PAPER_VEHICLE, 580.0, 55.75)
     f2 = wheel_force_n(PAPER_VEHICLE, 580.0, 32.7)
     grade = 22_000 * 9.81 * 0.1744
@@ -155,8 +156,17 @@ def test_summary_is_json_ready_and_complete(hill_baseline):
     s = json.loads(json.dumps(hill_baseline.summary))
     assert {"scenario", "strategy", "mass_kg", "duration_s", "dt_s", "shifts", "metrics"} <= set(s)
     m = s["metrics"]
-    for key in ("shift_count", "hunting_count", "min_speed_kmh", "final_speed_kmh", "distance_m", "energy_kwh",
-                "energy_traction_kwh", "energy_regen_kwh", "time_in_gear_s"):
+    for key in (
+        "shift_count",
+        "hunting_count",
+        "min_speed_kmh",
+        "final_speed_kmh",
+        "distance_m",
+        "energy_kwh",
+        "energy_traction_kwh",
+        "energy_regen_kwh",
+        "time_in_gear_s",
+    ):
         assert key in m
     assert sum(m["time_in_gear_s"].values()) == pytest.approx(s["duration_s"], abs=0.02)
     tr = hill_baseline.trace

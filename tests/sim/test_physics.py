@@ -57,9 +57,16 @@ def equilibrium_speed_mps(gear, pedal, mass_kg, sin_a):
 
 
 def flat(duration_s, pedal_pct, *, grade_sin=0.0, mass_kg=M_TRUCK, brake=((0.0,), (0.0,))):
-    return Scenario.custom(duration_s=duration_s, mass_kg=mass_kg, grade_t_s=[0.0], grade_sin=[grade_sin],
-                           pedal_t_s=[0.0, 2.0], pedal_pct=[0.0, pedal_pct], brake_t_s=brake[0],
-                           brake_pct=brake[1])
+    return Scenario.custom(
+        duration_s=duration_s,
+        mass_kg=mass_kg,
+        grade_t_s=[0.0],
+        grade_sin=[grade_sin],
+        pedal_t_s=[0.0, 2.0],
+        pedal_pct=[0.0, pedal_pct],
+        brake_t_s=brake[0],
+        brake_pct=brake[1],
+    )
 
 
 def held_in_gear(gear):
@@ -68,8 +75,7 @@ def held_in_gear(gear):
     p = ds.parameters
     n = len(p["SHFT_Up12_kmh"].x)
     up12, up23, dn21, dn32 = {1: (500, 600, 0, 1), 2: (0.5, 600, 0, 1), 3: (0.5, 1.0, 0, 0.2)}[gear]
-    for name, v in (("SHFT_Up12_kmh", up12), ("SHFT_Up23_kmh", up23), ("SHFT_Dn21_kmh", dn21),
-                    ("SHFT_Dn32_kmh", dn32)):
+    for name, v in (("SHFT_Up12_kmh", up12), ("SHFT_Up23_kmh", up23), ("SHFT_Dn21_kmh", dn21), ("SHFT_Dn32_kmh", dn32)):
         p[name].values = [float(v)] * n
     for name in ("OVS_Upshift_rpm", "OVS_Hold_rpm", "OVS_DownshiftMax_rpm"):  # overspeed protection off
         p[name].values = 30_000.0
@@ -92,8 +98,14 @@ COAST_NM = (0.0, 0.0, 1000.0, 1500.0, 1500.0, 1500.0)
 
 
 def test_coast_down_deceleration_is_resistances_and_coast_regeneration_over_equivalent_mass():
-    scn = Scenario.custom(duration_s=90.0, mass_kg=M_TRUCK, grade_t_s=[0.0], grade_sin=[0.0],
-                          pedal_t_s=[0.0, 60.0, 60.5], pedal_pct=[100.0, 100.0, 0.0])
+    scn = Scenario.custom(
+        duration_s=90.0,
+        mass_kg=M_TRUCK,
+        grade_t_s=[0.0],
+        grade_sin=[0.0],
+        pedal_t_s=[0.0, 60.0, 60.5],
+        pedal_pct=[100.0, 100.0, 0.0],
+    )
     tr = simulate(scn, noise=False, calibration=held_in_gear(3)).trace
     coast = (tr["t_s"] > 61.0) & (tr["speed_kmh"] > 5.0)
     assert coast.sum() > 1000
@@ -123,8 +135,9 @@ def test_third_gear_top_speed_is_power_limited():
     assert p_wheel / v == pytest.approx(resistance_n(v, 22_000.0, 0.0), rel=2e-3)
 
 
-@pytest.mark.parametrize("scenario,strategy", [("hill-10deg", "baseline"), ("throttle-ramp", "baseline"),
-                                               ("estimator-hill", "baseline")])
+@pytest.mark.parametrize(
+    "scenario,strategy", [("hill-10deg", "baseline"), ("throttle-ramp", "baseline"), ("estimator-hill", "baseline")]
+)
 def test_energy_balance_motor_work_equals_kinetic_potential_and_losses(scenario, strategy):
     """Motor work at the shaft (synchronisation included) = ΔKE of truck, wheels and rotor + potential +
     rolling + aero + brakes + driveline, ≤ 1 %."""
@@ -169,15 +182,27 @@ def test_truck_that_cannot_climb_rolls_back_with_the_force_balance_and_never_div
     assert np.all(np.diff(v[300:])[free] <= 1e-12)  # monotone roll-back once the pedal is in
     k = -1
     w = abs(v[k]) * RATIOS[0] / RW
-    expected = (motor_limit_nm(w) * RATIOS[0] * ETA / RW - M_TRUCK * G * 0.30 + tr["brake_force_n"][k]
-                + M_TRUCK * G * F_ROLL * math.sqrt(1 - 0.09) - 0.5 * CDA_RHO * v[k] * abs(v[k])) / inertial_mass_kg(M_TRUCK, 1)
+    expected = (
+        motor_limit_nm(w) * RATIOS[0] * ETA / RW
+        - M_TRUCK * G * 0.30
+        + tr["brake_force_n"][k]
+        + M_TRUCK * G * F_ROLL * math.sqrt(1 - 0.09)
+        - 0.5 * CDA_RHO * v[k] * abs(v[k])
+    ) / inertial_mass_kg(M_TRUCK, 1)
     assert tr["accel_mps2"][k] == pytest.approx(expected, rel=1e-6)
 
 
 def test_braking_to_a_stop_on_flat_road_stops_exactly_and_stays():
-    scn = Scenario.custom(duration_s=60.0, mass_kg=M_TRUCK, grade_t_s=[0.0], grade_sin=[0.0],
-                          pedal_t_s=[0.0, 20.0, 20.5], pedal_pct=[60.0, 60.0, 0.0],
-                          brake_t_s=[0.0, 21.0, 21.5], brake_pct=[0.0, 0.0, 30.0])
+    scn = Scenario.custom(
+        duration_s=60.0,
+        mass_kg=M_TRUCK,
+        grade_t_s=[0.0],
+        grade_sin=[0.0],
+        pedal_t_s=[0.0, 20.0, 20.5],
+        pedal_pct=[60.0, 60.0, 0.0],
+        brake_t_s=[0.0, 21.0, 21.5],
+        brake_pct=[0.0, 0.0, 30.0],
+    )
     tr = simulate(scn, noise=False).trace
     after = tr["t_s"] > 21.5
     v = tr["speed_kmh"][after]

@@ -62,9 +62,14 @@ def test_documented_equivalent_masses_of_the_rotor():
 @pytest.mark.parametrize("gear", [1, 2, 3])
 @pytest.mark.parametrize("mass_kg", [6_800.0, 22_000.0])
 def test_acceleration_in_each_gear_is_force_over_equivalent_mass(gear, mass_kg):
-    scn = Scenario.custom(duration_s=40.0, mass_kg=mass_kg, grade_t_s=[0.0, 20.0, 30.0],
-                          grade_sin=[0.0, 0.0, 0.04], pedal_t_s=[0.0, 2.0, 20.0, 25.0],
-                          pedal_pct=[0.0, 70.0, 70.0, 40.0])
+    scn = Scenario.custom(
+        duration_s=40.0,
+        mass_kg=mass_kg,
+        grade_t_s=[0.0, 20.0, 30.0],
+        grade_sin=[0.0, 0.0, 0.04],
+        pedal_t_s=[0.0, 2.0, 20.0, 25.0],
+        pedal_pct=[0.0, 70.0, 70.0, 40.0],
+    )
     tr = simulate(scn, noise=False, calibration=held_in_gear(gear)).trace
     moving = (tr["speed_kmh"] > 0.5) & (tr["gear"] == gear) & (tr["shift_phase"] == 0)
     assert moving.sum() > 500
@@ -99,19 +104,43 @@ def _run_kernel(scn, mass_steps_kg, calibration=None):
     out = np.empty((len(kernel.COLUMNS), n))
     energy = np.zeros(len(kernel.ENERGY_TERMS))
     veh = PAPER_VEHICLE._replace(mass_kg=float(mass_steps_kg[0]))
-    sens = DEFAULT_SENSORS._replace(speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0,
-                                    torque_resolution_nm=0.0)
-    kernel.run(veh, PAPER_MOTOR, PAPER_BATTERY, sens, cal, False, scn.dt_s, scn.grade.sample(t),
-               np.asarray(mass_steps_kg, dtype=np.float64), scn.pedal.sample(t), scn.brake.sample(t),
-               noise_samples(0, n), out, energy, False, DEFAULT_DRIVER, np.zeros(1))
+    sens = DEFAULT_SENSORS._replace(
+        speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0, torque_resolution_nm=0.0
+    )
+    kernel.run(
+        veh,
+        PAPER_MOTOR,
+        PAPER_BATTERY,
+        sens,
+        cal,
+        False,
+        scn.dt_s,
+        scn.grade.sample(t),
+        np.asarray(mass_steps_kg, dtype=np.float64),
+        scn.pedal.sample(t),
+        scn.brake.sample(t),
+        noise_samples(0, n),
+        out,
+        energy,
+        False,
+        DEFAULT_DRIVER,
+        np.zeros(1),
+    )
     return dict(zip(kernel.COLUMNS, out, strict=True)), dict(zip(kernel.ENERGY_TERMS, energy, strict=True))
 
 
 def test_plant_follows_a_per_step_mass_schedule_unloaded_at_a_stop():
     """22 t driven, stopped, unloaded to 8 t at standstill, driven again: the plant uses the true mass."""
-    scn = Scenario.custom(duration_s=60.0, mass_kg=22_000.0, grade_t_s=[0.0], grade_sin=[0.01],
-                          pedal_t_s=[0.0, 1.0, 15.0, 15.1, 35.0, 36.0], pedal_pct=[0, 60, 60, 0, 0, 60],
-                          brake_t_s=[0.0, 15.0, 15.5, 35.5, 35.6], brake_pct=[0, 0, 80, 80, 0])
+    scn = Scenario.custom(
+        duration_s=60.0,
+        mass_kg=22_000.0,
+        grade_t_s=[0.0],
+        grade_sin=[0.01],
+        pedal_t_s=[0.0, 1.0, 15.0, 15.1, 35.0, 36.0],
+        pedal_pct=[0, 60, 60, 0, 0, 60],
+        brake_t_s=[0.0, 15.0, 15.5, 35.5, 35.6],
+        brake_pct=[0, 0, 80, 80, 0],
+    )
     n = scn.n_steps
     t = np.arange(n) * scn.dt_s
     mass = np.where(t < 25.0, 22_000.0, 8_000.0)
@@ -135,8 +164,14 @@ def test_plant_follows_a_per_step_mass_schedule_unloaded_at_a_stop():
 
 
 def test_constant_mass_is_the_default_and_matches_a_constant_schedule():
-    scn = Scenario.custom(duration_s=20.0, mass_kg=14_400.0, grade_t_s=[0.0], grade_sin=[0.02],
-                          pedal_t_s=[0.0, 2.0], pedal_pct=[0.0, 80.0])
+    scn = Scenario.custom(
+        duration_s=20.0,
+        mass_kg=14_400.0,
+        grade_t_s=[0.0],
+        grade_sin=[0.02],
+        pedal_t_s=[0.0, 2.0],
+        pedal_pct=[0.0, 80.0],
+    )
     cal = from_dataset(held_in_gear(1))
     r = simulate(scn, noise=False, calibration=cal)
     assert np.all(r.trace["mass_kg"] == 14_400.0)

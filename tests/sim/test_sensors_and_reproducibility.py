@@ -42,17 +42,26 @@ def test_noise_off_gives_ideal_measurements():
     np.testing.assert_array_equal(tr["speed_meas_kmh"], tr["speed_kmh"])
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    (dict(duration_s=4000.0), "duration_s"),
-    (dict(dt_s=0.5), "dt_s"),
-    (dict(mass_kg=100.0), "mass_kg"),
-    (dict(pedal_pct=[0.0, 120.0]), "pedal"),
-    (dict(grade_t_s=[0.0, 0.0], grade_sin=[0.0, 0.1]), "grade: time must increase"),
-    (dict(grade_sin=[0.0, 0.9]), "grade"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        (dict(duration_s=4000.0), "duration_s"),
+        (dict(dt_s=0.5), "dt_s"),
+        (dict(mass_kg=100.0), "mass_kg"),
+        (dict(pedal_pct=[0.0, 120.0]), "pedal"),
+        (dict(grade_t_s=[0.0, 0.0], grade_sin=[0.0, 0.1]), "grade: time must increase"),
+        (dict(grade_sin=[0.0, 0.9]), "grade"),
+    ],
+)
 def test_custom_scenario_rejects_bad_input_naming_the_field(kwargs, match):
-    base = dict(duration_s=10.0, mass_kg=10_000.0, grade_t_s=[0.0, 5.0], grade_sin=[0.0, 0.05],
-                pedal_t_s=[0.0, 1.0], pedal_pct=[0.0, 50.0])
+    base = dict(
+        duration_s=10.0,
+        mass_kg=10_000.0,
+        grade_t_s=[0.0, 5.0],
+        grade_sin=[0.0, 0.05],
+        pedal_t_s=[0.0, 1.0],
+        pedal_pct=[0.0, 50.0],
+    )
     base.update(kwargs)
     with pytest.raises(ValueError, match=match):
         Scenario.custom(**base)
@@ -67,8 +76,10 @@ def test_bad_strategy_and_mass_are_rejected():
 
 def test_trace_has_the_required_columns_of_equal_length():
     tr = simulate("hill-10deg").trace
-    required = ("t_s speed_kmh accel_mps2 pedal_pct brake_pct gear target_gear shift_phase motor_speed_rpm "
-                "motor_torque_nm grade_sin mass_kg lever_push_mm lever_select_mm valve_push_ma valve_select_ma").split()
+    required = (
+        "t_s speed_kmh accel_mps2 pedal_pct brake_pct gear target_gear shift_phase motor_speed_rpm "
+        "motor_torque_nm grade_sin mass_kg lever_push_mm lever_select_mm valve_push_ma valve_select_ma"
+    ).split()
     assert set(required) <= set(tr)
     assert {len(v) for v in tr.values()} == {6000}
     np.testing.assert_allclose(np.diff(tr["t_s"]), 0.01)

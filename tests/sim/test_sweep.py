@@ -27,8 +27,11 @@ def test_adaptive_never_hunts_on_the_grid_while_the_baseline_does(grid):
     hunt_a = grid.grid("hunting_count", "adaptive")
     hunt_b = grid.grid("hunting_count", "baseline")
     assert hunt_a.shape == (7, 11)
-    assert np.all(hunt_a == 0), [(c.mass_kg, c.peak_grade_deg, c.shifts) for c in grid.cells
-                                 if c.strategy == "adaptive" and c.metrics["hunting_count"]]
+    assert np.all(hunt_a == 0), [
+        (c.mass_kg, c.peak_grade_deg, c.shifts)
+        for c in grid.cells
+        if c.strategy == "adaptive" and c.metrics["hunting_count"]
+    ]
     assert hunt_b[-1, -1] >= 1  # 22 t on 10°: experiment 1
 
 
@@ -72,8 +75,7 @@ def test_a_calibration_reaches_the_workers():
     fz.rules = [["VS"] * 3 for _ in range(3)]  # no offset anywhere: adaptive behaves like the baseline
     from backend.tcu.fuzzy import with_compiled_offset_map
 
-    res = sweep([22000.0], [10.0], calibration=with_compiled_offset_map(ds.model_copy(update={"fuzzy": fz})),
-                workers=2)
+    res = sweep([22000.0], [10.0], calibration=with_compiled_offset_map(ds.model_copy(update={"fuzzy": fz})), workers=2)
     assert res.cell("adaptive", 22000.0, 10.0).shifts == res.cell("baseline", 22000.0, 10.0).shifts
 
 
@@ -89,8 +91,23 @@ def test_cli_prints_the_table(capsys):
 
 
 def test_cli_json_and_bad_arguments(capsys):
-    assert cli_main(["--masses-kg", "6800", "--peak-grades-deg", "5", "--strategies", "adaptive",
-                     "--workers", "0", "--json", "--no-noise"]) == 0
+    assert (
+        cli_main(
+            [
+                "--masses-kg",
+                "6800",
+                "--peak-grades-deg",
+                "5",
+                "--strategies",
+                "adaptive",
+                "--workers",
+                "0",
+                "--json",
+                "--no-noise",
+            ]
+        )
+        == 0
+    )
     data = json.loads(capsys.readouterr().out)
     assert data["strategies"] == ["adaptive"] and data["noise"] is False and len(data["cells"]) == 1
     assert cli_main(["--masses-kg", "abc"]) == 2
@@ -100,15 +117,18 @@ def test_cli_json_and_bad_arguments(capsys):
     assert cli_main(["--calibration", "/nonexistent.json"]) == 2
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    (dict(masses_kg=[], peak_grades_deg=[1.0]), "masses_kg"),
-    (dict(masses_kg=[500.0], peak_grades_deg=[1.0]), "masses_kg"),
-    (dict(masses_kg=[8000.0], peak_grades_deg=[25.0]), "peak_grades_deg"),
-    (dict(masses_kg=[8000.0], peak_grades_deg=[3.0, 3.0]), "peak_grades_deg"),
-    (dict(masses_kg=[8000.0], peak_grades_deg=[3.0], strategies=("sporty",)), "strategies"),
-    (dict(masses_kg=[8000.0], peak_grades_deg=[3.0], scenario="throttle-ramp"), "flat"),
-    (dict(masses_kg=[8000.0], peak_grades_deg=[3.0], workers=-1), "workers"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(masses_kg=[], peak_grades_deg=[1.0]), "masses_kg"),
+        (dict(masses_kg=[500.0], peak_grades_deg=[1.0]), "masses_kg"),
+        (dict(masses_kg=[8000.0], peak_grades_deg=[25.0]), "peak_grades_deg"),
+        (dict(masses_kg=[8000.0], peak_grades_deg=[3.0, 3.0]), "peak_grades_deg"),
+        (dict(masses_kg=[8000.0], peak_grades_deg=[3.0], strategies=("sporty",)), "strategies"),
+        (dict(masses_kg=[8000.0], peak_grades_deg=[3.0], scenario="throttle-ramp"), "flat"),
+        (dict(masses_kg=[8000.0], peak_grades_deg=[3.0], workers=-1), "workers"),
+    ],
+)
 def test_bad_grids_are_rejected_by_name(kwargs, match):
     with pytest.raises(ValueError, match=match):
         sweep(**kwargs)

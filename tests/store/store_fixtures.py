@@ -24,9 +24,13 @@ def reference_file(relative: str) -> Path:
     """The path of a third-party file under ``shared/reference``; skips the calling test when it is absent."""
     path = REFERENCE / relative
     if not path.is_file():
-        pytest.skip(f"third-party file {relative} not found in {REFERENCE} (shared/ is not part of the "
-                    "repository; set SHIFTCAL_SHARED_DIR to the folder that holds reference/)")
+        pytest.skip(
+            f"third-party file {relative} not found in {REFERENCE} (shared/ is not part of the "
+            "repository; set SHIFTCAL_SHARED_DIR to the folder that holds reference/)"
+        )
     return path
+
+
 PEDAL = [0.0, 20.0, 40.0, 60.0, 80.0, 100.0]
 
 

@@ -42,9 +42,19 @@ def test_concurrent_appends_keep_one_chain(tmp_path):
 
 def test_entry_hash_is_the_documented_formula(engine):
     with Session(engine) as s:
-        e = audit.append(s, actor="ann", role="engineer", action="create_version", target="/api/x",
-                         client="10.0.0.7", content_hash="ab" * 32, details={"number": 2})
-    canon = json.dumps([e.at, "ann", "engineer", "create_version", "/api/x", "ok", "10.0.0.7", "ab" * 32,
-                        '{"number":2}'], separators=(",", ":"))
+        e = audit.append(
+            s,
+            actor="ann",
+            role="engineer",
+            action="create_version",
+            target="/api/x",
+            client="10.0.0.7",
+            content_hash="ab" * 32,
+            details={"number": 2},
+        )
+    canon = json.dumps(
+        [e.at, "ann", "engineer", "create_version", "/api/x", "ok", "10.0.0.7", "ab" * 32, '{"number":2}'],
+        separators=(",", ":"),
+    )
     assert e.prev_hash == "0" * 64
     assert e.entry_hash == hashlib.sha256(f"{'0' * 64}\n{canon}".encode()).hexdigest()

@@ -28,8 +28,15 @@ def _count(session, sql):
 
 
 def _edit_scalar(session, base, value, name="paper"):
-    return create_version(session, name, base_version=base, author="bob", message=f"initial mass {value}",
-                          changes={"MEST_InitMass_kg": {"values": value}}, derive=with_compiled_offset_map)
+    return create_version(
+        session,
+        name,
+        base_version=base,
+        author="bob",
+        message=f"initial mass {value}",
+        changes={"MEST_InitMass_kg": {"values": value}},
+        derive=with_compiled_offset_map,
+    )
 
 
 def test_unchanged_large_map_is_stored_once_and_versions_stay_small(session, paper):
@@ -53,8 +60,9 @@ def test_unchanged_large_map_is_stored_once_and_versions_stay_small(session, pap
 def test_an_edited_map_is_a_new_blob_and_both_versions_keep_their_own(session, paper):
     fz = paper.fuzzy.model_dump()
     fz["rules"][2][0] = "VB"
-    create_version(session, "paper", base_version=1, author="bob", message="rule", fuzzy=fz,
-                   derive=with_compiled_offset_map)
+    create_version(
+        session, "paper", base_version=1, author="bob", message="rule", fuzzy=fz, derive=with_compiled_offset_map
+    )
     assert _count(session, "SELECT COUNT(*) FROM calib_blob") == 2
     old, new = get_version(session, "paper", 1)[1], get_version(session, "paper", 2)[1]
     assert old.parameters[MAP] == paper.parameters[MAP]

@@ -53,8 +53,10 @@ def cdf_read(content: bytes) -> dict:
     root = etree.fromstring(content, etree.XMLParser(load_dtd=False, no_network=True, resolve_entities=False))
     out: dict = {"root": _t(root, "CATEGORY"), "instances": {}, "features": {}, "origin": {}}
     for tree in root.iter("SW-INSTANCE-TREE"):
-        out["origin"] = {"symbolic": _t(tree, "SW-INSTANCE-TREE-ORIGIN/SYMBOLIC-FILE"),
-                         "data": _t(tree, "SW-INSTANCE-TREE-ORIGIN/DATA-FILE")}
+        out["origin"] = {
+            "symbolic": _t(tree, "SW-INSTANCE-TREE-ORIGIN/SYMBOLIC-FILE"),
+            "data": _t(tree, "SW-INSTANCE-TREE-ORIGIN/DATA-FILE"),
+        }
         for col in tree.iterfind("SW-CS-COLLECTIONS/SW-CS-COLLECTION"):
             if _t(col, "CATEGORY") == "FEATURE":
                 out["features"][_t(col, "SW-FEATURE-REF")] = _t(col, "REVISION")
@@ -75,8 +77,11 @@ def cdf_read(content: bytes) -> dict:
                 acat = _t(ac, "CATEGORY") or ("COM_AXIS" if ac.find("SW-INSTANCE-REF") is not None else "STD_AXIS")
                 pts = _values(ac, acat)[0] if acat in ("STD_AXIS", "FIX_AXIS") else None
                 axes.append((acat, _t(ac, "SW-INSTANCE-REF") or None, pts))
-            hist = [(_t(e, "STATE"), _t(e, "CSUS"), _t(e, "CSDI"), _t(e, "REMARK/P"))
-                    for e in c.iterfind("SW-CS-HISTORY/CS-ENTRY") if _t(e, "CSPR") != "ShiftCal"]
+            hist = [
+                (_t(e, "STATE"), _t(e, "CSUS"), _t(e, "CSDI"), _t(e, "REMARK/P"))
+                for e in c.iterfind("SW-CS-HISTORY/CS-ENTRY")
+                if _t(e, "CSPR") != "ShiftCal"
+            ]
             out["instances"][name] = {
                 "category": cat,
                 "long": _t(inst, "LONG-NAME"),
@@ -143,8 +148,11 @@ def test_own_fixture_every_category(store):
     assert p["T.ARRAY.ELEMENT[0]"].values == 5.0
     assert (p["T.Verbal"].kind, p["T.Bool"].kind, p["T.Ascii"].kind) == ("enum", "boolean", "text")
     assert p["T.Ascii"].values == "build 7 <rc>"
-    assert (p["T.ComMap"].x_ref, p["T.ComMap"].y_ref, p["T.ComMap"].x) == ("T.PedalAxis", "T.MassAxis",
-                                                                          [0.0, 50.0, 100.0])
+    assert (p["T.ComMap"].x_ref, p["T.ComMap"].y_ref, p["T.ComMap"].x) == (
+        "T.PedalAxis",
+        "T.MassAxis",
+        [0.0, 50.0, 100.0],
+    )
     assert p["T.FixCurve"].x_axis == "fix" and p["T.Dependent"].category == "DEPENDENT_VALUE"
     assert p["T.Value"].history[0].csus == "m.mustermann" and p["T.Value"].unit == "°C"
     assert (p["T.Struct.Gain"].values, p["T.Struct[1]"].values) == (0.5, 7.0)
@@ -159,8 +167,7 @@ def test_third_party_sample_round_trips(store):
     info, report, original, exported, content = _round_trip(store, SAMPLES / "CDF20demo.cdfx")
     _dtd_valid(content)
     skipped = {s.name for s in report.skipped}
-    assert skipped == {"CDF20.map.KF_xCURu16u8_yCURu16u8_wU8", "CDF20.curve.KL_xRESs8_wS16",
-                       "CDF20.axis.X_RE_AXIS_xS8"}
+    assert skipped == {"CDF20.map.KF_xCURu16u8_yCURu16u8_wU8", "CDF20.curve.KL_xRESs8_wS16", "CDF20.axis.X_RE_AXIS_xS8"}
     _assert_kept(original, exported, skipped)
     assert exported["features"]["CDF20_Array"] == "1.10" and exported["features"]["CDF20_Axis"] == "9.99"
     ascii_hist = exported["instances"]["CDF20.ASCII.N42_wU8"]["history"]
@@ -171,8 +178,9 @@ def test_edit_of_a_shared_axis_reaches_every_table_and_the_export(store):
     from calib_store.store import create_version
 
     info, _ = import_file(store, "cal", OWN.name, OWN.read_bytes(), author="eve")
-    v = create_version(store, "cal", base_version=info.number, author="t",
-                       changes={"T.PedalAxis": {"values": [0.0, 40.0, 100.0]}})
+    v = create_version(
+        store, "cal", base_version=info.number, author="t", changes={"T.PedalAxis": {"values": [0.0, 40.0, 100.0]}}
+    )
     ds = get_version(store, "cal", v.number)[1]
     assert ds.parameters["T.ComCurve"].x == [0.0, 40.0, 100.0] == ds.parameters["T.ComMap"].x
     got = cdf_read(export_version(store, "cal", v.number, "cdfx")[0])["instances"]

@@ -104,12 +104,19 @@ def test_own_fixture_imports_every_block_with_its_kind(store):
     assert (p["T_Choice"].kind, p["T_Choice"].values) == ("enum", "MODEL")
     assert (p["T_Text"].kind, p["T_Text"].values) == ("text", "Tester 1, build 7")
     assert (p["T_PedalAxis"].kind, p["T_PedalAxis"].values, p["T_PedalAxis"].unit) == (
-        "axis", [0.0, 25.0, 50.0, 100.0], "%")
+        "axis",
+        [0.0, 25.0, 50.0, 100.0],
+        "%",
+    )
     assert (p["T_FixCurve"].x_axis, p["T_FixCurve"].x_ref) == ("fix", None)
     assert (p["T_GroupCurve"].x_axis, p["T_GroupCurve"].x_ref) == ("com", "T_PedalAxis")
     gm = p["T_GroupMap"]
-    assert (gm.x_ref, gm.y_ref, gm.x, gm.y) == ("T_PedalAxis", "T_MassAxis", [0.0, 25.0, 50.0, 100.0],
-                                                [7000.0, 20000.0])
+    assert (gm.x_ref, gm.y_ref, gm.x, gm.y) == (
+        "T_PedalAxis",
+        "T_MassAxis",
+        [0.0, 25.0, 50.0, 100.0],
+        [7000.0, 20000.0],
+    )
     assert p["T_Block2D"].values == [[1.0, 2.0], [3.0, 4.0], [5.0, 6.0]]
     away = p["T_GroupCurveAway"]
     assert (away.x_axis, away.x_ref, away.x) == ("com", None, [1.0, 2.0])
@@ -154,10 +161,17 @@ def test_ascii_output_of_unicode_texts(store, tmp_path):
     from calib_store.store import change_definition, create_version
 
     # the unit is the parameter's definition: changed by its own operation, before the texts
-    change_definition(store, "cal", "VEH_Mass0_kg", base_version=1, author="Jürgen Groß", message="unit",
-                      fields={"unit": "°C"})
-    create_version(store, "cal", base_version=2, author="Jürgen Groß", message="1→2 später",
-                   changes={"VEH_Mass0_kg": {"description": "Δm σ → 1→2"}})
+    change_definition(
+        store, "cal", "VEH_Mass0_kg", base_version=1, author="Jürgen Groß", message="unit", fields={"unit": "°C"}
+    )
+    create_version(
+        store,
+        "cal",
+        base_version=2,
+        author="Jürgen Groß",
+        message="1→2 später",
+        changes={"VEH_Mass0_kg": {"description": "Δm σ → 1→2"}},
+    )
     content, media, _ = export_version(store, "cal", 3, "dcm")
     assert media == "text/plain; charset=ascii"
     text = content.decode("ascii")
@@ -178,13 +192,22 @@ def test_ascii_output_of_unicode_texts(store, tmp_path):
 def test_switches_and_choices_are_written_as_integers_and_text(store):
     from calib_store.store import create_version
 
-    create_version(store, "cal", base_version=1, author="t", changes={
-        "T_Source": {"kind": "scalar", "values": 1.0, "unit": "-", "min": 0.0, "max": 1.0},
-        "T_Ratio": {"kind": "scalar", "values": 1.0, "unit": "-"},
-        "T_On": {"kind": "boolean", "values": True},
-        "T_Mode": {"kind": "enum", "values": "model", "verbal": [{"value": 0, "text": "tables"},
-                                                                 {"value": 1, "text": "model"}]},
-    })
+    create_version(
+        store,
+        "cal",
+        base_version=1,
+        author="t",
+        changes={
+            "T_Source": {"kind": "scalar", "values": 1.0, "unit": "-", "min": 0.0, "max": 1.0},
+            "T_Ratio": {"kind": "scalar", "values": 1.0, "unit": "-"},
+            "T_On": {"kind": "boolean", "values": True},
+            "T_Mode": {
+                "kind": "enum",
+                "values": "model",
+                "verbal": [{"value": 0, "text": "tables"}, {"value": 1, "text": "model"}],
+            },
+        },
+    )
     text = export_version(store, "cal", 2, "dcm")[0].decode()
     block = {b.split()[1]: b for b in text.split("\nEND") if b.strip().startswith(("FESTWERT ", "\nFESTWERT "))}
     assert "WERT          1\n" in block["T_Source"] + "\n"
@@ -196,7 +219,11 @@ def test_switches_and_choices_are_written_as_integers_and_text(store):
     report = refused.value.report
     p = get_version(store, "cal", 2)[1].parameters
     assert (p["T_On"].kind, p["T_On"].values, p["T_Mode"].kind, p["T_Mode"].values) == (
-        "boolean", True, "enum", "model")
+        "boolean",
+        True,
+        "enum",
+        "model",
+    )
     assert report.changed == []
 
 
@@ -252,10 +279,15 @@ def test_every_kind_exports_in_every_format(store, tmp_path):
     if shutil.which("gcc") is None:
         pytest.skip("needs gcc for the C header")
     (tmp_path / "cal.h").write_bytes(export_version(store, "cal", info.number, "h")[0])
-    (tmp_path / "m.c").write_text('#include "cal.h"\nint main(void) { return (int)T_PedalAxis[1] '
-                                  '+ (int)sizeof(T_Text) + T_Bool + (int)T_GroupMap[1][3]; }\n')
-    res = subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", "-Wno-unused-const-variable", "-fsyntax-only",
-                          str(tmp_path / "m.c")], capture_output=True, text=True)
+    (tmp_path / "m.c").write_text(
+        '#include "cal.h"\nint main(void) { return (int)T_PedalAxis[1] '
+        "+ (int)sizeof(T_Text) + T_Bool + (int)T_GroupMap[1][3]; }\n"
+    )
+    res = subprocess.run(
+        ["gcc", "-std=c99", "-Wall", "-Werror", "-Wno-unused-const-variable", "-fsyntax-only", str(tmp_path / "m.c")],
+        capture_output=True,
+        text=True,
+    )
     assert res.returncode == 0, res.stderr
 
 
@@ -274,12 +306,12 @@ def test_declared_encoding_is_honoured(store):
 CDM_STYLE = (
     '* encoding="UTF-8"\r\n* DAMOS format\r\n* Created by a calibration data manager\r\n*\r\n'
     "KONSERVIERUNG_FORMAT 2.0\r\n\r\n* no memory layouts specified\r\n\r\n"
-    "GRUPPENKENNLINIE T_Lookup 4\r\n   LANGNAME \"Lookup over a shared axis\"\r\n   EINHEIT_X \"percent\"\r\n"
-    "   EINHEIT_W \"mA\"\r\n*SSTX\tT_LookupAxis\r\n"
+    'GRUPPENKENNLINIE T_Lookup 4\r\n   LANGNAME "Lookup over a shared axis"\r\n   EINHEIT_X "percent"\r\n'
+    '   EINHEIT_W "mA"\r\n*SSTX\tT_LookupAxis\r\n'
     "   ST/X   0.0000000000000000   12.5000000000000000\r\n   ST/X   25.0000000000000000   37.5000000000000000\r\n"
     "   WERT   320.0000000000000000   480.0000000000000000\r\n   WERT   640.0000000000000000   800.0000000000000000\r\n"
     "END\r\n\r\n"
-    "STUETZSTELLENVERTEILUNG T_LookupAxis 4\r\n   EINHEIT_X \"percent\"\r\n"
+    'STUETZSTELLENVERTEILUNG T_LookupAxis 4\r\n   EINHEIT_X "percent"\r\n'
     "   ST/X   0.0000000000000000   12.5000000000000000   25.0000000000000000   37.5000000000000000\r\nEND\r\n"
 )
 
@@ -289,8 +321,12 @@ def test_a_distribution_after_its_tables_is_linked(store, tmp_path):
     info, report = import_file(store, "cal", "cdm.dcm", CDM_STYLE.encode(), author="t")
     assert report.skipped == [] and report.notes == []
     p = get_version(store, "cal", info.number)[1].parameters["T_Lookup"]
-    assert (p.x_ref, p.x_axis, p.x, p.values) == ("T_LookupAxis", "com", [0.0, 12.5, 25.0, 37.5],
-                                                  [320.0, 480.0, 640.0, 800.0])
+    assert (p.x_ref, p.x_axis, p.x, p.values) == (
+        "T_LookupAxis",
+        "com",
+        [0.0, 12.5, 25.0, 37.5],
+        [320.0, 480.0, 640.0, 800.0],
+    )
     out = tmp_path / "again.dcm"
     out.write_bytes(export_version(store, "cal", info.number, "dcm")[0])
     got = read(out)["blocks"][("group_characteristic_lines", "T_Lookup")]
@@ -299,9 +335,11 @@ def test_a_distribution_after_its_tables_is_linked(store, tmp_path):
 
 def test_a_text_the_store_refuses_is_skipped_with_the_reason(store):
     """The store's text rules win over the file: a control character in a text is reported, not imported."""
-    dcm = (b'KONSERVIERUNG_FORMAT 2.0\n\nTEXTSTRING T_Bad\n  TEXT "bell\x07 here"\nEND\n\n'
-           b'TEXTSTRING T_Good\n  TEXT "fine\there"\nEND\n\n'
-           b'FESTWERT T_BadName\n  LANGNAME "escape \x1b[31m red"\n  WERT 1\nEND\n')
+    dcm = (
+        b'KONSERVIERUNG_FORMAT 2.0\n\nTEXTSTRING T_Bad\n  TEXT "bell\x07 here"\nEND\n\n'
+        b'TEXTSTRING T_Good\n  TEXT "fine\there"\nEND\n\n'
+        b'FESTWERT T_BadName\n  LANGNAME "escape \x1b[31m red"\n  WERT 1\nEND\n'
+    )
     info, report = import_file(store, "cal", "ctrl.dcm", dcm, author="t")
     skipped = {s.name: s.reason for s in report.skipped}
     assert set(skipped) == {"T_Bad", "T_BadName"}

@@ -58,18 +58,34 @@ def hostile():
     params = dict(ds.parameters)
     for k, s in enumerate(HOSTILE):
         params[f"HST_Curve{k}"] = Parameter(
-            name=f"HST_Curve{k}", kind="curve", x=[0.0, 1.0], values=[k - 1.0, 2.0],
-            **{f: s for f in FIELDS}, variants={"VariantA": s},
+            name=f"HST_Curve{k}",
+            kind="curve",
+            x=[0.0, 1.0],
+            values=[k - 1.0, 2.0],
+            **{f: s for f in FIELDS},
+            variants={"VariantA": s},
         )
-    params["HST_Text"] = Parameter(name="HST_Text", kind="text", values=HOSTILE[1] + '=cmd|" /C calc"!A0',
-                                   description=HOSTILE[2])
-    params["HST_Enum"] = Parameter(name="HST_Enum", kind="enum", values='"quoted" -1',
-                                   verbal=[VerbalEntry(value=0, text='"quoted" -1'), VerbalEntry(value=1, text=HOSTILE[2])])
+    params["HST_Text"] = Parameter(
+        name="HST_Text", kind="text", values=HOSTILE[1] + '=cmd|" /C calc"!A0', description=HOSTILE[2]
+    )
+    params["HST_Enum"] = Parameter(
+        name="HST_Enum",
+        kind="enum",
+        values='"quoted" -1',
+        verbal=[VerbalEntry(value=0, text='"quoted" -1'), VerbalEntry(value=1, text=HOSTILE[2])],
+    )
     ds = ds.model_copy(update={"parameters": params, "header": HOSTILE[2], "origin": {"dcm_modulkopf": HOSTILE[1]}})
     now = datetime(2026, 1, 2, tzinfo=UTC)
     history = [HistoryItem(number=1, author=HOSTILE[1], message=HOSTILE[2], created_at=now, changed=["HST_Curve1"])]
-    ctx = ExportContext(calibration="hostile", version=1, author=HOSTILE[1], message=HOSTILE[2], created_at=now,
-                        description=HOSTILE[4], history=history)
+    ctx = ExportContext(
+        calibration="hostile",
+        version=1,
+        author=HOSTILE[1],
+        message=HOSTILE[2],
+        created_at=now,
+        description=HOSTILE[4],
+        history=history,
+    )
     return ds, ctx
 
 
@@ -89,8 +105,9 @@ def _dcm_text(s: str) -> str:
 def test_control_characters_in_text_values_are_refused(store):
     for bad in ("a\nb", "nul\x00", "esc\x1b", "\r"):
         with pytest.raises(ValidationFailed) as exc:
-            create_version(store, "cal", base_version=1, author="a",
-                           changes={"HST_Text": {"kind": "text", "values": bad}})
+            create_version(
+                store, "cal", base_version=1, author="a", changes={"HST_Text": {"kind": "text", "values": bad}}
+            )
         assert exc.value.problems[0].parameter == "HST_Text"
         assert "control character" in exc.value.problems[0].message
 
@@ -151,8 +168,9 @@ def test_cdfx_cannot_be_injected(hostile):
         assert [v.text for v in inst.find(".//SW-VALUE-CONT/SW-VALUES-PHYS")] == [repr(k - 1.0), "2.0"]
     assert insts["HST_Text"].findtext(".//VT") == xml_text(ds.parameters["HST_Text"].values)
     entries = doc.findall(".//SW-CS-COLLECTION/SW-CS-HISTORY/CS-ENTRY")
-    assert [(e.findtext("CSUS"), e.findtext("REMARK/P")) for e in entries] == [(xml_text(HOSTILE[1]),
-                                                                                xml_text(HOSTILE[2]))]
+    assert [(e.findtext("CSUS"), e.findtext("REMARK/P")) for e in entries] == [
+        (xml_text(HOSTILE[1]), xml_text(HOSTILE[2]))
+    ]
     # every text that XML 1.0 can hold comes back exactly
     parsed = read_back(content, "cdfx")
     _assert_no_planted_block(parsed, ds)
@@ -206,8 +224,17 @@ def test_c_header_cannot_be_injected(hostile, tmp_path):
         "int main(void) { return (int)strlen(HST_Text) + HST_Enum + (int)HST_Curve7[0] + HST_Enum_TEXT[0]; }\n"
     )
     res = subprocess.run(
-        ["gcc", "-std=c99", "-Wall", "-Werror", "-Wcomment", "-Wtrigraphs", "-trigraphs", "-fsyntax-only",
-         str(tmp_path / "main.c")],
+        [
+            "gcc",
+            "-std=c99",
+            "-Wall",
+            "-Werror",
+            "-Wcomment",
+            "-Wtrigraphs",
+            "-trigraphs",
+            "-fsyntax-only",
+            str(tmp_path / "main.c"),
+        ],
         capture_output=True,
         text=True,
     )

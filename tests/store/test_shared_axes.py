@@ -65,8 +65,7 @@ def test_editing_the_axis_changes_every_table_diff_and_history(linked):
 
 def test_a_direct_edit_of_a_linked_axis_is_refused_naming_both(linked):
     with pytest.raises(ValidationFailed) as exc:
-        create_version(linked, "cal", base_version=2, author="b",
-                       changes={"LNK_Curve": {"x": [0.0, 1, 2, 3, 4, 5]}})
+        create_version(linked, "cal", base_version=2, author="b", changes={"LNK_Curve": {"x": [0.0, 1, 2, 3, 4, 5]}})
     p = exc.value.problems[0]
     assert (p.parameter, p.axis) == ("LNK_Curve", "x") and "AX_Pedal" in p.message
 
@@ -95,8 +94,9 @@ def test_plausibility_names_the_table_when_its_axis_is_missing_or_does_not_fit(l
 
 def test_a_shared_axis_must_be_increasing(linked):
     with pytest.raises(ValidationFailed) as exc:
-        create_version(linked, "cal", base_version=2, author="b",
-                       changes={"AX_Pedal": {"values": [0.0, 20, 20, 60, 80, 100]}})
+        create_version(
+            linked, "cal", base_version=2, author="b", changes={"AX_Pedal": {"values": [0.0, 20, 20, 60, 80, 100]}}
+        )
     assert any(p.parameter == "AX_Pedal" and p.cell == [2] for p in exc.value.problems)
 
 
@@ -123,8 +123,23 @@ def test_simulator_conversion_runs_on_the_shared_axis():
 
 def _legacy_hash(ds: Dataset) -> str:
     """The content hash as computed before issue 15 (the fields of schema 2 only)."""
-    old_fields = ("name", "kind", "description", "group", "unit", "unit_x", "unit_y", "x_label", "y_label",
-                  "x", "y", "values", "min", "max", "derived")
+    old_fields = (
+        "name",
+        "kind",
+        "description",
+        "group",
+        "unit",
+        "unit_x",
+        "unit_y",
+        "x_label",
+        "y_label",
+        "x",
+        "y",
+        "values",
+        "min",
+        "max",
+        "derived",
+    )
     canon = {
         "parameters": {k: {f: getattr(ds.parameters[k], f) for f in old_fields} for k in sorted(ds.parameters)},
         "fuzzy": ds.fuzzy.model_dump() if ds.fuzzy is not None else None,

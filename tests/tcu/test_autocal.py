@@ -7,8 +7,9 @@ from backend.tcu import autocal as A
 from backend.tcu.calibration import default_calibration
 from backend.tcu.grade_estimator import _interp1, interp_map
 
-SMALL = A.SweepSpec(masses_kg=(6800.0, 14400.0, 22000.0), grades_sin=(0.05, 0.12), pedals_pct=(70.0, 100.0),
-                    duration_s=25.0)
+SMALL = A.SweepSpec(
+    masses_kg=(6800.0, 14400.0, 22000.0), grades_sin=(0.05, 0.12), pedals_pct=(70.0, 100.0), duration_s=25.0
+)
 
 
 @pytest.fixture(scope="module")
@@ -60,8 +61,11 @@ def test_fit_recovers_tables_from_a_degraded_start():
     """Starting from a wrong gradient curve in the calibration, the fit restores the physics."""
     cal = default_calibration()
     bad = cal._replace(estimator=cal.estimator._replace(grade_sin=cal.estimator.grade_sin * 0.5))
-    r = A.autocal(A.SweepSpec(masses_kg=(9000.0, 18000.0), grades_sin=(0.08,), pedals_pct=(80.0,), duration_s=20.0),
-                  calibration=bad, validate=False)
+    r = A.autocal(
+        A.SweepSpec(masses_kg=(9000.0, 18000.0), grades_sin=(0.08,), pedals_pct=(80.0,), duration_s=20.0),
+        calibration=bad,
+        validate=False,
+    )
     d = np.asarray(r.report["grade_cells"]["dacc_axis_mps2"])
     i = int(np.argmin(np.abs(d - 0.5)))
     assert abs(r.grade_sin[i] - 0.5 / 9.81) < 0.01

@@ -16,8 +16,9 @@ def _mass_err(tr):
     return (tr["mass_est_kg"] - tr["mass_kg"]) / tr["mass_kg"]
 
 
-@pytest.mark.parametrize("scenario, mass", [("estimator-hill", 6800.0), ("estimator-flat", 22000.0),
-                                            ("estimator-hill", 18000.0)])
+@pytest.mark.parametrize(
+    "scenario, mass", [("estimator-hill", 6800.0), ("estimator-flat", 22000.0), ("estimator-hill", 18000.0)]
+)
 def test_noise_off_mass_converges_well_under_one_percent(scenario, mass):
     tr = simulate(scenario, mass_kg=mass, noise=False).trace
     err = _mass_err(tr)
@@ -62,7 +63,7 @@ def test_table_method_within_paper_band_on_the_estimator_hill():
     sel = tr["t_s"] >= 6.0
     err = tr["grade_sin_est_table"][sel] - tr["grade_sin"][sel]
     assert np.max(np.abs(err)) < 0.015
-    assert np.sqrt(np.mean(err ** 2)) < 0.006
+    assert np.sqrt(np.mean(err**2)) < 0.006
 
 
 def test_a_shift_does_not_disturb_the_mass_estimate():
@@ -80,9 +81,16 @@ def test_a_shift_does_not_disturb_the_mass_estimate():
 
 
 def test_a_braking_phase_does_not_disturb_the_mass_estimate():
-    scn = Scenario.custom(duration_s=40.0, mass_kg=12000.0, grade_t_s=(0.0,), grade_sin=(0.0,),
-                          pedal_t_s=(0.0, 4.0, 15.0, 15.5, 19.0, 20.0), pedal_pct=(0.0, 40.0, 40.0, 0.0, 0.0, 50.0),
-                          brake_t_s=(0.0, 15.5, 16.0, 18.5, 19.0), brake_pct=(0.0, 0.0, 25.0, 25.0, 0.0))
+    scn = Scenario.custom(
+        duration_s=40.0,
+        mass_kg=12000.0,
+        grade_t_s=(0.0,),
+        grade_sin=(0.0,),
+        pedal_t_s=(0.0, 4.0, 15.0, 15.5, 19.0, 20.0),
+        pedal_pct=(0.0, 40.0, 40.0, 0.0, 0.0, 50.0),
+        brake_t_s=(0.0, 15.5, 16.0, 18.5, 19.0),
+        brake_pct=(0.0, 0.0, 25.0, 25.0, 0.0),
+    )
     tr = simulate(scn, seed=4).trace
     t = tr["t_s"]
     assert tr["brake_pct"].max() > 0 and tr["speed_kmh"][int(19.0 / 0.01)] > 1.0  # still rolling
@@ -101,7 +109,9 @@ def test_a_braking_phase_does_not_disturb_the_mass_estimate():
 def test_mismatched_plant_errors_stay_bounded():
     from backend.sim.vehicle import PAPER_VEHICLE
 
-    veh = PAPER_VEHICLE._replace(roll_coeff=PAPER_VEHICLE.roll_coeff * 1.2, driveline_eff=PAPER_VEHICLE.driveline_eff - 0.02)
+    veh = PAPER_VEHICLE._replace(
+        roll_coeff=PAPER_VEHICLE.roll_coeff * 1.2, driveline_eff=PAPER_VEHICLE.driveline_eff - 0.02
+    )
     tr = simulate("estimator-hill", mass_kg=10000.0, seed=2, vehicle=veh).trace
     assert abs(_mass_err(tr)[-1]) < 0.06  # the force is 2.2 % too high for the TCU: the mass follows
     sel = tr["t_s"] >= 8.0
@@ -119,9 +129,17 @@ def test_grade_source_selects_the_gradient_the_tcu_uses():
 
 def test_summary_has_the_estimation_metrics():
     m = simulate("estimator-hill", mass_kg=6800.0, seed=1).summary["metrics"]
-    for key in ("mass_convergence_time_s", "mass_error_max_kg", "mass_error_max_pct", "mass_error_final_kg",
-                "mass_error_final_pct", "grade_error_model_max_sin", "grade_error_model_rms_sin",
-                "grade_error_table_max_sin", "grade_error_table_rms_sin"):
+    for key in (
+        "mass_convergence_time_s",
+        "mass_error_max_kg",
+        "mass_error_max_pct",
+        "mass_error_final_kg",
+        "mass_error_final_pct",
+        "grade_error_model_max_sin",
+        "grade_error_model_rms_sin",
+        "grade_error_table_max_sin",
+        "grade_error_table_rms_sin",
+    ):
         assert key in m
     assert m["mass_error_max_pct"] <= 2.0
     assert abs(m["mass_error_final_kg"]) <= 0.02 * 6800.0
@@ -175,8 +193,14 @@ def test_hill_start_mass_and_gradient_are_published_together():
     """Launching on a 5° hill: once the mass is published (and within 2 %), the model gradient is the
     hill's, not the flat road the estimator starts from."""
     s5, s10 = float(np.sin(np.radians(5))), float(np.sin(np.radians(10)))
-    scn = Scenario.custom(duration_s=30.0, mass_kg=8000.0, grade_t_s=(0, 10, 20, 30), grade_sin=(s5, s5, s10, s10),
-                          pedal_t_s=(0.0, 1.0), pedal_pct=(0.0, 100.0))
+    scn = Scenario.custom(
+        duration_s=30.0,
+        mass_kg=8000.0,
+        grade_t_s=(0, 10, 20, 30),
+        grade_sin=(s5, s5, s10, s10),
+        pedal_t_s=(0.0, 1.0),
+        pedal_pct=(0.0, 100.0),
+    )
     for seed in (0, 1):
         r = simulate(scn, seed=seed)
         tr = r.trace

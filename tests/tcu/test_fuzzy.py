@@ -11,9 +11,17 @@ from backend.tcu.adaptive import from_dataset, interp2, offset_kmh
 from backend.tcu.defaults import paper_default_dataset
 
 # Table 2 of the paper, rows = gradient level, columns = mass level (written out independently of the code)
-TABLE_2 = {("S", "S"): "VS", ("S", "M"): "S", ("S", "B"): "M",
-           ("M", "S"): "S", ("M", "M"): "M", ("M", "B"): "B",
-           ("B", "S"): "M", ("B", "M"): "B", ("B", "B"): "VB"}
+TABLE_2 = {
+    ("S", "S"): "VS",
+    ("S", "M"): "S",
+    ("S", "B"): "M",
+    ("M", "S"): "S",
+    ("M", "M"): "M",
+    ("M", "B"): "B",
+    ("B", "S"): "M",
+    ("B", "M"): "B",
+    ("B", "B"): "VB",
+}
 
 
 @pytest.fixture(scope="module")
@@ -147,8 +155,10 @@ def test_an_edited_system_gets_a_finer_map_that_still_meets_the_tolerance(fs):
         sizes.append((sizes[-1] - 1) * 3 // 2 + 1)
     assert len(sizes) >= 2
     n_less = sizes[-2]
-    assert fuzzy.map_check_error(edited, fuzzy._axis_points(edited.mass, n_less),
-                                 fuzzy._axis_points(edited.grade, n_less)) > fuzzy.MAP_TOLERANCE_KMH
+    assert (
+        fuzzy.map_check_error(edited, fuzzy._axis_points(edited.mass, n_less), fuzzy._axis_points(edited.grade, n_less))
+        > fuzzy.MAP_TOLERANCE_KMH
+    )
     sim = ctrl.ControlSystemSimulation(fuzzy.control_system(edited))
     rng = np.random.default_rng(7)
     m, g = rng.uniform(6800, 22000, 200), rng.uniform(0.0, 0.2, 200)
@@ -180,13 +190,16 @@ def test_edited_rule_changes_the_map():
     assert new[-1, -1] == pytest.approx(old[-1, -1])  # the heavy/steep corner is another rule
 
 
-@pytest.mark.parametrize(("edit", "field"), [
-    (lambda fz: fz.rules[1].__setitem__(2, "XX"), r"fuzzy.rules\[1\]\[2\]"),
-    (lambda fz: fz.rules.pop(), "fuzzy.rules"),
-    (lambda fz: setattr(fz.mass.sets[1], "a", 15000.0), r"fuzzy.mass.sets\[M\]"),
-    (lambda fz: setattr(fz.grade.sets[0], "c", 0.02), "fuzzy.grade.sets"),  # gap between S and M
-    (lambda fz: setattr(fz, "output_resolution", 0.0), "fuzzy.output_resolution"),
-])
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda fz: fz.rules[1].__setitem__(2, "XX"), r"fuzzy.rules\[1\]\[2\]"),
+        (lambda fz: fz.rules.pop(), "fuzzy.rules"),
+        (lambda fz: setattr(fz.mass.sets[1], "a", 15000.0), r"fuzzy.mass.sets\[M\]"),
+        (lambda fz: setattr(fz.grade.sets[0], "c", 0.02), "fuzzy.grade.sets"),  # gap between S and M
+        (lambda fz: setattr(fz, "output_resolution", 0.0), "fuzzy.output_resolution"),
+    ],
+)
 def test_unusable_fuzzy_systems_are_rejected_by_name(edit, field):
     fz = fuzzy.default_fuzzy_system()
     edit(fz)

@@ -19,8 +19,8 @@ def _published(tr, col="grade_sin_est", flag="grade_sin_est_valid"):
 
 def test_rotating_masses_per_gear_are_the_rotor_and_wheels_referred_to_the_wheel():
     veh = default_calibration().vehicle
-    wheels = veh.wheel_inertia_kgm2 / veh.wheel_radius_m ** 2
-    rotor = [veh.rotor_inertia_kgm2 * (r * veh.final_drive) ** 2 / veh.wheel_radius_m ** 2 for r in veh.gear_ratios]
+    wheels = veh.wheel_inertia_kgm2 / veh.wheel_radius_m**2
+    rotor = [veh.rotor_inertia_kgm2 * (r * veh.final_drive) ** 2 / veh.wheel_radius_m**2 for r in veh.gear_ratios]
     assert rotor == pytest.approx([4150.0, 1430.0, 250.0], rel=0.01)  # DOMAIN.md: ≈ 4,150 / 1,430 / 250 kg
     for g in (1, 2, 3):
         assert rotating_mass_kg(veh, g, False) == pytest.approx(rotor[g - 1] + wheels)
@@ -55,8 +55,14 @@ def test_gentle_pedal_launch_publishes_the_mass_by_the_first_shift_and_nothing_w
     times = []
     for mass in (8000.0, 12500.0, 19000.0):
         for seed in (0, 1):
-            scn = Scenario.custom(duration_s=30.0, mass_kg=mass, grade_t_s=(0.0,), grade_sin=(0.0,),
-                                  pedal_t_s=(0.0, 5.0, 12.0), pedal_pct=(0.0, 20.0, 80.0))
+            scn = Scenario.custom(
+                duration_s=30.0,
+                mass_kg=mass,
+                grade_t_s=(0.0,),
+                grade_sin=(0.0,),
+                pedal_t_s=(0.0, 5.0, 12.0),
+                pedal_pct=(0.0, 20.0, 80.0),
+            )
             m = simulate(scn, seed=seed).metrics
             assert m["mass_valid_from_s"] is not None and m["mass_valid_from_s"] <= 10.0, (mass, seed, m)
             assert abs(m["mass_error_final_pct"]) <= 3.0
@@ -70,10 +76,16 @@ def test_braking_keeps_estimating_the_gradient_from_the_brake_pressure():
     """−3° with brake dabs: the gradient goes on (brake-pressure signal, its gain 5 % off and known
     to 10 %), and 2 s after each release it is within 0.015 sin α."""
     g = float(np.sin(np.radians(-3.0)))
-    scn = Scenario.custom(duration_s=50.0, mass_kg=14400.0, grade_t_s=(0, 12, 16), grade_sin=(0, 0, g),
-                          pedal_t_s=(0, 1, 12, 13), pedal_pct=(0, 60, 60, 0),
-                          brake_t_s=(0, 20, 20.3, 22, 22.3, 30, 30.3, 31, 31.3, 40, 40.3, 43, 43.3),
-                          brake_pct=(0, 0, 12, 12, 0, 0, 20, 20, 0, 0, 8, 8, 0))
+    scn = Scenario.custom(
+        duration_s=50.0,
+        mass_kg=14400.0,
+        grade_t_s=(0, 12, 16),
+        grade_sin=(0, 0, g),
+        pedal_t_s=(0, 1, 12, 13),
+        pedal_pct=(0, 60, 60, 0),
+        brake_t_s=(0, 20, 20.3, 22, 22.3, 30, 30.3, 31, 31.3, 40, 40.3, 43, 43.3),
+        brake_pct=(0, 0, 12, 12, 0, 0, 20, 20, 0, 0, 8, 8, 0),
+    )
     for seed in (0, 1, 2):
         tr = simulate(scn, seed=seed).trace
         t = tr["t_s"]
@@ -96,7 +108,7 @@ def test_braking_keeps_estimating_the_gradient_from_the_brake_pressure():
 def test_a_load_change_at_a_stop_is_relearnt_and_not_taken_for_a_hill():
     for scn_id, before, after in (("delivery-stop", 22000.0, 8000.0), ("pickup-stop", 8000.0, 22000.0)):
         scn = get_scenario(scn_id)
-        (t_change, m_new), = scn.load_changes
+        ((t_change, m_new),) = scn.load_changes
         assert m_new == after
         for seed in (0, 1, 2):
             r = simulate(scn_id, seed=seed)
@@ -145,8 +157,10 @@ def test_ten_ms_more_torque_delay_than_calibrated_keeps_the_model_gradient_withi
 def test_the_torque_delay_is_identified_from_recorded_drives():
     for true_s in (0.03, 0.05):
         sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
-        logs = [measurements_from_trace(simulate(sc, mass_kg=m, seed=s, sensors=sens).trace)
-                for sc, m, s in (("estimator-hill", 14400.0, 5), ("estimator-flat", 22000.0, 6))]
+        logs = [
+            measurements_from_trace(simulate(sc, mass_kg=m, seed=s, sensors=sens).trace)
+            for sc, m, s in (("estimator-hill", 14400.0, 5), ("estimator-flat", 22000.0, 6))
+        ]
         res = identify_torque_delay(logs)
         assert res.delay_s == pytest.approx(true_s, abs=1e-9), res.as_dict()
         assert res.parameter().values == pytest.approx(true_s)
@@ -158,6 +172,9 @@ def test_every_estimation_metric_names_its_window():
     r = simulate("hill-10deg", strategy="adaptive")
     windows = r.summary["metric_windows"]
     est_keys = [k for k in r.metrics if k.startswith(("mass_", "grade_error", "grade_valid"))]
-    missing = [k for k in est_keys if k not in windows and k not in ("mass_error_max_kg", "mass_error_final_kg",
-                                                                      "mass_converged_flag_s")]
+    missing = [
+        k
+        for k in est_keys
+        if k not in windows and k not in ("mass_error_max_kg", "mass_error_final_kg", "mass_converged_flag_s")
+    ]
     assert not missing, missing
