@@ -1,4 +1,5 @@
-"""ShiftCal backend: the numeric core (``backend.sim``, ``backend.tcu``) and the web server (``backend.api``).
+"""ShiftCal backend: the numeric core (``backend.sim``, ``backend.tcu``, ``backend.truck``) and the web server
+(``backend.api``).
 
 Compiled-code cache: numba's ``cache=True`` keys a cached function on its own source file only, so a
 change in a function it calls from another module would load stale machine code. The cache
@@ -17,7 +18,7 @@ from pathlib import Path
 def _numba_cache_dir() -> str:
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for sub in ("sim", "tcu"):
+    for sub in ("sim", "tcu", "truck"):
         for path in sorted((root / sub).glob("*.py")):
             h.update(path.name.encode())
             h.update(path.read_bytes())

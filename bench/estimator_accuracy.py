@@ -19,8 +19,8 @@ import numpy as np
 
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
-from backend.sim.sensors import DEFAULT_SENSORS
-from backend.sim.vehicle import PAPER_VEHICLE
+from backend.truck.sensors import DEFAULT_SENSORS
+from backend.truck.vehicle import PAPER_VEHICLE
 
 MISMATCH_VEHICLE = PAPER_VEHICLE._replace(
     roll_coeff=PAPER_VEHICLE.roll_coeff * 1.2, driveline_eff=PAPER_VEHICLE.driveline_eff - 0.02

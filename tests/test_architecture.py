@@ -25,21 +25,6 @@ DATABASE = {"sqlmodel", "sqlalchemy", "sqlite3", "psycopg", "psycopg2", "asyncpg
 WEB = {"fastapi", "starlette"}
 COMPUTATION = {"numpy", "numba", "scipy", "skfuzzy"}
 
-# tcu → sim imports that close the one package cycle (backend.sim.kernel imports the TCU). They go when the
-# shared truck and sensor constants live in one neutral module (issue 13) and the auto-calibration, which
-# drives the simulator, moves beside the services or the CLI.
-CYCLE_EXCEPTIONS = {
-    ("backend.tcu.estimators", "backend.sim.sensors"),
-    ("backend.tcu.estimators", "backend.sim.vehicle"),
-    ("backend.tcu.vehicle_model", "backend.sim.motor"),
-    ("backend.tcu.vehicle_model", "backend.sim.vehicle"),
-    ("backend.tcu.autocal", "backend.sim"),
-    ("backend.tcu.autocal", "backend.sim.estimation_metrics"),
-    ("backend.tcu.autocal", "backend.sim.scenarios"),
-    ("backend.tcu.autocal", "backend.sim.simulation"),
-    ("backend.tcu.powertrain", "backend.sim.efficiency"),
-}
-
 # routers that still hold storage or computation (issue 13: SQL moves into calib_store, trace resampling
 # into the services); (module, imported name)
 ROUTER_EXCEPTIONS = {
@@ -81,7 +66,9 @@ def must_not_table() -> dict[str, str]:
 
 def test_the_table_is_there_and_names_the_packages():
     rows = must_not_table()
-    assert {"calib_store/", "backend/tcu/", "backend/sim/", "backend/api/", "frontend/"} <= set(rows), rows
+    assert {"calib_store/", "backend/tcu/", "backend/sim/", "backend/truck/", "backend/api/", "frontend/"} <= set(
+        rows
+    ), rows
 
 
 # ----------------------------------------------------------------------------------------- import graph
@@ -199,6 +186,29 @@ def _no_direct(package: str, forbidden: set[str], allowed: set[str] = frozenset(
     return out
 
 
+def _no_first_party(package: str, forbidden: set[str]) -> list[str]:
+    """Import chains from the modules of ``package`` into a first-party package in ``forbidden``
+    (``backend.sim``), through any first-party modules, e.g. ``backend.truck.a:3 → backend.x:5 → backend.sim``."""
+    out = []
+    for start in _modules_of(package):
+        seen, queue = {start: None}, deque([start])
+        while queue:
+            mod = queue.popleft()
+            for target, _name, line in GRAPH.get(mod, []):
+                if target.split(".")[0] not in FIRST_PARTY or target in seen:
+                    continue
+                seen[target] = (mod, line)
+                if any(target == f or target.startswith(f + ".") for f in forbidden):
+                    chain, m = [target], target
+                    while seen[m] is not None:
+                        m, ln = seen[m]
+                        chain.insert(0, f"{m}:{ln}")
+                    out.append(" → ".join(chain))
+                else:
+                    queue.append(target)
+    return out
+
+
 URL_USE = re.compile(
     r"""(?:\bimport\s[^;'"]*?from\s*|\bimport\s*\(\s*|\bsrc\s*=\s*|\bhref\s*=\s*|\burl\(\s*|"""
     r"""\bfetch\(\s*|@import\s+)['"]?(?:https?:)?//""",
@@ -219,6 +229,9 @@ def _no_internet(package: str) -> list[str]:
 #: clause of the "must not" column → check(package) returning the violations; longest phrases first
 CLAUSES = {
     "import FastAPI": lambda pkg: _no_reach(pkg, WEB),
+    # the numeric core depends one way: the loop (sim) calls the TCU, both read backend.truck
+    "import `backend.sim` or `backend.tcu`": lambda pkg: _no_first_party(pkg, {"backend.sim", "backend.tcu"}),
+    "import `backend.sim`": lambda pkg: _no_first_party(pkg, {"backend.sim"}),
     "`backend`": lambda pkg: _no_reach(pkg, {"backend"}) if not pkg.startswith("backend") else [],
     "touch a database": lambda pkg: _no_reach(pkg, DATABASE),
     "FastAPI": lambda pkg: _no_reach(pkg, WEB),
@@ -265,7 +278,8 @@ def test_the_checks_see_a_violation():
     )
     assert _reach("calib_store.store", DATABASE)
     assert not _reach("calib_store.model", DATABASE | WEB)
-    assert "backend.sim" in {t for t, _, _ in GRAPH["backend.tcu.autocal"]}  # function-level import seen
+    assert "backend.sim" in {t for t, _, _ in GRAPH["backend.sim.autocal"]}  # function-level import seen
+    assert any(c.endswith("backend.tcu.schedule") for c in _no_first_party("backend.sim", {"backend.tcu"}))
     assert _no_internet("frontend") == [] and URL_USE.search('import { x } from "https://cdn.example/x.js";')
     assert URL_USE.search('<script src="//cdn.example/plotly.js">') and not URL_USE.search("fetch('/api/runs')")
 
@@ -302,19 +316,15 @@ def _package_edges() -> dict[tuple[str, str], set[tuple[str, str]]]:
     return edges
 
 
-def test_no_package_cycle_but_the_documented_one():
+def test_no_package_cycle():
+    """The packages depend one way only (no cycle of any length); in the numeric core the loop calls the TCU,
+    and both read the truck from ``backend.truck``."""
     edges = _package_edges()
-    back = edges.get(("backend.tcu", "backend.sim"), set())
-    new = sorted(back - CYCLE_EXCEPTIONS)
-    assert not new, f"new tcu → sim imports (backend.sim.kernel imports the TCU, so this is a cycle): {new}"
-    stale = sorted(CYCLE_EXCEPTIONS - back)
-    assert not stale, f"remove from CYCLE_EXCEPTIONS in tests/test_architecture.py (gone): {stale}"
     assert ("backend.sim", "backend.tcu") in edges  # the direction that stays: the loop calls the TCU
-    # without the documented tcu → sim imports, the packages depend one way only (no cycle of any length)
+    assert {("backend.sim", "backend.truck"), ("backend.tcu", "backend.truck")} <= set(edges)
     graph: dict[str, set[str]] = {}
-    for (a, b), pairs in edges.items():
-        if pairs - CYCLE_EXCEPTIONS:
-            graph.setdefault(a, set()).add(b)
+    for a, b in edges:
+        graph.setdefault(a, set()).add(b)
     for start in graph:
         seen, stack = set(), [(start, (start,))]
         while stack:

@@ -1,4 +1,4 @@
-"""Saving what the auto-calibration fitted (``backend.tcu.autocal`` only computes it).
+"""Saving what the auto-calibration fitted (``backend.sim.autocal`` only computes it).
 
 ``shiftcal autocal --save NAME`` stores the fitted gradient tables as a new version of calibration
 ``NAME``; the numeric core neither imports nor writes the calibration store, so the writing lives here.
@@ -14,7 +14,7 @@ from calib_store.info import VersionInfo
 from calib_store.store import create_version, get_calibration, make_engine
 
 if TYPE_CHECKING:
-    from backend.tcu.autocal import AutocalResult
+    from backend.sim.autocal import AutocalResult
 
 
 def save_version(
@@ -31,7 +31,7 @@ def save_version(
     Parameters
     ----------
     result : AutocalResult
-        What :func:`backend.tcu.autocal.autocal` returned.
+        What :func:`backend.sim.autocal.autocal` returned.
     name : str
         Calibration to add the version to.
     database_url : str, optional
@@ -67,7 +67,7 @@ def save_version(
 
 
 def cli_main(argv: list[str]) -> int:
-    """``shiftcal autocal``: :func:`backend.tcu.autocal.cli_main` with the store behind ``--save``."""
-    from backend.tcu.autocal import cli_main as fit_main
+    """``shiftcal autocal``: :func:`backend.sim.autocal.cli_main` with the store behind ``--save``."""
+    from backend.sim.autocal import cli_main as fit_main
 
     return fit_main(argv, save=save_version)

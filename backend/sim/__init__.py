@@ -4,8 +4,8 @@
 >>> result = simulate("hill-10deg", strategy="baseline")
 >>> result.summary["metrics"]["shift_count"]  # doctest: +SKIP
 
-The names below are loaded on first use, so that ``backend.tcu`` modules may import the plant's
-constants (``backend.sim.vehicle``) without a cycle through the simulation loop.
+The names below are loaded on first use, so that importing a light module of the package (``cycles``,
+``scenarios``) does not load the compiled loop.
 """
 
 from __future__ import annotations

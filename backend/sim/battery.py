@@ -15,7 +15,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from backend.tcu.lookup import interp1
+from backend.truck.lookup import interp1
 
 
 class BatteryParams(NamedTuple):

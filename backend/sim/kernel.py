@@ -28,8 +28,6 @@ from backend.sim.amt import (
 )
 from backend.sim.battery import current_a, power_limits_w
 from backend.sim.driver import DRIVER_STATE_SIZE, driver_step
-from backend.sim.motor import RPM_PER_RADPS, max_torque_nm
-from backend.sim.vehicle import G_MPS2, aero_force_n, equivalent_mass_kg, step_speed, wheel_force_n
 from backend.tcu.adaptive import ADP_STATE_SIZE, adaptive_init, apply_offset, level, offset_step
 from backend.tcu.estimators import (
     E_ACC,
@@ -57,6 +55,8 @@ from backend.tcu.powertrain import (
     thermal_step,
 )
 from backend.tcu.schedule import decide_gear, guard_gear, hold_force_n, shift_points_kmh
+from backend.truck.motor import RPM_PER_RADPS, max_torque_nm
+from backend.truck.vehicle import G_MPS2, aero_force_n, equivalent_mass_kg, step_speed, wheel_force_n
 
 COLUMNS = (
     "t_s",

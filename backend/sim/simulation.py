@@ -10,12 +10,12 @@ from backend.sim import kernel
 from backend.sim.battery import PAPER_BATTERY, BatteryParams
 from backend.sim.driver import DEFAULT_DRIVER, DriverParams
 from backend.sim.estimation_metrics import METRIC_WINDOWS
-from backend.sim.motor import PAPER_MOTOR, MotorParams
 from backend.sim.result import SimulationResult, compute_metrics, detect_shifts
 from backend.sim.scenarios import Scenario, get_scenario
-from backend.sim.sensors import DEFAULT_SENSORS, SensorParams, noise_samples
-from backend.sim.vehicle import PAPER_VEHICLE, VehicleParams
 from backend.tcu.calibration import TcuCalibration, default_calibration, from_dataset
+from backend.truck.motor import PAPER_MOTOR, MotorParams
+from backend.truck.sensors import DEFAULT_SENSORS, SensorParams, noise_samples
+from backend.truck.vehicle import PAPER_VEHICLE, VehicleParams
 from calib_store.model import Dataset
 
 STRATEGIES = ("baseline", "adaptive")

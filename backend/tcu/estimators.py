@@ -32,9 +32,6 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-# the TCU's assumed sensor characteristics are the sensors' specification (one source)
-from backend.sim.sensors import DEFAULT_SENSORS
-from backend.sim.vehicle import PAPER_VEHICLE, UNLOADED_MASS_KG
 from backend.tcu.grade_estimator import (
     T_ACC,
     T_ACC0,
@@ -71,6 +68,10 @@ from backend.tcu.measurement import (
     TcuMeasurement,
 )
 from backend.tcu.params import axis, curve, scalar, table_map, value, values
+
+# the TCU's assumed sensor characteristics are the sensors' specification (one source)
+from backend.truck.sensors import DEFAULT_SENSORS
+from backend.truck.vehicle import PAPER_VEHICLE, UNLOADED_MASS_KG
 from calib_store.model import Dataset, Parameter
 
 GROUP_MASS = "MassEstimation"
@@ -553,7 +554,7 @@ def physical_tables(
     return comp, np.interp(d, dc, s)
 
 
-# Auto-calibrated defaults — generated with `shiftcal autocal --print-defaults` (backend.tcu.autocal,
+# Auto-calibrated defaults — generated with `shiftcal autocal --print-defaults` (backend.sim.autocal,
 # default sweep: 7 masses × 7 gradients × 3 pedal levels, seed 0, ridge 200 towards Eq. 1,
 # samples where the mass estimate was more than 3 % off left out) on the
 # paper-default calibration and pasted here. Regenerate after changing the estimator.

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from backend.tcu.lookup import bracket
+from backend.truck.lookup import bracket
 
 G = 9.81
 

@@ -7,7 +7,7 @@ simulator's drive runs on them (the efficiency maps describe the drive the datas
 Efficiency maps ``MOT_EffMotor`` and ``MOT_EffInverter`` (fractions) over motor speed (rpm, x) and signed
 torque (Nm, y: negative generating, positive motoring; no 0 Nm row, where an efficiency is undefined), and
 the zero-torque losses ``MOT_SpinLossMotor_W`` / ``MOT_SpinLossInverter_W`` over speed. Defaults: the
-physics-based loss model of ``backend.sim.efficiency`` (see ``docs/ENERGY.md``).
+physics-based loss model of ``backend.truck.efficiency`` (see ``docs/ENERGY.md``).
 
 Peak torque over time: a normalised winding temperature θ with dθ/dt = ((T/T_rated)² − θ)/τ (an I²t model
 with cooling). From cold, the peak torque lasts ``MOT_PeakTorqueTime_s``; the limit then falls linearly to
@@ -27,7 +27,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from backend.sim.efficiency import (
+from backend.tcu.params import axis, curve, scalar, table_map, value, values
+from backend.truck.efficiency import (
     EFF_SPEED_RPM,
     EFF_TORQUE_NM,
     efficiency_maps,
@@ -35,8 +36,7 @@ from backend.sim.efficiency import (
     loss_grid_w,
     spin_losses_w,
 )
-from backend.tcu.lookup import interp1
-from backend.tcu.params import axis, curve, scalar, table_map, value, values
+from backend.truck.lookup import interp1
 from calib_store.model import Dataset, Parameter
 
 GROUP_EFF = "MotorEfficiency"

@@ -1,6 +1,6 @@
 """The TCU's nominal vehicle model: the parameters its estimators assume (calibration data).
 
-The defaults are the paper's truck (``backend.sim.vehicle.PAPER_VEHICLE``, ``PAPER_MOTOR``): the
+The defaults are the paper's truck (``backend.truck.vehicle.PAPER_VEHICLE``, ``PAPER_MOTOR``): the
 TCU is calibrated for the plant it drives. A model-mismatch study changes the plant, not these.
 """
 
@@ -10,16 +10,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-from backend.sim.motor import PAPER_MOTOR
-from backend.sim.vehicle import PAPER_VEHICLE, UNLOADED_MASS_KG
 from backend.tcu.params import array, scalar, value, values
+from backend.truck.motor import PAPER_MOTOR
+from backend.truck.vehicle import PAPER_VEHICLE, UNLOADED_MASS_KG
 from calib_store.model import Dataset, Parameter
 
 GROUP = "VehicleModel"
 
 
 class VehicleModel(NamedTuple):
-    """Nominal vehicle parameters known to the TCU (see ``backend.sim.vehicle.VehicleParams``)."""
+    """Nominal vehicle parameters known to the TCU (see ``backend.truck.vehicle.VehicleParams``)."""
 
     mass_unloaded_kg: float
     wheel_radius_m: float

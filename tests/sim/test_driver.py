@@ -6,7 +6,7 @@ import pytest
 from backend.sim import simulate
 from backend.sim.driver import DEFAULT_DRIVER
 from backend.sim.scenarios import Scenario, get_scenario
-from backend.sim.vehicle import PAPER_VEHICLE
+from backend.truck.vehicle import PAPER_VEHICLE
 
 
 def _flat_hold(speed_kmh: float, mass_kg: float) -> Scenario:

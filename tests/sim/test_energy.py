@@ -10,7 +10,10 @@ import pytest
 
 from backend.sim import Scenario, list_scenarios, simulate
 from backend.sim.battery import PAPER_BATTERY
-from backend.sim.efficiency import (
+from backend.tcu.calibration import from_dataset
+from backend.tcu.defaults import paper_default_dataset
+from backend.tcu.schedule import guard_gear, overspeed_from_dataset
+from backend.truck.efficiency import (
     EFF_SPEED_RPM,
     EFF_TORQUE_NM,
     PAPER_LOSS_MODEL,
@@ -19,10 +22,7 @@ from backend.sim.efficiency import (
     losses_w,
     spin_losses_w,
 )
-from backend.sim.motor import PAPER_MOTOR, max_torque_nm
-from backend.tcu.calibration import from_dataset
-from backend.tcu.defaults import paper_default_dataset
-from backend.tcu.schedule import guard_gear, overspeed_from_dataset
+from backend.truck.motor import PAPER_MOTOR, max_torque_nm
 
 G = 9.81
 RW = 0.512

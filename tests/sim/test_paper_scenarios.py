@@ -133,7 +133,7 @@ def test_hill_10deg_baseline_reproduces_experiment_1(hill_baseline):
 
 def test_first_gear_would_climb_the_10deg_hill_at_22t():
     """DOMAIN sanity check: 1st gives ~57 kN at 580 Nm, 2nd only ~33 kN against 37.6 kN of grade."""
-    from backend.sim.vehicle import PAPER_VEHICLE, wheel_force_n
+    from backend.truck.vehicle import PAPER_VEHICLE, wheel_force_n
 
     f1 = wheel_force_n(PAPER_VEHICLE, 580.0, 55.75)
     f2 = wheel_force_n(PAPER_VEHICLE, 580.0, 32.7)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from backend.sim import Scenario, simulate
-from backend.sim.motor import PAPER_MOTOR
-from backend.sim.vehicle import PAPER_VEHICLE
 from backend.tcu.defaults import paper_default_dataset
+from backend.truck.motor import PAPER_MOTOR
+from backend.truck.vehicle import PAPER_VEHICLE
 
 G = 9.81
 M_TRUCK = 22_000.0

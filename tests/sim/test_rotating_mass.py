@@ -12,10 +12,10 @@ import pytest
 from backend.sim import Scenario, kernel, simulate
 from backend.sim.battery import PAPER_BATTERY
 from backend.sim.driver import DEFAULT_DRIVER
-from backend.sim.motor import PAPER_MOTOR
-from backend.sim.sensors import DEFAULT_SENSORS, noise_samples
-from backend.sim.vehicle import PAPER_VEHICLE
 from backend.tcu.calibration import from_dataset
+from backend.truck.motor import PAPER_MOTOR
+from backend.truck.sensors import DEFAULT_SENSORS, noise_samples
+from backend.truck.vehicle import PAPER_VEHICLE
 from tests.sim.test_physics import held_in_gear
 
 G = 9.81

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from backend.sim import Scenario, simulate
-from backend.sim.sensors import DEFAULT_SENSORS
+from backend.truck.sensors import DEFAULT_SENSORS
 
 
 def test_same_seed_same_trace_other_seed_other_noise():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from backend.tcu import autocal as A
+from backend.sim import autocal as A
 from backend.tcu.calibration import default_calibration
 from backend.tcu.grade_estimator import _interp1, interp_map
 

@@ -6,7 +6,7 @@ import numpy as np
 from sqlmodel import Session
 
 from backend.cli import main
-from backend.tcu import autocal as A
+from backend.sim import autocal as A
 from backend.tcu.defaults import paper_default_dataset
 from calib_store.store import create_calibration, get_dataset, init_db, list_versions, make_engine
 
@@ -48,6 +48,6 @@ def test_save_to_an_unknown_calibration_fails_readably_and_writes_nothing(tmp_pa
 
 
 def test_the_core_alone_refuses_save_before_fitting(capsys):
-    """``backend.tcu.autocal.cli_main`` has no store: ``--save`` is refused at once (exit 2), nothing is fitted."""
+    """``backend.sim.autocal.cli_main`` has no store: ``--save`` is refused at once (exit 2), nothing is fitted."""
     assert A.cli_main([*TINY, "--save", "truck"]) == 2
     assert "--save needs the calibration store" in capsys.readouterr().err

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 
 from backend.sim import simulate
-from backend.sim.vehicle import PAPER_VEHICLE
 from backend.tcu.calibration import default_calibration, from_dataset
 from backend.tcu.defaults import paper_default_dataset
+from backend.truck.vehicle import PAPER_VEHICLE
 
 
 def test_paper_default_has_units_groups_limits_and_a_fuzzy_system():

@@ -107,7 +107,7 @@ def test_a_braking_phase_does_not_disturb_the_mass_estimate():
 
 
 def test_mismatched_plant_errors_stay_bounded():
-    from backend.sim.vehicle import PAPER_VEHICLE
+    from backend.truck.vehicle import PAPER_VEHICLE
 
     veh = PAPER_VEHICLE._replace(
         roll_coeff=PAPER_VEHICLE.roll_coeff * 1.2, driveline_eff=PAPER_VEHICLE.driveline_eff - 0.02
@@ -234,7 +234,7 @@ def test_light_truck_mass_is_published_precise_enough_for_the_gradient():
 def test_speed_noise_is_learnt_from_the_innovations_and_keeps_the_gradient_under_twice_the_noise():
     """The TCU is calibrated for σ 0.05 km/h; with twice that on the sensor the estimator learns it
     (GEST_NoiseAdapt_s) instead of trusting every sample as much as its calibration says."""
-    from backend.sim.sensors import DEFAULT_SENSORS
+    from backend.truck.sensors import DEFAULT_SENSORS
 
     for scale in (1.0, 2.0):
         tr = simulate("estimator-hill", mass_kg=14400.0, seed=3, sensors=DEFAULT_SENSORS.scaled(scale)).trace

@@ -6,11 +6,11 @@ import pytest
 
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario, get_scenario
-from backend.sim.sensors import DEFAULT_SENSORS
 from backend.tcu.calibration import default_calibration
 from backend.tcu.delay_ident import identify_torque_delay
 from backend.tcu.estimators import rotating_mass_kg
 from backend.tcu.measurement import measurements_from_trace
+from backend.truck.sensors import DEFAULT_SENSORS
 
 
 def _published(tr, col="grade_sin_est", flag="grade_sin_est_valid"):

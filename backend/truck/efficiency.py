@@ -26,7 +26,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from backend.tcu.lookup import bracket
+from backend.truck.lookup import bracket
 
 RPM_PER_RADPS = 30.0 / np.pi
 
