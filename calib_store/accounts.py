@@ -15,6 +15,7 @@ import re
 import secrets
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
+from typing import overload
 
 from sqlalchemy import text
 from sqlmodel import Session
@@ -75,7 +76,12 @@ def _iso(t: datetime) -> str:
     return t.astimezone(UTC).isoformat(timespec="microseconds")
 
 
+@overload
+def _dt(s: str) -> datetime: ...
+@overload
+def _dt(s: None) -> None: ...
 def _dt(s: str | None) -> datetime | None:
+    """The timestamp stored as ISO 8601 text, in UTC when it names no zone (None for a NULL column)."""
     if s is None:
         return None
     t = datetime.fromisoformat(s)

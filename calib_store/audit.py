@@ -23,6 +23,7 @@ from typing import Any
 from sqlalchemy import insert, select, text
 from sqlmodel import Session
 
+from calib_store.rows import inserted_id
 from calib_store.tables import AUDIT
 
 GENESIS = "0" * 64
@@ -131,7 +132,7 @@ def append(
         prev = last.entry_hash if last else GENESIS
         h = entry_hash(prev, fields)
         res = conn.execute(insert(AUDIT).values(**fields, prev_hash=prev, entry_hash=h))
-        new_id = res.inserted_primary_key[0]
+        new_id = inserted_id(res)
         session.commit()
     except Exception:
         session.rollback()
@@ -149,7 +150,8 @@ def list_entries(
     newest_first: bool = True,
 ) -> list[AuditEntry]:
     """Entries, newest first by default, optionally of one actor or action."""
-    where, params = [], {"l": limit, "o": offset}
+    where: list[str] = []
+    params: dict[str, object] = {"l": limit, "o": offset}
     if actor:
         where.append("actor = :a")
         params["a"] = actor

@@ -89,11 +89,12 @@ def make_engine(url: str = "sqlite://", *, echo: bool = False, busy_timeout_ms: 
         kwargs["connect_args"] = {"options": f"-c lock_timeout={int(busy_timeout_ms)}"}
     if u.get_backend_name() == "sqlite":
         kwargs["connect_args"] = {"check_same_thread": False, "timeout": busy_timeout_ms / 1000}
-        memory = u.database in (None, "", ":memory:")
+        database = u.database or ""
+        memory = database in ("", ":memory:")
         if memory:
             kwargs["poolclass"] = StaticPool
         else:
-            Path(u.database).expanduser().parent.mkdir(parents=True, exist_ok=True)
+            Path(database).expanduser().parent.mkdir(parents=True, exist_ok=True)
     engine = create_engine(url, **kwargs)
     if u.get_backend_name() == "sqlite":
 
@@ -194,6 +195,8 @@ def migrate(engine: Engine, migrations: Iterable[tuple] | None = None) -> list[i
                     step(conn)
                 elif is_sqlite(conn):
                     raw = conn.connection.driver_connection
+                    if raw is None:
+                        raise RuntimeError("the SQLite connection was closed during the migration")
                     for stmt in split_statements(step):
                         raw.execute(stmt)
                 else:

@@ -5,7 +5,7 @@ Pure functions on :class:`calib_store.model.Dataset`; the store adds the version
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 from pydantic import BaseModel, Field
 
@@ -101,7 +101,7 @@ def _shape(values: Any) -> tuple[int, ...]:
     return (len(values),)
 
 
-def _eq(a: float, b: float) -> bool:
+def _eq(a: object, b: object) -> bool:
     return a == b or (a != a and b != b)  # NaN equals NaN for diffing purposes
 
 
@@ -137,15 +137,17 @@ def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
         sa, sb = _shape(a.values), _shape(b.values)
         if sa != sb:
             old, new = a.values, b.values
-        elif sa == ():
-            if not _eq(a.values, b.values):  # type: ignore[arg-type]
-                cells.append(CellChange(cell=[], old=a.values, new=b.values))  # type: ignore[arg-type]
+        elif not isinstance(a.values, list) and not isinstance(b.values, list):  # shape (): one value each
+            if not _eq(a.values, b.values):
+                cells.append(CellChange(cell=[], old=a.values, new=b.values))
         elif len(sa) == 1:
-            for i, (va, vb) in enumerate(zip(a.values, b.values, strict=True)):  # type: ignore[arg-type]
+            vec_a, vec_b = cast(list[float], a.values), cast(list[float], b.values)  # same shape (n,)
+            for i, (va, vb) in enumerate(zip(vec_a, vec_b, strict=True)):
                 if not _eq(va, vb):
                     cells.append(CellChange(cell=[i], old=va, new=vb))
         else:
-            for iy, (ra, rb) in enumerate(zip(a.values, b.values, strict=True)):  # type: ignore[arg-type]
+            rows_a, rows_b = cast(list[list[float]], a.values), cast(list[list[float]], b.values)  # same rows
+            for iy, (ra, rb) in enumerate(zip(rows_a, rows_b, strict=True)):
                 for ix, (va, vb) in enumerate(zip(ra, rb, strict=True)):
                     if not _eq(va, vb):
                         cells.append(CellChange(cell=[iy, ix], old=va, new=vb))

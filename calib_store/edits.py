@@ -556,6 +556,7 @@ def create_version(
     if base_version != cal.head_version:
         raise _conflict(session, name, base_version, cal.head_version, base)
     end_read(session)
+    problems: list[Problem]
     if _dataset is not None:
         new, problems = _dataset, []
     else:
@@ -709,7 +710,7 @@ def delete_version(session: Session, name: str, n: int) -> None:
             conn.execute(delete(v).where(v.c.calibration_id == cal.id, v.c.number == n))
             last = conn.execute(
                 select(v.c.author, v.c.message).where(v.c.calibration_id == cal.id, v.c.number == (row.parent or n - 1))
-            ).first()
+            ).one()  # the parent of a version other than v1 exists (versions are deleted head first)
             conn.execute(
                 update(T.CAL)
                 .where(T.CAL.c.id == cal.id)

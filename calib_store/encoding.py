@@ -14,7 +14,7 @@ import re
 import zlib
 from collections.abc import Mapping
 
-from sqlalchemy import delete, exists, select
+from sqlalchemy import Executable, delete, exists, select
 from sqlmodel import Session
 
 from calib_store import tables as T
@@ -75,10 +75,14 @@ def fetch_blobs(session: Session, hashes: list[str]) -> dict[str, str]:
 def _insert_ignoring_duplicates(session: Session, table, rows: list[dict]) -> None:
     """INSERT ... ON CONFLICT DO NOTHING (a blob written meanwhile by a writer of another calibration)."""
     if session.get_bind().dialect.name == "postgresql":
-        from sqlalchemy.dialects.postgresql import insert
+        from sqlalchemy.dialects import postgresql
+
+        stmt: Executable = postgresql.insert(table).on_conflict_do_nothing()
     else:
-        from sqlalchemy.dialects.sqlite import insert
-    session.connection().execute(insert(table).on_conflict_do_nothing(), rows)
+        from sqlalchemy.dialects import sqlite
+
+        stmt = sqlite.insert(table).on_conflict_do_nothing()
+    session.connection().execute(stmt, rows)
 
 
 def store_blobs(session: Session, cal_id: int, number: int, blobs: Mapping[str, bytes]) -> None:

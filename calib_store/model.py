@@ -155,7 +155,7 @@ class Parameter(BaseModel):
 
 
 #: fields added after schema 2, omitted from the canonical form while at their default
-_LATE_FIELDS = {
+_LATE_FIELDS: dict[str, object] = {
     "x_axis": "std",
     "y_axis": "std",
     "x_ref": None,

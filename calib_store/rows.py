@@ -7,9 +7,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from datetime import UTC, datetime
-from typing import TypeVar
+from typing import TypeVar, overload
 
-from sqlalchemy import select, update
+from sqlalchemy import CursorResult, select, update
 from sqlalchemy.exc import OperationalError
 from sqlmodel import Session
 
@@ -36,8 +36,21 @@ def now() -> str:
     return datetime.now(UTC).isoformat(timespec="microseconds")
 
 
+@overload
+def dt(s: str) -> datetime: ...
+@overload
+def dt(s: None) -> None: ...
 def dt(s: str | None) -> datetime | None:
+    """The timestamp stored as ISO 8601 text (None for a NULL column)."""
     return datetime.fromisoformat(s) if s else None
+
+
+def inserted_id(result: CursorResult) -> int:
+    """The primary key of the one row an INSERT of ``result`` wrote."""
+    key = result.inserted_primary_key
+    if key is None or key[0] is None:
+        raise RuntimeError("the database returned no primary key for the inserted row")
+    return int(key[0])
 
 
 def cal_row(session: Session, name: str):

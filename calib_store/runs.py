@@ -29,12 +29,18 @@ from __future__ import annotations
 import json
 import struct
 import zlib
+from collections.abc import Callable, Mapping
 from datetime import UTC, datetime
+from typing import Any
 
 import lz4.block
 import numpy as np
-from sqlalchemy import Column, LargeBinary, update
-from sqlmodel import Field, SQLModel
+from sqlalchemy import Column, LargeBinary, insert, update
+from sqlalchemy.engine import Engine
+from sqlmodel import Field, Session, SQLModel, col, select
+
+from calib_store.rows import inserted_id
+from calib_store.tables import table_of
 
 __all__ = [
     "get_run",
@@ -148,7 +154,7 @@ def get_trace_blob(session, run_id: int) -> bytes:
     return row.blob
 
 
-_UINT = {1: np.dtype("<u1"), 2: np.dtype("<u2"), 4: np.dtype("<u4"), 8: np.dtype("<u8")}
+_UINT: dict[int, np.dtype] = {1: np.dtype("<u1"), 2: np.dtype("<u2"), 4: np.dtype("<u4"), 8: np.dtype("<u8")}
 
 
 def _shuffle(bits: np.ndarray) -> bytes:
@@ -316,9 +322,71 @@ def decode_trace(blob: bytes, columns: list[str] | None = None) -> dict[str, np.
     return out
 
 
+def insert_run(engine: Engine, values: Mapping[str, Any], blob: bytes) -> int:
+    """Store a run and its encoded trace in one transaction; the new run's id.
+
+    Parameters
+    ----------
+    engine : sqlalchemy.engine.Engine
+        The store's engine.
+    values : mapping
+        The columns of :class:`SimulationRun` but its id.
+    blob : bytes
+        The trace, as :func:`encode_trace` wrote it.
+    """
+    with engine.begin() as conn:
+        run_id = inserted_id(conn.execute(insert(table_of(SimulationRun)).values(**values)))
+        conn.execute(insert(table_of(SimulationTrace)).values(run_id=run_id, blob=blob))
+    return run_id
+
+
+# ------------------------------------------------------------------------------------------ sweep jobs
+
+
+def create_sweep_job(engine: Engine, job: SweepJob) -> SweepJob:
+    """Store a new sweep job; the stored row (with its id)."""
+    with Session(engine) as session:
+        session.add(job)
+        session.commit()
+        session.refresh(job)
+    if job.id is None:
+        raise RuntimeError("the database gave the new sweep job no id")
+    return job
+
+
+def list_sweep_jobs(engine: Engine, *, limit: int = 50, offset: int = 0) -> list[SweepJob]:
+    """Sweep jobs, newest first (``limit`` of them from ``offset``)."""
+    with Session(engine) as session:
+        q = select(SweepJob).order_by(col(SweepJob.id).desc()).offset(offset).limit(limit)
+        return list(session.exec(q).all())
+
+
+def get_sweep_job(engine: Engine, job_id: int) -> SweepJob | None:
+    """Sweep job ``job_id``, or None if unknown."""
+    with Session(engine) as session:
+        return session.get(SweepJob, job_id)
+
+
+def fail_unfinished_sweep_jobs(engine: Engine, orphaned: Callable[[SweepJob], bool], error: str) -> int:
+    """Mark the queued or running sweep jobs for which ``orphaned(job)`` holds as failed with ``error``; their
+    number."""
+    failed = 0
+    with Session(engine) as session:
+        jobs = session.exec(select(SweepJob).where(col(SweepJob.status).in_(["queued", "running"]))).all()
+        for job in jobs:
+            if orphaned(job):
+                job.status = "failed"
+                job.error = error
+                job.updated_at = _utcnow()
+                session.add(job)
+                failed += 1
+        session.commit()
+    return failed
+
+
 def update_sweep_job(engine, job_id: int, **fields) -> None:
     """Set ``fields`` of sweep job ``job_id`` in one UPDATE in its own transaction: it waits for SQLite's
     write lock (busy timeout), where a read followed by a write would fail at once if another writer (the
     audit log, a run) committed between."""
     with engine.begin() as conn:
-        conn.execute(update(SweepJob).where(SweepJob.id == job_id).values(**fields))
+        conn.execute(update(SweepJob).where(col(SweepJob.id) == job_id).values(**fields))

@@ -15,6 +15,7 @@ from sqlalchemy import (
     Index,
     LargeBinary,
     PrimaryKeyConstraint,
+    Table,
     UniqueConstraint,
     text,
 )
@@ -230,14 +231,24 @@ STORE_TABLES = (
     "auth_deletion_permit",
 )
 
-CAL = CalibrationRow.__table__
-VERSION = VersionRow.__table__
-VERSION_DATA = VersionDataRow.__table__
-CHANGE = ChangeRow.__table__
-BLOB = BlobRow.__table__
-BLOB_REF = BlobRefRow.__table__
-USER = UserRow.__table__
-TOKEN = TokenRow.__table__
-OIDC_STATE = OidcStateRow.__table__
-AUDIT = AuditRow.__table__
-DELETION_PERMIT = DeletionPermitRow.__table__
+
+def table_of(row: type[SQLModel]) -> Table:
+    """The SQLAlchemy ``Table`` of a table model (SQLModel sets ``__table__`` when the class is created, but does
+    not declare it for type checkers; the table is looked up in the models' metadata by its name)."""
+    name = row.__tablename__
+    if not isinstance(name, str):
+        raise TypeError(f"{row.__name__} has no table name")
+    return SQLModel.metadata.tables[name]
+
+
+CAL = table_of(CalibrationRow)
+VERSION = table_of(VersionRow)
+VERSION_DATA = table_of(VersionDataRow)
+CHANGE = table_of(ChangeRow)
+BLOB = table_of(BlobRow)
+BLOB_REF = table_of(BlobRefRow)
+USER = table_of(UserRow)
+TOKEN = table_of(TokenRow)
+OIDC_STATE = table_of(OidcStateRow)
+AUDIT = table_of(AuditRow)
+DELETION_PERMIT = table_of(DeletionPermitRow)

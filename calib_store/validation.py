@@ -111,15 +111,16 @@ def _fmt(v: float) -> str:
 
 def _value_cells(p: Parameter) -> Iterable[tuple[list[int] | None, float]]:
     """(cell, value) of every value of a structurally valid parameter."""
+    values = p.values
     if p.kind == "scalar":
-        yield None, p.values  # type: ignore[misc]
-    elif isinstance(p.values, list) and p.values and isinstance(p.values[0], list):
-        for iy, row in enumerate(p.values):
-            for ix, v in enumerate(row):  # type: ignore[arg-type]
-                yield [iy, ix], v
-    else:
-        for i, v in enumerate(p.values):  # type: ignore[arg-type]
-            yield [i], v
+        yield None, values  # type: ignore[misc]  # a scalar's value is a number (check_shape)
+    elif isinstance(values, list):
+        for i, item in enumerate(values):
+            if isinstance(item, list):
+                for ix, v in enumerate(item):
+                    yield [i, ix], v
+            elif isinstance(item, float | int):
+                yield [i], item
 
 
 def check_shape(p: Parameter) -> list[Problem]:
@@ -190,18 +191,19 @@ def check_shape(p: Parameter) -> list[Problem]:
     if not isinstance(v, list) or not all(isinstance(r, list) for r in v):
         bad("a map's values must be a list of rows (one per y breakpoint)")
         return out
-    if len(v) != len(p.y):  # type: ignore[arg-type]
+    x, y = p.x or [], p.y or []  # both present and non-empty (checked above)
+    if len(v) != len(y):
         bad(
-            f"a map needs one row per y breakpoint: {len(v)} rows for {len(p.y)} breakpoints",  # type: ignore[arg-type]
-            cell=[min(len(v), len(p.y)), 0],
-        )  # type: ignore[arg-type]
-    for iy, row in enumerate(v):
+            f"a map needs one row per y breakpoint: {len(v)} rows for {len(y)} breakpoints",
+            cell=[min(len(v), len(y)), 0],
+        )
+    for iy, cells in enumerate(v):
         # (pydantic guarantees that a row holds numbers only)
-        if len(row) != len(p.x):  # type: ignore[arg-type]
+        if isinstance(cells, list) and len(cells) != len(x):
             bad(
-                f"row {iy} has {len(row)} values for {len(p.x)} x breakpoints",  # type: ignore[arg-type]
-                cell=[iy, min(len(row), len(p.x))],
-            )  # type: ignore[arg-type]
+                f"row {iy} has {len(cells)} values for {len(x)} x breakpoints",
+                cell=[iy, min(len(cells), len(x))],
+            )
     return out
 
 
@@ -361,10 +363,10 @@ def check_parameter(p: Parameter) -> list[Problem]:
         out.append(Problem(parameter=p.name, message=f"hard limits inverted: min {_fmt(lo)} > max {_fmt(hi)}"))
     if shape or p.kind in ("text", "enum", "boolean"):
         return out
-    if p.kind == "axis":
-        pts = p.values
-        for i in range(1, len(pts)):  # type: ignore[arg-type]
-            a0, a1 = pts[i - 1], pts[i]  # type: ignore[index]
+    if p.kind == "axis" and isinstance(p.values, list):
+        pts = [a for a in p.values if isinstance(a, float | int)]  # a shared axis is a list of numbers
+        for i in range(1, len(pts)):
+            a0, a1 = pts[i - 1], pts[i]
             if math.isfinite(a0) and math.isfinite(a1) and not a1 > a0:
                 out.append(
                     Problem(

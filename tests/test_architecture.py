@@ -30,9 +30,6 @@ COMPUTATION = {"numpy", "numba", "scipy", "skfuzzy"}
 ROUTER_EXCEPTIONS = {
     ("backend.api.health", "sqlalchemy.text"),
     ("backend.api.comparisons", "numpy"),
-    # services that still build a statement themselves (the sweep job rows, the run insert)
-    ("backend.services.runner", "sqlalchemy.insert"),
-    ("backend.services.sweeps", "sqlmodel.select"),
 }
 
 SESSION_TYPES = {"sqlmodel.Session", "sqlalchemy.engine.Engine", "sqlalchemy.orm.Session"}

@@ -5,12 +5,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Path
+from fastapi import APIRouter, Path
 from pydantic import BaseModel
 
 from backend.api.deps import SessionDep
-from backend.api.simulations import load_run
-from calib_store.runs import SimulationTrace, trace_columns
+from calib_store.runs import get_trace_blob, trace_columns
 
 router = APIRouter(prefix="/simulations", tags=["simulations"])
 
@@ -29,8 +28,4 @@ class Channels(BaseModel):
 )
 def get_channels(run_id: Annotated[int, Path(ge=1, le=2**63 - 1)], session: SessionDep):
     """Every column of the run's stored trace (``t_s`` first), in the order the simulator wrote them."""
-    load_run(session, run_id)
-    row = session.get(SimulationTrace, run_id)
-    if row is None:
-        raise HTTPException(404, f"simulation run {run_id} has no stored trace")
-    return {"run": run_id, "columns": list(trace_columns(row.blob))}
+    return {"run": run_id, "columns": list(trace_columns(get_trace_blob(session, run_id)))}

@@ -21,7 +21,7 @@ import secrets
 import threading
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from typing import Annotated
+from typing import Annotated, Literal, overload
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
@@ -192,6 +192,10 @@ def _bearer(request: Request) -> str | None:
     return value.strip()
 
 
+@overload
+def authenticate(request: Request, *, required: Literal[True] = True) -> Principal: ...
+@overload
+def authenticate(request: Request, *, required: bool) -> Principal | None: ...
 def authenticate(request: Request, *, required: bool = True) -> Principal | None:
     """The caller of ``request``; 401 naming why for a bad, expired or revoked credential.
 
@@ -291,7 +295,7 @@ def _check_policies(request: Request, op: str, principal: Principal) -> None:
             f"calibration {name!r} is read-only: copy it (POST /api/calibrations with "
             f"from_calibration={name!r}) and change the copy"
         )
-    if op == "release_version" and settings.four_eyes_release:
+    if op == "release_version" and settings.four_eyes_release and name is not None:
         from calib_store import repository
         from calib_store.errors import StoreError
 
@@ -323,12 +327,12 @@ def authorize(request: Request) -> Principal | None:
     Routes outside the OpenAPI schema (the dashboard shell, static files, the API docs) are public.
     """
     route = request.scope.get("route")
-    op = getattr(route, "operation_id", None)
+    op: str = getattr(route, "operation_id", None) or ""
     if route is None or not getattr(route, "include_in_schema", True):
         return None
-    need = ROUTE_ROLES.get(op or "")
+    need = ROUTE_ROLES.get(op)
     if need is None:
-        log.error("route %s (%s) has no role in ROUTE_ROLES: refused", getattr(route, "path", "?"), op)
+        log.error("route %s (%s) has no role in ROUTE_ROLES: refused", getattr(route, "path", "?"), op or None)
         raise Forbidden("this route declares no role and is refused")
     if need == PUBLIC:
         try:  # who it is matters only for the audit trail here: never fail a public route on it

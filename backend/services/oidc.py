@@ -38,9 +38,12 @@ def _get_json(url: str) -> dict:
     try:
         r = httpx.get(url, timeout=10)
         r.raise_for_status()
-        return r.json()
+        doc = r.json()
     except (httpx.HTTPError, ValueError) as exc:
         raise UpstreamFailed(f"the identity provider did not answer {url}: {type(exc).__name__}") from exc
+    if not isinstance(doc, dict):
+        raise UpstreamFailed(f"the identity provider answered {url} with JSON that is not an object")
+    return doc
 
 
 def metadata(issuer: str) -> dict:
@@ -65,7 +68,10 @@ def _keys(jwks_uri: str, *, refresh: bool = False) -> KeySet:
         hit = _JWKS.get(jwks_uri)
         if hit and not refresh and time.monotonic() - hit[0] < CACHE_S:
             return hit[1]
-    ks = KeySet.import_key_set(_get_json(jwks_uri))
+    keys = _get_json(jwks_uri).get("keys")
+    if not isinstance(keys, list):
+        raise UpstreamFailed(f"the identity provider's key set {jwks_uri} holds no 'keys' list")
+    ks = KeySet.import_key_set({"keys": keys})
     with _LOCK:
         _JWKS[jwks_uri] = (time.monotonic(), ks)
     return ks

@@ -22,17 +22,16 @@ from concurrent.futures import ThreadPoolExecutor
 from datetime import UTC, datetime
 from importlib import metadata
 
-from sqlalchemy import insert
 from sqlalchemy.engine import Engine
 from sqlmodel import Session
 
 from backend.services import scenarios as scen
 from backend.services.calibrations import CalibrationResolver
 from backend.services.errors import InvalidRequest, Unavailable
-from backend.services.schemas import CustomScenario, RunInfo, SimulationRequest
+from backend.services.schemas import CustomScenario, RunInfo, SimulationRequest, Strategy
 from backend.services.workers import ProcessWorkerPool, WorkerDied
 from calib_store.rows import retry_on_contention
-from calib_store.runs import SimulationRun, SimulationTrace, encode_trace
+from calib_store.runs import SimulationRun, encode_trace, insert_run
 
 log = logging.getLogger("shiftcal.runner")
 
@@ -53,7 +52,7 @@ class QueueFull(Unavailable):
         self.limit = limit
 
 
-def call_simulate(scenario, *, strategy: str, mass_kg: float | None, seed: int, noise: bool, calibration):
+def call_simulate(scenario, *, strategy: Strategy, mass_kg: float | None, seed: int, noise: bool, calibration):
     """Call the simulator, turning its input errors into :class:`InvalidRequest` (never a 500 for bad input)."""
     from backend.sim import simulate
 
@@ -87,7 +86,7 @@ class PickledTcu:
 
 
 def simulate_and_encode(
-    scenario, tcu, strategy: str, mass_kg: float | None, seed: int, noise: bool
+    scenario, tcu, strategy: Strategy, mass_kg: float | None, seed: int, noise: bool
 ) -> tuple[str, bytes, float]:
     """Simulate and encode (runs in a worker); ``(summary JSON, trace blob, seconds)``.
 
@@ -108,6 +107,8 @@ def simulate_and_encode(
 
 def run_info(run: SimulationRun) -> RunInfo:
     """The API view of a stored run."""
+    if run.id is None:
+        raise ValueError("run_info: the run is not stored (no id)")
     scenario = run.scenario_id if run.scenario_id is not None else json.loads(run.custom_scenario_json or "{}")
     return RunInfo(
         id=run.id,
@@ -175,12 +176,13 @@ class SimulationService:
         """Start the worker processes (they warm the kernel as they start) or, in thread mode, warm here."""
         if self._pool is not None:
             self.simulator_state = "warming"
-            self._pool.start()
+            pool = self._pool
+            pool.start()
 
             async def track():
-                while not self._pool.ready_event_set():
-                    if self._pool.failure:
-                        self.simulator_state = f"unavailable: {self._pool.failure}"
+                while not pool.ready_event_set():
+                    if pool.failure:
+                        self.simulator_state = f"unavailable: {pool.failure}"
                         return
                     await asyncio.sleep(0.1)
                 self.simulator_state = "ready"
@@ -281,10 +283,8 @@ class SimulationService:
         }
 
         def write() -> int:
-            with self._write_lock, self.engine.begin() as conn:
-                rid = conn.execute(insert(SimulationRun.__table__).values(**values)).inserted_primary_key[0]
-                conn.execute(insert(SimulationTrace.__table__).values(run_id=rid, blob=blob))
-            return rid
+            with self._write_lock:
+                return insert_run(self.engine, values, blob)
 
         run_id = retry_on_contention(write, attempts=40, first_wait_s=0.05)
         return RunInfo(

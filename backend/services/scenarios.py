@@ -23,7 +23,7 @@ def get_builtin(scenario_id: str, *, field: str = "scenario"):
 
 def build_custom(cs: CustomScenario):
     """A simulator ``Scenario`` from a validated inline scenario (422 if the simulator rejects it)."""
-    kwargs = {}
+    kwargs: dict[str, list[float]] = {}  # the optional profiles of Scenario.custom
     if cs.brake is not None:
         kwargs |= {"brake_t_s": cs.brake.t_s, "brake_pct": cs.brake.brake_pct}
     if cs.pedal is not None:

@@ -19,6 +19,7 @@ import hashlib
 import json
 import logging
 import re
+from dataclasses import dataclass, field
 
 from starlette.concurrency import run_in_threadpool
 from starlette.datastructures import Headers
@@ -174,7 +175,8 @@ def _details(status: int, scope, response_json) -> dict:
     if scope.get("query_string"):
         d["query"] = scope["query_string"].decode("latin-1")[:500]
     if isinstance(response_json, dict):
-        obj = response_json.get("version") if isinstance(response_json.get("version"), dict) else response_json
+        version = response_json.get("version")
+        obj: dict = version if isinstance(version, dict) else response_json
         for key in ("number", "id", "calibration", "name", "released", "role", "versions_deleted"):
             if key in obj and isinstance(obj[key], str | int | bool):
                 d[key] = obj[key]
@@ -190,6 +192,15 @@ def _details(status: int, scope, response_json) -> dict:
     return d
 
 
+@dataclass
+class _Captured:
+    """What the audit trail keeps of a response: its status and, when it is JSON, the start of its body."""
+
+    status: int = 0
+    json: bool = False
+    body: bytearray = field(default_factory=bytearray)
+
+
 class AuditTrail:
     """Appends every state-changing API request's outcome to the audit log (after the response)."""
 
@@ -200,7 +211,7 @@ class AuditTrail:
         if scope["type"] != "http" or scope["method"] not in UNSAFE_METHODS or not scope["path"].startswith("/api/"):
             return await self.app(scope, receive, send)
         body = bytearray()
-        response = {"status": 0, "json": False, "body": bytearray()}
+        response = _Captured()
 
         async def recv():
             message = await receive()
@@ -210,13 +221,11 @@ class AuditTrail:
 
         async def snd(message):
             if message["type"] == "http.response.start":
-                response["status"] = message["status"]
+                response.status = message["status"]
                 ctype = Headers(raw=message.get("headers", [])).get("content-type", "")
-                response["json"] = ctype.startswith("application/json")
-            elif (
-                message["type"] == "http.response.body" and response["json"] and len(response["body"]) < _CAPTURE_LIMIT
-            ):
-                response["body"].extend(message.get("body", b""))
+                response.json = ctype.startswith("application/json")
+            elif message["type"] == "http.response.body" and response.json and len(response.body) < _CAPTURE_LIMIT:
+                response.body.extend(message.get("body", b""))
             await send(message)
 
         try:
@@ -224,8 +233,8 @@ class AuditTrail:
         finally:
             await self._record(scope, bytes(body), response)
 
-    async def _record(self, scope, body: bytes, response) -> None:
-        status = response["status"]
+    async def _record(self, scope, body: bytes, response: _Captured) -> None:
+        status = response.status
         route = scope.get("route")
         op = getattr(route, "operation_id", None) or f"{scope['method']} {scope['path']}"
         if op in SELF_AUDITED or not status:
@@ -242,7 +251,7 @@ class AuditTrail:
         if engine is None:
             return
         try:
-            rj = json.loads(bytes(response["body"])) if response["body"] else None
+            rj = json.loads(bytes(response.body)) if response.body else None
         except ValueError:
             rj = None
         headers = Headers(scope=scope)

@@ -22,14 +22,21 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 
 from sqlalchemy.engine import Engine
-from sqlmodel import Session, select
+from sqlmodel import Session
 
 from backend.services import scenarios as scen
 from backend.services.calibrations import CalibrationResolver
 from backend.services.errors import InvalidRequest
 from backend.services.schemas import SweepRequest
 from backend.sim.hill_scaling import scaled_scenario
-from calib_store.runs import SweepJob, update_sweep_job
+from calib_store.runs import (
+    SweepJob,
+    create_sweep_job,
+    fail_unfinished_sweep_jobs,
+    get_sweep_job,
+    list_sweep_jobs,
+    update_sweep_job,
+)
 
 log = logging.getLogger("shiftcal.sweeps")
 
@@ -179,16 +186,17 @@ class SweepManager:
             self._active += 1
         try:
             stored = req.model_dump(mode="json") | {"version": cal.version, "created_by": created_by}
-            job = SweepJob(total=req.total, request_json=json.dumps(stored), owner_pid=os.getpid())
-            with Session(self.engine) as session:
-                session.add(job)
-                session.commit()
-                session.refresh(job)
-            cells = [
+            job = create_sweep_job(
+                self.engine, SweepJob(total=req.total, request_json=json.dumps(stored), owner_pid=os.getpid())
+            )
+            job_id = job.id
+            if job_id is None:  # create_sweep_job checked it
+                raise RuntimeError("sweep job without id")
+            cells: list[tuple[str, float, float]] = [
                 (s, float(m), float(g)) for s in req.strategies for m in req.masses_kg for g in req.peak_grades_deg
             ]
             self._queue.put(
-                _Pending(job.id, base, cal.dataset.model_dump_json(), cal.content_hash, cells, req.seed, req.noise)
+                _Pending(job_id, base, cal.dataset.model_dump_json(), cal.content_hash, cells, req.seed, req.noise)
             )
             return job
         except BaseException:
@@ -198,13 +206,10 @@ class SweepManager:
 
     def recent(self, *, limit: int = 50, offset: int = 0) -> list[SweepJob]:
         """The newest sweeps first (``limit`` of them from ``offset``)."""
-        with Session(self.engine) as session:
-            q = select(SweepJob).order_by(SweepJob.id.desc()).offset(offset).limit(limit)
-            return list(session.exec(q).all())
+        return list_sweep_jobs(self.engine, limit=limit, offset=offset)
 
     def get(self, job_id: int) -> SweepJob | None:
-        with Session(self.engine) as session:
-            return session.get(SweepJob, job_id)
+        return get_sweep_job(self.engine, job_id)
 
     # ------------------------------------------------------------ dispatcher
     def _update(self, job_id: int, **fields) -> None:
@@ -298,15 +303,11 @@ class SweepManager:
     # ------------------------------------------------------------ lifecycle
     def fail_orphans(self) -> None:
         """Mark sweeps left queued/running by a process that no longer exists as failed."""
-        with Session(self.engine) as session:
-            jobs = session.exec(select(SweepJob).where(SweepJob.status.in_(["queued", "running"]))).all()
-            for job in jobs:
-                if job.owner_pid != os.getpid() and not _pid_alive(job.owner_pid):
-                    job.status = "failed"
-                    job.error = "the server process running this sweep stopped"
-                    job.updated_at = _now()
-                    session.add(job)
-            session.commit()
+        fail_unfinished_sweep_jobs(
+            self.engine,
+            lambda job: job.owner_pid != os.getpid() and not _pid_alive(job.owner_pid),
+            "the server process running this sweep stopped",
+        )
 
     def shutdown(self) -> None:
         self._stop.set()

@@ -22,6 +22,7 @@ import os
 from collections import deque
 from collections.abc import Callable
 from multiprocessing.connection import Connection
+from multiprocessing.process import BaseProcess
 from typing import Any
 
 log = logging.getLogger("shiftcal.workers")
@@ -94,7 +95,7 @@ def _worker_main(conn: Connection, initializer: Callable[[], None] | None, paren
 
 
 class _Worker:
-    def __init__(self, process: multiprocessing.Process, conn: Connection) -> None:
+    def __init__(self, process: BaseProcess, conn: Connection) -> None:
         self.process = process
         self.conn = conn
         self.future: asyncio.Future | None = None

@@ -41,12 +41,13 @@ from __future__ import annotations
 import contextlib
 import json
 import re
+from typing import Any
 
 from lxml import etree
 
 from calib_store.formats.common import ExportContext, ParsedFile, SkippedItem, fmt_float
 from calib_store.formats.fuzzy_params import RESERVED_NAMES, fuzzy_to_parameters, parameters_to_fuzzy
-from calib_store.model import Dataset, FileHistoryEntry, FunctionInfo, Parameter, VerbalEntry
+from calib_store.model import AxisType, Dataset, FileHistoryEntry, FunctionInfo, Parameter, VerbalEntry
 
 DOCTYPE = (
     '<!DOCTYPE MSRSW PUBLIC "-//ASAM//DTD CALIBRATION DATA FORMAT:V2.0.0:LAI:IAI:XML:CDF200.XSD//EN" '
@@ -95,7 +96,7 @@ def xml_text(s: str) -> str:
 
 
 def _el(parent, tag: str, text: str | None = None, **attrs):
-    e = etree.SubElement(parent, tag, **{k: xml_text(v) for k, v in attrs.items()})
+    e = etree.SubElement(parent, tag, attrib={k: xml_text(v) for k, v in attrs.items()})
     if text is not None:
         e.text = xml_text(text)
     return e
@@ -192,7 +193,7 @@ def _instance(tree, p: Parameter, history) -> None:
         for row in v:  # type: ignore[union-attr]
             _values(_el(phys, "VG"), row)
     else:
-        _values(phys, v)  # type: ignore[arg-type]
+        _values(phys, v)
     if p.kind in ("curve", "map"):
         axes = _el(var, "SW-AXIS-CONTS")
         _axis_cont(axes, p.x or [], p.unit_x, p.x_axis, p.x_ref)
@@ -293,6 +294,12 @@ class _Skip(Exception):
     pass
 
 
+def _category(cat: str, plain: str) -> dict[str, Any]:
+    """The ``category`` keyword of a Parameter read from a CDF instance of category ``cat``: none when it is
+    the ``plain`` category its kind implies."""
+    return {} if cat == plain else {"category": cat}
+
+
 def _phys(cont) -> tuple[list, bool, list[str]]:
     """(numbers, has_groups, texts) of a SW-VALUES-PHYS-holding element."""
     phys = cont.find("SW-VALUES-PHYS") if cont is not None else None
@@ -372,7 +379,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
     cat_root = _txt(root, "CATEGORY")
     if cat_root and cat_root != "CDF20":
         origin["category"] = cat_root
-    raw: list[tuple[str, object]] = []
+    raw: list[tuple[str, etree._Element]] = []
 
     def collect(inst, prefix: str) -> None:
         name = _txt(inst, "SHORT-NAME")
@@ -427,7 +434,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
             functions[g] = FunctionInfo(version=functions.get(g, FunctionInfo()).version, description=d)
     by_name = dict(raw)
 
-    def containers(inst, name: str):
+    def containers(inst: etree._Element, name: str) -> etree._Element:
         variants = inst.findall("SW-INSTANCE-PROPS-VARIANTS/SW-INSTANCE-PROPS-VARIANT")
         if variants:
             if len(variants) > 1 or variants[0].find("SW-VCD-CRITERION-VALUES") is not None:
@@ -435,7 +442,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
             return variants[0]
         return inst
 
-    def axis_points(ac, owner: str) -> tuple[list[float], str, str, str | None]:
+    def axis_points(ac, owner: str) -> tuple[list[float], str, AxisType, str | None]:
         """(breakpoints, unit, axis type, reference) of one SW-AXIS-CONT."""
         cat = _txt(ac, "CATEGORY") or ("COM_AXIS" if ac.find("SW-INSTANCE-REF") is not None else "STD_AXIS")
         unit = _txt(ac, "UNIT-DISPLAY-NAME")
@@ -471,7 +478,8 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
             cont = c.find("SW-VALUE-CONT")
             values, groups, texts = _phys(cont)
             unit = _txt(cont, "UNIT-DISPLAY-NAME") if cont is not None else ""
-            common = {
+            # keyword arguments of every Parameter of the instance (pydantic validates them)
+            common: dict[str, Any] = {
                 "name": name,
                 "description": _txt(inst, "LONG-NAME"),
                 "display_name": _txt(inst, "DISPLAY-NAME"),
@@ -493,7 +501,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
                     raise _Skip("BOOLEAN needs one value true/false (or 1/0)")
                 p = Parameter(kind="boolean", values=b, **common)
             elif cat in ("VALUE", "DEPENDENT_VALUE", "DEPEDNDENT_VALUE"):
-                extra_cat = {} if cat == "VALUE" else {"category": cat}
+                extra_cat: dict[str, Any] = {} if cat == "VALUE" else {"category": cat}
                 if texts and not values and len(texts) == 1:
                     p = Parameter(kind="enum", values=texts[0], **common, **extra_cat)
                 elif len(values) == 1 and not groups and not texts:
@@ -509,7 +517,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
                     raise _Skip("value block mixing groups and single values")
                 if groups and any(isinstance(x, list) for r in values for x in r):
                     raise _Skip("value block of more than 2 dimensions")
-                p = Parameter(kind="array", values=values, **common, **({"category": cat} if cat != "VAL_BLK" else {}))
+                p = Parameter(kind="array", values=values, **common, **_category(cat, "VAL_BLK"))
             elif cat == "COM_AXIS":
                 if groups or texts or not values:
                     raise _Skip("shared axis without plain breakpoints")
@@ -528,7 +536,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
                     x_axis=xt,
                     x_ref=xref,
                     **common,
-                    **({"category": cat} if cat != "CURVE" else {}),
+                    **_category(cat, "CURVE"),
                 )
             elif cat == "MAP":
                 if len(axes) != 2:
@@ -579,7 +587,7 @@ def read_cdfx(content: bytes, base: Dataset | None = None) -> ParsedFile:
         if inst.find("SW-MODEL-LINK") is not None or c.find("SW-MODEL-LINK") is not None:
             notes.append(SkippedItem(name=name, reason="SW-MODEL-LINK not imported"))
         params[name] = p
-    header = extra.get("header") if isinstance(extra.get("header"), str) else ""
+    header = h if isinstance(h := extra.get("header"), str) else ""
     fuzzy_params = {n: params.pop(n) for n in list(params) if n in RESERVED_NAMES}
     fuzzy, problems = parameters_to_fuzzy(fuzzy_params, base.fuzzy if base is not None else None)
     for msg in problems:

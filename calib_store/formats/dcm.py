@@ -47,6 +47,7 @@ from __future__ import annotations
 import re
 import shlex
 from collections.abc import Iterable
+from typing import Any, cast
 
 from calib_store.formats.common import (
     ExportContext,
@@ -58,7 +59,7 @@ from calib_store.formats.common import (
     transliterate,
 )
 from calib_store.formats.fuzzy_params import RESERVED_NAMES, fuzzy_to_parameters, parameters_to_fuzzy
-from calib_store.model import Dataset, FunctionInfo, Parameter
+from calib_store.model import AxisType, Dataset, FunctionInfo, Parameter
 
 CARRIED = frozenset(
     {
@@ -81,9 +82,9 @@ CARRIED = frozenset(
     }
 )
 WRAP = 6
-_CURVE_TYPE = {"std": "KENNLINIE", "fix": "FESTKENNLINIE", "com": "GRUPPENKENNLINIE"}
-_CURVES = {v: k for k, v in _CURVE_TYPE.items()}
-_MAPS = {"KENNFELD": "std", "FESTKENNFELD": "fix", "GRUPPENKENNFELD": "com"}
+_CURVE_TYPE: dict[AxisType, str] = {"std": "KENNLINIE", "fix": "FESTKENNLINIE", "com": "GRUPPENKENNLINIE"}
+_CURVES: dict[str, AxisType] = {v: k for k, v in _CURVE_TYPE.items()}
+_MAPS: dict[str, AxisType] = {"KENNFELD": "std", "FESTKENNFELD": "fix", "GRUPPENKENNFELD": "com"}
 _BLOCKS = ("FESTWERT", "FESTWERTEBLOCK", "TEXTSTRING", *_CURVES, *_MAPS, "STUETZSTELLENVERTEILUNG")
 _TOKEN = re.compile(r"^[A-Za-z0-9_.\[\]\-]+$")
 _SST = re.compile(r"^[*!]\s*(SST[XY])\b\s*(.*?)\s*$")
@@ -190,7 +191,7 @@ def parameter_block(p: Parameter) -> str:
     elif p.kind == "array":
         if v and isinstance(v[0], list):  # type: ignore[index]
             lines = [f"FESTWERTEBLOCK {name} {len(v[0])} @ {len(v)}", *_attrs(p)]  # type: ignore[index,arg-type]
-            lines += [f"  WERT          {_nums(row)}" for row in v]  # type: ignore[union-attr]
+            lines += [f"  WERT          {_nums(row)}" for row in cast(list[list[float]], v)]
         else:
             lines = [f"FESTWERTEBLOCK {name} {len(v)}", *_attrs(p), f"  WERT          {_nums(v)}"]  # type: ignore
     elif p.kind == "axis":  # a shared axis: its unit is that of its breakpoints (EINHEIT_X)
@@ -477,7 +478,8 @@ def _to_parameter(b: _Block, base: Dataset | None) -> Parameter | str:
     """The parameter of a block, or the reason it cannot be imported."""
     if b.errors:
         return "; ".join(b.errors)
-    common = {
+    # keyword arguments of every Parameter of the block (pydantic validates them)
+    common: dict[str, Any] = {
         "name": b.name,
         "description": b.attrs.get("LANGNAME", ""),
         "group": b.attrs.get("FUNKTION", ""),

@@ -21,6 +21,7 @@ A single-row sets table is still written as ``3 @ 1`` (a 2-D block) so that it r
 from __future__ import annotations
 
 import re
+from typing import Any
 
 from calib_store.model import FuzzySet, FuzzySystem, FuzzyVariable, Parameter
 
@@ -86,12 +87,20 @@ def fuzzy_to_parameters(fz: FuzzySystem) -> list[Parameter]:
     return out
 
 
+def _num(value: object, where: str) -> float:
+    """``value`` as a number, or ``ValueError`` naming ``where`` (a text or a switch is not one)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where}: expected a number, found {value!r}")
+    return float(value)
+
+
 def _rows(p: Parameter) -> list[list[float]]:
     v = p.values
     if isinstance(v, list) and v and isinstance(v[0], list):
-        return v  # type: ignore[return-value]
+        return [[_num(x, p.name) for x in row] for row in v if isinstance(row, list)]
     if isinstance(v, list) and len(v) % 3 == 0:
-        return [v[k : k + 3] for k in range(0, len(v), 3)]  # type: ignore[misc]
+        flat = [_num(x, p.name) for x in v]
+        return [flat[k : k + 3] for k in range(0, len(flat), 3)]
     raise ValueError(f"{p.name}: expected rows of a b c")
 
 
@@ -134,26 +143,27 @@ def parameters_to_fuzzy(
             variables[attr] = FuzzyVariable(
                 name=var_name,
                 unit=sp.unit,
-                universe=(uv[0], uv[1]),
+                universe=(_num(uv[0], f"FZY_{title}_Universe"), _num(uv[1], f"FZY_{title}_Universe")),
                 sets=[FuzzySet(name=n, a=r[0], b=r[1], c=r[2]) for n, r in zip(names, rows, strict=True)],
             )
         rp = params[RULES]
         rv = rp.values if isinstance(rp.values, list) else [rp.values]
-        if rv and not isinstance(rv[0], list):
-            rv = [rv]  # a single gradient set
+        # a single gradient set is one flat row
+        rule_rows = [row if isinstance(row, list) else [row] for row in rv] if rv and isinstance(rv[0], list) else [rv]
         offset_sets = variables["offset"].sets
         rules = []
-        for i, row in enumerate(rv):
+        for i, row in enumerate(rule_rows):
             out_row = []
-            for j, k in enumerate(row):
-                if float(k) != int(k) or not 0 <= int(k) < len(offset_sets):
+            for j, cell in enumerate(row):
+                k = _num(cell, f"FZY_Rules[{i}][{j}]")
+                if k != int(k) or not 0 <= int(k) < len(offset_sets):
                     raise ValueError(f"FZY_Rules[{i}][{j}] = {k} is not an offset set index")
                 out_row.append(offset_sets[int(k)].name)
             rules.append(out_row)
         res = params[RESOLUTION].values
         if isinstance(res, list):
             raise ValueError("FZY_OutputResolution must be a scalar")
-        kwargs = {}
+        kwargs: dict[str, Any] = {}  # FuzzySystem keywords (pydantic validates them)
         if fallback is not None:
             kwargs["defuzzify"] = fallback.defuzzify
         return FuzzySystem(
@@ -161,7 +171,7 @@ def parameters_to_fuzzy(
             grade=variables["grade"],
             offset=variables["offset"],
             rules=rules,
-            output_resolution=res,
+            output_resolution=_num(res, "FZY_OutputResolution"),
             **kwargs,
         ), []
     except (ValueError, TypeError, IndexError) as exc:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import csv
 import io
 import re
+from collections.abc import Iterator
+from typing import cast
 
 from calib_store.formats.common import ExportContext, fmt_float, one_line
 from calib_store.formats.fuzzy_params import fuzzy_to_parameters
@@ -49,25 +51,25 @@ def csv_text(s: str) -> str:
     return s
 
 
-def _cells(p: Parameter):
+def _cells(p: Parameter) -> Iterator[tuple[int | None, int | None, float | None, float | None, object]]:
     """(ix, iy, x, y, value) of every cell; unused positions are None."""
     v = p.values
-    if p.kind in ("scalar", "text", "enum", "boolean"):
+    if p.kind in ("scalar", "text", "enum", "boolean") or not isinstance(v, list):
         yield None, None, None, None, v
     elif p.kind in ("array", "axis"):
-        if v and isinstance(v[0], list):  # type: ignore[index]
-            for iy, row in enumerate(v):  # type: ignore[arg-type]
-                for ix, c in enumerate(row):  # type: ignore[arg-type]
-                    yield ix, iy, None, None, c
-        else:
-            for ix, c in enumerate(v):  # type: ignore[arg-type]
-                yield ix, None, None, None, c
+        for i, item in enumerate(v):
+            if isinstance(item, list):  # a 2-D array: rows
+                for ix, c in enumerate(item):
+                    yield ix, i, None, None, c
+            else:
+                yield i, None, None, None, item
     elif p.kind == "curve":
-        for ix, (x, c) in enumerate(zip(p.x, v, strict=True)):  # type: ignore[arg-type]
+        for ix, (x, c) in enumerate(zip(p.x or [], v, strict=True)):
             yield ix, None, x, None, c
     else:
-        for iy, (y, row) in enumerate(zip(p.y, v, strict=True)):  # type: ignore[arg-type]
-            for ix, (x, c) in enumerate(zip(p.x, row, strict=True)):  # type: ignore[arg-type]
+        rows = cast(list[list[float]], v)  # a map's values are its rows (validated)
+        for iy, (y, row) in enumerate(zip(p.y or [], rows, strict=True)):
+            for ix, (x, c) in enumerate(zip(p.x or [], row, strict=True)):
                 yield ix, iy, x, y, c
 
 
@@ -198,34 +200,39 @@ def write_c_header(ds: Dataset, ctx: ExportContext) -> bytes:
         elif p.kind == "text":
             out.append(f"static const char {c}[] = {c_string(str(v))};")
         elif p.kind == "axis":
-            out += [f"#define {c}_N {len(v)}", f"static const float {c}[{c}_N] = {_carr(v)}; /* shared axis */"]  # type: ignore
+            pts = cast(list[float], v)  # a shared axis is a list of breakpoints (validated)
+            out += [f"#define {c}_N {len(pts)}", f"static const float {c}[{c}_N] = {_carr(pts)}; /* shared axis */"]
         elif p.kind == "scalar":
-            out.append(f"static const float {c} = {_cnum(v)};")  # type: ignore[arg-type]
-        elif p.kind == "array" and v and isinstance(v[0], list):  # type: ignore[index]
+            out.append(f"static const float {c} = {_cnum(cast(float, v))};")
+        elif p.kind == "array" and isinstance(v, list) and v and isinstance(v[0], list):
+            rows = v
             out += [
-                f"#define {c}_NX {len(v[0])}",
-                f"#define {c}_NY {len(v)}",  # type: ignore[index,arg-type]
-                f"static const float {c}[{c}_NY][{c}_NX] = {{" + ", ".join(_carr(r) for r in v) + "};",
-            ]  # type: ignore[union-attr]
+                f"#define {c}_NX {len(rows[0])}",
+                f"#define {c}_NY {len(rows)}",
+                f"static const float {c}[{c}_NY][{c}_NX] = {{" + ", ".join(_carr(r) for r in rows) + "};",
+            ]
         elif p.kind == "array":
-            out += [f"#define {c}_N {len(v)}", f"static const float {c}[{c}_N] = {_carr(v)};"]  # type: ignore
+            vec = cast(list[float], v)
+            out += [f"#define {c}_N {len(vec)}", f"static const float {c}[{c}_N] = {_carr(vec)};"]
         elif p.kind == "curve":
             ux = f" [{_comment(p.unit_x)}]" if p.unit_x else ""
+            x = p.x or []
             out += [
-                f"#define {c}_NX {len(p.x)}",  # type: ignore[arg-type]
-                f"static const float {c}_X[{c}_NX] = {_carr(p.x)}; /* x axis{ux} */",
+                f"#define {c}_NX {len(x)}",
+                f"static const float {c}_X[{c}_NX] = {_carr(x)}; /* x axis{ux} */",
                 f"static const float {c}[{c}_NX] = {_carr(v)};",
             ]
         else:
             ux = f" [{_comment(p.unit_x)}]" if p.unit_x else ""
             uy = f" [{_comment(p.unit_y)}]" if p.unit_y else ""
+            x, y, rows = p.x or [], p.y or [], cast(list[list[float]], v)  # a map (validated)
             out += [
-                f"#define {c}_NX {len(p.x)}",
-                f"#define {c}_NY {len(p.y)}",  # type: ignore[arg-type]
-                f"static const float {c}_X[{c}_NX] = {_carr(p.x)}; /* x axis{ux} */",
-                f"static const float {c}_Y[{c}_NY] = {_carr(p.y)}; /* y axis{uy} */",
-                f"static const float {c}[{c}_NY][{c}_NX] = {{" + ", ".join(_carr(r) for r in v) + "};",
-            ]  # type: ignore[union-attr]
+                f"#define {c}_NX {len(x)}",
+                f"#define {c}_NY {len(y)}",
+                f"static const float {c}_X[{c}_NX] = {_carr(x)}; /* x axis{ux} */",
+                f"static const float {c}_Y[{c}_NY] = {_carr(y)}; /* y axis{uy} */",
+                f"static const float {c}[{c}_NY][{c}_NX] = {{" + ", ".join(_carr(r) for r in rows) + "};",
+            ]
         out.append("")
     out += [f"#endif /* {guard} */", ""]
     return "\n".join(out).encode("utf-8")
