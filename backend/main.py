@@ -177,7 +177,9 @@ def create_app(settings: Settings | None = None, *, engine: Engine | None = None
         openapi_tags=TAGS,
         lifespan=lifespan,
         dependencies=[Depends(authorize)],
-        **({"docs_url": None, "redoc_url": None} if offline_docs else {}),
+        # with the offline assets, /docs and /redoc are served by mount_offline_docs instead of FastAPI's
+        docs_url=None if offline_docs else "/docs",
+        redoc_url=None if offline_docs else "/redoc",
     )
     app.state.settings = s0
     if offline_docs:

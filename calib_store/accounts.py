@@ -15,14 +15,15 @@ import re
 import secrets
 from dataclasses import dataclass
 from datetime import UTC, datetime, timedelta
-from typing import overload
+from typing import Literal, get_args, overload
 
 from sqlalchemy import text
 from sqlmodel import Session
 
 from calib_store.errors import AlreadyExists, NotFound, StoreError
 
-ROLES = ("viewer", "engineer", "releaser", "admin")
+Role = Literal["viewer", "engineer", "releaser", "admin"]
+ROLES: tuple[Role, ...] = get_args(Role)
 """The roles, lowest first; each includes everything the lower ones may do."""
 USER_NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.@-]{0,63}$")
 TOKEN_KINDS = ("api", "session")
@@ -39,7 +40,7 @@ class User:
     id: int
     name: str
     display_name: str
-    role: str
+    role: Role
     has_password: bool
     oidc_subject: str | None
     disabled: bool
@@ -101,9 +102,9 @@ def role_rank(role: str) -> int:
         raise InvalidAccount(f"role: {role!r} is not one of {', '.join(ROLES)}") from None
 
 
-def lower_role(a: str, b: str) -> str:
-    """The lower of two roles."""
-    return a if role_rank(a) <= role_rank(b) else b
+def lower_role(a: str, b: str) -> Role:
+    """The lower of two roles; :class:`InvalidAccount` for an unknown role."""
+    return ROLES[min(role_rank(a), role_rank(b))]
 
 
 _UCOLS = "id, name, display_name, role, password_hash, oidc_subject, disabled, created_at, updated_at"

@@ -22,11 +22,10 @@ from backend.api.deps import SessionDep
 from backend.services import auth as A
 from backend.services import oidc
 from calib_store import accounts, audit
+from calib_store.accounts import Role
 from calib_store.errors import NotFound
 
 router = APIRouter(prefix="/auth", tags=["auth"])
-
-Role = Literal["viewer", "engineer", "releaser", "admin"]
 
 
 class LoginBody(BaseModel):
@@ -45,7 +44,7 @@ class Me(BaseModel):
     display_name: str = ""
     role: Role
     user_role: Role
-    via: Literal["session", "token", "local"]
+    via: A.Via
     csrf_token: str | None = None
     expires_at: datetime | None = None
     auth: Literal["on", "off"]

@@ -49,7 +49,6 @@ def _strict_names(schema: dict) -> None:
     schema.setdefault("propertyNames", {})["pattern"] = _PARAM_NAME
 
 
-Number = float
 #: a text value of a ``text`` or ``enum`` parameter (one line, tab allowed)
 TextValue = Annotated[str, Field(max_length=TEXT_MAX_CHARS, pattern=_SINGLE_LINE)]
 Values = float | list[float] | list[list[float]] | bool | TextValue
@@ -249,12 +248,16 @@ MAX_VERSION = 2**31 - 1
 Number = Annotated[int, PathParam(ge=1, le=MAX_VERSION, examples=[1], description="version number")]
 
 
+#: the ``responses=`` of a route: status → OpenAPI response object
+Responses = dict[int | str, dict[str, Any]]
+
+
 def _err(description: str, example: Any) -> dict[str, Any]:
     return {"description": description, "content": {"application/json": {"example": {"detail": example}}}}
 
 
-_404 = {404: _err("unknown calibration or version", "calibration 'x' not found")}
-_409_STALE = {
+_404: Responses = {404: _err("unknown calibration or version", "calibration 'x' not found")}
+_409_STALE: Responses = {
     409: _err(
         "stale base version (someone else wrote first): nothing written",
         {
@@ -279,7 +282,7 @@ _409_STALE = {
         },
     )
 }
-_422_PROBLEMS = {
+_422_PROBLEMS: Responses = {
     422: _err(
         "implausible calibration data: every problem, nothing written",
         {

@@ -4,13 +4,14 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Path
 
+from backend.api.calibration_schemas import Responses
 from backend.services import scenarios as scen
 from backend.services.schemas import ScenarioDetail, ScenarioInfo
 from backend.sim import scenarios as sim_scenarios
 
 router = APIRouter(prefix="/scenarios", tags=["scenarios"])
 
-_NOT_FOUND = {
+_NOT_FOUND: Responses = {
     404: {
         "description": "unknown scenario id",
         "content": {

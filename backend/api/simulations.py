@@ -8,6 +8,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
 from fastapi.responses import JSONResponse
 
+from backend.api.calibration_schemas import Responses
 from backend.api.deps import SessionDep
 from backend.services import exports
 from backend.services.auth import Actor
@@ -61,7 +62,7 @@ _EXAMPLES = {
     },
 }
 
-_ERRORS = {
+_ERRORS: Responses = {
     404: {"description": "unknown scenario, calibration or version"},
     422: {"description": "invalid request; the message names the field"},
     501: {"description": "strategy not implemented by the simulator yet"},

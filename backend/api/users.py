@@ -4,7 +4,7 @@ calibration, ``DELETE /api/calibrations/{name}``."""
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Literal
+from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query
 from fastapi import Path as PathParam
@@ -14,11 +14,11 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool
 from backend.api.deps import SessionDep
 from backend.services import auth as A
 from calib_store import accounts, audit, repository
+from calib_store.accounts import Role
 from calib_store.errors import AlreadyExists, NotFound
 
 router = APIRouter(tags=["users"])
 
-Role = Literal["viewer", "engineer", "releaser", "admin"]
 UserName = Annotated[str, PathParam(max_length=64, examples=["j.doe"])]
 
 

@@ -124,6 +124,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(E.StoreError, domain_error)
     app.add_exception_handler(S.ServiceError, domain_error)
 
+    @app.exception_handler(RequestValidationError)
     async def validation_error(_request: Request, exc: RequestValidationError):
         problems = []
         for err in exc.errors():
@@ -141,8 +142,6 @@ def install_error_handlers(app: FastAPI) -> None:
             {"detail": {"message": message, "problems": problems, "errors": _jsonable_errors(exc.errors())}},
             status_code=422,
         )
-
-    app.add_exception_handler(RequestValidationError, validation_error)
 
     async def unexpected(request: Request, exc: Exception):
         import secrets

@@ -52,12 +52,15 @@ def offline_docs_dir() -> Path | None:
 def mount_offline_docs(app: FastAPI, folder: Path) -> None:
     from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html, get_swagger_ui_oauth2_redirect_html
 
+    openapi_url = app.openapi_url
+    if openapi_url is None:  # no schema served: nothing to document
+        return
     app.mount("/vendor/docs", StaticFiles(directory=folder), name="vendor-docs")
 
     @app.get("/docs", include_in_schema=False)
     def swagger_ui():
         return get_swagger_ui_html(
-            openapi_url=app.openapi_url,
+            openapi_url=openapi_url,
             title="ShiftCal API",
             oauth2_redirect_url=app.swagger_ui_oauth2_redirect_url,
             swagger_js_url="/vendor/docs/swagger-ui-bundle.js",
@@ -65,14 +68,16 @@ def mount_offline_docs(app: FastAPI, folder: Path) -> None:
             swagger_favicon_url="/vendor/docs/favicon.png",
         )
 
-    @app.get(app.swagger_ui_oauth2_redirect_url, include_in_schema=False)
-    def swagger_ui_redirect():
-        return get_swagger_ui_oauth2_redirect_html()
+    if app.swagger_ui_oauth2_redirect_url is not None:
+
+        @app.get(app.swagger_ui_oauth2_redirect_url, include_in_schema=False)
+        def swagger_ui_redirect():
+            return get_swagger_ui_oauth2_redirect_html()
 
     @app.get("/redoc", include_in_schema=False)
     def redoc():
         return get_redoc_html(
-            openapi_url=app.openapi_url,
+            openapi_url=openapi_url,
             title="ShiftCal API",
             redoc_js_url="/vendor/docs/redoc.standalone.js",
             redoc_favicon_url="/vendor/docs/favicon.png",

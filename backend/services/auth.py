@@ -31,11 +31,13 @@ from sqlmodel import Session
 
 from backend.services.errors import Forbidden, TooManyRequests, Unauthenticated
 from calib_store import accounts
-from calib_store.accounts import ROLES, role_rank
+from calib_store.accounts import ROLES, Role, role_rank
 
 log = logging.getLogger("shiftcal.auth")
 
 PUBLIC = "public"
+Via = Literal["session", "token", "local"]
+"""How a request is signed in: browser session cookie, API token, or nobody (auth off: the local user)."""
 """No sign-in needed."""
 
 ROUTE_ROLES: dict[str, str] = {
@@ -147,9 +149,9 @@ class Principal:
     """
 
     name: str
-    role: str
-    via: str
-    user_role: str
+    role: Role
+    via: Via
+    user_role: Role
     token_id: int | None = None
     csrf_token: str | None = None
     display_name: str = ""

@@ -254,7 +254,10 @@ def autocal(
     if prior_comp.shape != (ay.size, mx.size) or prior_grade.shape != gx.shape:
         prior_comp = np.zeros((ay.size, mx.size))
         prior_grade = gx / G
-    flat, hill, skipped = [], [], []
+    # per run: the fitted samples' (estimated mass, acc0, Δa, true sin α)
+    flat: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    hill: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+    skipped: list[dict[str, float]] = []
     seed = spec.seed
     grades = (0.0,) + tuple(g for g in spec.grades_sin if g != 0.0)
     for g in grades:

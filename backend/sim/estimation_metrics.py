@@ -164,7 +164,7 @@ def estimation_metrics(trace: dict[str, np.ndarray], dt_s: float) -> dict[str, A
         e = np.asarray(trace[col], dtype=float) - truth
         out[f"grade_error_{which}_max_sin"], out[f"grade_error_{which}_rms_sin"] = _max_rms(e[after])
     # the model gradient after the estimator's own convergence flag (the mass is held from there)
-    if "grade_sin_est_model" in trace and out["mass_converged_flag_s"] is not None:
+    if "grade_sin_est_model" in trace and conv is not None and out["mass_converged_flag_s"] is not None:
         j0 = int(np.argmax(conv > 0))
         e = np.asarray(trace["grade_sin_est_model"], dtype=float)[j0:] - truth[j0:]
         out["grade_error_model_max_after_flag_sin"] = _max_rms(e)[0]

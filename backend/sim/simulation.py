@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 
@@ -20,6 +20,13 @@ from calib_store.model import Dataset
 
 STRATEGIES = ("baseline", "adaptive")
 Strategy = Literal["baseline", "adaptive"]
+
+
+def as_strategy(name: str) -> Strategy:
+    """``name`` as a strategy of :data:`STRATEGIES`; ``ValueError`` naming them otherwise."""
+    if name not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {name!r}")
+    return cast(Strategy, name)
 
 
 def resolve_calibration(calibration: TcuCalibration | Dataset | None) -> TcuCalibration:
@@ -99,8 +106,9 @@ def simulate(
     out = np.empty((len(kernel.COLUMNS), n))
     energy = np.zeros(len(kernel.ENERGY_TERMS))
     drv = driver or DEFAULT_DRIVER
-    follow = scn.target_speed is not None
-    target = scn.target_speed.sample(t + drv.preview_s) if follow else np.zeros(1)
+    target_speed = scn.target_speed
+    follow = target_speed is not None
+    target = target_speed.sample(t + drv.preview_s) if target_speed is not None else np.zeros(1)
     mot = motor or PAPER_MOTOR
     kernel.run(
         veh,
@@ -122,11 +130,11 @@ def simulate(
         target,
     )
     trace = dict(zip(kernel.COLUMNS, out, strict=True))
-    if follow:
-        trace["target_speed_kmh"] = scn.target_speed.sample(t)
+    if target_speed is not None:
+        trace["target_speed_kmh"] = target_speed.sample(t)
     energy_j = dict(zip(kernel.ENERGY_TERMS, energy.tolist(), strict=True))
     shifts = detect_shifts(trace)
-    summary = {
+    summary: dict[str, Any] = {
         "scenario": scn.id,
         "strategy": strategy,
         "mass_kg": mass,

@@ -45,7 +45,7 @@ import numpy as np
 
 from backend.sim.hill_scaling import MAX_PEAK_GRADE_DEG, scaled_scenario
 from backend.sim.scenarios import Scenario, get_scenario
-from backend.sim.simulation import STRATEGIES, resolve_calibration, simulate
+from backend.sim.simulation import STRATEGIES, as_strategy, resolve_calibration, simulate
 
 DEFAULT_MASSES_KG = (6800.0, 9333.0, 11866.0, 14400.0, 16933.0, 19466.0, 22000.0)
 DEFAULT_PEAK_GRADES_DEG = tuple(float(d) for d in range(0, 11))
@@ -237,7 +237,7 @@ def run_cells(
     out = []
     for strategy, mass_kg, peak_deg in cells:
         scn = scaled_scenario(scenario, peak_deg)
-        res = simulate(scn, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=cal)
+        res = simulate(scn, strategy=as_strategy(strategy), mass_kg=mass_kg, seed=seed, noise=noise, calibration=cal)
         tr = res.trace
         grade = tr["grade_sin"]
         peak = float(np.max(grade)) if grade.size else 0.0

@@ -123,7 +123,7 @@ def identify_torque_delay(
         if n == 0:
             raise ValueError("logs: no moving samples to identify the delay from")
         costs[float(d)] = total / n
-    best = min(costs, key=costs.get)
+    best = min(costs, key=lambda d: costs[d])
     return DelayResult(delay_s=best, cost_by_delay=costs, calibrated_delay_s=float(cal.torque_delay_s))
 
 

@@ -8,8 +8,11 @@ import numpy as np
 
 from calib_store.model import Dataset, Parameter
 
+Floats = Sequence[float] | np.ndarray
+"""Numbers of a table: a list or a one-dimensional array."""
 
-def _floats(values: Sequence[float]) -> list[float]:
+
+def _floats(values: Floats) -> list[float]:
     return [float(v) for v in values]
 
 
@@ -31,7 +34,7 @@ def scalar(
 
 def array(
     name: str,
-    values: Sequence[float],
+    values: Floats,
     *,
     unit: str,
     group: str,
@@ -56,8 +59,8 @@ def array(
 
 def curve(
     name: str,
-    x: Sequence[float],
-    values: Sequence[float],
+    x: Floats,
+    values: Floats,
     *,
     unit: str,
     unit_x: str,
@@ -85,8 +88,8 @@ def curve(
 
 def table_map(
     name: str,
-    x: Sequence[float],
-    y: Sequence[float],
+    x: Floats,
+    y: Floats,
     values,
     *,
     unit: str,
@@ -131,9 +134,10 @@ def value(ds: Dataset, name: str) -> float:
             if e.text == p.values:
                 return float(e.value)
         raise ValueError(f"parameter {name!r}: {p.values!r} is not in its verbal table")
-    if p.kind != "scalar":
+    v = p.values
+    if p.kind != "scalar" or isinstance(v, bool) or not isinstance(v, float | int):
         raise ValueError(f"parameter {name!r} must be a scalar, is a {p.kind}")
-    return float(p.values)
+    return float(v)
 
 
 def values(ds: Dataset, name: str) -> np.ndarray:

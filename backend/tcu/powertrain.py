@@ -22,7 +22,7 @@ zero at ``REG_FadeEnd_kmh``. No regeneration in neutral (the shift phases diseng
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numba import njit
@@ -147,7 +147,7 @@ def parameters() -> list[Parameter]:
     """The drive calibration parameters with their defaults (the loss model's maps)."""
     eta_m, eta_i = (np.round(e, 3) for e in efficiency_maps())
     spin_m, spin_i = (np.round(x, 0) for x in spin_losses_w())
-    kw = dict(
+    kw: dict[str, Any] = dict(  # the keywords both efficiency maps share
         unit="-",
         unit_x="rpm",
         unit_y="Nm",
