@@ -20,6 +20,7 @@ from sqlalchemy import text
 from sqlmodel import Session
 
 from calib_store.errors import AlreadyExists, NotFound, StoreError
+from calib_store.rows import begin_write
 
 ROLES = ("viewer", "engineer", "releaser", "admin")
 """The roles, lowest first; each includes everything the lower ones may do."""
@@ -181,7 +182,9 @@ def create_user(
     if not USER_NAME_RE.match(name or ""):
         raise InvalidAccount(f"name: {name!r} must be 1-64 letters, digits or _ . @ - (not starting with . @ -)")
     role_rank(role)
+    begin_write(session)
     if find_user(session, name) is not None:
+        session.rollback()
         raise AlreadyExists(f"user {name!r} already exists")
     now = _iso(_now())
     try:
@@ -211,7 +214,12 @@ def update_user(
 
     Disabling an account or changing its password revokes its browser sessions.
     """
-    user = get_user(session, name)
+    begin_write(session)
+    try:
+        user = get_user(session, name)
+    except NotFound:
+        session.rollback()
+        raise
     sets, params = [], {"i": user.id, "t": _iso(_now())}
     if role is not None:
         role_rank(role)
@@ -227,6 +235,7 @@ def update_user(
         sets.append("display_name = :d")
         params["d"] = display_name
     if not sets:
+        session.rollback()
         return user
     try:
         _exec(session, f"UPDATE auth_user SET {', '.join(sets)}, updated_at = :t WHERE id = :i", params)
@@ -284,6 +293,7 @@ def issue_token(
     secret = ("sc_" if kind == "api" else "ss_") + secrets.token_urlsafe(32)
     csrf = secrets.token_urlsafe(24) if kind == "session" else None
     now = _now()
+    begin_write(session)
     try:
         res = _exec(
             session,
@@ -350,9 +360,8 @@ def touch_token(session: Session, token: Token, *, min_interval: timedelta = tim
         return
     before = _iso(now - min_interval)
     token_id = token.id
-    if session.in_transaction():
-        session.commit()  # end the read transaction: a write is begun afresh, so it waits for the lock
     try:
+        begin_write(session)
         _exec(
             session,
             "UPDATE auth_token SET last_used_at = :t WHERE id = :i AND "
@@ -376,8 +385,10 @@ def list_tokens(session: Session, user: User, *, kind: str = "api") -> list[Toke
 
 def revoke_token(session: Session, token_id: int, *, user: User | None = None) -> Token:
     """Revoke token ``token_id`` (of ``user`` when given) and commit; :class:`NotFound` otherwise."""
+    begin_write(session)
     row = _exec(session, f"SELECT {_TCOLS} FROM auth_token WHERE id = :i", {"i": token_id}).first()
     if row is None or (user is not None and row.user_id != user.id):
+        session.rollback()
         raise NotFound(f"token {token_id} not found")
     try:
         _exec(
@@ -396,6 +407,7 @@ def purge_expired_sessions(session: Session, *, older_than: timedelta = timedelt
     """Delete browser sessions that expired or were revoked more than ``older_than`` ago."""
     cut = _iso(_now() - older_than)
     try:
+        begin_write(session)
         res = _exec(
             session,
             "DELETE FROM auth_token WHERE kind = 'session' AND "
@@ -415,6 +427,7 @@ def purge_expired_sessions(session: Session, *, older_than: timedelta = timedelt
 
 def save_oidc_state(session: Session, state: str, nonce: str, code_verifier: str) -> None:
     try:
+        begin_write(session)
         _exec(
             session,
             "INSERT INTO auth_oidc_state (state, nonce, code_verifier, created_at) VALUES (:s, :n, :v, :t)",
@@ -429,6 +442,7 @@ def save_oidc_state(session: Session, state: str, nonce: str, code_verifier: str
 def pop_oidc_state(session: Session, state: str, *, max_age: timedelta = timedelta(minutes=10)):
     """``(nonce, code_verifier)`` of a pending login (used once), or None if unknown or too old."""
     try:
+        begin_write(session)
         row = _exec(
             session, "SELECT nonce, code_verifier, created_at FROM auth_oidc_state WHERE state = :s", {"s": state}
         ).first()
@@ -457,9 +471,8 @@ def delete_calibration_with_released(session: Session, name: str, *, actor: str,
     from calib_store import repository
 
     try:
-        if session.in_transaction():
-            session.commit()
-        conn = session.connection(execution_options={"shiftcal_immediate": True})
+        begin_write(session)
+        conn = session.connection()
         row = conn.execute(text("SELECT id, version_count FROM calib_calibration WHERE name = :n"), {"n": name}).first()
         if row is None:
             raise NotFound(f"calibration {name!r} not found")

@@ -100,6 +100,17 @@ def end_read(session: Session) -> None:
         session.commit()
 
 
+def begin_write(session: Session) -> None:
+    """Begin a write transaction that holds SQLite's write lock from its start (``BEGIN IMMEDIATE``).
+
+    A read transaction left open on ``session`` is ended first: in WAL mode a deferred transaction that read
+    and then writes fails at once with "database is locked" when another connection committed in between,
+    where one begun IMMEDIATE waits for the lock (busy timeout).  PostgreSQL ignores the option.
+    """
+    end_read(session)
+    session.connection(execution_options={"shiftcal_immediate": True})
+
+
 def lock_calibration(session: Session, name: str):
     """Start a write transaction holding the calibration's lock; return its (current) row.
 
