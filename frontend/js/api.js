@@ -87,6 +87,10 @@ export const api = {
   auditCsvUrl: () => '/api/audit/export',
   deleteCalibration: (name, reason) => request('DELETE', `/api/calibrations/${enc(name)}${qs({ reason })}`),
 
+  // import a calibration file (multipart form: file, base_version[, message]); the preview writes nothing
+  importPreview: (name, form) => request('POST', `/api/calibrations/${enc(name)}/import/preview`, form),
+  importFile: (name, form) => request('POST', `/api/calibrations/${enc(name)}/import`, form),
+
   // calibrations
   listCalibrations: () => request('GET', '/api/calibrations'),
   getCalibration: (name) => request('GET', `/api/calibrations/${enc(name)}`),

@@ -1,26 +1,11 @@
 // Import a DCM, CDFX or JSON file onto a version: upload → import report (added, changed, skipped with the
 // reason, notes) and plausibility problems → diff against the base version → save as a new version.
 // Server side: POST /api/calibrations/{name}/import/preview (writes nothing) and POST .../import.
-import { ApiError } from '../api.js';
+import { api } from '../api.js';
 import { navigate } from '../router.js';
 import { el, clear, field, fmtNum, toast, errorBox, spinner, getAuthor } from '../util.js';
 
-const enc = encodeURIComponent;
 const MAX_CELLS_SHOWN = 12;
-
-async function postForm(url, form) {
-  let res;
-  try {
-    res = await fetch(url, { method: 'POST', body: form, headers: { Accept: 'application/json' } });
-  } catch (e) {
-    throw new ApiError(0, `server unreachable (${e.message})`, url);
-  }
-  const text = await res.text();
-  let data = null;
-  if (text) { try { data = JSON.parse(text); } catch { data = text; } }
-  if (!res.ok) throw new ApiError(res.status, data && typeof data === 'object' && 'detail' in data ? data.detail : data, url);
-  return data;
-}
 
 /** The import panel of calibration `name`; `numbers` are its version numbers, `head` its head version. */
 export function importPanel(name, numbers, head) {
@@ -42,7 +27,7 @@ export function importPanel(name, numbers, head) {
     clear(out).append(spinner(`Reading ${f.name}…`));
     previewBtn.disabled = true;
     try {
-      const preview = await postForm(`/api/calibrations/${enc(name)}/import/preview`, form);
+      const preview = await api.importPreview(name, form);
       last = { file: f, base: Number(base.value), preview };
       renderPreview(out, name, last, message);
     } catch (e) {
@@ -113,7 +98,7 @@ function renderPreview(out, name, state, message) {
     if (message.value.trim()) form.append('message', message.value.trim());
     save.disabled = true;
     try {
-      const res = await postForm(`/api/calibrations/${enc(name)}/import`, form);
+      const res = await api.importFile(name, form);
       toast(`${file.name} saved as ${name} v${res.version.number}`, 'ok', 6000);
       navigate('calibrations', [name], { from: preview.base_version, to: res.version.number });
     } catch (e) {
