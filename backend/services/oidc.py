@@ -13,6 +13,7 @@ import threading
 import time
 import warnings
 
+import authlib.deprecate  # noqa: F401 - installs its "always" filter first, so the "ignore" below wins
 import httpx
 from fastapi import Request
 from joserfc import jwt
@@ -23,8 +24,9 @@ from sqlmodel import Session
 from backend.services.errors import BadRequest, Conflicting, InvalidRequest, Unauthenticated, UpstreamFailed
 from calib_store import accounts
 
+# Authlib 1.9 warns at import that it falls back to httpx (it prefers httpx2); httpx is what it is tested with
 with warnings.catch_warnings():
-    warnings.simplefilter("ignore")
+    warnings.simplefilter("ignore", DeprecationWarning)
     from authlib.common.security import generate_token
     from authlib.integrations.httpx_client import OAuth2Client
 
