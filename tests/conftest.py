@@ -73,3 +73,10 @@ def pytest_collection_finish(session: pytest.Session) -> None:
             item.get_closest_marker("slow") is not None or item.get_closest_marker("browser") is not None
         ):
             item.add_marker(pytest.mark.timeout(SLOW_TIMEOUT_S))
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    """Drop the PostgreSQL test databases this process created (tests/db_backends.py)."""
+    from tests.db_backends import drop_created
+
+    drop_created()

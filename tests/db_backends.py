@@ -1,9 +1,10 @@
 """Database backends for the tests: SQLite always, PostgreSQL when a server is reachable.
 
 ``SHIFTCAL_TEST_PG_URL`` (default ``postgresql://postgres:shiftcal@127.0.0.1:5432/postgres``, what
-``.ci/run`` sets up) names a server and a maintenance database; each pytest-xdist worker gets its own
-database ``shiftcal_test_<worker>`` on it, emptied before every test.  Without a reachable server the
-PostgreSQL cases skip, saying why.
+``.ci/run`` sets up) names a server and a maintenance database; each test process gets its own
+database ``shiftcal_test_<worker>_<pid>`` on it, emptied before every test and dropped when the process's
+session ends (:func:`drop_created`), so that two test runs sharing one server never touch each other's
+data.  Without a reachable server the PostgreSQL cases skip, saying why.
 """
 
 from __future__ import annotations
@@ -47,6 +48,26 @@ def pg_unavailable() -> str | None:
         )
 
 
+_CREATED: set[str] = set()
+
+
+def drop_created() -> None:
+    """Drop the databases this process created (end of its test session; open connections are ended)."""
+    if not _CREATED:
+        return
+    import psycopg
+
+    admin = make_url(pg_admin_url())
+    kw = dict(host=admin.host, port=admin.port or 5432, user=admin.username, password=admin.password)
+    try:
+        with psycopg.connect(dbname=admin.database or "postgres", autocommit=True, **kw) as conn:
+            for name in sorted(_CREATED):
+                conn.execute(f'DROP DATABASE IF EXISTS "{name}" WITH (FORCE)')
+    except Exception:  # noqa: BLE001 - cleanup only: a server gone at the end must not fail the run
+        pass
+    _CREATED.clear()
+
+
 def pg_test_url(worker: str = "main") -> str:
     """URL of this worker's test database (created if missing), emptied: a fresh ``public`` schema."""
     import psycopg
@@ -55,11 +76,12 @@ def pg_test_url(worker: str = "main") -> str:
     if reason:
         pytest.skip(reason)
     admin = make_url(pg_admin_url())
-    name = f"shiftcal_test_{worker}".replace("-", "_")
+    name = f"shiftcal_test_{worker}_{os.getpid()}".replace("-", "_")
     kw = dict(host=admin.host, port=admin.port or 5432, user=admin.username, password=admin.password)
     with psycopg.connect(dbname=admin.database or "postgres", autocommit=True, **kw) as conn:
         if conn.execute("SELECT 1 FROM pg_database WHERE datname = %s", (name,)).fetchone() is None:
             conn.execute(f'CREATE DATABASE "{name}"')
+        _CREATED.add(name)
     with psycopg.connect(dbname=name, autocommit=True, **kw) as conn:
         conn.execute("DROP SCHEMA IF EXISTS public CASCADE")
         conn.execute("CREATE SCHEMA public")
