@@ -67,6 +67,24 @@ def _pedal_change(m):
     )
 
 
+def _load_change(m0, m1, grade_t_s=(0.0,), grade_sin=(0.0,), tag=""):
+    """Braked stop at 27 s, the load changes at 37 s (the TCU is not told), relaunch at 47 s."""
+
+    def make(_m):
+        return Scenario.custom(
+            duration_s=75.0,
+            mass_kg=m0,
+            grade_t_s=grade_t_s,
+            grade_sin=grade_sin,
+            target_t_s=(0.0, 2.0, 14.0, 20.0, 27.0, 47.0, 61.0, 75.0),
+            target_speed_kmh=(0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 40.0, 40.0),
+            load_changes=((37.0, m1),),
+            id=f"lc{tag}-{m0 / 1000:.0f}-{m1 / 1000:.0f}",
+        )
+
+    return make
+
+
 CLASSES = {
     "paper estimator cases (Figs. 6-8)": [
         ("estimator-hill", 6800.0, {}),
@@ -84,6 +102,12 @@ CLASSES = {
     "load change at a stop (delivery 22->8 t, pick-up 8->22 t)": [
         ("delivery-stop", None, {}),
         ("pickup-stop", None, {}),
+    ],
+    "load change at a stop on a 5 % grade and after braking onto a 3 % ramp": [
+        (_load_change(22000.0, 8000.0, (0.0,), (0.05,), "-g5"), 8000.0, {}),
+        (_load_change(8000.0, 22000.0, (0.0,), (0.05,), "-g5"), 22000.0, {}),
+        (_load_change(22000.0, 8000.0, (0.0, 21.0, 26.0), (0.0, 0.0, 0.03), "-ramp"), 8000.0, {}),
+        (_load_change(8000.0, 22000.0, (0.0, 21.0, 26.0), (0.0, 0.0, 0.03), "-ramp"), 22000.0, {}),
     ],
     "torque delay 30 ms (calibrated 20 ms), paper cases": [
         (s, m, {"sensors": DEFAULT_SENSORS._replace(torque_delay_s=0.03)})

@@ -135,6 +135,7 @@ class EstimatorCalibration(NamedTuple):
     brake_gain_npbar: float
     brake_gain_std: float
     brake_min_bar: float
+    stop_grade_walk: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -189,12 +190,13 @@ _SCALARS = [
     (
         "MEST_LoadChangeStd_kg",
         "load_change_std_kg",
-        3000.0,
+        10000.0,
         "kg",
         0.0,
         60000.0,
         GROUP_MASS,
-        "after a stop of MEST_Relearn_s the mass is taken as uncertain by this much (a load change); the "
+        "after a stop of MEST_Relearn_s the mass is taken as uncertain by this much (a load change, 1σ towards "
+        "unloading, bounded by MEST_MassMin_kg) while the road load per unit mass under the truck is held; the "
         "variable forgetting factor adds to it when the innovations show a larger change",
     ),
     (
@@ -385,6 +387,20 @@ _SCALARS = [
         10.0,
         GROUP_MASS,
         "a brake pressure above this means braking (the signal's noise stays below it when the brake is off)",
+    ),
+    (
+        "GEST_StopGradeWalk_sinpsqrtm",
+        "stop_grade_walk",
+        0.0,
+        "sin/sqrt(m)",
+        0.0,
+        1.0,
+        GROUP_GRADE,
+        "at a stop after braking, the road load under the truck fuses the one estimated during the braking "
+        "(uncertain brake gain and mass) with the one from before the brake went on, whose gradient may have "
+        "changed over the braking distance d by this times sqrt(d) (1σ), with a 3σ consistency gate; 0 (default): "
+        "the braking's estimate alone, its uncertainty widened by the brake gain's and the mass's share (a ramp "
+        "under the braking can pass the gate)",
     ),
     (
         "GEST_SpeedNoise_kmh",

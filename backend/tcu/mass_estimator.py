@@ -80,7 +80,13 @@ M_RECONF, M_CONFIRM_T, M_EPS_F, M_VALID, M_FPREV = 59, 60, 61, 62, 63
 M_MROT = 64  # the rotating mass the present parametrisation of θ and w is for (kg)
 M_DIST = 65  # distance driven since the last standstill, m
 M_FLP, M_EXCITE_T = 66, 67  # low-passed force (N); time left in which the mass may learn after excitation (s)
-MASS_STATE_SIZE = 68
+# the road load before braking into a stop (issue 10: the road under a stopped truck is the one it
+# braked on): ℓ snapshot (m/s²) and its variance, the braking distance since (m, < 0: none), and the
+# variance the braking itself leaves in ℓ through the uncertain brake gain and mass
+M_SNAP_L, M_SNAP_V, M_BRK_D, M_BRK_SYS = 68, 69, 70, 71
+M_BRK_D_LAST = 72  # scratch: that braking distance at the stop, m
+MASS_STATE_SIZE = 73
+STOP_GATE = 3.0  # consistency gate of that fusion, standard deviations
 VFF_DEADBAND = 2.0  # averaged normalised innovation up to which nothing is forgotten
 
 
@@ -209,6 +215,89 @@ def _speed_share(cal, v_mps, dist_m=0.0):
 
 
 @njit(cache=True, error_model="numpy")
+def _set_load(s, ell, var_ell):
+    """Set the road load per unit of the truck's mass ``ℓ`` and its variance (no cross-covariance)."""
+    th = s[X_TH]
+    q = max(1.0 - s[M_MROT] * th, 1e-6)
+    s[X_W] = ell * q
+    for j in range(4):
+        s[P0 + 4 * X_W + j] = 0.0
+        s[P0 + 4 * j + X_W] = 0.0
+    s[P0 + 4 * X_W + X_W] = var_ell * q * q
+
+
+@njit(cache=True, error_model="numpy")
+def _load_var(s):
+    """Variance of ``ℓ`` (m/s²)² from that of ``w``."""
+    q = max(1.0 - s[M_MROT] * s[X_TH], 1e-6)
+    return _p(s, 2, 2) / (q * q)
+
+
+@njit(cache=True, error_model="numpy")
+def _fuse_stop_load(s, cal):
+    """At a stop after braking: the road load under the truck from the braking and from before it.
+
+    The filter's road load at the end of the braking carries what the uncertain brake gain and
+    mass make of the braking deceleration (``M_BRK_SYS``, added to its variance: these errors are
+    systematic, not white). The road load before the brake went on is nearly free of both (the
+    force was small), but the road may have changed over the braking distance ``d``: its variance
+    grows by ``(g·GEST_StopGradeWalk·√d)²``. The two are fused by their inverse variances, unless
+    they differ by more than ``STOP_GATE`` standard deviations of their difference: then the road
+    changed under the braking beyond that walk, and the braking's estimate stands alone.
+    """
+    if s[M_BRK_D] < 0.0:
+        return
+    s[M_BRK_D_LAST] = s[M_BRK_D]
+    s[M_BRK_D] = -1.0
+    var_b = _load_var(s) + s[M_BRK_SYS]
+    ell_b = load_of(s)
+    if cal.stop_grade_walk > 0.0:
+        walk = 9.81 * cal.stop_grade_walk
+        var_a = s[M_SNAP_V] + walk * walk * s[M_BRK_D_LAST]
+        d_ell = s[M_SNAP_L] - ell_b
+        if d_ell * d_ell <= STOP_GATE * STOP_GATE * (var_a + var_b):
+            ell = (ell_b * var_a + s[M_SNAP_L] * var_b) / (var_a + var_b)
+            _set_load(s, ell, var_a * var_b / (var_a + var_b))
+            return
+    # the braking's estimate alone, with the brake gain's and the mass's share in its variance
+    _set_load(s, ell_b, var_b)
+
+
+@njit(cache=True, error_model="numpy")
+def _load_change_prior(s, cal, rot_mass_kg):
+    """The mass prior at the launch after a stop long enough to load or unload.
+
+    The mass may have changed by up to ``MEST_LoadChangeStd_kg`` (1σ, in the direction of
+    unloading, bounded by ``MEST_MassMin_kg``), the road under the truck has not: the road load
+    per unit of the truck's mass ``ℓ = g·(f·cos α + sin α)`` keeps its estimate and uncertainty
+    (the same place). The filter's ``w = ℓ·m/(m + m_rot) = ℓ·(1 − m_rot·θ)`` depends on the mass, so
+    its covariance with θ is ``−m_rot·ℓ·P_θθ``: a changed mass moves ``w`` by what the rotating
+    parts make of the same road, and nothing is left to be taken for a hill.
+    """
+    reparametrise(s, rot_mass_kg)
+    s[M_FMAX] = 0.0  # the largest force seen was the old load's (publication threshold, below)
+    th = s[X_TH]
+    m_rot = s[M_MROT]
+    m = mass_of(s)
+    q = max(1.0 - m_rot * th, 1e-6)  # m/(m + m_rot)
+    ell = s[X_W] / q
+    var_ell = _p(s, 2, 2) / (q * q)
+    dm = min(cal.load_change_std_kg, max(m - cal.mass_min_kg, 0.0))
+    sd_th = 1.0 / (m - dm + m_rot) - th
+    var_th = max(sd_th * sd_th, _p(s, 1, 1))
+    c = -m_rot * ell  # ∂w/∂θ at the same ℓ
+    for j in range(4):
+        s[P0 + 4 * X_TH + j] = 0.0
+        s[P0 + 4 * j + X_TH] = 0.0
+        s[P0 + 4 * X_W + j] = 0.0
+        s[P0 + 4 * j + X_W] = 0.0
+    s[P0 + 4 * X_TH + X_TH] = var_th
+    s[P0 + 4 * X_TH + X_W] = c * var_th
+    s[P0 + 4 * X_W + X_TH] = c * var_th
+    s[P0 + 4 * X_W + X_W] = var_ell * q * q + c * c * var_th
+
+
+@njit(cache=True, error_model="numpy")
 def mass_init(s, cal, roll_coeff):
     """Reset the estimator state ``s`` (road load: a flat road with rolling coefficient ``roll_coeff``)."""
     s[:] = 0.0
@@ -222,6 +311,7 @@ def mass_init(s, cal, roll_coeff):
     s[M_MASS] = cal.init_mass_kg
     s[M_REL] = cal.init_std_kg / cal.init_mass_kg
     s[M_LAM] = cal.lambda_max
+    s[M_BRK_D] = -1.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -295,28 +385,39 @@ def mass_step(
         if s[M_ACTIVE] > 0.0:
             s[M_PAUSE_T] = 0.0
             s[M_WAS_STILL] = 0.0
+            if not moving and not braking:
+                _fuse_stop_load(s, cal)  # braked to a stop (with a brake signal)
+        if braking:
+            s[M_BRK_D] = -1.0  # a pause without a brake signal: nothing to fuse
         s[M_PAUSE_T] += dt_s
         if not moving:
             s[M_WAS_STILL] = 1.0
         s[M_ACTIVE] = 0.0
         return s[M_MASS], load_of(s)
     if s[M_ACTIVE] == 0.0:
-        if s[M_WAS_STILL] > 0.0:
+        relaunch = s[M_WAS_STILL] > 0.0
+        if relaunch:
             s[M_DIST] = 0.0
-            if s[M_RECONF] > 0.0:
-                # a load change is possible: the mass is as uncertain as a load change
-                # (MEST_LoadChangeStd_kg), the road load as certain as it was (the same place)
-                th = s[X_TH]
-                sd_th = th * th * cal.load_change_std_kg
-                if sd_th * sd_th > _p(s, 1, 1):
-                    for j in range(4):
-                        s[P0 + 4 * X_TH + j] = 0.0
-                        s[P0 + 4 * j + X_TH] = 0.0
-                    s[P0 + 4 * X_TH + X_TH] = sd_th * sd_th
-        _reset_motion_states(s, cal, v0_mps, 1e9 if s[M_WAS_STILL] > 0.0 else s[M_PAUSE_T])
+        _reset_motion_states(s, cal, v0_mps, 1e9 if relaunch else s[M_PAUSE_T])
+        if relaunch and s[M_RECONF] > 0.0:
+            _load_change_prior(s, cal, rot_mass_kg)
         s[M_ACTIVE] = 1.0
         s[M_FPREV] = fnet_n
         s[M_FLP] = fnet_n if not np.isfinite(drive_n) else drive_n
+    # braking with a brake signal (freeze_mass): keep the road load from before the brake went on
+    # (for the stop this braking may end in) and the variance the braking adds to it
+    if freeze_mass:
+        if s[M_BRK_D] < 0.0:
+            s[M_SNAP_L] = load_of(s)
+            s[M_SNAP_V] = _load_var(s)
+            s[M_BRK_D] = 0.0
+            s[M_BRK_SYS] = 0.0
+        s[M_BRK_D] += dt_s * abs(v1_mps)
+        th = s[X_TH]
+        f_brake = (fnet_n if not np.isfinite(drive_n) else drive_n) - fnet_n
+        s[M_BRK_SYS] = (cal.brake_gain_std * th * f_brake) ** 2 + (mass_rel_std(s) * th * fnet_n) ** 2
+    else:
+        s[M_BRK_D] = -1.0
     held = s[M_HELD] > 0.0
     reconf = s[M_RECONF] > 0.0
     # excitation: a change of force faster than a road can mimic (shift, tip-in). Once the mass is
@@ -400,7 +501,11 @@ def mass_step(
         s[S_K + X_TH] = 0.0
     th_new = s[X_TH] + s[S_K + X_TH] * nu
     if th_new < 0.5 / (cal.mass_max_kg + s[M_MROT]) or th_new > 2.0 / (cal.mass_min_kg + s[M_MROT]):
-        s[S_K + X_TH] = 0.0  # an outlier that would leave the physical range: θ keeps its value
+        # an outlier that would leave the physical range: θ keeps its value, and so does the road load
+        # (else it would take the whole innovation that θ's correlation with it was to share)
+        s[S_K + X_TH] = 0.0
+        s[S_K + X_W] = 0.0
+        s[S_K + X_WD] = 0.0
     for i in range(4):
         s[i] += s[S_K + i] * nu
     for i in range(4):  # Joseph form (valid for the clipped gain too)

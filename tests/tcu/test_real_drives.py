@@ -135,14 +135,21 @@ def test_a_load_change_at_a_stop_is_relearnt_and_not_taken_for_a_hill():
 
 
 def test_the_forgetting_factor_acts_only_on_a_changed_load():
-    """λ falls below 1 at the relaunch after the delivery (22 → 8 t: the innovations show the change
-    beyond the relaunch prior), and stays 1 after stops without a change."""
+    """λ falls below 1 at the relaunch after the delivery when the change is beyond the relaunch prior
+    (here a prior of 1,000 kg: 22 → 8 t is far outside it, so the innovations show it), and stays 1
+    after stops without a change. (With the default prior of 10,000 kg the delivery lies within it and
+    is learnt without forgetting: tests/tcu/test_load_change_relaunch.py.)"""
     from backend.tcu.estimators import estimate_log
 
+    dc = default_calibration()
+    narrow = dc.estimator._replace(load_change_std_kg=1000.0)
+    cal = dc._replace(estimator=narrow)
     for seed in (0, 1, 2):
-        changed = estimate_log(measurements_from_trace(simulate("delivery-stop", seed=seed).trace))
+        tr = simulate("delivery-stop", seed=seed, calibration=cal).trace
+        changed = estimate_log(measurements_from_trace(tr), cal=narrow)
         assert changed["mass_lambda"].min() < 0.995
-        same = estimate_log(measurements_from_trace(simulate("stop-and-go", seed=seed).trace))
+        tr = simulate("stop-and-go", seed=seed, calibration=cal).trace
+        same = estimate_log(measurements_from_trace(tr), cal=narrow)
         assert same["mass_lambda"].min() == 1.0
 
 
