@@ -85,8 +85,10 @@ def mass_bound(tr: dict, i0: int, i1: int, ell_prior_std: float | None = None, s
             J = J[:2, :2]  # ℓ known exactly
         else:
             J[2, 2] += 1.0 / ell_prior_std**2
+    if np.linalg.cond(J) > 1e15:
+        return float("inf")  # not identifiable (a constant force with the road load unknown)
     cov = np.linalg.inv(J)
-    return float(np.sqrt(cov[1, 1]) / m)
+    return float(np.sqrt(cov[1, 1]) / m) if cov[1, 1] > 0.0 else float("inf")
 
 
 def _first_moving(tr, start_s=0.0, kmh=0.5):
