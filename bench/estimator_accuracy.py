@@ -4,10 +4,11 @@ For every class × mass × seed it prints: the time from moving to a lasting ±2
 the mass is first published (``pub_s``), the final mass error, the largest published mass error,
 the published gradient's largest and RMS error (what the trace shows: NaN, "not yet known", is not
 counted), the largest published gradient error before the mass had converged to ±2 % (``pre``), the
-share of the moving time with a published gradient, and for load changes the re-learning time.
+share of the moving time with a published gradient, and for load changes the re-learning time and the
+largest published mass error from the relaunch on (``m_aft%``).
 Then a summary per class, and the simulator's warm run time against a bare kernel reference.
 
-    python bench/estimator_accuracy.py [--seeds N] [--quick]
+    python bench/estimator_accuracy.py [--seeds N] [--quick] [--only TEXT]
 """
 
 from __future__ import annotations
@@ -139,6 +140,25 @@ def _pre_convergence_error(tr, conv_s):
     return float(np.max(np.abs(tr["grade_sin_est"][sel] - tr["grade_sin"][sel])))
 
 
+def _published_after_relaunch(tr):
+    """Largest published mass error (%) from the relaunch after the last load change (None: no change
+    or nothing published after it)."""
+    m = tr["mass_kg"]
+    ch = np.nonzero(np.diff(m) != 0)[0]
+    if ch.size == 0:
+        return None
+    c = int(ch[-1]) + 1
+    moving = np.nonzero(tr["speed_kmh"][c:] > 0.5)[0]
+    if moving.size == 0:
+        return None
+    sel = np.zeros(m.size, dtype=bool)
+    sel[c + int(moving[0]) :] = True
+    sel &= tr["mass_est_valid"] > 0
+    if not sel.any():
+        return None
+    return float(np.max(np.abs(tr["mass_est_kg"][sel] - m[sel]) / m[sel]) * 100.0)
+
+
 def run_case(scn, mass, kw, seed):
     scenario = scn(mass) if callable(scn) else scn
     r = simulate(scenario, mass_kg=None if callable(scn) else mass, seed=seed, **kw)
@@ -153,6 +173,7 @@ def run_case(scn, mass, kw, seed):
         "pre": _pre_convergence_error(tr, m["mass_convergence_time_s"]),
         "share": m["grade_valid_share"],
         "relearn": (m.get("mass_relearn_s") or [None])[0],
+        "m_aft": _published_after_relaunch(tr),
         "label": r.summary["scenario"],
         "mass": r.summary["mass_kg"],
     }
@@ -162,15 +183,18 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="paper cases and hill-10deg only")
+    ap.add_argument("--only", default="", help="classes whose name contains this text only (e.g. 'load change')")
     args = ap.parse_args()
     simulate("estimator-hill")  # compile / load the kernel
     hdr = (
         f"{'case':24s} {'seed':>4s} {'t2%':>6s} {'pub_s':>6s} {'m_fin%':>6s} {'m_pub%':>6s} {'g_max':>7s} "
-        f"{'g_rms':>7s} {'pre':>7s} {'share':>5s} {'relearn':>7s}"
+        f"{'g_rms':>7s} {'pre':>7s} {'share':>5s} {'relearn':>7s} {'m_aft%':>6s}"
     )
     summaries = []
     for cls, cases in CLASSES.items():
         if args.quick and not cls.startswith(("paper", "hill-10deg")):
+            continue
+        if args.only and args.only not in cls:
             continue
         print(f"\n## {cls}\n{hdr}")
         rows = []
@@ -182,7 +206,8 @@ def main() -> int:
                     f"{row['label'][:16] + '@' + format(row['mass'] / 1000, '.1f') + 't':24s} {seed:4d} "
                     f"{_f(row['t2'], '6.2f')} {_f(row['pub'], '6.2f')} {_f(row['mfin'], '6.2f')} "
                     f"{_f(row['mpub'], '6.2f')} {_f(row['gmax'], '7.4f')} {_f(row['grms'], '7.4f')} "
-                    f"{_f(row['pre'], '7.4f')} {_f(row['share'], '5.2f')} {_f(row['relearn'], '7.2f')}"
+                    f"{_f(row['pre'], '7.4f')} {_f(row['share'], '5.2f')} {_f(row['relearn'], '7.2f')} "
+                    f"{_f(row['m_aft'], '6.2f')}"
                 )
         summaries.append((cls, rows))
     print(
@@ -196,12 +221,14 @@ def main() -> int:
         mp = [r["mpub"] for r in rows if r["mpub"] is not None]
         pre = [r["pre"] for r in rows if r["pre"] is not None]
         rl = [r["relearn"] for r in rows if r["relearn"] is not None]
+        ma = [r["m_aft"] for r in rows if r["m_aft"] is not None]
         print(
             f"  {cls}: {len(rows)} runs | {len(t2)}/{len(rows)} "
             f"({np.median(t2) if t2 else float('nan'):.2f} / {max(t2) if t2 else float('nan'):.2f} s) | "
             f"{max(mp) if mp else float('nan'):.2f} % | {max(gm) if gm else float('nan'):.4f} / "
             f"{max(gr) if gr else float('nan'):.4f} | {max(pre) if pre else float('nan'):.4f}"
             + (f" | relearn {min(rl):.2f}-{max(rl):.2f} s ({len(rl)}/{len(rows)})" if rl or "load" in cls else "")
+            + (f" | published after the relaunch max {max(ma):.2f} %" if ma else "")
         )
     # speed: a 60 s run against the same run without the estimators' work being visible (reference:
     # the baseline strategy, same kernel) — the ratio is what carries across machines
