@@ -28,6 +28,15 @@ the relative standard deviation ``√P_θθ/θ`` stays below ``MEST_ConvStd`` fo
 ``MEST_ConvWindow_s`` the mass is **held** (converged); a standstill longer than
 ``MEST_Relearn_s`` (loading, unloading) re-opens it.
 
+Load changes at stops. After a standstill of ``MEST_Relearn_s`` the mass is to be confirmed: at the
+relaunch θ gets the prior of a load change (``MEST_LoadChangeStd_kg``), while the road under the truck
+is held as the road load per unit of the truck's mass ``ℓ`` (``_load_change_prior``: ``w`` depends on
+the mass through the rotating masses, so it gets its covariance with θ). The road load at the stop is
+the braking's, its variance widened by what the brake gain's and the mass's uncertainty make of the
+braking deceleration (``_fuse_stop_load``; optionally fused with the road load from before the
+braking, ``GEST_StopGradeWalk_sinpsqrtm``). ``bench/estimation_bound.py`` shows what a relaunch can
+then teach.
+
 Publication. Until it is published the output mass is the initial estimate. It is published, once,
 when three things hold:
 
