@@ -135,7 +135,6 @@ class EstimatorCalibration(NamedTuple):
     brake_gain_npbar: float
     brake_gain_std: float
     brake_min_bar: float
-    stop_grade_walk: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -387,20 +386,6 @@ _SCALARS = [
         10.0,
         GROUP_MASS,
         "a brake pressure above this means braking (the signal's noise stays below it when the brake is off)",
-    ),
-    (
-        "GEST_StopGradeWalk_sinpsqrtm",
-        "stop_grade_walk",
-        0.0,
-        "sin/sqrt(m)",
-        0.0,
-        1.0,
-        GROUP_GRADE,
-        "at a stop after braking, the road load under the truck fuses the one estimated during the braking "
-        "(uncertain brake gain and mass) with the one from before the brake went on, whose gradient may have "
-        "changed over the braking distance d by this times sqrt(d) (1σ), with a 3σ consistency gate; 0 (default): "
-        "the braking's estimate alone, its uncertainty widened by the brake gain's and the mass's share (a ramp "
-        "under the braking can pass the gate)",
     ),
     (
         "GEST_SpeedNoise_kmh",

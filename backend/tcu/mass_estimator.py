@@ -33,9 +33,8 @@ relaunch θ gets the prior of a load change (``MEST_LoadChangeStd_kg``), while t
 is held as the road load per unit of the truck's mass ``ℓ`` (``_load_change_prior``: ``w`` depends on
 the mass through the rotating masses, so it gets its covariance with θ). The road load at the stop is
 the braking's, its variance widened by what the brake gain's and the mass's uncertainty make of the
-braking deceleration (``_fuse_stop_load``; optionally fused with the road load from before the
-braking, ``GEST_StopGradeWalk_sinpsqrtm``). ``bench/estimation_bound.py`` shows what a relaunch can
-then teach.
+braking deceleration (``_stop_load``). ``bench/estimation_bound.py`` shows what a relaunch can then
+teach.
 
 Publication. Until it is published the output mass is the initial estimate. It is published, once,
 when three things hold:
@@ -89,13 +88,10 @@ M_RECONF, M_CONFIRM_T, M_EPS_F, M_VALID, M_FPREV = 59, 60, 61, 62, 63
 M_MROT = 64  # the rotating mass the present parametrisation of θ and w is for (kg)
 M_DIST = 65  # distance driven since the last standstill, m
 M_FLP, M_EXCITE_T = 66, 67  # low-passed force (N); time left in which the mass may learn after excitation (s)
-# the road load before braking into a stop (issue 10: the road under a stopped truck is the one it
-# braked on): ℓ snapshot (m/s²) and its variance, the braking distance since (m, < 0: none), and the
-# variance the braking itself leaves in ℓ through the uncertain brake gain and mass
-M_SNAP_L, M_SNAP_V, M_BRK_D, M_BRK_SYS = 68, 69, 70, 71
-M_BRK_D_LAST = 72  # scratch: that braking distance at the stop, m
-MASS_STATE_SIZE = 73
-STOP_GATE = 3.0  # consistency gate of that fusion, standard deviations
+# braking with a brake signal: distance braked (m, < 0: not braking) and the variance the braking
+# leaves in the road load through the uncertain brake gain and mass ((m/s²)²)
+M_BRK_D, M_BRK_SYS = 68, 69
+MASS_STATE_SIZE = 70
 VFF_DEADBAND = 2.0  # averaged normalised innovation up to which nothing is forgotten
 
 
@@ -243,33 +239,15 @@ def _load_var(s):
 
 
 @njit(cache=True, error_model="numpy")
-def _fuse_stop_load(s, cal):
-    """At a stop after braking: the road load under the truck from the braking and from before it.
-
-    The filter's road load at the end of the braking carries what the uncertain brake gain and
-    mass make of the braking deceleration (``M_BRK_SYS``, added to its variance: these errors are
-    systematic, not white). The road load before the brake went on is nearly free of both (the
-    force was small), but the road may have changed over the braking distance ``d``: its variance
-    grows by ``(g·GEST_StopGradeWalk·√d)²``. The two are fused by their inverse variances, unless
-    they differ by more than ``STOP_GATE`` standard deviations of their difference: then the road
-    changed under the braking beyond that walk, and the braking's estimate stands alone.
-    """
+def _stop_load(s):
+    """At a stop after braking: the road load under the truck is the filter's at the end of the
+    braking, with what the uncertain brake gain and mass make of the braking deceleration
+    (``M_BRK_SYS``) added to its variance — over a braking these errors are systematic, not the white
+    force noise the filter was given."""
     if s[M_BRK_D] < 0.0:
         return
-    s[M_BRK_D_LAST] = s[M_BRK_D]
     s[M_BRK_D] = -1.0
-    var_b = _load_var(s) + s[M_BRK_SYS]
-    ell_b = load_of(s)
-    if cal.stop_grade_walk > 0.0:
-        walk = 9.81 * cal.stop_grade_walk
-        var_a = s[M_SNAP_V] + walk * walk * s[M_BRK_D_LAST]
-        d_ell = s[M_SNAP_L] - ell_b
-        if d_ell * d_ell <= STOP_GATE * STOP_GATE * (var_a + var_b):
-            ell = (ell_b * var_a + s[M_SNAP_L] * var_b) / (var_a + var_b)
-            _set_load(s, ell, var_a * var_b / (var_a + var_b))
-            return
-    # the braking's estimate alone, with the brake gain's and the mass's share in its variance
-    _set_load(s, ell_b, var_b)
+    _set_load(s, load_of(s), _load_var(s) + s[M_BRK_SYS])
 
 
 @njit(cache=True, error_model="numpy")
@@ -395,9 +373,9 @@ def mass_step(
             s[M_PAUSE_T] = 0.0
             s[M_WAS_STILL] = 0.0
             if not moving and not braking:
-                _fuse_stop_load(s, cal)  # braked to a stop (with a brake signal)
+                _stop_load(s)  # braked to a stop (with a brake signal)
         if braking:
-            s[M_BRK_D] = -1.0  # a pause without a brake signal: nothing to fuse
+            s[M_BRK_D] = -1.0  # a pause without a brake signal (its own rule: the gradient is not known)
         s[M_PAUSE_T] += dt_s
         if not moving:
             s[M_WAS_STILL] = 1.0
@@ -413,14 +391,11 @@ def mass_step(
         s[M_ACTIVE] = 1.0
         s[M_FPREV] = fnet_n
         s[M_FLP] = fnet_n if not np.isfinite(drive_n) else drive_n
-    # braking with a brake signal (freeze_mass): keep the road load from before the brake went on
-    # (for the stop this braking may end in) and the variance the braking adds to it
+    # braking with a brake signal (freeze_mass): the variance the braking adds to the road load (for
+    # the stop this braking may end in)
     if freeze_mass:
         if s[M_BRK_D] < 0.0:
-            s[M_SNAP_L] = load_of(s)
-            s[M_SNAP_V] = _load_var(s)
             s[M_BRK_D] = 0.0
-            s[M_BRK_SYS] = 0.0
         s[M_BRK_D] += dt_s * abs(v1_mps)
         th = s[X_TH]
         f_brake = (fnet_n if not np.isfinite(drive_n) else drive_n) - fnet_n
