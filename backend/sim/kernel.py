@@ -294,7 +294,20 @@ def run(
     torque_hist = np.zeros(delay)
     rw = veh.wheel_radius_m
     j_rotor = mot.inertia_kgm2
+    # the calibration's parts, taken out of the tuples once: an attribute of a tuple that holds arrays,
+    # read in the loop, costs an atomic reference count per array and read (numba's runtime)
     pt = cal.powertrain
+    sched = cal.schedule
+    amt_cal = cal.amt
+    est_cal = cal.estimator
+    veh_tcu = cal.vehicle
+    adp_cal = cal.adaptive
+    ovs = cal.overspeed
+    gear_ratios = veh.gear_ratios
+    mass_bounds = adp_cal.mass_bounds_kg
+    grade_bounds = adp_cal.grade_bounds_sin
+    roll_tcu = veh_tcu.roll_coeff
+    min_time_in_gear_s = sched.min_time_in_gear_s
     v = 0.0
     x = 0.0
     motor_w = 0.0
@@ -345,20 +358,18 @@ def run(
         press = 0.0
         if brake_gain_real > 0.0:
             press = max(friction_prev_n / brake_gain_real + sens.brake_pressure_noise_bar * noise[2, k], 0.0)
-        estimator_step(
-            est, cal.estimator, cal.vehicle, TcuMeasurement(v_meas, torque_meas, gear, phase, ped, brk, press), dt_s
-        )
+        estimator_step(est, est_cal, veh_tcu, TcuMeasurement(v_meas, torque_meas, gear, phase, ped, brk, press), dt_s)
         mass_valid = est[E_MASS_VALID] > 0.0
         grade_valid = est[E_GRADE_VALID] > 0.0
         mass_est = est[E_MASS] if mass_valid else np.nan
         grade_est = est[E_GRADE]
         # ---- TCU: shift points and decision ----
-        up12, up23, dn21, dn32 = shift_points_kmh(cal.schedule, ped)
+        up12, up23, dn21, dn32 = shift_points_kmh(sched, ped)
         offset = 0.0
         if adaptive_on:
             offset = offset_step(
                 adp,
-                cal.adaptive,
+                adp_cal,
                 mass_est,
                 grade_est,
                 v_meas,
@@ -368,32 +379,32 @@ def run(
                 grade_valid,
                 est[E_FNET],
                 est[E_ACC],
-                rotating_mass_kg(cal.vehicle, gear, phase_in_neutral(phase)),
-                cal.vehicle.roll_coeff,
+                rotating_mass_kg(veh_tcu, gear, phase_in_neutral(phase)),
+                roll_tcu,
             )
-            up12, up23, dn21, dn32 = apply_offset(cal.adaptive, offset, up12, up23, dn21, dn32, nominal_top_kmh)
+            up12, up23, dn21, dn32 = apply_offset(adp_cal, offset, up12, up23, dn21, dn32, nominal_top_kmh)
         speed_f += k_speed * (v_meas - speed_f)
         if phase == IN_GEAR:
             t_in_gear += dt_s
             target = gear
-            if t_in_gear >= cal.schedule.min_time_in_gear_s:
+            if t_in_gear >= min_time_in_gear_s:
                 target = decide_gear(gear, speed_f, up12, up23, dn21, dn32)
             # overspeed protection: no downshift that overspeeds, a forced upshift near the limit
-            target = guard_gear(cal.overspeed, gear, target, rpm_per_kmh, speed_f)
+            target = guard_gear(ovs, gear, target, rpm_per_kmh, speed_f)
             if target != gear:
                 amt_start_shift(amt, target)
                 t_in_gear = 0.0
         # the overspeed hold: a braking force the TCU asks for above the hold speed (in the gear that
         # is, or will be, engaged)
-        hold_n = hold_force_n(cal.overspeed, abs(speed_f) * rpm_per_kmh[max(gear, int(amt[A_TO])) - 1])
+        hold_n = hold_force_n(ovs, abs(speed_f) * rpm_per_kmh[max(gear, int(amt[A_TO])) - 1])
         # ---- AMT execution ----
         to_gear = int(amt[A_TO])
-        target_w = v * veh.gear_ratios[to_gear - 1] * veh.final_drive / rw
+        target_w = v * gear_ratios[to_gear - 1] * veh.final_drive / rw
         sync_err_rpm = abs(motor_w - target_w) * RPM_PER_RADPS
         phase_exec = amt[A_PHASE]  # the phase this step executes (recorded with its valve currents)
-        factor, valve_push, valve_sel = amt_step(amt, cal.amt, dt_s, sync_err_rpm)
+        factor, valve_push, valve_sel = amt_step(amt, amt_cal, dt_s, sync_err_rpm)
         gear_now = int(amt[A_FROM])
-        ratio = veh.gear_ratios[gear_now - 1] * veh.final_drive
+        ratio = gear_ratios[gear_now - 1] * veh.final_drive
         # ---- motor and plant ----
         brake_demand_n = min(brk / 100.0 * brake_max_n + hold_n, brake_max_n)
         if hold_n > 0.0:
@@ -557,8 +568,8 @@ def run(
         out[C_MVALID, k] = est[E_MASS_VALID]
         out[C_GVALID, k] = est[E_GRADE_VALID]
         out[C_GSTD, k] = est[E_GRADE_STD] if grade_valid else np.nan
-        out[C_MLVL, k] = level(cal.adaptive.mass_bounds_kg, mass_est)
-        out[C_GLVL, k] = level(cal.adaptive.grade_bounds_sin, grade_est)
+        out[C_MLVL, k] = level(mass_bounds, mass_est)
+        out[C_GLVL, k] = level(grade_bounds, grade_est)
         out[C_OFF, k] = offset
         out[C_UP, k] = up12 if gear_now == 1 else (up23 if gear_now == 2 else np.nan)
         out[C_DN, k] = np.nan if gear_now == 1 else (dn21 if gear_now == 2 else dn32)
