@@ -253,7 +253,17 @@ def _regen_cap_nm(pt, w, t_cap, p_chg):
     return t
 
 
-@njit(cache=True, error_model="numpy")
+def torque_delay_steps(sens, dt_s: float) -> int:
+    """Steps between the motor's torque and the TCU's reading of it (at least one: the TCU reads the
+    network before the motor answers in the same step)."""
+    return max(int(np.round(sens.torque_delay_s / dt_s)), 1)
+
+
+def workspace_size(delay_steps: int) -> int:
+    """Length of the loop's scratch array for a torque delay of ``delay_steps``."""
+    return AMT_STATE_SIZE + EST_STATE_SIZE + ADP_STATE_SIZE + DRIVER_STATE_SIZE + 6 + delay_steps
+
+
 def run(
     veh,
     mot,
@@ -273,6 +283,63 @@ def run(
     drv,
     target_kmh,
 ):
+    """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]`` (see ``_loop``).
+
+    Allocates the loop's state (``_loop`` runs without numba's reference-counting runtime, so it allocates
+    nothing itself).
+    """
+    delay = torque_delay_steps(sens, dt_s)
+    _loop(
+        veh,
+        mot,
+        bat,
+        sens,
+        cal,
+        adaptive_on,
+        dt_s,
+        grade_sin,
+        mass_kg,
+        pedal_pct,
+        brake_pct,
+        noise,
+        out,
+        energy,
+        follow_on,
+        drv,
+        target_kmh,
+        delay,
+        np.zeros(workspace_size(delay)),
+    )
+
+
+# ``_nrt=False``: compiled without numba's runtime (NRT). With it, every array inside the calibration and
+# plant tuples carries a reference count that each compiled call taking such a tuple raises and lowers
+# with atomic instructions: measured with ``perf``, that was about 60 % of the loop's time. Without the
+# runtime the arrays the loop gets from Python carry no count (Python keeps them alive for the call) and
+# the functions it calls are compiled the same way; the price is that the loop and the TCU and plant
+# functions it calls cannot allocate arrays (numba refuses to compile them if they do).
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _loop(
+    veh,
+    mot,
+    bat,
+    sens,
+    cal,
+    adaptive_on,
+    dt_s,
+    grade_sin,
+    mass_kg,
+    pedal_pct,
+    brake_pct,
+    noise,
+    out,
+    energy,
+    follow_on,
+    drv,
+    target_kmh,
+    delay,
+    work,
+):
     """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
 
     ``mass_kg`` is the plant's true mass per step (a load change at a stop is a step in it);
@@ -284,14 +351,21 @@ def run(
     ``brake_pct`` are the driver's inputs.
     """
     n = grade_sin.size
-    amt = np.zeros(AMT_STATE_SIZE)
+    # the state of AMT, estimators, adaptive offset and driver, and the torque history, in ``work``
+    # (zeros, ``workspace_size(delay)`` long)
+    o_est = AMT_STATE_SIZE
+    o_adp = o_est + EST_STATE_SIZE
+    o_drv = o_adp + ADP_STATE_SIZE
+    o_gear = o_drv + DRIVER_STATE_SIZE
+    o_hist = o_gear + 6
+    if work.size != o_hist + delay:
+        raise ValueError("work: wrong size (see workspace_size)")
+    amt = work[:o_est]
     amt_init(amt, cal.amt, 1)
-    est = np.zeros(EST_STATE_SIZE)
+    est = work[o_est:o_adp]
     estimator_init(est, cal.estimator, cal.vehicle)
-    # the torque read at step k was sent at step k - delay (at least one step: the TCU reads the
-    # network before the motor answers in the same step)
-    delay = max(int(np.round(sens.torque_delay_s / dt_s)), 1)
-    torque_hist = np.zeros(delay)
+    # the torque read at step k was sent at step k - delay (``torque_delay_steps``)
+    torque_hist = work[o_hist:]
     rw = veh.wheel_radius_m
     j_rotor = mot.inertia_kgm2
     # the calibration's parts, taken out of the tuples once: an attribute of a tuple that holds arrays,
@@ -320,8 +394,8 @@ def run(
     t_in_gear = cal.schedule.min_time_in_gear_s
     k_speed = dt_s / (cal.schedule.speed_filter_s + dt_s)
     sync_rate = cal.amt.sync_rate_rpmps / RPM_PER_RADPS
-    nominal_top_kmh = np.empty(3)
-    rpm_per_kmh = np.empty(3)  # the TCU's motor speed per km/h in each gear (nominal ratios)
+    nominal_top_kmh = work[o_gear : o_gear + 3]
+    rpm_per_kmh = work[o_gear + 3 : o_hist]  # the TCU's motor speed per km/h in each gear (nominal ratios)
     for g in range(3):
         nominal_top_kmh[g] = (
             cal.vehicle.motor_max_speed_rpm
@@ -333,8 +407,8 @@ def run(
         rpm_per_kmh[g] = (
             cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive / cal.vehicle.wheel_radius_m / 3.6 * RPM_PER_RADPS
         )
-    drv_state = np.zeros(DRIVER_STATE_SIZE)
-    adp = np.zeros(ADP_STATE_SIZE)
+    drv_state = work[o_drv:o_gear]
+    adp = work[o_adp:o_drv]
     adaptive_init(adp, cal.adaptive)
     energy[:] = 0.0
     friction_prev_n = 0.0
