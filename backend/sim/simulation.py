@@ -10,7 +10,7 @@ from backend.sim import kernel
 from backend.sim.battery import PAPER_BATTERY, BatteryParams
 from backend.sim.driver import DEFAULT_DRIVER, DriverParams
 from backend.sim.estimation_metrics import METRIC_WINDOWS
-from backend.sim.motor import PAPER_MOTOR, MotorParams
+from backend.sim.motor import PAPER_MOTOR, RPM_PER_RADPS, MotorParams, max_torque_nm
 from backend.sim.result import SimulationResult, compute_metrics, detect_shifts
 from backend.sim.scenarios import Scenario, get_scenario
 from backend.sim.sensors import DEFAULT_SENSORS, SensorParams, noise_samples
@@ -31,6 +31,21 @@ def resolve_calibration(calibration: TcuCalibration | Dataset | None) -> TcuCali
     if isinstance(calibration, Dataset):
         return from_dataset(calibration)
     raise TypeError(f"calibration must be a Dataset, a TcuCalibration or None, not {type(calibration).__name__}")
+
+
+ENVELOPE_POINTS = 64
+
+
+def motor_envelope(motor: MotorParams) -> dict[str, list[float]]:
+    """The motor's torque envelope as points ``{speed_rpm, torque_nm}`` (the largest torque magnitude at each
+    speed, motoring and generating alike), sampled from ``motor.max_torque_nm``: evenly over the speed range
+    plus the corners (base speed, where the peak torque meets the power hyperbola, and the start of the
+    taper to the maximum speed), so that straight lines between the points stay within 1 Nm of the envelope."""
+    top = motor.max_speed_rpm
+    corners = [motor.peak_power_w / motor.peak_torque_nm * RPM_PER_RADPS, top * (1.0 - motor.taper_fraction)]
+    speeds = np.unique(np.concatenate([np.linspace(0.0, top, ENVELOPE_POINTS), [c for c in corners if 0 < c < top]]))
+    torque = [max_torque_nm(motor, float(s) / RPM_PER_RADPS) for s in speeds]
+    return {"speed_rpm": [round(float(s), 1) for s in speeds], "torque_nm": [round(float(t), 2) for t in torque]}
 
 
 def simulate(
@@ -137,6 +152,7 @@ def simulate(
         "shifts": [s.as_dict() for s in shifts],
         "metrics": compute_metrics(trace, shifts, energy_j, dt, motor_max_speed_rpm=mot.max_speed_rpm),
         "metric_windows": METRIC_WINDOWS,
+        "motor_envelope": motor_envelope(mot),
     }
     if scn.load_changes:
         summary["load_changes"] = [{"t_s": t, "mass_kg": m} for t, m in scn.load_changes]

@@ -6,7 +6,7 @@
 const SUFFIX_UNITS = [
   [/_kmhps$/, 'km/h/s'], [/_kmh$/, 'km/h'], [/_mps2$/, 'm/s²'], [/_mps$/, 'm/s'], [/_rpmps$/, 'rpm/s'], [/_rpm$/, 'rpm'],
   [/_nm$/i, 'N·m'], [/_pct$/, '%'], [/_sin$/, 'sin α'], [/_kg$/, 'kg'], [/_mm$/, 'mm'], [/_ma$/i, 'mA'], [/_kwh$/i, 'kWh'],
-  [/_kw$/i, 'kW'], [/_wh$/i, 'Wh'], [/_w$/i, 'W'], [/_v$/i, 'V'], [/_a$/i, 'A'], [/_m$/, 'm'], [/_s$/, 's'], [/_deg$/, '°'],
+  [/_per_100km$/, 'kWh/100 km'], [/_per_tkm$/, 'kWh/(t·km)'], [/_kw$/i, 'kW'], [/_wh$/i, 'Wh'], [/_w$/i, 'W'], [/_v$/i, 'V'], [/_a$/i, 'A'], [/_m$/, 'm'], [/_s$/, 's'], [/_deg$/, '°'],
 ];
 
 export function signalUnit(name) {
@@ -19,12 +19,13 @@ export function signalUnit(name) {
 /** Better direction of the metrics where one is defined ('lower' | 'higher'). */
 const BETTER = [
   [/^hunting_count/, 'lower'], [/^shift_count/, 'lower'], [/^(upshift|downshift)_count/, null], [/^min_(hill_)?speed/, 'higher'],
-  [/^energy/, 'lower'], [/convergence_time/, 'lower'], [/error/, 'lower'], [/_err(_|$)/, 'lower'], [/^time_to_climb/, 'lower'],
+  [/^energy/, 'lower'], [/^kwh_per_/, 'lower'], [/^battery_energy/, 'lower'], [/convergence_time/, 'lower'], [/error/, 'lower'], [/_err(_|$)/, 'lower'], [/^time_to_climb/, 'lower'],
   [/^hill_distance/, 'higher'], [/^max_speed/, null], [/^first_upshift/, null], [/^time_in_gear/, null],
 ];
 
 const LABELS = {
   shift_count: 'Shifts', hunting_count: 'Hunting events', min_speed_kmh: 'Minimum speed', min_hill_speed_kmh: 'Minimum speed on the hill',
+  kwh_per_100km: 'Energy per 100 km', kwh_per_tkm: 'Energy per t·km', battery_energy_kwh: 'Battery energy',
   time_to_climb_s: 'Time to climb', hill_distance_m: 'Distance on the hill', energy_kwh: 'Net motor energy',
   mass_convergence_time_s: 'Mass convergence time', upshift_count: 'Upshifts', downshift_count: 'Downshifts',
   first_upshift_12_s: 'First 1→2 upshift', speed_error_rms_kmh: 'Speed error RMS', speed_error_max_kmh: 'Speed error max',

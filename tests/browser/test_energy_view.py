@@ -35,8 +35,8 @@ def test_compare_shows_energy_breakdown_and_efficiency_map(page, api, artifacts)
     # the map: efficiency of the calibration, and the run's time at its operating points
     heat, points = page.evaluate("""() => { const d = document.querySelector('[data-testid="efficiency-map"]').data;
         return [d.find((t) => t.type === 'heatmap'), d.find((t) => t.type === 'scatter')]; }""")
-    z = [v for row in heat["z"] for v in row]
-    assert 94 <= max(z) <= 98 and min(z) < 80  # (the grid reaches beyond the 180 kW envelope: up to 97.4 %)
+    z = [v for row in heat["z"] for v in row if v is not None]  # null: beyond the motor's envelope
+    assert 94 <= max(z) <= 98 and min(z) < 80  # (within the 180 kW envelope: up to 96.0 %; 97.4 % beyond it)
     assert min(heat["y"]) < 0 < max(heat["y"])  # generating and motoring
     seconds = sum(float(s.split()[0]) for s in points["text"])
     assert 20 < seconds <= 130  # the run's time with torque on the motor, of its 130 s

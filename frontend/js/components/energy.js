@@ -1,5 +1,6 @@
 // Energy of compared runs: the energy breakdown per run (losses by source, kWh) and the motor + inverter
-// efficiency map of a run's calibration with that run's operating points on it (time-weighted density).
+// efficiency map of a run's calibration, drawn only within the run's motor envelope (torque/power limit), with
+// that run's operating points on it (time-weighted density).
 import { api } from '../api.js';
 import { el, clear, fmtNum, errorBox } from '../util.js';
 import { react, baseLayout, axisStyle, PLOT_CONFIG, HEAT_SCALE } from './plots.js';
@@ -23,6 +24,7 @@ export async function mountEnergy(container, cmp, runs, colorOf) {
   section.append(energyTable(withEnergy, colorOf));
   const bars = el('div', { 'data-testid': 'energy-breakdown', style: { height: '300px' } });
   const mapHead = el('div.toolbar');
+  const mapNote = el('span.muted.small', { 'data-testid': 'efficiency-note' });
   const mapDiv = el('div', { 'data-testid': 'efficiency-map', style: { height: '420px' } });
   section.append(bars, mapHead, mapDiv);
   await react(bars, breakdownTraces(withEnergy, colorOf), baseLayout({
@@ -34,12 +36,12 @@ export async function mountEnergy(container, cmp, runs, colorOf) {
 
   const select = el('select', { 'aria-label': 'Run on the efficiency map', 'data-testid': 'efficiency-run' },
     withEnergy.map((r) => el('option', { value: r.id }, `#${r.id} ${r.strategy}`)));
-  mapHead.append(el('label.muted.small', 'Operating points of run '), select);
+  mapHead.append(el('label.muted.small', 'Operating points of run '), select, el('span.spacer'), mapNote);
   const draw = async () => {
     const run = withEnergy.find((r) => String(r.id) === select.value) || withEnergy[0];
     try {
       const tr = (cmp.traces || {})[String(run.id)] || {};
-      await drawEfficiencyMap(mapDiv, run, { ...tr, t_s: tr.t_s || cmp.t_s || [] });
+      await drawEfficiencyMap(mapDiv, run, { ...tr, t_s: tr.t_s || cmp.t_s || [] }, mapNote);
       mapDiv.dataset.rendered = '1';
     } catch (e) {
       clear(mapDiv); mapDiv.append(errorBox(e, 'Efficiency map unavailable'));
@@ -103,22 +105,55 @@ export function operatingDensity(trace) {
   return out;
 }
 
-async function drawEfficiencyMap(div, run, trace) {
+/** Largest torque magnitude (Nm) of the envelope ``{speed_rpm, torque_nm}`` at ``rpm`` (linear between its
+ * points, 0 beyond its last speed). */
+export function envelopeTorque(env, rpm) {
+  const s = env.speed_rpm;
+  const t = env.torque_nm;
+  const w = Math.abs(rpm);
+  if (w > s[s.length - 1]) return 0;
+  let i = 1;
+  while (i < s.length - 1 && s[i] < w) i++;
+  const f = (w - s[i - 1]) / (s[i] - s[i - 1] || 1);
+  return t[i - 1] + Math.min(Math.max(f, 0), 1) * (t[i] - t[i - 1]);
+}
+
+/** Efficiency in % over the map's grid, ``null`` where the torque lies beyond the motor's envelope (a point
+ * the drive cannot reach is not drawn as if it could be). */
+export function maskedEfficiency(eff, env) {
+  return eff.eta.map((row, r) => row.map((e, c) => {
+    if (env && Math.abs(eff.torque[r]) > envelopeTorque(env, eff.speed[c]) + 1e-6) return null;
+    return 100 * e;
+  }));
+}
+
+async function drawEfficiencyMap(div, run, trace, note) {
   const eff = await efficiencyOf(run);
+  const env = run.summary && run.summary.motor_envelope;
   const dens = operatingDensity(trace);
   const tMax = Math.max(1e-9, ...dens.time);
+  const z = maskedEfficiency(eff, env);
+  note.textContent = env ? 'shaded: where the motor can run (within its torque/power envelope, the lines)'
+    : 'this run did not record its motor envelope: the whole grid is shaded, also where the motor cannot run';
   const data = [
-    { type: 'heatmap', x: eff.speed, y: eff.torque, z: eff.eta.map((row) => row.map((e) => 100 * e)), zmin: 60, zmax: 100,
-      colorscale: HEAT_SCALE, colorbar: { title: { text: 'η %' } }, zsmooth: 'best',
+    { type: 'heatmap', x: eff.speed, y: eff.torque, z, zmin: 60, zmax: 100, name: 'efficiency',
+      colorscale: HEAT_SCALE, colorbar: { title: { text: 'η %' } }, zsmooth: false, hoverongaps: false,
       hovertemplate: '%{x} rpm, %{y} Nm: η %{z:.1f} %<extra></extra>' },
-    { type: 'contour', x: eff.speed, y: eff.torque, z: eff.eta.map((row) => row.map((e) => 100 * e)), showscale: false,
+    { type: 'contour', x: eff.speed, y: eff.torque, z, showscale: false, connectgaps: false,
       contours: { coloring: 'none', showlabels: true, start: 80, end: 96, size: 2 }, line: { color: '#0d1117', width: 1 },
       hoverinfo: 'skip' },
-    { type: 'scatter', mode: 'markers', name: `run #${run.id}`, x: dens.speed, y: dens.torque,
-      marker: { size: dens.time.map((s) => 4 + 22 * Math.sqrt(s / tMax)), color: 'rgba(255,255,255,0.55)',
-        line: { color: '#0d1117', width: 1 } },
-      text: dens.time.map((s) => `${fmtNum(s, 3)} s`), hovertemplate: '%{x} rpm, %{y} Nm: %{text}<extra></extra>' },
   ];
+  // the operating points first (the first scatter trace), the envelope lines over them
+  data.push({ type: 'scatter', mode: 'markers', name: `run #${run.id}`, x: dens.speed, y: dens.torque,
+    marker: { size: dens.time.map((s) => 4 + 22 * Math.sqrt(s / tMax)), color: 'rgba(255,255,255,0.55)',
+      line: { color: '#0d1117', width: 1 } },
+    text: dens.time.map((s) => `${fmtNum(s, 3)} s`), hovertemplate: '%{x} rpm, %{y} Nm: %{text}<extra></extra>' });
+  if (env) {
+    for (const [sign, label] of [[1, 'motoring'], [-1, 'generating']]) {
+      data.push({ type: 'scatter', mode: 'lines', name: `envelope (${label})`, x: env.speed_rpm, y: env.torque_nm.map((t) => sign * t),
+        line: { color: '#f0f6fc', width: 2 }, hovertemplate: `%{x:.0f} rpm: %{y:.0f} Nm (${label} limit)<extra></extra>` });
+    }
+  }
   await react(div, data, baseLayout({
     height: 420, margin: { l: 62, r: 12, t: 10, b: 44 }, showlegend: false,
     xaxis: { ...axisStyle(), title: { text: 'motor speed [rpm]' } },

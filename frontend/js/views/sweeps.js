@@ -257,9 +257,37 @@ async function drawMaps(host, s, sweeps, route) {
       await react(div, [{ ...heat(dz, -mag, mag, `Δ ${info.label}${unit}`, DIVERGING), reversescale: info.better === 'higher' }], layoutFor('diff'));
     }
   };
-  pick.addEventListener('change', draw);
+  const table = el('section.panel', { style: { marginTop: '12px' } });
+  host.append(table);
+  const drawTable = () => cellTable(table, s, cells, pick.value);
+  pick.addEventListener('change', () => { drawTable(); draw(); });
   against.addEventListener('change', draw);
+  drawTable();
   await draw();
+}
+
+/** The fixed columns of the cell table (the metric picked for the maps is added when it is another one). */
+const CELL_COLUMNS = ['kwh_per_100km', 'shift_count', 'min_hill_speed_kmh', 'time_to_climb_s'];
+
+/** A table of every cell: strategy, mass, peak gradient, energy per 100 km and the other key metrics. */
+function cellTable(panel, s, cells, picked) {
+  clear(panel);
+  const cols = CELL_COLUMNS.filter((m) => cells.some((c) => c.metrics && m in c.metrics));
+  if (picked && !cols.includes(picked)) cols.push(picked);
+  const order = (c) => [s.strategies.indexOf(c.strategy), c.mass_kg, c.peak_grade_deg];
+  const sorted = [...cells].sort((a, b) => {
+    const x = order(a); const y = order(b);
+    return x[0] - y[0] || x[1] - y[1] || x[2] - y[2];
+  });
+  const head = el('tr', el('th', 'strategy'), el('th.num', 'mass [kg]'), el('th.num', 'peak [°]'), cols.map((m) => {
+    const info = metricInfo(m);
+    return el('th.num', { 'data-col': m }, `${info.label}${info.unit ? ` [${info.unit}]` : ''}`);
+  }));
+  const body = el('tbody', sorted.map((c) => el('tr', { 'data-strategy': c.strategy, 'data-mass': c.mass_kg, 'data-grade': c.peak_grade_deg },
+    el('td', c.strategy), el('td.num', fmtNum(c.mass_kg, 5)), el('td.num', fmtNum(c.peak_grade_deg, 3)),
+    cols.map((m) => el('td.num', { 'data-col': m }, fmtNum(c.metrics[m], 4))))));
+  panel.append(el('div.panel-head', el('h2', 'Cells'), el('span.spacer'), el('span.muted.small', `${cells.length} runs`)),
+    el('div.scroll', { style: { maxHeight: '360px' } }, el('table.data', { 'data-testid': 'sweep-cells' }, el('thead', head), body)));
 }
 
 /** Runs the cell (every strategy of the sweep, same seed and noise) and opens it in the compare view. */
