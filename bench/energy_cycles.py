@@ -7,6 +7,7 @@ Run: ``python bench/energy_cycles.py``. The WHVC and C-WTVC tables are not shipp
 
 from __future__ import annotations
 
+import os
 import statistics
 import time
 
@@ -43,21 +44,25 @@ def main() -> None:
             f"recovered into the cells {recovered / 3.6e6:.3f} kWh = {100 * recovered / released:.1f} %; "
             f"friction brake {e['brake_j'] / 3.6e6:.3f} kWh"
         )
-    # speed: a 60 s run against a 1,800 s one (the same kernel; the ratio shows the cost per step is flat)
-    short, long_ = [], []
-    for seed in range(15):
-        t0 = time.perf_counter()
-        simulate("hill-10deg", seed=seed)
-        short.append(time.perf_counter() - t0)
-    for seed in range(5):
-        t0 = time.perf_counter()
-        simulate("vecto-regional-delivery", seed=seed)
-        long_.append(time.perf_counter() - t0)
-    s, lg = statistics.median(short), statistics.median(long_)
+
+    # speed: a 60 s run against the 1,676 s cycle (the same kernel; the ratio per step shows the cost per step
+    # is flat). Wall and thread CPU time; ``bench/sim_speed.py`` measures an 1,800 s cycle and other revisions.
+    def timed(scn, seeds):
+        walls, cpus = [], []
+        for seed in seeds:
+            w0, c0 = time.perf_counter(), time.thread_time()
+            simulate(scn, seed=seed)
+            cpus.append(time.thread_time() - c0)
+            walls.append(time.perf_counter() - w0)
+        return statistics.median(walls), statistics.median(cpus)
+
+    sw, sc = timed("hill-10deg", range(15))
+    lw, lc = timed("vecto-regional-delivery", range(5))
     print(
-        f"60 s hill-10deg: {s * 1e3:.2f} ms (target ≤ 20 ms, goal ≤ 5 ms); 1,676 s vecto-regional-delivery: "
-        f"{lg:.3f} s (target for a 1,800 s cycle ≤ 0.3 s: {lg * 1800 / 1676:.3f} s scaled); ratio long/short "
-        f"{lg / s:.1f} for {1676 / 60:.1f}× the steps"
+        f"load {os.getloadavg()[0]:.2f}: 60 s hill-10deg {sw * 1e3:.2f} ms wall / {sc * 1e3:.2f} ms CPU (target ≤ 20 ms, "
+        f"goal ≤ 5 ms); 1,676 s vecto-regional-delivery {lw:.3f} s wall / {lc:.3f} s CPU (an 1,800 s cycle ≤ 0.3 s: "
+        f"{lw * 1800 / 1676:.3f} s / {lc * 1800 / 1676:.3f} s scaled); per step against the 60 s run: wall "
+        f"{lw / 167_600 / (sw / 6000):.2f}, CPU {lc / 167_600 / (sc / 6000):.2f}"
     )
 
 
