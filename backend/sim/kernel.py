@@ -253,7 +253,17 @@ def _regen_cap_nm(pt, w, t_cap, p_chg):
     return t
 
 
-@njit(cache=True, error_model="numpy")
+def torque_delay_steps(sens, dt_s: float) -> int:
+    """Steps between the motor's torque and the TCU's reading of it (at least one: the TCU reads the
+    network before the motor answers in the same step)."""
+    return max(int(np.round(sens.torque_delay_s / dt_s)), 1)
+
+
+def workspace_size(delay_steps: int) -> int:
+    """Length of the loop's scratch array for a torque delay of ``delay_steps``."""
+    return AMT_STATE_SIZE + EST_STATE_SIZE + ADP_STATE_SIZE + DRIVER_STATE_SIZE + 6 + delay_steps
+
+
 def run(
     veh,
     mot,
@@ -273,6 +283,63 @@ def run(
     drv,
     target_kmh,
 ):
+    """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]`` (see ``_loop``).
+
+    Allocates the loop's state (``_loop`` runs without numba's reference-counting runtime, so it allocates
+    nothing itself).
+    """
+    delay = torque_delay_steps(sens, dt_s)
+    _loop(
+        veh,
+        mot,
+        bat,
+        sens,
+        cal,
+        adaptive_on,
+        dt_s,
+        grade_sin,
+        mass_kg,
+        pedal_pct,
+        brake_pct,
+        noise,
+        out,
+        energy,
+        follow_on,
+        drv,
+        target_kmh,
+        delay,
+        np.zeros(workspace_size(delay)),
+    )
+
+
+# ``_nrt=False``: compiled without numba's runtime (NRT). With it, every array inside the calibration and
+# plant tuples carries a reference count that each compiled call taking such a tuple raises and lowers
+# with atomic instructions: measured with ``perf``, that was about 60 % of the loop's time. Without the
+# runtime the arrays the loop gets from Python carry no count (Python keeps them alive for the call) and
+# the functions it calls are compiled the same way; the price is that the loop and the TCU and plant
+# functions it calls cannot allocate arrays (numba refuses to compile them if they do).
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _loop(
+    veh,
+    mot,
+    bat,
+    sens,
+    cal,
+    adaptive_on,
+    dt_s,
+    grade_sin,
+    mass_kg,
+    pedal_pct,
+    brake_pct,
+    noise,
+    out,
+    energy,
+    follow_on,
+    drv,
+    target_kmh,
+    delay,
+    work,
+):
     """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
 
     ``mass_kg`` is the plant's true mass per step (a load change at a stop is a step in it);
@@ -284,17 +351,37 @@ def run(
     ``brake_pct`` are the driver's inputs.
     """
     n = grade_sin.size
-    amt = np.zeros(AMT_STATE_SIZE)
+    # the state of AMT, estimators, adaptive offset and driver, and the torque history, in ``work``
+    # (zeros, ``workspace_size(delay)`` long)
+    o_est = AMT_STATE_SIZE
+    o_adp = o_est + EST_STATE_SIZE
+    o_drv = o_adp + ADP_STATE_SIZE
+    o_gear = o_drv + DRIVER_STATE_SIZE
+    o_hist = o_gear + 6
+    if work.size != o_hist + delay:
+        raise ValueError("work: wrong size (see workspace_size)")
+    amt = work[:o_est]
     amt_init(amt, cal.amt, 1)
-    est = np.zeros(EST_STATE_SIZE)
+    est = work[o_est:o_adp]
     estimator_init(est, cal.estimator, cal.vehicle)
-    # the torque read at step k was sent at step k - delay (at least one step: the TCU reads the
-    # network before the motor answers in the same step)
-    delay = max(int(np.round(sens.torque_delay_s / dt_s)), 1)
-    torque_hist = np.zeros(delay)
+    # the torque read at step k was sent at step k - delay (``torque_delay_steps``)
+    torque_hist = work[o_hist:]
     rw = veh.wheel_radius_m
     j_rotor = mot.inertia_kgm2
+    # the calibration's parts, taken out of the tuples once: an attribute of a tuple that holds arrays,
+    # read in the loop, costs an atomic reference count per array and read (numba's runtime)
     pt = cal.powertrain
+    sched = cal.schedule
+    amt_cal = cal.amt
+    est_cal = cal.estimator
+    veh_tcu = cal.vehicle
+    adp_cal = cal.adaptive
+    ovs = cal.overspeed
+    gear_ratios = veh.gear_ratios
+    mass_bounds = adp_cal.mass_bounds_kg
+    grade_bounds = adp_cal.grade_bounds_sin
+    roll_tcu = veh_tcu.roll_coeff
+    min_time_in_gear_s = sched.min_time_in_gear_s
     v = 0.0
     x = 0.0
     motor_w = 0.0
@@ -307,8 +394,8 @@ def run(
     t_in_gear = cal.schedule.min_time_in_gear_s
     k_speed = dt_s / (cal.schedule.speed_filter_s + dt_s)
     sync_rate = cal.amt.sync_rate_rpmps / RPM_PER_RADPS
-    nominal_top_kmh = np.empty(3)
-    rpm_per_kmh = np.empty(3)  # the TCU's motor speed per km/h in each gear (nominal ratios)
+    nominal_top_kmh = work[o_gear : o_gear + 3]
+    rpm_per_kmh = work[o_gear + 3 : o_hist]  # the TCU's motor speed per km/h in each gear (nominal ratios)
     for g in range(3):
         nominal_top_kmh[g] = (
             cal.vehicle.motor_max_speed_rpm
@@ -320,8 +407,8 @@ def run(
         rpm_per_kmh[g] = (
             cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive / cal.vehicle.wheel_radius_m / 3.6 * RPM_PER_RADPS
         )
-    drv_state = np.zeros(DRIVER_STATE_SIZE)
-    adp = np.zeros(ADP_STATE_SIZE)
+    drv_state = work[o_drv:o_gear]
+    adp = work[o_adp:o_drv]
     adaptive_init(adp, cal.adaptive)
     energy[:] = 0.0
     friction_prev_n = 0.0
@@ -345,20 +432,18 @@ def run(
         press = 0.0
         if brake_gain_real > 0.0:
             press = max(friction_prev_n / brake_gain_real + sens.brake_pressure_noise_bar * noise[2, k], 0.0)
-        estimator_step(
-            est, cal.estimator, cal.vehicle, TcuMeasurement(v_meas, torque_meas, gear, phase, ped, brk, press), dt_s
-        )
+        estimator_step(est, est_cal, veh_tcu, TcuMeasurement(v_meas, torque_meas, gear, phase, ped, brk, press), dt_s)
         mass_valid = est[E_MASS_VALID] > 0.0
         grade_valid = est[E_GRADE_VALID] > 0.0
         mass_est = est[E_MASS] if mass_valid else np.nan
         grade_est = est[E_GRADE]
         # ---- TCU: shift points and decision ----
-        up12, up23, dn21, dn32 = shift_points_kmh(cal.schedule, ped)
+        up12, up23, dn21, dn32 = shift_points_kmh(sched, ped)
         offset = 0.0
         if adaptive_on:
             offset = offset_step(
                 adp,
-                cal.adaptive,
+                adp_cal,
                 mass_est,
                 grade_est,
                 v_meas,
@@ -368,32 +453,32 @@ def run(
                 grade_valid,
                 est[E_FNET],
                 est[E_ACC],
-                rotating_mass_kg(cal.vehicle, gear, phase_in_neutral(phase)),
-                cal.vehicle.roll_coeff,
+                rotating_mass_kg(veh_tcu, gear, phase_in_neutral(phase)),
+                roll_tcu,
             )
-            up12, up23, dn21, dn32 = apply_offset(cal.adaptive, offset, up12, up23, dn21, dn32, nominal_top_kmh)
+            up12, up23, dn21, dn32 = apply_offset(adp_cal, offset, up12, up23, dn21, dn32, nominal_top_kmh)
         speed_f += k_speed * (v_meas - speed_f)
         if phase == IN_GEAR:
             t_in_gear += dt_s
             target = gear
-            if t_in_gear >= cal.schedule.min_time_in_gear_s:
+            if t_in_gear >= min_time_in_gear_s:
                 target = decide_gear(gear, speed_f, up12, up23, dn21, dn32)
             # overspeed protection: no downshift that overspeeds, a forced upshift near the limit
-            target = guard_gear(cal.overspeed, gear, target, rpm_per_kmh, speed_f)
+            target = guard_gear(ovs, gear, target, rpm_per_kmh, speed_f)
             if target != gear:
                 amt_start_shift(amt, target)
                 t_in_gear = 0.0
         # the overspeed hold: a braking force the TCU asks for above the hold speed (in the gear that
         # is, or will be, engaged)
-        hold_n = hold_force_n(cal.overspeed, abs(speed_f) * rpm_per_kmh[max(gear, int(amt[A_TO])) - 1])
+        hold_n = hold_force_n(ovs, abs(speed_f) * rpm_per_kmh[max(gear, int(amt[A_TO])) - 1])
         # ---- AMT execution ----
         to_gear = int(amt[A_TO])
-        target_w = v * veh.gear_ratios[to_gear - 1] * veh.final_drive / rw
+        target_w = v * gear_ratios[to_gear - 1] * veh.final_drive / rw
         sync_err_rpm = abs(motor_w - target_w) * RPM_PER_RADPS
         phase_exec = amt[A_PHASE]  # the phase this step executes (recorded with its valve currents)
-        factor, valve_push, valve_sel = amt_step(amt, cal.amt, dt_s, sync_err_rpm)
+        factor, valve_push, valve_sel = amt_step(amt, amt_cal, dt_s, sync_err_rpm)
         gear_now = int(amt[A_FROM])
-        ratio = veh.gear_ratios[gear_now - 1] * veh.final_drive
+        ratio = gear_ratios[gear_now - 1] * veh.final_drive
         # ---- motor and plant ----
         brake_demand_n = min(brk / 100.0 * brake_max_n + hold_n, brake_max_n)
         if hold_n > 0.0:
@@ -557,8 +642,8 @@ def run(
         out[C_MVALID, k] = est[E_MASS_VALID]
         out[C_GVALID, k] = est[E_GRADE_VALID]
         out[C_GSTD, k] = est[E_GRADE_STD] if grade_valid else np.nan
-        out[C_MLVL, k] = level(cal.adaptive.mass_bounds_kg, mass_est)
-        out[C_GLVL, k] = level(cal.adaptive.grade_bounds_sin, grade_est)
+        out[C_MLVL, k] = level(mass_bounds, mass_est)
+        out[C_GLVL, k] = level(grade_bounds, grade_est)
         out[C_OFF, k] = offset
         out[C_UP, k] = up12 if gear_now == 1 else (up23 if gear_now == 2 else np.nan)
         out[C_DN, k] = np.nan if gear_now == 1 else (dn21 if gear_now == 2 else dn32)
