@@ -190,12 +190,13 @@ _SCALARS = [
     (
         "MEST_LoadChangeStd_kg",
         "load_change_std_kg",
-        3000.0,
+        10000.0,
         "kg",
         0.0,
         60000.0,
         GROUP_MASS,
-        "after a stop of MEST_Relearn_s the mass is taken as uncertain by this much (a load change); the "
+        "after a stop of MEST_Relearn_s the mass is taken as uncertain by this much (a load change, 1σ towards "
+        "unloading, bounded by MEST_MassMin_kg) while the road load per unit mass under the truck is held; the "
         "variable forgetting factor adds to it when the innovations show a larger change",
     ),
     (
