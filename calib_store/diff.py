@@ -7,6 +7,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from pydantic import BaseModel, Field
 
 from calib_store.model import Dataset, Parameter
@@ -54,11 +55,27 @@ class AxisChange(BaseModel):
     new: float | None
 
 
+class DeltaSummary(BaseModel):
+    """``new − old`` over the changed numeric cells of one parameter (in the parameter's unit).
+
+    Cells where either side is NaN or not a number (text, bool) are left out of the figures but counted in
+    :attr:`ParameterChange.cell_count`; all figures are None when no such cell is numeric on both sides.
+    """
+
+    count: int = Field(description="changed cells with a number on both sides")
+    max_abs: float | None = Field(None, description="largest |new − old|")
+    mean: float | None = Field(None, description="mean of new − old (signed)")
+    min: float | None = Field(None, description="most negative new − old")
+    max: float | None = Field(None, description="most positive new − old")
+
+
 class ParameterChange(BaseModel):
     """How one parameter differs.
 
     ``fields`` names every changed attribute (``values``, ``x``, ``y``, ``unit``, ``min``...).  ``cells``
-    lists changed value cells when the shapes agree; when the shape changed, ``old``/``new`` carry the
+    lists changed value cells when the shapes agree, in reading order (row by row); a diff asked for with
+    a cell limit lists at most that many, starting at ``cells_offset`` of the ``cell_count`` changed cells,
+    and ``delta`` summarises all of them either way.  When the shape changed, ``old``/``new`` carry the
     whole old and new values instead.  ``meta`` maps each changed metadata field to ``[old, new]``.
     ``shared_axes`` maps ``"x"``/``"y"`` to the shared axis parameter when that axis changed because the
     axis parameter changed (the table itself was not edited).
@@ -67,6 +84,9 @@ class ParameterChange(BaseModel):
     parameter: str
     fields: list[str]
     cells: list[CellChange] = Field(default_factory=list)
+    cell_count: int = Field(0, description="changed value cells in all (``cells`` may list only a page of them)")
+    cells_offset: int = Field(0, description="position of ``cells[0]`` among the ``cell_count`` changed cells")
+    delta: DeltaSummary | None = Field(None, description="new − old over all changed numeric cells")
     axis_changes: list[AxisChange] = Field(default_factory=list)
     meta: dict[str, list[Any]] = Field(default_factory=dict)
     shared_axes: dict[str, str] = Field(default_factory=dict)
@@ -105,8 +125,67 @@ def _eq(a: float, b: float) -> bool:
     return a == b or (a != a and b != b)  # NaN equals NaN for diffing purposes
 
 
-def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
-    """The change from ``a`` to ``b`` (None when equal)."""
+def _numeric(values: Any) -> np.ndarray | None:
+    """``values`` (a list or list of rows) as a float array, or None when a cell is not a plain number."""
+    try:
+        arr = np.asarray(values)
+    except ValueError:  # ragged rows
+        return None
+    if arr.dtype.kind not in "fiu":  # bool, text, None or ragged rows: compared cell by cell
+        return None
+    return arr.astype(np.float64, copy=False)
+
+
+def _changed_cells(va: Any, vb: Any, shape: tuple[int, ...]) -> tuple[np.ndarray, DeltaSummary | None]:
+    """Indices (``n × len(shape)``, reading order) of the cells that differ, and their delta summary.
+
+    Numbers are compared as one numpy mask (NaN equals NaN); other cells (text, bool, None) one by one.
+    """
+    a, b = _numeric(va), _numeric(vb)
+    if a is not None and b is not None:
+        mask = (a != b) & ~(np.isnan(a) & np.isnan(b))
+        idx = np.argwhere(mask)
+        d = (b - a)[mask]
+        d = d[np.isfinite(d)]
+        if not d.size:
+            return idx, DeltaSummary(count=0)
+        return idx, DeltaSummary(
+            count=int(d.size),
+            max_abs=float(np.abs(d).max()),
+            mean=float(d.mean()),
+            min=float(d.min()),
+            max=float(d.max()),
+        )
+    if len(shape) == 1:
+        found = [(i,) for i, (x, y) in enumerate(zip(va, vb, strict=True)) if not _eq(x, y)]
+    else:
+        found = [
+            (iy, ix)
+            for iy, (ra, rb) in enumerate(zip(va, vb, strict=True))
+            for ix, (x, y) in enumerate(zip(ra, rb, strict=True))
+            if not _eq(x, y)
+        ]
+    return np.asarray(found, dtype=np.int64).reshape(-1, len(shape)), None
+
+
+def diff_parameter(
+    a: Parameter, b: Parameter, *, max_cells: int | None = None, cells_offset: int = 0
+) -> ParameterChange | None:
+    """The change from ``a`` to ``b`` (None when equal).
+
+    Parameters
+    ----------
+    a, b : Parameter
+        Old and new parameter.
+    max_cells : int, optional
+        List at most this many changed cells (all when None); ``cell_count`` and ``delta`` still cover all.
+    cells_offset : int
+        Skip this many changed cells (reading order) before listing: a page of the cell list.
+    """
+    if max_cells is not None and max_cells < 0:
+        raise ValueError(f"max_cells must be >= 0, not {max_cells}")
+    if cells_offset < 0:
+        raise ValueError(f"cells_offset must be >= 0, not {cells_offset}")
     fields: list[str] = []
     meta: dict[str, list[Any]] = {}
     for f in _META_FIELDS:
@@ -130,7 +209,9 @@ def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
             ob = lb[i] if i < len(lb) else None
             if oa is None or ob is None or not _eq(oa, ob):
                 axis_changes.append(AxisChange(axis=ax, index=i, old=oa, new=ob))
-    cells: list[CellChange] = []
+    cells: list[Any] = []
+    count = 0
+    delta: DeltaSummary | None = None
     old = new = None
     if a.values != b.values:
         fields.append("values")
@@ -139,17 +220,25 @@ def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
             old, new = a.values, b.values
         elif sa == ():
             if not _eq(a.values, b.values):  # type: ignore[arg-type]
-                cells.append(CellChange(cell=[], old=a.values, new=b.values))  # type: ignore[arg-type]
-        elif len(sa) == 1:
-            for i, (va, vb) in enumerate(zip(a.values, b.values, strict=True)):  # type: ignore[arg-type]
-                if not _eq(va, vb):
-                    cells.append(CellChange(cell=[i], old=va, new=vb))
+                count = 1
+                if cells_offset == 0 and max_cells != 0:
+                    cells.append(CellChange(cell=[], old=a.values, new=b.values))  # type: ignore[arg-type]
+                na, nb = _numeric(a.values), _numeric(b.values)
+                if na is not None and nb is not None and np.isfinite(nb - na):
+                    d = float(nb - na)
+                    delta = DeltaSummary(count=1, max_abs=abs(d), mean=d, min=d, max=d)
         else:
-            for iy, (ra, rb) in enumerate(zip(a.values, b.values, strict=True)):  # type: ignore[arg-type]
-                for ix, (va, vb) in enumerate(zip(ra, rb, strict=True)):
-                    if not _eq(va, vb):
-                        cells.append(CellChange(cell=[iy, ix], old=va, new=vb))
-        if sa == sb and not cells:  # only NaN-vs-NaN differences
+            idx, delta = _changed_cells(a.values, b.values, sa)
+            count = len(idx)
+            end = count if max_cells is None else min(count, cells_offset + max_cells)
+            # plain dicts, validated in one pass when the ParameterChange is built (not one model per cell)
+            page = idx[cells_offset:end].tolist()
+            va, vb = a.values, b.values
+            if len(sa) == 1:
+                cells = [{"cell": c, "old": va[c[0]], "new": vb[c[0]]} for c in page]  # type: ignore[index,misc]
+            else:
+                cells = [{"cell": c, "old": va[c[0]][c[1]], "new": vb[c[0]][c[1]]} for c in page]  # type: ignore[index,misc]
+        if sa == sb and not count:  # only NaN-vs-NaN differences
             fields.remove("values")
     if not fields:
         return None
@@ -157,6 +246,9 @@ def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
         parameter=a.name,
         fields=fields,
         cells=cells,
+        cell_count=count,
+        cells_offset=min(cells_offset, count),
+        delta=delta,
         axis_changes=axis_changes,
         meta=meta,
         shared_axes=shared,
@@ -165,7 +257,16 @@ def diff_parameter(a: Parameter, b: Parameter) -> ParameterChange | None:
     )
 
 
-def diff_datasets(a: Dataset, b: Dataset, *, from_version: int | None = None, to_version: int | None = None) -> Diff:
+def diff_datasets(
+    a: Dataset,
+    b: Dataset,
+    *,
+    from_version: int | None = None,
+    to_version: int | None = None,
+    max_cells: int | None = None,
+    cells_offset: int = 0,
+    parameter: str | None = None,
+) -> Diff:
     """Per-parameter, per-cell difference from ``a`` to ``b``.
 
     Parameters
@@ -174,13 +275,22 @@ def diff_datasets(a: Dataset, b: Dataset, *, from_version: int | None = None, to
         Old and new dataset.
     from_version, to_version : int, optional
         Version numbers to record in the result.
+    max_cells : int, optional
+        List at most this many changed cells per parameter (all when None); see :func:`diff_parameter`.
+    cells_offset : int
+        Start each parameter's cell list after this many changed cells (paging through one parameter).
+    parameter : str, optional
+        Diff only this parameter (``added``/``removed``/``fuzzy_changed`` still describe the whole datasets).
     """
     changed = []
-    for name in sorted(a.parameters.keys() & b.parameters.keys()):
+    names = a.parameters.keys() & b.parameters.keys()
+    if parameter is not None:
+        names = names & {parameter}
+    for name in sorted(names):
         pa, pb = a.parameters[name], b.parameters[name]
         if pa == pb:
             continue
-        ch = diff_parameter(pa, pb)
+        ch = diff_parameter(pa, pb, max_cells=max_cells, cells_offset=cells_offset)
         if ch is not None:
             changed.append(ch)
     return Diff(

@@ -84,12 +84,29 @@ def get_dataset(session: Session, name: str, n: int | None = None) -> Dataset:
     return get_version(session, name, n)[1]
 
 
-def diff_versions(session: Session, name: str, a: int, b: int) -> Diff:
-    """Per-parameter, per-cell difference from version ``a`` to version ``b``."""
+def diff_versions(
+    session: Session,
+    name: str,
+    a: int,
+    b: int,
+    *,
+    max_cells: int | None = None,
+    cells_offset: int = 0,
+    parameter: str | None = None,
+) -> Diff:
+    """Per-parameter, per-cell difference from version ``a`` to version ``b``.
+
+    ``max_cells``, ``cells_offset`` and ``parameter`` page through the changed cells (see
+    :func:`calib_store.diff.diff_datasets`); by default every changed cell is listed.
+    """
     cal = cal_row(session, name)
     da = load_shared(session, cal.id, name, a)[0]
     db = da if a == b else load_shared(session, cal.id, name, b)[0]
-    return diff_datasets(da, db, from_version=a, to_version=b)
+    if parameter is not None and parameter not in da.parameters and parameter not in db.parameters:
+        raise NotFound(f"calibration {name!r} has no parameter {parameter!r} in version {a} or {b}")
+    return diff_datasets(
+        da, db, from_version=a, to_version=b, max_cells=max_cells, cells_offset=cells_offset, parameter=parameter
+    )
 
 
 def compare_with_reference(session: Session, name: str) -> Diff:

@@ -50,6 +50,11 @@ from calib_store.validation import MAX_NAME_LENGTH, TEXT_LIMITS
 
 router = APIRouter(prefix="/calibrations", tags=["calibrations"])
 
+#: changed cells a diff lists per parameter unless asked for more: a 256 × 256 map with every cell changed
+#: is 65,536 cells, megabytes of JSON that nobody reads cell by cell; the summary and the count cover all
+DEFAULT_DIFF_CELLS = 1000
+MAX_DIFF_CELLS = 100_000
+
 
 def _settings(request: Request):
     settings = getattr(request.app.state, "settings", None)
@@ -224,10 +229,32 @@ def diff_versions(
     session: SessionDep,
     from_: Annotated[int, Query(alias="from", ge=1, le=MAX_VERSION, examples=[1])],
     to: Annotated[int, Query(ge=1, le=MAX_VERSION, examples=[2])],
+    cells_limit: Annotated[
+        int,
+        Query(
+            ge=0,
+            le=MAX_DIFF_CELLS,
+            description="list at most this many changed cells per parameter (``cell_count`` and ``delta`` "
+            "always cover all of them)",
+        ),
+    ] = DEFAULT_DIFF_CELLS,
+    cells_offset: Annotated[
+        int, Query(ge=0, le=10**9, description="skip this many changed cells (reading order): the next page")
+    ] = 0,
+    parameter: Annotated[
+        str | None,
+        Query(min_length=1, max_length=200, description="only this parameter (to page through its cells)"),
+    ] = None,
 ):
     """Per parameter and per cell (old, new), axis changes, added and removed parameters, and whether the
-    fuzzy system changed, from version ``from`` to version ``to``."""
-    return store.diff_versions(session, name, from_, to)
+    fuzzy system changed, from version ``from`` to version ``to``.
+
+    A large table lists its first ``cells_limit`` changed cells (reading order, row by row), with
+    ``cell_count`` (all changed cells) and ``delta`` (max |Δ|, mean, min and max of new − old); the next
+    page is ``?parameter=NAME&cells_offset=…``."""
+    return store.diff_versions(
+        session, name, from_, to, max_cells=cells_limit, cells_offset=cells_offset, parameter=parameter
+    )
 
 
 @router.get(
