@@ -9,7 +9,10 @@ compensation map is 256 × 256, and measures in Debian's Chromium (Playwright, h
 ``cursor``
     one arrow-key step of the cursor, mean over steps that scroll the map (goal ≤ 50 ms);
 ``3-D``
-    the 3-D surface of the map (goal ≤ 1,000 ms);
+    the 3-D view of the map (goal ≤ 1,000 ms): the Canvas 2D surface (``frontend/js/components/surface3d.js``)
+    shown for the map, decimation and the paint that follows included; also printed: one turn of the view
+    (a drag step), navigation → 3-D view drawn, and once per run plotly's WebGL surface of the same decimated
+    mesh in the same page, which the view used before (software WebGL: seconds);
 ``diff``
     the diff view of two versions of the 256 × 256 map (all cells changed), navigation → first changed
     cell drawn (goal ≤ 1,000 ms).
@@ -20,9 +23,14 @@ machine shows as a slow reference rather than as a slow map: open and cursor aga
 9 × 7 map, diff against the calibrations view with an empty diff. The diff's time is also split into
 waiting for the server's diff and drawing it.
 
+Sign-in is on as in production: the server's first start creates ``admin``; the data is made with an API
+token of ``admin`` (``shiftcal user token``) and the browser signs in with the password. Chromium gets the
+browser tests' flags (``--disable-gpu``: WebGL falls back to SwiftShader; ``--use-angle=swiftshader``,
+``--enable-unsafe-swiftshader`` and ``--use-gl=egl`` give the same renderer here).
+
 Usage::
 
-    python bench/ui_speed.py [--repeat 3] [--size 256]
+    python bench/ui_speed.py [--repeat 3] [--size 256] [--no-plotly-3d]
 """
 
 from __future__ import annotations
@@ -42,6 +50,17 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 CHROMIUM = os.environ.get("SHIFTCAL_CHROMIUM", "/usr/bin/chromium")
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+ADMIN_PASSWORD = "ui-bench-admin-pw"
 MAP = "GEST_DaccComp_mps2"
 CURVE = "SHFT_Up12_kmh"
 GOALS_MS = {"open": 1000.0, "cursor": 50.0, "3-D": 1000.0, "diff": 1000.0}
@@ -53,9 +72,14 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(tmp: Path) -> tuple[subprocess.Popen, str]:
+def start_server(tmp: Path) -> tuple[subprocess.Popen, str, dict]:
     port = free_port()
-    env = dict(os.environ, SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 'bench.sqlite3'}", PYTHONPATH=str(REPO))
+    env = dict(
+        os.environ,
+        SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 'bench.sqlite3'}",
+        PYTHONPATH=str(REPO),
+        SHIFTCAL_ADMIN_PASSWORD=ADMIN_PASSWORD,
+    )
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -81,7 +105,7 @@ def start_server(tmp: Path) -> tuple[subprocess.Popen, str]:
             raise SystemExit(f"server exited with {proc.returncode}")
         try:
             if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
-                return proc, base
+                return proc, base, env
         except httpx.HTTPError:
             pass
         time.sleep(0.3)
@@ -89,9 +113,23 @@ def start_server(tmp: Path) -> tuple[subprocess.Popen, str]:
     raise SystemExit("server did not start")
 
 
-def make_big(base: str, size: int) -> tuple[str, int, int]:
+def api_token(env: dict) -> str:
+    """A personal API token of ``admin`` on the server's database (``shiftcal user token``)."""
+    out = subprocess.run(
+        [sys.executable, "-m", "backend.cli", "user", "token", "admin", "--label", "ui bench", "--days", "1"],
+        cwd=REPO,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
+    return out.stdout.strip()
+
+
+def make_big(base: str, size: int, token: str) -> tuple[str, int, int]:
     """A copy of paper-default with a size × size map; returns (name, version, version with every cell changed)."""
-    c = httpx.Client(base_url=base, timeout=120)
+    c = httpx.Client(base_url=base, timeout=120, headers={"Authorization": f"Bearer {token}"})
     name = "bench-big"
     c.post(
         "/api/calibrations",
@@ -147,40 +185,67 @@ CURSOR_JS = """(n) => { const g = document.querySelector('[data-testid="table-gr
     return [(performance.now() - t0) / n, cur ? cur.dataset.cell : null]; }"""
 
 SURFACE_JS = """async () => { const d = document.querySelector('[data-testid="param-plot-3d"]');
-    const btn = d.querySelector('[data-testid="draw-surface"]');
-    for (let i = 0; i < 200 && !btn && d.data === undefined; i += 1) await new Promise((r) => setTimeout(r, 25));
+    for (let i = 0; i < 400 && !(d.surface && d.dataset.ready === '1'); i += 1) await new Promise((r) => setTimeout(r, 25));
+    const sv = d.surface; const p = sv.p;
+    const paint = () => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
+    await paint();
     const t0 = performance.now();
-    const b = d.querySelector('[data-testid="draw-surface"]'); if (b) b.click();
-    while (!(d.data && d.data[0] && d.data[0].type === 'surface' && d.querySelector('.gl-container canvas'))) await new Promise((r) => requestAnimationFrame(r));
+    sv.setMap(p);  // decimate the full map, project, sort and fill the mesh
+    await paint();
+    const t1 = performance.now();
+    sv.view.az += 0.2; sv.draw();  // one step of a drag
+    await paint();
+    return [t1 - t0, performance.now() - t1, d.dataset.mesh, d.dataset.source, window.__shiftcal.surface.ms]; }"""
+
+# plotly's WebGL surface of the same decimated mesh in the same page (what the 3-D view drew before)
+PLOTLY_3D_JS = """async () => { const d = document.querySelector('[data-testid="param-plot-3d"]'); const sv = d.surface;
+    const z = sv.mesh.iy.map((j) => sv.mesh.ix.map((i) => sv.p.values[j][i]));
+    const m = await import('/static/js/components/plots.js'); const P = await m.ensurePlotly();
+    const host = document.createElement('div'); host.style.cssText = 'width:600px;height:270px;position:fixed;left:0;top:0';
+    document.body.append(host);
+    const t0 = performance.now();
+    await P.react(host, [{ type: 'surface', z, showscale: false }], { margin: { l: 0, r: 0, t: 0, b: 0 } });
+    while (!host.querySelector('.gl-container canvas')) await new Promise((r) => requestAnimationFrame(r));
     await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
-    return performance.now() - t0; }"""
+    const ms = performance.now() - t0; P.purge(host); host.remove(); return [ms, m.webglInfo().renderer]; }"""
+
+SURFACE_READY_JS = """() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
+    return !!d && d.dataset.ready === '1' && !!d.surface && location.hash.includes(d.surface.p.name || '~'); }"""
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--size", type=int, default=256)
+    ap.add_argument("--no-plotly-3d", action="store_true", help="skip the plotly WebGL comparison (seconds)")
     args = ap.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
     with tempfile.TemporaryDirectory(prefix="shiftcal-ui-bench-") as tmp:
-        proc, base = start_server(Path(tmp))
+        proc, base, env = start_server(Path(tmp))
         try:
-            name, v1, v2 = make_big(base, args.size)
+            name, v1, v2 = make_big(base, args.size, api_token(env))
             results: dict[str, list[tuple[float, float]]] = {k: [] for k in GOALS_MS}
             diff_split: list[dict] = []
+            turns: list[tuple[float, float]] = []
+            nav_3d: list[float] = []
+            load = [os.getloadavg()[0]]
             with sync_playwright() as p:
-                b = p.chromium.launch(executable_path=CHROMIUM, args=["--headless", "--no-sandbox", "--disable-gpu"])
-                ctx = b.new_context(viewport={"width": 1366, "height": 768})
+                b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+                # bypass_csp: wait_for_function evaluates its predicate with eval(), which the app's policy forbids
+                ctx = b.new_context(viewport={"width": 1366, "height": 768}, bypass_csp=True)
+                r = ctx.request.post(f"{base}/api/auth/login", data={"name": "admin", "password": ADMIN_PASSWORD})
+                if not r.ok:
+                    raise SystemExit(f"sign-in failed: {r.status} {r.text()}")
                 page = ctx.new_page()
                 page.goto(f"{base}/#/calibrations")  # warm the module and plotly caches once
                 page.wait_for_function("document.getElementById('app').dataset.ready === '1'", timeout=60_000)
+                big_url = f"{base}/#/edit/{name}/{v1}?param={MAP}"
                 for _ in range(args.repeat):
-                    big_url = f"{base}/#/edit/{name}/{v1}?param={MAP}"
                     ref_url = f"{base}/#/edit/{name}/{v1}?param={CURVE}"
                     t_big = timed_goto(page, big_url, OPEN_JS, page_clock=True)
                     c_big, cell = page.evaluate(CURSOR_JS, 40)
-                    s_big = page.evaluate(SURFACE_JS)
+                    s_big, turn_big, mesh, source, _ = page.evaluate(SURFACE_JS)
                     t_ref = timed_goto(page, ref_url, OPEN_JS, page_clock=True)
                     c_ref, _ = page.evaluate(CURSOR_JS, 40)
                     results["open"].append((t_big, t_ref))
@@ -188,8 +253,10 @@ def main(argv: list[str] | None = None) -> int:
                     # 3-D: the reference is the 3-D surface of paper-default's 9 × 7 map of the same parameter
                     page.goto(f"{base}/#/edit/paper-default/1?param={MAP}")
                     page.wait_for_function(OPEN_JS, timeout=60_000)
-                    s_ref = page.evaluate(SURFACE_JS)
+                    s_ref, turn_ref, *_ = page.evaluate(SURFACE_JS)
                     results["3-D"].append((s_big, s_ref))
+                    turns.append((turn_big, turn_ref))
+                    nav_3d.append(timed_goto(page, big_url, SURFACE_READY_JS))
                     d_big = timed_goto(
                         page,
                         f"{base}/#/calibrations/{name}?from={v1}&to={v2}",
@@ -203,10 +270,17 @@ def main(argv: list[str] | None = None) -> int:
                     )
                     results["diff"].append((d_big, d_ref))
                     diff_split.append(split)
+                    load.append(os.getloadavg()[0])
+                # once: plotly's WebGL surface of the same mesh, as the 3-D view drew it before
+                plotly_ms, renderer = None, ""
+                if not args.no_plotly_3d:
+                    page.goto(big_url)
+                    page.wait_for_function(SURFACE_READY_JS, timeout=60_000)
+                    plotly_ms, renderer = page.evaluate(PLOTLY_3D_JS)
                 b.close()
             print(
-                f"ShiftCal UI speed, {args.size} × {args.size} map vs a 6-point curve (reference, same run), "
-                f"median of {args.repeat}, Chromium headless 1366 × 768, software WebGL"
+                f"ShiftCal UI speed, {args.size} × {args.size} map vs a reference measured in the same run, "
+                f"median of {args.repeat}, Chromium headless 1366 × 768, load average {min(load):.1f}–{max(load):.1f}"
             )
             print(f"{'what':<8} {'map ms':>9} {'ref ms':>9} {'ratio':>7} {'goal ms':>8}  verdict")
             for k, vals in results.items():
@@ -214,13 +288,29 @@ def main(argv: list[str] | None = None) -> int:
                 ref = statistics.median(v[1] for v in vals)
                 ok = "ok" if big <= GOALS_MS[k] else "OVER"
                 print(f"{k:<8} {big:>9.1f} {ref:>9.1f} {big / max(ref, 1e-9):>7.2f} {GOALS_MS[k]:>8.0f}  {ok}")
-            print(f"(cursor: last cell {cell}; diff reference: the calibrations view with an empty diff)")
+            print(
+                "(open/cursor reference: the 6-point curve; 3-D reference: paper-default's 9 × 7 map; "
+                f"diff reference: the calibrations view with an empty diff; cursor: last cell {cell})"
+            )
+            tb = statistics.median(t[0] for t in turns)
+            tr = statistics.median(t[1] for t in turns)
+            print(
+                f"3-D: Canvas 2D mesh {mesh} of the {source} map; one turn of the view {tb:.1f} ms "
+                f"(9 × 7: {tr:.1f} ms, ratio {tb / max(tr, 1e-9):.2f}); navigation → 3-D view drawn "
+                f"{statistics.median(nav_3d):.0f} ms"
+            )
+            if plotly_ms is not None:
+                s_big = statistics.median(v[0] for v in results["3-D"])
+                print(
+                    f"3-D for comparison: plotly's WebGL surface of the same {mesh} mesh {plotly_ms:.0f} ms "
+                    f"({plotly_ms / max(s_big, 1e-9):.0f} × the Canvas 2D view; renderer {renderer or 'none'})"
+                )
             if diff_split and all(diff_split):
                 f = statistics.median(d["fetch_ms"] for d in diff_split)
                 r = statistics.median(d["render_ms"] for d in diff_split)
                 print(
                     f"diff of {diff_split[0]['cells']} changed cells: {f:.0f} ms waiting for the server's diff and the "
-                    f"version (GET …/diff, …/versions/n), {r:.0f} ms drawing it in the browser"
+                    f"two versions (GET …/diff, …/versions/n), {r:.0f} ms drawing it in the browser"
                 )
         finally:
             proc.terminate()

@@ -38,7 +38,8 @@ function columnWidths(p, notes) {
     first = Math.max(96, Math.ceil(yc * 7.4) + 16);
   } else if (p.kind === 'scalar') first = Math.min(260, Math.max(120, p.name.length * 7.6 + 40));
   else first = 120;
-  if (notes && [...notes.keys()].some((k) => k.startsWith('y:'))) first = first * 2 + 18;
+  // axis notes: a CellNotes (diff view) lists them apart, a plain Map is small
+  if (notes && [...(notes.axisKeys ? notes.axisKeys() : notes.keys())].some((k) => k.startsWith('y:'))) first = first * 2 + 18;
   return { first, body };
 }
 
@@ -196,7 +197,8 @@ export class TableEditor {
   computeState() {
     const p = this.p;
     [this.lo, this.hi] = valueRange(p);
-    this.changed = this.opts.notes ? new Set(this.opts.notes.keys()) : changedKeys(p, this.base);
+    // the notes answer has() themselves: a diff of a large map does not copy tens of thousands of keys
+    this.changed = this.opts.notes ? this.opts.notes : changedKeys(p, this.base);
     this.local = this.opts.notes ? new Map() : localProblems(p);
     this.server = new Map();
     for (const prob of this.problems) {
@@ -644,16 +646,16 @@ export class TableEditor {
 }
 
 /**
- * A read-only, virtualised grid of `p` where the cells named in `notes` (Map key → {old, new}) show
- * "old → new", scrolled to the first change. Used by the diff view.
+ * A read-only, virtualised grid of `p` where the cells named in `notes` (key → {old, new}: a Map, or a
+ * CellNotes of components/diff-view.js) show "old → new", scrolled to the first change. Used by the diff view.
  */
 export function diffGrid(p, notes, { height = 340 } = {}) {
   const host = el('div.diffgrid-host');
   const ed = new TableEditor(host, { notes, height, label: `diff of ${p.name}`, testid: 'diff-grid' });
   ed.setParam(p, null, []);
-  // the first change in reading order (one pass: a diff of a large map has tens of thousands of cells)
+  // the first change in reading order (a CellNotes names its candidates: the axis notes and its first cell)
   let first = null; let best = null;
-  for (const k of notes.keys()) {
+  for (const k of notes.candidates ? notes.candidates() : notes.keys()) {
     const rc = keyToRC(p, k);
     if (rc && (!best || rc.r < best.r || (rc.r === best.r && rc.c < best.c))) { best = rc; first = k; }
   }

@@ -3,6 +3,7 @@ import { api } from '../api.js';
 import { href, navigate } from '../router.js';
 import { el, clear, field, fmtDate, fmtNum, toast, errorBox, spinner, modal, userMay } from '../util.js';
 import { diffGrid } from '../components/table-editor.js';
+import { tableDiff } from '../components/diff-view.js';
 import { importPanel } from '../components/import-dialog.js';
 import { fuzzyDiff } from '../fuzzy.js';
 
@@ -197,10 +198,11 @@ async function renderDiff(out, name, from, to) {
   if (from === to) { out.append(el('div.muted', 'Pick two different versions.')); return; }
   out.append(spinner('Computing diff…'));
   const t0 = performance.now();
-  let diff; let toVer; let fromVer = null;
+  let diff; let toVer; let fromVer;
   try {
-    [diff, toVer] = await Promise.all([api.diff(name, from, to), api.getVersion(name, to)]);
-    if (diff.fuzzy_changed) fromVer = await api.getVersion(name, from);
+    // the server lists the first page of changed cells with their count and a Δ summary; every cell of a
+    // table is drawn from the two versions' values, so both are loaded beside the diff
+    [diff, toVer, fromVer] = await Promise.all([api.diff(name, from, to), api.getVersion(name, to), api.getVersion(name, from)]);
   } catch (e) {
     clear(out); out.append(errorBox(e, 'Diff failed')); return;
   }
@@ -218,27 +220,34 @@ async function renderDiff(out, name, from, to) {
   if (!changed.length && !diff.fuzzy_changed) out.append(el('div.muted', 'No parameter differs.'));
   if (diff.fuzzy_changed && fromVer) out.append(fuzzyReview(fuzzyDiff(fromVer.dataset.fuzzy, toVer.dataset.fuzzy), name, to));
   const params = (toVer.dataset && toVer.dataset.parameters) || {};
+  const before = (fromVer.dataset && fromVer.dataset.parameters) || {};
+  let cellsShown = 0;
   for (const ch of changed) {
     const p = params[ch.parameter];
-    const notes = new Map();
-    for (const c of ch.cells || []) notes.set(`v:${(c.cell || []).join(',')}`, { old: c.old, new: c.new });
-    for (const a of ch.axis_changes || []) notes.set(`${a.axis}:${a.index}`, { old: a.old, new: a.new });
+    const q = before[ch.parameter];
+    const count = ch.cell_count ?? (ch.cells || []).length;
+    const axisNotes = new Map();
+    for (const a of ch.axis_changes || []) axisNotes.set(`${a.axis}:${a.index}`, { old: a.old, new: a.new });
     const block = el('div', { style: { margin: '10px 0' }, 'data-testid': `diff-param-${ch.parameter}` },
       el('div', el('b.mono', ch.parameter), ' ', el('span.muted.small', `fields: ${(ch.fields || []).join(', ')}`),
-        ' ', el('span.muted.small', `${(ch.cells || []).length} cell(s)`)));
-    if (p && (p.kind === 'map' || p.kind === 'curve' || p.kind === 'array') && (notes.size || !('old' in ch))) {
-      block.append(diffGrid(p, notes));
-    } else if ('old' in ch || 'new' in ch) {
+        ' ', el('span.muted.small', `${count.toLocaleString('en')} cell(s)`)));
+    const shapeChanged = ch.old !== null && ch.old !== undefined;
+    if (p && (p.kind === 'map' || p.kind === 'curve' || p.kind === 'array') && !shapeChanged && (count || axisNotes.size)) {
+      const view = tableDiff(q, p, ch, axisNotes);
+      cellsShown += view.cells.length;
+      block.append(view);
+    } else if (p && (p.kind === 'map' || p.kind === 'curve' || p.kind === 'array') && axisNotes.size) {
+      block.append(diffGrid(p, axisNotes));
+    } else if (shapeChanged || 'new' in ch && ch.new !== null && ch.new !== undefined) {
       block.append(el('div.mono.small', el('span.pos', fmtNum(ch.old, 8)), ' → ', el('span.neg', fmtNum(ch.new, 8))));
-    } else if (p && p.kind === 'scalar' && notes.size) {
-      const n = [...notes.values()][0];
-      block.append(el('div.mono.small', `${fmtNum(n.old, 8)} → ${fmtNum(n.new, 8)}`));
+    } else if (p && (ch.cells || []).length) {
+      const c = ch.cells[0];
+      block.append(el('div.mono.small', `${fmtNum(c.old, 8)} → ${fmtNum(c.new, 8)}`));
     }
     out.append(block);
   }
   // what the diff cost: the server's answer (and its transfer) against drawing it (bench/ui_speed.py)
-  window.__shiftcal.diff = { fetch_ms: tFetch - t0, render_ms: performance.now() - tFetch,
-    cells: changed.reduce((a, c) => a + (c.cells || []).length, 0) };
+  window.__shiftcal.diff = { fetch_ms: tFetch - t0, render_ms: performance.now() - tFetch, cells: cellsShown };
 }
 
 /** The fuzzy part of a diff: changed membership sets (old → new breakpoints), universes and rules. */

@@ -253,7 +253,8 @@ async function renderVersionDiff(panel, spec) {
   const d = await api.diff(name, Number(a), Number(b));
   panel.querySelector('.loading').remove();
   const rows = (d.changed || []).map((c) => el('li', el('span.mono', c.parameter), ' ', el('span.muted.small',
-    (c.cells || []).length ? `${c.cells.length} cell(s)` : 'old' in c ? `${fmtNum(c.old, 6)} → ${fmtNum(c.new, 6)}` : (c.fields || []).join(', '))));
+    (c.cell_count ?? (c.cells || []).length) ? `${(c.cell_count ?? c.cells.length).toLocaleString('en')} cell(s)${c.delta && c.delta.max_abs !== null ? `, max |Δ| ${fmtNum(c.delta.max_abs, 4)}` : ''}`
+      : 'old' in c ? `${fmtNum(c.old, 6)} → ${fmtNum(c.new, 6)}` : (c.fields || []).join(', '))));
   if (d.fuzzy_changed) rows.push(el('li', 'fuzzy system changed'));
   panel.append(rows.length ? el('ul.small', rows) : el('div.muted', 'The two versions hold the same parameters.'),
     el('a.small', { href: href('calibrations', [name], { from: a, to: b }) }, 'full diff →'));

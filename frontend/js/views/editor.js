@@ -6,7 +6,8 @@ import { valueEditor, axisLinks, isTextKind } from '../components/value-editor.j
 import { href, navigate, setLeaveGuard, noteHash, parseHash } from '../router.js';
 import { el, clear, field, fmtNum, fmtDate, toast, errorBox, spinner, deepCopy, getAuthor, modal } from '../util.js';
 import { TableEditor, changedKeys, cellInfo, getCell, gridShape, HEAT_CSS } from '../components/table-editor.js';
-import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE, webglInfo } from '../components/plots.js';
+import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE } from '../components/plots.js';
+import { SurfaceView, every } from '../components/surface3d.js';
 import { ScheduleEditor } from '../components/schedule-editor.js';
 import { scalarList } from '../components/scalar-list.js';
 import { valueHistory } from '../components/value-history.js';
@@ -17,18 +18,7 @@ import { loadDraft, saveDraft, dropDraft } from '../drafts.js';
 const KIND_LABEL = { scalar: 'scal', array: 'arr', curve: 'curve', map: 'map' };
 const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
 export const SCHEDULE = '__schedule';
-const SURFACE_MAX_POINTS = 64;
-
-/** Indices 0, k, 2k, … and the last one, with k chosen so that at most `n` remain. */
-function every(len, n) {
-  const step = Math.max(1, Math.ceil(len / n));
-  const idx = [];
-  for (let i = 0; i < len; i += step) idx.push(i);
-  if (idx[idx.length - 1] !== len - 1) idx.push(len - 1);
-  return { idx, step };
-}
-
-/** A map thinned to at most `n` breakpoints per axis for the 3-D view. */
+/** A map thinned to at most `n` breakpoints per axis (every k-th one, the last one kept). */
 export function decimate(p, n) {
   const ix = every(p.x.length, n); const iy = every(p.y.length, n);
   return { x: ix.idx.map((i) => p.x[i]), y: iy.idx.map((i) => p.y[i]), z: iy.idx.map((j) => ix.idx.map((i) => p.values[j][i])), step: Math.max(ix.step, iy.step) };
@@ -100,7 +90,8 @@ class EditorView {
     this.writeDraft();
     this.editor.destroy();
     if (this.schedule) this.schedule.destroy();
-    purge(this.plotA); purge(this.plotB);
+    purge(this.plotA);
+    if (this.surface) this.surface.destroy();
     window.removeEventListener('beforeunload', this.onUnload);
   }
 
@@ -422,7 +413,7 @@ class EditorView {
         onclick: (e) => { e.preventDefault(); this.select(l.name); } }, l.label), ' '])));
     this.renderList();
     this.renderProblems();
-    purge(this.plotA); purge(this.plotB);
+    purge(this.plotA);
   }
 
   showScalars(focus) {
@@ -446,7 +437,7 @@ class EditorView {
     });
     this.renderList();
     this.renderProblems();
-    purge(this.plotA); purge(this.plotB); clear(this.plotA);
+    purge(this.plotA); clear(this.plotA);
     this.plotA.style.display = 'none';
     this.plotB.style.display = 'none';
     this.loadHistory(focus);
@@ -535,19 +526,19 @@ class EditorView {
           legend: { orientation: 'h', y: 1.02, yanchor: 'bottom', x: 0, font: { size: 10 } },
         }));
         this.plotB.style.display = 'none';
-        purge(this.plotB);
-        this.surfaceKey = undefined;
       } else if (p.kind === 'map') {
         const titleX = `${p.x_label || 'x'} [${unitOf('x', p.unit_x) || ''}]`;
         const titleY = `${p.y_label || 'y'} [${unitOf('y', p.unit_y) || ''}]`;
+        // the 3-D view first: it needs no plotly (Canvas 2D), the heat map may still be loading it
+        this.plotB.style.display = '';
+        this.scheduleSurface(p, { x: cv('x', p.x), y: cv('y', p.y), values: cv('v', p.values),
+          unit_x: unitOf('x', p.unit_x), unit_y: unitOf('y', p.unit_y), unit: unitOf('v', p.unit) });
         await react(this.plotA, [{ type: 'heatmap', x: cv('x', p.x), y: cv('y', p.y), z: cv('v', p.values), colorscale: HEAT_SCALE, zsmooth: false,
           colorbar: { thickness: 10, title: { text: unitOf('v', p.unit) || '', side: 'right' } }, hovertemplate: 'x %{x}<br>y %{y}<br>%{z}<extra></extra>' }],
         baseLayout({ title: { text: `${this.current} — heat map`, font: { size: 12 } }, margin: { l: 55, r: 10, t: 28, b: 44 },
           xaxis: { ...ax, title: { text: titleX } }, yaxis: { ...ax, title: { text: titleY } } }));
-        this.plotB.style.display = '';
-        this.scheduleSurface(p);
       } else {
-        purge(this.plotA); purge(this.plotB);
+        purge(this.plotA);
         clear(this.plotA);
         this.plotA.append(el('div.muted', { style: { padding: '20px' } }, 'Scalar parameter: no plot.'));
         this.plotB.style.display = 'none';
@@ -557,34 +548,22 @@ class EditorView {
     }
   }
 
-  /** The 3-D surface is costly (WebGL): drawn after the heat map, at most every 300 ms while editing. */
-  scheduleSurface(p) {
+  /**
+   * The 3-D surface (Canvas 2D, components/surface3d.js: a few ms for a 64 × 64 mesh, no WebGL), drawn after
+   * the heat map and again at most every 120 ms while editing.
+   */
+  scheduleSurface(p, shown) {
     clearTimeout(this.surfaceTimer);
-    if (webglInfo().software && !this.surfaceOn) {
-      // software WebGL (no GPU): a 3-D scene costs about a second per draw, so it is drawn on request
-      purge(this.plotB);
-      this.surfaceKey = undefined;
-      clear(this.plotB);
-      this.plotB.append(el('div.infobox.small', { style: { margin: '20px' } }, 'No GPU: the 3-D surface is drawn on request. ',
-        el('button.btn.small', { type: 'button', 'data-testid': 'draw-surface', onclick: () => { this.surfaceOn = true; this.scheduleSurface(this.work[this.current]); } }, 'Draw 3-D surface')));
-      return;
-    }
-    const key = `${this.current}|${JSON.stringify([p.x, p.y, p.values])}`;
-    if (key === this.surfaceKey) return;
-    this.surfaceTimer = setTimeout(async () => {
-      if (this.work[this.current] !== p) return;
-      if (this.plotB.querySelector('.infobox')) { purge(this.plotB); clear(this.plotB); }
-      this.surfaceKey = key;
-      // a large map is drawn on every k-th breakpoint (the last one kept): a 3-D mesh finer than the
-      // panel's pixels shows nothing more and costs seconds with software WebGL
-      const s3 = decimate(p, SURFACE_MAX_POINTS);
-      try {
-        await react(this.plotB, [{ type: 'surface', x: s3.x, y: s3.y, z: s3.z, colorscale: HEAT_SCALE, showscale: false }],
-          baseLayout({ title: { text: s3.step > 1 ? `3-D surface (every ${s3.step}th breakpoint of ${p.x.length} × ${p.y.length})` : '3-D surface', font: { size: 12 } }, margin: { l: 0, r: 0, t: 26, b: 0 },
-            scene: { xaxis: { title: { text: p.x_label || 'x' }, color: '#9aa4ae' }, yaxis: { title: { text: p.y_label || 'y' }, color: '#9aa4ae' },
-              zaxis: { title: { text: p.unit || '' }, color: '#9aa4ae' }, camera: { eye: { x: 1.6, y: -1.6, z: 0.9 } } } }));
-      } catch (e) { console.warn('surface plot failed', e); }
-    }, this.surfaceKey === undefined ? 60 : (webglInfo().software ? 700 : 250));
+    const draw = () => {
+      if (this.work[this.current] !== p || p.kind !== 'map') return;
+      if (!this.surface) this.surface = new SurfaceView(this.plotB);
+      this.surfaceFor = this.current;
+      const t0 = performance.now();
+      this.surface.setMap({ ...p, ...shown, name: this.current });
+      window.__shiftcal.surface = { ms: performance.now() - t0, mesh: this.plotB.dataset.mesh, source: this.plotB.dataset.source };
+    };
+    if (!this.surface || this.surfaceFor !== this.current) draw();
+    else this.surfaceTimer = setTimeout(draw, 120);
   }
 
   /** Value history of `n`: the value in every version that changed it, released versions marked. */
@@ -672,7 +651,7 @@ class EditorView {
       const overlap = mine.has(ch.parameter);
       list.append(el('li', el('span.mono', ch.parameter), overlap ? el('span.badge.warn', { style: { marginLeft: '4px' } }, 'you edited it too') : null,
         el('div.mono', (ch.cells || []).slice(0, 8).map((c) => `[${(c.cell || []).join(',')}] ${fmtNum(c.old)} → ${fmtNum(c.new)}`).join('  ')),
-        (ch.cells || []).length > 8 ? el('div.muted', `… ${(ch.cells || []).length - 8} more`) : null));
+        (ch.cell_count ?? (ch.cells || []).length) > 8 ? el('div.muted', `… ${(ch.cell_count ?? (ch.cells || []).length) - 8} more`) : null));
     }
     if (diff.added && diff.added.length) list.append(el('li', `added: ${diff.added.join(', ')}`));
     if (diff.removed && diff.removed.length) list.append(el('li', `removed: ${diff.removed.join(', ')}`));
