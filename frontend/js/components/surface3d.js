@@ -132,8 +132,8 @@ export class SurfaceView {
     this.mesh = { ix: ix.idx, iy: iy.idx, step: Math.max(ix.step, iy.step), lo, hi };
     const full = `${p.x.length} × ${p.y.length}`;
     const shown = `${ix.idx.length} × ${iy.idx.length}`;
-    this.note.textContent = shown === full ? `3-D surface, ${full} breakpoints (drag to turn)`
-      : `3-D surface: display decimated from ${full} to ${shown} (every ${this.mesh.step}th breakpoint); the read-out names the full grid's cell (drag to turn)`;
+    this.note.textContent = shown === full ? `3-D surface, ${full} breakpoints · drag to turn`
+      : `3-D: display decimated from ${full} to ${shown} (every ${this.mesh.step}th breakpoint) · read-out from the full grid · drag to turn`;
     this.host.dataset.source = `${p.x.length}x${p.y.length}`;
     this.host.dataset.mesh = `${ix.idx.length}x${iy.idx.length}`;
     this.canvas.setAttribute('aria-label', `3-D surface of ${p.name || 'the map'}, ${full} breakpoints`);
@@ -172,7 +172,7 @@ export class SurfaceView {
       const [sx, sy] = project(cx, cy, cz, view);
       minX = Math.min(minX, sx); maxX = Math.max(maxX, sx); minY = Math.min(minY, sy); maxY = Math.max(maxY, sy);
     }
-    const pad = { l: 54, r: 54, t: 10, b: 34 };
+    const pad = { l: 58, r: 58, t: 22, b: 40 };
     const scale = Math.min((w - pad.l - pad.r) / (maxX - minX), (h - pad.t - pad.b) / (maxY - minY));
     const ox = pad.l + ((w - pad.l - pad.r) - (maxX - minX) * scale) / 2 - minX * scale;
     const oy = pad.t + ((h - pad.t - pad.b) - (maxY - minY) * scale) / 2 + maxY * scale;
@@ -270,8 +270,10 @@ export class SurfaceView {
     const nyp = (v) => (y1 > y0 ? ((v - y0) / (y1 - y0)) * 2 - 1 : 0);
     for (const v of niceTicks(Math.min(x0, x1), Math.max(x0, x1), 5)) label([nxp(v), nyC * 1.12, z0], fmtNum(v, 4));
     for (const v of niceTicks(Math.min(y0, y1), Math.max(y0, y1), 5)) label([nxC * 1.14, nyp(v), z0], fmtNum(v, 4));
-    label([0, nyC * 1.32, z0], `${p.x_label || 'x'}${p.unit_x ? ` [${p.unit_x}]` : ''}`);
-    label([nxC * 1.42, 0, z0], `${p.y_label || 'y'}${p.unit_y ? ` [${p.unit_y}]` : ''}`);
+    g.fillStyle = '#c9d1d9';
+    label([0, nyC * 1.45, z0], `${p.x_label || 'x'}${p.unit_x ? ` [${p.unit_x}]` : ''}`);
+    label([nxC * 1.62, 0, z0], `${p.y_label || 'y'}${p.unit_y ? ` [${p.unit_y}]` : ''}`);
+    g.fillStyle = '#9aa4ae';
     const nzp = (v) => (hi > lo ? ((v - lo) / (hi - lo)) * 1.4 - 0.7 : 0);
     const zs = niceTicks(lo, hi, 5).filter((v) => v >= lo - 1e-12 && v <= hi + 1e-12);
     const side = toScreen(fx, fy, z0)[0] < toScreen(0, 0, z0)[0] ? 'right' : 'left';
@@ -324,9 +326,12 @@ export class SurfaceView {
     const { p } = this;
     this.tip.hidden = false;
     this.tip.dataset.cell = `${hit.iy},${hit.ix}`;
-    this.tip.textContent = `${p.y_label || 'y'} ${fmtNum(hit.y, 6)}${p.unit_y ? ` ${p.unit_y}` : ''} · ${p.x_label || 'x'} ${fmtNum(hit.x, 6)}${p.unit_x ? ` ${p.unit_x}` : ''} → ${fmtNum(hit.value, 8)}${p.unit ? ` ${p.unit}` : ''}  [${hit.iy}, ${hit.ix}]`;
+    this.tip.textContent = `${p.y_label || 'y'} ${fmtNum(hit.y, 6)}${p.unit_y ? ` ${p.unit_y}` : ''} · ${p.x_label || 'x'} ${fmtNum(hit.x, 6)}${p.unit_x ? ` ${p.unit_x}` : ''}\n`
+      + `${fmtNum(hit.value, 8)}${p.unit ? ` ${p.unit}` : ''}   cell [${hit.iy}, ${hit.ix}]`;
+    // beside the pointer, kept inside the panel (left of the pointer near the right edge)
     const r = this.host.getBoundingClientRect();
-    this.tip.style.left = `${Math.min(e.clientX - r.left + 12, Math.max(0, r.width - 260))}px`;
+    const x = e.clientX - r.left; const tw = this.tip.offsetWidth;
+    this.tip.style.left = `${Math.max(0, x + 12 + tw > r.width ? x - 12 - tw : x + 12)}px`;
     this.tip.style.top = `${e.clientY - r.top + 14}px`;
   }
 }
