@@ -389,19 +389,14 @@ def test_large_map_is_virtualised_named_by_axis_values(page, api, big_cal, artif
     page.set_viewport_size(LAPTOP)
     page.wait_for_timeout(300)
     shot(page, artifacts, "wb-05-big-map-1366")
-    # the 3-D view draws a thinned mesh of the large map
-    btn = page.locator('[data-testid="draw-surface"]')
-    page.wait_for_function("""() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
-        return d.data !== undefined || !!d.querySelector('[data-testid="draw-surface"]'); }""")
-    if btn.count():
-        btn.click()
+    # the 3-D view (Canvas 2D) draws a thinned mesh of the large map and says so
+    d3 = page.locator('[data-testid="param-plot-3d"]')
     page.wait_for_function(
-        """() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
-        return d.data !== undefined && d.data[0].type === 'surface'; }""",
-        timeout=30_000,
+        """() => document.querySelector('[data-testid="param-plot-3d"]').dataset.ready === '1'""", timeout=30_000
     )
-    xs = page.evaluate("document.querySelector('[data-testid=\"param-plot-3d\"]').data[0].x")
-    assert 32 <= len(xs) <= 65 and xs[0] == p["x"][0] and xs[-1] == p["x"][-1]
+    nx, ny = (int(v) for v in d3.get_attribute("data-mesh").split("x"))
+    assert 32 <= nx <= 64 and 32 <= ny <= 64 and d3.get_attribute("data-source") == "256x256"
+    assert "decimated from 256 × 256" in d3.locator('[data-testid="surface-note"]').inner_text()
     page.evaluate("window.onbeforeunload = null")
 
 

@@ -147,9 +147,10 @@ export function cellList(p, cells, onPick, { height = 236 } = {}) {
   let order = cells;
   const sortSel = el('select.small', { 'aria-label': 'Order of the changed cells', 'data-testid': 'diff-list-order' },
     el('option', { value: 'read' }, 'reading order'), el('option', { value: 'abs' }, 'largest |Δ| first'));
-  const cols = isMap ? ['#', `${p.y_label || 'y'}${unitText(p.unit_y)}`, `${p.x_label || 'x'}${unitText(p.unit_x)}`, 'old', 'new', 'Δ']
-    : ['#', `${p.x_label || 'index'}${unitText(p.unit_x)}`, 'old', 'new', 'Δ'];
-  const head = el('div.vrow.vhead', cols.map((c) => el('span', { title: c }, c)));
+  // [header, tooltip]: the axis label in the header, with its unit in the tooltip
+  const cols = isMap ? [['#', 'position in the list'], [p.y_label || 'y', `${p.y_label || 'y'}${unitText(p.unit_y)}`], [p.x_label || 'x', `${p.x_label || 'x'}${unitText(p.unit_x)}`], ['old', `old${unitText(p.unit)}`], ['new', `new${unitText(p.unit)}`], ['Δ', `new − old${unitText(p.unit)}`]]
+    : [['#', 'position in the list'], [p.x_label || 'index', `${p.x_label || 'index'}${unitText(p.unit_x)}`], ['old', `old${unitText(p.unit)}`], ['new', `new${unitText(p.unit)}`], ['Δ', `new − old${unitText(p.unit)}`]];
+  const head = el('div.vrow.vhead', cols.map(([c, t]) => el('span', { title: t }, c)));
   const body = el('div.vbody', { style: { height: `${cells.length * LIST_ROW_PX}px` } });
   const scroller = el('div.vscroll', { style: { height: `${height}px` }, tabindex: '0', 'aria-label': `changed cells of ${p.name}` }, body);
   const row = (c, i) => {

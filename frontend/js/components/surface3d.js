@@ -136,6 +136,7 @@ export class SurfaceView {
       : `3-D: display decimated from ${full} to ${shown} (every ${this.mesh.step}th breakpoint) · read-out from the full grid · drag to turn`;
     this.host.dataset.source = `${p.x.length}x${p.y.length}`;
     this.host.dataset.mesh = `${ix.idx.length}x${iy.idx.length}`;
+    this.host.dataset.zrange = `${lo},${hi}`;
     this.canvas.setAttribute('aria-label', `3-D surface of ${p.name || 'the map'}, ${full} breakpoints`);
     this.draw();
   }
