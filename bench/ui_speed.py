@@ -113,6 +113,18 @@ def start_server(tmp: Path) -> tuple[subprocess.Popen, str, dict]:
     raise SystemExit("server did not start")
 
 
+def wait_simulator(base: str, timeout_s: float = 300.0) -> str:
+    """Waits until the server's simulator has finished warming up (its compile would slow every request)."""
+    deadline = time.monotonic() + timeout_s
+    state = "?"
+    while time.monotonic() < deadline:
+        state = httpx.get(f"{base}/api/health", timeout=10).json().get("simulator", "?")
+        if state != "warming":
+            return state
+        time.sleep(1.0)
+    return state
+
+
 def api_token(env: dict) -> str:
     """A personal API token of ``admin`` on the server's database (``shiftcal user token``)."""
     out = subprocess.run(
@@ -225,6 +237,7 @@ def main(argv: list[str] | None = None) -> int:
         proc, base, env = start_server(Path(tmp))
         try:
             name, v1, v2 = make_big(base, args.size, api_token(env))
+            wait_simulator(base)
             results: dict[str, list[tuple[float, float]]] = {k: [] for k in GOALS_MS}
             diff_split: list[dict] = []
             turns: list[tuple[float, float]] = []
@@ -308,9 +321,11 @@ def main(argv: list[str] | None = None) -> int:
             if diff_split and all(diff_split):
                 f = statistics.median(d["fetch_ms"] for d in diff_split)
                 r = statistics.median(d["render_ms"] for d in diff_split)
+                g = statistics.median(d.get("paint_ms") or 0.0 for d in diff_split)
                 print(
                     f"diff of {diff_split[0]['cells']} changed cells: {f:.0f} ms waiting for the server's diff and the "
-                    f"two versions (GET …/diff, …/versions/n), {r:.0f} ms drawing it in the browser"
+                    f"two versions (GET …/diff, …/versions/n), {r:.0f} ms building the view, {g:.0f} ms painting "
+                    f"the grid's first window; the Δ heat map follows"
                 )
         finally:
             proc.terminate()

@@ -36,7 +36,7 @@ export function changedCells(oldValues, newValues) {
 
 /** The rows of a virtualised list in view: [first, last) for a scroll position (with `extra` rows each side). */
 export function listWindow(scrollTop, viewPx, count, rowPx = LIST_ROW_PX, extra = 6) {
-  const first = Math.max(0, Math.floor(scrollTop / rowPx) - extra);
+  const first = Math.min(count, Math.max(0, Math.floor(scrollTop / rowPx) - extra));
   const last = Math.min(count, Math.ceil((scrollTop + viewPx) / rowPx) + extra);
   return [first, Math.max(first, last)];
 }
@@ -101,6 +101,7 @@ export function summaryText(ch, unit) {
  * diff grid host (its `.editor` the TableEditor), `.cells` the changed cells.
  */
 export function tableDiff(pOld, pNew, ch, extraNotes = new Map()) {
+  const t0 = performance.now();
   const cells = pOld ? changedCells(pOld.values, pNew.values) : (ch.cells || []).map((c) => (
     { key: `v:${(c.cell || []).join(',')}`, cell: c.cell || [], old: c.old, new: c.new, d: typeof c.new === 'number' && typeof c.old === 'number' ? c.new - c.old : NaN }));
   const notes = new CellNotes(pNew, cells, extraNotes);
@@ -112,8 +113,11 @@ export function tableDiff(pOld, pNew, ch, extraNotes = new Map()) {
   if (pNew.kind === 'map' && cells.length) {
     const plot = el('div.plot.diff-heat', { 'data-testid': `diff-heat-${pNew.name}` });
     side.append(plot);
-    // drawn after the grid is in the DOM: the heat map needs plotly, the grid does not
-    requestAnimationFrame(() => drawDeltaHeat(plot, pNew, cells, jump));
+    // drawn once the grid has painted (the grid's first window is drawn in the next animation frame): the
+    // heat map needs plotly and a few hundred ms on a slow machine, the grid does not
+    requestAnimationFrame(() => setTimeout(() => drawDeltaHeat(plot, pNew, cells, jump).then(() => {
+      box.dataset.heatMs = (performance.now() - t0).toFixed(0);
+    }), 0));
   }
   if (cells.length) side.append(cellList(pNew, cells, jump));
   box.append(side, grid);

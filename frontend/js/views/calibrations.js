@@ -247,7 +247,10 @@ async function renderDiff(out, name, from, to) {
     out.append(block);
   }
   // what the diff cost: the server's answer (and its transfer) against drawing it (bench/ui_speed.py)
-  window.__shiftcal.diff = { fetch_ms: tFetch - t0, render_ms: performance.now() - tFetch, cells: cellsShown };
+  const perf = { fetch_ms: tFetch - t0, render_ms: performance.now() - tFetch, cells: cellsShown, paint_ms: null };
+  window.__shiftcal.diff = perf;
+  // the grids' first windows are drawn in the next animation frame: that is when the first change shows
+  requestAnimationFrame(() => { perf.paint_ms = performance.now() - tFetch - perf.render_ms; });
 }
 
 /** The fuzzy part of a diff: changed membership sets (old → new breakpoints), universes and rules. */
