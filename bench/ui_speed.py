@@ -197,7 +197,9 @@ CURSOR_JS = """(n) => { const g = document.querySelector('[data-testid="table-gr
     return [(performance.now() - t0) / n, cur ? cur.dataset.cell : null]; }"""
 
 SURFACE_JS = """async () => { const d = document.querySelector('[data-testid="param-plot-3d"]');
-    for (let i = 0; i < 400 && !(d.surface && d.dataset.ready === '1'); i += 1) await new Promise((r) => setTimeout(r, 25));
+    const heat = document.querySelector('[data-testid="param-plot"]');
+    // the 3-D view is drawn before the heat map; measured once plotly has drawn that too (no overlap)
+    for (let i = 0; i < 800 && !(d.surface && d.dataset.ready === '1' && heat && heat.data); i += 1) await new Promise((r) => setTimeout(r, 25));
     const sv = d.surface; const p = sv.p;
     const paint = () => new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
     await paint();

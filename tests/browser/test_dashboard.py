@@ -57,15 +57,10 @@ def num(text: str) -> float:
 
 
 def draw_surface(page):
-    """The map's 3-D surface: drawn at once with a GPU, on request with software WebGL (as here)."""
-    btn = page.locator('[data-testid="draw-surface"]')
-    page.wait_for_function("""() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
-        return d.data !== undefined || !!d.querySelector('[data-testid="draw-surface"]'); }""")
-    if btn.count():
-        btn.click()
+    """The map's 3-D view (Canvas 2D, components/surface3d.js): drawn at once, with or without a GPU."""
     page.wait_for_function(
         """() => { const d = document.querySelector('[data-testid="param-plot-3d"]');
-        return d.data !== undefined && d.data[0].type === 'surface'; }""",
+        return !!d && d.dataset.ready === '1' && Number(d.dataset.quads) > 0; }""",
         timeout=30_000,
     )
     page.wait_for_timeout(200)
