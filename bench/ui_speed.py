@@ -14,8 +14,9 @@ compensation map is 256 × 256, and measures in Debian's Chromium (Playwright, h
     (a drag step), navigation → 3-D view drawn, and once per run plotly's WebGL surface of the same decimated
     mesh in the same page, which the view used before (software WebGL: seconds);
 ``diff``
-    the diff view of two versions of the 256 × 256 map (all cells changed), navigation → first changed
-    cell drawn (goal ≤ 1,000 ms).
+    the diff view of two versions of the 256 × 256 map (all cells changed), navigation → the grid painted
+    with its first changed cell, as the page measures it (``window.__shiftcal.diff.shownAt``; the Δ heat
+    map follows) (goal ≤ 1,000 ms); the wall time polled from outside is printed too.
 
 Every figure is printed in ms and as a ratio to a reference measured in the same run, so that a loaded
 machine shows as a slow reference rather than as a slow map: open and cursor against the same on a
@@ -244,6 +245,7 @@ def main(argv: list[str] | None = None) -> int:
             diff_split: list[dict] = []
             turns: list[tuple[float, float]] = []
             nav_3d: list[float] = []
+            diff_wall: list[float] = []
             load = [os.getloadavg()[0]]
             with sync_playwright() as p:
                 b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
@@ -272,16 +274,22 @@ def main(argv: list[str] | None = None) -> int:
                     results["3-D"].append((s_big, s_ref))
                     turns.append((turn_big, turn_ref))
                     nav_3d.append(timed_goto(page, big_url, SURFACE_READY_JS))
-                    d_big = timed_goto(
+                    d_wall = timed_goto(
                         page,
                         f"{base}/#/calibrations/{name}?from={v1}&to={v2}",
-                        f"() => !!document.querySelector('[data-testid=\"diff-param-{MAP}\"] td.diffcell')",
+                        f"() => !!document.querySelector('[data-testid=\"diff-param-{MAP}\"] td.diffcell')"
+                        " && window.__shiftcal.diff && window.__shiftcal.diff.shownAt !== undefined",
                     )
                     split = page.evaluate("window.__shiftcal.diff")
+                    # the page's own clock: navigation start → the grid painted with the first change
+                    d_big = float(split["shownAt"])
+                    diff_wall.append(d_wall)
                     d_ref = timed_goto(
                         page,
                         f"{base}/#/calibrations/{name}?from={v2}&to={v2}",
-                        "() => document.getElementById('app').dataset.ready === '1'",
+                        "() => { const a = document.getElementById('app'); return a.dataset.ready === '1'"
+                        " && a.dataset.route === location.hash; }",
+                        page_clock=True,
                     )
                     results["diff"].append((d_big, d_ref))
                     diff_split.append(split)
@@ -324,10 +332,14 @@ def main(argv: list[str] | None = None) -> int:
                 f = statistics.median(d["fetch_ms"] for d in diff_split)
                 r = statistics.median(d["render_ms"] for d in diff_split)
                 g = statistics.median(d.get("paint_ms") or 0.0 for d in diff_split)
+                s0 = statistics.median(d["started_at"] for d in diff_split)
                 print(
-                    f"diff of {diff_split[0]['cells']} changed cells: {f:.0f} ms waiting for the server's diff and the "
+                    f"diff of {diff_split[0]['cells']} changed cells: {s0:.0f} ms navigation → the rest of the view is "
+                    f"drawn (calibration list, version history; the diff is asked for beside them), {f:.0f} ms more "
+                    f"waiting for the server's diff and the "
                     f"two versions (GET …/diff, …/versions/n), {r:.0f} ms building the view, {g:.0f} ms painting "
-                    f"the grid's first window; the Δ heat map follows"
+                    f"the grid's first window; the Δ heat map follows (polled from outside, navigation → first change "
+                    f"in the DOM: {statistics.median(diff_wall):.0f} ms)"
                 )
         finally:
             proc.terminate()

@@ -2,27 +2,34 @@
 // (components/surface3d.js): changed cells, the notes index, the list window, decimation, ticks, projection.
 import test from 'node:test';
 import assert from 'node:assert/strict';
-import { changedCells, CellNotes, listWindow, deltaGrid, summaryText, LIST_ROW_PX } from '../js/components/diff-view.js';
+import { changedCells, ChangedCells, CellNotes, listWindow, deltaGrid, summaryText, LIST_ROW_PX } from '../js/components/diff-view.js';
 import { every, niceTicks, project, heatRgb, DEFAULT_VIEW } from '../js/components/surface3d.js';
 
 const map = (values) => ({ name: 'M', kind: 'map', x: values[0].map((_, i) => i * 10), y: values.map((_, j) => j), values });
 
+const all = (cells) => Array.from({ length: cells.length }, (_, k) => cells.at(k));
+
 test('changedCells lists the changed cells of a map in reading order, NaN equal to NaN', () => {
   const a = [[1, 2, NaN], [4, 5, 6]];
   const b = [[1, 2.5, NaN], [3, 5, 6.25]];
-  const c = changedCells(a, b);
+  const c = all(changedCells(a, b));
   assert.deepEqual(c.map((x) => x.key), ['v:0,1', 'v:1,0', 'v:1,2']);
   assert.deepEqual(c.map((x) => x.d), [0.5, -1, 0.25]);
-  assert.equal(c[1].old, 4);
-  assert.equal(c[1].new, 3);
+  assert.deepEqual(c[1], { key: 'v:1,0', cell: [1, 0], old: 4, new: 3, d: -1 });
 });
 
 test('changedCells of a curve, of a number that became NaN, and of shapes that differ', () => {
-  const c = changedCells([1, 2, 3], [1, NaN, 4]);
+  const c = all(changedCells([1, 2, 3], [1, NaN, 4]));
   assert.deepEqual(c.map((x) => x.key), ['v:1', 'v:2']);
+  assert.deepEqual(c[1].cell, [2]);
   assert.ok(Number.isNaN(c[0].d));
-  assert.deepEqual(changedCells([1, 2], [1, 2, 3]), []);
-  assert.deepEqual(changedCells([[1, 2]], [[1, 2, 3]]), []);
+  assert.equal(changedCells([1, 2], [1, 2, 3]).length, 0);
+  assert.equal(changedCells([[1, 2]], [[1, 2, 3]]).length, 0);
+});
+
+test('ChangedCells.fromServer reads the cells of a ParameterChange', () => {
+  const c = ChangedCells.fromServer([{ cell: [2, 3], old: 1, new: 1.5 }], true);
+  assert.deepEqual(c.at(0), { key: 'v:2,3', cell: [2, 3], old: 1, new: 1.5, d: 0.5 });
 });
 
 test('CellNotes answers get/has for value and axis keys without a Map entry per cell', () => {
@@ -32,10 +39,12 @@ test('CellNotes answers get/has for value and axis keys without a Map entry per 
   const cells = changedCells(a, b);
   const notes = new CellNotes(p, cells, new Map([['x:2', { old: 20, new: 25 }]]));
   assert.equal(notes.size, 3);
-  assert.equal(notes.get('v:0,1').new, 1);
-  assert.equal(notes.get('v:1,2').old, 0);
+  assert.deepEqual(notes.get('v:0,1'), { old: 0, new: 1 });
+  assert.equal(notes.get('v:1,2').new, 2);
   assert.equal(notes.get('v:1,1'), undefined);
   assert.equal(notes.has('v:0,0'), false);
+  assert.equal(notes.has('v:1,2'), true);
+  assert.equal(notes.has('x:2'), true);
   assert.equal(notes.get('x:2').new, 25);
   assert.deepEqual([...notes.keys()], ['x:2', 'v:0,1', 'v:1,2']);
   assert.deepEqual(notes.candidates(), ['x:2', 'v:0,1']);

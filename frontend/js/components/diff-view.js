@@ -14,22 +14,49 @@ export const DELTA_SCALE = [[0, '#2166ac'], [0.25, '#67a9cf'], [0.5, '#f7f7f7'],
 const differs = (a, b) => a !== b && !(Number.isNaN(a) && Number.isNaN(b));
 
 /**
- * Changed cells between two value arrays of the same shape, in reading order (row by row).
- * @returns {{key: string, cell: number[], old: *, new: *, d: number}[]} `d` = new − old (NaN if not numeric)
+ * The changed cells of a table in reading order, as parallel arrays (no object per cell: a diff of a large
+ * map has tens of thousands): row `iy`, column `ix` (-1 for a curve or array), `old`, `new` and `d` =
+ * new − old (NaN where a side is not a number). `at(k)` builds one cell's object when it is shown.
  */
+export class ChangedCells {
+  constructor(twoD) {
+    this.twoD = twoD;
+    this.iy = []; this.ix = []; this.old = []; this.new = []; this.d = [];
+  }
+
+  get length() { return this.d.length; }
+
+  push(iy, ix, a, b) {
+    this.iy.push(iy); this.ix.push(ix); this.old.push(a); this.new.push(b);
+    this.d.push(typeof a === 'number' && typeof b === 'number' ? b - a : NaN);
+  }
+
+  key(k) { return this.twoD ? `v:${this.iy[k]},${this.ix[k]}` : `v:${this.iy[k]}`; }
+
+  cell(k) { return this.twoD ? [this.iy[k], this.ix[k]] : [this.iy[k]]; }
+
+  at(k) { return { key: this.key(k), cell: this.cell(k), old: this.old[k], new: this.new[k], d: this.d[k] }; }
+
+  /** The cells listed in a server's ParameterChange (when the old version is not at hand). */
+  static fromServer(cells, twoD) {
+    const out = new ChangedCells(twoD);
+    for (const c of cells || []) out.push(c.cell[0] ?? 0, twoD ? c.cell[1] : -1, c.old, c.new);
+    return out;
+  }
+}
+
+/** Changed cells between two value arrays of the same shape (reading order, NaN equal to NaN); empty when
+ * the shapes differ. */
 export function changedCells(oldValues, newValues) {
-  const out = [];
-  const push = (cell, a, b) => {
-    out.push({ key: `v:${cell.join(',')}`, cell, old: a, new: b,
-      d: typeof a === 'number' && typeof b === 'number' ? b - a : NaN });
-  };
+  const twoD = Array.isArray(newValues) && Array.isArray(newValues[0]);
+  const out = new ChangedCells(twoD);
   if (!Array.isArray(newValues) || !Array.isArray(oldValues) || oldValues.length !== newValues.length) return out;
   for (let j = 0; j < newValues.length; j += 1) {
     const ra = oldValues[j]; const rb = newValues[j];
-    if (Array.isArray(rb)) {
-      if (!Array.isArray(ra) || ra.length !== rb.length) return [];
-      for (let i = 0; i < rb.length; i += 1) if (differs(ra[i], rb[i])) push([j, i], ra[i], rb[i]);
-    } else if (differs(ra, rb)) push([j], ra, rb);
+    if (twoD) {
+      if (!Array.isArray(ra) || ra.length !== rb.length) return new ChangedCells(twoD);
+      for (let i = 0; i < rb.length; i += 1) if (differs(ra[i], rb[i])) out.push(j, i, ra[i], rb[i]);
+    } else if (differs(ra, rb)) out.push(j, -1, ra, rb);
   }
   return out;
 }
@@ -44,7 +71,7 @@ export function listWindow(scrollTop, viewPx, count, rowPx = LIST_ROW_PX, extra 
 /** new − old over the map as rows of numbers (null where the cell did not change), for the Δ heat map. */
 export function deltaGrid(p, cells) {
   const z = p.values.map((row) => row.map(() => null));
-  for (const c of cells) if (Number.isFinite(c.d)) z[c.cell[0]][c.cell[1]] = c.d;
+  for (let k = 0; k < cells.length; k += 1) if (Number.isFinite(cells.d[k])) z[cells.iy[k]][cells.ix[k]] = cells.d[k];
   return z;
 }
 
@@ -59,26 +86,33 @@ export class CellNotes {
     this.nx = p.kind === 'map' ? p.x.length : 1;
     const n = p.kind === 'map' ? p.values.length * this.nx : (Array.isArray(p.values) ? p.values.length : 1);
     this.index = new Int32Array(n).fill(-1);
-    cells.forEach((c, k) => { this.index[c.cell.length === 2 ? c.cell[0] * this.nx + c.cell[1] : c.cell[0] || 0] = k; });
+    for (let k = 0; k < cells.length; k += 1) this.index[cells.twoD ? cells.iy[k] * this.nx + cells.ix[k] : cells.iy[k]] = k;
     this.size = cells.length + axisNotes.size;
+  }
+
+  /** Position of a value key among the changed cells, or -1. */
+  find(key) {
+    if (key[0] !== 'v') return -1;
+    const comma = key.indexOf(',');
+    const flat = comma < 0 ? Number(key.slice(2) || 0) : Number(key.slice(2, comma)) * this.nx + Number(key.slice(comma + 1));
+    const k = this.index[flat];
+    return k === undefined ? -1 : k;
   }
 
   get(key) {
     if (key[0] !== 'v') return this.axis.get(key);
-    const comma = key.indexOf(',');
-    const flat = comma < 0 ? Number(key.slice(2) || 0) : Number(key.slice(2, comma)) * this.nx + Number(key.slice(comma + 1));
-    const k = this.index[flat];
-    return k === undefined || k < 0 ? undefined : this.cells[k];
+    const k = this.find(key);
+    return k < 0 ? undefined : { old: this.cells.old[k], new: this.cells.new[k] };
   }
 
-  has(key) { return this.get(key) !== undefined; }
+  has(key) { return key[0] === 'v' ? this.find(key) >= 0 : this.axis.has(key); }
 
-  * keys() { yield* this.axis.keys(); for (const c of this.cells) yield c.key; }
+  * keys() { yield* this.axis.keys(); for (let k = 0; k < this.cells.length; k += 1) yield this.cells.key(k); }
 
   axisKeys() { return this.axis.keys(); }
 
   /** Keys that can be the first change in reading order: the axis notes and the first changed cell. */
-  candidates() { return [...this.axis.keys(), ...(this.cells.length ? [this.cells[0].key] : [])]; }
+  candidates() { return [...this.axis.keys(), ...(this.cells.length ? [this.cells.key(0)] : [])]; }
 }
 
 const unitText = (u) => (u ? ` [${u}]` : '');
@@ -102,8 +136,7 @@ export function summaryText(ch, unit) {
  */
 export function tableDiff(pOld, pNew, ch, extraNotes = new Map()) {
   const t0 = performance.now();
-  const cells = pOld ? changedCells(pOld.values, pNew.values) : (ch.cells || []).map((c) => (
-    { key: `v:${(c.cell || []).join(',')}`, cell: c.cell || [], old: c.old, new: c.new, d: typeof c.new === 'number' && typeof c.old === 'number' ? c.new - c.old : NaN }));
+  const cells = pOld ? changedCells(pOld.values, pNew.values) : ChangedCells.fromServer(ch.cells, pNew.kind === 'map');
   const notes = new CellNotes(pNew, cells, extraNotes);
   const box = el('div.tablediff', { 'data-testid': `diff-view-${pNew.name}`, 'data-cells': String(cells.length) });
   box.append(el('div.small.diff-summary', { 'data-testid': `diff-summary-${pNew.name}` }, summaryText(ch, pNew.unit)));
@@ -129,7 +162,7 @@ export function tableDiff(pOld, pNew, ch, extraNotes = new Map()) {
 async function drawDeltaHeat(plot, p, cells, onPick) {
   const z = deltaGrid(p, cells);
   let m = 0;
-  for (const c of cells) if (Number.isFinite(c.d)) m = Math.max(m, Math.abs(c.d));
+  for (const d of cells.d) if (Number.isFinite(d)) m = Math.max(m, Math.abs(d));
   const ax = axisStyle();
   try {
     await react(plot, [{ type: 'heatmap', x: p.x, y: p.y, z, colorscale: DELTA_SCALE, zmin: -m || -1, zmax: m || 1, zsmooth: false,
@@ -148,7 +181,8 @@ async function drawDeltaHeat(plot, p, cells, onPick) {
 export function cellList(p, cells, onPick, { height = 236 } = {}) {
   const isMap = p.kind === 'map';
   const ax = (axis, i) => (axis && axis[i] !== undefined ? fmtNum(axis[i], 5) : String(i));
-  let order = cells;
+  const reading = { length: cells.length, at: (i) => i };  // list position → cell
+  let order = reading;
   const sortSel = el('select.small', { 'aria-label': 'Order of the changed cells', 'data-testid': 'diff-list-order' },
     el('option', { value: 'read' }, 'reading order'), el('option', { value: 'abs' }, 'largest |Δ| first'));
   // [header, tooltip]: the axis label in the header, with its unit in the tooltip
@@ -157,7 +191,8 @@ export function cellList(p, cells, onPick, { height = 236 } = {}) {
   const head = el('div.vrow.vhead', cols.map(([c, t]) => el('span', { title: t }, c)));
   const body = el('div.vbody', { style: { height: `${cells.length * LIST_ROW_PX}px` } });
   const scroller = el('div.vscroll', { style: { height: `${height}px` }, tabindex: '0', 'aria-label': `changed cells of ${p.name}` }, body);
-  const row = (c, i) => {
+  const row = (k, i) => {
+    const c = cells.at(k);
     const pos = isMap ? [ax(p.y, c.cell[0]), ax(p.x, c.cell[1])] : [ax(p.x, c.cell[0])];
     const dcls = c.d > 0 ? 'span.dpos' : c.d < 0 ? 'span.dneg' : 'span.zero';  // the heat map's colours
     return el('div.vrow', { style: { top: `${i * LIST_ROW_PX}px` }, 'data-cell': c.key, title: `cell [${c.cell.join(', ')}]`, onclick: () => onPick(c.key) },
@@ -170,13 +205,15 @@ export function cellList(p, cells, onPick, { height = 236 } = {}) {
     if (shown && shown[0] === a && shown[1] === b && shown[2] === order) return;
     shown = [a, b, order];
     clear(body);
-    for (let i = a; i < b; i += 1) body.append(row(order[i], i));
+    for (let i = a; i < b; i += 1) body.append(row(order.at(i), i));
   };
   scroller.addEventListener('scroll', paint, { passive: true });
   sortSel.addEventListener('change', () => {
-    order = sortSel.value === 'abs'
-      ? [...cells].sort((u, v) => (Number.isFinite(v.d) ? Math.abs(v.d) : -1) - (Number.isFinite(u.d) ? Math.abs(u.d) : -1))
-      : cells;
+    if (sortSel.value === 'abs') {
+      const mag = Float64Array.from(cells.d, (d) => (Number.isFinite(d) ? Math.abs(d) : -1));
+      const idx = Uint32Array.from({ length: cells.length }, (_, k) => k).sort((u, v) => mag[v] - mag[u] || u - v);
+      order = { length: idx.length, at: (i) => idx[i] };
+    } else order = reading;
     scroller.scrollTop = 0;
     paint();
   });

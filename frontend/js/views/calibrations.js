@@ -20,6 +20,9 @@ export function exportLinks(name, n) {
 
 export async function render(root, route) {
   const selected = route.args[0] || null;
+  // a diff named in the address is asked for at once, beside the calibration list and version history
+  const qFrom = Number(route.query.get('from')); const qTo = Number(route.query.get('to'));
+  const early = selected && qFrom && qTo && qFrom !== qTo ? fetchDiff(selected, qFrom, qTo) : null;
   const page = el('div.row');
   const left = el('div.col', { style: { flex: '0 0 520px' } });
   const right = el('div.col');
@@ -42,7 +45,7 @@ export async function render(root, route) {
   if (name) {
     right.append(spinner('Loading versions…'));
     // the history loads after the list is on screen
-    loadDetail(right, name, route).catch((e) => { clear(right); right.append(errorBox(e, 'Could not load versions')); });
+    loadDetail(right, name, route, name === selected ? early : null).catch((e) => { clear(right); right.append(errorBox(e, 'Could not load versions')); });
   } else {
     right.append(el('div.infobox', 'No calibration yet: create one from paper-default on the left.'));
   }
@@ -125,7 +128,7 @@ function deleteButton(name, info) {
   }, 'Delete…');
 }
 
-async function loadDetail(right, name, route) {
+async function loadDetail(right, name, route, early = null) {
   const [info, versions] = await Promise.all([api.getCalibration(name), api.listVersions(name)]);
   clear(right);
   versions.sort((a, b) => b.number - a.number);
@@ -189,11 +192,22 @@ async function loadDetail(right, name, route) {
       el('button.btn', { type: 'button', onclick: show, 'data-testid': 'show-diff' }, 'Show diff')),
     out);
   right.append(diffPanel);
-  if (numbers.length > 1 || q.get('from')) await renderDiff(out, name, Number(selFrom.value), Number(selTo.value));
+  const [dFrom, dTo] = [Number(selFrom.value), Number(selTo.value)];
+  const pending = early && dFrom === Number(q.get('from')) && dTo === Number(q.get('to')) ? early : null;
+  if (numbers.length > 1 || q.get('from')) await renderDiff(out, name, dFrom, dTo, pending);
   else out.append(el('div.muted', 'Only one version so far.'));
 }
 
-async function renderDiff(out, name, from, to) {
+/** The diff of two versions and both versions (the diff lists a page of cells; the tables come from these). */
+function fetchDiff(name, from, to) {
+  const t0 = performance.now();
+  const p = Promise.all([api.diff(name, from, to), api.getVersion(name, to), api.getVersion(name, from)]);
+  p.catch(() => {}); // awaited (and its error shown) by renderDiff
+  p.t0 = t0;
+  return p;
+}
+
+async function renderDiff(out, name, from, to, pending = null) {
   clear(out);
   if (from === to) { out.append(el('div.muted', 'Pick two different versions.')); return; }
   out.append(spinner('Computing diff…'));
@@ -202,7 +216,7 @@ async function renderDiff(out, name, from, to) {
   try {
     // the server lists the first page of changed cells with their count and a Δ summary; every cell of a
     // table is drawn from the two versions' values, so both are loaded beside the diff
-    [diff, toVer, fromVer] = await Promise.all([api.diff(name, from, to), api.getVersion(name, to), api.getVersion(name, from)]);
+    [diff, toVer, fromVer] = await (pending || fetchDiff(name, from, to));
   } catch (e) {
     clear(out); out.append(errorBox(e, 'Diff failed')); return;
   }
@@ -247,10 +261,13 @@ async function renderDiff(out, name, from, to) {
     out.append(block);
   }
   // what the diff cost: the server's answer (and its transfer) against drawing it (bench/ui_speed.py)
-  const perf = { fetch_ms: tFetch - t0, render_ms: performance.now() - tFetch, cells: cellsShown, paint_ms: null };
+  const perf = { started_at: t0, fetch_ms: tFetch - t0, render_ms: performance.now() - tFetch, cells: cellsShown, paint_ms: null };
   window.__shiftcal.diff = perf;
   // the grids' first windows are drawn in the next animation frame: that is when the first change shows
-  requestAnimationFrame(() => { perf.paint_ms = performance.now() - tFetch - perf.render_ms; });
+  requestAnimationFrame(() => {
+    perf.paint_ms = performance.now() - tFetch - perf.render_ms;
+    perf.shownAt = performance.now(); // ms since this document's navigation started (bench/ui_speed.py)
+  });
 }
 
 /** The fuzzy part of a diff: changed membership sets (old → new breakpoints), universes and rules. */
