@@ -7,7 +7,7 @@ import { href, navigate, setLeaveGuard, noteHash, parseHash } from '../router.js
 import { el, clear, field, fmtNum, fmtDate, toast, errorBox, spinner, deepCopy, getAuthor, modal } from '../util.js';
 import { TableEditor, changedKeys, cellInfo, getCell, gridShape, HEAT_CSS } from '../components/table-editor.js';
 import { react, purge, baseLayout, axisStyle, COLORS, HEAT_SCALE } from '../components/plots.js';
-import { SurfaceView, every } from '../components/surface3d.js';
+import { SurfaceView } from '../components/surface3d.js';
 import { ScheduleEditor } from '../components/schedule-editor.js';
 import { scalarList } from '../components/scalar-list.js';
 import { valueHistory } from '../components/value-history.js';
@@ -18,11 +18,6 @@ import { loadDraft, saveDraft, dropDraft } from '../drafts.js';
 const KIND_LABEL = { scalar: 'scal', array: 'arr', curve: 'curve', map: 'map' };
 const same = (a, b) => JSON.stringify(a) === JSON.stringify(b);
 export const SCHEDULE = '__schedule';
-/** A map thinned to at most `n` breakpoints per axis (every k-th one, the last one kept). */
-export function decimate(p, n) {
-  const ix = every(p.x.length, n); const iy = every(p.y.length, n);
-  return { x: ix.idx.map((i) => p.x[i]), y: iy.idx.map((i) => p.y[i]), z: iy.idx.map((j) => ix.idx.map((i) => p.values[j][i])), step: Math.max(ix.step, iy.step) };
-}
 /** "AdaptiveShift" → "Adaptive shift" (group names are CamelCase in the datasets). */
 export const groupTitle = (g) => String(g || 'other').replace(/([a-z0-9])([A-Z])/g, '$1 $2').replace(/(?<= )[A-Z](?=[a-z])/g, (c) => c.toLowerCase());
 /** Does parameter `p` (named `n`) match a search text (name, description, unit, axis labels)? */
@@ -549,8 +544,9 @@ class EditorView {
   }
 
   /**
-   * The 3-D surface (Canvas 2D, components/surface3d.js: a few ms for a 64 × 64 mesh, no WebGL), drawn after
-   * the heat map and again at most every 120 ms while editing.
+   * The 3-D surface (Canvas 2D, components/surface3d.js: milliseconds for a 64 × 64 mesh, no WebGL), drawn
+   * before the heat map (which may wait for plotly), at once for a new parameter, at most every 120 ms while
+   * editing; `shown` carries the axes, values and units as displayed (gradient in %, ° or sin α).
    */
   scheduleSurface(p, shown) {
     clearTimeout(this.surfaceTimer);
