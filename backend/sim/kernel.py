@@ -318,7 +318,7 @@ def run(
 # runtime the arrays the loop gets from Python carry no count (Python keeps them alive for the call) and
 # the functions it calls are compiled the same way; the price is that the loop and the TCU and plant
 # functions it calls cannot allocate arrays (numba refuses to compile them if they do).
-@njit(cache=True, error_model="numpy", _nrt=False)
+@njit(cache=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]  # _nrt: private numba option, not in its stubs
 def _loop(
     veh,
     mot,

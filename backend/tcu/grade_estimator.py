@@ -12,7 +12,7 @@ By calibration (``GEST_Source`` = 0, paper section 3.2, Eq. 4–9)
     ``acc0 + g·f`` — so the paper's compensation "over estimated mass" is a map over estimated mass
     × ``acc0`` here (``GEST_DaccComp_mps2``; on the paper's constant-force assumption its rows
     would be equal). The compensated ``Δa − comp`` maps to ``sin α`` through the curve
-    ``GEST_GradeTable_sin``. Both tables are filled by ``backend.tcu.autocal``.
+    ``GEST_GradeTable_sin``. Both tables are filled by ``backend.sim.autocal``.
 """
 
 from __future__ import annotations
