@@ -412,7 +412,13 @@ def test_concurrent_init_db_applies_each_migration_once(tmp_path):
     for t in threads:
         t.join()
     n = len(store_db.available_migrations())
-    assert sorted(map(str, results)) == [str(list(range(1, n + 1))), "[]", "[]"], results
+    # each migration is applied exactly once, by whichever engine took its lock first (they are applied one
+    # lock at a time, so starting engines may share the work: [1, 2], [3], [] is as right as [1, 2, 3], [], [])
+    assert not [r for r in results if isinstance(r, Exception)], results
+    applied = [m for r in results for m in r]  # type: ignore[union-attr]
+    assert sorted(applied) == list(range(1, n + 1)), results
+    for r in results:
+        assert r == sorted(r), results  # each engine applies its share in order
     assert schema_version(engines[0]) == n
     for e in engines:
         e.dispose()
