@@ -129,9 +129,11 @@ def main(venv: Path) -> None:
                 f"(kernel compiled on first use), {len(run['summary']['shifts'])} shifts"
             )
         finally:
-            os.killpg(server.pid, signal.SIGTERM)
             try:
+                os.killpg(server.pid, signal.SIGTERM)
                 server.wait(timeout=30)
+            except ProcessLookupError:
+                pass  # the server had exited already (its failure was reported above)
             except subprocess.TimeoutExpired:
                 os.killpg(server.pid, signal.SIGKILL)
                 server.wait(timeout=10)
