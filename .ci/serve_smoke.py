@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -27,14 +28,44 @@ def fail(message: str) -> None:
     raise SystemExit(1)
 
 
+# the signed-in session (cookie and CSRF token) once main() has logged in
+SESSION: dict[str, str] = {}
+
+
 def request(url: str, body: dict | None = None, timeout_s: float = 30.0) -> tuple[int, bytes, str]:
+    status, data, headers = request_full(url, body, timeout_s)
+    return status, data, headers.get("Content-Type", "")
+
+
+def request_full(url: str, body: dict | None = None, timeout_s: float = 30.0):
     data = json.dumps(body).encode() if body is not None else None
-    req = urllib.request.Request(url, data=data, headers={"Content-Type": "application/json"} if data else {})
+    headers = {"Content-Type": "application/json"} if data else {}
+    if SESSION:
+        headers["Cookie"] = SESSION["cookie"]
+        if data is not None:
+            headers["X-CSRF-Token"] = SESSION["csrf"]
+    req = urllib.request.Request(url, data=data, headers=headers)
     try:
         with urllib.request.urlopen(req, timeout=timeout_s) as r:
-            return r.status, r.read(), r.headers.get("Content-Type", "")
+            return r.status, r.read(), r.headers
     except urllib.error.HTTPError as e:
-        return e.code, e.read(), e.headers.get("Content-Type", "")
+        return e.code, e.read(), e.headers
+
+
+def sign_in(base: str, server_log: Path) -> None:
+    """Sign in as the first start's admin, with the password it printed once (as the README says)."""
+    m = re.search(r"created the account 'admin' with the password\s+(\S+)\s", server_log.read_text())
+    if not m:
+        fail(f"the first start printed no admin password:\n{server_log.read_text()[-2000:]}")
+    status, body, _ = request(f"{base}/api/calibrations")
+    if status != 401:
+        fail(f"GET /api/calibrations without signing in gave {status}, not 401")
+    status, body, headers = request_full(f"{base}/api/auth/login", {"name": "admin", "password": m.group(1)})
+    cookie = next((c.split(";", 1)[0] for c in headers.get_all("Set-Cookie") or [] if c.startswith("shiftcal_")), "")
+    if status != 200 or not cookie:
+        fail(f"POST /api/auth/login gave {status}: {body[:300]!r}")
+    SESSION.update(cookie=cookie, csrf=json.loads(body)["csrf_token"])
+    print("serve_smoke: signed in as admin with the password printed at the first start")
 
 
 def main(venv: Path) -> None:
@@ -111,6 +142,8 @@ def main(venv: Path) -> None:
                 status, body, ctype = request(f"{base}{path}")
                 if status != 200 or kind not in ctype or not body:
                     fail(f"GET {path} gave {status} {ctype}")
+            log.flush()
+            sign_in(base, folder / "server.log")
             status, body, _ = request(f"{base}/api/calibrations")
             names = [c["name"] for c in json.loads(body)] if status == 200 else []
             if "paper-default" not in names:
