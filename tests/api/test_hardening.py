@@ -134,15 +134,21 @@ def test_errors_never_leak_paths_or_stack_traces(client, monkeypatch):
         assert r.status_code in (404, 422) and "/work" not in r.text and str(FRONTEND) not in r.text
 
 
-def test_unready_database_does_not_leak_its_location(client, monkeypatch):
+def test_unready_database_does_not_leak_its_location(client):
     from sqlalchemy.exc import OperationalError
 
     class Broken:
         def connect(self):
             raise OperationalError("unable to open /var/lib/shiftcal/db.sqlite3", None, Exception("x"))
 
-    monkeypatch.setattr(client.app.state, "engine", Broken())
-    r = client.get("/api/health")
+    # swapped by hand, not with monkeypatch: Starlette's State keeps attributes in a dict of its own, and
+    # pytest 9.2's monkeypatch, not finding them in the instance's __dict__, deletes the engine on undo
+    engine = client.app.state.engine
+    client.app.state.engine = Broken()
+    try:
+        r = client.get("/api/health")
+    finally:
+        client.app.state.engine = engine
     assert r.status_code == 503 and "/var/lib" not in r.text and "OperationalError" in r.json()["database"]
 
 
