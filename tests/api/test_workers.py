@@ -42,7 +42,7 @@ def loops():
     yield pytest.param(uvloop.run, id="uvloop")
 
 
-@pytest.mark.parametrize("run", loops())
+@pytest.mark.parametrize("run", list(loops()))
 def test_tasks_results_errors_and_large_messages(run):
     async def main():
         pool = ProcessWorkerPool(2)
@@ -63,7 +63,7 @@ def test_tasks_results_errors_and_large_messages(run):
     run(main())
 
 
-@pytest.mark.parametrize("run", loops())
+@pytest.mark.parametrize("run", list(loops()))
 def test_a_killed_worker_fails_its_task_and_is_replaced(run):
     async def main():
         pool = ProcessWorkerPool(1)
