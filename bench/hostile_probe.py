@@ -18,7 +18,6 @@ import io
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -29,66 +28,25 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
 
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from bench import live_server  # noqa: E402
 
 
 def start_server(tmp: Path, **env_extra: str) -> tuple[subprocess.Popen, str]:
-    port = _free_port()
-    env = dict(
-        os.environ,
-        SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 'probe.sqlite3'}",
-        PYTHONUNBUFFERED="1",
-        SHIFTCAL_WARM_UP="false",
-        SHIFTCAL_SIM_PROCESSES="0",
-        SHIFTCAL_SWEEP_WORKERS="0",
-    )
-    env.update(env_extra)
-    log = (tmp / "server.log").open("w")
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "backend.main:app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        cwd=tmp,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        start_new_session=True,
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 120
-    while True:
-        if proc.poll() is not None:
-            raise RuntimeError((tmp / "server.log").read_text()[-3000:])
-        try:
-            if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
-                return proc, base
-        except httpx.HTTPError:
-            pass
-        if time.monotonic() > deadline:
-            raise RuntimeError("server did not start")
-        time.sleep(0.25)
+    """A server on a fresh SQLite database in ``tmp`` (its own process group, so that kill -9 reaches it)."""
+    env = {
+        "SHIFTCAL_DATABASE_URL": f"sqlite:///{tmp / 'probe.sqlite3'}",
+        "SHIFTCAL_WARM_UP": "false",
+        "SHIFTCAL_SIM_PROCESSES": "0",
+        "SHIFTCAL_SWEEP_WORKERS": "0",
+    } | env_extra
+    proc, base, _ = live_server.start_server(env, cwd=tmp, log_path=tmp / "server.log", new_session=True)
+    return proc, base
 
 
-def stop_server(proc: subprocess.Popen) -> None:
-    proc.terminate()
-    try:
-        proc.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        proc.kill()
+stop_server = live_server.stop_server
 
 
 def rss_mb(pid: int) -> float:

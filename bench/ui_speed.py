@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import socket
 import statistics
 import subprocess
 import sys
@@ -50,6 +49,10 @@ import httpx
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+from bench import live_server  # noqa: E402
+
 CHROMIUM = os.environ.get("SHIFTCAL_CHROMIUM", "/usr/bin/chromium")
 CHROMIUM_ARGS = [
     "--headless",
@@ -67,51 +70,9 @@ CURVE = "SHFT_Up12_kmh"
 GOALS_MS = {"open": 1000.0, "cursor": 50.0, "3-D": 1000.0, "diff": 1000.0}
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def start_server(tmp: Path) -> tuple[subprocess.Popen, str, dict]:
-    port = free_port()
-    env = dict(
-        os.environ,
-        SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 'bench.sqlite3'}",
-        PYTHONPATH=str(REPO),
-        SHIFTCAL_ADMIN_PASSWORD=ADMIN_PASSWORD,
-    )
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "backend.main:app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        cwd=REPO,
-        env=env,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        if proc.poll() is not None:
-            raise SystemExit(f"server exited with {proc.returncode}")
-        try:
-            if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
-                return proc, base, env
-        except httpx.HTTPError:
-            pass
-        time.sleep(0.3)
-    proc.terminate()
-    raise SystemExit("server did not start")
+    env = {"SHIFTCAL_DATABASE_URL": f"sqlite:///{tmp / 'bench.sqlite3'}", "SHIFTCAL_ADMIN_PASSWORD": ADMIN_PASSWORD}
+    return live_server.start_server(env)
 
 
 def wait_simulator(base: str, timeout_s: float = 300.0) -> str:
@@ -342,11 +303,7 @@ def main(argv: list[str] | None = None) -> int:
                     f"in the DOM: {statistics.median(diff_wall):.0f} ms)"
                 )
         finally:
-            proc.terminate()
-            try:
-                proc.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
+            live_server.stop_server(proc)
     return 0
 
 

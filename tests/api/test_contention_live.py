@@ -5,10 +5,6 @@ makes the fuzzy edit a 409 carrying the diff, with nothing written."""
 
 from __future__ import annotations
 
-import os
-import socket
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -17,16 +13,11 @@ import httpx
 import pytest
 
 from bench.hostile_probe import fuzzy_system
+from bench.live_server import live_server
 from calib_store.validation import MAX_FUZZY_INPUT_SETS
 from tests.db_backends import BACKENDS, pg_test_url, worker_id
 
 REPO = Path(__file__).resolve().parents[2]
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 @pytest.fixture(scope="module", params=BACKENDS)
@@ -34,58 +25,15 @@ def live(request, tmp_path_factory):
     """Base URL of a uvicorn server (``backend.main:app``) on a fresh database of each backend."""
     tmp = tmp_path_factory.mktemp(f"live-{request.param}")
     url = f"sqlite:///{tmp / 'live.sqlite3'}" if request.param == "sqlite" else pg_test_url(worker_id(request))
-    port = _free_port()
     env = dict(
-        os.environ,
         SHIFTCAL_DATABASE_URL=url,
         SHIFTCAL_WARM_UP="false",
         SHIFTCAL_SIM_PROCESSES="0",
         SHIFTCAL_SWEEP_WORKERS="0",
-        PYTHONUNBUFFERED="1",
         SHIFTCAL_SIMULATIONS_PER_MINUTE="100000",
-        PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]),
     )
-    log = (tmp / "server.log").open("w")
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "backend.main:app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        cwd=tmp,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 120
-    try:
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(f"server exited: {(tmp / 'server.log').read_text()[-3000:]}")
-            try:
-                if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"server did not start: {(tmp / 'server.log').read_text()[-3000:]}")
-            time.sleep(0.25)
+    with live_server(env, cwd=tmp, log_path=tmp / "server.log") as (base, _):
         yield base, _token_on(url)
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        log.close()
 
 
 def _token_on(url: str) -> str:

@@ -14,14 +14,14 @@ import json
 import os
 import re
 import shutil
-import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import httpx
 import pytest
+
+from bench.live_server import live_server
 
 REPO = Path(__file__).resolve().parents[2]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
@@ -39,12 +39,6 @@ CHROMIUM_ARGS = [
 VIEWPORT = {"width": 1366, "height": 768}
 ADMIN = "admin"
 ADMIN_PASSWORD = "browser-test-admin-pw"
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def pytest_collection_modifyitems(config, items):
@@ -83,58 +77,19 @@ def server(tmp_path_factory):
     if not Path(CHROMIUM).exists():
         pytest.skip(f"Chromium not found at {CHROMIUM}")
     tmp = tmp_path_factory.mktemp("server")
-    port = _free_port()
     env = dict(
-        os.environ,
         SHIFTCAL_DATABASE_URL=f"sqlite:///{tmp / 't.sqlite3'}",
-        PYTHONUNBUFFERED="1",
         SHIFTCAL_ADMIN_PASSWORD=ADMIN_PASSWORD,
         # tests post runs and sweeps faster than a person would
         SHIFTCAL_SIMULATIONS_PER_MINUTE="100000",
         SHIFTCAL_SWEEPS_PER_MINUTE="100000",
     )
-    log = (tmp / "server.log").open("w")
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "backend.main:app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        cwd=REPO,
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-    )
-    base = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 180  # a loaded 2-core CI machine: the first start compiles and hashes
+    # a loaded 2-core CI machine: the first start compiles and hashes
     try:
-        while True:
-            if proc.poll() is not None:
-                raise RuntimeError(f"server exited with {proc.returncode}:\n{(tmp / 'server.log').read_text()[-3000:]}")
-            try:
-                if httpx.get(f"{base}/api/health", timeout=2).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                raise RuntimeError(f"server did not become healthy:\n{(tmp / 'server.log').read_text()[-3000:]}")
-            time.sleep(0.25)
-        server_env[base] = env
-        yield base
+        with live_server(env, cwd=REPO, log_path=tmp / "server.log", startup_s=180) as (base, started_env):
+            server_env[base] = started_env
+            yield base
     finally:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-        log.close()
         shutil.copy(tmp / "server.log", ARTIFACTS / "server.log") if ARTIFACTS.exists() else None
 
 
