@@ -43,8 +43,19 @@ from backend.tcu.grade_estimator import (
     table_init,
     table_step,
 )
+from backend.tcu.launch_fit import (
+    LF_COV_MS,
+    LF_M,
+    LF_S,
+    LF_SD_REL,
+    LF_STATE_SIZE,
+    LF_VAR_S,
+    launch_fit_init,
+    launch_fit_step,
+)
 from backend.tcu.mass_estimator import (
     M_HELD,
+    M_RECONF,
     M_LAM,
     M_MROT,
     M_R,
@@ -54,7 +65,9 @@ from backend.tcu.mass_estimator import (
     X_TH,
     X_W,
     X_WD,
+    _load_var,
     accel_std,
+    inject_launch_fit,
     load_of,
     mass_init,
     mass_of,
@@ -89,7 +102,8 @@ _OFF_RING = 16
 _R_V, _R_GEAR, _R_PHASE, _R_BRAKE, _R_PRESS = (_OFF_RING + i * RING for i in range(5))
 _OFF_MASS = _OFF_RING + 5 * RING
 _OFF_TAB = _OFF_MASS + MASS_STATE_SIZE
-EST_STATE_SIZE = _OFF_TAB + TABLE_STATE_SIZE
+_OFF_LF = _OFF_TAB + TABLE_STATE_SIZE
+EST_STATE_SIZE = _OFF_LF + LF_STATE_SIZE
 
 
 class EstimatorCalibration(NamedTuple):
@@ -136,6 +150,12 @@ class EstimatorCalibration(NamedTuple):
     brake_gain_npbar: float
     brake_gain_std: float
     brake_min_bar: float
+    launch_fit_std: float
+    launch_fit_distance_m: float
+    launch_fit_window_s: float
+    launch_fit_every_s: float
+    launch_fit_min_move_s: float
+    launch_fit_rms: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -439,6 +459,60 @@ _SCALARS = [
         "time over which the speed noise is learnt from the innovations (the calibrated noise is the floor); 0: off",
     ),
     (
+        "MEST_LaunchFitStd",
+        "launch_fit_std",
+        0.015,
+        "-",
+        0.0,
+        0.5,
+        GROUP_MASS,
+        "launch fit (mass and road load fitted to the speed from standstill, the breakaway included): its "
+        "mass is handed to the filter once its relative standard deviation (speed noise, torque noise and "
+        "the delay's and brake gain's uncertainty considered) is below this; 0: launch fit off",
+    ),
+    (
+        "MEST_LaunchFitDistance_m",
+        "launch_fit_distance_m",
+        5.0,
+        "m",
+        0.0,
+        100.0,
+        GROUP_MASS,
+        "the launch fit takes the road load as constant: its window ends after this distance from standstill",
+    ),
+    (
+        "MEST_LaunchFitWindow_s",
+        "launch_fit_window_s",
+        8.0,
+        "s",
+        0.5,
+        10.0,
+        GROUP_MASS,
+        "longest launch-fit window from the last standstill without pedal (it also ends at a shift or braking)",
+    ),
+    ("MEST_LaunchFitEvery_s", "launch_fit_every_s", 0.2, "s", 0.01, 5.0, GROUP_MASS, "launch fit: refit period"),
+    (
+        "MEST_LaunchFitMinMove_s",
+        "launch_fit_min_move_s",
+        1.0,
+        "s",
+        0.0,
+        10.0,
+        GROUP_MASS,
+        "launch fit: the fitted model must have moved this long before its mass is handed over",
+    ),
+    (
+        "MEST_LaunchFitRms",
+        "launch_fit_rms",
+        1.15,
+        "-",
+        1.0,
+        10.0,
+        GROUP_MASS,
+        "launch fit: largest residual RMS, in units of the speed noise, for the fit to count (a road that "
+        "changed within the window leaves residuals a constant road cannot explain)",
+    ),
+    (
         "GEST_LoadSpeedRef_kmh",
         "load_speed_ref_kmh",
         36.0,
@@ -668,7 +742,8 @@ def estimator_init(state, cal, veh):
     state[:] = 0.0
     state[E_MASS] = cal.init_mass_kg
     mass_init(state[_OFF_MASS:_OFF_TAB], cal, veh.roll_coeff)
-    table_init(state[_OFF_TAB:EST_STATE_SIZE])
+    table_init(state[_OFF_TAB:_OFF_LF])
+    launch_fit_init(state[_OFF_LF:EST_STATE_SIZE])
 
 
 @njit(cache=True, error_model="numpy")
@@ -756,6 +831,29 @@ def estimator_step(state, cal, veh, meas, dt_s):
     # ---- mass and road load, jointly (VFF least squares with the road load as a state) ----
     paused = braking and not brake_known
     m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
+    # ---- the launch from standstill, fitted whole (breakaway included): hands its mass to the filter ----
+    lf = state[_OFF_LF:EST_STATE_SIZE]
+    prior = (sin_from_load(load_of(ms), veh.roll_coeff), _load_var(ms) / (9.81 * 9.81))
+    fb_fit = cal.brake_gain_npbar * max(press, 0.0) if brake_known else 0.0
+    f_noise_t = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
+    if launch_fit_step(
+        lf,
+        cal,
+        veh,
+        v0,
+        ft,
+        fb_fit,
+        m_rot,
+        f_noise_t,
+        meas.pedal_pct,
+        standstill,
+        braking and not brake_known,
+        phase == 0,
+        dt_s,
+        prior,
+    ) > 0.0 and (ms[M_VALID] == 0.0 or ms[M_RECONF] > 0.0):
+        m = inject_launch_fit(ms, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
+        w = ms[X_W]
     mass_valid = ms[M_VALID] > 0.0
     state[E_MASS] = m
     state[E_MASS_VALID] = 1.0 if mass_valid else 0.0
@@ -786,7 +884,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
     # ---- gradient, paper's tables (they need the mass too) ----
     # (held through a shift too: its rotating mass changes under the filters' lag)
     hold = braking or slow or neutral
-    g_tab = table_step(state[_OFF_TAB:EST_STATE_SIZE], cal, veh, v1, ft - fa, m, hold, dt_s, m_rot)
+    g_tab = table_step(state[_OFF_TAB:_OFF_LF], cal, veh, v1, ft - fa, m, hold, dt_s, m_rot)
     # shown once it has been computed with the published mass (not a value held from before)
     if not mass_valid or paused:
         state[E_TABLE_FRESH] = 0.0

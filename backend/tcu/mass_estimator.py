@@ -285,6 +285,46 @@ def _load_change_prior(s, cal, rot_mass_kg):
 
 
 @njit(cache=True, error_model="numpy")
+def inject_launch_fit(s, cal, mass_kg, rel_std, sin_a, var_sin, cov_m_sin, roll_coeff):
+    """Take the launch fit's mass and road load (``backend.tcu.launch_fit``) as the filter's estimate.
+
+    ``θ = 1/(m + m_rot)`` and ``w = ℓ·m/(m + m_rot)`` with ``ℓ = g·(f·cos α + sin α)`` get the fit's values
+    and, through the Jacobian, its covariance (no correlation with the speed and the road-load rate).
+    The mass is published (a confirmation after a stop ends with it). Returns the published mass.
+    """
+    th = 1.0 / (mass_kg + s[M_MROT])
+    m_rot = s[M_MROT]
+    c = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
+    ell = 9.81 * (roll_coeff * c + sin_a)
+    dl_ds = 9.81 * (1.0 - roll_coeff * sin_a / max(c, 1e-6))
+    var_m = (rel_std * mass_kg) ** 2
+    var_l = dl_ds * dl_ds * var_sin
+    cov_ml = dl_ds * cov_m_sin
+    q = 1.0 - m_rot * th
+    dw_dm = ell * m_rot * th * th
+    p_tt = th**4 * var_m
+    p_tw = -th * th * (dw_dm * var_m + q * cov_ml)
+    p_ww = dw_dm * dw_dm * var_m + 2.0 * dw_dm * q * cov_ml + q * q * var_l
+    s[X_TH] = th
+    s[X_W] = ell * q
+    for j in range(4):
+        for i in (X_TH, X_W):
+            s[P0 + 4 * i + j] = 0.0
+            s[P0 + 4 * j + i] = 0.0
+    s[P0 + 4 * X_TH + X_TH] = p_tt
+    s[P0 + 4 * X_TH + X_W] = p_tw
+    s[P0 + 4 * X_W + X_TH] = p_tw
+    s[P0 + 4 * X_W + X_W] = p_ww
+    s[M_RECONF] = 0.0
+    s[M_PUBLISHED] = 1.0
+    s[M_BELOW_T] = 0.0
+    s[M_REL] = rel_std
+    s[M_MASS] = min(max(mass_kg, cal.mass_min_kg), cal.mass_max_kg)
+    s[M_VALID] = 1.0
+    return s[M_MASS]
+
+
+@njit(cache=True, error_model="numpy")
 def mass_init(s, cal, roll_coeff):
     """Reset the estimator state ``s`` (road load: a flat road with rolling coefficient ``roll_coeff``)."""
     s[:] = 0.0

@@ -212,17 +212,25 @@ def test_hill_start_mass_and_gradient_are_published_together():
 
 
 def test_light_truck_mass_is_published_precise_enough_for_the_gradient():
-    """A mass error δ tilts the model gradient by δ·a/g: at a light truck's 5–9 m/s² launch the mass is
-    published only once it is within about 1 %, where the old 4 % output threshold let 2 % through."""
+    """A mass error δ tilts the model gradient by δ·a/g: at a light truck's 4–9 m/s² launch the mass is
+    published only once its share in the gradient (1σ) is within MEST_OutputGradeStd_sin, where the old
+    4 % output threshold let 2 % through at any acceleration."""
     errs = []
-    later = []
     for seed in range(4):
         tr = simulate("estimator-hill", mass_kg=10000.0, seed=seed).trace
         published = int(np.argmax(tr["mass_est_valid"] > 0))
-        later.append(published)
         errs.append(abs(_mass_err(tr)[published]))
-    assert max(errs) < 0.015, errs
+        # what the mass error makes of the gradient, from publication on, while the truck accelerates
+        model = tr["grade_sin_est_model"][published:]
+        assert np.nanmax(np.abs(model - tr["grade_sin"][published:])) <= 0.010
+    assert max(errs) < 0.02, errs
+    # the filter's own rule (launch fit off): without it the filter publishes earlier, at 4 %
     ds = paper_default_dataset()
+    ds.parameters["MEST_LaunchFitStd"].values = 0.0
+    later = []
+    for seed in range(4):
+        tr = simulate("estimator-hill", mass_kg=10000.0, seed=seed, calibration=ds).trace
+        later.append(int(np.argmax(tr["mass_est_valid"] > 0)))
     ds.parameters["MEST_OutputGradeStd_sin"].values = 0.0  # off: publication at 4 % relative std
     early = []
     for seed in range(4):

@@ -1,0 +1,398 @@
+"""Mass and road load from the whole launch: a batch fit from standstill (issue 10).
+
+A launch carries the mass from its first instant. While the truck stands, the rolling resistance and
+the brake hold it (Coulomb forces); it starts to move when the drive force exceeds the road load,
+``F(t₀) = m·g·(f·cos α + sin α) + F_brake``, and from there Eq. 1 with the rotating masses drives the
+speed from exactly zero::
+
+    (m + m_rot)·dv/dt = F − F_air(v) − m·g·(f·cos α + sin α)      (v > 0)
+
+The filter in :mod:`backend.tcu.mass_estimator` starts only once the speed sensor reads a speed, with the
+speed free and the road load free, and so cannot use that anchor: it learns the mass of a gentle launch
+only at the first shift. This module keeps the launch's samples (aligned force, brake force, rotating
+mass, measured speed) from the last standstill without pedal, and fits ``(m, sin α)`` to the measured
+speed by simulating this very model from standstill (Gauss–Newton with Levenberg damping; the
+sensitivities are integrated with the speed, so one pass gives the residuals and the Jacobian).
+
+Its uncertainty is not only the speed noise's ``σ_v²·(JᵀJ)⁻¹``. Three errors that the fit does not
+estimate are *considered* (Schmidt): the torque-signal noise, which integrates into the speed as a random
+walk; the unknown part of the network delay (``MEST_TorqueDelayStd_s``), which moves a changing force in
+time; and the brake gain's uncertainty where the brake holds at the breakaway. The speed noise is the
+larger of the calibrated one and the one the window shows (second differences).
+
+The road load is held constant over the window, which is only true within a short distance: the window
+ends at ``MEST_LaunchFitDistance_m``, at the first shift, at braking, or after ``MEST_LaunchFitWindow_s``.
+The result is handed to the filter (``inject``) when its relative standard deviation is below
+``MEST_LaunchFitStd``, the truck has moved ``MEST_LaunchFitMinMove_s`` in the fitted model, and the
+residuals are what the noise explains (RMS within ``MEST_LaunchFitRms`` of the noise): a road that
+changed within the window leaves residuals the constant-road model cannot explain. The prior of the
+road load (the filter's, e.g. the road under a truck that stopped there) enters the fit.
+
+All buffers live in the estimator's state array: the compiled loop allocates nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+G = 9.81
+LF_NMAX = 1000  # samples in a window (10 s at 10 ms)
+# header
+(
+    LF_N,
+    LF_OPEN,
+    LF_DONE,
+    LF_DIST,
+    LF_M,
+    LF_S,
+    LF_SD_REL,
+    LF_RMS,
+    LF_WARM,
+    LF_CLOCK,
+    LF_D2,
+    LF_PRIOR_S,
+    LF_PRIOR_VAR,
+    LF_VAR_S,
+    LF_COV_MS,
+    LF_READY,
+    LF_MOVE_S,
+    LF_SIGV,
+    LF_BRAKED,
+    LF_AMAX,
+) = range(20)
+_H = 24
+_B_F, _B_FB, _B_MR, _B_FSD, _B_V, _B_OUT, _B_J0, _B_J1, _B_TMP = (_H + i * LF_NMAX for i in range(9))
+LF_STATE_SIZE = _H + 9 * LF_NMAX
+
+
+@njit(cache=True, error_model="numpy")
+def launch_fit_init(s):
+    """Reset the launch-fit state ``s`` (no window)."""
+    s[:_H] = 0.0
+    s[LF_DONE] = 1.0
+    s[LF_OPEN] = -1.0  # no window yet: the first standstill sample opens one, pedal or not
+
+
+@njit(cache=True, error_model="numpy")
+def _simulate(s, veh, n, m, sin_a, shift, brake_scale, out_off, sens):
+    """Speed of the model from standstill over the window's ``n`` samples into ``s[out_off:]``.
+
+    ``shift`` moves the force one sample later (the delay's sensitivity), ``brake_scale`` scales the
+    brake force. With ``sens`` the sensitivities ∂v/∂m and ∂v/∂sin α go to the J buffers. Returns the
+    number of samples at which the model moves.
+    """
+    c = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
+    ka = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2
+    f_r = veh.roll_coeff
+    v = 0.0
+    dvm = 0.0
+    dvs = 0.0
+    moving = 0
+    for k in range(n):
+        s[out_off + k] = v
+        if sens:
+            s[_B_J0 + k] = dvm
+            s[_B_J1 + k] = dvs
+        kf = k - shift if k - shift >= 0 else 0
+        f = s[_B_F + kf]
+        fb = brake_scale * s[_B_FB + k]
+        coul = m * G * f_r * c + fb
+        act = f - ka * v * abs(v) - m * G * sin_a
+        if v == 0.0:
+            if abs(act) <= coul:
+                dvm = 0.0
+                dvs = 0.0
+                continue
+            sg = 1.0 if act > 0.0 else -1.0
+        else:
+            sg = 1.0 if v > 0.0 else -1.0
+        moving += 1
+        net = act - sg * coul
+        mi = m + s[_B_MR + k]
+        nv = v + net / mi * dt_of(s)
+        if sens:
+            da = 2.0 * ka * abs(v)
+            dnet_m = -da * dvm - G * sin_a - sg * G * f_r * c
+            dnet_s = -da * dvs - m * G + sg * m * G * f_r * sin_a / max(c, 1e-6)
+            dvm = dvm + dt_of(s) * (dnet_m * mi - net) / (mi * mi)
+            dvs = dvs + dt_of(s) * dnet_s / mi
+        if v != 0.0 and nv * v < 0.0:
+            nv = 0.0
+            dvm = 0.0
+            dvs = 0.0
+        v = nv
+    return moving
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def dt_of(s):
+    return s[_H - 1]
+
+
+@njit(cache=True, error_model="numpy")
+def _cost(s, n, m, sin_a, sigv2, out_off):
+    c = 0.0
+    for k in range(n):
+        r = s[_B_V + k] - s[out_off + k]
+        c += r * r
+    c /= sigv2
+    d = sin_a - s[LF_PRIOR_S]
+    return c + d * d / s[LF_PRIOR_VAR]
+
+
+@njit(cache=True, error_model="numpy")
+def _fit(s, cal, veh, n, m0, sin0, sigv2, iters):
+    """Levenberg–Marquardt from ``(m0, sin0)``; returns ``(m, sin α, cost)``."""
+    m = m0
+    sa = sin0
+    _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
+    cost = _cost(s, n, m, sa, sigv2, _B_OUT)
+    lam = 1e-3
+    for _ in range(iters):
+        h00 = 0.0
+        h01 = 0.0
+        h11 = 0.0
+        g0 = 0.0
+        g1 = 0.0
+        for k in range(n):
+            j0 = s[_B_J0 + k]
+            j1 = s[_B_J1 + k]
+            r = s[_B_V + k] - s[_B_OUT + k]
+            h00 += j0 * j0
+            h01 += j0 * j1
+            h11 += j1 * j1
+            g0 += j0 * r
+            g1 += j1 * r
+        h00 /= sigv2
+        h01 /= sigv2
+        h11 = h11 / sigv2 + 1.0 / s[LF_PRIOR_VAR]
+        g0 /= sigv2
+        g1 = g1 / sigv2 - (sa - s[LF_PRIOR_S]) / s[LF_PRIOR_VAR]
+        accepted = False
+        dm = 0.0
+        ds = 0.0
+        for _t in range(6):
+            a00 = h00 * (1.0 + lam) + 1e-18
+            a11 = h11 * (1.0 + lam) + 1e-18
+            det = a00 * a11 - h01 * h01
+            if det <= 0.0:
+                lam *= 10.0
+                continue
+            dm = (a11 * g0 - h01 * g1) / det
+            ds = (a00 * g1 - h01 * g0) / det
+            mt = min(max(m + dm, 0.5 * cal.mass_min_kg), 2.0 * cal.mass_max_kg)
+            st = min(max(sa + ds, -0.5), 0.5)
+            _simulate(s, veh, n, mt, st, 0, 1.0, _B_TMP, False)
+            ct = _cost(s, n, mt, st, sigv2, _B_TMP)
+            if ct < cost:
+                m = mt
+                sa = st
+                cost = ct
+                lam = max(lam * 0.1, 1e-7)
+                accepted = True
+                break
+            lam *= 10.0
+        if not accepted:
+            break
+        _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
+        if abs(dm) < 1e-5 * m and abs(ds) < 1e-7:
+            break
+    return m, sa, cost
+
+
+@njit(cache=True, error_model="numpy")
+def _covariance(s, cal, veh, n, m, sa, sigv2):
+    """(var m, var sin α, cov) of the fit at ``(m, sa)``, the considered errors included; the model's
+    speed and sensitivities must be in the OUT and J buffers. Returns also the moving time (s)."""
+    h00 = 0.0
+    h01 = 0.0
+    h11 = 1.0 / s[LF_PRIOR_VAR] * sigv2
+    for k in range(n):
+        j0 = s[_B_J0 + k]
+        j1 = s[_B_J1 + k]
+        h00 += j0 * j0
+        h01 += j0 * j1
+        h11 += j1 * j1
+    det = h00 * h11 - h01 * h01
+    if det <= 1e-30 * max(h00 * h11, 1e-300):
+        return np.inf, np.inf, 0.0, 0.0
+    # Hi = σ²·(JᵀJ + prior)⁻¹
+    i00 = h11 / det * sigv2
+    i01 = -h01 / det * sigv2
+    i11 = h00 / det * sigv2
+    c00 = i00
+    c01 = i01
+    c11 = i11
+    # torque-signal noise: a random walk in the speed, q_k = (σ_F·dt/(m + m_rot))² per moving step;
+    # the fit's response to it is Σ_k q_k·R_k·R_kᵀ with R_k = Hi·Σ_{i>k} J_i / σ²
+    dt = dt_of(s)
+    s0 = 0.0
+    s1 = 0.0
+    moving = 0
+    for k in range(n - 1, -1, -1):
+        if s[_B_OUT + k] != 0.0 or (k + 1 < n and s[_B_OUT + k + 1] != 0.0):
+            moving += 1
+            q = s[_B_FSD + k] * dt / (m + s[_B_MR + k])
+            q *= q
+            r0 = (i00 * s0 + i01 * s1) / sigv2
+            r1 = (i01 * s0 + i11 * s1) / sigv2
+            c00 += q * r0 * r0
+            c01 += q * r0 * r1
+            c11 += q * r1 * r1
+        s0 += s[_B_J0 + k]
+        s1 += s[_B_J1 + k]
+    # unknown delay (one sample later) and brake gain: Schmidt consider terms
+    for which in range(2):
+        if which == 0:
+            sd = cal.torque_delay_std_s
+            if sd <= 0.0:
+                continue
+            _simulate(s, veh, n, m, sa, 1, 1.0, _B_TMP, False)
+            scale = sd / dt
+        else:
+            if s[LF_BRAKED] == 0.0 or cal.brake_gain_std <= 0.0:
+                continue
+            _simulate(s, veh, n, m, sa, 0, 1.0 + cal.brake_gain_std, _B_TMP, False)
+            scale = 1.0
+        b0 = 0.0
+        b1 = 0.0
+        for k in range(n):
+            dv = s[_B_TMP + k] - s[_B_OUT + k]
+            b0 += s[_B_J0 + k] * dv
+            b1 += s[_B_J1 + k] * dv
+        a0 = (i00 * b0 + i01 * b1) / sigv2 * scale
+        a1 = (i01 * b0 + i11 * b1) / sigv2 * scale
+        c00 += a0 * a0
+        c01 += a0 * a1
+        c11 += a1 * a1
+    return c00, c11, c01, moving * dt
+
+
+@njit(cache=True, error_model="numpy")
+def launch_fit_step(
+    s,
+    cal,
+    veh,
+    v0_mps,
+    force_n,
+    brake_n,
+    rot_mass_kg,
+    force_std_n,
+    pedal_pct,
+    standstill,
+    brake_unknown,
+    in_gear,
+    dt_s,
+    prior,
+):
+    """Add one aligned sample; every ``MEST_LaunchFitEvery_s`` refit. Returns 1.0 when a fit is ready
+    to be handed to the mass filter (``s[LF_M]``, ``s[LF_S]``, variances in ``LF_SD_REL``, ``LF_VAR_S``,
+    ``LF_COV_MS``), else 0.0.
+
+    ``force_n`` is the traction force at the wheels from the delay-aligned torque, ``brake_n`` the brake
+    force from the pressure signal (0 without one), ``brake_unknown`` braking without a pressure signal
+    (ends the window unless the truck stands without pedal). ``prior`` is ``(sin α, variance)`` of the
+    road under the truck as the filter knows it. The window (re)starts at every standstill sample
+    without pedal.
+    """
+    if cal.launch_fit_std <= 0.0:
+        return 0.0
+    s[_H - 1] = dt_s
+    if standstill and (pedal_pct <= 0.0 or s[LF_OPEN] < 0.0):
+        s[LF_N] = 0.0
+        s[LF_OPEN] = 1.0
+        s[LF_DONE] = 0.0
+        s[LF_DIST] = 0.0
+        s[LF_WARM] = 0.0
+        s[LF_CLOCK] = 0.0
+        s[LF_D2] = 0.0
+        s[LF_READY] = 0.0
+        s[LF_BRAKED] = 0.0
+        s[LF_AMAX] = 0.0
+        s[LF_PRIOR_S] = prior[0]
+        s[LF_PRIOR_VAR] = max(prior[1], 1e-8)
+    elif s[LF_OPEN] < 0.0:
+        s[LF_OPEN] = 0.0  # started rolling: no launch from standstill to fit
+    if s[LF_OPEN] <= 0.0 or s[LF_DONE] > 0.0:
+        return 0.0
+    n = int(s[LF_N])
+    moving_brake = (brake_n > 0.0 or brake_unknown) and not standstill
+    if (
+        brake_unknown
+        or n >= LF_NMAX
+        or n * dt_s >= cal.launch_fit_window_s
+        or not in_gear
+        or moving_brake
+        or s[LF_DIST] > cal.launch_fit_distance_m
+    ):
+        s[LF_DONE] = 1.0
+        return 0.0
+    s[_B_F + n] = force_n
+    s[_B_FB + n] = brake_n
+    s[_B_MR + n] = rot_mass_kg
+    s[_B_FSD + n] = force_std_n
+    s[_B_V + n] = v0_mps
+    if brake_n > 0.0 and pedal_pct > 0.0:
+        s[LF_BRAKED] = 1.0
+    if n >= 2:
+        d2 = v0_mps - 2.0 * s[_B_V + n - 1] + s[_B_V + n - 2]
+        s[LF_D2] += d2 * d2
+    n += 1
+    s[LF_N] = n
+    s[LF_DIST] += max(v0_mps, 0.0) * dt_s
+    s[LF_CLOCK] += dt_s
+    if s[LF_CLOCK] < cal.launch_fit_every_s - 1e-9 or standstill:
+        return 0.0
+    s[LF_CLOCK] = 0.0
+    # speed noise: the calibrated one, or what the window's second differences show if larger
+    sigv2 = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
+    if n > 20:
+        sigv2 = max(sigv2, s[LF_D2] / (6.0 * (n - 2)))
+    s[LF_SIGV] = np.sqrt(sigv2)
+    if s[LF_WARM] > 0.0:
+        m, sa, cost = _fit(s, cal, veh, n, s[LF_M], s[LF_S], sigv2, 4)
+    else:
+        # first fit of the window: a few starts over the mass range
+        best = np.inf
+        m = cal.init_mass_kg
+        sa = s[LF_PRIOR_S]
+        for i in range(4):
+            m0 = cal.mass_min_kg * (cal.mass_max_kg / cal.mass_min_kg) ** (i / 3.0)
+            mi, si, ci = _fit(s, cal, veh, n, m0, s[LF_PRIOR_S], sigv2, 12)
+            if ci < best:
+                best = ci
+                m = mi
+                sa = si
+        s[LF_WARM] = 1.0
+        _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
+    s[LF_M] = m
+    s[LF_S] = sa
+    rss = 0.0
+    for k in range(n):
+        r = s[_B_V + k] - s[_B_OUT + k]
+        rss += r * r
+    s[LF_RMS] = np.sqrt(rss / n / sigv2)
+    var_m, var_s, cov, move_s = _covariance(s, cal, veh, n, m, sa, sigv2)
+    s[LF_MOVE_S] = move_s
+    s[LF_SD_REL] = np.sqrt(var_m) / m if np.isfinite(var_m) and var_m >= 0.0 else np.inf
+    s[LF_VAR_S] = var_s
+    s[LF_COV_MS] = cov
+    # a mass error δ tilts the gradient by δ·a_traction/g: as for the filter, the mass must be as certain
+    # as MEST_OutputGradeStd_sin asks at the largest traction acceleration of the window
+    for k in range(n):
+        s[LF_AMAX] = max(s[LF_AMAX], abs(s[_B_F + k]) / (m + s[_B_MR + k]))
+    thr = cal.launch_fit_std
+    if cal.output_grade_std > 0.0:
+        thr = min(thr, cal.output_grade_std * G / max(s[LF_AMAX], 0.1))
+    ok = (
+        s[LF_SD_REL] <= thr
+        and move_s >= cal.launch_fit_min_move_s
+        and s[LF_RMS] <= cal.launch_fit_rms
+        and cal.mass_min_kg <= m <= cal.mass_max_kg
+    )
+    if ok:
+        s[LF_READY] = 1.0
+        s[LF_DONE] = 1.0  # one hand-over per launch
+        return 1.0
+    return 0.0
