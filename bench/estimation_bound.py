@@ -1,22 +1,28 @@
 """Cramér–Rao bound on the mass from the first seconds of a launch (issue 10, goals 2–4).
 
 For a window of a simulated drive it prints the smallest standard deviation that *any* unbiased
-estimator of the truck's mass can reach from the output-shaft speed, given:
+estimator of the truck's mass can reach from what the TCU sees, given the sensor noise model
+(``SensorParams``) and the excitation actually present in the window (the plant's traction and brake
+force per step, gear and shift phase, drag). Two bounds are printed:
 
-- the sensor noise model the TCU works with (``SensorParams``: speed noise σ per 10 ms sample and its
-  quantisation, as white noise);
-- the excitation actually present in the window: the plant's traction force per step
-  (``wheel_force_n``; the torque signal is taken as exact, which only lowers the bound), the gear
-  and shift phase (rotating mass per gear, none of the rotor in neutral), the aerodynamic drag;
-- Eq. 1 with rotating masses, ``(m + m_rot)·a = F − F_air − m·ℓ``, with ``ℓ = g·(f·cos α + sin α)``
-  **constant over the window** (the road cannot change: an assumption in the estimator's favour, so
-  the bound is optimistic) and the start speed unknown.
+``launch`` (the bound that counts)
+    The launch from standstill as it is: Eq. 1 with the rotating masses and the Coulomb forces
+    (rolling resistance and brake hold a stopped truck), so the speed is exactly zero until the drive
+    force exceeds the road load, ``F(t₀) = m·ℓ`` with ``ℓ = g·(f·cos α + sin α)``. Parameters
+    ``(m, sin α)``, the road **constant over the window** (an assumption in the estimator's favour),
+    plus optionally the torque delay as a nuisance parameter with a prior σ. Noise: the speed
+    sensor's white noise and quantisation, and the torque signal's white noise, which integrates into
+    the speed as a random walk; the Fisher information is ``Jᵀ·C⁻¹·J`` with that full covariance
+    ``C`` (generalised least squares), plus the priors.
 
-Parameters ``(v0, m, ℓ)``; the Fisher information is ``J = Σ_k g_k·g_kᵀ/σ²`` with ``g_k = ∂v_k/∂(v0, m, ℓ)``
-at the true values, plus a prior ``1/σ_ℓ²`` on ℓ where the road load is known before the window (a
-relaunch at the place where the truck stopped). ``σ_m = √(J⁻¹)_mm`` is the 1σ of the best unbiased
-estimator. A goal "within 2 %" needs about ``σ_m ≤ 1 %`` (2σ) to be met in most runs; ``σ_m > 2 %``
-means it is missed in more than a third of the runs by every estimator.
+``free start`` (the bound the previous release printed, kept for comparison)
+    The window starts only once the speed sensor reads 0.5 km/h, the start speed is a free parameter,
+    and only the speed noise counts. It throws the breakaway away — the information that the truck
+    was standing and started when the force passed the road load — and so it overstated what a gentle
+    launch hides (``hill-10deg`` at 22 t: 3.8 % instead of about 1.3 %).
+
+A goal "within 2 %" needs about ``σ_m ≤ 1 %`` (2σ) to be met in most runs; ``σ_m > 2 %`` means it is
+missed in more than a third of the runs by every estimator.
 
     python bench/estimation_bound.py [--seeds N]
 """
@@ -29,6 +35,20 @@ import numpy as np
 
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
+from backend.tcu.calibration import default_calibration
+from backend.tcu.launch_fit import (
+    _B_F,
+    _B_FB,
+    _B_J0,
+    _B_J1,
+    _B_MR,
+    _B_OUT,
+    _B_TMP,
+    _H,
+    LF_STATE_SIZE,
+    _simulate,
+    _smooth_force,
+)
 from backend.tcu.measurement import PH_DISENGAGE, PH_SELECT, PH_SYNC
 from backend.truck.sensors import DEFAULT_SENSORS
 from backend.truck.vehicle import PAPER_VEHICLE
@@ -45,24 +65,92 @@ def rotating_mass_kg(gear: np.ndarray, phase: np.ndarray, veh=PAPER_VEHICLE, rot
     return np.where(neutral, 0.0, rotor_kgm2 * ratio**2 / rw2) + veh.wheel_inertia_kgm2 / rw2
 
 
-def mass_bound(tr: dict, i0: int, i1: int, ell_prior_std: float | None = None, sensors=DEFAULT_SENSORS) -> float:
-    """Relative 1σ Cramér–Rao bound on the mass from samples ``i0..i1`` of trace ``tr``.
+def _speed_var(sensors) -> float:
+    return (sensors.speed_noise_kmh / 3.6) ** 2 + (sensors.speed_resolution_kmh / 3.6) ** 2 / 12.0
+
+
+def launch_bound(
+    tr: dict,
+    i0: int,
+    i1: int,
+    sensors=DEFAULT_SENSORS,
+    delay_std_s: float = 0.0,
+    grade_prior_std: float | None = None,
+    veh=None,
+) -> float:
+    """Relative 1σ Cramér–Rao bound on the mass of a launch from standstill, samples ``i0..i1``.
 
     Parameters
     ----------
     tr : dict
-        A simulation trace (plant truth: ``mass_kg``, ``grade_sin``, ``wheel_force_n``, ``speed_kmh``,
-        ``gear``, ``shift_phase``).
+        A simulation trace (plant truth: ``mass_kg``, ``grade_sin``, ``wheel_force_n``, ``brake_force_n``,
+        ``gear``, ``shift_phase``); the truck must stand at ``i0``.
     i0, i1 : int
         First and last sample of the window.
-    ell_prior_std : float, optional
-        Standard deviation of a prior on the road load ℓ, m/s² (None: no prior).
     sensors : SensorParams
+        Speed noise σ and quantisation, torque noise σ (Nm) of the TCU's inputs.
+    delay_std_s : float
+        Prior σ of the torque delay, s (0: the delay is known).
+    grade_prior_std : float, optional
+        Prior σ of sin α (None: nothing known of the road).
+    veh : VehicleModel, optional
+        The TCU's nominal vehicle model (default: ``paper-default``'s).
 
     Returns
     -------
     float
-        σ_m / m.
+        σ_m / m (``inf``: not identifiable).
+    """
+    veh = default_calibration().vehicle if veh is None else veh
+    n = i1 - i0
+    dt = float(tr["t_s"][1] - tr["t_s"][0])
+    m = float(tr["mass_kg"][i0])
+    s_true = float(tr["grade_sin"][i0])
+    gear = np.asarray(tr["gear"][i0:i1])
+    phase = np.asarray(tr["shift_phase"][i0:i1])
+    mr = rotating_mass_kg(gear, phase)
+    st = np.zeros(LF_STATE_SIZE)
+    st[_H - 1] = dt
+    st[_B_F : _B_F + n] = tr["wheel_force_n"][i0:i1]
+    st[_B_FB : _B_FB + n] = tr["brake_force_n"][i0:i1] if "brake_force_n" in tr else 0.0
+    st[_B_MR : _B_MR + n] = mr
+    _smooth_force(st, n)  # the standstill test's force (the true one is smooth: no change but at the ends)
+    _simulate(st, veh, n, m, s_true, 0, 1.0, _B_OUT, True)
+    v = st[_B_OUT : _B_OUT + n].copy()
+    cols = [st[_B_J0 : _B_J0 + n].copy(), st[_B_J1 : _B_J1 + n].copy()]
+    prior = [0.0, 0.0 if grade_prior_std is None else 1.0 / grade_prior_std**2]
+    if delay_std_s > 0.0:
+        _simulate(st, veh, n, m, s_true, 1, 1.0, _B_TMP, False)
+        cols.append((st[_B_TMP : _B_TMP + n] - v) / dt)
+        prior.append(1.0 / delay_std_s**2)
+    jac = np.column_stack(cols)
+    # noise: white speed noise + the random walk the torque noise integrates into the speed
+    ratio = np.asarray(veh.gear_ratios)[np.clip(gear.astype(int), 1, 3) - 1] * veh.final_drive
+    neutral = (phase == PH_DISENGAGE) | (phase == PH_SELECT) | (phase == PH_SYNC)
+    f_sd = np.where(neutral, 0.0, sensors.torque_noise_nm * ratio * veh.driveline_eff / veh.wheel_radius_m)
+    moving = (v > 0.0) | (np.concatenate((v[1:], [0.0])) > 0.0)
+    q = np.where(moving, (f_sd * dt / (m + mr)) ** 2, 0.0)
+    cq = np.concatenate(([0.0], np.cumsum(q)[:-1]))  # Var of the walk at sample k: Σ_{j<k} q_j
+    idx = np.arange(n)
+    cov = cq[np.minimum.outer(idx, idx)] + _speed_var(sensors) * np.eye(n)
+    chol = np.linalg.cholesky(cov)
+    w = np.linalg.solve(chol, jac)
+    info = w.T @ w + np.diag(prior)
+    scale = np.diag([m] + [1.0] * (info.shape[0] - 1))
+    info_s = scale @ info @ scale
+    if np.linalg.cond(info_s) > 1e12:
+        return float("inf")
+    c = np.linalg.inv(info_s)
+    return float(np.sqrt(c[0, 0]))
+
+
+def mass_bound(tr: dict, i0: int, i1: int, ell_prior_std: float | None = None, sensors=DEFAULT_SENSORS) -> float:
+    """The "free start" bound (previous release): relative 1σ bound on the mass from samples ``i0..i1``
+    with the start speed free, the road load ℓ constant and only the speed noise.
+
+    Parameters ``(v0, m, ℓ)``; ``J = Σ_k g_k·g_kᵀ/σ²`` with ``g_k = ∂v_k/∂(v0, m, ℓ)``, plus ``1/σ_ℓ²``
+    where the road load is known before the window. ``ell_prior_std`` in m/s² (None: no prior, 0:
+    known exactly). Returns σ_m / m.
     """
     dt = float(tr["t_s"][1] - tr["t_s"][0])
     sl = slice(i0, i1)
@@ -78,8 +166,7 @@ def mass_bound(tr: dict, i0: int, i1: int, ell_prior_std: float | None = None, s
     dm = np.concatenate(([0.0], np.cumsum(dt * (-ell * mr - f) / den)[:-1]))
     dl = np.concatenate(([0.0], np.cumsum(-dt * m / (m + mr))[:-1]))
     gk = np.column_stack([np.ones_like(dm), dm, dl])
-    var = (sensors.speed_noise_kmh / 3.6) ** 2 + (sensors.speed_resolution_kmh / 3.6) ** 2 / 12.0
-    J = gk.T @ gk / var
+    J = gk.T @ gk / _speed_var(sensors)
     if ell_prior_std is not None:
         if ell_prior_std <= 0.0:
             J = J[:2, :2]  # ℓ known exactly
@@ -91,10 +178,21 @@ def mass_bound(tr: dict, i0: int, i1: int, ell_prior_std: float | None = None, s
     return float(np.sqrt(cov[1, 1]) / m) if cov[1, 1] > 0.0 else float("inf")
 
 
-def _first_moving(tr, start_s=0.0, kmh=0.5):
+def first_moving(tr, start_s=0.0, kmh=0.5):
+    """First sample at or after ``start_s`` with the true speed above ``kmh``."""
     t = tr["t_s"]
     idx = np.nonzero((tr["speed_kmh"] > kmh) & (t >= start_s))[0]
     return int(idx[0])
+
+
+def standstill_start(tr, start_s=0.0):
+    """The sample from which a launch window runs: the last one at standstill without pedal before the
+    truck moves (after ``start_s``), or ``start_s`` itself."""
+    t = tr["t_s"]
+    mv = first_moving(tr, start_s, kmh=0.0)
+    i_s = int(np.searchsorted(t, start_s))
+    still = np.nonzero((tr["pedal_pct"][i_s:mv] <= 0.0) & (tr["speed_kmh"][i_s:mv] == 0.0))[0]
+    return i_s + int(still[-1]) if still.size else i_s
 
 
 def _lc(m0, m1, g):
@@ -114,33 +212,37 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=2)
     args = ap.parse_args()
     dt = 0.01
-    print("1σ Cramér–Rao bound on the mass, % (road load constant over the window; torque exact)\n")
+    print("1σ Cramér–Rao bound on the mass, % (road constant over the window)")
+    print("  launch: from standstill, breakaway, speed + torque noise; delay known / σ 3 ms / σ 20 ms")
+    print("  free start: the previous release's bound (from 0.5 km/h, start speed free, speed noise only)\n")
     for scn, window_s, label in (
+        ("hill-10deg", None, "hill-10deg, to 5 s (the hill begins)"),
         ("stop-and-go", 4.0, "driver launch stop-and-go, 4 s after moving"),
         ("hill-40kmh", 4.0, "driver launch hill-40kmh, 4 s after moving"),
-        ("hill-10deg", None, "hill-10deg, from moving to 5 s (before the hill)"),
     ):
         print(f"## {label}")
+        print("  mass    seed   launch  σd 3 ms  σd 20 ms  free start")
         for mass in MASSES_KG:
-            row = []
             for seed in range(args.seeds):
                 tr = simulate(scn, mass_kg=mass, seed=seed).trace
-                i0 = _first_moving(tr)
-                i1 = int(5.0 / dt) if window_s is None else i0 + int(window_s / dt)
-                row.append(100.0 * mass_bound(tr, i0, i1))
-            print(f"  {mass / 1000:5.1f} t  " + "  ".join(f"seed {s}: {b:6.2f}" for s, b in enumerate(row)))
+                i0 = standstill_start(tr)
+                mv = first_moving(tr, kmh=0.0)
+                i1 = int(round(5.0 / dt)) if window_s is None else mv + int(round(window_s / dt))
+                row = [100.0 * launch_bound(tr, i0, i1, delay_std_s=d) for d in (0.0, 0.003, 0.02)]
+                row.append(100.0 * mass_bound(tr, first_moving(tr), i1))
+                print(f"  {mass / 1000:5.1f} t  {seed:3d} " + "".join(f"{b:9.2f}" for b in row))
     print(
-        "\n## relaunch after a load change at a stop, 3 s after moving, by the prior on the road load ℓ "
-        "at the stop (m/s²; 0.01 m/s² ≈ 0.001 sin α)"
+        "\n## relaunch after a load change at a stop, 3 s after moving, by the prior on sin α at the stop "
+        "(the filter knows about 0.008 after braking to a stop); delay known"
     )
-    priors = (None, 0.03, 0.01, 0.003, 0.0)
+    priors = (None, 0.008, 0.003, 0.001)
     print("  case                    seed " + "".join(f"{'none' if p is None else p:>9}" for p in priors))
     for m0, m1, g in ((22000.0, 8000.0, 0.0), (8000.0, 22000.0, 0.0), (22000.0, 8000.0, 0.05), (8000.0, 22000.0, 0.05)):
         for seed in range(args.seeds):
             tr = simulate(_lc(m0, m1, g), seed=seed).trace
-            i0 = _first_moving(tr, start_s=40.0)
-            i1 = i0 + int(3.0 / dt)
-            vals = [100.0 * mass_bound(tr, i0, i1, p) for p in priors]
+            i0 = standstill_start(tr, start_s=40.0)
+            i1 = first_moving(tr, start_s=40.0, kmh=0.0) + int(3.0 / dt)
+            vals = [100.0 * launch_bound(tr, i0, i1, grade_prior_std=p) for p in priors]
             print(
                 f"  {m0 / 1000:.0f}->{m1 / 1000:.0f} t on {g:.2f} sin  {seed:4d} " + "".join(f"{x:9.2f}" for x in vals)
             )

@@ -46,19 +46,22 @@ from backend.tcu.grade_estimator import (
 from backend.tcu.launch_fit import (
     LF_COV_MS,
     LF_M,
+    LF_N,
+    LF_READY,
     LF_S,
     LF_SD_REL,
     LF_STATE_SIZE,
     LF_VAR_S,
+    LF_WARM,
     launch_fit_init,
     launch_fit_step,
 )
 from backend.tcu.mass_estimator import (
     M_HELD,
-    M_RECONF,
     M_LAM,
     M_MROT,
     M_R,
+    M_RECONF,
     M_REL,
     M_VALID,
     MASS_STATE_SIZE,
@@ -156,6 +159,7 @@ class EstimatorCalibration(NamedTuple):
     launch_fit_every_s: float
     launch_fit_min_move_s: float
     launch_fit_rms: float
+    launch_fit_consist_z: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -513,6 +517,18 @@ _SCALARS = [
         "changed within the window leaves residuals a constant road cannot explain)",
     ),
     (
+        "MEST_LaunchFitConsistZ",
+        "launch_fit_consist_z",
+        4.0,
+        "-",
+        1.0,
+        1e6,
+        GROUP_MASS,
+        "launch fit: with a constant road each refit may move from an earlier, less certain one only by what "
+        "that one did not know (√(σ_then² − σ_now²)); a launch whose fit moves by more than this many σ had "
+        "its road change in the window and is not handed over",
+    ),
+    (
         "GEST_LoadSpeedRef_kmh",
         "load_speed_ref_kmh",
         36.0,
@@ -846,7 +862,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
         m_rot,
         f_noise_t,
         meas.pedal_pct,
-        standstill,
+        3.6 * max(abs(v0), abs(v1)) < cal.min_speed_kmh,  # standing (not rolling back)
         braking and not brake_known,
         phase == 0,
         dt_s,
@@ -916,6 +932,10 @@ LOG_SIGNALS = (
     "speed_noise_est_kmh",
     "mass_est_valid",
     "grade_sin_est_valid",
+    "launch_fit_mass_kg",
+    "launch_fit_rel_std",
+    "launch_fit_sin",
+    "launch_fit_ready",
 )
 
 
@@ -925,6 +945,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
     estimator_init(state, cal, veh)
     ms0 = _OFF_MASS
     tb0 = _OFF_TAB
+    lf0 = _OFF_LF
     for k in range(speed_kmh.size):
         meas = TcuMeasurement(speed_kmh[k], torque_nm[k], gear[k], phase[k], pedal[k], brake[k], press[k])
         estimator_step(state, cal, veh, meas, dt_s)
@@ -948,6 +969,11 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[17, k] = 3.6 * np.sqrt(max(state[ms0 + M_R], 0.0))
         out[18, k] = state[E_MASS_VALID]
         out[19, k] = state[E_GRADE_VALID]
+        fitted = state[lf0 + LF_WARM] > 0.0 and state[lf0 + LF_N] > 0.0
+        out[20, k] = state[lf0 + LF_M] if fitted else np.nan
+        out[21, k] = state[lf0 + LF_SD_REL] if fitted else np.nan
+        out[22, k] = state[lf0 + LF_S] if fitted else np.nan
+        out[23, k] = state[lf0 + LF_READY]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:
@@ -968,7 +994,9 @@ def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) ->
     -------
     dict
         One array per name in ``LOG_SIGNALS`` (estimates and internal signals: acc0, acc, Δa,
-        compensated Δa in m/s², the enable flags, the RLS forgetting factor ...).
+        compensated Δa in m/s², the enable flags, the RLS forgetting factor, the launch fit's mass (kg),
+        relative σ and sin α — NaN outside a fitted launch window — and whether it has handed its mass
+        over ...).
     """
     if cal is None or veh is None:
         from backend.tcu.calibration import default_calibration

@@ -60,10 +60,18 @@ LF_NMAX = 1000  # samples in a window (10 s at 10 ms)
     LF_SIGV,
     LF_BRAKED,
     LF_AMAX,
-) = range(20)
+    LF_STILL_N,
+    LF_HN,
+    LF_REFUSED,
+) = range(23)
+LF_STILL_KEEP = 30  # standing samples behind which a window may restart (0.3 s at 10 ms)
 _H = 24
-_B_F, _B_FB, _B_MR, _B_FSD, _B_V, _B_OUT, _B_J0, _B_J1, _B_TMP = (_H + i * LF_NMAX for i in range(9))
-LF_STATE_SIZE = _H + 9 * LF_NMAX
+_B_F, _B_FB, _B_MR, _B_FSD, _B_V, _B_OUT, _B_J0, _B_J1, _B_TMP, _B_FS = (_H + i * LF_NMAX for i in range(10))
+LF_HMAX = 64  # refits remembered per window (for the consistency test)
+_B_HM = _H + 10 * LF_NMAX
+_B_HS = _B_HM + LF_HMAX
+LF_STATE_SIZE = _B_HS + LF_HMAX
+LF_SMOOTH_HALF = 20  # half-width of the centred mean of the force the standstill test uses (samples)
 
 
 @njit(cache=True, error_model="numpy")
@@ -100,6 +108,9 @@ def _simulate(s, veh, n, m, sin_a, shift, brake_scale, out_off, sens):
         coul = m * G * f_r * c + fb
         act = f - ka * v * abs(v) - m * G * sin_a
         if v == 0.0:
+            # whether a standing truck starts: the force's centred mean (the signal's noise would start
+            # it early, at the first sample that happens to exceed the road load)
+            act = s[_B_FS + kf] - m * G * sin_a
             if abs(act) <= coul:
                 dvm = 0.0
                 dvs = 0.0
@@ -123,6 +134,23 @@ def _simulate(s, veh, n, m, sin_a, shift, brake_scale, out_off, sens):
             dvs = 0.0
         v = nv
     return moving
+
+
+@njit(cache=True, error_model="numpy")
+def _smooth_force(s, n):
+    """Centred mean of the force over ±LF_SMOOTH_HALF samples (shorter at the window's ends) into FS."""
+    h = LF_SMOOTH_HALF
+    acc = 0.0
+    lo = 0
+    hi = -1  # samples lo..hi are summed
+    for k in range(n):
+        while hi < min(k + h, n - 1):
+            hi += 1
+            acc += s[_B_F + hi]
+        while lo < k - h:
+            acc -= s[_B_F + lo]
+            lo += 1
+        s[_B_FS + k] = acc / (hi - lo + 1)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -299,17 +327,47 @@ def launch_fit_step(
     if cal.launch_fit_std <= 0.0:
         return 0.0
     s[_H - 1] = dt_s
-    if standstill and (pedal_pct <= 0.0 or s[LF_OPEN] < 0.0):
-        s[LF_N] = 0.0
+    # is the truck standing? Below MEST_MinSpeed_kmh it may still roll (back, on a hill, with the brake
+    # released): a sample counts as standing only within 2.5σ of the speed noise, and the window
+    # restarts only behind LF_STILL_KEEP such samples, kept as its start
+    sigv_cal = np.sqrt((cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0)
+    if abs(v0_mps) <= max(2.5 * sigv_cal, cal.speed_res_kmh / 3.6):
+        s[LF_STILL_N] += 1.0
+    else:
+        s[LF_STILL_N] = 0.0
+    first = s[LF_OPEN] < 0.0 and standstill
+    still = standstill and pedal_pct <= 0.0 and s[LF_STILL_N] >= LF_STILL_KEEP
+    if still and s[LF_OPEN] > 0.0 and int(s[LF_N]) >= LF_STILL_KEEP - 1:
+        # ... and without a trend: a truck that starts to roll from rest shows in the mean speed
+        # before its samples leave the band
+        n_old = int(s[LF_N])
+        mean = v0_mps
+        for i in range(n_old - LF_STILL_KEEP + 1, n_old):
+            mean += s[_B_V + i]
+        mean /= LF_STILL_KEEP
+        still = abs(mean) <= 3.0 * sigv_cal / np.sqrt(LF_STILL_KEEP)
+    if first or still:
+        keep = 0 if first else min(int(s[LF_N]), LF_STILL_KEEP - 1)
+        n_old = int(s[LF_N])
+        for b in (_B_F, _B_FB, _B_MR, _B_FSD, _B_V):
+            for i in range(keep):
+                s[b + i] = s[b + n_old - keep + i]
+        s[LF_N] = keep
         s[LF_OPEN] = 1.0
         s[LF_DONE] = 0.0
         s[LF_DIST] = 0.0
         s[LF_WARM] = 0.0
         s[LF_CLOCK] = 0.0
-        s[LF_D2] = 0.0
+        d2 = 0.0
+        for i in range(2, keep):
+            e = s[_B_V + i] - 2.0 * s[_B_V + i - 1] + s[_B_V + i - 2]
+            d2 += e * e
+        s[LF_D2] = d2
         s[LF_READY] = 0.0
         s[LF_BRAKED] = 0.0
         s[LF_AMAX] = 0.0
+        s[LF_HN] = 0.0
+        s[LF_REFUSED] = 0.0
         s[LF_PRIOR_S] = prior[0]
         s[LF_PRIOR_VAR] = max(prior[1], 1e-8)
     elif s[LF_OPEN] < 0.0:
@@ -350,22 +408,25 @@ def launch_fit_step(
     if n > 20:
         sigv2 = max(sigv2, s[LF_D2] / (6.0 * (n - 2)))
     s[LF_SIGV] = np.sqrt(sigv2)
+    _smooth_force(s, n)
+    best = np.inf
+    m = cal.init_mass_kg
+    sa = s[LF_PRIOR_S]
     if s[LF_WARM] > 0.0:
-        m, sa, cost = _fit(s, cal, veh, n, s[LF_M], s[LF_S], sigv2, 4)
-    else:
-        # first fit of the window: a few starts over the mass range
-        best = np.inf
-        m = cal.init_mass_kg
-        sa = s[LF_PRIOR_S]
+        # from the last fit; a new search over the mass range if that no longer explains the speed
+        m, sa, best = _fit(s, cal, veh, n, s[LF_M], s[LF_S], sigv2, 6)
+    if not best <= n * cal.launch_fit_rms * cal.launch_fit_rms or not (cal.mass_min_kg <= m <= cal.mass_max_kg):
+        m_w, s_w = m, sa
         for i in range(4):
             m0 = cal.mass_min_kg * (cal.mass_max_kg / cal.mass_min_kg) ** (i / 3.0)
             mi, si, ci = _fit(s, cal, veh, n, m0, s[LF_PRIOR_S], sigv2, 12)
             if ci < best:
                 best = ci
-                m = mi
-                sa = si
+                m_w = mi
+                s_w = si
+        m, sa = m_w, s_w
         s[LF_WARM] = 1.0
-        _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
+    _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
     s[LF_M] = m
     s[LF_S] = sa
     rss = 0.0
@@ -378,13 +439,35 @@ def launch_fit_step(
     s[LF_SD_REL] = np.sqrt(var_m) / m if np.isfinite(var_m) and var_m >= 0.0 else np.inf
     s[LF_VAR_S] = var_s
     s[LF_COV_MS] = cov
-    # a mass error δ tilts the gradient by δ·a_traction/g: as for the filter, the mass must be as certain
-    # as MEST_OutputGradeStd_sin asks at the largest traction acceleration of the window
+    # a mass error δ tilts the gradient by δ·a_traction/g. The filter publishes at 1σ of
+    # MEST_OutputGradeStd_sin; the fit hands over at half of it: a hard launch (4–9 m/s²) teaches the
+    # filter well by itself, and the fit's one hand-over, at the first refit below the threshold, must not
+    # leave the published gradient beyond 2σ. (Gentle launches, the fit's purpose, are far from this
+    # limit: 0.5 m/s² at 22 t on hill-10deg allows 4.9 %.)
     for k in range(n):
         s[LF_AMAX] = max(s[LF_AMAX], abs(s[_B_F + k]) / (m + s[_B_MR + k]))
     thr = cal.launch_fit_std
     if cal.output_grade_std > 0.0:
-        thr = min(thr, cal.output_grade_std * G / max(s[LF_AMAX], 0.1))
+        thr = min(thr, 0.5 * cal.output_grade_std * G / max(s[LF_AMAX], 0.1))
+    # the road held still? With a constant road each refit is the last one plus information: it may move
+    # from an earlier, less certain fit only by what that fit did not know, √(σ_then² − σ_now²). A road
+    # that changed in the window pulls the fit on, beyond that (MEST_LaunchFitConsistZ σ): no hand-over this launch
+    sd_now = s[LF_SD_REL] * m
+    if np.isfinite(sd_now):
+        for j in range(int(s[LF_HN])):
+            mj = s[_B_HM + j]
+            sj = s[_B_HS + j]
+            if sj > 1.3 * sd_now and sj < 0.1 * mj:
+                z = abs(m - mj) / np.sqrt(sj * sj - sd_now * sd_now)
+                if z > cal.launch_fit_consist_z:
+                    s[LF_REFUSED] = 1.0
+                    s[LF_DONE] = 1.0
+                    return 0.0
+        j = int(s[LF_HN])
+        if j < LF_HMAX:
+            s[_B_HM + j] = m
+            s[_B_HS + j] = sd_now
+            s[LF_HN] = j + 1
     ok = (
         s[LF_SD_REL] <= thr
         and move_s >= cal.launch_fit_min_move_s
