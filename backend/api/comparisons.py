@@ -32,6 +32,7 @@ DEFAULT_COLUMNS = [
     "mass_est_valid",
     "grade_sin_est_valid",
     "grade_sin_est_std",
+    "mass_est_std_kg",
     "shift_offset_kmh",
     "upshift_point_kmh",
     "lever_push_mm",

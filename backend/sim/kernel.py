@@ -43,6 +43,7 @@ from backend.tcu.estimators import (
     EST_STATE_SIZE,
     estimator_init,
     estimator_step,
+    mass_published_rel_std,
     rotating_mass_kg,
 )
 from backend.tcu.measurement import TcuMeasurement
@@ -105,11 +106,13 @@ COLUMNS = (
     "mass_est_valid",
     "grade_sin_est_valid",
     "grade_sin_est_std",
+    "mass_est_std_kg",
 )
 """Trace columns. ``brake_force_n``: the friction brake's force; ``regen_force_n``: the braking force the
 motor gives at the wheels (coast regeneration, blended braking, overspeed hold); ``battery_power_w``: at the
 pack terminals (> 0 discharging); ``motor_thermal``: the normalised winding temperature θ;
-``limit_flags``: a bit set of the limits acting (see ``LIMIT_FLAGS``)."""
+``limit_flags``: a bit set of the limits acting (see ``LIMIT_FLAGS``). ``mass_est_std_kg`` and
+``grade_sin_est_std``: 1σ of the published estimates (NaN while they are not known)."""
 COL = {name: i for i, name in enumerate(COLUMNS)}
 (
     C_T,
@@ -156,6 +159,7 @@ COL = {name: i for i, name in enumerate(COLUMNS)}
     C_MVALID,
     C_GVALID,
     C_GSTD,
+    C_MSTD,
 ) = range(len(COLUMNS))
 
 LIMIT_FLAGS = {
@@ -642,6 +646,7 @@ def _loop(
         out[C_MVALID, k] = est[E_MASS_VALID]
         out[C_GVALID, k] = est[E_GRADE_VALID]
         out[C_GSTD, k] = est[E_GRADE_STD] if grade_valid else np.nan
+        out[C_MSTD, k] = mass_est * mass_published_rel_std(est) if mass_valid else np.nan
         out[C_MLVL, k] = level(mass_bounds, mass_est)
         out[C_GLVL, k] = level(grade_bounds, grade_est)
         out[C_OFF, k] = offset

@@ -290,12 +290,14 @@ _SCALARS = [
     (
         "MEST_OutputStd",
         "output_std",
-        0.04,
+        0.025,
         "-",
         1e-4,
         10.0,
         GROUP_MASS,
-        "the estimate is output once its relative std is below this (before: the initial estimate)",
+        "the estimate is published once its relative std (1σ) is below this; before, the mass is not known "
+        "(NaN), and the trace's mass_est_std_kg gives the published one's uncertainty (0.04 until "
+        "December 2026: driver launches were then published up to 8.8 % off)",
     ),
     (
         "MEST_OutputGradeStd_sin",
@@ -910,6 +912,12 @@ def estimator_step(state, cal, veh, meas, dt_s):
     state[E_GRADE] = state[E_GRADE_MODEL] if cal.grade_source >= 0.5 else state[E_GRADE_TABLE]
 
 
+@njit(cache=True, error_model="numpy")
+def mass_published_rel_std(state):
+    """Relative 1σ of the mass estimate (the filter's, or the launch fit's as handed over)."""
+    return state[_OFF_MASS + M_REL]
+
+
 # internal signals exported by estimate_log (for the auto-calibration and diagnostics)
 LOG_SIGNALS = (
     "mass_est_kg",
@@ -1042,5 +1050,6 @@ __all__ = [
     "estimator_init",
     "estimator_step",
     "estimate_log",
+    "mass_published_rel_std",
     "LOG_SIGNALS",
 ]
