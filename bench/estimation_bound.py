@@ -233,16 +233,20 @@ def main() -> int:
                 print(f"  {mass / 1000:5.1f} t  {seed:3d} " + "".join(f"{b:9.2f}" for b in row))
     print(
         "\n## relaunch after a load change at a stop, 3 s after moving, by the prior on sin α at the stop "
-        "(the filter knows about 0.008 after braking to a stop); delay known"
+        "(the filter knows about 0.008 after braking to a stop); delay known, and last: 0.008 with the delay's "
+        "σ 20 ms (MEST_TorqueDelayStd_s)"
     )
     priors = (None, 0.008, 0.003, 0.001)
-    print("  case                    seed " + "".join(f"{'none' if p is None else p:>9}" for p in priors))
+    print(
+        "  case                    seed " + "".join(f"{'none' if p is None else p:>9}" for p in priors) + "  σd 20 ms"
+    )
     for m0, m1, g in ((22000.0, 8000.0, 0.0), (8000.0, 22000.0, 0.0), (22000.0, 8000.0, 0.05), (8000.0, 22000.0, 0.05)):
         for seed in range(args.seeds):
             tr = simulate(_lc(m0, m1, g), seed=seed).trace
             i0 = standstill_start(tr, start_s=40.0)
             i1 = first_moving(tr, start_s=40.0, kmh=0.0) + int(3.0 / dt)
             vals = [100.0 * launch_bound(tr, i0, i1, grade_prior_std=p) for p in priors]
+            vals.append(100.0 * launch_bound(tr, i0, i1, grade_prior_std=0.008, delay_std_s=0.02))
             print(
                 f"  {m0 / 1000:.0f}->{m1 / 1000:.0f} t on {g:.2f} sin  {seed:4d} " + "".join(f"{x:9.2f}" for x in vals)
             )

@@ -1,6 +1,10 @@
-"""The Cramér–Rao bound of bench/estimation_bound.py is the spread of the best unbiased estimator: on
-synthetic launches (Eq. 1 with the rotating mass, white speed noise) a least-squares fit, which is
-efficient for this linear Gaussian model, scatters as much as the bound says — and never less."""
+"""The Cramér–Rao bounds of bench/estimation_bound.py.
+
+The free-start bound (the previous release's) is the spread of the best unbiased estimator of its model: on
+synthetic launches (Eq. 1 with the rotating mass, white speed noise) a least-squares fit, efficient for this
+linear Gaussian model, scatters as much as the bound says. The launch bound, from standstill with the
+breakaway and both noises, is below it where the start carries information and grows with each unknown; that
+the launch fit reaches it is tested in test_launch_fit.py."""
 
 import importlib.util
 from pathlib import Path
@@ -84,3 +88,47 @@ def test_a_known_road_load_makes_a_constant_force_launch_informative():
     m_rot = bound.rotating_mass_kg(np.array([2.0]), np.array([0.0]))[0]
     ell = 9.81 * PAPER_VEHICLE.roll_coeff
     assert tight == pytest.approx(0.01 * (10000.0 + m_rot) / (12000.0 + ell * m_rot), rel=0.05)
+
+
+# ---- the launch bound: from standstill, with the breakaway, speed and torque noise ----
+def _plant_launch(mass_kg, grade_sin):
+    """A gentle launch from standstill (pedal 0 → 30 % over 5 s), ideal sensors: the plant's Eq. 1 with the
+    Coulomb hold."""
+    from backend.sim import simulate
+    from backend.sim.scenarios import Scenario
+
+    scn = Scenario.custom(
+        duration_s=8.0,
+        mass_kg=mass_kg,
+        grade_t_s=(0.0,),
+        grade_sin=(grade_sin,),
+        pedal_t_s=(0.0, 0.5, 5.5),
+        pedal_pct=(0.0, 0.0, 30.0),
+        id="ramp-launch",
+    )
+    return simulate(scn, noise=False).trace
+
+
+def test_the_standstill_carries_information_the_free_start_bound_threw_away():
+    """The previous bound started at 0.5 km/h with the start speed free; the truck's standing start and its
+    breakaway (it moves when the force passes the road load) carry the mass of a gentle launch."""
+    for mass in (8000.0, 22000.0):
+        tr = _plant_launch(mass, 0.02)
+        i0 = bound.standstill_start(tr)
+        i1 = int(5.0 / DT)
+        launch = bound.launch_bound(tr, i0, i1, sensors=DEFAULT_SENSORS._replace(torque_noise_nm=0.0))
+        free = bound.mass_bound(tr, bound.first_moving(tr), i1)
+        assert launch < 0.7 * free, (mass, launch, free)
+
+
+def test_the_launch_bound_grows_with_each_unknown():
+    tr = _plant_launch(14400.0, 0.0)
+    i0, i1 = bound.standstill_start(tr), int(5.0 / DT)
+    speed_only = bound.launch_bound(tr, i0, i1, sensors=DEFAULT_SENSORS._replace(torque_noise_nm=0.0))
+    both = bound.launch_bound(tr, i0, i1)
+    delay = bound.launch_bound(tr, i0, i1, delay_std_s=0.02)
+    road_known = bound.launch_bound(tr, i0, i1, grade_prior_std=1e-5)
+    shorter = bound.launch_bound(tr, i0, int(3.5 / DT))
+    assert road_known < both < delay
+    assert speed_only < both < shorter
+    assert np.isfinite(delay)
