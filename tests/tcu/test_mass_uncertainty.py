@@ -35,3 +35,18 @@ def test_the_published_mass_says_how_well_it_is_known(scenario, mass_kg):
         assert err <= 3.0 * std[k], (scenario, seed, err, std[k])
         # the uncertainty does not grow without reason once known (no excitation: it stays)
         assert np.nanmax(std[known] / est[known]) <= OUTPUT_STD * 1.0001
+
+
+@pytest.mark.parametrize("scenario, mass_kg", [("stop-and-go", 22000.0), ("hill-40kmh", 14400.0)])
+def test_the_stated_uncertainty_is_the_scatter_of_the_published_masses(scenario, mass_kg):
+    """24 seeds: the errors at publication, in units of the σ published with them, scatter with a standard
+    deviation near 1 (measured 0.90–0.92) and none beyond 3 — the σ is neither hopeful nor padded."""
+    z = []
+    for seed in range(24):
+        tr = simulate(scenario, mass_kg=mass_kg, seed=seed).trace
+        k = int(np.argmax(tr["mass_est_valid"] > 0))
+        z.append((tr["mass_est_kg"][k] - mass_kg) / tr["mass_est_std_kg"][k])
+    z = np.asarray(z)
+    assert 0.6 < float(np.std(z)) < 1.35, z
+    assert float(np.max(np.abs(z))) < 3.0, z
+    assert abs(float(np.mean(z))) < 0.6, z
