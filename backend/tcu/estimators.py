@@ -160,6 +160,7 @@ class EstimatorCalibration(NamedTuple):
     launch_fit_min_move_s: float
     launch_fit_rms: float
     launch_fit_consist_z: float
+    launch_fit_grade_rate: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -519,9 +520,22 @@ _SCALARS = [
         "changed within the window leaves residuals a constant road cannot explain)",
     ),
     (
+        "MEST_LaunchFitGradeRate_ps",
+        "launch_fit_grade_rate",
+        0.0,
+        "sin/s",
+        0.0,
+        1.0,
+        GROUP_MASS,
+        "launch fit: 1σ of a gradient drift in time over the window, counted in its uncertainty. A road changes "
+        "with position, so 0 (default) takes it as constant over the few metres of a launch; a scenario's "
+        "gradient over time can change under a crawling truck, and a force ramp cannot be told from that: "
+        "0.001 already keeps a gentle launch's fit from being handed over (the filter then learns at the shift)",
+    ),
+    (
         "MEST_LaunchFitConsistZ",
         "launch_fit_consist_z",
-        4.0,
+        3.5,
         "-",
         1.0,
         1e6,

@@ -17,7 +17,8 @@ sensitivities are integrated with the speed, so one pass gives the residuals and
 Its uncertainty is not only the speed noise's ``σ_v²·(JᵀJ)⁻¹``. Three errors that the fit does not
 estimate are *considered* (Schmidt): the torque-signal noise, which integrates into the speed as a random
 walk; the unknown part of the network delay (``MEST_TorqueDelayStd_s``), which moves a changing force in
-time; and the brake gain's uncertainty where the brake holds at the breakaway. The speed noise is the
+time; the brake gain's uncertainty where the brake holds at the breakaway; and a gradient that drifts in
+time over the window (``MEST_LaunchFitGradeRate_ps``), which a force ramp cannot be told from. The speed noise is the
 larger of the calibrated one and the one the window shows (second differences).
 
 The road load is held constant over the window, which is only true within a short distance: the window
@@ -83,13 +84,15 @@ def launch_fit_init(s):
 
 
 @njit(cache=True, error_model="numpy")
-def _simulate(s, veh, n, m, sin_a, shift, brake_scale, out_off, sens):
+def _simulate(s, veh, n, m, sin_a0, shift, brake_scale, out_off, sens, rate=0.0):
     """Speed of the model from standstill over the window's ``n`` samples into ``s[out_off:]``.
 
     ``shift`` moves the force one sample later (the delay's sensitivity), ``brake_scale`` scales the
-    brake force. With ``sens`` the sensitivities ∂v/∂m and ∂v/∂sin α go to the J buffers. Returns the
-    number of samples at which the model moves.
+    brake force, ``rate`` lets the gradient drift in time from ``sin_a0`` (sin α per second: the
+    sensitivity to a road that changes under a crawling truck). With ``sens`` the sensitivities ∂v/∂m
+    and ∂v/∂sin α go to the J buffers. Returns the number of samples at which the model moves.
     """
+    sin_a = sin_a0
     c = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
     ka = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2
     f_r = veh.roll_coeff
@@ -102,6 +105,9 @@ def _simulate(s, veh, n, m, sin_a, shift, brake_scale, out_off, sens):
         if sens:
             s[_B_J0 + k] = dvm
             s[_B_J1 + k] = dvs
+        if rate != 0.0:
+            sin_a = sin_a0 + rate * k * dt_of(s)
+            c = np.sqrt(max(1.0 - sin_a * sin_a, 0.0))
         kf = k - shift if k - shift >= 0 else 0
         f = s[_B_F + kf]
         fb = brake_scale * s[_B_FB + k]
@@ -271,18 +277,24 @@ def _covariance(s, cal, veh, n, m, sa, sigv2):
         s0 += s[_B_J0 + k]
         s1 += s[_B_J1 + k]
     # unknown delay (one sample later) and brake gain: Schmidt consider terms
-    for which in range(2):
+    for which in range(3):
         if which == 0:
             sd = cal.torque_delay_std_s
             if sd <= 0.0:
                 continue
             _simulate(s, veh, n, m, sa, 1, 1.0, _B_TMP, False)
             scale = sd / dt
-        else:
+        elif which == 1:
             if s[LF_BRAKED] == 0.0 or cal.brake_gain_std <= 0.0:
                 continue
             _simulate(s, veh, n, m, sa, 0, 1.0 + cal.brake_gain_std, _B_TMP, False)
             scale = 1.0
+        else:
+            # a road that drifts in time under the crawling truck (a scenario's grade over time)
+            if cal.launch_fit_grade_rate <= 0.0:
+                continue
+            _simulate(s, veh, n, m, sa, 0, 1.0, _B_TMP, False, 1e-3)
+            scale = cal.launch_fit_grade_rate / 1e-3
         b0 = 0.0
         b1 = 0.0
         for k in range(n):

@@ -146,3 +146,20 @@ def test_switched_off_no_hand_over():
     assert np.all(sig["launch_fit_ready"] == 0) and np.all(np.isnan(sig["launch_fit_mass_kg"]))
     sig_on = estimate_log(measurements_from_trace(tr), cal=CAL.estimator, veh=CAL.vehicle)
     assert np.any(sig_on["launch_fit_ready"] > 0)
+
+
+def test_a_road_allowed_to_drift_in_time_keeps_a_gentle_launch_from_being_handed_over():
+    """MEST_LaunchFitGradeRate_ps counts a gradient drifting in time in the fit's uncertainty. A force ramp
+    cannot be told from such a drift, so even 0.001 sin α/s keeps a gentle launch's fit above its threshold:
+    the engineer's choice between an early mass (road constant over the launch, the default) and safety on
+    scenarios whose gradient rises in time under a crawling truck."""
+    ds = paper_default_dataset()
+    ds.parameters["MEST_LaunchFitGradeRate_ps"].values = 0.001
+    drift = from_dataset(ds).estimator
+    tr = simulate("hill-10deg", mass_kg=14400.0, seed=0).trace
+    log = measurements_from_trace(tr)
+    assert np.any(estimate_log(log, cal=CAL.estimator, veh=CAL.vehicle)["launch_fit_ready"] > 0)
+    sig = estimate_log(log, cal=drift, veh=CAL.vehicle)
+    assert np.all(sig["launch_fit_ready"] == 0)
+    mv = int(np.argmax(tr["speed_kmh"] > 0.0))
+    assert sig["launch_fit_rel_std"][mv + 450] > 2.0 * CAL.estimator.launch_fit_std
