@@ -427,7 +427,9 @@ def launch_fit_step(
     if s[LF_WARM] > 0.0:
         # from the last fit; a new search over the mass range if that no longer explains the speed
         m, sa, best = _fit(s, cal, veh, n, s[LF_M], s[LF_S], sigv2, 6)
-    if not best <= n * cal.launch_fit_rms * cal.launch_fit_rms or not (cal.mass_min_kg <= m <= cal.mass_max_kg):
+    # a new search at the first fit, or when the last one's minimum is lost (out of range, or residuals far
+    # beyond the noise); not merely because the residuals exceed the hand-over test
+    if s[LF_WARM] == 0.0 or not best <= 4.0 * n or not (cal.mass_min_kg <= m <= cal.mass_max_kg):
         m_w, s_w = m, sa
         for i in range(4):
             m0 = cal.mass_min_kg * (cal.mass_max_kg / cal.mass_min_kg) ** (i / 3.0)
@@ -480,6 +482,14 @@ def launch_fit_step(
             s[_B_HM + j] = m
             s[_B_HS + j] = sd_now
             s[LF_HN] = j + 1
+    # the refit about 1 s before this one (the history holds this one last)
+    j = int(s[LF_HN]) - 1 - max(int(round(1.0 / cal.launch_fit_every_s)), 1)
+    if move_s >= 2.0 and j >= 0 and s[LF_SD_REL] > 2.0 * thr:
+        # a launch whose force stopped changing (a speed-following driver) leaves the fit's σ flat: if a
+        # second of data took less than 15 % off it, the fit will not get there
+        if s[LF_SD_REL] > 0.85 * s[_B_HS + j] / s[_B_HM + j]:
+            s[LF_DONE] = 1.0
+            return 0.0
     ok = (
         s[LF_SD_REL] <= thr
         and move_s >= cal.launch_fit_min_move_s
