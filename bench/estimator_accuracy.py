@@ -17,9 +17,14 @@ import argparse
 import time
 
 import numpy as np
+from numba import njit
 
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
+from backend.tcu.calibration import default_calibration
+from backend.tcu.estimators import _OFF_LF, E_MASS, E_MASS_VALID, EST_STATE_SIZE, estimator_init, estimator_step
+from backend.tcu.launch_fit import LF_DONE, LF_M, LF_MOVE_S, LF_N, LF_READY, LF_RMS, LF_SD_REL
+from backend.tcu.measurement import TcuMeasurement, measurements_from_trace
 from backend.truck.sensors import DEFAULT_SENSORS
 from backend.truck.vehicle import PAPER_VEHICLE
 
@@ -86,6 +91,88 @@ def _load_change(m0, m1, grade_t_s=(0.0,), grade_sin=(0.0,), tag=""):
     return make
 
 
+def _driver_launch(grade_t_s, grade_sin, tag):
+    """Speed-following driver: held on the brake until 2 s, then 0→30 km/h by 14 s. At the start the
+    driver takes the foot off the brake before pressing the accelerator: on a grade the truck may roll
+    (back uphill, forward downhill) before the pedal."""
+
+    def make(m):
+        return Scenario.custom(
+            duration_s=30.0,
+            mass_kg=m,
+            grade_t_s=grade_t_s,
+            grade_sin=grade_sin,
+            target_t_s=(0.0, 2.0, 14.0),
+            target_speed_kmh=(0.0, 0.0, 30.0),
+            id=f"drv{tag}",
+        )
+
+    return make
+
+
+def _pedal_launch(pedal_t_s, pedal_pct, brake_t_s=(0.0,), brake_pct=(0.0,), grade_t_s=(0.0,), grade_sin=(0.0,), tag=""):
+    """Pedal and brake profiles (%, over time) on a gradient over time, 30 s."""
+
+    def make(m):
+        return Scenario.custom(
+            duration_s=30.0,
+            mass_kg=m,
+            grade_t_s=grade_t_s,
+            grade_sin=grade_sin,
+            pedal_t_s=pedal_t_s,
+            pedal_pct=pedal_pct,
+            brake_t_s=brake_t_s,
+            brake_pct=brake_pct,
+            id=tag,
+        )
+
+    return make
+
+
+class OverDistance:
+    """A scenario whose gradient is given over the distance travelled (``x_m``, ``grade_sin``).
+
+    Scenarios define the gradient over time only; the profile over time that puts this gradient at
+    these distances is found by fixed-point iteration (simulate, map the distance reached at each time
+    through the profile, repeat; the motion up to the first change of gradient is the same in every
+    iteration, so it converges within a few). ``residual_m`` is the last iteration's largest change of
+    the position reached at a time (m): how far the gradient may still sit from where it was asked.
+    """
+
+    def __init__(self, make, x_m, grade_sin, tag):
+        self.make, self.x_m, self.grade_sin, self.tag = make, np.asarray(x_m), np.asarray(grade_sin), tag
+        self.residual_m = None
+
+    def build(self, m, seed, kw, iters=5):
+        t_pts, g_pts = (0.0,), (float(self.grade_sin[0]),)
+        x_prev = None
+        for _ in range(iters):
+            scn = self.make(m, t_pts, g_pts, self.tag)
+            tr = simulate(scn, seed=seed, **kw).trace
+            t, x = tr["t_s"][::10], tr["distance_m"][::10]
+            g = np.interp(x, self.x_m, self.grade_sin)
+            t_pts, g_pts = tuple(t.tolist()), tuple(g.tolist())
+            if x_prev is not None:
+                self.residual_m = float(np.max(np.abs(x - x_prev)))
+            x_prev = x
+        return self.make(m, t_pts, g_pts, self.tag)
+
+
+def _drv_launch_grade(m, grade_t_s, grade_sin, tag):
+    return _driver_launch(grade_t_s, grade_sin, tag)(m)
+
+
+def _gentle_launch_grade(m, grade_t_s, grade_sin, tag):
+    return _pedal_launch(
+        (0.0, 1.0, 6.0, 13.0), (0.0, 0.0, 20.0, 80.0), grade_t_s=grade_t_s, grade_sin=grade_sin, tag=tag
+    )(m)
+
+
+SIN6 = 0.06
+DELAY_30 = DEFAULT_SENSORS._replace(torque_delay_s=0.03)
+DELAY_50 = DEFAULT_SENSORS._replace(torque_delay_s=0.05)
+LAUNCH_MASSES = (6800.0, 10000.0, 14400.0, 18000.0, 22000.0)
+
 CLASSES = {
     "paper estimator cases (Figs. 6-8)": [
         ("estimator-hill", 6800.0, {}),
@@ -121,6 +208,68 @@ CLASSES = {
     "model mismatch (f x1.2, eta -0.02), paper cases": [
         (s, m, {"vehicle": MISMATCH_VEHICLE})
         for s, m in (("estimator-hill", 6800.0), ("estimator-hill", 14400.0), ("estimator-flat", 22000.0))
+    ],
+    # ---- issue 10, item 7: classes the launch fit was not tuned on (select with --only "launch class") ----
+    "launch class: driver launch on a 5 % uphill (brake off before the pedal: rolls back)": [
+        (_driver_launch((0.0,), (0.05,), "-up5"), m, {}) for m in LAUNCH_MASSES
+    ],
+    "launch class: driver launch on a 5 % downhill (brake off before the pedal: rolls forward)": [
+        (_driver_launch((0.0,), (-0.05,), "-dn5"), m, {}) for m in LAUNCH_MASSES
+    ],
+    "launch class: foot of a hill over time (driver; 0->6 % over 2 s from 1 s / 3 s after the launch)": [
+        (_driver_launch((0.0, 2.0 + dt, 4.0 + dt), (0.0, 0.0, SIN6), f"-foot{dt:.0f}s"), m, {})
+        for dt in (1.0, 3.0)
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: foot of a hill over distance (driver; 0->6 % over 10 m from 2 m / 10 m)": [
+        (OverDistance(_drv_launch_grade, (0.0, x0, x0 + 10.0), (0.0, 0.0, SIN6), f"-foot{x0:.0f}m"), m, {})
+        for x0 in (2.0, 10.0)
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: foot of a hill over distance (gentle pedal 0->20 % over 5 s; 6 % from 2 m / 10 m)": [
+        (OverDistance(_gentle_launch_grade, (0.0, x0, x0 + 10.0), (0.0, 0.0, SIN6), f"gentle-foot{x0:.0f}m"), m, {})
+        for x0 in (2.0, 10.0)
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: creeping launch (pedal 0->8 % over 10 s, flat)": [
+        (_pedal_launch((0.0, 1.0, 11.0), (0.0, 0.0, 8.0), tag="creep-8pct"), m, {}) for m in LAUNCH_MASSES
+    ],
+    "launch class: gentle launch on a 3 % grade (brake off at 1 s as the pedal starts, 0->20 % over 3 s)": [
+        (
+            _pedal_launch(
+                (0.0, 1.0, 4.0, 12.0),
+                (0.0, 0.0, 20.0, 60.0),
+                brake_t_s=(0.0, 1.0, 1.2),
+                brake_pct=(30.0, 30.0, 0.0),
+                grade_sin=(g,),
+                tag=f"gentle-{'up' if g > 0 else 'dn'}3",
+            ),
+            m,
+            {},
+        )
+        for g in (0.03, -0.03)
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: two-foot hill start on 5 % (brake held while the pedal rises 1->3 s, released at 2 s)": [
+        (
+            _pedal_launch(
+                (0.0, 1.0, 3.0, 12.0),
+                (0.0, 0.0, 40.0, 60.0),
+                brake_t_s=(0.0, 2.0, 2.2),
+                brake_pct=(30.0, 30.0, 0.0),
+                grade_sin=(0.05,),
+                tag="twofoot-up5",
+            ),
+            m,
+            {},
+        )
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: torque delay 30 / 50 ms (calibrated 20 ms), hill-10deg and driver launch": [
+        (scn, m, dict(kw, sensors=sens))
+        for sens in (DELAY_30, DELAY_50)
+        for scn, kw in (("hill-10deg", {"strategy": "adaptive"}), ("stop-and-go", {}))
+        for m in (6800.0, 14400.0, 22000.0)
     ],
 }
 
@@ -159,16 +308,116 @@ def _published_after_relaunch(tr):
     return float(np.max(np.abs(tr["mass_est_kg"][sel] - m[sel]) / m[sel]) * 100.0)
 
 
+# launch-fit diagnostics: the estimator replayed on the TCU's measurements, with the launch fit's state
+LF_DIAG = ("ready", "fit_mass_kg", "fit_sd_rel", "fit_rms", "fit_n", "fit_done", "mass_kg", "fit_move_s")
+
+
+@njit(cache=True, error_model="numpy")
+def _launch_fit_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, press, dt_s, out):
+    state = np.zeros(EST_STATE_SIZE)
+    estimator_init(state, cal, veh)
+    for k in range(speed_kmh.size):
+        meas = TcuMeasurement(speed_kmh[k], torque_nm[k], gear[k], phase[k], pedal[k], brake[k], press[k])
+        estimator_step(state, cal, veh, meas, dt_s)
+        out[0, k] = state[_OFF_LF + LF_READY]
+        out[1, k] = state[_OFF_LF + LF_M]
+        out[2, k] = state[_OFF_LF + LF_SD_REL]
+        out[3, k] = state[_OFF_LF + LF_RMS]
+        out[4, k] = state[_OFF_LF + LF_N]
+        out[5, k] = state[_OFF_LF + LF_DONE]
+        out[6, k] = state[E_MASS] if state[E_MASS_VALID] > 0.0 else np.nan
+        out[7, k] = state[_OFF_LF + LF_MOVE_S]
+
+
+def launch_fit_diagnostics(trace, dt_s=0.01):
+    """What the launch fit did in a run, from the TCU's measurements (same compiled estimator).
+
+    Returns a dict: ``src`` ("LF" when the first published mass was a launch-fit hand-over, "KF" when
+    the filter published it, "-" when none), ``lf_s`` (first hand-over, s after moving), ``lf_err``
+    (its mass error, %), ``lf_last`` (the first launch window's last fit when it handed nothing over:
+    relative σ in %, residual RMS in noise units, samples), ``replay_ok`` (the replay publishes the
+    trace's mass: the diagnosis is of the run shown).
+    """
+    dc = default_calibration()
+    log = measurements_from_trace(trace)
+    out = np.empty((len(LF_DIAG), len(log)))
+    _launch_fit_log(
+        dc.estimator,
+        dc.vehicle,
+        log.speed_kmh,
+        log.torque_nm,
+        log.gear,
+        log.shift_phase,
+        log.pedal_pct,
+        log.brake_pct,
+        log.brake_pressure_bar,
+        float(dt_s),
+        out,
+    )
+    d = dict(zip(LF_DIAG, out, strict=True))
+    m_true = trace["mass_kg"]
+    est = trace["mass_est_kg"]
+    valid = trace["mass_est_valid"] > 0
+    replay_ok = bool(np.allclose(np.where(valid, est, 0.0), np.nan_to_num(d["mass_kg"]), rtol=1e-9, atol=1e-6))
+    moving = np.nonzero(trace["speed_kmh"] > 0.5)[0]
+    i_move = int(moving[0]) if moving.size else 0
+    ready = d["ready"] > 0
+    rise = np.nonzero(ready & ~np.concatenate(([False], ready[:-1])))[0]
+    # a hand-over: the published mass is the fit's (clipped to the calibrated range) at that step
+    hand = [
+        int(k)
+        for k in rise
+        if np.isfinite(d["mass_kg"][k])
+        and abs(d["mass_kg"][k] - d["fit_mass_kg"][k]) < 1e-6 * d["fit_mass_kg"][k] + 1e-3
+    ]
+    pub = np.nonzero(valid)[0]
+    src = "-"
+    if pub.size:
+        src = "LF" if hand and hand[0] == int(pub[0]) else "KF"
+    res = {"src": src, "lf_s": None, "lf_err": None, "lf_last": "", "replay_ok": replay_ok}
+    if hand:
+        k = hand[0]
+        res["lf_s"] = (k - i_move) * dt_s
+        res["lf_err"] = (d["fit_mass_kg"][k] - m_true[k]) / m_true[k] * 100.0
+    else:
+        # the first window that closed after moving: its last fit
+        done = np.nonzero((d["fit_done"] > 0) & (np.arange(len(log)) > i_move) & (d["fit_n"] > 0))[0]
+        if done.size:
+            k = int(done[0])
+            res["lf_last"] = (
+                f"sd{d['fit_sd_rel'][k] * 100:.1f}%/rms{d['fit_rms'][k]:.2f}/n{d['fit_n'][k]:.0f}"
+                f"/m{(d['fit_mass_kg'][k] - m_true[k]) / m_true[k] * 100:+.0f}%"
+            )
+    return res
+
+
 def run_case(scn, mass, kw, seed):
-    scenario = scn(mass) if callable(scn) else scn
-    r = simulate(scenario, mass_kg=None if callable(scn) else mass, seed=seed, **kw)
+    residual = None
+    if isinstance(scn, OverDistance):
+        scenario = scn.build(mass, seed, kw)
+        residual = scn.residual_m
+    else:
+        scenario = scn(mass) if callable(scn) else scn
+    r = simulate(scenario, mass_kg=None if (callable(scn) or isinstance(scn, OverDistance)) else mass, seed=seed, **kw)
     m, tr = r.metrics, r.trace
-    return {
+    valid = tr["mass_est_valid"] > 0
+    at_pub = None
+    if valid.any():
+        k = int(np.argmax(valid))
+        at_pub = float((tr["mass_est_kg"][k] - tr["mass_kg"][k]) / tr["mass_kg"][k] * 100.0)
+    g_pub = tr["grade_sin_est_valid"] > 0
+    g_worst_t = None
+    if g_pub.any():
+        e = np.where(g_pub, np.abs(tr["grade_sin_est"] - tr["grade_sin"]), -1.0)
+        g_worst_t = float(tr["t_s"][int(np.argmax(e))])
+    row = {
         "t2": m["mass_time_to_2pct_after_moving_s"],
         "pub": m["mass_valid_from_s"],
         "mfin": m["mass_error_final_pct"],
         "mpub": m["mass_error_published_max_pct"],
+        "at_pub": at_pub,
         "gmax": m["grade_error_published_max_sin"],
+        "g_at": g_worst_t,
         "grms": m["grade_error_published_rms_sin"],
         "pre": _pre_convergence_error(tr, m["mass_convergence_time_s"]),
         "share": m["grade_valid_share"],
@@ -176,7 +425,12 @@ def run_case(scn, mass, kw, seed):
         "m_aft": _published_after_relaunch(tr),
         "label": r.summary["scenario"],
         "mass": r.summary["mass_kg"],
+        "rollback_m": float(-min(np.min(np.cumsum(np.minimum(tr["speed_kmh"], 0.0) / 3.6 * 0.01)), 0.0)),
+        "nan": bool(np.any(np.isnan(tr["mass_est_kg"][valid])) or np.any(np.isnan(tr["grade_sin_est"][g_pub]))),
+        "residual_m": residual,
     }
+    row.update(launch_fit_diagnostics(tr))
+    return row
 
 
 def main() -> int:
@@ -188,7 +442,8 @@ def main() -> int:
     simulate("estimator-hill")  # compile / load the kernel
     hdr = (
         f"{'case':24s} {'seed':>4s} {'t2%':>6s} {'pub_s':>6s} {'m_fin%':>6s} {'m_pub%':>6s} {'g_max':>7s} "
-        f"{'g_rms':>7s} {'pre':>7s} {'share':>5s} {'relearn':>7s} {'m_aft%':>6s}"
+        f"{'g_rms':>7s} {'pre':>7s} {'share':>5s} {'relearn':>7s} {'m_aft%':>6s} "
+        f"{'m@pub%':>6s} {'g_at_s':>6s} {'src':>3s} {'lf_s':>5s} {'lf_err%':>7s} {'roll_m':>6s}  lf_refused"
     )
     summaries = []
     for cls, cases in CLASSES.items():
@@ -207,7 +462,12 @@ def main() -> int:
                     f"{_f(row['t2'], '6.2f')} {_f(row['pub'], '6.2f')} {_f(row['mfin'], '6.2f')} "
                     f"{_f(row['mpub'], '6.2f')} {_f(row['gmax'], '7.4f')} {_f(row['grms'], '7.4f')} "
                     f"{_f(row['pre'], '7.4f')} {_f(row['share'], '5.2f')} {_f(row['relearn'], '7.2f')} "
-                    f"{_f(row['m_aft'], '6.2f')}"
+                    f"{_f(row['m_aft'], '6.2f')} {_f(row['at_pub'], '6.2f')} {_f(row['g_at'], '6.2f')} "
+                    f"{row['src']:>3s} {_f(row['lf_s'], '5.2f')} {_f(row['lf_err'], '7.2f')} "
+                    f"{row['rollback_m']:6.2f}  {row['lf_last']}"
+                    + ("" if row["replay_ok"] else "  [replay differs from the run]")
+                    + ("  [NaN published]" if row["nan"] else "")
+                    + ("" if row["residual_m"] is None else f"  [grade placed within {row['residual_m']:.2f} m]")
                 )
         summaries.append((cls, rows))
     print(
@@ -229,6 +489,9 @@ def main() -> int:
             f"{max(gr) if gr else float('nan'):.4f} | {max(pre) if pre else float('nan'):.4f}"
             + (f" | relearn {min(rl):.2f}-{max(rl):.2f} s ({len(rl)}/{len(rows)})" if rl or "load" in cls else "")
             + (f" | published after the relaunch max {max(ma):.2f} %" if ma else "")
+            + f" | launch-fit hand-over first {sum(r['src'] == 'LF' for r in rows)}/{len(rows)}"
+            + f" | FAIL mass > 3 %: {sum((r['mpub'] or 0.0) > 3.0 for r in rows)},"
+            f" gradient > 0.015: {sum((r['gmax'] or 0.0) > 0.015 for r in rows)}, NaN: {sum(r['nan'] for r in rows)}"
         )
     # speed: a 60 s run against the same run without the estimators' work being visible (reference:
     # the baseline strategy, same kernel) — the ratio is what carries across machines
