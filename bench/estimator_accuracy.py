@@ -231,6 +231,10 @@ CLASSES = {
         for x0 in (2.0, 10.0)
         for m in LAUNCH_MASSES
     ],
+    "launch class: control: gentle pedal 0->20 % over 5 s from 1 s, flat (the foot-of-hill launches without the hill)": [
+        (_pedal_launch((0.0, 1.0, 6.0, 13.0), (0.0, 0.0, 20.0, 80.0), tag="gentle-from1s"), m, {})
+        for m in LAUNCH_MASSES
+    ],
     "launch class: creeping launch (pedal 0->8 % over 10 s, flat)": [
         (_pedal_launch((0.0, 1.0, 11.0), (0.0, 0.0, 8.0), tag="creep-8pct"), m, {}) for m in LAUNCH_MASSES
     ],
@@ -248,6 +252,22 @@ CLASSES = {
             {},
         )
         for g in (0.03, -0.03)
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: slow foot change on 5 % (brake off 1.0-1.2 s, pedal 0->30 % from 1.7 s: rolls back / forward first)": [
+        (
+            _pedal_launch(
+                (0.0, 1.7, 3.7, 12.0),
+                (0.0, 0.0, 30.0, 60.0),
+                brake_t_s=(0.0, 1.0, 1.2),
+                brake_pct=(30.0, 30.0, 0.0),
+                grade_sin=(g,),
+                tag=f"slowfoot-{'up' if g > 0 else 'dn'}5",
+            ),
+            m,
+            {},
+        )
+        for g in (0.05, -0.05)
         for m in LAUNCH_MASSES
     ],
     "launch class: two-foot hill start on 5 % (brake held while the pedal rises 1->3 s, released at 2 s)": [
@@ -329,7 +349,7 @@ def _launch_fit_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, p
         out[7, k] = state[_OFF_LF + LF_MOVE_S]
 
 
-def launch_fit_diagnostics(trace, dt_s=0.01):
+def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
     """What the launch fit did in a run, from the TCU's measurements (same compiled estimator).
 
     Returns a dict: ``src`` ("LF" when the first published mass was a launch-fit hand-over, "KF" when
@@ -338,7 +358,7 @@ def launch_fit_diagnostics(trace, dt_s=0.01):
     relative σ in %, residual RMS in noise units, samples), ``replay_ok`` (the replay publishes the
     trace's mass: the diagnosis is of the run shown).
     """
-    dc = default_calibration()
+    dc = calibration if calibration is not None else default_calibration()
     log = measurements_from_trace(trace)
     out = np.empty((len(LF_DIAG), len(log)))
     _launch_fit_log(
@@ -374,11 +394,12 @@ def launch_fit_diagnostics(trace, dt_s=0.01):
     src = "-"
     if pub.size:
         src = "LF" if hand and hand[0] == int(pub[0]) else "KF"
-    res = {"src": src, "lf_s": None, "lf_err": None, "lf_last": "", "replay_ok": replay_ok}
+    res = {"src": src, "lf_s": None, "lf_err": None, "lf_sd": None, "lf_last": "", "replay_ok": replay_ok}
     if hand:
         k = hand[0]
         res["lf_s"] = (k - i_move) * dt_s
         res["lf_err"] = (d["fit_mass_kg"][k] - m_true[k]) / m_true[k] * 100.0
+        res["lf_sd"] = d["fit_sd_rel"][k] * 100.0
     else:
         # the first window that closed after moving: its last fit
         done = np.nonzero((d["fit_done"] > 0) & (np.arange(len(log)) > i_move) & (d["fit_n"] > 0))[0]
@@ -429,7 +450,7 @@ def run_case(scn, mass, kw, seed):
         "nan": bool(np.any(np.isnan(tr["mass_est_kg"][valid])) or np.any(np.isnan(tr["grade_sin_est"][g_pub]))),
         "residual_m": residual,
     }
-    row.update(launch_fit_diagnostics(tr))
+    row.update(launch_fit_diagnostics(tr, calibration=kw.get("calibration")))
     return row
 
 
@@ -463,7 +484,7 @@ def main() -> int:
                     f"{_f(row['mpub'], '6.2f')} {_f(row['gmax'], '7.4f')} {_f(row['grms'], '7.4f')} "
                     f"{_f(row['pre'], '7.4f')} {_f(row['share'], '5.2f')} {_f(row['relearn'], '7.2f')} "
                     f"{_f(row['m_aft'], '6.2f')} {_f(row['at_pub'], '6.2f')} {_f(row['g_at'], '6.2f')} "
-                    f"{row['src']:>3s} {_f(row['lf_s'], '5.2f')} {_f(row['lf_err'], '7.2f')} "
+                    f"{row['src']:>3s} {_f(row['lf_s'], '5.2f')} {_f(row['lf_err'], '7.2f')} {_f(row['lf_sd'], '6.2f')} "
                     f"{row['rollback_m']:6.2f}  {row['lf_last']}"
                     + ("" if row["replay_ok"] else "  [replay differs from the run]")
                     + ("  [NaN published]" if row["nan"] else "")
