@@ -17,7 +17,6 @@ import argparse
 import time
 
 import numpy as np
-from numba import njit
 
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
@@ -332,8 +331,7 @@ def _published_after_relaunch(tr):
 LF_DIAG = ("ready", "fit_mass_kg", "fit_sd_rel", "fit_rms", "fit_n", "fit_done", "mass_kg", "fit_move_s")
 
 
-@njit(cache=True, error_model="numpy")
-def _launch_fit_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, press, dt_s, out):
+def _launch_fit_log_py(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, press, dt_s, out):
     state = np.zeros(EST_STATE_SIZE)
     estimator_init(state, cal, veh)
     for k in range(speed_kmh.size):
@@ -347,6 +345,20 @@ def _launch_fit_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, p
         out[5, k] = state[_OFF_LF + LF_DONE]
         out[6, k] = state[E_MASS] if state[E_MASS_VALID] > 0.0 else np.nan
         out[7, k] = state[_OFF_LF + LF_MOVE_S]
+
+
+_LF_LOG = []
+
+
+def _launch_fit_log(*args):
+    """The replay, compiled at first use: numba is imported only after ``backend`` has keyed its cache
+    directory on the numeric core's sources (imported first, numba would reuse the in-tree cache of
+    the kernel, stale after a change in a module it calls)."""
+    if not _LF_LOG:
+        from numba import njit
+
+        _LF_LOG.append(njit(cache=True, error_model="numpy")(_launch_fit_log_py))
+    return _LF_LOG[0](*args)
 
 
 def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
