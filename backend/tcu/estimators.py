@@ -871,7 +871,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
         prior,
     ) > 0.0 and (ms[M_VALID] == 0.0 or ms[M_RECONF] > 0.0):
         m = inject_launch_fit(ms, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
-        w = ms[X_W]
+        w = load_of(ms)  # the road load per unit mass, as mass_step returns it (X_W is ℓ·m/(m + m_rot))
     mass_valid = ms[M_VALID] > 0.0
     state[E_MASS] = m
     state[E_MASS_VALID] = 1.0 if mass_valid else 0.0
