@@ -209,6 +209,9 @@ CLASSES = {
         for s, m in (("estimator-hill", 6800.0), ("estimator-hill", 14400.0), ("estimator-flat", 22000.0))
     ],
     # ---- issue 10, item 7: classes the launch fit was not tuned on (select with --only "launch class") ----
+    "launch class: control: driver launch on the flat (0->30 km/h from 2 s)": [
+        (_driver_launch((0.0,), (0.0,), "-flat"), m, {}) for m in LAUNCH_MASSES
+    ],
     "launch class: driver launch on a 5 % uphill (brake off before the pedal: rolls back)": [
         (_driver_launch((0.0,), (0.05,), "-up5"), m, {}) for m in LAUNCH_MASSES
     ],
@@ -232,6 +235,10 @@ CLASSES = {
     ],
     "launch class: control: gentle pedal 0->20 % over 5 s from 1 s, flat (the foot-of-hill launches without the hill)": [
         (_pedal_launch((0.0, 1.0, 6.0, 13.0), (0.0, 0.0, 20.0, 80.0), tag="gentle-from1s"), m, {})
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: gentle pedal into a vertical curve (grade rising 0.2 %/m from the start, 0->6 % over 30 m)": [
+        (OverDistance(_gentle_launch_grade, (0.0, 0.0, 30.0), (0.0, 0.0, SIN6), "gentle-curve"), m, {})
         for m in LAUNCH_MASSES
     ],
     "launch class: creeping launch (pedal 0->8 % over 10 s, flat)": [
