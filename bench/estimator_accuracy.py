@@ -5,8 +5,15 @@ the mass is first published (``pub_s``), the final mass error, the largest publi
 the published gradient's largest and RMS error (what the trace shows: NaN, "not yet known", is not
 counted), the largest published gradient error before the mass had converged to ±2 % (``pre``), the
 share of the moving time with a published gradient, and for load changes the re-learning time and the
-largest published mass error from the relaunch on (``m_aft%``).
-Then a summary per class, and the simulator's warm run time against a bare kernel reference.
+largest published mass error from the relaunch on (``m_aft%``). Launch diagnostics: the error at the
+first publication (``m@pub%``), when the worst published gradient was (``g_at_s``), who published the mass
+first (``src``: ``LF`` a launch-fit hand-over, ``KF`` the filter), the hand-over's time after moving, error
+and considered 1σ (``lf_s``, ``lf_err%``, ``lf_sd%``), how far the truck rolled back (``roll_m``), and for a
+launch the fit did not hand over its first window's last fit (``lf_refused``: σ, residual RMS in noise
+units, samples, mass error). The launch classes (``--only "launch class"``) are issue 10's item 7 (see
+docs/LAUNCH_CLASSES.md); gradients over distance are placed by ``OverDistance``.
+Then a summary per class (with the failures: published mass > 3 %, gradient > 0.015, NaN), and the
+simulator's warm run time against a bare kernel reference.
 
     python bench/estimator_accuracy.py [--seeds N] [--quick] [--only TEXT]
 """
