@@ -177,12 +177,17 @@ def _cost(s, n, m, sin_a, sigv2, out_off):
 
 @njit(cache=True, error_model="numpy")
 def _fit(s, cal, veh, n, m0, sin0, sigv2, iters):
-    """Levenberg–Marquardt from ``(m0, sin0)``; returns ``(m, sin α, cost)``."""
+    """Levenberg–Marquardt from ``(m0, sin0)``; returns ``(m, sin α, cost)`` and leaves the model's speed
+    and sensitivities at the result in the OUT and J buffers.
+
+    Each trial step is simulated with its sensitivities, so an accepted one needs no second pass.
+    """
     m = m0
     sa = sin0
     _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
     cost = _cost(s, n, m, sa, sigv2, _B_OUT)
     lam = 1e-3
+    j_stale = False  # the J buffers hold a rejected trial's sensitivities
     for _ in range(iters):
         h00 = 0.0
         h01 = 0.0
@@ -217,7 +222,7 @@ def _fit(s, cal, veh, n, m0, sin0, sigv2, iters):
             ds = (a00 * g1 - h01 * g0) / det
             mt = min(max(m + dm, 0.5 * cal.mass_min_kg), 2.0 * cal.mass_max_kg)
             st = min(max(sa + ds, -0.5), 0.5)
-            _simulate(s, veh, n, mt, st, 0, 1.0, _B_TMP, False)
+            _simulate(s, veh, n, mt, st, 0, 1.0, _B_TMP, True)
             ct = _cost(s, n, mt, st, sigv2, _B_TMP)
             if ct < cost:
                 m = mt
@@ -225,13 +230,18 @@ def _fit(s, cal, veh, n, m0, sin0, sigv2, iters):
                 cost = ct
                 lam = max(lam * 0.1, 1e-7)
                 accepted = True
+                j_stale = False
+                for k in range(n):
+                    s[_B_OUT + k] = s[_B_TMP + k]
                 break
+            j_stale = True
             lam *= 10.0
         if not accepted:
             break
-        _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
         if abs(dm) < 1e-5 * m and abs(ds) < 1e-7:
             break
+    if j_stale:
+        _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
     return m, sa, cost
 
 
@@ -440,7 +450,7 @@ def launch_fit_step(
                 s_w = si
         m, sa = m_w, s_w
         s[LF_WARM] = 1.0
-    _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)
+        _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)  # the best start's speed and sensitivities
     s[LF_M] = m
     s[LF_S] = sa
     rss = 0.0
@@ -482,14 +492,6 @@ def launch_fit_step(
             s[_B_HM + j] = m
             s[_B_HS + j] = sd_now
             s[LF_HN] = j + 1
-    # the refit about 1 s before this one (the history holds this one last)
-    j = int(s[LF_HN]) - 1 - max(int(round(1.0 / cal.launch_fit_every_s)), 1)
-    if move_s >= 2.0 and j >= 0 and s[LF_SD_REL] > 2.0 * thr:
-        # a launch whose force stopped changing (a speed-following driver) leaves the fit's σ flat: if a
-        # second of data took less than 15 % off it, the fit will not get there
-        if s[LF_SD_REL] > 0.85 * s[_B_HS + j] / s[_B_HM + j]:
-            s[LF_DONE] = 1.0
-            return 0.0
     ok = (
         s[LF_SD_REL] <= thr
         and move_s >= cal.launch_fit_min_move_s
