@@ -25,6 +25,7 @@ from __future__ import annotations
 import importlib
 import re
 import sqlite3
+import time
 from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
@@ -104,7 +105,7 @@ def make_engine(url: str = "sqlite://", *, echo: bool = False, busy_timeout_ms: 
             cur = dbapi_conn.cursor()
             cur.execute("PRAGMA foreign_keys=ON")
             cur.execute(f"PRAGMA busy_timeout={int(busy_timeout_ms)}")
-            cur.execute("PRAGMA journal_mode=WAL")
+            _set_wal(cur, busy_timeout_ms)
             cur.execute("PRAGMA synchronous=NORMAL")
             cur.close()
 
@@ -115,6 +116,23 @@ def make_engine(url: str = "sqlite://", *, echo: bool = False, busy_timeout_ms: 
             conn.exec_driver_sql("BEGIN IMMEDIATE" if immediate else "BEGIN")
 
     return engine
+
+
+def _set_wal(cur, busy_timeout_ms: int) -> None:
+    """``PRAGMA journal_mode=WAL``, retried within the busy timeout: SQLite does not call the busy handler
+    for a change of journal mode, so connections that open a fresh database together got "database is
+    locked" at once (the mode is persistent: once one has set it, the others only read it)."""
+    deadline = time.monotonic() + busy_timeout_ms / 1000.0
+    pause_s = 0.005
+    while True:
+        try:
+            cur.execute("PRAGMA journal_mode=WAL")
+            return
+        except sqlite3.OperationalError as exc:
+            if "locked" not in str(exc) or time.monotonic() + pause_s > deadline:
+                raise
+            time.sleep(pause_s)
+            pause_s = min(pause_s * 2.0, 0.1)
 
 
 def _utcnow() -> str:
