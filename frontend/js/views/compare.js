@@ -9,6 +9,7 @@ import { el, clear, fmtNum, fmtDate, errorBox, spinner, toast, field } from '../
 import { react, purge, ensurePlotly, COLORS, THEME, lineTraceType, webglInfo } from '../components/plots.js';
 import { metricInfo, betterOrWorse, signalUnit, runColors } from '../measure.js';
 import { mountEnergy } from '../components/energy.js';
+import { ESTIMATES, K_SIGMA, estimateOf, knownAt, unknownSpans, bandPolygon, metricWindow, firstKnownS, fadeColor } from '../components/estimate-band.js';
 
 // Each panel: title, unit, and the signals (regexes tried in order against the trace columns).
 // `dash` tells the variant of a signal (true vs estimated...) apart while the colour tells the run.
@@ -26,7 +27,8 @@ export const PANELS = [
 
 /** The comparison endpoint's default columns (backend/api/comparisons.py DEFAULT_COLUMNS). */
 export const DEFAULT_COLUMNS = ['speed_kmh', 'target_speed_kmh', 'gear', 'target_gear', 'pedal_pct', 'brake_pct', 'motor_torque_nm',
-  'motor_speed_rpm', 'grade_sin', 'mass_kg', 'mass_est_kg', 'grade_sin_est', 'shift_offset_kmh', 'upshift_point_kmh', 'lever_push_mm', 'lever_select_mm'];
+  'motor_speed_rpm', 'grade_sin', 'mass_kg', 'mass_est_kg', 'grade_sin_est', 'mass_est_valid', 'grade_sin_est_valid', 'grade_sin_est_std',
+  'mass_est_std_kg', 'shift_offset_kmh', 'upshift_point_kmh', 'lever_push_mm', 'lever_select_mm'];
 
 const KEY_METRICS = ['shift_count', 'hunting_count', 'min_speed_kmh', 'energy_kwh', 'mass_convergence_time_s',
   'mass_error_max_pct', 'mass_error_final_pct', 'grade_error_model_max_sin', 'grade_error_model_rms_sin',
@@ -196,16 +198,38 @@ class Cursors {
     this.render();
   }
 
-  /** Value of `col` of run `id` at time t (nearest sample of the common time base). */
-  valueAt(id, col, t) {
+  /** Index of the sample of run `id` nearest to time t (null without samples). */
+  indexAt(id, t) {
     const tr = (this.cmp.traces || {})[id] || {};
     const x = tr.t_s || this.cmp.t_s || [];
-    const y = tr[col];
-    if (!y || !x.length) return null;
+    if (!x.length) return null;
     let lo = 0; let hi = x.length - 1;
     while (hi - lo > 1) { const mid = (lo + hi) >> 1; if (x[mid] < t) lo = mid; else hi = mid; }
-    const i = Math.abs(x[lo] - t) <= Math.abs(x[hi] - t) ? lo : hi;
-    return y[i];
+    return Math.abs(x[lo] - t) <= Math.abs(x[hi] - t) ? lo : hi;
+  }
+
+  /** Value of `col` of run `id` at time t (nearest sample of the common time base). */
+  valueAt(id, col, t) {
+    const y = ((this.cmp.traces || {})[id] || {})[col];
+    const i = this.indexAt(id, t);
+    return !y || i === null ? null : y[i];
+  }
+
+  /** False when `col` is an estimate (or its 1σ) that run `id` does not know at time t. */
+  knownAt(id, col, t) {
+    const e = estimateOf(col);
+    if (!e) return true;
+    const tr = (this.cmp.traces || {})[id] || {};
+    const i = this.indexAt(id, t);
+    if (!tr[e.est] || i === null) return true; // the run has no such estimate: nothing to say
+    return knownAt(tr[e.est], tr[e.valid], i);
+  }
+
+  /** The read-out cell text of `col` of run `id` at time t: the value, or "not yet known". */
+  cell(id, col, t, k = 1) {
+    if (!this.knownAt(id, col, t)) return el('td.num.unknown', { 'data-run': id, 'data-known': '0', title: `${estimateOf(col).what} not yet known at ${fmtNum(t, 5)} s` }, 'not yet known');
+    const v = this.valueAt(id, col, t);
+    return el('td.num', { 'data-run': id }, fmtNum(typeof v === 'number' ? k * v : v, 5));
   }
 
   set(k, t) {
@@ -232,15 +256,28 @@ class Cursors {
       el('span.legend-swatch', { style: { background: this.colorOf.get(String(r.id)) } }), `#${r.id}`)));
     const sub = b !== null ? el('tr', el('th', ''), this.runs.map(() => [el('th.num.small', 'C1'), el('th.num.small', 'C2'), el('th.num.small', 'Δ')])) : null;
     const body = el('tbody');
+    const traces = this.cmp.traces || {};
+    const rows = [];
     for (const col of this.fig.columns) {
-      body.append(el('tr', { 'data-signal': col }, el('td.mono.small', { title: signalUnit(col) ? `${col} [${signalUnit(col)}]` : col }, col),
+      rows.push({ col, label: col, k: 1 });
+      // an estimate with a band: its ±2σ on the next row
+      const e = estimateOf(col);
+      if (e && e.est === col && this.runs.some((r) => (traces[String(r.id)] || {})[e.std])) {
+        rows.push({ col: e.std, label: `${col} ±${K_SIGMA}σ`, k: K_SIGMA });
+      }
+    }
+    for (const { col, label, k } of rows) {
+      const unit = signalUnit(col);
+      body.append(el('tr', { 'data-signal': col }, el('td.mono.small', { title: unit ? `${col} [${unit}]${k !== 1 ? ` × ${k}` : ''}` : col }, label),
         this.runs.map((r) => {
           const id = String(r.id);
-          const va = this.valueAt(id, col, a);
-          if (b === null) return el('td.num', { 'data-run': id }, fmtNum(va, 5));
-          const vb = this.valueAt(id, col, b);
-          return [el('td.num', { 'data-run': id }, fmtNum(va, 5)), el('td.num', fmtNum(vb, 5)),
-            el('td.num.muted', Number.isFinite(va) && Number.isFinite(vb) ? fmtNum(vb - va, 4) : '–')];
+          const ca = this.cell(id, col, a, k);
+          if (b === null) return ca;
+          const cb = this.cell(id, col, b, k);
+          cb.removeAttribute('data-run');
+          const va = this.knownAt(id, col, a) ? this.valueAt(id, col, a) : null;
+          const vb = this.knownAt(id, col, b) ? this.valueAt(id, col, b) : null;
+          return [ca, cb, el('td.num.muted', Number.isFinite(va) && Number.isFinite(vb) ? fmtNum(k * (vb - va), 4) : '–')];
         })));
     }
     p.append(el('div.scroll', { style: { maxHeight: '38vh' } }, el('table.data.readout', { 'data-testid': 'cursor-readout' }, el('thead', head, sub), body)));
@@ -353,26 +390,44 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
     layout[lname] = { ...ax, domain: [top - h, top], title: { text: p.unit, font: { size: 10 } }, automargin: false,
       ...(p.id === 'gear' ? { dtick: 1, range: [0.5, 3.5] } : {}) };
     // the panel title is its legend: signal names with their line style (the colour is the run)
-    const styles = p.signals.map((sg) => `${sg.label} ${sg.dash === 'dash' ? '╌╌' : sg.dash === 'dot' ? '┈┈' : '──'}`).join('  ');
+    const band = ESTIMATES.find((e) => e.panel === p.id && p.signals.some((sg) => sg.name === e.est));
+    const hasBand = !!band && runs.some((r) => ((traces[String(r.id)] || traces[r.id] || {})[band.std]));
+    const styles = p.signals.map((sg) => `${sg.label} ${sg.dash === 'dash' ? '╌╌' : sg.dash === 'dot' ? '┈┈' : '──'}`).join('  ')
+      + (hasBand ? `  ±${K_SIGMA}σ ▒▒` : '');
     layout.annotations.push({ text: `<b>${p.title}</b>${p.signals.length > 1 ? `  <span style="color:#8b96a3">${styles}</span>` : ''}`, xref: 'paper', yref: 'paper', x: 0.005, y: top, xanchor: 'left', yanchor: 'top',
       showarrow: false, font: { size: 11, color: '#c9d1d9' }, bgcolor: 'rgba(22,27,34,.75)' });
     for (const r of runs) {
       const id = String(r.id);
       const tr = traces[id] || traces[r.id] || {};
       const x = tr.t_s || tBase;
+      const std = hasBand ? tr[band.std] : null;
+      if (std && tr[band.est]) {
+        // the ±2σ band under the lines: one filled polygon per known stretch, in the run's colour, light
+        const poly = bandPolygon(x, tr[band.est], std, { valid: tr[band.valid] });
+        data.push({
+          type: 'scatter', mode: 'lines', x: poly.x, y: poly.y, xaxis: 'x', yaxis: yname, fill: 'toself',
+          fillcolor: fadeColor(colorOf.get(id), 0.2), line: { width: 0, color: fadeColor(colorOf.get(id), 0.2) },
+          hoverinfo: 'skip', name: `#${id} estimated ±${K_SIGMA}σ`, legendgroup: id,
+          meta: { panel: p.id, run: id, column: band.std, band: K_SIGMA, of: band.est },
+        });
+      }
       for (const s of p.signals) {
         const y = tr[s.name];
         if (!y) continue;
         samples = Math.max(samples, y.length);
+        const withBand = std && s.name === band.est;
         data.push({
           type: traceType, mode: 'lines', x, y, xaxis: 'x', yaxis: yname,
           name: `#${id} ${s.label}`, legendgroup: id,
           line: { color: colorOf.get(id), width: 1.4, dash: s.dash || 'solid', shape: s.shape === 'hv' ? 'hv' : 'linear' },
-          hovertemplate: `#${id} ${s.label}: %{y:.4g}<extra></extra>`,
+          ...(withBand ? { customdata: std.map((v) => (v === null ? null : K_SIGMA * v)) } : {}),
+          hovertemplate: withBand ? `#${id} ${s.label}: %{y:.4g} ± %{customdata:.2g} (±${K_SIGMA}σ)<extra></extra>`
+            : `#${id} ${s.label}: %{y:.4g}<extra></extra>`,
           meta: { panel: p.id, run: id, column: s.name },
         });
       }
     }
+    if (band) unknownShapes(layout, p, band, yname, runs, traces, tBase, colorOf);
   });
   // shift events: a vertical line across all subplots per shift, and a labelled marker on the speed plot
   const shifts = cmp.shifts || {};
@@ -395,6 +450,45 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
   }
   const columns = [...new Set(panels.flatMap((p) => p.signals.map((sg) => sg.name)))];
   return { data, layout, samples, traceType, panels: panels.map((p) => p.id), panelDefs: panels, columns };
+}
+
+/**
+ * "not yet known": a grey span over the panel for every stretch where a run's estimate is not known (from
+ * the start to the first published sample, and later ones, e.g. the mass to be confirmed after a stop),
+ * a strip in the run's colour at the panel's foot telling which run, and the text "… not yet known".
+ */
+function unknownShapes(layout, p, band, yname, runs, traces, tBase, colorOf) {
+  const dom = `${yname} domain`;
+  const groups = new Map(); // one text per distinct span (runs with the same stretch share it)
+  let tMin = Infinity; let tMax = -Infinity;
+  runs.forEach((r, k) => {
+    const id = String(r.id);
+    const tr = traces[id] || traces[r.id] || {};
+    const x = tr.t_s || tBase;
+    const est = tr[band.est];
+    if (!est || !x.length) return;
+    tMin = Math.min(tMin, x[0]); tMax = Math.max(tMax, x[x.length - 1]);
+    const strip = Math.min(0.06, 0.18 / runs.length);
+    for (const sp of unknownSpans(x, est, tr[band.valid])) {
+      const name = `unknown:${p.id}:${id}`;
+      layout.shapes.push({ name, type: 'rect', xref: 'x', yref: dom, x0: sp.x0_s, x1: sp.x1_s, y0: 0, y1: 1,
+        fillcolor: 'rgba(139,150,163,0.16)', line: { width: 0 }, layer: 'below' });
+      layout.shapes.push({ name: `${name}:strip`, type: 'rect', xref: 'x', yref: dom, x0: sp.x0_s, x1: sp.x1_s,
+        y0: k * strip, y1: (k + 1) * strip, fillcolor: fadeColor(colorOf.get(id), 0.55), line: { width: 0 }, layer: 'below' });
+      const key = `${sp.x0_s}|${sp.x1_s}`;
+      if (!groups.has(key)) groups.set(key, { ...sp, runs: [] });
+      groups.get(key).runs.push(id);
+    }
+  });
+  const range = Math.max(tMax - tMin, 1e-9);
+  for (const g of groups.values()) {
+    const who = runs.length > 1 ? ` · #${g.runs.join(' #')}` : '';
+    const wide = (g.x1_s - g.x0_s) / range >= 0.07;
+    layout.annotations.push({ name: `unknown:${p.id}`, text: wide ? `${band.what} not yet known${who}` : '?',
+      hovertext: `${band.what} not yet known from ${fmtNum(g.x0_s, 4)} s to ${fmtNum(g.x1_s, 4)} s${who}`,
+      xref: 'x', yref: dom, x: (g.x0_s + g.x1_s) / 2, y: 0.42, xanchor: 'center', yanchor: 'middle', showarrow: false,
+      font: { size: 10, color: '#aab4bf' }, bgcolor: 'rgba(22,27,34,.6)' });
+  }
 }
 
 /** Columns a panel needs that the comparison did not send (e.g. lever positions): fetched per run. */
@@ -491,14 +585,29 @@ function renderMetrics(panel, cmp, runs, colorOf, refId) {
   const head = el('tr', el('th', 'Metric'), runs.map((r) => el('th.num', el('span.legend-swatch', { style: { background: colorOf.get(String(r.id)) } }), `#${r.id}`)),
     others.map((r) => el('th.num', `Δ#${r.id}`)));
   const body = el('tbody');
+  // the first published gradient of each run (the window of the published-gradient metrics starts there)
+  const gradeFrom = new Map(runs.map((r) => {
+    const tr = (cmp.traces || {})[String(r.id)] || {};
+    return [String(r.id), tr.grade_sin_est ? firstKnownS(tr.t_s || cmp.t_s || [], tr.grade_sin_est, tr.grade_sin_est_valid) : null];
+  }));
   for (const m of rows) {
     const vals = m.values || {};
     const get = (id) => vals[id] ?? vals[Number(id)];
     const info = metricInfo(m.metric);
+    // estimation metrics: the window they count over (summary.metric_windows), with its start per run
+    const win = new Map(runs.map((r) => [String(r.id), metricWindow(m.metric, r.summary, { gradeValidFromS: gradeFrom.get(String(r.id)) })]));
+    const anyWin = [...win.values()].find(Boolean);
     body.append(el('tr', { 'data-metric': m.metric },
-      el('td.small', { title: `${m.metric}${m.computed ? ' — computed in the browser from the traces (t ≥ 5 s, after the estimator settles)' : ''}${info.better ? ` · ${info.better} is better` : ''}` },
-        info.label, info.unit ? el('span.muted', ` [${info.unit}]`) : null, m.computed ? ' *' : ''),
-      runs.map((r) => el('td.num', { 'data-run': r.id, class: String(r.id) === ref ? 'num ref' : 'num' }, fmtNum(get(String(r.id)), 5))),
+      el('td.small', { title: `${m.metric}${m.computed ? ' — computed in the browser from the traces (t ≥ 5 s, after the estimator settles)' : ''}${anyWin ? ` — counts over: ${anyWin.text}` : ''}${info.better ? ` · ${info.better} is better` : ''}` },
+        info.label, info.unit ? el('span.muted', ` [${info.unit}]`) : null, m.computed ? ' *' : '',
+        anyWin && anyWin.kind !== 'other' ? el('span.muted.window-kind', { 'data-window': anyWin.kind },
+          anyWin.kind === 'published' ? ' (published samples)' : anyWin.kind === 'flag' ? ' (after the convergence flag)' : ' (after mass convergence)') : null),
+      runs.map((r) => {
+        const w = win.get(String(r.id));
+        const attrs = { 'data-run': r.id, class: String(r.id) === ref ? 'num ref' : 'num' };
+        if (w) { attrs.title = `#${r.id}: counts over ${w.text}${w.note ? ` (${w.note})` : ''}`; if (w.from_s !== null) attrs['data-window-from'] = w.from_s; }
+        return el('td', attrs, fmtNum(get(String(r.id)), 5), w && w.note ? el('div.window-note', w.note) : null);
+      }),
       others.map((r) => {
         const id = String(r.id);
         const a = get(ref); const b = get(id);
@@ -508,6 +617,6 @@ function renderMetrics(panel, cmp, runs, colorOf, refId) {
         return el('td', { class: cls, 'data-delta': id, title: verdict ? `${verdict} than #${ref}` : '' }, typeof d === 'number' ? `${d > 0 ? '+' : ''}${fmtNum(d, 4)}` : '–');
       })));
   }
-  panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${ref} (reference) · green better, red worse where defined · * from the traces, t ≥ 5 s`),
+  panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${ref} (reference) · green better, red worse where defined · * from the traces, t ≥ 5 s · estimation metrics name their window (hover for it)`),
     el('div.scroll', { style: { maxHeight: 'calc(100vh - 170px)' } }, el('table.data', { 'data-testid': 'metrics-table' }, el('thead', head), body)));
 }
