@@ -2,7 +2,7 @@
 // and the window each estimation metric counts over.
 import test from 'node:test';
 import assert from 'node:assert/strict';
-import { knownAt, unknownSpans, bandPolygon, metricWindow, firstKnownS, estimateOf, fadeColor, K_SIGMA } from '../js/components/estimate-band.js';
+import { knownAt, unknownSpans, bandPolygon, metricWindow, firstKnownS, lastKnownS, spanLabel, estimateOf, fadeColor, K_SIGMA } from '../js/components/estimate-band.js';
 
 const T = Array.from({ length: 12 }, (_, i) => i * 0.5);
 
@@ -24,6 +24,8 @@ test('the validity flag rules where it says not known, even beside a number', ()
   assert.deepEqual(unknownSpans(T.slice(0, 6), est, [1, 1, 1, 1, 1, 1]), []);
   assert.equal(firstKnownS(T, est, valid), 1.0);
   assert.equal(firstKnownS(T, [null, null], null), null);
+  assert.equal(lastKnownS(T.slice(0, 6), est, valid), 2.5);
+  assert.equal(lastKnownS(T, [null, null], null), null);
 });
 
 test('the band is estimate ± 2σ, one closed polygon per known stretch', () => {
@@ -64,6 +66,7 @@ test('estimation metrics name their window and its start in the run', () => {
       grade_error_published_max_sin: 'largest |gradient error| over all published samples (what the plot shows)',
       mass_error_published_max_pct: 'largest |mass error| over all published samples (mass_est_valid = 1)',
       mass_valid_from_s: 'first time the estimator publishes a mass (mass_est_valid = 1)',
+      mass_error_final_pct: 'signed mass error of the last published sample',
       grade_error_model_max_after_flag_sin: "largest |model gradient error| over published samples after the estimator's own convergence flag",
     },
   };
@@ -72,9 +75,10 @@ test('estimation metrics name their window and its start in the run', () => {
   assert.equal(conv.from_s, 4.85);
   assert.equal(conv.note, 'from 4.85 s');
   const pub = metricWindow('grade_error_published_max_sin', summary, { gradeValidFromS: 5.1 });
-  assert.deepEqual([pub.kind, pub.from_s, pub.note], ['published', 5.1, 'published, from 5.1 s']);
+  assert.deepEqual([pub.kind, pub.from_s, pub.note], ['published', 5.1, 'from 5.1 s']);
   assert.equal(metricWindow('mass_error_published_max_pct', summary).from_s, 4.84);
   assert.equal(metricWindow('mass_valid_from_s', summary).kind, 'other');
+  assert.deepEqual(metricWindow('mass_error_final_pct', summary, { massLastKnownS: 59.99 }).note, 'at 59.99 s');
   assert.equal(metricWindow('grade_error_model_max_after_flag_sin', summary).note, 'no convergence flag');
   assert.equal(metricWindow('shift_count', summary), null);
   assert.equal(metricWindow('grade_error_model_max_sin', { metric_windows: summary.metric_windows, metrics: {} }).note, 'mass never within ±2 %');
@@ -87,4 +91,15 @@ test('estimate columns and colours', () => {
   assert.equal(fadeColor('#4fa3ff', 0.2), 'rgba(79,163,255,0.2)');
   assert.equal(fadeColor('#fff', 0.5), 'rgba(255,255,255,0.5)');
   assert.equal(fadeColor('red', 0.5), 'red');
+});
+
+test('a span label is the longest text that fits in the visible part, centred there', () => {
+  const texts = ['mass not yet known · #1', 'mass not yet known', 'not yet known', '?'];
+  // 0..4.8 s on 60 s over 900 px (15 px/s): 72 px, room 64 px → 'not yet known' (78 px) does not fit
+  assert.deepEqual(spanLabel(0, 4.8, 0, 60, 15, texts), { text: '?', x: 2.4 });
+  // zoomed on 0..20 s (45 px/s): 216 px → the full text (138 px)
+  assert.equal(spanLabel(0, 4.8, 0, 20, 45, texts).text, 'mass not yet known · #1');
+  // partly out of view: centred on what shows
+  assert.deepEqual(spanLabel(10, 40, 30, 60, 15, texts), { text: 'mass not yet known · #1', x: 35 });
+  assert.equal(spanLabel(10, 20, 30, 60, 15, texts).text, '');
 });

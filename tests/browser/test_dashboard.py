@@ -426,8 +426,11 @@ def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, pag
         .map((t) => t.meta && t.meta.panel))]""")
     for p in ("speed", "gear", "pedal", "motor_speed", "motor_torque", "grade", "mass", "offset", "lever"):
         assert p in panels, panels
-    # shift events: one vertical line per shift across the subplots
-    n_shapes = page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').layout.shapes.length")
+    # shift events: one vertical line per shift across the subplots (besides the "not yet known" spans)
+    n_shapes = page.evaluate(
+        "document.querySelector('[data-testid=\"compare-plot\"]').layout.shapes"
+        ".filter((s) => !(s.name || '').startsWith('unknown:')).length"
+    )
     n_shifts = sum(len(r["summary"]["shifts"]) for r in runs.values())
     assert n_shapes == n_shifts
     row = page.locator('[data-testid="metrics-table"] tr[data-metric="shift_count"]')

@@ -76,7 +76,7 @@ export function unknownSpans(t_s, est, valid) {
  * @param {{k?: number, valid?: Array<number|null>, maxPoints?: number}} [opts]
  * @returns {{x: Array<number|null>, y: Array<number|null>, points: number}} polygon vertices (null between stretches)
  */
-export function bandPolygon(t_s, est, std, { k = K_SIGMA, valid, maxPoints = 4000 } = {}) {
+export function bandPolygon(t_s, est, std, { k = K_SIGMA, valid, maxPoints = 20000 } = {}) {
   const x = [];
   const y = [];
   const n = Math.min(t_s.length, est ? est.length : 0, std ? std.length : 0);
@@ -122,11 +122,13 @@ export function bandPolygon(t_s, est, std, { k = K_SIGMA, valid, maxPoints = 400
  *
  * @param {string} metric metric name, e.g. `grade_error_model_max_sin`
  * @param {object} summary a run's summary (`metrics`, `metric_windows`)
- * @param {{gradeValidFromS?: number|null}} [extra] first published gradient sample of the run's trace, s
- * @returns {{text: string, from_s: number|null, kind: 'converged'|'published'|'flag'|'other', note: string}|null}
- *   null when the summary names no window for the metric
+ * @param {{gradeValidFromS?: number|null, massLastKnownS?: number|null}} [extra] from the run's trace: the first
+ *   published gradient sample and the last published mass sample, s
+ * @returns {{text: string, from_s: number|null, kind: 'converged'|'published'|'flag'|'last'|'other', note: string}|null}
+ *   null when the summary names no window for the metric; `from_s` is the window's start (for 'last': the
+ *   sample's time)
  */
-export function metricWindow(metric, summary, { gradeValidFromS = null } = {}) {
+export function metricWindow(metric, summary, { gradeValidFromS = null, massLastKnownS = null } = {}) {
   const windows = (summary && summary.metric_windows) || {};
   const text = windows[metric];
   if (typeof text !== 'string') return null;
@@ -134,7 +136,8 @@ export function metricWindow(metric, summary, { gradeValidFromS = null } = {}) {
   const num = (v) => (finite(v) ? v : null);
   let kind = 'other';
   let from = null;
-  if (/convergence flag/.test(text)) { kind = 'flag'; from = num(m.mass_converged_flag_s); }
+  if (/last published sample/.test(text)) { kind = 'last'; from = num(massLastKnownS); }
+  else if (/convergence flag/.test(text)) { kind = 'flag'; from = num(m.mass_converged_flag_s); }
   else if (/after (mass )?convergence/.test(text)) { kind = 'converged'; from = num(m.mass_convergence_time_s); }
   else if (/published/.test(text) && !/^first time/.test(text)) {
     kind = 'published';
@@ -144,7 +147,8 @@ export function metricWindow(metric, summary, { gradeValidFromS = null } = {}) {
   let note = '';
   if (kind === 'converged') note = from === null ? 'mass never within ±2 %' : `from ${t(from)}`;
   else if (kind === 'flag') note = from === null ? 'no convergence flag' : `from ${t(from)}`;
-  else if (kind === 'published') note = from === null ? 'nothing published' : `published, from ${t(from)}`;
+  else if (kind === 'published') note = from === null ? 'nothing published' : `from ${t(from)}`;
+  else if (kind === 'last') note = from === null ? 'nothing published' : `at ${t(from)}`;
   return { text, from_s: from, kind, note };
 }
 
@@ -155,6 +159,13 @@ export function firstKnownS(t_s, est, valid) {
   return null;
 }
 
+/** Time of the last known sample of an estimate (null: never known). */
+export function lastKnownS(t_s, est, valid) {
+  const n = Math.min(t_s.length, est ? est.length : 0);
+  for (let i = n - 1; i >= 0; i -= 1) if (knownAt(est, valid, i)) return t_s[i];
+  return null;
+}
+
 /** `#rrggbb` (or `#rgb`) as `rgba(r,g,b,alpha)`; other colour strings are returned unchanged. */
 export function fadeColor(color, alpha) {
   const m = /^#([0-9a-f]{3}|[0-9a-f]{6})$/i.exec(String(color || ''));
@@ -162,4 +173,26 @@ export function fadeColor(color, alpha) {
   const h = m[1].length === 3 ? m[1].replace(/./g, (c) => c + c) : m[1];
   const [r, g, b] = [0, 2, 4].map((i) => parseInt(h.slice(i, i + 2), 16));
   return `rgba(${r},${g},${b},${alpha})`;
+}
+
+/**
+ * The label of a "not yet known" span for the visible time range: the longest of `texts` that fits in the
+ * visible part of the span (about 6 px a character at 10 px, 8 px of margin), centred on that part;
+ * `text` '' when the span is out of view.
+ *
+ * @param {number} x0_s span start, s
+ * @param {number} x1_s span end, s
+ * @param {number} r0_s visible range start, s
+ * @param {number} r1_s visible range end, s
+ * @param {number} pxPerS pixels per second of the time axis
+ * @param {string[]} texts candidate texts, longest first (the last one is used when none fits, e.g. '?')
+ * @returns {{text: string, x: number}}
+ */
+export function spanLabel(x0_s, x1_s, r0_s, r1_s, pxPerS, texts) {
+  const a = Math.max(x0_s, r0_s);
+  const b = Math.min(x1_s, r1_s);
+  if (!(b > a)) return { text: '', x: (x0_s + x1_s) / 2 };
+  const room = (b - a) * pxPerS - 8;
+  const text = texts.find((x) => x.length * 6 <= room) || texts[texts.length - 1];
+  return { text, x: (a + b) / 2 };
 }

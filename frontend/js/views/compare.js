@@ -9,7 +9,7 @@ import { el, clear, fmtNum, fmtDate, errorBox, spinner, toast, field } from '../
 import { react, purge, ensurePlotly, COLORS, THEME, lineTraceType, webglInfo } from '../components/plots.js';
 import { metricInfo, betterOrWorse, signalUnit, runColors } from '../measure.js';
 import { mountEnergy } from '../components/energy.js';
-import { ESTIMATES, K_SIGMA, estimateOf, knownAt, unknownSpans, bandPolygon, metricWindow, firstKnownS, fadeColor } from '../components/estimate-band.js';
+import { ESTIMATES, K_SIGMA, estimateOf, knownAt, unknownSpans, bandPolygon, metricWindow, firstKnownS, lastKnownS, fadeColor, spanLabel } from '../components/estimate-band.js';
 
 // Each panel: title, unit, and the signals (regexes tried in order against the trace columns).
 // `dash` tells the variant of a signal (true vs estimated...) apart while the colour tells the run.
@@ -117,10 +117,12 @@ export async function render(root, route) {
   const fit = (localStorage.getItem('shiftcal.panelHeight') || 'fit') === 'fit';
   const panelsDef = activePanels();
   // "fit window": every panel on one screen below the top bar (scroll to the plot and all of it shows)
-  const fig = buildFigure(cmp, runs, colorOf, pref, { panels: panelsDef, height: fit ? Math.max(420, window.innerHeight - 44 - 20) : null });
+  const fig = buildFigure(cmp, runs, colorOf, pref, { panels: panelsDef, height: fit ? Math.max(420, window.innerHeight - 44 - 20) : null,
+    width: plotDiv.clientWidth || 900 });
   renderSignals(signalsPanel, runs, fig, state);
   await react(plotDiv, fig.data, fig.layout, { responsive: true });
   const cursors = new Cursors(plotDiv, cursorPanel, cmp, runs, colorOf, fig);
+  plotDiv.on('plotly_relayout', (ev) => { if (ev && Object.keys(ev).some((k) => k.startsWith('xaxis'))) relabelUnknown(plotDiv, fig.unknownLabels); });
   plotDiv.on('plotly_click', (ev) => { if (ev && ev.points && ev.points.length) cursors.set(ev.event && ev.event.shiftKey ? 1 : 0, ev.points[0].x); });
   window.__shiftcal.cursors = cursors;
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
@@ -358,7 +360,7 @@ async function versionsLauncher() {
 }
 
 /** Builds the stacked figure: every panel is a y axis on a shared x (time) axis. */
-export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDefs = PANELS, height = null } = {}) {
+export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDefs = PANELS, height = null, width = 900 } = {}) {
   const traces = cmp.traces || {};
   const tBase = cmp.t_s || [];
   const nSamples = Math.max(tBase.length, ...Object.values(traces).map((t) => (t.speed_kmh || t.t_s || []).length));
@@ -382,6 +384,7 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
   const ax = { gridcolor: THEME.grid, zerolinecolor: THEME.zero, linecolor: '#3a4452' };
   layout.xaxis = { ...ax, title: { text: 't [s]' }, anchor: `y${n === 1 ? '' : n}`, showspikes: true, spikemode: 'across', spikethickness: 1, spikecolor: '#8b96a3' };
   const data = [];
+  const unknownLabels = [];
   let samples = 0;
   panels.forEach((p, i) => {
     const yname = i === 0 ? 'y' : `y${i + 1}`;
@@ -427,7 +430,7 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
         });
       }
     }
-    if (band) unknownShapes(layout, p, band, yname, runs, traces, tBase, colorOf);
+    if (band) unknownShapes(layout, unknownLabels, p, band, yname, runs, traces, tBase, colorOf, width);
   });
   // shift events: a vertical line across all subplots per shift, and a labelled marker on the speed plot
   const shifts = cmp.shifts || {};
@@ -449,7 +452,24 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
     }
   }
   const columns = [...new Set(panels.flatMap((p) => p.signals.map((sg) => sg.name)))];
-  return { data, layout, samples, traceType, panels: panels.map((p) => p.id), panelDefs: panels, columns };
+  return { data, layout, samples, traceType, panels: panels.map((p) => p.id), panelDefs: panels, columns, unknownLabels };
+}
+
+/** After a zoom or pan: the "not yet known" texts chosen again for the visible part of their spans. */
+function relabelUnknown(gd, labels) {
+  const xa = gd._fullLayout && gd._fullLayout.xaxis;
+  if (!labels.length || !xa || !xa.range) return;
+  const [r0, r1] = xa.range.map(Number);
+  const pxPerS = xa._length / Math.max(r1 - r0, 1e-9);
+  const upd = {};
+  for (const l of labels) {
+    const { text, x } = spanLabel(l.x0_s, l.x1_s, r0, r1, pxPerS, l.texts);
+    const a = gd.layout.annotations[l.index];
+    if (!a || (a.text === text && a.x === x)) continue;
+    upd[`annotations[${l.index}].text`] = text;
+    upd[`annotations[${l.index}].x`] = x;
+  }
+  if (Object.keys(upd).length) window.Plotly.relayout(gd, upd);
 }
 
 /**
@@ -457,7 +477,7 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
  * the start to the first published sample, and later ones, e.g. the mass to be confirmed after a stop),
  * a strip in the run's colour at the panel's foot telling which run, and the text "… not yet known".
  */
-function unknownShapes(layout, p, band, yname, runs, traces, tBase, colorOf) {
+function unknownShapes(layout, labels, p, band, yname, runs, traces, tBase, colorOf, plotWidthPx) {
   const dom = `${yname} domain`;
   const groups = new Map(); // one text per distinct span (runs with the same stretch share it)
   let tMin = Infinity; let tMax = -Infinity;
@@ -481,13 +501,20 @@ function unknownShapes(layout, p, band, yname, runs, traces, tBase, colorOf) {
     }
   });
   const range = Math.max(tMax - tMin, 1e-9);
+  const pxPerS = Math.max(200, plotWidthPx - 74) / range;
+  const lane = new Map(runs.map((r, k) => [String(r.id), k]));
   for (const g of groups.values()) {
     const who = runs.length > 1 ? ` · #${g.runs.join(' #')}` : '';
-    const wide = (g.x1_s - g.x0_s) / range >= 0.07;
-    layout.annotations.push({ name: `unknown:${p.id}`, text: wide ? `${band.what} not yet known${who}` : '?',
+    // the text where it fits in the span (the runs' numbers first left out), else a "?" that tells on hover;
+    // re-chosen on zoom (relabelUnknown); one height per run, so that texts of overlapping spans do not cover each other
+    const texts = [`${band.what} not yet known${who}`, `${band.what} not yet known`, 'not yet known', '?'];
+    const { text, x } = spanLabel(g.x0_s, g.x1_s, tMin, tMax, pxPerS, texts);
+    const k = lane.get(g.runs[0]) || 0;
+    labels.push({ index: layout.annotations.length, x0_s: g.x0_s, x1_s: g.x1_s, texts });
+    layout.annotations.push({ name: `unknown:${p.id}`, text, x,
       hovertext: `${band.what} not yet known from ${fmtNum(g.x0_s, 4)} s to ${fmtNum(g.x1_s, 4)} s${who}`,
-      xref: 'x', yref: dom, x: (g.x0_s + g.x1_s) / 2, y: 0.42, xanchor: 'center', yanchor: 'middle', showarrow: false,
-      font: { size: 10, color: '#aab4bf' }, bgcolor: 'rgba(22,27,34,.6)' });
+      xref: 'x', yref: dom, y: Math.max(0.12, 0.62 - 0.26 * k), xanchor: 'center', yanchor: 'middle',
+      showarrow: false, font: { size: 10, color: '#aab4bf' }, bgcolor: 'rgba(22,27,34,.6)' });
   }
 }
 
@@ -586,22 +613,26 @@ function renderMetrics(panel, cmp, runs, colorOf, refId) {
     others.map((r) => el('th.num', `Δ#${r.id}`)));
   const body = el('tbody');
   // the first published gradient of each run (the window of the published-gradient metrics starts there)
-  const gradeFrom = new Map(runs.map((r) => {
+  const fromTrace = new Map(runs.map((r) => {
     const tr = (cmp.traces || {})[String(r.id)] || {};
-    return [String(r.id), tr.grade_sin_est ? firstKnownS(tr.t_s || cmp.t_s || [], tr.grade_sin_est, tr.grade_sin_est_valid) : null];
+    const t = tr.t_s || cmp.t_s || [];
+    return [String(r.id), {
+      gradeValidFromS: tr.grade_sin_est ? firstKnownS(t, tr.grade_sin_est, tr.grade_sin_est_valid) : null,
+      massLastKnownS: tr.mass_est_kg ? lastKnownS(t, tr.mass_est_kg, tr.mass_est_valid) : null,
+    }];
   }));
   for (const m of rows) {
     const vals = m.values || {};
     const get = (id) => vals[id] ?? vals[Number(id)];
     const info = metricInfo(m.metric);
     // estimation metrics: the window they count over (summary.metric_windows), with its start per run
-    const win = new Map(runs.map((r) => [String(r.id), metricWindow(m.metric, r.summary, { gradeValidFromS: gradeFrom.get(String(r.id)) })]));
+    const win = new Map(runs.map((r) => [String(r.id), metricWindow(m.metric, r.summary, fromTrace.get(String(r.id)))]));
     const anyWin = [...win.values()].find(Boolean);
     body.append(el('tr', { 'data-metric': m.metric },
       el('td.small', { title: `${m.metric}${m.computed ? ' — computed in the browser from the traces (t ≥ 5 s, after the estimator settles)' : ''}${anyWin ? ` — counts over: ${anyWin.text}` : ''}${info.better ? ` · ${info.better} is better` : ''}` },
         info.label, info.unit ? el('span.muted', ` [${info.unit}]`) : null, m.computed ? ' *' : '',
         anyWin && anyWin.kind !== 'other' ? el('span.muted.window-kind', { 'data-window': anyWin.kind },
-          anyWin.kind === 'published' ? ' (published samples)' : anyWin.kind === 'flag' ? ' (after the convergence flag)' : ' (after mass convergence)') : null),
+          ` (${{ published: 'published samples', flag: 'after the convergence flag', last: 'last published sample', converged: 'after mass convergence' }[anyWin.kind]})`) : null),
       runs.map((r) => {
         const w = win.get(String(r.id));
         const attrs = { 'data-run': r.id, class: String(r.id) === ref ? 'num ref' : 'num' };
