@@ -17,11 +17,17 @@ compensation map is 256 × 256, and measures in Debian's Chromium (Playwright, h
     the diff view of two versions of the 256 × 256 map (all cells changed), navigation → the grid painted
     with its first changed cell, as the page measures it (``window.__shiftcal.diff.shownAt``; the Δ heat
     map follows) (goal ≤ 1,000 ms); the wall time polled from outside is printed too.
+``compare``
+    the compare view of three 60 s runs of ``hill-10deg`` (22, 14.4 and 8 t, adaptive, 6,000 samples each), as
+    the page measures it (``window.__shiftcal.compare.total_ms``: navigation → every panel drawn, the estimates'
+    ±2σ bands and "not yet known" spans included) (goal ≤ 1,000 ms); its reference is the same view with
+    the mass and gradient panels removed, so the ratio is what those two panels cost.
 
 Every figure is printed in ms and as a ratio to a reference measured in the same run, so that a loaded
 machine shows as a slow reference rather than as a slow map: open and cursor against the same on a
 6-point curve (``SHFT_Up12_kmh``) of the same calibration, 3-D against the surface of paper-default's
-9 × 7 map, diff against the calibrations view with an empty diff. The diff's time is also split into
+9 × 7 map, diff against the calibrations view with an empty diff, compare against the same runs without the
+mass and gradient panels. The diff's time is also split into
 waiting for the server's diff and drawing it.
 
 Sign-in is on as in production: the server's first start creates ``admin``; the data is made with an API
@@ -31,7 +37,7 @@ browser tests' flags (``--disable-gpu``: WebGL falls back to SwiftShader; ``--us
 
 Usage::
 
-    python bench/ui_speed.py [--repeat 3] [--size 256] [--no-plotly-3d]
+    python bench/ui_speed.py [--repeat 3] [--size 256] [--no-plotly-3d] [--compare-only]
 """
 
 from __future__ import annotations
@@ -67,7 +73,9 @@ CHROMIUM_ARGS = [
 ADMIN_PASSWORD = "ui-bench-admin-pw"
 MAP = "GEST_DaccComp_mps2"
 CURVE = "SHFT_Up12_kmh"
-GOALS_MS = {"open": 1000.0, "cursor": 50.0, "3-D": 1000.0, "diff": 1000.0}
+GOALS_MS = {"open": 1000.0, "cursor": 50.0, "3-D": 1000.0, "diff": 1000.0, "compare": 1000.0}
+COMPARE_MASSES_KG = (22000.0, 14400.0, 8000.0)
+COMPARE_PANELS_KEY = "shiftcal.comparePanels"  # the compare view's panel choice in local storage
 
 
 def start_server(tmp: Path) -> tuple[subprocess.Popen, str, dict]:
@@ -132,6 +140,41 @@ def make_big(base: str, size: int, token: str) -> tuple[str, int, int]:
     return name, v1, v2
 
 
+def make_runs(base: str, token: str) -> list[int]:
+    """Three runs of ``hill-10deg`` (adaptive, noise on) at the masses of ``COMPARE_MASSES_KG``."""
+    c = httpx.Client(base_url=base, timeout=600, headers={"Authorization": f"Bearer {token}"})
+    ids = []
+    for m in COMPARE_MASSES_KG:
+        body = {
+            "scenario": "hill-10deg",
+            "calibration": "paper-default",
+            "strategy": "adaptive",
+            "mass_kg": m,
+            "seed": 0,
+        }
+        r = c.post("/api/simulations", json=body)
+        if r.status_code != 201:
+            raise SystemExit(f"could not run {body}: {r.status_code} {r.text}")
+        ids.append(r.json()["id"])
+    return ids
+
+
+def timed_compare(page, base: str, ids: list[int], removed: list[str]) -> float:
+    """The compare view's own total (navigation → drawn) of ``ids`` with the panels ``removed``, ms."""
+    page.goto("about:blank")
+    page.goto(f"{base}/#/run")
+    page.wait_for_function("document.getElementById('app').dataset.ready === '1'", timeout=60_000)
+    page.evaluate(
+        "([k, removed]) => localStorage.setItem(k, JSON.stringify({removed, added: []}))", [COMPARE_PANELS_KEY, removed]
+    )
+    page.evaluate("window.__shiftcal.compare = null")
+    page.evaluate(f"location.hash = '#/compare?runs={','.join(map(str, ids))}'")
+    page.wait_for_function("window.__shiftcal.compare !== null", timeout=60_000, polling=10)
+    f = page.evaluate("window.__shiftcal.compare")
+    page.evaluate("(k) => localStorage.removeItem(k)", COMPARE_PANELS_KEY)
+    return float(f["total_ms"])
+
+
 OPEN_JS = """() => { const a = document.getElementById('app'); const g = document.querySelector('[data-testid="table-grid"] td.val');
     return a && a.dataset.ready === '1' && a.dataset.route === location.hash && !!g; }"""
 
@@ -194,14 +237,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--size", type=int, default=256)
     ap.add_argument("--no-plotly-3d", action="store_true", help="skip the plotly WebGL comparison (seconds)")
+    ap.add_argument("--compare-only", action="store_true", help="measure only the compare view (no big map)")
     args = ap.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
     with tempfile.TemporaryDirectory(prefix="shiftcal-ui-bench-") as tmp:
         proc, base, env = start_server(Path(tmp))
         try:
-            name, v1, v2 = make_big(base, args.size, api_token(env))
+            token = api_token(env)
+            name, v1, v2 = ("", 0, 0) if args.compare_only else make_big(base, args.size, token)
             wait_simulator(base)
+            runs = make_runs(base, token)
             results: dict[str, list[tuple[float, float]]] = {k: [] for k in GOALS_MS}
             diff_split: list[dict] = []
             turns: list[tuple[float, float]] = []
@@ -218,64 +264,80 @@ def main(argv: list[str] | None = None) -> int:
                 page = ctx.new_page()
                 page.goto(f"{base}/#/calibrations")  # warm the module and plotly caches once
                 page.wait_for_function("document.getElementById('app').dataset.ready === '1'", timeout=60_000)
-                big_url = f"{base}/#/edit/{name}/{v1}?param={MAP}"
-                for _ in range(args.repeat):
-                    ref_url = f"{base}/#/edit/{name}/{v1}?param={CURVE}"
-                    t_big = timed_goto(page, big_url, OPEN_JS, page_clock=True)
-                    c_big, cell = page.evaluate(CURSOR_JS, 40)
-                    s_big, turn_big, mesh, source, _ = page.evaluate(SURFACE_JS)
-                    t_ref = timed_goto(page, ref_url, OPEN_JS, page_clock=True)
-                    c_ref, _ = page.evaluate(CURSOR_JS, 40)
-                    results["open"].append((t_big, t_ref))
-                    results["cursor"].append((c_big, c_ref))
-                    # 3-D: the reference is the 3-D surface of paper-default's 9 × 7 map of the same parameter
-                    page.goto(f"{base}/#/edit/paper-default/1?param={MAP}")
-                    page.wait_for_function(OPEN_JS, timeout=60_000)
-                    s_ref, turn_ref, *_ = page.evaluate(SURFACE_JS)
-                    results["3-D"].append((s_big, s_ref))
-                    turns.append((turn_big, turn_ref))
-                    nav_3d.append(timed_goto(page, big_url, SURFACE_READY_JS))
-                    d_wall = timed_goto(
-                        page,
-                        f"{base}/#/calibrations/{name}?from={v1}&to={v2}",
-                        f"() => !!document.querySelector('[data-testid=\"diff-param-{MAP}\"] td.diffcell')"
-                        " && window.__shiftcal.diff && window.__shiftcal.diff.shownAt !== undefined",
-                    )
-                    split = page.evaluate("window.__shiftcal.diff")
-                    # the page's own clock: navigation start → the grid painted with the first change
-                    d_big = float(split["shownAt"])
-                    diff_wall.append(d_wall)
-                    d_ref = timed_goto(
-                        page,
-                        f"{base}/#/calibrations/{name}?from={v2}&to={v2}",
-                        "() => { const a = document.getElementById('app'); return a.dataset.ready === '1'"
-                        " && a.dataset.route === location.hash; }",
-                        page_clock=True,
-                    )
-                    results["diff"].append((d_big, d_ref))
-                    diff_split.append(split)
-                    load.append(os.getloadavg()[0])
-                # once: plotly's WebGL surface of the same mesh, as the 3-D view drew it before
-                plotly_ms, renderer = None, ""
-                if not args.no_plotly_3d:
-                    page.goto(big_url)
-                    page.wait_for_function(SURFACE_READY_JS, timeout=60_000)
-                    plotly_ms, renderer = page.evaluate(PLOTLY_3D_JS)
+                plotly_ms, renderer, cell, mesh, source = None, "", None, None, None
+                if not args.compare_only:
+                    big_url = f"{base}/#/edit/{name}/{v1}?param={MAP}"
+                    for _ in range(args.repeat):
+                        ref_url = f"{base}/#/edit/{name}/{v1}?param={CURVE}"
+                        t_big = timed_goto(page, big_url, OPEN_JS, page_clock=True)
+                        c_big, cell = page.evaluate(CURSOR_JS, 40)
+                        s_big, turn_big, mesh, source, _ = page.evaluate(SURFACE_JS)
+                        t_ref = timed_goto(page, ref_url, OPEN_JS, page_clock=True)
+                        c_ref, _ = page.evaluate(CURSOR_JS, 40)
+                        results["open"].append((t_big, t_ref))
+                        results["cursor"].append((c_big, c_ref))
+                        # 3-D: the reference is the 3-D surface of paper-default's 9 × 7 map of the same parameter
+                        page.goto(f"{base}/#/edit/paper-default/1?param={MAP}")
+                        page.wait_for_function(OPEN_JS, timeout=60_000)
+                        s_ref, turn_ref, *_ = page.evaluate(SURFACE_JS)
+                        results["3-D"].append((s_big, s_ref))
+                        turns.append((turn_big, turn_ref))
+                        nav_3d.append(timed_goto(page, big_url, SURFACE_READY_JS))
+                        d_wall = timed_goto(
+                            page,
+                            f"{base}/#/calibrations/{name}?from={v1}&to={v2}",
+                            f"() => !!document.querySelector('[data-testid=\"diff-param-{MAP}\"] td.diffcell')"
+                            " && window.__shiftcal.diff && window.__shiftcal.diff.shownAt !== undefined",
+                        )
+                        split = page.evaluate("window.__shiftcal.diff")
+                        # the page's own clock: navigation start → the grid painted with the first change
+                        d_big = float(split["shownAt"])
+                        diff_wall.append(d_wall)
+                        d_ref = timed_goto(
+                            page,
+                            f"{base}/#/calibrations/{name}?from={v2}&to={v2}",
+                            "() => { const a = document.getElementById('app'); return a.dataset.ready === '1'"
+                            " && a.dataset.route === location.hash; }",
+                            page_clock=True,
+                        )
+                        results["diff"].append((d_big, d_ref))
+                        diff_split.append(split)
+                        load.append(os.getloadavg()[0])
+                    # once: plotly's WebGL surface of the same mesh, as the 3-D view drew it before
+                    plotly_ms, renderer = None, ""
+                    if not args.no_plotly_3d:
+                        page.goto(big_url)
+                        page.wait_for_function(SURFACE_READY_JS, timeout=60_000)
+                        plotly_ms, renderer = page.evaluate(PLOTLY_3D_JS)
+                if runs:
+                    estimate_panels = ["mass", "grade"]
+                    timed_compare(page, base, runs, [])  # plotly and the traces' first fetch once
+                    for _ in range(args.repeat):
+                        full = timed_compare(page, base, runs, [])
+                        ref = timed_compare(page, base, runs, estimate_panels)
+                        results["compare"].append((full, ref))
+                        load.append(os.getloadavg()[0])
                 b.close()
             print(
                 f"ShiftCal UI speed, {args.size} × {args.size} map vs a reference measured in the same run, "
                 f"median of {args.repeat}, Chromium headless 1366 × 768, load average {min(load):.1f}–{max(load):.1f}"
             )
-            print(f"{'what':<8} {'map ms':>9} {'ref ms':>9} {'ratio':>7} {'goal ms':>8}  verdict")
+            print(f"{'what':<8} {'ms':>9} {'ref ms':>9} {'ratio':>7} {'goal ms':>8}  verdict")
             for k, vals in results.items():
+                if not vals:
+                    continue
                 big = statistics.median(v[0] for v in vals)
                 ref = statistics.median(v[1] for v in vals)
                 ok = "ok" if big <= GOALS_MS[k] else "OVER"
                 print(f"{k:<8} {big:>9.1f} {ref:>9.1f} {big / max(ref, 1e-9):>7.2f} {GOALS_MS[k]:>8.0f}  {ok}")
             print(
                 "(open/cursor reference: the 6-point curve; 3-D reference: paper-default's 9 × 7 map; "
-                f"diff reference: the calibrations view with an empty diff; cursor: last cell {cell})"
+                f"diff reference: the calibrations view with an empty diff; cursor: last cell {cell}; compare: "
+                f"3 runs of hill-10deg at {', '.join(f'{m / 1000:g}' for m in COMPARE_MASSES_KG)} t, reference: the same "
+                "without the mass and gradient panels)"
             )
+            if not turns:
+                return 0
             tb = statistics.median(t[0] for t in turns)
             tr = statistics.median(t[1] for t in turns)
             print(

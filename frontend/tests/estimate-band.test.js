@@ -103,3 +103,14 @@ test('a span label is the longest text that fits in the visible part, centred th
   assert.deepEqual(spanLabel(10, 40, 30, 60, 15, texts), { text: 'mass not yet known · #1', x: 35 });
   assert.equal(spanLabel(10, 20, 30, 60, 15, texts).text, '');
 });
+
+test('after a zoom the band is made from the visible samples only, one beyond either end', () => {
+  const t = Array.from({ length: 100 }, (_, i) => i * 0.1);
+  const est = t.map(() => 10);
+  const std = t.map((_, i) => i / 100);
+  const { x, y } = bandPolygon(t, est, std, { range: [2.05, 3.0] });
+  // samples 2.0 .. 3.1 (one outside on each side)
+  assert.deepEqual(x.slice(0, 12).map((v) => Math.round(v * 10)), [20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31]);
+  assert.equal(x.length, 24);
+  assert.ok(Math.abs(y[0] - (10 + 2 * 0.2)) < 1e-12 && Math.abs(y[23] - (10 - 2 * 0.2)) < 1e-12);
+});

@@ -78,20 +78,56 @@ def test_band_is_two_sigma_around_the_estimate(page, runs, panel, est, std):
         s = np.array([np.nan if v is None else v for v in tr[std]])
         known = np.nonzero(np.isfinite(e) & np.isfinite(s))[0]
         assert known.size > 1000  # over 10 s of published estimate
-        # at sample times in the known stretch: the polygon's upper and lower vertex there are e ± 2σ
+        # the polygon: per known stretch the upper edge forwards, the lower edge backwards, null between stretches;
+        # about one vertex per pixel (each vertex the envelope of its bucket of samples, starting at its time)
         x = np.array([np.nan if v is None else v for v in b["x"]])
         y = np.array([np.nan if v is None else v for v in b["y"]])
-        for i in known[[10, known.size // 2, -10]]:
-            at = np.nonzero(np.abs(x - t[i]) < 1e-9)[0]
-            assert at.size == 2, (b["run"], t[i], at)
-            hi, lo = max(y[at]), min(y[at])
-            assert hi - lo == pytest.approx(4 * s[i], rel=1e-6, abs=1e-9)
-            assert (hi + lo) / 2 == pytest.approx(e[i], rel=1e-6, abs=1e-9)
+        cuts = [-1, *np.nonzero(np.isnan(x))[0].tolist(), x.size]
+        polys = [(x[a + 1 : c], y[a + 1 : c]) for a, c in zip(cuts, cuts[1:], strict=False)]
+        edges = []
+        for px, py in polys:
+            h = px.size // 2
+            assert np.allclose(px[:h], px[h:][::-1]), "the lower edge runs back over the upper edge's times"
+            edges.append((px[:h], py[:h], py[h:][::-1]))
+        n_vertices = sum(ex.size for ex, _, _ in edges)
+        assert 200 <= n_vertices <= 2500, n_vertices  # about the plot's width in pixels, not every sample
+        per_bucket = int(np.ceil(known.size / n_vertices)) + 1
+        for i in known[[known.size // 4, known.size // 2, (3 * known.size) // 4]]:
+            # the bucket holding sample i: the last vertex at or before t[i]
+            ex, up, lo = next(ed for ed in edges if ed[0][0] <= t[i] <= ed[0][-1])
+            j = int(np.searchsorted(ex, t[i] + 1e-9) - 1)
+            w = slice(max(i - per_bucket, 0), i + per_bucket + 1)
+            # the band drawn there holds e ± 2σ of the sample and is no wider than e ± 2σ over its neighbours
+            assert up[j] >= e[i] + 2 * s[i] - 1e-9 and lo[j] <= e[i] - 2 * s[i] + 1e-9, (t[i], up[j], lo[j], e[i], s[i])
+            assert up[j] - lo[j] <= np.nanmax(e[w] + 2 * s[w]) - np.nanmin(e[w] - 2 * s[w]) + 1e-9
+            # and its width is 2 · 2σ (to the estimate's own movement within the bucket)
+            assert up[j] - lo[j] == pytest.approx(4 * s[i], rel=0.3)
         # nothing of the band where the estimate is not known
         unknown_t = t[~np.isfinite(e)]
         if unknown_t.size:
             inner = [u for u in unknown_t if not np.any(np.abs(t[known] - u) < 0.011)]
             assert not np.any(np.isin(np.round(x, 6), np.round(inner, 6)))
+    # zoomed in on 2 s (fewer samples than pixels): every sample a vertex, the band exactly e ± 2σ
+    page.evaluate(f"window.Plotly.relayout(document.querySelector('{PLOT}'), {{'xaxis.range': [30, 32]}})")
+    zoomed = page.evaluate(
+        """(panel) => document.querySelector('[data-testid="compare-plot"]').data
+        .filter((t) => t.meta && t.meta.panel === panel && t.meta.band).map((t) => ({run: t.meta.run, x: t.x, y: t.y}))""",
+        panel,
+    )
+    for b in zoomed:
+        tr = cmp["traces"][b["run"]]
+        x = np.array([np.nan if v is None else v for v in b["x"]])
+        y = np.array([np.nan if v is None else v for v in b["y"]])
+        assert np.nanmin(x) >= 29.98 and np.nanmax(x) <= 32.02, (np.nanmin(x), np.nanmax(x))
+        for i in np.nonzero((t >= 30.0) & (t <= 32.0))[0][::37]:
+            if tr[est][i] is None or tr[std][i] is None:
+                assert not np.any(np.abs(x - t[i]) < 1e-9)  # no band where the estimate is not known
+                continue
+            at = np.nonzero(np.abs(x - t[i]) < 1e-9)[0]
+            assert at.size == 2, (b["run"], t[i], at)
+            hi, lo = max(y[at]), min(y[at])
+            assert hi - lo == pytest.approx(4 * tr[std][i], rel=1e-9, abs=1e-12)
+            assert (hi + lo) / 2 == pytest.approx(tr[est][i], rel=1e-9, abs=1e-12)
 
 
 def test_not_yet_known_spans_cover_the_nan_stretches(page, runs, artifacts):
@@ -138,6 +174,12 @@ def test_not_yet_known_spans_cover_the_nan_stretches(page, runs, artifacts):
     open_compare(page, ids)
     page.evaluate(f"window.Plotly.relayout(document.querySelector('{PLOT}'), {{'xaxis.range': [0, 20]}})")
     page.locator(PLOT).scroll_into_view_if_needed()
+    # zoomed in, the short span at the start of run a has room for its text
+    (i0, i1), *_ = nan_stretches(cmp["traces"][str(ids[0])]["mass_est_kg"])
+    page.wait_for_function(
+        f"""() => document.querySelector('{PLOT}').layout.annotations.some((a) => a.name === 'unknown:mass'
+        && a.text.startsWith('mass not yet known') && a.x < {float(t[i1])})"""
+    )
     page.screenshot(path=str(artifacts / "estimate-band-two-panels-zoom.png"))
     page.evaluate("localStorage.removeItem('shiftcal.comparePanels')")
 

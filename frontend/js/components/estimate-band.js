@@ -73,15 +73,22 @@ export function unknownSpans(t_s, est, valid) {
  * @param {number[]} t_s sample times, s
  * @param {Array<number|null>} est estimate values
  * @param {Array<number|null>} std 1σ of the estimate, same unit
- * @param {{k?: number, valid?: Array<number|null>, maxPoints?: number}} [opts]
+ * @param {{k?: number, valid?: Array<number|null>, maxPoints?: number, range?: number[]}} [opts] `range`: only the
+ *   samples within [range[0], range[1]] s and one on either side (the visible part after a zoom)
  * @returns {{x: Array<number|null>, y: Array<number|null>, points: number}} polygon vertices (null between stretches)
  */
-export function bandPolygon(t_s, est, std, { k = K_SIGMA, valid, maxPoints = 20000 } = {}) {
+export function bandPolygon(t_s, est, std, { k = K_SIGMA, valid, maxPoints = 20000, range = null } = {}) {
   const x = [];
   const y = [];
-  const n = Math.min(t_s.length, est ? est.length : 0, std ? std.length : 0);
+  let n = Math.min(t_s.length, est ? est.length : 0, std ? std.length : 0);
   const ok = (i) => knownAt(est, valid, i) && finite(std[i]) && std[i] >= 0;
   let i = 0;
+  if (range) {
+    while (i < n - 1 && t_s[i + 1] < range[0]) i += 1;
+    let e = n - 1;
+    while (e > i && t_s[e - 1] > range[1]) e -= 1;
+    n = e + 1;
+  }
   let stretches = 0;
   const counted = [];
   while (i < n) {

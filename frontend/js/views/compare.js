@@ -122,7 +122,7 @@ export async function render(root, route) {
   renderSignals(signalsPanel, runs, fig, state);
   await react(plotDiv, fig.data, fig.layout, { responsive: true });
   const cursors = new Cursors(plotDiv, cursorPanel, cmp, runs, colorOf, fig);
-  plotDiv.on('plotly_relayout', (ev) => { if (ev && Object.keys(ev).some((k) => k.startsWith('xaxis'))) relabelUnknown(plotDiv, fig.unknownLabels); });
+  plotDiv.on('plotly_relayout', (ev) => { if (ev && Object.keys(ev).some((k) => k.startsWith('xaxis'))) onTimeRange(plotDiv, fig); });
   plotDiv.on('plotly_click', (ev) => { if (ev && ev.points && ev.points.length) cursors.set(ev.event && ev.event.shiftKey ? 1 : 0, ev.points[0].x); });
   window.__shiftcal.cursors = cursors;
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
@@ -385,6 +385,7 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
   layout.xaxis = { ...ax, title: { text: 't [s]' }, anchor: `y${n === 1 ? '' : n}`, showspikes: true, spikemode: 'across', spikethickness: 1, spikecolor: '#8b96a3' };
   const data = [];
   const unknownLabels = [];
+  const bands = [];
   let samples = 0;
   panels.forEach((p, i) => {
     const yname = i === 0 ? 'y' : `y${i + 1}`;
@@ -405,8 +406,11 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
       const x = tr.t_s || tBase;
       const std = hasBand ? tr[band.std] : null;
       if (std && tr[band.est]) {
-        // the ±2σ band under the lines: one filled polygon per known stretch, in the run's colour, light
-        const poly = bandPolygon(x, tr[band.est], std, { valid: tr[band.valid] });
+        // the ±2σ band under the lines: one filled polygon per known stretch, in the run's colour, light; about
+        // one vertex per pixel of the plot's width (bucket envelopes: a filled SVG path of every sample costs
+        // a third more time to draw the view, bench/ui_speed.py compare)
+        const poly = bandPolygon(x, tr[band.est], std, { valid: tr[band.valid], maxPoints: Math.max(400, Math.round(width)) });
+        bands.push({ index: data.length, x, est: tr[band.est], std, valid: tr[band.valid] });
         data.push({
           type: 'scatter', mode: 'lines', x: poly.x, y: poly.y, xaxis: 'x', yaxis: yname, fill: 'toself',
           fillcolor: fadeColor(colorOf.get(id), 0.2), line: { width: 0, color: fadeColor(colorOf.get(id), 0.2) },
@@ -452,14 +456,24 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
     }
   }
   const columns = [...new Set(panels.flatMap((p) => p.signals.map((sg) => sg.name)))];
-  return { data, layout, samples, traceType, panels: panels.map((p) => p.id), panelDefs: panels, columns, unknownLabels };
+  return { data, layout, samples, traceType, panels: panels.map((p) => p.id), panelDefs: panels, columns, unknownLabels, bands };
 }
 
-/** After a zoom or pan: the "not yet known" texts chosen again for the visible part of their spans. */
-function relabelUnknown(gd, labels) {
+/**
+ * After a zoom or pan: the ±2σ bands drawn again from the visible samples at the plot's resolution (every
+ * sample once there are fewer samples than pixels), and the "not yet known" texts chosen again for the
+ * visible part of their spans.
+ */
+function onTimeRange(gd, fig) {
   const xa = gd._fullLayout && gd._fullLayout.xaxis;
-  if (!labels.length || !xa || !xa.range) return;
+  if (!xa || !xa.range) return;
   const [r0, r1] = xa.range.map(Number);
+  if (fig.bands.length) {
+    const polys = fig.bands.map((b) => bandPolygon(b.x, b.est, b.std, { valid: b.valid, maxPoints: Math.max(400, Math.round(xa._length)), range: [r0, r1] }));
+    window.Plotly.restyle(gd, { x: polys.map((q) => q.x), y: polys.map((q) => q.y) }, fig.bands.map((b) => b.index));
+  }
+  const labels = fig.unknownLabels;
+  if (!labels.length) return;
   const pxPerS = xa._length / Math.max(r1 - r0, 1e-9);
   const upd = {};
   for (const l of labels) {
