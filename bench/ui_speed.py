@@ -37,7 +37,11 @@ browser tests' flags (``--disable-gpu``: WebGL falls back to SwiftShader; ``--us
 
 Usage::
 
-    python bench/ui_speed.py [--repeat 3] [--size 256] [--no-plotly-3d] [--compare-only]
+    python bench/ui_speed.py [--repeat 3] [--size 256] [--no-plotly-3d] [--compare-only] [--against-frontend DIR]
+
+``--against-frontend DIR`` measures the compare view of a second frontend (e.g. ``git archive`` of an
+earlier commit, its ``frontend/`` folder) served by a second server on the same database, each repeat
+alternating between the two, so that a change is measured before/after under the same load.
 """
 
 from __future__ import annotations
@@ -78,8 +82,10 @@ COMPARE_MASSES_KG = (22000.0, 14400.0, 8000.0)
 COMPARE_PANELS_KEY = "shiftcal.comparePanels"  # the compare view's panel choice in local storage
 
 
-def start_server(tmp: Path) -> tuple[subprocess.Popen, str, dict]:
+def start_server(tmp: Path, frontend: Path | None = None) -> tuple[subprocess.Popen, str, dict]:
     env = {"SHIFTCAL_DATABASE_URL": f"sqlite:///{tmp / 'bench.sqlite3'}", "SHIFTCAL_ADMIN_PASSWORD": ADMIN_PASSWORD}
+    if frontend is not None:
+        env["SHIFTCAL_FRONTEND_DIR"] = str(frontend.resolve())
     return live_server.start_server(env)
 
 
@@ -160,7 +166,8 @@ def make_runs(base: str, token: str) -> list[int]:
 
 
 def timed_compare(page, base: str, ids: list[int], removed: list[str]) -> float:
-    """The compare view's own total (navigation → drawn) of ``ids`` with the panels ``removed``, ms."""
+    """The compare view's own total (navigation → drawn) of ``ids`` with the panels ``removed``, ms (its draw
+    time, figure built → drawn, goes to ``draws``)."""
     page.goto("about:blank")
     page.goto(f"{base}/#/run")
     page.wait_for_function("document.getElementById('app').dataset.ready === '1'", timeout=60_000)
@@ -172,7 +179,12 @@ def timed_compare(page, base: str, ids: list[int], removed: list[str]) -> float:
     page.wait_for_function("window.__shiftcal.compare !== null", timeout=60_000, polling=10)
     f = page.evaluate("window.__shiftcal.compare")
     page.evaluate("(k) => localStorage.removeItem(k)", COMPARE_PANELS_KEY)
+    draws.setdefault(page, []).append(float(f["draw_ms"]))
     return float(f["total_ms"])
+
+
+draws: dict = {}
+"""The compare view's draw time (figure built → drawn, ms) of every measurement, by page."""
 
 
 OPEN_JS = """() => { const a = document.getElementById('app'); const g = document.querySelector('[data-testid="table-grid"] td.val');
@@ -238,21 +250,26 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--size", type=int, default=256)
     ap.add_argument("--no-plotly-3d", action="store_true", help="skip the plotly WebGL comparison (seconds)")
     ap.add_argument("--compare-only", action="store_true", help="measure only the compare view (no big map)")
+    ap.add_argument("--against-frontend", type=Path, help="a second frontend folder: its compare view, alternating")
     args = ap.parse_args(argv)
     from playwright.sync_api import sync_playwright
 
     with tempfile.TemporaryDirectory(prefix="shiftcal-ui-bench-") as tmp:
         proc, base, env = start_server(Path(tmp))
+        other = None
         try:
             token = api_token(env)
             name, v1, v2 = ("", 0, 0) if args.compare_only else make_big(base, args.size, token)
             wait_simulator(base)
             runs = make_runs(base, token)
+            if args.against_frontend is not None:
+                other = start_server(Path(tmp), frontend=args.against_frontend)
             results: dict[str, list[tuple[float, float]]] = {k: [] for k in GOALS_MS}
             diff_split: list[dict] = []
             turns: list[tuple[float, float]] = []
             nav_3d: list[float] = []
             diff_wall: list[float] = []
+            against: list[tuple[float, float]] = []
             load = [os.getloadavg()[0]]
             with sync_playwright() as p:
                 b = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
@@ -309,14 +326,27 @@ def main(argv: list[str] | None = None) -> int:
                         page.goto(big_url)
                         page.wait_for_function(SURFACE_READY_JS, timeout=60_000)
                         plotly_ms, renderer = page.evaluate(PLOTLY_3D_JS)
-                if runs:
-                    estimate_panels = ["mass", "grade"]
-                    timed_compare(page, base, runs, [])  # plotly and the traces' first fetch once
-                    for _ in range(args.repeat):
-                        full = timed_compare(page, base, runs, [])
-                        ref = timed_compare(page, base, runs, estimate_panels)
-                        results["compare"].append((full, ref))
-                        load.append(os.getloadavg()[0])
+                estimate_panels = ["mass", "grade"]
+                timed_compare(page, base, runs, [])  # plotly and the traces' first fetch once
+                page_b = None
+                if other is not None:
+                    ctx_b = b.new_context(viewport={"width": 1366, "height": 768}, bypass_csp=True)
+                    rb = ctx_b.request.post(
+                        f"{other[1]}/api/auth/login", data={"name": "admin", "password": ADMIN_PASSWORD}
+                    )
+                    if not rb.ok:
+                        raise SystemExit(f"sign-in on the second server failed: {rb.status} {rb.text()}")
+                    page_b = ctx_b.new_page()
+                    timed_compare(page_b, other[1], runs, [])
+                for _ in range(args.repeat):
+                    full = timed_compare(page, base, runs, [])
+                    ref = timed_compare(page, base, runs, estimate_panels)
+                    results["compare"].append((full, ref))
+                    if page_b is not None:
+                        full_b = timed_compare(page_b, other[1], runs, [])
+                        ref_b = timed_compare(page_b, other[1], runs, estimate_panels)
+                        against.append((full_b, ref_b))
+                    load.append(os.getloadavg()[0])
                 b.close()
             print(
                 f"ShiftCal UI speed, {args.size} × {args.size} map vs a reference measured in the same run, "
@@ -330,6 +360,22 @@ def main(argv: list[str] | None = None) -> int:
                 ref = statistics.median(v[1] for v in vals)
                 ok = "ok" if big <= GOALS_MS[k] else "OVER"
                 print(f"{k:<8} {big:>9.1f} {ref:>9.1f} {big / max(ref, 1e-9):>7.2f} {GOALS_MS[k]:>8.0f}  {ok}")
+            if against:
+                big = statistics.median(v[0] for v in against)
+                ref = statistics.median(v[1] for v in against)
+                mine = statistics.median(v[0] for v in results["compare"])
+                print(
+                    f"compare of {args.against_frontend}: {big:.1f} ms, reference {ref:.1f} ms, ratio "
+                    f"{big / max(ref, 1e-9):.2f}; this frontend / that one: {mine / max(big, 1e-9):.3f} "
+                    f"(alternating, same runs, same load)"
+                )
+                # draw only (figure built → drawn), all panels: every other measurement of each page is the full view
+                d_mine = statistics.median(draws[page][1::2])
+                d_other = statistics.median(draws[page_b][1::2])
+                print(
+                    f"compare draw, all panels: this frontend {d_mine:.1f} ms, that one {d_other:.1f} ms, "
+                    f"ratio {d_mine / max(d_other, 1e-9):.3f}"
+                )
             print(
                 "(open/cursor reference: the 6-point curve; 3-D reference: paper-default's 9 × 7 map; "
                 f"diff reference: the calibrations view with an empty diff; cursor: last cell {cell}; compare: "
@@ -366,6 +412,8 @@ def main(argv: list[str] | None = None) -> int:
                 )
         finally:
             live_server.stop_server(proc)
+            if other is not None:
+                live_server.stop_server(other[0])
     return 0
 
 

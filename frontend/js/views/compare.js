@@ -122,7 +122,8 @@ export async function render(root, route) {
   renderSignals(signalsPanel, runs, fig, state);
   await react(plotDiv, fig.data, fig.layout, { responsive: true });
   const cursors = new Cursors(plotDiv, cursorPanel, cmp, runs, colorOf, fig);
-  plotDiv.on('plotly_relayout', (ev) => { if (ev && Object.keys(ev).some((k) => k.startsWith('xaxis'))) onTimeRange(plotDiv, fig); });
+  fig.drawnRange = timeRangeKey(plotDiv);
+  plotDiv.on('plotly_relayout', () => onTimeRange(plotDiv, fig));
   plotDiv.on('plotly_click', (ev) => { if (ev && ev.points && ev.points.length) cursors.set(ev.event && ev.event.shiftKey ? 1 : 0, ev.points[0].x); });
   window.__shiftcal.cursors = cursors;
   await new Promise((r) => requestAnimationFrame(() => requestAnimationFrame(r)));
@@ -406,10 +407,10 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
       const x = tr.t_s || tBase;
       const std = hasBand ? tr[band.std] : null;
       if (std && tr[band.est]) {
-        // the ±2σ band under the lines: one filled polygon per known stretch, in the run's colour, light; about
-        // one vertex per pixel of the plot's width (bucket envelopes: a filled SVG path of every sample costs
-        // a third more time to draw the view, bench/ui_speed.py compare)
-        const poly = bandPolygon(x, tr[band.est], std, { valid: tr[band.valid], maxPoints: Math.max(400, Math.round(width)) });
+        // the ±2σ band under the lines: one filled polygon per known stretch, in the run's colour, light; one
+        // vertex per 2 px of the plot's width (bucket envelopes: a filled SVG path of every sample costs a
+        // third more time to draw the view, bench/ui_speed.py compare), every sample once zoomed in
+        const poly = bandPolygon(x, tr[band.est], std, { valid: tr[band.valid], maxPoints: bandVertices(width) });
         bands.push({ index: data.length, x, est: tr[band.est], std, valid: tr[band.valid] });
         data.push({
           type: 'scatter', mode: 'lines', x: poly.x, y: poly.y, xaxis: 'x', yaxis: yname, fill: 'toself',
@@ -459,6 +460,15 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
   return { data, layout, samples, traceType, panels: panels.map((p) => p.id), panelDefs: panels, columns, unknownLabels, bands };
 }
 
+/** Vertices per band edge for a plot `widthPx` wide: one per 2 px (a shaded band shows no finer detail). */
+const bandVertices = (widthPx) => Math.max(300, Math.round(widthPx / 2));
+
+/** The drawn time range and plot width, as a key (what the bands and labels were made for). */
+function timeRangeKey(gd) {
+  const xa = gd._fullLayout && gd._fullLayout.xaxis;
+  return xa && xa.range ? `${xa.range.map(Number).join('|')}|${xa._length}` : '';
+}
+
 /**
  * After a zoom or pan: the ±2σ bands drawn again from the visible samples at the plot's resolution (every
  * sample once there are fewer samples than pixels), and the "not yet known" texts chosen again for the
@@ -468,8 +478,12 @@ function onTimeRange(gd, fig) {
   const xa = gd._fullLayout && gd._fullLayout.xaxis;
   if (!xa || !xa.range) return;
   const [r0, r1] = xa.range.map(Number);
+  // only when the time range or the plot's width changed (plotly also reports other layout changes)
+  const key = timeRangeKey(gd);
+  if (key === fig.drawnRange) return;
+  fig.drawnRange = key;
   if (fig.bands.length) {
-    const polys = fig.bands.map((b) => bandPolygon(b.x, b.est, b.std, { valid: b.valid, maxPoints: Math.max(400, Math.round(xa._length)), range: [r0, r1] }));
+    const polys = fig.bands.map((b) => bandPolygon(b.x, b.est, b.std, { valid: b.valid, maxPoints: bandVertices(xa._length), range: [r0, r1] }));
     window.Plotly.restyle(gd, { x: polys.map((q) => q.x), y: polys.map((q) => q.y) }, fig.bands.map((b) => b.index));
   }
   const labels = fig.unknownLabels;
