@@ -180,9 +180,12 @@ def timed_compare(page, base: str, ids: list[int], removed: list[str]) -> float:
     f = page.evaluate("window.__shiftcal.compare")
     page.evaluate("(k) => localStorage.removeItem(k)", COMPARE_PANELS_KEY)
     draws.setdefault(page, []).append(float(f["draw_ms"]))
+    fetches.setdefault(page, []).append(float(f["fetch_ms"]))
     return float(f["total_ms"])
 
 
+fetches: dict = {}
+"""The compare view's fetch time (navigation → traces and plotly loaded, ms), by page."""
 draws: dict = {}
 """The compare view's draw time (figure built → drawn, ms) of every measurement, by page."""
 
@@ -372,9 +375,12 @@ def main(argv: list[str] | None = None) -> int:
                 # draw only (figure built → drawn), all panels: every other measurement of each page is the full view
                 d_mine = statistics.median(draws[page][1::2])
                 d_other = statistics.median(draws[page_b][1::2])
+                f_mine = statistics.median(fetches[page][1::2])
+                f_other = statistics.median(fetches[page_b][1::2])
                 print(
                     f"compare draw, all panels: this frontend {d_mine:.1f} ms, that one {d_other:.1f} ms, "
-                    f"ratio {d_mine / max(d_other, 1e-9):.3f}"
+                    f"ratio {d_mine / max(d_other, 1e-9):.3f}; fetch (waiting for the server): {f_mine:.1f} ms "
+                    f"and {f_other:.1f} ms"
                 )
             print(
                 "(open/cursor reference: the 6-point curve; 3-D reference: paper-default's 9 × 7 map; "

@@ -117,10 +117,16 @@ export async function render(root, route) {
   const fit = (localStorage.getItem('shiftcal.panelHeight') || 'fit') === 'fit';
   const panelsDef = activePanels();
   // "fit window": every panel on one screen below the top bar (scroll to the plot and all of it shows)
+  // the plot's width from the window's (reading the element's would force a layout of the page here, and
+  // plotly lays it out again after renderSignals): the side column is 400 px (340 px below 1400 px)
+  const widthGuess = Math.max(300, window.innerWidth - (window.innerWidth <= 1400 ? 340 : 400) - 150);
   const fig = buildFigure(cmp, runs, colorOf, pref, { panels: panelsDef, height: fit ? Math.max(420, window.innerHeight - 44 - 20) : null,
-    width: plotDiv.clientWidth || 900 });
+    width: widthGuess });
+  perf.build_ms = performance.now() - t1;
   renderSignals(signalsPanel, runs, fig, state);
+  const tReact = performance.now();
   await react(plotDiv, fig.data, fig.layout, { responsive: true });
+  perf.react_ms = performance.now() - tReact;
   const cursors = new Cursors(plotDiv, cursorPanel, cmp, runs, colorOf, fig);
   fig.drawnRange = timeRangeKey(plotDiv);
   plotDiv.on('plotly_relayout', () => onTimeRange(plotDiv, fig));
