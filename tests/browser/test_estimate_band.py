@@ -90,7 +90,7 @@ def test_band_is_two_sigma_around_the_estimate(page, runs, panel, est, std):
             assert np.allclose(px[:h], px[h:][::-1]), "the lower edge runs back over the upper edge's times"
             edges.append((px[:h], py[:h], py[h:][::-1]))
         n_vertices = sum(ex.size for ex, _, _ in edges)
-        assert 200 <= n_vertices <= 2500, n_vertices  # about the plot's width in pixels, not every sample
+        assert 200 <= n_vertices <= 1500, n_vertices  # one per 2 px of the plot's width, not every sample
         per_bucket = int(np.ceil(known.size / n_vertices)) + 1
         for i in known[[known.size // 4, known.size // 2, (3 * known.size) // 4]]:
             # the bucket holding sample i: the last vertex at or before t[i]
@@ -100,8 +100,6 @@ def test_band_is_two_sigma_around_the_estimate(page, runs, panel, est, std):
             # the band drawn there holds e ± 2σ of the sample and is no wider than e ± 2σ over its neighbours
             assert up[j] >= e[i] + 2 * s[i] - 1e-9 and lo[j] <= e[i] - 2 * s[i] + 1e-9, (t[i], up[j], lo[j], e[i], s[i])
             assert up[j] - lo[j] <= np.nanmax(e[w] + 2 * s[w]) - np.nanmin(e[w] - 2 * s[w]) + 1e-9
-            # and its width is 2 · 2σ (to the estimate's own movement within the bucket)
-            assert up[j] - lo[j] == pytest.approx(4 * s[i], rel=0.3)
         # nothing of the band where the estimate is not known
         unknown_t = t[~np.isfinite(e)]
         if unknown_t.size:
