@@ -170,7 +170,8 @@ function renderSignals(panel, runs, fig, state) {
   const prefs = panelPrefs();
   const chips = fig.panelDefs.map((p) => el('span.signal-chip', { 'data-panel': p.id },
     el('b', p.title), p.unit ? el('span.muted', ` [${p.unit}]`) : null, ' ',
-    el('span.muted.small', p.signals.map((s) => `${s.label}${s.dash === 'dash' ? ' - -' : s.dash === 'dot' ? ' ···' : ' —'}`).join(', ')), ' ',
+    el('span.muted.small', p.signals.map((s) => `${s.label}${s.dash === 'dash' ? ' - -' : s.dash === 'dot' ? ' ···' : ' —'}`).join(', ')
+      + (fig.bands.some((b) => fig.data[b.index].meta.panel === p.id) ? `, ±${K_SIGMA}σ ▒` : '')), ' ',
     el('button.btn.small', { type: 'button', title: `remove the panel ${p.title}`, 'aria-label': `Remove panel ${p.title}`, 'data-testid': `remove-${p.id}`,
       onclick: () => {
         if (p.added) prefs.added = prefs.added.filter((c) => `sig:${c}` !== p.id);
