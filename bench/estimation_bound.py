@@ -50,6 +50,7 @@ from backend.tcu.launch_fit import (
     _smooth_force,
 )
 from backend.tcu.measurement import PH_DISENGAGE, PH_SELECT, PH_SYNC
+from backend.truck.motor import PAPER_MOTOR
 from backend.truck.sensors import DEFAULT_SENSORS
 from backend.truck.vehicle import PAPER_VEHICLE
 
@@ -57,8 +58,11 @@ G = 9.81
 MASSES_KG = (6800.0, 10000.0, 14400.0, 18000.0, 22000.0)
 
 
-def rotating_mass_kg(gear: np.ndarray, phase: np.ndarray, veh=PAPER_VEHICLE, rotor_kgm2: float = 0.35) -> np.ndarray:
-    """Equivalent rotating mass per step (kg): rotor × ratio² and wheels in gear, wheels in neutral."""
+def rotating_mass_kg(
+    gear: np.ndarray, phase: np.ndarray, veh=PAPER_VEHICLE, rotor_kgm2: float = PAPER_MOTOR.inertia_kgm2
+) -> np.ndarray:
+    """Equivalent rotating mass per step (kg) of the plant: rotor × ratio² and wheels in gear, wheels in
+    neutral."""
     rw2 = veh.wheel_radius_m**2
     ratio = np.asarray(veh.gear_ratios)[np.clip(gear.astype(int), 1, 3) - 1] * veh.final_drive
     neutral = (phase == PH_DISENGAGE) | (phase == PH_SELECT) | (phase == PH_SYNC)

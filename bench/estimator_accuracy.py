@@ -28,9 +28,8 @@ import numpy as np
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import default_calibration
-from backend.tcu.estimators import _OFF_LF, E_MASS, E_MASS_VALID, EST_STATE_SIZE, estimator_init, estimator_step
-from backend.tcu.launch_fit import LF_DONE, LF_M, LF_MOVE_S, LF_N, LF_READY, LF_RMS, LF_SD_REL
-from backend.tcu.measurement import TcuMeasurement, measurements_from_trace
+from backend.tcu.estimators import estimate_log
+from backend.tcu.measurement import measurements_from_trace
 from backend.truck.sensors import DEFAULT_SENSORS
 from backend.truck.vehicle import PAPER_VEHICLE
 
@@ -341,40 +340,6 @@ def _published_after_relaunch(tr):
     return float(np.max(np.abs(tr["mass_est_kg"][sel] - m[sel]) / m[sel]) * 100.0)
 
 
-# launch-fit diagnostics: the estimator replayed on the TCU's measurements, with the launch fit's state
-LF_DIAG = ("ready", "fit_mass_kg", "fit_sd_rel", "fit_rms", "fit_n", "fit_done", "mass_kg", "fit_move_s")
-
-
-def _launch_fit_log_py(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, press, dt_s, out):
-    state = np.zeros(EST_STATE_SIZE)
-    estimator_init(state, cal, veh)
-    for k in range(speed_kmh.size):
-        meas = TcuMeasurement(speed_kmh[k], torque_nm[k], gear[k], phase[k], pedal[k], brake[k], press[k])
-        estimator_step(state, cal, veh, meas, dt_s)
-        out[0, k] = state[_OFF_LF + LF_READY]
-        out[1, k] = state[_OFF_LF + LF_M]
-        out[2, k] = state[_OFF_LF + LF_SD_REL]
-        out[3, k] = state[_OFF_LF + LF_RMS]
-        out[4, k] = state[_OFF_LF + LF_N]
-        out[5, k] = state[_OFF_LF + LF_DONE]
-        out[6, k] = state[E_MASS] if state[E_MASS_VALID] > 0.0 else np.nan
-        out[7, k] = state[_OFF_LF + LF_MOVE_S]
-
-
-_LF_LOG = []
-
-
-def _launch_fit_log(*args):
-    """The replay, compiled at first use: numba is imported only after ``backend`` has keyed its cache
-    directory on the numeric core's sources (imported first, numba would reuse the in-tree cache of
-    the kernel, stale after a change in a module it calls)."""
-    if not _LF_LOG:
-        from numba import njit
-
-        _LF_LOG.append(njit(cache=True, error_model="numpy")(_launch_fit_log_py))
-    return _LF_LOG[0](*args)
-
-
 def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
     """What the launch fit did in a run, from the TCU's measurements (same compiled estimator).
 
@@ -386,21 +351,16 @@ def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
     """
     dc = calibration if calibration is not None else default_calibration()
     log = measurements_from_trace(trace)
-    out = np.empty((len(LF_DIAG), len(log)))
-    _launch_fit_log(
-        dc.estimator,
-        dc.vehicle,
-        log.speed_kmh,
-        log.torque_nm,
-        log.gear,
-        log.shift_phase,
-        log.pedal_pct,
-        log.brake_pct,
-        log.brake_pressure_bar,
-        float(dt_s),
-        out,
-    )
-    d = dict(zip(LF_DIAG, out, strict=True))
+    sig = estimate_log(log, cal=dc.estimator, veh=dc.vehicle, dt_s=dt_s)
+    d = {
+        "ready": sig["launch_fit_ready"],
+        "fit_mass_kg": sig["launch_fit_mass_kg"],
+        "fit_sd_rel": sig["launch_fit_rel_std"],
+        "fit_rms": sig["launch_fit_rms"],
+        "fit_n": sig["launch_fit_samples"],
+        "fit_done": sig["launch_fit_done"],
+        "mass_kg": sig["mass_est_kg"],
+    }
     m_true = trace["mass_kg"]
     est = trace["mass_est_kg"]
     valid = trace["mass_est_valid"] > 0
@@ -428,7 +388,9 @@ def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
         res["lf_sd"] = d["fit_sd_rel"][k] * 100.0
     else:
         # the first window that closed after moving: its last fit
-        done = np.nonzero((d["fit_done"] > 0) & (np.arange(len(log)) > i_move) & (d["fit_n"] > 0))[0]
+        done = np.nonzero(
+            (d["fit_done"] > 0) & (np.arange(len(log)) > i_move) & (d["fit_n"] > 0) & np.isfinite(d["fit_mass_kg"])
+        )[0]
         if done.size:
             k = int(done[0])
             res["lf_last"] = (

@@ -45,9 +45,12 @@ from backend.tcu.grade_estimator import (
 )
 from backend.tcu.launch_fit import (
     LF_COV_MS,
+    LF_DONE,
     LF_M,
+    LF_MOVE_S,
     LF_N,
     LF_READY,
+    LF_RMS,
     LF_S,
     LF_SD_REL,
     LF_STATE_SIZE,
@@ -842,10 +845,12 @@ def estimator_step(state, cal, veh, meas, dt_s):
     ft = 0.0 if neutral else _wheel_force(veh, meas.torque_nm, gear)
     fa = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2 * v0 * abs(v0)
     fnet = ft - fa
-    fnoise = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
+    f_torque_sd = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
+    fnoise = f_torque_sd
     # ---- braking: with a brake signal the brake force joins the known forces ----
     braking = brake > 0.0 or (np.isfinite(press) and press > cal.brake_min_bar)
     brake_known = braking and cal.brake_gain_npbar > 0.0 and np.isfinite(press)
+    fb = 0.0
     if brake_known:
         fb = cal.brake_gain_npbar * max(press, 0.0)
         fnet -= fb if v0 >= 0.0 else -fb
@@ -865,20 +870,20 @@ def estimator_step(state, cal, veh, meas, dt_s):
     m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
     # ---- the launch from standstill, fitted whole (breakaway included): hands its mass to the filter ----
     lf = state[_OFF_LF:EST_STATE_SIZE]
-    prior = (sin_from_load(load_of(ms), veh.roll_coeff), _load_var(ms) / (9.81 * 9.81))
-    fb_fit = cal.brake_gain_npbar * max(press, 0.0) if brake_known else 0.0
-    f_noise_t = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
+    standing = 3.6 * max(abs(v0), abs(v1)) < cal.min_speed_kmh  # (not rolling back)
+    # the road under a standing truck, as the filter knows it: the prior of a window that (re)starts here
+    prior = (sin_from_load(load_of(ms), veh.roll_coeff), _load_var(ms) / (9.81 * 9.81)) if standing else (0.0, 1.0)
     if launch_fit_step(
         lf,
         cal,
         veh,
         v0,
         ft,
-        fb_fit,
+        fb,
         m_rot,
-        f_noise_t,
+        f_torque_sd,
         meas.pedal_pct,
-        3.6 * max(abs(v0), abs(v1)) < cal.min_speed_kmh,  # standing (not rolling back)
+        standing,
         braking and not brake_known,
         phase == 0,
         dt_s,
@@ -958,6 +963,10 @@ LOG_SIGNALS = (
     "launch_fit_rel_std",
     "launch_fit_sin",
     "launch_fit_ready",
+    "launch_fit_rms",
+    "launch_fit_samples",
+    "launch_fit_done",
+    "launch_fit_moving_s",
 )
 
 
@@ -996,6 +1005,10 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[21, k] = state[lf0 + LF_SD_REL] if fitted else np.nan
         out[22, k] = state[lf0 + LF_S] if fitted else np.nan
         out[23, k] = state[lf0 + LF_READY]
+        out[24, k] = state[lf0 + LF_RMS] if fitted else np.nan
+        out[25, k] = state[lf0 + LF_N]
+        out[26, k] = state[lf0 + LF_DONE]
+        out[27, k] = state[lf0 + LF_MOVE_S] if fitted else np.nan
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:
@@ -1017,8 +1030,9 @@ def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) ->
     dict
         One array per name in ``LOG_SIGNALS`` (estimates and internal signals: acc0, acc, Δa,
         compensated Δa in m/s², the enable flags, the RLS forgetting factor, the launch fit's mass (kg),
-        relative σ and sin α — NaN outside a fitted launch window — and whether it has handed its mass
-        over ...).
+        relative σ, sin α, residual RMS (in speed-noise units) and moving time — NaN outside a fitted
+        launch window —, its window's samples, whether the window has ended and whether it has handed
+        its mass over ...).
     """
     if cal is None or veh is None:
         from backend.tcu.calibration import default_calibration

@@ -426,7 +426,7 @@ def launch_fit_step(
         return 0.0
     s[LF_CLOCK] = 0.0
     # speed noise: the calibrated one, or what the window's second differences show if larger
-    sigv2 = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
+    sigv2 = sigv_cal * sigv_cal
     if n > 20:
         sigv2 = max(sigv2, s[LF_D2] / (6.0 * (n - 2)))
     s[LF_SIGV] = np.sqrt(sigv2)
