@@ -15,7 +15,10 @@ docs/LAUNCH_CLASSES.md); gradients over distance are placed by ``OverDistance``.
 Then a summary per class (with the failures: published mass > 3 %, gradient > 0.015, NaN), and the
 simulator's warm run time against a bare kernel reference.
 
-    python bench/estimator_accuracy.py [--seeds N] [--quick] [--only TEXT]
+    python bench/estimator_accuracy.py [--seeds N] [--quick] [--only TEXT] [--set NAME=VALUE ...]
+
+``--set`` runs every case with calibration parameters changed from ``paper-default`` (scalars), e.g.
+``--set GEST_LoadJerk=0.003``: what a calibration change does to every class.
 """
 
 from __future__ import annotations
@@ -442,12 +445,41 @@ def run_case(scn, mass, kw, seed):
     return row
 
 
+def _calibration_overrides(items):
+    """``paper-default`` with the ``NAME=VALUE`` scalar parameters changed, as the typed calibration
+    (None: no change). Unknown names and non-scalar parameters are refused."""
+    if not items:
+        return None
+    from backend.tcu.calibration import from_dataset
+    from backend.tcu.defaults import paper_default_dataset
+
+    ds = paper_default_dataset()
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or name not in ds.parameters:
+            raise SystemExit(f"--set {item!r}: expected NAME=VALUE with NAME a parameter of paper-default")
+        par = ds.parameters[name]
+        if np.ndim(par.values) != 0:
+            raise SystemExit(f"--set {name}: only scalar parameters can be set here")
+        par.values = float(value)
+        print(f"calibration: {name} = {float(value):g}")
+    return from_dataset(ds)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="paper cases and hill-10deg only")
     ap.add_argument("--only", default="", help="classes whose name contains this text only (e.g. 'load change')")
+    ap.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="run with this scalar calibration parameter changed from paper-default (repeatable)",
+    )
     args = ap.parse_args()
+    overrides = _calibration_overrides(args.set)
     simulate("estimator-hill")  # compile / load the kernel
     hdr = (
         f"{'case':24s} {'seed':>4s} {'t2%':>6s} {'pub_s':>6s} {'m_fin%':>6s} {'m_pub%':>6s} {'g_max':>7s} "
@@ -463,6 +495,8 @@ def main() -> int:
         print(f"\n## {cls}\n{hdr}")
         rows = []
         for scn, mass, kw in cases:
+            if overrides is not None:
+                kw = dict(kw, calibration=overrides)
             for seed in range(args.seeds):
                 row = run_case(scn, mass, kw, seed)
                 rows.append(row)

@@ -397,9 +397,12 @@ def mass_step(
     s[M_CLOCK] += dt_s
     if standstill:
         s[M_STILL_T] += dt_s
-        if s[M_STILL_T] >= cal.relearn_s and s[M_RECONF] == 0.0 and (s[M_HELD] > 0.0 or s[M_PUBLISHED] > 0.0):
+        learnt = s[M_HELD] > 0.0 or s[M_PUBLISHED] > 0.0 or s[M_DIST] > 0.0
+        if s[M_STILL_T] >= cal.relearn_s and s[M_RECONF] == 0.0 and learnt:
             # long enough to load or unload: the mass is to be confirmed at the next launch, by the
-            # variable forgetting factor (innovations that a changed mass explains forget θ fast)
+            # variable forgetting factor (innovations that a changed mass explains forget θ fast). This
+            # holds as well for what the filter learnt without publishing it (a drive too short or too
+            # smooth to publish): kept as it is, that mass would take the new load's launch for a hill
             s[M_HELD] = 0.0
             s[M_BELOW_T] = 0.0
             s[M_RECONF] = 1.0
