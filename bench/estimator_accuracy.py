@@ -8,7 +8,10 @@ share of the moving time with a published gradient, and for load changes the re-
 largest published mass error from the relaunch on (``m_aft%``). Launch diagnostics: the error at the
 first publication (``m@pub%``), when the worst published gradient was (``g_at_s``), who published the mass
 first (``src``: ``LF`` a launch-fit hand-over, ``KF`` the filter), the hand-over's time after moving, error
-and considered 1σ (``lf_s``, ``lf_err%``, ``lf_sd%``), how far the truck rolled back (``roll_m``), and for a
+and considered 1σ (``lf_s``, ``lf_err%``, ``lf_sd%``), how far the truck rolled back (``roll_m``), the largest
+published mass error in units of the 1σ the trace states (``z_max``; in the summary also over the
+run's last 10 s), whether a shift refuted a
+published mass (``MEST_ShiftCheckZ``), and for a
 launch the fit did not hand over its first window's last fit (``lf_refused``: σ, residual RMS in noise
 units, samples, mass error). The launch classes (``--only "launch class"``) are issue 10's item 7 (see
 docs/LAUNCH_CLASSES.md); gradients over distance are placed by ``OverDistance``.
@@ -300,6 +303,22 @@ CLASSES = {
         )
         for m in LAUNCH_MASSES
     ],
+    "launch class: pedal launch while the gradient rises over time from the start (0->10 % / 0->-6 % over 10 s from 0 s / 2 s)": [
+        (
+            _pedal_launch(
+                (0.0, 1.0, 6.0, 15.0),
+                (0.0, 0.0, 30.0, 80.0),
+                grade_t_s=(0.0, t0, t0 + 10.0),
+                grade_sin=(0.0, 0.0, g),
+                tag=f"rising-grade-{t0:.0f}s{'+' if g > 0 else '-'}",
+            ),
+            m,
+            {},
+        )
+        for t0 in (0.01, 2.0)
+        for g in (0.10, -0.06)
+        for m in (8000.0, 15000.0, 22000.0)
+    ],
     "launch class: torque delay 30 / 50 ms (calibrated 20 ms), hill-10deg and driver launch": [
         (scn, m, dict(kw, sensors=sens))
         for sens in (DELAY_30, DELAY_50)
@@ -343,6 +362,16 @@ def _published_after_relaunch(tr):
     return float(np.max(np.abs(tr["mass_est_kg"][sel] - m[sel]) / m[sel]) * 100.0)
 
 
+def _published_z_max(tr, from_s=-np.inf):
+    """Largest |published mass error| / stated 1σ (``mass_est_std_kg``) over the run from ``from_s`` on
+    (None: nothing published): whether the σ the trace states covers the error it makes."""
+    valid = (tr["mass_est_valid"] > 0) & (tr["mass_est_std_kg"] > 0) & (tr["t_s"] >= from_s)
+    if not valid.any():
+        return None
+    z = np.abs(tr["mass_est_kg"][valid] - tr["mass_kg"][valid]) / tr["mass_est_std_kg"][valid]
+    return float(np.max(z))
+
+
 def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
     """What the launch fit did in a run, from the TCU's measurements (same compiled estimator).
 
@@ -383,7 +412,15 @@ def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
     src = "-"
     if pub.size:
         src = "LF" if hand and hand[0] == int(pub[0]) else "KF"
-    res = {"src": src, "lf_s": None, "lf_err": None, "lf_sd": None, "lf_last": "", "replay_ok": replay_ok}
+    res = {
+        "src": src,
+        "lf_s": None,
+        "lf_err": None,
+        "lf_sd": None,
+        "lf_last": "",
+        "replay_ok": replay_ok,
+        "refuted": int(sig["mass_refuted"][-1]),
+    }
     if hand:
         k = hand[0]
         res["lf_s"] = (k - i_move) * dt_s
@@ -438,6 +475,8 @@ def run_case(scn, mass, kw, seed):
         "label": r.summary["scenario"],
         "mass": r.summary["mass_kg"],
         "rollback_m": float(-min(np.min(np.cumsum(np.minimum(tr["speed_kmh"], 0.0) / 3.6 * 0.01)), 0.0)),
+        "zmax": _published_z_max(tr),
+        "zend": _published_z_max(tr, from_s=tr["t_s"][-1] - 10.0),
         "nan": bool(np.any(np.isnan(tr["mass_est_kg"][valid])) or np.any(np.isnan(tr["grade_sin_est"][g_pub]))),
         "residual_m": residual,
     }
@@ -484,7 +523,7 @@ def main() -> int:
     hdr = (
         f"{'case':24s} {'seed':>4s} {'t2%':>6s} {'pub_s':>6s} {'m_fin%':>6s} {'m_pub%':>6s} {'g_max':>7s} "
         f"{'g_rms':>7s} {'pre':>7s} {'share':>5s} {'relearn':>7s} {'m_aft%':>6s} "
-        f"{'m@pub%':>6s} {'g_at_s':>6s} {'src':>3s} {'lf_s':>5s} {'lf_err%':>7s} {'roll_m':>6s}  lf_refused"
+        f"{'m@pub%':>6s} {'g_at_s':>6s} {'src':>3s} {'lf_s':>5s} {'lf_err%':>7s} {'lf_sd%':>6s} {'roll_m':>6s} {'z_max':>5s}  lf_refused"
     )
     summaries = []
     for cls, cases in CLASSES.items():
@@ -507,9 +546,10 @@ def main() -> int:
                     f"{_f(row['pre'], '7.4f')} {_f(row['share'], '5.2f')} {_f(row['relearn'], '7.2f')} "
                     f"{_f(row['m_aft'], '6.2f')} {_f(row['at_pub'], '6.2f')} {_f(row['g_at'], '6.2f')} "
                     f"{row['src']:>3s} {_f(row['lf_s'], '5.2f')} {_f(row['lf_err'], '7.2f')} {_f(row['lf_sd'], '6.2f')} "
-                    f"{row['rollback_m']:6.2f}  {row['lf_last']}"
+                    f"{row['rollback_m']:6.2f} {_f(row['zmax'], '5.1f')}  {row['lf_last']}"
                     + ("" if row["replay_ok"] else "  [replay differs from the run]")
                     + ("  [NaN published]" if row["nan"] else "")
+                    + (f"  [refuted by a shift {row['refuted']}x]" if row["refuted"] else "")
                     + ("" if row["residual_m"] is None else f"  [grade placed within {row['residual_m']:.2f} m]")
                 )
         summaries.append((cls, rows))
@@ -525,6 +565,7 @@ def main() -> int:
         pre = [r["pre"] for r in rows if r["pre"] is not None]
         rl = [r["relearn"] for r in rows if r["relearn"] is not None]
         ma = [r["m_aft"] for r in rows if r["m_aft"] is not None]
+        zs = [r["zmax"] for r in rows if r["zmax"] is not None]
         print(
             f"  {cls}: {len(rows)} runs | {len(t2)}/{len(rows)} "
             f"({np.median(t2) if t2 else float('nan'):.2f} / {max(t2) if t2 else float('nan'):.2f} s) | "
@@ -533,6 +574,9 @@ def main() -> int:
             + (f" | relearn {min(rl):.2f}-{max(rl):.2f} s ({len(rl)}/{len(rows)})" if rl or "load" in cls else "")
             + (f" | published after the relaunch max {max(ma):.2f} %" if ma else "")
             + f" | launch-fit hand-over first {sum(r['src'] == 'LF' for r in rows)}/{len(rows)}"
+            + f" | z max {max(zs) if zs else float('nan'):.1f}, runs z > 3: {sum(z > 3.0 for z in zs)}"
+            + f" (in the last 10 s: {sum((r['zend'] or 0.0) > 3.0 for r in rows)})"
+            + f" | runs a shift refuted the mass in: {sum(r['refuted'] > 0 for r in rows)}"
             + f" | FAIL mass > 3 %: {sum((r['mpub'] or 0.0) > 3.0 for r in rows)},"
             f" gradient > 0.015: {sum((r['gmax'] or 0.0) > 0.015 for r in rows)}, NaN: {sum(r['nan'] for r in rows)}"
         )

@@ -60,9 +60,15 @@ from backend.tcu.launch_fit import (
     launch_fit_step,
 )
 from backend.tcu.mass_estimator import (
+    M_BELOW_T,
+    M_CONFIRM_T,
+    M_EPS_F,
+    M_EXCITE_T,
     M_HELD,
     M_LAM,
+    M_MASS,
     M_MROT,
+    M_PUBLISHED,
     M_R,
     M_RECONF,
     M_REL,
@@ -77,8 +83,10 @@ from backend.tcu.mass_estimator import (
     load_of,
     mass_init,
     mass_of,
+    mass_rel_std,
     mass_step,
 )
+from backend.tcu.mass_estimator import P0 as _P0
 from backend.tcu.measurement import (
     PH_DISENGAGE,
     PH_SELECT,
@@ -109,7 +117,10 @@ _R_V, _R_GEAR, _R_PHASE, _R_BRAKE, _R_PRESS = (_OFF_RING + i * RING for i in ran
 _OFF_MASS = _OFF_RING + 5 * RING
 _OFF_TAB = _OFF_MASS + MASS_STATE_SIZE
 _OFF_LF = _OFF_TAB + TABLE_STATE_SIZE
-EST_STATE_SIZE = _OFF_LF + LF_STATE_SIZE
+# the shift test (MEST_ShiftCheckZ): a copy of the mass filter run through a shift, then its flags
+_OFF_CHK = _OFF_LF + LF_STATE_SIZE
+_C_ON, _C_AFTER_S, _C_Z, _C_REFUTED = (_OFF_CHK + MASS_STATE_SIZE + i for i in range(4))
+EST_STATE_SIZE = _OFF_CHK + MASS_STATE_SIZE + 4
 
 
 class EstimatorCalibration(NamedTuple):
@@ -164,6 +175,9 @@ class EstimatorCalibration(NamedTuple):
     launch_fit_rms: float
     launch_fit_consist_z: float
     launch_fit_grade_rate: float
+    shift_check_z: float
+    shift_check_s: float
+    shift_check_prior_std: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -548,6 +562,40 @@ _SCALARS = [
         "its road change in the window and is not handed over",
     ),
     (
+        "MEST_ShiftCheckZ",
+        "shift_check_z",
+        3.0,
+        "-",
+        0.0,
+        1e6,
+        GROUP_MASS,
+        "a shift tests the published mass: the torque interruption teaches the mass whatever the road did before "
+        "it, so a copy of the filter with the mass forgotten is run through each shift; when its mass and the "
+        "published one differ by more than this many σ (both σ counted), the published mass is refuted, marked "
+        "not known and re-learnt from the shift on; 0: off",
+    ),
+    (
+        "MEST_ShiftCheck_s",
+        "shift_check_s",
+        1.0,
+        "s",
+        0.1,
+        10.0,
+        GROUP_MASS,
+        "shift test: time after the gear is engaged again over which the copy goes on learning before the test",
+    ),
+    (
+        "MEST_ShiftCheckPriorStd",
+        "shift_check_prior_std",
+        0.3,
+        "-",
+        0.01,
+        10.0,
+        GROUP_MASS,
+        "shift test: relative 1σ the copy's mass starts the shift with (what it knows of the mass comes from the "
+        "shift, not from before it)",
+    ),
+    (
         "GEST_LoadSpeedRef_kmh",
         "load_speed_ref_kmh",
         36.0,
@@ -778,7 +826,8 @@ def estimator_init(state, cal, veh):
     state[E_MASS] = cal.init_mass_kg
     mass_init(state[_OFF_MASS:_OFF_TAB], cal, veh.roll_coeff)
     table_init(state[_OFF_TAB:_OFF_LF])
-    launch_fit_init(state[_OFF_LF:EST_STATE_SIZE])
+    launch_fit_init(state[_OFF_LF:_OFF_CHK])
+    state[_C_Z] = np.nan
 
 
 @njit(cache=True, error_model="numpy")
@@ -801,6 +850,95 @@ def rotating_mass_kg(veh, gear, neutral):
         return veh.wheel_inertia_kgm2 / rw2
     ratio = veh.gear_ratios[gear - 1] * veh.final_drive
     return (veh.rotor_inertia_kgm2 * ratio * ratio + veh.wheel_inertia_kgm2) / rw2
+
+
+@njit(cache=True, error_model="numpy")
+def _shift_check(
+    state, cal, ms, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, drive, shifting
+):
+    """A shift tests the published mass (``MEST_ShiftCheckZ``). Returns True when it refuted it.
+
+    The torque interruption of a shift (force to zero in neutral and back, within a second, while the
+    road cannot change) teaches the mass whatever the filter assumed about the road before. A wrong
+    assumption there — a road whose gradient rose under a crawling truck, a sag curve at the launch, a
+    scenario's gradient over time under a standing truck — leaves a published mass the filter then
+    holds with a σ it does not deserve — or, published at the first shift, mixes what the shift
+    taught with that prior. So at the first shift of a drive a copy of the filter is taken with its
+    mass forgotten (relative 1σ ``MEST_ShiftCheckPriorStd``), its road load and rate as uncertain as
+    at the first launch (``MEST_InitGradeStd_sin``, ``MEST_InitGradeRate_sin``), none of them
+    correlated, and the road load free to follow hills (the published rate); its mass starts from the
+    filter's, within the calibrated range. The copy runs on the same data from then on, so what it knows of the mass is
+    what the shifts (and the other fast changes of force) since then taught it.
+    ``MEST_ShiftCheck_s`` after each shift the copy's mass and the filter's (the published one, or the
+    filter's own before it is published) are compared with both σ: beyond ``MEST_ShiftCheckZ`` the
+    filter's mass is refuted. The filter takes the copy's state (the mass
+    the shifts measured, with its σ) and the mass is to be confirmed again (not known until then), as
+    after a load change. A stop that re-opens the mass ends the test; the next shift starts a new one.
+    """
+    c = state[_OFF_CHK : _OFF_CHK + MASS_STATE_SIZE]
+    if state[_C_ON] == 0.0:
+        if shifting and moving and not braking and ms[M_RECONF] == 0.0:
+            for i in range(MASS_STATE_SIZE):
+                c[i] = ms[i]
+            # the mass forgotten, and the road load as uncertain as at the first launch: the shift
+            # measures both (in neutral the deceleration is the road load's), whatever came before
+            # (from within the calibrated range: a filter misled before may hold an impossible mass)
+            m0 = min(max(mass_of(ms), cal.mass_min_kg), cal.mass_max_kg)
+            c[X_TH] = 1.0 / (m0 + c[M_MROT])
+            sd_th = c[X_TH] * cal.shift_check_prior_std
+            sd_w = 9.81 * cal.init_grade_std_sin
+            sd_wd = 9.81 * cal.init_grade_rate_sin
+            for j in range(4):
+                for i in (X_TH, X_W, X_WD):
+                    c[_P0 + 4 * i + j] = 0.0
+                    c[_P0 + 4 * j + i] = 0.0
+            c[_P0 + 4 * X_TH + X_TH] = sd_th * sd_th
+            c[_P0 + 4 * X_W + X_W] = max(ms[_P0 + 4 * X_W + X_W], sd_w * sd_w)
+            c[_P0 + 4 * X_WD + X_WD] = max(ms[_P0 + 4 * X_WD + X_WD], sd_wd * sd_wd)
+            c[M_HELD] = 0.0
+            c[M_RECONF] = 0.0
+            c[M_PUBLISHED] = 1.0
+            c[M_EXCITE_T] = cal.excite_hold_s
+            state[_C_ON] = 1.0
+            state[_C_AFTER_S] = 0.0
+        return False
+    if ms[M_RECONF] > 0.0:
+        state[_C_ON] = 0.0  # re-opened (a stop long enough to load): the next shift starts a new test
+        return False
+    mass_step(c, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, drive)
+    if shifting:
+        state[_C_AFTER_S] = 0.0  # a test is due MEST_ShiftCheck_s after this shift
+        return False
+    if state[_C_AFTER_S] < 0.0:
+        return False
+    state[_C_AFTER_S] += dt_s
+    if state[_C_AFTER_S] < cal.shift_check_s:
+        return False
+    state[_C_AFTER_S] = -1.0
+    # the published mass, or (not yet published) the filter's own: taken from the shifts instead when
+    # they disagree, it is not published before it is confirmed
+    if ms[M_VALID] > 0.0:
+        m_pub = ms[M_MASS]
+        sd_pub = ms[M_REL] * m_pub
+    else:
+        m_pub = mass_of(ms)
+        sd_pub = mass_rel_std(ms) * m_pub
+    m_c = mass_of(c)
+    sd_c = mass_rel_std(c) * m_c
+    z = abs(m_pub - m_c) / np.sqrt(sd_pub * sd_pub + sd_c * sd_c)
+    state[_C_Z] = z
+    if z <= cal.shift_check_z:
+        return False
+    for i in range(MASS_STATE_SIZE):
+        ms[i] = c[i]
+    ms[M_RECONF] = 1.0
+    ms[M_VALID] = 0.0
+    ms[M_HELD] = 0.0
+    ms[M_BELOW_T] = 0.0
+    ms[M_CONFIRM_T] = 0.0
+    ms[M_EPS_F] = 1.0
+    state[_C_REFUTED] += 1.0
+    return True
 
 
 @njit(cache=True, error_model="numpy")
@@ -869,7 +1007,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
     paused = braking and not brake_known
     m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
     # ---- the launch from standstill, fitted whole (breakaway included): hands its mass to the filter ----
-    lf = state[_OFF_LF:EST_STATE_SIZE]
+    lf = state[_OFF_LF:_OFF_CHK]
     standing = 3.6 * max(abs(v0), abs(v1)) < cal.min_speed_kmh  # (not rolling back)
     # the road under a standing truck, as the filter knows it: the prior of a window that (re)starts here
     prior = (sin_from_load(load_of(ms), veh.roll_coeff), _load_var(ms) / (9.81 * 9.81)) if standing else (0.0, 1.0)
@@ -891,6 +1029,11 @@ def estimator_step(state, cal, veh, meas, dt_s):
     ) > 0.0 and (ms[M_VALID] == 0.0 or ms[M_RECONF] > 0.0):
         m = inject_launch_fit(ms, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
         w = load_of(ms)  # the road load per unit mass, as mass_step returns it (X_W is ℓ·m/(m + m_rot))
+    # ---- each shift tests the published mass ----
+    if cal.shift_check_z > 0.0 and _shift_check(
+        state, cal, ms, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa, phase != 0
+    ):
+        m = ms[M_MASS]
     mass_valid = ms[M_VALID] > 0.0
     state[E_MASS] = m
     state[E_MASS_VALID] = 1.0 if mass_valid else 0.0
@@ -967,6 +1110,9 @@ LOG_SIGNALS = (
     "launch_fit_samples",
     "launch_fit_done",
     "launch_fit_moving_s",
+    "mass_nis",
+    "shift_check_z",
+    "mass_refuted",
 )
 
 
@@ -1009,6 +1155,10 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[25, k] = state[lf0 + LF_N]
         out[26, k] = state[lf0 + LF_DONE]
         out[27, k] = state[lf0 + LF_MOVE_S] if fitted else np.nan
+        out[28, k] = state[ms0 + M_EPS_F]
+        out[29, k] = state[_C_Z]
+        state[_C_Z] = np.nan
+        out[30, k] = state[_C_REFUTED]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

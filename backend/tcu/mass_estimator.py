@@ -561,6 +561,12 @@ def mass_step(
         # ... and together with the first model gradient: the road load given the mass is as certain
         # as GEST_OutputStd_sin asks (std of the inferred acceleration θ·F − w)
         certain = rel < thr and accel_std(s, u) <= 9.81 * cal.grade_output_std
+        # ... and not beyond the calibrated mass range by more than its 2σ: a filter that needs a
+        # mass the truck cannot have has been misled (by a road it took for constant), whatever σ it
+        # states; the clipped value would be published as known
+        m_raw = mass_of(s)
+        if m_raw > cal.mass_max_kg + 2.0 * rel * m_raw or m_raw < cal.mass_min_kg - 2.0 * rel * m_raw:
+            certain = False
         if reconf:
             # confirmed after a stop: driven MEST_Confirm_s on end with the innovations what the noise
             # explains (no forgetting) and the (possibly re-learnt) mass certain again
