@@ -19,13 +19,24 @@ _EXPORTS = {
     "SimulationResult": "backend.sim.result",
     "Shift": "backend.sim.result",
     "Scenario": "backend.sim.scenarios",
+    "DistanceProfile": "backend.sim.road",
     "get_scenario": "backend.sim.scenarios",
     "list_scenarios": "backend.sim.scenarios",
 }
-__all__ = ["simulate", "STRATEGIES", "SimulationResult", "Shift", "Scenario", "get_scenario", "list_scenarios"]
+__all__ = [
+    "simulate",
+    "STRATEGIES",
+    "SimulationResult",
+    "Shift",
+    "Scenario",
+    "DistanceProfile",
+    "get_scenario",
+    "list_scenarios",
+]
 
 if TYPE_CHECKING:
     from backend.sim.result import Shift, SimulationResult
+    from backend.sim.road import DistanceProfile
     from backend.sim.scenarios import Scenario, get_scenario, list_scenarios
     from backend.sim.simulation import STRATEGIES, simulate
 

@@ -28,6 +28,7 @@ from backend.sim.amt import (
 )
 from backend.sim.battery import current_a, power_limits_w
 from backend.sim.driver import DRIVER_STATE_SIZE, driver_step
+from backend.sim.road import grade_at_position
 from backend.tcu.adaptive import ADP_STATE_SIZE, adaptive_init, apply_offset, level, offset_step
 from backend.tcu.estimators import (
     E_ACC,
@@ -286,8 +287,14 @@ def run(
     follow_on,
     drv,
     target_kmh,
+    road_x_m=None,
+    road_sin=None,
 ):
-    """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]`` (see ``_loop``).
+    """Simulate ``mass_kg.size`` steps; fill ``out[column, step]`` and ``energy[term]`` (see ``_loop``).
+
+    The gradient is ``grade_sin`` per step (over time), or, with ``road_x_m`` and ``road_sin`` (a road over
+    distance: breakpoints in m and sin α), read at the truck's position each step; ``grade_sin`` is then
+    not used.
 
     Allocates the loop's state (``_loop`` runs without numba's reference-counting runtime, so it allocates
     nothing itself).
@@ -311,6 +318,8 @@ def run(
         follow_on,
         drv,
         target_kmh,
+        np.empty(0) if road_x_m is None else np.ascontiguousarray(road_x_m, dtype=np.float64),
+        np.empty(0) if road_sin is None else np.ascontiguousarray(road_sin, dtype=np.float64),
         delay,
         np.zeros(workspace_size(delay)),
     )
@@ -341,10 +350,16 @@ def _loop(
     follow_on,
     drv,
     target_kmh,
+    road_x_m,
+    road_sin,
     delay,
     work,
 ):
-    """Simulate ``grade_sin.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
+    """Simulate ``mass_kg.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
+
+    The road's gradient: with ``road_x_m`` empty, ``grade_sin[k]`` at step ``k`` (a profile over time);
+    else the profile ``(road_x_m, road_sin)`` over distance at the plant's true position ``x`` at the start
+    of the step (it rolls back with the truck).
 
     ``mass_kg`` is the plant's true mass per step (a load change at a stop is a step in it);
     ``veh.mass_kg`` is not used by the loop. The TCU is not told the mass. ``bat`` is the traction
@@ -354,7 +369,14 @@ def _loop(
     speed ``drv.preview_s`` ahead, per step) from the measured speed; else ``pedal_pct`` and
     ``brake_pct`` are the driver's inputs.
     """
-    n = grade_sin.size
+    n = mass_kg.size
+    over_distance = road_x_m.size > 0
+    if over_distance:
+        if road_sin.size != road_x_m.size:
+            raise ValueError("road_sin: needs one value per road_x_m breakpoint")
+    elif grade_sin.size < n:
+        raise ValueError("grade_sin: needs one value per step")
+    road_i = 0
     # the state of AMT, estimators, adaptive offset and driver, and the torque history, in ``work``
     # (zeros, ``workspace_size(delay)`` long)
     o_est = AMT_STATE_SIZE
@@ -419,7 +441,10 @@ def _loop(
     brake_gain_real = sens.brake_gain_npbar * (1.0 + sens.brake_gain_error)
     brake_max_n = veh.max_brake_torque_nm / rw
     for k in range(n):
-        sin_a = grade_sin[k]
+        if over_distance:
+            sin_a, road_i = grade_at_position(road_x_m, road_sin, x, road_i)
+        else:
+            sin_a = grade_sin[k]
         m = mass_kg[k]
         ped = pedal_pct[k]
         brk = brake_pct[k]

@@ -19,6 +19,14 @@ Built-in scenarios (by id):
     The estimator hill's pedal profile on a flat road, 22,000 kg.
 ``hill-10deg`` (Fig. 14)
     sin α 0 until 5 s, rising to 0.1744 at 20 s, held 5 s, falling to 0 at 40 s; 22,000 kg.
+``depot-ramp``
+    A road given over distance (``grade_over_distance``): flat for 15 m, a ramp rising 0 → 6 % between
+    15 m and 25 m, then a 6 % climb; 22,000 kg and a speed-following driver (0 → 20 km/h from 2 s).
+
+The paper's scenarios give the gradient over time: the road is what the truck is on at that moment, and
+their reproduced results depend on it. A road an engineer types in (a depot ramp, a sag curve, a route
+profile) is a function of position: give it over distance, so that a truck that crawls, stands or rolls
+back sees the road where it is.
 
 The paper does not give the pedal of its hill runs. Chosen: a gentle launch, 0 → 20 % in 5 s, then
 up to 80 % at 12 s, held (the driver of the paper "changes the pedal" but never floors it — the truck
@@ -36,6 +44,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from backend.sim.driver import Profile, constant
+from backend.sim.road import DistanceProfile
 
 MAX_DURATION_S = 3600.0
 MIN_DT_S, MAX_DT_S = 0.001, 0.1
@@ -43,6 +52,8 @@ MAX_GRADE_SIN = 0.35
 MASS_RANGE_KG = (1000.0, 60000.0)
 MAX_TARGET_SPEED_KMH = 150.0
 SIN_10DEG = 0.1744
+SIN_6PCT = 0.0599
+"""A 6 % road (rise / run 0.06): sin α = 0.06 / √(1 + 0.06²) = 0.05989."""
 
 
 @dataclass(frozen=True)
@@ -58,7 +69,9 @@ class Scenario:
     mass_kg : float
         Default vehicle mass (``simulate(mass_kg=...)`` overrides it).
     grade : Profile
-        Road gradient as sin α over time (positive uphill).
+        Road gradient as sin α over time (positive uphill): the paper's convention, the gradient is what
+        the truck is on at that moment wherever it is. Flat (``constant(0.0)``) when the scenario gives
+        its road over distance.
     pedal, brake : Profile
         Accelerator and brake pedal, % over time.
     target_speed : Profile, optional
@@ -68,6 +81,11 @@ class Scenario:
     load_changes : tuple of (t_s, mass_kg)
         Load changes: from ``t_s`` on the plant's mass is ``mass_kg`` (loading or unloading,
         normally during a stop). The TCU is not told; its estimator has to notice.
+    grade_over_distance : DistanceProfile, optional
+        Road gradient as sin α over the distance travelled (m from the start, positive uphill): a road.
+        The plant reads it at the truck's true position each step (a standing truck sees the same
+        gradient, one rolling back the road behind it). When set, ``grade`` must be flat: a scenario
+        gives its gradient over time or over distance, not both.
     """
 
     id: str
@@ -81,6 +99,7 @@ class Scenario:
     description: str = ""
     target_speed: Profile | None = None
     load_changes: tuple[tuple[float, float], ...] = ()
+    grade_over_distance: DistanceProfile | None = None
 
     def __post_init__(self) -> None:
         if not (0.0 < self.duration_s <= MAX_DURATION_S):
@@ -93,6 +112,21 @@ class Scenario:
             raise ValueError(f"mass_kg must be in [{MASS_RANGE_KG[0]:g}, {MASS_RANGE_KG[1]:g}], got {self.mass_kg:g}")
         if np.any(np.abs(self.grade.values) > MAX_GRADE_SIN):
             raise ValueError(f"grade: |sin α| must be at most {MAX_GRADE_SIN}")
+        road = self.grade_over_distance
+        if road is not None:
+            if not isinstance(road, DistanceProfile):
+                raise TypeError("grade_over_distance must be a DistanceProfile (x_m, values)")
+            big = np.nonzero(np.abs(np.asarray(road.values)) > MAX_GRADE_SIN)[0]
+            if big.size:
+                i = int(big[0])
+                raise ValueError(
+                    f"grade_over_distance: |sin α| must be at most {MAX_GRADE_SIN}, got {road.values[i]:g} at point {i}"
+                )
+            if np.any(np.asarray(self.grade.values) != 0.0):
+                raise ValueError(
+                    "grade_over_distance: the gradient is given over time (grade) and over distance "
+                    "(grade_over_distance); give one of them (grade flat when the road is over distance)"
+                )
         if self.target_speed is not None:
             v = np.asarray(self.target_speed.values)
             if np.any(v < 0) or np.any(v > MAX_TARGET_SPEED_KMH):
@@ -113,6 +147,16 @@ class Scenario:
             v = np.asarray(prof.values)
             if np.any(v < 0) or np.any(v > 100):
                 raise ValueError(f"{name}: values must be within 0..100 %")
+
+    @property
+    def grade_over(self) -> str:
+        """``"distance"`` when the road is given over distance (``grade_over_distance``), else ``"time"``."""
+        return "time" if self.grade_over_distance is None else "distance"
+
+    @property
+    def road_grade(self) -> Profile | DistanceProfile:
+        """The gradient profile in effect: ``grade_over_distance`` if set, else ``grade`` (over time)."""
+        return self.grade if self.grade_over_distance is None else self.grade_over_distance
 
     @property
     def n_steps(self) -> int:
@@ -137,8 +181,9 @@ class Scenario:
         *,
         duration_s: float,
         mass_kg: float,
-        grade_t_s,
-        grade_sin,
+        grade_t_s=None,
+        grade_sin=None,
+        grade_x_m=None,
         pedal_t_s=(0.0,),
         pedal_pct=(0.0,),
         brake_t_s=(0.0,),
@@ -153,9 +198,27 @@ class Scenario:
     ) -> Scenario:
         """A custom scenario from breakpoint lists; ``ValueError`` naming the bad field.
 
+        The gradient ``grade_sin`` (sin α) is given over time with ``grade_t_s`` (s; the paper's
+        convention) or over distance with ``grade_x_m`` (m from the start; a road) — one of the two.
         Give ``target_t_s`` and ``target_speed_kmh`` for a speed-following driver instead of the
         pedal and brake profiles; ``load_changes`` as ``[(t_s, mass_kg), ...]``.
         """
+        if grade_sin is None:
+            raise ValueError("grade: needs grade_sin with grade_t_s (over time) or grade_x_m (over distance)")
+        if grade_t_s is not None and grade_x_m is not None:
+            raise ValueError(
+                "grade_over_distance: give the gradient over time (grade_t_s) or over distance (grade_x_m), not both"
+            )
+        if grade_t_s is None and grade_x_m is None:
+            raise ValueError("grade: needs grade_t_s (over time) or grade_x_m (over distance) with grade_sin")
+        if grade_x_m is not None:
+            grade = constant(0.0)
+            road = DistanceProfile.of(
+                grade_x_m, grade_sin, name="grade_over_distance", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN
+            )
+        else:
+            grade = Profile.of(grade_t_s, grade_sin, name="grade", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN)
+            road = None
         target = None
         if target_t_s is not None or target_speed_kmh is not None:
             if target_t_s is None or target_speed_kmh is None:
@@ -168,20 +231,36 @@ class Scenario:
             duration_s=float(duration_s),
             dt_s=float(dt_s),
             mass_kg=float(mass_kg),
-            grade=Profile.of(grade_t_s, grade_sin, name="grade", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN),
+            grade=grade,
+            grade_over_distance=road,
             pedal=Profile.of(pedal_t_s, pedal_pct, name="pedal", lo=0.0, hi=100.0),
             brake=Profile.of(brake_t_s, brake_pct, name="brake", lo=0.0, hi=100.0),
             target_speed=target,
             load_changes=tuple((float(t), float(m)) for t, m in load_changes),
         )
 
+    def with_grade_over_distance(self, x_m, grade_sin) -> Scenario:
+        """The same scenario on a road given over distance: ``grade_sin`` (sin α) at ``x_m`` (m from the
+        start), replacing its gradient (over time or over distance); ``ValueError`` naming the point."""
+        road = DistanceProfile.of(x_m, grade_sin, name="grade_over_distance", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN)
+        return dataclasses.replace(self, grade=constant(0.0), grade_over_distance=road)
+
+    def with_grade_over_time(self, t_s, grade_sin) -> Scenario:
+        """The same scenario with the gradient ``grade_sin`` (sin α) over time ``t_s`` (s), replacing its
+        gradient (over time or over distance); ``ValueError`` naming the point."""
+        grade = Profile.of(t_s, grade_sin, name="grade", lo=-MAX_GRADE_SIN, hi=MAX_GRADE_SIN)
+        return dataclasses.replace(self, grade=grade, grade_over_distance=None)
+
     def with_peak_grade(self, peak_sin: float) -> Scenario:
-        """The same scenario with its gradient profile scaled to a peak of ``peak_sin``."""
-        g = np.asarray(self.grade.values)
+        """The same scenario with its gradient profile (over time or over distance, whichever is in
+        effect) scaled to a peak ``|sin α|`` of ``peak_sin``."""
+        g = np.asarray(self.road_grade.values)
         peak = float(np.max(np.abs(g)))
         scale = 0.0 if peak == 0 else peak_sin / peak
-        grade = Profile(self.grade.t_s, tuple((g * scale).tolist()))
-        return dataclasses.replace(self, grade=grade)
+        scaled = tuple((g * scale).tolist())
+        if self.grade_over_distance is not None:
+            return dataclasses.replace(self, grade_over_distance=DistanceProfile(self.grade_over_distance.x_m, scaled))
+        return dataclasses.replace(self, grade=Profile(self.grade.t_s, scaled))
 
 
 _HILL_PEDAL = Profile((0.0, 5.0, 12.0), (0.0, 20.0, 80.0))
@@ -277,6 +356,19 @@ SCENARIOS: dict[str, Scenario] = {
                 (0.0, 2.0, 14.0, 20.0, 27.0, 47.0, 59.0, 110.0), (0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 30.0, 30.0)
             ),
             load_changes=((37.0, 22_000.0),),
+        ),
+        Scenario(
+            id="depot-ramp",
+            title="Depot ramp, gradient over distance: 0→6 % over 10 m from 15 m, then a 6 % climb, 22 t",
+            description="the road is given over distance, not time: flat for 15 m from the depot gate, a ramp "
+            "rising 0→6 % between 15 m and 25 m, then a 6 % climb; the speed-following driver leaves the "
+            "depot 0→20 km/h from 2 s and holds 20 km/h",
+            duration_s=60.0,
+            mass_kg=22_000.0,
+            pedal=constant(0.0),
+            grade=constant(0.0),
+            grade_over_distance=DistanceProfile((0.0, 15.0, 25.0), (0.0, 0.0, SIN_6PCT)),
+            target_speed=Profile((0.0, 2.0, 14.0), (0.0, 0.0, 20.0)),
         ),
     )
 }

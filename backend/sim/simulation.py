@@ -125,6 +125,8 @@ def simulate(
     follow = target_speed is not None
     target = target_speed.sample(t + drv.preview_s) if target_speed is not None else np.zeros(1)
     mot = motor or PAPER_MOTOR
+    road = scn.grade_over_distance
+    road_x_m, road_sin = road.arrays() if road is not None else (None, None)
     kernel.run(
         veh,
         mot,
@@ -133,7 +135,7 @@ def simulate(
         cal,
         strategy == "adaptive",
         dt,
-        scn.grade.sample(t),
+        scn.grade.sample(t) if road is None else np.zeros(0),
         scn.mass_schedule_kg(t, mass),
         scn.pedal.sample(t),
         scn.brake.sample(t),
@@ -143,6 +145,8 @@ def simulate(
         follow,
         drv,
         target,
+        road_x_m,
+        road_sin,
     )
     trace = dict(zip(kernel.COLUMNS, out, strict=True))
     if target_speed is not None:
@@ -162,6 +166,8 @@ def simulate(
         "metric_windows": METRIC_WINDOWS,
         "motor_envelope": motor_envelope(mot),
     }
+    if road is not None:
+        summary["grade_over_distance"] = {"x_m": list(road.x_m), "grade_sin": list(road.values)}
     if scn.load_changes:
         summary["load_changes"] = [{"t_s": t, "mass_kg": m} for t, m in scn.load_changes]
     if follow:
