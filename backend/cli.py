@@ -12,7 +12,13 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
     from backend.sim.scenarios import get_scenario
 
     try:
-        scenario = get_scenario(args.scenario)
+        scenario = _scenario_file(args.scenario_file) if args.scenario_file else get_scenario(args.scenario)
+        if args.grade_over_distance:
+            x_m, g = _parse_points(args.grade_over_distance, "--grade-over-distance", "X_M")
+            scenario = scenario.with_grade_over_distance(x_m, g)
+        elif args.grade_over_time:
+            t_s, g = _parse_points(args.grade_over_time, "--grade-over-time", "T_S")
+            scenario = scenario.with_grade_over_time(t_s, g)
         if args.load_change:
             scenario = scenario.with_load_changes(_parse_load_changes(args.load_change))
         result = simulate(
@@ -53,6 +59,46 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         if args.trace:
             print(f"  trace written to {args.trace}")
     return 0
+
+
+def _parse_points(text: str, option: str, axis: str) -> tuple[list[float], list[float]]:
+    """``"0:0,15:0,25:0.06"`` → ``([0, 15, 25], [0, 0, 0.06])``; ``ValueError`` naming the bad point."""
+    xs, gs = [], []
+    for i, item in enumerate(p for p in text.split(",") if p.strip()):
+        a, sep, b = item.partition(":")
+        try:
+            if not sep:
+                raise ValueError
+            xs.append(float(a))
+            gs.append(float(b))
+        except ValueError:
+            raise ValueError(f"{option} point {i} {item.strip()!r}: expected {axis}:SIN_A, e.g. 15:0.06") from None
+    if not xs:
+        raise ValueError(f"{option}: needs at least one {axis}:SIN_A point")
+    return xs, gs
+
+
+def _scenario_file(path: str):
+    """The inline custom scenario of the JSON file ``path`` (the body of ``POST /api/simulations``'s
+    ``scenario``), validated as the API validates it; ``ValueError`` naming the field."""
+    from pydantic import ValidationError
+
+    from backend.services.errors import InvalidRequest
+    from backend.services.scenarios import build_custom
+    from backend.services.schemas import CustomScenario
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            body = CustomScenario.model_validate_json(fh.read())
+        return build_custom(body)
+    except OSError as exc:
+        raise ValueError(f"--scenario-file {path}: {exc.strerror or exc}") from None
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        where = ".".join(str(p) for p in err.get("loc", ())) or "scenario"
+        raise ValueError(f"--scenario-file {path}: {where}: {err.get('msg', '')}") from None
+    except InvalidRequest as exc:
+        raise ValueError(f"--scenario-file {path}: {exc.message}") from None
 
 
 def _parse_load_changes(items: list[str]) -> list[tuple[float, float]]:
@@ -135,11 +181,30 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     s = sub.add_parser("simulate", help="run a scenario with the TCU in the loop")
-    s.add_argument(
+    which = s.add_mutually_exclusive_group(required=True)
+    which.add_argument(
         "--scenario",
-        required=True,
-        help="scenario id: hill-10deg, throttle-ramp, estimator-hill, downhill-40kmh, "
+        help="scenario id: hill-10deg, throttle-ramp, estimator-hill, downhill-40kmh, depot-ramp, "
         "vecto-urban-delivery, vecto-regional-delivery, ...",
+    )
+    which.add_argument(
+        "--scenario-file",
+        metavar="FILE.json",
+        help="a custom scenario as JSON, the 'scenario' object of POST /api/simulations "
+        '(e.g. {"duration_s": 60, "mass_kg": 22000, "grade_over_distance": {"x_m": [0, 15, 25], '
+        '"grade_sin": [0, 0, 0.06]}, "target_speed": {"t_s": [0, 2, 14], "speed_kmh": [0, 0, 20]}})',
+    )
+    road = s.add_mutually_exclusive_group()
+    road.add_argument(
+        "--grade-over-distance",
+        metavar="X_M:SIN_A,...",
+        help="replace the scenario's gradient by a road over distance: sin α at metres from the start, "
+        "linear between, held beyond the ends (e.g. 0:0,15:0,25:0.06 — a ramp to 6 %% from 15 m to 25 m)",
+    )
+    road.add_argument(
+        "--grade-over-time",
+        metavar="T_S:SIN_A,...",
+        help="replace the scenario's gradient by one over time: sin α at seconds (the paper's convention)",
     )
     s.add_argument("--mass-kg", type=float, default=None, help="vehicle mass, kg (default: the scenario's)")
     s.add_argument("--strategy", choices=("baseline", "adaptive"), default="baseline")

@@ -35,5 +35,6 @@ def list_scenarios():
     summary="One scenario with its profiles",
 )
 def get_scenario(scenario_id: str = Path(max_length=64, examples=["hill-10deg"])):
-    """The scenario with its gradient (sin α), pedal (%) and brake (%) profiles over time (s)."""
+    """The scenario with its gradient (sin α over time, s, or over distance, m: `grade` or `grade_over_distance`),
+    pedal (%) and brake (%) profiles over time (s)."""
     return scen.detail(scen.get_builtin(scenario_id))

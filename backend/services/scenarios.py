@@ -30,6 +30,10 @@ def build_custom(cs: CustomScenario):
         kwargs |= {"pedal_t_s": cs.pedal.t_s, "pedal_pct": cs.pedal.pedal_pct}
     if cs.target_speed is not None:
         kwargs |= {"target_t_s": cs.target_speed.t_s, "target_speed_kmh": cs.target_speed.speed_kmh}
+    if cs.grade_over_distance is not None:  # a road over distance (a flat grade beside it is ignored)
+        kwargs |= {"grade_x_m": cs.grade_over_distance.x_m, "grade_sin": cs.grade_over_distance.grade_sin}
+    elif cs.grade is not None:
+        kwargs |= {"grade_t_s": cs.grade.t_s, "grade_sin": cs.grade.grade_sin}
     try:
         return scenarios.Scenario.custom(
             id="custom",
@@ -38,8 +42,6 @@ def build_custom(cs: CustomScenario):
             duration_s=cs.duration_s,
             dt_s=cs.dt_s,
             mass_kg=cs.mass_kg,
-            grade_t_s=cs.grade.t_s,
-            grade_sin=cs.grade.grade_sin,
             load_changes=[(c.t_s, c.mass_kg) for c in cs.load_changes],
             **kwargs,
         )
@@ -67,13 +69,19 @@ def info(sc) -> dict:
 
 
 def detail(sc) -> dict:
-    """``ScenarioDetail``: info plus its gradient, pedal and brake profiles."""
+    """``ScenarioDetail``: info plus its gradient (over time in ``grade``, or over distance in
+    ``grade_over_distance``; the other is ``None``), pedal and brake profiles."""
 
     def floats(a) -> list[float]:
         return [float(v) for v in np.asarray(a, dtype=float)]
 
     return info(sc) | {
-        "grade": {"t_s": floats(sc.grade.t_s), "grade_sin": floats(sc.grade.values)},
+        "grade": None
+        if sc.grade_over_distance is not None
+        else {"t_s": floats(sc.grade.t_s), "grade_sin": floats(sc.grade.values)},
+        "grade_over_distance": None
+        if sc.grade_over_distance is None
+        else {"x_m": floats(sc.grade_over_distance.x_m), "grade_sin": floats(sc.grade_over_distance.values)},
         "pedal": {"t_s": floats(sc.pedal.t_s), "pedal_pct": floats(sc.pedal.values)},
         "brake": {"t_s": floats(sc.brake.t_s), "brake_pct": floats(sc.brake.values)},
         "target_speed": None

@@ -14,6 +14,7 @@ from pydantic import BaseModel, ConfigDict, Discriminator, Field, StrictBool, Ta
 
 # the simulator's own bounds of a scenario (one source)
 from backend.sim.hill_scaling import MAX_PEAK_GRADE_DEG
+from backend.sim.road import MAX_ROAD_M
 from backend.sim.scenarios import (
     MASS_RANGE_KG,
     MAX_DT_S,
@@ -40,6 +41,7 @@ SpeedKmh = Annotated[float, Field(ge=0.0, le=MAX_TARGET_SPEED_KMH, allow_inf_nan
 MassKg = Annotated[float, Field(ge=MIN_MASS_KG, le=MAX_MASS_KG, allow_inf_nan=False)]
 ScenarioId = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
 CalibrationName = Annotated[str, Field(min_length=1, max_length=128)]
+DistanceM = Annotated[float, Field(ge=-MAX_ROAD_M, le=MAX_ROAD_M, allow_inf_nan=False)]
 
 
 def _check_axis(t_s: list[float]) -> list[float]:
@@ -83,6 +85,37 @@ class GradeProfile(_Profile):
     _values_field: ClassVar[str] = "grade_sin"
 
 
+class DistanceGradeProfile(BaseModel):
+    """Road gradient as sin α over the distance travelled (a road: linear between breakpoints, held beyond
+    the ends). ``x_m`` is measured from where the truck starts; points behind it (negative) are allowed."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    x_m: list[DistanceM] = Field(
+        min_length=1,
+        max_length=MAX_PROFILE_POINTS,
+        description="breakpoints, m from the start, strictly increasing (each greater than the one before)",
+    )
+    grade_sin: list[GradeSin] = Field(min_length=1, max_length=MAX_PROFILE_POINTS)
+
+    @field_validator("x_m")
+    @classmethod
+    def _monotonic(cls, x_m: list[float]) -> list[float]:
+        for i in range(1, len(x_m)):
+            if not x_m[i] > x_m[i - 1]:
+                raise ValueError(
+                    f"distance axis must be strictly increasing: x_m[{i}] = {x_m[i]} is not greater than "
+                    f"x_m[{i - 1}] = {x_m[i - 1]}"
+                )
+        return x_m
+
+    @model_validator(mode="after")
+    def _same_length(self):
+        if len(self.grade_sin) != len(self.x_m):
+            raise ValueError(f"grade_sin has {len(self.grade_sin)} values but x_m has {len(self.x_m)} breakpoints")
+        return self
+
+
 class PedalProfile(_Profile):
     """Accelerator pedal opening in % over time."""
 
@@ -115,8 +148,10 @@ class LoadChange(BaseModel):
 class CustomScenario(BaseModel):
     """An inline scenario: gradient, and either pedal (and optionally brake) profiles or a target speed.
 
-    With ``target_speed`` a speed-following driver works pedal and brake; ``pedal`` and ``brake``
-    must then be left out. Bounds: ``duration_s`` at most 3,600 s, ``dt_s`` 1–100 ms, at most
+    The gradient is given over time (``grade``, the paper's convention) or over the distance travelled
+    (``grade_over_distance``, a road: the plant reads it where the truck is) — one of the two; a flat
+    ``grade`` beside ``grade_over_distance`` is accepted. With ``target_speed`` a speed-following driver
+    works pedal and brake; ``pedal`` and ``brake`` must then be left out. Bounds: ``duration_s`` at most 3,600 s, ``dt_s`` 1–100 ms, at most
     360,000 steps, ``mass_kg`` 1,000–60,000 kg, ``|grade_sin|`` at most 0.35, pedal and brake
     0–100 %, target speed 0–150 km/h.
     """
@@ -134,6 +169,13 @@ class CustomScenario(BaseModel):
                     "pedal": {"t_s": [0, 2], "pedal_pct": [0, 80]},
                 },
                 {
+                    "title": "depot ramp: 0→6 % over 10 m from 15 m, at 20 km/h",
+                    "duration_s": 60.0,
+                    "mass_kg": 22000.0,
+                    "grade_over_distance": {"x_m": [0, 15, 25], "grade_sin": [0, 0, 0.0599]},
+                    "target_speed": {"t_s": [0, 2, 14], "speed_kmh": [0, 0, 20]},
+                },
+                {
                     "title": "hold 40 km/h up a 5 % ramp",
                     "duration_s": 90.0,
                     "mass_kg": 14400.0,
@@ -149,7 +191,10 @@ class CustomScenario(BaseModel):
     duration_s: float = Field(gt=0.0, le=MAX_DURATION_S, allow_inf_nan=False, description="s")
     dt_s: float = Field(0.01, ge=MIN_DT_S, le=MAX_DT_S, allow_inf_nan=False, description="step, s")
     mass_kg: MassKg
-    grade: GradeProfile
+    grade: GradeProfile | None = Field(None, description="sin α over time; required unless grade_over_distance")
+    grade_over_distance: DistanceGradeProfile | None = Field(
+        None, description="sin α over the distance travelled (a road), instead of grade"
+    )
     pedal: PedalProfile | None = Field(None, description="required unless target_speed is given")
     brake: BrakeProfile | None = None
     target_speed: SpeedProfile | None = Field(None, description="km/h over time: a speed-following driver")
@@ -166,6 +211,17 @@ class CustomScenario(BaseModel):
             if c.t_s <= last or c.t_s > self.duration_s:
                 raise ValueError(f"load_changes[{i}].t_s: times must increase strictly and lie within duration_s")
             last = c.t_s
+        return self
+
+    @model_validator(mode="after")
+    def _one_road(self):
+        if self.grade is None and self.grade_over_distance is None:
+            raise ValueError("grade: required unless grade_over_distance is given")
+        if self.grade is not None and self.grade_over_distance is not None and any(self.grade.grade_sin):
+            raise ValueError(
+                "grade_over_distance: the gradient is given both over time (grade) and over distance "
+                "(grade_over_distance); give one of them"
+            )
         return self
 
     @model_validator(mode="after")
@@ -280,8 +336,16 @@ class SpeedOut(BaseModel):
     speed_kmh: list[float]
 
 
+class DistanceGradeOut(BaseModel):
+    x_m: list[float]
+    grade_sin: list[float]
+
+
 class ScenarioDetail(ScenarioInfo):
-    grade: GradeOut
+    grade: GradeOut | None = Field(description="sin α over time; null when the road is given over distance")
+    grade_over_distance: DistanceGradeOut | None = Field(
+        None, description="sin α over the distance travelled, m; null when the gradient is given over time"
+    )
     pedal: PedalOut
     target_speed: SpeedOut | None = None
     brake: BrakeOut

@@ -41,7 +41,7 @@ def scaled_scenario(scenario: Scenario, peak_grade_deg: float) -> Scenario:
     if not math.isfinite(peak_grade_deg) or not (0.0 <= peak_grade_deg <= MAX_PEAK_GRADE_DEG):
         raise ValueError(f"{peak_grade_deg} is outside 0..{MAX_PEAK_GRADE_DEG:g} degrees")
     target = math.sin(math.radians(peak_grade_deg))
-    grade = np.asarray(scenario.grade.values, dtype=float)
+    grade = np.asarray(scenario.road_grade.values, dtype=float)  # over time or over distance
     if (float(np.max(np.abs(grade))) if grade.size else 0.0) == 0.0:
         if target == 0.0:
             return scenario

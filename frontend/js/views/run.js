@@ -1,5 +1,6 @@
-// Scenario launcher: scenario (10° hill first) or a drawn gradient profile, mass, strategy, calibration
-// version(s); launch → POST /api/simulations; runs list with compare and trace downloads.
+// Scenario launcher: scenario (10° hill first) or a drawn gradient profile (over time, or over distance: a
+// road), mass, strategy, calibration version(s); launch → POST /api/simulations; runs list with compare and
+// trace downloads.
 import { api } from '../api.js';
 import { href, navigate } from '../router.js';
 import { el, clear, field, fmtNum, fmtDate, toast, errorBox, spinner, uid } from '../util.js';
@@ -117,15 +118,28 @@ class Launcher {
       const d = await api.getScenario(id);
       if (this.selectedScenario() !== id) return;
       const ax = axisStyle();
-      const deg = d.grade.grade_sin.map((g) => Math.asin(Math.max(-1, Math.min(1, g))) / DEG);
-      const data = [{ x: d.grade.t_s, y: deg, name: 'gradient [°]', mode: 'lines', line: { color: COLORS[3], shape: 'linear' } }];
+      // the gradient is given over time (grade) or over the distance travelled (grade_over_distance: a road,
+      // drawn against a distance axis of its own at the top; the driver's profiles stay over time)
+      const road = d.grade_over_distance;
+      const g = road || d.grade;
+      const deg = g.grade_sin.map((v) => Math.asin(Math.max(-1, Math.min(1, v))) / DEG);
+      const data = [road
+        ? { x: road.x_m, y: deg, name: 'gradient [°] over distance', mode: 'lines', xaxis: 'x2', line: { color: COLORS[3], shape: 'linear' } }
+        : { x: d.grade.t_s, y: deg, name: 'gradient [°]', mode: 'lines', line: { color: COLORS[3], shape: 'linear' } }];
       if (d.target_speed) data.push({ x: d.target_speed.t_s, y: d.target_speed.speed_kmh, name: 'target speed [km/h]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[2] } });
       else if (d.pedal) data.push({ x: d.pedal.t_s, y: d.pedal.pedal_pct, name: 'pedal [%]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[0], dash: 'dot' } });
       if (!d.target_speed && d.brake && d.brake.brake_pct && d.brake.brake_pct.some((v) => v > 0)) data.push({ x: d.brake.t_s, y: d.brake.brake_pct, name: 'brake [%]', mode: 'lines', yaxis: 'y2', line: { color: COLORS[1], dash: 'dot' } });
       const lo = Math.min(0, ...deg); const hi = Math.max(1, ...deg);
-      // extend the step profiles to the end of the scenario
-      for (const tr of data) if (tr.x.length && tr.x[tr.x.length - 1] < d.duration_s) { tr.x = [...tr.x, d.duration_s]; tr.y = [...tr.y, tr.y[tr.y.length - 1]]; }
-      await react(this.preview, data, baseLayout({ margin: { l: 40, r: 40, t: 6, b: 28 },
+      // extend the time profiles to the end of the scenario, a road to 1.5 times its last breakpoint
+      const xEnd = road ? Math.max(50, 1.5 * road.x_m[road.x_m.length - 1]) : d.duration_s;
+      for (const tr of data) {
+        const end = tr.xaxis === 'x2' ? xEnd : d.duration_s;
+        if (tr.x.length && tr.x[tr.x.length - 1] < end) { tr.x = [...tr.x, end]; tr.y = [...tr.y, tr.y[tr.y.length - 1]]; }
+      }
+      const roadAxis = road ? { xaxis2: { ...ax, overlaying: 'x', side: 'top', range: [Math.min(0, road.x_m[0]), xEnd], title: { text: 'x [m] (gradient over distance)', standoff: 2 } } } : {};
+      this.preview.dataset.gradeOver = road ? 'distance' : 'time';
+      this.preview.style.height = this.preview.style.minHeight = road ? '160px' : '130px';
+      await react(this.preview, data, baseLayout({ margin: { l: 40, r: 40, t: road ? 34 : 6, b: 28 }, ...roadAxis,
         xaxis: { ...ax, title: { text: 't [s]', standoff: 2 } }, yaxis: { ...ax, title: { text: '°' }, range: [lo - 0.05 * (hi - lo), hi * 1.12] },
         yaxis2: { ...ax, overlaying: 'y', side: 'right', range: [0, d.target_speed ? Math.max(60, ...d.target_speed.speed_kmh) * 1.1 : 110], tickmode: 'linear', dtick: 25, showgrid: false, title: { text: d.target_speed ? 'km/h' : '%' } },
         legend: { orientation: 'h', y: 1, yanchor: 'top', x: 0.01, font: { size: 10 }, bgcolor: 'rgba(22,27,34,.7)' } }));
@@ -169,10 +183,15 @@ class Launcher {
   }
 }
 
-/** Draw a gradient profile with the mouse (degrees over time); also the pedal level and the duration. */
+/** Draw a gradient profile with the mouse: degrees over time (the paper's convention: the road is what the
+ * truck is on at that moment) or over distance (a road: the truck sees it where it is, also when it crawls or
+ * stands); also the driver (a fixed pedal or a speed to hold) and the duration. */
 class DrawPad {
   constructor(host) {
     this.duration = el('input', { type: 'number', value: 60, min: 5, max: 600, step: 5, style: { width: '70px' }, 'data-testid': 'drawpad-duration' });
+    this.axis = el('select', { 'data-testid': 'drawpad-axis', 'aria-label': 'Gradient given' },
+      el('option', { value: 'time', selected: true }, 'over time'), el('option', { value: 'distance' }, 'over distance'));
+    this.length = el('input', { type: 'number', value: 300, min: 10, max: 20000, step: 10, style: { width: '80px' }, 'data-testid': 'drawpad-length' });
     this.pedal = el('input', { type: 'number', value: 80, min: 0, max: 100, step: 5, style: { width: '70px' }, 'data-testid': 'drawpad-pedal' });
     this.driver = el('select', { 'data-testid': 'drawpad-driver', 'aria-label': 'Driver' },
       el('option', { value: 'pedal', selected: true }, 'fixed pedal'), el('option', { value: 'speed' }, 'hold a speed'));
@@ -180,21 +199,25 @@ class DrawPad {
     this.maxDeg = 15;
     this.n = 61;
     this.deg = new Array(this.n).fill(0);
-    this.canvas = el('canvas.drawpad', { width: 500, height: 180, 'aria-label': 'Draw the gradient profile: drag to set the gradient in degrees over time', role: 'img', 'data-testid': 'drawpad' });
+    this.canvas = el('canvas.drawpad', { width: 500, height: 180, role: 'img', 'data-testid': 'drawpad' });
     const reset = el('button.btn.small', { type: 'button', onclick: () => { this.deg.fill(0); this.draw(); } }, 'Flat');
     const hill = el('button.btn.small', { type: 'button', onclick: () => this.preset() }, '10° hill');
     const pedalField = field('Pedal [%]', this.pedal);
     const speedField = field('Target speed [km/h]', this.speed);
+    this.lengthField = field('Road length [m]', this.length);
     const syncDriver = () => {
       pedalField.style.display = this.driver.value === 'pedal' ? '' : 'none';
       speedField.style.display = this.driver.value === 'speed' ? '' : 'none';
     };
     this.driver.addEventListener('change', syncDriver);
     syncDriver();
-    host.append(el('h3', 'Custom gradient profile'), el('div.inline-fields', field('Duration [s]', this.duration), field('Driver', this.driver),
-      pedalField, speedField, reset, hill),
-      el('div', { style: { marginTop: '6px' } }, this.canvas), el('div.muted.small', 'Drag on the pad: time runs left to right, gradient 0–15° bottom to top (1 s resolution).'));
+    this.hint = el('div.muted.small', { 'data-testid': 'drawpad-hint' });
+    host.append(el('h3', 'Custom gradient profile'), el('div.inline-fields', field('Duration [s]', this.duration), field('Gradient', this.axis),
+      this.lengthField, field('Driver', this.driver), pedalField, speedField, reset, hill),
+    el('div', { style: { marginTop: '6px' } }, this.canvas), this.hint);
     this.duration.addEventListener('change', () => this.resize());
+    this.length.addEventListener('change', () => this.resize());
+    this.axis.addEventListener('change', () => this.resize());
     let down = false;
     const at = (e) => {
       const r = this.canvas.getBoundingClientRect();
@@ -216,18 +239,40 @@ class DrawPad {
     this.canvas.addEventListener('pointerdown', (e) => { down = true; last = null; this.canvas.setPointerCapture(e.pointerId); paint(e); });
     this.canvas.addEventListener('pointermove', (e) => { if (down) paint(e); });
     this.canvas.addEventListener('pointerup', () => { down = false; last = null; });
+    this.resize();
     requestAnimationFrame(() => this.draw());
   }
 
+  overDistance() { return this.axis.value === 'distance'; }
+
+  /** The pad's horizontal axis: its span, unit and breakpoint spacing (1 s over time, about 5 m over distance). */
+  axisSpec() {
+    if (this.overDistance()) {
+      const len = Math.min(20000, Math.max(10, Number(this.length.value) || 300));
+      const n = Math.min(401, Math.max(6, Math.round(len / 5) + 1));
+      return { span: len, n, unit: 'm', label: 'distance', step: len / (n - 1) };
+    }
+    const dur = Math.max(5, Math.round(Number(this.duration.value) || 60));
+    return { span: dur, n: dur + 1, unit: 's', label: 'time', step: 1 };
+  }
+
   resize() {
-    const n = Math.max(6, Math.round(Number(this.duration.value) || 60) + 1);
+    const a = this.axisSpec();
     const old = this.deg;
-    this.deg = Array.from({ length: n }, (_, i) => old[Math.min(old.length - 1, Math.round((i * (old.length - 1)) / (n - 1)))] || 0);
-    this.n = n;
+    this.deg = Array.from({ length: a.n }, (_, i) => old[Math.min(old.length - 1, Math.round((i * (old.length - 1)) / (a.n - 1)))] || 0);
+    this.n = a.n;
+    this.lengthField.style.display = this.overDistance() ? '' : 'none';
+    const res = a.step >= 10 ? fmtNum(a.step, 3) : fmtNum(Math.round(a.step * 10) / 10, 3);
+    this.hint.textContent = this.overDistance()
+      ? `Drag on the pad: distance from the start runs left to right (0–${fmtNum(a.span)} m, ${res} m resolution), gradient 0–15° bottom to top. The road is held at its last gradient beyond ${fmtNum(a.span)} m.`
+      : `Drag on the pad: time runs left to right (0–${fmtNum(a.span)} s, 1 s resolution), gradient 0–15° bottom to top.`;
+    this.canvas.setAttribute('aria-label', `Draw the gradient profile: drag to set the gradient in degrees over ${a.label} (${a.unit})`);
+    this.canvas.dataset.axis = this.overDistance() ? 'distance' : 'time';
     this.draw();
   }
 
   preset() {
+    // the paper's 10° hill (5–40 s of 60 s), over the pad's span
     const T = this.n - 1;
     this.deg = this.deg.map((_, i) => {
       const t = (i / T) * 60;
@@ -252,28 +297,35 @@ class DrawPad {
       const y = h - (d / this.maxDeg) * h;
       g.beginPath(); g.moveTo(0, y); g.lineTo(w, y); g.stroke(); g.fillText(`${d}°`, 3, Math.max(10, y - 2));
     }
+    const a = this.axisSpec();
     const T = this.n - 1;
-    for (let t = 0; t <= T; t += 10) {
-      const x = (t / T) * w;
-      g.beginPath(); g.moveTo(x, 0); g.lineTo(x, h); g.stroke(); g.fillText(`${t}s`, x + 2, h - 3);
+    // grid lines about every 80 px, at round values of the axis (s or m)
+    const raw = a.span / Math.max(1, w / 80);
+    const mag = 10 ** Math.floor(Math.log10(raw));
+    const tick = [1, 2, 5, 10].map((f) => f * mag).find((v) => v >= raw) || raw;
+    for (let v = 0; v <= a.span + 1e-9; v += tick) {
+      const x = (v / a.span) * w;
+      g.beginPath(); g.moveTo(x, 0); g.lineTo(x, h); g.stroke(); g.fillText(`${fmtNum(v)} ${a.unit}`, x + 2, h - 3);
     }
+    g.fillText(this.overDistance() ? 'x [m] →' : 't [s] →', w - 48, 12);
     g.strokeStyle = '#e85d75'; g.lineWidth = 2; g.beginPath();
     this.deg.forEach((d, i) => { const x = (i / T) * w; const y = h - (d / this.maxDeg) * h; if (i) g.lineTo(x, y); else g.moveTo(x, y); });
     g.stroke();
   }
 
   scenario(massKg) {
-    const dur = this.n - 1;
-    const t = this.deg.map((_, i) => i);
-    const body = {
-      title: 'custom gradient profile', duration_s: dur, dt_s: 0.01, mass_kg: massKg,
-      grade: { t_s: t, grade_sin: this.deg.map((d) => Number(Math.sin(d * DEG).toFixed(5))) },
-    };
+    const dur = Math.max(5, Math.round(Number(this.duration.value) || 60));
+    const a = this.axisSpec();
+    const sin = this.deg.map((d) => Number(Math.sin(d * DEG).toFixed(5)));
+    const axis = this.deg.map((_, i) => Number((i * a.step).toFixed(3)));
+    const body = { title: this.overDistance() ? 'custom road (gradient over distance)' : 'custom gradient profile', duration_s: dur, dt_s: 0.01, mass_kg: massKg };
+    if (this.overDistance()) body.grade_over_distance = { x_m: axis, grade_sin: sin };
+    else body.grade = { t_s: axis, grade_sin: sin };
     if (this.driver.value === 'speed') {
       // drive off after 2 s and reach the target speed at 2 km/h per second, then hold it
       const v = Math.min(150, Math.max(0, Number(this.speed.value) || 0));
       const tReach = Math.min(dur, 2 + v / 2);
-      body.title = `custom gradient profile, ${v} km/h`;
+      body.title = `${body.title}, ${v} km/h`;
       body.target_speed = tReach > 2 ? { t_s: [0, 2, tReach], speed_kmh: [0, 0, v] } : { t_s: [0], speed_kmh: [v] };
     } else {
       body.pedal = { t_s: [0, 2, dur], pedal_pct: [0, Number(this.pedal.value) || 0, Number(this.pedal.value) || 0] };

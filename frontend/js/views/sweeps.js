@@ -76,7 +76,7 @@ function buildForm(panel, cals, scenarios, current) {
     if (!flat.has(scn.value)) {
       try {
         const d = await api.getScenario(scn.value);
-        flat.set(scn.value, !d.grade.grade_sin.some((g) => g !== 0));
+        flat.set(scn.value, !(d.grade_over_distance || d.grade).grade_sin.some((g) => g !== 0));
       } catch { /* the server will say */ }
     }
     if (flat.get(scn.value)) hint.textContent = 'This scenario is flat: its gradient cannot be scaled, sweep it at a peak of 0° (masses only).';
@@ -296,12 +296,17 @@ async function openCell(s, massKg, peakDeg, div) {
   div.dataset.opening = '1';
   try {
     const d = await api.getScenario(s.scenario);
-    const g = d.grade.grade_sin;
+    // the gradient in effect: over time (grade) or over distance (grade_over_distance, a road)
+    const road = d.grade_over_distance;
+    const g = (road || d.grade).grade_sin;
     const peak = Math.max(...g.map(Math.abs));
     const target = Math.sin((peakDeg * Math.PI) / 180);
     const factor = peak > 0 ? target / peak : 0;
+    const scaled = g.map((v) => v * factor);
     const scenario = { title: `${d.title || s.scenario} · peak ${peakDeg}° (sweep #${s.id})`, description: `sweep #${s.id} cell`,
-      duration_s: d.duration_s, dt_s: d.dt_s, mass_kg: massKg, grade: { t_s: d.grade.t_s, grade_sin: g.map((v) => v * factor) } };
+      duration_s: d.duration_s, dt_s: d.dt_s, mass_kg: massKg };
+    if (road) scenario.grade_over_distance = { x_m: road.x_m, grade_sin: scaled };
+    else scenario.grade = { t_s: d.grade.t_s, grade_sin: scaled };
     if (d.target_speed) scenario.target_speed = d.target_speed;
     else { scenario.pedal = d.pedal; scenario.brake = d.brake; }
     const runs = [];
