@@ -291,3 +291,70 @@ def test_the_scenarios_over_time_are_bit_identical_to_the_reference_revision(ref
                 if np.asarray(v).tobytes() != ref[key].tobytes():
                     differ.append(key)
     assert not differ, f"traces differ from {REFERENCE_REV}: {differ[:10]}"
+
+
+# ------------------------------------------------------------------------------------------------- CLI
+
+
+def _cli(*args, cwd=None):
+    return subprocess.run(
+        [sys.executable, "-m", "backend.cli", *args], capture_output=True, text=True, timeout=180, cwd=cwd
+    )
+
+
+def test_cli_puts_a_built_in_drive_on_a_road_over_distance(tmp_path):
+    trace = tmp_path / "road.csv"
+    p = _cli(
+        "simulate", "--scenario", "stop-and-go", "--grade-over-distance", "0:0,15:0,25:0.06", "--json", "--trace",
+        str(trace),
+    )  # fmt: skip
+    assert p.returncode == 0, p.stderr
+    summary = json.loads(p.stdout)
+    assert summary["grade_over_distance"] == {"x_m": [0.0, 15.0, 25.0], "grade_sin": [0.0, 0.0, 0.06]}
+    data = np.genfromtxt(trace, delimiter=",", names=True)
+    np.testing.assert_allclose(data["grade_sin"], np.interp(data["distance_m"], [0, 15, 25], [0, 0, 0.06]), atol=1e-6)
+    assert data["grade_sin"].max() == pytest.approx(0.06)
+
+
+def test_cli_runs_a_scenario_file_as_the_api_takes_it(tmp_path):
+    body = {
+        "duration_s": 30,
+        "mass_kg": 22000,
+        "grade_over_distance": {"x_m": [0, 15, 25], "grade_sin": [0, 0, 0.0599]},
+        "target_speed": {"t_s": [0, 2, 14], "speed_kmh": [0, 0, 20]},
+    }
+    f = tmp_path / "ramp.json"
+    f.write_text(json.dumps(body))
+    p = _cli("simulate", "--scenario-file", str(f), "--json", "--seed", "0")
+    assert p.returncode == 0, p.stderr
+    direct = simulate(
+        Scenario.custom(
+            duration_s=30, mass_kg=22000, grade_x_m=[0, 15, 25], grade_sin=[0, 0, 0.0599],
+            target_t_s=[0, 2, 14], target_speed_kmh=[0, 0, 20],
+        ),
+        seed=0,
+    )  # fmt: skip
+    assert json.loads(p.stdout)["shifts"] == direct.summary["shifts"]
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (("--scenario", "hill-10deg", "--grade-over-distance", "0:0,20:0.05,20:0.1"), ("point 2", "increase")),
+        (("--scenario", "hill-10deg", "--grade-over-distance", "0:0,20:steep"), ("point 1", "X_M:SIN_A")),
+        (("--scenario", "hill-10deg", "--grade-over-distance", "0:0,20:0.5"), ("point 1", "above 0.35")),
+        (("--scenario", "hill-10deg", "--grade-over-distance", "0:0", "--grade-over-time", "0:0"), ("not allowed",)),
+    ],
+)
+def test_cli_refuses_a_bad_road_naming_the_point(args, words):
+    p = _cli("simulate", *args)
+    assert p.returncode == 2
+    for w in words:
+        assert w in p.stderr, p.stderr
+
+
+def test_cli_refuses_a_bad_scenario_file_naming_the_field(tmp_path):
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps({"duration_s": 30, "mass_kg": 22000, "grade_over_distance": {"x_m": [0, 5, 4], "grade_sin": [0, 0, 0]}, "pedal": {"t_s": [0], "pedal_pct": [10]}}))  # fmt: skip
+    p = _cli("simulate", "--scenario-file", str(f))
+    assert p.returncode == 2 and "grade_over_distance.x_m" in p.stderr and "x_m[2]" in p.stderr, p.stderr

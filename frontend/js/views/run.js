@@ -136,12 +136,26 @@ class Launcher {
         const end = tr.xaxis === 'x2' ? xEnd : d.duration_s;
         if (tr.x.length && tr.x[tr.x.length - 1] < end) { tr.x = [...tr.x, end]; tr.y = [...tr.y, tr.y[tr.y.length - 1]]; }
       }
-      const roadAxis = road ? { xaxis2: { ...ax, overlaying: 'x', side: 'top', range: [Math.min(0, road.x_m[0]), xEnd], title: { text: 'x [m] (gradient over distance)', standoff: 2 } } } : {};
+      const degAxis = { ...ax, side: 'left', title: { text: '°' }, range: [lo - 0.05 * (hi - lo), hi * 1.12] };
+      const pedalAxis = { ...ax, side: 'right', range: [0, d.target_speed ? Math.max(60, ...d.target_speed.speed_kmh) * 1.1 : 110], tickmode: 'linear', dtick: 25, showgrid: false, title: { text: d.target_speed ? 'km/h' : '%' } };
+      let axes;
+      if (road) {
+        // the road on its own pair of axes (x2: distance at the top, y2: degrees on the left), overlaying the
+        // driver's profiles over time (x, y): Plotly draws overlay subplots only above a main one with traces
+        for (const tr of data) {
+          if (tr.xaxis === 'x2') tr.yaxis = 'y2';
+          else delete tr.yaxis;
+        }
+        axes = { xaxis: { ...ax, title: { text: 't [s]', standoff: 2 } }, yaxis: pedalAxis,
+          xaxis2: { ...ax, overlaying: 'x', side: 'top', range: [Math.min(0, road.x_m[0]), xEnd], tickmode: 'auto', nticks: 6, showgrid: false, title: { text: 'x [m] (gradient over distance)', standoff: 2 } },
+          yaxis2: { ...degAxis, overlaying: 'y', tickmode: 'auto', nticks: 5 } };
+      } else {
+        axes = { xaxis: { ...ax, title: { text: 't [s]', standoff: 2 } }, yaxis: degAxis, yaxis2: { ...pedalAxis, overlaying: 'y' } };
+      }
       this.preview.dataset.gradeOver = road ? 'distance' : 'time';
-      this.preview.style.height = this.preview.style.minHeight = road ? '160px' : '130px';
-      await react(this.preview, data, baseLayout({ margin: { l: 40, r: 40, t: road ? 34 : 6, b: 28 }, ...roadAxis,
-        xaxis: { ...ax, title: { text: 't [s]', standoff: 2 } }, yaxis: { ...ax, title: { text: '°' }, range: [lo - 0.05 * (hi - lo), hi * 1.12] },
-        yaxis2: { ...ax, overlaying: 'y', side: 'right', range: [0, d.target_speed ? Math.max(60, ...d.target_speed.speed_kmh) * 1.1 : 110], tickmode: 'linear', dtick: 25, showgrid: false, title: { text: d.target_speed ? 'km/h' : '%' } },
+      const height = road ? 160 : 130;
+      this.preview.style.height = this.preview.style.minHeight = `${height}px`;
+      await react(this.preview, data, baseLayout({ height, margin: { l: 40, r: 40, t: road ? 34 : 6, b: 28 }, ...axes,
         legend: { orientation: 'h', y: 1, yanchor: 'top', x: 0.01, font: { size: 10 }, bgcolor: 'rgba(22,27,34,.7)' } }));
     } catch (e) {
       console.warn('scenario preview failed', e);
