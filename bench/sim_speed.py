@@ -11,6 +11,9 @@ a reference measured in the same run:
 
 - the 1,800 s cycle against the 60 s run, per step (1.0: a step of the long run costs what a step of
   the short one does);
+- a road given over distance against the same drive with its gradient over time: ``hill-10deg`` with its
+  hill placed over distance where the truck meets it, and the 1,800 s cycle on a rolling route (±2 %,
+  a breakpoint every 25 m) against the flat cycle (the gradient read at the truck's position each step);
 - with ``--against REV`` (a git revision of this repository, e.g. ``main``), the same runs of that
   revision in a subprocess (its tree is exported to a temporary folder; its first call compiles its
   kernel), as the speed-up of this tree over it.
@@ -46,6 +49,26 @@ def _long_scenario():
     return cycle_scenario("urban-1800s", "first 1,800 s of VECTO urban delivery", "bench", t[keep], v[keep])
 
 
+def _road_scenarios(long_scn):
+    """``hill-10deg`` with its hill over distance (breakpoints where the baseline run is at the hill's time
+    breakpoints), and the long cycle on a rolling route (±2 %, 25 m between breakpoints) over distance;
+    ``None`` on a revision without roads over distance."""
+    import numpy as np
+
+    from backend.sim import get_scenario, simulate
+
+    hill = get_scenario("hill-10deg")
+    if not hasattr(hill, "with_grade_over_distance"):
+        return None
+    tr = simulate(hill, seed=0).trace
+    x_at = np.interp(hill.grade.t_s, tr["t_s"], tr["distance_m"])
+    keep = np.concatenate([[True], np.diff(x_at) > 1e-3])  # a standing start: one breakpoint per place
+    hill_x = hill.with_grade_over_distance(x_at[keep], np.asarray(hill.grade.values)[keep])
+    x_route = np.arange(0.0, 30_000.0, 25.0)
+    route = long_scn.with_grade_over_distance(x_route, 0.02 * np.sin(2 * np.pi * x_route / 800.0))
+    return hill_x, route
+
+
 def _time(fn, repeat: int) -> tuple[float, float]:
     """Median wall and thread CPU time of ``fn()`` over ``repeat`` calls, s."""
     walls, cpus = [], []
@@ -74,6 +97,18 @@ def measure(quick: bool = False) -> dict[str, float]:
         out[f"long_{strategy}_wall"], out[f"long_{strategy}_cpu"] = _time(
             lambda s=strategy, it=seeds: simulate(long_scn, seed=next(it), strategy=s), n_long
         )
+    roads = _road_scenarios(long_scn)
+    if roads is not None:
+        hill_x, route = roads
+        simulate(hill_x)
+        for strategy in ("baseline", "adaptive"):
+            seeds = iter(range(10_000))
+            out[f"short_road_{strategy}_wall"], out[f"short_road_{strategy}_cpu"] = _time(
+                lambda s=strategy, it=seeds: simulate(hill_x, seed=next(it), strategy=s), n_short
+            )
+            out[f"long_road_{strategy}_wall"], out[f"long_road_{strategy}_cpu"] = _time(
+                lambda s=strategy, it=seeds: simulate(route, seed=next(it), strategy=s), n_long
+            )
     return out
 
 
@@ -114,6 +149,14 @@ def _report(m: dict[str, float], ref: dict[str, float] | None, rev: str | None) 
             f"(target ≤ 300 ms); per step against the 60 s run: wall {lw / steps_long / (sw / steps_short):.2f}, "
             f"CPU {lc / steps_long / (sc / steps_short):.2f}"
         )
+        if f"short_road_{strategy}_cpu" in m:
+            rc, rl = m[f"short_road_{strategy}_cpu"], m[f"long_road_{strategy}_cpu"]
+            print(
+                f"    road over distance ({strategy}): 60 s hill over distance CPU {rc * 1e3:.2f} ms = "
+                f"{rc / sc:.3f}× the hill over time; 1,800 s cycle on a rolling route CPU {rl * 1e3:.1f} ms = "
+                f"{rl / lc:.3f}× the flat cycle over time (wall {m[f'short_road_{strategy}_wall'] / sw:.3f}×, "
+                f"{m[f'long_road_{strategy}_wall'] / lw:.3f}×)"
+            )
         if ref is not None:
             print(
                 f"    against {rev} measured in this run: 60 s CPU {ref[f'short_{strategy}_cpu'] * 1e3:.2f} ms "
