@@ -223,7 +223,9 @@ def test_depot_ramp_leaves_the_depot_and_climbs_at_its_distances():
 
 # ------------------------------------------------------------------ the paper's scenarios: bit-identical
 
-REFERENCE_REV = os.environ.get("SHIFTCAL_REFERENCE_REV", "main")
+REFERENCE_REV = os.environ.get("SHIFTCAL_REFERENCE_REV", "")
+"""The revision to compare with. Unset: ``main`` while it is from before roads over distance (the review of
+this change); set it (e.g. ``SHIFTCAL_REFERENCE_REV=main~3``) to compare with any revision."""
 _DUMP = textwrap.dedent(
     """
     import json, sys
@@ -246,15 +248,18 @@ def _git(*args):
 
 @pytest.fixture(scope="module")
 def reference_traces(tmp_path_factory):
-    """Traces of every built-in time scenario (both strategies, seed 0) from ``SHIFTCAL_REFERENCE_REV``
-    (default ``main``), exported with ``git archive`` and run in a subprocess with its own numba cache."""
+    """Traces of every built-in time scenario (both strategies, seed 0) from the reference revision
+    (``REFERENCE_REV``), exported with ``git archive`` and run in a subprocess with its own numba cache."""
     if shutil.which("git") is None or not (REPO / ".git").exists():
         pytest.skip("not a git checkout: no reference revision to compare the paper's scenarios with")
-    rev = _git("rev-parse", "--verify", "--quiet", f"{REFERENCE_REV}^{{commit}}")
+    name = REFERENCE_REV or "main"
+    rev = _git("rev-parse", "--verify", "--quiet", f"{name}^{{commit}}")
     if rev.returncode != 0:
-        pytest.skip(f"reference revision {REFERENCE_REV!r} not found (set SHIFTCAL_REFERENCE_REV)")
+        pytest.skip(f"reference revision {name!r} not found (set SHIFTCAL_REFERENCE_REV)")
+    if not REFERENCE_REV and _git("cat-file", "-e", f"{rev.stdout.strip()}:backend/sim/road.py").returncode == 0:
+        pytest.skip("main already has roads over distance; set SHIFTCAL_REFERENCE_REV to a revision to compare with")
     if _git("diff", "--quiet", rev.stdout.strip(), "--", "backend").returncode == 0:
-        pytest.skip(f"backend/ is the same as {REFERENCE_REV}'s: nothing to compare")
+        pytest.skip(f"backend/ is the same as {name}'s: nothing to compare")
     ids = [s.id for s in list_scenarios() if s.grade_over_distance is None]
     tmp = tmp_path_factory.mktemp("reference")
     archive = subprocess.run(
@@ -290,7 +295,7 @@ def test_the_scenarios_over_time_are_bit_identical_to_the_reference_revision(ref
                 assert key in ref.files, f"{key} missing from the reference"
                 if np.asarray(v).tobytes() != ref[key].tobytes():
                     differ.append(key)
-    assert not differ, f"traces differ from {REFERENCE_REV}: {differ[:10]}"
+    assert not differ, f"traces differ from {REFERENCE_REV or 'main'}: {differ[:10]}"
 
 
 # ------------------------------------------------------------------------------------------------- CLI
