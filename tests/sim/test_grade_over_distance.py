@@ -180,10 +180,10 @@ def test_at_a_constant_speed_the_road_over_distance_is_the_time_profile_at_x_ove
     b = simulate(Scenario.custom(grade_t_s=(0.0, t_at(x0), t_at(x1)), grade_sin=(0.0, 0.0, sin_a), **drive), seed=2)
     b = b.trace
     assert np.all(np.abs(a["speed_kmh"] - 36.0)[k:] < 0.5)
-    np.testing.assert_allclose(a["grade_sin"], b["grade_sin"], atol=2e-4)
-    np.testing.assert_allclose(a["speed_kmh"], b["speed_kmh"], atol=0.05)
-    np.testing.assert_allclose(a["distance_m"], b["distance_m"], atol=0.2)
-    np.testing.assert_allclose(a["motor_torque_nm"], b["motor_torque_nm"], atol=15.0)
+    np.testing.assert_allclose(a["grade_sin"], b["grade_sin"], atol=1e-4)
+    np.testing.assert_allclose(a["speed_kmh"], b["speed_kmh"], atol=0.01)
+    np.testing.assert_allclose(a["distance_m"], b["distance_m"], atol=0.01)
+    np.testing.assert_allclose(a["motor_torque_nm"], b["motor_torque_nm"], atol=5.0)
 
 
 def test_the_road_along_the_trucks_own_path_as_a_time_profile_gives_the_identical_run():
