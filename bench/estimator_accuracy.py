@@ -14,7 +14,7 @@ run's last 10 s), whether a shift refuted a
 published mass (``MEST_ShiftCheckZ``), and for a
 launch the fit did not hand over its first window's last fit (``lf_refused``: σ, residual RMS in noise
 units, samples, mass error). The launch classes (``--only "launch class"``) are issue 10's item 7 (see
-docs/LAUNCH_CLASSES.md); gradients over distance are placed by ``OverDistance``.
+docs/LAUNCH_CLASSES.md); ``OverDistance`` gives a class its gradient over distance (a road).
 Then a summary per class (with the failures: published mass > 3 %, gradient > 0.015, NaN), and the
 simulator's warm run time against a bare kernel reference.
 
@@ -141,32 +141,15 @@ def _pedal_launch(pedal_t_s, pedal_pct, brake_t_s=(0.0,), brake_pct=(0.0,), grad
 
 
 class OverDistance:
-    """A scenario whose gradient is given over the distance travelled (``x_m``, ``grade_sin``).
-
-    Scenarios define the gradient over time only; the profile over time that puts this gradient at
-    these distances is found by fixed-point iteration (simulate, map the distance reached at each time
-    through the profile, repeat; the motion up to the first change of gradient is the same in every
-    iteration, so it converges within a few). ``residual_m`` is the last iteration's largest change of
-    the position reached at a time (m): how far the gradient may still sit from where it was asked.
-    """
+    """A scenario whose gradient is given over the distance travelled (``x_m``, ``grade_sin``): the
+    plant reads it at the truck's position (``Scenario.grade_over_distance``)."""
 
     def __init__(self, make, x_m, grade_sin, tag):
         self.make, self.x_m, self.grade_sin, self.tag = make, np.asarray(x_m), np.asarray(grade_sin), tag
-        self.residual_m = None
 
-    def build(self, m, seed, kw, iters=5):
-        t_pts, g_pts = (0.0,), (float(self.grade_sin[0]),)
-        x_prev = None
-        for _ in range(iters):
-            scn = self.make(m, t_pts, g_pts, self.tag)
-            tr = simulate(scn, seed=seed, **kw).trace
-            t, x = tr["t_s"][::10], tr["distance_m"][::10]
-            g = np.interp(x, self.x_m, self.grade_sin)
-            t_pts, g_pts = tuple(t.tolist()), tuple(g.tolist())
-            if x_prev is not None:
-                self.residual_m = float(np.max(np.abs(x - x_prev)))
-            x_prev = x
-        return self.make(m, t_pts, g_pts, self.tag)
+    def build(self, m, seed, kw):
+        scn = self.make(m, (0.0,), (0.0,), self.tag)
+        return scn.with_grade_over_distance(tuple(self.x_m.tolist()), tuple(self.grade_sin.tolist()))
 
 
 def _drv_launch_grade(m, grade_t_s, grade_sin, tag):
@@ -250,8 +233,7 @@ CLASSES = {
         for m in LAUNCH_MASSES
     ],
     "launch class: gentle pedal into a vertical curve (grade rising 0.2 %/m from the start, 0->6 % over 30 m)": [
-        (OverDistance(_gentle_launch_grade, (0.0, 0.0, 30.0), (0.0, 0.0, SIN6), "gentle-curve"), m, {})
-        for m in LAUNCH_MASSES
+        (OverDistance(_gentle_launch_grade, (0.0, 30.0), (0.0, SIN6), "gentle-curve"), m, {}) for m in LAUNCH_MASSES
     ],
     "launch class: creeping launch (pedal 0->8 % over 10 s, flat)": [
         (_pedal_launch((0.0, 1.0, 11.0), (0.0, 0.0, 8.0), tag="creep-8pct"), m, {}) for m in LAUNCH_MASSES
@@ -441,10 +423,8 @@ def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
 
 
 def run_case(scn, mass, kw, seed):
-    residual = None
     if isinstance(scn, OverDistance):
         scenario = scn.build(mass, seed, kw)
-        residual = scn.residual_m
     else:
         scenario = scn(mass) if callable(scn) else scn
     r = simulate(scenario, mass_kg=None if (callable(scn) or isinstance(scn, OverDistance)) else mass, seed=seed, **kw)
@@ -478,7 +458,6 @@ def run_case(scn, mass, kw, seed):
         "zmax": _published_z_max(tr),
         "zend": _published_z_max(tr, from_s=tr["t_s"][-1] - 10.0),
         "nan": bool(np.any(np.isnan(tr["mass_est_kg"][valid])) or np.any(np.isnan(tr["grade_sin_est"][g_pub]))),
-        "residual_m": residual,
     }
     row.update(launch_fit_diagnostics(tr, calibration=kw.get("calibration")))
     return row
@@ -550,7 +529,6 @@ def main() -> int:
                     + ("" if row["replay_ok"] else "  [replay differs from the run]")
                     + ("  [NaN published]" if row["nan"] else "")
                     + (f"  [refuted by a shift {row['refuted']}x]" if row["refuted"] else "")
-                    + ("" if row["residual_m"] is None else f"  [grade placed within {row['residual_m']:.2f} m]")
                 )
         summaries.append((cls, rows))
     print(

@@ -12,6 +12,11 @@ from backend.sim.estimation_metrics import estimation_metrics
 HUNTING_WINDOW_S = 20.0
 STOP_KMH = 1.0
 HILL_GRADE_SIN = 0.067
+# the largest change of gradient within a metre of travel a road has: a 6 % ramp over 10 m (steep, a
+# depot's) is 0.006 per metre; beyond this a gradient given over time changes under a truck that
+# (nearly) stands, which no road does
+ROAD_CHANGE_PER_M_MAX_SIN = 0.02
+ROAD_WINDOW_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -100,6 +105,73 @@ def _r(x: float, nd: int = 4) -> float | None:
     return None if x is None or not np.isfinite(x) else round(float(x), nd)
 
 
+def grade_change_per_metre_max(trace: dict[str, np.ndarray]) -> tuple[float, float]:
+    """The largest change of the gradient the truck saw within ``ROAD_WINDOW_M`` of travel (sin α) and
+    when it began (s).
+
+    Travel is the distance rolled either way (``∫|v|dt``), so a truck that stands while a scenario's
+    gradient over time changes under it shows the whole change within its first metre.
+    """
+    # every 5th sample (50 ms at the usual step): the profiles are piecewise linear, and a 30 min run
+    # then costs about 7 ms here
+    x = np.asarray(trace["distance_m"], dtype=float)[::5]
+    rolled = np.concatenate(([0.0], np.cumsum(np.abs(np.diff(x)))))
+    g = np.asarray(trace["grade_sin"], dtype=float)[::5]
+    t = np.asarray(trace["t_s"], dtype=float)[::5]
+    j = np.minimum(np.searchsorted(rolled, rolled + ROAD_WINDOW_M, side="right") - 1, g.size - 1)
+    hi, lo = _range_max(g, j), -_range_max(-g, j)
+    change = np.maximum(hi - g, g - lo)
+    if not change.size:
+        return 0.0, 0.0
+    k = int(np.argmax(change))
+    return float(change[k]), float(t[k])
+
+
+def _range_max(a: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """``max(a[k : j[k] + 1])`` for every ``k`` (``j[k] ≥ k``), by a sparse table (O(n log n))."""
+    n = a.size
+    table = [a]
+    while (1 << len(table)) <= n:
+        h = 1 << (len(table) - 1)
+        prev = table[-1]
+        table.append(np.maximum(prev[:-h], prev[h:]))
+    k = np.arange(n)
+    length = j - k + 1
+    level = np.floor(np.log2(np.maximum(length, 1))).astype(int)
+    out = np.empty(n)
+    for p in np.unique(level):
+        sel = level == p
+        t = table[p]
+        out[sel] = np.maximum(t[k[sel]], t[j[sel] - (1 << p) + 1])
+    return out
+
+
+def road_warnings(trace: dict[str, np.ndarray], over_distance: bool) -> list[dict[str, Any]]:
+    """Warnings about the run's road, for its summary: a gradient given over time that changes faster
+    per metre of travel than a road can (``ROAD_CHANGE_PER_M_MAX_SIN``). The TCU's estimators take the
+    road for a function of position (a truck that has barely moved is on the same road), so on such a
+    scenario a mass published early may be wrong; give the gradient over distance instead."""
+    if over_distance:
+        return []
+    change, t_s = grade_change_per_metre_max(trace)
+    if change <= ROAD_CHANGE_PER_M_MAX_SIN:
+        return []
+    return [
+        {
+            "code": "grade_over_time_under_a_standing_truck",
+            "t_s": round(t_s, 2),
+            "grade_change_sin": round(change, 4),
+            "message": (
+                f"from {t_s:.1f} s the gradient changes by {change:.3f} sin α within {ROAD_WINDOW_M:g} m of travel "
+                f"(more than {ROAD_CHANGE_PER_M_MAX_SIN:g}; a steep 6 % ramp over 10 m changes 0.006 per metre): the "
+                "gradient is given over time and changes under a truck that barely moves, which no road does. The "
+                "estimators take the road for a function of position, so on this scenario a mass published before "
+                "the first shift may be wrong (a shift tests it). Give the gradient over distance for a road."
+            ),
+        }
+    ]
+
+
 def compute_metrics(
     trace: dict[str, np.ndarray],
     shifts: list[Shift],
@@ -125,6 +197,7 @@ def compute_metrics(
         "hill_time_s": _r(hill.sum() * dt_s, 3),
         "climb_distance_m": _r(float(np.sum(trace["speed_kmh"][hill] / 3.6) * dt_s), 2) if hill.any() else None,
         "final_speed_kmh": _r(speed[-1]),
+        "grade_change_per_m_max_sin": _r(grade_change_per_metre_max(trace)[0], 5),
         "max_speed_kmh": _r(speed.max()),
         "distance_m": _r(trace["distance_m"][-1] + speed[-1] / 3.6 * dt_s, 2),
         "energy_kwh": _r((energy_j["motor_traction_j"] + energy_j["motor_regen_j"]) / j_per_kwh, 5),

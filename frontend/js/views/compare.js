@@ -683,6 +683,14 @@ function renderMetrics(panel, cmp, runs, colorOf, refId) {
         return el('td', { class: cls, 'data-delta': id, title: verdict ? `${verdict} than #${ref}` : '' }, typeof d === 'number' ? `${d > 0 ? '+' : ''}${fmtNum(d, 4)}` : '–');
       })));
   }
+  // what the simulator says about a run's scenario (e.g. a gradient over time that changes under a
+  // standing truck: the estimates of such a run are not those of a road)
+  const warned = runs.filter((r) => r.summary && Array.isArray(r.summary.warnings) && r.summary.warnings.length);
+  if (warned.length) {
+    panel.append(el('div.run-warnings', { 'data-testid': 'run-warnings', role: 'note' },
+      warned.map((r) => r.summary.warnings.map((w) => el('div.warn-text.small', { 'data-run': r.id, 'data-code': w.code || '' },
+        el('span.legend-swatch', { style: { background: colorOf.get(String(r.id)) } }), `#${r.id}: ${w.message || w.code}`)))));
+  }
   panel.append(el('h2', 'Metrics'), el('div.muted.small', `Δ = run − #${ref} (reference) · green better, red worse where defined · * from the traces, t ≥ 5 s · estimation metrics name their window (hover for it)`),
     el('div.scroll', { style: { maxHeight: 'calc(100vh - 170px)' } }, el('table.data', { 'data-testid': 'metrics-table' }, el('thead', head), body)));
 }
