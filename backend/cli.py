@@ -149,10 +149,34 @@ def _cmd_delay(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(res.as_dict()))
     else:
-        print(f"torque-signal delay: {res.delay_s * 1000:.0f} ms (calibrated: {res.calibrated_delay_s * 1000:.0f} ms)")
+        print(
+            f"torque-signal delay: {res.delay_s * 1000:.0f} ms ± {res.delay_std_s * 1000:.1f} ms (1σ; calibrated: "
+            f"{res.calibrated_delay_s * 1000:.0f} ms ± {res.calibrated_delay_std_s * 1000:.0f} ms)"
+        )
+        print("  per log: " + ", ".join(f"{d * 1000:.0f} ms" for d in res.per_log_delay_s))
         for d, c in res.cost_by_delay.items():
             print(f"  {d * 1000:5.0f} ms  learnt speed noise² {c:.6f} (km/h)²{'  <-' if d == res.delay_s else ''}")
-        print("  set MEST_TorqueDelay_s to this value in the calibration")
+        if not args.save:
+            print("  set MEST_TorqueDelay_s and MEST_TorqueDelayStd_s to these in the calibration (or --save NAME)")
+    if args.save:
+        from backend.services.autocal import save_changes
+
+        try:
+            info = save_changes(
+                res.changes(),
+                args.save,
+                message=res.message(),
+                database_url=args.db,
+                author=args.author,
+                base_version=args.base_version,
+            )
+        except Exception as exc:  # store errors (unknown calibration, conflict, validation) carry their messages
+            print(f"shiftcal delay: could not save: {exc}", file=sys.stderr)
+            return 1
+        print(
+            f"  saved as {args.save} version {getattr(info, 'number', info)}",
+            file=sys.stderr if args.json else sys.stdout,
+        )
     return 0
 
 
@@ -230,6 +254,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="a trace as 'shiftcal simulate --trace' writes it (repeatable; drives with launches and shifts)",
     )
     d.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    d.add_argument(
+        "--save",
+        metavar="NAME",
+        help="store the delay and its 1σ (MEST_TorqueDelay_s, MEST_TorqueDelayStd_s) as a new version of NAME",
+    )
+    d.add_argument("--db", default=None, help="database URL (default: SHIFTCAL_DATABASE_URL / settings)")
+    d.add_argument("--base-version", type=int, default=None, help="base version (default: head)")
+    d.add_argument("--author", default="delay-ident")
     d.set_defaults(func=_cmd_delay)
 
     v = sub.add_parser("serve", help="start the dashboard and REST API")

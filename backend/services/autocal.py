@@ -47,6 +47,26 @@ def save_version(
         The new version. Store errors (unknown calibration, conflict, validation) propagate with their
         messages.
     """
+    msg = message or (
+        f"autocal: gradient tables from {result.report.get('runs')} simulated runs, "
+        f"rms {result.report.get('rms_grade_sin', float('nan')):.4f} sin α"
+    )
+    return save_changes(
+        result.changes(), name, message=msg, database_url=database_url, author=author, base_version=base_version
+    )
+
+
+def save_changes(
+    changes: dict,
+    name: str,
+    *,
+    message: str,
+    database_url: str | None = None,
+    author: str = "autocal",
+    base_version: int | None = None,
+) -> VersionInfo:
+    """Store parameter ``changes`` (``{name: {"values": ...}}``) as a new version of calibration ``name``
+    (``shiftcal autocal --save``, ``shiftcal delay --save``). Store errors propagate with their messages."""
     if database_url is None:
         from backend.settings import get_settings
 
@@ -55,13 +75,7 @@ def save_version(
     try:
         with Session(engine) as session:
             base = base_version if base_version is not None else get_calibration(session, name).head_version
-            msg = message or (
-                f"autocal: gradient tables from {result.report.get('runs')} simulated runs, "
-                f"rms {result.report.get('rms_grade_sin', float('nan')):.4f} sin α"
-            )
-            return create_version(
-                session, name, base_version=base, author=author, message=msg, changes=result.changes()
-            )
+            return create_version(session, name, base_version=base, author=author, message=message, changes=changes)
     finally:
         engine.dispose()
 

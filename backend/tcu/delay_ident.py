@@ -10,7 +10,16 @@ samples. :func:`identify_torque_delay` runs the estimator (the TCU's own compile
 that minimum, with the cost of every candidate so that its sharpness can be judged.
 
 Measured on simulated drives (three logs: estimator hill, estimator flat, stop-and-go): true delays
-of 20, 30 and 50 ms are found exactly on a 10 ms grid.
+of 20, 30 and 50 ms are found exactly on a 10 ms grid, by every log alone as well.
+
+**Its uncertainty** (``DelayResult.delay_std_s``, what ``MEST_TorqueDelayStd_s`` may then be set to): the
+estimator aligns torque and speed on whole samples, so a delay found on a grid of spacing Δ is known
+to a uniform ±Δ/2 at best, σ = Δ/√12 (2.9 ms on the 10 ms grid of 10 ms samples). Each log is also
+identified alone; where independent drives disagree, the spread of their delays over √n is added,
+and a single log (which cannot confirm itself) counts Δ. ``shiftcal delay --save NAME`` stores both
+parameters as a new version of the calibration: with the delay known to 3 ms instead of the
+default's 20 ms, the launch fit and the filter trust the changes of force more (``docs/LAUNCH_CLASSES.md``).
+The default keeps 20 ms, so that a delay 10 ms longer than calibrated is tolerated (issue 10, item 6).
 """
 
 from __future__ import annotations
@@ -39,11 +48,21 @@ class DelayResult:
         Mean squared learnt speed noise over the moving samples of all logs, (km/h)², per candidate.
     calibrated_delay_s : float
         The delay the calibration had, s.
+    per_log_delay_s : tuple of float
+        The delay each log gives alone, s.
+    delay_std_s : float
+        1σ of the identified delay, s: the grid's resolution (Δ/√12) and the logs' disagreement
+        (their spread over √n; Δ for a single log).
+    calibrated_delay_std_s : float
+        The uncertainty the calibration had (``MEST_TorqueDelayStd_s``), s.
     """
 
     delay_s: float
     cost_by_delay: dict[float, float] = field(default_factory=dict)
     calibrated_delay_s: float = float("nan")
+    per_log_delay_s: tuple[float, ...] = ()
+    delay_std_s: float = float("nan")
+    calibrated_delay_std_s: float = float("nan")
 
     def parameter(self) -> Parameter:
         """``MEST_TorqueDelay_s`` set to the identified delay (to apply to a dataset)."""
@@ -60,10 +79,29 @@ class DelayResult:
             "from recorded drives",
         )
 
+    def changes(self) -> dict[str, dict[str, Any]]:
+        """The identified delay and its 1σ as ``calib_store`` changes (``MEST_TorqueDelay_s``,
+        ``MEST_TorqueDelayStd_s``)."""
+        return {
+            "MEST_TorqueDelay_s": {"values": round(self.delay_s, 6)},
+            "MEST_TorqueDelayStd_s": {"values": round(self.delay_std_s, 6)},
+        }
+
+    def message(self) -> str:
+        """A version message: what was identified from how many logs."""
+        return (
+            f"delay identified from {len(self.per_log_delay_s)} log(s): {self.delay_s * 1000:.0f} ms "
+            f"± {self.delay_std_s * 1000:.1f} ms (was {self.calibrated_delay_s * 1000:.0f} ms "
+            f"± {self.calibrated_delay_std_s * 1000:.0f} ms)"
+        )
+
     def as_dict(self) -> dict[str, Any]:
         return {
             "delay_s": self.delay_s,
+            "delay_std_s": round(self.delay_std_s, 6),
+            "per_log_delay_s": list(self.per_log_delay_s),
             "calibrated_delay_s": self.calibrated_delay_s,
+            "calibrated_delay_std_s": self.calibrated_delay_std_s,
             "cost_by_delay_kmh2": {f"{d:.3f}": round(c, 8) for d, c in self.cost_by_delay.items()},
         }
 
@@ -111,20 +149,40 @@ def identify_torque_delay(
         cal = cal if cal is not None else dc.estimator
         veh = veh if veh is not None else dc.vehicle
     adapt_s = cal.noise_adapt_s if cal.noise_adapt_s > 0.0 else 1.0
-    costs: dict[float, float] = {}
-    for d in candidates_s:
-        e = cal._replace(torque_delay_s=float(d), noise_adapt_s=adapt_s)
-        total, n = 0.0, 0
-        for log in logs:
+    cands = sorted(float(d) for d in candidates_s)
+    # per candidate and log: summed squared learnt noise over the moving samples, and their count
+    sums = np.zeros((len(cands), len(logs)))
+    counts = np.zeros((len(cands), len(logs)))
+    for i, d in enumerate(cands):
+        e = cal._replace(torque_delay_s=d, noise_adapt_s=adapt_s)
+        for j, log in enumerate(logs):
             sig = estimate_log(log, cal=e, veh=veh, dt_s=dt_s)
             mv = sig["moving"] > 0
-            total += float(np.sum(sig["speed_noise_est_kmh"][mv] ** 2))
-            n += int(np.sum(mv))
-        if n == 0:
-            raise ValueError("logs: no moving samples to identify the delay from")
-        costs[float(d)] = total / n
+            sums[i, j] = float(np.sum(sig["speed_noise_est_kmh"][mv] ** 2))
+            counts[i, j] = float(np.sum(mv))
+    n = counts.sum(axis=1)
+    if n[0] == 0:
+        raise ValueError("logs: no moving samples to identify the delay from")
+    costs = {d: float(sums[i].sum() / n[i]) for i, d in enumerate(cands)}
     best = min(costs, key=lambda d: costs[d])
-    return DelayResult(delay_s=best, cost_by_delay=costs, calibrated_delay_s=float(cal.torque_delay_s))
+    per_log = tuple(
+        cands[int(np.argmin(sums[:, j] / np.maximum(counts[:, j], 1.0)))] for j in range(len(logs)) if counts[0, j] > 0
+    )
+    b = cands.index(best)
+    spacing = min(
+        (abs(cands[k] - best) for k in (b - 1, b + 1) if 0 <= k < len(cands)),
+        default=dt_s,
+    )
+    res_var = spacing * spacing / 12.0
+    spread_var = float(np.var(per_log, ddof=1)) / len(per_log) if len(per_log) >= 2 else spacing * spacing
+    return DelayResult(
+        delay_s=best,
+        cost_by_delay=costs,
+        calibrated_delay_s=float(cal.torque_delay_s),
+        per_log_delay_s=per_log,
+        delay_std_s=float(np.sqrt(res_var + spread_var)),
+        calibrated_delay_std_s=float(cal.torque_delay_std_s),
+    )
 
 
 __all__ = ["DelayResult", "identify_torque_delay", "DEFAULT_CANDIDATES_S"]
