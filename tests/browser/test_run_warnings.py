@@ -41,3 +41,35 @@ def test_the_warned_run_is_named_above_the_metrics(page, runs, artifacts):
     text = lines.first.inner_text()
     assert f"#{warned}:" in text and "over distance" in text
     shot(page, artifacts, "run-warnings")
+
+
+def test_the_launcher_says_so_when_a_drawn_gradient_over_time_rises_under_the_standing_truck(page, api, artifacts):
+    page.goto("/#/run")
+    wait_ready(page, "run")
+    page.locator('[data-testid="scenario-__custom"]').check(force=True)
+    pad = page.locator('[data-testid="drawpad"]')
+    pad.wait_for(state="visible")
+    assert page.locator('[data-testid="drawpad-axis"]').input_value() == "time"
+    page.locator('[data-testid="drawpad-duration"]').fill("30")
+    page.locator('[data-testid="drawpad-duration"]').dispatch_event("change")
+    page.locator('[data-testid="mass-input"]').fill("22000")
+    page.locator('[data-testid="strategy-baseline"]').check(force=True)
+    box = pad.bounding_box()
+
+    def at(t_s, deg):  # pad coordinates: 0–30 s left to right, 0–15° bottom to top
+        x = box["x"] + min(max(box["width"] * t_s / 30.0, 1.0), box["width"] - 1.0)
+        return x, box["y"] + min(max(box["height"] * (1.0 - deg / 15.0), 1.0), box["height"] - 1.0)
+
+    # 0 → 8° within the first 3 s (the truck has not moved yet), then held
+    page.mouse.move(*at(0.0, 0.0))
+    page.mouse.down()
+    for t_s, deg in ((3.0, 8.0), (30.0, 8.0)):
+        page.mouse.move(*at(t_s, deg), steps=15)
+    page.mouse.up()
+    page.locator('[data-testid="launch"]').click()
+    page.wait_for_selector('[data-testid="compare-new"]', timeout=120_000)
+    warning = page.locator('[data-testid="launch-warning"]')
+    warning.wait_for(timeout=10_000)
+    assert warning.get_attribute("data-code") == "grade_over_time_under_a_standing_truck"
+    assert "over distance" in warning.inner_text()
+    shot(page, artifacts, "launch-warning")

@@ -187,6 +187,13 @@ class Launcher {
       this.status.textContent = `done: ${made.map((r) => `#${r.id}`).join(', ')}`;
       this.status.append(' ', el('a', { href: href('compare', [], { runs: made.map((r) => r.id).join(',') }), 'data-testid': 'compare-new' }, 'compare these'));
       toast(`${made.length} run(s) finished`, 'ok');
+      // what the simulator says about the scenario (e.g. a gradient over time under a standing truck)
+      const warned = made.filter((r) => r.summary && Array.isArray(r.summary.warnings) && r.summary.warnings.length);
+      if (warned.length) {
+        const w = warned[0].summary.warnings[0];
+        this.status.append(el('div.warn-text.small', { 'data-testid': 'launch-warning', 'data-code': w.code || '' }, w.message || w.code));
+        toast(`the scenario has a warning: see below the launch button`, 'warn', 8000);
+      }
     } catch (e) {
       this.status.textContent = `failed: ${e.message}`;
       toast(`simulation failed: ${e.message}`, 'error', 8000);
