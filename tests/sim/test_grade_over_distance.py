@@ -1,22 +1,19 @@
 """The road's gradient over the distance travelled (``Scenario.grade_over_distance``): the plant reads it at
 the truck's true position each step, so a crawling, standing or rolling-back truck sees the road where it
-is; the paper's scenarios (gradient over time) are bit-identical to the reference revision's."""
+is. (That the scenarios over time were left bit-identical by it was checked at the merge with
+``bench/trace_identity.py --against REV``.)"""
 
 from __future__ import annotations
 
 import json
-import os
-import shutil
 import subprocess
 import sys
-import tarfile
-import textwrap
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from backend.sim import DistanceProfile, Scenario, get_scenario, list_scenarios, simulate
+from backend.sim import DistanceProfile, Scenario, get_scenario, simulate
 from backend.sim.hill_scaling import scaled_scenario
 from backend.sim.scenarios import MAX_GRADE_SIN
 
@@ -219,83 +216,6 @@ def test_depot_ramp_leaves_the_depot_and_climbs_at_its_distances():
     ramp = (x > 15.0) & (x < 25.0)
     np.testing.assert_allclose(g[ramp], 0.0599 * (x[ramp] - 15.0) / 10.0, atol=1e-12)
     assert abs(np.mean(v[tr["t_s"] > 30.0]) - 20.0) < 1.0, "the driver holds 20 km/h up the 6 % climb"
-
-
-# ------------------------------------------------------------------ the paper's scenarios: bit-identical
-
-REFERENCE_REV = os.environ.get("SHIFTCAL_REFERENCE_REV", "")
-"""The revision to compare with. Unset: ``main`` while it is from before roads over distance (the review of
-this change); set it (e.g. ``SHIFTCAL_REFERENCE_REV=main~3``) to compare with any revision."""
-_DUMP = textwrap.dedent(
-    """
-    import json, sys
-    import numpy as np
-    from backend.sim import simulate
-    ids = json.loads(sys.argv[2])
-    out = {}
-    for sid in ids:
-        for strategy in ("baseline", "adaptive"):
-            for k, v in simulate(sid, strategy=strategy, seed=0).trace.items():
-                out[f"{sid}|{strategy}|{k}"] = np.asarray(v)
-    np.savez(sys.argv[1], **out)
-    """
-)
-
-
-def _git(*args):
-    return subprocess.run(["git", "-C", str(REPO), *args], capture_output=True, text=True, timeout=60)
-
-
-@pytest.fixture(scope="module")
-def reference_traces(tmp_path_factory):
-    """Traces of every built-in time scenario (both strategies, seed 0) from the reference revision
-    (``REFERENCE_REV``), exported with ``git archive`` and run in a subprocess with its own numba cache."""
-    if shutil.which("git") is None or not (REPO / ".git").exists():
-        pytest.skip("not a git checkout: no reference revision to compare the paper's scenarios with")
-    name = REFERENCE_REV or "main"
-    rev = _git("rev-parse", "--verify", "--quiet", f"{name}^{{commit}}")
-    if rev.returncode != 0:
-        pytest.skip(f"reference revision {name!r} not found (set SHIFTCAL_REFERENCE_REV)")
-    if not REFERENCE_REV and _git("cat-file", "-e", f"{rev.stdout.strip()}:backend/sim/road.py").returncode == 0:
-        pytest.skip("main already has roads over distance; set SHIFTCAL_REFERENCE_REV to a revision to compare with")
-    if _git("diff", "--quiet", rev.stdout.strip(), "--", "backend").returncode == 0:
-        pytest.skip(f"backend/ is the same as {name}'s: nothing to compare")
-    ids = [s.id for s in list_scenarios() if s.grade_over_distance is None]
-    tmp = tmp_path_factory.mktemp("reference")
-    archive = subprocess.run(
-        ["git", "-C", str(REPO), "archive", rev.stdout.strip()], capture_output=True, check=True, timeout=120
-    ).stdout
-    (tmp / "tree.tar").write_bytes(archive)
-    with tarfile.open(tmp / "tree.tar") as tar:
-        tar.extractall(tmp / "tree", filter="data")
-    (tmp / "dump.py").write_text(_DUMP)
-    env = dict(os.environ, PYTHONPATH=str(tmp / "tree"), NUMBA_CACHE_DIR=str(tmp / "numba"))
-    out = tmp / "ref.npz"
-    subprocess.run(
-        [sys.executable, str(tmp / "dump.py"), str(out), json.dumps(ids)],
-        cwd=tmp / "tree",
-        env=env,
-        check=True,
-        capture_output=True,
-        timeout=900,
-    )
-    return ids, np.load(out)
-
-
-@pytest.mark.slow
-def test_the_scenarios_over_time_are_bit_identical_to_the_reference_revision(reference_traces):
-    ids, ref = reference_traces
-    assert {"hill-10deg", "throttle-ramp", "estimator-hill", "estimator-flat"} <= set(ids)
-    differ = []
-    for sid in ids:
-        for strategy in ("baseline", "adaptive"):
-            tr = simulate(sid, strategy=strategy, seed=0).trace
-            for col, v in tr.items():
-                key = f"{sid}|{strategy}|{col}"
-                assert key in ref.files, f"{key} missing from the reference"
-                if np.asarray(v).tobytes() != ref[key].tobytes():
-                    differ.append(key)
-    assert not differ, f"traces differ from {REFERENCE_REV or 'main'}: {differ[:10]}"
 
 
 # ------------------------------------------------------------------------------------------------- CLI
