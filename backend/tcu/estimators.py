@@ -856,24 +856,24 @@ def rotating_mass_kg(veh, gear, neutral):
 def _shift_check(
     state, cal, ms, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, drive, shifting
 ):
-    """A shift tests the published mass (``MEST_ShiftCheckZ``). Returns True when it refuted it.
+    """Each shift tests the filter's mass (``MEST_ShiftCheckZ``). Returns True when it refuted it.
 
-    The torque interruption of a shift (force to zero in neutral and back, within a second, while the
+    The torque interruption of a shift (force to zero in neutral and back within a second, while the
     road cannot change) teaches the mass whatever the filter assumed about the road before. A wrong
-    assumption there — a road whose gradient rose under a crawling truck, a sag curve at the launch, a
-    scenario's gradient over time under a standing truck — leaves a published mass the filter then
-    holds with a σ it does not deserve — or, published at the first shift, mixes what the shift
-    taught with that prior. So at the first shift of a drive a copy of the filter is taken with its
-    mass forgotten (relative 1σ ``MEST_ShiftCheckPriorStd``), its road load and rate as uncertain as
-    at the first launch (``MEST_InitGradeStd_sin``, ``MEST_InitGradeRate_sin``), none of them
-    correlated, and the road load free to follow hills (the published rate); its mass starts from the
-    filter's, within the calibrated range. The copy runs on the same data from then on, so what it knows of the mass is
-    what the shifts (and the other fast changes of force) since then taught it.
-    ``MEST_ShiftCheck_s`` after each shift the copy's mass and the filter's (the published one, or the
-    filter's own before it is published) are compared with both σ: beyond ``MEST_ShiftCheckZ`` the
-    filter's mass is refuted. The filter takes the copy's state (the mass
-    the shifts measured, with its σ) and the mass is to be confirmed again (not known until then), as
-    after a load change. A stop that re-opens the mass ends the test; the next shift starts a new one.
+    assumption there (a road whose gradient rose under a crawling truck, a sag curve at the launch, a
+    scenario's gradient over time under a standing truck) leaves a mass the filter holds with a σ it
+    does not deserve, published before the shift or mixed into what the shift taught.
+
+    So at the first shift of a drive (and again after a stop that re-opens the mass) a copy of the
+    filter is taken with its mass forgotten (relative 1σ ``MEST_ShiftCheckPriorStd``, from the
+    filter's mass within the calibrated range), its road load and rate as uncertain as at the first
+    launch (``MEST_InitGradeStd_sin``, ``MEST_InitGradeRate_sin``), none of them correlated, and the
+    road load free to follow hills (the published rate). The copy runs on the same data from then on:
+    what it knows of the mass is what the shifts (and other fast changes of force) since then taught.
+    ``MEST_ShiftCheck_s`` after each shift its mass and the filter's (the published one, or the
+    filter's own before publication) are compared with both σ. Beyond ``MEST_ShiftCheckZ`` the
+    filter's mass is refuted: the filter takes the copy's state (the mass the shifts measured, with
+    its σ), and the mass is to be confirmed again, not known until then, as after a load change.
     """
     c = state[_OFF_CHK : _OFF_CHK + MASS_STATE_SIZE]
     if state[_C_ON] == 0.0:
@@ -1029,7 +1029,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
     ) > 0.0 and (ms[M_VALID] == 0.0 or ms[M_RECONF] > 0.0):
         m = inject_launch_fit(ms, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
         w = load_of(ms)  # the road load per unit mass, as mass_step returns it (X_W is ℓ·m/(m + m_rot))
-    # ---- each shift tests the published mass ----
+    # ---- each shift tests the filter's mass ----
     if cal.shift_check_z > 0.0 and _shift_check(
         state, cal, ms, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa, phase != 0
     ):
