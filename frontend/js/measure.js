@@ -31,6 +31,7 @@ const LABELS = {
   first_upshift_12_s: 'First 1→2 upshift', speed_error_rms_kmh: 'Speed error RMS', speed_error_max_kmh: 'Speed error max',
   mass_error_max_pct: 'Mass error max', mass_error_final_pct: 'Mass error final', grade_error_model_max_sin: 'Gradient error max (model)',
   grade_error_model_rms_sin: 'Gradient error RMS (model)', grade_error_table_max_sin: 'Gradient error max (table)',
+  grade_change_per_m_max_sin: 'Largest gradient change within 1 m of travel',
 };
 
 /** {label, unit, better} of a metric name (time_in_gear_s.2 → "Time in gear 2 [s]"). */
