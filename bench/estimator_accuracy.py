@@ -102,6 +102,25 @@ def _load_change(m0, m1, grade_t_s=(0.0,), grade_sin=(0.0,), tag=""):
     return make
 
 
+def _short_stop_load_change(m0, m1, stop_s=2.0):
+    """A 2 s stop at 27 s in which the load changes (no real load changes that fast; the filter assumes
+    none in a stop shorter than MEST_Relearn_s, the launch and shift tests do not)."""
+
+    def make(_m):
+        return Scenario.custom(
+            duration_s=75.0,
+            mass_kg=m0,
+            grade_t_s=(0.0,),
+            grade_sin=(0.0,),
+            target_t_s=(0.0, 2.0, 14.0, 20.0, 27.0, 27.0 + stop_s, 41.0 + stop_s, 75.0),
+            target_speed_kmh=(0.0, 0.0, 30.0, 30.0, 0.0, 0.0, 40.0, 40.0),
+            load_changes=((27.0 + stop_s / 2, m1),),
+            id=f"short-stop-{m0 / 1000:.0f}-{m1 / 1000:.0f}",
+        )
+
+    return make
+
+
 def _driver_launch(grade_t_s, grade_sin, tag):
     """Speed-following driver: held on the brake until 2 s, then 0→30 km/h by 14 s. At the start the
     driver takes the foot off the brake before pressing the accelerator: on a grade the truck may roll
@@ -190,6 +209,10 @@ CLASSES = {
         (_load_change(8000.0, 22000.0, (0.0,), (0.05,), "-g5"), 22000.0, {}),
         (_load_change(22000.0, 8000.0, (0.0, 21.0, 26.0), (0.0, 0.0, 0.03), "-ramp"), 8000.0, {}),
         (_load_change(8000.0, 22000.0, (0.0, 21.0, 26.0), (0.0, 0.0, 0.03), "-ramp"), 22000.0, {}),
+    ],
+    "load change in a stop shorter than MEST_Relearn_s (2 s; the filter assumes none)": [
+        (_short_stop_load_change(22000.0, 8000.0), 8000.0, {}),
+        (_short_stop_load_change(8000.0, 22000.0), 22000.0, {}),
     ],
     "torque delay 30 ms (calibrated 20 ms), paper cases": [
         (s, m, {"sensors": DEFAULT_SENSORS._replace(torque_delay_s=0.03)})

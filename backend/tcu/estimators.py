@@ -44,12 +44,15 @@ from backend.tcu.grade_estimator import (
     table_step,
 )
 from backend.tcu.launch_fit import (
+    LF_CLOCK,
     LF_COV_MS,
     LF_DONE,
     LF_M,
     LF_MOVE_S,
     LF_N,
+    LF_OPEN,
     LF_READY,
+    LF_REFUSED,
     LF_RMS,
     LF_S,
     LF_SD_REL,
@@ -77,6 +80,7 @@ from backend.tcu.mass_estimator import (
     X_TH,
     X_W,
     X_WD,
+    _load_change_prior,
     _load_var,
     accel_std,
     inject_launch_fit,
@@ -587,13 +591,13 @@ _SCALARS = [
     (
         "MEST_ShiftCheckPriorStd",
         "shift_check_prior_std",
-        0.3,
+        1.0,
         "-",
         0.01,
         10.0,
         GROUP_MASS,
-        "shift test: relative 1σ the copy's mass starts the shift with (what it knows of the mass comes from the "
-        "shift, not from before it)",
+        "shift test: the copy's mass starts uninformed, centred on MEST_MassMin_kg…MEST_MassMax_kg (in 1/m) with a "
+        "1σ of this times half that range (what it knows of the mass comes from the shifts, not from before them)",
     ),
     (
         "GEST_LoadSpeedRef_kmh",
@@ -864,9 +868,9 @@ def _shift_check(
     scenario's gradient over time under a standing truck) leaves a mass the filter holds with a σ it
     does not deserve, published before the shift or mixed into what the shift taught.
 
-    So at the first shift of a drive (and again after a stop that re-opens the mass) a copy of the
-    filter is taken with its mass forgotten (relative 1σ ``MEST_ShiftCheckPriorStd``, from the
-    filter's mass within the calibrated range), its road load and rate as uncertain as at the first
+    So at the first shift after every stop a copy of the filter is taken with its mass uninformed
+    (centred on the calibrated range in 1/m, 1σ ``MEST_ShiftCheckPriorStd`` times half its width: a
+    load may change in any stop, whatever the filter assumes), its road load and rate as uncertain as at the first
     launch (``MEST_InitGradeStd_sin``, ``MEST_InitGradeRate_sin``), none of them correlated, and the
     road load free to follow hills (the published rate). The copy runs on the same data from then on:
     what it knows of the mass is what the shifts (and other fast changes of force) since then taught.
@@ -882,10 +886,11 @@ def _shift_check(
                 c[i] = ms[i]
             # the mass forgotten, and the road load as uncertain as at the first launch: the shift
             # measures both (in neutral the deceleration is the road load's), whatever came before
-            # (from within the calibrated range: a filter misled before may hold an impossible mass)
-            m0 = min(max(mass_of(ms), cal.mass_min_kg), cal.mass_max_kg)
-            c[X_TH] = 1.0 / (m0 + c[M_MROT])
-            sd_th = c[X_TH] * cal.shift_check_prior_std
+            # (uninformed: centred on the calibrated range, 1σ half its width, whatever the filter holds)
+            th_lo = 1.0 / (cal.mass_max_kg + c[M_MROT])
+            th_hi = 1.0 / (cal.mass_min_kg + c[M_MROT])
+            c[X_TH] = 0.5 * (th_lo + th_hi)
+            sd_th = 0.5 * (th_hi - th_lo) * cal.shift_check_prior_std
             sd_w = 9.81 * cal.init_grade_std_sin
             sd_wd = 9.81 * cal.init_grade_rate_sin
             for j in range(4):
@@ -902,8 +907,10 @@ def _shift_check(
             state[_C_ON] = 1.0
             state[_C_AFTER_S] = 0.0
         return False
-    if ms[M_RECONF] > 0.0:
-        state[_C_ON] = 0.0  # re-opened (a stop long enough to load): the next shift starts a new test
+    if ms[M_RECONF] > 0.0 or standstill:
+        # a stop: the load may have changed (the filter assumes it did not in a stop shorter than
+        # MEST_Relearn_s; the test does not), so the next shift starts a new copy
+        state[_C_ON] = 0.0
         return False
     mass_step(c, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, drive)
     if shifting:
@@ -937,6 +944,48 @@ def _shift_check(
     ms[M_BELOW_T] = 0.0
     ms[M_CONFIRM_T] = 0.0
     ms[M_EPS_F] = 1.0
+    state[_C_REFUTED] += 1.0
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _launch_check(state, cal, ms, lf, standstill, m_rot):
+    """Each launch from standstill tests a published mass (``MEST_ShiftCheckZ``). Returns True when the
+    launch refuted it.
+
+    A load that changed in a stop shorter than ``MEST_Relearn_s`` leaves the old mass published, and a
+    published mass holds until the next shift tests it. But every launch is fitted whole
+    (``launch_fit``), whether or not its mass is needed: at each refit of a window that has moved
+    ``MEST_LaunchFitMinMove_s`` with residuals the noise explains, the fit's mass and the published one are
+    compared with both σ. Beyond ``MEST_ShiftCheckZ`` the mass is re-opened as after a load change
+    (``MEST_LoadChangeStd_kg``, the road under the truck kept): not known until confirmed, and the fit
+    may hand its mass over as soon as it is certain enough.
+    """
+    if ms[M_VALID] == 0.0 or ms[M_RECONF] > 0.0 or standstill:
+        return False
+    # only on a refit of a window still open (its last fit stays in the state after the window ends)
+    if not (lf[LF_OPEN] > 0.0 and lf[LF_DONE] == 0.0 and lf[LF_WARM] > 0.0 and lf[LF_N] > 0.0 and lf[LF_CLOCK] == 0.0):
+        return False
+    if lf[LF_REFUSED] > 0.0 or lf[LF_MOVE_S] < cal.launch_fit_min_move_s or not lf[LF_RMS] <= cal.launch_fit_rms:
+        return False
+    sd_rel = lf[LF_SD_REL]
+    if not (np.isfinite(sd_rel) and sd_rel < 0.5):
+        return False
+    m_fit = lf[LF_M]
+    m_pub = ms[M_MASS]
+    sd_pub = ms[M_REL] * m_pub
+    sd_fit = sd_rel * m_fit
+    z = abs(m_pub - m_fit) / np.sqrt(sd_pub * sd_pub + sd_fit * sd_fit)
+    if z <= cal.shift_check_z:
+        return False
+    ms[M_RECONF] = 1.0
+    ms[M_VALID] = 0.0
+    ms[M_HELD] = 0.0
+    ms[M_BELOW_T] = 0.0
+    ms[M_CONFIRM_T] = 0.0
+    ms[M_EPS_F] = 1.0
+    _load_change_prior(ms, cal, m_rot)
+    state[_C_Z] = z
     state[_C_REFUTED] += 1.0
     return True
 
@@ -1029,6 +1078,9 @@ def estimator_step(state, cal, veh, meas, dt_s):
     ) > 0.0 and (ms[M_VALID] == 0.0 or ms[M_RECONF] > 0.0):
         m = inject_launch_fit(ms, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
         w = load_of(ms)  # the road load per unit mass, as mass_step returns it (X_W is ℓ·m/(m + m_rot))
+    # ---- each launch tests a published mass: the launch fit's own mass against it ----
+    if cal.shift_check_z > 0.0 and _launch_check(state, cal, ms, lf, standstill, m_rot):
+        m = ms[M_MASS]
     # ---- each shift tests the filter's mass ----
     if cal.shift_check_z > 0.0 and _shift_check(
         state, cal, ms, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa, phase != 0

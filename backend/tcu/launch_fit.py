@@ -64,9 +64,10 @@ LF_NMAX = 1000  # samples in a window (10 s at 10 ms)
     LF_STILL_N,
     LF_HN,
     LF_REFUSED,
-) = range(23)
+    LF_STILL_SUM,
+) = range(24)
 LF_STILL_KEEP = 30  # standing samples behind which a window may restart (0.3 s at 10 ms)
-_H = 24
+_H = 25  # header: the slots above, then dt_s at _H - 1
 _B_F, _B_FB, _B_MR, _B_FSD, _B_V, _B_OUT, _B_J0, _B_J1, _B_TMP, _B_FS = (_H + i * LF_NMAX for i in range(10))
 LF_HMAX = 64  # refits remembered per window (for the consistency test)
 _B_HM = _H + 10 * LF_NMAX
@@ -355,10 +356,13 @@ def launch_fit_step(
     sigv_cal = np.sqrt((cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0)
     if abs(v0_mps) <= max(2.5 * sigv_cal, cal.speed_res_kmh / 3.6):
         s[LF_STILL_N] += 1.0
+        s[LF_STILL_SUM] += v0_mps
     else:
         s[LF_STILL_N] = 0.0
+        s[LF_STILL_SUM] = 0.0
     first = s[LF_OPEN] < 0.0 and standstill
     still = standstill and pedal_pct <= 0.0 and s[LF_STILL_N] >= LF_STILL_KEEP
+    fresh = False  # a new window without the old one's samples
     if still and s[LF_OPEN] > 0.0 and int(s[LF_N]) >= LF_STILL_KEEP - 1:
         # ... and without a trend: a truck that starts to roll from rest shows in the mean speed
         # before its samples leave the band
@@ -367,9 +371,16 @@ def launch_fit_step(
         for i in range(n_old - LF_STILL_KEEP + 1, n_old):
             mean += s[_B_V + i]
         mean /= LF_STILL_KEEP
-        still = abs(mean) <= 3.0 * sigv_cal / np.sqrt(LF_STILL_KEEP)
+        if abs(mean) > 3.0 * sigv_cal / np.sqrt(LF_STILL_KEEP):
+            still = False
+            if s[LF_DONE] > 0.0:
+                # the window ended while moving (its last samples are a launch's): the standing
+                # samples since the stop, which it did not store, say whether the truck stands still
+                n_st = s[LF_STILL_N]
+                still = abs(s[LF_STILL_SUM] / n_st) <= 3.0 * sigv_cal / np.sqrt(n_st)
+                fresh = still
     if first or still:
-        keep = 0 if first else min(int(s[LF_N]), LF_STILL_KEEP - 1)
+        keep = 0 if (first or fresh) else min(int(s[LF_N]), LF_STILL_KEEP - 1)
         n_old = int(s[LF_N])
         for b in (_B_F, _B_FB, _B_MR, _B_FSD, _B_V):
             for i in range(keep):
