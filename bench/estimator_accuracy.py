@@ -166,7 +166,7 @@ class OverDistance:
     def __init__(self, make, x_m, grade_sin, tag):
         self.make, self.x_m, self.grade_sin, self.tag = make, np.asarray(x_m), np.asarray(grade_sin), tag
 
-    def build(self, m, seed, kw):
+    def build(self, m):
         scn = self.make(m, (0.0,), (0.0,), self.tag)
         return scn.with_grade_over_distance(tuple(self.x_m.tolist()), tuple(self.grade_sin.tolist()))
 
@@ -447,7 +447,7 @@ def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
 
 def run_case(scn, mass, kw, seed):
     if isinstance(scn, OverDistance):
-        scenario = scn.build(mass, seed, kw)
+        scenario = scn.build(mass)
     else:
         scenario = scn(mass) if callable(scn) else scn
     r = simulate(scenario, mass_kg=None if (callable(scn) or isinstance(scn, OverDistance)) else mass, seed=seed, **kw)

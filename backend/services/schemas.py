@@ -44,14 +44,14 @@ CalibrationName = Annotated[str, Field(min_length=1, max_length=128)]
 DistanceM = Annotated[float, Field(ge=-MAX_ROAD_M, le=MAX_ROAD_M, allow_inf_nan=False)]
 
 
-def _check_axis(t_s: list[float]) -> list[float]:
-    for i in range(1, len(t_s)):
-        if not t_s[i] > t_s[i - 1]:
+def _check_axis(points: list[float], axis: str = "t_s", what: str = "time") -> list[float]:
+    for i in range(1, len(points)):
+        if not points[i] > points[i - 1]:
             raise ValueError(
-                f"time axis must be strictly increasing: t_s[{i}] = {t_s[i]} is not greater than "
-                f"t_s[{i - 1}] = {t_s[i - 1]}"
+                f"{what} axis must be strictly increasing: {axis}[{i}] = {points[i]} is not greater than "
+                f"{axis}[{i - 1}] = {points[i - 1]}"
             )
-    return t_s
+    return points
 
 
 class _Profile(BaseModel):
@@ -101,13 +101,7 @@ class DistanceGradeProfile(BaseModel):
     @field_validator("x_m")
     @classmethod
     def _monotonic(cls, x_m: list[float]) -> list[float]:
-        for i in range(1, len(x_m)):
-            if not x_m[i] > x_m[i - 1]:
-                raise ValueError(
-                    f"distance axis must be strictly increasing: x_m[{i}] = {x_m[i]} is not greater than "
-                    f"x_m[{i - 1}] = {x_m[i - 1]}"
-                )
-        return x_m
+        return _check_axis(x_m, "x_m", "distance")
 
     @model_validator(mode="after")
     def _same_length(self):

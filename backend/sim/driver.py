@@ -43,18 +43,23 @@ class Profile:
         bad = np.nonzero(np.diff(t) <= 0)[0]
         if bad.size:
             raise ValueError(f"{name}: time must increase strictly (point {int(bad[0]) + 1})")
-        for limit, test, word in (
-            (lo, v < (lo if lo is not None else 0), "below"),
-            (hi, v > (hi if hi is not None else 0), "above"),
-        ):
-            if limit is not None and np.any(test):
-                i = int(np.nonzero(test)[0][0])
-                raise ValueError(f"{name}: value {v[i]:g} at point {i} is {word} {limit:g}")
+        check_bounds(name, v, lo, hi)
         return cls(tuple(t.tolist()), tuple(v.tolist()))
 
     def sample(self, t_s: np.ndarray) -> np.ndarray:
         """The profile at the times ``t_s``."""
         return np.interp(t_s, np.asarray(self.t_s), np.asarray(self.values))
+
+
+def check_bounds(name: str, values: np.ndarray, lo: float | None, hi: float | None) -> None:
+    """``ValueError`` naming ``name`` and the first point of ``values`` below ``lo`` or above ``hi``."""
+    for limit, test, word in (
+        (lo, values < (lo if lo is not None else 0), "below"),
+        (hi, values > (hi if hi is not None else 0), "above"),
+    ):
+        if limit is not None and np.any(test):
+            i = int(np.nonzero(test)[0][0])
+            raise ValueError(f"{name}: value {values[i]:g} at point {i} is {word} {limit:g}")
 
 
 def constant(value: float) -> Profile:

@@ -16,6 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from backend.sim.driver import check_bounds
+
 MAX_ROAD_M = 200_000.0
 """Largest ``|x_m|`` of a road breakpoint, m (more than an hour at the simulator's 150 km/h limit)."""
 
@@ -74,13 +76,7 @@ class DistanceProfile:
             raise ValueError(
                 f"{name}: distance must increase strictly (point {i}: x_m {x[i]:g} m after {x[i - 1]:g} m)"
             )
-        for limit, test, word in (
-            (lo, v < (lo if lo is not None else 0), "below"),
-            (hi, v > (hi if hi is not None else 0), "above"),
-        ):
-            if limit is not None and np.any(test):
-                i = int(np.nonzero(test)[0][0])
-                raise ValueError(f"{name}: value {v[i]:g} at point {i} is {word} {limit:g}")
+        check_bounds(name, v, lo, hi)
         return cls(tuple(x.tolist()), tuple(v.tolist()))
 
     def sample(self, x_m: np.ndarray) -> np.ndarray:

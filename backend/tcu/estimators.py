@@ -63,9 +63,6 @@ from backend.tcu.launch_fit import (
     launch_fit_step,
 )
 from backend.tcu.mass_estimator import (
-    M_BELOW_T,
-    M_CONFIRM_T,
-    M_EPS_F,
     M_EXCITE_T,
     M_HELD,
     M_LAM,
@@ -89,6 +86,7 @@ from backend.tcu.mass_estimator import (
     mass_of,
     mass_rel_std,
     mass_step,
+    to_confirm,
 )
 from backend.tcu.mass_estimator import P0 as _P0
 from backend.tcu.measurement import (
@@ -931,19 +929,22 @@ def _shift_check(
         m_pub = mass_of(ms)
         sd_pub = mass_rel_std(ms) * m_pub
     m_c = mass_of(c)
-    sd_c = mass_rel_std(c) * m_c
-    z = abs(m_pub - m_c) / np.sqrt(sd_pub * sd_pub + sd_c * sd_c)
-    state[_C_Z] = z
-    if z <= cal.shift_check_z:
+    if not _refutes(state, cal, m_pub, sd_pub, m_c, mass_rel_std(c) * m_c):
         return False
     for i in range(MASS_STATE_SIZE):
         ms[i] = c[i]
-    ms[M_RECONF] = 1.0
-    ms[M_VALID] = 0.0
-    ms[M_HELD] = 0.0
-    ms[M_BELOW_T] = 0.0
-    ms[M_CONFIRM_T] = 0.0
-    ms[M_EPS_F] = 1.0
+    to_confirm(ms)
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _refutes(state, cal, m_kg, sd_kg, m_test_kg, sd_test_kg):
+    """Whether a test's mass refutes the filter's (both σ counted, beyond ``MEST_ShiftCheckZ``); the z
+    goes to ``estimate_log``'s ``shift_check_z`` and a refutation is counted (``mass_refuted``)."""
+    z = abs(m_kg - m_test_kg) / np.sqrt(sd_kg * sd_kg + sd_test_kg * sd_test_kg)
+    state[_C_Z] = z
+    if z <= cal.shift_check_z:
+        return False
     state[_C_REFUTED] += 1.0
     return True
 
@@ -971,22 +972,11 @@ def _launch_check(state, cal, ms, lf, standstill, m_rot):
     sd_rel = lf[LF_SD_REL]
     if not (np.isfinite(sd_rel) and sd_rel < 0.5):
         return False
-    m_fit = lf[LF_M]
     m_pub = ms[M_MASS]
-    sd_pub = ms[M_REL] * m_pub
-    sd_fit = sd_rel * m_fit
-    z = abs(m_pub - m_fit) / np.sqrt(sd_pub * sd_pub + sd_fit * sd_fit)
-    if z <= cal.shift_check_z:
+    if not _refutes(state, cal, m_pub, ms[M_REL] * m_pub, lf[LF_M], sd_rel * lf[LF_M]):
         return False
-    ms[M_RECONF] = 1.0
-    ms[M_VALID] = 0.0
-    ms[M_HELD] = 0.0
-    ms[M_BELOW_T] = 0.0
-    ms[M_CONFIRM_T] = 0.0
-    ms[M_EPS_F] = 1.0
+    to_confirm(ms)
     _load_change_prior(ms, cal, m_rot)
-    state[_C_Z] = z
-    state[_C_REFUTED] += 1.0
     return True
 
 
@@ -1162,7 +1152,6 @@ LOG_SIGNALS = (
     "launch_fit_samples",
     "launch_fit_done",
     "launch_fit_moving_s",
-    "mass_nis",
     "shift_check_z",
     "mass_refuted",
 )
@@ -1207,10 +1196,9 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[25, k] = state[lf0 + LF_N]
         out[26, k] = state[lf0 + LF_DONE]
         out[27, k] = state[lf0 + LF_MOVE_S] if fitted else np.nan
-        out[28, k] = state[ms0 + M_EPS_F]
-        out[29, k] = state[_C_Z]
+        out[28, k] = state[_C_Z]
         state[_C_Z] = np.nan
-        out[30, k] = state[_C_REFUTED]
+        out[29, k] = state[_C_REFUTED]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

@@ -325,6 +325,20 @@ def inject_launch_fit(s, cal, mass_kg, rel_std, sin_a, var_sin, cov_m_sin, roll_
 
 
 @njit(cache=True, error_model="numpy")
+def to_confirm(s):
+    """The mass is to be confirmed (not known until then): after a stop long enough to load, or when a
+    shift or a launch refuted it. The variable forgetting factor then forgets θ as fast as the
+    innovations show a change, and ``MEST_Confirm_s`` of consistent innovations with a certain mass
+    publish it again."""
+    s[M_HELD] = 0.0
+    s[M_BELOW_T] = 0.0
+    s[M_RECONF] = 1.0
+    s[M_CONFIRM_T] = 0.0
+    s[M_EPS_F] = 1.0
+    s[M_VALID] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
 def mass_init(s, cal, roll_coeff):
     """Reset the estimator state ``s`` (road load: a flat road with rolling coefficient ``roll_coeff``)."""
     s[:] = 0.0
@@ -403,12 +417,7 @@ def mass_step(
             # variable forgetting factor (innovations that a changed mass explains forget θ fast). This
             # holds as well for what the filter learnt without publishing it (a drive too short or too
             # smooth to publish): kept as it is, that mass would take the new load's launch for a hill
-            s[M_HELD] = 0.0
-            s[M_BELOW_T] = 0.0
-            s[M_RECONF] = 1.0
-            s[M_CONFIRM_T] = 0.0
-            s[M_EPS_F] = 1.0
-            s[M_VALID] = 0.0
+            to_confirm(s)
     else:
         s[M_STILL_T] = 0.0
     if braking or not moving:
