@@ -424,7 +424,7 @@ def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
         "lf_sd": None,
         "lf_last": "",
         "replay_ok": replay_ok,
-        "refuted": int(sig["mass_refuted"][-1]),
+        "refuted": int(sig["mass_refuted"][-1]) + int(sig["road_refuted"][-1]),
     }
     if hand:
         k = hand[0]

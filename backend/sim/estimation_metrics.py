@@ -50,7 +50,8 @@ def mass_convergence_index(mass_est_kg: np.ndarray, mass_kg: np.ndarray, tol: fl
     """First sample from which the relative mass error stays within ``tol`` to the end (None: never).
 
     A NaN estimate (not yet known) counts as outside the band until the first published sample;
-    after it, NaN stretches (the mass to be confirmed after a stop) are not counted either way.
+    after it, NaN stretches (the mass to be confirmed after a stop) are not counted either way, except
+    one that lasts to the end: a mass that is not known at the end has not converged.
     """
     est = np.asarray(mass_est_kg, dtype=float)
     err = np.abs(est - mass_kg) / mass_kg
@@ -58,7 +59,8 @@ def mass_convergence_index(mass_est_kg: np.ndarray, mass_kg: np.ndarray, tol: fl
     known = np.isfinite(est)
     if known.any():
         first = int(np.argmax(known))
-        outside[first:] &= known[first:]
+        last = int(known.size - 1 - np.argmax(known[::-1]))
+        outside[first : last + 1] &= known[first : last + 1]
     bad = np.nonzero(outside)[0]
     if bad.size == 0:
         return 0

@@ -63,15 +63,19 @@ from backend.tcu.launch_fit import (
     launch_fit_step,
 )
 from backend.tcu.mass_estimator import (
+    M_DIST,
     M_EXCITE_T,
     M_HELD,
     M_LAM,
+    M_LEARNT,
     M_MASS,
     M_MROT,
+    M_NU,
     M_PUBLISHED,
     M_R,
     M_RECONF,
     M_REL,
+    M_SV,
     M_VALID,
     MASS_STATE_SIZE,
     X_TH,
@@ -122,7 +126,12 @@ _OFF_LF = _OFF_TAB + TABLE_STATE_SIZE
 # the shift test (MEST_ShiftCheckZ): a copy of the mass filter run through a shift, then its flags
 _OFF_CHK = _OFF_LF + LF_STATE_SIZE
 _C_ON, _C_AFTER_S, _C_Z, _C_REFUTED = (_OFF_CHK + MASS_STATE_SIZE + i for i in range(4))
-EST_STATE_SIZE = _OFF_CHK + MASS_STATE_SIZE + 4
+# the road test (MEST_RoadCheckLlr): a shadow of the mass filter whose road may change fast, and the
+# log-likelihood ratio of its innovations against the filter's
+_OFF_RC = _OFF_CHK + MASS_STATE_SIZE + 4
+_RC_LLR, _RC_SINCE, _RC_REFUTED, _RC_LLR_LEARN = (_OFF_RC + MASS_STATE_SIZE + i for i in range(4))
+EST_STATE_SIZE = _OFF_RC + MASS_STATE_SIZE + 4
+RECONF_ROAD = 2.0  # M_RECONF of a mass the road test refuted (1: after a stop or a shift's or launch's refutation)
 
 
 class EstimatorCalibration(NamedTuple):
@@ -180,6 +189,10 @@ class EstimatorCalibration(NamedTuple):
     shift_check_z: float
     shift_check_s: float
     shift_check_prior_std: float
+    road_check_jerk: float
+    road_check_llr: float
+    road_check_s: float
+    road_check_tau_s: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -629,6 +642,48 @@ _SCALARS = [
         "GEST_LoadJerk once the mass is published: the road load may then follow hills faster",
     ),
     (
+        "MEST_RoadCheckJerk",
+        "road_check_jerk",
+        0.02,
+        "sin/s/sqrt(s)",
+        0.0,
+        10.0,
+        GROUP_MASS,
+        "the road test's shadow filter: its road load's jerk (a ramp that starts within a metre, as at the "
+        "foot of a depot ramp, 0.006 sin α/m at 15 km/h, is about 1σ)",
+    ),
+    (
+        "MEST_RoadCheckLlr",
+        "road_check_llr",
+        6.0,
+        "-",
+        0.0,
+        1000.0,
+        GROUP_MASS,
+        "the road test: log-likelihood ratio (shadow against filter) beyond which a mass learnt within "
+        "MEST_RoadCheck_s is refuted, the road having changed faster than the filter allows; 0: off",
+    ),
+    (
+        "MEST_RoadCheck_s",
+        "road_check_s",
+        2.0,
+        "s",
+        0.0,
+        60.0,
+        GROUP_MASS,
+        "the road test: how long after the mass last learnt a road change refutes it",
+    ),
+    (
+        "MEST_RoadCheckTau_s",
+        "road_check_tau_s",
+        2.0,
+        "s",
+        0.1,
+        60.0,
+        GROUP_MASS,
+        "the road test: time constant over which the log-likelihood ratio forgets",
+    ),
+    (
         "GEST_MinSpeed_kmh",
         "grade_min_speed_kmh",
         0.5,
@@ -827,6 +882,8 @@ def estimator_init(state, cal, veh):
     state[:] = 0.0
     state[E_MASS] = cal.init_mass_kg
     mass_init(state[_OFF_MASS:_OFF_TAB], cal, veh.roll_coeff)
+    mass_init(state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE], cal, veh.roll_coeff)
+    state[_RC_SINCE] = 1e9
     table_init(state[_OFF_TAB:_OFF_LF])
     launch_fit_init(state[_OFF_LF:_OFF_CHK])
     state[_C_Z] = np.nan
@@ -905,7 +962,7 @@ def _shift_check(
             state[_C_ON] = 1.0
             state[_C_AFTER_S] = 0.0
         return False
-    if ms[M_RECONF] > 0.0 or standstill:
+    if ms[M_RECONF] == 1.0 or standstill:
         # a stop: the load may have changed (the filter assumes it did not in a stop shorter than
         # MEST_Relearn_s; the test does not), so the next shift starts a new copy
         state[_C_ON] = 0.0
@@ -934,6 +991,64 @@ def _shift_check(
     for i in range(MASS_STATE_SIZE):
         ms[i] = c[i]
     to_confirm(ms)
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _road_sync(state, ms):
+    """The road test's shadow takes the filter's state (after a test replaced it)."""
+    for i in range(MASS_STATE_SIZE):
+        state[_OFF_RC + i] = ms[i]
+    state[_RC_LLR] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _road_check(state, cal, ms, dt_s):
+    """The road under a mass being learnt is tested (``MEST_RoadCheckLlr``). Returns True when a road
+    change refuted the mass.
+
+    The filter learns the mass from changes of force a road cannot mimic, for a road whose load may
+    change only slowly (``GEST_LoadJerk``, ``GEST_LoadJerkPublished``). A road that changes within a
+    metre or two — the foot of a depot ramp, 6 % over 10 m, met during a shift or a tip-in — breaks
+    that assumption where it matters, and the filter takes the road's rise for mass (15 % off on the
+    built-in ``depot-ramp`` at 22 t, stated 1σ 2.5 %). So a shadow of the filter runs on the same data with
+    a road that may change fast (``MEST_RoadCheckJerk``), and the log-likelihood ratio of the two
+    filters' speed innovations is kept, forgetting over ``MEST_RoadCheckTau_s``: it grows when the
+    speed follows a road the filter cannot, and falls (the shadow's wider predictions cost it) while
+    the road is one the filter allows. Beyond ``MEST_RoadCheckLlr`` within ``MEST_RoadCheck_s`` of the
+    mass last learning, what it learnt is refuted: the filter takes the shadow's state (the mass
+    with what a fast road leaves of it known) and a published mass is to be confirmed again. A
+    road change long after the mass learnt does not touch it (the mass does not learn from it).
+    """
+    rs = state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE]
+    b = min(dt_s / cal.road_check_tau_s, 1.0)
+    llr = state[_RC_LLR] * (1.0 - b)
+    if ms[M_SV] > 0.0 and rs[M_SV] > 0.0:
+        llr += 0.5 * (ms[M_NU] - rs[M_NU] + np.log(ms[M_SV] / rs[M_SV]))
+    state[_RC_LLR] = llr
+    if ms[M_LEARNT] > 0.0:
+        state[_RC_SINCE] = 0.0
+    else:
+        state[_RC_SINCE] += dt_s
+    recent = state[_RC_SINCE] <= cal.road_check_s
+    state[_RC_LLR_LEARN] = llr if recent else np.nan
+    # a published mass only, beyond the launch distance: before, the filter's mass is uncertain enough to misfit for its own sake,
+    # and while it is to be confirmed after a stop a fast road would take a load change for a hill
+    # nor within the launch distance of a standstill (the road cannot have changed there: a misfit is
+    # the mass's, a load change in the stop, which the launch test takes up)
+    beyond = ms[M_DIST] > cal.launch_distance_m
+    # nor from a shift until its own test (which tells a wrong mass from a road better: its copy's mass
+    # is uninformed)
+    pending = state[_C_ON] > 0.0 and state[_C_AFTER_S] >= 0.0
+    if pending or not (recent and beyond and llr > cal.road_check_llr and ms[M_VALID] > 0.0 and ms[M_RECONF] == 0.0):
+        return False
+    for i in range(MASS_STATE_SIZE):
+        ms[i] = rs[i]
+    to_confirm(ms)
+    ms[M_RECONF] = RECONF_ROAD  # no stop: the shift test's copy goes on (it knows this mass's history)
+    state[_RC_LLR] = 0.0
+    state[_RC_SINCE] = 1e9
+    state[_RC_REFUTED] += 1.0
     return True
 
 
@@ -1045,6 +1160,30 @@ def estimator_step(state, cal, veh, meas, dt_s):
     # ---- mass and road load, jointly (VFF least squares with the road load as a state) ----
     paused = braking and not brake_known
     m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
+    rs = state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE]
+    if cal.road_check_llr > 0.0:
+        if ms[M_RECONF] > 0.0 or rs[M_RECONF] > 0.0 or standstill:
+            # standing, or to be confirmed after a stop: a fast road would take a load change for a hill,
+            # so the shadow follows the filter (and starts from its confirmed mass: the step it is
+            # confirmed in, the shadow still holds the state before)
+            _road_sync(state, ms)
+        else:
+            mass_step(
+                rs,
+                cal,
+                v0,
+                v1,
+                fnet,
+                fnoise,
+                moving,
+                paused,
+                standstill,
+                dt_s,
+                braking,
+                m_rot,
+                ft - fa,
+                cal.road_check_jerk,
+            )
     # ---- the launch from standstill, fitted whole (breakaway included): hands its mass to the filter ----
     lf = state[_OFF_LF:_OFF_CHK]
     standing = 3.6 * max(abs(v0), abs(v1)) < cal.min_speed_kmh  # (not rolling back)
@@ -1067,14 +1206,21 @@ def estimator_step(state, cal, veh, meas, dt_s):
         prior,
     ) > 0.0 and (ms[M_VALID] == 0.0 or ms[M_RECONF] > 0.0):
         m = inject_launch_fit(ms, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
+        if cal.road_check_llr > 0.0:
+            inject_launch_fit(rs, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
         w = load_of(ms)  # the road load per unit mass, as mass_step returns it (X_W is ℓ·m/(m + m_rot))
     # ---- each launch tests a published mass: the launch fit's own mass against it ----
     if cal.shift_check_z > 0.0 and _launch_check(state, cal, ms, lf, standstill, m_rot):
         m = ms[M_MASS]
+        _road_sync(state, ms)
     # ---- each shift tests the filter's mass ----
     if cal.shift_check_z > 0.0 and _shift_check(
         state, cal, ms, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa, phase != 0
     ):
+        m = ms[M_MASS]
+        _road_sync(state, ms)
+    # ---- and the road under each mass it learns ----
+    if cal.road_check_llr > 0.0 and _road_check(state, cal, ms, dt_s):
         m = ms[M_MASS]
     mass_valid = ms[M_VALID] > 0.0
     state[E_MASS] = m
@@ -1154,6 +1300,8 @@ LOG_SIGNALS = (
     "launch_fit_moving_s",
     "shift_check_z",
     "mass_refuted",
+    "road_check_llr",
+    "road_refuted",
 )
 
 
@@ -1199,6 +1347,8 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[28, k] = state[_C_Z]
         state[_C_Z] = np.nan
         out[29, k] = state[_C_REFUTED]
+        out[30, k] = state[_RC_LLR_LEARN]
+        out[31, k] = state[_RC_REFUTED]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

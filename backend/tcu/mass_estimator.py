@@ -91,7 +91,9 @@ M_FLP, M_EXCITE_T = 66, 67  # low-passed force (N); time left in which the mass 
 # braking with a brake signal: distance braked (m, < 0: not braking) and the variance the braking
 # leaves in the road load through the uncertain brake gain and mass ((m/s²)²)
 M_BRK_D, M_BRK_SYS = 68, 69
-MASS_STATE_SIZE = 70
+M_SV = 70  # innovation variance of the last update ((m/s)²; 0: no update this step)
+M_LEARNT = 71  # 1 when the last update moved θ (not held, frozen nor gated)
+MASS_STATE_SIZE = 72
 VFF_DEADBAND = 2.0  # averaged normalised innovation up to which nothing is forgotten
 
 
@@ -370,6 +372,7 @@ def mass_step(
     freeze_mass=False,
     rot_mass_kg=0.0,
     drive_n=np.nan,
+    jerk_min=0.0,
 ):
     """One update over the aligned interval ``[v0, v1]`` driven by the net force ``fnet_n``.
 
@@ -432,6 +435,8 @@ def mass_step(
         if not moving:
             s[M_WAS_STILL] = 1.0
         s[M_ACTIVE] = 0.0
+        s[M_SV] = 0.0
+        s[M_LEARNT] = 0.0
         return s[M_MASS], load_of(s)
     if s[M_ACTIVE] == 0.0:
         relaunch = s[M_WAS_STILL] > 0.0
@@ -508,7 +513,7 @@ def mass_step(
     q_v = dt_s * s[X_TH] * np.sqrt(fnoise_n * fnoise_n + df * df)
     s[P0 + 0] += q_v * q_v + 1e-10
     published = s[M_PUBLISHED] > 0.0 and not reconf
-    jerk = cal.load_jerk_published if published else cal.load_jerk
+    jerk = max(cal.load_jerk_published if published else cal.load_jerk, jerk_min)
     s[M_DIST] += dt_s * abs(v1_mps)
     share = 1.0 if published else _speed_share(cal, v1_mps, s[M_DIST])
     s[P0 + 15] += (9.81 * jerk) ** 2 * dt_s * share * share * share
@@ -522,6 +527,7 @@ def mass_step(
     for i in range(4):
         s[S_P0 + i] = _p(s, i, 0)
     sv = s[S_P0] + r
+    s[M_SV] = sv
     nu = v1_mps - s[X_V]
     if cal.noise_adapt_s > 0.0:
         # innovation-based noise estimate: E[ν²] = P_vv + r, averaged over GEST_NoiseAdapt_s; never
@@ -542,6 +548,7 @@ def mass_step(
         s[S_K + X_TH] = 0.0
         s[S_K + X_W] = 0.0
         s[S_K + X_WD] = 0.0
+    s[M_LEARNT] = 1.0 if s[S_K + X_TH] != 0.0 else 0.0
     for i in range(4):
         s[i] += s[S_K + i] * nu
     for i in range(4):  # Joseph form (valid for the clipped gain too)

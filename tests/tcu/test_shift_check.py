@@ -66,8 +66,8 @@ def test_a_shift_refutes_a_mass_the_launch_got_wrong(m_kg, grade_end_sin):
     assert np.max(np.abs(tr["mass_est_kg"][end] / tr["mass_kg"][end] - 1.0)) < 0.05
     log = estimate_log(measurements_from_trace(tr), cal=from_dataset(ds).estimator, veh=from_dataset(ds).vehicle)
     assert log["mass_refuted"][-1] >= 1
-    # without the check the wrong mass stays published to the end
-    tr0 = simulate(scn, seed=0, calibration=_calibration(MEST_ShiftCheckZ=0.0)).trace
+    # without the checks (this one and the road test) the wrong mass stays published to the end
+    tr0 = simulate(scn, seed=0, calibration=_calibration(MEST_ShiftCheckZ=0.0, MEST_RoadCheckLlr=0.0)).trace
     assert np.nanmax(_z(tr0)[end]) > 5.0
 
 

@@ -1,0 +1,102 @@
+"""The road under a mass being learnt is tested (``estimators._road_check``, issue 10, items 3 and 7).
+
+The filter learns the mass from changes of force a road cannot mimic, for a road that changes slowly.
+At the foot of a steep ramp given over distance (6 % over 10 m, as the built-in ``depot-ramp``) the road
+rises within a couple of metres, during the shift or the tip-in that teaches the mass, and the filter took
+the rise for mass: ``depot-ramp`` at 22 t was published 15 % off with a stated 1σ of 2.5 %, to the end
+of the run. A shadow filter whose road may change fast runs beside it; the log-likelihood ratio of their
+innovations tells when the speed followed a road the filter cannot, and a mass learnt just then is
+refuted (not known until confirmed again).
+"""
+
+import numpy as np
+import pytest
+
+from backend.sim import simulate
+from backend.sim.scenarios import Scenario
+from backend.tcu.calibration import from_dataset
+from backend.tcu.defaults import paper_default_dataset
+from backend.tcu.estimators import estimate_log
+from backend.tcu.measurement import measurements_from_trace
+
+
+def _calibration(**values):
+    ds = paper_default_dataset()
+    for name, v in values.items():
+        ds.parameters[name].values = v
+    return ds
+
+
+def _z(tr):
+    """|published mass error| / stated 1σ per sample (NaN while not published)."""
+    v = tr["mass_est_valid"] > 0
+    return np.where(v, np.abs(tr["mass_est_kg"] - tr["mass_kg"]) / tr["mass_est_std_kg"], np.nan)
+
+
+def _foot_of_ramp(m_kg, x0_m):
+    """A speed-following driver, 0→30 km/h from 2 s; the road flat to ``x0_m``, then 0→6 % over 10 m."""
+    scn = Scenario.custom(
+        duration_s=30.0,
+        mass_kg=m_kg,
+        grade_t_s=(0.0,),
+        grade_sin=(0.0,),
+        target_t_s=(0.0, 2.0, 14.0),
+        target_speed_kmh=(0.0, 0.0, 30.0),
+        id="foot-of-ramp",
+    )
+    return scn.with_grade_over_distance((0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06))
+
+
+def test_depot_ramp_mass_taken_from_the_ramp_is_refuted():
+    on, off = _calibration(), _calibration(MEST_RoadCheckLlr=0.0)
+    tr = simulate("depot-ramp", mass_kg=22_000.0, seed=0, calibration=on).trace
+    tr0 = simulate("depot-ramp", mass_kg=22_000.0, seed=0, calibration=off).trace
+    # without the test: published 15 % off, far beyond its σ, to the end of the run
+    z0 = _z(tr0)
+    assert np.nanmin(z0[tr0["t_s"] > 30.0]) > 4.0
+    # with it: beyond 3σ for well under a second, then not known (or known and true to its σ)
+    z = _z(tr)
+    assert np.sum(z > 3.0) * 0.01 <= 0.6
+    assert not np.any(z[tr["t_s"] > 15.0] > 3.0)
+    cal = from_dataset(on)
+    log = estimate_log(measurements_from_trace(tr), cal=cal.estimator, veh=cal.vehicle)
+    assert log["road_refuted"][-1] >= 1
+
+
+@pytest.mark.parametrize("m_kg, x0_m", [(14_400.0, 10.0), (10_000.0, 10.0), (18_000.0, 2.0)])
+def test_foot_of_a_ramp_over_distance_ends_true_to_its_sigma(m_kg, x0_m):
+    """The bench's class "foot of a hill over distance (driver)": 12 of 20 runs ended beyond 3σ (5–11 %
+    off) before the test, none with it."""
+    on, off = _calibration(), _calibration(MEST_RoadCheckLlr=0.0)
+    worst_without = 0.0
+    for seed in range(2):
+        tr = simulate(_foot_of_ramp(m_kg, x0_m), seed=seed, calibration=on).trace
+        end = tr["t_s"] > 20.0
+        assert not np.any(_z(tr)[end] > 3.0), f"seed {seed}: published beyond 3σ at the end"
+        tr0 = simulate(_foot_of_ramp(m_kg, x0_m), seed=seed, calibration=off).trace
+        worst_without = max(worst_without, float(np.nanmax(_z(tr0)[tr0["t_s"] > 20.0], initial=0.0)))
+    assert worst_without > 3.0, "the case needs the test (else it proves nothing)"
+
+
+@pytest.mark.parametrize(
+    "scenario, mass_kg, kw",
+    [
+        ("stop-and-go", 6_800.0, {}),
+        ("stop-and-go", 22_000.0, {}),
+        ("estimator-hill", 14_400.0, {}),
+        ("hill-10deg", 22_000.0, {"strategy": "adaptive"}),
+        ("hill-40kmh", 14_400.0, {}),
+        ("delivery-stop", None, {}),
+    ],
+)
+def test_ordinary_drives_are_not_refuted_by_the_road_test(scenario, mass_kg, kw):
+    """Hills over time at the paper's rates, stops, load changes, driver launches: the road test never
+    fires, and the published masses are those the filter gives without it."""
+    on, off = _calibration(), _calibration(MEST_RoadCheckLlr=0.0)
+    cal = from_dataset(on)
+    for seed in range(2):
+        tr = simulate(scenario, mass_kg=mass_kg, seed=seed, calibration=on, **kw).trace
+        log = estimate_log(measurements_from_trace(tr), cal=cal.estimator, veh=cal.vehicle)
+        assert log["road_refuted"][-1] == 0
+        tr0 = simulate(scenario, mass_kg=mass_kg, seed=seed, calibration=off, **kw).trace
+        np.testing.assert_array_equal(tr["mass_est_kg"], tr0["mass_est_kg"])
