@@ -46,12 +46,16 @@ def _r(x: float | None, nd: int = 4) -> float | None:
     return None if x is None or not np.isfinite(x) else round(float(x), nd)
 
 
-def mass_convergence_index(mass_est_kg: np.ndarray, mass_kg: np.ndarray, tol: float = MASS_TOL) -> int | None:
+def mass_convergence_index(
+    mass_est_kg: np.ndarray, mass_kg: np.ndarray, tol: float = MASS_TOL, moving: np.ndarray | None = None
+) -> int | None:
     """First sample from which the relative mass error stays within ``tol`` to the end (None: never).
 
     A NaN estimate (not yet known) counts as outside the band until the first published sample;
     after it, NaN stretches (the mass to be confirmed after a stop) are not counted either way, except
-    one that lasts to the end: a mass that is not known at the end has not converged.
+    the moving samples (``moving``, if given) of one that lasts to the end: a mass refuted while driving
+    and not known again by the end has not converged (a truck that ends standing, its mass to be
+    confirmed at the next launch, has).
     """
     est = np.asarray(mass_est_kg, dtype=float)
     err = np.abs(est - mass_kg) / mass_kg
@@ -61,6 +65,10 @@ def mass_convergence_index(mass_est_kg: np.ndarray, mass_kg: np.ndarray, tol: fl
         first = int(np.argmax(known))
         last = int(known.size - 1 - np.argmax(known[::-1]))
         outside[first : last + 1] &= known[first : last + 1]
+        if moving is None:
+            outside[last + 1 :] = False
+        else:
+            outside[last + 1 :] &= np.asarray(moving, dtype=bool)[last + 1 :]
     bad = np.nonzero(outside)[0]
     if bad.size == 0:
         return 0
@@ -87,7 +95,7 @@ def _relearn_times(t_s: np.ndarray, speed: np.ndarray, m_est: np.ndarray, m: np.
             out.append(None)
             continue
         i_move = c + int(moving[0])
-        k = mass_convergence_index(m_est[i_move:end], m[i_move:end])
+        k = mass_convergence_index(m_est[i_move:end], m[i_move:end], moving=speed[i_move:end] > MOVING_KMH)
         out.append(None if k is None else _r(float(t_s[i_move + k] - t_s[i_move]), 3))
     return out
 
@@ -109,7 +117,7 @@ def estimation_metrics(trace: dict[str, np.ndarray], dt_s: float) -> dict[str, A
     # the mass to the end of the run, or from the last load change on
     changes = np.nonzero(np.abs(np.diff(m)) > 1e-6 * m[:-1])[0] + 1
     seg0 = int(changes[0]) if changes.size else n
-    i0 = mass_convergence_index(m_est[:seg0], m[:seg0]) if seg0 else None
+    i0 = mass_convergence_index(m_est[:seg0], m[:seg0], moving=speed[:seg0] > MOVING_KMH) if seg0 else None
     out["mass_convergence_time_s"] = None if i0 is None else _r(i0 * dt_s, 3)
     moving = np.nonzero(speed[:seg0] > MOVING_KMH)[0]
     out["mass_time_to_2pct_after_moving_s"] = (
