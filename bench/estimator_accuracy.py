@@ -10,8 +10,8 @@ first publication (``m@pub%``), when the worst published gradient was (``g_at_s`
 first (``src``: ``LF`` a launch-fit hand-over, ``KF`` the filter), the hand-over's time after moving, error
 and considered 1σ (``lf_s``, ``lf_err%``, ``lf_sd%``), how far the truck rolled back (``roll_m``), the largest
 published mass error in units of the 1σ the trace states (``z_max``; in the summary also over the
-run's last 10 s), whether a shift refuted a
-published mass (``MEST_ShiftCheckZ``), and for a
+run's last 10 s), how often a test refuted a
+published mass (a shift's or a launch's, ``MEST_ShiftCheckZ``, or the road test, ``MEST_RoadCheckLlr``), and for a
 launch the fit did not hand over its first window's last fit (``lf_refused``: σ, residual RMS in noise
 units, samples, mass error). The launch classes (``--only "launch class"``) are issue 10's item 7 (see
 docs/LAUNCH_CLASSES.md); ``OverDistance`` gives a class its gradient over distance (a road).
@@ -243,6 +243,16 @@ CLASSES = {
     ],
     "launch class: foot of a hill over distance (driver; 0->6 % over 10 m from 2 m / 10 m)": [
         (OverDistance(_drv_launch_grade, (0.0, x0, x0 + 10.0), (0.0, 0.0, SIN6), f"-foot{x0:.0f}m"), m, {})
+        for x0 in (2.0, 10.0)
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: foot of a downhill over distance (driver; 0->-6 % over 10 m from 2 m / 10 m)": [
+        (OverDistance(_drv_launch_grade, (0.0, x0, x0 + 10.0), (0.0, 0.0, -SIN6), f"-down{x0:.0f}m"), m, {})
+        for x0 in (2.0, 10.0)
+        for m in LAUNCH_MASSES
+    ],
+    "launch class: crest over distance (driver; 6 % -> 0 over 10 m from 2 m / 10 m)": [
+        (OverDistance(_drv_launch_grade, (0.0, x0, x0 + 10.0), (SIN6, SIN6, 0.0), f"-crest{x0:.0f}m"), m, {})
         for x0 in (2.0, 10.0)
         for m in LAUNCH_MASSES
     ],
@@ -551,7 +561,7 @@ def main() -> int:
                     f"{row['rollback_m']:6.2f} {_f(row['zmax'], '5.1f')}  {row['lf_last']}"
                     + ("" if row["replay_ok"] else "  [replay differs from the run]")
                     + ("  [NaN published]" if row["nan"] else "")
-                    + (f"  [refuted by a shift {row['refuted']}x]" if row["refuted"] else "")
+                    + (f"  [refuted {row['refuted']}x]" if row["refuted"] else "")
                 )
         summaries.append((cls, rows))
     print(
@@ -577,7 +587,7 @@ def main() -> int:
             + f" | launch-fit hand-over first {sum(r['src'] == 'LF' for r in rows)}/{len(rows)}"
             + f" | z max {max(zs) if zs else float('nan'):.1f}, runs z > 3: {sum(z > 3.0 for z in zs)}"
             + f" (in the last 10 s: {sum((r['zend'] or 0.0) > 3.0 for r in rows)})"
-            + f" | runs a shift refuted the mass in: {sum(r['refuted'] > 0 for r in rows)}"
+            + f" | runs a test (shift, launch or road) refuted the mass in: {sum(r['refuted'] > 0 for r in rows)}"
             + f" | FAIL mass > 3 %: {sum((r['mpub'] or 0.0) > 3.0 for r in rows)},"
             f" gradient > 0.015: {sum((r['gmax'] or 0.0) > 0.015 for r in rows)}, NaN: {sum(r['nan'] for r in rows)}"
         )
