@@ -23,6 +23,8 @@ METRIC_WINDOWS: dict[str, str] = {
     "(NaN, not yet known, counts as outside)",
     "mass_time_to_2pct_after_moving_s": "the same, counted from the first time the truck moves (> 0.5 km/h)",
     "mass_valid_from_s": "first time the estimator publishes a mass (mass_est_valid = 1)",
+    "mass_refutations": "how often a test refuted the published mass over the run (a shift's, a launch's, the "
+    "road test's; summary.warnings says when and which)",
     "mass_error_max_pct": "largest |mass error| after convergence",
     "mass_error_published_max_pct": "largest |mass error| over all published samples (mass_est_valid = 1)",
     "mass_error_final_pct": "signed mass error of the last published sample",
@@ -124,6 +126,8 @@ def estimation_metrics(trace: dict[str, np.ndarray], dt_s: float) -> dict[str, A
         None if i0 is None or moving.size == 0 else _r(max(i0 - int(moving[0]), 0) * dt_s, 3)
     )
     out["mass_valid_from_s"] = _r(float(np.argmax(m_valid)) * dt_s, 3) if m_valid.any() else None
+    if "mass_refuted_by" in trace:
+        out["mass_refutations"] = int(np.count_nonzero(np.asarray(trace["mass_refuted_by"]) > 0))
     conv = trace.get("mass_converged")
     if conv is not None and np.any(conv > 0):
         out["mass_converged_flag_s"] = _r(float(np.argmax(conv > 0)) * dt_s, 3)

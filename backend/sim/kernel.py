@@ -45,6 +45,7 @@ from backend.tcu.estimators import (
     estimator_init,
     estimator_step,
     mass_published_rel_std,
+    refutations,
     rotating_mass_kg,
 )
 from backend.tcu.measurement import TcuMeasurement
@@ -108,12 +109,15 @@ COLUMNS = (
     "grade_sin_est_valid",
     "grade_sin_est_std",
     "mass_est_std_kg",
+    "mass_refuted_by",
 )
 """Trace columns. ``brake_force_n``: the friction brake's force; ``regen_force_n``: the braking force the
 motor gives at the wheels (coast regeneration, blended braking, overspeed hold); ``battery_power_w``: at the
 pack terminals (> 0 discharging); ``motor_thermal``: the normalised winding temperature θ;
 ``limit_flags``: a bit set of the limits acting (see ``LIMIT_FLAGS``). ``mass_est_std_kg`` and
-``grade_sin_est_std``: 1σ of the published estimates (NaN while they are not known)."""
+``grade_sin_est_std``: 1σ of the published estimates (NaN while they are not known). ``mass_refuted_by``: at
+the step a test refuted the published mass, which (``REFUTED_BY``), else 0."""
+REFUTED_BY = {"a shift or launch test": 1, "the road test": 2}
 COL = {name: i for i, name in enumerate(COLUMNS)}
 (
     C_T,
@@ -161,6 +165,7 @@ COL = {name: i for i, name in enumerate(COLUMNS)}
     C_GVALID,
     C_GSTD,
     C_MSTD,
+    C_REFBY,
 ) = range(len(COLUMNS))
 
 LIMIT_FLAGS = {
@@ -390,6 +395,7 @@ def _loop(
     amt_init(amt, cal.amt, 1)
     est = work[o_est:o_adp]
     estimator_init(est, cal.estimator, cal.vehicle)
+    n_test, n_road = 0.0, 0.0  # refutations so far (to mark the step of each)
     # the torque read at step k was sent at step k - delay (``torque_delay_steps``)
     torque_hist = work[o_hist:]
     rw = veh.wheel_radius_m
@@ -672,6 +678,9 @@ def _loop(
         out[C_GVALID, k] = est[E_GRADE_VALID]
         out[C_GSTD, k] = est[E_GRADE_STD] if grade_valid else np.nan
         out[C_MSTD, k] = mass_est * mass_published_rel_std(est) if mass_valid else np.nan
+        r_test, r_road = refutations(est)
+        out[C_REFBY, k] = 2.0 if r_road > n_road else (1.0 if r_test > n_test else 0.0)
+        n_test, n_road = r_test, r_road
         out[C_MLVL, k] = level(mass_bounds, mass_est)
         out[C_GLVL, k] = level(grade_bounds, grade_est)
         out[C_OFF, k] = offset

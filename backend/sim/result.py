@@ -172,6 +172,37 @@ def road_warnings(trace: dict[str, np.ndarray], over_distance: bool) -> list[dic
     ]
 
 
+_REFUTED_MESSAGES = {
+    1: (
+        "mass_refuted_by_a_shift_or_launch",
+        "at {t:.1f} s a shift or a launch refuted the published mass: through the torque interruption, or from "
+        "the standstill, the speed did not follow the force as that mass would (a load change in a short stop, "
+        "a road that misled the launch fit). Mass and gradient are shown as not known until confirmed again.",
+    ),
+    2: (
+        "mass_refuted_by_the_road_test",
+        "at {t:.1f} s the road test refuted the published mass: while it was learnt, the speed followed a road "
+        "that changed faster than the estimator allows (the foot of a steep ramp, a crest), which it may have "
+        "taken for mass. Mass and gradient are shown as not known until a later shift or change of force "
+        "confirms them.",
+    ),
+}
+
+
+def estimate_warnings(trace: dict[str, np.ndarray]) -> list[dict[str, Any]]:
+    """One warning per refutation of the published mass (trace ``mass_refuted_by``): when, by which test,
+    and what it means for the values shown around it."""
+    by = trace.get("mass_refuted_by")
+    if by is None:
+        return []
+    out = []
+    for k in np.nonzero(by > 0)[0]:
+        code, text = _REFUTED_MESSAGES[int(by[k])]
+        t_s = float(trace["t_s"][k])
+        out.append({"code": code, "t_s": round(t_s, 2), "message": text.format(t=t_s)})
+    return out
+
+
 def compute_metrics(
     trace: dict[str, np.ndarray],
     shifts: list[Shift],

@@ -1263,6 +1263,12 @@ def estimator_step(state, cal, veh, meas, dt_s):
 
 
 @njit(cache=True, error_model="numpy")
+def refutations(state):
+    """How often a test refuted the mass so far: ``(shift or launch test, road test)``."""
+    return state[_C_REFUTED], state[_RC_REFUTED]
+
+
+@njit(cache=True, error_model="numpy")
 def mass_published_rel_std(state):
     """Relative 1σ of the mass estimate (the filter's, or the launch fit's as handed over)."""
     return state[_OFF_MASS + M_REL]
@@ -1419,5 +1425,6 @@ __all__ = [
     "estimator_step",
     "estimate_log",
     "mass_published_rel_std",
+    "refutations",
     "LOG_SIGNALS",
 ]

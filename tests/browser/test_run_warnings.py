@@ -1,6 +1,6 @@
-"""The compare view shows what the simulator says about a run's scenario (``summary.warnings``): a
-gradient over time that changes under a truck that barely moves is named above the metrics, for that
-run only."""
+"""The compare view shows what the simulator says about a run (``summary.warnings``): a gradient over
+time that changes under a truck that barely moves, and each refutation of the published mass, are named
+above the metrics, for that run only."""
 
 from __future__ import annotations
 
@@ -34,12 +34,18 @@ def test_the_warned_run_is_named_above_the_metrics(page, runs, artifacts):
     wait_ready(page, "compare", timeout_ms=90_000)
     box = page.locator('[data-testid="run-warnings"]')
     box.wait_for(timeout=60_000)
-    lines = box.locator("[data-run]")
-    assert lines.count() == 1
-    assert lines.first.get_attribute("data-run") == str(warned)
-    assert lines.first.get_attribute("data-code") == "grade_over_time_under_a_standing_truck"
-    text = lines.first.inner_text()
+    road = box.locator('[data-code="grade_over_time_under_a_standing_truck"]')
+    assert road.count() == 1
+    assert road.first.get_attribute("data-run") == str(warned)
+    text = road.first.inner_text()
     assert f"#{warned}:" in text and "over distance" in text
+    # the launch fit's wrong mass, refuted at the first shift, is named too (when, and what it means)
+    refuted = box.locator('[data-code="mass_refuted_by_a_shift_or_launch"]')
+    assert refuted.count() >= 1
+    assert refuted.first.get_attribute("data-run") == str(warned)
+    assert "not known until confirmed" in refuted.first.inner_text()
+    # hill-10deg has nothing to say
+    assert box.locator(f'[data-run="{plain}"]').count() == 0
     shot(page, artifacts, "run-warnings")
 
 
@@ -68,8 +74,7 @@ def test_the_launcher_says_so_when_a_drawn_gradient_over_time_rises_under_the_st
     page.mouse.up()
     page.locator('[data-testid="launch"]').click()
     page.wait_for_selector('[data-testid="compare-new"]', timeout=120_000)
-    warning = page.locator('[data-testid="launch-warning"]')
+    warning = page.locator('[data-testid="launch-warning"][data-code="grade_over_time_under_a_standing_truck"]')
     warning.wait_for(timeout=10_000)
-    assert warning.get_attribute("data-code") == "grade_over_time_under_a_standing_truck"
     assert "over distance" in warning.inner_text()
     shot(page, artifacts, "launch-warning")

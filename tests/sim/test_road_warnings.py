@@ -39,11 +39,15 @@ def test_the_metric_is_the_largest_change_within_a_metre(scenario):
     assert change == pytest.approx(_brute_force(tr), abs=1e-12)
 
 
+def _road(result):
+    """The road warnings of a run (the others name refutations of the mass)."""
+    return [w for w in result.summary["warnings"] if w["code"] == "grade_over_time_under_a_standing_truck"]
+
+
 def test_a_gradient_rising_over_time_under_a_standing_truck_is_flagged():
     scn = Scenario.custom(grade_t_s=(0.0, 0.01, 10.01), grade_sin=(0.0, 0.0, 0.10), **RISING)
     r = simulate(scn, seed=0)
-    (w,) = r.summary["warnings"]
-    assert w["code"] == "grade_over_time_under_a_standing_truck"
+    (w,) = _road(r)
     # the truck stands until about 3 s while the gradient rises 0.01 per second
     assert w["grade_change_sin"] == pytest.approx(r.metrics["grade_change_per_m_max_sin"], abs=1e-4)
     assert w["grade_change_sin"] > 0.03 and w["t_s"] < 1.0
@@ -53,7 +57,7 @@ def test_a_gradient_rising_over_time_under_a_standing_truck_is_flagged():
 def test_the_same_road_over_distance_and_the_built_ins_are_not_flagged():
     over_distance = Scenario.custom(grade_x_m=(0.0, 5.0, 25.0), grade_sin=(0.0, 0.0, 0.10), **RISING)
     r = simulate(over_distance, seed=0)
-    assert r.summary["warnings"] == []
+    assert _road(r) == []
     assert r.metrics["grade_change_per_m_max_sin"] < ROAD_CHANGE_PER_M_MAX_SIN
     for sid in SCENARIOS:
-        assert simulate(sid, seed=0).summary["warnings"] == [], sid
+        assert _road(simulate(sid, seed=0)) == [], sid

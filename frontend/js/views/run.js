@@ -190,9 +190,12 @@ class Launcher {
       // what the simulator says about the scenario (e.g. a gradient over time under a standing truck)
       const warned = made.filter((r) => r.summary && Array.isArray(r.summary.warnings) && r.summary.warnings.length);
       if (warned.length) {
-        const w = warned[0].summary.warnings[0];
-        this.status.append(el('div.warn-text.small', { 'data-testid': 'launch-warning', 'data-code': w.code || '' }, w.message || w.code));
-        toast(`the scenario has a warning: see below the launch button`, 'warn', 8000);
+        // every warning of the run just made: the scenario's road, and each refutation of the mass
+        for (const w of warned[0].summary.warnings) {
+          this.status.append(el('div.warn-text.small', { 'data-testid': 'launch-warning', 'data-code': w.code || '' }, w.message || w.code));
+        }
+        const n = warned[0].summary.warnings.length;
+        toast(`the run has ${n === 1 ? 'a warning' : `${n} warnings`}: see below the launch button`, 'warn', 8000);
       }
     } catch (e) {
       this.status.textContent = `failed: ${e.message}`;
