@@ -677,7 +677,7 @@ def _loop(
         out[C_MVALID, k] = est[E_MASS_VALID]
         out[C_GVALID, k] = est[E_GRADE_VALID]
         out[C_GSTD, k] = est[E_GRADE_STD] if grade_valid else np.nan
-        out[C_MSTD, k] = mass_est * mass_published_rel_std(est) if mass_valid else np.nan
+        out[C_MSTD, k] = mass_est * mass_published_rel_std(est, est_cal) if mass_valid else np.nan
         r_test, r_road = refutations(est)
         out[C_REFBY, k] = 2.0 if r_road > n_road else (1.0 if r_test > n_test else 0.0)
         n_test, n_road = r_test, r_road

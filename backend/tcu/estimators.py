@@ -193,6 +193,7 @@ class EstimatorCalibration(NamedTuple):
     road_check_llr: float
     road_check_s: float
     road_check_tau_s: float
+    force_gain_std: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -682,6 +683,20 @@ _SCALARS = [
         60.0,
         GROUP_MASS,
         "the road test: time constant over which the log-likelihood ratio forgets",
+    ),
+    (
+        "MEST_ForceGainStd",
+        "force_gain_std",
+        0.0,
+        "-",
+        0.0,
+        0.5,
+        GROUP_MASS,
+        "1σ relative accuracy of the traction force model (network torque signal × VEH_DrivelineEff). A gain "
+        "error scales the mass learnt from changes of force (not the road load per unit mass the gradient "
+        "needs), so it is added to the published mass σ; publication and the tests use the filter's own σ "
+        "(they share the model). 0: the model is exact, as in the simulator unless the TCU's VEH_ values "
+        "are edited; set it for recorded drives",
     ),
     (
         "GEST_MinSpeed_kmh",
@@ -1269,9 +1284,11 @@ def refutations(state):
 
 
 @njit(cache=True, error_model="numpy")
-def mass_published_rel_std(state):
-    """Relative 1σ of the mass estimate (the filter's, or the launch fit's as handed over)."""
-    return state[_OFF_MASS + M_REL]
+def mass_published_rel_std(state, cal):
+    """Relative 1σ of the published mass: the filter's (or the launch fit's as handed over) with the
+    force model's accuracy ``MEST_ForceGainStd``, which no drive can teach, in quadrature."""
+    rel = state[_OFF_MASS + M_REL]
+    return np.sqrt(rel * rel + cal.force_gain_std * cal.force_gain_std)
 
 
 # internal signals exported by estimate_log (for the auto-calibration and diagnostics)
@@ -1308,6 +1325,7 @@ LOG_SIGNALS = (
     "mass_refuted",
     "road_check_llr",
     "road_refuted",
+    "mass_published_rel_std",
 )
 
 
@@ -1355,6 +1373,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[29, k] = state[_C_REFUTED]
         out[30, k] = state[_RC_LLR_LEARN]
         out[31, k] = state[_RC_REFUTED]
+        out[32, k] = mass_published_rel_std(state, cal)
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

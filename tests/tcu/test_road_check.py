@@ -15,16 +15,9 @@ import pytest
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import from_dataset
-from backend.tcu.defaults import paper_default_dataset
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
-
-
-def _calibration(**values):
-    ds = paper_default_dataset()
-    for name, v in values.items():
-        ds.parameters[name].values = v
-    return ds
+from tests.tcu.helpers import calibration as _calibration
 
 
 def _z(tr):

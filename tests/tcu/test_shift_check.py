@@ -16,9 +16,9 @@ import pytest
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import from_dataset
-from backend.tcu.defaults import paper_default_dataset
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
+from tests.tcu.helpers import calibration as _calibration
 
 
 def _pedal_launch_on_rising_grade(m_kg, grade_end_sin, t_start_s=0.01):
@@ -31,13 +31,6 @@ def _pedal_launch_on_rising_grade(m_kg, grade_end_sin, t_start_s=0.01):
         pedal_pct=(0.0, 0.0, 30.0, 80.0),
         id="pedal-on-rising-grade",
     )
-
-
-def _calibration(**values):
-    ds = paper_default_dataset()
-    for name, v in values.items():
-        ds.parameters[name].values = v
-    return ds
 
 
 def _z(tr):
