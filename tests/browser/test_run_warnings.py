@@ -78,3 +78,26 @@ def test_the_launcher_says_so_when_a_drawn_gradient_over_time_rises_under_the_st
     warning.wait_for(timeout=10_000)
     assert "over distance" in warning.inner_text()
     shot(page, artifacts, "launch-warning")
+
+
+def test_each_refutation_is_marked_on_the_mass_plot(page, api, runs, artifacts):
+    """Where a test refuted the published mass, the mass panel has a marker on the last value shown before
+    it (what was wrong), at the warning's time, and nothing for the run without a refutation."""
+    warned, plain = runs
+    detail = api.get(f"/api/simulations/{warned}").json()
+    times = [w["t_s"] for w in detail["summary"]["warnings"] if w["code"].startswith("mass_refuted_by")]
+    assert times
+    page.goto(f"/#/compare?runs={warned},{plain}")
+    wait_ready(page, "compare", timeout_ms=90_000)
+    page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]', timeout=90_000)
+    marks = page.evaluate("""() => document.querySelector('[data-testid="compare-plot"]').data
+        .filter((t) => t.meta && t.meta.panel === 'mass' && t.meta.column === 'refutations')
+        .map((t) => ({run: t.meta.run, x: t.x, y: t.y, text: t.text}))""")
+    assert [m["run"] for m in marks] == [str(warned)]
+    assert marks[0]["x"] == times
+    assert all(isinstance(y, (int, float)) and y > 1000.0 for y in marks[0]["y"]), marks
+    assert marks[0]["text"][0] == "a shift or launch test"
+    lines = page.evaluate("""() => (document.querySelector('[data-testid="compare-plot"]').layout.shapes || [])
+        .filter((s) => (s.name || '').startsWith('refuted:')).map((s) => s.x0)""")
+    assert lines == times
+    shot(page, artifacts, "refutation-marks", full_page=True)

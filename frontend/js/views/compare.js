@@ -443,6 +443,7 @@ export function buildFigure(cmp, runs, colorOf, pref = 'auto', { panels: panelDe
       }
     }
     if (band) unknownShapes(layout, unknownLabels, p, band, yname, runs, traces, tBase, colorOf, width);
+    if (p.id === 'mass') refutationMarks(layout, data, yname, runs, traces, tBase, colorOf);
   });
   // shift events: a vertical line across all subplots per shift, and a labelled marker on the speed plot
   const shifts = cmp.shifts || {};
@@ -512,6 +513,35 @@ function onTimeRange(gd, fig) {
  * the start to the first published sample, and later ones, e.g. the mass to be confirmed after a stop),
  * a strip in the run's colour at the panel's foot telling which run, and the text "… not yet known".
  */
+/** Where a test refuted a run's published mass (summary.warnings `mass_refuted_by_…`): a line down the mass
+ * panel and a marker on the last value shown before it, with which test and what it means on hover. */
+function refutationMarks(layout, data, yname, runs, traces, tBase, colorOf) {
+  for (const r of runs) {
+    const id = String(r.id);
+    const list = ((r.summary && r.summary.warnings) || []).filter((w) => (w.code || '').startsWith('mass_refuted_by'));
+    const tr = traces[id] || traces[r.id] || {};
+    const x = tr.t_s || tBase;
+    const est = tr.mass_est_kg;
+    if (!list.length || !est || !x || !x.length) continue;
+    const color = colorOf.get(id);
+    const ys = list.map((w) => {
+      let k = x.findIndex((t) => t >= w.t_s);
+      if (k < 0) k = x.length - 1;
+      for (let j = k; j >= 0 && j >= k - 200; j -= 1) if (est[j] !== null && Number.isFinite(est[j])) return est[j];
+      return null;
+    });
+    for (const w of list) {
+      layout.shapes.push({ name: `refuted:${id}`, type: 'line', xref: 'x', yref: `${yname} domain`, x0: w.t_s, x1: w.t_s, y0: 0, y1: 1,
+        line: { color, width: 1.5, dash: 'dash' }, layer: 'above' });
+    }
+    data.push({ type: 'scatter', mode: 'markers', x: list.map((w) => w.t_s), y: ys, xaxis: 'x', yaxis: yname,
+      marker: { color, size: 11, symbol: 'x-thin-open', line: { color, width: 2 } },
+      text: list.map((w) => (w.code === 'mass_refuted_by_the_road_test' ? 'the road test' : 'a shift or launch test')),
+      name: `#${id} mass refuted`, hovertemplate: `#${id} mass refuted by %{text} at %{x:.2f} s: not known until confirmed<extra></extra>`,
+      meta: { panel: 'mass', run: id, column: 'refutations' } });
+  }
+}
+
 function unknownShapes(layout, labels, p, band, yname, runs, traces, tBase, colorOf, plotWidthPx) {
   const dom = `${yname} domain`;
   const groups = new Map(); // one text per distinct span (runs with the same stretch share it)
