@@ -116,8 +116,8 @@ motor gives at the wheels (coast regeneration, blended braking, overspeed hold);
 pack terminals (> 0 discharging); ``motor_thermal``: the normalised winding temperature θ;
 ``limit_flags``: a bit set of the limits acting (see ``LIMIT_FLAGS``). ``mass_est_std_kg`` and
 ``grade_sin_est_std``: 1σ of the published estimates (NaN while they are not known). ``mass_refuted_by``: at
-the step a test refuted the published mass, which (``REFUTED_BY``), else 0."""
-REFUTED_BY = {"a shift or launch test": 1, "the road test": 2}
+the step a test refuted the published mass, which (``REFUTED_BY_TEST``, ``REFUTED_BY_ROAD``), else 0."""
+REFUTED_BY_TEST, REFUTED_BY_ROAD = 1, 2  # ``mass_refuted_by``: a shift's or launch's test, the road test
 COL = {name: i for i, name in enumerate(COLUMNS)}
 (
     C_T,
@@ -679,7 +679,7 @@ def _loop(
         out[C_GSTD, k] = est[E_GRADE_STD] if grade_valid else np.nan
         out[C_MSTD, k] = mass_est * mass_published_rel_std(est, est_cal) if mass_valid else np.nan
         r_test, r_road = refutations(est)
-        out[C_REFBY, k] = 2.0 if r_road > n_road else (1.0 if r_test > n_test else 0.0)
+        out[C_REFBY, k] = REFUTED_BY_ROAD if r_road > n_road else (REFUTED_BY_TEST if r_test > n_test else 0)
         n_test, n_road = r_test, r_road
         out[C_MLVL, k] = level(mass_bounds, mass_est)
         out[C_GLVL, k] = level(grade_bounds, grade_est)

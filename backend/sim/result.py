@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from backend.sim.estimation_metrics import estimation_metrics
+from backend.sim.kernel import REFUTED_BY_ROAD, REFUTED_BY_TEST
 
 HUNTING_WINDOW_S = 20.0
 STOP_KMH = 1.0
@@ -173,13 +174,13 @@ def road_warnings(trace: dict[str, np.ndarray], over_distance: bool) -> list[dic
 
 
 _REFUTED_MESSAGES = {
-    1: (
+    REFUTED_BY_TEST: (
         "mass_refuted_by_a_shift_or_launch",
         "at {t:.1f} s a shift or a launch refuted the published mass: through the torque interruption, or from "
         "the standstill, the speed did not follow the force as that mass would (a load change in a short stop, "
         "a road that misled the launch fit). Mass and gradient are shown as not known until confirmed again.",
     ),
-    2: (
+    REFUTED_BY_ROAD: (
         "mass_refuted_by_the_road_test",
         "at {t:.1f} s the road test refuted the published mass: while it was learnt, the speed followed a road "
         "that changed faster than the estimator allows (the foot of a steep ramp, a crest), which it may have "

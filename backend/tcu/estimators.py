@@ -78,6 +78,8 @@ from backend.tcu.mass_estimator import (
     M_SV,
     M_VALID,
     MASS_STATE_SIZE,
+    RECONF_ROAD,
+    RECONF_STOP,
     X_TH,
     X_W,
     X_WD,
@@ -129,9 +131,8 @@ _C_ON, _C_AFTER_S, _C_Z, _C_REFUTED = (_OFF_CHK + MASS_STATE_SIZE + i for i in r
 # the road test (MEST_RoadCheckLlr): a shadow of the mass filter whose road may change fast, and the
 # log-likelihood ratio of its innovations against the filter's
 _OFF_RC = _OFF_CHK + MASS_STATE_SIZE + 4
-_RC_LLR, _RC_SINCE, _RC_REFUTED, _RC_LLR_LEARN = (_OFF_RC + MASS_STATE_SIZE + i for i in range(4))
-EST_STATE_SIZE = _OFF_RC + MASS_STATE_SIZE + 4
-RECONF_ROAD = 2.0  # M_RECONF of a mass the road test refuted (1: after a stop or a shift's or launch's refutation)
+_RC_LLR, _RC_SINCE, _RC_REFUTED = (_OFF_RC + MASS_STATE_SIZE + i for i in range(3))
+EST_STATE_SIZE = _OFF_RC + MASS_STATE_SIZE + 3
 
 
 class EstimatorCalibration(NamedTuple):
@@ -926,6 +927,13 @@ def rotating_mass_kg(veh, gear, neutral):
     return (veh.rotor_inertia_kgm2 * ratio * ratio + veh.wheel_inertia_kgm2) / rw2
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _copy_state(dst, src):
+    """A mass filter's state into another's slot (the shift test's copy, the road test's shadow)."""
+    for i in range(MASS_STATE_SIZE):
+        dst[i] = src[i]
+
+
 @njit(cache=True, error_model="numpy")
 def _shift_check(
     state, cal, ms, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, drive, shifting
@@ -952,8 +960,7 @@ def _shift_check(
     c = state[_OFF_CHK : _OFF_CHK + MASS_STATE_SIZE]
     if state[_C_ON] == 0.0:
         if shifting and moving and not braking and ms[M_RECONF] == 0.0:
-            for i in range(MASS_STATE_SIZE):
-                c[i] = ms[i]
+            _copy_state(c, ms)
             # the mass forgotten, and the road load as uncertain as at the first launch: the shift
             # measures both (in neutral the deceleration is the road load's), whatever came before
             # (uninformed: centred on the calibrated range, 1σ half its width, whatever the filter holds)
@@ -977,7 +984,7 @@ def _shift_check(
             state[_C_ON] = 1.0
             state[_C_AFTER_S] = 0.0
         return False
-    if ms[M_RECONF] == 1.0 or standstill:
+    if ms[M_RECONF] == RECONF_STOP or standstill:
         # a stop: the load may have changed (the filter assumes it did not in a stop shorter than
         # MEST_Relearn_s; the test does not), so the next shift starts a new copy
         state[_C_ON] = 0.0
@@ -1003,8 +1010,7 @@ def _shift_check(
     m_c = mass_of(c)
     if not _refutes(state, cal, m_pub, sd_pub, m_c, mass_rel_std(c) * m_c):
         return False
-    for i in range(MASS_STATE_SIZE):
-        ms[i] = c[i]
+    _copy_state(ms, c)
     to_confirm(ms)
     return True
 
@@ -1012,8 +1018,7 @@ def _shift_check(
 @njit(cache=True, error_model="numpy")
 def _road_sync(state, ms):
     """The road test's shadow takes the filter's state (after a test replaced it)."""
-    for i in range(MASS_STATE_SIZE):
-        state[_OFF_RC + i] = ms[i]
+    _copy_state(state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE], ms)
     state[_RC_LLR] = 0.0
 
 
@@ -1046,21 +1051,18 @@ def _road_check(state, cal, ms, dt_s):
     else:
         state[_RC_SINCE] += dt_s
     recent = state[_RC_SINCE] <= cal.road_check_s
-    state[_RC_LLR_LEARN] = llr if recent else np.nan
-    # a published mass only, beyond the launch distance: before, the filter's mass is uncertain enough to misfit for its own sake,
-    # and while it is to be confirmed after a stop a fast road would take a load change for a hill
-    # nor within the launch distance of a standstill (the road cannot have changed there: a misfit is
-    # the mass's, a load change in the stop, which the launch test takes up)
+    # Only a published mass not to be confirmed: before it is published the filter's mass is uncertain
+    # enough to misfit for its own sake, and while it is to be confirmed after a stop a fast road would
+    # take a load change for a hill. Not within the launch distance of a standstill: the road cannot have
+    # changed there, so a misfit is the mass's (a load change in the stop, which the launch test takes up).
+    # Not from a shift until its own test, which tells a wrong mass from a road better (its copy's mass is
+    # uninformed).
     beyond = ms[M_DIST] > cal.launch_distance_m
-    # nor from a shift until its own test (which tells a wrong mass from a road better: its copy's mass
-    # is uninformed)
     pending = state[_C_ON] > 0.0 and state[_C_AFTER_S] >= 0.0
     if pending or not (recent and beyond and llr > cal.road_check_llr and ms[M_VALID] > 0.0 and ms[M_RECONF] == 0.0):
         return False
-    for i in range(MASS_STATE_SIZE):
-        ms[i] = rs[i]
-    to_confirm(ms)
-    ms[M_RECONF] = RECONF_ROAD  # no stop: the shift test's copy goes on (it knows this mass's history)
+    _copy_state(ms, rs)
+    to_confirm(ms, RECONF_ROAD)  # no stop: the shift test's copy goes on (it knows this mass's history)
     state[_RC_LLR] = 0.0
     state[_RC_SINCE] = 1e9
     state[_RC_REFUTED] += 1.0
@@ -1371,7 +1373,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[28, k] = state[_C_Z]
         state[_C_Z] = np.nan
         out[29, k] = state[_C_REFUTED]
-        out[30, k] = state[_RC_LLR_LEARN]
+        out[30, k] = state[_RC_LLR] if state[_RC_SINCE] <= cal.road_check_s else np.nan  # while recent
         out[31, k] = state[_RC_REFUTED]
         out[32, k] = mass_published_rel_std(state, cal)
 

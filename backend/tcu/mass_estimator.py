@@ -94,6 +94,9 @@ M_BRK_D, M_BRK_SYS = 68, 69
 M_SV = 70  # innovation variance of the last update ((m/s)²; 0: no update this step)
 M_LEARNT = 71  # 1 when the last update moved θ (not held, frozen nor gated)
 MASS_STATE_SIZE = 72
+# M_RECONF > 0: the mass is to be confirmed, after a stop (or a shift's or launch's refutation), or after
+# the road test refuted it while driving
+RECONF_STOP, RECONF_ROAD = 1.0, 2.0
 VFF_DEADBAND = 2.0  # averaged normalised innovation up to which nothing is forgotten
 
 
@@ -327,14 +330,15 @@ def inject_launch_fit(s, cal, mass_kg, rel_std, sin_a, var_sin, cov_m_sin, roll_
 
 
 @njit(cache=True, error_model="numpy")
-def to_confirm(s):
+def to_confirm(s, reason=RECONF_STOP):
     """The mass is to be confirmed (not known until then): after a stop long enough to load, or when a
-    shift or a launch refuted it. The variable forgetting factor then forgets θ as fast as the
-    innovations show a change, and ``MEST_Confirm_s`` of consistent innovations with a certain mass
-    publish it again."""
+    shift, a launch or the road test refuted it. The variable forgetting factor then forgets θ as fast
+    as the innovations show a change, and ``MEST_Confirm_s`` of consistent innovations with a certain
+    mass publish it again. ``reason`` goes to ``M_RECONF``: ``RECONF_STOP`` (a load may have changed),
+    or ``RECONF_ROAD`` (the road test, while driving: no load changed)."""
     s[M_HELD] = 0.0
     s[M_BELOW_T] = 0.0
-    s[M_RECONF] = 1.0
+    s[M_RECONF] = reason
     s[M_CONFIRM_T] = 0.0
     s[M_EPS_F] = 1.0
     s[M_VALID] = 0.0

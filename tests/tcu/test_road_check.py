@@ -18,12 +18,7 @@ from backend.tcu.calibration import from_dataset
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
-
-
-def _z(tr):
-    """|published mass error| / stated 1σ per sample (NaN while not published)."""
-    v = tr["mass_est_valid"] > 0
-    return np.where(v, np.abs(tr["mass_est_kg"] - tr["mass_kg"]) / tr["mass_est_std_kg"], np.nan)
+from tests.tcu.helpers import published_z as _z
 
 
 def _foot_of_ramp(m_kg, x0_m):

@@ -19,6 +19,7 @@ from backend.tcu.calibration import from_dataset
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
+from tests.tcu.helpers import published_z as _z
 
 
 def _pedal_launch_on_rising_grade(m_kg, grade_end_sin, t_start_s=0.01):
@@ -31,12 +32,6 @@ def _pedal_launch_on_rising_grade(m_kg, grade_end_sin, t_start_s=0.01):
         pedal_pct=(0.0, 0.0, 30.0, 80.0),
         id="pedal-on-rising-grade",
     )
-
-
-def _z(tr):
-    """|published mass error| / stated 1σ per sample (NaN while not published)."""
-    v = tr["mass_est_valid"] > 0
-    return np.where(v, np.abs(tr["mass_est_kg"] - tr["mass_kg"]) / tr["mass_est_std_kg"], np.nan)
 
 
 @pytest.mark.parametrize("m_kg, grade_end_sin", [(15_000.0, 0.10), (15_000.0, -0.06), (22_000.0, -0.06)])
