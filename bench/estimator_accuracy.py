@@ -184,6 +184,8 @@ def _gentle_launch_grade(m, grade_t_s, grade_sin, tag):
 SIN6 = 0.06
 DELAY_30 = DEFAULT_SENSORS._replace(torque_delay_s=0.03)
 DELAY_50 = DEFAULT_SENSORS._replace(torque_delay_s=0.05)
+DELAY_25 = DEFAULT_SENSORS._replace(torque_delay_s=0.025)  # off the 10 ms step grid: read between two steps
+DELAY_35 = DEFAULT_SENSORS._replace(torque_delay_s=0.035)
 LAUNCH_MASSES = (6800.0, 10000.0, 14400.0, 18000.0, 22000.0)
 
 CLASSES = {
@@ -333,6 +335,11 @@ CLASSES = {
         for t0 in (0.01, 2.0)
         for g in (0.10, -0.06)
         for m in (8000.0, 15000.0, 22000.0)
+    ],
+    "launch class: torque delay 25 / 35 ms, off the step grid (calibrated 20 ms), paper cases and driver launch": [
+        (scn, m, dict(sensors=sens))
+        for sens in (DELAY_25, DELAY_35)
+        for scn, m in (("estimator-hill", 6800.0), ("estimator-flat", 22000.0), ("stop-and-go", 14400.0))
     ],
     "launch class: torque delay 30 / 50 ms (calibrated 20 ms), hill-10deg and driver launch": [
         (scn, m, dict(kw, sensors=sens))

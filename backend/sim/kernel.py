@@ -263,10 +263,18 @@ def _regen_cap_nm(pt, w, t_cap, p_chg):
     return t
 
 
-def torque_delay_steps(sens, dt_s: float) -> int:
-    """Steps between the motor's torque and the TCU's reading of it (at least one: the TCU reads the
-    network before the motor answers in the same step)."""
-    return max(int(np.round(sens.torque_delay_s / dt_s)), 1)
+def torque_delay_steps(sens, dt_s: float) -> tuple[int, float]:
+    """The network delay of the torque signal as ``(n, f)``: the TCU reads at step ``k`` the motor's
+    torque of ``(k − n − f)·dt``, between the torques of steps ``k − n`` and ``k − n − 1`` (linear
+    interpolation: the network samples the motor's torque at its own instants, not the plant's steps).
+
+    ``n ≥ 1`` (the TCU reads the network before the motor answers in the same step, so a delay below one
+    step counts as one) and ``0 ≤ f < 1``; a delay on the step grid gives ``f = 0``.
+    """
+    steps = max(float(sens.torque_delay_s) / dt_s, 1.0)
+    n = int(np.floor(steps + 1e-9))
+    f = steps - n
+    return n, (f if f > 1e-9 else 0.0)
 
 
 def workspace_size(delay_steps: int) -> int:
@@ -304,7 +312,8 @@ def run(
     Allocates the loop's state (``_loop`` runs without numba's reference-counting runtime, so it allocates
     nothing itself).
     """
-    delay = torque_delay_steps(sens, dt_s)
+    delay_n, delay_f = torque_delay_steps(sens, dt_s)
+    delay = delay_n + (1 if delay_f > 0.0 else 0)  # torques kept: n, or n + 1 to interpolate
     _loop(
         veh,
         mot,
@@ -326,6 +335,7 @@ def run(
         np.empty(0) if road_x_m is None else np.ascontiguousarray(road_x_m, dtype=np.float64),
         np.empty(0) if road_sin is None else np.ascontiguousarray(road_sin, dtype=np.float64),
         delay,
+        delay_f,
         np.zeros(workspace_size(delay)),
     )
 
@@ -358,6 +368,7 @@ def _loop(
     road_x_m,
     road_sin,
     delay,
+    delay_frac,
     work,
 ):
     """Simulate ``mass_kg.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
@@ -396,7 +407,7 @@ def _loop(
     est = work[o_est:o_adp]
     estimator_init(est, cal.estimator, cal.vehicle)
     n_test, n_road = 0.0, 0.0  # refutations so far (to mark the step of each)
-    # the torque read at step k was sent at step k - delay (``torque_delay_steps``)
+    # the torque read at step k was sent at step k - delay, or between two steps (``torque_delay_steps``)
     torque_hist = work[o_hist:]
     rw = veh.wheel_radius_m
     j_rotor = mot.inertia_kgm2
@@ -457,7 +468,12 @@ def _loop(
         flags = 0
         # ---- sensors (what the TCU sees) ----
         v_meas = _quantize(v * 3.6 + sens.speed_noise_kmh * noise[0, k], sens.speed_resolution_kmh)
-        torque_meas = _quantize(torque_hist[k % delay] + sens.torque_noise_nm * noise[1, k], sens.torque_resolution_nm)
+        if delay_frac > 0.0:
+            # the torque of (k − n − f)·dt: between steps k − n and k − n − 1 (n = delay − 1)
+            sent = (1.0 - delay_frac) * torque_hist[(k + 1) % delay] + delay_frac * torque_hist[k % delay]
+        else:
+            sent = torque_hist[k % delay]
+        torque_meas = _quantize(sent + sens.torque_noise_nm * noise[1, k], sens.torque_resolution_nm)
         if follow_on:
             ped, brk = driver_step(drv_state, drv, target_kmh[k], v_meas, dt_s)
         # ---- TCU: estimators ----

@@ -111,6 +111,8 @@ def simulate(
     veh = (vehicle or PAPER_VEHICLE)._replace(mass_kg=mass)
     veh = veh._replace(gear_ratios=np.asarray(veh.gear_ratios, dtype=np.float64))
     sens = sensors or DEFAULT_SENSORS
+    if not (np.isfinite(sens.torque_delay_s) and 0.0 <= sens.torque_delay_s <= 1.0):
+        raise ValueError(f"sensors.torque_delay_s must be within 0..1 s, got {sens.torque_delay_s}")
     if not noise:
         sens = sens._replace(
             speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0, torque_resolution_nm=0.0

@@ -121,8 +121,8 @@ E_MASS_CONVERGED, E_STEP, E_FORCE, E_ALIGNED_V, E_VALID, E_MOVING, E_GRADE_STD =
 E_MASS_VALID, E_GRADE_VALID, E_FNET, E_ACC, E_TABLE_FRESH = 11, 12, 13, 14, 15
 RING = 16  # ring-buffer length: torque delays up to (RING − 2)·dt
 _OFF_RING = 16
-_R_V, _R_GEAR, _R_PHASE, _R_BRAKE, _R_PRESS = (_OFF_RING + i * RING for i in range(5))
-_OFF_MASS = _OFF_RING + 5 * RING
+_R_V, _R_GEAR, _R_PHASE, _R_BRAKE, _R_PRESS, _R_TORQUE = (_OFF_RING + i * RING for i in range(6))
+_OFF_MASS = _OFF_RING + 6 * RING
 _OFF_TAB = _OFF_MASS + MASS_STATE_SIZE
 _OFF_LF = _OFF_TAB + TABLE_STATE_SIZE
 # the shift test (MEST_ShiftCheckZ): a copy of the mass filter run through a shift, then its flags
@@ -383,7 +383,8 @@ _SCALARS = [
         0.0,
         0.14,
         GROUP_MASS,
-        "network delay of the torque signal (aligns torque with speed)",
+        "network delay of the torque signal (aligns torque with speed; a delay between two steps interpolates the "
+        "torque received between them)",
     ),
     (
         "MEST_ExciteAccel_mps2",
@@ -1123,11 +1124,17 @@ def estimator_step(state, cal, veh, meas, dt_s):
     """
     k = int(state[E_STEP])
     state[E_STEP] = k + 1
-    # the torque received now was applied ``d`` steps ago (at least one: the TCU reads the network
-    # before the motor answers within a step); it drove the speed from sample k−d to k−d+1
-    d = int(np.round(cal.torque_delay_s / dt_s))
-    d = min(max(d, 1), RING - 2)
+    # the torque received now was applied ``delay`` steps ago (at least one: the TCU reads the network
+    # before the motor answers within a step). On the step grid (``g = 0``) it drove the speed from
+    # sample k−d to k−d+1; between two steps, the torque that drove that interval is the one received
+    # ``g`` of a step ago, between the last two received (``d`` the delay rounded up)
+    delay = min(max(cal.torque_delay_s / dt_s, 1.0), RING - 2.0)
+    d = int(np.ceil(delay - 1e-9))
+    g = d - delay
+    if g < 1e-9:
+        g = 0.0
     i_now = k % RING
+    state[_R_TORQUE + i_now] = meas.torque_nm
     state[_R_V + i_now] = meas.speed_kmh / 3.6
     state[_R_GEAR + i_now] = meas.gear
     state[_R_PHASE + i_now] = meas.shift_phase
@@ -1151,7 +1158,10 @@ def estimator_step(state, cal, veh, meas, dt_s):
     # that ended there (NaN: no signal)
     press = state[_R_PRESS + i1]
     neutral = phase == PH_DISENGAGE or phase == PH_SELECT or phase == PH_SYNC
-    ft = 0.0 if neutral else _wheel_force(veh, meas.torque_nm, gear)
+    torque_nm = meas.torque_nm
+    if g > 0.0:
+        torque_nm = (1.0 - g) * meas.torque_nm + g * state[_R_TORQUE + (k - 1) % RING]
+    ft = 0.0 if neutral else _wheel_force(veh, torque_nm, gear)
     fa = 0.5 * veh.air_density_kgpm3 * veh.drag_coeff * veh.frontal_area_m2 * v0 * abs(v0)
     fnet = ft - fa
     f_torque_sd = 0.0 if neutral else abs(_wheel_force(veh, cal.torque_noise_nm, max(gear, 1)))
@@ -1255,7 +1265,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
         state[E_GRADE_STD] = sd_sin
         if sd_sin <= cal.grade_output_std:
             per_mass = 1.0 / max(1.0 - ms[M_MROT] * ms[X_TH], 1e-6)  # (m + m_rot)/m
-            state[E_GRADE_MODEL] = sin_from_load(w + ms[X_WD] * per_mass * d * dt_s, veh.roll_coeff)
+            state[E_GRADE_MODEL] = sin_from_load(w + ms[X_WD] * per_mass * delay * dt_s, veh.roll_coeff)
             state[E_GRADE_VALID] = 1.0
         else:
             state[E_GRADE_VALID] = 0.0
@@ -1328,6 +1338,10 @@ LOG_SIGNALS = (
     "road_check_llr",
     "road_refuted",
     "mass_published_rel_std",
+    "road_check_mass_kg",
+    "road_check_rel_std",
+    "speed_innovation_nis",
+    "speed_innovation_var",
 )
 
 
@@ -1376,6 +1390,10 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[30, k] = state[_RC_LLR] if state[_RC_SINCE] <= cal.road_check_s else np.nan  # while recent
         out[31, k] = state[_RC_REFUTED]
         out[32, k] = mass_published_rel_std(state, cal)
+        out[33, k] = mass_of(state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE])
+        out[34, k] = state[_OFF_RC + M_REL]
+        out[35, k] = state[ms0 + M_NU]
+        out[36, k] = state[ms0 + M_SV]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

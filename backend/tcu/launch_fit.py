@@ -73,6 +73,11 @@ LF_HMAX = 64  # refits remembered per window (for the consistency test)
 _B_HM = _H + 10 * LF_NMAX
 _B_HS = _B_HM + LF_HMAX
 LF_STATE_SIZE = _B_HS + LF_HMAX
+# the consistency test compares a refit only with earlier fits this many times less certain: the
+# considered errors (torque-noise walk, delay) are not nested like the speed noise's, so between two
+# nearly as certain fits √(σ_then² − σ_now²) understates their difference (a constant-road relaunch at
+# 22 t, σ 2.35 % then 1.70 %, moved 3.6 of it)
+LF_CONSIST_RATIO = 2.0
 LF_SMOOTH_HALF = 20  # half-width of the centred mean of the force the standstill test uses (samples)
 
 
@@ -492,7 +497,7 @@ def launch_fit_step(
         for j in range(int(s[LF_HN])):
             mj = s[_B_HM + j]
             sj = s[_B_HS + j]
-            if sj > 1.3 * sd_now and sj < 0.1 * mj:
+            if sj > LF_CONSIST_RATIO * sd_now and sj < 0.1 * mj:
                 z = abs(m - mj) / np.sqrt(sj * sj - sd_now * sd_now)
                 if z > cal.launch_fit_consist_z:
                     s[LF_REFUSED] = 1.0

@@ -19,7 +19,9 @@ class SensorParams(NamedTuple):
     torque_noise_nm, torque_resolution_nm : float
         Noise (σ) and quantisation of the motor torque signal on the network, Nm.
     torque_delay_s : float
-        Network delay of the torque signal, s.
+        Network delay of the torque signal, s. Any value within 0…1 s: a delay between two steps reads
+        the motor's torque interpolated between them (the network samples the motor at its own
+        instants); below one step it counts as one.
     brake_gain_npbar : float
         Nominal friction-brake force at the wheels per bar of brake pressure, N/bar: the
         36,000 Nm of Table 1 at 10 bar and rw 0.512 m (7,031 N/bar). The TCU is calibrated with it.
