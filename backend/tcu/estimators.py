@@ -131,8 +131,9 @@ _C_ON, _C_AFTER_S, _C_Z, _C_REFUTED = (_OFF_CHK + MASS_STATE_SIZE + i for i in r
 # the road test (MEST_RoadCheckLlr): a shadow of the mass filter whose road may change fast, and the
 # log-likelihood ratio of its innovations against the filter's
 _OFF_RC = _OFF_CHK + MASS_STATE_SIZE + 4
-_RC_LLR, _RC_SINCE, _RC_REFUTED = (_OFF_RC + MASS_STATE_SIZE + i for i in range(3))
-EST_STATE_SIZE = _OFF_RC + MASS_STATE_SIZE + 3
+_RC_LLR, _RC_SINCE, _RC_REFUTED, _RC_MU, _RC_C1, _RC_C2 = (_OFF_RC + MASS_STATE_SIZE + i for i in range(6))
+_RC_SCR = _OFF_RC + MASS_STATE_SIZE + 6  # scratch of the mixing: both states (4 + 4) and covariances (16 + 16)
+EST_STATE_SIZE = _RC_SCR + 40
 
 
 class EstimatorCalibration(NamedTuple):
@@ -195,6 +196,8 @@ class EstimatorCalibration(NamedTuple):
     road_check_s: float
     road_check_tau_s: float
     force_gain_std: float
+    fast_road_rate_ps: float
+    fast_road_hold_s: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -656,6 +659,27 @@ _SCALARS = [
         "foot of a depot ramp, 0.006 sin α/m at 15 km/h, is about 1σ)",
     ),
     (
+        "MEST_FastRoadRate_ps",
+        "fast_road_rate_ps",
+        0.0,
+        "1/s",
+        0.0,
+        10.0,
+        GROUP_MASS,
+        "the filter and the road test's shadow as two modes of one estimator (interacting multiple models): "
+        "how often per second a slow road turns fast (0: off, the shadow only tests)",
+    ),
+    (
+        "MEST_FastRoadHold_s",
+        "fast_road_hold_s",
+        1.0,
+        "s",
+        0.01,
+        100.0,
+        GROUP_MASS,
+        "interacting multiple models: the mean length in time of a fast road (the foot of a ramp, a crest)",
+    ),
+    (
         "MEST_RoadCheckLlr",
         "road_check_llr",
         6.0,
@@ -1023,6 +1047,72 @@ def _road_sync(state, ms):
     state[_RC_LLR] = 0.0
 
 
+FAST_ROAD_MAX_REL_STD = 0.2  # the road's mode is told from the speed only while the mass is known this well
+
+
+@njit(cache=True, error_model="numpy")
+def _imm_probs(cal, dt_s):
+    """Per-step switching probabilities (slow → fast, fast → slow) of the road's two modes."""
+    return min(cal.fast_road_rate_ps * dt_s, 0.5), min(dt_s / cal.fast_road_hold_s, 0.5)
+
+
+@njit(cache=True, error_model="numpy")
+def _imm_mix(state, ms, rs, cal, dt_s):
+    """Interacting multiple models: each mode's filter starts the step from the mixture of both
+    posteriors its switching allows (state and covariance, the spread of the means included)."""
+    p12, p21 = _imm_probs(cal, dt_s)
+    mu2 = state[_RC_MU]
+    mu1 = 1.0 - mu2
+    c1 = (1.0 - p12) * mu1 + p21 * mu2
+    c2 = p12 * mu1 + (1.0 - p21) * mu2
+    state[_RC_C1] = c1
+    state[_RC_C2] = c2
+    w21 = p21 * mu2 / c1 if c1 > 0.0 else 0.0  # weight of the fast mode in the slow mode's start
+    w12 = p12 * mu1 / c2 if c2 > 0.0 else 0.0  # weight of the slow mode in the fast mode's start
+    if w21 < 1e-12 and w12 < 1e-12:
+        return
+    x1 = state[_RC_SCR : _RC_SCR + 4]
+    x2 = state[_RC_SCR + 4 : _RC_SCR + 8]
+    p1 = state[_RC_SCR + 8 : _RC_SCR + 24]
+    p2 = state[_RC_SCR + 24 : _RC_SCR + 40]
+    for i in range(4):
+        x1[i] = ms[i]
+        x2[i] = rs[i]
+    for i in range(16):
+        p1[i] = ms[_P0 + i]
+        p2[i] = rs[_P0 + i]
+    for which in range(2):
+        if which == 0:
+            tgt, wo, own_x, own_p, oth_x, oth_p = ms, w21, x1, p1, x2, p2
+        else:
+            tgt, wo, own_x, own_p, oth_x, oth_p = rs, w12, x2, p2, x1, p1
+        wk = 1.0 - wo
+        for i in range(4):
+            tgt[i] = wk * own_x[i] + wo * oth_x[i]
+        for i in range(4):
+            for j in range(4):
+                d_own = (own_x[i] - tgt[i]) * (own_x[j] - tgt[j])
+                d_oth = (oth_x[i] - tgt[i]) * (oth_x[j] - tgt[j])
+                tgt[_P0 + 4 * i + j] = wk * (own_p[4 * i + j] + d_own) + wo * (oth_p[4 * i + j] + d_oth)
+
+
+@njit(cache=True, error_model="numpy")
+def _imm_update(state, ms, rs):
+    """The fast mode's probability after both filters' updates, from their speed innovations."""
+    c1 = state[_RC_C1]
+    c2 = state[_RC_C2]
+    if c1 <= 0.0 or c2 <= 0.0:
+        return
+    if not (ms[M_SV] > 0.0 and rs[M_SV] > 0.0) or mass_rel_std(ms) > FAST_ROAD_MAX_REL_STD:
+        # a mass this uncertain misfits for its own sake (its θ held between changes of force): the
+        # speed does not tell the road's mode then, which follows its switching alone
+        state[_RC_MU] = c2
+        return
+    dl = 0.5 * (ms[M_NU] - rs[M_NU] + np.log(ms[M_SV] / rs[M_SV]))  # ln Λ_fast − ln Λ_slow
+    a = np.log(c2) + dl - np.log(c1)
+    state[_RC_MU] = 1.0 / (1.0 + np.exp(-min(max(a, -50.0), 50.0)))
+
+
 @njit(cache=True, error_model="numpy")
 def _road_check(state, cal, ms, dt_s):
     """The road under a mass being learnt is tested (``MEST_RoadCheckLlr``). Returns True when a road
@@ -1186,14 +1276,24 @@ def estimator_step(state, cal, veh, meas, dt_s):
     state[E_MOVING] = 1.0 if moving else 0.0
     # ---- mass and road load, jointly (VFF least squares with the road load as a state) ----
     paused = braking and not brake_known
-    m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
     rs = state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE]
+    imm = (
+        cal.fast_road_rate_ps > 0.0
+        and cal.road_check_llr > 0.0
+        and not (ms[M_RECONF] > 0.0 or rs[M_RECONF] > 0.0 or standstill)
+    )
+    if imm:
+        _imm_mix(state, ms, rs, cal, dt_s)
+    m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
     if cal.road_check_llr > 0.0:
         if ms[M_RECONF] > 0.0 or rs[M_RECONF] > 0.0 or standstill:
             # standing, or to be confirmed after a stop: a fast road would take a load change for a hill,
             # so the shadow follows the filter (and starts from its confirmed mass: the step it is
             # confirmed in, the shadow still holds the state before)
             _road_sync(state, ms)
+            if cal.fast_road_rate_ps > 0.0:
+                p12, p21 = _imm_probs(cal, dt_s)
+                state[_RC_MU] = p12 / (p12 + p21)
         else:
             mass_step(
                 rs,
@@ -1211,6 +1311,8 @@ def estimator_step(state, cal, veh, meas, dt_s):
                 ft - fa,
                 cal.road_check_jerk,
             )
+            if imm:
+                _imm_update(state, ms, rs)
     # ---- the launch from standstill, fitted whole (breakaway included): hands its mass to the filter ----
     lf = state[_OFF_LF:_OFF_CHK]
     standing = 3.6 * max(abs(v0), abs(v1)) < cal.min_speed_kmh  # (not rolling back)
@@ -1342,6 +1444,7 @@ LOG_SIGNALS = (
     "road_check_rel_std",
     "speed_innovation_nis",
     "speed_innovation_var",
+    "fast_road_prob",
 )
 
 
@@ -1394,6 +1497,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[34, k] = state[_OFF_RC + M_REL]
         out[35, k] = state[ms0 + M_NU]
         out[36, k] = state[ms0 + M_SV]
+        out[37, k] = state[_RC_MU] if cal.fast_road_rate_ps > 0.0 else np.nan
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

@@ -1,0 +1,76 @@
+"""The filter and the road test's shadow as two modes of one estimator (interacting multiple models,
+``MEST_FastRoadRate_ps``; issue 10, items 3 and 7). Opt-in: off by default.
+
+The filter learns the mass for a road that changes slowly; the shadow for one that may change fast.
+With the modes on, each step starts each mode's filter from the mixture of both posteriors that the
+switching allows (the spread of their means included), and the fast mode's probability follows the
+likelihood of the speed under each. Where the road changes under a mass being learnt (the foot of a
+ramp over distance), the mass is learnt with what a fast road leaves of it, instead of published wrong
+and refuted afterwards.
+"""
+
+import numpy as np
+import pytest
+
+from backend.sim import simulate
+from backend.sim.scenarios import Scenario
+from backend.tcu.calibration import from_dataset
+from backend.tcu.estimators import estimate_log
+from backend.tcu.measurement import measurements_from_trace
+from tests.tcu.helpers import calibration as _calibration
+from tests.tcu.helpers import published_z as _z
+
+
+def _foot_of_ramp(m_kg, x0_m):
+    """A speed-following driver, 0→30 km/h from 2 s; the road flat to ``x0_m``, then 0→6 % over 10 m."""
+    scn = Scenario.custom(
+        duration_s=30.0,
+        mass_kg=m_kg,
+        grade_t_s=(0.0,),
+        grade_sin=(0.0,),
+        target_t_s=(0.0, 2.0, 14.0),
+        target_speed_kmh=(0.0, 0.0, 30.0),
+        id="foot-of-ramp",
+    )
+    return scn.with_grade_over_distance((0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06))
+
+
+@pytest.mark.parametrize(("m_kg", "x0_m"), [(14_400.0, 10.0), (18_000.0, 2.0), (22_000.0, 2.0)])
+def test_at_the_foot_of_a_ramp_no_mass_is_published_beyond_its_sigma(m_kg, x0_m):
+    """Without the modes the mass learnt at the ramp's foot is published beyond 3σ (for 0.4–0.7 s until
+    the road test refutes it); with them (0.05 per second) never, in either seed."""
+    on, off = _calibration(MEST_FastRoadRate_ps=0.05), _calibration()
+    worst_off = 0.0
+    for seed in (0, 1):
+        scn = _foot_of_ramp(m_kg, x0_m)
+        z_on = _z(simulate(scn, seed=seed, calibration=on).trace)
+        worst_off = max(worst_off, float(np.nanmax(_z(simulate(scn, seed=seed, calibration=off).trace))))
+        assert np.nanmax(z_on) <= 3.0, (seed, np.nanmax(z_on))
+    assert worst_off > 3.0, worst_off
+
+
+def test_the_fast_mode_is_believed_at_a_ramp_and_not_on_the_flat():
+    """At the foot of the ramp the fast mode becomes the likelier (0.52–0.86 in these runs); on the flat
+    stop-and-go at 14.4 t it stays near its prior (below 0.11; a 22 t run peaks at 0.63 at a shift)."""
+    cal = from_dataset(_calibration(MEST_FastRoadRate_ps=0.05))
+    for seed in (0, 1):
+        ramp = simulate(_foot_of_ramp(14_400.0, 10.0), seed=seed, calibration=cal).trace
+        e = estimate_log(measurements_from_trace(ramp), cal=cal.estimator, veh=cal.vehicle)
+        assert np.nanmax(e["fast_road_prob"]) > 0.5, seed
+    flat = simulate("stop-and-go", mass_kg=14_400.0, seed=0, calibration=cal).trace
+    e = estimate_log(measurements_from_trace(flat), cal=cal.estimator, veh=cal.vehicle)
+    assert np.nanmax(e["fast_road_prob"]) < 0.2
+    # off (the default): not computed, and the run is the filter's alone
+    off = estimate_log(measurements_from_trace(flat))
+    assert np.all(np.isnan(off["fast_road_prob"]))
+
+
+def test_at_0_01_per_second_the_paper_cases_keep_their_time():
+    """The modes discount the mass by the chance of a fast road: at 0.01 per second the paper's
+    estimator cases are still within 2 % by 3 s after moving (bench: 2.47 / 2.90 s, 2.42 / 2.80 s off)."""
+    cal = _calibration(MEST_FastRoadRate_ps=0.01)
+    for scn, m in (("estimator-hill", 6800.0), ("estimator-flat", 22000.0)):
+        r = simulate(scn, mass_kg=m, seed=0, calibration=cal)
+        assert r.metrics["mass_convergence_time_s"] is not None
+        t_move = r.trace["t_s"][np.argmax(r.trace["speed_kmh"] > 0.5)]
+        assert r.metrics["mass_convergence_time_s"] - t_move <= 3.0, (scn, r.metrics["mass_convergence_time_s"])
