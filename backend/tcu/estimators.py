@@ -1057,9 +1057,13 @@ def _imm_probs(cal, dt_s):
 
 
 @njit(cache=True, error_model="numpy")
-def _imm_mix(state, ms, rs, cal, dt_s):
+def _imm_mix(state, ms, rs, cal, dt_s, mix):
     """Interacting multiple models: each mode's filter starts the step from the mixture of both
-    posteriors its switching allows (state and covariance, the spread of the means included)."""
+    posteriors its switching allows (state and covariance, the spread of the means included).
+
+    Only with ``mix`` (the filter's mass learnt in the last step): the mass is one constant whatever the
+    road's mode, and the modes' posteriors of it part only where data teaches it. Mixed at every step,
+    the fast mode's wider posterior would leak into the mass again and again while nothing is learnt."""
     p12, p21 = _imm_probs(cal, dt_s)
     mu2 = state[_RC_MU]
     mu1 = 1.0 - mu2
@@ -1069,7 +1073,7 @@ def _imm_mix(state, ms, rs, cal, dt_s):
     state[_RC_C2] = c2
     w21 = p21 * mu2 / c1 if c1 > 0.0 else 0.0  # weight of the fast mode in the slow mode's start
     w12 = p12 * mu1 / c2 if c2 > 0.0 else 0.0  # weight of the slow mode in the fast mode's start
-    if w21 < 1e-12 and w12 < 1e-12:
+    if not mix or (w21 < 1e-12 and w12 < 1e-12):
         return
     x1 = state[_RC_SCR : _RC_SCR + 4]
     x2 = state[_RC_SCR + 4 : _RC_SCR + 8]
@@ -1283,7 +1287,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
         and not (ms[M_RECONF] > 0.0 or rs[M_RECONF] > 0.0 or standstill)
     )
     if imm:
-        _imm_mix(state, ms, rs, cal, dt_s)
+        _imm_mix(state, ms, rs, cal, dt_s, ms[M_LEARNT] > 0.0)
     m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
     if cal.road_check_llr > 0.0:
         if ms[M_RECONF] > 0.0 or rs[M_RECONF] > 0.0 or standstill:
