@@ -661,13 +661,14 @@ _SCALARS = [
     (
         "MEST_FastRoadRate_ps",
         "fast_road_rate_ps",
-        0.0,
+        0.002,
         "1/s",
         0.0,
         10.0,
         GROUP_MASS,
         "the filter and the road test's shadow as two modes of one estimator (interacting multiple models): "
-        "how often per second a slow road turns fast (0: off, the shadow only tests)",
+        "how often per second a slow road turns fast (0: off, the shadow only tests; 0.002 keeps the paper "
+        "cases within 3 s, 0.01–0.05 where routes have depot ramps and crests)",
     ),
     (
         "MEST_FastRoadHold_s",

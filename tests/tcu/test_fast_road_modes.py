@@ -1,12 +1,13 @@
 """The filter and the road test's shadow as two modes of one estimator (interacting multiple models,
-``MEST_FastRoadRate_ps``; issue 10, items 3 and 7). Opt-in: off by default.
+``MEST_FastRoadRate_ps``; issue 10, items 3 and 7).
 
 The filter learns the mass for a road that changes slowly; the shadow for one that may change fast.
 With the modes on, each step starts each mode's filter from the mixture of both posteriors that the
 switching allows (the spread of their means included), and the fast mode's probability follows the
 likelihood of the speed under each. Where the road changes under a mass being learnt (the foot of a
 ramp over distance), the mass is learnt with what a fast road leaves of it, instead of published wrong
-and refuted afterwards.
+and refuted afterwards. The default rate is 0.002 per second (it keeps the paper cases within 3 s);
+0.01–0.05 where routes have depot ramps and crests.
 """
 
 import numpy as np
@@ -14,7 +15,7 @@ import pytest
 
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
-from backend.tcu.calibration import from_dataset
+from backend.tcu.calibration import default_calibration, from_dataset
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
@@ -39,7 +40,7 @@ def _foot_of_ramp(m_kg, x0_m):
 def test_at_the_foot_of_a_ramp_no_mass_is_published_beyond_its_sigma(m_kg, x0_m):
     """Without the modes the mass learnt at the ramp's foot is published beyond 3σ (for 0.4–0.7 s until
     the road test refutes it); with them (0.05 per second) never, in either seed."""
-    on, off = _calibration(MEST_FastRoadRate_ps=0.05), _calibration()
+    on, off = _calibration(MEST_FastRoadRate_ps=0.05), _calibration(MEST_FastRoadRate_ps=0.0)
     worst_off = 0.0
     for seed in (0, 1):
         scn = _foot_of_ramp(m_kg, x0_m)
@@ -60,9 +61,12 @@ def test_the_fast_mode_is_believed_at_a_ramp_and_not_on_the_flat():
     flat = simulate("stop-and-go", mass_kg=14_400.0, seed=0, calibration=cal).trace
     e = estimate_log(measurements_from_trace(flat), cal=cal.estimator, veh=cal.vehicle)
     assert np.nanmax(e["fast_road_prob"]) < 0.2
-    # off (the default): not computed, and the run is the filter's alone
-    off = estimate_log(measurements_from_trace(flat))
+    # off: not computed, and the run is the filter's alone; on by default (0.002 per second)
+    cal0 = from_dataset(_calibration(MEST_FastRoadRate_ps=0.0))
+    off = estimate_log(measurements_from_trace(flat), cal=cal0.estimator, veh=cal0.vehicle)
     assert np.all(np.isnan(off["fast_road_prob"]))
+    assert default_calibration().estimator.fast_road_rate_ps == 0.002
+    assert np.isfinite(estimate_log(measurements_from_trace(flat))["fast_road_prob"]).all()
 
 
 def test_at_0_01_per_second_the_paper_cases_keep_their_time():
@@ -74,3 +78,30 @@ def test_at_0_01_per_second_the_paper_cases_keep_their_time():
         assert r.metrics["mass_convergence_time_s"] is not None
         t_move = r.trace["t_s"][np.argmax(r.trace["speed_kmh"] > 0.5)]
         assert r.metrics["mass_convergence_time_s"] - t_move <= 3.0, (scn, r.metrics["mass_convergence_time_s"])
+
+
+def _crest(m_kg, x0_m):
+    """The same driver starting on 6 %; the road flattens over 10 m from ``x0_m`` (a crest, a ramp's top)."""
+    scn = Scenario.custom(
+        duration_s=30.0,
+        mass_kg=m_kg,
+        grade_t_s=(0.0,),
+        grade_sin=(0.0,),
+        target_t_s=(0.0, 2.0, 14.0),
+        target_speed_kmh=(0.0, 0.0, 30.0),
+        id="crest",
+    )
+    return scn.with_grade_over_distance((0.0, x0_m, x0_m + 10.0), (0.06, 0.06, 0.0))
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_with_the_default_a_crest_met_in_the_first_shift_ends_true_to_its_sigma(seed):
+    """18 t, the crest ending at 12 m just as the 1→2 shift: without the modes the filter's stiff road
+    carried the hill's load into the shift and the mass ended 5.7–7.9 % off beyond 3σ, never refuted;
+    with the default (0.002 per second) it ends within 3σ."""
+    scn = _crest(18_000.0, 2.0)
+    tr_off = simulate(scn, seed=seed, calibration=_calibration(MEST_FastRoadRate_ps=0.0)).trace
+    tr = simulate(scn, seed=seed).trace
+    last = tr["t_s"] > tr["t_s"][-1] - 10.0
+    assert np.nanmin(_z(tr_off)[last]) > 3.0
+    assert np.nanmax(_z(tr)[last]) <= 3.0

@@ -79,8 +79,9 @@ def test_foot_of_a_ramp_over_distance_ends_true_to_its_sigma(m_kg, x0_m):
 )
 def test_ordinary_drives_are_not_refuted_by_the_road_test(scenario, mass_kg, kw):
     """Hills over time at the paper's rates, stops, load changes, driver launches: the road test never
-    fires, and the published masses are those the filter gives without it."""
-    on, off = _calibration(), _calibration(MEST_RoadCheckLlr=0.0)
+    fires, and the published masses are those the filter gives without it (the road modes, which need
+    the shadow, off on both sides: this tests the road test alone)."""
+    on, off = _calibration(MEST_FastRoadRate_ps=0.0), _calibration(MEST_RoadCheckLlr=0.0, MEST_FastRoadRate_ps=0.0)
     cal = from_dataset(on)
     for seed in range(2):
         tr = simulate(scenario, mass_kg=mass_kg, seed=seed, calibration=on, **kw).trace
