@@ -1052,6 +1052,19 @@ FAST_ROAD_MAX_REL_STD = 0.2  # the road's mode is told from the speed only while
 
 
 @njit(cache=True, error_model="numpy")
+def _imm_on(cal):
+    """Whether the road's two modes run: they need the road test's shadow as the fast one."""
+    return cal.fast_road_rate_ps > 0.0 and cal.road_check_llr > 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _shadow_follows(ms, rs, standstill):
+    """Standing, or a mass to be confirmed after a stop: the shadow follows the filter (a fast road would
+    take a load change for a hill), and the road's modes do not run."""
+    return ms[M_RECONF] > 0.0 or rs[M_RECONF] > 0.0 or standstill
+
+
+@njit(cache=True, error_model="numpy")
 def _imm_probs(cal, dt_s):
     """Per-step switching probabilities (slow → fast, fast → slow) of the road's two modes."""
     return min(cal.fast_road_rate_ps * dt_s, 0.5), min(dt_s / cal.fast_road_hold_s, 0.5)
@@ -1086,19 +1099,22 @@ def _imm_mix(state, ms, rs, cal, dt_s, mix):
     for i in range(16):
         p1[i] = ms[_P0 + i]
         p2[i] = rs[_P0 + i]
-    for which in range(2):
-        if which == 0:
-            tgt, wo, own_x, own_p, oth_x, oth_p = ms, w21, x1, p1, x2, p2
-        else:
-            tgt, wo, own_x, own_p, oth_x, oth_p = rs, w12, x2, p2, x1, p1
-        wk = 1.0 - wo
-        for i in range(4):
-            tgt[i] = wk * own_x[i] + wo * oth_x[i]
-        for i in range(4):
-            for j in range(4):
-                d_own = (own_x[i] - tgt[i]) * (own_x[j] - tgt[j])
-                d_oth = (oth_x[i] - tgt[i]) * (oth_x[j] - tgt[j])
-                tgt[_P0 + 4 * i + j] = wk * (own_p[4 * i + j] + d_own) + wo * (oth_p[4 * i + j] + d_oth)
+    _mix_into(ms, w21, x1, p1, x2, p2)
+    _mix_into(rs, w12, x2, p2, x1, p1)
+
+
+@njit(cache=True, error_model="numpy")
+def _mix_into(tgt, wo, own_x, own_p, oth_x, oth_p):
+    """``tgt``'s state and covariance := the mixture of its own (weight ``1 − wo``) and the other
+    mode's (``wo``), the spread of the means included."""
+    wk = 1.0 - wo
+    for i in range(4):
+        tgt[i] = wk * own_x[i] + wo * oth_x[i]
+    for i in range(4):
+        for j in range(4):
+            d_own = (own_x[i] - tgt[i]) * (own_x[j] - tgt[j])
+            d_oth = (oth_x[i] - tgt[i]) * (oth_x[j] - tgt[j])
+            tgt[_P0 + 4 * i + j] = wk * (own_p[4 * i + j] + d_own) + wo * (oth_p[4 * i + j] + d_oth)
 
 
 @njit(cache=True, error_model="numpy")
@@ -1282,21 +1298,16 @@ def estimator_step(state, cal, veh, meas, dt_s):
     # ---- mass and road load, jointly (VFF least squares with the road load as a state) ----
     paused = braking and not brake_known
     rs = state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE]
-    imm = (
-        cal.fast_road_rate_ps > 0.0
-        and cal.road_check_llr > 0.0
-        and not (ms[M_RECONF] > 0.0 or rs[M_RECONF] > 0.0 or standstill)
-    )
+    imm = _imm_on(cal) and not _shadow_follows(ms, rs, standstill)
     if imm:
         _imm_mix(state, ms, rs, cal, dt_s, ms[M_LEARNT] > 0.0)
     m, w = mass_step(ms, cal, v0, v1, fnet, fnoise, moving, paused, standstill, dt_s, braking, m_rot, ft - fa)
     if cal.road_check_llr > 0.0:
-        if ms[M_RECONF] > 0.0 or rs[M_RECONF] > 0.0 or standstill:
-            # standing, or to be confirmed after a stop: a fast road would take a load change for a hill,
-            # so the shadow follows the filter (and starts from its confirmed mass: the step it is
-            # confirmed in, the shadow still holds the state before)
+        if _shadow_follows(ms, rs, standstill):
+            # (and starts from the filter's confirmed mass: the step it is confirmed in, the shadow still
+            # holds the state before)
             _road_sync(state, ms)
-            if cal.fast_road_rate_ps > 0.0:
+            if _imm_on(cal):
                 p12, p21 = _imm_probs(cal, dt_s)
                 state[_RC_MU] = p12 / (p12 + p21)
         else:
@@ -1502,7 +1513,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[34, k] = state[_OFF_RC + M_REL]
         out[35, k] = state[ms0 + M_NU]
         out[36, k] = state[ms0 + M_SV]
-        out[37, k] = state[_RC_MU] if cal.fast_road_rate_ps > 0.0 else np.nan
+        out[37, k] = state[_RC_MU] if _imm_on(cal) else np.nan
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

@@ -14,26 +14,17 @@ import numpy as np
 import pytest
 
 from backend.sim import simulate
-from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import default_calibration, from_dataset
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
+from tests.tcu.helpers import driver_launch_on_road
 from tests.tcu.helpers import published_z as _z
 
 
 def _foot_of_ramp(m_kg, x0_m):
     """A speed-following driver, 0→30 km/h from 2 s; the road flat to ``x0_m``, then 0→6 % over 10 m."""
-    scn = Scenario.custom(
-        duration_s=30.0,
-        mass_kg=m_kg,
-        grade_t_s=(0.0,),
-        grade_sin=(0.0,),
-        target_t_s=(0.0, 2.0, 14.0),
-        target_speed_kmh=(0.0, 0.0, 30.0),
-        id="foot-of-ramp",
-    )
-    return scn.with_grade_over_distance((0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06))
+    return driver_launch_on_road(m_kg, (0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06), "foot-of-ramp")
 
 
 @pytest.mark.parametrize(("m_kg", "x0_m"), [(14_400.0, 10.0), (18_000.0, 2.0), (22_000.0, 2.0)])
@@ -82,16 +73,7 @@ def test_at_0_01_per_second_the_paper_cases_keep_their_time():
 
 def _crest(m_kg, x0_m):
     """The same driver starting on 6 %; the road flattens over 10 m from ``x0_m`` (a crest, a ramp's top)."""
-    scn = Scenario.custom(
-        duration_s=30.0,
-        mass_kg=m_kg,
-        grade_t_s=(0.0,),
-        grade_sin=(0.0,),
-        target_t_s=(0.0, 2.0, 14.0),
-        target_speed_kmh=(0.0, 0.0, 30.0),
-        id="crest",
-    )
-    return scn.with_grade_over_distance((0.0, x0_m, x0_m + 10.0), (0.06, 0.06, 0.0))
+    return driver_launch_on_road(m_kg, (0.0, x0_m, x0_m + 10.0), (0.06, 0.06, 0.0), "crest")
 
 
 @pytest.mark.parametrize("seed", [1, 2])

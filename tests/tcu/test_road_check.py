@@ -13,26 +13,17 @@ import numpy as np
 import pytest
 
 from backend.sim import simulate
-from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import from_dataset
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
+from tests.tcu.helpers import driver_launch_on_road
 from tests.tcu.helpers import published_z as _z
 
 
 def _foot_of_ramp(m_kg, x0_m):
     """A speed-following driver, 0→30 km/h from 2 s; the road flat to ``x0_m``, then 0→6 % over 10 m."""
-    scn = Scenario.custom(
-        duration_s=30.0,
-        mass_kg=m_kg,
-        grade_t_s=(0.0,),
-        grade_sin=(0.0,),
-        target_t_s=(0.0, 2.0, 14.0),
-        target_speed_kmh=(0.0, 0.0, 30.0),
-        id="foot-of-ramp",
-    )
-    return scn.with_grade_over_distance((0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06))
+    return driver_launch_on_road(m_kg, (0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06), "foot-of-ramp")
 
 
 def test_depot_ramp_mass_taken_from_the_ramp_is_refuted():
