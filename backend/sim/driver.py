@@ -71,11 +71,17 @@ def constant(value: float) -> Profile:
 class DriverParams(NamedTuple):
     """A driver who follows a target speed with the accelerator and the brake (PI with preview).
 
-    The driver reads the speedometer (the measured speed) and aims at the target ``preview_s``
-    ahead. The control action is ``u = kp·e + I`` with ``e`` the speed error in km/h. A positive
-    ``u`` is accelerator pedal in %; a negative one is brake, ``brake_gain`` times ``-u``. The
-    integral ``I`` stops growing while the action is saturated (anti-windup). The pedals move at
-    most ``pedal_rate_pct_s``, and with one foot: the brake is released before the accelerator is
+    The driver reads the speedometer (the measured speed) damped by ``speed_lag_s`` and aims at
+    the target ``preview_s`` ahead. A driver does not answer the speed sensor's 100 Hz noise: the
+    display is damped and perception is slow. Without the lag the pedal chattered at the noise (on
+    ``stop-and-go`` and the VECTO urban cycle the pedal travelled 53–56 %/s on average; 5 %/s with
+    0.3 s), and the torque asked carried the sensor's noise into the measured torque, which biased
+    the identification of the torque signal's delay (``bench/delay_resolution.py``).
+
+    The control action is ``u = kp·e + I`` with ``e`` the speed error in km/h. A positive ``u`` is
+    accelerator pedal in %; a negative one is brake, ``brake_gain`` times ``-u``. The integral ``I``
+    stops growing while the action is saturated (anti-windup). The pedals move at most
+    ``pedal_rate_pct_s``, and with one foot: the brake is released before the accelerator is
     pressed, and the other way round.
 
     Attributes
@@ -89,11 +95,16 @@ class DriverParams(NamedTuple):
     brake_gain : float
         Brake % per % of negative control action.
     brake_deadband_kmh : float
-        Speed excess tolerated before braking, km/h. Up to it the driver only lifts off.
+        Speed excess tolerated before braking, km/h. Up to it the driver only lifts off; once braking,
+        the driver holds and modulates the brake until the control action asks for the accelerator
+        (on a long downhill a steady brake, not a cycle of coasting and braking hard).
     pedal_rate_pct_s : float
         Largest pedal (and brake) change per second, %/s.
     hold_brake_pct : float
         Brake held at standstill while the target is zero, %.
+    speed_lag_s : float
+        Time constant of the first-order lag between the measured speed and the speed the driver
+        acts on (speedometer damping and perception), s; 0: the raw measured speed.
     """
 
     kp_pct_per_kmh: float = 20.0
@@ -103,15 +114,19 @@ class DriverParams(NamedTuple):
     brake_deadband_kmh: float = 0.8
     pedal_rate_pct_s: float = 150.0
     hold_brake_pct: float = 30.0
+    speed_lag_s: float = 0.3
 
 
 DEFAULT_DRIVER = DriverParams()
-DRIVER_STATE_SIZE = 3  # integral, last pedal, last brake
+DRIVER_STATE_SIZE = 4  # integral, last pedal, last brake, perceived speed
 
 
 @njit(cache=True, error_model="numpy")
 def driver_step(state, drv, target_kmh, speed_kmh, dt_s):
     """Pedal and brake (%, %) for one step towards ``target_kmh`` (already ``preview_s`` ahead)."""
+    if drv.speed_lag_s > 0.0:
+        state[3] += (speed_kmh - state[3]) * dt_s / (drv.speed_lag_s + dt_s)
+        speed_kmh = state[3]
     e = target_kmh - speed_kmh
     if target_kmh <= 0.05 and speed_kmh < 1.0:
         # stopping or stopped: no throttle, hold the truck on the brake
@@ -128,7 +143,7 @@ def driver_step(state, drv, target_kmh, speed_kmh, dt_s):
         if u >= 0.0:
             ped_cmd = min(u, 100.0)
             brk_cmd = 0.0
-        elif -e <= drv.brake_deadband_kmh:
+        elif -e <= drv.brake_deadband_kmh and state[2] <= 0.0:
             ped_cmd = 0.0
             brk_cmd = 0.0
         else:

@@ -123,6 +123,8 @@ def simulate(
     out = np.empty((len(kernel.COLUMNS), n))
     energy = np.zeros(len(kernel.ENERGY_TERMS))
     drv = driver or DEFAULT_DRIVER
+    if not (np.isfinite(drv.speed_lag_s) and 0.0 <= drv.speed_lag_s <= 10.0):
+        raise ValueError(f"driver.speed_lag_s must be within 0..10 s, got {drv.speed_lag_s}")
     target_speed = scn.target_speed
     follow = target_speed is not None
     target = target_speed.sample(t + drv.preview_s) if target_speed is not None else np.zeros(1)

@@ -40,10 +40,10 @@ def test_a_road_over_distance_and_a_built_in_are_not(client):
 
 def test_each_refutation_of_the_mass_is_a_warning_with_its_time(client):
     """The launch fit's mass on a gradient rising over time is refuted by the first shift; the foot of
-    ``depot-ramp`` at 22 t by the road test. Each is named with its time, counted in the metrics, and the
+    ``depot-ramp`` at 18 t (seed 3) by the road test. Each is named with its time, counted in the metrics, and the
     mass is not known right after it."""
     rising = post_run(client, scenario=_custom(grade={"t_s": [0, 0.01, 10.01], "grade_sin": [0, 0, 0.1]}))
-    depot = post_run(client, scenario="depot-ramp", mass_kg=22000.0, seed=0)
+    depot = post_run(client, scenario="depot-ramp", mass_kg=18000.0, seed=3)
     for run, code in ((rising, "mass_refuted_by_a_shift_or_launch"), (depot, "mass_refuted_by_the_road_test")):
         refuted = [w for w in run["summary"]["warnings"] if w["code"].startswith("mass_refuted_by")]
         assert refuted and refuted[0]["code"] == code
@@ -55,4 +55,4 @@ def test_each_refutation_of_the_mass_is_a_warning_with_its_time(client):
         k = min(range(len(t)), key=lambda i: abs(t[i] - refuted[0]["t_s"]))
         assert valid[k] == 0, "not known at the refutation"
         assert valid[k - 1] == 1, "known (and wrong) just before it"
-    assert 11.0 < depot["summary"]["warnings"][0]["t_s"] < 12.5
+    assert 9.7 < depot["summary"]["warnings"][0]["t_s"] < 12.5  # on the ramp's foot (15–25 m: 9.8–12.2 s)

@@ -93,3 +93,48 @@ def test_a_stop_between_a_downshift_and_the_next_upshift_is_not_hunting():
     assert hunting_count(pair, trace=r.trace) == 0
     assert hunting_count(r.shifts, trace=r.trace) == r.metrics["hunting_count"]
     assert simulate("hill-10deg").metrics["hunting_count"] == 2  # the paper's hunting on the hill still counts
+
+
+def _pedal_travel_pct_s(tr, t0_s):
+    """Mean pedal travel per second after ``t0_s``, %/s."""
+    sel = tr["t_s"] > t0_s
+    return float(np.mean(np.abs(np.diff(tr["pedal_pct"][sel]))) / 0.01)
+
+
+def test_the_driver_does_not_answer_the_speed_sensors_noise():
+    """Holding 50 km/h on the flat, the pedal travels 2.6 %/s: the driver sees the speed through a
+    0.3 s lag (speedometer and perception). The driver who answered the raw measured speed worked the
+    pedal 33 times as much (87 %/s), at the sensor's noise, so that the torque it asked carried it."""
+    scn = _flat_hold(50.0, 14_400.0)
+    human = simulate(scn, seed=2).trace
+    robot = simulate(scn, seed=2, driver=DEFAULT_DRIVER._replace(speed_lag_s=0.0)).trace
+    assert DEFAULT_DRIVER.speed_lag_s == 0.3
+    assert _pedal_travel_pct_s(human, 40.0) < 3.0
+    assert _pedal_travel_pct_s(robot, 40.0) > 10.0 * _pedal_travel_pct_s(human, 40.0)
+    # and it still holds the speed
+    late = human["t_s"] > 60.0
+    assert abs(np.mean(human["speed_kmh"][late]) - 50.0) < 0.3
+
+
+def test_on_a_long_downhill_the_brake_is_held_not_pumped():
+    """``downhill-40kmh`` on the −4° stretch (37–133 s), from 10 s into it: the driver keeps the brake
+    on and modulates it (10.6–20 %, within what regeneration takes), as a driver does; the brake's
+    deadband only delays the first application. Before, the deadband let go of the brake whenever the
+    speed came back within 0.8 km/h of the target: a cycle of coasting and braking hard (50–60 %)
+    every 3 s, and with the lagged driver the friction brake took 1.47 kWh."""
+    r = simulate("downhill-40kmh", seed=0)
+    tr = r.trace
+    hill = tr["grade_sin"] < -0.05
+    t_in = tr["t_s"][np.argmax(hill)]
+    steady = hill & (tr["t_s"] > t_in + 10.0)
+    assert np.sum(steady) * 0.01 > 60.0
+    braking = tr["brake_pct"][steady] > 0.0
+    assert np.all(braking)
+    assert r.metrics["speed_error_rms_kmh"] < 1.0
+    assert r.metrics["energy_breakdown_kwh"]["friction_brake"] < 0.05
+
+
+@pytest.mark.parametrize("bad", [-0.1, float("nan"), 20.0])
+def test_a_bad_speed_lag_is_refused_naming_it(bad):
+    with pytest.raises(ValueError, match="driver.speed_lag_s"):
+        simulate("stop-and-go", driver=DEFAULT_DRIVER._replace(speed_lag_s=bad))

@@ -69,3 +69,41 @@ def test_a_delay_on_the_step_grid_is_unchanged_by_the_interpolation():
 def test_a_delay_outside_0_to_1_s_is_refused(bad):
     with pytest.raises(ValueError, match="sensors.torque_delay_s"):
         simulate("stop-and-go", sensors=DEFAULT_SENSORS._replace(torque_delay_s=bad))
+
+
+def _nll_argmin_s(tr, delays_s):
+    """The calibrated delay with the smallest −2 ln L (Σ ν²/S + ln S over the moving samples) of the
+    filter with its discrete tests off (launch fit, shift and road tests, road modes): a smooth
+    function of the delay."""
+    cal0 = default_calibration().estimator._replace(
+        noise_adapt_s=0.0,
+        torque_delay_std_s=0.0,
+        launch_fit_std=0.0,
+        shift_check_z=0.0,
+        road_check_llr=0.0,
+        fast_road_rate_ps=0.0,
+    )
+    log = measurements_from_trace(tr)
+    nll = []
+    for d in delays_s:
+        e = estimate_log(log, cal=cal0._replace(torque_delay_s=float(d)))
+        var = e["speed_innovation_var"]
+        use = (e["moving"] > 0) & (var > 0.0)
+        nll.append(float(np.sum(e["speed_innovation_nis"][use] + np.log(var[use]))))
+    return float(delays_s[int(np.argmin(nll))])
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_with_noise_a_driver_launch_tells_the_delay_without_bias(seed):
+    """Sensor noise on, ``stop-and-go``, a true delay of 25 ms (between two steps): the likelihood's
+    minimum is within 1 ms of it with the default driver, who sees the speed through a 0.3 s lag. The
+    driver who answered the raw measured speed put the speed sensor's noise into the torque it asked
+    (closed-loop identification), and the minimum fell on 20 ms in every seed."""
+    from backend.sim.driver import DEFAULT_DRIVER
+
+    sens = DEFAULT_SENSORS._replace(torque_delay_s=0.025)
+    delays = np.round(np.arange(0.017, 0.0331, 0.001), 4)
+    human = simulate("stop-and-go", seed=seed, sensors=sens).trace
+    robot = simulate("stop-and-go", seed=seed, sensors=sens, driver=DEFAULT_DRIVER._replace(speed_lag_s=0.0)).trace
+    assert abs(_nll_argmin_s(human, delays) - 0.025) <= 0.0010001
+    assert _nll_argmin_s(robot, delays) <= 0.0210001

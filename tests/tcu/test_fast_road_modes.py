@@ -27,10 +27,12 @@ def _foot_of_ramp(m_kg, x0_m):
     return driver_launch_on_road(m_kg, (0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06), "foot-of-ramp")
 
 
-@pytest.mark.parametrize(("m_kg", "x0_m"), [(14_400.0, 10.0), (18_000.0, 2.0), (22_000.0, 2.0)])
+@pytest.mark.parametrize(("m_kg", "x0_m"), [(10_000.0, 2.0), (14_400.0, 10.0), (18_000.0, 2.0)])
 def test_at_the_foot_of_a_ramp_no_mass_is_published_beyond_its_sigma(m_kg, x0_m):
-    """Without the modes the mass learnt at the ramp's foot is published beyond 3σ (for 0.4–0.7 s until
-    the road test refutes it); with them (0.05 per second) never, in either seed."""
+    """Without the modes the mass learnt at the ramp's foot is published beyond 3σ (z 5.4–8.2 in these
+    cases, until the road test refutes it); with them (0.05 per second) never, in either seed. At 22 t
+    the driver's launch (speed seen through ``DriverParams.speed_lag_s``) no longer misleads the filter
+    alone beyond 3σ in these seeds (z 1.7–3.7 over seeds 0–3), so it is not a case here."""
     on, off = _calibration(MEST_FastRoadRate_ps=0.05), _calibration(MEST_FastRoadRate_ps=0.0)
     worst_off = 0.0
     for seed in (0, 1):
@@ -42,16 +44,18 @@ def test_at_the_foot_of_a_ramp_no_mass_is_published_beyond_its_sigma(m_kg, x0_m)
 
 
 def test_the_fast_mode_is_believed_at_a_ramp_and_not_on_the_flat():
-    """At the foot of the ramp the fast mode becomes the likelier (0.52–0.86 in these runs); on the flat
-    stop-and-go at 14.4 t it stays near its prior (below 0.11; a 22 t run peaks at 0.63 at a shift)."""
+    """At the foot of the ramp the fast mode becomes the likelier (0.93–0.95 in these runs); on the flat
+    stop-and-go at 14.4 t it stays near its prior (peaks of 0.09–0.21 over seeds 0–2, above 0.2 for one
+    sample; a 22 t run peaks at 0.42 as the driver lifts off at 68.6 s)."""
     cal = from_dataset(_calibration(MEST_FastRoadRate_ps=0.05))
     for seed in (0, 1):
         ramp = simulate(_foot_of_ramp(14_400.0, 10.0), seed=seed, calibration=cal).trace
         e = estimate_log(measurements_from_trace(ramp), cal=cal.estimator, veh=cal.vehicle)
-        assert np.nanmax(e["fast_road_prob"]) > 0.5, seed
+        assert np.nanmax(e["fast_road_prob"]) > 0.8, seed
     flat = simulate("stop-and-go", mass_kg=14_400.0, seed=0, calibration=cal).trace
     e = estimate_log(measurements_from_trace(flat), cal=cal.estimator, veh=cal.vehicle)
-    assert np.nanmax(e["fast_road_prob"]) < 0.2
+    assert np.nanmax(e["fast_road_prob"]) < 0.25
+    assert np.mean(e["fast_road_prob"] > 0.2) < 0.001
     # off: not computed, and the run is the filter's alone; on by default (0.002 per second)
     cal0 = from_dataset(_calibration(MEST_FastRoadRate_ps=0.0))
     off = estimate_log(measurements_from_trace(flat), cal=cal0.estimator, veh=cal0.vehicle)
@@ -76,14 +80,18 @@ def _crest(m_kg, x0_m):
     return driver_launch_on_road(m_kg, (0.0, x0_m, x0_m + 10.0), (0.06, 0.06, 0.0), "crest")
 
 
-@pytest.mark.parametrize("seed", [1, 2])
-def test_with_the_default_a_crest_met_in_the_first_shift_ends_true_to_its_sigma(seed):
+def test_with_the_default_a_crest_met_in_the_first_shift_ends_true_to_its_sigma():
     """18 t, the crest ending at 12 m just as the 1→2 shift: without the modes the filter's stiff road
-    carried the hill's load into the shift and the mass ended 5.7–7.9 % off beyond 3σ, never refuted;
-    with the default (0.002 per second) it ends within 3σ."""
+    carries the hill's load into the shift, and the mass ends beyond 3σ in 5 of seeds 0–5 (z 3.4–4.9),
+    never refuted; with the default (0.002 per second) in 1 (seed 4, z 4.5: the residual the closing
+    figures of ``docs/LAUNCH_CLASSES.md`` count)."""
     scn = _crest(18_000.0, 2.0)
-    tr_off = simulate(scn, seed=seed, calibration=_calibration(MEST_FastRoadRate_ps=0.0)).trace
-    tr = simulate(scn, seed=seed).trace
-    last = tr["t_s"] > tr["t_s"][-1] - 10.0
-    assert np.nanmin(_z(tr_off)[last]) > 3.0
-    assert np.nanmax(_z(tr)[last]) <= 3.0
+    ends_off, ends_on = [], []
+    for seed in range(6):
+        tr_off = simulate(scn, seed=seed, calibration=_calibration(MEST_FastRoadRate_ps=0.0)).trace
+        tr = simulate(scn, seed=seed).trace
+        last = tr["t_s"] > tr["t_s"][-1] - 10.0
+        ends_off.append(float(np.nanmin(_z(tr_off)[last])))
+        ends_on.append(float(np.nanmax(_z(tr)[last], initial=0.0)))
+    assert sum(z > 3.0 for z in ends_off) >= 4, ends_off
+    assert sum(z > 3.0 for z in ends_on) <= 1, ends_on

@@ -26,11 +26,16 @@ def _foot_of_ramp(m_kg, x0_m):
     return driver_launch_on_road(m_kg, (0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06), "foot-of-ramp")
 
 
-def test_depot_ramp_mass_taken_from_the_ramp_is_refuted():
+@pytest.mark.parametrize(("m_kg", "seed"), [(18_000.0, 3), (26_000.0, 2)])
+def test_depot_ramp_mass_taken_from_the_ramp_is_refuted(m_kg, seed):
+    """Without the test the mass is published 11–15 % off, far beyond its σ, to the end of the run.
+    With it, at 18 t the mass is published at 10.3 s and refuted 0.5 s later; at 26 t it is never
+    published: the road test's ratio passes its threshold (21) and the fast mode's probability 0.99
+    keeps the mass unknown. (At 22 t, the case before the driver saw
+    the speed through ``DriverParams.speed_lag_s``, the filter alone no longer publishes in 60 s.)"""
     on, off = _calibration(), _calibration(MEST_RoadCheckLlr=0.0)
-    tr = simulate("depot-ramp", mass_kg=22_000.0, seed=0, calibration=on).trace
-    tr0 = simulate("depot-ramp", mass_kg=22_000.0, seed=0, calibration=off).trace
-    # without the test: published 15 % off, far beyond its σ, to the end of the run
+    tr = simulate("depot-ramp", mass_kg=m_kg, seed=seed, calibration=on).trace
+    tr0 = simulate("depot-ramp", mass_kg=m_kg, seed=seed, calibration=off).trace
     z0 = _z(tr0)
     assert np.nanmin(z0[tr0["t_s"] > 30.0]) > 4.0
     # with it: beyond 3σ for well under a second, then not known (or known and true to its σ)
@@ -39,7 +44,12 @@ def test_depot_ramp_mass_taken_from_the_ramp_is_refuted():
     assert not np.any(z[tr["t_s"] > 15.0] > 3.0)
     cal = from_dataset(on)
     log = estimate_log(measurements_from_trace(tr), cal=cal.estimator, veh=cal.vehicle)
-    assert log["road_refuted"][-1] >= 1
+    published = bool(np.any(tr["mass_est_valid"] > 0))
+    if published:
+        assert log["road_refuted"][-1] >= 1
+    else:  # the road test saw the ramp (the ratio beyond its threshold) and the modes held the mass back
+        assert np.nanmax(log["road_check_llr"]) > cal.estimator.road_check_llr
+        assert np.nanmax(log["fast_road_prob"]) > 0.9
 
 
 @pytest.mark.parametrize("m_kg, x0_m", [(14_400.0, 10.0), (10_000.0, 10.0), (18_000.0, 2.0)])
