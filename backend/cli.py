@@ -150,12 +150,17 @@ def _cmd_delay(args: argparse.Namespace) -> int:
         print(json.dumps(res.as_dict()))
     else:
         print(
-            f"torque-signal delay: {res.delay_s * 1000:.0f} ms ± {res.delay_std_s * 1000:.1f} ms (1σ; calibrated: "
+            f"torque-signal delay: {res.delay_s * 1000:.1f} ms ± {res.delay_std_s * 1000:.1f} ms (1σ; calibrated: "
             f"{res.calibrated_delay_s * 1000:.0f} ms ± {res.calibrated_delay_std_s * 1000:.0f} ms)"
         )
-        print("  per log: " + ", ".join(f"{d * 1000:.0f} ms" for d in res.per_log_delay_s))
+        print("  per log: " + ", ".join(f"{d * 1000:.1f} ms" for d in res.per_log_delay_s))
+        print("  grid search (10 ms):")
         for d, c in res.cost_by_delay.items():
-            print(f"  {d * 1000:5.0f} ms  learnt speed noise² {c:.6f} (km/h)²{'  <-' if d == res.delay_s else ''}")
+            print(f"  {d * 1000:5.0f} ms  learnt speed noise² {c:.6f} (km/h)²{'  <-' if d == res.grid_delay_s else ''}")
+        if res.nll_by_delay:
+            print("  fine stage (1 ms): −2 ln L above its minimum")
+            for d, c in res.nll_by_delay.items():
+                print(f"  {d * 1000:5.0f} ms  {c:8.1f}")
         if not args.save:
             print("  set MEST_TorqueDelay_s and MEST_TorqueDelayStd_s to these in the calibration (or --save NAME)")
     if args.save:

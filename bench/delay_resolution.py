@@ -1,27 +1,22 @@
-"""How finely the drives tell the torque-signal delay (issue 10, items 4 and 6): why ``shiftcal delay``
-identifies it on the 10 ms grid and states σ = Δ/√12 (2.9 ms), and does not refine it below.
+"""How finely recorded drives tell the torque-signal delay (issue 10, items 4 and 6), and what
+``shiftcal delay`` (``identify_torque_delay``) finds: its grid search on 10 ms, then its fine stage
+between the grid's points.
 
-The relaunch after a load change needs the delay to about 1 ms (``bench/estimation_bound.py``: the
-8 → 22 t relaunch's bound 3 s after moving is 1.2 % with the delay known, 1.5 % at σ 3 ms, 3.9 % at the
-default's 20 ms). Since the plant and the TCU take delays between two steps (the torque read between
-them), a delay can be searched on a 1 ms grid. For true delays on and off the step grid, three drives
-per class and seeds 0–2, this prints where the filter's own likelihood — the sum over the moving
-samples of ``ν²/S + ln S`` with the noise adaptation off — is smallest on a 1 ms grid, with and without
-sensor noise, and what ``identify_torque_delay`` finds on the 10 ms grid:
+Three parts, for true delays on and off the 10 ms step grid, seeds 0…N−1:
 
-- without noise, on ``stop-and-go`` (a torque that changes smoothly) the likelihood's minimum is the
-  true delay: the alignment between two steps is right. On ``estimator-hill``, whose pedal steps,
-  it is the step grid's 20 / 30 ms for 25 / 33 ms: a torque that steps within one sample cannot be
-  placed between two samples;
-- with noise, on ``estimator-hill`` the likelihood is nearly flat over ±4 ms (a few units of −2 ln L:
-  σ of several ms per drive);
-- with noise, on the speed-following ``stop-and-go`` it is sharp but biased toward a shorter delay
-  (25 ms found as 20–21 ms): the driver answers the measured speed, so the torque it asks carries the
-  speed sensor's noise, and the input is correlated with the output's noise (closed-loop
-  identification). Its sharpness is that correlation, not information on the delay.
-
-So no drive here gives the delay below the grid without bias, and the stated σ of the grid search is
-the one that holds (its error stays within 1.6σ for delays between the grid points).
+1. **The closed loop.** On ``stop-and-go``, where the likelihood (``Σ ν²/S + ln S`` over the moving
+   samples, the filter's discrete tests off) is smallest on a 1 ms grid, for the default driver (who
+   sees the speed through ``DriverParams.speed_lag_s`` = 0.3 s) and for the driver who answers the raw
+   measured speed. The latter put the speed sensor's noise into the torque it asked, and the minimum
+   fell 5 ms short (25 ms found as 20 ms in every seed): what the previous release took for a limit of
+   the drives was this idealisation of the plant's driver.
+2. **Launches.** The same likelihood on each launch's first 2 s alone, and without them. On
+   ``stop-and-go``'s launches the filter's start from standstill favours a shorter delay (15–21 ms
+   for 25 ms, 23–31 ms for 33 ms); on the pedal drives' launches it scatters (21–30 ms). Without the
+   launches every drive gives 22–26 / 30–35 ms, which is why the fine stage leaves them out.
+3. **identify_torque_delay** on three drives (``stop-and-go``, ``estimator-hill``, ``estimator-flat``):
+   the grid's delay, the fine stage's delay with its stated σ, and the error in σ; and ``stop-and-go``
+   alone.
 
     python bench/delay_resolution.py [--seeds N]
 """
@@ -29,69 +24,111 @@ the one that holds (its error stays within 1.6σ for delays between the grid poi
 from __future__ import annotations
 
 import argparse
+import time
 
 import numpy as np
 
 from backend.sim import simulate
+from backend.sim.driver import DEFAULT_DRIVER
 from backend.tcu.calibration import default_calibration
-from backend.tcu.delay_ident import identify_torque_delay
+from backend.tcu.delay_ident import _after_launch, identify_torque_delay
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from backend.truck.sensors import DEFAULT_SENSORS
 
-TRUE_DELAYS_S = (0.02, 0.025, 0.028, 0.033)
-SCENARIOS = ("estimator-hill", "stop-and-go")
+TRUE_DELAYS_S = (0.02, 0.025, 0.028, 0.033, 0.037)
+DRIVES = ("stop-and-go", "estimator-hill", "estimator-flat")
+SMOOTH = default_calibration().estimator._replace(
+    noise_adapt_s=0.0,
+    torque_delay_std_s=0.0,
+    launch_fit_std=0.0,
+    shift_check_z=0.0,
+    road_check_llr=0.0,
+    fast_road_rate_ps=0.0,
+)
 
 
-def likelihood_argmin(log, true_s: float, half_width_s: float = 0.008) -> tuple[float, float]:
-    """The calibrated delay (1 ms grid within ±``half_width_s`` of ``true_s``) with the smallest
-    −2 ln L of the filter's speed innovations, and −2 ln L there minus at ``true_s``."""
-    cal0 = default_calibration().estimator
+def likelihood_argmins(tr, true_s: float, half_width_s: float = 0.01) -> dict[str, float]:
+    """Delay (1 ms grid within ±``half_width_s`` of ``true_s``) of the smallest −2 ln L: over all
+    moving samples, over each launch's first 2 s alone, and without them (the same samples for every
+    candidate)."""
+    log = measurements_from_trace(tr)
     cands = np.round(np.arange(true_s - half_width_s, true_s + half_width_s + 1e-9, 0.001), 4)
-    nll = []
-    for d in cands:
-        e = estimate_log(log, cal=cal0._replace(torque_delay_s=float(d), noise_adapt_s=0.0, torque_delay_std_s=0.0))
-        mv = e["moving"] > 0
-        nll.append(float(np.nansum(e["speed_innovation_nis"][mv] + np.log(e["speed_innovation_var"][mv]))))
-    nll_a = np.asarray(nll)
-    k = int(np.argmin(nll_a))
-    at_true = nll_a[int(np.argmin(np.abs(cands - true_s)))]
-    return float(cands[k]), float(nll_a[k] - at_true)
+    runs = [estimate_log(log, cal=SMOOTH._replace(torque_delay_s=float(d))) for d in cands]
+    use = np.ones(log.speed_kmh.size, dtype=bool)
+    for e in runs:
+        use &= (e["moving"] > 0) & (e["speed_innovation_var"] > 0.0)
+    after = _after_launch(runs[0]["moving"] > 0, 0.01)
+    out = {}
+    for name, mask in (("all", use), ("launches", use & ~after), ("without", use & after)):
+        nll = [float(np.sum(e["speed_innovation_nis"][mask] + np.log(e["speed_innovation_var"][mask]))) for e in runs]
+        out[name] = float(cands[int(np.argmin(nll))])
+    return out
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
     args = ap.parse_args()
-    print("likelihood minimum on a 1 ms grid, ms (and −2 ln L there minus at the true delay), per seed")
-    print(f"{'true':>6s}  {'scenario':15s} {'noise off':>10s}   {'noise on':s}")
+    seeds = range(args.seeds)
+    robot = DEFAULT_DRIVER._replace(speed_lag_s=0.0)
+
+    print("1. stop-and-go: likelihood minimum on a 1 ms grid, ms, per seed (noise on)")
+    print(f"{'true':>6s}  {'driver, speed lag 0.3 s':26s} {'driver on the raw speed':s}")
     for true_s in TRUE_DELAYS_S:
         sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
-        for scn in SCENARIOS:
-            off, _ = likelihood_argmin(
-                measurements_from_trace(simulate(scn, seed=0, noise=False, sensors=sens).trace), true_s
-            )
-            on = [
-                likelihood_argmin(measurements_from_trace(simulate(scn, seed=s, sensors=sens).trace), true_s)
-                for s in range(args.seeds)
-            ]
-            print(
-                f"{true_s * 1000:5.0f}   {scn:15s} {off * 1000:8.0f}     "
-                + "  ".join(f"{d * 1000:4.0f} ({dl:+6.1f})" for d, dl in on)
-            )
-    print("\nidentify_torque_delay (10 ms grid; estimator-hill, estimator-flat, stop-and-go, seed 0)")
-    for true_s in TRUE_DELAYS_S:
-        sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
-        logs = [
-            measurements_from_trace(simulate(s, seed=0, sensors=sens).trace)
-            for s in ("estimator-hill", "estimator-flat", "stop-and-go")
+        human = [likelihood_argmins(simulate("stop-and-go", seed=s, sensors=sens).trace, true_s) for s in seeds]
+        raw = [
+            likelihood_argmins(simulate("stop-and-go", seed=s, sensors=sens, driver=robot).trace, true_s) for s in seeds
         ]
-        r = identify_torque_delay(logs)
-        err = abs(r.delay_s - true_s) / r.delay_std_s
         print(
-            f"  true {true_s * 1000:4.0f} ms: {r.delay_s * 1000:4.0f} ± {r.delay_std_s * 1000:.1f} ms "
-            f"(per log {', '.join(f'{d * 1000:.0f}' for d in r.per_log_delay_s)}), error {err:.1f}σ"
+            f"{true_s * 1000:5.0f}   "
+            + " ".join(f"{h['all'] * 1000:4.0f}" for h in human).ljust(27)
+            + " ".join(f"{r['all'] * 1000:4.0f}" for r in raw)
         )
+
+    print("\n2. each drive: minimum over the launches' first 2 s alone / without them, ms, per seed")
+    for true_s in (0.025, 0.033):
+        sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
+        for scn in DRIVES:
+            res = [likelihood_argmins(simulate(scn, seed=s, sensors=sens).trace, true_s) for s in seeds]
+            print(
+                f"  true {true_s * 1000:3.0f}  {scn:15s} launches "
+                + " ".join(f"{r['launches'] * 1000:3.0f}" for r in res)
+                + "   without "
+                + " ".join(f"{r['without'] * 1000:3.0f}" for r in res)
+            )
+
+    print(
+        "\n3. identify_torque_delay: three drives (stop-and-go, estimator-hill, estimator-flat), and stop-and-go alone"
+    )
+    zs, zs_one, errs = [], [], []
+    for true_s in TRUE_DELAYS_S:
+        sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
+        for s in seeds:
+            logs = [measurements_from_trace(simulate(scn, seed=s, sensors=sens).trace) for scn in DRIVES]
+            t0 = time.perf_counter()
+            r = identify_torque_delay(logs)
+            wall = time.perf_counter() - t0
+            one = identify_torque_delay(logs[:1])
+            z = (r.delay_s - true_s) / r.delay_std_s
+            z1 = (one.delay_s - true_s) / one.delay_std_s
+            zs.append(z)
+            zs_one.append(z1)
+            errs.append(abs(r.delay_s - true_s))
+            print(
+                f"  true {true_s * 1000:4.1f} seed {s}: grid {r.grid_delay_s * 1000:3.0f} → {r.delay_s * 1000:5.2f} "
+                f"± {r.delay_std_s * 1000:4.2f} ms ({z:+5.2f}σ; per log "
+                f"{', '.join(f'{d * 1000:.1f}' for d in r.per_log_delay_s)}) | stop-and-go alone "
+                f"{one.delay_s * 1000:5.2f} ± {one.delay_std_s * 1000:4.2f} ms ({z1:+5.2f}σ) | {wall:.1f} s"
+            )
+    zs_a, zs1_a = np.asarray(zs), np.asarray(zs_one)
+    print(
+        f"  three drives: |error| max {max(errs) * 1000:.2f} ms, |z| max {np.max(np.abs(zs_a)):.2f}, "
+        f"RMS z {np.sqrt(np.mean(zs_a**2)):.2f}, mean z {np.mean(zs_a):+.2f} ({len(zs)} cases); "
+        f"stop-and-go alone: |z| max {np.max(np.abs(zs1_a)):.2f}, RMS z {np.sqrt(np.mean(zs1_a**2)):.2f}"
+    )
+    print(f"  the grid stage alone states {0.01 / np.sqrt(12.0) * 1000:.1f} ms (Δ/√12) for drives that agree")
     return 0
 
 

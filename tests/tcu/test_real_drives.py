@@ -169,8 +169,9 @@ def test_the_torque_delay_is_identified_from_recorded_drives():
             for sc, m, s in (("estimator-hill", 14400.0, 5), ("estimator-flat", 22000.0, 6))
         ]
         res = identify_torque_delay(logs)
-        assert res.delay_s == pytest.approx(true_s, abs=1e-9), res.as_dict()
-        assert res.parameter().values == pytest.approx(true_s)
+        assert res.grid_delay_s == pytest.approx(true_s, abs=1e-9), res.as_dict()
+        assert abs(res.delay_s - true_s) <= max(2.0 * res.delay_std_s, 0.001), res.as_dict()
+        assert res.parameter().values == pytest.approx(res.delay_s)
     with pytest.raises(ValueError, match="logs"):
         identify_torque_delay([])
 
