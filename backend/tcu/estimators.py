@@ -65,6 +65,7 @@ from backend.tcu.launch_fit import (
 from backend.tcu.mass_estimator import (
     M_DIST,
     M_EXCITE_T,
+    M_FMAX,
     M_HELD,
     M_LAM,
     M_LEARNT,
@@ -83,7 +84,6 @@ from backend.tcu.mass_estimator import (
     X_TH,
     X_W,
     X_WD,
-    _load_change_prior,
     _load_var,
     accel_std,
     inject_launch_fit,
@@ -1194,7 +1194,7 @@ def _refutes(state, cal, m_kg, sd_kg, m_test_kg, sd_test_kg):
 
 
 @njit(cache=True, error_model="numpy")
-def _launch_check(state, cal, ms, lf, standstill, m_rot):
+def _launch_check(state, cal, veh, ms, lf, standstill, m_rot):
     """Each launch from standstill tests a published mass (``MEST_ShiftCheckZ``). Returns True when the
     launch refuted it.
 
@@ -1202,9 +1202,12 @@ def _launch_check(state, cal, ms, lf, standstill, m_rot):
     published mass holds until the next shift tests it. But every launch is fitted whole
     (``launch_fit``), whether or not its mass is needed: at each refit of a window that has moved
     ``MEST_LaunchFitMinMove_s`` with residuals the noise explains, the fit's mass and the published one are
-    compared with both σ. Beyond ``MEST_ShiftCheckZ`` the mass is re-opened as after a load change
-    (``MEST_LoadChangeStd_kg``, the road under the truck kept): not known until confirmed, and the fit
-    may hand its mass over as soon as it is certain enough.
+    compared with both σ. Beyond ``MEST_ShiftCheckZ`` the filter takes the fit's mass and road load
+    with their covariance, as at a hand-over, but not known until confirmed; the fit may still hand its
+    mass over as soon as it is certain enough. The road is the fit's, not the filter's: between the
+    relaunch and the refutation the filter, holding the old mass, took the new load's acceleration for
+    a hill (a truck unloaded 22 → 8 t in a 2 s stop: −0.62 m/s² of road load, −6 %, within 1 s), and a
+    mass re-opened on that road was learnt from it, then published 8 % off with a 1σ of 1.8 %.
     """
     if ms[M_VALID] == 0.0 or ms[M_RECONF] > 0.0 or standstill:
         return False
@@ -1219,8 +1222,9 @@ def _launch_check(state, cal, ms, lf, standstill, m_rot):
     m_pub = ms[M_MASS]
     if not _refutes(state, cal, m_pub, ms[M_REL] * m_pub, lf[LF_M], sd_rel * lf[LF_M]):
         return False
+    inject_launch_fit(ms, cal, lf[LF_M], sd_rel, lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
+    ms[M_FMAX] = 0.0  # the largest force seen was the old load's (publication threshold)
     to_confirm(ms)
-    _load_change_prior(ms, cal, m_rot)
     return True
 
 
@@ -1355,7 +1359,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
             inject_launch_fit(rs, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
         w = load_of(ms)  # the road load per unit mass, as mass_step returns it (X_W is ℓ·m/(m + m_rot))
     # ---- each launch tests a published mass: the launch fit's own mass against it ----
-    if cal.shift_check_z > 0.0 and _launch_check(state, cal, ms, lf, standstill, m_rot):
+    if cal.shift_check_z > 0.0 and _launch_check(state, cal, veh, ms, lf, standstill, m_rot):
         m = ms[M_MASS]
         _road_sync(state, ms)
     # ---- each shift tests the filter's mass ----

@@ -60,3 +60,25 @@ def test_a_load_change_in_a_short_stop_is_refuted_by_the_relaunch(m0_kg, m1_kg):
         assert np.max(z[t > 60.0]) < 3.0
         log = estimate_log(measurements_from_trace(tr), cal=dc.estimator, veh=dc.vehicle)
         assert log["mass_refuted"][-1] >= 1
+
+
+def test_after_a_launch_refutes_the_mass_the_filter_relearns_on_the_fits_road():
+    """22 → 8 t in a 2 s stop, seed 3. Between the relaunch and the refutation (about 1 s) the filter,
+    holding 22 t, took the light truck's acceleration for a downhill (−0.6 m/s² of road load on the
+    flat). When the mass was re-opened on that road, it was learnt from it: published 10 % off with
+    z 3.9 to the end of the run. The filter now takes the fit's mass and road with their covariance
+    (not known until confirmed): over 24 such drives (22 → 8, 18 → 7, 14.4 → 6.8, 8 → 22 t; seeds
+    0–5) none is beyond 3σ after 45 s."""
+    dc = default_calibration()
+    tr = simulate(_short_stop(22_000.0, 8_000.0), seed=3).trace
+    log = estimate_log(measurements_from_trace(tr), cal=dc.estimator, veh=dc.vehicle)
+    assert log["mass_refuted"][-1] >= 1
+    t = tr["t_s"]
+    refuted = int(np.argmax(log["mass_refuted"] >= 1))
+    # right after the refutation the road load is the fit's: near the flat road's rolling resistance
+    # (g·f = 0.040 m/s²), not the downhill the filter had taken up
+    assert abs(log["load_mps2"][refuted + 1] - 9.81 * 0.0041) < 0.15, log["load_mps2"][refuted + 1]
+    valid = tr["mass_est_valid"] > 0
+    z = np.where(valid, np.abs(tr["mass_est_kg"] - tr["mass_kg"]) / tr["mass_est_std_kg"], 0.0)
+    assert valid[t > 60.0].all()
+    assert np.max(z[t > 45.0]) < 3.0, np.max(z[t > 45.0])
