@@ -80,15 +80,17 @@ def aero_force_n(p, speed_mps):
 
 
 @njit(cache=True, error_model="numpy")
-def wheel_force_n(p, motor_torque_nm, ratio):
-    """Tractive force at the wheels of a motor torque through ``ratio`` (N).
+def wheel_force_n(p, motor_torque_nm, overall_ratio):
+    """Tractive force at the wheels of a motor torque through ``overall_ratio`` = ig·i0 (N).
 
     Driving, the driveline loses (1 − ηT) of the motor power; regenerating, the wheel supplies the
-    motor torque plus the losses.
+    motor torque plus the losses. (It multiplied by ``p.final_drive`` again, while the loop passes
+    the overall ratio: a vehicle with ``final_drive`` ≠ 1 got i0 twice in its traction force, and once
+    in its motor speed and rotating mass.)
     """
     if motor_torque_nm >= 0.0:
-        return motor_torque_nm * ratio * p.final_drive * p.driveline_eff / p.wheel_radius_m
-    return motor_torque_nm * ratio * p.final_drive / (p.driveline_eff * p.wheel_radius_m)
+        return motor_torque_nm * overall_ratio * p.driveline_eff / p.wheel_radius_m
+    return motor_torque_nm * overall_ratio / (p.driveline_eff * p.wheel_radius_m)
 
 
 @njit(cache=True, error_model="numpy")

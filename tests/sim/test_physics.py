@@ -210,3 +210,15 @@ def test_braking_to_a_stop_on_flat_road_stops_exactly_and_stays():
     stop = np.argmax(v == 0.0)
     assert np.all(v[stop:] == 0.0)
     assert np.all(v >= 0.0)
+
+
+@pytest.mark.parametrize("scenario", ["hill-10deg", "stop-and-go"])
+def test_a_final_drive_apart_from_the_gear_ratios_drives_the_same_truck(scenario):
+    """``VehicleParams.final_drive`` is the main reduction i0 when ``gear_ratios`` leave it out. The
+    same overall ratios split as ig·i0 with i0 = 4 must give the same drive: motor speed, traction
+    force and speed. (The traction force took i0 twice: the loop passes the overall ratio.)"""
+    split = PAPER_VEHICLE._replace(gear_ratios=np.asarray(PAPER_VEHICLE.gear_ratios) / 4.0, final_drive=4.0)
+    a = simulate(scenario, seed=1).trace
+    b = simulate(scenario, seed=1, vehicle=split).trace
+    for col in ("speed_kmh", "motor_speed_rpm", "wheel_force_n", "gear"):
+        np.testing.assert_allclose(b[col], a[col], rtol=1e-6, atol=1e-6, err_msg=col)
