@@ -31,39 +31,26 @@ import numpy as np
 from backend.sim import simulate
 from backend.sim.driver import DEFAULT_DRIVER
 from backend.tcu.calibration import default_calibration
-from backend.tcu.delay_ident import _after_launch, identify_torque_delay
-from backend.tcu.estimators import estimate_log
+from backend.tcu.delay_ident import after_launch_mask, identify_torque_delay, likelihood_runs, neg2_log_likelihood
 from backend.tcu.measurement import measurements_from_trace
 from backend.truck.sensors import DEFAULT_SENSORS
 
 TRUE_DELAYS_S = (0.02, 0.025, 0.028, 0.033, 0.037)
 DRIVES = ("stop-and-go", "estimator-hill", "estimator-flat")
-SMOOTH = default_calibration().estimator._replace(
-    noise_adapt_s=0.0,
-    torque_delay_std_s=0.0,
-    launch_fit_std=0.0,
-    shift_check_z=0.0,
-    road_check_llr=0.0,
-    fast_road_rate_ps=0.0,
-)
+CAL = default_calibration()
 
 
 def likelihood_argmins(tr, true_s: float, half_width_s: float = 0.01) -> dict[str, float]:
-    """Delay (1 ms grid within ±``half_width_s`` of ``true_s``) of the smallest −2 ln L: over all
-    moving samples, over each launch's first 2 s alone, and without them (the same samples for every
-    candidate)."""
-    log = measurements_from_trace(tr)
+    """Delay (1 ms grid within ±``half_width_s`` of ``true_s``) of the smallest −2 ln L of the smooth
+    filter (``delay_ident.likelihood_runs``): over all moving samples, over each launch's first 2 s
+    alone, and without them (the same samples for every candidate)."""
     cands = np.round(np.arange(true_s - half_width_s, true_s + half_width_s + 1e-9, 0.001), 4)
-    runs = [estimate_log(log, cal=SMOOTH._replace(torque_delay_s=float(d))) for d in cands]
-    use = np.ones(log.speed_kmh.size, dtype=bool)
-    for e in runs:
-        use &= (e["moving"] > 0) & (e["speed_innovation_var"] > 0.0)
-    after = _after_launch(runs[0]["moving"] > 0, 0.01)
-    out = {}
-    for name, mask in (("all", use), ("launches", use & ~after), ("without", use & after)):
-        nll = [float(np.sum(e["speed_innovation_nis"][mask] + np.log(e["speed_innovation_var"][mask]))) for e in runs]
-        out[name] = float(cands[int(np.argmin(nll))])
-    return out
+    runs, use = likelihood_runs(measurements_from_trace(tr), CAL.estimator, CAL.vehicle, cands, skip_launches=False)
+    after = after_launch_mask(runs[0]["moving"] > 0, 0.01)
+    return {
+        name: float(cands[int(np.argmin(neg2_log_likelihood(runs, mask)))])
+        for name, mask in (("all", use), ("launches", use & ~after), ("without", use & after))
+    }
 
 
 def main() -> int:

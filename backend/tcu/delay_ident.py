@@ -28,7 +28,7 @@ tolerated (issue 10, item 6).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -240,14 +240,11 @@ def identify_torque_delay(
     if fine is None:
         return grid
     delay, std, curvature_std, nll, per_log_fine = fine
-    return DelayResult(
+    return replace(
+        grid,
         delay_s=round(delay, 6),
-        cost_by_delay=costs,
-        calibrated_delay_s=float(cal.torque_delay_s),
         per_log_delay_s=tuple(round(d, 6) for d in per_log_fine),
         delay_std_s=std,
-        calibrated_delay_std_s=float(cal.torque_delay_std_s),
-        grid_delay_s=best,
         nll_by_delay=nll,
         curvature_std_s=curvature_std,
     )
@@ -257,7 +254,7 @@ FINE_STEP_S = 0.001
 FINE_LAUNCH_SKIP_S = 2.0  # the fine stage leaves out each launch's first 2 s of moving
 
 
-def _after_launch(moving: np.ndarray, dt_s: float) -> np.ndarray:
+def after_launch_mask(moving: np.ndarray, dt_s: float) -> np.ndarray:
     """False for the first ``FINE_LAUNCH_SKIP_S`` of each stretch of moving samples, else True.
 
     The filter's start from standstill (the breakaway is the launch fit's, which the fine stage turns
@@ -269,6 +266,48 @@ def _after_launch(moving: np.ndarray, dt_s: float) -> np.ndarray:
     for k in starts:
         keep[k : k + n_skip] = False
     return keep
+
+
+def smooth_calibration(cal):
+    """``cal`` with what makes the filter's likelihood a smooth function of the delay: the noise
+    adaptation, the delay's own uncertainty and the discrete tests (launch fit, shift and road tests,
+    road modes) off."""
+    return cal._replace(
+        noise_adapt_s=0.0,
+        torque_delay_std_s=0.0,
+        launch_fit_std=0.0,
+        shift_check_z=0.0,
+        road_check_llr=0.0,
+        fast_road_rate_ps=0.0,
+    )
+
+
+def likelihood_runs(log: MeasurementLog, cal, veh, delays_s, dt_s: float = 0.01, *, skip_launches: bool = True):
+    """The smooth filter (:func:`smooth_calibration`) run over ``log`` once per delay in ``delays_s``:
+    ``(runs, use)``, with ``use`` the samples that count in every run — moving, with a speed
+    innovation, and (``skip_launches``) not in a launch's first ``FINE_LAUNCH_SKIP_S``.
+
+    The same samples for every candidate: which ones count as moving shifts by a sample where the
+    delay crosses a step (the speeds are paired ⌈delay⌉ steps back), and a sum over each run's own
+    samples would jump there by a sample's ln S."""
+    from backend.tcu.estimators import estimate_log
+
+    smooth = smooth_calibration(cal)
+    runs = [estimate_log(log, cal=smooth._replace(torque_delay_s=float(d)), veh=veh, dt_s=dt_s) for d in delays_s]
+    use = np.ones(log.speed_kmh.size, dtype=bool)
+    for sig in runs:
+        mv = sig["moving"] > 0
+        use &= mv & (sig["speed_innovation_var"] > 0.0) & np.isfinite(sig["speed_innovation_nis"])
+        if skip_launches:
+            use &= after_launch_mask(mv, dt_s)
+    return runs, use
+
+
+def neg2_log_likelihood(runs, use: np.ndarray) -> np.ndarray:
+    """−2 ln L = Σ ν²/S + ln S of the speed innovations over the samples ``use``, per run."""
+    return np.array(
+        [float(np.sum(sig["speed_innovation_nis"][use] + np.log(sig["speed_innovation_var"][use]))) for sig in runs]
+    )
 
 
 FINE_FIT_HALF_POINTS = 3  # the parabola is fitted to the minimum and 3 points each side
@@ -294,41 +333,21 @@ def _vertex(d: np.ndarray, nll: np.ndarray) -> tuple[float, float] | None:
 def _fine_stage(logs, cal, veh, best_s: float, spacing_s: float, dt_s: float):
     """The fine stage of :func:`identify_torque_delay`: (delay, stated σ, σ from the curvature alone,
     −2 ln L per delay summed over the logs, per log delays), or None."""
-    from backend.tcu.estimators import estimate_log
-
     half = max(spacing_s, 2.0 * FINE_STEP_S * FINE_FIT_HALF_POINTS)
     d = np.round(np.arange(max(best_s - half, 0.0), min(best_s + half, 0.14) + 1e-9, FINE_STEP_S), 6)
     if d.size < 2 * FINE_FIT_HALF_POINTS + 1:
         return None
-    smooth = cal._replace(
-        noise_adapt_s=0.0,
-        torque_delay_std_s=0.0,
-        launch_fit_std=0.0,
-        shift_check_z=0.0,
-        road_check_llr=0.0,
-        fast_road_rate_ps=0.0,
-    )
     nll = np.zeros((d.size, len(logs)))
     nis_sum = np.zeros(d.size)
-    n_mv = np.zeros(d.size)
+    n_use = 0.0
     for j, log in enumerate(logs):
-        runs = [estimate_log(log, cal=smooth._replace(torque_delay_s=float(di)), veh=veh, dt_s=dt_s) for di in d]
-        # the same samples for every candidate: which ones count as moving shifts by a sample where the
-        # delay crosses a step (the speeds are paired d = ⌈delay⌉ steps back), and a sum over other
-        # samples would jump there by a sample's ln S
-        use = np.ones(log.speed_kmh.size, dtype=bool)
-        for sig in runs:
-            mv = sig["moving"] > 0
-            use &= mv & _after_launch(mv, dt_s) & (sig["speed_innovation_var"] > 0.0)
-            use &= np.isfinite(sig["speed_innovation_nis"])
-        for i, sig in enumerate(runs):
-            nis = sig["speed_innovation_nis"][use]
-            nll[i, j] = float(np.sum(nis + np.log(sig["speed_innovation_var"][use])))
-            nis_sum[i] += float(np.sum(nis))
-            n_mv[i] += float(np.sum(use))
+        runs, use = likelihood_runs(log, cal, veh, d, dt_s)
+        nll[:, j] = neg2_log_likelihood(runs, use)
+        nis_sum += [float(np.sum(sig["speed_innovation_nis"][use])) for sig in runs]
+        n_use += float(np.sum(use))
     total = nll.sum(axis=1)
     k = int(np.argmin(total))
-    scale = max(nis_sum[k] / max(n_mv[k], 1.0), 1.0)
+    scale = max(nis_sum[k] / max(n_use, 1.0), 1.0)
     # each log's vertex and Fisher information; the delay is their weighted mean
     verts, weights = [], []
     for j in range(len(logs)):
@@ -350,9 +369,16 @@ def _fine_stage(logs, cal, veh, best_s: float, spacing_s: float, dt_s: float):
         var *= max(birge2, 1.0)
     else:
         var *= 2.0  # a single log cannot confirm itself
-    std = float(np.sqrt(var))
-    per_log = verts
-    return delay, std, curvature_std, {float(x): float(y) for x, y in zip(d, total - total.min(), strict=True)}, per_log
+    nll_by_delay = {float(x): float(y) for x, y in zip(d, total - total.min(), strict=True)}
+    return delay, float(np.sqrt(var)), curvature_std, nll_by_delay, verts
 
 
-__all__ = ["DelayResult", "identify_torque_delay", "DEFAULT_CANDIDATES_S"]
+__all__ = [
+    "DelayResult",
+    "identify_torque_delay",
+    "DEFAULT_CANDIDATES_S",
+    "after_launch_mask",
+    "likelihood_runs",
+    "neg2_log_likelihood",
+    "smooth_calibration",
+]

@@ -73,24 +73,12 @@ def test_a_delay_outside_0_to_1_s_is_refused(bad):
 
 def _nll_argmin_s(tr, delays_s):
     """The calibrated delay with the smallest −2 ln L (Σ ν²/S + ln S over the moving samples) of the
-    filter with its discrete tests off (launch fit, shift and road tests, road modes): a smooth
-    function of the delay."""
-    cal0 = default_calibration().estimator._replace(
-        noise_adapt_s=0.0,
-        torque_delay_std_s=0.0,
-        launch_fit_std=0.0,
-        shift_check_z=0.0,
-        road_check_llr=0.0,
-        fast_road_rate_ps=0.0,
-    )
-    log = measurements_from_trace(tr)
-    nll = []
-    for d in delays_s:
-        e = estimate_log(log, cal=cal0._replace(torque_delay_s=float(d)))
-        var = e["speed_innovation_var"]
-        use = (e["moving"] > 0) & (var > 0.0)
-        nll.append(float(np.sum(e["speed_innovation_nis"][use] + np.log(var[use]))))
-    return float(delays_s[int(np.argmin(nll))])
+    filter with its discrete tests off (``delay_ident.likelihood_runs``): a smooth function of the delay."""
+    from backend.tcu.delay_ident import likelihood_runs, neg2_log_likelihood
+
+    dc = default_calibration()
+    runs, use = likelihood_runs(measurements_from_trace(tr), dc.estimator, dc.vehicle, delays_s, skip_launches=False)
+    return float(delays_s[int(np.argmin(neg2_log_likelihood(runs, use)))])
 
 
 @pytest.mark.parametrize("seed", [0, 1])

@@ -34,3 +34,8 @@ def driver_launch_on_road(m_kg, x_m, grade_sin, scenario_id="driver-launch-on-ro
         id=scenario_id,
     )
     return scn.with_grade_over_distance(tuple(x_m), tuple(grade_sin))
+
+
+def foot_of_ramp(m_kg, x0_m):
+    """:func:`driver_launch_on_road` on a road flat to ``x0_m``, then 0→6 % over 10 m."""
+    return driver_launch_on_road(m_kg, (0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06), "foot-of-ramp")

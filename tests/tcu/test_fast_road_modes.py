@@ -19,12 +19,8 @@ from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
 from tests.tcu.helpers import driver_launch_on_road
+from tests.tcu.helpers import foot_of_ramp as _foot_of_ramp
 from tests.tcu.helpers import published_z as _z
-
-
-def _foot_of_ramp(m_kg, x0_m):
-    """A speed-following driver, 0→30 km/h from 2 s; the road flat to ``x0_m``, then 0→6 % over 10 m."""
-    return driver_launch_on_road(m_kg, (0.0, x0_m, x0_m + 10.0), (0.0, 0.0, 0.06), "foot-of-ramp")
 
 
 @pytest.mark.parametrize(("m_kg", "x0_m"), [(10_000.0, 2.0), (14_400.0, 10.0), (18_000.0, 2.0)])

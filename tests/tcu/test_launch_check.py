@@ -17,6 +17,7 @@ from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import default_calibration
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
+from backend.truck.vehicle import G_MPS2
 
 
 def _short_stop(m0_kg, m1_kg, stop_s=2.0):
@@ -77,7 +78,8 @@ def test_after_a_launch_refutes_the_mass_the_filter_relearns_on_the_fits_road():
     refuted = int(np.argmax(log["mass_refuted"] >= 1))
     # right after the refutation the road load is the fit's: near the flat road's rolling resistance
     # (g·f = 0.040 m/s²), not the downhill the filter had taken up
-    assert abs(log["load_mps2"][refuted + 1] - 9.81 * 0.0041) < 0.15, log["load_mps2"][refuted + 1]
+    flat_load = G_MPS2 * dc.vehicle.roll_coeff
+    assert abs(log["load_mps2"][refuted + 1] - flat_load) < 0.15, log["load_mps2"][refuted + 1]
     valid = tr["mass_est_valid"] > 0
     z = np.where(valid, np.abs(tr["mass_est_kg"] - tr["mass_kg"]) / tr["mass_est_std_kg"], 0.0)
     assert valid[t > 60.0].all()
