@@ -336,6 +336,20 @@ CLASSES = {
         for g in (0.10, -0.06)
         for m in (8000.0, 15000.0, 22000.0)
     ],
+    # the road classes above at distances, lengths and grades they were not tuned on (the foot of a dock
+    # ramp 8 % over 5 m included): what another engineer's road would show
+    "launch class: road steps off the tuned ones (driver / gentle pedal; 0->4 %, 0->8 %, 0->-5 %, 5 %->0 over 5 / 20 m from 5 / 15 / 25 m)": [
+        (
+            OverDistance(mk, (0.0, x0, x0 + ln), (g0, g0, g1), f"{kind}-{tag}@{x0:.0f}+{ln:.0f}"),
+            m,
+            {},
+        )
+        for x0 in (5.0, 15.0, 25.0)
+        for ln in (5.0, 20.0)
+        for g0, g1, tag in ((0.0, 0.04, "up4"), (0.0, 0.08, "up8"), (0.0, -0.05, "dn5"), (0.05, 0.0, "cr5"))
+        for kind, mk in (("d", _drv_launch_grade), ("g", _gentle_launch_grade))
+        for m in (8000.0, 14000.0, 20000.0)
+    ],
     "launch class: torque delay 25 / 35 ms, off the step grid (calibrated 20 ms), paper cases and driver launch": [
         (scn, m, dict(sensors=sens))
         for sens in (DELAY_25, DELAY_35)

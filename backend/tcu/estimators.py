@@ -198,6 +198,7 @@ class EstimatorCalibration(NamedTuple):
     force_gain_std: float
     fast_road_rate_ps: float
     fast_road_hold_s: float
+    ramp_end_m: float
     comp_mass_kg: np.ndarray
     comp_acc0_mps2: np.ndarray
     comp_dacc_mps2: np.ndarray
@@ -681,6 +682,19 @@ _SCALARS = [
         "interacting multiple models: the mean length in time of a fast road (the foot of a ramp, a crest)",
     ),
     (
+        "GEST_RampEnd_m",
+        "ramp_end_m",
+        20.0,
+        "m",
+        0.0,
+        10000.0,
+        GROUP_GRADE,
+        "after the road test found the road changing fast (a ramp's foot, a crest) and until the mass is "
+        "confirmed again: the ramp it found ends within about this distance, so the road-load rate's "
+        "uncertainty grows by its own estimate squared per this distance driven (10–40 m give the same "
+        "results; 0: off)",
+    ),
+    (
         "MEST_RoadCheckLlr",
         "road_check_llr",
         6.0,
@@ -1048,6 +1062,7 @@ def _road_sync(state, ms):
     state[_RC_LLR] = 0.0
 
 
+RC_SHIFT_SETTLE_S = 0.3  # after a shift, time before the road test may act on a pending shift test (s)
 FAST_ROAD_MAX_REL_STD = 0.2  # the road's mode is told from the speed only while the mass is known this well
 
 
@@ -1150,7 +1165,10 @@ def _road_check(state, cal, ms, dt_s):
     the road is one the filter allows. Beyond ``MEST_RoadCheckLlr`` within ``MEST_RoadCheck_s`` of the
     mass last learning, what it learnt is refuted: the filter takes the shadow's state (the mass
     with what a fast road leaves of it known) and a published mass is to be confirmed again. A
-    road change long after the mass learnt does not touch it (the mass does not learn from it).
+    road change long after the mass learnt does not touch it (the mass does not learn from it); the
+    window stays open while the ratio is above half its threshold. A refutation while a shift's test is
+    pending (once the force has settled after the shift) voids that test: its copy learnt across the
+    same road.
     """
     rs = state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE]
     b = min(dt_s / cal.road_check_tau_s, 1.0)
@@ -1160,19 +1178,29 @@ def _road_check(state, cal, ms, dt_s):
     state[_RC_LLR] = llr
     if ms[M_LEARNT] > 0.0:
         state[_RC_SINCE] = 0.0
-    else:
+    elif not (state[_RC_SINCE] <= cal.road_check_s and llr > 0.5 * cal.road_check_llr):
+        # (evidence that is building, above half the threshold, keeps the window open)
         state[_RC_SINCE] += dt_s
     recent = state[_RC_SINCE] <= cal.road_check_s
     # Only a published mass not to be confirmed: before it is published the filter's mass is uncertain
     # enough to misfit for its own sake, and while it is to be confirmed after a stop a fast road would
     # take a load change for a hill. Not within the launch distance of a standstill: the road cannot have
     # changed there, so a misfit is the mass's (a load change in the stop, which the launch test takes up).
-    # Not from a shift until its own test, which tells a wrong mass from a road better (its copy's mass is
-    # uninformed).
+    # Not in a shift's torque interruption and the force's return: a wrong mass misfits there as a fast
+    # road would, and the shift's own test tells them apart (its copy's mass is uninformed).
     beyond = ms[M_DIST] > cal.launch_distance_m
     pending = state[_C_ON] > 0.0 and state[_C_AFTER_S] >= 0.0
-    if pending or not (recent and beyond and llr > cal.road_check_llr and ms[M_VALID] > 0.0 and ms[M_RECONF] == 0.0):
+    if pending and state[_C_AFTER_S] < RC_SHIFT_SETTLE_S:
+        # the torque interruption and the force's return: a wrong mass misfits there as a fast road
+        # would, and the shift test tells them apart; the road test's evidence starts afresh after it
+        llr = min(llr, 0.0)
+        state[_RC_LLR] = llr
+    if not (recent and beyond and llr > cal.road_check_llr and ms[M_VALID] > 0.0 and ms[M_RECONF] == 0.0):
         return False
+    if pending:
+        # the road changed fast under the shift test's copy too: its test is void (a new copy at the
+        # next shift)
+        state[_C_ON] = 0.0
     _copy_state(ms, rs)
     to_confirm(ms, RECONF_ROAD)  # no stop: the shift test's copy goes on (it knows this mass's history)
     state[_RC_LLR] = 0.0
@@ -1465,6 +1493,8 @@ LOG_SIGNALS = (
     "speed_innovation_nis",
     "speed_innovation_var",
     "fast_road_prob",
+    "shift_check_mass_kg",
+    "shift_check_rel_std",
 )
 
 
@@ -1518,6 +1548,9 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[35, k] = state[ms0 + M_NU]
         out[36, k] = state[ms0 + M_SV]
         out[37, k] = state[_RC_MU] if _imm_on(cal) else np.nan
+        chk_on = state[_C_ON] > 0.0
+        out[38, k] = mass_of(state[_OFF_CHK : _OFF_CHK + MASS_STATE_SIZE]) if chk_on else np.nan
+        out[39, k] = state[_OFF_CHK + M_REL] if chk_on else np.nan
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

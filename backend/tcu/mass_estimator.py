@@ -521,6 +521,8 @@ def mass_step(
     s[M_DIST] += dt_s * abs(v1_mps)
     share = 1.0 if published else _speed_share(cal, v1_mps, s[M_DIST])
     s[P0 + 15] += (9.81 * jerk) ** 2 * dt_s * share * share * share
+    if cal.ramp_end_m > 0.0 and s[M_RECONF] == RECONF_ROAD:
+        s[P0 + 15] += s[X_WD] * s[X_WD] * dt_s * abs(v1_mps) / cal.ramp_end_m
     # ---- update with the speed at the end of the interval ----
     r_nom = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
     r = r_nom

@@ -17,6 +17,7 @@ from backend.tcu.calibration import from_dataset
 from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
+from tests.tcu.helpers import driver_launch_on_road
 from tests.tcu.helpers import foot_of_ramp as _foot_of_ramp
 from tests.tcu.helpers import published_z as _z
 
@@ -85,3 +86,62 @@ def test_ordinary_drives_are_not_refuted_by_the_road_test(scenario, mass_kg, kw)
         assert log["road_refuted"][-1] == 0
         tr0 = simulate(scenario, mass_kg=mass_kg, seed=seed, calibration=off, **kw).trace
         np.testing.assert_array_equal(tr["mass_est_kg"], tr0["mass_est_kg"])
+
+
+def _replay(tr, ds):
+    cal = from_dataset(ds)
+    return estimate_log(measurements_from_trace(tr), cal=cal.estimator, veh=cal.vehicle)
+
+
+STEP_8PCT = ((0.0, 15.0, 20.0), (0.0, 0.0, 0.08))  # a dock ramp: 0 → 8 % over 5 m from 15 m
+
+
+@pytest.mark.parametrize(("m_kg", "seed"), [(20_000.0, 0), (20_000.0, 1), (20_000.0, 2), (14_400.0, 0), (14_400.0, 2)])
+def test_a_fast_road_under_a_pending_shift_test_voids_the_test(m_kg, seed):
+    """The 1→2 shift comes just before an 8 % ramp over 5 m; the shift test's copy learns across the ramp's
+    foot and measures the mass 18 % low. Before, the road test waited for that shift test (a wrong mass
+    misfits in a torque interruption as a fast road would), which then refuted the filter's right mass
+    (−3 %) with the copy's: published 18–29 % off at z 10.7–18.0 to the end of the run. Now, once the
+    force has settled after the shift (``RC_SHIFT_SETTLE_S``), a road the filter cannot follow refutes the
+    mass and voids the copy, which learnt across it."""
+    ds = _calibration()
+    tr = simulate(driver_launch_on_road(m_kg, *STEP_8PCT), seed=seed, calibration=ds).trace
+    log = _replay(tr, ds)
+    assert log["road_refuted"][-1] >= 1
+    assert log["mass_refuted"][-1] == 0, "the shift test's copy learnt across the ramp: its test is void"
+    end = tr["t_s"] > 20.0
+    assert np.all(tr["mass_est_valid"][end] > 0), "known again by 20 s"
+    assert np.nanmax(_z(tr)[end]) <= 3.0
+    assert np.nansum(_z(tr) > 3.0) * 0.01 <= 0.5
+
+
+@pytest.mark.parametrize(
+    ("road", "m_kg", "seed"),
+    [(((0.0, 10.0, 20.0), (0.0, 0.0, -0.06)), 14_400.0, 0), (STEP_8PCT, 14_400.0, 0), (STEP_8PCT, 14_400.0, 2)],
+)
+def test_after_a_road_refutation_the_ramp_it_found_ends(road, m_kg, seed):
+    """After the road test refuted a mass, the filter re-confirms it from the shadow's state, whose road
+    load is still ramping. The ramp ends (a downhill's foot 10 m long, the dock ramp 5 m), the filter's
+    extrapolated rate does not, and the mass took the difference: with ``GEST_RampEnd_m`` off it was
+    re-confirmed 10 % and 29 % off, beyond 3σ to the end (z 4.7, 13.5, 10.7). With the ramp's end allowed for
+    (the rate's uncertainty grows by its own estimate per 20 m), it ends within its σ or not known."""
+    on, off = _calibration(), _calibration(GEST_RampEnd_m=0.0)
+    scn = driver_launch_on_road(m_kg, *road)
+    tr = simulate(scn, seed=seed, calibration=on).trace
+    tr0 = simulate(scn, seed=seed, calibration=off).trace
+    end = tr["t_s"] > 20.0
+    assert np.nanmax(_z(tr0)[end]) > 4.0, "the case needs the ramp's end (else it proves nothing)"
+    assert _replay(tr0, off)["road_refuted"][-1] >= 1
+    assert np.nanmax(_z(tr)[end], initial=0.0) <= 3.0
+
+
+def test_the_road_test_waits_for_evidence_that_is_building():
+    """A 6 % ramp over 10 m from 10 m at 10 t: the road test's ratio was still rising (5.4 of its 6) when
+    the 2 s after the mass last learnt ran out, so the mass learnt at the foot (+5.7 %) stayed published
+    beyond 3σ for 22 s, to the end. The window now stays open while the ratio is above half its
+    threshold: the mass is refuted and re-learnt, beyond 3σ for 2.5 s."""
+    ds = _calibration()
+    tr = simulate(driver_launch_on_road(10_000.0, (0.0, 10.0, 20.0), (0.0, 0.0, 0.06)), seed=2, calibration=ds).trace
+    assert _replay(tr, ds)["road_refuted"][-1] >= 1
+    assert np.nansum(_z(tr) > 3.0) * 0.01 <= 3.0
+    assert np.nanmax(_z(tr)[tr["t_s"] > 20.0]) <= 3.0
