@@ -408,6 +408,14 @@ def _published_z_max(tr, from_s=-np.inf):
     return float(np.max(z))
 
 
+def _grade_z_beyond(tr, z=3.0):
+    """(samples with the published gradient more than ``z`` of its stated σ (``grade_sin_est_std``) off,
+    samples published): whether the band the dashboard draws covers the error."""
+    v = (tr["grade_sin_est_valid"] > 0) & np.isfinite(tr["grade_sin_est_std"]) & (tr["grade_sin_est_std"] > 0)
+    e = np.abs(tr["grade_sin_est"][v] - tr["grade_sin"][v])
+    return int(np.sum(e > z * tr["grade_sin_est_std"][v])), int(np.sum(v))
+
+
 def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
     """What the launch fit did in a run, from the TCU's measurements (same compiled estimator).
 
@@ -509,6 +517,7 @@ def run_case(scn, mass, kw, seed):
         "label": r.summary["scenario"],
         "mass": r.summary["mass_kg"],
         "rollback_m": float(-min(np.min(np.cumsum(np.minimum(tr["speed_kmh"], 0.0) / 3.6 * 0.01)), 0.0)),
+        "gz3": _grade_z_beyond(tr),
         "zmax": _published_z_max(tr),
         "zend": _published_z_max(tr, from_s=tr["t_s"][-1] - 10.0),
         "nan": bool(np.any(np.isnan(tr["mass_est_kg"][valid])) or np.any(np.isnan(tr["grade_sin_est"][g_pub]))),
@@ -609,6 +618,8 @@ def main() -> int:
             + f" | z max {max(zs) if zs else float('nan'):.1f}, runs z > 3: {sum(z > 3.0 for z in zs)}"
             + f" (in the last 10 s: {sum((r['zend'] or 0.0) > 3.0 for r in rows)})"
             + f" | runs a test (shift, launch or road) refuted the mass in: {sum(r['refuted'] > 0 for r in rows)}"
+            + f" | gradient beyond 3σ in {100.0 * sum(r['gz3'][0] for r in rows) / max(sum(r['gz3'][1] for r in rows), 1):.2f} %"
+            " of published samples (a Gaussian: 0.27 %)"
             + f" | FAIL mass > 3 %: {sum((r['mpub'] or 0.0) > 3.0 for r in rows)},"
             f" gradient > 0.015: {sum((r['gmax'] or 0.0) > 0.015 for r in rows)}, NaN: {sum(r['nan'] for r in rows)}"
         )

@@ -1412,6 +1412,18 @@ def estimator_step(state, cal, veh, meas, dt_s):
         # infers (large while the filter settles after starting to move, and while braking with
         # an uncertain brake gain)
         sd_sin = accel_std(ms, fnet) / 9.81
+        if brake_known:
+            # the brake gain's error is one over a braking, not the white force noise the filter was
+            # given: the road load takes it whole (MEST_BrakeGainStd of the brake's deceleration)
+            sd_brk = cal.brake_gain_std * ms[X_TH] * cal.brake_gain_npbar * max(press, 0.0) / 9.81
+            sd_sin = np.sqrt(sd_sin * sd_sin + sd_brk * sd_brk)
+        if imm:
+            # the road's two modes: the second moment of the gradient about the slow mode's, under both
+            mu = state[_RC_MU]
+            rs_ = state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE]
+            d_sin = (load_of(rs_) - w) / 9.81
+            sd_f = accel_std(rs_, fnet) / 9.81
+            sd_sin = np.sqrt((1.0 - mu) * sd_sin * sd_sin + mu * (sd_f * sd_f + d_sin * d_sin))
         state[E_GRADE_STD] = sd_sin
         if sd_sin <= cal.grade_output_std:
             per_mass = 1.0 / max(1.0 - ms[M_MROT] * ms[X_TH], 1e-6)  # (m + m_rot)/m

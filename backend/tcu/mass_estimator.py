@@ -462,6 +462,11 @@ def mass_step(
         f_brake = (fnet_n if not np.isfinite(drive_n) else drive_n) - fnet_n
         s[M_BRK_SYS] = (cal.brake_gain_std * th * f_brake) ** 2 + (mass_rel_std(s) * th * fnet_n) ** 2
     else:
+        if s[M_BRK_D] >= 0.0 and moving:
+            # the brake released while moving: the road load still carries the brake gain's error of
+            # the braking (systematic over it), so its variance takes that error and re-learns
+            q = max(1.0 - s[M_MROT] * s[X_TH], 1e-6)
+            s[P0 + 4 * X_W + X_W] += s[M_BRK_SYS] * q * q
         s[M_BRK_D] = -1.0
     held = s[M_HELD] > 0.0
     reconf = s[M_RECONF] > 0.0

@@ -105,8 +105,9 @@ def test_band_is_two_sigma_around_the_estimate(page, runs, panel, est, std):
         if unknown_t.size:
             inner = [u for u in unknown_t if not np.any(np.abs(t[known] - u) < 0.011)]
             assert not np.any(np.isin(np.round(x, 6), np.round(inner, 6)))
-    # zoomed in on 2 s (fewer samples than pixels): every sample a vertex, the band exactly e ± 2σ
-    page.evaluate(f"window.Plotly.relayout(document.querySelector('{PLOT}'), {{'xaxis.range': [30, 32]}})")
+    # zoomed in on 2 s (fewer samples than pixels) where both runs know both estimates (delivery-stop's
+    # gradient is not known from its hard braking at 25.4 s on): every sample a vertex, the band exactly e ± 2σ
+    page.evaluate(f"window.Plotly.relayout(document.querySelector('{PLOT}'), {{'xaxis.range': [20, 22]}})")
     zoomed = page.evaluate(
         """(panel) => document.querySelector('[data-testid="compare-plot"]').data
         .filter((t) => t.meta && t.meta.panel === panel && t.meta.band).map((t) => ({run: t.meta.run, x: t.x, y: t.y}))""",
@@ -116,8 +117,8 @@ def test_band_is_two_sigma_around_the_estimate(page, runs, panel, est, std):
         tr = cmp["traces"][b["run"]]
         x = np.array([np.nan if v is None else v for v in b["x"]])
         y = np.array([np.nan if v is None else v for v in b["y"]])
-        assert np.nanmin(x) >= 29.98 and np.nanmax(x) <= 32.02, (np.nanmin(x), np.nanmax(x))
-        for i in np.nonzero((t >= 30.0) & (t <= 32.0))[0][::37]:
+        assert x.size and np.nanmin(x) >= 19.98 and np.nanmax(x) <= 22.02, x
+        for i in np.nonzero((t >= 20.0) & (t <= 22.0))[0][::37]:
             if tr[est][i] is None or tr[std][i] is None:
                 assert not np.any(np.abs(x - t[i]) < 1e-9)  # no band where the estimate is not known
                 continue

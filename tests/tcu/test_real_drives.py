@@ -105,6 +105,35 @@ def test_braking_keeps_estimating_the_gradient_from_the_brake_pressure():
     assert np.all(tr["grade_sin_est_valid"][settled] == 0)
 
 
+@pytest.mark.parametrize("mass", [6800.0, 14400.0, 22000.0])
+def test_the_gradient_band_while_braking_holds_the_brake_gains_error(mass):
+    """Braking to each stop of ``stop-and-go`` (1.2 m/s²): the brake gain is 5 % off and known to 10 %
+    (``MEST_BrakeGainStd``), an error that is one over a braking, not white force noise. The road load
+    takes it whole, so the stated σ of the gradient counts it (and the road load's variance takes it when
+    the brake is released). Without that, the published gradient was beyond 3 of its stated σ in 5.3–6.6 %
+    of its samples (0.010 off at σ 0.002, held through the stop); with it, in none of them, and it is
+    not published while the friction brake decelerates by more than 0.5 m/s² (its σ then above
+    ``GEST_OutputStd_sin``)."""
+    from tests.tcu.helpers import calibration
+
+    for seed in (0, 1):
+        beyond = {}
+        for gain_std in (0.1, 0.0):  # 0: the gain taken as exact (the band without the gain's error)
+            tr = simulate(
+                "stop-and-go", mass_kg=mass, seed=seed, calibration=calibration(MEST_BrakeGainStd=gain_std)
+            ).trace
+            v = tr["grade_sin_est_valid"] > 0
+            e = np.abs(tr["grade_sin_est"] - tr["grade_sin"])[v]
+            beyond[gain_std] = float(np.mean(e > 3.0 * tr["grade_sin_est_std"][v]))
+            if gain_std > 0.0:
+                assert np.max(e) <= 0.008
+                hard = tr["brake_force_n"] / mass > 0.5  # the friction brake's share (regeneration takes the rest)
+                assert np.mean(v[hard]) < 0.2
+        assert beyond[0.1] <= 0.001, beyond
+        if mass > 7000.0:
+            assert beyond[0.0] > 0.03, "the case needs the gain's error in the band (else it proves nothing)"
+
+
 def test_a_load_change_at_a_stop_is_relearnt_and_not_taken_for_a_hill():
     for scn_id, before, after in (("delivery-stop", 22000.0, 8000.0), ("pickup-stop", 8000.0, 22000.0)):
         scn = get_scenario(scn_id)
