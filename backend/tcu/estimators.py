@@ -133,7 +133,9 @@ _C_ON, _C_AFTER_S, _C_Z, _C_REFUTED = (_OFF_CHK + MASS_STATE_SIZE + i for i in r
 _OFF_RC = _OFF_CHK + MASS_STATE_SIZE + 4
 _RC_LLR, _RC_SINCE, _RC_REFUTED, _RC_MU, _RC_C1, _RC_C2 = (_OFF_RC + MASS_STATE_SIZE + i for i in range(6))
 _RC_SCR = _OFF_RC + MASS_STATE_SIZE + 6  # scratch of the mixing: both states (4 + 4) and covariances (16 + 16)
-EST_STATE_SIZE = _RC_SCR + 40
+# the gradient's 1σ of the slow road mode alone (before the two modes' spread; a diagnostic)
+_E_GRADE_STD_SLOW = _RC_SCR + 40
+EST_STATE_SIZE = _RC_SCR + 41
 
 
 class EstimatorCalibration(NamedTuple):
@@ -1417,6 +1419,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
             # given: the road load takes it whole (MEST_BrakeGainStd of the brake's deceleration)
             sd_brk = cal.brake_gain_std * ms[X_TH] * cal.brake_gain_npbar * max(press, 0.0) / 9.81
             sd_sin = np.sqrt(sd_sin * sd_sin + sd_brk * sd_brk)
+        state[_E_GRADE_STD_SLOW] = sd_sin
         if imm:
             # the road's two modes: the second moment of the gradient about the slow mode's, under both
             mu = state[_RC_MU]
@@ -1436,6 +1439,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
         # brake signal; at a standstill the last value holds (the road under the truck is the same)
         state[E_GRADE_VALID] = 0.0
         state[E_GRADE_STD] = np.inf
+        state[_E_GRADE_STD_SLOW] = np.inf
     if state[E_GRADE_VALID] == 0.0:
         state[E_GRADE_MODEL] = np.nan
     # ---- gradient, paper's tables (they need the mass too) ----
@@ -1507,6 +1511,7 @@ LOG_SIGNALS = (
     "fast_road_prob",
     "shift_check_mass_kg",
     "shift_check_rel_std",
+    "grade_model_std_slow_sin",
 )
 
 
@@ -1563,6 +1568,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         chk_on = state[_C_ON] > 0.0
         out[38, k] = mass_of(state[_OFF_CHK : _OFF_CHK + MASS_STATE_SIZE]) if chk_on else np.nan
         out[39, k] = state[_OFF_CHK + M_REL] if chk_on else np.nan
+        out[40, k] = state[_E_GRADE_STD_SLOW]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

@@ -91,3 +91,30 @@ def test_with_the_default_a_crest_met_in_the_first_shift_ends_true_to_its_sigma(
         ends_on.append(float(np.nanmax(_z(tr)[last], initial=0.0)))
     assert sum(z > 3.0 for z in ends_off) >= 4, ends_off
     assert sum(z > 3.0 for z in ends_on) <= 1, ends_on
+
+
+@pytest.mark.parametrize("m_kg", [10_000.0, 14_400.0])
+def test_the_gradients_band_widens_with_the_fast_modes_probability(m_kg):
+    """The published gradient's 1σ is the second moment about the slow mode's gradient under both
+    modes, (1 − μ)·σ_slow² + μ·(σ_fast² + (g_fast − g_slow)²): at the foot of a 6 % ramp over 10 m, as the
+    fast mode gains probability, the band widens where the slow mode's lags the road. Against the slow
+    mode's own σ (``grade_model_std_slow_sin``), over seeds 0–2: never narrower, wider where μ > 0.5, and
+    fewer published samples beyond 3σ (10 t: 6.1 → 5.6 %, 14.4 t: 4.2 → 3.3 %; the rest is the slow
+    mode's lag at the ramp's corners, which neither mode's σ covers)."""
+    cal = default_calibration()
+    beyond_pub = beyond_slow = n_fast = 0
+    for seed in range(3):
+        tr = simulate(driver_launch_on_road(m_kg, (0.0, 10.0, 20.0), (0.0, 0.0, 0.06)), seed=seed).trace
+        log = estimate_log(measurements_from_trace(tr), cal=cal.estimator, veh=cal.vehicle)
+        v = tr["grade_sin_est_valid"] > 0
+        sd_pub, sd_slow = tr["grade_sin_est_std"][v], log["grade_model_std_slow_sin"][v]
+        np.testing.assert_allclose(log["grade_model_std_sin"][v], sd_pub)  # the replay is the run
+        assert np.all(sd_pub >= sd_slow * (1.0 - 1e-12))
+        fast = log["fast_road_prob"][v] > 0.5
+        assert np.all(sd_pub[fast] > sd_slow[fast])
+        n_fast += int(np.sum(fast))
+        e = np.abs(tr["grade_sin_est"] - tr["grade_sin"])[v]
+        beyond_pub += int(np.sum(e > 3.0 * sd_pub))
+        beyond_slow += int(np.sum(e > 3.0 * sd_slow))
+    assert n_fast > 0, "the case needs the fast mode (else it proves nothing)"
+    assert beyond_pub <= 0.95 * beyond_slow, (beyond_pub, beyond_slow)
