@@ -1224,7 +1224,7 @@ def _refutes(state, cal, m_kg, sd_kg, m_test_kg, sd_test_kg):
 
 
 @njit(cache=True, error_model="numpy")
-def _launch_check(state, cal, veh, ms, lf, standstill, m_rot):
+def _launch_check(state, cal, veh, ms, lf, standstill):
     """Each launch from standstill tests a published mass (``MEST_ShiftCheckZ``). Returns True when the
     launch refuted it.
 
@@ -1389,7 +1389,7 @@ def estimator_step(state, cal, veh, meas, dt_s):
             inject_launch_fit(rs, cal, lf[LF_M], lf[LF_SD_REL], lf[LF_S], lf[LF_VAR_S], lf[LF_COV_MS], veh.roll_coeff)
         w = load_of(ms)  # the road load per unit mass, as mass_step returns it (X_W is ℓ·m/(m + m_rot))
     # ---- each launch tests a published mass: the launch fit's own mass against it ----
-    if cal.shift_check_z > 0.0 and _launch_check(state, cal, veh, ms, lf, standstill, m_rot):
+    if cal.shift_check_z > 0.0 and _launch_check(state, cal, veh, ms, lf, standstill):
         m = ms[M_MASS]
         _road_sync(state, ms)
     # ---- each shift tests the filter's mass ----
@@ -1417,15 +1417,14 @@ def estimator_step(state, cal, veh, meas, dt_s):
         if brake_known:
             # the brake gain's error is one over a braking, not the white force noise the filter was
             # given: the road load takes it whole (MEST_BrakeGainStd of the brake's deceleration)
-            sd_brk = cal.brake_gain_std * ms[X_TH] * cal.brake_gain_npbar * max(press, 0.0) / 9.81
+            sd_brk = cal.brake_gain_std * ms[X_TH] * fb / 9.81
             sd_sin = np.sqrt(sd_sin * sd_sin + sd_brk * sd_brk)
         state[_E_GRADE_STD_SLOW] = sd_sin
         if imm:
             # the road's two modes: the second moment of the gradient about the slow mode's, under both
             mu = state[_RC_MU]
-            rs_ = state[_OFF_RC : _OFF_RC + MASS_STATE_SIZE]
-            d_sin = (load_of(rs_) - w) / 9.81
-            sd_f = accel_std(rs_, fnet) / 9.81
+            d_sin = (load_of(rs) - w) / 9.81
+            sd_f = accel_std(rs, fnet) / 9.81
             sd_sin = np.sqrt((1.0 - mu) * sd_sin * sd_sin + mu * (sd_f * sd_f + d_sin * d_sin))
         state[E_GRADE_STD] = sd_sin
         if sd_sin <= cal.grade_output_std:

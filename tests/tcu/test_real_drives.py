@@ -116,9 +116,10 @@ def test_the_gradient_band_while_braking_holds_the_brake_gains_error(mass):
     ``GEST_OutputStd_sin``)."""
     from tests.tcu.helpers import calibration
 
+    gain_std_default = default_calibration().estimator.brake_gain_std
     for seed in (0, 1):
         beyond = {}
-        for gain_std in (0.1, 0.0):  # 0: the gain taken as exact (the band without the gain's error)
+        for gain_std in (gain_std_default, 0.0):  # 0: the gain taken as exact (the band without its error)
             tr = simulate(
                 "stop-and-go", mass_kg=mass, seed=seed, calibration=calibration(MEST_BrakeGainStd=gain_std)
             ).trace
@@ -129,7 +130,7 @@ def test_the_gradient_band_while_braking_holds_the_brake_gains_error(mass):
                 assert np.max(e) <= 0.008
                 hard = tr["brake_force_n"] / mass > 0.5  # the friction brake's share (regeneration takes the rest)
                 assert np.mean(v[hard]) < 0.2
-        assert beyond[0.1] <= 0.001, beyond
+        assert beyond[gain_std_default] <= 0.001, beyond
         if mass > 7000.0:
             assert beyond[0.0] > 0.03, "the case needs the gain's error in the band (else it proves nothing)"
 
