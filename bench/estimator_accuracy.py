@@ -15,8 +15,9 @@ published mass (a shift's or a launch's, ``MEST_ShiftCheckZ``, or the road test,
 launch the fit did not hand over its first window's last fit (``lf_refused``: σ, residual RMS in noise
 units, samples, mass error). The launch classes (``--only "launch class"``) are issue 10's item 7 (see
 docs/LAUNCH_CLASSES.md); ``OverDistance`` gives a class its gradient over distance (a road).
-Then a summary per class (with the failures: published mass > 3 %, gradient > 0.015, NaN), and the
-simulator's warm run time against a bare kernel reference.
+Then a summary per class (with the failures: published mass > 3 %, gradient > 0.015, NaN), whole
+delivery and collection rounds with a load change at every stop (``bench/real_drives.py``; select with
+``--only "real drives"``), and the simulator's warm run time against a bare kernel reference.
 
     python bench/estimator_accuracy.py [--seeds N] [--quick] [--only TEXT] [--set NAME=VALUE ...]
 
@@ -38,6 +39,11 @@ from backend.tcu.estimators import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from backend.truck.sensors import DEFAULT_SENSORS
 from backend.truck.vehicle import PAPER_VEHICLE
+
+try:  # run as a script (bench/ first on the path) or imported as bench.estimator_accuracy
+    import real_drives
+except ImportError:
+    from bench import real_drives
 
 MISMATCH_VEHICLE = PAPER_VEHICLE._replace(
     roll_coeff=PAPER_VEHICLE.roll_coeff * 1.2, driveline_eff=PAPER_VEHICLE.driveline_eff - 0.02
@@ -623,6 +629,9 @@ def main() -> int:
             + f" | FAIL mass > 3 %: {sum((r['mpub'] or 0.0) > 3.0 for r in rows)},"
             f" gradient > 0.015: {sum((r['gmax'] or 0.0) > 0.015 for r in rows)}, NaN: {sum(r['nan'] for r in rows)}"
         )
+    # the drives trucks really do: whole delivery and collection rounds (bench/real_drives.py)
+    if not args.quick and (not args.only or args.only in "real drives"):
+        real_drives.run(seeds=min(args.seeds, 2), calibration=overrides)
     # speed: a 60 s run against the same run without the estimators' work being visible (reference:
     # the baseline strategy, same kernel) — the ratio is what carries across machines
     for strategy in ("baseline", "adaptive"):

@@ -216,3 +216,45 @@ def test_every_estimation_metric_names_its_window():
         if k not in windows and k not in ("mass_error_max_kg", "mass_error_final_kg", "mass_converged_flag_s")
     ]
     assert not missing, missing
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("cycle", "kind", "seed"),
+    [("vecto-regional-delivery", "drop", 0), ("vecto-urban-delivery", "pick", 1)],
+)
+def test_a_delivery_round_on_a_rolling_road_shows_only_true_numbers(cycle, kind, seed):
+    """A whole VECTO delivery (or collection) round on a rolling road, the load changed by 1.5 t at
+    every stop of 15 s or more (the TCU is not told): what is published is right within its stated σ,
+    and every change is re-learnt on the launch after it."""
+    from bench.real_drives import round_of
+
+    scn, changes = round_of(cycle, kind, True, seed)
+    assert len(changes) >= 4 and np.ptp(scn.mass_schedule_kg(np.array([0.0, scn.duration_s]))) >= 4 * 1500.0
+    tr = simulate(scn, seed=seed).trace
+    moving = np.abs(tr["speed_kmh"]) > 1.0
+    assert np.ptp(tr["grade_sin"][moving]) > 0.08  # a road that rises and falls
+    mv = tr["mass_est_valid"] > 0
+    err_kg = tr["mass_est_kg"] - tr["mass_kg"]
+    assert np.all(np.isnan(tr["mass_est_kg"][~mv]))
+    assert mv[moving].mean() >= 0.90
+    assert np.max(np.abs(err_kg[mv]) / tr["mass_kg"][mv]) <= 0.04
+    assert np.mean(np.abs(err_kg[mv]) > 3.0 * tr["mass_est_std_kg"][mv]) <= 0.003
+    gv = tr["grade_sin_est_valid"] > 0
+    ge = np.abs(tr["grade_sin_est"] - tr["grade_sin"])
+    assert gv[moving].mean() >= 0.85
+    assert ge[gv].max() <= 0.015
+    assert np.mean(ge[gv] > 3.0 * tr["grade_sin_est_std"][gv]) <= 0.003
+    # each change the truck drives off from: within ±2 % (published) within 10 s of moving off again
+    t = tr["t_s"]
+    checked = 0
+    for tc, m_kg in changes:
+        k0 = int(np.searchsorted(t, tc))
+        if not moving[k0:].any():
+            continue  # the round's last stop
+        km = k0 + int(np.argmax(moving[k0:]))
+        win = slice(km, km + 1000)
+        ok = mv[win] & (np.abs(tr["mass_est_kg"][win] - m_kg) <= 0.02 * m_kg)
+        assert ok.any(), (tc, m_kg)
+        checked += 1
+    assert checked >= 3
