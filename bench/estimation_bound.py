@@ -21,6 +21,13 @@ force per step, gear and shift phase, drag). Two bounds are printed:
     was standing and started when the force passed the road load — and so it overstated what a gentle
     launch hides (``hill-10deg`` at 22 t: 3.8 % instead of about 1.3 %).
 
+``acc b …`` (what would lift the bound)
+    The launch bound with one more signal, which the TCU's sensor set does not have: a longitudinal
+    accelerometer on the chassis reading ``a + g·sin α + b`` (σ 0.05 m/s² per sample), its constant bias
+    ``b`` known to 0.02 or 0.005 m/s² (a bias is a gradient offset of ``b/g``, so only a bias learnt over
+    the drive helps). The torque noise that drives the speed's random walk is the model's acceleration
+    error too; the joint covariance of speed and accelerometer samples carries that.
+
 A goal "within 2 %" needs about ``σ_m ≤ 1 %`` (2σ) to be met in most runs; ``σ_m > 2 %`` means it is
 missed in more than a third of the runs by every estimator.
 
@@ -81,6 +88,8 @@ def launch_bound(
     delay_std_s: float = 0.0,
     grade_prior_std: float | None = None,
     veh=None,
+    accel_std_mps2: float | None = None,
+    accel_bias_std_mps2: float = 0.05,
 ) -> float:
     """Relative 1σ Cramér–Rao bound on the mass of a launch from standstill, samples ``i0..i1``.
 
@@ -99,6 +108,12 @@ def launch_bound(
         Prior σ of sin α (None: nothing known of the road).
     veh : VehicleModel, optional
         The TCU's nominal vehicle model (default: ``paper-default``'s).
+    accel_std_mps2 : float, optional
+        A signal the TCU does not have (what would lift the bound): a longitudinal accelerometer on the
+        chassis, as electronic braking / stability units carry, reading ``a + g·sin α + b`` each sample
+        with white noise of this σ (m/s²). None: no accelerometer.
+    accel_bias_std_mps2 : float
+        Prior σ of its unknown constant bias ``b``, m/s² (a bias is a gradient offset of ``b/g``).
 
     Returns
     -------
@@ -137,6 +152,19 @@ def launch_bound(
     cq = np.concatenate(([0.0], np.cumsum(q)[:-1]))  # Var of the walk at sample k: Σ_{j<k} q_j
     idx = np.arange(n)
     cov = cq[np.minimum.outer(idx, idx)] + _speed_var(sensors) * np.eye(n)
+    if accel_std_mps2 is not None:
+        # the accelerometer's samples y_k = (v_{k+1} − v_k)/dt + g·sin α + b: their Jacobian from the
+        # speed's, a column for the bias (speed rows 0), and the joint noise: the torque noise e_k that
+        # drives the speed's walk is the model's acceleration error at sample k (cov(W_k, A_l) = q_l/dt
+        # for l < k), plus the accelerometer's own white noise
+        na = n - 1
+        jac_a = np.diff(jac, axis=0) / dt
+        jac_a[:, 1] += G  # ∂y/∂ sin α: the gravity the accelerometer feels
+        jac = np.vstack([np.column_stack([jac, np.zeros(n)]), np.column_stack([jac_a, np.ones(na)])])
+        prior.append(1.0 / accel_bias_std_mps2**2)
+        c_va = np.where(np.arange(na)[None, :] < idx[:, None], q[None, :na] / dt, 0.0)  # speed k × acc l
+        c_aa = np.diag(q[:na] / dt**2 + accel_std_mps2**2)
+        cov = np.block([[cov, c_va], [c_va.T, c_aa]])
     chol = np.linalg.cholesky(cov)
     w = np.linalg.solve(chol, jac)
     info = w.T @ w + np.diag(prior)
@@ -218,14 +246,18 @@ def main() -> int:
     dt = 0.01
     print("1σ Cramér–Rao bound on the mass, % (road constant over the window)")
     print("  launch: from standstill, breakaway, speed + torque noise; delay known / σ 3 ms / σ 20 ms")
-    print("  free start: the previous release's bound (from 0.5 km/h, start speed free, speed noise only)\n")
+    print("  free start: the previous release's bound (from 0.5 km/h, start speed free, speed noise only)")
+    print(
+        "  acc b 0.02 / acc b 0.005: with a signal the TCU does not have, a longitudinal accelerometer (σ 0.05 m/s² "
+        "per sample, its bias known to 0.02 / 0.005 m/s²), delay known\n"
+    )
     for scn, window_s, label in (
         ("hill-10deg", None, "hill-10deg, to 5 s (the hill begins)"),
         ("stop-and-go", 4.0, "driver launch stop-and-go, 4 s after moving"),
         ("hill-40kmh", 4.0, "driver launch hill-40kmh, 4 s after moving"),
     ):
         print(f"## {label}")
-        print("  mass    seed   launch  σd 3 ms  σd 20 ms  free start")
+        print("  mass    seed   launch  σd 3 ms  σd 20 ms free start acc b 0.02 acc b 0.005")
         for mass in MASSES_KG:
             for seed in range(args.seeds):
                 tr = simulate(scn, mass_kg=mass, seed=seed).trace
@@ -234,15 +266,20 @@ def main() -> int:
                 i1 = int(round(5.0 / dt)) if window_s is None else mv + int(round(window_s / dt))
                 row = [100.0 * launch_bound(tr, i0, i1, delay_std_s=d) for d in (0.0, 0.003, 0.02)]
                 row.append(100.0 * mass_bound(tr, first_moving(tr), i1))
+                row += [
+                    100.0 * launch_bound(tr, i0, i1, accel_std_mps2=0.05, accel_bias_std_mps2=b) for b in (0.02, 0.005)
+                ]
                 print(f"  {mass / 1000:5.1f} t  {seed:3d} " + "".join(f"{b:9.2f}" for b in row))
     print(
         "\n## relaunch after a load change at a stop, 3 s after moving, by the prior on sin α at the stop "
         "(the filter knows about 0.008 after braking to a stop); delay known, and last: 0.008 with the delay's "
-        "σ 20 ms (MEST_TorqueDelayStd_s)"
+        "σ 20 ms (MEST_TorqueDelayStd_s); then 0.008 with the accelerometer above (bias known to 0.02 / 0.005 m/s²)"
     )
     priors = (None, 0.008, 0.003, 0.001)
     print(
-        "  case                    seed " + "".join(f"{'none' if p is None else p:>9}" for p in priors) + "  σd 20 ms"
+        "  case                    seed "
+        + "".join(f"{'none' if p is None else p:>9}" for p in priors)
+        + "  σd 20 ms acc b 0.02 acc b 0.005"
     )
     for m0, m1, g in ((22000.0, 8000.0, 0.0), (8000.0, 22000.0, 0.0), (22000.0, 8000.0, 0.05), (8000.0, 22000.0, 0.05)):
         for seed in range(args.seeds):
@@ -251,6 +288,10 @@ def main() -> int:
             i1 = first_moving(tr, start_s=40.0, kmh=0.0) + int(3.0 / dt)
             vals = [100.0 * launch_bound(tr, i0, i1, grade_prior_std=p) for p in priors]
             vals.append(100.0 * launch_bound(tr, i0, i1, grade_prior_std=0.008, delay_std_s=0.02))
+            vals += [
+                100.0 * launch_bound(tr, i0, i1, grade_prior_std=0.008, accel_std_mps2=0.05, accel_bias_std_mps2=b)
+                for b in (0.02, 0.005)
+            ]
             print(
                 f"  {m0 / 1000:.0f}->{m1 / 1000:.0f} t on {g:.2f} sin  {seed:4d} " + "".join(f"{x:9.2f}" for x in vals)
             )
