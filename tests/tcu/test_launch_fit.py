@@ -163,3 +163,20 @@ def test_a_road_allowed_to_drift_in_time_keeps_a_gentle_launch_from_being_handed
     assert np.all(sig["launch_fit_ready"] == 0)
     mv = int(np.argmax(tr["speed_kmh"] > 0.0))
     assert sig["launch_fit_rel_std"][mv + 450] > 2.0 * CAL.estimator.launch_fit_std
+
+
+def test_the_bound_with_an_accelerometer_is_the_bound_without_one_when_it_tells_nothing():
+    """bench/estimation_bound.py's accelerometer (a signal the TCU does not have, for what would lift the
+    bound): useless (σ huge) it leaves the bound as it is; its bias unknown it adds little (a bias is a
+    gradient offset); with a bias known better the bound falls, and never below what the accelerometer
+    alone could give."""
+    tr = simulate("stop-and-go", mass_kg=14400.0, seed=0).trace
+    i0 = bound.standstill_start(tr)
+    i1 = bound.first_moving(tr, kmh=0.0) + 400
+    plain = bound.launch_bound(tr, i0, i1)
+    useless = bound.launch_bound(tr, i0, i1, accel_std_mps2=1e3, accel_bias_std_mps2=1e3)
+    assert useless == pytest.approx(plain, rel=1e-3)
+    by_bias = [bound.launch_bound(tr, i0, i1, accel_std_mps2=0.05, accel_bias_std_mps2=b) for b in (1.0, 0.02, 0.005)]
+    assert plain > by_bias[0] > by_bias[1] > by_bias[2] > 0.0
+    assert by_bias[0] > 0.7 * plain  # an unknown bias: the road and the bias are one offset
+    assert by_bias[2] < 0.5 * plain
