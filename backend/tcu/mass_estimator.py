@@ -417,7 +417,9 @@ def mass_step(
     """
     s[M_CLOCK] += dt_s
     if standstill:
-        s[M_STILL_T] += dt_s
+        if 3.6 * max(abs(v0_mps), abs(v1_mps)) < cal.min_speed_kmh:
+            # (a truck rolling back is not stopped: nobody loads it, so its time does not count)
+            s[M_STILL_T] += dt_s
         learnt = s[M_HELD] > 0.0 or s[M_PUBLISHED] > 0.0 or s[M_DIST] > 0.0
         if s[M_STILL_T] >= cal.relearn_s and s[M_RECONF] == 0.0 and learnt:
             # long enough to load or unload: the mass is to be confirmed at the next launch, by the

@@ -258,3 +258,36 @@ def test_a_delivery_round_on_a_rolling_road_shows_only_true_numbers(cycle, kind,
         assert ok.any(), (tc, m_kg)
         checked += 1
     assert checked >= 3
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_a_truck_rolling_back_is_not_stopped_so_its_mass_is_not_withdrawn(seed):
+    """A gentle pedal on a 5 % grade without the brake: the truck rolls back for longer than
+    MEST_Relearn_s before the pedal holds it. Nobody loads a rolling truck, so the mass the launch fit
+    published is not withdrawn as after a stop (before, it was, and re-learnt from scratch across
+    whatever road followed: on a crest that ends at the 1→2 shift, 11.7 % off at 11σ to the end)."""
+    relearn_s = default_calibration().estimator.relearn_s
+    scn = Scenario.custom(
+        duration_s=30.0,
+        mass_kg=14000.0,
+        grade_t_s=(0.0,),
+        grade_sin=(0.05,),
+        pedal_t_s=(0.0, 1.0, 6.0, 13.0),
+        pedal_pct=(0.0, 0.0, 20.0, 80.0),
+        id="rollback-5pct",
+    )
+    tr = simulate(scn, seed=seed).trace
+    back = tr["speed_kmh"] < -0.5
+    assert back.sum() * 0.01 > relearn_s + 1.0  # the precondition: it rolls back longer than a stop takes
+    mv = tr["mass_est_valid"] > 0
+    first = int(np.argmax(mv))
+    assert mv.any() and mv[first:].all(), "the published mass was withdrawn"
+    err = np.abs(tr["mass_est_kg"][mv] - tr["mass_kg"][mv])
+    assert np.all(err <= 3.0 * tr["mass_est_std_kg"][mv]) and np.all(err <= 0.03 * tr["mass_kg"][mv])
+
+    # the crest that ends at the 1→2 shift (5 % over 5 m from 5 m), which the withdrawal made wrong
+    road = scn.with_grade_over_distance((0.0, 5.0, 10.0), (0.05, 0.05, 0.0))
+    tr = simulate(road, seed=2).trace
+    mv = tr["mass_est_valid"] > 0
+    err = np.abs(tr["mass_est_kg"][mv] - tr["mass_kg"][mv])
+    assert np.all(err <= 3.0 * tr["mass_est_std_kg"][mv]), float(np.max(err / tr["mass_est_std_kg"][mv]))
