@@ -239,10 +239,56 @@ def _lc(m0, m1, g):
     )
 
 
+def bound_reaches_s(tr, level=0.01, delay_std_s=0.02, step_s=0.1, longest_s=9.0) -> float | None:
+    """Time after the truck passes 0.5 km/h at which the launch bound (the calibrated delay σ) first
+    falls to ``level`` (relative 1σ), or None within ``longest_s``."""
+    dt = float(tr["t_s"][1] - tr["t_s"][0])
+    i0 = standstill_start(tr)
+    mv = first_moving(tr, kmh=0.0)
+    mv5 = first_moving(tr, kmh=0.5)
+    for w in np.arange(3.0, longest_s + 1e-9, step_s):
+        if launch_bound(tr, i0, mv + int(round(w / dt)), delay_std_s=delay_std_s) <= level:
+            return float(w - (mv5 - mv) * dt)
+    return None
+
+
+def efficiency(seeds: int) -> int:
+    """How close the estimator comes to the bound on the driver launches: the time the bound first
+    allows a 1σ of 1 % (what "within 2 %" needs) against the time the estimator is within ±2 % for good
+    (``mass_time_to_2pct_after_moving_s``), both from 0.5 km/h."""
+    print("driver launches: bound ≤ 1 % (delay σ 20 ms) vs the estimator within ±2 %, s after 0.5 km/h")
+    lags = []
+    for scn in ("stop-and-go", "hill-40kmh"):
+        for mass in (6800.0, 14400.0, 22000.0):
+            for seed in range(seeds):
+                r = simulate(scn, mass_kg=mass, seed=seed)
+                t1 = bound_reaches_s(r.trace)
+                t2 = r.metrics["mass_time_to_2pct_after_moving_s"]
+                lag = None if t1 is None or t2 is None else t2 - t1
+                if lag is not None:
+                    lags.append(lag)
+                print(
+                    f"  {scn:12s} {mass / 1000:5.1f} t  seed {seed}: bound {t1 if t1 is not None else float('nan'):5.1f} s"
+                    f"  estimator {t2 if t2 is not None else float('nan'):6.2f} s  lag {lag if lag is not None else float('nan'):+6.2f} s"
+                )
+    lags_a = np.array(lags)
+    print(
+        f"  lag median {np.median(lags_a):+.2f} s; within 1 s of the bound in {np.sum(lags_a <= 1.0)} of {lags_a.size} runs"
+    )
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=2)
+    ap.add_argument(
+        "--efficiency",
+        action="store_true",
+        help="only: when the bound first reaches 1 %% on the driver launches, against the estimator's ±2 %% time",
+    )
     args = ap.parse_args()
+    if args.efficiency:
+        return efficiency(args.seeds)
     dt = 0.01
     print("1σ Cramér–Rao bound on the mass, % (road constant over the window)")
     print("  launch: from standstill, breakaway, speed + torque noise; delay known / σ 3 ms / σ 20 ms")
