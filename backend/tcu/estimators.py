@@ -135,7 +135,9 @@ _RC_LLR, _RC_SINCE, _RC_REFUTED, _RC_MU, _RC_C1, _RC_C2 = (_OFF_RC + MASS_STATE_
 _RC_SCR = _OFF_RC + MASS_STATE_SIZE + 6  # scratch of the mixing: both states (4 + 4) and covariances (16 + 16)
 # the gradient's 1σ of the slow road mode alone (before the two modes' spread; a diagnostic)
 _E_GRADE_STD_SLOW = _RC_SCR + 40
-EST_STATE_SIZE = _RC_SCR + 41
+# the slow mode's lag the band counts (sin α; a diagnostic), and the low-pass of its square's estimate
+_E_GRADE_LAG, _E_GRADE_LAG2_LP = _RC_SCR + 41, _RC_SCR + 42
+EST_STATE_SIZE = _RC_SCR + 43
 
 
 class EstimatorCalibration(NamedTuple):
@@ -1064,6 +1066,7 @@ def _road_sync(state, ms):
     state[_RC_LLR] = 0.0
 
 
+GRADE_LAG_TAU_S = 0.1  # low-pass of the slow mode's squared lag the gradient's band counts (s)
 RC_SHIFT_SETTLE_S = 0.3  # after a shift, time before the road test may act on a pending shift test (s)
 FAST_ROAD_MAX_REL_STD = 0.2  # the road's mode is told from the speed only while the mass is known this well
 
@@ -1420,12 +1423,26 @@ def estimator_step(state, cal, veh, meas, dt_s):
             sd_brk = cal.brake_gain_std * ms[X_TH] * fb / 9.81
             sd_sin = np.sqrt(sd_sin * sd_sin + sd_brk * sd_brk)
         state[_E_GRADE_STD_SLOW] = sd_sin
+        state[_E_GRADE_LAG] = 0.0
         if imm:
             # the road's two modes: the second moment of the gradient about the slow mode's, under both
             mu = state[_RC_MU]
             d_sin = (load_of(rs) - w) / 9.81
             sd_f = accel_std(rs, fnet) / 9.81
-            sd_sin = np.sqrt((1.0 - mu) * sd_sin * sd_sin + mu * (sd_f * sd_f + d_sin * d_sin))
+            # and under the slow mode its lag: on a road it can follow, the fast mode's gradient is the
+            # slow one's plus noise of variance σ_fast² − σ_slow² (nested estimators), so the squared
+            # difference beyond that variance estimates the slow mode's squared bias where it lags (a
+            # road's kink, the corners of a ramp), and its error's second moment is σ_slow² + bias²
+            # (through a low-pass of GRADE_LAG_TAU_S: a lag lasts, the difference's noise does not, and the
+            # band, whose σ gates publication, would flicker with it)
+            a = min(dt_s / GRADE_LAG_TAU_S, 1.0)
+            lp = state[_E_GRADE_LAG2_LP] + a * (
+                d_sin * d_sin - max(sd_f * sd_f - sd_sin * sd_sin, 0.0) - state[_E_GRADE_LAG2_LP]
+            )
+            state[_E_GRADE_LAG2_LP] = lp
+            bias2 = max(lp, 0.0)
+            state[_E_GRADE_LAG] = np.sqrt(bias2)
+            sd_sin = np.sqrt((1.0 - mu) * (sd_sin * sd_sin + bias2) + mu * (sd_f * sd_f + d_sin * d_sin))
         state[E_GRADE_STD] = sd_sin
         if sd_sin <= cal.grade_output_std:
             per_mass = 1.0 / max(1.0 - ms[M_MROT] * ms[X_TH], 1e-6)  # (m + m_rot)/m
@@ -1439,6 +1456,8 @@ def estimator_step(state, cal, veh, meas, dt_s):
         state[E_GRADE_VALID] = 0.0
         state[E_GRADE_STD] = np.inf
         state[_E_GRADE_STD_SLOW] = np.inf
+        state[_E_GRADE_LAG] = np.nan
+        state[_E_GRADE_LAG2_LP] = 0.0
     if state[E_GRADE_VALID] == 0.0:
         state[E_GRADE_MODEL] = np.nan
     # ---- gradient, paper's tables (they need the mass too) ----
@@ -1511,6 +1530,7 @@ LOG_SIGNALS = (
     "shift_check_mass_kg",
     "shift_check_rel_std",
     "grade_model_std_slow_sin",
+    "grade_model_lag_sin",
 )
 
 
@@ -1568,6 +1588,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[38, k] = mass_of(state[_OFF_CHK : _OFF_CHK + MASS_STATE_SIZE]) if chk_on else np.nan
         out[39, k] = state[_OFF_CHK + M_REL] if chk_on else np.nan
         out[40, k] = state[_E_GRADE_STD_SLOW]
+        out[41, k] = state[_E_GRADE_LAG]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

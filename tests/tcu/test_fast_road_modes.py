@@ -99,8 +99,8 @@ def test_the_gradients_band_widens_with_the_fast_modes_probability(m_kg):
     modes, (1 − μ)·σ_slow² + μ·(σ_fast² + (g_fast − g_slow)²): at the foot of a 6 % ramp over 10 m, as the
     fast mode gains probability, the band widens where the slow mode's lags the road. Against the slow
     mode's own σ (``grade_model_std_slow_sin``), over seeds 0–2: never narrower, wider where μ > 0.5, and
-    fewer published samples beyond 3σ (10 t: 6.1 → 5.6 %, 14.4 t: 4.2 → 3.3 %; the rest is the slow
-    mode's lag at the ramp's corners, which neither mode's σ covers)."""
+    fewer published samples beyond 3σ (10 t: 4.4 → 3.8 %, 14.4 t: 0.9 → 0.2 %, with the slow mode's lag
+    counted too: the next test)."""
     cal = default_calibration()
     beyond_pub = beyond_slow = n_fast = 0
     for seed in range(3):
@@ -118,3 +118,38 @@ def test_the_gradients_band_widens_with_the_fast_modes_probability(m_kg):
         beyond_slow += int(np.sum(e > 3.0 * sd_slow))
     assert n_fast > 0, "the case needs the fast mode (else it proves nothing)"
     assert beyond_pub <= 0.95 * beyond_slow, (beyond_pub, beyond_slow)
+
+
+@pytest.mark.parametrize("grade_sin", [-0.06, 0.06])
+def test_the_gradients_band_counts_the_slow_modes_lag_at_a_kink(grade_sin):
+    """Under the slow mode the band counts its lag: b² = max((g_fast − g_slow)² − (σ_fast² − σ_slow²), 0),
+    the squared difference of the two modes beyond what a road the slow mode follows leaves, through a
+    0.1 s low-pass (``grade_model_lag_sin``). At the foot of a ±6 % ramp over 10 m (a driver, 6.8 / 10 / 14.4 t, seeds
+    0–2): the band is at least the slow mode's second moment (1 − μ)·(σ_slow² + b²); the lag is found on
+    the ramp in every run; on the steady grade far beyond it the band is the slow mode's in most samples;
+    and fewer published samples lie beyond 3σ than before the term (downhill 6.0 → 4.0 %, uphill
+    4.0 → 2.3 %)."""
+    cal = default_calibration()
+    beyond = published = steady = 0
+    for m_kg in (6800.0, 10_000.0, 14_400.0):
+        for seed in range(3):
+            tr = simulate(driver_launch_on_road(m_kg, (0.0, 10.0, 20.0), (0.0, 0.0, grade_sin)), seed=seed).trace
+            log = estimate_log(measurements_from_trace(tr), cal=cal.estimator, veh=cal.vehicle)
+            v = tr["grade_sin_est_valid"] > 0
+            sd_pub, sd_slow = tr["grade_sin_est_std"][v], log["grade_model_std_slow_sin"][v]
+            lag, mu, x = log["grade_model_lag_sin"][v], log["fast_road_prob"][v], tr["distance_m"][v]
+            assert np.all(np.isfinite(lag)) and np.all(lag >= 0.0)
+            assert np.all(sd_pub**2 >= (1.0 - mu) * (sd_slow**2 + lag**2) * (1.0 - 1e-9))
+            # (on the ramp, the band it widens may pass GEST_OutputStd_sin: unpublished, still computed)
+            lag_all, sd_slow_all, x_all = log["grade_model_lag_sin"], log["grade_model_std_slow_sin"], tr["distance_m"]
+            ramp = (x_all >= 10.0) & (x_all <= 30.0) & np.isfinite(lag_all) & np.isfinite(sd_slow_all)
+            assert np.any(lag_all[ramp] > 2.0 * sd_slow_all[ramp]), (m_kg, seed)
+            far = x > 40.0
+            if far.sum() >= 100:  # (a run may leave it unpublished there: a mass refuted at the ramp)
+                assert np.mean(sd_pub[far] <= 1.05 * sd_slow[far]) >= 0.9, (m_kg, seed)
+                steady += 1
+            e = np.abs(tr["grade_sin_est"] - tr["grade_sin"])[v]
+            beyond += int(np.sum(e > 3.0 * sd_pub))
+            published += int(v.sum())
+    assert steady >= 5
+    assert beyond / published <= (0.045 if grade_sin < 0 else 0.027), beyond / published
