@@ -137,7 +137,9 @@ _RC_SCR = _OFF_RC + MASS_STATE_SIZE + 6  # scratch of the mixing: both states (4
 _E_GRADE_STD_SLOW = _RC_SCR + 40
 # the slow mode's lag the band counts (sin α; a diagnostic), and the low-pass of its square's estimate
 _E_GRADE_LAG, _E_GRADE_LAG2_LP = _RC_SCR + 41, _RC_SCR + 42
-EST_STATE_SIZE = _RC_SCR + 43
+# the published mass's lag behind the fast road mode's (relative; in the published σ)
+_E_MASS_LAG = _RC_SCR + 43
+EST_STATE_SIZE = _RC_SCR + 44
 
 
 class EstimatorCalibration(NamedTuple):
@@ -1405,6 +1407,17 @@ def estimator_step(state, cal, veh, meas, dt_s):
     if cal.road_check_llr > 0.0 and _road_check(state, cal, ms, dt_s):
         m = ms[M_MASS]
     mass_valid = ms[M_VALID] > 0.0
+    # the published mass against the fast road mode's (the road test's shadow, learning beside it): on a
+    # road the filter can follow the shadow's mass is the filter's plus noise of variance σ_fast² −
+    # σ_slow² (nested estimators), so their squared difference beyond it is what a road the filter could
+    # not follow made it learn (a crest or a ramp's foot met in the shift or tip-in that taught it),
+    # counted in the published σ until a test refutes it or the shadow agrees
+    state[_E_MASS_LAG] = 0.0
+    if mass_valid and imm and not _shadow_follows(ms, rs, standstill):
+        rel_p = ms[M_REL]
+        rel_f = mass_rel_std(rs)
+        d_rel = (mass_of(rs) - ms[M_MASS]) / max(ms[M_MASS], 1.0)
+        state[_E_MASS_LAG] = np.sqrt(max(d_rel * d_rel - max(rel_f * rel_f - rel_p * rel_p, 0.0), 0.0))
     state[E_MASS] = m
     state[E_MASS_VALID] = 1.0 if mass_valid else 0.0
     state[E_MASS_CONVERGED] = ms[M_HELD]
@@ -1482,9 +1495,11 @@ def refutations(state):
 @njit(cache=True, error_model="numpy")
 def mass_published_rel_std(state, cal):
     """Relative 1σ of the published mass: the filter's (or the launch fit's as handed over) with the
-    force model's accuracy ``MEST_ForceGainStd``, which no drive can teach, in quadrature."""
+    force model's accuracy ``MEST_ForceGainStd``, which no drive can teach, and its lag behind the fast
+    road mode's mass (see ``estimator_step``), in quadrature."""
     rel = state[_OFF_MASS + M_REL]
-    return np.sqrt(rel * rel + cal.force_gain_std * cal.force_gain_std)
+    lag = state[_E_MASS_LAG]
+    return np.sqrt(rel * rel + cal.force_gain_std * cal.force_gain_std + lag * lag)
 
 
 # internal signals exported by estimate_log (for the auto-calibration and diagnostics)
@@ -1531,6 +1546,7 @@ LOG_SIGNALS = (
     "shift_check_rel_std",
     "grade_model_std_slow_sin",
     "grade_model_lag_sin",
+    "mass_lag_rel",
 )
 
 
@@ -1589,6 +1605,7 @@ def _estimate_log(cal, veh, speed_kmh, torque_nm, gear, phase, pedal, brake, pre
         out[39, k] = state[_OFF_CHK + M_REL] if chk_on else np.nan
         out[40, k] = state[_E_GRADE_STD_SLOW]
         out[41, k] = state[_E_GRADE_LAG]
+        out[42, k] = state[_E_MASS_LAG]
 
 
 def estimate_log(log: MeasurementLog, cal=None, veh=None, dt_s: float = 0.01) -> dict[str, np.ndarray]:

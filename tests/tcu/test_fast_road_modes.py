@@ -153,3 +153,25 @@ def test_the_gradients_band_counts_the_slow_modes_lag_at_a_kink(grade_sin):
             published += int(v.sum())
     assert steady >= 5
     assert beyond / published <= (0.045 if grade_sin < 0 else 0.027), beyond / published
+
+
+def test_the_published_mass_counts_its_lag_behind_the_fast_mode():
+    """The published mass's σ counts its difference from the fast road mode's mass beyond the noise of
+    that difference (``mass_lag_rel``): where a crest met in the tip-in after the 1→2 shift (5 % → 0 over
+    5 m from 15 m, 14 t) taught the filter 6–7 % too little at a stated 0.9 %, the band now holds most of
+    it (largest z 6.2–7.9 before, seeds 0–2); on the flat, where both modes agree, it adds nothing."""
+    cal = default_calibration()
+    for road, bound in ((((0.0, 15.0, 20.0), (0.05, 0.05, 0.0)), 5.0), (((0.0,), (0.0,)), 3.0)):
+        lag_seen = False
+        for seed in range(3):
+            tr = simulate(driver_launch_on_road(14_000.0, *road), seed=seed).trace
+            log = estimate_log(measurements_from_trace(tr), cal=cal.estimator, veh=cal.vehicle)
+            v = tr["mass_est_valid"] > 0
+            lag, rel = log["mass_lag_rel"][v], log["mass_published_rel_std"][v]
+            np.testing.assert_allclose(tr["mass_est_std_kg"][v], tr["mass_est_kg"][v] * rel)
+            assert np.all(rel >= lag)
+            assert np.nanmax(_z(tr)) <= bound, (road, seed, np.nanmax(_z(tr)))
+            if len(road[0]) == 1:
+                assert np.all(lag == 0.0)
+            lag_seen |= bool(np.any(lag > 0.02))
+        assert lag_seen or len(road[0]) == 1

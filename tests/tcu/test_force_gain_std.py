@@ -55,6 +55,7 @@ def test_the_published_sigma_is_the_filters_with_the_gain_in_quadrature(gain):
     log = estimate_log(measurements_from_trace(tr), cal=cal.estimator, veh=cal.vehicle)
     v = tr["mass_est_valid"] > 0
     assert v.any()
-    expected = np.sqrt(log["mass_rel_std"][v] ** 2 + gain**2)
+    # (and the mass's lag behind the fast road mode's, test_fast_road_modes.py)
+    expected = np.sqrt(log["mass_rel_std"][v] ** 2 + gain**2 + log["mass_lag_rel"][v] ** 2)
     np.testing.assert_allclose(log["mass_published_rel_std"][v], expected, rtol=1e-12)
     np.testing.assert_allclose(tr["mass_est_std_kg"][v] / tr["mass_est_kg"][v], expected, rtol=1e-9)
