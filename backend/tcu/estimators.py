@@ -1448,8 +1448,8 @@ def estimator_step(state, cal, veh, meas, dt_s):
             # road's kink, the corners of a ramp), and its error's second moment is σ_slow² + bias²
             # (through a low-pass of GRADE_LAG_TAU_S: a lag lasts, the difference's noise does not, and the
             # band, whose σ gates publication, would flicker with it)
-            a = min(dt_s / GRADE_LAG_TAU_S, 1.0)
-            lp = state[_E_GRADE_LAG2_LP] + a * (
+            k_lp = min(dt_s / GRADE_LAG_TAU_S, 1.0)
+            lp = state[_E_GRADE_LAG2_LP] + k_lp * (
                 d_sin * d_sin - max(sd_f * sd_f - sd_sin * sd_sin, 0.0) - state[_E_GRADE_LAG2_LP]
             )
             state[_E_GRADE_LAG2_LP] = lp
