@@ -173,6 +173,32 @@ def road_warnings(trace: dict[str, np.ndarray], over_distance: bool) -> list[dic
     ]
 
 
+def mass_range_warnings(trace: dict[str, np.ndarray], mass_min_kg: float, mass_max_kg: float) -> list[dict[str, Any]]:
+    """A warning when the truck's mass (the plant's, at any time of the run) lies outside the estimators'
+    calibrated range (``MEST_MassMin_kg`` … ``MEST_MassMax_kg``): the estimate is bounded to it, so while
+    it lies beyond the range by more than its 2σ the mass (and the gradient with it) is shown as not
+    known rather than at the bound."""
+    m = trace["mass_kg"]
+    lo, hi = float(np.min(m)), float(np.max(m))
+    if mass_min_kg <= lo and hi <= mass_max_kg:
+        return []
+    outside = hi if hi > mass_max_kg else lo
+    k = int(np.argmax((m > mass_max_kg) | (m < mass_min_kg)))
+    return [
+        {
+            "code": "mass_outside_the_estimators_range",
+            "t_s": round(float(trace["t_s"][k]), 2),
+            "mass_kg": round(outside, 1),
+            "message": (
+                f"the truck's mass {outside:,.0f} kg is outside the estimators' calibrated range "
+                f"{mass_min_kg:,.0f}–{mass_max_kg:,.0f} kg (MEST_MassMin_kg, MEST_MassMax_kg): while the estimate lies "
+                "beyond that range the mass, and the gradient with it, is shown as not known rather than at the "
+                "range's bound. Widen the range in the calibration to estimate this truck."
+            ),
+        }
+    ]
+
+
 _REFUTED_MESSAGES = {
     REFUTED_BY_TEST: (
         "mass_refuted_by_a_shift_or_launch",

@@ -10,7 +10,14 @@ from backend.sim import kernel
 from backend.sim.battery import PAPER_BATTERY, BatteryParams
 from backend.sim.driver import DEFAULT_DRIVER, DriverParams
 from backend.sim.estimation_metrics import METRIC_WINDOWS
-from backend.sim.result import SimulationResult, compute_metrics, detect_shifts, estimate_warnings, road_warnings
+from backend.sim.result import (
+    SimulationResult,
+    compute_metrics,
+    detect_shifts,
+    estimate_warnings,
+    mass_range_warnings,
+    road_warnings,
+)
 from backend.sim.scenarios import Scenario, get_scenario
 from backend.tcu.calibration import TcuCalibration, default_calibration, from_dataset
 from backend.truck.motor import PAPER_MOTOR, RPM_PER_RADPS, MotorParams, max_torque_nm
@@ -170,7 +177,11 @@ def simulate(
         "metric_windows": METRIC_WINDOWS,
         "motor_envelope": motor_envelope(mot),
     }
-    summary["warnings"] = road_warnings(trace, road is not None) + estimate_warnings(trace)
+    summary["warnings"] = (
+        road_warnings(trace, road is not None)
+        + estimate_warnings(trace)
+        + mass_range_warnings(trace, cal.estimator.mass_min_kg, cal.estimator.mass_max_kg)
+    )
     if road is not None:
         summary["grade_over_distance"] = {"x_m": list(road.x_m), "grade_sin": list(road.values)}
     if scn.load_changes:

@@ -611,4 +611,12 @@ def mass_step(
         if s[M_PUBLISHED] > 0.0 and s[M_RECONF] == 0.0 and not freeze_mass:
             s[M_MASS] = min(max(mass_of(s), cal.mass_min_kg), cal.mass_max_kg)
             s[M_VALID] = 1.0
+    # a mass beyond the calibrated range by more than its 2σ is not known, however certain the filter is
+    # (held or not): the value published would be the range's bound (a truck heavier than
+    # MEST_MassMax_kg shown at it, 6 % off at z 5)
+    m_raw = mass_of(s)
+    if s[M_VALID] > 0.0 and (
+        m_raw > cal.mass_max_kg + 2.0 * rel * m_raw or m_raw < cal.mass_min_kg - 2.0 * rel * m_raw
+    ):
+        s[M_VALID] = 0.0
     return s[M_MASS], load_of(s)

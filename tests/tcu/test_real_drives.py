@@ -291,3 +291,27 @@ def test_a_truck_rolling_back_is_not_stopped_so_its_mass_is_not_withdrawn(seed):
     mv = tr["mass_est_valid"] > 0
     err = np.abs(tr["mass_est_kg"][mv] - tr["mass_kg"][mv])
     assert np.all(err <= 3.0 * tr["mass_est_std_kg"][mv]), float(np.max(err / tr["mass_est_std_kg"][mv]))
+
+
+@pytest.mark.parametrize("mass_kg", [3000.0, 32_000.0])
+def test_a_truck_outside_the_calibrated_mass_range_is_not_shown_at_its_bound(mass_kg):
+    """MEST_MassMin_kg … MEST_MassMax_kg (4–30 t) bound the estimate. A truck outside them was shown at
+    the bound as known (32 t published at 30,000 kg, 6.25 % off at z 5.3 on stop-and-go); now a mass
+    beyond the range by more than its 2σ is not known, nor the gradient with it, and the run says why."""
+    cal = default_calibration().estimator
+    assert not (cal.mass_min_kg <= mass_kg <= cal.mass_max_kg)
+    for scn in ("stop-and-go", "estimator-hill"):
+        r = simulate(scn, mass_kg=mass_kg, seed=0)
+        tr = r.trace
+        mv = tr["mass_est_valid"] > 0
+        assert mv.mean() <= 0.02, (scn, mv.mean())
+        z = np.abs(tr["mass_est_kg"][mv] - mass_kg) / tr["mass_est_std_kg"][mv]
+        assert np.all(z <= 3.0), (scn, z.max())
+        gv = tr["grade_sin_est_valid"] > 0
+        assert np.all(np.abs(tr["grade_sin_est"] - tr["grade_sin"])[gv] <= 0.015)
+        codes = [w["code"] for w in r.summary["warnings"]]
+        assert "mass_outside_the_estimators_range" in codes
+    # inside the range: estimated and published as before, no warning
+    r = simulate("stop-and-go", mass_kg=27_000.0, seed=0)
+    assert (r.trace["mass_est_valid"] > 0).mean() > 0.7
+    assert "mass_outside_the_estimators_range" not in [w["code"] for w in r.summary["warnings"]]
