@@ -63,6 +63,10 @@ from backend.truck.vehicle import PAPER_VEHICLE
 
 G = 9.81
 MASSES_KG = (6800.0, 10000.0, 14400.0, 18000.0, 22000.0)
+# the accelerometer of the "what would lift the bound" columns: white noise per sample, and the biases
+# known to these σ (m/s²)
+ACCEL_STD_MPS2 = 0.05
+ACCEL_BIAS_STDS_MPS2 = (0.02, 0.005)
 
 
 def rotating_mass_kg(
@@ -313,7 +317,8 @@ def main() -> int:
                 row = [100.0 * launch_bound(tr, i0, i1, delay_std_s=d) for d in (0.0, 0.003, 0.02)]
                 row.append(100.0 * mass_bound(tr, first_moving(tr), i1))
                 row += [
-                    100.0 * launch_bound(tr, i0, i1, accel_std_mps2=0.05, accel_bias_std_mps2=b) for b in (0.02, 0.005)
+                    100.0 * launch_bound(tr, i0, i1, accel_std_mps2=ACCEL_STD_MPS2, accel_bias_std_mps2=b)
+                    for b in ACCEL_BIAS_STDS_MPS2
                 ]
                 print(f"  {mass / 1000:5.1f} t  {seed:3d} " + "".join(f"{b:9.2f}" for b in row))
     print(
@@ -335,8 +340,9 @@ def main() -> int:
             vals = [100.0 * launch_bound(tr, i0, i1, grade_prior_std=p) for p in priors]
             vals.append(100.0 * launch_bound(tr, i0, i1, grade_prior_std=0.008, delay_std_s=0.02))
             vals += [
-                100.0 * launch_bound(tr, i0, i1, grade_prior_std=0.008, accel_std_mps2=0.05, accel_bias_std_mps2=b)
-                for b in (0.02, 0.005)
+                100.0
+                * launch_bound(tr, i0, i1, grade_prior_std=0.008, accel_std_mps2=ACCEL_STD_MPS2, accel_bias_std_mps2=b)
+                for b in ACCEL_BIAS_STDS_MPS2
             ]
             print(
                 f"  {m0 / 1000:.0f}->{m1 / 1000:.0f} t on {g:.2f} sin  {seed:4d} " + "".join(f"{x:9.2f}" for x in vals)

@@ -414,14 +414,6 @@ def _published_z_max(tr, from_s=-np.inf):
     return float(np.max(z))
 
 
-def _grade_z_beyond(tr, z=3.0):
-    """(samples with the published gradient more than ``z`` of its stated σ (``grade_sin_est_std``) off,
-    samples published): whether the band the dashboard draws covers the error."""
-    v = (tr["grade_sin_est_valid"] > 0) & np.isfinite(tr["grade_sin_est_std"]) & (tr["grade_sin_est_std"] > 0)
-    e = np.abs(tr["grade_sin_est"][v] - tr["grade_sin"][v])
-    return int(np.sum(e > z * tr["grade_sin_est_std"][v])), int(np.sum(v))
-
-
 def launch_fit_diagnostics(trace, dt_s=0.01, calibration=None):
     """What the launch fit did in a run, from the TCU's measurements (same compiled estimator).
 
@@ -523,7 +515,7 @@ def run_case(scn, mass, kw, seed):
         "label": r.summary["scenario"],
         "mass": r.summary["mass_kg"],
         "rollback_m": float(-min(np.min(np.cumsum(np.minimum(tr["speed_kmh"], 0.0) / 3.6 * 0.01)), 0.0)),
-        "gz3": _grade_z_beyond(tr),
+        "gz3": real_drives.grade_beyond(tr),
         "zmax": _published_z_max(tr),
         "zend": _published_z_max(tr, from_s=tr["t_s"][-1] - 10.0),
         "nan": bool(np.any(np.isnan(tr["mass_est_kg"][valid])) or np.any(np.isnan(tr["grade_sin_est"][g_pub]))),

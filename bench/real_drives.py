@@ -101,6 +101,14 @@ def round_of(cycle: str, kind: str, hilly: bool, seed: int) -> tuple[Scenario, l
     return scn, changes
 
 
+def grade_beyond(tr: dict, z: float = 3.0) -> tuple[int, int]:
+    """(published gradient samples more than ``z`` of their stated σ (``grade_sin_est_std``) off, samples
+    published): whether the band the dashboard draws covers the error."""
+    v = (tr["grade_sin_est_valid"] > 0) & np.isfinite(tr["grade_sin_est_std"]) & (tr["grade_sin_est_std"] > 0)
+    e = np.abs(tr["grade_sin_est"][v] - tr["grade_sin"][v])
+    return int(np.sum(e > z * tr["grade_sin_est_std"][v])), int(np.sum(v))
+
+
 def drive_metrics(tr: dict, changes: list[tuple[float, float]]) -> dict:
     """The per-run figures of the module docstring, from a trace."""
     moving = np.abs(tr["speed_kmh"]) > 1.0
@@ -124,6 +132,7 @@ def drive_metrics(tr: dict, changes: list[tuple[float, float]]) -> dict:
             relearn.append(float(t[km + int(ok[0])] - t[km]))
         else:
             missed += 1
+    g_beyond, g_published = grade_beyond(tr)
     return {
         "m_pub": 100.0 * float(np.mean(mv[moving])),
         "m_p95": float(np.percentile(np.abs(err_pct[mv]), 95)) if mv.any() else np.nan,
@@ -134,7 +143,7 @@ def drive_metrics(tr: dict, changes: list[tuple[float, float]]) -> dict:
         "g_rms": float(np.sqrt(np.mean(ge[gv] ** 2))) if gv.any() else np.nan,
         "g_max": float(np.max(ge[gv])) if gv.any() else np.nan,
         "g_15": 100.0 * float(np.mean(ge[gv] > 0.015)) if gv.any() else np.nan,
-        "g_z3": 100.0 * float(np.mean(ge[gv] > 3.0 * tr["grade_sin_est_std"][gv])) if gv.any() else np.nan,
+        "g_z3": 100.0 * g_beyond / g_published if g_published else np.nan,
         "relearn": relearn,
         "missed": missed,
     }

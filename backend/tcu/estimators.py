@@ -88,6 +88,7 @@ from backend.tcu.mass_estimator import (
     accel_std,
     inject_launch_fit,
     load_of,
+    load_share,
     mass_init,
     mass_of,
     mass_rel_std,
@@ -1087,6 +1088,15 @@ def _shadow_follows(ms, rs, standstill):
 
 
 @njit(cache=True, error_model="numpy")
+def _lag_excess_sq(d, sd_fast, sd_slow):
+    """The two road modes' difference ``d`` squared beyond what it is on a road the slow mode follows: the
+    fast mode's estimate is then the slow one's plus noise of variance ``σ_fast² − σ_slow²`` (nested
+    estimators), so the excess estimates the slow mode's squared lag (negative: none; not clipped, for a
+    low-pass)."""
+    return d * d - max(sd_fast * sd_fast - sd_slow * sd_slow, 0.0)
+
+
+@njit(cache=True, error_model="numpy")
 def _imm_probs(cal, dt_s):
     """Per-step switching probabilities (slow → fast, fast → slow) of the road's two modes."""
     return min(cal.fast_road_rate_ps * dt_s, 0.5), min(dt_s / cal.fast_road_hold_s, 0.5)
@@ -1407,17 +1417,16 @@ def estimator_step(state, cal, veh, meas, dt_s):
     if cal.road_check_llr > 0.0 and _road_check(state, cal, ms, dt_s):
         m = ms[M_MASS]
     mass_valid = ms[M_VALID] > 0.0
-    # the published mass against the fast road mode's (the road test's shadow, learning beside it): on a
-    # road the filter can follow the shadow's mass is the filter's plus noise of variance σ_fast² −
-    # σ_slow² (nested estimators), so their squared difference beyond it is what a road the filter could
-    # not follow made it learn (a crest or a ramp's foot met in the shift or tip-in that taught it),
-    # counted in the published σ until a test refutes it or the shadow agrees
+    # the published mass's lag behind the fast road mode's (the road test's shadow, learning beside it;
+    # _lag_excess_sq): what a road the filter could not follow made it learn (a crest or a ramp's foot
+    # met in the shift or tip-in that taught it), counted in the published σ until a test refutes it or
+    # the shadow agrees
     state[_E_MASS_LAG] = 0.0
     if mass_valid and imm and not _shadow_follows(ms, rs, standstill):
         rel_p = ms[M_REL]
         rel_f = mass_rel_std(rs)
         d_rel = (mass_of(rs) - ms[M_MASS]) / max(ms[M_MASS], 1.0)
-        state[_E_MASS_LAG] = np.sqrt(max(d_rel * d_rel - max(rel_f * rel_f - rel_p * rel_p, 0.0), 0.0))
+        state[_E_MASS_LAG] = np.sqrt(max(_lag_excess_sq(d_rel, rel_f, rel_p), 0.0))
     state[E_MASS] = m
     state[E_MASS_VALID] = 1.0 if mass_valid else 0.0
     state[E_MASS_CONVERGED] = ms[M_HELD]
@@ -1442,23 +1451,19 @@ def estimator_step(state, cal, veh, meas, dt_s):
             mu = state[_RC_MU]
             d_sin = (load_of(rs) - w) / 9.81
             sd_f = accel_std(rs, fnet) / 9.81
-            # and under the slow mode its lag: on a road it can follow, the fast mode's gradient is the
-            # slow one's plus noise of variance σ_fast² − σ_slow² (nested estimators), so the squared
-            # difference beyond that variance estimates the slow mode's squared bias where it lags (a
-            # road's kink, the corners of a ramp), and its error's second moment is σ_slow² + bias²
-            # (through a low-pass of GRADE_LAG_TAU_S: a lag lasts, the difference's noise does not, and the
-            # band, whose σ gates publication, would flicker with it)
+            # and under the slow mode its lag (_lag_excess_sq) where it cannot follow the road (a kink, the
+            # corners of a ramp): its error's second moment is σ_slow² + lag² (through a low-pass of
+            # GRADE_LAG_TAU_S: a lag lasts, the difference's noise does not, and the band, whose σ gates
+            # publication, would flicker with it)
             k_lp = min(dt_s / GRADE_LAG_TAU_S, 1.0)
-            lp = state[_E_GRADE_LAG2_LP] + k_lp * (
-                d_sin * d_sin - max(sd_f * sd_f - sd_sin * sd_sin, 0.0) - state[_E_GRADE_LAG2_LP]
-            )
+            lp = state[_E_GRADE_LAG2_LP] + k_lp * (_lag_excess_sq(d_sin, sd_f, sd_sin) - state[_E_GRADE_LAG2_LP])
             state[_E_GRADE_LAG2_LP] = lp
             bias2 = max(lp, 0.0)
             state[_E_GRADE_LAG] = np.sqrt(bias2)
             sd_sin = np.sqrt((1.0 - mu) * (sd_sin * sd_sin + bias2) + mu * (sd_f * sd_f + d_sin * d_sin))
         state[E_GRADE_STD] = sd_sin
         if sd_sin <= cal.grade_output_std:
-            per_mass = 1.0 / max(1.0 - ms[M_MROT] * ms[X_TH], 1e-6)  # (m + m_rot)/m
+            per_mass = 1.0 / load_share(ms)  # (m + m_rot)/m
             state[E_GRADE_MODEL] = sin_from_load(w + ms[X_WD] * per_mass * delay * dt_s, veh.roll_coeff)
             state[E_GRADE_VALID] = 1.0
         else:

@@ -225,10 +225,23 @@ def _speed_share(cal, v_mps, dist_m=0.0):
 
 
 @njit(cache=True, error_model="numpy")
+def load_share(s):
+    """``w/ℓ = m/(m + m_rot) = 1 − m_rot·θ``: the filter's road-load state per unit of the road load per
+    unit of the truck's mass (bounded away from 0)."""
+    return max(1.0 - s[M_MROT] * s[X_TH], 1e-6)
+
+
+@njit(cache=True, error_model="numpy")
+def beyond_range(cal, m_kg, rel_std):
+    """Whether a mass lies beyond the calibrated range (``MEST_MassMin_kg`` … ``MEST_MassMax_kg``) by more
+    than its 2σ (``rel_std`` relative): a mass the truck cannot have."""
+    return m_kg > cal.mass_max_kg + 2.0 * rel_std * m_kg or m_kg < cal.mass_min_kg - 2.0 * rel_std * m_kg
+
+
+@njit(cache=True, error_model="numpy")
 def _set_load(s, ell, var_ell):
     """Set the road load per unit of the truck's mass ``ℓ`` and its variance (no cross-covariance)."""
-    th = s[X_TH]
-    q = max(1.0 - s[M_MROT] * th, 1e-6)
+    q = load_share(s)
     s[X_W] = ell * q
     for j in range(4):
         s[P0 + 4 * X_W + j] = 0.0
@@ -239,7 +252,7 @@ def _set_load(s, ell, var_ell):
 @njit(cache=True, error_model="numpy")
 def _load_var(s):
     """Variance of ``ℓ`` (m/s²)² from that of ``w``."""
-    q = max(1.0 - s[M_MROT] * s[X_TH], 1e-6)
+    q = load_share(s)
     return _p(s, 2, 2) / (q * q)
 
 
@@ -467,7 +480,7 @@ def mass_step(
         if s[M_BRK_D] >= 0.0 and moving:
             # the brake released while moving: the road load still carries the brake gain's error of
             # the braking (systematic over it), so its variance takes that error and re-learns
-            q = max(1.0 - s[M_MROT] * s[X_TH], 1e-6)
+            q = load_share(s)
             s[P0 + 4 * X_W + X_W] += s[M_BRK_SYS] * q * q
         s[M_BRK_D] = -1.0
     held = s[M_HELD] > 0.0
@@ -593,8 +606,7 @@ def mass_step(
         # ... and not beyond the calibrated mass range by more than its 2σ: a filter that needs a
         # mass the truck cannot have has been misled (by a road it took for constant), whatever σ it
         # states; the clipped value would be published as known
-        m_raw = mass_of(s)
-        if m_raw > cal.mass_max_kg + 2.0 * rel * m_raw or m_raw < cal.mass_min_kg - 2.0 * rel * m_raw:
+        if beyond_range(cal, mass_of(s), rel):
             certain = False
         if reconf:
             # confirmed after a stop: driven MEST_Confirm_s on end with the innovations what the noise
@@ -614,9 +626,6 @@ def mass_step(
     # a mass beyond the calibrated range by more than its 2σ is not known, however certain the filter is
     # (held or not): the value published would be the range's bound (a truck heavier than
     # MEST_MassMax_kg shown at it, 6 % off at z 5)
-    m_raw = mass_of(s)
-    if s[M_VALID] > 0.0 and (
-        m_raw > cal.mass_max_kg + 2.0 * rel * m_raw or m_raw < cal.mass_min_kg - 2.0 * rel * m_raw
-    ):
+    if s[M_VALID] > 0.0 and beyond_range(cal, mass_of(s), rel):
         s[M_VALID] = 0.0
     return s[M_MASS], load_of(s)
