@@ -21,6 +21,7 @@ from sqlmodel import Session
 from backend.api.deps import SessionDep
 from backend.services import auth as A
 from backend.services import oidc
+from backend.services.schemas import NotBool
 from calib_store import accounts, audit
 from calib_store.accounts import Role
 from calib_store.errors import NotFound
@@ -79,7 +80,9 @@ class CreateToken(BaseModel):
 
     label: str = Field("", max_length=200)
     scope: Role | None = Field(None, description="role cap of the token (default: your role)")
-    expires_days: int = Field(90, ge=1, le=3650, description="lifetime in days (at most SHIFTCAL_TOKEN_MAX_DAYS)")
+    expires_days: Annotated[int, NotBool] = Field(
+        90, ge=1, le=3650, description="lifetime in days (at most SHIFTCAL_TOKEN_MAX_DAYS)"
+    )
 
 
 def _client(request: Request) -> str:

@@ -12,6 +12,7 @@ from typing import Annotated, Any
 from fastapi import Path as PathParam
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.services.schemas import NotBool
 from calib_store.diff import Diff
 from calib_store.formats.common import ImportReport
 from calib_store.info import VersionInfo
@@ -131,7 +132,9 @@ class CreateCalibration(BaseModel):
     name: str = Field(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$")
     description: Annotated[str, Field(max_length=TEXT_LIMITS["description"], pattern=_MULTI_LINE)] = ""
     from_calibration: str = Field("paper-default", max_length=128)
-    from_version: int | None = Field(None, ge=1, le=2**31 - 1, description="source version (default: its head)")
+    from_version: Annotated[int | None, NotBool] = Field(
+        None, ge=1, le=2**31 - 1, description="source version (default: its head)"
+    )
     author: IgnoredAuthor = None
     message: Message = ""
 
@@ -161,7 +164,9 @@ class CreateVersion(BaseModel):
         },
     )
 
-    base_version: int = Field(ge=1, le=2**31 - 1, description="the version the edit started from; must be the head")
+    base_version: Annotated[int, NotBool] = Field(
+        ge=1, le=2**31 - 1, description="the version the edit started from; must be the head"
+    )
     author: IgnoredAuthor = None
     message: Message = ""
     changes: dict[ParamName, ParameterChange | None] = Field(
@@ -188,7 +193,9 @@ class DefinitionChange(BaseModel):
         },
     )
 
-    base_version: int = Field(ge=1, le=2**31 - 1, description="the version the change started from; the head")
+    base_version: Annotated[int, NotBool] = Field(
+        ge=1, le=2**31 - 1, description="the version the change started from; the head"
+    )
     author: IgnoredAuthor = None
     message: Annotated[str, Field(min_length=1, max_length=TEXT_LIMITS["message"], pattern=_MULTI_LINE)]
     kind: ParameterKind | None = None

@@ -10,7 +10,17 @@ import math
 from datetime import datetime
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, ConfigDict, Discriminator, Field, StrictBool, Tag, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Discriminator,
+    Field,
+    StrictBool,
+    Tag,
+    field_validator,
+    model_validator,
+)
 
 # the simulator's own bounds of a scenario (one source)
 from backend.sim.hill_scaling import MAX_PEAK_GRADE_DEG
@@ -42,6 +52,17 @@ MassKg = Annotated[float, Field(ge=MIN_MASS_KG, le=MAX_MASS_KG, allow_inf_nan=Fa
 ScenarioId = Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.\-]+$")]
 CalibrationName = Annotated[str, Field(min_length=1, max_length=128)]
 DistanceM = Annotated[float, Field(ge=-MAX_ROAD_M, le=MAX_ROAD_M, allow_inf_nan=False)]
+
+
+def _not_bool(v: Any) -> Any:
+    """JSON ``true``/``false`` is not a number: pydantic's lax mode would take it for 1 / 0 (a token for a
+    day, version 1, seed 1) instead of refusing it."""
+    if isinstance(v, bool):
+        raise ValueError("expected a number, not true/false")
+    return v
+
+
+NotBool = BeforeValidator(_not_bool)  # for the numbers of request bodies: Annotated[int, NotBool]
 
 
 def _check_axis(points: list[float], axis: str = "t_s", what: str = "time") -> list[float]:
@@ -135,7 +156,7 @@ class LoadChange(BaseModel):
     """A load change: from ``t_s`` on the truck weighs ``mass_kg`` (the TCU is not told)."""
 
     model_config = ConfigDict(extra="forbid")
-    t_s: float = Field(ge=0.0, le=MAX_DURATION_S, allow_inf_nan=False, description="s")
+    t_s: Annotated[float, NotBool] = Field(ge=0.0, le=MAX_DURATION_S, allow_inf_nan=False, description="s")
     mass_kg: MassKg
 
 
@@ -182,8 +203,8 @@ class CustomScenario(BaseModel):
 
     title: str = Field("custom", max_length=200)
     description: str = Field("", max_length=2000)
-    duration_s: float = Field(gt=0.0, le=MAX_DURATION_S, allow_inf_nan=False, description="s")
-    dt_s: float = Field(0.01, ge=MIN_DT_S, le=MAX_DT_S, allow_inf_nan=False, description="step, s")
+    duration_s: Annotated[float, NotBool] = Field(gt=0.0, le=MAX_DURATION_S, allow_inf_nan=False, description="s")
+    dt_s: Annotated[float, NotBool] = Field(0.01, ge=MIN_DT_S, le=MAX_DT_S, allow_inf_nan=False, description="step, s")
     mass_kg: MassKg
     grade: GradeProfile | None = Field(None, description="sin α over time; required unless grade_over_distance")
     grade_over_distance: DistanceGradeProfile | None = Field(
@@ -276,10 +297,12 @@ class SimulationRequest(BaseModel):
 
     scenario: ScenarioRef = Field(description="scenario id, or an inline custom scenario")
     calibration: CalibrationName = "paper-default"
-    version: int | None = Field(None, ge=1, le=2**31 - 1, description="calibration version; default head")
+    version: Annotated[int | None, NotBool] = Field(
+        None, ge=1, le=2**31 - 1, description="calibration version; default head"
+    )
     strategy: Strategy = "baseline"
     mass_kg: MassKg | None = Field(None, description="vehicle mass, kg; default the scenario's")
-    seed: int = Field(0, ge=0, le=2**32 - 1, description="seed of the sensor noise")
+    seed: Annotated[int, NotBool] = Field(0, ge=0, le=2**32 - 1, description="seed of the sensor noise")
     noise: StrictBool = True
 
 
@@ -381,7 +404,7 @@ class SweepRequest(BaseModel):
 
     scenario: ScenarioId = "hill-10deg"
     calibration: CalibrationName = "paper-default"
-    version: int | None = Field(None, ge=1, le=2**31 - 1)
+    version: Annotated[int | None, NotBool] = Field(None, ge=1, le=2**31 - 1)
     masses_kg: list[MassKg] = Field(min_length=1, max_length=MAX_SWEEP_RUNS)
     peak_grades_deg: list[Annotated[float, Field(ge=0.0, le=MAX_PEAK_GRADE_DEG, allow_inf_nan=False)]] = Field(
         min_length=1,
@@ -392,7 +415,7 @@ class SweepRequest(BaseModel):
     strategies: list[Strategy] = Field(
         default=["baseline", "adaptive"], min_length=1, max_length=2, json_schema_extra={"uniqueItems": True}
     )
-    seed: int = Field(0, ge=0, le=2**32 - 1)
+    seed: Annotated[int, NotBool] = Field(0, ge=0, le=2**32 - 1)
     noise: StrictBool = True
 
     @field_validator("strategies")

@@ -259,3 +259,20 @@ def test_deleting_a_released_calibration_needs_admin_and_a_reason(world):
     # an unreleased calibration needs no reason
     assert c.post("/api/calibrations", json={"name": "draft"}, headers=admin).status_code == 201
     assert c.delete("/api/calibrations/draft", headers=admin).status_code == 200
+
+
+def test_a_boolean_is_not_a_number_in_a_request_body(world):
+    """JSON true/false where a number is asked (a token's lifetime, a calibration version, a seed) is a
+    422 naming the field; pydantic's lax mode had taken ``expires_days: true`` for a token of one day
+    (found by the schema-driven checks) and nothing was refused."""
+    c = world["client"]
+    eng = {"Authorization": f"Bearer {world['tokens']['engineer']}"}
+    before = len(c.get("/api/auth/tokens", headers=eng).json())
+    r = c.post("/api/auth/tokens", json={"scope": "viewer", "expires_days": True}, headers=eng)
+    assert r.status_code == 422 and "expires_days" in r.text
+    assert len(c.get("/api/auth/tokens", headers=eng).json()) == before
+    for body in ({"scenario": "hill-10deg", "seed": True}, {"scenario": "hill-10deg", "version": True}):
+        r = c.post("/api/simulations", json=body, headers=eng)
+        assert r.status_code == 422 and next(iter(body.keys() - {"scenario"})) in r.text, r.text
+    r = c.post("/api/simulations", json={"scenario": "hill-10deg", "seed": 1}, headers=eng)
+    assert r.status_code in (200, 201, 202), r.text
