@@ -438,9 +438,23 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     page.goto(f"/#/compare?runs={a},{b}")
     wait_ready(page, "compare", timeout_ms=90_000)  # traces of two runs and plotly on a loaded machine
     page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]', timeout=60_000)
-    # layout fits 1366 × 768: every panel is drawn within one window height
-    h = page.evaluate("document.querySelector('[data-testid=\"compare-plot\"]').layout.height")
-    assert h <= 768
+    # layout fits 1366 × 768: every panel is drawn within one window height.  What the user sees is the
+    # drawn SVG, not layout.height (plotly.js 4 moves a given height out of gd.layout)
+    def drawn_size():
+        return page.evaluate(
+            """() => { const r = document.querySelector('[data-testid="compare-plot"] svg.main-svg').getBoundingClientRect();
+            return { h: r.height, w: r.width }; }"""
+        )
+
+    drawn = drawn_size()
+    assert 420 <= drawn["h"] <= 768
+    # a narrower window: the plot follows the width and keeps its panels' height
+    page.set_viewport_size({"width": 1200, "height": 768})
+    page.wait_for_function(
+        f"document.querySelector('[data-testid=\"compare-plot\"] svg.main-svg').getBoundingClientRect().width < {drawn['w']}"
+    )
+    assert drawn_size()["h"] == pytest.approx(drawn["h"], abs=1)
+    page.set_viewport_size({"width": 1366, "height": 768})
 
     # fixed colour per run: the same in either order
     def col():
