@@ -40,7 +40,16 @@ from sqlmodel import Session
 from calib_store import tables as T
 from calib_store.diff import Diff, changed_parameter_names, diff_datasets
 from calib_store.encoding import compress_blobs, drop_unreferenced_blobs, encode_dataset, store_blobs
-from calib_store.errors import AlreadyExists, Conflict, Frozen, NoChange, NotFound, TooLarge, ValidationFailed
+from calib_store.errors import (
+    AlreadyExists,
+    Conflict,
+    Frozen,
+    NoChange,
+    NotFound,
+    SelfRelease,
+    TooLarge,
+    ValidationFailed,
+)
 from calib_store.hashing import CACHE, content_hash
 from calib_store.info import CalibrationInfo, VersionInfo
 from calib_store.model import Dataset, FuzzySystem, Parameter
@@ -651,16 +660,37 @@ def rollback_version(
     )
 
 
-def release_version(session: Session, name: str, n: int, *, author: str | None = None) -> VersionInfo:
+def release_version(
+    session: Session, name: str, n: int, *, author: str | None = None, four_eyes: bool = False
+) -> VersionInfo:
     """Freeze version ``n`` as the reference (idempotent); the calibration's reference becomes ``n``
-    unless a later version is already released."""
+    unless a later version is already released.
+
+    With ``four_eyes`` the releaser (``author``) must not be the author of version ``n``: checked on the
+    same number, under the same lock and in the same transaction as the release, so that no spelling of
+    the number in a request and no concurrent write can get between the check and the release.
+
+    Raises
+    ------
+    SelfRelease
+        ``four_eyes`` and ``author`` wrote the unreleased version ``n``.
+    NotFound
+        No such calibration or version.
+    """
     if author is not None:
         check_author(author)
+    if four_eyes and author is None:
+        raise ValueError("a four-eyes release needs the releaser's name")
 
     def write() -> VersionInfo:
         cal = lock_calibration(session, name)
         try:
             row = version_row(session, cal.id, name, n)
+            if row.released_at is None and four_eyes and row.author == author:
+                raise SelfRelease(
+                    f"four-eyes release: version {n} of {name!r} was written by {author!r}; "
+                    "another releaser must release it"
+                )
             if row.released_at is None:
                 conn = session.connection()
                 v = T.VERSION

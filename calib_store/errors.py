@@ -9,6 +9,7 @@ Conflict           409     the base version is not the head; carries the diff ba
 ValidationFailed   422     plausibility problems; carries the full list
 NoChange           422     the edit or file changes nothing (a ValidationFailed)
 Frozen             409     a released version cannot be changed or deleted
+SelfRelease        403     four-eyes release: the releaser wrote the version to be released
 ImportFailed       422     a file could not be parsed
 TooLarge           413     a dataset or file beyond the configured size limits
 Busy               503     the database stayed locked by other writers (retry)
@@ -98,6 +99,10 @@ class ImportFailed(StoreError):
 
 class TooLarge(StoreError):
     """The dataset or file exceeds a configured limit (parameters, cells); nothing was written."""
+
+
+class SelfRelease(StoreError):
+    """Four-eyes release: the releaser is the author of the version to be released; nothing was changed."""
 
 
 class Busy(StoreError):

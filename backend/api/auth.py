@@ -12,13 +12,13 @@ from datetime import datetime, timedelta
 from typing import Annotated, Literal
 
 from fastapi import APIRouter, HTTPException, Query, Request
-from fastapi import Path as PathParam
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, RedirectResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
 from sqlmodel import Session
 
 from backend.api.deps import SessionDep
+from backend.api.paths import TokenId
 from backend.services import auth as A
 from backend.services import oidc
 from backend.services.schemas import NotBool
@@ -279,7 +279,7 @@ def create_token(request: Request, body: CreateToken, principal: A.Actor, sessio
     summary="Revoke one of your API tokens",
     responses={404: {"description": "no such token of yours"}},
 )
-def revoke_token(token_id: Annotated[int, PathParam(ge=1, le=2**63 - 1)], principal: A.Actor, session: SessionDep):
+def revoke_token(token_id: TokenId, principal: A.Actor, session: SessionDep):
     """Revoke the token at once: requests with it get 401 from now on."""
     user = _user_of(session, principal)
     try:

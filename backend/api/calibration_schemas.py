@@ -12,6 +12,7 @@ from typing import Annotated, Any
 from fastapi import Path as PathParam
 from pydantic import BaseModel, ConfigDict, Field
 
+from backend.api.paths import VersionNumber
 from backend.services.schemas import NotBool
 from calib_store.diff import Diff
 from calib_store.formats.common import ImportReport
@@ -251,8 +252,7 @@ class ExportFormat(StrEnum):
 
 
 Name = Annotated[str, PathParam(max_length=128, examples=["paper-default"], description="calibration name")]
-MAX_VERSION = 2**31 - 1
-Number = Annotated[int, PathParam(ge=1, le=MAX_VERSION, examples=[1], description="version number")]
+Number = VersionNumber
 
 
 #: the ``responses=`` of a route: status → OpenAPI response object

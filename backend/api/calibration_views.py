@@ -11,6 +11,7 @@ from fastapi import Path as PathParam
 from pydantic import BaseModel
 
 from backend.api.deps import SessionDep
+from backend.api.paths import VersionNumber
 from backend.services.parameter_values import parameter_values
 from calib_store.release_record import ReleaseRecord, release_record
 
@@ -18,7 +19,7 @@ router = APIRouter(prefix="/calibrations", tags=["calibrations"])
 
 Name = Annotated[str, PathParam(max_length=200, examples=["paper-default"])]
 Param = Annotated[str, PathParam(max_length=200, examples=["SHFT_Up12_kmh"])]
-Number = Annotated[int, PathParam(ge=1, le=2**31 - 1, examples=[1])]
+Number = VersionNumber
 
 
 class ParameterValue(BaseModel):

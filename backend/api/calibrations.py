@@ -22,7 +22,6 @@ from backend.api.calibration_schemas import (  # noqa: F401  (re-exported for cl
     _AUTHOR_IGNORED,
     _MULTI_LINE,
     _SINGLE_LINE,
-    MAX_VERSION,
     CreateCalibration,
     CreateVersion,
     DefinitionChange,
@@ -39,6 +38,7 @@ from backend.api.calibration_schemas import (  # noqa: F401  (re-exported for cl
     _err,
 )
 from backend.api.deps import SessionDep
+from backend.api.paths import MAX_VERSION
 from backend.services.auth import Actor
 from backend.services.calibrations import edit_options
 from backend.services.security import check_upload
@@ -210,11 +210,13 @@ def change_parameter_definition(
     summary="Release (freeze) a version as the reference",
     responses=_404,
 )
-def release_version(name: Name, n: Number, session: SessionDep, actor: Actor):
+def release_version(name: Name, n: Number, request: Request, session: SessionDep, actor: Actor):
     """Freeze version ``n``: it can no longer be changed or deleted and becomes the reference version
     (INCA's reference page); the signed-in releaser is recorded.  Releasing twice is fine (the first
-    release stands)."""
-    return store.release_version(session, name, n, author=actor.name)
+    release stands).  With ``SHIFTCAL_FOUR_EYES_RELEASE`` the author of version ``n`` cannot release it
+    (403)."""
+    four_eyes = bool(_settings(request).four_eyes_release)
+    return store.release_version(session, name, n, author=actor.name, four_eyes=four_eyes)
 
 
 @router.get(

@@ -3,12 +3,11 @@ channel list)."""
 
 from __future__ import annotations
 
-from typing import Annotated
-
-from fastapi import APIRouter, Path
+from fastapi import APIRouter
 from pydantic import BaseModel
 
 from backend.api.deps import SessionDep
+from backend.api.paths import RunId
 from calib_store.runs import get_trace_blob, trace_columns
 
 router = APIRouter(prefix="/simulations", tags=["simulations"])
@@ -26,6 +25,6 @@ class Channels(BaseModel):
     summary="The signals of a run's trace",
     responses={404: {"description": "unknown run"}},
 )
-def get_channels(run_id: Annotated[int, Path(ge=1, le=2**63 - 1)], session: SessionDep):
+def get_channels(run_id: RunId, session: SessionDep):
     """Every column of the run's stored trace (``t_s`` first), in the order the simulator wrote them."""
     return {"run": run_id, "columns": list(trace_columns(get_trace_blob(session, run_id)))}

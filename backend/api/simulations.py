@@ -5,11 +5,12 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Body, HTTPException, Path, Query, Request, Response
+from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from backend.api.calibration_schemas import Responses
 from backend.api.deps import SessionDep
+from backend.api.paths import RunId
 from backend.services import exports
 from backend.services.auth import Actor
 from backend.services.runner import QueueFull, run_info
@@ -18,7 +19,6 @@ from calib_store.runs import SimulationRun, decode_trace, get_run, get_trace_blo
 
 router = APIRouter(prefix="/simulations", tags=["simulations"])
 
-RunId = Annotated[int, Path(ge=1, le=2**63 - 1, description="run id", examples=[1])]
 
 _EXAMPLES = {
     "hill_baseline": {

@@ -8,17 +8,17 @@ import json
 import time
 from typing import Annotated
 
-from fastapi import APIRouter, Body, HTTPException, Path, Query, Request
+from fastapi import APIRouter, Body, HTTPException, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 
+from backend.api.paths import SweepId
 from backend.services.auth import Actor
 from backend.services.schemas import SweepCreated, SweepRequest, SweepStatus, SweepSummary
 from backend.services.sweeps import SweepQueueFull, sweep_view
 
 router = APIRouter(prefix="/sweeps", tags=["sweeps"])
 
-SweepId = Annotated[int, Path(ge=1, le=2**63 - 1, description="sweep id", examples=[1])]
 
 POLL_S = 0.25
 KEEPALIVE_S = 15.0

@@ -10,6 +10,7 @@ error                                  status  body ``detail``
 services BadRequest                    400     message
 services Unauthenticated               401     message, with ``WWW-Authenticate``
 services Forbidden                     403     message
+calib_store SelfRelease (four-eyes)    403     message
 calib_store NotFound                   404     message
 services UnknownResource               404     message
 calib_store AlreadyExists, Frozen      409     message
@@ -48,6 +49,7 @@ STATUS_OF: list[tuple[type[Exception], int]] = [
     (S.BadRequest, 400),
     (S.Unauthenticated, 401),
     (S.Forbidden, 403),
+    (E.SelfRelease, 403),
     (E.NotFound, 404),
     (S.UnknownResource, 404),
     (E.AlreadyExists, 409),

@@ -297,20 +297,8 @@ def _check_policies(request: Request, op: str, principal: Principal) -> None:
             f"calibration {name!r} is read-only: copy it (POST /api/calibrations with "
             f"from_calibration={name!r}) and change the copy"
         )
-    if op == "release_version" and settings.four_eyes_release and name is not None:
-        from calib_store import repository
-        from calib_store.errors import StoreError
-
-        try:
-            with Session(request.app.state.engine) as session:
-                info, _ = repository.get_version(session, name, int(request.path_params["n"]))
-        except (StoreError, ValueError, KeyError):
-            return  # the route answers 404
-        if not info.released and info.author == principal.name:
-            raise Forbidden(
-                f"four-eyes release: version {info.number} of {name!r} was written by "
-                f"{principal.name!r}; another releaser must release it"
-            )
+    # the four-eyes release is the store's (calib_store.edits.release_version): checked on the number the
+    # route parsed, under the calibration's lock, in the release's own transaction
     limit_setting = RATE_LIMITED.get(op)
     if limit_setting:
         per_min = int(getattr(settings, limit_setting))

@@ -240,6 +240,50 @@ def test_four_eyes_release_needs_a_second_person():
         assert r.status_code == 200 and r.json()["released_by"] == "bob"
 
 
+# every spelling of "version 1" a lax parser could take for 1: none may reach the release as another number
+NON_CANONICAL_ONE = ["1.0", "1.00", "01", "+1", "1e0", "%201", "1%20", "0x1", "1_0"]
+
+
+def test_four_eyes_release_holds_for_every_spelling_of_the_number_and_every_credential():
+    """The check is made on the number the route parsed, under the release's lock: "1.0" (which pydantic's
+    lax mode once took for 1 while the policy's int() did not) is refused as a path of no version, and the
+    author cannot release v1 with a token or with a browser session."""
+    from argon2 import PasswordHasher
+    from fastapi.testclient import TestClient
+
+    with app_client(four_eyes_release=True) as c:
+        with Session(c.app.state.engine) as s:
+            accounts.create_user(s, "alice", "releaser", password_hash=PasswordHasher().hash("correct horse battery"))
+        a = {"Authorization": f"Bearer {token_for(c.app, 'alice', 'releaser')}"}
+        assert c.post("/api/calibrations", json={"name": "fe"}, headers=a).status_code == 201
+        for spelt in NON_CANONICAL_ONE:
+            r = c.post(f"/api/calibrations/fe/versions/{spelt}/release", headers=a)
+            assert r.status_code == 422, (spelt, r.status_code, r.text)
+            assert "decimal digits" in r.text and "n" in [
+                p["field"].split(".")[-1] for p in r.json()["detail"]["problems"]
+            ]
+        r = c.post("/api/calibrations/fe/versions/1/release", headers=a)
+        assert r.status_code == 403 and "four-eyes" in detail_message(r) and "'alice'" in detail_message(r)
+        # a browser session of the same account: the same refusal (the check does not depend on the credential)
+        b = TestClient(c.app, base_url="https://testserver")
+        login = b.post("/api/auth/login", json={"name": "alice", "password": "correct horse battery"})
+        assert login.status_code == 200, login.text
+        csrf = {"X-CSRF-Token": login.json()["csrf_token"]}
+        for spelt in ["1", *NON_CANONICAL_ONE]:
+            r = b.post(f"/api/calibrations/fe/versions/{spelt}/release", headers=csrf)
+            assert r.status_code in (403, 422), (spelt, r.status_code, r.text)
+        info = c.get("/api/calibrations/fe", headers=a).json()
+        assert info["reference_version"] is None
+        assert c.get("/api/calibrations/fe/versions/1/release", headers=a).json()["released"] is False
+        # the same numbers elsewhere: one spelling per resource
+        for path in ("/api/calibrations/fe/versions/1.0", "/api/simulations/1.0", "/api/sweeps/01"):
+            assert c.get(path, headers=a).status_code == 422, path
+        # a second releaser may; the author may release what another wrote
+        bob = {"Authorization": f"Bearer {token_for(c.app, 'bob', 'releaser')}"}
+        r = c.post("/api/calibrations/fe/versions/1/release", headers=bob)
+        assert r.status_code == 200 and r.json()["released_by"] == "bob"
+
+
 def test_deleting_a_released_calibration_needs_admin_and_a_reason(world):
     c = world["client"]
     admin = {"Authorization": f"Bearer {world['tokens']['admin']}"}

@@ -438,6 +438,7 @@ def test_compare_as_a_measurement_window(page, api, two_runs, artifacts):
     page.goto(f"/#/compare?runs={a},{b}")
     wait_ready(page, "compare", timeout_ms=90_000)  # traces of two runs and plotly on a loaded machine
     page.wait_for_selector('[data-testid="compare-plot"][data-rendered="1"]', timeout=60_000)
+
     # layout fits 1366 × 768: every panel is drawn within one window height.  What the user sees is the
     # drawn SVG, not layout.height (plotly.js 4 moves a given height out of gd.layout)
     def drawn_size():
