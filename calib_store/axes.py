@@ -17,6 +17,7 @@ and names the axis parameter in ``x_ref``/``y_ref``.  The store keeps the two eq
 from __future__ import annotations
 
 from calib_store.model import Dataset, Parameter
+from calib_store.problems import Problem
 
 _AXES = (("x", "x_ref"), ("y", "y_ref"))
 
@@ -72,8 +73,6 @@ def link_axes(base: Dataset | None, ds: Dataset):
         axis was edited in the table, not in the axis parameter) gives a problem; missing references
         are left to :func:`check_links`.
     """
-    from calib_store.validation import Problem
-
     problems: list[Problem] = []
     params = dict(ds.parameters)
     changed = False
@@ -112,8 +111,6 @@ def link_axes(base: Dataset | None, ds: Dataset):
 
 def check_links(ds: Dataset):
     """Problems of the axis links of ``ds``: missing or wrong-kind references, lengths, stale breakpoints."""
-    from calib_store.validation import Problem
-
     out: list[Problem] = []
     for name, p in ds.parameters.items():
         for axis, ref in _AXES:

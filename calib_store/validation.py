@@ -36,9 +36,10 @@ import re
 from collections.abc import Iterable
 
 import numpy as np
-from pydantic import BaseModel
 
+from calib_store.axes import check_links
 from calib_store.model import Dataset, FuzzySystem, FuzzyVariable, Parameter
+from calib_store.problems import Problem
 
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_.]*(?:\[[0-9]+\][A-Za-z0-9_.]*)*$")
 MAX_NAME_LENGTH = 128
@@ -78,27 +79,6 @@ SHIFT_ORDER = [
     (SHIFT_DN32, SHIFT_UP23, "the 3→2 downshift line must lie below the 2→3 upshift line"),
     (SHIFT_UP12, SHIFT_UP23, "the 1→2 upshift line must lie below the 2→3 upshift line"),
 ]
-
-
-class Problem(BaseModel):
-    """One plausibility problem.
-
-    Attributes
-    ----------
-    parameter : str
-        Parameter name, or ``fuzzy.mass`` / ``fuzzy.grade`` / ``fuzzy.offset`` / ``fuzzy.rules``.
-    cell : list of int or None
-        ``[i]`` (array, curve, axis, fuzzy set index), ``[iy, ix]`` (map, 2-D array, rule table), or None.
-    axis : {"x", "y"} or None
-        Set when the problem is in an axis rather than in the values.
-    message : str
-        Readable explanation with the offending value.
-    """
-
-    parameter: str
-    cell: list[int] | None = None
-    axis: str | None = None
-    message: str
 
 
 def _is_num(v: object) -> bool:
@@ -590,8 +570,6 @@ def validate_dataset(ds: Dataset) -> list[Problem]:
                 Problem(parameter=p.name, message=f"{p.name!r} is reserved for the fuzzy system in exported files")
             )
         out += check_parameter(p)
-    from calib_store.axes import check_links
-
     out += check_links(ds)
     out += check_shift_schedule(ds)
     if ds.fuzzy is not None:

@@ -41,6 +41,11 @@ NOT_AN_IMPORT_RULE = {
     "HTTPException (checked above), so no router can receive one to map",
     "let the TCU side read the true mass or gradient": "a data-flow rule inside the compiled loop: the TCU's "
     "inputs are the sensor records (TcuMeasurement), see tests/sim/test_sensors_and_reproducibility.py",
+    "read the TCU's calibration": "a data-flow rule inside the compiled loop: it reads the calibration only as "
+    "its powertrain (the drive's data) and hands it whole to tcu_step, checked with ast in "
+    "tests/tcu/test_controller.py",
+    "read the plant's state other than through `TcuSignals`": "a data-flow rule: tcu_step's only inputs are "
+    "its state, the calibration and the signals; tests/tcu/test_controller.py runs it alone and replays it",
 }
 
 
@@ -276,7 +281,7 @@ def test_the_checks_see_a_violation():
     assert _reach("calib_store.store", DATABASE)
     assert not _reach("calib_store.model", DATABASE | WEB)
     assert "backend.sim" in {t for t, _, _ in GRAPH["backend.sim.autocal"]}  # function-level import seen
-    assert any(c.endswith("backend.tcu.schedule") for c in _no_first_party("backend.sim", {"backend.tcu"}))
+    assert any(c.endswith("backend.tcu.controller") for c in _no_first_party("backend.sim", {"backend.tcu"}))
     assert _no_internet("frontend") == [] and URL_USE.search('import { x } from "https://cdn.example/x.js";')
     assert URL_USE.search('<script src="//cdn.example/plotly.js">') and not URL_USE.search("fetch('/api/runs')")
 

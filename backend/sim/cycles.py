@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from backend.sim.driver import Profile, constant
+from backend.sim.scenario import Scenario
 
 DATA_DIR = Path(__file__).with_name("data")
 SOURCE = (
@@ -57,8 +58,6 @@ def load_cycle(filename: str) -> tuple[np.ndarray, np.ndarray]:
 
 def cycle_scenario(scenario_id: str, title: str, description: str, t_s, speed_kmh, *, mass_kg: float = 14_400.0):
     """A speed-following scenario driven through the cycle ``(t_s, speed_kmh)`` on a flat road."""
-    from backend.sim.scenarios import Scenario
-
     t = np.asarray(t_s, float)
     return Scenario(
         id=scenario_id,
@@ -72,7 +71,7 @@ def cycle_scenario(scenario_id: str, title: str, description: str, t_s, speed_km
     )
 
 
-def drive_cycle_scenarios() -> list:
+def drive_cycle_scenarios() -> list[Scenario]:
     """The built-in drive-cycle scenarios (see the module docstring)."""
     out = []
     for sid, (fname, title, name) in CYCLES.items():

@@ -1,10 +1,12 @@
-"""The simulation loop: plant + sensors + TCU (schedule, estimators, adaptive offset) + AMT.
+"""The simulation loop: plant, sensors and driver, with the TCU in the loop.
 
-One numba-compiled loop calls the same small compiled functions that each concept module exposes
-(``vehicle.step_speed``, ``motor.max_torque_nm``, ``amt.amt_step``, ``schedule.decide_gear``,
-``estimators.estimator_step``, ``adaptive.offset_kmh``, ``powertrain.drive_losses_w``,
-``battery.current_a``): there is one implementation of the model,
-readable per concept, compiled once (cached on disk) and run without Python overhead per step.
+One numba-compiled loop.  Each step: the sensors read the plant, the driver works the pedals, the TCU
+(``backend.tcu.controller.tcu_step``: estimators, shift points, adaptive offset, shift decision, overspeed
+guard and hold, the AMT's shift execution) turns the signals into a command, and the plant (``vehicle``,
+``motor``, the drive's losses and thermal limit of ``backend.truck.powertrain``, ``battery``) acts on it.
+There is one implementation of each model, readable per concept, compiled once (cached on disk) and run
+without Python overhead per step.  The plant reads no TCU calibration: ``run`` hands the converted
+calibration's ``powertrain`` (the drive's data) to the plant and the rest to the controller.
 """
 
 from __future__ import annotations
@@ -12,44 +14,36 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from backend.sim.amt import (
-    A_FROM,
-    A_PHASE,
-    A_PUSH,
-    A_SEL,
-    A_TO,
-    AMT_STATE_SIZE,
-    IN_GEAR,
-    SYNC,
-    amt_init,
-    amt_start_shift,
-    amt_step,
-    phase_in_neutral,
-)
 from backend.sim.battery import current_a, power_limits_w
 from backend.sim.driver import DRIVER_STATE_SIZE, driver_step
 from backend.sim.road import grade_at_position
-from backend.tcu.adaptive import ADP_STATE_SIZE, adaptive_init, apply_offset, level, offset_step
-from backend.tcu.estimators import (
-    E_ACC,
-    E_FNET,
-    E_GRADE,
-    E_GRADE_MODEL,
-    E_GRADE_STD,
-    E_GRADE_TABLE,
-    E_GRADE_VALID,
-    E_MASS,
-    E_MASS_CONVERGED,
-    E_MASS_VALID,
-    EST_STATE_SIZE,
-    estimator_init,
-    estimator_step,
-    mass_published_rel_std,
-    refutations,
-    rotating_mass_kg,
+from backend.tcu.controller import (
+    N_PUBLISHED,
+    P_DN,
+    P_GRADE,
+    P_GRADE_LEVEL,
+    P_GRADE_MODEL,
+    P_GRADE_STD,
+    P_GRADE_TABLE,
+    P_GRADE_VALID,
+    P_MASS,
+    P_MASS_CONVERGED,
+    P_MASS_LEVEL,
+    P_MASS_STD,
+    P_MASS_VALID,
+    P_OFFSET,
+    P_REFUTED_BY,
+    P_UP,
+    REFUTED_BY_ROAD,
+    REFUTED_BY_TEST,
+    TCU_STATE_SIZE,
+    tcu_init,
+    tcu_step,
 )
-from backend.tcu.measurement import TcuMeasurement
-from backend.tcu.powertrain import (
+from backend.tcu.measurement import TcuSignals
+from backend.tcu.shift_execution import SYNC, phase_in_neutral
+from backend.truck.motor import RPM_PER_RADPS, max_torque_nm
+from backend.truck.powertrain import (
     coast_wheel_torque_nm,
     drive_losses_w,
     regen_fade,
@@ -57,8 +51,6 @@ from backend.tcu.powertrain import (
     thermal_limit_nm,
     thermal_step,
 )
-from backend.tcu.schedule import decide_gear, guard_gear, hold_force_n, shift_points_kmh
-from backend.truck.motor import RPM_PER_RADPS, max_torque_nm
 from backend.truck.vehicle import G_MPS2, aero_force_n, equivalent_mass_kg, step_speed, wheel_force_n
 
 COLUMNS = (
@@ -117,7 +109,7 @@ pack terminals (> 0 discharging); ``motor_thermal``: the normalised winding temp
 ``limit_flags``: a bit set of the limits acting (see ``LIMIT_FLAGS``). ``mass_est_std_kg`` and
 ``grade_sin_est_std``: 1σ of the published estimates (NaN while they are not known). ``mass_refuted_by``: at
 the step a test refuted the published mass, which (``REFUTED_BY_TEST``, ``REFUTED_BY_ROAD``), else 0."""
-REFUTED_BY_TEST, REFUTED_BY_ROAD = 1, 2  # ``mass_refuted_by``: a shift's or launch's test, the road test
+__all__ = ["COLUMNS", "ENERGY_TERMS", "LIMIT_FLAGS", "REFUTED_BY_ROAD", "REFUTED_BY_TEST", "run"]
 COL = {name: i for i, name in enumerate(COLUMNS)}
 (
     C_T,
@@ -279,7 +271,7 @@ def torque_delay_steps(sens, dt_s: float) -> tuple[int, float]:
 
 def workspace_size(delay_steps: int) -> int:
     """Length of the loop's scratch array for a torque delay of ``delay_steps``."""
-    return AMT_STATE_SIZE + EST_STATE_SIZE + ADP_STATE_SIZE + DRIVER_STATE_SIZE + 6 + delay_steps
+    return TCU_STATE_SIZE + N_PUBLISHED + DRIVER_STATE_SIZE + delay_steps
 
 
 def run(
@@ -393,66 +385,33 @@ def _loop(
     elif grade_sin.size < n:
         raise ValueError("grade_sin: needs one value per step")
     road_i = 0
-    # the state of AMT, estimators, adaptive offset and driver, and the torque history, in ``work``
+    # the TCU's state, what it publishes, the driver's state and the torque history, in ``work``
     # (zeros, ``workspace_size(delay)`` long)
-    o_est = AMT_STATE_SIZE
-    o_adp = o_est + EST_STATE_SIZE
-    o_drv = o_adp + ADP_STATE_SIZE
-    o_gear = o_drv + DRIVER_STATE_SIZE
-    o_hist = o_gear + 6
+    o_pub = TCU_STATE_SIZE
+    o_drv = o_pub + N_PUBLISHED
+    o_hist = o_drv + DRIVER_STATE_SIZE
     if work.size != o_hist + delay:
         raise ValueError("work: wrong size (see workspace_size)")
-    amt = work[:o_est]
-    amt_init(amt, cal.amt, 1)
-    est = work[o_est:o_adp]
-    estimator_init(est, cal.estimator, cal.vehicle)
-    n_test, n_road = 0.0, 0.0  # refutations so far (to mark the step of each)
+    tcu = work[:o_pub]
+    tcu_init(tcu, cal, dt_s)
+    pub = work[o_pub:o_drv]
+    drv_state = work[o_drv:o_hist]
     # the torque read at step k was sent at step k - delay, or between two steps (``torque_delay_steps``)
     torque_hist = work[o_hist:]
     rw = veh.wheel_radius_m
     j_rotor = mot.inertia_kgm2
-    # the calibration's parts, taken out of the tuples once: an attribute of a tuple that holds arrays,
-    # read in the loop, costs an atomic reference count per array and read (numba's runtime)
+    # the drive's data (not the TCU's), taken out of the tuple once: an attribute of a tuple that holds
+    # arrays, read in the loop, costs an atomic reference count per array and read (numba's runtime)
     pt = cal.powertrain
-    sched = cal.schedule
-    amt_cal = cal.amt
-    est_cal = cal.estimator
-    veh_tcu = cal.vehicle
-    adp_cal = cal.adaptive
-    ovs = cal.overspeed
     gear_ratios = veh.gear_ratios
-    mass_bounds = adp_cal.mass_bounds_kg
-    grade_bounds = adp_cal.grade_bounds_sin
-    roll_tcu = veh_tcu.roll_coeff
-    min_time_in_gear_s = sched.min_time_in_gear_s
     v = 0.0
     x = 0.0
     motor_w = 0.0
     motor_torque = 0.0
-    speed_f = 0.0
     soc = bat.soc_init
     theta = 0.0
     theta_max = thermal_budget(pt, mot.peak_torque_nm)
     theta_decay = np.exp(-dt_s / pt.thermal_tau_s)
-    t_in_gear = cal.schedule.min_time_in_gear_s
-    k_speed = dt_s / (cal.schedule.speed_filter_s + dt_s)
-    sync_rate = cal.amt.sync_rate_rpmps / RPM_PER_RADPS
-    nominal_top_kmh = work[o_gear : o_gear + 3]
-    rpm_per_kmh = work[o_gear + 3 : o_hist]  # the TCU's motor speed per km/h in each gear (nominal ratios)
-    for g in range(3):
-        nominal_top_kmh[g] = (
-            cal.vehicle.motor_max_speed_rpm
-            / RPM_PER_RADPS
-            * cal.vehicle.wheel_radius_m
-            / (cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive)
-            * 3.6
-        )
-        rpm_per_kmh[g] = (
-            cal.vehicle.gear_ratios[g] * cal.vehicle.final_drive / cal.vehicle.wheel_radius_m / 3.6 * RPM_PER_RADPS
-        )
-    drv_state = work[o_drv:o_gear]
-    adp = work[o_adp:o_drv]
-    adaptive_init(adp, cal.adaptive)
     energy[:] = 0.0
     friction_prev_n = 0.0
     brake_gain_real = sens.brake_gain_npbar * (1.0 + sens.brake_gain_error)
@@ -476,59 +435,18 @@ def _loop(
         torque_meas = _quantize(sent + sens.torque_noise_nm * noise[1, k], sens.torque_resolution_nm)
         if follow_on:
             ped, brk = driver_step(drv_state, drv, target_kmh[k], v_meas, dt_s)
-        # ---- TCU: estimators ----
-        phase = int(amt[A_PHASE])
-        gear = int(amt[A_FROM])
         # the brake system's pressure signal: the friction brake's force of the last step
         press = 0.0
         if brake_gain_real > 0.0:
             press = max(friction_prev_n / brake_gain_real + sens.brake_pressure_noise_bar * noise[2, k], 0.0)
-        estimator_step(est, est_cal, veh_tcu, TcuMeasurement(v_meas, torque_meas, gear, phase, ped, brk, press), dt_s)
-        mass_valid = est[E_MASS_VALID] > 0.0
-        grade_valid = est[E_GRADE_VALID] > 0.0
-        mass_est = est[E_MASS] if mass_valid else np.nan
-        grade_est = est[E_GRADE]
-        # ---- TCU: shift points and decision ----
-        up12, up23, dn21, dn32 = shift_points_kmh(sched, ped)
-        offset = 0.0
-        if adaptive_on:
-            offset = offset_step(
-                adp,
-                adp_cal,
-                mass_est,
-                grade_est,
-                v_meas,
-                phase == IN_GEAR,
-                dt_s,
-                mass_valid,
-                grade_valid,
-                est[E_FNET],
-                est[E_ACC],
-                rotating_mass_kg(veh_tcu, gear, phase_in_neutral(phase)),
-                roll_tcu,
-            )
-            up12, up23, dn21, dn32 = apply_offset(adp_cal, offset, up12, up23, dn21, dn32, nominal_top_kmh)
-        speed_f += k_speed * (v_meas - speed_f)
-        if phase == IN_GEAR:
-            t_in_gear += dt_s
-            target = gear
-            if t_in_gear >= min_time_in_gear_s:
-                target = decide_gear(gear, speed_f, up12, up23, dn21, dn32)
-            # overspeed protection: no downshift that overspeeds, a forced upshift near the limit
-            target = guard_gear(ovs, gear, target, rpm_per_kmh, speed_f)
-            if target != gear:
-                amt_start_shift(amt, target)
-                t_in_gear = 0.0
-        # the overspeed hold: a braking force the TCU asks for above the hold speed (in the gear that
-        # is, or will be, engaged)
-        hold_n = hold_force_n(ovs, abs(speed_f) * rpm_per_kmh[max(gear, int(amt[A_TO])) - 1])
-        # ---- AMT execution ----
-        to_gear = int(amt[A_TO])
-        target_w = v * gear_ratios[to_gear - 1] * veh.final_drive / rw
-        sync_err_rpm = abs(motor_w - target_w) * RPM_PER_RADPS
-        phase_exec = amt[A_PHASE]  # the phase this step executes (recorded with its valve currents)
-        factor, valve_push, valve_sel = amt_step(amt, amt_cal, dt_s, sync_err_rpm)
-        gear_now = int(amt[A_FROM])
+        # ---- TCU ----
+        cmd = tcu_step(tcu, cal, adaptive_on, TcuSignals(v_meas, torque_meas, ped, brk, press, motor_w, v), dt_s, pub)
+        hold_n = cmd.hold_force_n
+        target_w = cmd.sync_speed_radps
+        sync_rate = cmd.sync_rate_radps2
+        factor = cmd.torque_factor
+        phase_exec = cmd.shift_phase
+        gear_now = cmd.gear
         ratio = gear_ratios[gear_now - 1] * veh.final_drive
         # ---- motor and plant ----
         brake_demand_n = min(brk / 100.0 * brake_max_n + hold_n, brake_max_n)
@@ -660,16 +578,16 @@ def _loop(
         out[C_PED, k] = ped
         out[C_BRK, k] = brk
         out[C_GEAR, k] = gear_now
-        out[C_TGT, k] = amt[A_TO]
+        out[C_TGT, k] = cmd.target_gear
         out[C_PHASE, k] = phase_exec
         out[C_WM, k] = w_rec * RPM_PER_RADPS
         out[C_TM, k] = motor_torque
         out[C_GRADE, k] = sin_a
         out[C_MASS, k] = m
-        out[C_PUSH, k] = amt[A_PUSH]
-        out[C_SEL, k] = amt[A_SEL]
-        out[C_VPUSH, k] = valve_push
-        out[C_VSEL, k] = valve_sel
+        out[C_PUSH, k] = cmd.lever_push_mm
+        out[C_SEL, k] = cmd.lever_select_mm
+        out[C_VPUSH, k] = cmd.valve_push_ma
+        out[C_VSEL, k] = cmd.valve_select_ma
         out[C_X, k] = x
         out[C_FT, k] = traction
         out[C_FBRK, k] = friction_n
@@ -684,23 +602,21 @@ def _loop(
         out[C_FLAGS, k] = flags
         out[C_VMEAS, k] = v_meas
         out[C_TMEAS, k] = torque_meas
-        out[C_MEST, k] = mass_est
-        out[C_GEST, k] = grade_est
-        out[C_GEST_T, k] = est[E_GRADE_TABLE]
-        out[C_GEST_M, k] = est[E_GRADE_MODEL]
-        out[C_MCONV, k] = est[E_MASS_CONVERGED]
+        out[C_MEST, k] = pub[P_MASS]
+        out[C_GEST, k] = pub[P_GRADE]
+        out[C_GEST_T, k] = pub[P_GRADE_TABLE]
+        out[C_GEST_M, k] = pub[P_GRADE_MODEL]
+        out[C_MCONV, k] = pub[P_MASS_CONVERGED]
         out[C_PRESS, k] = press
-        out[C_MVALID, k] = est[E_MASS_VALID]
-        out[C_GVALID, k] = est[E_GRADE_VALID]
-        out[C_GSTD, k] = est[E_GRADE_STD] if grade_valid else np.nan
-        out[C_MSTD, k] = mass_est * mass_published_rel_std(est, est_cal) if mass_valid else np.nan
-        r_test, r_road = refutations(est)
-        out[C_REFBY, k] = REFUTED_BY_ROAD if r_road > n_road else (REFUTED_BY_TEST if r_test > n_test else 0)
-        n_test, n_road = r_test, r_road
-        out[C_MLVL, k] = level(mass_bounds, mass_est)
-        out[C_GLVL, k] = level(grade_bounds, grade_est)
-        out[C_OFF, k] = offset
-        out[C_UP, k] = up12 if gear_now == 1 else (up23 if gear_now == 2 else np.nan)
-        out[C_DN, k] = np.nan if gear_now == 1 else (dn21 if gear_now == 2 else dn32)
+        out[C_MVALID, k] = pub[P_MASS_VALID]
+        out[C_GVALID, k] = pub[P_GRADE_VALID]
+        out[C_GSTD, k] = pub[P_GRADE_STD]
+        out[C_MSTD, k] = pub[P_MASS_STD]
+        out[C_REFBY, k] = pub[P_REFUTED_BY]
+        out[C_MLVL, k] = pub[P_MASS_LEVEL]
+        out[C_GLVL, k] = pub[P_GRADE_LEVEL]
+        out[C_OFF, k] = pub[P_OFFSET]
+        out[C_UP, k] = pub[P_UP]
+        out[C_DN, k] = pub[P_DN]
         x += v_mid * dt_s
         v = v_new

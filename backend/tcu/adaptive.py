@@ -37,8 +37,8 @@ import numpy as np
 from numba import njit
 
 from backend.tcu.grade_estimator import sin_from_load
-from backend.tcu.params import array, axis, scalar, value, values
 from backend.truck.lookup import bracket
+from backend.truck.params import array, axis, scalar, value, values
 from calib_store.model import Dataset, Parameter
 
 GROUP = "AdaptiveShift"

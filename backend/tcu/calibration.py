@@ -8,26 +8,33 @@ from typing import NamedTuple
 from backend.tcu import (
     adaptive,
     estimators,
-    powertrain,  # issue 11: drive efficiency, torque limits, regeneration
     schedule,
     shift_execution,
     vehicle_model,
 )
+from backend.truck import powertrain
 from calib_store.axes import resolve_axes
 from calib_store.model import Dataset
 
 
 class TcuCalibration(NamedTuple):
-    """Everything the TCU is calibrated with (each field documented in its own module)."""
+    """A calibration dataset, converted: what the TCU is calibrated with (each field documented in its own
+    module) and the drive's data the dataset carries beside it.
+
+    ``powertrain`` is not the TCU's: it is the motor controller's and vehicle controller's calibration
+    (efficiency maps, the thermal torque limit, regeneration; ``backend.truck.powertrain``), which the plant
+    runs on.  The controller (``backend.tcu.controller.tcu_step``) reads every field but that one; the
+    loop hands ``powertrain`` to the plant and the rest to the controller.
+    """
 
     schedule: schedule.ShiftSchedule
     amt: shift_execution.AmtCalibration
     vehicle: vehicle_model.VehicleModel
     estimator: estimators.EstimatorCalibration
     adaptive: adaptive.AdaptiveCalibration
-    # ---- issue 11: drive and overspeed protection ----
-    powertrain: powertrain.PowertrainCalibration
     overspeed: schedule.OverspeedGuard
+    # ---- the drive's, not the TCU's (the plant runs on it) ----
+    powertrain: powertrain.PowertrainCalibration
 
 
 def from_dataset(ds: Dataset) -> TcuCalibration:
@@ -48,8 +55,8 @@ def from_dataset(ds: Dataset) -> TcuCalibration:
         vehicle=vehicle_model.from_dataset(ds),
         estimator=estimators.from_dataset(ds),
         adaptive=adaptive.from_dataset(ds),
-        powertrain=powertrain.from_dataset(ds),
         overspeed=schedule.overspeed_from_dataset(ds),
+        powertrain=powertrain.from_dataset(ds),
     )
 
 

@@ -9,11 +9,11 @@ from backend.tcu import (
     adaptive,
     estimators,
     fuzzy,
-    powertrain,  # issue 11
     schedule,
     shift_execution,
     vehicle_model,
 )
+from backend.truck import powertrain  # the drive's parameters, which the dataset carries beside the TCU's
 from calib_store.model import Dataset
 
 PAPER_DEFAULT_NAME = "paper-default"

@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from backend.tcu.measurement import MeasurementLog
-from backend.tcu.params import scalar
+from backend.truck.params import scalar
 from calib_store.model import Parameter
 
 DEFAULT_CANDIDATES_S = tuple(round(0.01 * k, 3) for k in range(0, 11))  # 0 … 100 ms

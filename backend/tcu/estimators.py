@@ -103,7 +103,7 @@ from backend.tcu.measurement import (
     MeasurementLog,
     TcuMeasurement,
 )
-from backend.tcu.params import axis, curve, scalar, table_map, value, values
+from backend.truck.params import axis, curve, scalar, table_map, value, values
 
 # the TCU's assumed sensor characteristics are the sensors' specification (one source)
 from backend.truck.sensors import DEFAULT_SENSORS

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from backend.tcu.params import table_map
+from backend.truck.params import table_map
 from calib_store.model import Dataset, FuzzySet, FuzzySystem, FuzzyVariable, Parameter
 
 GROUP = "AdaptiveShift"

@@ -10,7 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-# shift phases as the AMT reports them (see backend.sim.amt)
+# shift phases as the AMT reports them (see backend.tcu.shift_execution)
 PH_IN_GEAR, PH_TORQUE_DOWN, PH_DISENGAGE, PH_SELECT, PH_SYNC, PH_ENGAGE, PH_TORQUE_UP = 0, 1, 2, 3, 4, 5, 6
 
 
@@ -126,5 +126,112 @@ def measurements_from_trace(trace: dict[str, np.ndarray]) -> MeasurementLog:
         phase_seen,
         trace["pedal_pct"],
         trace["brake_pct"],
+        trace.get("brake_pressure_bar"),
+    )
+
+
+class TcuSignals(NamedTuple):
+    """What reaches the TCU in one step: its sensors and the vehicle network (no state of its own).
+
+    The controller (``backend.tcu.controller.tcu_step``) adds the gear and shift phase it knows itself to
+    make the estimators' :class:`TcuMeasurement`.
+
+    Attributes
+    ----------
+    speed_kmh : float
+        Vehicle speed from the output-shaft sensor (noisy, quantised), km/h.
+    torque_nm : float
+        Motor torque from the vehicle network (noisy, quantised, delayed), Nm.
+    pedal_pct, brake_pct : float
+        Accelerator and brake pedal, %.
+    brake_pressure_bar : float
+        Brake pressure from the vehicle network, bar (NaN: no signal).
+    motor_speed_radps : float
+        Motor (input-shaft) speed at the start of the step, rad/s: the AMT's synchronisation reads it.
+    vehicle_speed_mps : float
+        Vehicle speed at the start of the step, m/s, from which the synchronisation computes the target
+        gear's synchronous speed.
+
+    Notes
+    -----
+    ``motor_speed_radps`` and ``vehicle_speed_mps`` are, in the simulator today, the plant's values without
+    sensor noise or resolution (the shaft-speed sensors an AMT reads are not modelled yet); the estimators
+    do not read them.
+    """
+
+    speed_kmh: float
+    torque_nm: float
+    pedal_pct: float
+    brake_pct: float
+    brake_pressure_bar: float
+    motor_speed_radps: float
+    vehicle_speed_mps: float
+
+
+class SignalLog(NamedTuple):
+    """A recorded sequence of :class:`TcuSignals` as arrays (one entry per step)."""
+
+    speed_kmh: np.ndarray
+    torque_nm: np.ndarray
+    pedal_pct: np.ndarray
+    brake_pct: np.ndarray
+    brake_pressure_bar: np.ndarray
+    motor_speed_radps: np.ndarray
+    vehicle_speed_mps: np.ndarray
+
+    def __len__(self) -> int:  # number of steps
+        return int(self.speed_kmh.size)
+
+
+def signal_log(
+    speed_kmh, torque_nm, pedal_pct, brake_pct, motor_speed_radps, vehicle_speed_mps, brake_pressure_bar=None
+) -> SignalLog:
+    """A validated :class:`SignalLog` from array-likes of equal length (``brake_pressure_bar`` may be omitted:
+    NaN throughout).
+
+    Raises
+    ------
+    ValueError
+        Arrays of different lengths or not one-dimensional, or a value that is not finite where one must be
+        (naming the field).
+    """
+    n = np.size(speed_kmh)
+    arrs = {
+        "speed_kmh": speed_kmh,
+        "torque_nm": torque_nm,
+        "pedal_pct": pedal_pct,
+        "brake_pct": brake_pct,
+        "brake_pressure_bar": np.full(n, np.nan) if brake_pressure_bar is None else brake_pressure_bar,
+        "motor_speed_radps": motor_speed_radps,
+        "vehicle_speed_mps": vehicle_speed_mps,
+    }
+    out = {}
+    for name, a in arrs.items():
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        if a.ndim != 1 or a.size != n:
+            raise ValueError(f"{name}: expected {n} samples (1-D), got shape {a.shape}")
+        if name != "brake_pressure_bar" and not np.all(np.isfinite(a)):
+            raise ValueError(f"{name}: sample {int(np.argmin(np.isfinite(a)))} is not a finite number")
+        out[name] = a
+    return SignalLog(**out)
+
+
+def signals_from_trace(trace: dict[str, np.ndarray]) -> SignalLog:
+    """The signals the TCU read during a simulated run, from its trace.
+
+    Speed, torque, pedals and brake pressure are the trace's measured columns.  The motor speed the TCU read
+    at step ``k`` is the trace's at ``k - 1`` (the trace records it after the step; 0 before the first),
+    and the vehicle speed the trace's ``speed_kmh`` at ``k`` (recorded at the start of the step).
+    """
+    from backend.truck.motor import RPM_PER_RADPS
+
+    wm = np.asarray(trace["motor_speed_rpm"], dtype=np.float64) / RPM_PER_RADPS
+    return signal_log(
+        trace["speed_meas_kmh"],
+        trace["torque_meas_nm"],
+        trace["pedal_pct"],
+        trace["brake_pct"],
+        np.concatenate(([0.0], wm[:-1])),
+        np.asarray(trace["speed_kmh"], dtype=np.float64) / 3.6,
         trace.get("brake_pressure_bar"),
     )

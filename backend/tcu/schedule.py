@@ -12,8 +12,8 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from backend.tcu.params import axis, curve, scalar, value, values
 from backend.truck.lookup import interp1
+from backend.truck.params import axis, curve, scalar, value, values
 from calib_store.model import Dataset, Parameter
 
 GROUP = "ShiftSchedule"

@@ -10,8 +10,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from backend.tcu.params import array, scalar, value, values
 from backend.truck.motor import PAPER_MOTOR
+from backend.truck.params import array, scalar, value, values
 from backend.truck.vehicle import PAPER_VEHICLE, UNLOADED_MASS_KG
 from calib_store.model import Dataset, Parameter
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from backend.sim import get_scenario, list_scenarios, simulate
-from backend.sim.amt import DISENGAGE, ENGAGE, SELECT
+from backend.tcu.shift_execution import DISENGAGE, ENGAGE, SELECT
 
 
 def shifts_of(result):

@@ -27,7 +27,6 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit
 
-from backend.tcu.params import axis, curve, scalar, table_map, value, values
 from backend.truck.efficiency import (
     EFF_SPEED_RPM,
     EFF_TORQUE_NM,
@@ -37,6 +36,7 @@ from backend.truck.efficiency import (
     spin_losses_w,
 )
 from backend.truck.lookup import interp1
+from backend.truck.params import axis, curve, scalar, table_map, value, values
 from calib_store.model import Dataset, Parameter
 
 GROUP_EFF = "MotorEfficiency"
