@@ -11,8 +11,8 @@ from setuptools import find_packages, setup
 setup(
     packages=[*find_packages(include=["backend", "backend.*", "calib_store", "calib_store.*"]), "backend.frontend"],
     package_dir={"backend.frontend": "frontend"},
+    # the schema revisions ship as the packages calib_store.migrations and calib_store.migrations.versions
     package_data={
-        "calib_store": ["migrations/*.sql"],
         "backend": ["sim/data/*.csv", "sim/data/*.txt"],
         "backend.frontend": ["**/*"],
     },

@@ -9,7 +9,7 @@ Modules
 model        the dataset (parameters, fuzzy system)
 validation   plausibility checks (:func:`validate_dataset`)
 diff         per-parameter, per-cell differences (:func:`diff_datasets`)
-db, tables   engine (WAL, foreign keys), schema migrations, SQLModel tables
+db, tables   engine (WAL, foreign keys), schema upgrades (Alembic revisions in migrations/), SQLModel tables
 repository   calibrations and immutable versions: create, release, diff, history, export, import
 formats      DCM 2.0, CDFX (ASAM CDF 2.0), CSV, JSON, C header
 errors       NotFound, AlreadyExists, Conflict, ValidationFailed, Frozen, ImportFailed

@@ -1,4 +1,4 @@
-"""Accounts, API tokens and browser sessions in the store (migration 3 ``auth``, :mod:`calib_store.tables`).
+"""Accounts, API tokens and browser sessions in the store (revision 0003 ``auth``, :mod:`calib_store.tables`).
 
 This module stores and looks up; it never sees a password or a token in clear beyond hashing the token:
 password hashes are made by the caller (``backend.services.auth`` with argon2-cffi), tokens are stored as
@@ -496,20 +496,3 @@ def delete_calibration_with_released(session: Session, name: str, *, actor: str,
         raise
     repository.clear_caches()
     return int(row.version_count)
-
-
-def ensure_owner_columns(engine) -> None:
-    """Add ``simulation_run.created_by`` to a database made before accounts existed (``create_all`` does not
-    add columns to an existing table)."""
-    from sqlalchemy import inspect
-
-    insp = inspect(engine)
-    if "simulation_run" not in insp.get_table_names():
-        return
-    if "created_by" in {c["name"] for c in insp.get_columns("simulation_run")}:
-        return
-    with engine.connect() as conn:
-        conn = conn.execution_options(shiftcal_immediate=True)
-        with conn.begin():
-            if "created_by" not in {c["name"] for c in inspect(conn).get_columns("simulation_run")}:
-                conn.exec_driver_sql("ALTER TABLE simulation_run ADD COLUMN created_by VARCHAR NOT NULL DEFAULT ''")

@@ -1,4 +1,4 @@
-"""The audit log: append-only and hash-chained (table ``audit_log`` of migration 3, :mod:`calib_store.tables`).
+"""The audit log: append-only and hash-chained (table ``audit_log`` of revision 0003, :mod:`calib_store.tables`).
 
 Each entry records who (``actor``, ``role``), what (``action``, ``target``, ``outcome``, ``details``), when
 (``at``, UTC), from where (``client``) and the content hash of what was written.  Its ``entry_hash`` is

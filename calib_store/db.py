@@ -5,49 +5,75 @@ Databases
 ``sqlite:///path/file.sqlite3`` is the single-user default (``sqlite://`` an in-memory one for tests);
 ``postgresql+psycopg://user:password@host/db`` (or ``postgresql://``, which is mapped to psycopg 3) is the
 team database.  The store's SQL is written against the SQLAlchemy tables of :mod:`calib_store.tables`, so
-the same code runs on both; what differs is isolated here (transaction start, migration lock) and in the
-trigger DDL of :mod:`calib_store.schema`.
+the same code runs on both; what differs is isolated here (transaction start, migration lock), in the
+trigger DDL and in the migrations.
 
-Schema versioning
------------------
-The schema is a sequence of migrations (:data:`calib_store.schema.MIGRATIONS`: steps that create the
-tables from ``tables.py`` plus their triggers; a migration may also be a SQL script).  Table
-``calib_schema_migrations`` records which have run; :func:`init_db` applies the missing ones in order, each in
-its own transaction, so a later release upgrades an existing database in place (``ALTER TABLE``, data
-copies) without losing data.  Migrators are serialised by SQLite's write lock (``BEGIN IMMEDIATE``) or a
-PostgreSQL advisory lock.  A migration table of our own instead of alembic: the steps are short, reviewed and
-tested here, there is no autogeneration or branching to manage, and the column definitions stay in one place
-(``tables.py``).
+Schema migrations (Alembic)
+---------------------------
+The schema is built and upgraded only by the revisions of ``calib_store/migrations/versions/`` (``0001``,
+``0002`` ... in one line), Alembic scripts that are *frozen*: each spells out its DDL (Alembic operations,
+trigger SQL per dialect) as of the release that shipped it and never reads ``tables.py``, so a column added
+to a model together with a revision that adds it cannot collide on a new database, and an old database takes
+the path that was shipped.  ``tables.py`` (with the triggers of :mod:`calib_store.schema`) is the schema the
+code expects; ``tests/store/test_migrations.py`` checks that a new database upgraded to the head revision has
+exactly that schema, and that a database of the release before Alembic upgrades to the same one.
+
+:func:`upgrade` (:func:`init_db` at the server's start, ``shiftcal db upgrade`` from the shell) applies the
+missing revisions in order, each in its own transaction, serialised across processes: each transaction takes
+SQLite's write lock (``BEGIN IMMEDIATE``) or a PostgreSQL advisory lock, then re-reads the current revision
+(table ``calib_alembic_version``), so processes starting together apply every revision once; a failing
+revision is rolled back whole (DDL is transactional on both).  On SQLite the revisions run with foreign keys
+off (what SQLite asks for when a table is rebuilt, so that a rebuilt parent does not cascade-delete its
+children) and ``PRAGMA foreign_key_check`` must find nothing before a revision commits.  Upgrades go forward
+only: there are no downgrades (keep a backup of the database before a release upgrade).
+
+Databases of the releases before Alembic record their schema as numbers 1..3 in ``calib_schema_migrations``;
+built by those releases' migrations 1..3, they are what revisions ``0001``..``0003`` build.  The first
+:func:`upgrade` stamps such a database with the revision of its highest number and drops the old table, in one
+transaction under the lock, then applies the revisions after it.
+
+Why Alembic and not migrations of our own: it is the well-kept standard for SQLAlchemy, its operations
+(``op.add_column``, ``op.batch_alter_table`` for SQLite's table rebuilds, ``op.create_index`` with partial
+indexes) compile per dialect, and it keeps the revision graph and the version table.  It is used
+programmatically: no ``alembic.ini`` and no ``env.py``; this module loads the scripts (Alembic's
+``ScriptDirectory``), runs each revision's ``upgrade()`` through ``Operations`` on our own connection and
+transaction, and stamps it (``MigrationContext.stamp``), so that the locking and the one-transaction-per-
+revision rule stay ours.  The scripts ship inside the package (``calib_store.migrations``).
 """
 
 from __future__ import annotations
 
-import importlib
-import re
+import logging
 import sqlite3
 import time
-from collections.abc import Iterable
-from datetime import UTC, datetime
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 
-from sqlalchemy import Column, Integer, MetaData, String, Table, event, inspect, select, text
-from sqlalchemy.engine import Engine, make_url
+from alembic.operations import Operations
+from alembic.runtime.migration import MigrationContext
+from alembic.script import Script, ScriptDirectory
+from sqlalchemy import event, inspect, text
+from sqlalchemy.engine import Connection, Engine, make_url
 from sqlalchemy.pool import StaticPool
-from sqlmodel import SQLModel, create_engine
+from sqlmodel import create_engine
+
+log = logging.getLogger(__name__)
 
 MIGRATIONS_DIR = Path(__file__).with_name("migrations")
-"""Optional folder of extra SQL migrations ``NNNN_name.sql`` (after the built-in ones); usually absent."""
-_MIGRATION_RE = re.compile(r"^(\d{4})_([A-Za-z0-9_]+)\.sql$")
-_MIGRATIONS_TABLE = Table(
-    "calib_schema_migrations",
-    MetaData(),
-    Column("version", Integer, primary_key=True, autoincrement=False),
-    Column("name", String, nullable=False),
-    Column("applied_at", String, nullable=False),
-)
+"""Alembic's script directory of the store: revisions in ``versions/``."""
+VERSION_TABLE = "calib_alembic_version"
+"""Alembic's version table (one row: the current revision)."""
+LEGACY_TABLE = "calib_schema_migrations"
+"""The table of applied migration numbers of the releases before Alembic."""
+LEGACY_REVISIONS = {1: "0001", 2: "0002", 3: "0003"}
+"""Migration number of the releases before Alembic → the revision that builds the same schema."""
 _PG_MIGRATION_LOCK = 0x5C_A1_1B  # advisory lock key of the migrators
-#: Other SQLModel modules of calib_store whose tables :func:`init_db` creates (imported if present).
-EXTRA_TABLE_MODULES = ("calib_store.runs",)
+
+
+class SchemaError(RuntimeError):
+    """The database's schema record cannot be upgraded by this release (newer, unknown or inconsistent)."""
 
 
 def normalise_url(url: str) -> str:
@@ -135,117 +161,214 @@ def _set_wal(cur, busy_timeout_ms: int) -> None:
             pause_s = min(pause_s * 2.0, 0.1)
 
 
-def _utcnow() -> str:
-    return datetime.now(UTC).isoformat(timespec="microseconds")
+# ---------------------------------------------------------------------------------------------- migrations
 
 
-def available_migrations(directory: Path = MIGRATIONS_DIR) -> list[tuple]:
-    """``(number, name, step)`` of the migrations, in order: the built-in steps of
-    :mod:`calib_store.schema`, then SQL scripts ``NNNN_name.sql`` of ``directory`` if it exists."""
-    from calib_store.schema import MIGRATIONS
-
-    out: list[tuple] = list(MIGRATIONS)
-    if directory.is_dir():
-        for p in sorted(directory.iterdir()):
-            m = _MIGRATION_RE.match(p.name)
-            if m:
-                out.append((int(m.group(1)), m.group(2), p.read_text(encoding="utf-8")))
-    numbers = [n for n, _, _ in out]
-    if numbers != list(range(1, len(numbers) + 1)):
-        raise RuntimeError(f"migrations must be numbered 1..N without gaps: {numbers}")
-    return out
+def script_directory(location: str | Path | None = None) -> ScriptDirectory:
+    """Alembic's view of the revision scripts in ``location`` (default: the store's, :data:`MIGRATIONS_DIR`)."""
+    return ScriptDirectory(str(location or MIGRATIONS_DIR))
 
 
-def schema_version(engine: Engine) -> int:
-    """Highest applied migration (0 for an empty database)."""
-    with engine.connect() as conn:
-        if not inspect(conn).has_table(_MIGRATIONS_TABLE.name):
-            return 0
-        from sqlalchemy import func
-
-        return int(conn.execute(select(func.max(_MIGRATIONS_TABLE.c.version))).scalar() or 0)
-
-
-def split_statements(sql: str) -> list[str]:
-    """The complete SQL statements of a script (triggers with ``BEGIN ... END`` stay whole)."""
-    out, buf = [], ""
-    for ch in sql:
-        buf += ch
-        if ch == ";" and sqlite3.complete_statement(buf):
-            if buf.strip(" \t\r\n;"):
-                out.append(buf.strip())
-            buf = ""
-    if buf.strip() and not all(ln.strip().startswith("--") or not ln.strip() for ln in buf.splitlines()):
-        raise ValueError(f"incomplete SQL statement at the end of a migration: {buf.strip()[:80]!r}")
-    return out
+def revisions(location: str | Path | None = None) -> list[Script]:
+    """The revisions, oldest first; :class:`SchemaError` unless they form one line ``0001``, ``0002`` ..."""
+    scripts = list(reversed(list(script_directory(location).walk_revisions())))
+    for i, s in enumerate(scripts):
+        want = f"{i + 1:04d}"
+        down = None if i == 0 else scripts[i - 1].revision
+        if s.revision != want or s.down_revision != down:
+            raise SchemaError(
+                f"migration {s.path}: revision {s.revision!r} after {s.down_revision!r}; the revisions must be "
+                f"numbered 0001, 0002 ... in one line (expected {want!r} after {down!r})"
+            )
+    return scripts
 
 
-def migrate(engine: Engine, migrations: Iterable[tuple] | None = None) -> list[int]:
-    """Apply the missing migrations in order, each in its own transaction under the migration lock.
+def revision_title(script: Script) -> str:
+    """A revision's number and name, from its file name (``"0003 auth"`` for ``0003_auth.py``)."""
+    stem = Path(script.path).stem
+    return f"{script.revision} {stem.split('_', 1)[1]}" if "_" in stem else script.revision
 
-    A migration's step is a callable taking the SQLAlchemy connection, or a SQL script (on SQLite run
-    statement by statement through the driver, so its errors are ``sqlite3`` errors).  The applied set is
-    re-read under the lock (SQLite ``BEGIN IMMEDIATE``, PostgreSQL ``pg_advisory_xact_lock``), so two
-    processes starting together apply each migration once; a failing migration is rolled back completely
-    (DDL is transactional on both).  Returns the numbers applied.
+
+def head_revision(location: str | Path | None = None) -> str:
+    """The newest revision of the scripts."""
+    return revisions(location)[-1].revision
+
+
+@dataclass(frozen=True)
+class SchemaState:
+    """Where a database's schema stands.
+
+    Attributes
+    ----------
+    revision : str or None
+        Its revision (None: an empty database); for a database of the releases before Alembic, the revision
+        that its highest legacy number maps to.
+    head : str
+        The newest revision of this release.
+    legacy : int or None
+        The highest number in ``calib_schema_migrations`` when the database has not been upgraded since the
+        releases before Alembic.
     """
-    migrations = list(available_migrations() if migrations is None else migrations)
-    applied: list[int] = []
-    tbl = _MIGRATIONS_TABLE
+
+    revision: str | None
+    head: str
+    legacy: int | None = None
+
+    @property
+    def at_head(self) -> bool:
+        return self.revision == self.head and self.legacy is None
+
+
+def _context(conn: Connection) -> MigrationContext:
+    return MigrationContext.configure(connection=conn, opts={"version_table": VERSION_TABLE})
+
+
+def _legacy_number(conn: Connection) -> int | None:
+    """The highest legacy migration number (0 for an empty table), None without the table;
+    :class:`SchemaError` for numbers other than 1..n with n a known one."""
+    if not inspect(conn).has_table(LEGACY_TABLE):
+        return None
+    numbers = sorted(int(r[0]) for r in conn.execute(text(f"SELECT version FROM {LEGACY_TABLE}")))
+    if numbers != list(range(1, len(numbers) + 1)) or (numbers and numbers[-1] not in LEGACY_REVISIONS):
+        raise SchemaError(
+            f"{LEGACY_TABLE} records the migrations {numbers}; this release upgrades databases that applied "
+            f"1..n with n in {sorted(LEGACY_REVISIONS)}"
+        )
+    return numbers[-1] if numbers else 0
+
+
+def _current(conn: Connection, ids: list[str]) -> int:
+    """Index in ``ids`` of the database's revision (-1: none); :class:`SchemaError` for an unknown one."""
+    heads = _context(conn).get_current_heads()
+    if not heads:
+        return -1
+    if len(heads) > 1 or heads[0] not in ids:
+        raise SchemaError(
+            f"the database is at schema revision {', '.join(heads)}, which this release of ShiftCal does not know "
+            f"(its newest is {ids[-1]}): it was upgraded by a newer release; run that release, or restore a backup"
+        )
+    return ids.index(heads[0])
+
+
+def schema_state(engine: Engine, location: str | Path | None = None) -> SchemaState:
+    """Where the database's schema stands (read only: a database of an earlier release is not changed)."""
+    head = head_revision(location)
+    ids = [s.revision for s in revisions(location)]
     with engine.connect() as conn:
+        if inspect(conn).has_table(VERSION_TABLE):
+            i = _current(conn, ids)
+            return SchemaState(ids[i] if i >= 0 else None, head)
+        legacy = _legacy_number(conn)
+        if legacy:
+            return SchemaState(LEGACY_REVISIONS[legacy], head, legacy)
+        return SchemaState(None, head)
+
+
+def current_revision(engine: Engine, location: str | Path | None = None) -> str | None:
+    """The database's schema revision (None: empty); see :func:`schema_state`."""
+    return schema_state(engine, location).revision
+
+
+def _lock(conn: Connection) -> None:
+    """The migrators' lock, for the rest of the transaction (SQLite: ``BEGIN IMMEDIATE`` took it already)."""
+    if conn.dialect.name == "postgresql":
+        conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_MIGRATION_LOCK})
+
+
+def _adopt_legacy(conn: Connection, scripts: ScriptDirectory) -> None:
+    """A database of the releases before Alembic: stamp the revision of its legacy number, drop the old table."""
+    insp = inspect(conn)
+    if insp.has_table(VERSION_TABLE):
+        return
+    legacy = _legacy_number(conn)
+    if legacy is None:
+        if insp.has_table("calib_calibration"):
+            raise SchemaError(
+                f"the database holds the store's tables but neither {VERSION_TABLE} nor {LEGACY_TABLE}: "
+                "its schema revision is unknown, so it cannot be upgraded"
+            )
+        return
+    if legacy:
+        _context(conn).stamp(scripts, LEGACY_REVISIONS[legacy])
+        log.info("schema: database of schema %s (before Alembic) stamped %s", legacy, LEGACY_REVISIONS[legacy])
+    conn.execute(text(f"DROP TABLE {LEGACY_TABLE}"))
+
+
+@contextmanager
+def _sqlite_foreign_keys_off(conn: Connection) -> Iterator[None]:
+    """SQLite: foreign keys off for the migrations (a pragma that works only outside a transaction)."""
+    if not is_sqlite(conn):
+        yield
+        return
+    raw = conn.connection.driver_connection
+    if raw is None:
+        raise RuntimeError("the SQLite connection was closed before the migrations")
+    raw.execute("PRAGMA foreign_keys=OFF")
+    try:
+        yield
+    finally:
+        raw.execute("PRAGMA foreign_keys=ON")
+
+
+def _check_foreign_keys(conn: Connection, revision: str) -> None:
+    if is_sqlite(conn):
+        bad = conn.exec_driver_sql("PRAGMA foreign_key_check").fetchall()
+        if bad:
+            raise SchemaError(f"revision {revision} leaves rows whose foreign keys point nowhere: {bad[:5]}")
+
+
+def upgrade(engine: Engine, target: str = "head", *, location: str | Path | None = None) -> list[str]:
+    """Apply the missing revisions up to ``target`` in order, each in its own transaction under the migrators'
+    lock; the revisions applied (``[]`` when the database was there already).
+
+    Parameters
+    ----------
+    engine : Engine
+        The store's engine (:func:`make_engine`).
+    target : str
+        ``"head"`` or a revision id (``"0003"``).
+    location : str or Path, optional
+        Another script directory (tests); default the store's.
+
+    Raises
+    ------
+    SchemaError
+        The database is at a revision these scripts do not know (a newer release's), or its schema record is
+        inconsistent; nothing is changed.
+    """
+    scripts = script_directory(location)
+    chain = revisions(location)
+    ids = [s.revision for s in chain]
+    stop = len(ids) - 1 if target == "head" else ids.index(target) if target in ids else None
+    if stop is None:
+        raise ValueError(f"unknown schema revision {target!r} (known: {', '.join(ids)})")
+    applied: list[str] = []
+    with engine.connect() as conn:
+        # already there (every start but the first of a release): a read, no lock taken
+        if inspect(conn).has_table(VERSION_TABLE) and _current(conn, ids) >= stop:
+            return applied
+        conn.commit()
         conn = conn.execution_options(shiftcal_immediate=True)
-        if conn.in_transaction():
-            conn.commit()
-
-        def lock() -> None:
-            if conn.dialect.name == "postgresql":
-                conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_MIGRATION_LOCK})
-
-        with conn.begin():
-            lock()
-            tbl.create(conn, checkfirst=True)
-        for number, name, step in migrations:
+        with _sqlite_foreign_keys_off(conn):
             with conn.begin():
-                lock()
-                if conn.execute(select(tbl.c.version).where(tbl.c.version == number)).first() is not None:
-                    continue
-                if callable(step):
-                    step(conn)
-                elif is_sqlite(conn):
-                    raw = conn.connection.driver_connection
-                    if raw is None:
-                        raise RuntimeError("the SQLite connection was closed during the migration")
-                    for stmt in split_statements(step):
-                        raw.execute(stmt)
-                else:
-                    conn.exec_driver_sql(step)
-                conn.execute(tbl.insert().values(version=number, name=name, applied_at=_utcnow()))
-            applied.append(number)
+                _lock(conn)
+                _adopt_legacy(conn, scripts)
+            for i, script in enumerate(chain[: stop + 1]):
+                with conn.begin():
+                    _lock(conn)
+                    if _current(conn, ids) >= i:
+                        continue  # applied before, or by another process while this one waited for the lock
+                    t0 = time.perf_counter()
+                    ctx = _context(conn)
+                    with Operations.context(ctx):
+                        script.module.upgrade()
+                    ctx.stamp(scripts, script.revision)
+                    _check_foreign_keys(conn, script.revision)
+                applied.append(script.revision)
+                log.info("schema: applied %s (%.0f ms)", revision_title(script), 1000 * (time.perf_counter() - t0))
     return applied
 
 
-def init_db(engine: Engine, migrations: Iterable[tuple[int, str, str]] | None = None) -> list[int]:
-    """Create or upgrade the schema: store migrations, then tables of other calib_store modules.
-
-    Other SQLModel tables (``calib_store.runs`` if present) are created with ``create_all`` (existing tables
-    are left alone).  Returns the store migrations applied.
-    """
-    from calib_store import tables
-
-    applied = migrate(engine, migrations)
-    for mod in EXTRA_TABLE_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
-    others = [t for name, t in SQLModel.metadata.tables.items() if name not in tables.STORE_TABLES]
-    if others:
-        # under the write lock, so that processes starting together do not race on CREATE TABLE
-        with engine.connect() as conn:
-            conn = conn.execution_options(shiftcal_immediate=True)
-            with conn.begin():
-                if conn.dialect.name == "postgresql":
-                    conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": _PG_MIGRATION_LOCK})
-                SQLModel.metadata.create_all(conn, tables=others)
-    return applied
+def init_db(engine: Engine) -> list[str]:
+    """Create or upgrade the schema to the head revision (:func:`upgrade`); the revisions applied."""
+    return upgrade(engine)

@@ -3,7 +3,7 @@
 >>> from calib_store.store import make_engine, init_db, create_calibration, create_version  # doctest: +SKIP
 """
 
-from calib_store.db import init_db, make_engine, migrate, schema_version
+from calib_store.db import current_revision, init_db, make_engine, upgrade
 from calib_store.diff import Diff, diff_datasets
 from calib_store.errors import (
     AlreadyExists,
@@ -76,6 +76,7 @@ __all__ = [
     "compare_with_reference",
     "create_calibration",
     "create_version",
+    "current_revision",
     "delete_calibration",
     "delete_version",
     "diff_datasets",
@@ -89,13 +90,12 @@ __all__ = [
     "list_calibrations",
     "list_versions",
     "make_engine",
-    "migrate",
     "parameter_history",
     "plan_import",
     "preview_import",
     "release_version",
     "rollback_version",
-    "schema_version",
     "seed_if_empty",
+    "upgrade",
     "validate_dataset",
 ]

@@ -1,9 +1,11 @@
-"""SQLModel tables of the calibration store: the one definition of its schema.
+"""SQLModel tables of the calibration store: the schema the code expects, in one place.
 
-The migrations (:mod:`calib_store.schema`) create these tables from this metadata (``CREATE TABLE`` for
-the connected dialect, SQLite or PostgreSQL) and add what the metadata cannot say (immutability
-triggers); queries (:mod:`calib_store.rows`, :mod:`calib_store.edits` ...) are written against the same
-``Table`` objects, so no column name is spelled out in SQL text anywhere else.
+Queries (:mod:`calib_store.rows`, :mod:`calib_store.edits` ...) are written against these ``Table`` objects, so
+no column name is spelled out in SQL text anywhere else.  These declarations do not build the database: the
+frozen Alembic revisions of ``calib_store/migrations/versions`` do (:func:`calib_store.db.upgrade`).  A change
+here (a column, an index, a constraint) comes with a new revision that makes it; ``tests/store/
+test_migrations.py`` fails when a database upgraded to the head revision differs from these tables (with the
+run tables of :mod:`calib_store.runs` and the triggers of :mod:`calib_store.schema`).
 """
 
 from __future__ import annotations
@@ -127,7 +129,7 @@ class BlobRefRow(SQLModel, table=True):
     hash: str = Field(primary_key=True, foreign_key="calib_blob.hash")
 
 
-# ------------------------------------------------------------------ accounts and the audit log (migration 3)
+# ------------------------------------------------------------------ accounts and the audit log (revision 0003)
 # Secrets are never stored: passwords as argon2id hashes, tokens and sessions as the SHA-256 of the random
 # token.  Timestamps are ISO 8601 text, as in the calibration tables.
 
@@ -191,6 +193,11 @@ class AuditRow(SQLModel, table=True):
     entry's fields (see :mod:`calib_store.audit`)."""
 
     __tablename__ = "audit_log"
+    __table_args__ = (
+        # the listing of one actor's or one action's entries, newest first (revision 0005)
+        Index("ix_audit_log_actor", "actor", "id"),
+        Index("ix_audit_log_action", "action", "id"),
+    )
 
     id: int | None = Field(default=None, primary_key=True)
     at: str

@@ -18,6 +18,8 @@ from pathlib import Path
 
 import pytest
 
+from calib_store.db import head_revision
+
 REPO = Path(__file__).resolve().parents[1]
 SOURCES = ("pyproject.toml", "setup.py", "README.md", "backend", "calib_store", "frontend")
 
@@ -61,7 +63,8 @@ def test_the_wheel_holds_every_module_the_dashboard_and_the_migrations(wheel):
         assert not missing, f"modules missing from the wheel (a package without __init__.py?): {sorted(missing)}"
     dashboard = {f"backend/frontend/{p}" for p in _tracked("frontend", "*")}
     assert "backend/frontend/index.html" in dashboard and not dashboard - names, sorted(dashboard - names)
-    assert {f"calib_store/migrations/{p}" for p in _tracked("calib_store/migrations", "*.sql")} <= names
+    revisions = {f"calib_store/migrations/versions/{p}" for p in _tracked("calib_store/migrations/versions", "*.py")}
+    assert len(revisions) >= 6 and revisions <= names  # the schema revisions (and their package's __init__.py)
     assert not {n for n in names if n.startswith(("tests/", "frontend/", "bench/"))}  # nothing else at the top
     meta = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
     runtime = [ln for ln in meta.splitlines() if ln.startswith("Requires-Dist:") and "extra ==" not in ln]
@@ -80,9 +83,12 @@ from fastapi.testclient import TestClient
 from backend.main import create_app, frontend_dir
 from backend.settings import Settings
 s = Settings(database_url="sqlite:///{tmp_path / "db.sqlite3"}", warm_up=False, sim_processes=0, sweep_workers=0)
+from calib_store import db
 with TestClient(create_app(s)) as c:
     home, js, cals = c.get("/"), c.get("/static/js/main.js"), c.get("/api/calibrations")
+    state = db.schema_state(c.app.state.engine)
     print(json.dumps({{"backend": backend.__file__, "frontend": str(frontend_dir(s)),
+                      "migrations": str(db.MIGRATIONS_DIR), "schema": [state.revision, state.head],
                       "home": [home.status_code, home.headers["content-type"], home.text[:4000]],
                       "js": [js.status_code, js.headers["content-type"]],
                       "cals": [cals.status_code, [x["name"] for x in cals.json()]]}}))
@@ -102,6 +108,8 @@ with TestClient(create_app(s)) as c:
     assert status == 200 and ctype.startswith("text/html") and '<script type="module"' in html
     assert got["js"][0] == 200 and "javascript" in got["js"][1]
     assert got["cals"] == [200, ["paper-default"]]
+    assert Path(got["migrations"]) == site / "calib_store" / "migrations"  # the revisions shipped in the wheel
+    assert got["schema"][0] == got["schema"][1] == head_revision()  # the new database upgraded to the head
 
 
 def test_the_dockerfile_copies_what_the_build_reads():

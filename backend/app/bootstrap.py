@@ -17,12 +17,14 @@ log = logging.getLogger("shiftcal")
 
 
 def open_database(settings: Settings, engine: Engine | None) -> Engine:
-    """Engine, schema (store migrations + API tables) and the seed, serialised across worker processes."""
+    """Engine, schema (upgraded to the head revision) and the seed, serialised across worker processes."""
     from calib_store.db import init_db, make_engine
 
     engine = engine if engine is not None else make_engine(settings.database_url)
     with _init_lock(engine):
-        init_db(engine)  # the store's migrations and the run/sweep tables of calib_store.runs
+        applied = init_db(engine)  # the schema revisions (calib_store/migrations): store, run and sweep tables
+        if applied:
+            log.info("schema upgraded to revision %s (applied %s)", applied[-1], ", ".join(applied))
         _seed(engine)
         _upgrade_calibrations(engine)
         _first_start(engine, settings)
@@ -34,9 +36,7 @@ def _first_start(engine: Engine, settings: Settings) -> None:
     import sys
 
     from backend.services.auth import ensure_admin
-    from calib_store.accounts import ensure_owner_columns
 
-    ensure_owner_columns(engine)
     generated = ensure_admin(engine, settings)
     if generated:
         msg = (

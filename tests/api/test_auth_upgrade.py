@@ -1,5 +1,6 @@
-"""A database from before accounts existed: migration 3 adds the account and audit tables, the runs table gets
-its ``created_by`` column, old runs read with an empty one, and the first start creates ``admin``."""
+"""A database from before accounts existed (schema 2 of the releases before Alembic): revision 0003 adds the
+account and audit tables, 0004 gives the runs table its ``created_by`` column, old runs read with an empty one,
+and the first start creates ``admin``."""
 
 from __future__ import annotations
 
@@ -9,7 +10,9 @@ from fastapi.testclient import TestClient
 
 from backend.main import create_app
 from backend.settings import Settings
-from calib_store.db import available_migrations, init_db, make_engine, schema_version
+from calib_store.db import LEGACY_TABLE, VERSION_TABLE, current_revision, head_revision, make_engine, upgrade
+from calib_store.runs import SimulationRun, SimulationTrace, SweepJob
+from calib_store.tables import table_of
 from tests.api.conftest import HILL, signed_in
 
 
@@ -17,9 +20,17 @@ def test_pre_auth_database_is_upgraded_in_place(tmp_path):
     path = tmp_path / "old.sqlite3"
     url = f"sqlite:///{path}"
     engine = make_engine(url)
-    init_db(engine, [m for m in available_migrations() if m[0] <= 2])  # the schema before this release
+    upgrade(engine, "0002")  # the store's schema 2, recorded as those releases did; their run tables
+    with engine.begin() as conn:
+        conn.exec_driver_sql(f"DROP TABLE {VERSION_TABLE}")
+        conn.exec_driver_sql(
+            f"CREATE TABLE {LEGACY_TABLE} (version INTEGER PRIMARY KEY, name VARCHAR, applied_at VARCHAR)"
+        )
+        conn.exec_driver_sql(f"INSERT INTO {LEGACY_TABLE} VALUES (1, 'initial', ''), (2, 'shared_blobs', '')")
+        for row in (SimulationRun, SimulationTrace, SweepJob):
+            table_of(row).create(conn)
     engine.dispose()
-    with sqlite3.connect(path) as con:  # the runs table as the previous release created it
+    with sqlite3.connect(path) as con:  # the runs table as the release before accounts created it
         con.execute("ALTER TABLE simulation_run DROP COLUMN created_by")
         assert "created_by" not in {r[1] for r in con.execute("PRAGMA table_info(simulation_run)")}
         con.execute(
@@ -33,7 +44,7 @@ def test_pre_auth_database_is_upgraded_in_place(tmp_path):
     app = create_app(Settings(database_url=url, warm_up=False, sweep_workers=0, sim_processes=0))
     with TestClient(app) as c:
         signed_in(c)
-        assert schema_version(app.state.engine) == len(available_migrations())
+        assert current_revision(app.state.engine) == head_revision()
         runs = c.get("/api/simulations").json()
         assert [(r["calibration"], r["created_by"]) for r in runs] == [("paper-default", "")]
         new = c.post("/api/simulations", json={"scenario": HILL, "noise": False})

@@ -1,4 +1,4 @@
-"""Versions: immutability, conflicts, release, diff, history, rollback, seeding, schema migrations."""
+"""Versions: immutability, conflicts, release, diff, history, rollback, seeding (schema upgrades: test_migrations)."""
 
 from __future__ import annotations
 
@@ -6,12 +6,9 @@ import sqlite3
 import threading
 
 import pytest
-from sqlalchemy import text
-from sqlmodel import Session, SQLModel
+from sqlmodel import Session
 from store_fixtures import peak_offset_map, small_dataset
 
-from calib_store import db as store_db
-from calib_store import tables
 from calib_store.store import (
     AlreadyExists,
     Conflict,
@@ -33,7 +30,6 @@ from calib_store.store import (
     parameter_history,
     release_version,
     rollback_version,
-    schema_version,
     seed_if_empty,
 )
 
@@ -331,97 +327,6 @@ def test_seed_if_empty(session, dataset):
     assert info is not None and info.name == "paper-default" and info.last_author == "ShiftCal"
     assert seed_if_empty(session, small_dataset()) is None
     assert [c.version_count for c in list_calibrations(session)] == [1]
-
-
-def test_schema_tables_match_models(engine):
-    """The SQL migrations and the SQLModel classes describe the same columns."""
-    from sqlalchemy import inspect
-
-    with engine.connect() as conn:
-        for t in tables.STORE_TABLES:
-            cols = {c["name"] for c in inspect(conn).get_columns(t)}
-            assert cols == set(SQLModel.metadata.tables[t].columns.keys()), t
-    assert schema_version(engine) == len(store_db.available_migrations())
-
-
-def test_upgrade_in_place_keeps_data(tmp_path, dataset):
-    """A database at schema 1 is upgraded by a later migration without losing versions."""
-    url = f"sqlite:///{tmp_path / 'old.sqlite3'}"
-    first = store_db.available_migrations()[:1]
-    eng = make_engine(url)
-    store_db.migrate(eng, first)
-    with Session(eng) as s:
-        create_calibration(s, "cal", author="a", dataset=dataset)
-        create_version(s, "cal", base_version=1, author="b", message="m", changes={"VEH_Mass0_kg": {"values": 7000.0}})
-    eng.dispose()
-    later = [
-        *store_db.available_migrations(),
-        (
-            len(store_db.available_migrations()) + 1,
-            "add_tags",
-            "ALTER TABLE calib_calibration ADD COLUMN tags TEXT NOT NULL DEFAULT '';"
-            "UPDATE calib_calibration SET tags = 'migrated';",
-        ),
-    ]
-    eng = make_engine(url)
-    applied = init_db(eng, later)
-    assert applied == [n for n, _, _ in later[1:]]
-    assert init_db(eng, later) == []  # idempotent
-    with Session(eng) as s:
-        assert [v.number for v in list_versions(s, "cal")] == [1, 2]
-        assert get_version(s, "cal", 2)[1].parameters["VEH_Mass0_kg"].values == 7000.0
-        assert s.connection().execute(text("SELECT tags FROM calib_calibration")).scalar() == "migrated"
-    eng.dispose()
-
-
-def test_failed_migration_leaves_database_unchanged(tmp_path, dataset):
-    eng = make_engine(f"sqlite:///{tmp_path / 'db.sqlite3'}")
-    init_db(eng)
-    with Session(eng) as s:
-        create_calibration(s, "cal", author="a", dataset=dataset)
-    n = len(store_db.available_migrations()) + 1
-    bad = [
-        *store_db.available_migrations(),
-        (n, "broken", "ALTER TABLE calib_calibration ADD COLUMN z TEXT; SELECT * FROM no_such_table;"),
-    ]
-    with pytest.raises(sqlite3.OperationalError):
-        init_db(eng, bad)
-    assert schema_version(eng) == n - 1
-    with eng.connect() as conn:
-        cols = {r[1] for r in conn.exec_driver_sql("PRAGMA table_info(calib_calibration)")}
-    assert "z" not in cols
-    eng.dispose()
-
-
-def test_concurrent_init_db_applies_each_migration_once(tmp_path):
-    url = f"sqlite:///{tmp_path / 'fresh.sqlite3'}"
-    engines = [make_engine(url) for _ in range(3)]
-    barrier = threading.Barrier(len(engines))
-    results: list[object] = []
-
-    def start(engine):
-        barrier.wait()
-        try:
-            results.append(init_db(engine))
-        except Exception as exc:  # noqa: BLE001 - asserted below
-            results.append(exc)
-
-    threads = [threading.Thread(target=start, args=(e,)) for e in engines]
-    for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
-    n = len(store_db.available_migrations())
-    # each migration is applied exactly once, by whichever engine took its lock first (they are applied one
-    # lock at a time, so starting engines may share the work: [1, 2], [3], [] is as right as [1, 2, 3], [], [])
-    assert not [r for r in results if isinstance(r, Exception)], results
-    applied = [m for r in results for m in r]  # type: ignore[union-attr]
-    assert sorted(applied) == list(range(1, n + 1)), results
-    for r in results:
-        assert r == sorted(r), results  # each engine applies its share in order
-    assert schema_version(engines[0]) == n
-    for e in engines:
-        e.dispose()
 
 
 def test_listing_follows_writes_releases_and_deletes(store, dataset):
