@@ -1,4 +1,4 @@
-"""``shiftcal`` command line: simulate, serve, sweep, autocal."""
+"""``shiftcal`` command line: simulate, serve, sweep, autocal, delay, user, db."""
 
 from __future__ import annotations
 
@@ -198,6 +198,12 @@ def _cmd_user(args: argparse.Namespace) -> int:
     return run(args)
 
 
+def _cmd_db(args: argparse.Namespace) -> int:
+    from backend.services.dbcli import run
+
+    return run(args)
+
+
 def _delegate(module: str, argv: list[str]) -> int:
     import importlib
 
@@ -305,6 +311,19 @@ def build_parser() -> argparse.ArgumentParser:
     us.add_argument("--disable", action="store_true")
     us.add_argument("--enable", action="store_true")
     u.set_defaults(func=_cmd_user)
+
+    db = sub.add_parser("db", help="the database's schema: upgrade it, or show its revision")
+    dbsub = db.add_subparsers(dest="db_command", required=True)
+    url_help = "database URL (default: SHIFTCAL_DATABASE_URL / settings)"
+    dbu = dbsub.add_parser(
+        "upgrade", help="apply the missing schema revisions (the server also does this at every start)"
+    )
+    dbu.add_argument("--database-url", default=None, help=url_help)
+    dbu.add_argument("--to", default="head", metavar="REVISION", help="stop at this revision (default: head)")
+    dbc = dbsub.add_parser("current", help="print the database's schema revision (changes nothing)")
+    dbc.add_argument("--database-url", default=None, help=url_help)
+    dbc.add_argument("--check", action="store_true", help="exit status 1 when the database is not at the head")
+    db.set_defaults(func=_cmd_db)
 
     sub.add_parser("sweep", help="mass × peak-gradient robustness sweep (see 'shiftcal sweep -h')", add_help=False)
     sub.add_parser("autocal", help="auto-calibrate the gradient tables (see 'shiftcal autocal -h')", add_help=False)
