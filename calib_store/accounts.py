@@ -20,7 +20,7 @@ from typing import Literal, get_args, overload
 from sqlalchemy import text
 from sqlmodel import Session
 
-from calib_store.errors import AlreadyExists, NotFound, StoreError
+from calib_store.errors import AlreadyExists, InvalidAccount, NotFound
 from calib_store.rows import begin_write
 
 Role = Literal["viewer", "engineer", "releaser", "admin"]
@@ -28,10 +28,6 @@ ROLES: tuple[Role, ...] = get_args(Role)
 """The roles, lowest first; each includes everything the lower ones may do."""
 USER_NAME_RE = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.@-]{0,63}$")
 TOKEN_KINDS = ("api", "session")
-
-
-class InvalidAccount(StoreError):
-    """A user name, role or token setting that cannot be stored (maps to 422)."""
 
 
 @dataclass(frozen=True)
@@ -390,11 +386,12 @@ def list_tokens(session: Session, user: User, *, kind: str = "api") -> list[Toke
     return [_token(r) for r in rows]
 
 
-def revoke_token(session: Session, token_id: int, *, user: User | None = None) -> Token:
-    """Revoke token ``token_id`` (of ``user`` when given) and commit; :class:`NotFound` otherwise."""
+def revoke_token(session: Session, token_id: int, *, user: User | None = None, kind: str | None = None) -> Token:
+    """Revoke token ``token_id`` (of ``user``, of ``kind`` when given) and commit; :class:`NotFound`
+    otherwise (and nothing is revoked)."""
     begin_write(session)
     row = _exec(session, f"SELECT {_TCOLS} FROM auth_token WHERE id = :i", {"i": token_id}).first()
-    if row is None or (user is not None and row.user_id != user.id):
+    if row is None or (user is not None and row.user_id != user.id) or (kind is not None and row.kind != kind):
         session.rollback()
         raise NotFound(f"token {token_id} not found")
     try:

@@ -4,7 +4,8 @@
 exception          HTTP    meaning
 =================  ======  ==========================================================
 NotFound           404     unknown calibration, version or parameter
-AlreadyExists      409     a calibration of that name exists
+AlreadyExists      409     a calibration (or an account) of that name exists
+InvalidAccount     422     a user name, role or token setting that cannot be stored
 Conflict           409     the base version is not the head; carries the diff base→head
 ValidationFailed   422     plausibility problems; carries the full list
 NoChange           422     the edit or file changes nothing (a ValidationFailed)
@@ -45,6 +46,10 @@ class NotFound(StoreError):
 
 class AlreadyExists(StoreError):
     """A calibration of that name already exists."""
+
+
+class InvalidAccount(StoreError):
+    """A user name, role or token setting that cannot be stored (``calib_store.accounts``)."""
 
 
 class Frozen(StoreError):

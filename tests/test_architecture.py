@@ -1,15 +1,20 @@
-"""The "must not" column of docs/ARCHITECTURE.md, checked through the imports.
+"""The "must not" column of docs/ARCHITECTURE.md, checked through the imports and the routers' code.
 
 The table is read from the document; every clause of its "must not" column is either checked here (through
 the import graph of ``backend`` and ``calib_store``, walked with ``ast``: module-level and function-level
-imports alike) or named in ``NOT_AN_IMPORT_RULE`` with the reason it is not — so a clause added to the
-document without a check fails this test.  Known exceptions are listed with the work that removes them; an
-exception that is no longer needed fails too, so the lists only shrink.
+imports alike; "map errors to statuses" through the routers' syntax trees: no router names
+``HTTPException`` or catches a domain error) or named in ``NOT_AN_IMPORT_RULE`` with the reason it is
+not — so a clause added to the document without a check fails this test.  Known exceptions are listed with
+the work that removes them or the reason they stay; an exception that is no longer needed fails too, so the
+lists only shrink.
 """
 
 from __future__ import annotations
 
 import ast
+import builtins
+import contextlib
+import importlib
 import re
 from collections import deque
 from itertools import pairwise
@@ -36,9 +41,6 @@ SESSION_TYPES = {"sqlmodel.Session", "sqlalchemy.engine.Engine", "sqlalchemy.orm
 HTTP_ERRORS = {"fastapi.HTTPException", "fastapi.exceptions.HTTPException", "starlette.exceptions"}
 
 NOT_AN_IMPORT_RULE = {
-    "map errors to statuses": "routers raise HTTPException for their own request parsing (a bad query "
-    "string); domain errors are mapped in one table, backend/app/errors.py, and the services cannot raise "
-    "HTTPException (checked above), so no router can receive one to map",
     "let the TCU side read the true mass or gradient": "a data-flow rule inside the compiled loop: the TCU's "
     "inputs are the sensor records (TcuMeasurement), see tests/sim/test_sensors_and_reproducibility.py",
 }
@@ -223,6 +225,191 @@ def _no_internet(package: str) -> list[str]:
     return out
 
 
+# ------------------------------------------------------------------------ errors mapped in one place
+
+#: the modules of the domain errors; with every class of the one table (backend.app.errors.STATUS_OF)
+DOMAIN_ERROR_MODULES = ("calib_store.errors", "backend.services.errors")
+
+#: what a router may catch or raise although it could be a domain error or an HTTP error, because it is an
+#: HTTP concern and maps no domain error to a status: (module, function, what as written) → why
+ROUTER_ERROR_EXCEPTIONS = {
+    ("backend.api.health", "_db_ok", "except Exception"): "the readiness probe: whatever `SELECT 1` raises "
+    "is the answer (`database: error: <type>`, 503 `degraded`), logged; no domain error is raised in it",
+}
+
+
+def _domain_errors() -> set[type]:
+    from backend.app.errors import STATUS_OF
+
+    found = {cls for cls, _ in STATUS_OF}
+    for name in DOMAIN_ERROR_MODULES:
+        module = importlib.import_module(name)
+        found |= {
+            v
+            for v in vars(module).values()
+            if isinstance(v, type) and issubclass(v, BaseException) and v.__module__ == name
+        }
+    return found
+
+
+def _http_error() -> type:
+    from starlette.exceptions import HTTPException  # fastapi.HTTPException is a subclass
+
+    return HTTPException
+
+
+def _object(dotted: str):
+    """The object a dotted name stands for (``fastapi.HTTPException``, ``calib_store.accounts.X``)."""
+    parts = dotted.split(".")
+    for k in range(len(parts), 0, -1):
+        try:
+            obj = importlib.import_module(".".join(parts[:k]))
+        except ImportError:
+            continue
+        for part in parts[k:]:
+            obj = getattr(obj, part)
+        return obj
+    raise LookupError(dotted)
+
+
+def _dotted(node: ast.expr) -> str | None:
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        base = _dotted(node.value)
+        return f"{base}.{node.attr}" if base else None
+    return None
+
+
+_UNRESOLVED = object()
+
+
+class _ErrorUse(ast.NodeVisitor):
+    """Where a module names an HTTP error or catches a domain error (``except``, ``contextlib.suppress``)."""
+
+    def __init__(self, module: str, namespace: dict, aliases: dict[str, str]) -> None:
+        self.module, self.namespace, self.aliases = module, namespace, aliases
+        self.domain, self.http = _domain_errors(), _http_error()
+        self.scope: list[str] = []
+        self.found: list[tuple[str, str, int, str]] = []  # (function, what, line, why)
+
+    def resolve(self, node: ast.expr):
+        name = _dotted(node)
+        if name is None:
+            return _UNRESOLVED
+        head, _, rest = name.partition(".")
+        try:
+            if head in self.aliases:
+                return _object(self.aliases[head] + (f".{rest}" if rest else ""))
+            obj = self.namespace[head] if head in self.namespace else getattr(builtins, head)
+            for part in rest.split(".") if rest else []:
+                obj = getattr(obj, part)
+            return obj
+        except (LookupError, AttributeError, ImportError):
+            return _UNRESOLVED
+
+    def _catches_domain(self, node: ast.expr | None) -> tuple[str, str] | None:
+        """``(what as written, why)`` when the caught type may be a domain error."""
+        if node is None:
+            return "except:", "a bare except catches every domain error"
+        for elt in node.elts if isinstance(node, ast.Tuple) else [node]:
+            written = ast.unparse(elt)
+            cls = self.resolve(elt)
+            if not isinstance(cls, type):
+                return written, "cannot tell what it catches (not an importable exception class)"
+            if any(issubclass(cls, d) for d in self.domain):
+                return written, f"catches the domain error {cls.__module__}.{cls.__qualname__}"
+            wider = sorted(f"{d.__module__}.{d.__qualname__}" for d in self.domain if issubclass(d, cls))
+            if wider:
+                return written, f"catches {len(wider)} domain errors ({wider[0]}, ...)"
+        return None
+
+    def _report(self, what: str, line: int, why: str) -> None:
+        self.found.append((".".join(self.scope) or "<module>", what, line, why))
+
+    def _scoped(self, node) -> None:
+        self.scope.append(node.name)
+        self.generic_visit(node)
+        self.scope.pop()
+
+    visit_FunctionDef = visit_AsyncFunctionDef = visit_ClassDef = _scoped
+
+    def visit_ExceptHandler(self, node: ast.ExceptHandler) -> None:
+        hit = self._catches_domain(node.type)
+        if hit:
+            what, why = hit
+            self._report(what if what == "except:" else f"except {what}", node.lineno, why)
+        self.generic_visit(node)
+
+    def visit_Call(self, node: ast.Call) -> None:
+        if self.resolve(node.func) is contextlib.suppress:
+            hit = self._catches_domain(ast.Tuple(elts=list(node.args)))
+            if hit:
+                self._report(f"suppress({hit[0]})", node.lineno, hit[1])
+        self.generic_visit(node)
+
+    def _names_http_error(self, node: ast.expr) -> None:
+        obj = self.resolve(node)
+        if isinstance(obj, type) and issubclass(obj, self.http):
+            self._report(ast.unparse(node), node.lineno, "an HTTP error made in a router")
+
+    def visit_Name(self, node: ast.Name) -> None:
+        self._names_http_error(node)
+
+    def visit_Attribute(self, node: ast.Attribute) -> None:
+        self._names_http_error(node)  # the whole chain (fastapi.HTTPException), not its parts again
+
+
+def _aliases(module: str, tree: ast.Module, is_package: bool) -> dict[str, str]:
+    """Local name → dotted name, from every import of the module (function-level ones too)."""
+    package = module if is_package else module.rpartition(".")[0]
+    out = {}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                out[a.asname or a.name.split(".")[0]] = a.name if a.asname else a.name.split(".")[0]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
+                base = ".".join(up + ([node.module] if node.module else []))
+            for a in node.names:
+                out[a.asname or a.name] = f"{base}.{a.name}"
+    return out
+
+
+def error_uses(module: str, source: str, namespace: dict, *, is_package: bool = False) -> list[str]:
+    """Where ``source`` (module ``module``, its globals ``namespace``) names an HTTP error (imports,
+    raises, builds one) or catches a domain error, less :data:`ROUTER_ERROR_EXCEPTIONS`."""
+    tree = ast.parse(source)
+    aliases = _aliases(module, tree, is_package)
+    visitor = _ErrorUse(module, namespace, aliases)
+    visitor.visit(tree)
+    out = [
+        f"{module}:{line} ({func}) {what}: {why}"
+        for func, what, line, why in visitor.found
+        if (module, func, what) not in ROUTER_ERROR_EXCEPTIONS
+    ]
+    http = _http_error()
+    for name, dotted in aliases.items():
+        with contextlib.suppress(LookupError, AttributeError, ImportError):
+            obj = _object(dotted)
+            if isinstance(obj, type) and issubclass(obj, http):
+                out.append(f"{module}: imports {dotted} as {name}: an HTTP error made in a router")
+    return out
+
+
+def _maps_errors(package: str) -> list[str]:
+    """The routers raise no HTTPException and catch no domain error: they let domain errors through to the
+    one table, backend/app/errors.py."""
+    out = []
+    for mod in _modules_of(package):
+        path = MODULES[mod]
+        namespace = vars(importlib.import_module(mod))
+        out += error_uses(mod, path.read_text(encoding="utf-8"), namespace, is_package=path.name == "__init__.py")
+    return out
+
+
 #: clause of the "must not" column → check(package) returning the violations; longest phrases first
 CLAUSES = {
     "import FastAPI": lambda pkg: _no_reach(pkg, WEB),
@@ -240,6 +427,8 @@ CLAUSES = {
     "SQL": lambda pkg: _no_direct(pkg, {"sqlalchemy", "sqlmodel"}, allowed=SESSION_TYPES),
     "run SQL": lambda pkg: _no_direct(pkg, {"sqlalchemy", "sqlmodel"}, allowed=SESSION_TYPES),
     "raise `HTTPException`": lambda pkg: _no_direct(pkg, HTTP_ERRORS),
+    # walked in the routers' code: no HTTPException named, no domain error caught (ROUTER_ERROR_EXCEPTIONS)
+    "map errors to statuses": _maps_errors,
 }
 
 
@@ -279,6 +468,75 @@ def test_the_checks_see_a_violation():
     assert any(c.endswith("backend.tcu.schedule") for c in _no_first_party("backend.sim", {"backend.tcu"}))
     assert _no_internet("frontend") == [] and URL_USE.search('import { x } from "https://cdn.example/x.js";')
     assert URL_USE.search('<script src="//cdn.example/plotly.js">') and not URL_USE.search("fetch('/api/runs')")
+
+
+_VIOLATING_ROUTER = """
+import contextlib
+import fastapi
+from fastapi import HTTPException as Http
+from calib_store import accounts
+from calib_store.errors import NotFound
+from backend.services.runner import QueueFull
+
+
+def _full(exc):
+    return fastapi.HTTPException(503, str(exc))
+
+
+def route(session):
+    try:
+        accounts.get_user(session, "x")
+    except NotFound as exc:
+        raise Http(404, str(exc)) from exc
+    except (ValueError, accounts.InvalidAccount):
+        pass
+    except QueueFull as exc:
+        raise _full(exc) from exc
+    with contextlib.suppress(KeyError, NotFound):
+        pass
+    try:
+        pass
+    except:
+        pass
+    try:
+        pass
+    except ValueError:  # not a domain error: fine
+        pass
+"""
+
+
+def test_the_error_check_sees_a_violation():
+    """The router check is not blind: an HTTPException imported, raised or built through a helper, and a
+    domain error caught (by its class, a subclass of a domain error, in a tuple, by ``suppress``, by a bare
+    except) are each found, with the line; a ValueError caught is not."""
+    found = "\n".join(error_uses("backend.api.example", _VIOLATING_ROUTER, {}))
+    for expected in [
+        "imports fastapi.HTTPException as Http",
+        ":11 (_full) fastapi.HTTPException",
+        ":17 (route) except NotFound: catches the domain error calib_store.errors.NotFound",
+        ":18 (route) Http",
+        ":19 (route) except accounts.InvalidAccount: catches the domain error calib_store.",
+        ":21 (route) except QueueFull: catches the domain error backend.services.runner.QueueFull",
+        ":23 (route) suppress(NotFound)",
+        ":27 (route) except:",
+    ]:
+        assert expected in found, (expected, found)
+    assert "ValueError" not in found and ":31" not in found, found
+    caught_wide = error_uses("backend.api.example", "try:\n    pass\nexcept Exception:\n    pass\n", {})
+    assert caught_wide and "domain errors" in caught_wide[0], caught_wide
+    assert not error_uses("backend.api.example", "try:\n    pass\nexcept ValueError:\n    pass\n", {})
+
+
+def test_router_error_exceptions_are_still_needed():
+    """Every listed exception still occurs (else it is removed from ROUTER_ERROR_EXCEPTIONS)."""
+    live = set()
+    for mod in _modules_of("backend/api/"):
+        tree = ast.parse(MODULES[mod].read_text(encoding="utf-8"))
+        visitor = _ErrorUse(mod, vars(importlib.import_module(mod)), _aliases(mod, tree, False))
+        visitor.visit(tree)
+        live |= {(mod, func, what) for func, what, _line, _why in visitor.found}
+    stale = sorted(set(ROUTER_ERROR_EXCEPTIONS) - live)
+    assert not stale, f"remove from ROUTER_ERROR_EXCEPTIONS in tests/test_architecture.py (fixed): {stale}"
 
 
 def test_router_exceptions_are_still_needed():

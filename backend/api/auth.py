@@ -11,7 +11,7 @@ from __future__ import annotations
 from datetime import datetime, timedelta
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, HTTPException, Query, Request
+from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, RedirectResponse, Response
 from pydantic import BaseModel, ConfigDict, Field
@@ -21,10 +21,10 @@ from backend.api.deps import SessionDep
 from backend.api.paths import TokenId
 from backend.services import auth as A
 from backend.services import oidc
+from backend.services.errors import BadRequest, Conflicting, InvalidRequest, UnknownResource
 from backend.services.schemas import NotBool
 from calib_store import accounts, audit
 from calib_store.accounts import Role
-from calib_store.errors import NotFound
 
 router = APIRouter(prefix="/auth", tags=["auth"])
 
@@ -151,7 +151,7 @@ def login(request: Request, body: LoginBody, session: SessionDep):
     as many from one client address), further attempts get 429 until the window has passed."""
     s = A._settings(request)
     if not s.auth_on:
-        raise HTTPException(409, "sign-in is off (SHIFTCAL_AUTH=off): every request acts as the local user")
+        raise Conflicting("sign-in is off (SHIFTCAL_AUTH=off): every request acts as the local user")
     throttle = A.throttle_of(request.app)
     client = _client(request)
     # per account, and (4 times as many, an office shares one address) per client address
@@ -231,10 +231,10 @@ def whoami(request: Request, principal: A.Actor):
 
 
 def _user_of(session: Session, principal: A.Principal) -> accounts.User:
-    try:
-        return accounts.get_user(session, principal.name)
-    except NotFound:
-        raise HTTPException(409, "with sign-in off there are no personal tokens") from None
+    user = accounts.find_user(session, principal.name)
+    if user is None:  # the local user of SHIFTCAL_AUTH=off has no account
+        raise Conflicting("with sign-in off there are no personal tokens")
+    return user
 
 
 @router.get("/tokens", operation_id="list_tokens", response_model=list[TokenInfo], summary="Your API tokens")
@@ -254,17 +254,14 @@ def create_token(request: Request, body: CreateToken, principal: A.Actor, sessio
     """A new token (shown once in ``token``) with a scope (role cap, at most your role) and an expiry."""
     s = A._settings(request)
     if body.expires_days > s.token_max_days:
-        raise HTTPException(422, f"expires_days: at most {s.token_max_days} days (SHIFTCAL_TOKEN_MAX_DAYS)")
+        raise InvalidRequest(f"expires_days: at most {s.token_max_days} days (SHIFTCAL_TOKEN_MAX_DAYS)")
     user = _user_of(session, principal)
     scope = body.scope or principal.role
     if accounts.role_rank(scope) > accounts.role_rank(principal.role):
-        raise HTTPException(422, f"scope: {scope!r} exceeds the role you act with ({principal.role!r})")
-    try:
-        secret, token = accounts.issue_token(
-            session, user, kind="api", scope=scope, lifetime=timedelta(days=body.expires_days), label=body.label
-        )
-    except accounts.InvalidAccount as exc:
-        raise HTTPException(422, str(exc)) from exc
+        raise InvalidRequest(f"scope: {scope!r} exceeds the role you act with ({principal.role!r})")
+    secret, token = accounts.issue_token(
+        session, user, kind="api", scope=scope, lifetime=timedelta(days=body.expires_days), label=body.label
+    )
     return JSONResponse(
         NewToken(token=secret, **_token_info(token)).model_dump(mode="json"),
         status_code=201,
@@ -282,13 +279,7 @@ def create_token(request: Request, body: CreateToken, principal: A.Actor, sessio
 def revoke_token(token_id: TokenId, principal: A.Actor, session: SessionDep):
     """Revoke the token at once: requests with it get 401 from now on."""
     user = _user_of(session, principal)
-    try:
-        tok = accounts.revoke_token(session, token_id, user=user)
-    except NotFound as exc:
-        raise HTTPException(404, str(exc)) from exc
-    if tok.kind != "api":
-        raise HTTPException(404, f"token {token_id} not found")
-    return _token_info(tok)
+    return _token_info(accounts.revoke_token(session, token_id, user=user, kind="api"))
 
 
 # --------------------------------------------------------------------------------- OpenID Connect
@@ -309,8 +300,8 @@ async def oidc_login(request: Request):
     """Redirect to the provider (authorization code flow with PKCE, state and nonce)."""
     s = A._settings(request)
     if not (s.auth_on and s.oidc_enabled):
-        raise HTTPException(
-            404, "OpenID Connect sign-in is not configured (SHIFTCAL_OIDC_ISSUER, _CLIENT_ID, _CLIENT_SECRET)"
+        raise UnknownResource(
+            "OpenID Connect sign-in is not configured (SHIFTCAL_OIDC_ISSUER, _CLIENT_ID, _CLIENT_SECRET)"
         )
     url = await run_in_threadpool(oidc.authorization_url, request, s)
     return RedirectResponse(url, status_code=302)
@@ -339,11 +330,11 @@ async def oidc_callback(
     the account and start a browser session."""
     s = A._settings(request)
     if not (s.auth_on and s.oidc_enabled):
-        raise HTTPException(404, "OpenID Connect sign-in is not configured")
+        raise UnknownResource("OpenID Connect sign-in is not configured")
     if error:
-        raise HTTPException(400, f"the identity provider refused the sign-in: {error}")
+        raise BadRequest(f"the identity provider refused the sign-in: {error}")
     if not code or not state:
-        raise HTTPException(400, "code and state are required")
+        raise BadRequest("code and state are required")
     user = await run_in_threadpool(oidc.complete, request, s, code, state)
     with Session(request.app.state.engine) as session:
         secret, token = accounts.issue_token(

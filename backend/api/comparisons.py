@@ -6,10 +6,11 @@ import math
 from typing import Annotated
 
 import numpy as np
-from fastapi import APIRouter, HTTPException, Query
+from fastapi import APIRouter, Query
 
 from backend.api.deps import SessionDep
 from backend.api.simulations import load_run, parse_columns
+from backend.services.errors import InvalidRequest
 from backend.services.runner import run_info
 from backend.services.schemas import MAX_COMPARE_RUNS, Comparison
 from calib_store.runs import decode_trace, get_trace_blob, trace_columns
@@ -50,15 +51,15 @@ def _parse_runs(runs: str) -> list[int]:
         try:
             rid = int(part)
         except ValueError:
-            raise HTTPException(422, f"runs: {part!r} is not a run id (expected e.g. runs=1,2)") from None
+            raise InvalidRequest(f"runs: {part!r} is not a run id (expected e.g. runs=1,2)") from None
         if rid < 1 or rid > 2**63 - 1:
-            raise HTTPException(422, f"runs: {rid} is not a valid run id")
+            raise InvalidRequest(f"runs: {rid} is not a valid run id")
         if rid not in ids:
             ids.append(rid)
     if not ids:
-        raise HTTPException(422, "runs: give at least one run id, e.g. runs=1,2")
+        raise InvalidRequest("runs: give at least one run id, e.g. runs=1,2")
     if len(ids) > MAX_COMPARE_RUNS:
-        raise HTTPException(422, f"runs: at most {MAX_COMPARE_RUNS} runs can be compared, got {len(ids)}")
+        raise InvalidRequest(f"runs: at most {MAX_COMPARE_RUNS} runs can be compared, got {len(ids)}")
     return ids
 
 
@@ -117,22 +118,22 @@ def compare_runs(
     else:
         unknown = [c for c in wanted if not any(c in a for a in available)]
         if unknown:
-            raise HTTPException(422, f"columns: no run has column(s) {unknown}")
+            raise InvalidRequest(f"columns: no run has column(s) {unknown}")
         wanted = [c for c in dict.fromkeys(wanted) if c != "t_s"]
 
     traces = [decode_trace(b, ["t_s"] + [c for c in wanted if c in a]) for b, a in zip(blobs, available, strict=True)]
     t_starts = [float(tr["t_s"][0]) for tr in traces if tr["t_s"].size]
     t_ends = [float(tr["t_s"][-1]) for tr in traces if tr["t_s"].size]
     if len(t_starts) != len(traces):
-        raise HTTPException(422, "runs: a run has an empty trace")
+        raise InvalidRequest("runs: a run has an empty trace")
     steps = [float(np.median(np.diff(tr["t_s"]))) if tr["t_s"].size > 1 else 0.01 for tr in traces]
     step = dt_s if dt_s is not None else max(steps)
     t0, t1 = max(t_starts), min(t_ends)
     if t1 < t0:
-        raise HTTPException(422, "runs: the runs' time spans do not overlap")
+        raise InvalidRequest("runs: the runs' time spans do not overlap")
     n = int(math.floor((t1 - t0) / step + 1e-9)) + 1
     if n * max(1, len(wanted)) * len(traces) > MAX_POINTS * 10 or n > MAX_POINTS:
-        raise HTTPException(422, f"dt_s: {n} points on the common time base is too many; use a larger dt_s")
+        raise InvalidRequest(f"dt_s: {n} points on the common time base is too many; use a larger dt_s")
     t = t0 + step * np.arange(n)
 
     out_traces: dict[str, dict[str, list[float | None]]] = {}

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
+from fastapi import APIRouter, Body, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from backend.api.calibration_schemas import Responses
@@ -13,7 +13,8 @@ from backend.api.deps import SessionDep
 from backend.api.paths import RunId
 from backend.services import exports
 from backend.services.auth import Actor
-from backend.services.runner import QueueFull, run_info
+from backend.services.errors import InvalidRequest
+from backend.services.runner import run_info
 from backend.services.schemas import RunInfo, SimulationRequest
 from calib_store.runs import SimulationRun, decode_trace, get_run, get_trace_blob, list_runs, trace_columns
 
@@ -70,10 +71,6 @@ _ERRORS: Responses = {
 }
 
 
-def _queue_full(exc: QueueFull) -> HTTPException:
-    return HTTPException(503, str(exc), headers={"Retry-After": "1"})
-
-
 @router.post(
     "",
     operation_id="create_simulation",
@@ -92,10 +89,7 @@ async def create_simulation(
 
     The run records the calibration version, its content hash and the seed: posting the same request
     again gives the identical trace."""
-    try:
-        info, timings = await request.app.state.runner.submit(body, created_by=actor.name)
-    except QueueFull as exc:
-        raise _queue_full(exc) from exc
+    info, timings = await request.app.state.runner.submit(body, created_by=actor.name)
     timing = ", ".join(f"{k};dur={v:.1f}" for k, v in timings.items())
     return JSONResponse(info.model_dump(mode="json"), status_code=201, headers={"Server-Timing": timing})
 
@@ -125,7 +119,7 @@ def load_trace(session, run_id: int, columns: list[str] | None = None) -> dict:
         available = trace_columns(blob)
         unknown = [c for c in columns if c not in available]
         if unknown:
-            raise HTTPException(422, f"columns: unknown column(s) {unknown}; available: {available}")
+            raise InvalidRequest(f"columns: unknown column(s) {unknown}; available: {available}")
         columns = ["t_s"] + [c for c in dict.fromkeys(columns) if c != "t_s"]
     return decode_trace(blob, columns)
 

@@ -8,14 +8,14 @@ import json
 import time
 from typing import Annotated
 
-from fastapi import APIRouter, Body, HTTPException, Query, Request
+from fastapi import APIRouter, Body, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import StreamingResponse
 
 from backend.api.paths import SweepId
 from backend.services.auth import Actor
 from backend.services.schemas import SweepCreated, SweepRequest, SweepStatus, SweepSummary
-from backend.services.sweeps import SweepQueueFull, sweep_view
+from backend.services.sweeps import sweep_view
 
 router = APIRouter(prefix="/sweeps", tags=["sweeps"])
 
@@ -55,10 +55,7 @@ def create_sweep(request: Request, body: Annotated[SweepRequest, Body(openapi_ex
     """Queue the grid ``masses_kg × peak_grades_deg × strategies`` on ``scenario`` (its gradient profile
     scaled to each peak grade); answers 202 with the sweep id at once.  Poll ``GET /api/sweeps/{id}``
     or stream ``GET /api/sweeps/{id}/events``."""
-    try:
-        job = request.app.state.sweeps.submit(body, created_by=actor.name)
-    except SweepQueueFull as exc:
-        raise HTTPException(503, str(exc), headers={"Retry-After": "5"}) from exc
+    job = request.app.state.sweeps.submit(body, created_by=actor.name)
     return {"id": job.id, "total": job.total}
 
 
@@ -78,13 +75,6 @@ def list_sweeps(
     return out
 
 
-def _get(request: Request, sweep_id: int):
-    job = request.app.state.sweeps.get(sweep_id)
-    if job is None:
-        raise HTTPException(404, f"unknown sweep {sweep_id}")
-    return job
-
-
 @router.get(
     "/{sweep_id}",
     operation_id="get_sweep",
@@ -94,7 +84,7 @@ def _get(request: Request, sweep_id: int):
 )
 def get_sweep(request: Request, sweep_id: SweepId):
     """Status and progress (``done``/``total``); when ``done``, the grid of cells with their metrics."""
-    return sweep_view(_get(request, sweep_id))
+    return sweep_view(request.app.state.sweeps.job(sweep_id))
 
 
 def _sse(event: str, data: dict) -> bytes:
@@ -124,9 +114,7 @@ def _sse(event: str, data: dict) -> bytes:
 async def sweep_events(request: Request, sweep_id: SweepId):
     """A ``text/event-stream``: ``progress`` whenever ``done`` changes, a final ``done`` event."""
     sweeps = request.app.state.sweeps
-    job = await run_in_threadpool(sweeps.get, sweep_id)
-    if job is None:
-        raise HTTPException(404, f"unknown sweep {sweep_id}")
+    job = await run_in_threadpool(sweeps.job, sweep_id)
 
     async def stream():
         last = None

@@ -6,16 +6,16 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Query
+from fastapi import APIRouter, Query
 from fastapi import Path as PathParam
 from fastapi.responses import Response
 from pydantic import BaseModel, ConfigDict, Field, StrictBool
 
 from backend.api.deps import SessionDep
 from backend.services import auth as A
+from backend.services.errors import Conflicting, InvalidRequest
 from calib_store import accounts, audit, repository
 from calib_store.accounts import Role
-from calib_store.errors import AlreadyExists, NotFound
 
 router = APIRouter(tags=["users"])
 
@@ -118,15 +118,8 @@ def list_users(session: SessionDep):
 )
 def create_user(body: CreateUser, session: SessionDep):
     """A new account with a role and (optionally) a password, hashed with argon2id."""
-    try:
-        pw = A.hash_password(body.password) if body.password else None
-        return _info(
-            accounts.create_user(session, body.name, body.role, password_hash=pw, display_name=body.display_name)
-        )
-    except AlreadyExists as exc:
-        raise HTTPException(409, str(exc)) from exc
-    except accounts.InvalidAccount as exc:
-        raise HTTPException(422, str(exc)) from exc
+    pw = A.hash_password(body.password) if body.password else None
+    return _info(accounts.create_user(session, body.name, body.role, password_hash=pw, display_name=body.display_name))
 
 
 @router.patch(
@@ -140,18 +133,13 @@ def update_user(name: UserName, body: UpdateUser, principal: A.Actor, session: S
     """Set the role, disable or enable, set a new password (ends the account's browser sessions).  An
     administrator cannot demote or disable themself (so that one administrator always remains)."""
     if name == principal.name and (body.disabled or (body.role and body.role != "admin")):
-        raise HTTPException(409, "you cannot demote or disable your own account; another administrator can")
-    try:
-        pw = A.hash_password(body.password) if body.password else None
-        return _info(
-            accounts.update_user(
-                session, name, role=body.role, disabled=body.disabled, password_hash=pw, display_name=body.display_name
-            )
+        raise Conflicting("you cannot demote or disable your own account; another administrator can")
+    pw = A.hash_password(body.password) if body.password else None
+    return _info(
+        accounts.update_user(
+            session, name, role=body.role, disabled=body.disabled, password_hash=pw, display_name=body.display_name
         )
-    except NotFound as exc:
-        raise HTTPException(404, str(exc)) from exc
-    except accounts.InvalidAccount as exc:
-        raise HTTPException(422, str(exc)) from exc
+    )
 
 
 @router.get("/audit", operation_id="list_audit", response_model=list[AuditEntryOut], summary="The audit log")
@@ -207,15 +195,11 @@ def delete_calibration(
 ):
     """Delete the calibration and all its versions.  One with a released version needs a ``reason``;
     the deletion and its reason are recorded in the audit log."""
-    try:
-        cal = repository.get_calibration(session, name)
-    except NotFound as exc:
-        raise HTTPException(404, str(exc)) from exc
+    cal = repository.get_calibration(session, name)
     released = cal.reference_version is not None
     if released and not reason.strip():
-        raise HTTPException(
-            422,
-            f"reason: {name!r} has released versions (reference v{cal.reference_version}); deleting it needs a reason",
+        raise InvalidRequest(
+            f"reason: {name!r} has released versions (reference v{cal.reference_version}); deleting it needs a reason"
         )
     if released:
         n = accounts.delete_calibration_with_released(session, name, actor=principal.name, reason=reason)

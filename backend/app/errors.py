@@ -1,7 +1,8 @@
 """The one table from domain errors to HTTP statuses, the error handlers, and the error schema of the API.
 
 Services and the store raise domain errors (:mod:`calib_store.errors`, :mod:`backend.services.errors`);
-routers let them through; only this module turns them into HTTP answers.  Every error answer is JSON
+routers let them through (they neither catch them nor raise ``HTTPException``: tests/test_architecture.py);
+only this module turns them into HTTP answers.  Every error answer is JSON
 ``{"detail": ...}``: a readable message, or ``{message, problems, ...}`` (:class:`ErrorBody`).
 
 =====================================  ======  ======================================================
@@ -20,11 +21,13 @@ calib_store TooLarge                   413     message
 services UnsupportedType               415     message
 calib_store ValidationFailed/NoChange  422     ``{message, problems: [{parameter, cell, axis, message}]}``
 calib_store ImportFailed               422     ``{message, problems}``
+calib_store InvalidAccount             422     message
 services InvalidRequest                422     message
 request validation (FastAPI)           422     ``{message, problems: [{field, message, type}], errors}``
 services TooManyRequests               429     message, with ``Retry-After``
 services UpstreamFailed                502     message
-calib_store Busy, services Unavailable 503     message, with ``Retry-After``
+calib_store Busy, services Unavailable 503     message, with ``Retry-After`` (a full simulation queue:
+                                               1 s, a full sweep queue: 5 s)
 anything else                          500     ``internal error (reference <ref>; ...)``: no type,
                                                path, SQL or traceback (the server log has them)
 =====================================  ======  ======================================================
@@ -60,6 +63,7 @@ STATUS_OF: list[tuple[type[Exception], int]] = [
     (S.UnsupportedType, 415),
     (E.ValidationFailed, 422),
     (E.ImportFailed, 422),
+    (E.InvalidAccount, 422),
     (S.InvalidRequest, 422),
     (S.TooManyRequests, 429),
     (S.UpstreamFailed, 502),

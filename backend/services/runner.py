@@ -45,10 +45,10 @@ def package_version() -> str:
 
 
 class QueueFull(Unavailable):
-    """The simulation queue of this process is full (503 with ``Retry-After``)."""
+    """The simulation queue of this process is full (503 with ``Retry-After: 1``)."""
 
     def __init__(self, limit: int) -> None:
-        super().__init__(f"simulation queue full ({limit} runs in flight); retry shortly")
+        super().__init__(f"simulation queue full ({limit} runs in flight); retry shortly", retry_after_s=1)
         self.limit = limit
 
 

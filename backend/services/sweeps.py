@@ -26,7 +26,7 @@ from sqlmodel import Session
 
 from backend.services import scenarios as scen
 from backend.services.calibrations import CalibrationResolver
-from backend.services.errors import InvalidRequest
+from backend.services.errors import InvalidRequest, Unavailable, UnknownResource
 from backend.services.schemas import SweepRequest
 from backend.sim.hill_scaling import scaled_scenario
 from calib_store.runs import (
@@ -43,11 +43,11 @@ log = logging.getLogger("shiftcal.sweeps")
 _PROGRESS_WRITE_S = 0.2
 
 
-class SweepQueueFull(Exception):
-    """Too many sweeps queued or running in this process."""
+class SweepQueueFull(Unavailable):
+    """Too many sweeps queued or running in this process (503 with ``Retry-After: 5``)."""
 
     def __init__(self, limit: int) -> None:
-        super().__init__(f"sweep queue full ({limit} sweeps queued or running); retry later")
+        super().__init__(f"sweep queue full ({limit} sweeps queued or running); retry later", retry_after_s=5)
         self.limit = limit
 
 
@@ -210,6 +210,13 @@ class SweepManager:
 
     def get(self, job_id: int) -> SweepJob | None:
         return get_sweep_job(self.engine, job_id)
+
+    def job(self, job_id: int) -> SweepJob:
+        """Sweep ``job_id``; :class:`UnknownResource` if there is none."""
+        job = self.get(job_id)
+        if job is None:
+            raise UnknownResource(f"unknown sweep {job_id}")
+        return job
 
     # ------------------------------------------------------------ dispatcher
     def _update(self, job_id: int, **fields) -> None:

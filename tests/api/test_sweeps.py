@@ -145,4 +145,4 @@ def test_sweep_queue_full_is_503():
         second = client.post("/api/sweeps", json=GRID)
         assert first.status_code == 202
         assert second.status_code == 503 and "queue full" in detail_message(second)
-        assert second.headers["retry-after"]
+        assert second.headers["retry-after"] == "5"
