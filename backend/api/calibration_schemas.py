@@ -56,11 +56,13 @@ TextValue = Annotated[str, Field(max_length=TEXT_MAX_CHARS, pattern=_SINGLE_LINE
 Values = float | list[float] | list[list[float]] | bool | TextValue
 
 
-class ParameterChange(BaseModel):
-    """The fields of one parameter to set (an existing parameter: only the given ones change; a new one:
-    ``kind`` and ``values`` at least), or ``{"remove": true}``.  ``kind``, ``unit``, ``unit_x``, ``unit_y``,
-    ``min`` and ``max`` of an existing parameter are its definition: a value edit must leave them as they
-    are (see ``PUT .../parameters/{param}/definition``)."""
+class ParameterEdit(BaseModel):
+    """An edit of one parameter (a value of ``changes`` in :class:`CreateVersion`): the fields to set (an
+    existing parameter: only the given ones change; a new one: ``kind`` and ``values`` at least), or
+    ``{"remove": true}``.  ``kind``, ``unit``, ``unit_x``, ``unit_y``, ``min`` and ``max`` of an existing
+    parameter are its definition: a value edit must leave them as they are (see
+    ``PUT .../parameters/{param}/definition``).  What a diff says changed is
+    :class:`calib_store.diff.ParameterChange`, another model."""
 
     model_config = ConfigDict(extra="forbid")
 
@@ -170,7 +172,7 @@ class CreateVersion(BaseModel):
     )
     author: IgnoredAuthor = None
     message: Message = ""
-    changes: dict[ParamName, ParameterChange | None] = Field(
+    changes: dict[ParamName, ParameterEdit | None] = Field(
         default_factory=dict, max_length=20_000, json_schema_extra=_strict_names
     )
 

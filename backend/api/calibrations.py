@@ -31,7 +31,7 @@ from backend.api.calibration_schemas import (  # noqa: F401  (re-exported for cl
     ImportResult,
     Name,
     Number,
-    ParameterChange,
+    ParameterEdit,
     TextEncoding,
     VersionDetail,
     _404,
