@@ -46,8 +46,12 @@ ParamName = Annotated[str, Field(min_length=1, max_length=MAX_NAME_LENGTH, patte
 
 
 def _strict_names(schema: dict) -> None:
-    """Parameter names as keys: only identifiers (``patternProperties`` alone would allow any key)."""
-    schema["additionalProperties"] = False
+    """Parameter names as keys: only identifiers, stated as ``propertyNames``, and every value's schema as
+    ``additionalProperties`` (pydantic writes the key's pattern as ``patternProperties``, which alone would
+    allow any key, and which client generators such as openapi-python-client ignore: with
+    ``additionalProperties: false`` beside it their ``changes`` could hold nothing)."""
+    for value_schema in schema.pop("patternProperties", {}).values():
+        schema["additionalProperties"] = value_schema
     schema.setdefault("propertyNames", {})["pattern"] = _PARAM_NAME
 
 
