@@ -148,11 +148,6 @@ def get_user(session: Session, name: str) -> User:
     return u
 
 
-def user_by_id(session: Session, user_id: int) -> User | None:
-    row = _exec(session, f"SELECT {_UCOLS} FROM auth_user WHERE id = :i", {"i": user_id}).first()
-    return _user(row) if row else None
-
-
 def user_by_subject(session: Session, subject: str) -> User | None:
     row = _exec(session, f"SELECT {_UCOLS} FROM auth_user WHERE oidc_subject = :s", {"s": subject}).first()
     return _user(row) if row else None

@@ -165,10 +165,6 @@ def list_entries(
     return [_entry(r) for r in session.connection().execute(text(sql), params)]
 
 
-def count_entries(session: Session) -> int:
-    return int(session.connection().execute(text("SELECT COUNT(*) FROM audit_log")).scalar_one())
-
-
 def iter_entries(session: Session, batch: int = 1000):
     """Every entry, oldest first, read in batches."""
     last = 0

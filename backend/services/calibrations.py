@@ -164,9 +164,3 @@ class CalibrationResolver:
             while len(self._cache) > self._max:
                 self._cache.popitem(last=False)
         return resolved
-
-    def forget(self, name: str) -> None:
-        """Drop cached versions of ``name``."""
-        with self._lock:
-            for key in [k for k in self._cache if k[0] == name]:
-                del self._cache[key]

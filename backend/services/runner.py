@@ -303,14 +303,6 @@ class SimulationService:
             created_by=created_by,
         )
 
-    def run_sync(self, request: SimulationRequest) -> RunInfo:
-        """Prepare, simulate, encode and store one run in the calling thread (tests, CLI)."""
-        scenario, cal = self.prepare(request)
-        summary, blob, _ = simulate_and_encode(
-            scenario, cal.tcu(), request.strategy, request.mass_kg, request.seed, request.noise
-        )
-        return self.store(request, cal, summary, blob)
-
     def warm_up(self) -> None:
         """Thread mode: run one short simulation in this process so that the kernel is compiled/loaded."""
         self.simulator_state = "warming"
