@@ -311,7 +311,7 @@ class _ErrorUse(ast.NodeVisitor):
     def _catches_domain(self, node: ast.expr | None) -> tuple[str, str] | None:
         """``(what as written, why)`` when the caught type may be a domain error."""
         if node is None:
-            return "except:", "a bare except catches every domain error"
+            return "", "a bare except catches every domain error"
         for elt in node.elts if isinstance(node, ast.Tuple) else [node]:
             written = ast.unparse(elt)
             cls = self.resolve(elt)
@@ -338,7 +338,7 @@ class _ErrorUse(ast.NodeVisitor):
         hit = self._catches_domain(node.type)
         if hit:
             what, why = hit
-            self._report(what if what == "except:" else f"except {what}", node.lineno, why)
+            self._report(f"except {what}".strip(), node.lineno, why)
         self.generic_visit(node)
 
     def visit_Call(self, node: ast.Call) -> None:
@@ -357,7 +357,8 @@ class _ErrorUse(ast.NodeVisitor):
         self._names_http_error(node)
 
     def visit_Attribute(self, node: ast.Attribute) -> None:
-        self._names_http_error(node)  # the whole chain (fastapi.HTTPException), not its parts again
+        self._names_http_error(node)  # the chain (fastapi.HTTPException) ...
+        self.generic_visit(node)  # ... and what it is taken from (its prefixes, a call's arguments)
 
 
 def _aliases(module: str, tree: ast.Module, is_package: bool) -> dict[str, str]:
@@ -502,6 +503,10 @@ def route(session):
         pass
     except ValueError:  # not a domain error: fine
         pass
+
+
+def other():
+    return _full(fastapi.HTTPException).args
 """
 
 
@@ -519,6 +524,7 @@ def test_the_error_check_sees_a_violation():
         ":21 (route) except QueueFull: catches the domain error backend.services.runner.QueueFull",
         ":23 (route) suppress(NotFound)",
         ":27 (route) except:",
+        ":36 (other) fastapi.HTTPException",
     ]:
         assert expected in found, (expected, found)
     assert "ValueError" not in found and ":31" not in found, found
