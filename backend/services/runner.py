@@ -45,10 +45,10 @@ def package_version() -> str:
 
 
 class QueueFull(Unavailable):
-    """The simulation queue of this process is full (503 with ``Retry-After``)."""
+    """The simulation queue of this process is full (503 with ``Retry-After: 1``)."""
 
     def __init__(self, limit: int) -> None:
-        super().__init__(f"simulation queue full ({limit} runs in flight); retry shortly")
+        super().__init__(f"simulation queue full ({limit} runs in flight); retry shortly", retry_after_s=1)
         self.limit = limit
 
 
@@ -302,14 +302,6 @@ class SimulationService:
             summary=summary,
             created_by=created_by,
         )
-
-    def run_sync(self, request: SimulationRequest) -> RunInfo:
-        """Prepare, simulate, encode and store one run in the calling thread (tests, CLI)."""
-        scenario, cal = self.prepare(request)
-        summary, blob, _ = simulate_and_encode(
-            scenario, cal.tcu(), request.strategy, request.mass_kg, request.seed, request.noise
-        )
-        return self.store(request, cal, summary, blob)
 
     def warm_up(self) -> None:
         """Thread mode: run one short simulation in this process so that the kernel is compiled/loaded."""
