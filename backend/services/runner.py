@@ -52,12 +52,22 @@ class QueueFull(Unavailable):
         self.limit = limit
 
 
-def call_simulate(scenario, *, strategy: Strategy, mass_kg: float | None, seed: int, noise: bool, calibration):
+def call_simulate(
+    scenario, *, strategy: Strategy, mass_kg: float | None, seed: int, noise: bool, calibration, sensors=None
+):
     """Call the simulator, turning its input errors into :class:`InvalidRequest` (never a 500 for bad input)."""
     from backend.sim import simulate
 
     try:
-        return simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=calibration)
+        return simulate(
+            scenario,
+            strategy=strategy,
+            mass_kg=mass_kg,
+            seed=seed,
+            noise=noise,
+            calibration=calibration,
+            sensors=sensors,
+        )
     except (ValueError, KeyError) as exc:
         raise InvalidRequest(f"simulation rejected the request: {exc}") from exc
 
@@ -86,7 +96,7 @@ class PickledTcu:
 
 
 def simulate_and_encode(
-    scenario, tcu, strategy: Strategy, mass_kg: float | None, seed: int, noise: bool
+    scenario, tcu, strategy: Strategy, mass_kg: float | None, seed: int, noise: bool, sensors=None
 ) -> tuple[str, bytes, float]:
     """Simulate and encode (runs in a worker); ``(summary JSON, trace blob, seconds)``.
 
@@ -100,7 +110,9 @@ def simulate_and_encode(
 
         data = tcu.data
         tcu = worker_tcu(tcu.key, lambda: pickle.loads(data))
-    result = call_simulate(scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=tcu)
+    result = call_simulate(
+        scenario, strategy=strategy, mass_kg=mass_kg, seed=seed, noise=noise, calibration=tcu, sensors=sensors
+    )
     summary = json.dumps(result.summary, allow_nan=False, default=json_default)
     return summary, encode_trace(result.trace), time.perf_counter() - t0
 
@@ -220,7 +232,8 @@ class SimulationService:
             loop = asyncio.get_running_loop()
             scenario, cal = await loop.run_in_executor(self._io, self.prepare, request)
             t1 = time.perf_counter()
-            args = (scenario, request.strategy, request.mass_kg, request.seed, request.noise)
+            sensors = request.sensors.params() if request.sensors is not None else None
+            args = (scenario, request.strategy, request.mass_kg, request.seed, request.noise, sensors)
             if self._pool is not None:
                 try:
                     summary, blob, sim_s = await self._pool.run(

@@ -276,6 +276,46 @@ ScenarioRef = Annotated[
 """A built-in scenario id, or an inline custom scenario (validation errors then name its fields)."""
 
 
+def _bounded(lo: float, hi: float, what: str) -> Any:
+    return Field(None, ge=lo, le=hi, allow_inf_nan=False, description=what)
+
+
+class SensorsRequest(BaseModel):
+    """Sensors of a run that differ from the defaults (``backend.truck.sensors.SensorParams``, documented in
+    docs/SENSORS.md); every field is optional and bounded."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={"examples": [{"accel_on": False}, {"accel_bias_mps2": 0.05, "accel_mount_deg": 1.0}]},
+    )
+
+    accel_on: StrictBool | None = Field(None, description="the TCU carries an accelerometer (inclination sensor)")
+    accel_bias_mps2: Annotated[float | None, NotBool] = _bounded(-0.5, 0.5, "accelerometer bias at the start, m/s²")
+    accel_drift_mps2_per_sqrt_s: Annotated[float | None, NotBool] = _bounded(0.0, 0.01, "bias random walk, m/s²/√s")
+    accel_mount_deg: Annotated[float | None, NotBool] = _bounded(-5.0, 5.0, "mounting pitch, degrees")
+    accel_noise_mps2: Annotated[float | None, NotBool] = _bounded(0.0, 1.0, "noise σ at standstill, m/s²")
+    accel_vibration_mps2_per_mps: Annotated[float | None, NotBool] = _bounded(
+        0.0, 0.1, "vibration noise σ per m/s of speed, m/s²"
+    )
+    shaft_speed_noise_rpm: Annotated[float | None, NotBool] = _bounded(0.0, 100.0, "shaft speed noise floor σ, rpm")
+    shaft_speed_noise_rel: Annotated[float | None, NotBool] = _bounded(0.0, 0.05, "shaft speed noise, share of it")
+    shaft_speed_delay_s: Annotated[float | None, NotBool] = _bounded(0.0, 0.1, "age of a shaft speed reading, s")
+    shaft_speed_min_rpm: Annotated[float | None, NotBool] = _bounded(0.0, 100.0, "lowest speed a tone wheel reads")
+    speed_noise_kmh: Annotated[float | None, NotBool] = _bounded(0.0, 5.0, "vehicle speed noise σ, km/h")
+    torque_noise_nm: Annotated[float | None, NotBool] = _bounded(0.0, 200.0, "torque signal noise σ, Nm")
+    torque_delay_s: Annotated[float | None, NotBool] = _bounded(0.0, 1.0, "torque signal network delay, s")
+    torque_gain_error: Annotated[float | None, NotBool] = _bounded(-0.2, 0.2, "torque signal gain error (share)")
+    torque_gain_per_theta: Annotated[float | None, NotBool] = _bounded(
+        -0.2, 0.2, "torque gain error per unit of winding temperature θ"
+    )
+
+    def params(self):
+        """The default sensors with the fields given here replaced."""
+        from backend.truck.sensors import DEFAULT_SENSORS
+
+        return DEFAULT_SENSORS._replace(**{k: v for k, v in self.model_dump().items() if v is not None})
+
+
 class SimulationRequest(BaseModel):
     """Body of ``POST /api/simulations``."""
 
@@ -304,6 +344,7 @@ class SimulationRequest(BaseModel):
     mass_kg: MassKg | None = Field(None, description="vehicle mass, kg; default the scenario's")
     seed: Annotated[int, NotBool] = Field(0, ge=0, le=2**32 - 1, description="seed of the sensor noise")
     noise: StrictBool = True
+    sensors: SensorsRequest | None = Field(None, description="sensors that differ from the defaults")
 
 
 class RunInfo(BaseModel):

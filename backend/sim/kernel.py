@@ -51,6 +51,16 @@ from backend.truck.powertrain import (
     thermal_limit_nm,
     thermal_step,
 )
+from backend.truck.sensors import (
+    N_ACCEL,
+    N_ACCEL_DRIFT,
+    N_INPUT_SPEED,
+    N_OUTPUT_SPEED,
+    NOISE_CHANNELS,
+    accel_reading_mps2,
+    shaft_delay_steps,
+    shaft_speed_reading_rpm,
+)
 from backend.truck.vehicle import G_MPS2, aero_force_n, equivalent_mass_kg, step_speed, wheel_force_n
 
 COLUMNS = (
@@ -102,13 +112,20 @@ COLUMNS = (
     "grade_sin_est_std",
     "mass_est_std_kg",
     "mass_refuted_by",
+    # ---- issue 30: the shaft speeds and the accelerometer as the TCU reads them ----
+    "input_speed_meas_rpm",
+    "output_speed_meas_rpm",
+    "accel_meas_mps2",
 )
 """Trace columns. ``brake_force_n``: the friction brake's force; ``regen_force_n``: the braking force the
 motor gives at the wheels (coast regeneration, blended braking, overspeed hold); ``battery_power_w``: at the
 pack terminals (> 0 discharging); ``motor_thermal``: the normalised winding temperature θ;
 ``limit_flags``: a bit set of the limits acting (see ``LIMIT_FLAGS``). ``mass_est_std_kg`` and
 ``grade_sin_est_std``: 1σ of the published estimates (NaN while they are not known). ``mass_refuted_by``: at
-the step a test refuted the published mass, which (``REFUTED_BY_TEST``, ``REFUTED_BY_ROAD``), else 0."""
+the step a test refuted the published mass, which (``REFUTED_BY_TEST``, ``REFUTED_BY_ROAD``), else 0.
+``input_speed_meas_rpm``, ``output_speed_meas_rpm``, ``accel_meas_mps2``: the gearbox's shaft speeds and the
+TCU's accelerometer as the TCU read them at the start of the step (``backend.truck.sensors``; the
+accelerometer NaN on a truck without one)."""
 __all__ = ["COLUMNS", "ENERGY_TERMS", "LIMIT_FLAGS", "REFUTED_BY_ROAD", "REFUTED_BY_TEST", "run"]
 COL = {name: i for i, name in enumerate(COLUMNS)}
 (
@@ -158,6 +175,9 @@ COL = {name: i for i, name in enumerate(COLUMNS)}
     C_GSTD,
     C_MSTD,
     C_REFBY,
+    C_NIN,
+    C_NOUT,
+    C_AMEAS,
 ) = range(len(COLUMNS))
 
 LIMIT_FLAGS = {
@@ -269,9 +289,10 @@ def torque_delay_steps(sens, dt_s: float) -> tuple[int, float]:
     return n, (f if f > 1e-9 else 0.0)
 
 
-def workspace_size(delay_steps: int) -> int:
-    """Length of the loop's scratch array for a torque delay of ``delay_steps``."""
-    return TCU_STATE_SIZE + N_PUBLISHED + DRIVER_STATE_SIZE + delay_steps
+def workspace_size(delay_steps: int, shaft_delay_steps: int = 0) -> int:
+    """Length of the loop's scratch array for a torque delay of ``delay_steps`` and shaft speeds
+    ``shaft_delay_steps`` old."""
+    return TCU_STATE_SIZE + N_PUBLISHED + DRIVER_STATE_SIZE + 2 * (shaft_delay_steps + 1) + delay_steps
 
 
 def run(
@@ -306,6 +327,9 @@ def run(
     """
     delay_n, delay_f = torque_delay_steps(sens, dt_s)
     delay = delay_n + (1 if delay_f > 0.0 else 0)  # torques kept: n, or n + 1 to interpolate
+    shaft_delay = shaft_delay_steps(sens, dt_s)
+    if noise.shape[0] < NOISE_CHANNELS or noise.shape[1] < mass_kg.size:
+        raise ValueError(f"noise: needs {NOISE_CHANNELS} rows of one sample per step (noise_samples)")
     _loop(
         veh,
         mot,
@@ -328,7 +352,8 @@ def run(
         np.empty(0) if road_sin is None else np.ascontiguousarray(road_sin, dtype=np.float64),
         delay,
         delay_f,
-        np.zeros(workspace_size(delay)),
+        shaft_delay,
+        np.zeros(workspace_size(delay, shaft_delay)),
     )
 
 
@@ -361,6 +386,7 @@ def _loop(
     road_sin,
     delay,
     delay_frac,
+    shaft_delay,
     work,
 ):
     """Simulate ``mass_kg.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
@@ -389,13 +415,18 @@ def _loop(
     # (zeros, ``workspace_size(delay)`` long)
     o_pub = TCU_STATE_SIZE
     o_drv = o_pub + N_PUBLISHED
-    o_hist = o_drv + DRIVER_STATE_SIZE
+    o_shaft = o_drv + DRIVER_STATE_SIZE
+    n_ring = shaft_delay + 1
+    o_hist = o_shaft + 2 * n_ring
     if work.size != o_hist + delay:
         raise ValueError("work: wrong size (see workspace_size)")
+    # the shaft speeds of the last ``shaft_delay`` steps (the TCU reads them that old)
+    n_in_ring = work[o_shaft : o_shaft + n_ring]
+    n_out_ring = work[o_shaft + n_ring : o_hist]
     tcu = work[:o_pub]
     tcu_init(tcu, cal, dt_s)
     pub = work[o_pub:o_drv]
-    drv_state = work[o_drv:o_hist]
+    drv_state = work[o_drv:o_shaft]
     # the torque read at step k was sent at step k - delay, or between two steps (``torque_delay_steps``)
     torque_hist = work[o_hist:]
     rw = veh.wheel_radius_m
@@ -416,6 +447,9 @@ def _loop(
     friction_prev_n = 0.0
     brake_gain_real = sens.brake_gain_npbar * (1.0 + sens.brake_gain_error)
     brake_max_n = veh.max_brake_torque_nm / rw
+    accel_bias = sens.accel_bias_mps2
+    drift_step = sens.accel_drift_mps2_per_sqrt_s * np.sqrt(dt_s)
+    acc_prev = 0.0
     for k in range(n):
         if over_distance:
             sin_a, road_i = grade_at_position(road_x_m, road_sin, x, road_i)
@@ -432,7 +466,15 @@ def _loop(
             sent = (1.0 - delay_frac) * torque_hist[(k + 1) % delay] + delay_frac * torque_hist[k % delay]
         else:
             sent = torque_hist[k % delay]
-        torque_meas = _quantize(sent + sens.torque_noise_nm * noise[1, k], sens.torque_resolution_nm)
+        gain = 1.0 + sens.torque_gain_error + sens.torque_gain_per_theta * theta
+        torque_meas = _quantize(sent * gain + sens.torque_noise_nm * noise[1, k], sens.torque_resolution_nm)
+        # the gearbox's shaft speeds (tone wheels) and the accelerometer in the TCU's housing
+        n_in_ring[k % n_ring] = motor_w * RPM_PER_RADPS
+        n_out_ring[k % n_ring] = v * veh.final_drive / rw * RPM_PER_RADPS
+        n_in_meas = shaft_speed_reading_rpm(sens, n_in_ring[(k + 1) % n_ring], noise[N_INPUT_SPEED, k])
+        n_out_meas = shaft_speed_reading_rpm(sens, n_out_ring[(k + 1) % n_ring], noise[N_OUTPUT_SPEED, k])
+        accel_bias += drift_step * noise[N_ACCEL_DRIFT, k]
+        accel_meas = accel_reading_mps2(sens, acc_prev, sin_a, v, accel_bias, noise[N_ACCEL, k])
         if follow_on:
             ped, brk = driver_step(drv_state, drv, target_kmh[k], v_meas, dt_s)
         # the brake system's pressure signal: the friction brake's force of the last step
@@ -440,7 +482,8 @@ def _loop(
         if brake_gain_real > 0.0:
             press = max(friction_prev_n / brake_gain_real + sens.brake_pressure_noise_bar * noise[2, k], 0.0)
         # ---- TCU ----
-        cmd = tcu_step(tcu, cal, adaptive_on, TcuSignals(v_meas, torque_meas, ped, brk, press, motor_w, v), dt_s, pub)
+        sig = TcuSignals(v_meas, torque_meas, ped, brk, press, n_in_meas, n_out_meas, accel_meas)
+        cmd = tcu_step(tcu, cal, adaptive_on, sig, dt_s, pub)
         hold_n = cmd.hold_force_n
         target_w = cmd.sync_speed_radps
         sync_rate = cmd.sync_rate_radps2
@@ -618,5 +661,9 @@ def _loop(
         out[C_OFF, k] = pub[P_OFFSET]
         out[C_UP, k] = pub[P_UP]
         out[C_DN, k] = pub[P_DN]
+        out[C_NIN, k] = n_in_meas
+        out[C_NOUT, k] = n_out_meas
+        out[C_AMEAS, k] = accel_meas
+        acc_prev = acc
         x += v_mid * dt_s
         v = v_new

@@ -90,7 +90,8 @@ def simulate(
     seed : int
         Seed of the sensor noise; the same seed gives the identical trace.
     noise : bool
-        ``False``: ideal sensors (no noise, no quantisation; the network delay remains).
+        ``False``: ideal sensors (no noise, quantisation or accelerometer bias; the network's and the shaft
+        speeds' delays and the tone wheels' lowest speed remain).
     calibration : Dataset or TcuCalibration, optional
         The TCU calibration (default: ``paper-default``).
     vehicle, motor, sensors : optional
@@ -121,9 +122,7 @@ def simulate(
     if not (np.isfinite(sens.torque_delay_s) and 0.0 <= sens.torque_delay_s <= 1.0):
         raise ValueError(f"sensors.torque_delay_s must be within 0..1 s, got {sens.torque_delay_s}")
     if not noise:
-        sens = sens._replace(
-            speed_noise_kmh=0.0, speed_resolution_kmh=0.0, torque_noise_nm=0.0, torque_resolution_nm=0.0
-        )
+        sens = sens.ideal()
     n = scn.n_steps
     dt = scn.dt_s
     t = np.arange(n) * dt
@@ -172,6 +171,7 @@ def simulate(
         "dt_s": dt,
         "seed": seed,
         "noise": noise,
+        "sensors": {k: (bool(v) if isinstance(v, bool | np.bool_) else float(v)) for k, v in sens._asdict().items()},
         "shifts": [s.as_dict() for s in shifts],
         "metrics": compute_metrics(trace, shifts, energy_j, dt, motor_max_speed_rpm=mot.max_speed_rpm),
         "metric_windows": METRIC_WINDOWS,

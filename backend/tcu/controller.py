@@ -224,6 +224,8 @@ def tcu_step(state, cal, adaptive_on, sig, dt_s, published):
     adp_cal = cal.adaptive
     ped = sig.pedal_pct
     v_meas = sig.speed_kmh
+    # the speed of the shift decisions: the output shaft's, through the TCU's nominal axle and wheel
+    v_shaft_kmh = sig.output_speed_rpm / RPM_PER_RADPS * veh.wheel_radius_m / veh.final_drive * 3.6
     # ---- estimators ----
     phase = int(amt[A_PHASE])
     gear = int(amt[A_FROM])
@@ -253,7 +255,7 @@ def tcu_step(state, cal, adaptive_on, sig, dt_s, published):
             veh.roll_coeff,
         )
         up12, up23, dn21, dn32 = apply_offset(adp_cal, offset, up12, up23, dn21, dn32, state[S_TOP_KMH : S_TOP_KMH + 3])
-    speed_f = state[S_SPEED_F] + state[S_K_SPEED] * (v_meas - state[S_SPEED_F])
+    speed_f = state[S_SPEED_F] + state[S_K_SPEED] * (v_shaft_kmh - state[S_SPEED_F])
     state[S_SPEED_F] = speed_f
     started = False
     if phase == IN_GEAR:
@@ -271,8 +273,10 @@ def tcu_step(state, cal, adaptive_on, sig, dt_s, published):
     hold_n = hold_force_n(cal.overspeed, abs(speed_f) * rpm_per_kmh[max(gear, int(amt[A_TO])) - 1])
     # ---- the AMT's shift execution ----
     to_gear = int(amt[A_TO])
-    sync_w = sig.vehicle_speed_mps * veh.gear_ratios[to_gear - 1] * veh.final_drive / veh.wheel_radius_m
-    sync_err_rpm = abs(sig.motor_speed_radps - sync_w) * RPM_PER_RADPS
+    # the target gear's synchronous speed from the output shaft's, the error from the input shaft's
+    sync_rpm = sig.output_speed_rpm * veh.gear_ratios[to_gear - 1]
+    sync_w = sync_rpm / RPM_PER_RADPS
+    sync_err_rpm = abs(sig.input_speed_rpm - sync_rpm)
     phase_exec = int(amt[A_PHASE])  # the phase this step executes
     factor, valve_push, valve_sel = amt_step(amt, cal.amt, dt_s, sync_err_rpm)
     gear_now = int(amt[A_FROM])
@@ -331,8 +335,9 @@ def _replay(state, cal, adaptive_on, log, dt_s, out):
             log.pedal_pct[k],
             log.brake_pct[k],
             log.brake_pressure_bar[k],
-            log.motor_speed_radps[k],
-            log.vehicle_speed_mps[k],
+            log.input_speed_rpm[k],
+            log.output_speed_rpm[k],
+            log.accel_mps2[k],
         )
         cmd = tcu_step(state, cal, adaptive_on, sig, dt_s, published)
         out[0, k] = cmd.gear

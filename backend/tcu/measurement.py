@@ -146,17 +146,14 @@ class TcuSignals(NamedTuple):
         Accelerator and brake pedal, %.
     brake_pressure_bar : float
         Brake pressure from the vehicle network, bar (NaN: no signal).
-    motor_speed_radps : float
-        Motor (input-shaft) speed at the start of the step, rad/s: the AMT's synchronisation reads it.
-    vehicle_speed_mps : float
-        Vehicle speed at the start of the step, m/s, from which the synchronisation computes the target
-        gear's synchronous speed.
-
-    Notes
-    -----
-    ``motor_speed_radps`` and ``vehicle_speed_mps`` are, in the simulator today, the plant's values without
-    sensor noise or resolution (the shaft-speed sensors an AMT reads are not modelled yet); the estimators
-    do not read them.
+    input_speed_rpm : float
+        The gearbox's input-shaft (motor) speed from its tone wheel, rpm (a magnitude; 0 below the wheel's
+        lowest speed).
+    output_speed_rpm : float
+        The output-shaft speed, rpm, likewise: the synchronisation's target and the shift decisions' speed.
+    accel_mps2 : float
+        The longitudinal accelerometer in the TCU's housing (specific force ``a + g·sin α`` with its bias and
+        mounting angle), m/s²; NaN on a truck without one.
     """
 
     speed_kmh: float
@@ -164,8 +161,9 @@ class TcuSignals(NamedTuple):
     pedal_pct: float
     brake_pct: float
     brake_pressure_bar: float
-    motor_speed_radps: float
-    vehicle_speed_mps: float
+    input_speed_rpm: float
+    output_speed_rpm: float
+    accel_mps2: float = np.nan
 
 
 class SignalLog(NamedTuple):
@@ -176,18 +174,26 @@ class SignalLog(NamedTuple):
     pedal_pct: np.ndarray
     brake_pct: np.ndarray
     brake_pressure_bar: np.ndarray
-    motor_speed_radps: np.ndarray
-    vehicle_speed_mps: np.ndarray
+    input_speed_rpm: np.ndarray
+    output_speed_rpm: np.ndarray
+    accel_mps2: np.ndarray
 
     def __len__(self) -> int:  # number of steps
         return int(self.speed_kmh.size)
 
 
 def signal_log(
-    speed_kmh, torque_nm, pedal_pct, brake_pct, motor_speed_radps, vehicle_speed_mps, brake_pressure_bar=None
+    speed_kmh,
+    torque_nm,
+    pedal_pct,
+    brake_pct,
+    input_speed_rpm,
+    output_speed_rpm,
+    brake_pressure_bar=None,
+    accel_mps2=None,
 ) -> SignalLog:
-    """A validated :class:`SignalLog` from array-likes of equal length (``brake_pressure_bar`` may be omitted:
-    NaN throughout).
+    """A validated :class:`SignalLog` from array-likes of equal length (``brake_pressure_bar`` and
+    ``accel_mps2`` may be omitted: NaN throughout, no such signal).
 
     Raises
     ------
@@ -202,36 +208,30 @@ def signal_log(
         "pedal_pct": pedal_pct,
         "brake_pct": brake_pct,
         "brake_pressure_bar": np.full(n, np.nan) if brake_pressure_bar is None else brake_pressure_bar,
-        "motor_speed_radps": motor_speed_radps,
-        "vehicle_speed_mps": vehicle_speed_mps,
+        "input_speed_rpm": input_speed_rpm,
+        "output_speed_rpm": output_speed_rpm,
+        "accel_mps2": np.full(n, np.nan) if accel_mps2 is None else accel_mps2,
     }
     out = {}
     for name, a in arrs.items():
         a = np.ascontiguousarray(a, dtype=np.float64)
         if a.ndim != 1 or a.size != n:
             raise ValueError(f"{name}: expected {n} samples (1-D), got shape {a.shape}")
-        if name != "brake_pressure_bar" and not np.all(np.isfinite(a)):
+        if name not in ("brake_pressure_bar", "accel_mps2") and not np.all(np.isfinite(a)):
             raise ValueError(f"{name}: sample {int(np.argmin(np.isfinite(a)))} is not a finite number")
         out[name] = a
     return SignalLog(**out)
 
 
 def signals_from_trace(trace: dict[str, np.ndarray]) -> SignalLog:
-    """The signals the TCU read during a simulated run, from its trace.
-
-    Speed, torque, pedals and brake pressure are the trace's measured columns.  The motor speed the TCU read
-    at step ``k`` is the trace's at ``k - 1`` (the trace records it after the step; 0 before the first),
-    and the vehicle speed the trace's ``speed_kmh`` at ``k`` (recorded at the start of the step).
-    """
-    from backend.truck.motor import RPM_PER_RADPS
-
-    wm = np.asarray(trace["motor_speed_rpm"], dtype=np.float64) / RPM_PER_RADPS
+    """The signals the TCU read during a simulated run, from its trace: its measured columns."""
     return signal_log(
         trace["speed_meas_kmh"],
         trace["torque_meas_nm"],
         trace["pedal_pct"],
         trace["brake_pct"],
-        np.concatenate(([0.0], wm[:-1])),
-        np.asarray(trace["speed_kmh"], dtype=np.float64) / 3.6,
+        trace["input_speed_meas_rpm"],
+        trace["output_speed_meas_rpm"],
         trace.get("brake_pressure_bar"),
+        trace.get("accel_meas_mps2"),
     )

@@ -384,6 +384,24 @@ def page_module_runs():
     return {}
 
 
+def test_launch_a_truck_without_the_inclination_sensor(page, api):
+    """The launcher's sensor switch reaches the run: unchecked, the stored run has no accelerometer."""
+    page.goto("/#/run")
+    wait_ready(page, "run")
+    box = page.locator('[data-testid="accel-sensor"]')
+    assert box.is_checked()  # production AMTs carry one: on by default
+    box.uncheck()
+    page.locator('[data-testid="strategy-baseline"]').check(force=True)
+    page.wait_for_function("document.querySelector('[data-testid=\"version-select\"]').options.length > 0")
+    page.locator('[data-testid="launch"]').click()
+    page.wait_for_selector('[data-testid="compare-new"]', timeout=150_000)
+    run_id = int(re.findall(r"#(\d+)", page.locator('[data-testid="launch-status"]').inner_text())[0])
+    run = api.get(f"/api/simulations/{run_id}").json()
+    assert run["summary"]["sensors"]["accel_on"] is False
+    tr = api.get(f"/api/simulations/{run_id}/trace", params={"columns": "accel_meas_mps2"}).json()
+    assert all(v is None for v in tr["data"]["accel_meas_mps2"])
+
+
 def test_launch_hill_baseline_and_adaptive_and_compare(page, api, artifacts, page_module_runs):
     """Launch the 10° hill with both strategies from the UI and open their comparison."""
     page.goto("/#/run")

@@ -31,9 +31,14 @@ DT_S = 0.01
 CAL = default_calibration()
 
 
-def _sync_speed_radps(gear: int, v_mps: float) -> float:
+def _output_rpm(v_mps: float) -> float:
     veh = CAL.vehicle
-    return v_mps * veh.gear_ratios[gear - 1] * veh.final_drive / veh.wheel_radius_m
+    return v_mps * veh.final_drive / veh.wheel_radius_m * RPM_PER_RADPS
+
+
+def _input_rpm(gear: int, v_mps: float) -> float:
+    """The input shaft's speed in ``gear`` (the synchronous speed)."""
+    return _output_rpm(v_mps) * CAL.vehicle.gear_ratios[gear - 1]
 
 
 def _drive_alone(speeds_kmh, pedal_pct=50.0, motor_follows=True):
@@ -46,8 +51,9 @@ def _drive_alone(speeds_kmh, pedal_pct=50.0, motor_follows=True):
     gear = 1
     for v_kmh in speeds_kmh:
         v = v_kmh / 3.6
-        w = _sync_speed_radps(cmds[-1].target_gear if cmds and motor_follows else gear, v)
-        cmd = tcu_step(state, CAL, False, TcuSignals(v_kmh, 500.0, pedal_pct, 0.0, 0.0, w, v), DT_S, pub)
+        n_in = _input_rpm(cmds[-1].target_gear if cmds and motor_follows else gear, v)
+        sig = TcuSignals(v_kmh, 500.0, pedal_pct, 0.0, 0.0, n_in, _output_rpm(v))
+        cmd = tcu_step(state, CAL, False, sig, DT_S, pub)
         gear = cmd.gear
         cmds.append(cmd)
         ups.append(pub[P_UP])
@@ -73,9 +79,12 @@ def test_the_controller_shifts_up_at_the_schedules_point_without_the_plant():
     neutral = [c.torque_factor for c in cmds[k0:] if c.shift_phase in (DISENGAGE, SYNC, ENGAGE)]
     assert neutral and max(neutral) == 0.0
     assert cmds[-1].gear == 2 and cmds[-1].torque_factor == 1.0 and cmds[-1].target_gear == 2
-    # the synchronisation asks for the target gear's synchronous speed, at the calibrated rate
-    sync = next(c for c in cmds if c.shift_phase == SYNC)
+    # the synchronisation asks for the target gear's synchronous speed (from the output shaft's), at the
+    # calibrated rate
+    k_sync = next(k for k, c in enumerate(cmds) if c.shift_phase == SYNC)
+    sync = cmds[k_sync]
     assert sync.sync_rate_radps2 == pytest.approx(CAL.amt.sync_rate_rpmps / RPM_PER_RADPS)
+    assert sync.sync_speed_radps * RPM_PER_RADPS == pytest.approx(_input_rpm(2, speeds[k_sync] / 3.6))
 
 
 def test_without_synchronisation_the_dog_clutch_never_meshes():
@@ -99,7 +108,8 @@ def test_the_overspeed_hold_brakes_above_the_hold_speed():
     holds = []
     for v_kmh in np.concatenate([np.linspace(10, v_hold_kmh + 6, 6000), np.full(300, v_hold_kmh + 6)]):
         v = v_kmh / 3.6
-        cmd = tcu_step(state, CAL, False, TcuSignals(v_kmh, 0.0, 0.0, 0.0, 0.0, _sync_speed_radps(3, v), v), DT_S, pub)
+        sig = TcuSignals(v_kmh, 0.0, 0.0, 0.0, 0.0, _input_rpm(3, v), _output_rpm(v))
+        cmd = tcu_step(state, CAL, False, sig, DT_S, pub)
         holds.append(cmd.hold_force_n)
     assert holds[0] == 0.0
     assert holds[-1] > 0.0
@@ -143,9 +153,9 @@ def test_replay_with_another_calibration_decides_otherwise():
 
 
 def test_signal_log_names_the_bad_field():
-    with pytest.raises(ValueError, match="motor_speed_radps"):
+    with pytest.raises(ValueError, match="input_speed_rpm"):
         signal_log([1.0, 2.0], [0, 0], [0, 0], [0, 0], [0.0], [0.0, 0.0])
-    with pytest.raises(ValueError, match="vehicle_speed_mps: sample 1"):
+    with pytest.raises(ValueError, match="output_speed_rpm: sample 1"):
         signal_log([1.0, 2.0], [0, 0], [0, 0], [0, 0], [0.0, 0.0], [0.0, np.nan])
     with pytest.raises(ValueError, match="strategy"):
         replay(signal_log([1.0], [0], [0], [0], [0.0], [0.0]), strategy="fast")
@@ -178,5 +188,5 @@ def test_the_published_mass_is_unknown_at_the_start():
     state = np.zeros(TCU_STATE_SIZE)
     tcu_init(state, CAL, DT_S)
     pub = np.empty(N_PUBLISHED)
-    tcu_step(state, CAL, True, TcuSignals(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0), DT_S, pub)
+    tcu_step(state, CAL, True, TcuSignals(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, np.nan), DT_S, pub)
     assert np.isnan(pub[P_MASS])

@@ -67,12 +67,15 @@ class Launcher {
     this.cal.addEventListener('change', () => this.loadVersions());
     this.seed = el('input', { type: 'number', value: 0, min: 0, step: 1, style: { width: '70px' } });
     this.noise = el('input', { type: 'checkbox', checked: true, id: uid('noise') });
+    // the TCU's longitudinal accelerometer (inclination sensor): production AMTs carry one; off = a truck without
+    this.accel = el('input', { type: 'checkbox', checked: true, id: uid('accel'), 'data-testid': 'accel-sensor' });
     this.seed.style.width = '60px';
     this.mass.style.width = '85px';
     panel.append(el('div.inline-fields', { style: { marginTop: '6px' } },
       field('Mass [kg]', this.mass), field('Seed', this.seed),
       el('div.field', el('span.muted.small', 'Strategy'), this.strategy),
-      el('div.field', el('label.check', { for: this.noise.id }, this.noise, 'noise'))),
+      el('div.field', el('label.check', { for: this.noise.id }, this.noise, 'noise')),
+      el('div.field', el('label.check', { for: this.accel.id, title: 'a longitudinal accelerometer in the TCU (docs/SENSORS.md)' }, this.accel, 'inclination sensor'))),
     el('div.inline-fields', { style: { marginTop: '8px', alignItems: 'flex-start' } }, field('Calibration', this.cal),
       field('Version(s) — Ctrl+click for several', this.versions)));
     this.launchBtn = el('button.btn.primary', { type: 'button', 'data-testid': 'launch', onclick: () => this.launch() }, '▶ Launch');
@@ -181,7 +184,8 @@ class Launcher {
       for (const [i, j] of jobs.entries()) {
         this.status.textContent = `running ${i + 1}/${jobs.length}: ${j.s} on ${j.v === null ? 'head' : `v${j.v}`}…`;
         const run = await api.createSimulation({ scenario: this.scenarioBody(), calibration: this.cal.value, version: j.v ?? undefined,
-          strategy: j.s, mass_kg: mass, seed: Number(this.seed.value) || 0, noise: this.noise.checked });
+          strategy: j.s, mass_kg: mass, seed: Number(this.seed.value) || 0, noise: this.noise.checked,
+          sensors: this.accel.checked ? undefined : { accel_on: false } });
         made.push(run);
       }
       this.status.textContent = `done: ${made.map((r) => `#${r.id}`).join(', ')}`;
