@@ -58,8 +58,8 @@ from backend.truck.sensors import (
     N_OUTPUT_SPEED,
     NOISE_CHANNELS,
     accel_reading_mps2,
-    shaft_delay_steps,
     shaft_speed_reading_rpm,
+    shaft_window_steps,
 )
 from backend.truck.vehicle import G_MPS2, aero_force_n, equivalent_mass_kg, step_speed, wheel_force_n
 
@@ -289,10 +289,10 @@ def torque_delay_steps(sens, dt_s: float) -> tuple[int, float]:
     return n, (f if f > 1e-9 else 0.0)
 
 
-def workspace_size(delay_steps: int, shaft_delay_steps: int = 0) -> int:
-    """Length of the loop's scratch array for a torque delay of ``delay_steps`` and shaft speeds
-    ``shaft_delay_steps`` old."""
-    return TCU_STATE_SIZE + N_PUBLISHED + DRIVER_STATE_SIZE + 2 * (shaft_delay_steps + 1) + delay_steps
+def workspace_size(delay_steps: int, shaft_steps: int = 0) -> int:
+    """Length of the loop's scratch array for a torque delay of ``delay_steps`` and shaft speeds whose window
+    and delay span ``shaft_steps`` steps."""
+    return TCU_STATE_SIZE + N_PUBLISHED + DRIVER_STATE_SIZE + 2 * (shaft_steps + 1) + delay_steps
 
 
 def run(
@@ -327,7 +327,7 @@ def run(
     """
     delay_n, delay_f = torque_delay_steps(sens, dt_s)
     delay = delay_n + (1 if delay_f > 0.0 else 0)  # torques kept: n, or n + 1 to interpolate
-    shaft_delay = shaft_delay_steps(sens, dt_s)
+    shaft_delay, shaft_window = shaft_window_steps(sens, dt_s)
     if noise.shape[0] < NOISE_CHANNELS or noise.shape[1] < mass_kg.size:
         raise ValueError(f"noise: needs {NOISE_CHANNELS} rows of one sample per step (noise_samples)")
     _loop(
@@ -353,7 +353,8 @@ def run(
         delay,
         delay_f,
         shaft_delay,
-        np.zeros(workspace_size(delay, shaft_delay)),
+        shaft_window,
+        np.zeros(workspace_size(delay, shaft_delay + shaft_window)),
     )
 
 
@@ -387,6 +388,7 @@ def _loop(
     delay,
     delay_frac,
     shaft_delay,
+    shaft_window,
     work,
 ):
     """Simulate ``mass_kg.size`` steps; fill ``out[column, step]`` and ``energy[term]``.
@@ -416,11 +418,12 @@ def _loop(
     o_pub = TCU_STATE_SIZE
     o_drv = o_pub + N_PUBLISHED
     o_shaft = o_drv + DRIVER_STATE_SIZE
-    n_ring = shaft_delay + 1
+    n_ring = shaft_delay + shaft_window + 1
     o_hist = o_shaft + 2 * n_ring
     if work.size != o_hist + delay:
         raise ValueError("work: wrong size (see workspace_size)")
-    # the shaft speeds of the last ``shaft_delay`` steps (the TCU reads them that old)
+    # the shaft speeds of the last steps: the TCU reads the mean over a window ``shaft_window`` steps long
+    # that ended ``shaft_delay`` steps ago
     n_in_ring = work[o_shaft : o_shaft + n_ring]
     n_out_ring = work[o_shaft + n_ring : o_hist]
     tcu = work[:o_pub]
@@ -471,8 +474,12 @@ def _loop(
         # the gearbox's shaft speeds (tone wheels) and the accelerometer in the TCU's housing
         n_in_ring[k % n_ring] = motor_w * RPM_PER_RADPS
         n_out_ring[k % n_ring] = v * veh.final_drive / rw * RPM_PER_RADPS
-        n_in_meas = shaft_speed_reading_rpm(sens, n_in_ring[(k + 1) % n_ring], noise[N_INPUT_SPEED, k])
-        n_out_meas = shaft_speed_reading_rpm(sens, n_out_ring[(k + 1) % n_ring], noise[N_OUTPUT_SPEED, k])
+        i_end = (k - shaft_delay + n_ring) % n_ring
+        i_start = (k - shaft_delay - shaft_window + 2 * n_ring) % n_ring
+        n_in_true = 0.5 * (n_in_ring[i_end] + n_in_ring[i_start])
+        n_out_true = 0.5 * (n_out_ring[i_end] + n_out_ring[i_start])
+        n_in_meas = shaft_speed_reading_rpm(sens, n_in_true, noise[N_INPUT_SPEED, k])
+        n_out_meas = shaft_speed_reading_rpm(sens, n_out_true, noise[N_OUTPUT_SPEED, k])
         accel_bias += drift_step * noise[N_ACCEL_DRIFT, k]
         accel_meas = accel_reading_mps2(sens, acc_prev, sin_a, v, accel_bias, noise[N_ACCEL, k])
         if follow_on:

@@ -46,12 +46,17 @@ class SensorParams(NamedTuple):
     shaft_speed_noise_rpm, shaft_speed_noise_rel : float
         Noise σ of a shaft speed: a floor (rpm) and a share of the speed (tooth-to-tooth spacing and edge
         timing of a Hall tone wheel), added in quadrature.
+    shaft_speed_window_s : float
+        A shaft speed is the mean over its measuring window (teeth counted over it), s: the mean of the
+        speeds at the window's ends; a whole number of 10 ms steps (0: the speed at the instant).
     shaft_speed_delay_s : float
-        Age of a shaft speed when the TCU reads it, s (the mean over the last measuring window); a whole
-        number of 10 ms steps, at least 0.
+        Age of the window's end when the TCU reads it, s (whole steps; 0: the window just ended).
     shaft_speed_min_rpm : float
         Lowest shaft speed a tone wheel reads, rpm: below it the period between two teeth exceeds the
-        sensor's timeout and the speed reads 0.  A shaft speed is a magnitude (no direction).
+        sensor's timeout and the speed reads 0.
+    shaft_speed_signed : bool
+        Direction-detecting sensors (two Hall elements: an AMT must tell a truck rolling back); ``False``:
+        magnitudes only.
     accel_on : bool
         The TCU carries a longitudinal accelerometer (an inclination sensor); ``False``: the signal is NaN.
     accel_bias_mps2 : float
@@ -82,8 +87,10 @@ class SensorParams(NamedTuple):
     shaft_speed_resolution_rpm: float = 0.125
     shaft_speed_noise_rpm: float = 0.25
     shaft_speed_noise_rel: float = 2e-4
-    shaft_speed_delay_s: float = 0.01
+    shaft_speed_window_s: float = 0.01
+    shaft_speed_delay_s: float = 0.0
     shaft_speed_min_rpm: float = 3.0
+    shaft_speed_signed: bool = True
     accel_on: bool = True
     accel_bias_mps2: float = 0.02
     accel_drift_mps2_per_sqrt_s: float = 2e-4
@@ -134,6 +141,7 @@ NOISELESS = SensorParams(
     shaft_speed_resolution_rpm=0.0,
     shaft_speed_noise_rpm=0.0,
     shaft_speed_noise_rel=0.0,
+    shaft_speed_window_s=0.0,
     shaft_speed_delay_s=0.0,
     shaft_speed_min_rpm=0.0,
     accel_bias_mps2=0.0,
@@ -157,12 +165,15 @@ def noise_samples(seed: int, n_steps: int) -> np.ndarray:
     return np.random.default_rng(seed).standard_normal((NOISE_CHANNELS, n_steps))
 
 
-def shaft_delay_steps(p: SensorParams, dt_s: float) -> int:
-    """The shaft speeds' age in whole steps; ``ValueError`` for a delay that is not 0..0.1 s."""
-    d = float(p.shaft_speed_delay_s)
-    if not (np.isfinite(d) and 0.0 <= d <= 0.1):
-        raise ValueError(f"sensors.shaft_speed_delay_s must be within 0..0.1 s, got {d}")
-    return int(round(d / dt_s))
+def shaft_window_steps(p: SensorParams, dt_s: float) -> tuple[int, int]:
+    """``(delay, window)`` of the shaft speeds in whole steps; ``ValueError`` naming a value outside 0..0.1 s."""
+    out = []
+    for name in ("shaft_speed_delay_s", "shaft_speed_window_s"):
+        d = float(getattr(p, name))
+        if not (np.isfinite(d) and 0.0 <= d <= 0.1):
+            raise ValueError(f"sensors.{name} must be within 0..0.1 s, got {d}")
+        out.append(int(round(d / dt_s)))
+    return out[0], out[1]
 
 
 @njit(cache=True, error_model="numpy")
@@ -173,13 +184,14 @@ def quantize(x, step):
 
 @njit(cache=True, error_model="numpy")
 def shaft_speed_reading_rpm(p, true_rpm, z):
-    """A shaft speed as the TCU reads it: magnitude, noise (floor and share in quadrature, standard normal
-    ``z``), resolution; 0 below the tone wheel's limit."""
+    """A shaft speed as the TCU reads it: noise on its magnitude (floor and share in quadrature, standard
+    normal ``z``), resolution, the direction if the sensor tells it; 0 below the tone wheel's lowest speed."""
     n = abs(true_rpm)
     if n < p.shaft_speed_min_rpm:
         return 0.0
     sd = np.sqrt(p.shaft_speed_noise_rpm**2 + (p.shaft_speed_noise_rel * n) ** 2)
-    return max(quantize(n + sd * z, p.shaft_speed_resolution_rpm), 0.0)
+    r = max(quantize(n + sd * z, p.shaft_speed_resolution_rpm), 0.0)
+    return -r if (p.shaft_speed_signed and true_rpm < 0.0) else r
 
 
 @njit(cache=True, error_model="numpy")

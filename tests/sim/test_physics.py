@@ -6,8 +6,10 @@ import numpy as np
 import pytest
 
 from backend.sim import Scenario, simulate
+from backend.tcu.calibration import default_calibration
 from backend.tcu.defaults import paper_default_dataset
 from backend.truck.motor import PAPER_MOTOR
+from backend.truck.sensors import DEFAULT_SENSORS
 from backend.truck.vehicle import PAPER_VEHICLE
 
 G = 9.81
@@ -218,7 +220,17 @@ def test_a_final_drive_apart_from_the_gear_ratios_drives_the_same_truck(scenario
     same overall ratios split as ig·i0 with i0 = 4 must give the same drive: motor speed, traction
     force and speed. (The traction force took i0 twice: the loop passes the overall ratio.)"""
     split = PAPER_VEHICLE._replace(gear_ratios=np.asarray(PAPER_VEHICLE.gear_ratios) / 4.0, final_drive=4.0)
-    a = simulate(scenario, seed=1).trace
-    b = simulate(scenario, seed=1, vehicle=split).trace
+    # the TCU reads the output shaft before the axle: its nominal ratios are split the same way
+    cal = default_calibration()
+    tcu_split = cal._replace(
+        vehicle=cal.vehicle._replace(gear_ratios=np.asarray(cal.vehicle.gear_ratios) / 4.0, final_drive=4.0)
+    )
+    # and its tone wheels read exactly: a shaft that turns 4 times faster reads with a 4 times smaller
+    # relative noise floor, resolution and lowest speed: another sensor, not another truck
+    exact = DEFAULT_SENSORS._replace(
+        shaft_speed_noise_rpm=0.0, shaft_speed_noise_rel=0.0, shaft_speed_resolution_rpm=0.0, shaft_speed_min_rpm=0.0
+    )
+    a = simulate(scenario, seed=1, sensors=exact).trace
+    b = simulate(scenario, seed=1, vehicle=split, calibration=tcu_split, sensors=exact).trace
     for col in ("speed_kmh", "motor_speed_rpm", "wheel_force_n", "gear"):
         np.testing.assert_allclose(b[col], a[col], rtol=1e-6, atol=1e-6, err_msg=col)

@@ -33,8 +33,9 @@ def test_a_shaft_speed_reads_in_steps_of_its_resolution_with_its_noise():
     sd = np.hypot(p.shaft_speed_noise_rpm, p.shaft_speed_noise_rel * 1000.0)
     assert np.std(r) == pytest.approx(np.sqrt(sd**2 + 0.125**2 / 12), rel=0.05)
     assert np.mean(r) == pytest.approx(1000.0, abs=0.02)
-    # a magnitude (no direction), and nothing below the tone wheel's lowest speed
-    assert shaft_speed_reading_rpm(p, -1000.0, 0.0) == 1000.0
+    # the direction (two Hall elements) or a magnitude, and nothing below the tone wheel's lowest speed
+    assert shaft_speed_reading_rpm(p, -1000.0, 0.0) == -1000.0
+    assert shaft_speed_reading_rpm(p._replace(shaft_speed_signed=False), -1000.0, 0.0) == 1000.0
     assert shaft_speed_reading_rpm(p, p.shaft_speed_min_rpm * 0.99, 3.0) == 0.0
     assert shaft_speed_reading_rpm(p, p.shaft_speed_min_rpm * 1.5, 0.0) > 0.0
 
@@ -54,15 +55,16 @@ def test_the_accelerometer_reads_specific_force_with_bias_mounting_angle_and_spe
     assert np.isnan(accel_reading_mps2(p._replace(accel_on=False), 0.4, sin_a, 0.0, 0.03, 0.0))
 
 
-def test_in_a_run_the_readings_follow_the_plant_one_sample_late():
-    """Ideal sensors (noise off) read the plant's shaft speeds of the step before, in 0.125 rpm steps; the
-    accelerometer reads the last step's acceleration plus g·sin α."""
+def test_in_a_run_the_readings_follow_the_plant_over_their_window():
+    """Ideal sensors (noise off) read the mean of the plant's shaft speed over the last 10 ms window (its
+    ends: this step's start and the last one's); the accelerometer the last step's acceleration plus g·sin α."""
     tr = simulate("hill-10deg", strategy="baseline", noise=False).trace
     veh = PAPER_VEHICLE
-    out_true = np.abs(tr["speed_kmh"]) / 3.6 * veh.final_drive / veh.wheel_radius_m * RPM_PER_RADPS
+    out_true = tr["speed_kmh"] / 3.6 * veh.final_drive / veh.wheel_radius_m * RPM_PER_RADPS
     k = np.arange(1, tr["t_s"].size)
-    moving = out_true[k - 1] > DEFAULT_SENSORS.shaft_speed_min_rpm
-    np.testing.assert_allclose(tr["output_speed_meas_rpm"][k][moving], out_true[k - 1][moving], atol=1e-9)
+    window = 0.5 * (out_true[k] + out_true[k - 1])
+    moving = np.abs(window) >= DEFAULT_SENSORS.shaft_speed_min_rpm
+    np.testing.assert_allclose(tr["output_speed_meas_rpm"][k][moving], window[moving], atol=1e-9)
     assert np.all(tr["output_speed_meas_rpm"][k][~moving] == 0.0)
     a = tr["accel_meas_mps2"][k]
     want = tr["accel_mps2"][k - 1] + G_MPS2 * tr["grade_sin"][k]
