@@ -25,11 +25,6 @@ def _readme_values() -> list[float]:
 
 
 def test_the_readme_walkthrough_in_the_dashboard(page, api, console, tmp_path):
-    # Known frontend bug, not this test's subject: the new-calibration name field's pattern
-    # "[A-Za-z0-9_.-]+" is invalid under the v flag Chromium compiles pattern attributes with (an unescaped "-"
-    # in a class), so the browser ignores it and logs an error; the server still checks the name. Remove this
-    # allowance when frontend/js/views/calibrations.js escapes the "-".
-    console.allow(r"Pattern attribute value \[A-Za-z0-9_\.-\]\+ is not a valid regular expression")
     values = _readme_values()
     base = api.get("/api/calibrations/paper-default/versions/1").json()["dataset"]["parameters"]["SHFT_Up12_kmh"]
     changed = [i for i, (a, b) in enumerate(zip(base["values"], values, strict=True)) if a != b]

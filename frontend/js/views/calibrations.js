@@ -80,7 +80,7 @@ function renderList(panel, cals, selected) {
 }
 
 function newCalibrationPanel(cals) {
-  const name = el('input', { type: 'text', placeholder: 'e.g. truck-22t-hill', pattern: '[A-Za-z0-9_.-]+' });
+  const name = el('input', { type: 'text', placeholder: 'e.g. truck-22t-hill', pattern: '[A-Za-z0-9_.\\-]+' });
   const from = el('select', cals.map((c) => el('option', { value: c.name }, c.name)));
   const desc = el('input', { type: 'text', placeholder: 'optional' });
   const btn = el('button.btn.primary', { type: 'submit' }, 'Create');
