@@ -20,7 +20,7 @@ from backend.settings import Settings
 from calib_store.store import create_calibration, init_db, make_engine
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "store"))
-from store_fixtures import REFERENCE, SAMPLES, small_dataset  # noqa: E402
+from store_fixtures import EVERY_BLOCK_DCM, assert_valid_cdfx, reference_file, small_dataset  # noqa: E402
 
 from tests.api.conftest import signed_in  # noqa: E402
 
@@ -200,27 +200,45 @@ def test_export_formats(client, fmt, media, ext):
     assert r.status_code == 200
     assert r.headers["content-type"].startswith(media)
     assert r.headers["content-disposition"] == f'attachment; filename="paper-default_v1.{ext}"'
-    if fmt == "cdfx":
-        dtd = etree.DTD(str(REFERENCE / "cdf_v2.0.0.sl.dtd"))
-        assert dtd.validate(etree.fromstring(r.content))
+    if fmt == "cdfx":  # well-formed CDF; validated against the ASAM DTD in the test below
+        root = etree.fromstring(r.content, etree.XMLParser(load_dtd=False, no_network=True))
+        assert root.tag == "MSRSW"
+        assert "VEH_Mass0_kg" in {i.findtext("SHORT-NAME") for i in root.iter("SW-INSTANCE")}
     if fmt == "json":
         assert json.loads(r.content)["dataset"]["parameters"]["VEH_Mass0_kg"]["values"] == 6800.0
     bad = client.get("/api/calibrations/paper-default/versions/1/export", params={"format": "xls"})
     assert bad.status_code == 422
 
 
-def test_import_sample_and_round_trip(client):
+def test_cdfx_export_is_valid_against_the_asam_dtd(client):
+    r = client.get("/api/calibrations/paper-default/versions/1/export", params={"format": "cdfx"})
+    assert r.status_code == 200
+    assert_valid_cdfx(r.content)  # skips when the third-party DTD (../shared) is absent
+
+
+#: (file, a map it holds, a text parameter it adds): the project's own fixture, written for the tests, and the
+#: third-party sample (dcmReader's test file, in ../shared: skipped when absent)
+SAMPLE_DCMS = {
+    "own": (EVERY_BLOCK_DCM, "T_Map", "T_Text"),
+    "third-party": ("samples/Sample.dcm", "characteristicMap", "textParameter"),
+}
+
+
+@pytest.mark.parametrize("which", SAMPLE_DCMS)
+def test_import_sample_and_round_trip(client, which):
+    path, a_map, a_text = SAMPLE_DCMS[which]
+    path = path if isinstance(path, Path) else reference_file(path)
     r = client.post(
         "/api/calibrations/paper-default/import",
-        files={"file": ("Sample.dcm", (SAMPLES / "Sample.dcm").read_bytes())},
+        files={"file": (path.name, path.read_bytes())},
         data={"author": "ann", "message": "sample"},
     )
     assert r.status_code == 201, r.text
     body = r.json()
     assert body["version"]["number"] == 2
-    assert "characteristicMap" in body["report"]["imported"]
-    # (issue 15: the text value is now imported as an enum, nothing of the sample is skipped)
-    assert body["report"]["skipped"] == [] and "textParameter" in body["report"]["added"]
+    assert a_map in body["report"]["imported"]
+    # (issue 15: text values are imported as text or enum, nothing of the file is skipped)
+    assert body["report"]["skipped"] == [] and a_text in body["report"]["added"]
     exported = client.get("/api/calibrations/paper-default/versions/2/export", params={"format": "cdfx"}).content
     r = client.post(
         "/api/calibrations/paper-default/import",
@@ -254,16 +272,18 @@ def test_import_errors_leave_store_unchanged(client):
 
 
 def test_upload_limit_is_413_and_nothing_written():
-    app, engine = _app(max_upload_bytes=2048)
+    app, engine = _app(max_upload_bytes=1024)
+    content = EVERY_BLOCK_DCM.read_bytes()
+    assert len(content) > 1024
     with TestClient(app) as c:
         signed_in(c)
         before = _snapshot(c)
         r = c.post(
             "/api/calibrations/paper-default/import",
-            files={"file": ("Sample.dcm", (SAMPLES / "Sample.dcm").read_bytes())},
+            files={"file": (EVERY_BLOCK_DCM.name, content)},
             data={"author": "ann"},
         )
-        assert r.status_code == 413 and "2048 bytes" in r.json()["detail"]
+        assert r.status_code == 413 and "1024 bytes" in r.json()["detail"]
         assert _snapshot(c) == before
     engine.dispose()
 

@@ -14,10 +14,19 @@ import pytest
 from calib_store.model import Dataset, FuzzySet, FuzzySystem, FuzzyVariable, Parameter
 
 #: third-party reference files (ASAM DTD, sample DCM/CDFX) live in ``../shared`` beside the repository,
-#: not in it; ``SHIFTCAL_SHARED_DIR`` points elsewhere (e.g. at an empty folder, to check the skips)
+#: not in it (a fresh clone has none); ``SHIFTCAL_SHARED_DIR`` points elsewhere (e.g. at an empty folder,
+#: to check the skips).  The project's own fixtures (``fixtures/``, written here) cover the same features.
 SHARED = Path(os.environ.get("SHIFTCAL_SHARED_DIR") or Path(__file__).resolve().parents[2].parent / "shared")
 REFERENCE = SHARED / "reference"
 SAMPLES = REFERENCE / "samples"
+#: files written for ShiftCal's tests: every DCM 2.0 block type, every CDF 2.0/2.1 instance category
+FIXTURES = Path(__file__).resolve().parent / "fixtures"
+EVERY_BLOCK_DCM = FIXTURES / "every_block.dcm"
+EVERY_CATEGORY_CDFX = FIXTURES / "every_category.cdfx"
+#: the ASAM CDF 2.0.0 DTD (copyright ASAM e.V., all rights reserved) is not shipped with ShiftCal; the one
+#: package found carrying a copy (asamint 0.2.2: a GPL source distribution that builds pyxcp and pulls in a
+#: dozen more packages) is no dependency of the tests, so the checks against the DTD need ../shared
+ASAM_DTD = "cdf_v2.0.0.sl.dtd"
 
 
 def reference_file(relative: str) -> Path:
@@ -29,6 +38,18 @@ def reference_file(relative: str) -> Path:
             "repository; set SHIFTCAL_SHARED_DIR to the folder that holds reference/)"
         )
     return path
+
+
+def assert_valid_cdfx(content: bytes) -> None:
+    """``content`` validates against the ASAM CDF 2.0 DTD; skips the calling test when the DTD is absent.
+
+    Call it last in a test, so that everything else the test checks runs on a fresh clone too.
+    """
+    from lxml import etree
+
+    dtd = etree.DTD(str(reference_file(ASAM_DTD)))
+    doc = etree.fromstring(content, etree.XMLParser(load_dtd=False, no_network=True, resolve_entities=False))
+    assert dtd.validate(doc), dtd.error_log.filter_from_errors()
 
 
 PEDAL = [0.0, 20.0, 40.0, 60.0, 80.0, 100.0]

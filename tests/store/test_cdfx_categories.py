@@ -14,13 +14,12 @@ from pathlib import Path
 
 import pytest
 from lxml import etree
-from store_fixtures import REFERENCE, SAMPLES
+from store_fixtures import EVERY_CATEGORY_CDFX, assert_valid_cdfx, reference_file
 
 from calib_store.errors import NoChange
 from calib_store.store import export_version, get_version, import_file
 
-OWN = Path(__file__).parent / "fixtures" / "every_category.cdfx"
-DTD_PATH = REFERENCE / "cdf_v2.0.0.sl.dtd"
+OWN = EVERY_CATEGORY_CDFX
 NOT_HELD = {"RES_AXIS", "CUBOID", "BLOB"}
 
 
@@ -99,12 +98,6 @@ def cdf_read(content: bytes) -> dict:
     return out
 
 
-def _dtd_valid(content: bytes) -> None:
-    dtd = etree.DTD(str(DTD_PATH))
-    doc = etree.fromstring(content, etree.XMLParser(load_dtd=False, no_network=True))
-    assert dtd.validate(doc), dtd.error_log.filter_from_errors()
-
-
 def _round_trip(store, path: Path):
     content = path.read_bytes()
     info, report = import_file(store, "cal", path.name, content, author="eve")
@@ -131,10 +124,8 @@ def _assert_kept(original: dict, exported: dict, skipped: set[str]) -> None:
         assert got["history"][: len(inst["history"])] == inst["history"], name
 
 
-@pytest.mark.skipif(not DTD_PATH.exists(), reason="the ASAM DTD in ../shared is absent")
 def test_own_fixture_every_category(store):
     info, report, original, exported, content = _round_trip(store, OWN)
-    _dtd_valid(content)
     skipped = {s.name: s.reason for s in report.skipped}
     assert set(skipped) == {"T.MapOnCurveAxis", "T.ResAxis", "T.Cuboid", "T.Blob"}
     assert "CURVE_AXIS" in skipped["T.MapOnCurveAxis"] and "RES_AXIS" in skipped["T.ResAxis"]
@@ -162,16 +153,20 @@ def test_own_fixture_every_category(store):
     assert get_version(store, "cal")[1] == ds and refused.value.report.changed == []
 
 
-@pytest.mark.skipif(not (SAMPLES / "CDF20demo.cdfx").exists(), reason="third-party samples in ../shared are absent")
+def test_own_fixture_export_is_valid_against_the_asam_dtd(store):
+    content = _round_trip(store, OWN)[-1]
+    assert_valid_cdfx(content)  # skips when the third-party DTD (../shared) is absent
+
+
 def test_third_party_sample_round_trips(store):
-    info, report, original, exported, content = _round_trip(store, SAMPLES / "CDF20demo.cdfx")
-    _dtd_valid(content)
+    info, report, original, exported, content = _round_trip(store, reference_file("samples/CDF20demo.cdfx"))
     skipped = {s.name for s in report.skipped}
     assert skipped == {"CDF20.map.KF_xCURu16u8_yCURu16u8_wU8", "CDF20.curve.KL_xRESs8_wS16", "CDF20.axis.X_RE_AXIS_xS8"}
     _assert_kept(original, exported, skipped)
     assert exported["features"]["CDF20_Array"] == "1.10" and exported["features"]["CDF20_Axis"] == "9.99"
     ascii_hist = exported["instances"]["CDF20.ASCII.N42_wU8"]["history"]
     assert ascii_hist[0] == ("changed", "thwenzel", "CalDemo_V2d_01", "Comment for function")
+    assert_valid_cdfx(content)
 
 
 def test_edit_of_a_shared_axis_reaches_every_table_and_the_export(store):

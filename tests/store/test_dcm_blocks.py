@@ -14,15 +14,14 @@ import contextlib
 from pathlib import Path
 
 import pytest
-from store_fixtures import SAMPLES
+from store_fixtures import EVERY_BLOCK_DCM, reference_file
 
 from calib_store.errors import NoChange
 from calib_store.store import export_version, get_version, import_file
 
 dcm_reader = pytest.importorskip("dcmReader.dcm_reader")
 
-FIXTURES = Path(__file__).parent / "fixtures"
-OWN = FIXTURES / "every_block.dcm"
+OWN = EVERY_BLOCK_DCM
 LISTS = (
     "parameters",
     "block_parameters",
@@ -227,11 +226,11 @@ def test_switches_and_choices_are_written_as_integers_and_text(store):
     assert report.changed == []
 
 
-@pytest.mark.skipif(not (SAMPLES / "Sample.dcm").exists(), reason="third-party samples in ../shared are absent")
 def test_third_party_sample_round_trips(store, tmp_path):
-    info, report, content, out = _round_trip(store, SAMPLES / "Sample.dcm", tmp_path, "utf-8")
+    sample = reference_file("samples/Sample.dcm")
+    info, report, content, out = _round_trip(store, sample, tmp_path, "utf-8")
     assert report.skipped == []
-    original, exported = read(SAMPLES / "Sample.dcm"), read(out)
+    original, exported = read(sample), read(out)
     _assert_same_blocks(original, exported)
     ds = get_version(store, "cal", info.number)[1]
     assert ds.parameters["valueParameter"].variants == {"VariantA": 27.5}

@@ -19,7 +19,7 @@ from datetime import UTC, datetime
 
 import pytest
 from lxml import etree
-from store_fixtures import REFERENCE, small_dataset
+from store_fixtures import assert_valid_cdfx, small_dataset
 
 from calib_store.formats import registry
 from calib_store.formats.cdfx import xml_text
@@ -157,8 +157,6 @@ def test_cdfx_cannot_be_injected(hostile):
     ds, _ = hostile
     content = export(hostile, "cdfx")
     doc = etree.fromstring(content, etree.XMLParser(load_dtd=False, no_network=True, resolve_entities=False))
-    dtd = etree.DTD(str(REFERENCE / "cdf_v2.0.0.sl.dtd"))
-    assert dtd.validate(doc), dtd.error_log.filter_from_errors()
     insts = {i.findtext("SHORT-NAME"): i for i in doc.iter("SW-INSTANCE")}
     assert set(ds.parameters) <= set(insts)
     for k, s in enumerate(HOSTILE):
@@ -178,6 +176,10 @@ def test_cdfx_cannot_be_injected(hostile):
         q = parsed.parameters[f"HST_Curve{k}"]
         assert q.description == xml_text(s).strip()  # CDF text is read without surrounding white space
         assert q.variants == {"VariantA": s}  # kept in the SDG as JSON: exact
+
+
+def test_hostile_cdfx_is_valid_against_the_asam_dtd(hostile):
+    assert_valid_cdfx(export(hostile, "cdfx"))  # skips when the third-party DTD (../shared) is absent
 
 
 def test_json_carries_every_text_exactly(hostile):

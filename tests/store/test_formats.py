@@ -12,7 +12,7 @@ import subprocess
 import numpy as np
 import pytest
 from lxml import etree
-from store_fixtures import peak_offset_map, reference_file
+from store_fixtures import ASAM_DTD, assert_valid_cdfx, peak_offset_map, reference_file
 
 from calib_store.errors import NoChange
 from calib_store.formats.common import transliterate
@@ -152,18 +152,20 @@ def test_dcm_import_onto_changed_base_keeps_limits(rich):
 
 
 def _dtd():
-    return etree.DTD(str(reference_file("cdf_v2.0.0.sl.dtd")))
+    return etree.DTD(str(reference_file(ASAM_DTD)))
 
 
-def test_cdfx_valid_against_dtd_with_history(rich):
+def _cdfx_with_history(rich) -> tuple[bytes, str, str]:
     create_version(
         rich, "cal", base_version=2, author="dave", message="tweak", changes={"VEH_Mass0_kg": {"values": 7000.0}}
     )
-    content, media, filename = export_version(rich, "cal", 3, "cdfx")
+    return export_version(rich, "cal", 3, "cdfx")
+
+
+def test_cdfx_with_history(rich):
+    content, media, filename = _cdfx_with_history(rich)
     assert filename == "cal_v3.cdfx" and media == "application/xml"
     doc = etree.fromstring(content, etree.XMLParser(load_dtd=False, no_network=True))
-    dtd = _dtd()
-    assert dtd.validate(doc), dtd.error_log.filter_from_errors()
     # version chain history on the tree, per-parameter history on the instance
     entries = doc.findall(".//SW-CS-COLLECTION/SW-CS-HISTORY/CS-ENTRY")
     assert [(e.findtext("CSDI"), e.findtext("CSUS"), e.findtext("STATE")) for e in entries] == [
@@ -180,6 +182,10 @@ def test_cdfx_valid_against_dtd_with_history(rich):
     assert m.findtext("CATEGORY") == "MAP"
     assert [len(vg) for vg in m.find(".//SW-VALUE-CONT/SW-VALUES-PHYS")] == [3, 3, 3, 3]
     assert [a.findtext("UNIT-DISPLAY-NAME") for a in m.iter("SW-AXIS-CONT")] == ["kg", "m/s^2"]
+
+
+def test_cdfx_with_history_is_valid_against_the_asam_dtd(rich):
+    assert_valid_cdfx(_cdfx_with_history(rich)[0])  # skips when the third-party DTD (../shared) is absent
 
 
 def test_invalid_cdfx_is_detected_by_the_dtd(rich):
@@ -361,12 +367,10 @@ def test_sample_cdfx_imports_every_fitting_instance(store):
 
 
 def test_sample_files_reexport_valid(store):
-    dtd = _dtd()
     cdfx, dcm = (reference_file(f"samples/{n}").read_bytes() for n in ("CDF20demo.cdfx", "Sample.dcm"))
     import_file(store, "cal", "CDF20demo.cdfx", cdfx, author="e")
     info, _ = import_file(store, "cal", "Sample.dcm", dcm, author="e")
     content, _, _ = export_version(store, "cal", info.number, "cdfx")
-    assert dtd.validate(etree.fromstring(content))
     before = get_version(store, "cal", info.number)[1]
     with pytest.raises(NoChange):  # the re-import equals the head
         import_file(store, "cal", "again.cdfx", content, author="e")
@@ -374,6 +378,7 @@ def test_sample_files_reexport_valid(store):
     with pytest.raises(NoChange):
         import_file(store, "cal", "again.dcm", dcm, author="e")
     assert get_version(store, "cal")[1] == before
+    assert_valid_cdfx(content)
 
 
 def test_fuzzy_system_travels_through_dcm(store, dataset):

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 import pytest
-from lxml import etree
 from sqlmodel import Session
-from store_fixtures import reference_file
+from store_fixtures import assert_valid_cdfx
 
 import backend.sim  # noqa: F401  (import order: backend.tcu.defaults -> estimators -> backend.sim)
 from backend.tcu.defaults import paper_default_dataset
@@ -58,8 +57,10 @@ def test_round_trip_of_the_default(paper, fmt):
         )
     assert refused.value.report.skipped == []
     assert get_version(paper, "paper-default")[0].content_hash == info1.content_hash
-    if fmt == "cdfx":  # last: skips (after the round trip) when the third-party DTD is absent
-        assert etree.DTD(str(reference_file("cdf_v2.0.0.sl.dtd"))).validate(etree.fromstring(content))
+
+
+def test_default_cdfx_is_valid_against_the_asam_dtd(paper):
+    assert_valid_cdfx(export_version(paper, "paper-default", 1, "cdfx")[0])  # skips without ../shared's DTD
 
 
 @pytest.mark.slow
