@@ -5,6 +5,12 @@ waits until the simulator kernel is warm in every worker, then runs ``--clients`
 (default 20) that post ``hill-10deg`` simulations for ``--seconds`` (default 30) and prints p50/p95/p99
 latency, throughput and the error count.  Goal (issue 6): p95 ≤ 150 ms with no errors.
 
+Sign-in is on, as in production: the bench makes an engineer account and an API token for it on the
+server's database (``calib_store.accounts``, what ``shiftcal user add`` / ``token`` do), and every request carries ``Authorization: Bearer``.  The per-user rate limit
+of simulations (``SHIFTCAL_SIMULATIONS_PER_MINUTE``, 120 by default) is raised on the server it starts, so
+that the figures are the simulator's and the request path's, not the limiter's; a 429 still counts as an
+error (with its ``Retry-After``).
+
 Every request uses a new seed by default, so every request really simulates (no two requests are the
 same work; the server has no result cache either way); ``--same-seed`` posts the identical request.
 
@@ -17,7 +23,10 @@ so the 150 ms p95 goal needs a machine that is otherwise idle.
 
 Usage::
 
-    python bench/api_load.py [--clients 20] [--seconds 30] [--workers 2] [--strategy baseline]
+    python bench/api_load.py [--clients 20] [--seconds 30] [--workers 2] [--strategy baseline] [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): 2 clients for 2 s after a 0.5 s warm-up; the
+latency goal is printed but not judged (exit status 1 only for errors or no request served).
 """
 
 from __future__ import annotations
@@ -27,6 +36,7 @@ import asyncio
 import itertools
 import json
 import os
+import secrets
 import socket
 import statistics
 import subprocess
@@ -38,6 +48,13 @@ from pathlib import Path
 import httpx
 
 REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:
+    sys.path.insert(0, str(REPO))
+
+from bench.live_server import api_token  # noqa: E402
+
+#: per-user simulations per minute on the server the bench starts (the default 120 would cap the load)
+RATE_LIMIT = 1_000_000
 
 
 def free_port() -> int:
@@ -46,15 +63,18 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
-def start_server(port: int, db_url: str, workers: int) -> subprocess.Popen:
+def start_server(port: int, db_url: str, workers: int) -> tuple[subprocess.Popen, dict[str, str]]:
     env = os.environ | {
         "SHIFTCAL_DATABASE_URL": db_url,
         "SHIFTCAL_WORKERS": str(workers),
         "SHIFTCAL_LOG_LEVEL": "warning",
+        "SHIFTCAL_SIMULATIONS_PER_MINUTE": str(RATE_LIMIT),
+        # the first start creates admin; a password given here keeps the generated one off the output
+        "SHIFTCAL_ADMIN_PASSWORD": secrets.token_urlsafe(15),
         "PYTHONPATH": str(REPO) + os.pathsep + os.environ.get("PYTHONPATH", ""),
     }
     code = f"from backend.main import serve; serve('127.0.0.1', {port})"
-    return subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env)
+    return subprocess.Popen([sys.executable, "-c", code], cwd=REPO, env=env), env
 
 
 def wait_ready(base: str, proc: subprocess.Popen, workers: int, timeout_s: float = 180.0) -> None:
@@ -83,8 +103,8 @@ class HttpConnection:
     httpx spends several times more per request than this.
     """
 
-    def __init__(self, host: str, port: int) -> None:
-        self.host, self.port = host, port
+    def __init__(self, host: str, port: int, token: str) -> None:
+        self.host, self.port, self.token = host, port, token
         self.reader: asyncio.StreamReader | None = None
         self.writer: asyncio.StreamWriter | None = None
 
@@ -93,6 +113,7 @@ class HttpConnection:
             self.reader, self.writer = await asyncio.open_connection(self.host, self.port)
         head = (
             f"POST {path} HTTP/1.1\r\nHost: {self.host}:{self.port}\r\n"
+            f"Authorization: Bearer {self.token}\r\n"
             f"Content-Type: application/json\r\nContent-Length: {len(payload)}\r\n\r\n"
         ).encode()
         self.writer.write(head + payload)
@@ -101,7 +122,7 @@ class HttpConnection:
         if not status_line:
             raise ConnectionError("server closed the connection")
         status = int(status_line.split()[1])
-        length, close, timing = 0, False, ""
+        length, close, timing, retry = 0, False, "", ""
         while True:
             line = await self.reader.readline()
             if line in (b"\r\n", b"\n", b""):
@@ -112,11 +133,15 @@ class HttpConnection:
                 length = int(value)
             elif key == "server-timing":
                 timing = value.strip()
+            elif key == "retry-after":
+                retry = value.strip()
             elif key == "connection" and value.strip().lower() == "close":
                 close = True
         body = await self.reader.readexactly(length) if length else b""
         if close:
             await self.close()
+        if retry:
+            body = b"(Retry-After: " + retry.encode() + b") " + body
         return status, body, timing
 
     async def close(self) -> None:
@@ -134,9 +159,15 @@ def parse_timing(header: str, into: dict[str, list[float]]) -> None:
 
 
 async def client(
-    port: int, body_for, stop_at: float, latencies: list[float], errors: list[str], timings: dict[str, list[float]]
+    port: int,
+    token: str,
+    body_for,
+    stop_at: float,
+    latencies: list[float],
+    errors: list[str],
+    timings: dict[str, list[float]],
 ) -> None:
-    conn = HttpConnection("127.0.0.1", port)
+    conn = HttpConnection("127.0.0.1", port, token)
     try:
         while time.perf_counter() < stop_at:
             payload = json.dumps(body_for()).encode()
@@ -157,7 +188,7 @@ async def client(
         await conn.close()
 
 
-async def run_load(port: int, clients: int, seconds: float, strategy: str, same_seed: bool):
+async def run_load(port: int, token: str, clients: int, seconds: float, strategy: str, same_seed: bool):
     seeds = itertools.count(1)
 
     def body_for():
@@ -174,7 +205,7 @@ async def run_load(port: int, clients: int, seconds: float, strategy: str, same_
     timings: dict[str, list[float]] = {}
     t0 = time.perf_counter()
     stop_at = t0 + seconds
-    await asyncio.gather(*(client(port, body_for, stop_at, latencies, errors, timings) for _ in range(clients)))
+    await asyncio.gather(*(client(port, token, body_for, stop_at, latencies, errors, timings) for _ in range(clients)))
     return latencies, errors, time.perf_counter() - t0, timings
 
 
@@ -215,21 +246,26 @@ def main() -> int:
     )
     ap.add_argument("--strategy", default="baseline", choices=["baseline", "adaptive"])
     ap.add_argument("--same-seed", action="store_true", help="post the identical request every time")
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: 2 clients, 2 s, goal not judged")
     args = ap.parse_args()
+    warm_up_s = 2.0
+    if args.smoke:
+        args.clients, args.seconds, warm_up_s = 2, 2.0, 0.5
 
     with tempfile.TemporaryDirectory(prefix="shiftcal-bench-") as tmp:
         db = Path(tmp) / "bench.sqlite3"
         port = free_port()
         base = f"http://127.0.0.1:{port}"
-        proc = start_server(port, f"sqlite:///{db}", args.workers)
+        proc, env = start_server(port, f"sqlite:///{db}", args.workers)
         try:
             wait_ready(base, proc, args.workers)
+            token = api_token(env["SHIFTCAL_DATABASE_URL"], "load-bench", "engineer", "api_load bench")
             # short warm-up of the request path (connections, caches), not measured
-            asyncio.run(run_load(port, args.clients, 2.0, args.strategy, args.same_seed))
+            asyncio.run(run_load(port, token, args.clients, warm_up_s, args.strategy, args.same_seed))
             cpu0 = _proc_tree_cpu_s(proc.pid)
             own0 = os.times()
             latencies, errors, wall, timings = asyncio.run(
-                run_load(port, args.clients, args.seconds, args.strategy, args.same_seed)
+                run_load(port, token, args.clients, args.seconds, args.strategy, args.same_seed)
             )
             cpu1 = _proc_tree_cpu_s(proc.pid)
             own1 = os.times()
@@ -271,9 +307,12 @@ def main() -> int:
     print(f"  errors        {len(errors)}")
     for e in errors[:5]:
         print(f"    {e}")
-    print(f"  database      {db_mb:.1f} MB after the run (incl. the 2 s warm-up)")
+    print(f"  database      {db_mb:.1f} MB after the run (incl. the {warm_up_s:g} s warm-up)")
     goal = bool(n) and pct([v * 1e3 for v in latencies], 95) <= 150.0 and not errors
-    print(f"  goal p95 <= 150 ms and no errors: {'met' if goal else 'NOT met'}")
+    judged = "" if not args.smoke else " (not judged at the smoke size)"
+    print(f"  goal p95 <= 150 ms and no errors: {'met' if goal else 'NOT met'}{judged}")
+    if args.smoke:
+        return 0 if n and not errors else 1
     return 0 if goal else 1
 
 

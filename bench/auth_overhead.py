@@ -5,9 +5,15 @@ sign-in (argon2id) and one audited write.
 Prints ms per request and the ratio against sign-in off.  In-process (Starlette's TestClient), on a
 temporary SQLite database, so that the figures are the app's own work, not the network's.
 
+Every request's status is checked (a bench that timed refusals would measure the wrong thing): the writes
+are real edits, one scalar moved per version (an empty change is refused as changing nothing, 422).
+
 Usage::
 
-    python bench/auth_overhead.py [--requests 300]
+    python bench/auth_overhead.py [--requests 300] [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): 10 reads, 3 sign-ins, 5 writes each, after
+2 warm-up calls.
 """
 
 from __future__ import annotations
@@ -24,22 +30,42 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 
-def _time(fn, n: int) -> float:
-    """Median ms of ``fn`` over ``n`` calls (after 10 warm-up calls)."""
-    for _ in range(10):
-        fn()
+def _time(fn, n: int, status: int, warm_up: int = 10) -> float:
+    """Median ms of ``fn`` (a request) over ``n`` calls, after ``warm_up`` calls; each must answer ``status``."""
     out = []
-    for _ in range(n):
+    for k in range(warm_up + n):
         t0 = time.perf_counter()
-        fn()
-        out.append((time.perf_counter() - t0) * 1e3)
+        r = fn()
+        ms = (time.perf_counter() - t0) * 1e3
+        if r.status_code != status:
+            raise SystemExit(
+                f"auth_overhead: {r.request.method} {r.request.url.path}: {r.status_code}, not {status}: {r.text[:300]}"
+            )
+        if k >= warm_up:
+            out.append(ms)
     return statistics.median(out)
+
+
+def _edit(client, name: str, k: int, headers: dict | None = None):
+    """A new version of ``name`` moving ``VEH_MassUnloaded_kg`` to 6,800 + k/1000 kg (the head read first)."""
+    head = client.get(f"/api/calibrations/{name}").json()["head_version"]
+    return client.post(
+        f"/api/calibrations/{name}/versions",
+        headers=headers or {},
+        json={
+            "base_version": head,
+            "message": f"bench {k}",
+            "changes": {"VEH_MassUnloaded_kg": {"values": 6800.0 + (k + 1) / 1000}},
+        },
+    )
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--requests", type=int, default=300)
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: a few requests of each kind")
     args = ap.parse_args(argv)
+    n_reads, n_logins, n_writes, warm = (10, 3, 5, 2) if args.smoke else (args.requests, 20, 30, 10)
 
     from fastapi.testclient import TestClient
     from sqlmodel import Session
@@ -62,41 +88,30 @@ def main(argv=None) -> int:
                 token, _ = accounts.issue_token(s, user, lifetime=timedelta(days=1))
             bearer = {"Authorization": f"Bearer {token}"}
             url = "/api/calibrations/paper-default"
-            results["sign-in off (reference)"] = _time(lambda: c_off.get(url), args.requests)
-            results["API token"] = _time(lambda: c_on.get(url, headers=bearer), args.requests)
-            me = c_on.post("/api/auth/login", json={"name": "bench", "password": "bench-password"}).json()
-            results["session cookie"] = _time(lambda: c_on.get(url), args.requests)
+            results["sign-in off (reference)"] = _time(lambda: c_off.get(url), n_reads, 200, warm)
+            results["API token"] = _time(lambda: c_on.get(url, headers=bearer), n_reads, 200, warm)
+            login = c_on.post("/api/auth/login", json={"name": "bench", "password": "bench-password"})
+            assert login.status_code == 200, login.text
+            me = login.json()
+            results["session cookie"] = _time(lambda: c_on.get(url), n_reads, 200, warm)
             b = TestClient(on, base_url="https://testserver")
             results["password sign-in (argon2id)"] = _time(
-                lambda: b.post("/api/auth/login", json={"name": "bench", "password": "bench-password"}), 20
+                lambda: b.post("/api/auth/login", json={"name": "bench", "password": "bench-password"}),
+                n_logins,
+                200,
+                min(warm, 2),
             )
+            csrf = {"X-CSRF-Token": me["csrf_token"]}
+            r = c_on.post("/api/calibrations", json={"name": "bench-cal"}, headers=csrf)
+            assert r.status_code == 201, r.text
             i = iter(range(10**6))
-            c_on.post("/api/calibrations", json={"name": "bench-cal"}, headers={"X-CSRF-Token": me["csrf_token"]})
             results["audited write (new version)"] = _time(
-                lambda: c_on.post(
-                    "/api/calibrations/bench-cal/versions",
-                    headers={"X-CSRF-Token": me["csrf_token"]},
-                    json={
-                        "base_version": c_on.get("/api/calibrations/bench-cal").json()["head_version"],
-                        "message": f"bench {next(i)}",
-                        "changes": {},
-                    },
-                ),
-                30,
+                lambda: _edit(c_on, "bench-cal", next(i), csrf), n_writes, 201, warm
             )
-            c_off.post("/api/calibrations", json={"name": "bench-cal"})
+            r = c_off.post("/api/calibrations", json={"name": "bench-cal"})
+            assert r.status_code == 201, r.text
             j = iter(range(10**6))
-            results["write with sign-in off"] = _time(
-                lambda: c_off.post(
-                    "/api/calibrations/bench-cal/versions",
-                    json={
-                        "base_version": c_off.get("/api/calibrations/bench-cal").json()["head_version"],
-                        "message": f"bench {next(j)}",
-                        "changes": {},
-                    },
-                ),
-                30,
-            )
+            results["write with sign-in off"] = _time(lambda: _edit(c_off, "bench-cal", next(j)), n_writes, 201, warm)
     ref = results["sign-in off (reference)"]
     wref = results["write with sign-in off"]
     print(f"{'GET ' + '/api/calibrations/paper-default':<44} median ms   ratio")

@@ -18,7 +18,9 @@ Three parts, for true delays on and off the 10 ms step grid, seeds 0…N−1:
    the grid's delay, the fine stage's delay with its stated σ, and the error in σ; and ``stop-and-go``
    alone.
 
-    python bench/delay_resolution.py [--seeds N]
+    python bench/delay_resolution.py [--seeds N] [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): seed 0, a true delay of 25 ms only.
 """
 
 from __future__ import annotations
@@ -56,13 +58,15 @@ def likelihood_argmins(tr, true_s: float, half_width_s: float = 0.01) -> dict[st
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: one seed, one true delay")
     args = ap.parse_args()
-    seeds = range(args.seeds)
+    seeds = range(1 if args.smoke else args.seeds)
+    true_delays = (0.025,) if args.smoke else TRUE_DELAYS_S
     robot = DEFAULT_DRIVER._replace(speed_lag_s=0.0)
 
     print("1. stop-and-go: likelihood minimum on a 1 ms grid, ms, per seed (noise on)")
     print(f"{'true':>6s}  {'driver, speed lag 0.3 s':26s} {'driver on the raw speed':s}")
-    for true_s in TRUE_DELAYS_S:
+    for true_s in true_delays:
         sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
         human = [likelihood_argmins(simulate("stop-and-go", seed=s, sensors=sens).trace, true_s) for s in seeds]
         raw = [
@@ -75,7 +79,7 @@ def main() -> int:
         )
 
     print("\n2. each drive: minimum over the launches' first 2 s alone / without them, ms, per seed")
-    for true_s in (0.025, 0.033):
+    for true_s in (0.025,) if args.smoke else (0.025, 0.033):
         sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
         for scn in DRIVES:
             res = [likelihood_argmins(simulate(scn, seed=s, sensors=sens).trace, true_s) for s in seeds]
@@ -90,7 +94,7 @@ def main() -> int:
         "\n3. identify_torque_delay: three drives (stop-and-go, estimator-hill, estimator-flat), and stop-and-go alone"
     )
     zs, zs_one, errs = [], [], []
-    for true_s in TRUE_DELAYS_S:
+    for true_s in true_delays:
         sens = DEFAULT_SENSORS._replace(torque_delay_s=true_s)
         for s in seeds:
             logs = [measurements_from_trace(simulate(scn, seed=s, sensors=sens).trace) for scn in DRIVES]

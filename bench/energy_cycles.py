@@ -1,12 +1,16 @@
 """Energy per 100 km of baseline and adaptive on the shipped drive cycles at 6.8, 14.4 and 22 t, the share of
 recovered energy on the descent, and the run time of the long cycles.
 
-Run: ``python bench/energy_cycles.py``. The WHVC and C-WTVC tables are not shipped (see
+Run: ``python bench/energy_cycles.py [--smoke]``. The WHVC and C-WTVC tables are not shipped (see
 ``backend/sim/cycles.py``); the VECTO Urban and Regional delivery profiles of the 18 t class stand in.
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): the regional cycle at 14.4 t only, 3 and 1
+timed runs instead of 15 and 5.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import statistics
 import time
@@ -18,13 +22,17 @@ MASSES_KG = (6_800.0, 14_400.0, 22_000.0)
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: one cycle, one mass, few timings")
+    args = ap.parse_args()
+    cycles, masses = (CYCLES[1:], MASSES_KG[1:2]) if args.smoke else (CYCLES, MASSES_KG)
     simulate("hill-10deg")  # load the compiled kernel
     print(
         f"{'cycle':26s} {'mass t':>6s} {'strategy':9s} {'kWh/100km':>9s} {'kWh/t·km':>9s} {'regen %':>7s} "
         f"{'shifts':>6s} {'v err rms':>9s} {'run s':>6s}"
     )
-    for cyc in CYCLES:
-        for mass in MASSES_KG:
+    for cyc in cycles:
+        for mass in masses:
             for strategy in ("baseline", "adaptive"):
                 t0 = time.perf_counter()
                 r = simulate(cyc, strategy=strategy, mass_kg=mass)
@@ -56,8 +64,8 @@ def main() -> None:
             walls.append(time.perf_counter() - w0)
         return statistics.median(walls), statistics.median(cpus)
 
-    sw, sc = timed("hill-10deg", range(15))
-    lw, lc = timed("vecto-regional-delivery", range(5))
+    sw, sc = timed("hill-10deg", range(3 if args.smoke else 15))
+    lw, lc = timed("vecto-regional-delivery", range(1 if args.smoke else 5))
     print(
         f"load {os.getloadavg()[0]:.2f}: 60 s hill-10deg {sw * 1e3:.2f} ms wall / {sc * 1e3:.2f} ms CPU (target ≤ 20 ms, "
         f"goal ≤ 5 ms); 1,676 s vecto-regional-delivery {lw:.3f} s wall / {lc:.3f} s CPU (an 1,800 s cycle ≤ 0.3 s: "

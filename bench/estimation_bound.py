@@ -31,7 +31,10 @@ force per step, gear and shift phase, drag). Two bounds are printed:
 A goal "within 2 %" needs about ``σ_m ≤ 1 %`` (2σ) to be met in most runs; ``σ_m > 2 %`` means it is
 missed in more than a third of the runs by every estimator.
 
-    python bench/estimation_bound.py [--seeds N]
+    python bench/estimation_bound.py [--seeds N] [--efficiency] [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): seed 0, 14.4 t, one load-change case, then
+the ``--efficiency`` table for ``stop-and-go`` at 14.4 t.
 """
 
 from __future__ import annotations
@@ -256,14 +259,14 @@ def bound_reaches_s(tr, level=0.01, delay_std_s=0.02, step_s=0.1, longest_s=9.0)
     return None
 
 
-def efficiency(seeds: int) -> int:
+def efficiency(seeds: int, masses=(6800.0, 14400.0, 22000.0), drives=("stop-and-go", "hill-40kmh")) -> int:
     """How close the estimator comes to the bound on the driver launches: the time the bound first
     allows a 1σ of 1 % (what "within 2 %" needs) against the time the estimator is within ±2 % for good
     (``mass_time_to_2pct_after_moving_s``), both from 0.5 km/h."""
     print("driver launches: bound ≤ 1 % (delay σ 20 ms) vs the estimator within ±2 %, s after 0.5 km/h")
     lags = []
-    for scn in ("stop-and-go", "hill-40kmh"):
-        for mass in (6800.0, 14400.0, 22000.0):
+    for scn in drives:
+        for mass in masses:
             for seed in range(seeds):
                 r = simulate(scn, mass_kg=mass, seed=seed)
                 t1 = bound_reaches_s(r.trace)
@@ -290,9 +293,13 @@ def main() -> int:
         action="store_true",
         help="only: when the bound first reaches 1 %% on the driver launches, against the estimator's ±2 %% time",
     )
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: one seed, mass and load change")
     args = ap.parse_args()
+    masses = (14400.0,) if args.smoke else MASSES_KG
+    if args.smoke:
+        args.seeds = 1
     if args.efficiency:
-        return efficiency(args.seeds)
+        return efficiency(args.seeds, *((masses, ("stop-and-go",)) if args.smoke else ()))
     dt = 0.01
     print("1σ Cramér–Rao bound on the mass, % (road constant over the window)")
     print("  launch: from standstill, breakaway, speed + torque noise; delay known / σ 3 ms / σ 20 ms")
@@ -308,7 +315,7 @@ def main() -> int:
     ):
         print(f"## {label}")
         print("  mass    seed   launch  σd 3 ms  σd 20 ms free start acc b 0.02 acc b 0.005")
-        for mass in MASSES_KG:
+        for mass in masses:
             for seed in range(args.seeds):
                 tr = simulate(scn, mass_kg=mass, seed=seed).trace
                 i0 = standstill_start(tr)
@@ -332,7 +339,8 @@ def main() -> int:
         + "".join(f"{'none' if p is None else p:>9}" for p in priors)
         + "  σd 20 ms acc b 0.02 acc b 0.005"
     )
-    for m0, m1, g in ((22000.0, 8000.0, 0.0), (8000.0, 22000.0, 0.0), (22000.0, 8000.0, 0.05), (8000.0, 22000.0, 0.05)):
+    cases = ((22000.0, 8000.0, 0.0), (8000.0, 22000.0, 0.0), (22000.0, 8000.0, 0.05), (8000.0, 22000.0, 0.05))
+    for m0, m1, g in cases[:1] if args.smoke else cases:
         for seed in range(args.seeds):
             tr = simulate(_lc(m0, m1, g), seed=seed).trace
             i0 = standstill_start(tr, start_s=40.0)
@@ -347,6 +355,9 @@ def main() -> int:
             print(
                 f"  {m0 / 1000:.0f}->{m1 / 1000:.0f} t on {g:.2f} sin  {seed:4d} " + "".join(f"{x:9.2f}" for x in vals)
             )
+    if args.smoke:
+        print()
+        efficiency(1, masses, ("stop-and-go",))
     return 0
 
 

@@ -19,7 +19,10 @@ Then a summary per class (with the failures: published mass > 3 %, gradient > 0.
 delivery and collection rounds with a load change at every stop (``bench/real_drives.py``; select with
 ``--only "real drives"``), and the simulator's warm run time against a bare kernel reference.
 
-    python bench/estimator_accuracy.py [--seeds N] [--quick] [--only TEXT] [--set NAME=VALUE ...]
+    python bench/estimator_accuracy.py [--seeds N] [--quick] [--only TEXT] [--set NAME=VALUE ...] [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): seed 0, the paper's estimator cases only
+(``bench/real_drives.py`` has its own smoke run), 3 timed runs per strategy.
 
 ``--set`` runs every case with calibration parameters changed from ``paper-default`` (scalars), e.g.
 ``--set GEST_LoadJerk=0.003``: what a calibration change does to every class.
@@ -549,6 +552,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="paper cases and hill-10deg only")
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: seed 0, the paper cases only")
     ap.add_argument("--only", default="", help="classes whose name contains this text only (e.g. 'load change')")
     ap.add_argument(
         "--set",
@@ -558,6 +562,8 @@ def main() -> int:
         help="run with this scalar calibration parameter changed from paper-default (repeatable)",
     )
     args = ap.parse_args()
+    if args.smoke:
+        args.seeds, args.quick, args.only = 1, True, args.only or "paper"
     overrides = _calibration_overrides(args.set)
     simulate("estimator-hill")  # compile / load the kernel
     hdr = (
@@ -628,14 +634,15 @@ def main() -> int:
     # the baseline strategy, same kernel) — the ratio is what carries across machines
     for strategy in ("baseline", "adaptive"):
         simulate("hill-10deg", strategy=strategy)
+    n_timed = 3 if args.smoke else 20
     t0 = time.perf_counter()
-    for _ in range(20):
+    for _ in range(n_timed):
         simulate("hill-10deg", strategy="baseline")
-    t_base = (time.perf_counter() - t0) / 20
+    t_base = (time.perf_counter() - t0) / n_timed
     t0 = time.perf_counter()
-    for _ in range(20):
+    for _ in range(n_timed):
         simulate("hill-10deg", strategy="adaptive")
-    t_adp = (time.perf_counter() - t0) / 20
+    t_adp = (time.perf_counter() - t0) / n_timed
     print(
         f"\nwarm 60 s / 6,000-step run: baseline {t_base * 1000:.1f} ms, adaptive {t_adp * 1000:.1f} ms "
         f"(ratio {t_adp / t_base:.2f}; target ≤ 20 ms)"

@@ -6,11 +6,14 @@ run) and for evenly spread systems of 3 … ``MAX_FUZZY_INPUT_SETS`` sets per in
 reference.  The largest allowed system is what an edit may make the server compute (outside any database
 transaction)::
 
-    python bench/fuzzy_limits.py
+    python bench/fuzzy_limits.py [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): the reference and 3 sets per input only.
 """
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -32,12 +35,15 @@ def _time(fs: FuzzySystem) -> tuple[float, tuple[int, int]]:
 
 
 def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: 3 sets per input only")
+    args = ap.parse_args()
     from backend.tcu.fuzzy import default_fuzzy_system
 
     _time(default_fuzzy_system())  # load the compiled kernels first
     ref_ms, ref_grid = _time(default_fuzzy_system())
     print(f"paper system (reference): {ref_ms:8.0f} ms, map {ref_grid[0]} x {ref_grid[1]}")
-    for n in sorted({3, 5, 8, MAX_FUZZY_INPUT_SETS}):
+    for n in [3] if args.smoke else sorted({3, 5, 8, MAX_FUZZY_INPUT_SETS}):
         ms, grid = _time(FuzzySystem.model_validate(fuzzy_system(n)))
         print(f"{n:2d} sets per input:       {ms:8.0f} ms, map {grid[0]} x {grid[1]}, {ms / ref_ms:5.1f} x reference")
 

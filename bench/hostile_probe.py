@@ -9,6 +9,12 @@ back.  Run it on two trees to compare them::
     ... --big 150000                                               # point 5 with a 150,000-parameter DCM
 
 Timings are printed in ms next to a reference measured in the same run (a plain ``GET /api/health``).
+
+Sign-in is on, as in production: the probe makes an engineer account ``probe`` and an API token for it on
+the server's database and sends ``Authorization: Bearer`` (``--token`` for a server given by ``--url``).
+``paper-default`` is read-only by default, so point 1's fuzzy edit goes to a copy of it (``edited``).
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): point 1's edit with 3 sets per input.
 """
 
 from __future__ import annotations
@@ -17,6 +23,7 @@ import argparse
 import io
 import json
 import os
+import secrets
 import signal
 import subprocess
 import sys
@@ -41,9 +48,15 @@ def start_server(tmp: Path, **env_extra: str) -> tuple[subprocess.Popen, str]:
         "SHIFTCAL_WARM_UP": "false",
         "SHIFTCAL_SIM_PROCESSES": "0",
         "SHIFTCAL_SWEEP_WORKERS": "0",
+        "SHIFTCAL_ADMIN_PASSWORD": secrets.token_urlsafe(15),  # (not printed: the probe signs in with a token)
     } | env_extra
     proc, base, _ = live_server.start_server(env, cwd=tmp, log_path=tmp / "server.log", new_session=True)
     return proc, base
+
+
+def probe_token(tmp: Path) -> str:
+    """An API token of a new engineer ``probe`` on the database of the server :func:`start_server` started."""
+    return live_server.api_token(f"sqlite:///{tmp / 'probe.sqlite3'}", "probe", "engineer", "hostile probe")
 
 
 stop_server = live_server.stop_server
@@ -119,14 +132,17 @@ def head(c: httpx.Client, name: str) -> int:
     return c.get(f"/api/calibrations/{name}").json()["head_version"]
 
 
-def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None:
-    c = httpx.Client(base_url=base, timeout=600)
+def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int, token: str | None) -> None:
+    auth = {"Authorization": f"Bearer {token}"} if token else {}
+    c = httpx.Client(base_url=base, timeout=600, headers=auth)
     t = time.perf_counter()
     c.get("/api/health")
     ref_ms = (time.perf_counter() - t) * 1e3
     print(f"reference GET /api/health: {ref_ms:.1f} ms")
-    for n in ("other", "third"):
-        c.post("/api/calibrations", json={"name": n, "author": "probe", "from_calibration": "paper-default"})
+    for n in ("other", "third", "edited"):
+        r = c.post("/api/calibrations", json={"name": n, "author": "probe", "from_calibration": "paper-default"})
+        if r.status_code != 201:
+            raise SystemExit(f"hostile_probe: copying paper-default to {n!r}: {short(r, 300)}")
 
     # 1 ------------------------------------------------------------------------------------------------
     up12 = c.get("/api/calibrations/other/versions/1").json()["dataset"]["parameters"]["SHFT_Up12_kmh"]["values"]
@@ -135,16 +151,14 @@ def probe(base: str, proc: subprocess.Popen | None, big: int, sets: int) -> None
 
     def fuzzy_edit():
         t0 = time.perf_counter()
-        r = safe(
-            c.post, "/api/calibrations/paper-default/versions", json={"base_version": 1, "author": "probe", "fuzzy": fz}
-        )
+        r = safe(c.post, "/api/calibrations/edited/versions", json={"base_version": 1, "author": "probe", "fuzzy": fz})
         res["fuzzy"] = (r, (time.perf_counter() - t0) * 1e3)
 
     th = threading.Thread(target=fuzzy_edit)
     th.start()
     time.sleep(1.0)
     others = []
-    with httpx.Client(base_url=base, timeout=600) as c2:
+    with httpx.Client(base_url=base, timeout=600, headers=auth) as c2:
         for i in range(3):
             t0 = time.perf_counter()
             values = [v + 0.1 * (i + 1) for v in up12]
@@ -283,29 +297,45 @@ def _descendants(pid: int) -> list[int]:
     return out
 
 
+def _running(pid: int) -> bool:
+    """The process exists and is not a zombie (an ended child nobody has reaped yet)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
 def workers_outlive(tmp: Path) -> None:
     """6f: a sweep running in worker processes, then kill -9 of the server: do its workers end?"""
     proc, base = start_server(tmp, SHIFTCAL_SIM_PROCESSES="1", SHIFTCAL_SWEEP_WORKERS="2")
+    token = probe_token(tmp)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and httpx.get(f"{base}/api/health").json().get("simulator") != "ready":
         time.sleep(0.5)
     r = httpx.post(
         f"{base}/api/sweeps",
+        headers={"Authorization": f"Bearer {token}"},
         json={
             "masses_kg": [6800, 14400, 22000, 30000],
             "peak_grades_deg": [2, 4, 6, 8, 10, 12],
             "strategies": ["baseline", "adaptive"],
         },
     )
-    time.sleep(5)  # sweep workers spawned and busy
+    deadline = time.monotonic() + 60  # sweep workers spawned (beside the simulation worker and resource tracker)
+    while len(kids := _descendants(proc.pid)) < 3 and time.monotonic() < deadline:
+        time.sleep(0.25)
+    time.sleep(1.0)  # and busy
     kids = _descendants(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    time.sleep(10)
-    alive = [k for k in kids if Path(f"/proc/{k}").exists()]
+    t_kill = time.monotonic()
+    alive = kids
+    while alive and time.monotonic() < t_kill + 10.0:  # up to 10 s for them to notice and end
+        time.sleep(0.25)
+        alive = [k for k in kids if _running(k)]
     print(
-        f"6f sweep {r.status_code}; worker processes alive 10 s after kill -9 of the server: "
-        f"{len(alive)} of {len(kids)}"
+        f"6f sweep {r.status_code}; worker processes alive after kill -9 of the server: {len(alive)} of "
+        f"{len(kids)} ({'all gone' if not alive else 'still there'} {time.monotonic() - t_kill:.1f} s after)"
     )
     for k in alive:
         os.kill(k, signal.SIGKILL)
@@ -318,16 +348,21 @@ def main(argv=None) -> None:
     ap.add_argument("--sets", type=int, default=40, help="fuzzy sets per input of the edit of point 1")
     ap.add_argument("--no-kill", action="store_true", help="skip point 6f")
     ap.add_argument("--only-kill", action="store_true", help="only point 6f")
+    ap.add_argument("--token", help="API token for the server of --url (sign-in is on by default)")
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: point 1 with 3 sets per input")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.sets = 3
     with tempfile.TemporaryDirectory(prefix="shiftcal-probe-") as tmp:
         if args.url:
-            probe(args.url, None, args.big, args.sets)
+            probe(args.url, None, args.big, args.sets, args.token)
         elif args.only_kill:
             pass
         else:
             proc, base = start_server(Path(tmp))
+            token = probe_token(Path(tmp))
             try:
-                probe(base, proc, args.big, args.sets)
+                probe(base, proc, args.big, args.sets, token)
             finally:
                 if proc.poll() is not None:
                     print(

@@ -104,6 +104,30 @@ def stop_server(proc: subprocess.Popen, timeout_s: float = 15.0) -> None:
         proc.wait(timeout=10)
 
 
+def api_token(database_url: str, name: str = "bench", role: str = "engineer", label: str = "bench") -> str:
+    """A personal API token (one day) of a new account ``name`` with ``role`` on the server's database.
+
+    Made as the tests make theirs (``calib_store.accounts``, the functions behind ``shiftcal user add`` and
+    ``shiftcal user token``), in this process: a CLI process per call would cost seconds of imports. Sign-in
+    is on by default, so a bench that posts to the API sends ``Authorization: Bearer <token>``.
+    """
+    from datetime import timedelta
+
+    from sqlmodel import Session
+
+    from calib_store import accounts
+    from calib_store.db import make_engine
+
+    engine = make_engine(database_url)
+    try:
+        with Session(engine) as session:
+            user = accounts.create_user(session, name, role)
+            secret, _ = accounts.issue_token(session, user, lifetime=timedelta(days=1), label=label)
+    finally:
+        engine.dispose()
+    return secret
+
+
 @contextmanager
 def live_server(env_extra: Mapping[str, str], **kwargs) -> Iterator[tuple[str, dict[str, str]]]:
     """:func:`start_server` as a context: ``(base URL, environment)``, stopped at the end."""

@@ -27,7 +27,9 @@ Per run it prints what an engineer reading the trace would judge it by:
 ``cpu_ms``    the run's CPU time, and its ratio to the plain cycle (flat, no load change, baseline
               strategy; the best of three), measured in the same run
 
-    python bench/real_drives.py [--seeds N] [--quick]
+    python bench/real_drives.py [--seeds N] [--quick] [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): ``--seeds 1 --quick``.
 """
 
 from __future__ import annotations
@@ -205,7 +207,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="the regional cycle only")
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: one seed, the regional cycle")
     args = ap.parse_args()
+    if args.smoke:
+        args.seeds, args.quick = 1, True
     run(args.seeds, args.quick)
     return 0
 

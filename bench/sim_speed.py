@@ -18,7 +18,10 @@ a reference measured in the same run:
   revision in a subprocess (its tree is exported to a temporary folder; its first call compiles its
   kernel), as the speed-up of this tree over it.
 
-Run: ``python bench/sim_speed.py [--against main] [--quick]``
+Run: ``python bench/sim_speed.py [--against main] [--quick] [--smoke]``
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): 3 and 1 timed runs per figure, 10 runs on
+the pool, one timed CLI process.
 """
 
 from __future__ import annotations
@@ -80,7 +83,7 @@ def _time(fn, repeat: int) -> tuple[float, float]:
     return statistics.median(walls), statistics.median(cpus)
 
 
-def measure(quick: bool = False) -> dict[str, float]:
+def measure(quick: bool = False, smoke: bool = False) -> dict[str, float]:
     """Median wall/CPU seconds of the 60 s run (both strategies) and the 1,800 s cycle (both strategies)."""
     from backend.sim import simulate
 
@@ -88,7 +91,7 @@ def measure(quick: bool = False) -> dict[str, float]:
     simulate("hill-10deg")  # warm: load (or compile) the kernel
     simulate(long_scn, strategy="adaptive")
     out: dict[str, float] = {}
-    n_short, n_long = (15, 3) if quick else (60, 7)
+    n_short, n_long = (3, 1) if smoke else (15, 3) if quick else (60, 7)
     for strategy in ("baseline", "adaptive"):
         seeds = iter(range(10_000))
         out[f"short_{strategy}_wall"], out[f"short_{strategy}_cpu"] = _time(
@@ -112,7 +115,7 @@ def measure(quick: bool = False) -> dict[str, float]:
     return out
 
 
-def _measure_revision(rev: str, quick: bool) -> dict[str, float]:
+def _measure_revision(rev: str, quick: bool, smoke: bool = False) -> dict[str, float]:
     """``measure()`` of the git revision ``rev``, in a subprocess on an exported copy of its tree."""
     with tempfile.TemporaryDirectory(prefix="shiftcal-bench-") as tmp:
         archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev], capture_output=True, check=True).stdout
@@ -122,6 +125,7 @@ def _measure_revision(rev: str, quick: bool) -> dict[str, float]:
             tar.extractall(Path(tmp) / "tree", filter="data")
         env = dict(os.environ, PYTHONPATH=str(Path(tmp) / "tree"), NUMBA_CACHE_DIR=str(Path(tmp) / "numba"))
         cmd = [sys.executable, str(Path(__file__).resolve()), "--child"] + (["--quick"] if quick else [])
+        cmd += ["--smoke"] if smoke else []
         res = subprocess.run(cmd, capture_output=True, text=True, check=True, env=env, cwd=str(Path(tmp) / "tree"))
         return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -170,30 +174,31 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--against", metavar="REV", help="also measure this git revision, in a subprocess")
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, skip the pool and CLI figures")
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: few repetitions of every figure")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.child:
-        print(json.dumps(measure(args.quick)))
+        print(json.dumps(measure(args.quick, args.smoke)))
         return
     print(f"load average at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())} on {os.cpu_count()} cores")
-    ref = _measure_revision(args.against, args.quick) if args.against else None
-    m = measure(args.quick)
+    ref = _measure_revision(args.against, args.quick, args.smoke) if args.against else None
+    m = measure(args.quick, args.smoke)
     _report(m, ref, args.against)
     if not args.quick:
         workers = os.cpu_count() or 2
         with ProcessPoolExecutor(workers) as pool:
             list(pool.map(_batch, [[0]] * workers))  # start and warm the workers
             t0 = time.perf_counter()
-            seeds = list(range(100))
+            seeds = list(range(10 if args.smoke else 100))
             chunks = [seeds[i::workers] for i in range(workers)]
             n = sum(pool.map(_batch, chunks))
             wall = time.perf_counter() - t0
-        print(f"{n} independent runs on {workers} processes: {wall:.3f} s (target ≤ 2 s)")
+        print(f"{n} independent runs on {workers} processes: {wall:.3f} s (target ≤ 2 s for 100)")
 
         cmd = [sys.executable, "-m", "backend.cli", "simulate", "--scenario", "hill-10deg", "--json"]
         subprocess.run(cmd, capture_output=True, check=True)  # first use: fills caches
         walls = []
-        for _ in range(5):
+        for _ in range(1 if args.smoke else 5):
             t0 = time.perf_counter()
             subprocess.run(cmd, capture_output=True, check=True)
             walls.append(time.perf_counter() - t0)

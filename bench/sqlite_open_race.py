@@ -4,7 +4,9 @@ The failure needs CPU contention to show (CI, or this script beside a loaded mac
 retry in ``calib_store.db``, 4 of 150 rounds of three engines had one fail with "database is locked" at
 ``PRAGMA journal_mode=WAL``; after it, 0 of 150.
 
-    python bench/sqlite_open_race.py [--rounds N] [--engines K]
+    python bench/sqlite_open_race.py [--rounds N] [--engines K] [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): 5 rounds.
 """
 
 from __future__ import annotations
@@ -47,7 +49,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rounds", type=int, default=150)
     ap.add_argument("--engines", type=int, default=3)
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: 5 rounds")
     args = ap.parse_args()
+    if args.smoke:
+        args.rounds = 5
     t0 = time.perf_counter()
     bad = 0
     first = ""

@@ -13,14 +13,22 @@ The store keeps a small cache of decoded versions and of version listings (versi
 targets are measured as an editing session sees them, the "cold cache" rows clear the caches before every
 call.  The diff of two random versions far apart misses the dataset cache (it holds 16 versions).
 
-Usage: ``python bench/store_speed.py [--versions 10000] [--repeat 200] [--db PATH]``
+Each version is a real edit: one map cell or scalar moved within its hard limits (away from a limit it
+sits on; 0/1 switches are left alone), so that the store never refuses one as changing nothing.
+
+Usage: ``python bench/store_speed.py [--versions 10000] [--repeat 200] [--db PATH] [--smoke]``
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): 30 versions, 10 repeats; the targets are
+printed but not judged (exit status 0).
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import random
+import re
 import statistics
 import sys
 import tempfile
@@ -54,41 +62,51 @@ def load_dataset() -> Dataset:
     return paper_default_dataset()
 
 
-def editable_cells(ds: Dataset) -> list[tuple[str, tuple[int, ...], float, float]]:
-    """(parameter, cell, lo, hi) of map and array cells that can be nudged within their limits."""
-    out = []
+#: a description that names what 0 and 1 select ("1: hold ...; 0: ...", ": 0 tables, 1 model")
+_CHOICES = re.compile(r"(^|\W)[01]: |: 0 \w[^,]*, 1 \w")
+
+
+def _is_switch(p) -> bool:
+    """A 0/1 scalar that selects a behaviour (``MEST_HoldConverged``, ``GEST_Source``): nobody nudges it."""
+    return (p.min, p.max) == (0.0, 1.0) and float(p.values).is_integer() and bool(_CHOICES.search(p.description))
+
+
+def editable_cells(ds: Dataset) -> list[tuple[str, tuple[int, ...]]]:
+    """(parameter, cell) of the map cells and scalars an engineer would nudge: not derived, not the shift
+    curves (their order is checked), not a switch, and with room between the hard limits."""
+    out: list[tuple[str, tuple[int, ...]]] = []
     for p in ds.parameters.values():
-        if p.derived or p.name.startswith("SHFT_"):
+        if p.derived or p.name.startswith("SHFT_") or (p.min is not None and p.max is not None and p.min >= p.max):
             continue
         if p.kind == "map":
-            for iy, row in enumerate(p.values):
-                for ix, v in enumerate(row):
-                    out.append((p.name, (iy, ix), v, v))
-        elif p.kind == "scalar":
-            out.append((p.name, (), p.values, p.values))
+            out += [(p.name, (iy, ix)) for iy, row in enumerate(p.values) for ix in range(len(row))]
+        elif p.kind == "scalar" and not _is_switch(p):
+            out.append((p.name, ()))
     return out
 
 
+def _moved(v: float, lo: float | None, hi: float | None, step: float) -> float:
+    """``v`` moved by ``step`` (or ``-step`` where that would leave the hard limits), never ``v`` itself."""
+    lo = -math.inf if lo is None else lo
+    hi = math.inf if hi is None else hi
+    for new in (v + step, v - step, (v + hi) / 2 if v < hi else (v + lo) / 2):
+        if lo <= new <= hi and new != v:
+            return new
+    raise AssertionError(f"no room to move {v} within [{lo}, {hi}]")
+
+
 def nudge(ds: Dataset, cells, rng: random.Random) -> dict:
-    """A change of one cell by a small relative amount, kept within the hard limits."""
-    name, cell, _, _ = rng.choice(cells)
+    """A real change of one cell by a small random amount within the hard limits (an edit that changes
+    nothing is refused by the store with ``NoChange``: a value at a limit is moved away from it)."""
+    name, cell = rng.choice(cells)
     p = ds.parameters[name]
+    sign = rng.choice((-1.0, 1.0))
     if cell == ():
         v = p.values
-        new = v * (1 + rng.uniform(-1e-3, 1e-3)) if v else 1e-3
-        if p.min is not None:
-            new = max(new, p.min)
-        if p.max is not None:
-            new = min(new, p.max)
-        return {name: {"values": new}}
+        return {name: {"values": _moved(v, p.min, p.max, sign * rng.uniform(0.5e-3, 1e-3) * (abs(v) or 1.0))}}
     rows = [list(r) for r in p.values]
     iy, ix = cell
-    new = rows[iy][ix] + rng.uniform(-1e-4, 1e-4)
-    if p.min is not None:
-        new = max(new, p.min)
-    if p.max is not None:
-        new = min(new, p.max)
-    rows[iy][ix] = new
+    rows[iy][ix] = _moved(rows[iy][ix], p.min, p.max, sign * rng.uniform(0.5e-4, 1e-4))
     return {name: {"values": rows}}
 
 
@@ -106,7 +124,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--versions", type=int, default=10_000)
     ap.add_argument("--repeat", type=int, default=200)
     ap.add_argument("--db", type=Path, default=None, help="database file (default: a temporary file)")
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: 30 versions, targets not judged")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.versions, args.repeat = 30, 10
 
     tmp = tempfile.TemporaryDirectory()
     db = args.db or Path(tmp.name) / "bench.sqlite3"
@@ -180,6 +201,9 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load average during the run: {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     engine.dispose()
     tmp.cleanup()
+    if args.smoke:
+        print("targets not judged at the smoke size")
+        return 0
     return 0 if ok else 1
 
 

@@ -38,6 +38,11 @@ browser tests' flags (``--disable-gpu``: WebGL falls back to SwiftShader; ``--us
 Usage::
 
     python bench/ui_speed.py [--repeat 3] [--size 256] [--no-plotly-3d] [--compare-only] [--against-frontend DIR]
+                             [--smoke]
+
+``--smoke``: the size CI runs (``tests/test_bench_smoke.py``): a 16 × 16 map, one repeat, without plotly's
+WebGL comparison; the goals are printed but not judged. Without Chromium or Playwright it prints
+``skipped: ...`` and exits 0.
 
 ``--against-frontend DIR`` measures the compare view of a second frontend (e.g. ``git archive`` of an
 earlier commit, its ``frontend/`` folder) served by a second server on the same database, each repeat
@@ -254,8 +259,18 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-plotly-3d", action="store_true", help="skip the plotly WebGL comparison (seconds)")
     ap.add_argument("--compare-only", action="store_true", help="measure only the compare view (no big map)")
     ap.add_argument("--against-frontend", type=Path, help="a second frontend folder: its compare view, alternating")
+    ap.add_argument("--smoke", action="store_true", help="the tiny size CI runs: 16 x 16, one repeat, no plotly 3-D")
     args = ap.parse_args(argv)
-    from playwright.sync_api import sync_playwright
+    if args.smoke:
+        args.size, args.repeat, args.no_plotly_3d = 16, 1, True
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        print("skipped: Playwright is not installed (pip install playwright); ui_speed drives Chromium with it")
+        return 0
+    if not Path(CHROMIUM).is_file():
+        print(f"skipped: no Chromium at {CHROMIUM} (apt-get install chromium, or set SHIFTCAL_CHROMIUM)")
+        return 0
 
     with tempfile.TemporaryDirectory(prefix="shiftcal-ui-bench-") as tmp:
         proc, base, env = start_server(Path(tmp))
