@@ -27,6 +27,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+# backend first: it points numba's cache at the directory keyed on the numeric core's sources before numba is
+# imported. Imported after numba (as before), the kernel came from the in-tree __pycache__: compiled anew on
+# a fresh clone (2 min of the smoke run) and, in a worked-on tree, possibly stale against its callees.
+import backend  # noqa: E402, F401
+
+# isort: split
+
 import numpy as np  # noqa: E402
 from numba import njit  # noqa: E402
 from skfuzzy import control as ctrl  # noqa: E402
