@@ -6,10 +6,11 @@ waits until the simulator kernel is warm in every worker, then runs ``--clients`
 latency, throughput and the error count.  Goal (issue 6): p95 ≤ 150 ms with no errors.
 
 Sign-in is on, as in production: the bench makes an engineer account and an API token for it on the
-server's database (``calib_store.accounts``, what ``shiftcal user add`` / ``token`` do), and every request carries ``Authorization: Bearer``.  The per-user rate limit
-of simulations (``SHIFTCAL_SIMULATIONS_PER_MINUTE``, 120 by default) is raised on the server it starts, so
-that the figures are the simulator's and the request path's, not the limiter's; a 429 still counts as an
-error (with its ``Retry-After``).
+server's database (``calib_store.accounts``, what ``shiftcal user add`` / ``token`` do), and every request
+carries ``Authorization: Bearer``.  The per-user rate limit of simulations
+(``SHIFTCAL_SIMULATIONS_PER_MINUTE``, 120 by default) is raised on the server it starts, so that the
+figures are the simulator's and the request path's, not the limiter's; a 429 still counts as an error
+(with its ``Retry-After``).
 
 Every request uses a new seed by default, so every request really simulates (no two requests are the
 same work; the server has no result cache either way); ``--same-seed`` posts the identical request.

@@ -123,7 +123,8 @@ def main() -> int:
     r0 = sweep(masses, grades, workers=0)
     r2 = sweep(masses, grades, workers=2)
     print(
-        f"sweep {masses.size} × {grades.size} × 2 = {len(r0.cells)} runs: in-process {r0.wall_s:6.2f} s, 2 workers {r2.wall_s:6.2f} s "
+        f"sweep {masses.size} × {grades.size} × 2 = {len(r0.cells)} runs: in-process {r0.wall_s:6.2f} s, "
+        f"2 workers {r2.wall_s:6.2f} s "
         f"(pool start included)"
     )
     return 0

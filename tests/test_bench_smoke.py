@@ -150,7 +150,10 @@ def test_bench_runs_at_its_smoke_size(name):
     )
     wall = time.perf_counter() - t0
     out = res.stdout
-    where = f"bench/{name} --smoke: exit {res.returncode} after {wall:.1f} s\n--- stdout\n{out[-4000:]}\n--- stderr\n{res.stderr[-4000:]}"
+    where = (
+        f"bench/{name} --smoke: exit {res.returncode} after {wall:.1f} s\n"
+        f"--- stdout\n{out[-4000:]}\n--- stderr\n{res.stderr[-4000:]}"
+    )
     assert res.returncode == 0, where
     skipped = re.search(r"^skipped: (.+)$", out, re.MULTILINE)
     if skipped:
