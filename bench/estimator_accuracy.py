@@ -35,7 +35,7 @@ import numpy as np
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import default_calibration
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from backend.truck.sensors import DEFAULT_SENSORS
 from backend.truck.vehicle import PAPER_VEHICLE

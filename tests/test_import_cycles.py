@@ -12,11 +12,7 @@ import ast
 
 from tests.test_architecture import FIRST_PARTY, MODULES, _resolve
 
-KNOWN_CYCLES: set[frozenset[str]] = {
-    # estimate_log (the estimators' replay) falls back on the default calibration, which converts with the
-    # estimators' from_dataset: removed when the replay moves out of estimators.py (issue 29, item 2)
-    frozenset({"backend.tcu.calibration", "backend.tcu.defaults", "backend.tcu.estimators"}),
-}
+KNOWN_CYCLES: set[frozenset[str]] = set()
 """Cycles that are still there, each with the work that removes it; one that is gone fails the test too."""
 
 

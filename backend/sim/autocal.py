@@ -41,7 +41,9 @@ from typing import Any
 
 import numpy as np
 
-from backend.tcu import estimators as est_mod
+from backend.tcu.estimator_params import table_parameters
+from backend.tcu.estimator_replay import estimate_log
+from backend.tcu.estimator_tables import physical_tables
 from calib_store.model import Dataset, Parameter
 
 G = 9.81
@@ -134,7 +136,7 @@ def _run(mass_kg, grade_sin, pedal_pct, duration_s, seed, calibration):
 
     res = simulate(_scenario(mass_kg, grade_sin, pedal_pct, duration_s), seed=seed, calibration=calibration)
     tr = res.trace
-    sig = est_mod.estimate_log(
+    sig = estimate_log(
         measurements_from_trace(tr), calibration.estimator, calibration.vehicle, dt_s=float(tr["t_s"][1] - tr["t_s"][0])
     )
     return tr, sig
@@ -250,7 +252,7 @@ def autocal(
     cal = resolve_calibration(calibration)
     e = cal.estimator
     mx, ay, gx = e.comp_mass_kg, e.comp_acc0_mps2, e.grade_dacc_mps2
-    prior_comp, prior_grade = est_mod.physical_tables(cal.vehicle.mass_unloaded_kg, cal.vehicle.roll_coeff)
+    prior_comp, prior_grade = physical_tables(cal.vehicle.mass_unloaded_kg, cal.vehicle.roll_coeff)
     if prior_comp.shape != (ay.size, mx.size) or prior_grade.shape != gx.shape:
         prior_comp = np.zeros((ay.size, mx.size))
         prior_grade = gx / G
@@ -301,7 +303,7 @@ def autocal(
     res2 = s_a - B2 @ grade
     c1, n1, r1 = _cell_report(B1, res1)
     c2, n2, r2 = _cell_report(B2, res2)
-    params = est_mod.table_parameters(comp, grade)
+    params = table_parameters(comp, grade)
     report: dict[str, Any] = {
         "runs": len(flat) + len(hill),
         "skipped_runs": skipped,
@@ -361,7 +363,7 @@ def validate_tables(
 
 
 def defaults_source(result: AutocalResult) -> str:
-    """Python literals of the fitted tables, to paste into ``estimators._AUTOCAL_*``."""
+    """Python literals of the fitted tables, to paste into ``estimator_tables._AUTOCAL_*``."""
     comp = "(\n" + "".join(f"    ({', '.join(f'{v:.5f}' for v in row)}),\n" for row in result.comp_mps2) + ")"
     grade = "(" + ", ".join(f"{v:.5f}" for v in result.grade_sin) + ")"
     return f"_AUTOCAL_COMP = {comp}\n_AUTOCAL_GRADE = {grade}\n"

@@ -7,7 +7,7 @@ from typing import NamedTuple
 
 from backend.tcu import (
     adaptive,
-    estimators,
+    estimator_params,
     schedule,
     shift_execution,
     vehicle_model,
@@ -30,7 +30,7 @@ class TcuCalibration(NamedTuple):
     schedule: schedule.ShiftSchedule
     amt: shift_execution.AmtCalibration
     vehicle: vehicle_model.VehicleModel
-    estimator: estimators.EstimatorCalibration
+    estimator: estimator_params.EstimatorCalibration
     adaptive: adaptive.AdaptiveCalibration
     overspeed: schedule.OverspeedGuard
     # ---- the drive's, not the TCU's (the plant runs on it) ----
@@ -53,7 +53,7 @@ def from_dataset(ds: Dataset) -> TcuCalibration:
         schedule=schedule.from_dataset(ds),
         amt=shift_execution.from_dataset(ds),
         vehicle=vehicle_model.from_dataset(ds),
-        estimator=estimators.from_dataset(ds),
+        estimator=estimator_params.from_dataset(ds),
         adaptive=adaptive.from_dataset(ds),
         overspeed=schedule.overspeed_from_dataset(ds),
         powertrain=powertrain.from_dataset(ds),

@@ -4,7 +4,7 @@
 commands (:class:`TcuCommand`).  In one step, in this order:
 
 1. the estimators (mass and road gradient) on the measurement record, with the gear and shift phase the
-   TCU itself knows (``backend.tcu.estimators.estimator_step``);
+   TCU itself knows (``backend.tcu.estimator_step.estimator_step``);
 2. the economic shift points at the pedal (``schedule.shift_points_kmh``) and, with the adaptive strategy,
    the fuzzy offset from the estimates (``adaptive.offset_step`` / ``apply_offset``);
 3. the speed filter, the minimum time in gear, the schedule's decision (``schedule.decide_gear``) and the

@@ -7,7 +7,7 @@ from functools import lru_cache
 
 from backend.tcu import (
     adaptive,
-    estimators,
+    estimator_params,
     fuzzy,
     schedule,
     shift_execution,
@@ -25,7 +25,7 @@ def _paper_default_json() -> str:
         *schedule.parameters(),
         *shift_execution.parameters(),
         *vehicle_model.parameters(),
-        *estimators.parameters(),
+        *estimator_params.parameters(),
         *adaptive.parameters(),
         # ---- issue 11: drive efficiency, torque limits, regeneration, overspeed protection ----
         *powertrain.parameters(),

@@ -6,7 +6,7 @@ force predicts at each change: the innovations of the joint mass/road-load filte
 learns its speed-noise variance from those innovations (``GEST_NoiseAdapt_s``), so the delay that
 explains the recorded speeds best is the one with the smallest learnt noise over the moving
 samples. :func:`identify_torque_delay` runs the estimator (the TCU's own compiled code, through
-:func:`~backend.tcu.estimators.estimate_log`) over the logs once per candidate delay and returns
+:func:`~backend.tcu.estimator_replay.estimate_log`) over the logs once per candidate delay and returns
 that minimum, with the cost of every candidate so that its sharpness can be judged.
 
 Two stages (see :func:`identify_torque_delay`): a search on a 10 ms grid of candidates, then a fine
@@ -82,7 +82,7 @@ class DelayResult:
 
     def parameter(self) -> Parameter:
         """``MEST_TorqueDelay_s`` set to the identified delay (to apply to a dataset)."""
-        from backend.tcu.estimators import GROUP_MASS
+        from backend.tcu.estimator_params import GROUP_MASS
 
         return scalar(
             "MEST_TorqueDelay_s",
@@ -185,7 +185,7 @@ def identify_torque_delay(
     ValueError
         No logs, no moving samples, or a candidate outside 0 … 0.14 s.
     """
-    from backend.tcu.estimators import estimate_log
+    from backend.tcu.estimator_replay import estimate_log
 
     if not logs:
         raise ValueError("logs: at least one recorded drive is needed")
@@ -290,7 +290,7 @@ def likelihood_runs(log: MeasurementLog, cal, veh, delays_s, dt_s: float = 0.01,
     The same samples for every candidate: which ones count as moving shifts by a sample where the
     delay crosses a step (the speeds are paired ⌈delay⌉ steps back), and a sum over each run's own
     samples would jump there by a sample's ln S."""
-    from backend.tcu.estimators import estimate_log
+    from backend.tcu.estimator_replay import estimate_log
 
     smooth = smooth_calibration(cal)
     runs = [estimate_log(log, cal=smooth._replace(torque_delay_s=float(d)), veh=veh, dt_s=dt_s) for d in delays_s]

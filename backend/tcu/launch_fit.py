@@ -34,6 +34,8 @@ All buffers live in the estimator's state array: the compiled loop allocates not
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -325,54 +327,97 @@ def _covariance(s, cal, veh, n, m, sa, sigv2):
     return c00, c11, c01, moving * dt
 
 
-@njit(cache=True, error_model="numpy")
-def launch_fit_step(
-    s,
-    cal,
-    veh,
-    v0_mps,
-    force_n,
-    brake_n,
-    rot_mass_kg,
-    force_std_n,
-    pedal_pct,
-    standstill,
-    brake_unknown,
-    in_gear,
-    dt_s,
-    prior,
-):
-    """Add one aligned sample; every ``MEST_LaunchFitEvery_s`` refit. Returns 1.0 when a fit is ready
-    to be handed to the mass filter (``s[LF_M]``, ``s[LF_S]``, variances in ``LF_SD_REL``, ``LF_VAR_S``,
-    ``LF_COV_MS``), else 0.0.
+class LaunchSample(NamedTuple):
+    """One aligned sample as the launch fit stores it.
 
-    ``force_n`` is the traction force at the wheels from the delay-aligned torque, ``brake_n`` the brake
-    force from the pressure signal (0 without one), ``brake_unknown`` braking without a pressure signal
-    (ends the window unless the truck stands without pedal). ``prior`` is ``(sin α, variance)`` of the
-    road under the truck as the filter knows it. The window (re)starts at every standstill sample
-    without pedal.
+    Attributes
+    ----------
+    v0_mps : float
+        Measured speed, m/s.
+    force_n : float
+        Traction force at the wheels from the delay-aligned torque, N.
+    brake_n : float
+        Brake force from the pressure signal, N (0 without one).
+    rot_mass_kg : float
+        Equivalent mass of the rotating parts in the engaged gear, kg.
+    force_std_n : float
+        Standard deviation of the traction force (torque-signal noise), N.
+    pedal_pct : float
+        Accelerator pedal, %.
+    standstill : bool
+        The truck stands (not rolling back).
+    brake_unknown : bool
+        Braking without a pressure signal (ends the window unless the truck stands without pedal).
+    in_gear : bool
+        The gear is engaged (a shift ends the window).
+    """
+
+    v0_mps: float
+    force_n: float
+    brake_n: float
+    rot_mass_kg: float
+    force_std_n: float
+    pedal_pct: float
+    standstill: bool
+    brake_unknown: bool
+    in_gear: bool
+
+
+@njit(cache=True, error_model="numpy")
+def launch_fit_step(s, cal, veh, x, dt_s, prior):
+    """Add one aligned sample ``x`` (a :class:`LaunchSample`); every ``MEST_LaunchFitEvery_s`` refit. Returns
+    1.0 when a fit is ready to be handed to the mass filter (``s[LF_M]``, ``s[LF_S]``, variances in
+    ``LF_SD_REL``, ``LF_VAR_S``, ``LF_COV_MS``), else 0.0.
+
+    ``prior`` is ``(sin α, variance)`` of the road under the truck as the filter knows it. The window
+    (re)starts at every standstill sample without pedal.
     """
     if cal.launch_fit_std <= 0.0:
         return 0.0
     s[_H - 1] = dt_s
-    # is the truck standing? Below MEST_MinSpeed_kmh it may still roll (back, on a hill, with the brake
-    # released): a sample counts as standing only within 2.5σ of the speed noise, and the window
-    # restarts only behind LF_STILL_KEEP such samples, kept as its start
     sigv_cal = np.sqrt((cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0)
+    _count_still(s, cal, x.v0_mps, sigv_cal)
+    first = s[LF_OPEN] < 0.0 and x.standstill
+    still, fresh = _stands_still(s, x, sigv_cal)
+    if first or still:
+        _open_window(s, 0 if (first or fresh) else min(int(s[LF_N]), LF_STILL_KEEP - 1), prior)
+    elif s[LF_OPEN] < 0.0:
+        s[LF_OPEN] = 0.0  # started rolling: no launch from standstill to fit
+    if s[LF_OPEN] <= 0.0 or s[LF_DONE] > 0.0:
+        return 0.0
+    if _window_ends(s, cal, x, dt_s):
+        s[LF_DONE] = 1.0
+        return 0.0
+    _append(s, x, dt_s)
+    if s[LF_CLOCK] < cal.launch_fit_every_s - 1e-9 or x.standstill:
+        return 0.0
+    s[LF_CLOCK] = 0.0
+    return _refit(s, cal, veh, sigv_cal)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _count_still(s, cal, v0_mps, sigv_cal):
+    """Is the truck standing? Below ``MEST_MinSpeed_kmh`` it may still roll (back, on a hill, with the brake
+    released): a sample counts as standing only within 2.5σ of the speed noise, and the window restarts
+    only behind ``LF_STILL_KEEP`` such samples, kept as its start."""
     if abs(v0_mps) <= max(2.5 * sigv_cal, cal.speed_res_kmh / 3.6):
         s[LF_STILL_N] += 1.0
         s[LF_STILL_SUM] += v0_mps
     else:
         s[LF_STILL_N] = 0.0
         s[LF_STILL_SUM] = 0.0
-    first = s[LF_OPEN] < 0.0 and standstill
-    still = standstill and pedal_pct <= 0.0 and s[LF_STILL_N] >= LF_STILL_KEEP
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _stands_still(s, x, sigv_cal):
+    """``(still, fresh)``: whether the window restarts here, and whether without the old one's samples."""
+    still = x.standstill and x.pedal_pct <= 0.0 and s[LF_STILL_N] >= LF_STILL_KEEP
     fresh = False  # a new window without the old one's samples
     if still and s[LF_OPEN] > 0.0 and int(s[LF_N]) >= LF_STILL_KEEP - 1:
         # ... and without a trend: a truck that starts to roll from rest shows in the mean speed
         # before its samples leave the band
         n_old = int(s[LF_N])
-        mean = v0_mps
+        mean = x.v0_mps
         for i in range(n_old - LF_STILL_KEEP + 1, n_old):
             mean += s[_B_V + i]
         mean /= LF_STILL_KEEP
@@ -384,89 +429,82 @@ def launch_fit_step(
                 n_st = s[LF_STILL_N]
                 still = abs(s[LF_STILL_SUM] / n_st) <= 3.0 * sigv_cal / np.sqrt(n_st)
                 fresh = still
-    if first or still:
-        keep = 0 if (first or fresh) else min(int(s[LF_N]), LF_STILL_KEEP - 1)
-        n_old = int(s[LF_N])
-        for b in (_B_F, _B_FB, _B_MR, _B_FSD, _B_V):
-            for i in range(keep):
-                s[b + i] = s[b + n_old - keep + i]
-        s[LF_N] = keep
-        s[LF_OPEN] = 1.0
-        s[LF_DONE] = 0.0
-        s[LF_DIST] = 0.0
-        s[LF_WARM] = 0.0
-        s[LF_CLOCK] = 0.0
-        d2 = 0.0
-        for i in range(2, keep):
-            e = s[_B_V + i] - 2.0 * s[_B_V + i - 1] + s[_B_V + i - 2]
-            d2 += e * e
-        s[LF_D2] = d2
-        s[LF_READY] = 0.0
-        s[LF_BRAKED] = 0.0
-        s[LF_AMAX] = 0.0
-        s[LF_HN] = 0.0
-        s[LF_REFUSED] = 0.0
-        s[LF_PRIOR_S] = prior[0]
-        s[LF_PRIOR_VAR] = max(prior[1], 1e-8)
-    elif s[LF_OPEN] < 0.0:
-        s[LF_OPEN] = 0.0  # started rolling: no launch from standstill to fit
-    if s[LF_OPEN] <= 0.0 or s[LF_DONE] > 0.0:
-        return 0.0
+    return still, fresh
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _open_window(s, keep, prior):
+    """A new window from the last ``keep`` samples, with the road's ``prior``."""
+    n_old = int(s[LF_N])
+    for b in (_B_F, _B_FB, _B_MR, _B_FSD, _B_V):
+        for i in range(keep):
+            s[b + i] = s[b + n_old - keep + i]
+    s[LF_N] = keep
+    s[LF_OPEN] = 1.0
+    s[LF_DONE] = 0.0
+    s[LF_DIST] = 0.0
+    s[LF_WARM] = 0.0
+    s[LF_CLOCK] = 0.0
+    d2 = 0.0
+    for i in range(2, keep):
+        e = s[_B_V + i] - 2.0 * s[_B_V + i - 1] + s[_B_V + i - 2]
+        d2 += e * e
+    s[LF_D2] = d2
+    s[LF_READY] = 0.0
+    s[LF_BRAKED] = 0.0
+    s[LF_AMAX] = 0.0
+    s[LF_HN] = 0.0
+    s[LF_REFUSED] = 0.0
+    s[LF_PRIOR_S] = prior[0]
+    s[LF_PRIOR_VAR] = max(prior[1], 1e-8)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _window_ends(s, cal, x, dt_s):
+    """Whether the window ends before this sample: braking, a shift, full, or beyond its time or distance."""
     n = int(s[LF_N])
-    moving_brake = (brake_n > 0.0 or brake_unknown) and not standstill
-    if (
-        brake_unknown
+    moving_brake = (x.brake_n > 0.0 or x.brake_unknown) and not x.standstill
+    return (
+        x.brake_unknown
         or n >= LF_NMAX
         or n * dt_s >= cal.launch_fit_window_s
-        or not in_gear
+        or not x.in_gear
         or moving_brake
         or s[LF_DIST] > cal.launch_fit_distance_m
-    ):
-        s[LF_DONE] = 1.0
-        return 0.0
-    s[_B_F + n] = force_n
-    s[_B_FB + n] = brake_n
-    s[_B_MR + n] = rot_mass_kg
-    s[_B_FSD + n] = force_std_n
-    s[_B_V + n] = v0_mps
-    if brake_n > 0.0 and pedal_pct > 0.0:
+    )
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _append(s, x, dt_s):
+    """Store the sample in the window."""
+    n = int(s[LF_N])
+    s[_B_F + n] = x.force_n
+    s[_B_FB + n] = x.brake_n
+    s[_B_MR + n] = x.rot_mass_kg
+    s[_B_FSD + n] = x.force_std_n
+    s[_B_V + n] = x.v0_mps
+    if x.brake_n > 0.0 and x.pedal_pct > 0.0:
         s[LF_BRAKED] = 1.0
     if n >= 2:
-        d2 = v0_mps - 2.0 * s[_B_V + n - 1] + s[_B_V + n - 2]
+        d2 = x.v0_mps - 2.0 * s[_B_V + n - 1] + s[_B_V + n - 2]
         s[LF_D2] += d2 * d2
     n += 1
     s[LF_N] = n
-    s[LF_DIST] += max(v0_mps, 0.0) * dt_s
+    s[LF_DIST] += max(x.v0_mps, 0.0) * dt_s
     s[LF_CLOCK] += dt_s
-    if s[LF_CLOCK] < cal.launch_fit_every_s - 1e-9 or standstill:
-        return 0.0
-    s[LF_CLOCK] = 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _refit(s, cal, veh, sigv_cal):
+    """Fit the window, its uncertainty and residuals; 1.0 when the fit is to be handed over, else 0.0."""
+    n = int(s[LF_N])
     # speed noise: the calibrated one, or what the window's second differences show if larger
     sigv2 = sigv_cal * sigv_cal
     if n > 20:
         sigv2 = max(sigv2, s[LF_D2] / (6.0 * (n - 2)))
     s[LF_SIGV] = np.sqrt(sigv2)
     _smooth_force(s, n)
-    best = np.inf
-    m = cal.init_mass_kg
-    sa = s[LF_PRIOR_S]
-    if s[LF_WARM] > 0.0:
-        # from the last fit; a new search over the mass range if that no longer explains the speed
-        m, sa, best = _fit(s, cal, veh, n, s[LF_M], s[LF_S], sigv2, 6)
-    # a new search at the first fit, or when the last one's minimum is lost (out of range, or residuals far
-    # beyond the noise); not merely because the residuals exceed the hand-over test
-    if s[LF_WARM] == 0.0 or not best <= 4.0 * n or not (cal.mass_min_kg <= m <= cal.mass_max_kg):
-        m_w, s_w = m, sa
-        for i in range(4):
-            m0 = cal.mass_min_kg * (cal.mass_max_kg / cal.mass_min_kg) ** (i / 3.0)
-            mi, si, ci = _fit(s, cal, veh, n, m0, s[LF_PRIOR_S], sigv2, 12)
-            if ci < best:
-                best = ci
-                m_w = mi
-                s_w = si
-        m, sa = m_w, s_w
-        s[LF_WARM] = 1.0
-        _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)  # the best start's speed and sensitivities
+    m, sa = _search(s, cal, veh, n, sigv2)
     s[LF_M] = m
     s[LF_S] = sa
     rss = 0.0
@@ -489,25 +527,10 @@ def launch_fit_step(
     thr = cal.launch_fit_std
     if cal.output_grade_std > 0.0:
         thr = min(thr, 0.5 * cal.output_grade_std * G / max(s[LF_AMAX], 0.1))
-    # the road held still? With a constant road each refit is the last one plus information: it may move
-    # from an earlier, less certain fit only by what that fit did not know, √(σ_then² − σ_now²). A road
-    # that changed in the window pulls the fit on, beyond that (MEST_LaunchFitConsistZ σ): no hand-over this launch
-    sd_now = s[LF_SD_REL] * m
-    if np.isfinite(sd_now):
-        for j in range(int(s[LF_HN])):
-            mj = s[_B_HM + j]
-            sj = s[_B_HS + j]
-            if sj > LF_CONSIST_RATIO * sd_now and sj < 0.1 * mj:
-                z = abs(m - mj) / np.sqrt(sj * sj - sd_now * sd_now)
-                if z > cal.launch_fit_consist_z:
-                    s[LF_REFUSED] = 1.0
-                    s[LF_DONE] = 1.0
-                    return 0.0
-        j = int(s[LF_HN])
-        if j < LF_HMAX:
-            s[_B_HM + j] = m
-            s[_B_HS + j] = sd_now
-            s[LF_HN] = j + 1
+    if not _consistent(s, cal, m):
+        s[LF_REFUSED] = 1.0
+        s[LF_DONE] = 1.0
+        return 0.0
     ok = (
         s[LF_SD_REL] <= thr
         and move_s >= cal.launch_fit_min_move_s
@@ -519,3 +542,51 @@ def launch_fit_step(
         s[LF_DONE] = 1.0  # one hand-over per launch
         return 1.0
     return 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _search(s, cal, veh, n, sigv2):
+    """``(m, sin α)`` of the fit: from the last fit, or a new search over the mass range at the first fit and
+    when the last one's minimum is lost (out of range, or residuals far beyond the noise; not merely because
+    the residuals exceed the hand-over test). Leaves the model's speed and sensitivities in OUT and J."""
+    best = np.inf
+    m = cal.init_mass_kg
+    sa = s[LF_PRIOR_S]
+    if s[LF_WARM] > 0.0:
+        m, sa, best = _fit(s, cal, veh, n, s[LF_M], s[LF_S], sigv2, 6)
+    if s[LF_WARM] == 0.0 or not best <= 4.0 * n or not (cal.mass_min_kg <= m <= cal.mass_max_kg):
+        m_w, s_w = m, sa
+        for i in range(4):
+            m0 = cal.mass_min_kg * (cal.mass_max_kg / cal.mass_min_kg) ** (i / 3.0)
+            mi, si, ci = _fit(s, cal, veh, n, m0, s[LF_PRIOR_S], sigv2, 12)
+            if ci < best:
+                best = ci
+                m_w = mi
+                s_w = si
+        m, sa = m_w, s_w
+        s[LF_WARM] = 1.0
+        _simulate(s, veh, n, m, sa, 0, 1.0, _B_OUT, True)  # the best start's speed and sensitivities
+    return m, sa
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _consistent(s, cal, m):
+    """Whether the road held still: with a constant road each refit is the last one plus information, so it
+    may move from an earlier, less certain fit only by what that fit did not know, √(σ_then² − σ_now²). A
+    road that changed in the window pulls the fit on, beyond that (``MEST_LaunchFitConsistZ`` σ): no
+    hand-over this launch. Remembers this refit for the next ones."""
+    sd_now = s[LF_SD_REL] * m
+    if np.isfinite(sd_now):
+        for j in range(int(s[LF_HN])):
+            mj = s[_B_HM + j]
+            sj = s[_B_HS + j]
+            if sj > LF_CONSIST_RATIO * sd_now and sj < 0.1 * mj:
+                z = abs(m - mj) / np.sqrt(sj * sj - sd_now * sd_now)
+                if z > cal.launch_fit_consist_z:
+                    return False
+        j = int(s[LF_HN])
+        if j < LF_HMAX:
+            s[_B_HM + j] = m
+            s[_B_HS + j] = sd_now
+            s[LF_HN] = j + 1
+    return True

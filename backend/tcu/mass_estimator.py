@@ -57,6 +57,8 @@ extrapolated over the torque delay with ``ẇ``.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -374,30 +376,11 @@ def mass_init(s, cal, roll_coeff):
     s[M_BRK_D] = -1.0
 
 
-@njit(cache=True, error_model="numpy")
-def mass_step(
-    s,
-    cal,
-    v0_mps,
-    v1_mps,
-    fnet_n,
-    fnoise_n,
-    moving,
-    braking,
-    standstill,
-    dt_s,
-    freeze_mass=False,
-    rot_mass_kg=0.0,
-    drive_n=np.nan,
-    jerk_min=0.0,
-):
-    """One update over the aligned interval ``[v0, v1]`` driven by the net force ``fnet_n``.
+class MassSample(NamedTuple):
+    """One delay-aligned interval ``[v0, v1]`` as the filter learns from it.
 
-    Parameters
+    Attributes
     ----------
-    s : numpy.ndarray
-        Estimator state (see the layout constants).
-    cal : EstimatorCalibration
     v0_mps, v1_mps : float
         Measured speed at the start and the end of the interval, m/s.
     fnet_n : float
@@ -405,22 +388,50 @@ def mass_step(
         and minus the measured brake force.
     fnoise_n : float
         Standard deviation of that force (torque-signal noise, brake-gain uncertainty), N.
-    moving, braking, standstill : bool
-        Enable conditions of the interval. ``braking``: the brake force is not known (no brake
-        signal); with a brake signal the caller passes ``False`` and the brake force in ``fnet_n``.
-    dt_s : float
-        Step, s.
-    freeze_mass : bool
-        Keep θ (the road load is still estimated): braking with a brake signal whose gain is
-        uncertain.
+    drive_n : float
+        The driveline's part of ``fnet_n`` (traction minus drag, no brake), N: its changes are the
+        excitation that teaches the mass (NaN: ``fnet_n``). A brake release is none: the brake's
+        gain is uncertain.
     rot_mass_kg : float
         Equivalent mass of the rotating parts in the engaged gear: the filter runs on
         ``θ = 1/(m + m_rot)`` and ``w = m·g·(f·cos α + sin α)/(m + m_rot)``, in which Eq. 1 is linear
         (:func:`reparametrise` carries them over when ``m_rot`` changes).
-    drive_n : float
-        The driveline's part of ``fnet_n`` (traction minus drag, no brake), N: its changes are the
-        excitation that teaches the mass (default ``fnet_n``). A brake release is none: the brake's
-        gain is uncertain.
+    moving, standstill : bool
+        Enable conditions of the interval.
+    paused : bool
+        Braking without a brake signal (the brake force is not known): the filter pauses. With a
+        brake signal it is ``False`` and the brake force is in ``fnet_n``.
+    freeze_mass : bool
+        Keep θ (the road load is still estimated): braking with a brake signal whose gain is
+        uncertain.
+    """
+
+    v0_mps: float
+    v1_mps: float
+    fnet_n: float
+    fnoise_n: float
+    drive_n: float
+    rot_mass_kg: float
+    moving: bool
+    standstill: bool
+    paused: bool
+    freeze_mass: bool
+
+
+@njit(cache=True, error_model="numpy")
+def mass_step(s, cal, x, dt_s, jerk_min=0.0):
+    """One update over the aligned interval ``x`` (a :class:`MassSample`).
+
+    Parameters
+    ----------
+    s : numpy.ndarray
+        Estimator state (see the layout constants).
+    cal : EstimatorCalibration
+    x : MassSample
+    dt_s : float
+        Step, s.
+    jerk_min : float
+        Least jerk of the road load (the road test's shadow lets its road change fast).
 
     Returns
     -------
@@ -429,8 +440,28 @@ def mass_step(
         estimated road load per unit mass ``w``.
     """
     s[M_CLOCK] += dt_s
-    if standstill:
-        if 3.6 * max(abs(v0_mps), abs(v1_mps)) < cal.min_speed_kmh:
+    _count_standstill(s, cal, x, dt_s)
+    if x.paused or not x.moving:
+        _pause(s, x, dt_s)
+        return s[M_MASS], load_of(s)
+    if s[M_ACTIVE] == 0.0:
+        _start_moving(s, cal, x)
+    _braking_variance(s, cal, x, dt_s)
+    held = s[M_HELD] > 0.0
+    reconf = s[M_RECONF] > 0.0
+    gated = _gated(s, cal, x, dt_s, reconf)
+    _forget(s, cal, reconf)
+    _predict(s, cal, x, dt_s, reconf, jerk_min)
+    _update(s, cal, x, dt_s, held or x.freeze_mass or gated)
+    _converge_and_publish(s, cal, x, dt_s, held, reconf)
+    return s[M_MASS], load_of(s)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _count_standstill(s, cal, x, dt_s):
+    """The time stood; long enough to load or unload, the mass is to be confirmed at the next launch."""
+    if x.standstill:
+        if 3.6 * max(abs(x.v0_mps), abs(x.v1_mps)) < cal.min_speed_kmh:
             # (a truck rolling back is not stopped: nobody loads it, so its time does not count)
             s[M_STILL_T] += dt_s
         learnt = s[M_HELD] > 0.0 or s[M_PUBLISHED] > 0.0 or s[M_DIST] > 0.0
@@ -442,67 +473,89 @@ def mass_step(
             to_confirm(s)
     else:
         s[M_STILL_T] = 0.0
-    if braking or not moving:
-        if s[M_ACTIVE] > 0.0:
-            s[M_PAUSE_T] = 0.0
-            s[M_WAS_STILL] = 0.0
-            if not moving and not braking:
-                _stop_load(s)  # braked to a stop (with a brake signal)
-        if braking:
-            s[M_BRK_D] = -1.0  # a pause without a brake signal (its own rule: the gradient is not known)
-        s[M_PAUSE_T] += dt_s
-        if not moving:
-            s[M_WAS_STILL] = 1.0
-        s[M_ACTIVE] = 0.0
-        s[M_SV] = 0.0
-        s[M_LEARNT] = 0.0
-        return s[M_MASS], load_of(s)
-    if s[M_ACTIVE] == 0.0:
-        relaunch = s[M_WAS_STILL] > 0.0
-        if relaunch:
-            s[M_DIST] = 0.0
-        _reset_motion_states(s, cal, v0_mps, 1e9 if relaunch else s[M_PAUSE_T])
-        if relaunch and s[M_RECONF] > 0.0:
-            _load_change_prior(s, cal, rot_mass_kg)
-        s[M_ACTIVE] = 1.0
-        s[M_FPREV] = fnet_n
-        s[M_FLP] = fnet_n if not np.isfinite(drive_n) else drive_n
-    # braking with a brake signal (freeze_mass): the variance the braking adds to the road load (for
-    # the stop this braking may end in)
-    if freeze_mass:
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _pause(s, x, dt_s):
+    """Not moving, or braking without a brake signal: no update (a stop braked to keeps its road load)."""
+    if s[M_ACTIVE] > 0.0:
+        s[M_PAUSE_T] = 0.0
+        s[M_WAS_STILL] = 0.0
+        if not x.moving and not x.paused:
+            _stop_load(s)  # braked to a stop (with a brake signal)
+    if x.paused:
+        s[M_BRK_D] = -1.0  # a pause without a brake signal (its own rule: the gradient is not known)
+    s[M_PAUSE_T] += dt_s
+    if not x.moving:
+        s[M_WAS_STILL] = 1.0
+    s[M_ACTIVE] = 0.0
+    s[M_SV] = 0.0
+    s[M_LEARNT] = 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _start_moving(s, cal, x):
+    """Moving again after a stop or a pause: the motion states restart (and a load-change prior after a stop
+    long enough to load)."""
+    relaunch = s[M_WAS_STILL] > 0.0
+    if relaunch:
+        s[M_DIST] = 0.0
+    _reset_motion_states(s, cal, x.v0_mps, 1e9 if relaunch else s[M_PAUSE_T])
+    if relaunch and s[M_RECONF] > 0.0:
+        _load_change_prior(s, cal, x.rot_mass_kg)
+    s[M_ACTIVE] = 1.0
+    s[M_FPREV] = x.fnet_n
+    s[M_FLP] = x.fnet_n if not np.isfinite(x.drive_n) else x.drive_n
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _braking_variance(s, cal, x, dt_s):
+    """Braking with a brake signal (``freeze_mass``): the variance the braking adds to the road load (for the
+    stop this braking may end in); at the release while moving, the road load takes it."""
+    if x.freeze_mass:
         if s[M_BRK_D] < 0.0:
             s[M_BRK_D] = 0.0
-        s[M_BRK_D] += dt_s * abs(v1_mps)
+        s[M_BRK_D] += dt_s * abs(x.v1_mps)
         th = s[X_TH]
-        f_brake = (fnet_n if not np.isfinite(drive_n) else drive_n) - fnet_n
-        s[M_BRK_SYS] = (cal.brake_gain_std * th * f_brake) ** 2 + (mass_rel_std(s) * th * fnet_n) ** 2
+        f_brake = (x.fnet_n if not np.isfinite(x.drive_n) else x.drive_n) - x.fnet_n
+        s[M_BRK_SYS] = (cal.brake_gain_std * th * f_brake) ** 2 + (mass_rel_std(s) * th * x.fnet_n) ** 2
     else:
-        if s[M_BRK_D] >= 0.0 and moving:
+        if s[M_BRK_D] >= 0.0 and x.moving:
             # the brake released while moving: the road load still carries the brake gain's error of
             # the braking (systematic over it), so its variance takes that error and re-learns
             q = load_share(s)
             s[P0 + 4 * X_W + X_W] += s[M_BRK_SYS] * q * q
         s[M_BRK_D] = -1.0
-    held = s[M_HELD] > 0.0
-    reconf = s[M_RECONF] > 0.0
-    # excitation: a change of force faster than a road can mimic (shift, tip-in). Once the mass is
-    # published it learns only within MEST_ExciteHold_s of such a change: a hill (a slow change of
-    # the road load) then cannot pull the mass, however the pedal moves with it
-    f_ex = fnet_n if not np.isfinite(drive_n) else drive_n
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _gated(s, cal, x, dt_s, reconf):
+    """Whether θ must not learn this step: no excitation (a change of force faster than a road can mimic).
+
+    Once the mass is published it learns only within ``MEST_ExciteHold_s`` of such a change (shift, tip-in):
+    a hill (a slow change of the road load) then cannot pull the mass, however the pedal moves with it.
+    Within the launch distance the road cannot have changed, so every change of force teaches the mass;
+    beyond it only changes faster than a road (reconfirmation after a stop: always).
+    """
+    f_ex = x.fnet_n if not np.isfinite(x.drive_n) else x.drive_n
     b_lp = min(dt_s / max(cal.excite_filter_s, dt_s), 1.0)
     s[M_FLP] += b_lp * (f_ex - s[M_FLP])
-    if s[X_TH] * abs(f_ex - s[M_FLP]) > cal.excite_accel_mps2 and not freeze_mass:
+    if s[X_TH] * abs(f_ex - s[M_FLP]) > cal.excite_accel_mps2 and not x.freeze_mass:
         s[M_EXCITE_T] = cal.excite_hold_s
     else:
         s[M_EXCITE_T] = max(s[M_EXCITE_T] - dt_s, 0.0)
-    # within the launch distance the road cannot have changed, so every change of force teaches the
-    # mass; beyond it only changes faster than a road (reconfirmation after a stop: always)
     in_launch = s[M_DIST] <= cal.launch_distance_m and cal.load_speed_ref_kmh > 0.0
-    gated = cal.excite_accel_mps2 > 0.0 and not reconf and not in_launch and s[M_EXCITE_T] <= 0.0
-    # ---- variable forgetting of θ (Eq. 3) while the mass is to be confirmed after a stop ----
-    # the normalised innovation ε = ν²/S, averaged over MEST_VffFilter_s, is about 1 when the model
-    # fits (below VFF_DEADBAND nearly always); beyond that λ falls towards MEST_LambdaMin,
-    # reaching it at ε = MEST_ErrorNorm
+    return cal.excite_accel_mps2 > 0.0 and not reconf and not in_launch and s[M_EXCITE_T] <= 0.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _forget(s, cal, reconf):
+    """Variable forgetting of θ (Eq. 3) while the mass is to be confirmed after a stop.
+
+    The normalised innovation ε = ν²/S, averaged over ``MEST_VffFilter_s``, is about 1 when the model fits
+    (below ``VFF_DEADBAND`` nearly always); beyond that λ falls towards ``MEST_LambdaMin``, reaching it at
+    ε = ``MEST_ErrorNorm``.
+    """
     lam = cal.lambda_max
     if reconf:
         excess = min(max((s[M_EPS_F] - VFF_DEADBAND) / max(cal.error_norm - VFF_DEADBAND, 1e-6), 0.0), 1.0)
@@ -512,9 +565,13 @@ def mass_step(
             # (the truck stood where it stopped) is kept, so a changed load is not taken for a hill
             s[P0 + 4 * X_TH + X_TH] /= lam
     s[M_LAM] = lam
-    # ---- predict: x⁺ = A·x, A = I + dt·(u·e0e1ᵀ − e0e2ᵀ + e2e3ᵀ) ----
-    reparametrise(s, rot_mass_kg)
-    u = fnet_n
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _predict(s, cal, x, dt_s, reconf, jerk_min):
+    """Predict: ``x⁺ = A·x``, ``A = I + dt·(u·e0e1ᵀ − e0e2ᵀ + e2e3ᵀ)``, ``P⁺ = A·P·Aᵀ + Q``."""
+    reparametrise(s, x.rot_mass_kg)
+    u = x.fnet_n
     a01 = dt_s * u
     a02 = dt_s
     s[X_V] += dt_s * (s[X_TH] * u - s[X_W])
@@ -534,16 +591,21 @@ def mass_step(
     # a changing force in time by about MEST_TorqueDelayStd_s
     df = (u - s[M_FPREV]) / dt_s * cal.torque_delay_std_s
     s[M_FPREV] = u
-    q_v = dt_s * s[X_TH] * np.sqrt(fnoise_n * fnoise_n + df * df)
+    q_v = dt_s * s[X_TH] * np.sqrt(x.fnoise_n * x.fnoise_n + df * df)
     s[P0 + 0] += q_v * q_v + 1e-10
     published = s[M_PUBLISHED] > 0.0 and not reconf
     jerk = max(cal.load_jerk_published if published else cal.load_jerk, jerk_min)
-    s[M_DIST] += dt_s * abs(v1_mps)
-    share = 1.0 if published else _speed_share(cal, v1_mps, s[M_DIST])
+    s[M_DIST] += dt_s * abs(x.v1_mps)
+    share = 1.0 if published else _speed_share(cal, x.v1_mps, s[M_DIST])
     s[P0 + 15] += (9.81 * jerk) ** 2 * dt_s * share * share * share
     if cal.ramp_end_m > 0.0 and s[M_RECONF] == RECONF_ROAD:
-        s[P0 + 15] += s[X_WD] * s[X_WD] * dt_s * abs(v1_mps) / cal.ramp_end_m
-    # ---- update with the speed at the end of the interval ----
+        s[P0 + 15] += s[X_WD] * s[X_WD] * dt_s * abs(x.v1_mps) / cal.ramp_end_m
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _update(s, cal, x, dt_s, keep_theta):
+    """Update with the speed at the end of the interval (θ kept with ``keep_theta``, and where it would leave
+    the physical range); the speed noise learnt from the innovations."""
     r_nom = (cal.speed_noise_kmh / 3.6) ** 2 + (cal.speed_res_kmh / 3.6) ** 2 / 12.0
     r = r_nom
     if cal.noise_adapt_s > 0.0:
@@ -554,7 +616,7 @@ def mass_step(
         s[S_P0 + i] = _p(s, i, 0)
     sv = s[S_P0] + r
     s[M_SV] = sv
-    nu = v1_mps - s[X_V]
+    nu = x.v1_mps - s[X_V]
     if cal.noise_adapt_s > 0.0:
         # innovation-based noise estimate: E[ν²] = P_vv + r, averaged over GEST_NoiseAdapt_s; never
         # below the sensor specification (the calibrated noise is the floor)
@@ -565,7 +627,7 @@ def mass_step(
     s[M_EPS_F] += b_eps * (s[M_NU] - s[M_EPS_F])
     for i in range(4):
         s[S_K + i] = s[S_P0 + i] / sv
-    if held or freeze_mass or gated:
+    if keep_theta:
         s[S_K + X_TH] = 0.0
     th_new = s[X_TH] + s[S_K + X_TH] * nu
     if th_new < 0.5 / (cal.mass_max_kg + s[M_MROT]) or th_new > 2.0 / (cal.mass_min_kg + s[M_MROT]):
@@ -582,11 +644,16 @@ def mass_step(
         pi = s[S_P0 + i]
         for j in range(4):
             s[P0 + 4 * i + j] += -ki * s[S_P0 + j] - pi * s[S_K + j] + ki * s[S_K + j] * sv
-    # ---- convergence, hold and output ----
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _converge_and_publish(s, cal, x, dt_s, held, reconf):
+    """Convergence, hold and output: the mass is held once converged, published once certain (see the
+    module's "Publication"), confirmed after a stop, and not known beyond the calibrated range."""
     th = s[X_TH]
     rel = mass_rel_std(s)
     s[M_REL] = rel
-    if not held and not freeze_mass:
+    if not held and not x.freeze_mass:
         if rel < cal.conv_std and not reconf:
             s[M_BELOW_T] += dt_s
             if s[M_BELOW_T] >= cal.conv_window_s and cal.hold_converged > 0.5:
@@ -594,6 +661,7 @@ def mass_step(
                 s[M_CONV_T] = s[M_CLOCK]
         else:
             s[M_BELOW_T] = 0.0
+        u = x.fnet_n
         # publish once the mass error moves the model gradient by less than MEST_OutputGradeStd_sin
         # at the largest traction force seen (δθ/θ · θ·F_max / g), and below MEST_OutputStd
         s[M_FMAX] = max(abs(u), s[M_FMAX])
@@ -620,7 +688,7 @@ def mass_step(
                 s[M_PUBLISHED] = 1.0
         elif certain:
             s[M_PUBLISHED] = 1.0
-        if s[M_PUBLISHED] > 0.0 and s[M_RECONF] == 0.0 and not freeze_mass:
+        if s[M_PUBLISHED] > 0.0 and s[M_RECONF] == 0.0 and not x.freeze_mass:
             s[M_MASS] = min(max(mass_of(s), cal.mass_min_kg), cal.mass_max_kg)
             s[M_VALID] = 1.0
     # a mass beyond the calibrated range by more than its 2σ is not known, however certain the filter is
@@ -628,4 +696,3 @@ def mass_step(
     # MEST_MassMax_kg shown at it, 6 % off at z 5)
     if s[M_VALID] > 0.0 and beyond_range(cal, mass_of(s), rel):
         s[M_VALID] = 0.0
-    return s[M_MASS], load_of(s)

@@ -6,7 +6,7 @@ import pytest
 
 from backend.sim import simulate
 from backend.tcu.calibration import default_calibration
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from backend.truck.sensors import DEFAULT_SENSORS
 

@@ -8,7 +8,8 @@ from backend.sim.estimation_metrics import mass_convergence_index
 from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import default_calibration, from_dataset
 from backend.tcu.defaults import paper_default_dataset
-from backend.tcu.estimators import E_MASS, EST_STATE_SIZE, estimate_log, estimator_init, estimator_step
+from backend.tcu.estimator_replay import estimate_log
+from backend.tcu.estimators import E_MASS, EST_STATE_SIZE, estimator_init, estimator_step
 from backend.tcu.measurement import TcuMeasurement, measurement_log, measurements_from_trace
 
 

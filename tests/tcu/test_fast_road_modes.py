@@ -15,7 +15,7 @@ import pytest
 
 from backend.sim import simulate
 from backend.tcu.calibration import default_calibration, from_dataset
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
 from tests.tcu.helpers import driver_launch_on_road

@@ -12,7 +12,7 @@ import pytest
 
 from backend.sim import simulate
 from backend.tcu.calibration import from_dataset
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from backend.truck.vehicle import PAPER_VEHICLE
 from tests.tcu.helpers import calibration as _calibration

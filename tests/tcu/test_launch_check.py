@@ -1,4 +1,4 @@
-"""Each launch tests a published mass (``estimators._launch_check``), and the launch fit fits every launch
+"""Each launch tests a published mass (``model_checks.launch_check``), and the launch fit fits every launch
 from standstill, not only the first (issue 10, items 4 and 7).
 
 The drive: a load change in a stop shorter than ``MEST_Relearn_s`` (5 s), which the filter assumes does
@@ -15,7 +15,7 @@ import pytest
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import default_calibration
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from backend.truck.vehicle import G_MPS2
 

@@ -17,7 +17,7 @@ from backend.sim import simulate
 from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import default_calibration, from_dataset
 from backend.tcu.defaults import paper_default_dataset
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurement_log, measurements_from_trace
 
 _SPEC = importlib.util.spec_from_file_location(

@@ -10,7 +10,7 @@ import pytest
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario, get_scenario
 from backend.tcu.calibration import default_calibration
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 
 RELAUNCH_S = 47.0

@@ -169,7 +169,7 @@ def test_the_forgetting_factor_acts_only_on_a_changed_load():
     (here a prior of 1,000 kg: 22 → 8 t is far outside it, so the innovations show it), and stays 1
     after stops without a change. (With the default prior of 10,000 kg the delivery lies within it and
     is learnt without forgetting: tests/tcu/test_load_change_relaunch.py.)"""
-    from backend.tcu.estimators import estimate_log
+    from backend.tcu.estimator_replay import estimate_log
 
     dc = default_calibration()
     narrow = dc.estimator._replace(load_change_std_kg=1000.0)

@@ -1,4 +1,4 @@
-"""The road under a mass being learnt is tested (``estimators._road_check``, issue 10, items 3 and 7).
+"""The road under a mass being learnt is tested (``model_checks.road_check``, issue 10, items 3 and 7).
 
 The filter learns the mass from changes of force a road cannot mimic, for a road that changes slowly.
 At the foot of a steep ramp given over distance (6 % over 10 m, as the built-in ``depot-ramp``) the road
@@ -14,7 +14,7 @@ import pytest
 
 from backend.sim import simulate
 from backend.tcu.calibration import from_dataset
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
 from tests.tcu.helpers import driver_launch_on_road

@@ -16,7 +16,7 @@ import pytest
 from backend.sim import simulate
 from backend.sim.scenarios import Scenario
 from backend.tcu.calibration import from_dataset
-from backend.tcu.estimators import estimate_log
+from backend.tcu.estimator_replay import estimate_log
 from backend.tcu.measurement import measurements_from_trace
 from tests.tcu.helpers import calibration as _calibration
 from tests.tcu.helpers import published_z as _z
