@@ -92,9 +92,18 @@ MODULES = _sources()
 
 def _imports(module: str, path: Path) -> list[tuple[str, int]]:
     """``(imported name, line)``: ``from a import b`` gives ``a.b`` (a module, or a name in ``a``)."""
-    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    return imports_in(ast.parse(path.read_text(encoding="utf-8"), str(path)), module, path.name == "__init__.py")
+
+
+def imports_in(
+    tree: ast.AST, module: str, is_package: bool, skip: frozenset[int] = frozenset()
+) -> list[tuple[str, int]]:
+    """The imports of ``tree`` (the source of ``module``), except the nodes whose ``id`` is in ``skip``."""
+    package = module if is_package else module.rpartition(".")[0]
     out = []
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+    for node in ast.walk(tree):
+        if id(node) in skip:
+            continue
         if isinstance(node, ast.Import):
             out += [(a.name, node.lineno) for a in node.names]
         elif isinstance(node, ast.ImportFrom):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import ast
 
-from tests.test_architecture import FIRST_PARTY, MODULES, _resolve
+from tests.test_architecture import FIRST_PARTY, MODULES, _resolve, imports_in
 
 KNOWN_CYCLES: set[frozenset[str]] = set()
 """Cycles that are still there, each with the work that removes it; one that is gone fails the test too."""
@@ -28,20 +28,7 @@ def runtime_imports(source: str, module: str, *, is_package: bool = False) -> li
     for node in ast.walk(tree):
         if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
             skipped |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
-    package = module if is_package else module.rpartition(".")[0]
-    out = []
-    for node in ast.walk(tree):
-        if id(node) in skipped:
-            continue
-        if isinstance(node, ast.Import):
-            out += [(a.name, node.lineno) for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            base = node.module or ""
-            if node.level:
-                up = package.split(".")[: len(package.split(".")) - (node.level - 1)]
-                base = ".".join(up + ([node.module] if node.module else []))
-            out += [(f"{base}.{a.name}", node.lineno) for a in node.names]
-    return out
+    return imports_in(tree, module, is_package, frozenset(skipped))
 
 
 def module_graph() -> dict[str, dict[str, int]]:
