@@ -67,7 +67,6 @@ def _init_lock(engine: Engine):
 
 
 def _seed(engine: Engine) -> None:
-    import backend.sim  # noqa: F401  (import order: backend.tcu.defaults → estimators → backend.sim cycles)
     from backend.tcu.defaults import paper_default_dataset
     from calib_store import repository
     from calib_store.errors import AlreadyExists

@@ -26,7 +26,6 @@ from calib_store.model import Dataset
 def required_parameters() -> frozenset[str]:
     """Parameters the TCU needs (every non-derived parameter of this release's ``paper-default``): an edit
     cannot remove them."""
-    import backend.sim  # noqa: F401  (import order: backend.tcu.defaults → estimators → backend.sim)
     from backend.tcu.defaults import paper_default_dataset
 
     return frozenset(n for n, p in paper_default_dataset().parameters.items() if not p.derived)
