@@ -314,7 +314,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--write", action="store_true", help="rewrite the blocks in docs/RESULTS.md")
     ap.add_argument("--check", action="store_true", help="exit status 1 when docs/RESULTS.md differs")
     ap.add_argument("--only", default="", help="comma-separated block names: " + ", ".join(BLOCKS))
+    ap.add_argument("--smoke", action="store_true", help="CI's smoke size: print and check the paper block only")
     args = ap.parse_args(argv)
+    if args.smoke:
+        args.only, args.check = "paper", True
+        print(BLOCKS["paper"]())
     names = [n.strip() for n in args.only.split(",") if n.strip()] or list(BLOCKS)
     unknown = [n for n in names if n not in BLOCKS]
     if unknown:

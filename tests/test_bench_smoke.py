@@ -97,6 +97,11 @@ HEADLINES: dict[str, list[str]] = {
         r"^6e schema states increasing t_s: (True|False)$",
         r"^6f sweep 202; worker processes alive after kill -9 of the server: \d+ of [1-9]\d*",
     ],
+    "results_table.py": [
+        rf"`throttle-ramp` \(Fig\. 2\), baseline \| 1→2 {N} s, 2→3 {N} s",
+        rf"`hill-10deg`.*adaptive.*1→2 {N} s",
+        r"^1 block\(s\) up to date$",
+    ],
     "real_drives.py": [
         rf"^regional-delivery-drop-flat +0 +{N} +{N} +{N}",
         rf"real drives: \d+ rounds, \d+ load changes \| mass published {N}-{N} %",
