@@ -14,6 +14,8 @@ from typing import Annotated, Any
 from fastapi import Path
 from pydantic import BeforeValidator
 
+from calib_store.rows import MAX_VERSION
+
 _DIGITS = re.compile(r"[1-9][0-9]{0,18}")
 
 
@@ -26,7 +28,6 @@ def canonical_positive_int(value: Any) -> Any:
 
 CanonicalInt = BeforeValidator(canonical_positive_int)
 
-MAX_VERSION = 2**31 - 1
 MAX_ID = 2**63 - 1
 
 VersionNumber = Annotated[int, CanonicalInt, Path(ge=1, le=MAX_VERSION, examples=[1], description="version number")]

@@ -58,6 +58,7 @@ from backend.truck.sensors import (
     N_OUTPUT_SPEED,
     NOISE_CHANNELS,
     accel_reading_mps2,
+    quantize,
     shaft_speed_reading_rpm,
     shaft_window_steps,
 )
@@ -240,11 +241,6 @@ internal loss); ``battery_discharge_j`` / ``battery_charge_j``: the store's ener
     W_BCHG,
     W_REGBRK,
 ) = range(len(ENERGY_TERMS))
-
-
-@njit(cache=True, error_model="numpy")
-def _quantize(x, step):
-    return x if step <= 0.0 else np.round(x / step) * step
 
 
 @njit(cache=True, error_model="numpy")
@@ -463,14 +459,14 @@ def _loop(
         brk = brake_pct[k]
         flags = 0
         # ---- sensors (what the TCU sees) ----
-        v_meas = _quantize(v * 3.6 + sens.speed_noise_kmh * noise[0, k], sens.speed_resolution_kmh)
+        v_meas = quantize(v * 3.6 + sens.speed_noise_kmh * noise[0, k], sens.speed_resolution_kmh)
         if delay_frac > 0.0:
             # the torque of (k − n − f)·dt: between steps k − n and k − n − 1 (n = delay − 1)
             sent = (1.0 - delay_frac) * torque_hist[(k + 1) % delay] + delay_frac * torque_hist[k % delay]
         else:
             sent = torque_hist[k % delay]
         gain = 1.0 + sens.torque_gain_error + sens.torque_gain_per_theta * theta
-        torque_meas = _quantize(sent * gain + sens.torque_noise_nm * noise[1, k], sens.torque_resolution_nm)
+        torque_meas = quantize(sent * gain + sens.torque_noise_nm * noise[1, k], sens.torque_resolution_nm)
         # the gearbox's shaft speeds (tone wheels) and the accelerometer in the TCU's housing
         n_in_ring[k % n_ring] = motor_w * RPM_PER_RADPS
         n_out_ring[k % n_ring] = v * veh.final_drive / rw * RPM_PER_RADPS

@@ -10,8 +10,32 @@ from typing import NamedTuple
 
 import numpy as np
 
-# shift phases as the AMT reports them (see backend.tcu.shift_execution)
-PH_IN_GEAR, PH_TORQUE_DOWN, PH_DISENGAGE, PH_SELECT, PH_SYNC, PH_ENGAGE, PH_TORQUE_UP = 0, 1, 2, 3, 4, 5, 6
+# the shift phases as the AMT reports them: its state machine's own codes
+from backend.tcu.shift_execution import DISENGAGE as PH_DISENGAGE
+from backend.tcu.shift_execution import ENGAGE as PH_ENGAGE
+from backend.tcu.shift_execution import IN_GEAR as PH_IN_GEAR
+from backend.tcu.shift_execution import SELECT as PH_SELECT
+from backend.tcu.shift_execution import SYNC as PH_SYNC
+from backend.tcu.shift_execution import TORQUE_DOWN as PH_TORQUE_DOWN
+from backend.tcu.shift_execution import TORQUE_UP as PH_TORQUE_UP
+
+__all__ = [
+    "PH_DISENGAGE",
+    "PH_ENGAGE",
+    "PH_IN_GEAR",
+    "PH_SELECT",
+    "PH_SYNC",
+    "PH_TORQUE_DOWN",
+    "PH_TORQUE_UP",
+    "MeasurementLog",
+    "SignalLog",
+    "TcuMeasurement",
+    "TcuSignals",
+    "measurement_log",
+    "measurements_from_trace",
+    "signal_log",
+    "signals_from_trace",
+]
 
 
 class TcuMeasurement(NamedTuple):
@@ -72,6 +96,13 @@ class MeasurementLog(NamedTuple):
         )
 
 
+def _same_length(arrs: dict[str, np.ndarray], n: int) -> None:
+    """``ValueError`` naming the first array that is not one-dimensional with ``n`` samples."""
+    for name, a in arrs.items():
+        if a.ndim != 1 or a.size != n:
+            raise ValueError(f"{name}: expected {n} samples (1-D), got shape {a.shape}")
+
+
 def measurement_log(
     speed_kmh, torque_nm, gear, shift_phase, pedal_pct, brake_pct, brake_pressure_bar=None
 ) -> MeasurementLog:
@@ -96,9 +127,7 @@ def measurement_log(
         ),
     }
     n = arrs["speed_kmh"].size
-    for name, a in arrs.items():
-        if a.ndim != 1 or a.size != n:
-            raise ValueError(f"{name}: expected {n} samples (1-D), got shape {a.shape}")
+    _same_length(arrs, n)
     if n and (arrs["gear"].min() < 1 or arrs["gear"].max() > 3):
         raise ValueError("gear: values must be 1..3")
     if n and (arrs["shift_phase"].min() < 0 or arrs["shift_phase"].max() > 6):
@@ -212,14 +241,11 @@ def signal_log(
         "output_speed_rpm": output_speed_rpm,
         "accel_mps2": np.full(n, np.nan) if accel_mps2 is None else accel_mps2,
     }
-    out = {}
-    for name, a in arrs.items():
-        a = np.ascontiguousarray(a, dtype=np.float64)
-        if a.ndim != 1 or a.size != n:
-            raise ValueError(f"{name}: expected {n} samples (1-D), got shape {a.shape}")
+    out = {name: np.ascontiguousarray(a, dtype=np.float64) for name, a in arrs.items()}
+    _same_length(out, n)
+    for name, a in out.items():
         if name not in ("brake_pressure_bar", "accel_mps2") and not np.all(np.isfinite(a)):
             raise ValueError(f"{name}: sample {int(np.argmin(np.isfinite(a)))} is not a finite number")
-        out[name] = a
     return SignalLog(**out)
 
 

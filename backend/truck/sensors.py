@@ -130,27 +130,15 @@ class SensorParams(NamedTuple):
 
 
 DEFAULT_SENSORS = SensorParams()
-NOISELESS = SensorParams(
-    speed_noise_kmh=0.0,
-    speed_resolution_kmh=0.0,
-    torque_noise_nm=0.0,
-    torque_resolution_nm=0.0,
+NOISELESS = DEFAULT_SENSORS.ideal()._replace(
     torque_delay_s=0.0,
     brake_gain_error=0.0,
     brake_pressure_noise_bar=0.0,
-    shaft_speed_resolution_rpm=0.0,
-    shaft_speed_noise_rpm=0.0,
-    shaft_speed_noise_rel=0.0,
     shaft_speed_window_s=0.0,
     shaft_speed_delay_s=0.0,
     shaft_speed_min_rpm=0.0,
-    accel_bias_mps2=0.0,
-    accel_drift_mps2_per_sqrt_s=0.0,
-    accel_mount_deg=0.0,
-    accel_noise_mps2=0.0,
-    accel_vibration_mps2_per_mps=0.0,
-    accel_resolution_mps2=0.0,
 )
+"""Ideal sensors without delays, windows or the tone wheels' lowest speed either."""
 
 
 NOISE_CHANNELS = 7
@@ -194,14 +182,17 @@ def shaft_speed_reading_rpm(p, true_rpm, z):
     return -r if (p.shaft_speed_signed and true_rpm < 0.0) else r
 
 
-@njit(cache=True, error_model="numpy")
+# inlined into the loop, where the mounting angle's cosine and sine are the same every step (hoisted)
+@njit(cache=True, error_model="numpy", inline="always")
 def accel_reading_mps2(p, accel_mps2, sin_grade, speed_mps, bias_mps2, z):
     """The accelerometer's signal: ``a·cos θ + g·sin(α + θ) + b`` with noise growing with speed (standard
     normal ``z``) and resolution; NaN without the sensor."""
     if not p.accel_on:
         return np.nan
     th = np.deg2rad(p.accel_mount_deg)
-    alpha = np.arcsin(min(max(sin_grade, -1.0), 1.0))
+    cos_th, sin_th = np.cos(th), np.sin(th)
+    s = min(max(sin_grade, -1.0), 1.0)
     sd = p.accel_noise_mps2 + p.accel_vibration_mps2_per_mps * abs(speed_mps)
-    f = accel_mps2 * np.cos(th) + G_MPS2 * np.sin(alpha + th) + bias_mps2 + sd * z
+    # sin(α + θ) = sin α·cos θ + cos α·sin θ, with cos α ≥ 0 on a road
+    f = accel_mps2 * cos_th + G_MPS2 * (s * cos_th + np.sqrt(1.0 - s * s) * sin_th) + bias_mps2 + sd * z
     return quantize(f, p.accel_resolution_mps2)

@@ -116,7 +116,7 @@ def test_the_tcu_is_handed_measured_signals_only():
             direct = {n.id for n in ast.walk(ast.parse(e)) if isinstance(n, ast.Name)} & plant_state
             # a reading may take the plant's state only inside a sensor function or _quantize
             if direct:
-                assert any(f in e for f in ("_quantize(", "shaft_speed_reading_rpm(", "accel_reading_mps2(", "max(")), (
+                assert any(f in e for f in ("quantize(", "shaft_speed_reading_rpm(", "accel_reading_mps2(", "max(")), (
                     name,
                     e,
                 )
